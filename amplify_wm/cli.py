@@ -1,0 +1,152 @@
+"""``amplify-wm <command>``: the only place that wires the stages together.
+
+    amplify-wm run            [--config configs/main.yaml] [--key value ...]   the main job
+    amplify-wm data metaworld [--config configs/data/metaworld.yaml] [--key value ...]
+    amplify-wm tracks         [--config configs/tracks/sim.yaml] [--key value ...]
+    amplify-wm viz tracks     [--config ...] [--key value ...]
+
+Overrides name config fields with dots (``--tracks.tracker opencv``); an unknown key is an error.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import sys
+from pathlib import Path
+
+from amplify_wm.config import ConfigError, load_config, save_config
+from amplify_wm.data.reader import DataError
+from amplify_wm.sim.record import MetaWorldDataConfig
+from amplify_wm.tracks.base import TrackerUnavailable
+from amplify_wm.tracks.preprocess import TracksConfig
+from amplify_wm.tracks.visualize import VizTracksConfig
+
+log = logging.getLogger("amplify_wm")
+
+
+@dataclasses.dataclass
+class MainConfig:
+    """``amplify-wm run``: Meta-World demos -> tracks from every tracker -> tracker report -> GIF."""
+
+    data: MetaWorldDataConfig = dataclasses.field(
+        default_factory=lambda: MetaWorldDataConfig(out_dir="runs/main/data/metaworld", episodes=3)
+    )
+    # Template for every tracker in `trackers`; each writes to <tracks.out_dir>/<tracker>.
+    tracks: TracksConfig = dataclasses.field(
+        default_factory=lambda: TracksConfig(data="runs/main/data/metaworld", out_dir="runs/main/tracks")
+    )
+    trackers: list[str] = dataclasses.field(default_factory=lambda: ["sim", "opencv"])  # the first is the reference
+    report: str = "runs/main/tracker_report.json"
+    gif: str = "runs/main/tracks.gif"  # first demo of the first task, one panel per tracker
+    hide_static: bool = False
+
+    def __post_init__(self):
+        if not self.trackers or self.trackers[0] != "sim":
+            raise ValueError(f"trackers must start with the reference 'sim', got {self.trackers}")
+
+
+def run_main(cfg: MainConfig) -> dict:
+    from amplify_wm.data.metaworld import MetaWorldReader
+    from amplify_wm.sim.record import generate_dataset
+    from amplify_wm.tracks.preprocess import run_tracks
+    from amplify_wm.tracks.report import tracker_report
+    from amplify_wm.tracks.visualize import visualize_tracks
+
+    # 1. Demonstrations.
+    gen = generate_dataset(cfg.data)
+    log.info("expert success rate %s, %s episodes recorded", gen["expert_success_rate"], gen["episodes_recorded"])
+    # 2. Tracks from every tracker.
+    roots = {}
+    for name in cfg.trackers:
+        tcfg = dataclasses.replace(cfg.tracks, tracker=name, data=cfg.data.out_dir,
+                                   out_dir=str(Path(cfg.tracks.out_dir) / name))  # fmt: skip
+        run_tracks(tcfg)
+        roots[name] = tcfg.out_dir
+    # 3. Tracker report against the sim ground truth.
+    reader = MetaWorldReader(cfg.data.out_dir, views=cfg.tracks.views)
+    report = tracker_report(reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"},
+                            image_size=tuple(cfg.data.image_size))  # fmt: skip
+    report["generation"] = {k: gen[k] for k in ("expert_success_rate", "episodes_recorded", "seconds")}
+    Path(cfg.report).parent.mkdir(parents=True, exist_ok=True)
+    Path(cfg.report).write_text(json.dumps(report, indent=2))
+    # 4. A picture.
+    gif = visualize_tracks(VizTracksConfig(data=cfg.data.out_dir, tracks=list(roots.values()), labels=list(roots),
+                                           out=cfg.gif, hide_static=cfg.hide_static))  # fmt: skip
+    save_config(cfg, Path(cfg.report).with_name("main_config.yaml"))
+    return {"report": cfg.report, "gif": str(gif), **report}
+
+
+def _split_config(argv: list[str]) -> tuple[str | None, list[str]]:
+    if "--config" in argv:
+        i = argv.index("--config")
+        if i + 1 >= len(argv):
+            raise ConfigError("--config needs a path")
+        return argv[i + 1], argv[:i] + argv[i + 2 :]
+    for i, a in enumerate(argv):
+        if a.startswith("--config="):
+            return a.split("=", 1)[1], argv[:i] + argv[i + 1 :]
+    return None, argv
+
+
+COMMANDS = {
+    ("run",): (MainConfig, "run_main"),
+    ("data", "metaworld"): (MetaWorldDataConfig, "generate"),
+    ("tracks",): (TracksConfig, "tracks"),
+    ("viz", "tracks"): (VizTracksConfig, "viz"),
+}
+
+
+def _dispatch(cmd: tuple[str, ...], cfg):
+    if cmd == ("run",):
+        return run_main(cfg)
+    if cmd == ("data", "metaworld"):
+        from amplify_wm.sim.record import generate_dataset
+
+        return generate_dataset(cfg)
+    if cmd == ("tracks",):
+        from amplify_wm.tracks.preprocess import run_tracks
+
+        return run_tracks(cfg)
+    from amplify_wm.tracks.visualize import visualize_tracks
+
+    return {"written": str(visualize_tracks(cfg))}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    usage = "usage: amplify-wm {run | data metaworld | tracks | viz tracks} [--config FILE] [--key value ...]"
+    if not argv or argv[0] in ("-h", "--help"):
+        print(__doc__)
+        return 0
+    cmd = None
+    for c in sorted(COMMANDS, key=len, reverse=True):
+        if tuple(argv[: len(c)]) == c:
+            cmd = c
+            break
+    if cmd is None:
+        print(f"error: unknown command {' '.join(argv[:2])!r}\n{usage}", file=sys.stderr)
+        return 2
+    rest = argv[len(cmd) :]
+    if rest and rest[0] in ("-h", "--help"):
+        cls = COMMANDS[cmd][0]
+        print(f"{usage}\n\n{cls.__doc__}\nfields (dotted overrides):")
+        from amplify_wm.config import to_dict
+
+        print(json.dumps(to_dict(cls()), indent=2))
+        return 0
+    try:
+        path, overrides = _split_config(rest)
+        cfg = load_config(COMMANDS[cmd][0], path, overrides)
+        result = _dispatch(cmd, cfg)
+    except (ConfigError, DataError, TrackerUnavailable) as err:
+        print(f"error: {err}", file=sys.stderr)
+        return 2
+    print(json.dumps(result, indent=2, default=str))
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,276 @@
+"""Typed dataclass configs, YAML presets and dotted command-line overrides.
+
+Every stage's config is a dataclass whose fields are documented and validated. A preset in
+``configs/`` sets only what differs from the defaults. Command-line overrides name fields with
+dots (``--tracks.tracker opencv``, ``--episodes 5``). An unknown key or a value of the wrong type
+is an error that names the key; nothing is ignored silently. The fully resolved config is written
+next to every output (``save_config``).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import difflib
+import os
+import tempfile
+import types
+import typing
+from pathlib import Path
+from typing import Any, TypeVar
+
+import yaml
+
+T = TypeVar("T")
+
+CONFIG_FORMAT_VERSION = 1
+
+
+class ConfigError(ValueError):
+    """A config key or value that cannot be accepted; the message names the key."""
+
+
+# --------------------------------------------------------------------------------------------
+# Type checking of one value against a field's annotation.
+# --------------------------------------------------------------------------------------------
+
+
+def _type_name(tp: Any) -> str:
+    return getattr(tp, "__name__", None) or str(tp).replace("typing.", "")
+
+
+def _coerce(value: Any, tp: Any, key: str) -> Any:
+    """Return ``value`` checked (and losslessly converted: int -> float, list -> tuple) to ``tp``."""
+    origin = typing.get_origin(tp)
+    args = typing.get_args(tp)
+
+    if tp is Any:
+        return value
+    if origin in (typing.Union, types.UnionType):
+        if value is None and type(None) in args:
+            return None
+        errors = []
+        for arg in args:
+            if arg is type(None):
+                continue
+            try:
+                return _coerce(value, arg, key)
+            except ConfigError as err:
+                errors.append(str(err))
+        raise ConfigError(f"config key '{key}': {value!r} is not a {_type_name(tp)}")
+    if origin is typing.Literal:
+        if value not in args:
+            raise ConfigError(f"config key '{key}': {value!r} is not one of {list(args)}")
+        return value
+    if dataclasses.is_dataclass(tp):
+        if isinstance(value, tp):
+            return value
+        if not isinstance(value, dict):
+            raise ConfigError(f"config key '{key}': expected a mapping for {tp.__name__}, got {value!r}")
+        return _build(tp, value, prefix=key + ".")
+    if origin in (list, tuple):
+        if not isinstance(value, (list, tuple)):
+            raise ConfigError(f"config key '{key}': expected a list, got {value!r}")
+        if origin is tuple and args and args[-1] is not Ellipsis:
+            if len(value) != len(args):
+                raise ConfigError(f"config key '{key}': expected {len(args)} values, got {value!r}")
+            return tuple(_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+        item_tp = args[0] if args else Any
+        items = [_coerce(v, item_tp, f"{key}[{i}]") for i, v in enumerate(value)]
+        return tuple(items) if origin is tuple else items
+    if origin is dict:
+        if not isinstance(value, dict):
+            raise ConfigError(f"config key '{key}': expected a mapping, got {value!r}")
+        return dict(value)
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise ConfigError(f"config key '{key}': expected true/false, got {value!r}")
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise ConfigError(f"config key '{key}': expected an integer, got {value!r}")
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            raise ConfigError(f"config key '{key}': expected a number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise ConfigError(f"config key '{key}': expected a string, got {value!r}")
+        return value
+    if isinstance(tp, type) and isinstance(value, tp):
+        return value
+    raise ConfigError(f"config key '{key}': {value!r} is not a {_type_name(tp)}")
+
+
+def _unknown_key(key: str, known: list[str]) -> ConfigError:
+    close = difflib.get_close_matches(key.rsplit(".", 1)[-1], known, n=1)
+    hint = f" (did you mean '{close[0]}'?)" if close else ""
+    return ConfigError(f"unknown config key '{key}'{hint}; known keys here: {', '.join(sorted(known))}")
+
+
+def _build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
+    """Instantiate dataclass ``cls`` from a mapping, strictly."""
+    hints = typing.get_type_hints(cls)
+    fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
+    kwargs = {}
+    for key, value in values.items():
+        if key not in fields:
+            raise _unknown_key(prefix + str(key), list(fields))
+        kwargs[key] = _coerce(value, hints[key], prefix + key)
+    try:
+        return cls(**kwargs)
+    except ConfigError:
+        raise
+    except (TypeError, ValueError) as err:  # __post_init__ validation
+        raise ConfigError(f"config '{prefix.rstrip('.') or cls.__name__}': {err}") from err
+
+
+# --------------------------------------------------------------------------------------------
+# Public API.
+# --------------------------------------------------------------------------------------------
+
+
+def to_dict(cfg: Any) -> dict[str, Any]:
+    """A plain (YAML-safe) dict of a config dataclass; tuples become lists."""
+
+    def plain(v: Any) -> Any:
+        if dataclasses.is_dataclass(v):
+            return {f.name: plain(getattr(v, f.name)) for f in dataclasses.fields(v)}
+        if isinstance(v, (list, tuple)):
+            return [plain(x) for x in v]
+        if isinstance(v, dict):
+            return {k: plain(x) for k, x in v.items()}
+        return v
+
+    return plain(cfg)
+
+
+def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
+    parts = dotted.split(".")
+    node = tree
+    for part in parts[:-1]:
+        child = node.get(part)
+        if not isinstance(child, dict):
+            raise _unknown_key(dotted, list(node))
+        node = child
+    if parts[-1] not in node:
+        raise _unknown_key(dotted, list(node))
+    node[parts[-1]] = value
+
+
+def _field_type(cls: type, dotted: str) -> Any:
+    tp: Any = cls
+    for part in dotted.split("."):
+        hints = typing.get_type_hints(tp) if dataclasses.is_dataclass(tp) else {}
+        if part not in hints:
+            raise _unknown_key(dotted, list(hints))
+        tp = hints[part]
+        # Optional[Dataclass] -> Dataclass
+        if typing.get_origin(tp) in (typing.Union, types.UnionType):
+            inner = [a for a in typing.get_args(tp) if dataclasses.is_dataclass(a)]
+            tp = inner[0] if inner else tp
+    return tp
+
+
+def _parse_value(raw: str, tp: Any) -> Any:
+    """Command-line text -> value. YAML syntax (numbers, lists, null); plain text for str fields."""
+    if tp is str:
+        return raw
+    try:
+        value = yaml.safe_load(raw)
+    except yaml.YAMLError:
+        return raw
+    if value is None and raw.strip() not in ("null", "~", "None", "none", ""):
+        return raw
+    return value
+
+
+def parse_overrides(cls: type, args: list[str]) -> dict[str, Any]:
+    """``["--a.b", "3", "--c=x", "--flag"]`` -> ``{"a.b": 3, "c": "x", "flag": True}``.
+
+    Dashes in names map to underscores. A bare ``--flag`` sets a bool field to true.
+    """
+    out: dict[str, Any] = {}
+    i = 0
+    while i < len(args):
+        arg = args[i]
+        if not arg.startswith("--"):
+            raise ConfigError(f"unexpected argument {arg!r}: overrides look like --key value")
+        name = arg[2:]
+        raw: str | None = None
+        if "=" in name:
+            name, raw = name.split("=", 1)
+        name = name.replace("-", "_")
+        tp = _field_type(cls, name)
+        if raw is None:
+            if tp is bool and (i + 1 >= len(args) or args[i + 1].startswith("--")):
+                out[name] = True
+                i += 1
+                continue
+            if i + 1 >= len(args):
+                raise ConfigError(f"config key '{name}': missing value")
+            raw = args[i + 1]
+            i += 1
+        out[name] = _parse_value(raw, tp)
+        i += 1
+    return out
+
+
+def load_config(
+    cls: type[T],
+    path: str | os.PathLike | None = None,
+    overrides: list[str] | dict[str, Any] | None = None,
+) -> T:
+    """Defaults of ``cls`` <- YAML preset at ``path`` <- dotted ``overrides``; strictly checked."""
+    tree = to_dict(cls())
+    if path is not None:
+        path = Path(path)
+        if not path.is_file():
+            raise ConfigError(f"config file not found: {path}")
+        try:
+            loaded = yaml.safe_load(path.read_text()) or {}
+        except yaml.YAMLError as err:
+            raise ConfigError(f"config file {path} is not valid YAML: {err}") from err
+        if not isinstance(loaded, dict):
+            raise ConfigError(f"config file {path} must hold a mapping, got {type(loaded).__name__}")
+        loaded.pop("config_format_version", None)
+        _merge(tree, loaded, prefix="")
+    if overrides:
+        if isinstance(overrides, list):
+            overrides = parse_overrides(cls, overrides)
+        for key, value in overrides.items():
+            _set_dotted(tree, key, value)
+    return _build(cls, tree)
+
+
+def _merge(base: dict[str, Any], new: dict[str, Any], prefix: str) -> None:
+    for key, value in new.items():
+        if key not in base:
+            raise _unknown_key(prefix + str(key), list(base))
+        if isinstance(base[key], dict) and isinstance(value, dict):
+            _merge(base[key], value, prefix + key + ".")
+        else:
+            base[key] = value
+
+
+def save_config(cfg: Any, path: str | os.PathLike) -> Path:
+    """Write the fully resolved config as YAML, atomically."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    data = {"config_format_version": CONFIG_FORMAT_VERSION, **to_dict(cfg)}
+    text = f"# resolved {type(cfg).__name__}\n" + yaml.safe_dump(data, sort_keys=False)
+    atomic_write_text(path, text)
+    return path
+
+
+def atomic_write_text(path: Path, text: str) -> None:
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    try:
+        with os.fdopen(fd, "w") as f:
+            f.write(text)
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600
+        os.replace(tmp, path)
+    except BaseException:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+        raise

@@ -1,0 +1,1 @@
+"""Episodes on disk: HDF5 layout, readers (Meta-World, LIBERO, video folders)."""

@@ -1,0 +1,105 @@
+"""HDF5 helpers: clear errors for bad files and missing keys, atomic writes.
+
+Demo files follow the LIBERO / robomimic layout::
+
+    data/                       attrs: suite, task, instruction, fps, frame_stride, cameras,
+                                       image_size, simulator versions, format_version
+      demo_<i>/                 attrs: seed, success, num_samples
+        obs/<camera>_rgb        (t H W 3) uint8, upright
+        obs/proprio             (t d) float32
+        actions                 (t a) float32
+        sim/...                 simulator state for ground-truth tracks (Meta-World only)
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import re
+import tempfile
+from collections.abc import Iterator
+from pathlib import Path
+
+import h5py
+import numpy as np
+
+from amplify_wm.data.reader import DataError
+
+DEMO_FORMAT_VERSION = 1
+
+
+def open_h5(path: str | os.PathLike, mode: str = "r") -> h5py.File:
+    """Open an HDF5 file, turning h5py's low-level errors into a ``DataError`` naming the file."""
+    path = Path(path)
+    if mode == "r" and not path.is_file():
+        raise DataError(f"HDF5 file not found: {path}")
+    try:
+        return h5py.File(path, mode)
+    except OSError as err:
+        raise DataError(f"cannot read HDF5 file {path} (truncated or not HDF5?): {err}") from err
+
+
+def require(group: h5py.Group, key: str, what: str | None = None) -> h5py.Dataset | h5py.Group:
+    """``group[key]`` or a ``DataError`` naming the file, the group and the missing key."""
+    try:
+        if key in group:
+            return group[key]
+    except (OSError, RuntimeError, KeyError) as err:  # corrupt object headers
+        raise DataError(f"{group.file.filename}: cannot read '{group.name}/{key}': {err}") from err
+    available = sorted(group.keys())
+    raise DataError(
+        f"{group.file.filename}: missing key '{key}' in '{group.name}'"
+        + (f" ({what})" if what else "")
+        + f"; available: {available}"
+    )
+
+
+def read_array(group: h5py.Group, key: str) -> np.ndarray:
+    """Read a dataset fully, with a clear error on truncated data."""
+    dset = require(group, key)
+    if not isinstance(dset, h5py.Dataset):
+        raise DataError(f"{group.file.filename}: '{dset.name}' is a group, expected a dataset")
+    try:
+        return dset[()]
+    except (OSError, RuntimeError) as err:
+        raise DataError(f"{group.file.filename}: cannot read '{dset.name}' (truncated file?): {err}") from err
+
+
+_DEMO_RE = re.compile(r"^demo_(\d+)$")
+
+
+def demo_keys(data: h5py.Group) -> list[str]:
+    """``demo_<i>`` names of a ``data`` group in numeric order (demo_2 before demo_10)."""
+    keys = [k for k in data.keys() if _DEMO_RE.match(k)]
+    return sorted(keys, key=lambda k: int(_DEMO_RE.match(k).group(1)))
+
+
+def attr_str(value) -> str:
+    return value.decode() if isinstance(value, bytes) else str(value)
+
+
+@contextlib.contextmanager
+def atomic_h5(path: str | os.PathLike) -> Iterator[h5py.File]:
+    """Write an HDF5 file under a temporary name and move it into place only when complete,
+    so a killed run never leaves a half-written file under the final name."""
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
+    os.close(fd)
+    try:
+        with h5py.File(tmp, "w") as f:
+            yield f
+        os.chmod(tmp, 0o644)  # mkstemp creates 0600
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def remove_stale_partials(folder: str | os.PathLike) -> int:
+    """Delete ``*.partial`` files a killed run left behind; returns how many."""
+    count = 0
+    for p in Path(folder).rglob("*.partial"):
+        p.unlink(missing_ok=True)
+        count += 1
+    return count

@@ -1,0 +1,24 @@
+"""Named keys of the episode dictionaries every reader yields.
+
+Shape legend: t - time (frames), h - track horizon, n - points, d - proprio dim, a - action dim.
+
+An episode is a ``dict`` with:
+
+- ``IMAGES``:      ``{view: (t H W 3) uint8}``, upright RGB.
+- ``PROPRIO``:     ``(t d) float32`` or absent for action-free video.
+- ``ACTIONS``:     ``(t a) float32`` or absent for action-free video.
+- ``INSTRUCTION``: ``str``, the language instruction.
+- ``EPISODE_ID``:  ``EpisodeRef``, where the episode came from.
+- ``FPS``:         ``float``, frames per second of the stored frames.
+- ``TRACKS`` / ``VIS`` (when loaded with tracks): ``{view: (t h n 2) float32}`` normalised
+  (row, col) in [-1, 1] and ``{view: (t h n) bool}``.
+"""
+
+IMAGES = "images"
+PROPRIO = "proprio"
+ACTIONS = "actions"
+INSTRUCTION = "instruction"
+EPISODE_ID = "episode_id"
+FPS = "fps"
+TRACKS = "tracks"
+VIS = "vis"

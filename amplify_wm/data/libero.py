@@ -1,0 +1,248 @@
+"""Reader for LIBERO / robomimic HDF5 demo files (one file per task, many demos per file).
+
+Shape legend: t - time (frames), H W - image size, d - proprio dim (7 joints + 2 gripper),
+a - action dim (7).
+
+Layout of a LIBERO demo file ``<suite>/<task>_demo.hdf5``::
+
+    data/                           attrs: problem_info (JSON, key "language_instruction"), ...
+      demo_<i>/
+        obs/agentview_rgb           (t H W 3) uint8, stored upside down
+        obs/eye_in_hand_rgb         (t H W 3) uint8, stored upside down
+        obs/joint_states            (t 7)
+        obs/gripper_states          (t 2)
+        actions                     (t 7)
+
+LIBERO renders with OpenGL's bottom-left origin, so its images are upside down; we rotate them
+by 180 degrees (``img[:, ::-1, ::-1]``) so every reader yields upright images; tracks computed
+on these frames are in the same upright frame.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import re
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from amplify_wm.data import keys
+from amplify_wm.data.hdf5 import attr_str, demo_keys, open_h5, read_array, require
+from amplify_wm.data.reader import DataError, EpisodeReader, EpisodeRef
+
+logger = logging.getLogger(__name__)
+
+LIBERO_FPS = 20.0  # LIBERO records one frame per control step, robosuite control_freq=20
+HDF5_SUFFIXES = (".hdf5", ".h5")
+_DEMO_RE = re.compile(r"^demo_(\d+)$")
+
+
+def task_from_filename(path: str | os.PathLike) -> str:
+    """``open_the_drawer_demo.hdf5`` -> ``open_the_drawer``."""
+    stem = Path(path).stem
+    return stem[: -len("_demo")] if stem.endswith("_demo") else stem
+
+
+class LiberoReader(EpisodeReader):
+    """Episodes of LIBERO demo files: ``path`` is one ``.hdf5`` file or a folder of them.
+
+    Args:
+        path: a demo file or a folder holding ``*.hdf5`` demo files (not searched recursively).
+        views: cameras to load; view ``v`` is read from ``obs/<v>_rgb``.
+        suite: suite name of the refs; default the folder name (the file's folder for a file).
+        flip_images: rotate images by 180 degrees to make LIBERO's upside-down frames upright.
+        image_size: (H, W) every image must have; a file with another size is a ``DataError``.
+
+    HDF5 files are opened lazily, kept open between loads, reopened in a forked child (a handle
+    must not be shared across processes) and closed by ``close()``.
+    """
+
+    def __init__(
+        self,
+        path: str | os.PathLike,
+        views: tuple[str, ...] = ("agentview", "eye_in_hand"),
+        suite: str | None = None,
+        flip_images: bool = True,
+        image_size: tuple[int, int] | None = None,
+    ) -> None:
+        root = Path(path)
+        if root.is_dir():
+            files = sorted(p for p in root.iterdir() if p.is_file() and p.suffix in HDF5_SUFFIXES)
+            if not files:
+                raise DataError(f"no {'/'.join(HDF5_SUFFIXES)} demo files in folder {root}")
+            default_suite = root.name
+        elif root.is_file():
+            files = [root]
+            default_suite = root.resolve().parent.name
+        else:
+            raise DataError(f"LIBERO demo path does not exist: {root}")
+        if isinstance(views, str) or not views or not all(isinstance(v, str) and v for v in views):
+            raise ValueError(f"views must be a non-empty tuple of view names, got {views!r}")
+        if image_size is not None and (len(image_size) != 2 or min(image_size) <= 0):
+            raise ValueError(f"image_size must be (H, W) with positive sizes, got {image_size}")
+
+        self.files: list[Path] = files
+        self.views = tuple(views)
+        self.suite = suite if suite is not None else default_suite
+        self.flip_images = flip_images
+        self.image_size = tuple(image_size) if image_size is not None else None
+        self._handles: dict[Path, h5py.File] = {}
+        self._pid = os.getpid()
+        self._refs: list[EpisodeRef] | None = None
+        self._ref_paths: dict[EpisodeRef, Path] = {}
+
+    # ------------------------------------------------------------------ files
+
+    def _file(self, path: Path) -> h5py.File:
+        """The open handle of ``path``; a forked child drops its parent's handles and reopens."""
+        if os.getpid() != self._pid:
+            # Do not close the inherited handles: they belong to the parent process.
+            self._handles = {}
+            self._pid = os.getpid()
+        handle = self._handles.get(path)
+        if handle is None or not handle.id.valid:
+            handle = open_h5(path)
+            self._handles[path] = handle
+        return handle
+
+    def close(self) -> None:
+        if os.getpid() == self._pid:
+            for handle in self._handles.values():
+                if handle.id.valid:
+                    handle.close()
+        self._handles = {}
+
+    def __enter__(self) -> LiberoReader:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    def __getstate__(self) -> dict[str, Any]:
+        # h5py handles cannot be pickled (spawned DataLoader workers): the copy reopens lazily.
+        state = self.__dict__.copy()
+        state["_handles"] = {}
+        return state
+
+    # ------------------------------------------------------------------ episodes
+
+    def refs(self) -> list[EpisodeRef]:
+        if self._refs is None:
+            refs, ref_paths = [], {}
+            for path in self.files:
+                data = require(self._file(path), "data", "the LIBERO demo group")
+                task = task_from_filename(path)
+                names = demo_keys(data)
+                ignored = sorted(set(data.keys()) - set(names))
+                if ignored:
+                    logger.warning("%s: ignoring non-demo entries of 'data': %s", path, ignored)
+                if not names:
+                    raise DataError(f"{path}: no demo_<i> groups in 'data'")
+                for name in names:
+                    index = int(_DEMO_RE.match(name).group(1))
+                    ref = EpisodeRef(self.suite, task, index, str(path))
+                    if ref in ref_paths:
+                        raise DataError(
+                            f"episode {ref.name} is in both {ref_paths[ref]} and {path}"
+                        )
+                    refs.append(ref)
+                    ref_paths[ref] = path
+            self._refs, self._ref_paths = refs, ref_paths
+        return list(self._refs)
+
+    def load(self, ref: EpisodeRef) -> dict[str, Any]:
+        # 1. Locate the demo group.
+        if self._refs is None:
+            self.refs()
+        path = self._ref_paths.get(ref)
+        if path is None:
+            raise DataError(f"episode {ref.name} is not in this reader (files: {self.files})")
+        f = self._file(path)
+        data = require(f, "data", "the LIBERO demo group")
+        demo = require(data, f"demo_{ref.index}")
+        obs = require(demo, "obs")
+
+        # 2. Images of every view, checked and flipped upright.
+        images = {view: self._read_view(path, obs, view) for view in self.views}
+
+        # 3. Proprio = joint states ++ gripper states; actions.
+        joints = self._read_2d(path, obs, "joint_states")
+        gripper = self._read_2d(path, obs, "gripper_states")
+        actions = self._read_2d(path, demo, "actions")
+        proprio = np.concatenate([joints, gripper], axis=-1)
+
+        # 4. Every stream must have the same number of frames.
+        lengths = {f"obs/{v}_rgb": img.shape[0] for v, img in images.items()}
+        lengths |= {"obs/joint_states": len(joints), "obs/gripper_states": len(gripper)}
+        lengths["actions"] = len(actions)
+        if len(set(lengths.values())) != 1:
+            raise DataError(f"{path}: demo_{ref.index} streams differ in length: {lengths}")
+
+        return {
+            keys.IMAGES: images,
+            keys.PROPRIO: proprio,
+            keys.ACTIONS: actions,
+            keys.INSTRUCTION: self._instruction(path, data),
+            keys.EPISODE_ID: ref,
+            keys.FPS: LIBERO_FPS,
+        }
+
+    # ------------------------------------------------------------------ helpers
+
+    def _read_view(self, path: Path, obs: h5py.Group, view: str) -> np.ndarray:
+        key = f"{view}_rgb"
+        if key not in obs:
+            available = sorted(k[: -len("_rgb")] for k in obs.keys() if k.endswith("_rgb"))
+            raise DataError(
+                f"{path}: unknown view '{view}' in '{obs.name}' (no '{key}'); "
+                f"available views: {available}"
+            )
+        img = read_array(obs, key)  # (t H W 3)
+        if img.dtype != np.uint8 or img.ndim != 4 or img.shape[-1] != 3:
+            raise DataError(
+                f"{path}: '{obs.name}/{key}' must be (t H W 3) uint8, "
+                f"got shape {img.shape} dtype {img.dtype}"
+            )
+        if self.image_size is not None and img.shape[1:3] != self.image_size:
+            raise DataError(
+                f"{path}: '{obs.name}/{key}' has image size {img.shape[1:3]}, "
+                f"expected {self.image_size}"
+            )
+        if self.flip_images:
+            img = np.ascontiguousarray(img[:, ::-1, ::-1])
+        return img
+
+    @staticmethod
+    def _read_2d(path: Path, group: h5py.Group, key: str) -> np.ndarray:
+        arr = read_array(group, key)  # (t d)
+        if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.number):
+            raise DataError(
+                f"{path}: '{group.name}/{key}' must be a (t d) numeric array, "
+                f"got shape {arr.shape} dtype {arr.dtype}"
+            )
+        arr = arr.astype(np.float32)
+        if not np.isfinite(arr).all():
+            raise DataError(f"{path}: '{group.name}/{key}' holds NaN or inf values")
+        return arr
+
+    @staticmethod
+    def _instruction(path: Path, data: h5py.Group) -> str:
+        """``language_instruction`` of the ``problem_info`` JSON attribute, else the file name."""
+        if "problem_info" not in data.attrs:
+            return task_from_filename(path).replace("_", " ")
+        raw = attr_str(data.attrs["problem_info"])
+        try:
+            info = json.loads(raw)
+            instruction = info["language_instruction"]
+        except (json.JSONDecodeError, KeyError, TypeError) as err:
+            raise DataError(
+                f"{path}: 'data' attribute problem_info must be JSON with a "
+                f"'language_instruction' key, got {raw[:200]!r}"
+            ) from err
+        if not isinstance(instruction, str) or not instruction.strip():
+            raise DataError(f"{path}: problem_info language_instruction is empty or not a string")
+        return instruction.strip()

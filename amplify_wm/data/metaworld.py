@@ -1,0 +1,146 @@
+"""Reader for the Meta-World demo files written by ``amplify-wm data metaworld``.
+
+Shape legend: t - frames, H, W - image size, b - bodies.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any
+
+import h5py
+import numpy as np
+
+from amplify_wm.data import keys
+from amplify_wm.data.hdf5 import attr_str, demo_keys, open_h5, read_array, require
+from amplify_wm.data.reader import DataError, EpisodeReader, EpisodeRef
+
+SIM = "sim"  # extra episode key when loaded with ``with_sim=True`` (see record.py for layout)
+
+
+class MetaWorldReader(EpisodeReader):
+    """Episodes of ``<root>/<task>.hdf5`` files (or one such file).
+
+    ``views``: cameras to load (default: all recorded). ``image_size``: when given, files whose
+    frames have another size are rejected. HDF5 files are opened lazily and kept open per process.
+    """
+
+    def __init__(self, root: str | os.PathLike, views=None, image_size=None, tasks=None):
+        root = Path(root)
+        if root.is_file():
+            self.files = [root]
+        elif root.is_dir():
+            self.files = sorted(p for p in root.glob("*.hdf5"))
+        else:
+            raise DataError(f"Meta-World data not found: {root}")
+        if tasks is not None:
+            by_task = {p.stem: p for p in self.files}
+            missing = [t for t in tasks if t not in by_task]
+            if missing:
+                raise DataError(f"no demo file for task(s) {missing} under {root}; found {sorted(by_task)}")
+            self.files = [by_task[t] for t in tasks]
+        if not self.files:
+            raise DataError(f"no <task>.hdf5 files under {root}")
+        self.image_size = tuple(image_size) if image_size is not None else None
+        self._handles: dict[Path, h5py.File] = {}
+        self._pid = os.getpid()
+        self._refs: list[EpisodeRef] | None = None
+        cams = None
+        for path in self.files:
+            data = self._data(path)
+            file_cams = tuple(attr_str(c) for c in data.attrs.get("cameras", ()))
+            cams = file_cams if cams is None else tuple(c for c in cams if c in file_cams)
+        if views is None:
+            self.views = cams
+        else:
+            unknown = [v for v in views if v not in cams]
+            if unknown:
+                raise DataError(f"unknown camera(s) {unknown}; the files under {root} hold {list(cams)}")
+            self.views = tuple(views)
+
+    # ------------------------------------------------------------------ files
+    def _file(self, path: Path) -> h5py.File:
+        if os.getpid() != self._pid:  # forked into a worker: never share handles across processes
+            self._handles, self._pid = {}, os.getpid()
+        f = self._handles.get(path)
+        if f is None:
+            f = self._handles[path] = open_h5(path)
+        return f
+
+    def _data(self, path: Path) -> h5py.Group:
+        return require(self._file(path), "data")
+
+    def close(self) -> None:
+        for f in self._handles.values():
+            f.close()
+        self._handles = {}
+
+    # ------------------------------------------------------------------ interface
+    def refs(self) -> list[EpisodeRef]:
+        if self._refs is None:
+            refs = []
+            for path in self.files:
+                data = self._data(path)
+                task = attr_str(data.attrs.get("task", path.stem))
+                for k in demo_keys(data):
+                    refs.append(EpisodeRef("metaworld", task, int(k.split("_")[1]), str(path)))
+            self._refs = refs
+        return self._refs
+
+    def _demo(self, ref: EpisodeRef) -> h5py.Group:
+        return require(self._data(Path(ref.path)), f"demo_{ref.index}")
+
+    def attrs(self, ref: EpisodeRef) -> dict[str, Any]:
+        data = self._data(Path(ref.path))
+        demo = self._demo(ref)
+        return {**{k: data.attrs[k] for k in data.attrs}, **{k: demo.attrs[k] for k in demo.attrs}}
+
+    def load(self, ref: EpisodeRef, with_sim: bool = False) -> dict[str, Any]:
+        data = self._data(Path(ref.path))
+        demo = self._demo(ref)
+        obs = require(demo, "obs")
+        images = {}
+        for view in self.views:
+            img = read_array(obs, f"{view}_rgb")
+            if img.dtype != np.uint8 or img.ndim != 4 or img.shape[-1] != 3:
+                raise DataError(f"{ref.path}: {obs.name}/{view}_rgb has {img.dtype} {img.shape}, expected uint8 (t H W 3)")
+            if self.image_size is not None and tuple(img.shape[1:3]) != self.image_size:
+                raise DataError(
+                    f"{ref.path}: {view} frames are {tuple(img.shape[1:3])}, but the config expects "
+                    f"image_size {self.image_size}"
+                )
+            images[view] = img
+        ep = {
+            keys.IMAGES: images,
+            keys.PROPRIO: read_array(obs, "proprio").astype(np.float32),
+            keys.ACTIONS: read_array(demo, "actions").astype(np.float32),
+            keys.INSTRUCTION: attr_str(data.attrs.get("instruction", ref.task.replace("-", " "))),
+            keys.FPS: float(data.attrs.get("fps", 20.0)),
+            keys.EPISODE_ID: ref,
+        }
+        if with_sim:
+            ep[SIM] = self.load_sim(ref)
+        return ep
+
+    def load_sim(self, ref: EpisodeRef) -> dict[str, Any]:
+        """Ground-truth simulator state of one demo (see ``amplify_wm.sim.record``)."""
+        demo = self._demo(ref)
+        if "sim" not in demo:
+            raise DataError(
+                f"{ref.path}: demo_{ref.index} has no 'sim' group: the `sim` tracker needs data recorded "
+                "with record_sim=true"
+            )
+        sim = demo["sim"]
+        out = {"body_xpos": read_array(sim, "body_xpos"), "body_xmat": read_array(sim, "body_xmat"), "cameras": {}}
+        for view in self.views:
+            g = require(sim, view, "camera recorded without sim state")
+            out["cameras"][view] = {
+                "depth": read_array(g, "depth"),
+                "body_id": read_array(g, "body_id"),
+                "cam_pos": read_array(g, "cam_pos"),
+                "cam_mat": read_array(g, "cam_mat"),
+                "fovy": float(g.attrs["fovy"]),
+                "flipped": bool(g.attrs["flipped"]),
+            }
+        return out

@@ -1,0 +1,112 @@
+"""Track-prediction metrics of the AMPLIFY paper (Table 1: MSE, pixel accuracy, Δ_AUC).
+
+Shape legend: b - any leading batch dims, t - time steps (t = 0 included), n - points.
+
+Tracks are normalised (row, col) in [-1, 1] (see ``tracks.grid``). Every metric is averaged per
+*coordinate*, as in the reference implementation: the row error and the column error of a point
+count as two separate samples.
+
+- ``mse``:            mean squared error in normalised units.
+- ``pixel_accuracy``: share of coordinates whose error is below half a pixel.
+- ``delta_auc``:      mean over tolerances 1, 2, …, 10 px of the share of coordinates whose error
+                      is below the tolerance (TAP-Vid style δ_avg with a finer, linear ladder).
+
+Errors are converted to pixels per axis: rows scale by H/2, columns by W/2.
+"""
+
+from __future__ import annotations
+
+import sys
+from typing import Any
+
+import numpy as np
+
+PIXEL_ACCURACY_THRESHOLD_PX = 0.5
+DELTA_AUC_TOLERANCES_PX = tuple(float(tol) for tol in range(1, 11))
+
+
+def _to_numpy(name: str, x: Any) -> np.ndarray:
+    """A numpy array or a torch tensor (any device, any float dtype) -> float64 numpy array."""
+    torch = sys.modules.get("torch")  # a tensor can only exist if torch is already imported
+    if torch is not None and isinstance(x, torch.Tensor):
+        return x.detach().to("cpu", torch.float64).numpy()
+    if isinstance(x, np.ndarray):
+        return x.astype(np.float64, copy=False)
+    raise TypeError(f"{name} must be a numpy array or a torch tensor, got {type(x).__name__}")
+
+
+def track_metrics(
+    pred: Any,  # (b... t n 2) normalised (row, col), numpy or torch
+    gt: Any,  # (b... t n 2) normalised (row, col), numpy or torch
+    image_size: tuple[int, int] = (128, 128),
+    valid: Any | None = None,  # (b... t n) bool, True where a point counts; default all
+    include_first: bool = True,
+) -> dict[str, float]:
+    """MSE, pixel accuracy and Δ_AUC of predicted tracks against ground truth.
+
+    ``include_first=True`` reproduces the reference numbers, which average over t = 0 too (there
+    prediction and ground truth share the query grid, so it is trivially correct); pass False to
+    leave that first step out. Returns python floats under ``mse``, ``pixel_accuracy``,
+    ``delta_auc``.
+    """
+    # 1. Check inputs.
+    pred_np = _to_numpy("pred", pred)
+    gt_np = _to_numpy("gt", gt)
+    if pred_np.shape != gt_np.shape:
+        raise ValueError(
+            f"pred and gt must have the same shape, got pred {pred_np.shape} and gt {gt_np.shape}"
+        )
+    if pred_np.ndim < 3 or pred_np.shape[-1] != 2:
+        raise ValueError(
+            f"pred and gt must have shape (..., t, n, 2) (row, col), got {pred_np.shape}"
+        )
+    if len(image_size) != 2 or min(image_size) <= 0:
+        raise ValueError(f"image_size must be (H, W) with positive sizes, got {image_size}")
+    for name, arr in (("pred", pred_np), ("gt", gt_np)):
+        if not np.isfinite(arr).all():
+            bad = int((~np.isfinite(arr)).sum())
+            raise ValueError(f"{name} holds {bad} NaN/inf values (shape {arr.shape})")
+
+    if valid is None:
+        valid_np = np.ones(pred_np.shape[:-1], dtype=bool)
+    else:
+        valid_np = _valid_to_numpy(valid)
+        if valid_np.shape != pred_np.shape[:-1]:
+            raise ValueError(
+                f"valid must have shape {pred_np.shape[:-1]} (pred without its last dim), "
+                f"got {valid_np.shape}"
+            )
+    if not include_first:
+        if pred_np.shape[-3] < 2:
+            raise ValueError(
+                f"include_first=False needs at least 2 time steps, got t={pred_np.shape[-3]}"
+            )
+        pred_np, gt_np = pred_np[..., 1:, :, :], gt_np[..., 1:, :, :]
+        valid_np = valid_np[..., 1:, :]
+    if not valid_np.any():
+        raise ValueError("valid masks out every point: no coordinate left to average over")
+
+    # 2. Per-coordinate errors, in normalised units and in pixels (rows * H/2, cols * W/2).
+    err = pred_np - gt_np  # (b... t n 2)
+    half_size = np.asarray(image_size, dtype=np.float64) / 2
+    err_px = np.abs(err) * half_size  # (b... t n 2)
+    coord_valid = np.broadcast_to(valid_np[..., None], err.shape)  # both coords of a valid point
+    sq_err = (err**2)[coord_valid]
+    err_px = err_px[coord_valid]
+
+    # 3. Averages.
+    pixel_accuracy = float(np.mean(err_px < PIXEL_ACCURACY_THRESHOLD_PX))
+    delta_auc = float(np.mean([np.mean(err_px < tol) for tol in DELTA_AUC_TOLERANCES_PX]))
+    return {"mse": float(np.mean(sq_err)), "pixel_accuracy": pixel_accuracy, "delta_auc": delta_auc}
+
+
+def _valid_to_numpy(valid: Any) -> np.ndarray:
+    torch = sys.modules.get("torch")
+    if torch is not None and isinstance(valid, torch.Tensor):
+        valid = valid.detach().cpu().numpy()
+    if not isinstance(valid, np.ndarray) or valid.dtype != np.bool_:
+        raise TypeError(
+            f"valid must be a bool numpy array or torch tensor, got {type(valid).__name__} "
+            f"of dtype {getattr(valid, 'dtype', None)}"
+        )
+    return valid

@@ -1,0 +1,320 @@
+"""Record scripted-expert demonstrations in Meta-World (``amplify-wm data metaworld``).
+
+Per task one HDF5 file ``<out_dir>/<task>.hdf5`` in the LIBERO / robomimic layout
+(``amplify_wm.data.hdf5``), plus, per demo, the simulator state the ``sim`` tracker needs:
+
+    data/demo_<i>/sim/body_xpos          (t b 3) float64   world position of every body
+    data/demo_<i>/sim/body_xmat          (t b 3 3) float64 world rotation of every body
+    data/demo_<i>/sim/<camera>/depth     (t H W) float32   depth along the view axis (m)
+    data/demo_<i>/sim/<camera>/body_id   (t H W) int16     body seen at each pixel, -1 none
+    data/demo_<i>/sim/<camera>/cam_pos   (t 3), cam_mat (t 3 3); attrs fovy, flipped
+
+Shape legend: t - frames, b - bodies, H, W - image size.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import multiprocessing as mp
+import time
+from importlib import metadata
+from pathlib import Path
+
+import numpy as np
+from tqdm import tqdm
+
+from amplify_wm.config import save_config
+from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials
+from amplify_wm.data.reader import DataError
+
+log = logging.getLogger(__name__)
+
+_DEFAULT_TASKS = [
+    "door-open", "door-close", "basketball", "shelf-place", "button-press",
+    "button-press-topdown", "faucet-close", "faucet-open", "handle-press", "hammer", "assembly",
+]  # fmt: skip  (AVDC's eleven; = metaworld_env.AVDC_TASKS, kept here so configs import no mujoco)
+
+
+@dataclasses.dataclass
+class MetaWorldDataConfig:
+    """``amplify-wm data metaworld``: scripted-expert demonstrations with ground-truth sim state."""
+
+    out_dir: str = "data/metaworld"  # one <task>.hdf5 per task
+    tasks: list[str] = dataclasses.field(default_factory=lambda: list(_DEFAULT_TASKS))  # -v3 names without "-v3"
+    episodes: int = 5  # successful episodes kept per task
+    seed: int = 0  # episode k of task j is attempted with seed  seed * 100000 + j * 1000 + k
+    max_attempts: int = 3  # per kept episode: give up on a task after episodes * max_attempts tries
+    cameras: list[str] = dataclasses.field(default_factory=lambda: ["corner"])
+    image_size: tuple[int, int] = (128, 128)  # (H, W) of stored frames
+    # Env steps (80 Hz) per stored frame. 4 -> 20 Hz, so a 16-frame track window spans 0.8 s as
+    # in the paper (LIBERO at 20 Hz, appendix "Preprocessing"). Each action is held for
+    # frame_stride env steps, so frames, proprio and actions stay aligned.
+    frame_stride: int = 4
+    max_env_steps: int = 500  # Meta-World's episode limit
+    post_success_frames: int = 4  # frames kept after the task first succeeds
+    keep_failed: bool = False  # also store episodes the expert failed (attr success=False)
+    record_sim: bool = True  # store depth / segmentation / poses for the `sim` tracker
+    workers: int = 2  # worker processes (one task at a time each)
+    overwrite: bool = False  # regenerate task files that already exist
+
+    def __post_init__(self):
+        if self.episodes < 1:
+            raise ValueError(f"episodes must be >= 1, got {self.episodes}")
+        if self.frame_stride < 1:
+            raise ValueError(f"frame_stride must be >= 1, got {self.frame_stride}")
+        if min(self.image_size) < 16:
+            raise ValueError(f"image_size must be at least 16x16, got {self.image_size}")
+        if not self.tasks:
+            raise ValueError("tasks must not be empty")
+        if not self.cameras:
+            raise ValueError("cameras must not be empty")
+        if len(set(self.tasks)) != len(self.tasks):
+            raise ValueError(f"tasks has duplicates: {self.tasks}")
+        if self.workers < 1:
+            raise ValueError(f"workers must be >= 1, got {self.workers}")
+
+
+def simulator_versions() -> dict[str, str]:
+    out = {}
+    for pkg in ("mujoco", "metaworld", "gymnasium"):
+        try:
+            out[pkg] = metadata.version(pkg)
+        except metadata.PackageNotFoundError:
+            out[pkg] = "absent"
+    return out
+
+
+def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
+    """Run the scripted expert for one seeded episode; returns arrays in memory."""
+    obs = env.reset(seed)
+    frames = {c: [] for c in cfg.cameras}
+    depth = {c: [] for c in cfg.cameras}
+    body_id = {c: [] for c in cfg.cameras}
+    cam_pos = {c: [] for c in cfg.cameras}
+    cam_mat = {c: [] for c in cfg.cameras}
+    xpos, xmat, proprio, actions = [], [], [], []
+    success_at = None
+    steps = 0
+    while True:
+        # 1. Observe frame t.
+        for c in cfg.cameras:
+            frames[c].append(env.render_rgb(c))
+            if cfg.record_sim:
+                d, b = env.render_depth_segmentation(c)
+                depth[c].append(d)
+                body_id[c].append(b)
+                p, m = env.camera_pose(c)
+                cam_pos[c].append(p)
+                cam_mat[c].append(m)
+        if cfg.record_sim:
+            bp, bm = env.body_poses()
+            xpos.append(bp)
+            xmat.append(bm)
+        proprio.append(env.proprio(obs))
+        # 2. The expert's action at frame t (recorded for the last frame too, not executed).
+        action = env.expert_action()
+        actions.append(action)
+        t = len(actions) - 1
+        if success_at is not None and t - success_at >= cfg.post_success_frames:
+            break
+        if steps + cfg.frame_stride > cfg.max_env_steps:
+            break
+        # 3. Hold it for frame_stride simulator steps.
+        obs, success, done = env.step(action)
+        steps += cfg.frame_stride
+        if success and success_at is None:
+            success_at = t + 1
+        if done:
+            break
+    out = {
+        "seed": seed,
+        "success": success_at is not None,
+        "env_steps": steps,
+        "frames": {c: np.stack(v) for c, v in frames.items()},
+        "proprio": np.stack(proprio).astype(np.float32),
+        "actions": np.stack(actions).astype(np.float32),
+    }
+    if cfg.record_sim:
+        out["sim"] = {
+            "body_xpos": np.stack(xpos),
+            "body_xmat": np.stack(xmat),
+            "cameras": {
+                c: {
+                    "depth": np.stack(depth[c]),
+                    "body_id": np.stack(body_id[c]),
+                    "cam_pos": np.stack(cam_pos[c]),
+                    "cam_mat": np.stack(cam_mat[c]),
+                    "fovy": env.camera_fovy(c),
+                    "flipped": env.camera_flipped(c),
+                }
+                for c in cfg.cameras
+            },
+        }
+    return out
+
+
+def _write_demo(group, ep: dict, cfg: MetaWorldDataConfig) -> None:
+    gz = dict(compression="gzip", compression_opts=4, shuffle=True)
+    group.attrs["seed"] = ep["seed"]
+    group.attrs["success"] = ep["success"]
+    group.attrs["num_samples"] = len(ep["actions"])
+    group.attrs["env_steps"] = ep["env_steps"]
+    obs = group.create_group("obs")
+    for c, frames in ep["frames"].items():
+        obs.create_dataset(f"{c}_rgb", data=frames, chunks=(1, *frames.shape[1:]), **gz)
+    obs.create_dataset("proprio", data=ep["proprio"])
+    group.create_dataset("actions", data=ep["actions"])
+    if "sim" in ep:
+        sim = group.create_group("sim")
+        sim.create_dataset("body_xpos", data=ep["sim"]["body_xpos"], **gz)
+        sim.create_dataset("body_xmat", data=ep["sim"]["body_xmat"], **gz)
+        for c, cam in ep["sim"]["cameras"].items():
+            g = sim.create_group(c)
+            g.create_dataset("depth", data=cam["depth"], **gz)
+            g.create_dataset("body_id", data=cam["body_id"], **gz)
+            g.create_dataset("cam_pos", data=cam["cam_pos"])
+            g.create_dataset("cam_mat", data=cam["cam_mat"])
+            g.attrs["fovy"] = cam["fovy"]
+            g.attrs["flipped"] = cam["flipped"]
+
+
+def _task_file_matches(path: Path, cfg: MetaWorldDataConfig) -> bool:
+    """True when ``path`` is a complete task file made with the same settings."""
+    with open_h5(path) as f:
+        if "data" not in f:
+            return False
+        a = f["data"].attrs
+        return (
+            int(a.get("num_demos", -1)) >= cfg.episodes
+            and list(map(str, a.get("cameras", []))) == list(cfg.cameras)
+            and tuple(int(x) for x in a.get("image_size", ())) == tuple(cfg.image_size)
+            and int(a.get("frame_stride", -1)) == cfg.frame_stride
+            and bool(a.get("has_sim", False)) >= cfg.record_sim
+        )
+
+
+def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress=None) -> dict:
+    """Record ``cfg.episodes`` episodes of one task into ``<out_dir>/<task>.hdf5`` atomically."""
+    from amplify_wm.sim.metaworld_env import CONTROL_HZ_SIM, MetaWorldEnv
+
+    path = Path(cfg.out_dir) / f"{task}.hdf5"
+    env = MetaWorldEnv(task, cameras=cfg.cameras, image_size=cfg.image_size, frame_stride=cfg.frame_stride)
+    attempts, successes, kept, t0 = 0, 0, 0, time.perf_counter()
+    try:
+        with atomic_h5(path) as f:
+            data = f.create_group("data")
+            for k in range(cfg.episodes * cfg.max_attempts):
+                if kept >= cfg.episodes:
+                    break
+                seed = cfg.seed * 100000 + task_index * 1000 + k
+                ep = record_episode(env, seed, cfg)
+                attempts += 1
+                successes += ep["success"]
+                if ep["success"] or cfg.keep_failed:
+                    _write_demo(data.create_group(f"demo_{kept}"), ep, cfg)
+                    kept += 1
+                    if progress is not None:
+                        progress.put(1)
+            if kept < cfg.episodes:
+                raise DataError(
+                    f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts; "
+                    f"raise max_attempts (now {cfg.max_attempts}) or set keep_failed"
+                )
+            data.attrs.update(
+                suite="metaworld",
+                task=task,
+                instruction=env.instruction,
+                fps=CONTROL_HZ_SIM / cfg.frame_stride,
+                frame_stride=cfg.frame_stride,
+                cameras=list(cfg.cameras),
+                image_size=list(cfg.image_size),
+                num_demos=kept,
+                has_sim=cfg.record_sim,
+                format_version=DEMO_FORMAT_VERSION,
+                simulator_versions=json.dumps(simulator_versions()),
+                expert_attempts=attempts,
+                expert_successes=successes,
+            )
+    finally:
+        env.close()
+    return {
+        "task": task,
+        "attempts": attempts,
+        "successes": successes,
+        "success_rate": successes / max(attempts, 1),
+        "kept": kept,
+        "seconds": time.perf_counter() - t0,
+    }
+
+
+def _worker(args):
+    task, j, cfg, queue = args
+    import torch
+
+    torch.set_num_threads(1)
+    return generate_task(task, j, cfg, queue)
+
+
+def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
+    """Record every task (skipping finished task files), report the expert's success rate."""
+    from amplify_wm.sim.metaworld_env import check_tasks
+
+    check_tasks(cfg.tasks)
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    remove_stale_partials(out)
+    save_config(cfg, out / "data_config.yaml")
+
+    todo, skipped = [], []
+    for j, task in enumerate(cfg.tasks):
+        path = out / f"{task}.hdf5"
+        if path.exists() and not cfg.overwrite:
+            if not _task_file_matches(path, cfg):
+                raise DataError(f"{path} exists but was made with other settings; pass --overwrite true to regenerate")
+            skipped.append(task)
+            continue
+        todo.append((task, j))
+    if skipped:
+        log.info("skipping %d finished task file(s): %s", len(skipped), ", ".join(skipped))
+
+    t0 = time.perf_counter()
+    results = []
+    ctx = mp.get_context("spawn")  # fresh GL contexts per worker
+    with ctx.Manager() as manager:
+        queue = manager.Queue()
+        bar = tqdm(total=len(todo) * cfg.episodes, desc="episodes", unit="ep", dynamic_ncols=True)
+        if cfg.workers == 1 or len(todo) <= 1:
+            for task, j in todo:
+                results.append(generate_task(task, j, cfg, queue))
+                bar.update(queue.qsize() and _drain(queue))
+        else:
+            with ctx.Pool(min(cfg.workers, len(todo))) as pool:
+                pending = pool.map_async(_worker, [(task, j, cfg, queue) for task, j in todo])
+                while not pending.ready():
+                    pending.wait(0.2)
+                    bar.update(_drain(queue))
+                results = pending.get()
+        bar.update(_drain(queue))
+        bar.close()
+    seconds = time.perf_counter() - t0
+    attempts = sum(r["attempts"] for r in results)
+    succ = sum(r["successes"] for r in results)
+    report = {
+        "tasks": {r["task"]: r for r in results},
+        "skipped": skipped,
+        "expert_success_rate": succ / attempts if attempts else None,
+        "episodes_recorded": sum(r["kept"] for r in results),
+        "seconds": seconds,
+        "episodes_per_second": (sum(r["kept"] for r in results) / seconds) if results else None,
+    }
+    (out / "generation_report.json").write_text(json.dumps(report, indent=2))
+    return report
+
+
+def _drain(queue) -> int:
+    n = 0
+    while not queue.empty():
+        n += queue.get()
+    return n

@@ -1,0 +1,1 @@
+"""Keypoint tracks: grid, trackers (sim, opencv, cotracker), preprocessing, visualisation."""

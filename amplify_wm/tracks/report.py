@@ -1,0 +1,42 @@
+"""Score trackers against the simulator's ground truth with ``track_metrics``.
+
+Shape legend: t - frames, h - horizon, n - points.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from amplify_wm.data.reader import DataError, EpisodeReader
+from amplify_wm.metrics import track_metrics
+from amplify_wm.tracks.io import read_tracks, track_path
+
+
+def tracker_report(
+    reader: EpisodeReader,
+    reference_root: str,
+    candidate_roots: dict[str, str],
+    image_size: tuple[int, int],
+    refs=None,
+) -> dict:
+    """Metrics of each candidate and of zero motion against the reference (``sim``) tracks,
+    pooled over every coordinate of every demo and view (the reference definitions)."""
+    refs = reader.refs() if refs is None else refs
+    gts, preds = [], {name: [] for name in [*candidate_roots, "zero_motion"]}
+    for ref in refs:
+        gt = read_tracks(track_path(reference_root, ref), views=reader.views, image_size=image_size)
+        for name, root in candidate_roots.items():
+            cand = read_tracks(track_path(root, ref), views=reader.views, image_size=image_size)
+            for view in reader.views:
+                if cand[view][0].shape != gt[view][0].shape:
+                    raise DataError(f"{ref.name} {view}: {name} tracks {cand[view][0].shape} vs sim {gt[view][0].shape}")
+                preds[name].append(cand[view][0])
+        for view in reader.views:
+            tracks = gt[view][0]  # (t h n 2)
+            gts.append(tracks)
+            preds["zero_motion"].append(np.broadcast_to(tracks[:, :1], tracks.shape))
+    gt_all = np.concatenate(gts)
+    out = {
+        name: track_metrics(np.concatenate(p), gt_all, image_size=image_size) for name, p in preds.items()
+    }
+    return {"reference": "sim", "demos": len(refs), "windows": int(gt_all.shape[0]), "metrics": out}

@@ -1,0 +1,1 @@
+"""Motion-conditioned video diffusion branch (AVDC-style). Imports from ``amplify_wm``, never the reverse."""
