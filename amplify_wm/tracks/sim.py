@@ -106,8 +106,15 @@ class SimTracker(Tracker):
 
         # 3. Visible when in the image and not behind what was rendered there.
         inside = (rc[..., 0] >= 0) & (rc[..., 0] < h_img) & (rc[..., 1] >= 0) & (rc[..., 1] < w_img) & (z > 0)
-        pr = np.clip(np.floor(rc[..., 0]).astype(np.int64), 0, h_img - 1)
-        pc = np.clip(np.floor(rc[..., 1]).astype(np.int64), 0, w_img - 1)
-        rendered = depth[s, pr, pc]
+        # Compare with the farthest of the 2x2 pixels around the point, so points on a pixel
+        # border or a silhouette edge are not lost to rounding.
+        r0 = np.floor(rc[..., 0] - 0.5).astype(np.int64)
+        c0 = np.floor(rc[..., 1] - 0.5).astype(np.int64)
+        rendered = np.zeros(z.shape, np.float32)
+        for dr in (0, 1):
+            for dc in (0, 1):
+                pr = np.clip(r0 + dr, 0, h_img - 1)
+                pc = np.clip(c0 + dc, 0, w_img - 1)
+                rendered = np.maximum(rendered, depth[s, pr, pc])
         vis = inside & (z <= rendered * 1.01 + self.depth_tolerance)
         return rc.astype(np.float32), vis

@@ -1,0 +1,23 @@
+"""Shared fixtures: one tiny real Meta-World dataset (recorded once per test session)."""
+
+from __future__ import annotations
+
+import os
+
+os.environ.setdefault("MUJOCO_GL", "egl")
+
+import pytest
+
+from amplify_wm.sim.record import MetaWorldDataConfig, generate_dataset
+
+
+@pytest.fixture(scope="session")
+def mw_data(tmp_path_factory):
+    """Two tasks x 1 successful episode, cameras corner + corner2, with sim state.
+    Returns the folder holding <task>.hdf5. Treat it as read-only: copy before modifying."""
+    out = tmp_path_factory.mktemp("mw") / "metaworld"
+    cfg = MetaWorldDataConfig(
+        out_dir=str(out), tasks=["button-press", "door-open"], episodes=1, cameras=["corner", "corner2"], workers=1
+    )
+    generate_dataset(cfg)
+    return out
