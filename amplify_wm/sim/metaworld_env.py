@@ -148,8 +148,10 @@ class MetaWorldEnv:
         return obs
 
     def expert_action(self) -> np.ndarray:
-        # A copy: some scripted experts modify the observation in place.
-        return np.asarray(self.expert.get_action(self._obs.copy()), dtype=np.float32)
+        # A copy: some scripted experts modify the observation in place. Clipped to the action
+        # space as `step` does, so the recorded action is the one executed (experts exceed +-1).
+        action = np.asarray(self.expert.get_action(self._obs.copy()), dtype=np.float32)
+        return np.clip(action, -1.0, 1.0)
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, bool, bool]:
         """Apply ``action`` for ``frame_stride`` simulator steps.  Returns (obs, success, done)."""

@@ -18,6 +18,7 @@ import dataclasses
 import json
 import logging
 import multiprocessing as mp
+import queue as queue_mod
 import time
 from importlib import metadata
 from pathlib import Path
@@ -265,7 +266,6 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(out)
-    save_config(cfg, out / "data_config.yaml")
 
     todo, skipped = [], []
     for j, task in enumerate(cfg.tasks):
@@ -278,26 +278,27 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
         todo.append((task, j))
     if skipped:
         log.info("skipping %d finished task file(s): %s", len(skipped), ", ".join(skipped))
+    save_config(cfg, out / "data_config.yaml")  # after the check: a refused run keeps the old one
 
     t0 = time.perf_counter()
     results = []
-    ctx = mp.get_context("spawn")  # fresh GL contexts per worker
-    with ctx.Manager() as manager:
-        queue = manager.Queue()
-        bar = tqdm(total=len(todo) * cfg.episodes, desc="episodes", unit="ep", dynamic_ncols=True)
-        if cfg.workers == 1 or len(todo) <= 1:
-            for task, j in todo:
-                results.append(generate_task(task, j, cfg, queue))
-                bar.update(queue.qsize() and _drain(queue))
-        else:
-            with ctx.Pool(min(cfg.workers, len(todo))) as pool:
-                pending = pool.map_async(_worker, [(task, j, cfg, queue) for task, j in todo])
-                while not pending.ready():
-                    pending.wait(0.2)
-                    bar.update(_drain(queue))
-                results = pending.get()
-        bar.update(_drain(queue))
-        bar.close()
+    bar = tqdm(total=len(todo) * cfg.episodes, desc="episodes", unit="ep", dynamic_ncols=True)
+    if cfg.workers == 1 or len(todo) <= 1:
+        queue = queue_mod.SimpleQueue()  # in-process: no helper process needed
+        for task, j in todo:
+            results.append(generate_task(task, j, cfg, queue))
+            bar.update(_drain(queue))
+    else:
+        ctx = mp.get_context("spawn")  # fresh GL contexts per worker
+        with ctx.Manager() as manager, ctx.Pool(min(cfg.workers, len(todo))) as pool:
+            queue = manager.Queue()
+            pending = pool.map_async(_worker, [(task, j, cfg, queue) for task, j in todo])
+            while not pending.ready():
+                pending.wait(0.2)
+                bar.update(_drain(queue))
+            results = pending.get()
+            bar.update(_drain(queue))
+    bar.close()
     seconds = time.perf_counter() - t0
     attempts = sum(r["attempts"] for r in results)
     succ = sum(r["successes"] for r in results)

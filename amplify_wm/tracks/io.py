@@ -38,8 +38,9 @@ def write_tracks(
         root = f.create_group("root")
         for view, (rc, vis) in views.items():
             g = root.create_group(view)
-            g.create_dataset("tracks", data=np.ascontiguousarray(rc[..., ::-1], dtype=np.float32))
-            g.create_dataset("vis", data=vis.astype(np.float32))
+            gz = dict(compression="gzip", compression_opts=4, shuffle=True)  # static points compress well
+            g.create_dataset("tracks", data=np.ascontiguousarray(rc[..., ::-1], dtype=np.float32), **gz)
+            g.create_dataset("vis", data=vis.astype(np.float32), **gz)
         root.attrs["format_version"] = TRACK_FORMAT_VERSION
         for k, v in attrs.items():
             root.attrs[k] = json.dumps(v) if isinstance(v, dict) else v

@@ -191,7 +191,6 @@ def run_tracks(cfg: TracksConfig) -> dict:
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(out)
-    save_config(cfg, out / f"tracks_config_{cfg.tracker}.yaml")
 
     # 2. Skip finished demos.
     todo, skipped, sig = [], 0, tracker_signature(cfg)
@@ -207,6 +206,7 @@ def run_tracks(cfg: TracksConfig) -> dict:
         todo.append(ref)
     if skipped:
         log.info("skipping %d demo(s) already tracked", skipped)
+    save_config(cfg, out / f"tracks_config_{cfg.tracker}.yaml")  # after the check: a refused run keeps the old one
 
     # 3. Track the rest.
     t0 = time.perf_counter()
