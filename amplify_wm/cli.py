@@ -117,6 +117,7 @@ def _dispatch(cmd: tuple[str, ...], cfg):
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    logging.getLogger("OpenGL").setLevel(logging.WARNING)  # "No OpenGL_accelerate module" is noise
     usage = "usage: amplify-wm {run | data metaworld | tracks | viz tracks} [--config FILE] [--key value ...]"
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
