@@ -294,8 +294,9 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
             queue = manager.Queue()
             pending = pool.map_async(_worker, [(task, j, cfg, queue) for task, j in todo])
             while not pending.ready():
-                pending.wait(0.2)
-                bar.update(_drain(queue))
+                pending.wait(0.5)
+                if n := _drain(queue):  # update(0) would redraw the bar for nothing
+                    bar.update(n)
             results = pending.get()
             bar.update(_drain(queue))
     bar.close()
