@@ -90,11 +90,11 @@ def _split_config(argv: list[str]) -> tuple[str | None, list[str]]:
     return None, argv
 
 
-COMMANDS = {
-    ("run",): (MainConfig, "run_main"),
-    ("data", "metaworld"): (MetaWorldDataConfig, "generate"),
-    ("tracks",): (TracksConfig, "tracks"),
-    ("viz", "tracks"): (VizTracksConfig, "viz"),
+COMMANDS = {  # command words -> its config class
+    ("run",): MainConfig,
+    ("data", "metaworld"): MetaWorldDataConfig,
+    ("tracks",): TracksConfig,
+    ("viz", "tracks"): VizTracksConfig,
 }
 
 
@@ -132,7 +132,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rest = argv[len(cmd) :]
     if rest and rest[0] in ("-h", "--help"):
-        cls = COMMANDS[cmd][0]
+        cls = COMMANDS[cmd]
         print(f"{usage}\n\n{cls.__doc__}\nfields (dotted overrides):")
         from amplify_wm.config import to_dict
 
@@ -140,7 +140,7 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         path, overrides = _split_config(rest)
-        cfg = load_config(COMMANDS[cmd][0], path, overrides)
+        cfg = load_config(COMMANDS[cmd], path, overrides)
         result = _dispatch(cmd, cfg)
     except (ConfigError, DataError, TrackerUnavailable) as err:
         print(f"error: {err}", file=sys.stderr)

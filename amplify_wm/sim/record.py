@@ -29,13 +29,10 @@ from tqdm import tqdm
 from amplify_wm.config import save_config
 from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials
 from amplify_wm.data.reader import DataError
+from amplify_wm.sim.metaworld_env import AVDC_TASKS  # no mujoco import at module level
 
 log = logging.getLogger(__name__)
 
-_DEFAULT_TASKS = [
-    "door-open", "door-close", "basketball", "shelf-place", "button-press",
-    "button-press-topdown", "faucet-close", "faucet-open", "handle-press", "hammer", "assembly",
-]  # fmt: skip  (AVDC's eleven; = metaworld_env.AVDC_TASKS, kept here so configs import no mujoco)
 
 
 @dataclasses.dataclass
@@ -43,7 +40,7 @@ class MetaWorldDataConfig:
     """``amplify-wm data metaworld``: scripted-expert demonstrations with ground-truth sim state."""
 
     out_dir: str = "data/metaworld"  # one <task>.hdf5 per task
-    tasks: list[str] = dataclasses.field(default_factory=lambda: list(_DEFAULT_TASKS))  # -v3 names without "-v3"
+    tasks: list[str] = dataclasses.field(default_factory=lambda: list(AVDC_TASKS))  # -v3 names without "-v3"
     episodes: int = 5  # successful episodes kept per task
     seed: int = 0  # episode k of task j is attempted with seed  seed * 100000 + j * 1000 + k
     max_attempts: int = 3  # per kept episode: give up on a task after episodes * max_attempts tries
