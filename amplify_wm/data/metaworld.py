@@ -76,6 +76,11 @@ class MetaWorldReader(EpisodeReader):
             f.close()
         self._handles = {}
 
+    def __getstate__(self) -> dict[str, Any]:
+        state = dict(self.__dict__)
+        state["_handles"] = {}  # open HDF5 handles never travel to another process
+        return state
+
     # ------------------------------------------------------------------ interface
     def refs(self) -> list[EpisodeRef]:
         if self._refs is None:
@@ -95,6 +100,32 @@ class MetaWorldReader(EpisodeReader):
         data = self._data(Path(ref.path))
         demo = self._demo(ref)
         return {**{k: data.attrs[k] for k in data.attrs}, **{k: demo.attrs[k] for k in demo.attrs}}
+
+    def _rgb(self, ref: EpisodeRef, view: str) -> h5py.Dataset:
+        if view not in self.views:
+            raise DataError(f"unknown camera {view!r}; this reader has {list(self.views)}")
+        dset = require(require(self._demo(ref), "obs"), f"{view}_rgb")
+        if dset.dtype != np.uint8 or dset.ndim != 4 or dset.shape[-1] != 3:
+            raise DataError(f"{ref.path}: {dset.name} has {dset.dtype} {dset.shape}, expected uint8 (t H W 3)")
+        if self.image_size is not None and tuple(dset.shape[1:3]) != self.image_size:
+            raise DataError(
+                f"{ref.path}: {view} frames are {tuple(dset.shape[1:3])}, but the config expects "
+                f"image_size {self.image_size}"
+            )
+        return dset
+
+    def frames(self, ref: EpisodeRef, view: str, index) -> np.ndarray:
+        dset = self._rgb(ref, view)
+        try:
+            return dset[index]
+        except (OSError, RuntimeError) as err:
+            raise DataError(f"{ref.path}: cannot read '{dset.name}' (truncated file?): {err}") from err
+
+    def num_frames(self, ref: EpisodeRef) -> int:
+        return int(self._rgb(ref, self.views[0]).shape[0])
+
+    def instruction(self, ref: EpisodeRef) -> str:
+        return attr_str(self._data(Path(ref.path)).attrs.get("instruction", ref.task.replace("-", " ")))
 
     def load(self, ref: EpisodeRef, with_sim: bool = False) -> dict[str, Any]:
         data = self._data(Path(ref.path))

@@ -12,6 +12,8 @@ import dataclasses
 from collections.abc import Iterator
 from typing import Any
 
+from amplify_wm.data import keys
+
 
 class DataError(ValueError):
     """A file or value that does not match the layout we expect; the message says what and where."""
@@ -44,6 +46,19 @@ class EpisodeReader(abc.ABC):
     @abc.abstractmethod
     def load(self, ref: EpisodeRef) -> dict[str, Any]:
         """One episode as a dict (keys in ``amplify_wm.data.keys``)."""
+
+    def frames(self, ref: EpisodeRef, view: str, index) -> Any:
+        """Frames ``index`` (int or sorted int array) of one view, (H W 3) or (k H W 3) uint8.
+
+        Readers over HDF5 override this to read only those frames; the default loads the episode.
+        """
+        return self.load(ref)[keys.IMAGES][view][index]
+
+    def instruction(self, ref: EpisodeRef) -> str:
+        return self.load(ref)[keys.INSTRUCTION]
+
+    def num_frames(self, ref: EpisodeRef) -> int:
+        return len(next(iter(self.load(ref)[keys.IMAGES].values())))
 
     def __len__(self) -> int:
         return len(self.refs())

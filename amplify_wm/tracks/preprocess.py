@@ -23,6 +23,7 @@ from amplify_wm.config import save_config
 from amplify_wm.data import keys
 from amplify_wm.data.hdf5 import attr_str, remove_stale_partials
 from amplify_wm.data.reader import DataError, EpisodeReader
+from amplify_wm.data.sources import SOURCES, open_reader
 from amplify_wm.tracks.base import Tracker
 from amplify_wm.tracks.grid import grid_points, resample_horizon, unnormalise
 from amplify_wm.tracks.io import read_track_attrs, track_path, write_tracks
@@ -30,7 +31,6 @@ from amplify_wm.tracks.io import read_track_attrs, track_path, write_tracks
 log = logging.getLogger(__name__)
 
 TRACKERS = ("sim", "opencv", "cotracker")
-SOURCES = ("metaworld", "libero", "video")
 
 
 @dataclasses.dataclass
@@ -88,18 +88,7 @@ class TracksConfig:
 
 
 def make_reader(cfg: TracksConfig) -> EpisodeReader:
-    if cfg.source == "metaworld":
-        from amplify_wm.data.metaworld import MetaWorldReader
-
-        return MetaWorldReader(cfg.data, views=cfg.views, image_size=cfg.image_size)
-    if cfg.source == "libero":
-        from amplify_wm.data.libero import LiberoReader
-
-        kw = {"views": tuple(cfg.views)} if cfg.views else {}
-        return LiberoReader(cfg.data, suite=cfg.suite, image_size=cfg.image_size, **kw)
-    from amplify_wm.data.video import VideoFolderReader
-
-    return VideoFolderReader(cfg.data, suite=cfg.suite, image_size=cfg.image_size)
+    return open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite)
 
 
 def make_tracker(cfg: TracksConfig) -> Tracker:

@@ -8,7 +8,7 @@ from pathlib import Path
 from amplify_wm.data import keys
 from amplify_wm.data.reader import DataError
 from amplify_wm.tracks.io import read_tracks, track_path
-from amplify_wm.tracks.preprocess import SOURCES, TracksConfig, make_reader
+from amplify_wm.data.sources import SOURCES, open_reader
 from amplify_wm.tracks.viz import render_track_video
 
 
@@ -39,7 +39,7 @@ class VizTracksConfig:
 
 
 def visualize_tracks(cfg: VizTracksConfig) -> Path:
-    reader = make_reader(TracksConfig(source=cfg.source, data=cfg.data, tracker="opencv"))
+    reader = open_reader(cfg.source, cfg.data)
     refs = reader.refs()
     task = cfg.task or refs[0].task
     match = [r for r in refs if r.task == task and r.index == cfg.demo]

@@ -1,0 +1,208 @@
+"""Training windows over episodes and their track files: the one loader every stage uses.
+
+Shape legend: v - views, h - track horizon, n - points, H W - image size.
+
+A sample is the window that starts at frame ``t`` of an episode:
+
+- ``TRACKS``      (v h n 2) float32, normalised (row, col) in [-1, 1], from the track file
+- ``VIS``         (v h n)   bool
+- ``IMAGES``      (v H W 3) uint8, frame t of every view            (only if asked for)
+- ``INSTRUCTION`` str                                                (only if asked for)
+
+Nothing is loaded up front but an index of (episode, frame) pairs: each item reads one window
+from HDF5, through file handles kept open per worker process (reopened after a fork), so
+resident memory does not grow with the dataset. Episodes, not windows, are split into train
+and validation, so held-out windows come from held-out demonstrations.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import logging
+import math
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+
+from amplify_wm.data import keys
+from amplify_wm.data.hdf5 import open_h5, require
+from amplify_wm.data.reader import DataError, EpisodeRef
+from amplify_wm.data.sources import SOURCES, open_reader
+from amplify_wm.tracks.grid import normalise
+from amplify_wm.tracks.io import track_path
+
+log = logging.getLogger(__name__)
+
+SPLITS = ("train", "val", "all")
+# Points that leave the view are legitimately tracked off-image and clamped to the border (as
+# the reference does); a coordinate more than one image size outside is a wrong layout or a
+# wrong image size, not a track.
+RANGE_MARGIN = 1.0  # in image sizes
+
+
+@dataclasses.dataclass
+class DataConfig:
+    """Where the episodes and their tracks are, and which windows to use."""
+
+    source: str = "metaworld"  # metaworld | libero | video
+    data: str = "runs/main/data/metaworld"  # demo files / video folder
+    tracks: str = "runs/main/tracks/sim"  # track root, <tracks>/<suite>/<task>_demo/demo_<i>.hdf5
+    suite: str | None = None  # suite folder of the track files (default: the reader's)
+    views: list[str] = dataclasses.field(default_factory=lambda: ["corner"])
+    tasks: list[str] | None = None  # Meta-World tasks to use (default: all files)
+    image_size: tuple[int, int] = (128, 128)  # (H, W) the tracks and frames must have
+    horizon: int = 16  # track steps per window (<= the stored horizon; paper: 16)
+    val_fraction: float = 0.2  # share of each task's episodes held out (at least one if > 0)
+
+    def __post_init__(self):
+        if self.source not in SOURCES:
+            raise ValueError(f"source must be one of {SOURCES}, got {self.source!r}")
+        if not self.views:
+            raise ValueError("views must name at least one camera")
+        if self.horizon < 2:
+            raise ValueError(f"horizon must be >= 2, got {self.horizon}")
+        if not 0.0 <= self.val_fraction < 1.0:
+            raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+
+
+def split_episodes(refs: list[EpisodeRef], split: str, val_fraction: float) -> list[EpisodeRef]:
+    """Per task, the last ceil(val_fraction * n) episodes (by index) are validation; deterministic."""
+    if split not in SPLITS:
+        raise ValueError(f"split must be one of {SPLITS}, got {split!r}")
+    if split == "all":
+        return list(refs)
+    by_task: dict[tuple[str, str], list[EpisodeRef]] = {}
+    for ref in refs:
+        by_task.setdefault((ref.suite, ref.task), []).append(ref)
+    out = []
+    for task_refs in by_task.values():
+        task_refs = sorted(task_refs, key=lambda r: r.index)
+        n_val = min(math.ceil(val_fraction * len(task_refs)), len(task_refs) - 1) if val_fraction > 0 else 0
+        out += task_refs[len(task_refs) - n_val :] if split == "val" else task_refs[: len(task_refs) - n_val]
+    return out
+
+
+class WindowDataset(torch.utils.data.Dataset):
+    """Every (episode, start frame) window of a split; ``fields`` picks what an item holds."""
+
+    def __init__(self, cfg: DataConfig, split: str = "train", fields=(keys.TRACKS, keys.VIS)):
+        unknown = set(fields) - {keys.TRACKS, keys.VIS, keys.IMAGES, keys.INSTRUCTION}
+        if unknown:
+            raise ValueError(f"unknown dataset fields {sorted(unknown)}")
+        self.cfg = cfg
+        self.split = split
+        self.fields = tuple(fields)
+        self.views = tuple(cfg.views)
+        reader = open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite,
+                             tasks=cfg.tasks)  # fmt: skip
+        self.refs = split_episodes(reader.refs(), split, cfg.val_fraction)
+        if not self.refs:
+            raise DataError(f"split {split!r} of {cfg.data} has no episodes (val_fraction={cfg.val_fraction})")
+        self._reader = reader if (keys.IMAGES in fields or keys.INSTRUCTION in fields) else None
+        self.instructions = [reader.instruction(r) for r in self.refs] if keys.INSTRUCTION in fields else None
+        if self._reader is None:
+            reader.close()
+        # 1. Index the windows from the track files' shapes (metadata only).
+        self.track_files = [track_path(cfg.tracks, self._suite_ref(r)) for r in self.refs]
+        missing = [p for p in self.track_files if not p.is_file()]
+        if missing:
+            raise DataError(
+                f"{len(missing)} of {len(self.track_files)} episodes have no track file, e.g. {missing[0]}; "
+                f"run `amplify-wm tracks --data {cfg.data} --out_dir {cfg.tracks}` first"
+            )
+        lengths = [self._check_file(p) for p in self.track_files]
+        self.index = np.concatenate(
+            [np.stack([np.full(n, e), np.arange(n)], axis=1) for e, n in enumerate(lengths)]
+        ).astype(np.int64)  # (windows 2): episode, start frame
+        self._handles: dict[int, h5py.File] = {}
+        self._pid = os.getpid()
+
+    def _suite_ref(self, ref: EpisodeRef) -> EpisodeRef:
+        return dataclasses.replace(ref, suite=self.cfg.suite) if self.cfg.suite else ref
+
+    def _check_file(self, path: Path) -> int:
+        with open_h5(path) as f:
+            root = require(f, "root", "track file in the reference layout")
+            size = root.attrs.get("image_size")
+            if size is not None and tuple(int(x) for x in size) != tuple(self.cfg.image_size):
+                raise DataError(f"{path}: tracks were made at image size {tuple(size)}, "
+                                f"the config expects {tuple(self.cfg.image_size)}")  # fmt: skip
+            n = None
+            for view in self.views:
+                g = require(root, view, f"tracked view (config views: {list(self.views)})")
+                shape = require(g, "tracks").shape
+                if len(shape) != 4 or shape[-1] != 2 or require(g, "vis").shape != shape[:-1]:
+                    raise DataError(f"{path}: {view}/tracks has shape {shape}, expected (t h n 2) with vis (t h n)")
+                if shape[1] < self.cfg.horizon:
+                    raise DataError(f"{path}: tracks have horizon {shape[1]}, the config asks for {self.cfg.horizon}")
+                if n is not None and shape[0] != n:
+                    raise DataError(f"{path}: views disagree on the number of frames ({n} vs {shape[0]})")
+                n = shape[0]
+            return n
+
+    def _file(self, episode: int) -> h5py.File:
+        if os.getpid() != self._pid:  # a forked worker must not share HDF5 handles
+            self._handles, self._pid = {}, os.getpid()
+        f = self._handles.get(episode)
+        if f is None:
+            f = self._handles[episode] = open_h5(self.track_files[episode])
+        return f
+
+    def __len__(self) -> int:
+        return len(self.index)
+
+    def __getitem__(self, i: int) -> dict:
+        episode, t = (int(x) for x in self.index[i])
+        root = self._file(episode)["root"]
+        path, h = self.track_files[episode], self.cfg.horizon
+        out = {}
+        if keys.TRACKS in self.fields or keys.VIS in self.fields:
+            rc, vis = [], []
+            for view in self.views:
+                try:
+                    xy = root[view]["tracks"][t, :h]  # (h n 2) (x, y) pixels
+                    vis.append(root[view]["vis"][t, :h] > 0.5)
+                except (OSError, RuntimeError) as err:
+                    raise DataError(f"{path}: cannot read {view} window {t} (truncated file?): {err}") from err
+                rc.append(self._normalise(xy[..., ::-1], path, view, t))
+            out[keys.TRACKS] = torch.from_numpy(np.stack(rc))  # (v h n 2)
+            if keys.VIS in self.fields:
+                out[keys.VIS] = torch.from_numpy(np.stack(vis))  # (v h n)
+        if keys.IMAGES in self.fields:
+            ref = self.refs[episode]
+            out[keys.IMAGES] = torch.from_numpy(np.stack([self._reader.frames(ref, v, t) for v in self.views]))
+        if keys.INSTRUCTION in self.fields:
+            out[keys.INSTRUCTION] = self.instructions[episode]
+        return out
+
+    def _normalise(self, rc_px: np.ndarray, path: Path, view: str, t: int) -> np.ndarray:
+        """(h n 2) (row, col) pixels -> normalised and clamped, refusing NaNs and impossible values."""
+        if not np.isfinite(rc_px).all():
+            raise DataError(f"{path}: {view} tracks of window {t} hold {int((~np.isfinite(rc_px)).sum())} NaN/inf values")
+        size = np.asarray(self.cfg.image_size, dtype=np.float32)
+        off = (rc_px < -RANGE_MARGIN * size) | (rc_px > (1 + RANGE_MARGIN) * size)
+        if off.any():
+            raise DataError(
+                f"{path}: {view} tracks of window {t} have {int(off.sum())} coordinates far outside the "
+                f"{tuple(self.cfg.image_size)} image (e.g. {rc_px[off][:3].tolist()} px): wrong image_size, or not "
+                "(x, y) pixels?"
+            )
+        return normalise(rc_px, self.cfg.image_size)
+
+    def episode_of(self, i: int) -> EpisodeRef:
+        return self.refs[int(self.index[i, 0])]
+
+    def close(self) -> None:
+        for f in self._handles.values():
+            f.close()
+        self._handles = {}
+        if self._reader is not None:
+            self._reader.close()
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_handles"] = {}  # open HDF5 handles never travel to a worker
+        return state

@@ -1,0 +1,34 @@
+"""One factory for every episode source, so the tracker, the datasets and the viewers open data alike."""
+
+from __future__ import annotations
+
+from amplify_wm.data.reader import EpisodeReader
+
+SOURCES = ("metaworld", "libero", "video")
+
+
+def open_reader(
+    source: str,
+    data: str,
+    views: list[str] | tuple[str, ...] | None = None,
+    image_size: tuple[int, int] | None = None,
+    suite: str | None = None,
+    tasks: list[str] | None = None,
+) -> EpisodeReader:
+    """A reader for ``source`` (one of ``SOURCES``) at path ``data``; imports only what it needs."""
+    if source == "metaworld":
+        from amplify_wm.data.metaworld import MetaWorldReader
+
+        return MetaWorldReader(data, views=views, image_size=image_size, tasks=tasks)
+    if tasks is not None:
+        raise ValueError(f"selecting tasks is supported for source=metaworld only, got source={source!r}")
+    if source == "libero":
+        from amplify_wm.data.libero import LiberoReader
+
+        kw = {"views": tuple(views)} if views else {}
+        return LiberoReader(data, suite=suite, image_size=image_size, **kw)
+    if source == "video":
+        from amplify_wm.data.video import VideoFolderReader
+
+        return VideoFolderReader(data, suite=suite, image_size=image_size)
+    raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
