@@ -4,6 +4,10 @@
     amplify-wm data metaworld [--config configs/data/metaworld.yaml] [--key value ...]
     amplify-wm tracks         [--config configs/tracks/sim.yaml] [--key value ...]
     amplify-wm viz tracks     [--config ...] [--key value ...]
+    amplify-wm train tokenizer --config configs/tokenizer/tiny.yaml [--resume] [--key value ...]
+    amplify-wm eval tokenizer  --checkpoint runs/tokenizer/tiny [--key value ...]
+
+Training runs unchanged under ``accelerate launch -m amplify_wm.cli train ...`` on several processes.
 
 Overrides name config fields with dots (``--tracks.tracker opencv``); an unknown key is an error.
 """
@@ -13,12 +17,16 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import os
 import sys
 from pathlib import Path
 
 from amplify_wm.config import ConfigError, load_config, save_config
 from amplify_wm.data.reader import DataError
+from amplify_wm.encoders import WeightsUnavailable
 from amplify_wm.sim.record import MetaWorldDataConfig
+from amplify_wm.stages.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
+from amplify_wm.training.checkpoint import CheckpointError
 from amplify_wm.tracks.base import TrackerUnavailable
 from amplify_wm.tracks.preprocess import TracksConfig
 from amplify_wm.tracks.visualize import VizTracksConfig
@@ -95,6 +103,8 @@ COMMANDS = {  # command words -> its config class
     ("data", "metaworld"): MetaWorldDataConfig,
     ("tracks",): TracksConfig,
     ("viz", "tracks"): VizTracksConfig,
+    ("train", "tokenizer"): TrainTokenizerConfig,
+    ("eval", "tokenizer"): EvalTokenizerConfig,
 }
 
 
@@ -109,6 +119,14 @@ def _dispatch(cmd: tuple[str, ...], cfg):
         from amplify_wm.tracks.preprocess import run_tracks
 
         return run_tracks(cfg)
+    if cmd == ("train", "tokenizer"):
+        from amplify_wm.stages.tokenizer import train_tokenizer
+
+        return train_tokenizer(cfg)
+    if cmd == ("eval", "tokenizer"):
+        from amplify_wm.stages.tokenizer import eval_tokenizer
+
+        return eval_tokenizer(cfg)
     from amplify_wm.tracks.visualize import visualize_tracks
 
     return {"written": str(visualize_tracks(cfg))}
@@ -116,9 +134,12 @@ def _dispatch(cmd: tuple[str, ...], cfg):
 
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    rank = int(os.environ.get("RANK", "0"))  # set by accelerate launch / torchrun
+    logging.basicConfig(level=logging.INFO if rank == 0 else logging.WARNING,
+                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
     logging.getLogger("OpenGL").setLevel(logging.WARNING)  # "No OpenGL_accelerate module" is noise
-    usage = "usage: amplify-wm {run | data metaworld | tracks | viz tracks} [--config FILE] [--key value ...]"
+    usage = ("usage: amplify-wm {run | data metaworld | tracks | viz tracks | train tokenizer | eval tokenizer} "
+             "[--config FILE] [--key value ...]")  # fmt: skip
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0
@@ -140,12 +161,16 @@ def main(argv: list[str] | None = None) -> int:
         return 0
     try:
         path, overrides = _split_config(rest)
+        if cmd[0] == "train" and "--resume" in overrides:  # shorthand for --train.resume true
+            overrides = [a for a in overrides if a != "--resume"] + ["--train.resume", "true"]
         cfg = load_config(COMMANDS[cmd], path, overrides)
         result = _dispatch(cmd, cfg)
-    except (ConfigError, DataError, TrackerUnavailable) as err:
+    except (ConfigError, DataError, TrackerUnavailable, CheckpointError, WeightsUnavailable,
+            FloatingPointError) as err:  # fmt: skip
         print(f"error: {err}", file=sys.stderr)
         return 2
-    print(json.dumps(result, indent=2, default=str))
+    if rank == 0:
+        print(json.dumps(result, indent=2, default=str))
     return 0
 
 

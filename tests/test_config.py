@@ -214,6 +214,10 @@ def _preset_class(path: Path):
         return MetaWorldDataConfig
     if rel.parts[0] == "tracks":
         return TracksConfig
+    if rel.parts[0] == "tokenizer":
+        from amplify_wm.stages.tokenizer import TrainTokenizerConfig
+
+        return TrainTokenizerConfig
     raise AssertionError(f"preset {rel} has no known config class; add it to this test")
 
 
@@ -230,7 +234,8 @@ PRESETS = sorted(CONFIGS.glob("**/*.yaml"))
 
 def test_presets_exist():
     assert {p.relative_to(CONFIGS).as_posix() for p in PRESETS} >= {
-        "main.yaml", "data/metaworld.yaml", "tracks/sim.yaml", "tracks/opencv.yaml", "tracks/cotracker.yaml"
+        "main.yaml", "data/metaworld.yaml", "tracks/sim.yaml", "tracks/opencv.yaml", "tracks/cotracker.yaml",
+        "tokenizer/tiny.yaml", "tokenizer/paper.yaml",
     }  # fmt: skip
 
 

@@ -1,0 +1,212 @@
+"""``amplify-wm train tokenizer`` and ``amplify-wm eval tokenizer``.
+
+Shape legend: b - batch, v - views, t - track frames, n - points, l - codes.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
+from amplify_wm.data import keys
+from amplify_wm.data.dataset import DataConfig, WindowDataset
+from amplify_wm.metrics import track_metrics
+from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.training.checkpoint import CheckpointError, read_model_config
+from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
+
+log = logging.getLogger(__name__)
+
+
+def check_data_fits_model(data: DataConfig, model: TokenizerConfig, where: str) -> None:
+    """The data windows must have the layout the tokenizer was built for."""
+    problems = []
+    if len(data.views) != model.num_views:
+        problems.append(f"data.views {data.views} has {len(data.views)} views, model.num_views is {model.num_views}")
+    if data.horizon != model.horizon:
+        problems.append(f"data.horizon {data.horizon} != model.horizon {model.horizon}")
+    if tuple(data.image_size) != tuple(model.image_size):
+        problems.append(f"data.image_size {tuple(data.image_size)} != model.image_size {tuple(model.image_size)}")
+    if problems:
+        raise CheckpointError(f"{where}: the data does not match the tokenizer: " + "; ".join(problems))
+
+
+@dataclasses.dataclass
+class TrainTokenizerConfig:
+    """``amplify-wm train tokenizer``: fit the FSQ motion tokenizer on track windows."""
+
+    data: DataConfig = dataclasses.field(default_factory=DataConfig)
+    model: TokenizerConfig = dataclasses.field(default_factory=TokenizerConfig)
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+    out_dir: str = "runs/tokenizer"
+
+    def __post_init__(self):
+        if len(self.data.views) != self.model.num_views or self.data.horizon != self.model.horizon or \
+                tuple(self.data.image_size) != tuple(self.model.image_size):  # fmt: skip
+            raise ValueError(
+                "model.num_views / model.horizon / model.image_size must match data.views / data.horizon / "
+                f"data.image_size (got {self.model.num_views} / {self.model.horizon} / {tuple(self.model.image_size)} "
+                f"vs {len(self.data.views)} / {self.data.horizon} / {tuple(self.data.image_size)}); set both"
+            )
+
+
+def _fields(model: TokenizerConfig) -> tuple[str, ...]:
+    return (keys.TRACKS, keys.IMAGES) if model.image_conditioned else (keys.TRACKS,)
+
+
+def train_tokenizer(cfg: TrainTokenizerConfig) -> dict:
+    # 1. Data: episodes split into train / validation; windows read lazily from the track files.
+    train_set = WindowDataset(cfg.data, "train", fields=_fields(cfg.model))
+    val_set = WindowDataset(cfg.data, "val", fields=_fields(cfg.model)) if cfg.data.val_fraction > 0 else None
+    log.info("tokenizer: %d train windows (%d episodes), %s val windows", len(train_set), len(train_set.refs),
+             len(val_set) if val_set else 0)  # fmt: skip
+    # 2. Model, seeded before its weights are drawn.
+    seed_everything(cfg.train.seed)
+    model = MotionTokenizer(cfg.model)
+    n_params = sum(p.numel() for p in model.parameters())
+    log.info("tokenizer: %.2fM parameters (paper: 31M)", n_params / 1e6)
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / "config.yaml")
+    # 3. Train.
+    trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg),
+                      model_extra={"data": to_dict(cfg.data)})  # fmt: skip
+    result = trainer.fit()
+    return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+
+
+@dataclasses.dataclass
+class EvalTokenizerConfig:
+    """``amplify-wm eval tokenizer``: reconstruction metrics, codebook usage and a GIF."""
+
+    checkpoint: str = "runs/tokenizer/model"  # a model directory, a run folder, or a checkpoints/step_N folder
+    data: DataConfig | None = None  # default: the data config the tokenizer was trained with
+    split: str = "val"  # val | train | all
+    batch_size: int = 64
+    max_batches: int | None = None  # None = the whole split
+    out: str | None = None  # metrics JSON (default: <run>/eval_tokenizer.json)
+    gif: bool = True  # write a GIF of true vs reconstructed tracks next to `out`
+    device: str = "auto"  # auto | cpu | cuda
+
+    def __post_init__(self):
+        if self.split not in ("val", "train", "all"):
+            raise ValueError(f"split must be val, train or all, got {self.split!r}")
+        if self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
+
+
+def resolve_model_dir(path: str | Path) -> Path:
+    """A model directory from a model dir, a run folder (its model/) or a checkpoint folder."""
+    path = Path(path)
+    for cand in (path, path / "model"):
+        if (cand / "config.json").is_file():
+            return cand
+    if not path.exists():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    raise CheckpointError(f"{path} holds no model (no config.json in it or in {path / 'model'})")
+
+
+def _device(choice: str) -> torch.device:
+    if choice == "auto":
+        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
+    return torch.device(choice)
+
+
+def codebook_stats(counts: np.ndarray) -> dict[str, float]:
+    """Usage (share of codes ever used) and perplexity (exp of the code entropy) from counts."""
+    total = counts.sum()
+    p = counts[counts > 0] / total
+    return {"codes_used": int((counts > 0).sum()), "codebook_size": int(len(counts)),
+            "codebook_usage": float((counts > 0).mean()), "perplexity": float(math.exp(-(p * np.log(p)).sum()))}  # fmt: skip
+
+
+@torch.no_grad()
+def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
+    # 1. The model and the data it was trained with (or the data asked for, if it fits).
+    model_dir = resolve_model_dir(cfg.checkpoint)
+    meta = read_model_config(model_dir)
+    if meta["model_type"] != MotionTokenizer.model_type:
+        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a tokenizer")
+    model = MotionTokenizer.from_pretrained(model_dir)
+    if cfg.data is not None:
+        data_cfg = cfg.data
+    elif "data" in meta:
+        data_cfg = _build(DataConfig, meta["data"])
+    else:
+        raise CheckpointError(f"{model_dir}/config.json records no data config; pass --data.* settings")
+    check_data_fits_model(data_cfg, model.config, str(model_dir))
+    device = _device(cfg.device)
+    model.to(device).eval()
+    dataset = WindowDataset(data_cfg, cfg.split, fields=(*_fields(model.config), keys.VIS))
+    loader = torch.utils.data.DataLoader(dataset, batch_size=cfg.batch_size, shuffle=False,
+                                         collate_fn=default_collate, num_workers=0)  # fmt: skip
+    # 2. Reconstruct every window; accumulate metrics weighted by batch size.
+    size = tuple(model.config.image_size)
+    sums: dict[str, dict[str, float]] = {"tokenizer": {}, "zero_motion": {}}
+    counts = np.zeros(model.codebook_size, dtype=np.int64)
+    n = 0
+    for i, batch in enumerate(loader):
+        if cfg.max_batches is not None and i >= cfg.max_batches:
+            break
+        tracks = batch[keys.TRACKS].to(device)  # (b v t n 2)
+        images = batch.get(keys.IMAGES)
+        images = images.to(device) if images is not None else None
+        indices = model.encode(tracks, images)  # (b l)
+        recon = model.reconstruct(tracks, images)
+        zero = tracks[:, :, :1].expand_as(tracks)  # every point stays where it was seeded
+        b = tracks.shape[0]
+        for name, pred in (("tokenizer", recon), ("zero_motion", zero)):
+            for k, v in track_metrics(pred, tracks, size).items():
+                sums[name][k] = sums[name].get(k, 0.0) + v * b
+        counts += np.bincount(indices.flatten().cpu().numpy(), minlength=model.codebook_size)
+        n += b
+    if n == 0:
+        raise ValueError(f"split {cfg.split!r} gave no windows to evaluate")
+    result = {
+        "checkpoint": str(model_dir),
+        "split": cfg.split,
+        "windows": n,
+        "episodes": len(dataset.refs),
+        "reconstruction": {k: v / n for k, v in sums["tokenizer"].items()},
+        "zero_motion": {k: v / n for k, v in sums["zero_motion"].items()},
+        "codebook": codebook_stats(counts),
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "paper_libero_delta_auc_h16": 0.919,  # paper Table "Motion Tokenizer Ablations", causal mask
+    }
+    # 3. Write the metrics and a GIF of one held-out episode.
+    out = Path(cfg.out) if cfg.out else model_dir.parent / f"eval_tokenizer_{cfg.split}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if cfg.gif:
+        result["gif"] = str(reconstruction_gif(model, dataset, str(out.with_suffix(".gif")), device))
+    atomic_write_text(out, json.dumps(result, indent=2))
+    result["out"] = str(out)
+    return result
+
+
+def reconstruction_gif(model: MotionTokenizer, dataset: WindowDataset, path: str, device, view: int = 0) -> Path:
+    """True vs reconstructed tracks over every frame of the dataset's first episode."""
+    from amplify_wm.tracks.viz import render_track_video
+
+    windows = np.flatnonzero(dataset.index[:, 0] == 0)
+    items = [dataset[int(i)] for i in windows]
+    tracks = torch.stack([it[keys.TRACKS] for it in items]).to(device)  # (t v h n 2)
+    images = torch.stack([it[keys.IMAGES] for it in items]).to(device) if keys.IMAGES in items[0] else None
+    recon = model.reconstruct(tracks, images)
+    ref = dataset.refs[0]
+    reader = dataset._reader
+    from amplify_wm.data.sources import open_reader
+
+    if reader is None:
+        c = dataset.cfg
+        reader = open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite, tasks=c.tasks)
+    frames = reader.frames(ref, dataset.views[view], np.arange(len(windows)))  # (t H W 3)
+    return render_track_video(frames, tracks[:, view].cpu().numpy(), path, label="true",
+                              side_by_side={"tokenizer": recon[:, view].cpu().numpy()},
+                              image_size=tuple(model.config.image_size))  # fmt: skip

@@ -1,0 +1,259 @@
+"""The motion tokenizer (paper §2.2, Appendix "Motion Tokenization"): tracks -> FSQ codes -> tracks.
+
+Shape legend: b - batch, v - views, t - track frames (horizon T), s - velocity steps (T - 1),
+l - codes, n - points, d - hidden width, q - FSQ dimensions, c - window classes (W * W),
+p - image tokens.
+
+1. Velocities ``u = diff(tracks)`` over time, in pixels per step.
+2. Encoder: every step's velocities of all views and points are one token (Linear to d), plus a
+   learned position; a transformer with a causal (default), full or per-step mask.
+3. FSQ on a projection to len(levels) dims: one discrete code per step (15 codes at T = 16).
+4. Decoder: learned step queries cross-attend to the codes; each step's output is broadcast to
+   every (view, point) with learned point and view embeddings, then an MLP gives W*W logits over
+   the local displacement window (or 2 velocity values for the MSE-regression ablation).
+5. Loss: cross-entropy against ``displacement_classes`` (views weighted, paper 0.9 / 0.1).
+6. Decoding: argmax -> displacement -> cumulative sum from the frame-0 points.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import torch
+import torch.nn.functional as F
+from einops import rearrange
+from torch import nn
+
+from amplify_wm.data import keys
+from amplify_wm.fsq import FSQ
+from amplify_wm.layers import Block, causal_mask
+from amplify_wm.training.checkpoint import PretrainedModel
+from amplify_wm.tracks.classes import classes_to_points, displacement_classes
+
+RANGE_EPS = 1e-4  # normalised tracks live in [-1, 1]
+
+
+@dataclasses.dataclass
+class TokenizerConfig:
+    """Motion tokenizer; defaults are the paper's (Table "Hyperparameters", DESIGN.md §2)."""
+
+    num_views: int = 1  # views tokenized together into one code sequence
+    num_points: int = 400  # 20 x 20 grid
+    horizon: int = 16  # track frames T; T - 1 velocity steps (ablation: 4 / 8 / 16)
+    image_size: tuple[int, int] = (128, 128)  # (H, W) of the frames the tracks live in
+    hidden: int = 768  # ablation: 128 ... 1024
+    layers: int = 2  # encoder layers
+    decoder_layers: int = 1
+    heads: int = 8
+    dropout: float = 0.1
+    fsq_levels: list[int] = dataclasses.field(default_factory=lambda: [8, 8, 6, 5])  # 1920 codes (paper "2048")
+    code_length: int | None = None  # codes per window; None = one per velocity step (T - 1)
+    encoder_mask: Literal["causal", "full", "per_step"] = "causal"
+    decoder: Literal["classification", "regression"] = "classification"  # regression = MSE ablation
+    window: int = 15  # W: W x W local displacement classes, +-7 px per step
+    view_weights: list[float] | None = None  # loss weight per view; None = 0.9 / 0.1 for 2 views, else equal
+    image_conditioned: bool = False  # ablation "Tracks + Image": encoder also sees ResNet-18 tokens
+    vision_weights: Literal["imagenet", "none"] = "imagenet"  # only with image_conditioned
+
+    def __post_init__(self):
+        for name in ("num_views", "num_points", "hidden", "layers", "decoder_layers", "heads"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        if self.horizon < 2:
+            raise ValueError(f"horizon must be >= 2, got {self.horizon}")
+        if self.hidden % self.heads:
+            raise ValueError(f"hidden ({self.hidden}) must be divisible by heads ({self.heads})")
+        if self.window < 3 or self.window % 2 == 0:
+            raise ValueError(f"window must be odd and >= 3, got {self.window}")
+        if self.code_length is not None and self.code_length < 1:
+            raise ValueError(f"code_length must be >= 1 or null, got {self.code_length}")
+        if self.view_weights is not None:
+            if len(self.view_weights) != self.num_views or min(self.view_weights) < 0 or sum(self.view_weights) <= 0:
+                raise ValueError(
+                    f"view_weights must be {self.num_views} non-negative numbers (one per view), got {self.view_weights}"
+                )
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+
+    @property
+    def steps(self) -> int:
+        return self.horizon - 1
+
+    @property
+    def codes(self) -> int:
+        return self.code_length or self.steps
+
+    @property
+    def weights(self) -> list[float]:
+        if self.view_weights is not None:
+            w = self.view_weights
+        elif self.num_views == 2:
+            w = [0.9, 0.1]  # paper: agent view 0.9, wrist view 0.1
+        else:
+            w = [1.0] * self.num_views
+        return [x / sum(w) for x in w]
+
+
+class MotionTokenizer(PretrainedModel):
+    model_type = "tokenizer"
+    config_class = TokenizerConfig
+
+    def __init__(self, config: TokenizerConfig):
+        super().__init__(config)
+        c = config
+        d, s, v, n = c.hidden, c.steps, c.num_views, c.num_points
+        self.fsq = FSQ(c.fsq_levels)
+        # 1. Encoder.
+        self.vel_in = nn.Linear(v * n * 2, d)
+        self.enc_pos = nn.Parameter(torch.randn(s, d) * 0.02)
+        self.encoder = nn.ModuleList(Block(d, c.heads, c.dropout) for _ in range(c.layers))
+        self.enc_norm = nn.LayerNorm(d)
+        self.to_fsq = nn.Linear(d, self.fsq.dim)
+        self.vision = None
+        if c.image_conditioned:
+            from amplify_wm.encoders import ResNet18Tokens
+
+            self.vision = ResNet18Tokens(c.vision_weights, frozen=True)
+            self.img_in = nn.Linear(self.vision.out_dim, d)
+            self.img_pos = nn.Parameter(torch.randn(v * self.vision.num_tokens, d) * 0.02)
+        self.register_buffer("enc_mask", self._encoder_mask(), persistent=False)
+        # 2. Decoder.
+        self.from_fsq = nn.Linear(self.fsq.dim, d)
+        self.code_pos = nn.Parameter(torch.randn(c.codes, d) * 0.02)
+        self.queries = nn.Parameter(torch.randn(s, d) * 0.02)
+        self.decoder = nn.ModuleList(Block(d, c.heads, c.dropout, cross=True) for _ in range(c.decoder_layers))
+        self.dec_norm = nn.LayerNorm(d)
+        self.point_emb = nn.Parameter(torch.randn(n, d) * 0.02)
+        self.view_emb = nn.Parameter(torch.randn(v, d) * 0.02)
+        self.head_in = nn.Linear(d, d)
+        self.head_out = nn.Linear(d, c.window**2 if c.decoder == "classification" else 2)
+        self.register_buffer("view_weights", torch.tensor(c.weights), persistent=False)
+        self.register_buffer("px_per_unit", torch.tensor(c.image_size, dtype=torch.float32) / 2, persistent=False)
+
+    @property
+    def codebook_size(self) -> int:
+        return self.fsq.codebook_size
+
+    def _encoder_mask(self) -> torch.Tensor:
+        """(m m) bool over [image tokens | velocity steps]; image tokens never see the velocities."""
+        c = self.config
+        s = c.steps
+        p = c.num_views * self.vision.num_tokens if self.vision is not None else 0
+        steps = {"causal": causal_mask(s), "full": torch.ones(s, s, dtype=torch.bool),
+                 "per_step": torch.eye(s, dtype=torch.bool)}[c.encoder_mask]  # fmt: skip
+        mask = torch.zeros(p + s, p + s, dtype=torch.bool)
+        mask[:p, :p] = True
+        mask[p:, :p] = True
+        mask[p:, p:] = steps
+        return mask
+
+    # ------------------------------------------------------------------ checks
+    def check_tracks(self, tracks: torch.Tensor) -> None:
+        c = self.config
+        want = (c.num_views, c.horizon, c.num_points, 2)
+        if tracks.ndim != 5 or tuple(tracks.shape[1:]) != want:
+            raise ValueError(f"tracks have shape {tuple(tracks.shape)}, expected (b, {', '.join(map(str, want))})"
+                             " = (b v t n 2) normalised (row, col)")  # fmt: skip
+        if not torch.isfinite(tracks).all():
+            raise ValueError(f"tracks hold {int((~torch.isfinite(tracks)).sum())} NaN/inf values")
+        if tracks.abs().max() > 1 + RANGE_EPS:
+            raise ValueError(f"tracks must be normalised to [-1, 1], found |value| up to {float(tracks.abs().max()):.3f}")
+
+    # ------------------------------------------------------------------ encoder
+    def encode_latent(self, tracks: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
+        """(b v t n 2) tracks -> (b l q) continuous latents before quantisation."""
+        self.check_tracks(tracks)
+        c = self.config
+        vel = (tracks[:, :, 1:] - tracks[:, :, :-1]) * self.px_per_unit  # (b v s n 2) pixels per step
+        x = self.vel_in(rearrange(vel, "b v s n two -> b s (v n two)")) + self.enc_pos  # (b s d)
+        p = 0
+        if self.vision is not None:
+            if images is None:
+                raise ValueError("this tokenizer is image-conditioned: the batch needs images")
+            from amplify_wm.encoders import check_images
+
+            check_images(images, c.image_size, c.num_views)
+            img = self.img_in(self.vision(images, c.num_views)) + self.img_pos  # (b p d)
+            p = img.shape[1]
+            x = torch.cat([img, x], dim=1)
+        for block in self.encoder:
+            x = block(x, mask=self.enc_mask)
+        x = self.enc_norm(x[:, p:])  # (b s d)
+        if c.codes != c.steps:  # code-length ablation: resample the step sequence to l positions
+            x = rearrange(F.interpolate(rearrange(x, "b s d -> b d s"), size=c.codes, mode="linear",
+                                        align_corners=True), "b d l -> b l d")  # fmt: skip
+        return self.to_fsq(x)  # (b l q)
+
+    def quantize(self, tracks: torch.Tensor, images: torch.Tensor | None = None):
+        """(b v t n 2) -> codes (b l q) in [-1, 1] (straight-through) and indices (b l) int64."""
+        return self.fsq(self.encode_latent(tracks, images))
+
+    @torch.no_grad()
+    def encode(self, tracks: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
+        """(b v t n 2) tracks -> (b l) int64 code indices in [0, codebook_size)."""
+        return self.quantize(tracks, images)[1]
+
+    # ------------------------------------------------------------------ decoder
+    def decode_logits(self, codes: torch.Tensor) -> torch.Tensor:
+        """(b l q) codes -> (b v s n c) logits (classification) or (b v s n 2) px velocities (regression)."""
+        b = codes.shape[0]
+        memory = self.from_fsq(codes) + self.code_pos  # (b l d)
+        x = self.queries.expand(b, -1, -1)  # (b s d)
+        for block in self.decoder:
+            x = block(x, memory=memory)
+        x = self.dec_norm(x)
+        # The head's first linear layer distributes over the sum step + view + point embedding,
+        # so it runs on (b s d), (v d) and (n d) separately instead of on (b s v n d).
+        h = (self.head_in(x)[:, None, :, None] + F.linear(self.view_emb, self.head_in.weight)[None, :, None, None]
+             + F.linear(self.point_emb, self.head_in.weight)[None, None, None])  # (b v s n d)  # fmt: skip
+        return self.head_out(F.gelu(h))
+
+    def indices_to_codes(self, indices: torch.Tensor) -> torch.Tensor:
+        if indices.dtype not in (torch.int32, torch.int64) or indices.ndim != 2 or indices.shape[1] != self.config.codes:
+            raise ValueError(f"indices have {indices.dtype} {tuple(indices.shape)}, expected int64 (b, {self.config.codes})")
+        return self.fsq.indices_to_codes(indices).to(self.from_fsq.weight.dtype)
+
+    @torch.no_grad()
+    def decode(self, indices: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        """(b l) code indices + (b v n 2) frame-0 points -> (b v t n 2) tracks."""
+        out = self.decode_logits(self.indices_to_codes(indices))
+        return self._to_points(out, start)
+
+    def _to_points(self, out: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        c = self.config
+        if c.decoder == "classification":
+            return classes_to_points(out.argmax(-1), start, c.image_size, c.window)
+        vel = out.float() / self.px_per_unit  # (b v s n 2) normalised per step
+        return torch.cat([start[:, :, None], start[:, :, None] + vel.cumsum(dim=2)], dim=2)
+
+    @torch.no_grad()
+    def reconstruct(self, tracks: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
+        """(b v t n 2) -> (b v t n 2) through the codes (for evaluation)."""
+        codes, _ = self.quantize(tracks, images)
+        return self._to_points(self.decode_logits(codes), tracks[:, :, 0])
+
+    # ------------------------------------------------------------------ training
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        c = self.config
+        tracks = batch[keys.TRACKS]  # (b v t n 2)
+        codes, indices = self.quantize(tracks, batch.get(keys.IMAGES))
+        out = self.decode_logits(codes)
+        if c.decoder == "classification":
+            target = displacement_classes(tracks, c.image_size, c.window)  # (b v s n)
+            # Classes on the last axis, flattened: no permuted copy of the (b v s n c) logits.
+            per = F.cross_entropy(out.float().flatten(0, -2), target.flatten(), reduction="none").view(target.shape)
+            correct = (out.argmax(-1) == target).float()
+        else:
+            target = (tracks[:, :, 1:] - tracks[:, :, :-1]) * self.px_per_unit  # (b v s n 2) px
+            per = (out.float() - target).pow(2).mean(-1)
+            correct = ((out.float() - target).abs() < 0.5).all(-1).float()
+        loss = (per.mean(dim=(2, 3)) * self.view_weights).sum(-1).mean()  # views weighted, then batch mean
+        metrics = {"accuracy": correct.mean().detach()}
+        if not self.training:  # evaluation: reconstruction in pixel space, as the paper reports it
+            from amplify_wm.metrics import track_metrics
+
+            recon = self._to_points(out, tracks[:, :, 0])
+            metrics.update(track_metrics(recon, tracks, c.image_size))
+            metrics["codes_used_in_batch"] = float(indices.unique().numel())
+        return loss, metrics

@@ -1,0 +1,1 @@
+"""One generic trainer (accelerate) and model checkpoints (config.json + safetensors)."""

@@ -1,0 +1,462 @@
+"""One trainer for every stage, over ``accelerate``.
+
+Any model honouring ``forward(batch) -> (loss, metrics)`` trains here: gradient accumulation,
+mixed precision (bf16/fp16 on GPU, fp32 on CPU), clipping on synchronised steps, optional EMA
+(diffusers' ``EMAModel``), AdamW with linear warm-up and cosine decay, periodic evaluation,
+trackers (TensorBoard by default), tqdm, seeds, atomic checkpoints and exact resume.
+
+Output folder::
+
+    <out_dir>/
+      checkpoints/step_000100/    written atomically (a .partial folder, then rename)
+        state/                    accelerator.save_state: weights, optimizer, RNG states
+        model/                    config.json + model.safetensors (EMA weights if EMA is on)
+        ema.safetensors           EMA shadow weights (if EMA is on)
+        trainer_state.json        step, scheduler, EMA counters, the run's config
+      model/                      the final model (EMA weights if EMA is on)
+      train_log.jsonl             one line per logged step
+      logs/                       tracker files
+
+Exact resume: the data order is a function of (seed, epoch) alone, computed per process, so a
+resumed run reads the same batches in the same order; the RNG states (dropout) come back from
+``save_state``. The loss sequence after ``--resume`` equals the uninterrupted run's.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import math
+import os
+import re
+import shutil
+from collections.abc import Callable, Iterator
+from pathlib import Path
+from typing import Any, Literal
+
+import torch
+from accelerate import Accelerator
+from accelerate.utils import set_seed
+from safetensors.torch import load_file, save_file
+from tqdm import tqdm
+
+from amplify_wm.training.checkpoint import CheckpointError, PretrainedModel, commit_dir, config_diff
+
+log = logging.getLogger(__name__)
+
+STEP_DIR = re.compile(r"^step_(\d+)$")
+
+
+@dataclasses.dataclass
+class TrainConfig:
+    """Optimisation and bookkeeping shared by every stage (paper Table "Hyperparameters")."""
+
+    steps: int = 50_000  # optimizer steps (paper: ~50k for the LIBERO tokenizer)
+    batch_size: int = 256  # samples per micro-batch per process (paper: 256)
+    grad_accum: int = 4  # micro-batches per optimizer step (paper: 4)
+    lr: float = 1e-4  # paper: 1e-4
+    weight_decay: float = 0.01
+    betas: tuple[float, float] = (0.9, 0.999)
+    warmup_steps: int = 1000  # linear warm-up from 0
+    schedule: Literal["cosine", "constant"] = "cosine"  # after warm-up
+    min_lr_ratio: float = 0.1  # cosine floor as a share of lr
+    clip_grad: float | None = 1.0  # max gradient norm; None = no clipping
+    mixed_precision: Literal["auto", "no", "bf16", "fp16"] = "auto"  # auto: bf16 on a capable GPU, fp32 on CPU
+    ema: bool = False
+    ema_decay: float = 0.999
+    eval_every: int = 1000  # steps between evaluations (0 = only at the end)
+    eval_batches: int | None = 50  # validation batches per evaluation (None = the whole split)
+    save_every: int = 1000  # steps between checkpoints (0 = only at the end)
+    keep_checkpoints: int = 2  # newest checkpoints kept
+    log_every: int = 50
+    seed: int = 0
+    num_workers: int = 2  # data-loader processes per training process
+    tracker: Literal["tensorboard", "wandb", "none"] = "tensorboard"
+    progress: bool = True
+    resume: bool = False  # continue from the newest checkpoint in out_dir
+
+    def __post_init__(self):
+        for name in ("steps", "batch_size", "grad_accum", "log_every", "keep_checkpoints"):
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        for name in ("warmup_steps", "eval_every", "save_every", "num_workers"):
+            if getattr(self, name) < 0:
+                raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
+        if not self.lr > 0:
+            raise ValueError(f"lr must be > 0, got {self.lr}")
+        if not 0.0 <= self.min_lr_ratio <= 1.0:
+            raise ValueError(f"min_lr_ratio must be in [0, 1], got {self.min_lr_ratio}")
+        if not 0.0 < self.ema_decay < 1.0:
+            raise ValueError(f"ema_decay must be in (0, 1), got {self.ema_decay}")
+        if self.clip_grad is not None and not self.clip_grad > 0:
+            raise ValueError(f"clip_grad must be > 0 or null, got {self.clip_grad}")
+
+
+def lr_factor(step: int, cfg: TrainConfig) -> float:
+    """Multiplier of ``cfg.lr`` at optimizer step ``step`` (0-based): warm-up, then cosine or constant."""
+    if step < cfg.warmup_steps:
+        return (step + 1) / cfg.warmup_steps
+    if cfg.schedule == "constant":
+        return 1.0
+    progress = (step - cfg.warmup_steps) / max(1, cfg.steps - cfg.warmup_steps)
+    return cfg.min_lr_ratio + (1 - cfg.min_lr_ratio) * 0.5 * (1 + math.cos(math.pi * min(1.0, progress)))
+
+
+class EpochSampler(torch.utils.data.Sampler):
+    """This process's share of a permutation that depends on (seed, epoch) only.
+
+    Every process draws the same permutation and takes every ``world``-th index, truncated so
+    all processes see the same number of samples. ``start`` skips samples already consumed in
+    the current epoch (exact resume without reading them).
+    """
+
+    def __init__(self, size: int, seed: int, rank: int = 0, world: int = 1, shuffle: bool = True):
+        self.size, self.seed, self.rank, self.world, self.shuffle = size, seed, rank, world, shuffle
+        self.epoch, self.start = 0, 0
+
+    def set_epoch(self, epoch: int, start: int = 0) -> None:
+        self.epoch, self.start = epoch, start
+
+    def _indices(self) -> list[int]:
+        if self.shuffle:
+            g = torch.Generator().manual_seed(self.seed * 1_000_003 + self.epoch)
+            order = torch.randperm(self.size, generator=g).tolist()
+        else:
+            order = list(range(self.size))
+        per_rank = self.size // self.world
+        return order[self.rank : per_rank * self.world : self.world]
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._indices()[self.start :])
+
+    def __len__(self) -> int:
+        return self.size // self.world - self.start
+
+
+def default_collate(items: list[dict]) -> dict:
+    """Stack tensors; keep lists of strings (instructions) as lists."""
+    out = {}
+    for key in items[0]:
+        values = [it[key] for it in items]
+        out[key] = torch.stack(values) if isinstance(values[0], torch.Tensor) else values
+    return out
+
+
+def _to_device(batch: dict, device: torch.device) -> dict:
+    return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+
+
+def resolve_mixed_precision(choice: str) -> str:
+    if choice == "auto":
+        return "bf16" if torch.cuda.is_available() and torch.cuda.is_bf16_supported() else "no"
+    if choice == "fp16" and not torch.cuda.is_available():
+        raise ValueError("mixed_precision=fp16 needs a GPU; use 'no' (or 'bf16') on CPU")
+    return choice
+
+
+def latest_checkpoint(out_dir: str | os.PathLike) -> Path | None:
+    root = Path(out_dir) / "checkpoints"
+    if not root.is_dir():
+        return None
+    steps = [(int(m.group(1)), p) for p in root.iterdir() if (m := STEP_DIR.match(p.name)) and p.is_dir()]
+    return max(steps)[1] if steps else None
+
+
+def _flat(tree: dict, prefix: str = "") -> dict:
+    """Nested config -> flat scalars for trackers (TensorBoard's hparams take scalars only)."""
+    out = {}
+    for k, v in tree.items():
+        if isinstance(v, dict):
+            out.update(_flat(v, f"{prefix}{k}."))
+        else:
+            out[f"{prefix}{k}"] = v if isinstance(v, (int, float, str, bool)) else str(v)
+    return out
+
+
+class Trainer:
+    """Trains ``model`` on ``train_set``; evaluates on ``val_set``; checkpoints to ``out_dir``.
+
+    ``run_config`` is the stage's whole resolved config (a dict): it is saved in every
+    checkpoint, logged to the trackers, and compared on resume (a changed model config fails).
+    ``model_extra`` goes into every saved ``config.json`` next to the model config.
+    """
+
+    def __init__(
+        self,
+        model: PretrainedModel,
+        train_set: torch.utils.data.Dataset,
+        val_set: torch.utils.data.Dataset | None,
+        cfg: TrainConfig,
+        out_dir: str | os.PathLike,
+        run_config: dict[str, Any] | None = None,
+        collate_fn: Callable[[list[dict]], dict] = default_collate,
+        model_extra: dict[str, Any] | None = None,
+    ):
+        self.cfg = cfg
+        self.out_dir = Path(out_dir)
+        self.run_config = run_config or {}
+        self.collate_fn = collate_fn
+        self.model_extra = model_extra or {}  # written into every saved config.json (e.g. the data config)
+        trackers = None if cfg.tracker == "none" else cfg.tracker
+        self.accelerator = Accelerator(
+            gradient_accumulation_steps=cfg.grad_accum,
+            mixed_precision=resolve_mixed_precision(cfg.mixed_precision),
+            log_with=trackers,
+            project_dir=str(self.out_dir / "logs"),
+        )
+        acc = self.accelerator
+        if len(train_set) < cfg.batch_size * acc.num_processes:
+            raise ValueError(
+                f"the training split has {len(train_set)} samples, fewer than one batch "
+                f"({cfg.batch_size} x {acc.num_processes} processes); lower train.batch_size"
+            )
+        self.train_set, self.val_set = train_set, val_set
+        self.sampler = EpochSampler(len(train_set), cfg.seed, acc.process_index, acc.num_processes)
+        self.loader = self._loader(train_set, self.sampler)
+        self.batches_per_epoch = len(self.sampler) // cfg.batch_size
+
+        # 1. Optimizer: no weight decay on biases, norms and embeddings (1-D parameters).
+        decay = [p for p in model.parameters() if p.requires_grad and p.ndim >= 2]
+        no_decay = [p for p in model.parameters() if p.requires_grad and p.ndim < 2]
+        optimizer = torch.optim.AdamW(
+            [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
+            lr=cfg.lr, betas=tuple(cfg.betas),
+        )  # fmt: skip
+        # The schedule is stepped by hand once per optimizer step (accelerate's prepared
+        # scheduler would step once per process).
+        self.scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_factor(s, cfg))
+        self.model, self.optimizer = acc.prepare(model, optimizer)
+        self.raw_model: PretrainedModel = acc.unwrap_model(self.model)
+        self.ema = None
+        if cfg.ema:
+            from diffusers.training_utils import EMAModel  # imported only when asked: diffusers is heavy
+
+            self.ema = EMAModel(self.raw_model.parameters(), decay=cfg.ema_decay)
+            self.ema.to(acc.device)
+        self.step = 0
+        self.history: list[dict] = []
+
+    # ------------------------------------------------------------------ data
+    def _loader(self, dataset, sampler) -> torch.utils.data.DataLoader:
+        return torch.utils.data.DataLoader(
+            dataset,
+            batch_size=self.cfg.batch_size,
+            sampler=sampler,
+            drop_last=True,
+            num_workers=self.cfg.num_workers,
+            collate_fn=self.collate_fn,
+            persistent_workers=False,
+            pin_memory=torch.cuda.is_available(),
+            generator=torch.Generator(),  # keeps the global RNG (dropout) untouched by loader seeding
+        )
+
+    def _batches(self) -> Iterator[dict]:
+        """Micro-batches from the current position on, epoch after epoch."""
+        consumed = self.step * self.cfg.grad_accum
+        epoch, offset = divmod(consumed, self.batches_per_epoch)
+        while True:
+            self.sampler.set_epoch(epoch, start=offset * self.cfg.batch_size)
+            for batch in self.loader:
+                yield _to_device(batch, self.accelerator.device)
+            epoch, offset = epoch + 1, 0
+
+    # ------------------------------------------------------------------ training
+    def fit(self) -> dict[str, float]:
+        cfg, acc = self.cfg, self.accelerator
+        # 1. Resume or start fresh.
+        if acc.is_main_process:
+            self._remove_partials()
+        acc.wait_for_everyone()
+        if cfg.resume:
+            self._resume()
+        if acc.is_main_process:
+            self.out_dir.mkdir(parents=True, exist_ok=True)
+        if cfg.tracker != "none":
+            acc.init_trackers("train", config=_flat(self.run_config))
+        self.model.train()
+        batches = self._batches()
+        bar = tqdm(total=cfg.steps, initial=self.step, disable=not (cfg.progress and acc.is_main_process),
+                   desc="train", dynamic_ncols=True)  # fmt: skip
+        last_eval: dict[str, float] = {}
+        # 2. Optimizer steps, each over `grad_accum` micro-batches.
+        while self.step < cfg.steps:
+            sums: dict[str, float] = {}
+            for _ in range(cfg.grad_accum):
+                batch = next(batches)
+                with acc.accumulate(self.model), acc.autocast():
+                    loss, metrics = self.model(batch)
+                    self._check_finite(loss)
+                    acc.backward(loss)
+                    if acc.sync_gradients:
+                        if cfg.clip_grad is not None:
+                            sums["grad_norm"] = float(acc.clip_grad_norm_(self.model.parameters(), cfg.clip_grad))
+                    self.optimizer.step()
+                    self.optimizer.zero_grad(set_to_none=True)
+                for k, v in {"loss": loss, **metrics}.items():
+                    sums[k] = sums.get(k, 0.0) + float(v.detach() if isinstance(v, torch.Tensor) else v) / cfg.grad_accum
+            self.scheduler.step()
+            if self.ema is not None:
+                self.ema.step(self.raw_model.parameters())
+            self.step += 1
+            bar.update(1)
+            # 3. Logging, evaluation, checkpoints.
+            if self.step % cfg.log_every == 0 or self.step == cfg.steps:
+                record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **sums}
+                self._log(record, "train")
+                bar.set_postfix(loss=f"{sums['loss']:.4f}", refresh=False)
+            if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0)
+                                             or self.step == cfg.steps):  # fmt: skip
+                last_eval = self.evaluate()
+                self._log({"step": self.step, **last_eval}, "val")
+            if (cfg.save_every and self.step % cfg.save_every == 0) or self.step == cfg.steps:
+                self.save_checkpoint()
+        bar.close()
+        # 4. The final model.
+        self._save_model(self.out_dir / "model")
+        acc.wait_for_everyone()
+        if cfg.tracker != "none":
+            acc.end_training()
+        return {"step": self.step, **{f"val/{k}": v for k, v in last_eval.items()}}
+
+    def _check_finite(self, loss: torch.Tensor) -> None:
+        ok = torch.isfinite(loss.detach()).float()
+        if self.accelerator.num_processes > 1:  # every rank must stop together, or DDP hangs
+            ok = self.accelerator.reduce(ok, reduction="sum") == self.accelerator.num_processes
+        if not bool(ok):
+            last = latest_checkpoint(self.out_dir)
+            raise FloatingPointError(
+                f"non-finite loss at step {self.step + 1}; nothing was saved for this step"
+                + (f"; the newest good checkpoint is {last}" if last else "")
+                + " (lower train.lr, enable clipping, or check the data for NaNs)"
+            )
+
+    def _log(self, record: dict, split: str) -> None:
+        acc = self.accelerator
+        step = record["step"]
+        if self.cfg.tracker != "none":
+            acc.log({f"{split}/{k}": v for k, v in record.items() if k != "step"}, step=step)
+        if acc.is_main_process:
+            self.history.append({"split": split, **record})
+            with open(self.out_dir / "train_log.jsonl", "a") as f:
+                f.write(json.dumps({"split": split, **record}) + "\n")
+
+    @torch.no_grad()
+    def evaluate(self) -> dict[str, float]:
+        """Mean of the model's metrics over validation batches, averaged across processes."""
+        acc, cfg = self.accelerator, self.cfg
+        model = self.raw_model
+        if self.ema is not None:  # evaluate the weights that will be shipped
+            self.ema.store(model.parameters())
+            self.ema.copy_to(model.parameters())
+        was_training = model.training
+        model.eval()
+        sampler = EpochSampler(len(self.val_set), seed=0, rank=acc.process_index, world=acc.num_processes,
+                               shuffle=False)  # fmt: skip
+        bs = min(cfg.batch_size, len(sampler))
+        loader = torch.utils.data.DataLoader(self.val_set, batch_size=bs, sampler=sampler, drop_last=True,
+                                             num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
+        sums: dict[str, torch.Tensor] = {}
+        n = 0
+        for i, batch in enumerate(loader):
+            if cfg.eval_batches is not None and i >= cfg.eval_batches:
+                break
+            with acc.autocast():
+                loss, metrics = model(_to_device(batch, acc.device))
+            for k, v in {"loss": loss, **metrics}.items():
+                sums[k] = sums.get(k, 0.0) + torch.as_tensor(v, dtype=torch.float64, device=acc.device)
+            n += 1
+        model.train(was_training)
+        if self.ema is not None:
+            self.ema.restore(model.parameters())
+        if n == 0:
+            return {}
+        return {k: float(acc.reduce(v / n, reduction="mean")) for k, v in sums.items()}
+
+    # ------------------------------------------------------------------ checkpoints
+    def _remove_partials(self) -> None:
+        for p in [self.out_dir / "checkpoints", self.out_dir]:
+            if p.is_dir():
+                for stale in p.glob(".*.partial"):
+                    shutil.rmtree(stale, ignore_errors=True)
+
+    def _ema_weights(self) -> dict[str, torch.Tensor] | None:
+        if self.ema is None:
+            return None
+        names = [n for n, p in self.raw_model.named_parameters()]
+        state = dict(self.raw_model.state_dict())
+        state.update({n: s.detach() for n, s in zip(names, self.ema.shadow_params)})
+        return state
+
+    def _save_model(self, directory: Path) -> None:
+        if self.accelerator.is_main_process:
+            self.raw_model.save_pretrained(directory, state_dict=self._ema_weights(),
+                                           extra={**self.model_extra, "ema": self.ema is not None,
+                                                  "step": self.step})  # fmt: skip
+
+    def save_checkpoint(self) -> Path:
+        """``checkpoints/step_N`` written atomically; the oldest beyond ``keep_checkpoints`` removed."""
+        acc = self.accelerator
+        root = self.out_dir / "checkpoints"
+        final = root / f"step_{self.step:06d}"
+        tmp = root / f".{final.name}.partial"
+        if acc.is_main_process:
+            shutil.rmtree(tmp, ignore_errors=True)
+            tmp.mkdir(parents=True)
+        acc.wait_for_everyone()
+        acc.save_state(str(tmp / "state"), safe_serialization=True)
+        if acc.is_main_process:
+            self._save_model(tmp / "model")
+            state = {"step": self.step, "scheduler": self.scheduler.state_dict(), "run_config": self.run_config,
+                     "model_type": self.raw_model.model_type}  # fmt: skip
+            if self.ema is not None:
+                save_file({f"{i}": p.detach().contiguous().cpu() for i, p in enumerate(self.ema.shadow_params)},
+                          tmp / "ema.safetensors")  # fmt: skip
+                state["ema"] = {"optimization_step": self.ema.optimization_step, "decay": self.ema.decay}
+            (tmp / "trainer_state.json").write_text(json.dumps(state, indent=2, default=str))
+            commit_dir(tmp, final)
+            old = sorted(p for p in root.iterdir() if STEP_DIR.match(p.name))[: -self.cfg.keep_checkpoints]
+            for p in old:
+                shutil.rmtree(p, ignore_errors=True)
+        acc.wait_for_everyone()
+        return final
+
+    def _resume(self) -> None:
+        acc = self.accelerator
+        ckpt = latest_checkpoint(self.out_dir)
+        if ckpt is None:
+            log.warning("resume: no checkpoint under %s/checkpoints; starting from scratch", self.out_dir)
+            return
+        state_file = ckpt / "trainer_state.json"
+        if not state_file.is_file():
+            raise CheckpointError(f"{ckpt}: no trainer_state.json; not a training checkpoint")
+        state = json.loads(state_file.read_text())
+        if state.get("model_type") != self.raw_model.model_type:
+            raise CheckpointError(f"{ckpt} is a checkpoint of a {state.get('model_type')!r} model, "
+                                  f"this run trains a {self.raw_model.model_type!r} model")  # fmt: skip
+        saved_model_cfg = state.get("run_config", {}).get("model")
+        if saved_model_cfg is not None and "model" in self.run_config:
+            diff = config_diff(saved_model_cfg, self.run_config["model"])
+            if diff:
+                raise CheckpointError(f"{ckpt} was trained with another model config: {'; '.join(diff)}")
+        acc.load_state(str(ckpt / "state"))
+        self.scheduler.load_state_dict(state["scheduler"])
+        if self.ema is not None:
+            if not (ckpt / "ema.safetensors").is_file():
+                raise CheckpointError(f"{ckpt} has no EMA weights but train.ema is on")
+            shadow = load_file(ckpt / "ema.safetensors", device=str(acc.device))
+            for i, p in enumerate(self.ema.shadow_params):
+                p.data.copy_(shadow[f"{i}"])
+            self.ema.optimization_step = state["ema"]["optimization_step"]
+        self.step = int(state["step"])
+        if acc.is_main_process:  # the log must not hold lines from beyond the resumed step
+            log_file = self.out_dir / "train_log.jsonl"
+            if log_file.is_file():
+                lines = [ln for ln in log_file.read_text().splitlines() if ln and json.loads(ln)["step"] <= self.step]
+                log_file.write_text("".join(ln + "\n" for ln in lines))
+        log.info("resumed from %s (step %d)", ckpt, self.step)
+
+
+def seed_everything(seed: int) -> None:
+    """Python, numpy and torch RNGs (call before building the model, so weights are seeded too)."""
+    set_seed(seed)
