@@ -21,3 +21,14 @@ def mw_data(tmp_path_factory):
     )
     generate_dataset(cfg)
     return out
+
+
+@pytest.fixture(scope="session")
+def mw_tracks(mw_data, tmp_path_factory):
+    """Ground-truth `sim` tracks of `mw_data` (both cameras). Returns the track root
+    (<root>/metaworld/<task>_demo/demo_0.hdf5). Read-only, like `mw_data`."""
+    from amplify_wm.tracks.preprocess import TracksConfig, run_tracks
+
+    out = tmp_path_factory.mktemp("tracks") / "sim"
+    run_tracks(TracksConfig(data=str(mw_data), out_dir=str(out), tracker="sim", workers=1))
+    return out

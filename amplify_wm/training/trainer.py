@@ -200,6 +200,9 @@ class Trainer:
         self.model_extra = model_extra or {}  # written into every saved config.json (e.g. the data config)
         trackers = None if cfg.tracker == "none" else cfg.tracker
         self.accelerator = Accelerator(
+            # Without a GPU, say so: accelerate then runs several launched processes over gloo
+            # (otherwise each process of `accelerate launch --multi_gpu` on CPU trains alone).
+            cpu=not torch.cuda.is_available(),
             gradient_accumulation_steps=cfg.grad_accum,
             mixed_precision=resolve_mixed_precision(cfg.mixed_precision),
             log_with=trackers,
@@ -405,6 +408,7 @@ class Trainer:
             tmp.mkdir(parents=True)
         acc.wait_for_everyone()
         acc.save_state(str(tmp / "state"), safe_serialization=True)
+        acc.wait_for_everyone()  # every rank has written its RNG state before the folder is renamed
         if acc.is_main_process:
             self._save_model(tmp / "model")
             state = {"step": self.step, "scheduler": self.scheduler.state_dict(), "run_config": self.run_config,

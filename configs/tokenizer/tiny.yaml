@@ -9,13 +9,13 @@ model:
   heads: 4
   dropout: 0.0
 train:
-  steps: 1500
-  batch_size: 32
+  steps: 1200
+  batch_size: 16
   grad_accum: 1
   lr: 1.0e-3
   warmup_steps: 100
-  eval_every: 500
+  eval_every: 400
   eval_batches: 20
-  save_every: 500
+  save_every: 400
   log_every: 50
 out_dir: runs/tokenizer/tiny

@@ -1,0 +1,155 @@
+"""The generic trainer: schedule, checkpoints, exact resume, EMA, NaN handling, two processes."""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+import torch
+from safetensors.torch import load_file
+
+from amplify_wm.training.checkpoint import CheckpointError, load_pretrained
+from amplify_wm.training.trainer import EpochSampler, Trainer, TrainConfig, latest_checkpoint, lr_factor, seed_everything
+
+sys.path.insert(0, str(Path(__file__).parent))
+from tiny_model import TinyConfig, TinyRegressor, ToyData  # noqa: E402
+
+TESTS = Path(__file__).parent
+
+
+def _cfg(**kw) -> TrainConfig:
+    base = dict(steps=8, batch_size=4, grad_accum=2, lr=1e-2, warmup_steps=2, eval_every=4, save_every=4,
+                log_every=1, num_workers=0, tracker="none", progress=False)  # fmt: skip
+    return TrainConfig(**{**base, **kw})
+
+
+def _trainer(out, cfg, model_cfg=TinyConfig(), data=None):
+    seed_everything(cfg.seed)
+    model = TinyRegressor(model_cfg)
+    return Trainer(model, data or ToyData(), ToyData(16, seed=1), cfg, out, run_config={"model": {"width": model_cfg.width, "dropout": model_cfg.dropout}})
+
+
+def _train_losses(out) -> dict[int, float]:
+    lines = [json.loads(x) for x in (Path(out) / "train_log.jsonl").read_text().splitlines()]
+    return {r["step"]: r["loss"] for r in lines if r["split"] == "train"}
+
+
+def test_lr_schedule_warmup_then_cosine_to_floor():
+    cfg = TrainConfig(steps=100, warmup_steps=10, min_lr_ratio=0.1)
+    assert lr_factor(0, cfg) == pytest.approx(0.1)
+    assert lr_factor(9, cfg) == pytest.approx(1.0)
+    assert lr_factor(10, cfg) == pytest.approx(1.0)
+    assert lr_factor(55, cfg) == pytest.approx(0.1 + 0.9 * 0.5)
+    assert lr_factor(100, cfg) == pytest.approx(0.1)
+    assert lr_factor(50, TrainConfig(steps=100, warmup_steps=10, schedule="constant")) == 1.0
+
+
+def test_sampler_shards_are_disjoint_and_epochs_differ():
+    shards = [list(EpochSampler(10, seed=3, rank=r, world=2)) for r in range(2)]
+    assert len(shards[0]) == len(shards[1]) == 5 and not set(shards[0]) & set(shards[1])
+    s = EpochSampler(10, seed=3)
+    first = list(s)
+    s.set_epoch(1)
+    assert list(s) != first and sorted(list(s)) == list(range(10))
+    s.set_epoch(0, start=4)
+    assert list(s) == first[4:]
+
+
+@pytest.mark.parametrize("ema", [False, True])
+def test_resume_reproduces_the_uninterrupted_run(tmp_path, ema, monkeypatch):
+    # 1. The uninterrupted run.
+    full = _trainer(tmp_path / "full", _cfg(ema=ema))
+    full.fit()
+    want = _train_losses(tmp_path / "full")
+    assert sorted(want) == list(range(1, 9))
+    # 2. The same run killed right after its step-4 checkpoint ...
+    real_save = Trainer.save_checkpoint
+
+    def save_then_die(self):
+        path = real_save(self)
+        if self.step == 4:
+            raise KeyboardInterrupt("killed")
+        return path
+
+    monkeypatch.setattr(Trainer, "save_checkpoint", save_then_die)
+    with pytest.raises(KeyboardInterrupt):
+        _trainer(tmp_path / "cut", _cfg(ema=ema)).fit()
+    monkeypatch.setattr(Trainer, "save_checkpoint", real_save)
+    assert latest_checkpoint(tmp_path / "cut").name == "step_000004"
+    # ... and a half-written checkpoint left behind by a crash mid-save.
+    (tmp_path / "cut/checkpoints/.step_000006.partial/state").mkdir(parents=True)
+    # 3. Resumed: the same losses, bit for bit, and the same final weights.
+    resumed = _trainer(tmp_path / "cut", _cfg(ema=ema, resume=True))
+    resumed.fit()
+    got = _train_losses(tmp_path / "cut")
+    assert got == want
+    assert not (tmp_path / "cut/checkpoints/.step_000006.partial").exists()
+    a = load_file(tmp_path / "full/model/model.safetensors")
+    b = load_file(tmp_path / "cut/model/model.safetensors")
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+
+
+def test_ema_weights_are_saved_and_differ_from_raw(tmp_path):
+    t = _trainer(tmp_path, _cfg(ema=True, ema_decay=0.9))
+    t.fit()
+    shipped = load_pretrained(tmp_path / "model")
+    raw = t.raw_model.state_dict()
+    assert json.loads((tmp_path / "model/config.json").read_text())["ema"] is True
+    assert any(not torch.equal(shipped.state_dict()[k], raw[k]) for k in raw)
+    # The final model directory loads as the right type with the config it was built with.
+    assert isinstance(shipped, TinyRegressor) and shipped.config == TinyConfig()
+
+
+def test_resume_refuses_another_model_config(tmp_path):
+    _trainer(tmp_path, _cfg(steps=4)).fit()
+    with pytest.raises(CheckpointError, match="width"):
+        _trainer(tmp_path, _cfg(steps=8, resume=True), model_cfg=TinyConfig(width=32)).fit()
+
+
+def test_checkpoints_are_complete_and_pruned(tmp_path):
+    _trainer(tmp_path, _cfg(steps=8, save_every=2, keep_checkpoints=2)).fit()
+    kept = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())
+    assert kept == ["step_000006", "step_000008"]
+    ckpt = tmp_path / "checkpoints/step_000008"
+    assert (ckpt / "model/model.safetensors").is_file() and (ckpt / "state/model.safetensors").is_file()
+    state = json.loads((ckpt / "trainer_state.json").read_text())
+    assert state["step"] == 8 and state["model_type"] == "tiny-test"
+
+
+def test_nan_loss_stops_with_a_clear_error_and_saves_nothing(tmp_path):
+    cfg = _cfg(steps=4, batch_size=64, grad_accum=1)  # one batch holds every sample, so the NaN one too
+    t = _trainer(tmp_path, cfg, data=ToyData(nan_at=5))
+    with pytest.raises(FloatingPointError, match="non-finite loss at step 1"):
+        t.fit()
+    assert latest_checkpoint(tmp_path) is None and not (tmp_path / "model").exists()
+
+
+def test_a_split_smaller_than_one_batch_is_a_clear_error(tmp_path):
+    with pytest.raises(ValueError, match="fewer than one batch"):
+        _trainer(tmp_path, _cfg(batch_size=128))
+
+
+def test_two_processes_end_with_identical_weights(tmp_path):
+    """DESIGN.md §3: `accelerate launch --cpu --num_processes 2` starts ONE process; these flags start two."""
+    env = {**os.environ, "PYTHONPATH": f"{TESTS.parent}{os.pathsep}{TESTS}", "OMP_NUM_THREADS": "1"}
+    accelerate = Path(sys.executable).with_name("accelerate")
+    cmd = [str(accelerate), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",
+           "--mixed_precision", "no", "--dynamo_backend", "no", str(TESTS / "tiny_model.py"), str(tmp_path)]  # fmt: skip
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    ranks = [load_file(tmp_path / f"rank{r}.safetensors") for r in range(2)]
+    assert int(ranks[0]["world"]) == 2 == int(ranks[1]["world"])
+    weights = [k for k in ranks[0] if k not in ("seen", "world")]
+    assert all(torch.equal(ranks[0][k], ranks[1][k]) for k in weights)
+    # Each rank trained on its own shard of every batch.
+    seen0, seen1 = (set(r["seen"].tolist()) for r in ranks)
+    assert seen0 and seen1 and seen0 != seen1
+    # The trained weights moved away from the shared initialisation.
+    seed_everything(0)
+    init = TinyRegressor(TinyConfig()).state_dict()
+    assert any(not torch.equal(init[k], ranks[0][k]) for k in weights)
