@@ -6,6 +6,10 @@
     amplify-wm viz tracks     [--config ...] [--key value ...]
     amplify-wm train tokenizer --config configs/tokenizer/tiny.yaml [--resume] [--key value ...]
     amplify-wm eval tokenizer  --checkpoint runs/tokenizer/tiny [--key value ...]
+    amplify-wm train forward   --config configs/forward/tiny.yaml [--resume] [--key value ...]
+    amplify-wm train regressor --config configs/regressor/tiny.yaml [--resume] [--key value ...]
+    amplify-wm eval forward    --checkpoint runs/forward/tiny --baseline runs/regressor/tiny
+    amplify-wm predict-tracks  --checkpoint runs/forward/tiny --image x.png --prompt "open the door"
 
 Training runs unchanged under ``accelerate launch -m amplify_wm.cli train ...`` on several processes.
 
@@ -25,6 +29,8 @@ from amplify_wm.config import ConfigError, load_config, save_config
 from amplify_wm.data.reader import DataError
 from amplify_wm.encoders import WeightsUnavailable
 from amplify_wm.sim.record import MetaWorldDataConfig
+from amplify_wm.stages.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, \
+    TrainRegressorConfig  # fmt: skip
 from amplify_wm.stages.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
 from amplify_wm.training.checkpoint import CheckpointError
 from amplify_wm.tracks.base import TrackerUnavailable
@@ -105,6 +111,10 @@ COMMANDS = {  # command words -> its config class
     ("viz", "tracks"): VizTracksConfig,
     ("train", "tokenizer"): TrainTokenizerConfig,
     ("eval", "tokenizer"): EvalTokenizerConfig,
+    ("train", "forward"): TrainForwardConfig,
+    ("train", "regressor"): TrainRegressorConfig,
+    ("eval", "forward"): EvalForwardConfig,
+    ("predict-tracks",): PredictTracksConfig,
 }
 
 
@@ -127,6 +137,12 @@ def _dispatch(cmd: tuple[str, ...], cfg):
         from amplify_wm.stages.tokenizer import eval_tokenizer
 
         return eval_tokenizer(cfg)
+    if cmd in (("train", "forward"), ("train", "regressor"), ("eval", "forward"), ("predict-tracks",)):
+        from amplify_wm.stages import forward
+
+        run = {("train", "forward"): forward.train_forward, ("train", "regressor"): forward.train_regressor,
+               ("eval", "forward"): forward.eval_forward, ("predict-tracks",): forward.predict_tracks}[cmd]  # fmt: skip
+        return run(cfg)
     from amplify_wm.tracks.visualize import visualize_tracks
 
     return {"written": str(visualize_tracks(cfg))}
@@ -138,8 +154,8 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if rank == 0 else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
     logging.getLogger("OpenGL").setLevel(logging.WARNING)  # "No OpenGL_accelerate module" is noise
-    usage = ("usage: amplify-wm {run | data metaworld | tracks | viz tracks | train tokenizer | eval tokenizer} "
-             "[--config FILE] [--key value ...]")  # fmt: skip
+    usage = ("usage: amplify-wm {run | data metaworld | tracks | viz tracks | train tokenizer|forward|regressor | "
+             "eval tokenizer|forward | predict-tracks} [--config FILE] [--key value ...]")  # fmt: skip
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0
@@ -166,7 +182,9 @@ def main(argv: list[str] | None = None) -> int:
         cfg = load_config(COMMANDS[cmd], path, overrides)
         result = _dispatch(cmd, cfg)
     except (ConfigError, DataError, TrackerUnavailable, CheckpointError, WeightsUnavailable,
-            FloatingPointError) as err:  # fmt: skip
+            FloatingPointError, ValueError, FileNotFoundError) as err:  # fmt: skip
+        if os.environ.get("AMPLIFY_DEBUG"):  # the full traceback, for bug reports
+            raise
         print(f"error: {err}", file=sys.stderr)
         return 2
     if rank == 0:

@@ -113,6 +113,7 @@ class ResNet18Tokens(nn.Module):
         self.frozen = frozen
         if frozen:
             self.trunk.requires_grad_(False)
+            self.trunk.eval()  # from the start: batch-norm statistics must never move
         self.num_tokens = 1 if pooled else (input_size // 32) ** 2
 
     def train(self, mode: bool = True):

@@ -214,6 +214,10 @@ def _preset_class(path: Path):
         return MetaWorldDataConfig
     if rel.parts[0] == "tracks":
         return TracksConfig
+    if rel.parts[0] in ("forward", "regressor"):
+        from amplify_wm.stages.forward import TrainForwardConfig, TrainRegressorConfig
+
+        return TrainForwardConfig if rel.parts[0] == "forward" else TrainRegressorConfig
     if rel.parts[0] == "tokenizer":
         from amplify_wm.stages.tokenizer import TrainTokenizerConfig
 
@@ -235,7 +239,8 @@ PRESETS = sorted(CONFIGS.glob("**/*.yaml"))
 def test_presets_exist():
     assert {p.relative_to(CONFIGS).as_posix() for p in PRESETS} >= {
         "main.yaml", "data/metaworld.yaml", "tracks/sim.yaml", "tracks/opencv.yaml", "tracks/cotracker.yaml",
-        "tokenizer/tiny.yaml", "tokenizer/paper.yaml",
+        "tokenizer/tiny.yaml", "tokenizer/paper.yaml", "forward/tiny.yaml", "forward/paper.yaml",
+        "regressor/tiny.yaml", "regressor/paper.yaml",
     }  # fmt: skip
 
 

@@ -1,0 +1,462 @@
+"""``amplify-wm train forward``, ``train regressor``, ``eval forward`` and ``predict-tracks``.
+
+Shape legend: b - batch, v - views, t - track frames, n - points, l - codes, p - image tokens.
+
+Both models see the same inputs, built by one function for training and evaluation
+(``ForwardDataset``): the window's frame (or its cached frozen-encoder tokens), the cached
+instruction embedding, the frozen tokenizer's codes and the ground-truth tracks.
+
+Caches (``cache_dir``), each keyed by what produced it, so a change of encoder, tokenizer or data
+makes a new one instead of reusing a stale one:
+- instruction embeddings: one safetensors file per text encoder;
+- frozen image tokens: one HDF5 file per (vision encoder weights, data, split), written atomically;
+- tokenizer codes: computed once per run in memory (15 int64 per window).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import os
+from pathlib import Path
+
+import h5py
+import numpy as np
+import torch
+
+from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
+from amplify_wm.data import keys
+from amplify_wm.data.dataset import DataConfig, WindowDataset
+from amplify_wm.data.hdf5 import open_h5
+from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder
+from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
+    RegressorConfig, TrackRegressor  # fmt: skip
+from amplify_wm.metrics import track_metrics
+from amplify_wm.stages.tokenizer import _device, resolve_model_dir
+from amplify_wm.tokenizer import MotionTokenizer
+from amplify_wm.training.checkpoint import CheckpointError, load_pretrained, read_model_config
+from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
+
+log = logging.getLogger(__name__)
+
+
+# ---------------------------------------------------------------------- tokenizer identity
+def fingerprint(model_dir: str | Path) -> str:
+    """sha256 of a model directory's weights and config (first 16 hex digits)."""
+    model_dir = Path(model_dir)
+    h = hashlib.sha256()
+    h.update(json.dumps(read_model_config(model_dir)["config"], sort_keys=True).encode())
+    with open(model_dir / "model.safetensors", "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def load_tokenizer(path: str | Path, expect_fingerprint: str | None = None) -> tuple[MotionTokenizer, str]:
+    model_dir = resolve_model_dir(path)
+    meta = read_model_config(model_dir)
+    if meta["model_type"] != MotionTokenizer.model_type:
+        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a tokenizer")
+    fp = fingerprint(model_dir)
+    if expect_fingerprint and fp != expect_fingerprint:
+        raise CheckpointError(
+            f"the tokenizer at {model_dir} (fingerprint {fp}) is not the one this model was trained on "
+            f"({expect_fingerprint}): its codes would mean something else; pass --tokenizer with the right one"
+        )
+    return MotionTokenizer.from_pretrained(model_dir).eval(), fp
+
+
+# ---------------------------------------------------------------------- data
+def check_data_fits(data: DataConfig, cond: ConditioningConfig, where: str) -> None:
+    problems = []
+    if len(data.views) != cond.num_views:
+        problems.append(f"data.views {data.views} vs model num_views {cond.num_views}")
+    if tuple(data.image_size) != tuple(cond.image_size):
+        problems.append(f"data.image_size {tuple(data.image_size)} vs model image_size {tuple(cond.image_size)}")
+    if problems:
+        raise CheckpointError(f"{where}: the data does not match the model: " + "; ".join(problems))
+
+
+def _vision_key(cond: ConditioningConfig, data: DataConfig, split: str, vision_state: dict) -> str:
+    h = hashlib.sha256(json.dumps({"cond": to_dict(cond), "data": to_dict(data), "split": split}, sort_keys=True,
+                                  default=str).encode())  # fmt: skip
+    for name in sorted(vision_state):  # the encoder's weights, so another init is another cache
+        h.update(vision_state[name].detach().cpu().numpy().tobytes())
+    return h.hexdigest()[:16]
+
+
+@torch.no_grad()
+def build_feature_cache(model, windows: WindowDataset, path: Path, batch_size: int = 32) -> Path:
+    """Frozen image tokens of every window's frame, (windows p 512) float16 in HDF5, written atomically."""
+    if path.is_file():
+        return path
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.with_name(f".{path.name}.partial")
+    cond = model.cond
+    device = next(model.parameters()).device
+    loader = torch.utils.data.DataLoader(windows, batch_size=batch_size, shuffle=False, collate_fn=default_collate)
+    with h5py.File(tmp, "w") as f:
+        dset = f.create_dataset(IMAGE_FEATURES, shape=(len(windows), cond.num_image_tokens, cond.vision.out_dim),
+                                dtype=np.float16, chunks=(1, cond.num_image_tokens, cond.vision.out_dim))  # fmt: skip
+        i = 0
+        for batch in loader:
+            feats = cond.image_tokens(batch[keys.IMAGES].to(device))
+            dset[i : i + len(feats)] = feats.cpu().numpy().astype(np.float16)
+            i += len(feats)
+    os.replace(tmp, path)
+    log.info("cached frozen image tokens of %d windows in %s", len(windows), path)
+    return path
+
+
+class ForwardDataset(torch.utils.data.Dataset):
+    """A ``WindowDataset`` plus codes, instruction embeddings and (optionally) cached image tokens."""
+
+    def __init__(self, windows: WindowDataset, codes: torch.Tensor | None, text: dict[str, torch.Tensor],
+                 features: Path | None):  # fmt: skip
+        self.windows, self.codes, self.text, self.features = windows, codes, text, features
+        self._h5, self._pid = None, os.getpid()
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    def _feats(self) -> h5py.Dataset:
+        if self._h5 is None or self._pid != os.getpid():  # one handle per worker process
+            self._h5, self._pid = open_h5(self.features), os.getpid()
+        return self._h5[IMAGE_FEATURES]
+
+    def __getitem__(self, i: int) -> dict:
+        item = self.windows[i]
+        instruction = item.pop(keys.INSTRUCTION)
+        item[TEXT_EMB] = self.text[instruction]
+        if self.codes is not None:
+            item[CODES] = self.codes[i]
+        if self.features is not None:
+            item.pop(keys.IMAGES, None)
+            item[IMAGE_FEATURES] = torch.from_numpy(self._feats()[i].astype(np.float32))
+        return item
+
+    def __getstate__(self) -> dict:
+        state = dict(self.__dict__)
+        state["_h5"] = None
+        return state
+
+
+def text_embeddings(text_cfg: TextEncoderConfig, instructions: list[str], cache_dir: str) -> dict[str, torch.Tensor]:
+    """Embeddings of the distinct instructions, from (and into) the on-disk cache."""
+    encoder = make_text_encoder(text_cfg)
+    name = hashlib.sha256(encoder.signature.encode()).hexdigest()[:16]
+    cache = TextEmbeddingCache(encoder, Path(cache_dir) / f"text_{name}.safetensors")
+    distinct = sorted(set(instructions))
+    return dict(zip(distinct, cache.get(distinct)))
+
+
+@torch.no_grad()
+def tokenize_windows(tokenizer: MotionTokenizer, windows: WindowDataset, batch_size: int = 64) -> torch.Tensor:
+    """(windows l) int64 codes of every window, in dataset order."""
+    device = next(tokenizer.parameters()).device
+    loader = torch.utils.data.DataLoader(windows, batch_size=batch_size, shuffle=False, collate_fn=default_collate)
+    out = []
+    for batch in loader:
+        images = batch.get(keys.IMAGES) if tokenizer.config.image_conditioned else None
+        out.append(tokenizer.encode(batch[keys.TRACKS].to(device), None if images is None else images.to(device)).cpu())
+    return torch.cat(out)
+
+
+def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig, cache_dir: str,
+                tokenizer: MotionTokenizer | None) -> ForwardDataset:  # fmt: skip
+    """The one input pipeline of both models, for training and evaluation alike.
+
+    Under several processes the main process fills the caches first; the others then read them.
+    """
+    from accelerate import PartialState
+
+    with PartialState(cpu=not torch.cuda.is_available()).main_process_first():
+        return _make_inputs(model, data, split, text_cfg, cache_dir, tokenizer)
+
+
+def _make_inputs(model, data, split, text_cfg, cache_dir, tokenizer) -> ForwardDataset:
+    windows = WindowDataset(data, split, fields=(keys.TRACKS, keys.VIS, keys.IMAGES, keys.INSTRUCTION))
+    text = text_embeddings(text_cfg, windows.instructions, cache_dir)
+    codes = tokenize_windows(tokenizer, windows) if tokenizer is not None else None
+    features = None
+    cond = model.cond.cfg
+    if cond.vision_frozen:  # a frozen encoder gives the same tokens every epoch: compute them once
+        key = _vision_key(cond, data, split, model.cond.vision.state_dict())
+        features = build_feature_cache(model, windows, Path(cache_dir) / f"vision_{key}.h5")
+    return ForwardDataset(windows, codes, text, features)
+
+
+# ---------------------------------------------------------------------- training
+@dataclasses.dataclass
+class TrainForwardConfig:
+    """``amplify-wm train forward``: the forward dynamics model on a frozen tokenizer's codes."""
+
+    data: DataConfig = dataclasses.field(default_factory=DataConfig)
+    tokenizer: str = "runs/tokenizer/tiny"  # the frozen tokenizer (run folder or model dir)
+    text: TextEncoderConfig = dataclasses.field(default_factory=TextEncoderConfig)
+    # codebook_size, code_length and tokenizer_* are taken from the tokenizer, cond.text_dim from
+    # the text encoder (a conflicting value set by hand is an error).
+    model: ForwardConfig = dataclasses.field(default_factory=ForwardConfig)
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+    cache_dir: str = "runs/cache"
+    out_dir: str = "runs/forward"
+
+
+@dataclasses.dataclass
+class TrainRegressorConfig:
+    """``amplify-wm train regressor``: the pixel-space regression baseline on the same data."""
+
+    data: DataConfig = dataclasses.field(default_factory=DataConfig)
+    text: TextEncoderConfig = dataclasses.field(default_factory=TextEncoderConfig)
+    model: RegressorConfig = dataclasses.field(default_factory=RegressorConfig)  # horizon from data
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+    cache_dir: str = "runs/cache"
+    out_dir: str = "runs/regressor"
+
+
+def _derive(cfg_obj, field: str, value, where: str):
+    """Set a derived config field; a hand-set value that disagrees is an error, not silently replaced."""
+    default = getattr(type(cfg_obj)(), field)
+    current = getattr(cfg_obj, field)
+    if current != value and current != default:
+        raise ValueError(f"{where}.{field} is {current!r}, but the data/tokenizer/text encoder give {value!r}")
+    return dataclasses.replace(cfg_obj, **{field: value})
+
+
+def _text_dim(text_cfg: TextEncoderConfig) -> int:
+    return make_text_encoder(text_cfg).dim
+
+
+def train_forward(cfg: TrainForwardConfig) -> dict:
+    # 1. The frozen tokenizer fixes the vocabulary; the data must fit both models.
+    tokenizer, fp = load_tokenizer(cfg.tokenizer)
+    tcfg = tokenizer.config
+    if len(cfg.data.views) != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
+        raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tcfg.num_views} views x {tcfg.horizon} "
+                              f"frames; data has {len(cfg.data.views)} x {cfg.data.horizon}")  # fmt: skip
+    cond = _derive(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
+    model_cfg = dataclasses.replace(cfg.model, cond=cond)
+    model_cfg = _derive(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
+    model_cfg = _derive(model_cfg, "code_length", tcfg.codes, "model")
+    model_cfg = dataclasses.replace(model_cfg, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)),
+                                    tokenizer_fingerprint=fp)  # fmt: skip
+    check_data_fits(cfg.data, model_cfg.cond, "train forward")
+    cfg = dataclasses.replace(cfg, model=model_cfg)
+    # 2. Model (seeded), then its inputs (the frozen-encoder cache needs the model's encoder).
+    seed_everything(cfg.train.seed)
+    model = ForwardModel(model_cfg)
+    train_set = make_inputs(model, cfg.data, "train", cfg.text, cfg.cache_dir, tokenizer)
+    val_set = make_inputs(model, cfg.data, "val", cfg.text, cfg.cache_dir, tokenizer) if cfg.data.val_fraction else None
+    return _fit(model, train_set, val_set, cfg, "forward (paper: 70M)")
+
+
+def train_regressor(cfg: TrainRegressorConfig) -> dict:
+    cond = _derive(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
+    model_cfg = _derive(dataclasses.replace(cfg.model, cond=cond), "horizon", cfg.data.horizon, "model")
+    check_data_fits(cfg.data, model_cfg.cond, "train regressor")
+    cfg = dataclasses.replace(cfg, model=model_cfg)
+    seed_everything(cfg.train.seed)
+    model = TrackRegressor(model_cfg)
+    train_set = make_inputs(model, cfg.data, "train", cfg.text, cfg.cache_dir, None)
+    val_set = make_inputs(model, cfg.data, "val", cfg.text, cfg.cache_dir, None) if cfg.data.val_fraction else None
+    return _fit(model, train_set, val_set, cfg, "track regressor")
+
+
+def _fit(model, train_set, val_set, cfg, what: str) -> dict:
+    n_params = sum(p.numel() for p in model.parameters())
+    log.info("%s: %.2fM parameters, %d train windows", what, n_params / 1e6, len(train_set))
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / "config.yaml")
+    extra = {"data": to_dict(cfg.data), "text": to_dict(cfg.text)}
+    trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg), model_extra=extra)
+    result = trainer.fit()
+    return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+
+
+# ---------------------------------------------------------------------- evaluation
+@dataclasses.dataclass
+class EvalForwardConfig:
+    """``amplify-wm eval forward``: predicted tracks vs ground truth, with baselines in the same run."""
+
+    checkpoint: str = "runs/forward/tiny"  # forward model (run folder or model dir)
+    baseline: str | None = "runs/regressor/tiny"  # regression baseline; None = zero motion only
+    tokenizer: str | None = None  # default: the path recorded in the forward model (fingerprint-checked)
+    data: DataConfig | None = None  # default: the data the forward model was trained with
+    split: str = "val"
+    batch_size: int = 32
+    max_batches: int | None = None
+    temperature: float = 0.0  # 0 = greedy (the paper's setting)
+    top_k: int | None = None
+    seed: int = 0
+    cache_dir: str = "runs/cache"
+    out: str | None = None  # default: <run>/eval_forward_<split>.json
+    gif: bool = True
+    device: str = "auto"
+
+    def __post_init__(self):
+        if self.split not in ("val", "train", "all"):
+            raise ValueError(f"split must be val, train or all, got {self.split!r}")
+
+
+def _load(path: str, cls):
+    model_dir = resolve_model_dir(path)
+    meta = read_model_config(model_dir)
+    if meta["model_type"] != cls.model_type:
+        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, expected {cls.model_type!r}")
+    return cls.from_pretrained(model_dir).eval(), meta, model_dir
+
+
+@torch.no_grad()
+def eval_forward(cfg: EvalForwardConfig) -> dict:
+    # 1. Models: the forward model, the tokenizer it was trained on, the baseline.
+    model, meta, model_dir = _load(cfg.checkpoint, ForwardModel)
+    tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
+    data = cfg.data or _build(DataConfig, meta["data"])
+    text_cfg = _build(TextEncoderConfig, meta["text"])
+    check_data_fits(data, model.config.cond, str(model_dir))
+    baseline = None
+    if cfg.baseline:
+        baseline, bmeta, _ = _load(cfg.baseline, TrackRegressor)
+        check_data_fits(data, baseline.config.cond, cfg.baseline)
+        if bmeta["text"] != meta["text"]:
+            raise CheckpointError(f"{cfg.baseline} uses another text encoder than {model_dir}")
+    device = _device(cfg.device)
+    for m in (model, tokenizer, baseline):
+        if m is not None:
+            m.to(device)
+    # 2. Inputs through the same pipeline as training (forward model's cache; baseline's own).
+    inputs = make_inputs(model, data, cfg.split, text_cfg, cfg.cache_dir, tokenizer)
+    base_inputs = make_inputs(baseline, data, cfg.split, text_cfg, cfg.cache_dir, None) if baseline else None
+    gen = torch.Generator(device=device).manual_seed(cfg.seed)
+    size = tuple(data.image_size)
+    names = ["amplify", "zero_motion"] + (["regression"] if baseline else [])
+    sums = {k: {} for k in names}
+    token_acc, n = 0.0, 0
+    order = torch.arange(len(inputs))
+    for i, start in enumerate(range(0, len(inputs), cfg.batch_size)):
+        if cfg.max_batches is not None and i >= cfg.max_batches:
+            break
+        idx = order[start : start + cfg.batch_size].tolist()
+        batch = _to(default_collate([inputs[j] for j in idx]), device)
+        tracks = batch[keys.TRACKS]  # (b v t n 2)
+        codes = model.generate(batch, temperature=cfg.temperature, top_k=cfg.top_k, generator=gen)
+        preds = {"amplify": tokenizer.decode(codes, tracks[:, :, 0]),
+                 "zero_motion": tracks[:, :, :1].expand_as(tracks)}  # fmt: skip
+        if baseline:
+            bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
+            preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])
+        for name, pred in preds.items():
+            for k, v in track_metrics(pred, tracks, size).items():
+                sums[name][k] = sums[name].get(k, 0.0) + v * len(idx)
+        token_acc += float((codes == batch[CODES]).float().mean()) * len(idx)
+        n += len(idx)
+    if n == 0:
+        raise ValueError(f"split {cfg.split!r} has no windows")
+    result = {"checkpoint": str(model_dir), "split": cfg.split, "windows": n,
+              "episodes": len(inputs.windows.refs), "token_accuracy": token_acc / n,
+              **{name: {k: v / n for k, v in sums[name].items()} for name in names},
+              "paper_libero": {"amplify": {"mse": 0.006, "pixel_accuracy": 0.629, "delta_auc": 0.913},
+                               "atm": {"mse": 0.022, "pixel_accuracy": 0.250, "delta_auc": 0.767}}}  # fmt: skip
+    if baseline:
+        result["regression_mse_over_amplify_mse"] = result["regression"]["mse"] / max(result["amplify"]["mse"], 1e-12)
+    out = Path(cfg.out) if cfg.out else model_dir.parent / f"eval_forward_{cfg.split}.json"
+    out.parent.mkdir(parents=True, exist_ok=True)
+    if cfg.gif:
+        result["gif"] = str(_prediction_gif(model, tokenizer, baseline, inputs, base_inputs, out.with_suffix(".gif"),
+                                            device))  # fmt: skip
+    atomic_write_text(out, json.dumps(result, indent=2))
+    result["out"] = str(out)
+    return result
+
+
+def _to(batch: dict, device) -> dict:
+    return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+
+
+def _prediction_gif(model, tokenizer, baseline, inputs, base_inputs, path: Path, device) -> Path:
+    """Every frame of the first episode: true, AMPLIFY-predicted and regressed tracks side by side."""
+    from amplify_wm.tracks.viz import render_track_video
+
+    idx = np.flatnonzero(inputs.windows.index[:, 0] == 0).tolist()
+    batch = _to(default_collate([inputs[j] for j in idx]), device)
+    tracks = batch[keys.TRACKS]
+    panels = {"amplify": tokenizer.decode(model.generate(batch), tracks[:, :, 0])[:, 0].cpu().numpy()}
+    if baseline is not None:
+        bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
+        panels["regression"] = baseline.predict(bbatch, tracks[:, :, 0])[:, 0].cpu().numpy()
+    windows = inputs.windows
+    frames = windows._reader.frames(windows.refs[0], windows.views[0], np.arange(len(idx)))
+    return render_track_video(frames, tracks[:, 0].cpu().numpy(), path, label="true", side_by_side=panels,
+                              image_size=tuple(windows.cfg.image_size))  # fmt: skip
+
+
+# ---------------------------------------------------------------------- one picture
+@dataclasses.dataclass
+class PredictTracksConfig:
+    """``amplify-wm predict-tracks --image x.png --prompt "open the drawer"``: draw a predicted motion plan."""
+
+    checkpoint: str = "runs/forward/tiny"
+    image: str = ""  # an RGB PNG/JPEG of the model's image size (one view)
+    prompt: str = ""
+    tokenizer: str | None = None
+    out: str = "predicted_tracks.png"
+    temperature: float = 0.0
+    top_k: int | None = None
+    seed: int = 0
+    scale: int = 3
+    cache_dir: str = "runs/cache"
+    device: str = "auto"
+
+
+def load_rgb(path: str, image_size: tuple[int, int]) -> np.ndarray:
+    """An RGB image file as (H W 3) uint8, refusing other sizes and non-RGB files."""
+    from PIL import Image
+
+    p = Path(path)
+    if not p.is_file():
+        raise FileNotFoundError(f"image not found: {p}")
+    with Image.open(p) as im:
+        if im.mode != "RGB":
+            raise ValueError(f"{p} is a {im.mode} image; expected 3-channel RGB (convert it first, "
+                             "e.g. PIL's .convert('RGB'))")  # fmt: skip
+        arr = np.array(im)  # a writable copy
+    if tuple(arr.shape[:2]) != tuple(image_size):
+        raise ValueError(f"{p} is {arr.shape[0]}x{arr.shape[1]} (H x W); the model takes {image_size[0]}x"
+                         f"{image_size[1]}: resize it the way the training frames were made")  # fmt: skip
+    return arr
+
+
+@torch.no_grad()
+def predict_tracks(cfg: PredictTracksConfig) -> dict:
+    from PIL import Image
+
+    from amplify_wm.tracks.grid import grid_points
+    from amplify_wm.tracks.viz import draw_tracks
+
+    if not cfg.prompt.strip():
+        raise ValueError("--prompt is empty: the forward model is conditioned on an instruction")
+    if not cfg.image:
+        raise ValueError("--image is required")
+    model, meta, model_dir = _load(cfg.checkpoint, ForwardModel)
+    if model.config.cond.num_views != 1:
+        raise ValueError(f"{model_dir} takes {model.config.cond.num_views} views; predict-tracks draws one image")
+    tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
+    device = _device(cfg.device)
+    model.to(device), tokenizer.to(device)
+    size = tuple(model.config.cond.image_size)
+    image = load_rgb(cfg.image, size)
+    text = text_embeddings(_build(TextEncoderConfig, meta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
+    batch = {keys.IMAGES: torch.from_numpy(image)[None, None].to(device), TEXT_EMB: text[None].to(device)}
+    gen = torch.Generator(device=device).manual_seed(cfg.seed)
+    codes = model.generate(batch, temperature=cfg.temperature, top_k=cfg.top_k, generator=gen)
+    n = tokenizer.config.num_points
+    start = torch.from_numpy(grid_points(int(round(n**0.5))))[None, None].to(device)  # (1 1 n 2)
+    tracks = tokenizer.decode(codes, start)[0, 0].cpu().numpy()  # (t n 2)
+    drawn = draw_tracks(image, tracks, None, image_size=size, scale=cfg.scale)
+    out = Path(cfg.out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    Image.fromarray(drawn).save(out)
+    return {"out": str(out), "codes": codes[0].tolist(), "prompt": cfg.prompt}

@@ -1,0 +1,202 @@
+"""Forward dynamics: prefix-LM mask, KV-cached decoding, save/load, overfit, bad input, commands."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+from PIL import Image
+
+from amplify_wm.cli import main
+from amplify_wm.data import keys
+from amplify_wm.forward import CODES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, RegressorConfig, \
+    TrackRegressor, prefix_lm_mask  # fmt: skip
+from amplify_wm.stages.forward import fingerprint, load_rgb, load_tokenizer
+from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.training.checkpoint import CheckpointError
+
+CONFIGS = Path(__file__).parents[1] / "configs"
+COND = ConditioningConfig(vision_weights="none", vision_input_size=64)  # 2 x 2 tokens: fast
+
+
+def tiny_forward(**kw) -> ForwardModel:
+    torch.manual_seed(0)
+    cfg = ForwardConfig(cond=COND, codebook_size=1920, code_length=15, hidden=32, layers=2, heads=2, dropout=0.0)
+    return ForwardModel(ForwardConfig(**{**cfg.__dict__, **kw})).eval()
+
+
+def batch(b=3, seed=0):
+    g = torch.Generator().manual_seed(seed)
+    return {
+        keys.IMAGES: torch.randint(0, 256, (b, 1, 128, 128, 3), dtype=torch.uint8, generator=g),
+        TEXT_EMB: torch.randn(b, 384, generator=g),
+        CODES: torch.randint(0, 1920, (b, 15), generator=g),
+    }
+
+
+def test_prefix_lm_mask():
+    p, c = 5, 4
+    m = prefix_lm_mask(p, c)
+    assert m[:p, :p].all(), "conditioning tokens see each other"
+    assert not m[:p, p:].any(), "conditioning never sees SOS or codes"
+    assert m[p:, :p].all(), "SOS and codes see the whole conditioning"
+    assert torch.equal(m[p:, p:], torch.ones(c, c, dtype=torch.bool).tril()), "code k sees only codes <= k"
+
+
+def test_model_is_causal_over_codes_and_conditioned_on_everything():
+    model = tiny_forward()
+    b = batch()
+    cond_len = model.cond.length
+
+    def logits(bt):
+        codes = bt[CODES]
+        x = torch.cat([model.cond(bt), model.sos.expand(len(codes), -1, -1) + model.code_pos[:1],
+                       model._code_inputs(codes[:, :-1], 0)], 1)  # fmt: skip
+        return model._run(x, model.mask)[:, cond_len:]
+
+    base = logits(b)
+    k = 6
+    changed = dict(b, **{CODES: b[CODES].clone()})
+    changed[CODES][:, k] = (changed[CODES][:, k] + 1) % 1920
+    out = logits(changed)
+    # Code k is an input at position k + 1 only: predictions 0..k do not move, later ones do.
+    assert torch.equal(out[:, : k + 1], base[:, : k + 1])
+    assert not torch.allclose(out[:, k + 1 :], base[:, k + 1 :])
+    other_image = dict(b, **{keys.IMAGES: batch(seed=1)[keys.IMAGES]})
+    assert not torch.allclose(logits(other_image)[:, 0], base[:, 0]), "the image conditions the first code"
+
+
+@pytest.mark.parametrize("temperature, top_k", [(0.0, None), (1.0, 20)])
+def test_kv_cached_decoding_equals_full_recomputation(temperature, top_k):
+    model = tiny_forward(layers=3)
+    for seed in range(3):
+        b = batch(4, seed)
+        g1, g2 = torch.Generator().manual_seed(seed), torch.Generator().manual_seed(seed)
+        cached = model.generate(b, temperature=temperature, top_k=top_k, generator=g1, use_cache=True)
+        full = model.generate(b, temperature=temperature, top_k=top_k, generator=g2, use_cache=False)
+        assert cached.shape == (4, 15) and torch.equal(cached, full)
+
+
+def test_greedy_decoding_follows_the_training_logits():
+    """Teacher-forcing the greedy plan: each argmax of the training pass is the generated code."""
+    model = tiny_forward()
+    b = batch()
+    plan = model.generate(b)
+    codes = plan
+    x = torch.cat([model.cond(b), model.sos.expand(3, -1, -1) + model.code_pos[:1], model._code_inputs(codes[:, :-1], 0)], 1)
+    assert torch.equal(model._run(x, model.mask)[:, model.cond.length :].argmax(-1), plan)
+
+
+def test_save_load_identical_outputs(tmp_path):
+    model = tiny_forward()
+    model.save_pretrained(tmp_path / "f")
+    loaded = ForwardModel.from_pretrained(tmp_path / "f").eval()
+    b = batch()
+    assert torch.equal(model(b)[0], loaded(b)[0])
+    assert torch.equal(model.generate(b), loaded.generate(b))
+    torch.manual_seed(0)
+    reg = TrackRegressor(RegressorConfig(cond=COND, hidden=32, layers=1, heads=2)).eval()
+    reg.save_pretrained(tmp_path / "r")
+    reg2 = TrackRegressor.from_pretrained(tmp_path / "r").eval()
+    start = torch.rand(3, 1, 400, 2) * 2 - 1
+    assert torch.equal(reg.predict(b, start), reg2.predict(b, start))
+    with pytest.raises(CheckpointError, match="'track_regressor' model, not a 'forward'"):
+        ForwardModel.from_pretrained(tmp_path / "r")
+
+
+def test_bad_inputs_are_clear_errors():
+    model = tiny_forward()
+    b = batch()
+    with pytest.raises(ValueError, match="channels first"):
+        model(dict(b, **{keys.IMAGES: b[keys.IMAGES].permute(0, 1, 4, 2, 3).contiguous()}))
+    with pytest.raises(ValueError, match=r"expected \(b, 1, 128, 128, 3\)"):
+        model(dict(b, **{keys.IMAGES: torch.zeros(3, 1, 64, 64, 3, dtype=torch.uint8)}))
+    with pytest.raises(ValueError, match="uint8"):
+        model(dict(b, **{keys.IMAGES: b[keys.IMAGES].float()}))
+    with pytest.raises(ValueError, match="another tokenizer"):
+        model(dict(b, **{CODES: torch.full((3, 15), 5000)}))
+    with pytest.raises(ValueError, match="text_emb"):
+        model(dict(b, **{TEXT_EMB: torch.zeros(3, 512)}))
+
+
+def test_load_rgb_refuses_wrong_size_and_non_rgb(tmp_path):
+    Image.fromarray(np.zeros((64, 64, 3), np.uint8)).save(tmp_path / "small.png")
+    Image.fromarray(np.zeros((128, 128, 4), np.uint8)).save(tmp_path / "rgba.png")
+    with pytest.raises(ValueError, match="64x64"):
+        load_rgb(str(tmp_path / "small.png"), (128, 128))
+    with pytest.raises(ValueError, match="RGBA"):
+        load_rgb(str(tmp_path / "rgba.png"), (128, 128))
+
+
+def test_a_tokenizer_that_does_not_match_is_refused(tmp_path):
+    torch.manual_seed(0)
+    tok = MotionTokenizer(TokenizerConfig(hidden=32, heads=2))
+    tok.save_pretrained(tmp_path / "a")
+    fp = fingerprint(tmp_path / "a")
+    _, got = load_tokenizer(tmp_path / "a", fp)
+    assert got == fp
+    torch.manual_seed(1)
+    MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).save_pretrained(tmp_path / "b")  # same config, other weights
+    with pytest.raises(CheckpointError, match="not the one this model was trained on"):
+        load_tokenizer(tmp_path / "b", fp)
+
+
+def test_overfits_a_few_episodes(mw_data, mw_tracks):
+    """A tiny forward model memorises the (frozen, random) tokenizer's codes of two episodes."""
+    from amplify_wm.data.dataset import DataConfig
+    from amplify_wm.encoders import TextEncoderConfig
+    from amplify_wm.stages.forward import make_inputs
+    from amplify_wm.training.trainer import default_collate
+
+    torch.manual_seed(0)
+    tokenizer = MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).eval()
+    model = ForwardModel(ForwardConfig(cond=COND, hidden=64, layers=2, heads=4, dropout=0.0))
+    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0)
+    inputs = make_inputs(model, data, "train", TextEncoderConfig(), str(mw_tracks.parent / "cache"), tokenizer)
+    full = default_collate([inputs[i] for i in range(len(inputs))])
+    assert full[CODES].unique().numel() > 10, "the targets must not be trivial"
+    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
+    for _ in range(300):
+        loss, _ = model(full)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+    model.eval()
+    plan = model.generate(full)
+    assert (plan == full[CODES]).float().mean() >= 0.9
+
+
+def test_commands_end_to_end(mw_data, mw_tracks, tmp_path):
+    torch.manual_seed(0)
+    MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).save_pretrained(tmp_path / "tok")
+    common = ["--data.data", str(mw_data), "--data.tracks", str(mw_tracks), "--data.val_fraction", "0",
+              "--model.cond.vision_input_size", "64", "--model.hidden", "32", "--model.layers", "1",
+              "--model.heads", "2", "--train.steps", "2", "--train.batch_size", "4", "--train.num_workers", "0",
+              "--train.tracker", "none", "--train.progress", "false", "--cache_dir", str(tmp_path / "cache")]  # fmt: skip
+    assert main(["train", "forward", "--config", str(CONFIGS / "forward/tiny.yaml"), "--tokenizer",
+                 str(tmp_path / "tok"), "--out_dir", str(tmp_path / "fwd"), *common]) == 0  # fmt: skip
+    assert main(["train", "regressor", "--config", str(CONFIGS / "regressor/tiny.yaml"),
+                 "--out_dir", str(tmp_path / "reg"), *common]) == 0  # fmt: skip
+    out = tmp_path / "eval.json"
+    assert main(["eval", "forward", "--checkpoint", str(tmp_path / "fwd"), "--baseline", str(tmp_path / "reg"),
+                 "--split", "all", "--out", str(out), "--cache_dir", str(tmp_path / "cache")]) == 0  # fmt: skip
+    result = json.loads(out.read_text())
+    assert {"amplify", "zero_motion", "regression", "token_accuracy"} <= set(result)
+    assert out.with_suffix(".gif").is_file()
+    # predict-tracks on a real frame.
+    frame = np.asarray(Image.open(out.with_suffix(".gif")).convert("RGB"))  # any RGB picture of the right size:
+    frame = np.ascontiguousarray(frame[:128, :128])
+    Image.fromarray(frame).save(tmp_path / "frame.png")
+    pic = tmp_path / "pred.png"
+    args = ["predict-tracks", "--checkpoint", str(tmp_path / "fwd"), "--image", str(tmp_path / "frame.png"),
+            "--cache_dir", str(tmp_path / "cache"), "--out", str(pic)]  # fmt: skip
+    assert main([*args, "--prompt", "open the door"]) == 0
+    assert Image.open(pic).size == (384, 384)
+    assert main([*args, "--prompt", "  "]) == 2
+    # Another tokenizer than the recorded one.
+    torch.manual_seed(5)
+    MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).save_pretrained(tmp_path / "tok2")
+    assert main([*args, "--prompt", "open the door", "--tokenizer", str(tmp_path / "tok2")]) == 2
