@@ -110,3 +110,14 @@ def _valid_to_numpy(valid: Any) -> np.ndarray:
             f"of dtype {getattr(valid, 'dtype', None)}"
         )
     return valid
+
+
+def moving_points(gt: Any, image_size: tuple[int, int] = (128, 128), threshold_px: float = 1.0) -> Any:
+    """(b... t n) bool mask of the points whose true track leaves its start by more than
+    ``threshold_px`` at some step (torch in, torch out). Scores restricted to these points show
+    what zero motion cannot get right; ~90 % of a Meta-World grid is static background."""
+    torch = sys.modules["torch"]
+    half = torch.tensor(image_size, dtype=torch.float32, device=gt.device) / 2
+    disp = ((gt - gt[..., :1, :, :]) * half).abs().amax(dim=-1)  # (b... t n) pixels
+    moving = disp.amax(dim=-2, keepdim=True) > threshold_px  # (b... 1 n)
+    return moving.expand_as(disp)

@@ -33,7 +33,7 @@ from amplify_wm.data.hdf5 import open_h5
 from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
-from amplify_wm.metrics import track_metrics
+from amplify_wm.metrics import moving_points, track_metrics
 from amplify_wm.stages.tokenizer import _device, resolve_model_dir
 from amplify_wm.tokenizer import MotionTokenizer
 from amplify_wm.training.checkpoint import CheckpointError, load_pretrained, read_model_config
@@ -177,14 +177,19 @@ def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig
 
 
 def _make_inputs(model, data, split, text_cfg, cache_dir, tokenizer) -> ForwardDataset:
-    windows = WindowDataset(data, split, fields=(keys.TRACKS, keys.VIS, keys.IMAGES, keys.INSTRUCTION))
+    cond = model.cond.cfg
+    need_images = not cond.vision_frozen or (tokenizer is not None and tokenizer.config.image_conditioned)
+    fields = (keys.TRACKS, keys.VIS, keys.INSTRUCTION) + ((keys.IMAGES,) if need_images else ())
+    windows = WindowDataset(data, split, fields=fields)
     text = text_embeddings(text_cfg, windows.instructions, cache_dir)
     codes = tokenize_windows(tokenizer, windows) if tokenizer is not None else None
     features = None
-    cond = model.cond.cfg
     if cond.vision_frozen:  # a frozen encoder gives the same tokens every epoch: compute them once
         key = _vision_key(cond, data, split, model.cond.vision.state_dict())
-        features = build_feature_cache(model, windows, Path(cache_dir) / f"vision_{key}.h5")
+        path = Path(cache_dir) / f"vision_{key}.h5"
+        if not path.is_file():  # frames are read only to fill the cache; training then reads the tokens
+            build_feature_cache(model, WindowDataset(data, split, fields=(keys.IMAGES,)), path)
+        features = path
     return ForwardDataset(windows, codes, text, features)
 
 
@@ -334,7 +339,8 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     size = tuple(data.image_size)
     names = ["amplify", "zero_motion"] + (["regression"] if baseline else [])
     sums = {k: {} for k in names}
-    token_acc, n = 0.0, 0
+    moving_sums = {k: {} for k in names}
+    token_acc, n, n_moving, n_all = 0.0, 0, 0, 0
     order = torch.arange(len(inputs))
     for i, start in enumerate(range(0, len(inputs), cfg.batch_size)):
         if cfg.max_batches is not None and i >= cfg.max_batches:
@@ -348,9 +354,16 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
         if baseline:
             bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
             preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])
+        moving = moving_points(tracks, size)
+        m = int(moving.sum())
         for name, pred in preds.items():
             for k, v in track_metrics(pred, tracks, size).items():
                 sums[name][k] = sums[name].get(k, 0.0) + v * len(idx)
+            if m:  # the points that move (> 1 px), weighted by their count
+                for k, v in track_metrics(pred, tracks, size, valid=moving).items():
+                    moving_sums[name][k] = moving_sums[name].get(k, 0.0) + v * m
+        n_moving += m
+        n_all += moving.numel()
         token_acc += float((codes == batch[CODES]).float().mean()) * len(idx)
         n += len(idx)
     if n == 0:
@@ -358,6 +371,9 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     result = {"checkpoint": str(model_dir), "split": cfg.split, "windows": n,
               "episodes": len(inputs.windows.refs), "token_accuracy": token_acc / n,
               **{name: {k: v / n for k, v in sums[name].items()} for name in names},
+              "moving_points": {"share": n_moving / n_all,
+                                **{name: {k: v / max(n_moving, 1) for k, v in moving_sums[name].items()}
+                                   for name in names}},
               "paper_libero": {"amplify": {"mse": 0.006, "pixel_accuracy": 0.629, "delta_auc": 0.913},
                                "atm": {"mse": 0.022, "pixel_accuracy": 0.250, "delta_auc": 0.767}}}  # fmt: skip
     if baseline:

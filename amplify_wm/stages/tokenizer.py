@@ -17,7 +17,7 @@ import torch
 from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
-from amplify_wm.metrics import track_metrics
+from amplify_wm.metrics import moving_points, track_metrics
 from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
@@ -149,7 +149,9 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
                                          collate_fn=default_collate, num_workers=0)  # fmt: skip
     # 2. Reconstruct every window; accumulate metrics weighted by batch size.
     size = tuple(model.config.image_size)
-    sums: dict[str, dict[str, float]] = {"tokenizer": {}, "zero_motion": {}}
+    sums: dict[str, dict[str, float]] = {"tokenizer": {}, "zero_motion": {}, "tokenizer_moving": {},
+                                         "zero_motion_moving": {}}  # fmt: skip
+    n_moving = 0
     counts = np.zeros(model.codebook_size, dtype=np.int64)
     n = 0
     for i, batch in enumerate(loader):
@@ -162,9 +164,15 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         recon = model.reconstruct(tracks, images)
         zero = tracks[:, :, :1].expand_as(tracks)  # every point stays where it was seeded
         b = tracks.shape[0]
+        moving = moving_points(tracks, size)
+        m = int(moving.sum())
         for name, pred in (("tokenizer", recon), ("zero_motion", zero)):
             for k, v in track_metrics(pred, tracks, size).items():
                 sums[name][k] = sums[name].get(k, 0.0) + v * b
+            if m:  # weighted by the number of moving point-steps in the batch
+                for k, v in track_metrics(pred, tracks, size, valid=moving).items():
+                    sums[f"{name}_moving"][k] = sums[f"{name}_moving"].get(k, 0.0) + v * m
+        n_moving += m
         counts += np.bincount(indices.flatten().cpu().numpy(), minlength=model.codebook_size)
         n += b
     if n == 0:
@@ -176,6 +184,10 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         "episodes": len(dataset.refs),
         "reconstruction": {k: v / n for k, v in sums["tokenizer"].items()},
         "zero_motion": {k: v / n for k, v in sums["zero_motion"].items()},
+        # The same metrics on the points that move (> 1 px at some step) only.
+        "moving_points": {"share": n_moving / (n * model.config.num_views * model.config.horizon * model.config.num_points),
+                          "reconstruction": {k: v / max(n_moving, 1) for k, v in sums["tokenizer_moving"].items()},
+                          "zero_motion": {k: v / max(n_moving, 1) for k, v in sums["zero_motion_moving"].items()}},
         "codebook": codebook_stats(counts),
         "parameters": sum(p.numel() for p in model.parameters()),
         "paper_libero_delta_auc_h16": 0.919,  # paper Table "Motion Tokenizer Ablations", causal mask

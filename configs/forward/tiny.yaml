@@ -17,13 +17,13 @@ model:
   heads: 4
   dropout: 0.0
 train:
-  steps: 1000
+  steps: 600
   batch_size: 32
   grad_accum: 1
   lr: 1.0e-3
   warmup_steps: 100
-  eval_every: 500
+  eval_every: 300
   eval_batches: 10
-  save_every: 500
+  save_every: 300
   log_every: 50
 out_dir: runs/forward/tiny
