@@ -75,6 +75,12 @@ class TokenizerConfig:
                 )
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        # The YAML loader checks these Literals; a config built in Python must not silently
+        # fall through to the regression decoder on a typo.
+        for name, allowed in (("encoder_mask", ("causal", "full", "per_step")),
+                              ("decoder", ("classification", "regression")), ("vision_weights", ("imagenet", "none"))):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")  # fmt: skip
 
     @property
     def steps(self) -> int:

@@ -212,13 +212,14 @@ def reconstruction_gif(model: MotionTokenizer, dataset: WindowDataset, path: str
     images = torch.stack([it[keys.IMAGES] for it in items]).to(device) if keys.IMAGES in items[0] else None
     recon = model.reconstruct(tracks, images)
     ref = dataset.refs[0]
-    reader = dataset._reader
     from amplify_wm.data.sources import open_reader
 
-    if reader is None:
-        c = dataset.cfg
-        reader = open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite, tasks=c.tasks)
-    frames = reader.frames(ref, dataset.views[view], np.arange(len(windows)))  # (t H W 3)
+    c = dataset.cfg
+    reader = open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite, tasks=c.tasks)
+    try:
+        frames = reader.frames(ref, dataset.views[view], np.arange(len(windows)))  # (t H W 3)
+    finally:
+        reader.close()
     return render_track_video(frames, tracks[:, view].cpu().numpy(), path, label="true",
                               side_by_side={"tokenizer": recon[:, view].cpu().numpy()},
                               image_size=tuple(model.config.image_size))  # fmt: skip

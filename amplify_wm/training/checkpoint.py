@@ -144,7 +144,7 @@ class PretrainedModel(nn.Module):
         except Exception as err:  # safetensors raises its own error types for corrupt files
             raise CheckpointError(f"{weights}: cannot read ({err})") from err
         load_state(model, state, str(weights))
-        return model
+        return model.to(map_location).eval()  # like transformers / diffusers: ready for inference
 
 
 def load_state(model: nn.Module, state: dict[str, torch.Tensor], where: str) -> None:
