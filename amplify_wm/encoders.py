@@ -18,7 +18,6 @@ import hashlib
 import importlib.util
 import logging
 import os
-import tempfile
 import time
 from pathlib import Path
 from typing import Literal
@@ -27,6 +26,8 @@ import torch
 import torch.nn.functional as F
 from einops import rearrange
 from torch import nn
+
+from amplify_wm.config import atomic_path
 
 logger = logging.getLogger(__name__)
 
@@ -381,16 +382,8 @@ class TextEmbeddingCache:
 
         path.parent.mkdir(parents=True, exist_ok=True)
         meta = {"format": TEXT_CACHE_FORMAT, "version": TEXT_CACHE_VERSION, "signature": self.encoder.signature}
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
-        os.close(fd)
-        try:
+        with atomic_path(path) as tmp:
             save_file(self._rows, tmp, metadata=meta)
-            os.chmod(tmp, 0o644)  # mkstemp creates 0600
-            os.replace(tmp, path)
-        except BaseException:
-            if os.path.exists(tmp):
-                os.unlink(tmp)
-            raise
 
 
 def make_text_encoder(cfg: TextEncoderConfig, device: str | torch.device = "cpu") -> TextEncoder:

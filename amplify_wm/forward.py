@@ -30,6 +30,7 @@ from torch import nn
 from amplify_wm.data import keys
 from amplify_wm.encoders import ResNet18Tokens, check_images
 from amplify_wm.layers import Block, KVCache, causal_mask
+from amplify_wm.tokenizer import check_tracks
 from amplify_wm.training.checkpoint import PretrainedModel
 
 CODES = "codes"  # batch key: (b l) int64 target indices from the frozen tokenizer
@@ -249,9 +250,7 @@ class TrackRegressor(PretrainedModel):
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         tracks = batch[keys.TRACKS]  # (b v t n 2)
         c = self.config
-        if tracks.ndim != 5 or tuple(tracks.shape[1:]) != (c.cond.num_views, c.horizon, c.num_points, 2):
-            raise ValueError(f"tracks have shape {tuple(tracks.shape)}, expected "
-                             f"(b, {c.cond.num_views}, {c.horizon}, {c.num_points}, 2)")  # fmt: skip
+        check_tracks(tracks, c.cond.num_views, c.horizon, c.num_points)
         pred = self.predict(batch, tracks[:, :, 0])
         loss = F.mse_loss(pred[:, :, 1:], tracks[:, :, 1:])
         return loss, {"mse": loss.detach()}

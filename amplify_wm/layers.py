@@ -23,10 +23,6 @@ class KVCache:
         self.keys: dict[int, torch.Tensor] = {}  # layer -> (b h m k)
         self.values: dict[int, torch.Tensor] = {}
 
-    @property
-    def length(self) -> int:
-        return next(iter(self.keys.values())).shape[2] if self.keys else 0
-
     def append(self, layer: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
         if layer in self.keys:
             k = torch.cat([self.keys[layer], k], dim=2)

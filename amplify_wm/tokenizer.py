@@ -34,6 +34,18 @@ from amplify_wm.tracks.classes import classes_to_points, displacement_classes
 RANGE_EPS = 1e-4  # normalised tracks live in [-1, 1]
 
 
+def check_tracks(tracks: torch.Tensor, num_views: int, horizon: int, num_points: int) -> None:
+    """Assert the one track layout models take: (b v t n 2) finite, normalised (row, col) in [-1, 1]."""
+    want = (num_views, horizon, num_points, 2)
+    if tracks.ndim != 5 or tuple(tracks.shape[1:]) != want:
+        raise ValueError(f"tracks have shape {tuple(tracks.shape)}, expected (b, {', '.join(map(str, want))})"
+                         " = (b v t n 2) normalised (row, col)")  # fmt: skip
+    if not torch.isfinite(tracks).all():
+        raise ValueError(f"tracks hold {int((~torch.isfinite(tracks)).sum())} NaN/inf values")
+    if tracks.abs().max() > 1 + RANGE_EPS:
+        raise ValueError(f"tracks must be normalised to [-1, 1], found |value| up to {float(tracks.abs().max()):.3f}")
+
+
 @dataclasses.dataclass
 class TokenizerConfig:
     """Motion tokenizer; defaults are the paper's (Table "Hyperparameters", DESIGN.md §2)."""
@@ -156,15 +168,7 @@ class MotionTokenizer(PretrainedModel):
 
     # ------------------------------------------------------------------ checks
     def check_tracks(self, tracks: torch.Tensor) -> None:
-        c = self.config
-        want = (c.num_views, c.horizon, c.num_points, 2)
-        if tracks.ndim != 5 or tuple(tracks.shape[1:]) != want:
-            raise ValueError(f"tracks have shape {tuple(tracks.shape)}, expected (b, {', '.join(map(str, want))})"
-                             " = (b v t n 2) normalised (row, col)")  # fmt: skip
-        if not torch.isfinite(tracks).all():
-            raise ValueError(f"tracks hold {int((~torch.isfinite(tracks)).sum())} NaN/inf values")
-        if tracks.abs().max() > 1 + RANGE_EPS:
-            raise ValueError(f"tracks must be normalised to [-1, 1], found |value| up to {float(tracks.abs().max()):.3f}")
+        check_tracks(tracks, self.config.num_views, self.config.horizon, self.config.num_points)
 
     # ------------------------------------------------------------------ encoder
     def encode_latent(self, tracks: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
@@ -236,8 +240,13 @@ class MotionTokenizer(PretrainedModel):
     @torch.no_grad()
     def reconstruct(self, tracks: torch.Tensor, images: torch.Tensor | None = None) -> torch.Tensor:
         """(b v t n 2) -> (b v t n 2) through the codes (for evaluation)."""
-        codes, _ = self.quantize(tracks, images)
-        return self._to_points(self.decode_logits(codes), tracks[:, :, 0])
+        return self.reconstruct_with_indices(tracks, images)[0]
+
+    @torch.no_grad()
+    def reconstruct_with_indices(self, tracks: torch.Tensor, images: torch.Tensor | None = None):
+        """(b v t n 2) -> reconstructed (b v t n 2) and the (b l) code indices, encoding once."""
+        codes, indices = self.quantize(tracks, images)
+        return self._to_points(self.decode_logits(codes), tracks[:, :, 0]), indices
 
     # ------------------------------------------------------------------ training
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:

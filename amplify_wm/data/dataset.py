@@ -192,9 +192,6 @@ class WindowDataset(torch.utils.data.Dataset):
             )
         return normalise(rc_px, self.cfg.image_size)
 
-    def episode_of(self, i: int) -> EpisodeRef:
-        return self.refs[int(self.index[i, 0])]
-
     def close(self) -> None:
         for f in self._handles.values():
             f.close()

@@ -16,13 +16,13 @@ from __future__ import annotations
 import contextlib
 import os
 import re
-import tempfile
 from collections.abc import Iterator
 from pathlib import Path
 
 import h5py
 import numpy as np
 
+from amplify_wm.config import atomic_path
 from amplify_wm.data.reader import DataError
 
 DEMO_FORMAT_VERSION = 1
@@ -82,18 +82,8 @@ def attr_str(value) -> str:
 def atomic_h5(path: str | os.PathLike) -> Iterator[h5py.File]:
     """Write an HDF5 file under a temporary name and move it into place only when complete,
     so a killed run never leaves a half-written file under the final name."""
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".partial")
-    os.close(fd)
-    try:
-        with h5py.File(tmp, "w") as f:
-            yield f
-        os.chmod(tmp, 0o644)  # mkstemp creates 0600
-        os.replace(tmp, path)
-    finally:
-        if os.path.exists(tmp):
-            os.unlink(tmp)
+    with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
+        yield f
 
 
 def remove_stale_partials(folder: str | os.PathLike) -> int:

@@ -121,9 +121,6 @@ class MetaWorldReader(EpisodeReader):
         except (OSError, RuntimeError) as err:
             raise DataError(f"{ref.path}: cannot read '{dset.name}' (truncated file?): {err}") from err
 
-    def num_frames(self, ref: EpisodeRef) -> int:
-        return int(self._rgb(ref, self.views[0]).shape[0])
-
     def instruction(self, ref: EpisodeRef) -> str:
         return attr_str(self._data(Path(ref.path)).attrs.get("instruction", ref.task.replace("-", " ")))
 
@@ -131,17 +128,7 @@ class MetaWorldReader(EpisodeReader):
         data = self._data(Path(ref.path))
         demo = self._demo(ref)
         obs = require(demo, "obs")
-        images = {}
-        for view in self.views:
-            img = read_array(obs, f"{view}_rgb")
-            if img.dtype != np.uint8 or img.ndim != 4 or img.shape[-1] != 3:
-                raise DataError(f"{ref.path}: {obs.name}/{view}_rgb has {img.dtype} {img.shape}, expected uint8 (t H W 3)")
-            if self.image_size is not None and tuple(img.shape[1:3]) != self.image_size:
-                raise DataError(
-                    f"{ref.path}: {view} frames are {tuple(img.shape[1:3])}, but the config expects "
-                    f"image_size {self.image_size}"
-                )
-            images[view] = img
+        images = {view: self.frames(ref, view, ()) for view in self.views}  # () reads all frames, checked
         ep = {
             keys.IMAGES: images,
             keys.PROPRIO: read_array(obs, "proprio").astype(np.float32),

@@ -57,9 +57,6 @@ class EpisodeReader(abc.ABC):
     def instruction(self, ref: EpisodeRef) -> str:
         return self.load(ref)[keys.INSTRUCTION]
 
-    def num_frames(self, ref: EpisodeRef) -> int:
-        return len(next(iter(self.load(ref)[keys.IMAGES].values())))
-
     def __len__(self) -> int:
         return len(self.refs())
 

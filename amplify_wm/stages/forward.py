@@ -29,7 +29,7 @@ import torch
 from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
-from amplify_wm.data.hdf5 import open_h5
+from amplify_wm.data.hdf5 import atomic_h5, open_h5
 from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
@@ -92,12 +92,10 @@ def build_feature_cache(model, windows: WindowDataset, path: Path, batch_size: i
     """Frozen image tokens of every window's frame, (windows p 512) float16 in HDF5, written atomically."""
     if path.is_file():
         return path
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.partial")
     cond = model.cond
     device = next(model.parameters()).device
     loader = torch.utils.data.DataLoader(windows, batch_size=batch_size, shuffle=False, collate_fn=default_collate)
-    with h5py.File(tmp, "w") as f:
+    with atomic_h5(path) as f:
         dset = f.create_dataset(IMAGE_FEATURES, shape=(len(windows), cond.num_image_tokens, cond.vision.out_dim),
                                 dtype=np.float16, chunks=(1, cond.num_image_tokens, cond.vision.out_dim))  # fmt: skip
         i = 0
@@ -105,7 +103,6 @@ def build_feature_cache(model, windows: WindowDataset, path: Path, batch_size: i
             feats = cond.image_tokens(batch[keys.IMAGES].to(device))
             dset[i : i + len(feats)] = feats.cpu().numpy().astype(np.float16)
             i += len(feats)
-    os.replace(tmp, path)
     log.info("cached frozen image tokens of %d windows in %s", len(windows), path)
     return path
 
@@ -251,10 +248,7 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
     cfg = dataclasses.replace(cfg, model=model_cfg)
     # 2. Model (seeded), then its inputs (the frozen-encoder cache needs the model's encoder).
     seed_everything(cfg.train.seed)
-    model = ForwardModel(model_cfg)
-    train_set = make_inputs(model, cfg.data, "train", cfg.text, cfg.cache_dir, tokenizer)
-    val_set = make_inputs(model, cfg.data, "val", cfg.text, cfg.cache_dir, tokenizer) if cfg.data.val_fraction else None
-    return _fit(model, train_set, val_set, cfg, "forward (paper: 70M)")
+    return _fit(ForwardModel(model_cfg), cfg, tokenizer, "forward (paper: 70M)")
 
 
 def train_regressor(cfg: TrainRegressorConfig) -> dict:
@@ -263,13 +257,13 @@ def train_regressor(cfg: TrainRegressorConfig) -> dict:
     check_data_fits(cfg.data, model_cfg.cond, "train regressor")
     cfg = dataclasses.replace(cfg, model=model_cfg)
     seed_everything(cfg.train.seed)
-    model = TrackRegressor(model_cfg)
-    train_set = make_inputs(model, cfg.data, "train", cfg.text, cfg.cache_dir, None)
-    val_set = make_inputs(model, cfg.data, "val", cfg.text, cfg.cache_dir, None) if cfg.data.val_fraction else None
-    return _fit(model, train_set, val_set, cfg, "track regressor")
+    return _fit(TrackRegressor(model_cfg), cfg, None, "track regressor")
 
 
-def _fit(model, train_set, val_set, cfg, what: str) -> dict:
+def _fit(model, cfg, tokenizer: MotionTokenizer | None, what: str) -> dict:
+    """Inputs of both splits through the one pipeline, then the generic trainer."""
+    train_set = make_inputs(model, cfg.data, "train", cfg.text, cfg.cache_dir, tokenizer)
+    val_set = make_inputs(model, cfg.data, "val", cfg.text, cfg.cache_dir, tokenizer) if cfg.data.val_fraction else None
     n_params = sum(p.numel() for p in model.parameters())
     log.info("%s: %.2fM parameters, %d train windows", what, n_params / 1e6, len(train_set))
     out = Path(cfg.out_dir)

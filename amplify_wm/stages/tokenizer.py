@@ -25,8 +25,8 @@ from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, s
 log = logging.getLogger(__name__)
 
 
-def check_data_fits_model(data: DataConfig, model: TokenizerConfig, where: str) -> None:
-    """The data windows must have the layout the tokenizer was built for."""
+def data_model_mismatches(data: DataConfig, model: TokenizerConfig) -> list[str]:
+    """How the data windows differ from the layout the tokenizer is built for (empty if they fit)."""
     problems = []
     if len(data.views) != model.num_views:
         problems.append(f"data.views {data.views} has {len(data.views)} views, model.num_views is {model.num_views}")
@@ -34,6 +34,11 @@ def check_data_fits_model(data: DataConfig, model: TokenizerConfig, where: str) 
         problems.append(f"data.horizon {data.horizon} != model.horizon {model.horizon}")
     if tuple(data.image_size) != tuple(model.image_size):
         problems.append(f"data.image_size {tuple(data.image_size)} != model.image_size {tuple(model.image_size)}")
+    return problems
+
+
+def check_data_fits_model(data: DataConfig, model: TokenizerConfig, where: str) -> None:
+    problems = data_model_mismatches(data, model)
     if problems:
         raise CheckpointError(f"{where}: the data does not match the tokenizer: " + "; ".join(problems))
 
@@ -48,8 +53,7 @@ class TrainTokenizerConfig:
     out_dir: str = "runs/tokenizer"
 
     def __post_init__(self):
-        if len(self.data.views) != self.model.num_views or self.data.horizon != self.model.horizon or \
-                tuple(self.data.image_size) != tuple(self.model.image_size):  # fmt: skip
+        if data_model_mismatches(self.data, self.model):
             raise ValueError(
                 "model.num_views / model.horizon / model.image_size must match data.views / data.horizon / "
                 f"data.image_size (got {self.model.num_views} / {self.model.horizon} / {tuple(self.model.image_size)} "
@@ -160,8 +164,7 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         tracks = batch[keys.TRACKS].to(device)  # (b v t n 2)
         images = batch.get(keys.IMAGES)
         images = images.to(device) if images is not None else None
-        indices = model.encode(tracks, images)  # (b l)
-        recon = model.reconstruct(tracks, images)
+        recon, indices = model.reconstruct_with_indices(tracks, images)  # (b v t n 2), (b l)
         zero = tracks[:, :, :1].expand_as(tracks)  # every point stays where it was seeded
         b = tracks.shape[0]
         moving = moving_points(tracks, size)

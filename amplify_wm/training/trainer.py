@@ -134,13 +134,8 @@ class EpochSampler(torch.utils.data.Sampler):
         return self.size // self.world - self.start
 
 
-def default_collate(items: list[dict]) -> dict:
-    """Stack tensors; keep lists of strings (instructions) as lists."""
-    out = {}
-    for key in items[0]:
-        values = [it[key] for it in items]
-        out[key] = torch.stack(values) if isinstance(values[0], torch.Tensor) else values
-    return out
+# Stacks tensors and keeps strings (instructions) as lists: torch's collate does exactly that.
+default_collate = torch.utils.data.default_collate
 
 
 def _to_device(batch: dict, device: torch.device) -> dict:
@@ -238,7 +233,6 @@ class Trainer:
             self.ema = EMAModel(self.raw_model.parameters(), decay=cfg.ema_decay)
             self.ema.to(acc.device)
         self.step = 0
-        self.history: list[dict] = []
 
     # ------------------------------------------------------------------ data
     def _loader(self, dataset, sampler) -> torch.utils.data.DataLoader:
@@ -340,7 +334,6 @@ class Trainer:
         if self.cfg.tracker != "none":
             acc.log({f"{split}/{k}": v for k, v in record.items() if k != "step"}, step=step)
         if acc.is_main_process:
-            self.history.append({"split": split, **record})
             with open(self.out_dir / "train_log.jsonl", "a") as f:
                 f.write(json.dumps({"split": split, **record}) + "\n")
 
