@@ -26,14 +26,11 @@ import sys
 from pathlib import Path
 
 from amplify_wm.config import ConfigError, load_config, save_config
-from amplify_wm.data.reader import DataError
-from amplify_wm.encoders import WeightsUnavailable
+from amplify_wm.errors import UserError, one_line
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.stages.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, \
     TrainRegressorConfig  # fmt: skip
 from amplify_wm.stages.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
-from amplify_wm.training.checkpoint import CheckpointError
-from amplify_wm.tracks.base import TrackerUnavailable
 from amplify_wm.tracks.preprocess import TracksConfig
 from amplify_wm.tracks.visualize import VizTracksConfig
 
@@ -181,12 +178,13 @@ def main(argv: list[str] | None = None) -> int:
             overrides = [a for a in overrides if a != "--resume"] + ["--train.resume", "true"]
         cfg = load_config(COMMANDS[cmd], path, overrides)
         result = _dispatch(cmd, cfg)
-    except (ConfigError, DataError, TrackerUnavailable, CheckpointError, WeightsUnavailable,
-            FloatingPointError, ValueError, FileNotFoundError) as err:  # fmt: skip
+    except UserError as err:  # expected: bad config, data, checkpoint, weights; one line, the last thing printed
         if os.environ.get("AMPLIFY_DEBUG"):  # the full traceback, for bug reports
             raise
-        print(f"error: {err}", file=sys.stderr)
+        sys.stdout.flush()
+        print(f"error: {one_line(err)}", file=sys.stderr, flush=True)
         return 2
+    # Anything else is a bug in amplify-wm: it propagates with its traceback.
     if rank == 0:
         print(json.dumps(result, indent=2, default=str))
     return 0

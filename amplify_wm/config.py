@@ -22,12 +22,14 @@ from typing import Any, TypeVar
 
 import yaml
 
+from amplify_wm.errors import UserError
+
 T = TypeVar("T")
 
 CONFIG_FORMAT_VERSION = 1
 
 
-class ConfigError(ValueError):
+class ConfigError(UserError, ValueError):
     """A config key or value that cannot be accepted; the message names the key."""
 
 

@@ -4,9 +4,18 @@ Shape legend: b - batch, v - views, H W - image size, p - patch tokens per view 
 224 px input), c - channels.
 
 The paper (§2.3) flattens the 7 x 7 feature map of an ImageNet ResNet-18 into 49 tokens per
-image; the reference resizes its 128 px frames to 224 px first. Pretrained weights come from the
-local torch hub cache only: nothing is downloaded at run time. When weights are asked for and
-absent the error says which file to put where; there is no silent random initialisation.
+image; the reference resizes its 128 px frames to 224 px first. Pretrained weights come from
+local files only: nothing is downloaded at run time. When weights are asked for and absent the
+error says which file to put where; there is no silent random initialisation.
+
+Input convention follows the weights (``input_convention``, ``auto`` by default):
+
+- ``imagenet`` weights (torchvision's ``resnet18-f37072fd.pth``): pixels in [0, 1], resized with
+  antialiasing, then ImageNet mean/std - how torchvision trained them;
+- ``timm`` weights (timm's ``resnet18.a1_in1k``, the reference's ``timm.create_model('resnet18',
+  pretrained=True)``): ``unit`` - pixels in [0, 1], resized without antialiasing and without
+  mean/std, exactly as the reference feeds them;
+- no weights (trained from scratch or frozen random): ``unit``, the reference's convention.
 """
 
 from __future__ import annotations
@@ -28,6 +37,7 @@ from einops import rearrange
 from torch import nn
 
 from amplify_wm.config import atomic_path
+from amplify_wm.errors import UserError
 
 logger = logging.getLogger(__name__)
 
@@ -35,13 +45,16 @@ IMAGENET_MEAN = (0.485, 0.456, 0.406)
 IMAGENET_STD = (0.229, 0.224, 0.225)
 RESNET18_FILE = "resnet18-f37072fd.pth"  # torchvision's ResNet18_Weights.IMAGENET1K_V1
 RESNET18_URL = f"https://download.pytorch.org/models/{RESNET18_FILE}"
+TIMM_RESNET18_REPO = "timm/resnet18.a1_in1k"  # what timm.create_model('resnet18', pretrained=True) loads
+VISION_WEIGHTS = ("imagenet", "timm", "none")
+INPUT_CONVENTIONS = ("auto", "imagenet", "unit")
 
 # Set while a checkpoint is being loaded: its weights replace any pretrained initialisation, so
 # constructing the model must not need (or read) the pretrained files.
 _LOADING_CHECKPOINT = contextvars.ContextVar("amplify_wm_loading_checkpoint", default=False)
 
 
-class WeightsUnavailable(FileNotFoundError):
+class WeightsUnavailable(UserError, FileNotFoundError):
     """Pretrained weights were asked for but are not on this machine."""
 
 
@@ -75,14 +88,66 @@ def check_images(images: torch.Tensor, image_size: tuple[int, int], num_views: i
         raise ValueError(f"images have shape {shape}, expected {want}")
 
 
-def preprocess_images(images: torch.Tensor, input_size: int) -> torch.Tensor:
-    """(b v H W 3) uint8 -> ((b v) 3 S S) float, resized and ImageNet-normalised (train = inference)."""
+def resolve_input_convention(weights: str, convention: str = "auto") -> str:
+    """The pixel convention the weights were trained with (``auto``), or the one asked for."""
+    if weights not in VISION_WEIGHTS:
+        raise ValueError(f"vision weights must be one of {list(VISION_WEIGHTS)}, got {weights!r}")
+    if convention not in INPUT_CONVENTIONS:
+        raise ValueError(f"vision input convention must be one of {list(INPUT_CONVENTIONS)}, got {convention!r}")
+    if convention != "auto":
+        return convention
+    return "imagenet" if weights == "imagenet" else "unit"
+
+
+def preprocess_images(images: torch.Tensor, input_size: int, convention: str = "imagenet") -> torch.Tensor:
+    """(b v H W 3) uint8 -> ((b v) 3 S S) float, the same function in training and inference.
+
+    ``imagenet``: [0, 1], antialiased resize, ImageNet mean/std. ``unit``: [0, 1], plain bilinear
+    resize (the reference's ``F.interpolate`` without antialiasing), no normalisation.
+    """
+    if convention not in ("imagenet", "unit"):
+        raise ValueError(f"input convention must be 'imagenet' or 'unit', got {convention!r}")
     x = rearrange(images, "b v h w c -> (b v) c h w").float() / 255.0
     if x.shape[-2:] != (input_size, input_size):
-        x = F.interpolate(x, size=(input_size, input_size), mode="bilinear", align_corners=False, antialias=True)
+        x = F.interpolate(x, size=(input_size, input_size), mode="bilinear", align_corners=False,
+                          antialias=convention == "imagenet")  # fmt: skip
+    if convention == "unit":
+        return x
     mean = x.new_tensor(IMAGENET_MEAN)[:, None, None]
     std = x.new_tensor(IMAGENET_STD)[:, None, None]
     return (x - mean) / std
+
+
+def timm_resnet18_path() -> Path | None:
+    """timm's resnet18.a1_in1k ``model.safetensors`` in the local Hugging Face cache, if there."""
+    try:
+        from huggingface_hub import try_to_load_from_cache
+    except ImportError:
+        return None
+    found = try_to_load_from_cache(TIMM_RESNET18_REPO, "model.safetensors")
+    return Path(found) if isinstance(found, str) else None
+
+
+def _load_resnet18_state(weights: str, path: str | None) -> dict[str, torch.Tensor]:
+    """State dict of the pretrained weights asked for, from a local file; a clear error if absent."""
+    if weights == "imagenet":
+        file = Path(path) if path else resnet18_weights_path()
+        hint = (f"Put {RESNET18_FILE} there (from {RESNET18_URL}, e.g. on a machine with internet: python -c "
+                "\"import torchvision; torchvision.models.resnet18(weights='IMAGENET1K_V1')\" and copy the file)")  # fmt: skip
+    else:
+        file = Path(path) if path else timm_resnet18_path()
+        hint = (f"Put timm's {TIMM_RESNET18_REPO} model.safetensors in the Hugging Face cache (on a machine with "
+                "internet: python -c \"import timm; timm.create_model('resnet18', pretrained=True)\" and copy "
+                "~/.cache/huggingface), or pass its path as vision_weights_path")  # fmt: skip
+    if file is None or not file.is_file():
+        where = file if file is not None else f"the Hugging Face cache ({TIMM_RESNET18_REPO})"
+        raise WeightsUnavailable(f"ResNet-18 {weights} weights not found at {where}. {hint}, or set the vision "
+                                 "weights to 'none' to train the encoder from scratch")  # fmt: skip
+    if file.suffix == ".safetensors":
+        from safetensors.torch import load_file
+
+        return load_file(file)
+    return torch.load(file, map_location="cpu", weights_only=True)
 
 
 class ResNet18Tokens(nn.Module):
@@ -90,24 +155,17 @@ class ResNet18Tokens(nn.Module):
 
     out_dim = 512
 
-    def __init__(self, weights: Literal["imagenet", "none"] = "imagenet", frozen: bool = True,
-                 input_size: int = 224, pooled: bool = False):  # fmt: skip
+    def __init__(self, weights: Literal["imagenet", "timm", "none"] = "imagenet", frozen: bool = True,
+                 input_size: int = 224, pooled: bool = False, input_convention: str = "auto",
+                 weights_path: str | None = None):  # fmt: skip
         super().__init__()
         from torchvision.models import resnet18  # torchvision is the `vision` extra
 
-        if weights not in ("imagenet", "none"):
-            raise ValueError(f"vision weights must be 'imagenet' or 'none', got {weights!r}")
+        self.convention = resolve_input_convention(weights, input_convention)
         net = resnet18(weights=None)
-        if weights == "imagenet" and not _LOADING_CHECKPOINT.get():
-            path = resnet18_weights_path()
-            if not path.is_file():
-                raise WeightsUnavailable(
-                    f"ResNet-18 ImageNet weights not found at {path}. Put {RESNET18_FILE} there "
-                    f"(from {RESNET18_URL}, e.g. on a machine with internet: python -c \"import torchvision; "
-                    "torchvision.models.resnet18(weights='IMAGENET1K_V1')\" and copy the file), or set "
-                    "the vision weights to 'none' to train the encoder from scratch"
-                )
-            net.load_state_dict(torch.load(path, map_location="cpu", weights_only=True))
+        if weights != "none" and not _LOADING_CHECKPOINT.get():
+            # timm's ResNet-18 names its tensors as torchvision does (conv1, bn1, layer1..4, fc).
+            net.load_state_dict(_load_resnet18_state(weights, weights_path))
         self.trunk = nn.Sequential(*list(net.children())[:-2])  # drop avgpool and fc
         self.input_size = input_size
         self.pooled = pooled
@@ -124,7 +182,7 @@ class ResNet18Tokens(nn.Module):
         return self
 
     def forward(self, images: torch.Tensor, num_views: int) -> torch.Tensor:
-        x = preprocess_images(images, self.input_size)  # ((b v) 3 S S)
+        x = preprocess_images(images, self.input_size, self.convention)  # ((b v) 3 S S)
         with torch.set_grad_enabled(torch.is_grad_enabled() and not self.frozen):
             fmap = self.trunk(x)  # ((b v) 512 s s)
         if self.pooled:
@@ -206,7 +264,7 @@ def _resolve_text_source(cfg: TextEncoderConfig) -> str:
     try:  # a Hub id: its snapshot in the local HF cache, never the network
         return snapshot_download(path, local_files_only=True)
     except HFValidationError as err:
-        raise ValueError(f"text encoder path {path!r} is neither an existing folder nor a valid model id") from err
+        raise WeightsUnavailable(f"text encoder path {path!r} is neither an existing folder nor a valid model id") from err
     except OSError as err:  # LocalEntryNotFoundError: not cached
         model_class = "T5EncoderModel" if cfg.name == "t5" else "AutoModel"
         raise WeightsUnavailable(

@@ -9,6 +9,11 @@ Sequence: [image tokens | text token | SOS | codes]. A prefix-LM mask: the condi
 them see the whole conditioning. The output at SOS predicts code 0, the output at code i
 predicts code i + 1; cross-entropy against the frozen tokenizer's indices.
 
+Code inputs (``code_inputs``): the reference embeds each code by the frozen tokenizer's own code
+vector (FSQ code -> the tokenizer decoder's input projection), kept here as a fixed table filled
+from the tokenizer (``set_code_table``) and projected to the model width when the widths differ;
+``learned`` is a trainable ``nn.Embedding`` instead.
+
 Sampling keeps a key/value cache: the conditioning and SOS are run once, then every new code
 costs one position (the reference recomputes the whole sequence for each token; that path is
 kept as ``use_cache=False`` to check equality and to benchmark against).
@@ -45,7 +50,13 @@ class ConditioningConfig:
     num_views: int = 1
     image_size: tuple[int, int] = (128, 128)
     text_dim: int = 384  # width of the instruction embedding (MiniLM 384, T5-small 512)
-    vision_weights: Literal["imagenet", "none"] = "imagenet"  # paper: ImageNet ResNet-18
+    # Pretrained encoder weights (local files only): imagenet = torchvision's, timm = the
+    # reference's (timm resnet18.a1_in1k), none = random init (trained, or a frozen-random ablation).
+    vision_weights: Literal["imagenet", "timm", "none"] = "imagenet"  # paper: ImageNet ResNet-18
+    vision_weights_path: str | None = None  # default: the torch hub cache / the Hugging Face cache
+    # Pixel convention: auto follows the weights (imagenet -> mean/std with antialiased resize;
+    # timm and none -> the reference's [0, 1] pixels, plain resize); see amplify_wm.encoders.
+    vision_input: Literal["auto", "imagenet", "unit"] = "auto"
     vision_frozen: bool = True  # paper: frozen (ablation: fine-tuned)
     vision_input_size: int = 224  # frames are resized to this (reference: 128 -> 224, 7 x 7 tokens)
     vision_tokens: Literal["patch", "pooled"] = "patch"  # ablation: one pooled token per view
@@ -62,17 +73,23 @@ class ForwardConfig:
     layers: int = 8
     heads: int = 8
     dropout: float = 0.1
+    # How a code enters the sequence: "tokenizer" = the frozen tokenizer's code vectors (the
+    # reference's, default); "learned" = a trainable embedding table.
+    code_inputs: Literal["tokenizer", "learned"] = "tokenizer"
+    code_dim: int = 768  # width of the tokenizer's code vectors (its hidden size; set from the tokenizer)
     # The tokenizer whose codes this model predicts: model dir and a fingerprint of its weights
     # and config, checked whenever the two are used together.
     tokenizer_path: str = ""
     tokenizer_fingerprint: str = ""
 
     def __post_init__(self):
-        for name in ("codebook_size", "code_length", "hidden", "layers", "heads"):
+        for name in ("codebook_size", "code_length", "hidden", "layers", "heads", "code_dim"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.hidden % self.heads:
             raise ValueError(f"hidden ({self.hidden}) must be divisible by heads ({self.heads})")
+        if self.code_inputs not in ("tokenizer", "learned"):
+            raise ValueError(f"code_inputs must be 'tokenizer' or 'learned', got {self.code_inputs!r}")
 
 
 @dataclasses.dataclass
@@ -95,7 +112,8 @@ class Conditioning(nn.Module):
         super().__init__()
         self.cfg = cfg
         self.vision = ResNet18Tokens(cfg.vision_weights, frozen=cfg.vision_frozen, input_size=cfg.vision_input_size,
-                                     pooled=cfg.vision_tokens == "pooled")  # fmt: skip
+                                     pooled=cfg.vision_tokens == "pooled", input_convention=cfg.vision_input,
+                                     weights_path=cfg.vision_weights_path)  # fmt: skip
         self.num_image_tokens = cfg.num_views * self.vision.num_tokens
         self.img_in = nn.Linear(self.vision.out_dim, hidden)
         self.img_pos = nn.Parameter(torch.randn(self.num_image_tokens, hidden) * 0.02)
@@ -148,7 +166,11 @@ class ForwardModel(PretrainedModel):
         c = config
         self.cond = Conditioning(c.cond, c.hidden)
         self.sos = nn.Parameter(torch.randn(1, 1, c.hidden) * 0.02)
-        self.code_emb = nn.Embedding(c.codebook_size, c.hidden)
+        if c.code_inputs == "learned":
+            self.code_emb = nn.Embedding(c.codebook_size, c.hidden)
+        else:  # the frozen tokenizer's code vectors, saved with the model (a buffer, never trained)
+            self.register_buffer("code_table", torch.zeros(c.codebook_size, c.code_dim))
+            self.code_proj = nn.Linear(c.code_dim, c.hidden) if c.code_dim != c.hidden else nn.Identity()
         self.code_pos = nn.Parameter(torch.randn(c.code_length, c.hidden) * 0.02)  # SOS, code 0 .. l-2
         self.blocks = nn.ModuleList(Block(c.hidden, c.heads, c.dropout) for _ in range(c.layers))
         self.norm = nn.LayerNorm(c.hidden)
@@ -160,9 +182,22 @@ class ForwardModel(PretrainedModel):
             x = block(x, mask=mask, cache=cache, layer=i)
         return self.head(self.norm(x))
 
+    def set_code_table(self, table: torch.Tensor) -> None:
+        """Fill the code-vector table from the tokenizer (``MotionTokenizer.code_table()``, (k d))."""
+        c = self.config
+        if c.code_inputs != "tokenizer":
+            raise ValueError("this forward model learns its code embeddings (code_inputs = 'learned')")
+        if tuple(table.shape) != (c.codebook_size, c.code_dim):
+            raise ValueError(f"code table has shape {tuple(table.shape)}, expected ({c.codebook_size}, {c.code_dim})")
+        self.code_table.copy_(table.detach())
+
     def _code_inputs(self, codes: torch.Tensor, start: int) -> torch.Tensor:
         """Embeddings of codes that sit at causal positions start+1 ... (position 0 is SOS)."""
-        return self.code_emb(codes) + self.code_pos[start + 1 : start + 1 + codes.shape[1]]
+        if self.config.code_inputs == "learned":
+            emb = self.code_emb(codes)
+        else:
+            emb = self.code_proj(F.embedding(codes, self.code_table))
+        return emb + self.code_pos[start + 1 : start + 1 + codes.shape[1]]
 
     def check_codes(self, codes: torch.Tensor) -> None:
         c = self.config

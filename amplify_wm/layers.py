@@ -60,21 +60,29 @@ class Attention(nn.Module):
         return self.out(rearrange(y, "b h s k -> b s (h k)"))
 
 
+def mlp(dim: int, dropout: float, ratio: int = 4) -> nn.Sequential:
+    return nn.Sequential(nn.Linear(dim, ratio * dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(ratio * dim, dim))
+
+
 class Block(nn.Module):
-    """Pre-norm transformer block: self-attention, optional cross-attention, MLP."""
+    """Pre-norm transformer block.
+
+    Without cross-attention: self-attention -> MLP. With it (a decoder block), the reference's
+    order: self-attention -> MLP -> cross-attention to ``memory`` -> MLP, every sub-layer residual.
+    """
 
     def __init__(self, dim: int, heads: int, dropout: float = 0.1, cross: bool = False, mlp_ratio: int = 4):
         super().__init__()
         self.norm1 = nn.LayerNorm(dim)
         self.attn = Attention(dim, heads, dropout)
+        self.norm2 = nn.LayerNorm(dim)
+        self.mlp = mlp(dim, dropout, mlp_ratio)
         self.cross = cross
         if cross:
             self.norm_x = nn.LayerNorm(dim)
             self.xattn = Attention(dim, heads, dropout)
-        self.norm2 = nn.LayerNorm(dim)
-        self.mlp = nn.Sequential(
-            nn.Linear(dim, mlp_ratio * dim), nn.GELU(), nn.Dropout(dropout), nn.Linear(mlp_ratio * dim, dim)
-        )
+            self.norm3 = nn.LayerNorm(dim)
+            self.mlp_x = mlp(dim, dropout, mlp_ratio)
         self.drop = nn.Dropout(dropout)
 
     def forward(
@@ -86,11 +94,13 @@ class Block(nn.Module):
         layer: int = 0,
     ) -> torch.Tensor:
         x = x + self.drop(self.attn(self.norm1(x), mask=mask, cache=cache, layer=layer))
+        x = x + self.drop(self.mlp(self.norm2(x)))
         if self.cross:
             if memory is None:
                 raise ValueError("a cross-attention block needs `memory`")
             x = x + self.drop(self.xattn(self.norm_x(x), context=memory))
-        return x + self.drop(self.mlp(self.norm2(x)))
+            x = x + self.drop(self.mlp_x(self.norm3(x)))
+        return x
 
 
 def causal_mask(length: int, device=None) -> torch.Tensor:

@@ -8,10 +8,13 @@ p - image tokens.
 2. Encoder: every step's velocities of all views and points are one token (Linear to d), plus a
    learned position; a transformer with a causal (default), full or per-step mask.
 3. FSQ on a projection to len(levels) dims: one discrete code per step (15 codes at T = 16).
-4. Decoder: learned step queries cross-attend to the codes; each step's output is broadcast to
-   every (view, point) with learned point and view embeddings, then an MLP gives W*W logits over
-   the local displacement window (or 2 velocity values for the MSE-regression ablation).
-5. Loss: cross-entropy against ``displacement_classes`` (views weighted, paper 0.9 / 0.1).
+4. Decoder, as the reference builds it: learned step queries, blocks of self-attention -> MLP ->
+   cross-attention to the projected codes (no positional embedding on them) -> MLP; each step's
+   output ``x`` is broadcast to every (view, point) and refined per point,
+   ``x + MLP(cat[x, point emb, view emb])`` (3d -> 256 -> d, ReLU), then a linear layer gives W*W
+   logits over the local displacement window (or 2 velocity values for the MSE ablation).
+5. Loss: cross-entropy against ``displacement_classes``, views weighted by camera name (paper:
+   agentview 0.9, eye_in_hand 0.1).
 6. Decoding: argmax -> displacement -> cumulative sum from the frame-0 points.
 """
 
@@ -32,6 +35,8 @@ from amplify_wm.training.checkpoint import PretrainedModel
 from amplify_wm.tracks.classes import classes_to_points, displacement_classes
 
 RANGE_EPS = 1e-4  # normalised tracks live in [-1, 1]
+# Paper ("Implementation details") and reference: the third-person view dominates the loss.
+PAPER_VIEW_WEIGHTS = {"agentview": 0.9, "eye_in_hand": 0.1}
 
 
 def check_tracks(tracks: torch.Tensor, num_views: int, horizon: int, num_points: int) -> None:
@@ -64,9 +69,14 @@ class TokenizerConfig:
     encoder_mask: Literal["causal", "full", "per_step"] = "causal"
     decoder: Literal["classification", "regression"] = "classification"  # regression = MSE ablation
     window: int = 15  # W: W x W local displacement classes, +-7 px per step
-    view_weights: list[float] | None = None  # loss weight per view; None = 0.9 / 0.1 for 2 views, else equal
+    head_hidden: int = 256  # width of the per-point MLP (reference: 256)
+    views: list[str] | None = None  # camera names in data order (the train command sets them from data.views)
+    # Loss weight per camera name. None = the paper's PAPER_VIEW_WEIGHTS when every view is named
+    # there (agentview 0.9, eye_in_hand 0.1), else equal weights. Weights follow names, never
+    # list positions, so a config with its views swapped gets the same weighting.
+    view_weights: dict[str, float] | None = None
     image_conditioned: bool = False  # ablation "Tracks + Image": encoder also sees ResNet-18 tokens
-    vision_weights: Literal["imagenet", "none"] = "imagenet"  # only with image_conditioned
+    vision_weights: Literal["imagenet", "timm", "none"] = "imagenet"  # only with image_conditioned
 
     def __post_init__(self):
         for name in ("num_views", "num_points", "hidden", "layers", "decoder_layers", "heads"):
@@ -80,17 +90,27 @@ class TokenizerConfig:
             raise ValueError(f"window must be odd and >= 3, got {self.window}")
         if self.code_length is not None and self.code_length < 1:
             raise ValueError(f"code_length must be >= 1 or null, got {self.code_length}")
+        if self.head_hidden < 1:
+            raise ValueError(f"head_hidden must be >= 1, got {self.head_hidden}")
+        if self.views is not None:
+            if len(self.views) != self.num_views or len(set(self.views)) != len(self.views):
+                raise ValueError(f"views must name {self.num_views} distinct cameras (num_views), got {self.views}")
         if self.view_weights is not None:
-            if len(self.view_weights) != self.num_views or min(self.view_weights) < 0 or sum(self.view_weights) <= 0:
-                raise ValueError(
-                    f"view_weights must be {self.num_views} non-negative numbers (one per view), got {self.view_weights}"
-                )
+            if self.views is None:
+                raise ValueError("view_weights are given by camera name: set views too (the train command "
+                                 "takes them from data.views)")  # fmt: skip
+            if set(self.view_weights) != set(self.views):
+                raise ValueError(f"view_weights must name exactly the views {self.views}, got "
+                                 f"{sorted(self.view_weights)}")  # fmt: skip
+            w = list(self.view_weights.values())
+            if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w) or min(w) < 0 or sum(w) <= 0:
+                raise ValueError(f"view_weights must be non-negative numbers, not all zero, got {self.view_weights}")
         if not 0.0 <= self.dropout < 1.0:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
         # The YAML loader checks these Literals; a config built in Python must not silently
         # fall through to the regression decoder on a typo.
         for name, allowed in (("encoder_mask", ("causal", "full", "per_step")),
-                              ("decoder", ("classification", "regression")), ("vision_weights", ("imagenet", "none"))):
+                              ("decoder", ("classification", "regression")), ("vision_weights", ("imagenet", "timm", "none"))):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")  # fmt: skip
 
@@ -104,10 +124,11 @@ class TokenizerConfig:
 
     @property
     def weights(self) -> list[float]:
+        """Normalised loss weight of each view, in ``views`` order (see ``view_weights``)."""
         if self.view_weights is not None:
-            w = self.view_weights
-        elif self.num_views == 2:
-            w = [0.9, 0.1]  # paper: agent view 0.9, wrist view 0.1
+            w = [float(self.view_weights[v]) for v in self.views]
+        elif self.views is not None and all(v in PAPER_VIEW_WEIGHTS for v in self.views):
+            w = [PAPER_VIEW_WEIGHTS[v] for v in self.views]
         else:
             w = [1.0] * self.num_views
         return [x / sum(w) for x in w]
@@ -137,14 +158,14 @@ class MotionTokenizer(PretrainedModel):
             self.img_pos = nn.Parameter(torch.randn(v * self.vision.num_tokens, d) * 0.02)
         self.register_buffer("enc_mask", self._encoder_mask(), persistent=False)
         # 2. Decoder.
-        self.from_fsq = nn.Linear(self.fsq.dim, d)
-        self.code_pos = nn.Parameter(torch.randn(c.codes, d) * 0.02)
+        self.from_fsq = nn.Linear(self.fsq.dim, d)  # the reference: no positional embedding on the codes
         self.queries = nn.Parameter(torch.randn(s, d) * 0.02)
         self.decoder = nn.ModuleList(Block(d, c.heads, c.dropout, cross=True) for _ in range(c.decoder_layers))
         self.dec_norm = nn.LayerNorm(d)
         self.point_emb = nn.Parameter(torch.randn(n, d) * 0.02)
         self.view_emb = nn.Parameter(torch.randn(v, d) * 0.02)
-        self.head_in = nn.Linear(d, d)
+        self.head_in = nn.Linear(3 * d, c.head_hidden)  # on cat[x, point emb, view emb]
+        self.head_mid = nn.Linear(c.head_hidden, d)
         self.head_out = nn.Linear(d, c.window**2 if c.decoder == "classification" else 2)
         self.register_buffer("view_weights", torch.tensor(c.weights), persistent=False)
         self.register_buffer("px_per_unit", torch.tensor(c.image_size, dtype=torch.float32) / 2, persistent=False)
@@ -207,22 +228,37 @@ class MotionTokenizer(PretrainedModel):
     # ------------------------------------------------------------------ decoder
     def decode_logits(self, codes: torch.Tensor) -> torch.Tensor:
         """(b l q) codes -> (b v s n c) logits (classification) or (b v s n 2) px velocities (regression)."""
+        c = self.config
         b = codes.shape[0]
-        memory = self.from_fsq(codes) + self.code_pos  # (b l d)
+        memory = self.from_fsq(codes)  # (b l d)
         x = self.queries.expand(b, -1, -1)  # (b s d)
         for block in self.decoder:
             x = block(x, memory=memory)
         x = self.dec_norm(x)
-        # The head's first linear layer distributes over the sum step + view + point embedding,
-        # so it runs on (b s d), (v d) and (n d) separately instead of on (b s v n d).
-        h = (self.head_in(x)[:, None, :, None] + F.linear(self.view_emb, self.head_in.weight)[None, :, None, None]
-             + F.linear(self.point_emb, self.head_in.weight)[None, None, None])  # (b v s n d)  # fmt: skip
-        return self.head_out(F.gelu(h))
+        # Per point: x + MLP(cat[x, point, view]). The first linear layer of the MLP splits over
+        # the concatenation, so it runs on (b s d), (n d) and (v d) apart and the parts are
+        # broadcast-added, instead of on a (b v s n 3d) concatenated copy.
+        d = c.hidden
+        w_x, w_p, w_v = self.head_in.weight.split(d, dim=1)  # each (head_hidden d)
+        h = (F.linear(x, w_x, self.head_in.bias)[:, None, :, None]  # (b 1 s 1 f)
+             + F.linear(self.point_emb, w_p)[None, None, None]  # (1 1 1 n f)
+             + F.linear(self.view_emb, w_v)[None, :, None, None])  # (1 v 1 1 f)  # fmt: skip
+        y = x[:, None, :, None] + self.head_mid(F.relu(h))  # (b v s n d)
+        return self.head_out(y)
 
     def indices_to_codes(self, indices: torch.Tensor) -> torch.Tensor:
         if indices.dtype not in (torch.int32, torch.int64) or indices.ndim != 2 or indices.shape[1] != self.config.codes:
             raise ValueError(f"indices have {indices.dtype} {tuple(indices.shape)}, expected int64 (b, {self.config.codes})")
         return self.fsq.indices_to_codes(indices).to(self.from_fsq.weight.dtype)
+
+    @torch.no_grad()
+    def code_table(self) -> torch.Tensor:
+        """(k d) the input vector of every code: FSQ code -> the decoder's input projection.
+
+        The reference feeds these (frozen) vectors to the forward model as its code embeddings.
+        """
+        indices = torch.arange(self.codebook_size, device=self.from_fsq.weight.device)[None]  # (1 k)
+        return self.from_fsq(self.fsq.indices_to_codes(indices).to(self.from_fsq.weight.dtype))[0]
 
     @torch.no_grad()
     def decode(self, indices: torch.Tensor, start: torch.Tensor) -> torch.Tensor:

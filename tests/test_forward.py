@@ -23,9 +23,14 @@ COND = ConditioningConfig(vision_weights="none", vision_input_size=64)  # 2 x 2 
 
 
 def tiny_forward(**kw) -> ForwardModel:
+    """Code inputs default to the reference's: a (random here) table of the tokenizer's code vectors."""
     torch.manual_seed(0)
-    cfg = ForwardConfig(cond=COND, codebook_size=1920, code_length=15, hidden=32, layers=2, heads=2, dropout=0.0)
-    return ForwardModel(ForwardConfig(**{**cfg.__dict__, **kw})).eval()
+    cfg = ForwardConfig(cond=COND, codebook_size=1920, code_length=15, hidden=32, layers=2, heads=2, dropout=0.0,
+                        code_dim=24)  # fmt: skip
+    model = ForwardModel(ForwardConfig(**{**cfg.__dict__, **kw}))
+    if model.config.code_inputs == "tokenizer":
+        model.set_code_table(torch.randn(1920, model.config.code_dim))
+    return model.eval()
 
 
 def batch(b=3, seed=0):
@@ -37,6 +42,26 @@ def batch(b=3, seed=0):
     }
 
 
+def test_code_inputs_are_the_frozen_tokenizers_code_vectors():
+    torch.manual_seed(0)
+    tok = MotionTokenizer(TokenizerConfig(num_points=12, hidden=24, heads=2, dropout=0.0)).eval()
+    model = tiny_forward()
+    model.set_code_table(tok.code_table())
+    codes = torch.tensor([[0, 5, 1919]])
+    # indices -> FSQ codes -> the tokenizer's projection into its decoder, then to the model width
+    want = model.code_proj(tok.from_fsq(tok.fsq.indices_to_codes(codes)))
+    assert torch.allclose(model._code_inputs(codes, 0) - model.code_pos[1:4], want, atol=1e-6)
+    names = {n for n, _ in model.named_parameters()}
+    assert "code_table" not in names and "code_emb.weight" not in names  # a buffer: never trained
+    assert "code_table" in model.state_dict()  # but saved with the model
+    learned = tiny_forward(code_inputs="learned")
+    assert "code_emb.weight" in {n for n, _ in learned.named_parameters()}
+    with pytest.raises(ValueError, match="shape"):
+        model.set_code_table(torch.zeros(10, 24))
+    with pytest.raises(ValueError, match="learned"):
+        learned.set_code_table(tok.code_table())
+
+
 def test_prefix_lm_mask():
     p, c = 5, 4
     m = prefix_lm_mask(p, c)
@@ -46,8 +71,9 @@ def test_prefix_lm_mask():
     assert torch.equal(m[p:, p:], torch.ones(c, c, dtype=torch.bool).tril()), "code k sees only codes <= k"
 
 
-def test_model_is_causal_over_codes_and_conditioned_on_everything():
-    model = tiny_forward()
+@pytest.mark.parametrize("code_inputs", ["tokenizer", "learned"])
+def test_model_is_causal_over_codes_and_conditioned_on_everything(code_inputs):
+    model = tiny_forward(code_inputs=code_inputs)
     b = batch()
     cond_len = model.cond.length
 
@@ -144,7 +170,11 @@ def test_a_tokenizer_that_does_not_match_is_refused(tmp_path):
         load_tokenizer(tmp_path / "b", fp)
 
 
-def test_overfits_a_few_episodes(mw_data, mw_tracks):
+# The reference's code inputs (the tokenizer's code vectors, a 4-D FSQ code linearly projected)
+# make the later codes easy to copy forward but the first code, which only the image and text
+# predict, slower to learn: they need a lower learning rate and more steps to memorise.
+@pytest.mark.parametrize("code_inputs,lr,steps", [("tokenizer", 1e-3, 800), ("learned", 3e-3, 300)])
+def test_overfits_a_few_episodes(mw_data, mw_tracks, code_inputs, lr, steps):
     """A tiny forward model memorises the (frozen, random) tokenizer's codes of two episodes."""
     from amplify_wm.data.dataset import DataConfig
     from amplify_wm.encoders import TextEncoderConfig
@@ -153,13 +183,16 @@ def test_overfits_a_few_episodes(mw_data, mw_tracks):
 
     torch.manual_seed(0)
     tokenizer = MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).eval()
-    model = ForwardModel(ForwardConfig(cond=COND, hidden=64, layers=2, heads=4, dropout=0.0))
+    model = ForwardModel(ForwardConfig(cond=COND, hidden=64, layers=2, heads=4, dropout=0.0, code_dim=32,
+                                       code_inputs=code_inputs))  # fmt: skip
+    if code_inputs == "tokenizer":
+        model.set_code_table(tokenizer.code_table())  # the reference's code inputs (32 wide, projected to 64)
     data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0)
     inputs = make_inputs(model, data, "train", TextEncoderConfig(), str(mw_tracks.parent / "cache"), tokenizer)
     full = default_collate([inputs[i] for i in range(len(inputs))])
     assert full[CODES].unique().numel() > 10, "the targets must not be trivial"
-    opt = torch.optim.AdamW(model.parameters(), lr=3e-3)
-    for _ in range(300):
+    opt = torch.optim.AdamW(model.parameters(), lr=lr)
+    for _ in range(steps):
         loss, _ = model(full)
         opt.zero_grad()
         loss.backward()

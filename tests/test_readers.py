@@ -103,7 +103,7 @@ def test_libero_episode_keys_shapes_and_flip(libero_dir):
 
 def test_libero_no_flip_single_file_and_filename_instruction(libero_dir):
     path = libero_dir / "pick_up_the_bowl_demo.hdf5"
-    reader = LiberoReader(path, views=("agentview",), suite="custom", flip_images=False)
+    reader = LiberoReader(path, views=("agentview",), suite="custom", orientation="none")
     (ref,) = reader.refs()
     assert (ref.suite, ref.task, ref.index) == ("custom", "pick_up_the_bowl", 0)
     ep = reader.load(ref)

@@ -448,14 +448,14 @@ def test_fsq_levels_set_the_codebook_size():
 
 def test_view_weights_weight_the_per_view_losses():
     torch.manual_seed(0)
-    cfg = tiny_config(num_views=2)
+    cfg = tiny_config(num_views=2, views=["agentview", "eye_in_hand"])
     model = MotionTokenizer(cfg).eval()
     assert torch.allclose(model.view_weights, torch.tensor([0.9, 0.1]))  # paper: agent 0.9, wrist 0.1
-    assert torch.allclose(MotionTokenizer(tiny_config(num_views=2, view_weights=[2, 2])).view_weights,
-                          torch.tensor([0.5, 0.5]))  # fmt: skip
+    assert torch.allclose(MotionTokenizer(tiny_config(num_views=2, views=["a", "b"], view_weights={"a": 2, "b": 2}))
+                          .view_weights, torch.tensor([0.5, 0.5]))  # fmt: skip
     assert torch.allclose(MotionTokenizer(tiny_config(num_views=3)).view_weights, torch.full((3,), 1 / 3))
     with pytest.raises(ValueError, match="view_weights"):
-        tiny_config(num_views=2, view_weights=[1.0])
+        tiny_config(num_views=2, views=["a", "b"], view_weights={"a": 1.0})
     batch = {"tracks": random_tracks(3, cfg)}
     losses = {}
     for w in ([0.9, 0.1], [1.0, 0.0], [0.0, 1.0]):
@@ -468,6 +468,37 @@ def test_view_weights_weight_the_per_view_losses():
         assert (view1_grad == 0) == (w[1] == 0), f"weights {w}: view-1 embedding gradient {view1_grad}"
     assert torch.allclose(losses[(0.9, 0.1)], 0.9 * losses[(1.0, 0.0)] + 0.1 * losses[(0.0, 1.0)], atol=1e-6)
     assert not torch.allclose(losses[(1.0, 0.0)], losses[(0.0, 1.0)])
+
+
+@pytest.mark.parametrize("views", [["agentview", "eye_in_hand"], ["eye_in_hand", "agentview"]])
+def test_view_weights_follow_camera_names_whatever_the_order(views):
+    weights = dict(zip(views, MotionTokenizer(tiny_config(num_views=2, views=views)).view_weights.tolist()))
+    assert weights == pytest.approx({"agentview": 0.9, "eye_in_hand": 0.1})
+    # Cameras the paper names no weight for (Meta-World's, or any two-view config) weigh equally:
+    # never 0.9 / 0.1 by list position.
+    assert MotionTokenizer(tiny_config(num_views=2, views=["corner", "corner2"])).view_weights.tolist() == [0.5, 0.5]
+    given = {"corner": 0.25, "corner2": 0.75}
+    for order in (["corner", "corner2"], ["corner2", "corner"]):
+        w = MotionTokenizer(tiny_config(num_views=2, views=order, view_weights=given)).view_weights.tolist()
+        assert dict(zip(order, w)) == pytest.approx(given)
+    with pytest.raises(ValueError, match="set views"):
+        tiny_config(num_views=2, view_weights=given)
+    with pytest.raises(ValueError, match="distinct"):
+        tiny_config(num_views=2, views=["corner", "corner"])
+
+
+def test_the_train_command_names_the_views_from_the_data_and_refuses_other_cameras():
+    from amplify_wm.data.dataset import DataConfig
+    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, check_data_fits_model
+    from amplify_wm.training.checkpoint import CheckpointError
+
+    cfg = TrainTokenizerConfig(data=DataConfig(views=["eye_in_hand", "agentview"]), model=tiny_config(num_views=2))
+    assert cfg.model.views == ["eye_in_hand", "agentview"]
+    assert cfg.model.weights == pytest.approx([0.1, 0.9])
+    with pytest.raises(CheckpointError, match="not the model's views"):
+        check_data_fits_model(DataConfig(views=["agentview", "eye_in_hand"]), cfg.model, "eval")
+    with pytest.raises(ValueError, match="not the model's views"):
+        TrainTokenizerConfig(data=DataConfig(views=["corner", "corner2"]), model=cfg.model)
 
 
 def test_image_conditioned_tokenizer_needs_local_imagenet_weights():

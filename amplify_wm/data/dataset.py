@@ -22,17 +22,19 @@ import logging
 import math
 import os
 from pathlib import Path
+from typing import Literal
 
 import h5py
 import numpy as np
 import torch
 
 from amplify_wm.data import keys
-from amplify_wm.data.hdf5 import open_h5, require
+from amplify_wm.data.hdf5 import attr_str, open_h5, require
+from amplify_wm.data.libero import ORIENTATIONS
 from amplify_wm.data.reader import DataError, EpisodeRef
 from amplify_wm.data.sources import SOURCES, open_reader
 from amplify_wm.tracks.grid import normalise
-from amplify_wm.tracks.io import track_path
+from amplify_wm.tracks.io import decode_points, file_layout, track_path
 
 log = logging.getLogger(__name__)
 
@@ -56,6 +58,10 @@ class DataConfig:
     image_size: tuple[int, int] = (128, 128)  # (H, W) the tracks and frames must have
     horizon: int = 16  # track steps per window (<= the stored horizon; paper: 16)
     val_fraction: float = 0.2  # share of each task's episodes held out (at least one if > 0)
+    # LIBERO frames are stored upside down. auto = the orientation the track files were made on:
+    # recorded in ours (rotate180 unless said otherwise), flip_vertical for the authors' files
+    # (their preprocessing flips frames[:, ::-1] only). Other sources ignore it.
+    orientation: Literal["auto", "rotate180", "flip_vertical", "none"] = "auto"
 
     def __post_init__(self):
         if self.source not in SOURCES:
@@ -66,6 +72,8 @@ class DataConfig:
             raise ValueError(f"horizon must be >= 2, got {self.horizon}")
         if not 0.0 <= self.val_fraction < 1.0:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if self.orientation not in ("auto",) + ORIENTATIONS:
+            raise ValueError(f"orientation must be auto or one of {ORIENTATIONS}, got {self.orientation!r}")
 
 
 def split_episodes(refs: list[EpisodeRef], split: str, val_fraction: float) -> list[EpisodeRef]:
@@ -96,15 +104,11 @@ class WindowDataset(torch.utils.data.Dataset):
         self.split = split
         self.fields = tuple(fields)
         self.views = tuple(cfg.views)
-        reader = open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite,
-                             tasks=cfg.tasks)  # fmt: skip
-        self.refs = split_episodes(reader.refs(), split, cfg.val_fraction)
+        with open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite,
+                         tasks=cfg.tasks) as reader:  # fmt: skip
+            self.refs = split_episodes(reader.refs(), split, cfg.val_fraction)
         if not self.refs:
             raise DataError(f"split {split!r} of {cfg.data} has no episodes (val_fraction={cfg.val_fraction})")
-        self._reader = reader if (keys.IMAGES in fields or keys.INSTRUCTION in fields) else None
-        self.instructions = [reader.instruction(r) for r in self.refs] if keys.INSTRUCTION in fields else None
-        if self._reader is None:
-            reader.close()
         # 1. Index the windows from the track files' shapes (metadata only).
         self.track_files = [track_path(cfg.tracks, self._suite_ref(r)) for r in self.refs]
         missing = [p for p in self.track_files if not p.is_file()]
@@ -113,7 +117,18 @@ class WindowDataset(torch.utils.data.Dataset):
                 f"{len(missing)} of {len(self.track_files)} episodes have no track file, e.g. {missing[0]}; "
                 f"run `amplify-wm tracks --data {cfg.data} --out_dir {cfg.tracks}` first"
             )
-        lengths = [self._check_file(p) for p in self.track_files]
+        checked = [self._check_file(p) for p in self.track_files]
+        lengths = [n for n, _, _ in checked]
+        self.layouts = [layout for _, layout, _ in checked]  # per episode: how its file stores points
+        # 2. Frames in the orientation the tracks were made on.
+        self.orientation = self._orientation([o for _, _, o in checked])
+        extra = {"orientation": self.orientation} if cfg.source == "libero" else {}
+        reader = open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite,
+                             tasks=cfg.tasks, **extra)  # fmt: skip
+        self._reader = reader if (keys.IMAGES in fields or keys.INSTRUCTION in fields) else None
+        self.instructions = [reader.instruction(r) for r in self.refs] if keys.INSTRUCTION in fields else None
+        if self._reader is None:
+            reader.close()
         self.index = np.concatenate(
             [np.stack([np.full(n, e), np.arange(n)], axis=1) for e, n in enumerate(lengths)]
         ).astype(np.int64)  # (windows 2): episode, start frame
@@ -123,9 +138,33 @@ class WindowDataset(torch.utils.data.Dataset):
     def _suite_ref(self, ref: EpisodeRef) -> EpisodeRef:
         return dataclasses.replace(ref, suite=self.cfg.suite) if self.cfg.suite else ref
 
-    def _check_file(self, path: Path) -> int:
+    def _orientation(self, made_on: list[str]) -> str:
+        """The LIBERO frame orientation to read: the tracks' own, or the one asked for if it agrees."""
+        if self.cfg.source != "libero":
+            return "none"
+        kinds = sorted(set(made_on))
+        if len(kinds) > 1:
+            raise DataError(f"the track files under {self.cfg.tracks} were made on frames of different "
+                            f"orientations {kinds}; retrack them with one")  # fmt: skip
+        if self.cfg.orientation == "auto":
+            return kinds[0]
+        if self.cfg.orientation != kinds[0]:
+            raise DataError(f"the tracks under {self.cfg.tracks} were made on {kinds[0]} frames, but "
+                            f"data.orientation is {self.cfg.orientation}: frames and tracks would not line up "
+                            "(use orientation auto)")  # fmt: skip
+        return kinds[0]
+
+    def _check_file(self, path: Path) -> tuple[int, str, str]:
+        """(frames, layout, frame orientation the tracks were made on) of one track file, checked."""
         with open_h5(path) as f:
             root = require(f, "root", "track file in the reference layout")
+            layout = file_layout(root.attrs)
+            if "orientation" in root.attrs:  # ours record it (LIBERO)
+                made_on = attr_str(root.attrs["orientation"])
+            elif "format_version" not in root.attrs:  # the authors' preprocessing flips frames[:, ::-1]
+                made_on = "flip_vertical"
+            else:  # ours from before the orientation was recorded
+                made_on = "rotate180"
             size = root.attrs.get("image_size")
             if size is not None and tuple(int(x) for x in size) != tuple(self.cfg.image_size):
                 raise DataError(f"{path}: tracks were made at image size {tuple(size)}, "
@@ -141,7 +180,7 @@ class WindowDataset(torch.utils.data.Dataset):
                 if n is not None and shape[0] != n:
                     raise DataError(f"{path}: views disagree on the number of frames ({n} vs {shape[0]})")
                 n = shape[0]
-            return n
+            return n, layout, made_on
 
     def _file(self, episode: int) -> h5py.File:
         if os.getpid() != self._pid:  # a forked worker must not share HDF5 handles
@@ -163,11 +202,13 @@ class WindowDataset(torch.utils.data.Dataset):
             rc, vis = [], []
             for view in self.views:
                 try:
-                    xy = root[view]["tracks"][t, :h]  # (h n 2) (x, y) pixels
-                    vis.append(root[view]["vis"][t, :h] > 0.5)
+                    xy = root[view]["tracks"][t, :h]  # (h n 2) (x, y) pixels, in the file's layout
+                    v = root[view]["vis"][t, :h] > 0.5
                 except (OSError, RuntimeError) as err:
                     raise DataError(f"{path}: cannot read {view} window {t} (truncated file?): {err}") from err
-                rc.append(self._normalise(xy[..., ::-1], path, view, t))
+                rc_px, v = decode_points(xy, v, self.layouts[episode])  # ours: row-major, our pixel convention
+                vis.append(v)
+                rc.append(self._normalise(rc_px, path, view, t))
             out[keys.TRACKS] = torch.from_numpy(np.stack(rc))  # (v h n 2)
             if keys.VIS in self.fields:
                 out[keys.VIS] = torch.from_numpy(np.stack(vis))  # (v h n)

@@ -13,9 +13,17 @@ Layout of a LIBERO demo file ``<suite>/<task>_demo.hdf5``::
         obs/gripper_states          (t 2)
         actions                     (t 7)
 
-LIBERO renders with OpenGL's bottom-left origin, so its images are upside down; we rotate them
-by 180 degrees (``img[:, ::-1, ::-1]``) so every reader yields upright images; tracks computed
-on these frames are in the same upright frame.
+LIBERO renders with OpenGL's bottom-left origin, so its images are stored upside down. The
+reader's ``orientation`` says how frames are turned upright:
+
+- ``rotate180`` (our default): ``img[:, ::-1, ::-1]``, the convention of most LIBERO policy code;
+- ``flip_vertical``: ``img[:, ::-1]``, what the authors' preprocessing does before tracking - the
+  datasets read their track files with it (``DataConfig.orientation = auto``), since the two
+  conventions are mirror images of each other left to right;
+- ``none``: as stored.
+
+Tracks are always in the frame of the images they were computed on; our track files record the
+orientation they were made on.
 """
 
 from __future__ import annotations
@@ -36,6 +44,7 @@ from amplify_wm.data.reader import DataError, EpisodeReader, EpisodeRef
 
 logger = logging.getLogger(__name__)
 
+ORIENTATIONS = ("rotate180", "flip_vertical", "none")
 LIBERO_FPS = 20.0  # LIBERO records one frame per control step, robosuite control_freq=20
 HDF5_SUFFIXES = (".hdf5", ".h5")
 _DEMO_RE = re.compile(r"^demo_(\d+)$")
@@ -54,7 +63,7 @@ class LiberoReader(EpisodeReader):
         path: a demo file or a folder holding ``*.hdf5`` demo files (not searched recursively).
         views: cameras to load; view ``v`` is read from ``obs/<v>_rgb``.
         suite: suite name of the refs; default the folder name (the file's folder for a file).
-        flip_images: rotate images by 180 degrees to make LIBERO's upside-down frames upright.
+        orientation: how frames are turned upright (``ORIENTATIONS``, see the module docstring).
         image_size: (H, W) every image must have; a file with another size is a ``DataError``.
 
     HDF5 files are opened lazily, kept open between loads, reopened in a forked child (a handle
@@ -66,7 +75,7 @@ class LiberoReader(EpisodeReader):
         path: str | os.PathLike,
         views: tuple[str, ...] = ("agentview", "eye_in_hand"),
         suite: str | None = None,
-        flip_images: bool = True,
+        orientation: str = "rotate180",
         image_size: tuple[int, int] | None = None,
     ) -> None:
         root = Path(path)
@@ -88,7 +97,9 @@ class LiberoReader(EpisodeReader):
         self.files: list[Path] = files
         self.views = tuple(views)
         self.suite = suite if suite is not None else default_suite
-        self.flip_images = flip_images
+        if orientation not in ORIENTATIONS:
+            raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
+        self.orientation = orientation
         self.image_size = tuple(image_size) if image_size is not None else None
         self._handles: dict[Path, h5py.File] = {}
         self._pid = os.getpid()
@@ -212,8 +223,10 @@ class LiberoReader(EpisodeReader):
                 f"{path}: '{obs.name}/{key}' has image size {img.shape[1:3]}, "
                 f"expected {self.image_size}"
             )
-        if self.flip_images:
+        if self.orientation == "rotate180":
             img = np.ascontiguousarray(img[:, ::-1, ::-1])
+        elif self.orientation == "flip_vertical":
+            img = np.ascontiguousarray(img[:, ::-1])
         return img
 
     @staticmethod

@@ -13,9 +13,10 @@ from collections.abc import Iterator
 from typing import Any
 
 from amplify_wm.data import keys
+from amplify_wm.errors import UserError
 
 
-class DataError(ValueError):
+class DataError(UserError, ValueError):
     """A file or value that does not match the layout we expect; the message says what and where."""
 
 
@@ -63,6 +64,12 @@ class EpisodeReader(abc.ABC):
     def __iter__(self) -> Iterator[dict[str, Any]]:
         for ref in self.refs():
             yield self.load(ref)
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
 
     def close(self) -> None:
         """Release open files (readers may keep HDF5 files open between loads)."""

@@ -14,18 +14,26 @@ def open_reader(
     image_size: tuple[int, int] | None = None,
     suite: str | None = None,
     tasks: list[str] | None = None,
+    orientation: str | None = None,
 ) -> EpisodeReader:
-    """A reader for ``source`` (one of ``SOURCES``) at path ``data``; imports only what it needs."""
+    """A reader for ``source`` (one of ``SOURCES``) at path ``data``; imports only what it needs.
+
+    ``orientation`` (LIBERO only; default ``rotate180``) turns its upside-down frames upright.
+    """
     if source == "metaworld":
         from amplify_wm.data.metaworld import MetaWorldReader
 
         return MetaWorldReader(data, views=views, image_size=image_size, tasks=tasks)
+    if orientation is not None and source != "libero":
+        raise ValueError(f"orientation applies to source=libero only, got source={source!r}")
     if tasks is not None:
         raise ValueError(f"selecting tasks is supported for source=metaworld only, got source={source!r}")
     if source == "libero":
         from amplify_wm.data.libero import LiberoReader
 
         kw = {"views": tuple(views)} if views else {}
+        if orientation is not None:
+            kw["orientation"] = orientation
         return LiberoReader(data, suite=suite, image_size=image_size, **kw)
     if source == "video":
         from amplify_wm.data.video import VideoFolderReader

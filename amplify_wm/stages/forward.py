@@ -9,8 +9,10 @@ instruction embedding, the frozen tokenizer's codes and the ground-truth tracks.
 Caches (``cache_dir``), each keyed by what produced it, so a change of encoder, tokenizer or data
 makes a new one instead of reusing a stale one:
 - instruction embeddings: one safetensors file per text encoder;
-- frozen image tokens: one HDF5 file per (vision encoder weights, data, split), written atomically;
-- tokenizer codes: computed once per run in memory (15 int64 per window).
+- frozen image tokens: one HDF5 file per (vision encoder weights, data, split);
+- tokenizer codes: one HDF5 file per (tokenizer weights, data, split).
+Codes and image tokens are encoded on the accelerator, each process its share, and joined into
+one file written atomically (``build_sharded_cache``).
 """
 
 from __future__ import annotations
@@ -20,17 +22,19 @@ import hashlib
 import json
 import logging
 import os
+from collections.abc import Callable
 from pathlib import Path
 
 import h5py
 import numpy as np
 import torch
 
-from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
+from amplify_wm.config import ConfigError, _build, atomic_write_text, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import atomic_h5, open_h5
 from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder
+from amplify_wm.errors import InputError, InputNotFound
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
 from amplify_wm.metrics import moving_points, track_metrics
@@ -79,31 +83,72 @@ def check_data_fits(data: DataConfig, cond: ConditioningConfig, where: str) -> N
         raise CheckpointError(f"{where}: the data does not match the model: " + "; ".join(problems))
 
 
-def _vision_key(cond: ConditioningConfig, data: DataConfig, split: str, vision_state: dict) -> str:
-    h = hashlib.sha256(json.dumps({"cond": to_dict(cond), "data": to_dict(data), "split": split}, sort_keys=True,
-                                  default=str).encode())  # fmt: skip
-    for name in sorted(vision_state):  # the encoder's weights, so another init is another cache
-        h.update(vision_state[name].detach().cpu().numpy().tobytes())
+def _cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
+    """16 hex digits of sha256 over a JSON description and (optionally) a model's weights."""
+    h = hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode())
+    for name in sorted(state or {}):  # the weights, so another init or another training is another cache
+        h.update(state[name].detach().cpu().numpy().tobytes())
     return h.hexdigest()[:16]
 
 
-@torch.no_grad()
-def build_feature_cache(model, windows: WindowDataset, path: Path, batch_size: int = 32) -> Path:
-    """Frozen image tokens of every window's frame, (windows p 512) float16 in HDF5, written atomically."""
+def _shard(n: int, rank: int, world: int) -> range:
+    """Contiguous share of ``n`` items for ``rank`` (sizes differ by at most one)."""
+    return range(rank * n // world, (rank + 1) * n // world)
+
+
+def build_sharded_cache(path: Path, name: str, dataset: torch.utils.data.Dataset,
+                        encode: Callable[[dict], torch.Tensor], dtype, batch_size: int = 32) -> Path:  # fmt: skip
+    """``encode`` of every item of ``dataset``, stacked into ``path`` (HDF5 dataset ``name``), written atomically.
+
+    Under several processes each rank encodes its own contiguous share on its own device and
+    writes it to a shard file; the main process then joins the shards in order. No rank sits in a
+    barrier while another encodes the whole dataset.
+    """
+    from accelerate import PartialState
+
+    state = PartialState(cpu=not torch.cuda.is_available())
+    state.wait_for_everyone()  # every rank sees the same answer to "is it cached?"
     if path.is_file():
         return path
-    cond = model.cond
-    device = next(model.parameters()).device
-    loader = torch.utils.data.DataLoader(windows, batch_size=batch_size, shuffle=False, collate_fn=default_collate)
-    with atomic_h5(path) as f:
-        dset = f.create_dataset(IMAGE_FEATURES, shape=(len(windows), cond.num_image_tokens, cond.vision.out_dim),
-                                dtype=np.float16, chunks=(1, cond.num_image_tokens, cond.vision.out_dim))  # fmt: skip
-        i = 0
+    rank, world = state.process_index, state.num_processes
+    part = path.with_name(f".{path.stem}.shard{rank}of{world}.h5")
+    share = _shard(len(dataset), rank, world)
+    loader = torch.utils.data.DataLoader(torch.utils.data.Subset(dataset, share), batch_size=batch_size,
+                                         shuffle=False, collate_fn=default_collate)  # fmt: skip
+    # 1. This rank's share.
+    with atomic_h5(part) as f:
+        dset, i = None, 0
         for batch in loader:
-            feats = cond.image_tokens(batch[keys.IMAGES].to(device))
-            dset[i : i + len(feats)] = feats.cpu().numpy().astype(np.float16)
-            i += len(feats)
-    log.info("cached frozen image tokens of %d windows in %s", len(windows), path)
+            out = encode(batch).cpu().numpy().astype(dtype)
+            if dset is None:
+                dset = f.create_dataset(name, shape=(len(share), *out.shape[1:]), dtype=dtype,
+                                        chunks=(1, *out.shape[1:]))  # fmt: skip
+            dset[i : i + len(out)] = out
+            i += len(out)
+        if dset is None:  # an empty share (more ranks than items)
+            f.create_dataset(name, shape=(0,), dtype=dtype)
+    state.wait_for_everyone()
+    # 2. The main process joins the shards in rank order.
+    if state.is_main_process:
+        parts = [path.with_name(f".{path.stem}.shard{r}of{world}.h5") for r in range(world)]
+        with atomic_h5(path) as f:
+            dset, i = None, 0
+            for p in parts:
+                with open_h5(p) as src:
+                    block = src[name]
+                    if block.shape[0] == 0:
+                        continue
+                    if dset is None:
+                        dset = f.create_dataset(name, shape=(len(dataset), *block.shape[1:]), dtype=dtype,
+                                                chunks=(1, *block.shape[1:]))  # fmt: skip
+                    for j in range(0, block.shape[0], 1024):
+                        chunk = block[j : j + 1024]
+                        dset[i : i + len(chunk)] = chunk
+                        i += len(chunk)
+        for p in parts:
+            p.unlink(missing_ok=True)
+        log.info("cached %s of %d samples in %s (%d process(es))", name, len(dataset), path, world)
+    state.wait_for_everyone()
     return path
 
 
@@ -150,43 +195,46 @@ def text_embeddings(text_cfg: TextEncoderConfig, instructions: list[str], cache_
 
 
 @torch.no_grad()
-def tokenize_windows(tokenizer: MotionTokenizer, windows: WindowDataset, batch_size: int = 64) -> torch.Tensor:
-    """(windows l) int64 codes of every window, in dataset order."""
+def _encode_codes(tokenizer: MotionTokenizer, batch: dict) -> torch.Tensor:
     device = next(tokenizer.parameters()).device
-    loader = torch.utils.data.DataLoader(windows, batch_size=batch_size, shuffle=False, collate_fn=default_collate)
-    out = []
-    for batch in loader:
-        images = batch.get(keys.IMAGES) if tokenizer.config.image_conditioned else None
-        out.append(tokenizer.encode(batch[keys.TRACKS].to(device), None if images is None else images.to(device)).cpu())
-    return torch.cat(out)
+    images = batch.get(keys.IMAGES) if tokenizer.config.image_conditioned else None
+    return tokenizer.encode(batch[keys.TRACKS].to(device), None if images is None else images.to(device))
 
 
 def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig, cache_dir: str,
                 tokenizer: MotionTokenizer | None) -> ForwardDataset:  # fmt: skip
     """The one input pipeline of both models, for training and evaluation alike.
 
-    Under several processes the main process fills the caches first; the others then read them.
+    Caches under ``cache_dir``, each keyed by what produced it: instruction embeddings; the
+    frozen tokenizer's codes; a frozen encoder's image tokens. Codes and image tokens are
+    computed on the models' device, every process encoding its share (``build_sharded_cache``).
     """
     from accelerate import PartialState
 
-    with PartialState(cpu=not torch.cuda.is_available()).main_process_first():
-        return _make_inputs(model, data, split, text_cfg, cache_dir, tokenizer)
-
-
-def _make_inputs(model, data, split, text_cfg, cache_dir, tokenizer) -> ForwardDataset:
     cond = model.cond.cfg
     need_images = not cond.vision_frozen or (tokenizer is not None and tokenizer.config.image_conditioned)
     fields = (keys.TRACKS, keys.VIS, keys.INSTRUCTION) + ((keys.IMAGES,) if need_images else ())
     windows = WindowDataset(data, split, fields=fields)
-    text = text_embeddings(text_cfg, windows.instructions, cache_dir)
-    codes = tokenize_windows(tokenizer, windows) if tokenizer is not None else None
+    with PartialState(cpu=not torch.cuda.is_available()).main_process_first():  # a few texts: one process
+        text = text_embeddings(text_cfg, windows.instructions, cache_dir)
+    where = {"data": to_dict(data), "split": split}
+    codes = None
+    if tokenizer is not None:
+        key = _cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
+        tok_fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
+        path = build_sharded_cache(Path(cache_dir) / f"codes_{key}.h5", CODES, WindowDataset(data, split, tok_fields),
+                                   lambda batch: _encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
+        with open_h5(path) as f:
+            codes = torch.from_numpy(f[CODES][:])  # (windows l) int64: 8 bytes per code, kept in memory
     features = None
     if cond.vision_frozen:  # a frozen encoder gives the same tokens every epoch: compute them once
-        key = _vision_key(cond, data, split, model.cond.vision.state_dict())
-        path = Path(cache_dir) / f"vision_{key}.h5"
-        if not path.is_file():  # frames are read only to fill the cache; training then reads the tokens
-            build_feature_cache(model, WindowDataset(data, split, fields=(keys.IMAGES,)), path)
-        features = path
+        key = _cache_key({**where, "cond": to_dict(cond)}, model.cond.vision.state_dict())
+        device = next(model.parameters()).device
+        # Frames are read only to fill the cache; training then reads the tokens.
+        features = build_sharded_cache(Path(cache_dir) / f"vision_{key}.h5", IMAGE_FEATURES,
+                                       WindowDataset(data, split, fields=(keys.IMAGES,)),
+                                       lambda batch: model.cond.image_tokens(batch[keys.IMAGES].to(device)),
+                                       np.float16)  # fmt: skip
     return ForwardDataset(windows, codes, text, features)
 
 
@@ -223,7 +271,7 @@ def _derive(cfg_obj, field: str, value, where: str):
     default = getattr(type(cfg_obj)(), field)
     current = getattr(cfg_obj, field)
     if current != value and current != default:
-        raise ValueError(f"{where}.{field} is {current!r}, but the data/tokenizer/text encoder give {value!r}")
+        raise ConfigError(f"{where}.{field} is {current!r}, but the data/tokenizer/text encoder give {value!r}")
     return dataclasses.replace(cfg_obj, **{field: value})
 
 
@@ -242,13 +290,17 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
     model_cfg = dataclasses.replace(cfg.model, cond=cond)
     model_cfg = _derive(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
     model_cfg = _derive(model_cfg, "code_length", tcfg.codes, "model")
+    model_cfg = _derive(model_cfg, "code_dim", tcfg.hidden, "model")
     model_cfg = dataclasses.replace(model_cfg, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)),
                                     tokenizer_fingerprint=fp)  # fmt: skip
     check_data_fits(cfg.data, model_cfg.cond, "train forward")
     cfg = dataclasses.replace(cfg, model=model_cfg)
     # 2. Model (seeded), then its inputs (the frozen-encoder cache needs the model's encoder).
     seed_everything(cfg.train.seed)
-    return _fit(ForwardModel(model_cfg), cfg, tokenizer, "forward (paper: 70M)")
+    model = ForwardModel(model_cfg)
+    if model_cfg.code_inputs == "tokenizer":
+        model.set_code_table(tokenizer.code_table())
+    return _fit(model, cfg, tokenizer, "forward (paper: 70M)")
 
 
 def train_regressor(cfg: TrainRegressorConfig) -> dict:
@@ -262,6 +314,12 @@ def train_regressor(cfg: TrainRegressorConfig) -> dict:
 
 def _fit(model, cfg, tokenizer: MotionTokenizer | None, what: str) -> dict:
     """Inputs of both splits through the one pipeline, then the generic trainer."""
+    from accelerate import PartialState
+
+    device = PartialState(cpu=not torch.cuda.is_available()).device  # caches are encoded on the accelerator
+    model.to(device)
+    if tokenizer is not None:
+        tokenizer.to(device)
     train_set = make_inputs(model, cfg.data, "train", cfg.text, cfg.cache_dir, tokenizer)
     val_set = make_inputs(model, cfg.data, "val", cfg.text, cfg.cache_dir, tokenizer) if cfg.data.val_fraction else None
     n_params = sum(p.numel() for p in model.parameters())
@@ -361,7 +419,7 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
         token_acc += float((codes == batch[CODES]).float().mean()) * len(idx)
         n += len(idx)
     if n == 0:
-        raise ValueError(f"split {cfg.split!r} has no windows")
+        raise InputError(f"split {cfg.split!r} has no windows")
     result = {"checkpoint": str(model_dir), "split": cfg.split, "windows": n,
               "episodes": len(inputs.windows.refs), "token_accuracy": token_acc / n,
               **{name: {k: v / n for k, v in sums[name].items()} for name in names},
@@ -427,14 +485,14 @@ def load_rgb(path: str, image_size: tuple[int, int]) -> np.ndarray:
 
     p = Path(path)
     if not p.is_file():
-        raise FileNotFoundError(f"image not found: {p}")
+        raise InputNotFound(f"image not found: {p}")
     with Image.open(p) as im:
         if im.mode != "RGB":
-            raise ValueError(f"{p} is a {im.mode} image; expected 3-channel RGB (convert it first, "
+            raise InputError(f"{p} is a {im.mode} image; expected 3-channel RGB (convert it first, "
                              "e.g. PIL's .convert('RGB'))")  # fmt: skip
         arr = np.array(im)  # a writable copy
     if tuple(arr.shape[:2]) != tuple(image_size):
-        raise ValueError(f"{p} is {arr.shape[0]}x{arr.shape[1]} (H x W); the model takes {image_size[0]}x"
+        raise InputError(f"{p} is {arr.shape[0]}x{arr.shape[1]} (H x W); the model takes {image_size[0]}x"
                          f"{image_size[1]}: resize it the way the training frames were made")  # fmt: skip
     return arr
 
@@ -447,12 +505,12 @@ def predict_tracks(cfg: PredictTracksConfig) -> dict:
     from amplify_wm.tracks.viz import draw_tracks
 
     if not cfg.prompt.strip():
-        raise ValueError("--prompt is empty: the forward model is conditioned on an instruction")
+        raise InputError("--prompt is empty: the forward model is conditioned on an instruction")
     if not cfg.image:
-        raise ValueError("--image is required")
+        raise InputError("--image is required")
     model, meta, model_dir = _load(cfg.checkpoint, ForwardModel)
     if model.config.cond.num_views != 1:
-        raise ValueError(f"{model_dir} takes {model.config.cond.num_views} views; predict-tracks draws one image")
+        raise InputError(f"{model_dir} takes {model.config.cond.num_views} views; predict-tracks draws one image")
     tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
     device = _device(cfg.device)
     model.to(device), tokenizer.to(device)

@@ -17,6 +17,7 @@ import torch
 from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
+from amplify_wm.errors import InputError
 from amplify_wm.metrics import moving_points, track_metrics
 from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
@@ -30,6 +31,8 @@ def data_model_mismatches(data: DataConfig, model: TokenizerConfig) -> list[str]
     problems = []
     if len(data.views) != model.num_views:
         problems.append(f"data.views {data.views} has {len(data.views)} views, model.num_views is {model.num_views}")
+    elif model.views is not None and list(data.views) != list(model.views):
+        problems.append(f"data.views {list(data.views)} are not the model's views {list(model.views)} (in order)")
     if data.horizon != model.horizon:
         problems.append(f"data.horizon {data.horizon} != model.horizon {model.horizon}")
     if tuple(data.image_size) != tuple(model.image_size):
@@ -53,11 +56,12 @@ class TrainTokenizerConfig:
     out_dir: str = "runs/tokenizer"
 
     def __post_init__(self):
+        if self.model.views is None and len(self.data.views) == self.model.num_views:  # names in data order
+            self.model = dataclasses.replace(self.model, views=list(self.data.views))
         if data_model_mismatches(self.data, self.model):
             raise ValueError(
-                "model.num_views / model.horizon / model.image_size must match data.views / data.horizon / "
-                f"data.image_size (got {self.model.num_views} / {self.model.horizon} / {tuple(self.model.image_size)} "
-                f"vs {len(self.data.views)} / {self.data.horizon} / {tuple(self.data.image_size)}); set both"
+                "model.views / model.num_views / model.horizon / model.image_size must match data.views / "
+                f"data.horizon / data.image_size: {'; '.join(data_model_mismatches(self.data, self.model))}; set both"
             )
 
 
@@ -75,7 +79,8 @@ def train_tokenizer(cfg: TrainTokenizerConfig) -> dict:
     seed_everything(cfg.train.seed)
     model = MotionTokenizer(cfg.model)
     n_params = sum(p.numel() for p in model.parameters())
-    log.info("tokenizer: %.2fM parameters (paper: 31M)", n_params / 1e6)
+    log.info("tokenizer: %.2fM parameters (paper: 31M); view loss weights %s", n_params / 1e6,
+             dict(zip(cfg.model.views, (round(w, 4) for w in cfg.model.weights))))  # fmt: skip
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out / "config.yaml")
@@ -179,7 +184,7 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         counts += np.bincount(indices.flatten().cpu().numpy(), minlength=model.codebook_size)
         n += b
     if n == 0:
-        raise ValueError(f"split {cfg.split!r} gave no windows to evaluate")
+        raise InputError(f"split {cfg.split!r} gave no windows to evaluate")
     result = {
         "checkpoint": str(model_dir),
         "split": cfg.split,

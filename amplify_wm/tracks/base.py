@@ -10,8 +10,10 @@ from typing import Any
 
 import numpy as np
 
+from amplify_wm.errors import UserError
 
-class TrackerUnavailable(RuntimeError):
+
+class TrackerUnavailable(UserError, RuntimeError):
     """A tracker whose package or weights are missing; the message says what to install or place."""
 
 

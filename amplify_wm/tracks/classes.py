@@ -8,8 +8,10 @@ displacement of each point within a ``w x w`` window centred on its current posi
 §3.1, a 15 x 15 window at 128 x 128). Tracks are normalised (row, col) in [-1, 1]; a coordinate
 ``p`` sits at pixel ``(p + 1) * S / 2`` with ``S = H`` for rows and ``S = W`` for columns.
 
-- ``displacement_classes``: both frames rounded to integer pixels (round half to even, as
-  ``np.round`` / ``torch.round``), ``d = round(px[t+1]) - round(px[t])`` clamped to
+- ``displacement_classes``: both frames' pixel positions clamped to ``[0, S - 1]`` and rounded
+  to integers (round half to even, as ``np.round`` / ``torch.round``), as the reference does, so
+  a point on the bottom or right border (normalised 1.0 -> pixel S) counts as pixel S - 1;
+  ``d = round(px[t+1]) - round(px[t])`` clamped to
   ``±(w // 2)`` per axis, ``class = (dr + w//2) * w + (dc + w//2)``; zero motion is the centre
   class ``(w * w) // 2``.
 - ``classes_to_displacement``: the inverse per step, in normalised units (``pixels * 2 / S``).
@@ -85,16 +87,16 @@ def displacement_classes(
         raise ValueError(f"points needs T >= 2 frames along dim -3, got shape {tuple(points.shape)}")
     radius = window // 2
 
-    # 1. Normalised -> integer pixels, both frames of every step rounded.
+    # 1. Normalised -> pixels clamped to [0, S - 1] (the reference's order), then rounded.
     if _is_tensor(points):
         torch = _torch_module()
         dtype = torch.float64 if points.dtype == torch.float64 else torch.float32
         size = torch.tensor([height, width], dtype=dtype, device=points.device)
-        pixels = torch.round((points.to(dtype) + 1) * size / 2)
+        pixels = torch.round(torch.minimum(((points.to(dtype) + 1) * size / 2).clamp_min(0), size - 1))
     else:
         dtype = np.float64 if points.dtype == np.float64 else np.float32
         size = np.array([height, width], dtype=dtype)
-        pixels = np.round((points.astype(dtype) + 1) * size / 2)
+        pixels = np.round(np.clip((points.astype(dtype) + 1) * size / 2, 0, size - 1))
 
     # 2. Integer displacement per step, clamped to the window.
     delta = pixels[..., 1:, :, :] - pixels[..., :-1, :, :]  # (b... t-1 n 2)

@@ -15,6 +15,7 @@ import logging
 import multiprocessing as mp
 import time
 from pathlib import Path
+from typing import Literal
 
 import numpy as np
 from tqdm import tqdm
@@ -71,6 +72,12 @@ class TracksConfig:
     workers: int = 2
     overwrite: bool = False  # recompute track files that exist
     limit: int | None = None  # track only the first N demos (quick looks)
+    # LIBERO only: how its upside-down frames are turned upright before tracking (recorded in the
+    # files). rotate180 is ours; flip_vertical is what the authors' preprocessing does.
+    orientation: Literal["rotate180", "flip_vertical", "none"] = "rotate180"
+    # How points are stored: amplify_wm (row-major grid, our pixel convention) or reference (the
+    # authors' column-major grid and CoTracker pixel convention, for their code to read).
+    layout: Literal["amplify_wm", "reference"] = "amplify_wm"
     opencv: OpenCVConfig = dataclasses.field(default_factory=OpenCVConfig)
     cotracker: CoTrackerConfig = dataclasses.field(default_factory=CoTrackerConfig)
 
@@ -88,7 +95,8 @@ class TracksConfig:
 
 
 def make_reader(cfg: TracksConfig) -> EpisodeReader:
-    return open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite)
+    extra = {"orientation": cfg.orientation} if cfg.source == "libero" else {}
+    return open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite, **extra)
 
 
 def make_tracker(cfg: TracksConfig) -> Tracker:
@@ -113,6 +121,10 @@ def tracker_signature(cfg: TracksConfig) -> dict:
            "source_horizon": cfg.source_horizon or cfg.horizon}  # fmt: skip
     if cfg.tracker == "opencv":
         sig["opencv_method"] = cfg.opencv.method
+    if cfg.source == "libero":
+        sig["orientation"] = cfg.orientation
+    if cfg.layout != "amplify_wm":
+        sig["layout"] = cfg.layout
     return sig
 
 
@@ -157,11 +169,13 @@ def _run_one(ref) -> str:
     views = list(episode[keys.IMAGES])
     result = track_episode(episode, tracker, cfg, views)
     size = next(iter(episode[keys.IMAGES].values())).shape[1:3]
+    extra = {"orientation": cfg.orientation} if cfg.source == "libero" else {}
     write_tracks(
         track_path(cfg.out_dir, _suite_ref(ref, cfg)),
         result,
         {**tracker_signature(cfg), "signature": json.dumps(tracker_signature(cfg)), "image_size": list(size), "views": views, "fps": float(episode[keys.FPS]),
-         "instruction": episode[keys.INSTRUCTION], "source": str(ref.path)},  # fmt: skip
+         "instruction": episode[keys.INSTRUCTION], "source": str(ref.path), **extra},  # fmt: skip
+        layout=cfg.layout,
     )
     return ref.name
 

@@ -20,6 +20,7 @@ from safetensors.torch import load_file, save_file
 from torch import nn
 
 from amplify_wm.config import ConfigError, _build, to_dict
+from amplify_wm.errors import UserError
 
 MODEL_FORMAT_VERSION = 1
 CONFIG_NAME = "config.json"
@@ -29,7 +30,7 @@ M = TypeVar("M", bound="PretrainedModel")
 _REGISTRY: dict[str, type[PretrainedModel]] = {}
 
 
-class CheckpointError(ValueError):
+class CheckpointError(UserError, ValueError):
     """A checkpoint that is missing, of another model, of another version, or does not fit."""
 
 

@@ -20,6 +20,15 @@ Output folder::
 Exact resume: the data order is a function of (seed, epoch) alone, computed per process, so a
 resumed run reads the same batches in the same order; the RNG states (dropout) come back from
 ``save_state``. The loss sequence after ``--resume`` equals the uninterrupted run's.
+
+Several processes: each takes its own shard of every epoch's permutation; dropout and
+augmentation (in the process and in its data-loader workers) are seeded by seed + rank, so the
+ranks do not draw the same noise; logged training metrics are averaged over the ranks;
+validation scores every held-out sample exactly once across the ranks (rank r takes samples
+r, r + world, ...) and the log says how many were scored.
+
+Batch arithmetic: one optimizer step sees ``batch_size x grad_accum x processes`` samples (the
+paper: 64 x 4 x 1 = 256; on 8 GPUs 32 x 1 x 8 keeps 256).
 """
 
 from __future__ import annotations
@@ -41,6 +50,8 @@ from accelerate.utils import set_seed
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
+from amplify_wm.config import ConfigError
+from amplify_wm.errors import NonFiniteLoss
 from amplify_wm.training.checkpoint import CheckpointError, PretrainedModel, commit_dir, config_diff
 
 log = logging.getLogger(__name__)
@@ -66,7 +77,7 @@ class TrainConfig:
     ema: bool = False
     ema_decay: float = 0.999
     eval_every: int = 1000  # steps between evaluations (0 = only at the end)
-    eval_batches: int | None = 50  # validation batches per evaluation (None = the whole split)
+    eval_batches: int | None = None  # validation batches per process per evaluation (None = every sample once)
     save_every: int = 1000  # steps between checkpoints (0 = only at the end)
     keep_checkpoints: int = 2  # newest checkpoints kept
     log_every: int = 50
@@ -138,6 +149,25 @@ class EpochSampler(torch.utils.data.Sampler):
 default_collate = torch.utils.data.default_collate
 
 
+def _batch_len(batch: dict) -> int:
+    """Samples in a collated batch: the leading size of its first tensor."""
+    for v in batch.values():
+        if isinstance(v, torch.Tensor):
+            return int(v.shape[0])
+    raise ValueError("a batch holds no tensor")
+
+
+def _seed_worker(worker_id: int) -> None:
+    """numpy and ``random`` in a data-loader worker from its torch seed (torch seeds only itself)."""
+    import random
+
+    import numpy as np
+
+    seed = torch.initial_seed() % 2**32
+    np.random.seed(seed)
+    random.seed(seed)
+
+
 def _to_device(batch: dict, device: torch.device) -> dict:
     return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
@@ -205,7 +235,7 @@ class Trainer:
         )
         acc = self.accelerator
         if len(train_set) < cfg.batch_size * acc.num_processes:
-            raise ValueError(
+            raise ConfigError(
                 f"the training split has {len(train_set)} samples, fewer than one batch "
                 f"({cfg.batch_size} x {acc.num_processes} processes); lower train.batch_size"
             )
@@ -213,6 +243,11 @@ class Trainer:
         self.sampler = EpochSampler(len(train_set), cfg.seed, acc.process_index, acc.num_processes)
         self.loader = self._loader(train_set, self.sampler)
         self.batches_per_epoch = len(self.sampler) // cfg.batch_size
+        if val_set is not None and len(val_set) < acc.num_processes:
+            raise ConfigError(f"the validation split has {len(val_set)} samples, fewer than the {acc.num_processes} "
+                              "processes; every process scores a share of it")  # fmt: skip
+        log.info("training: %d samples per optimizer step = batch_size %d x grad_accum %d x %d process(es)",
+                 self.total_batch, cfg.batch_size, cfg.grad_accum, acc.num_processes)  # fmt: skip
 
         # 1. Optimizer: no weight decay on biases, norms and embeddings (1-D parameters).
         decay = [p for p in model.parameters() if p.requires_grad and p.ndim >= 2]
@@ -234,6 +269,11 @@ class Trainer:
             self.ema.to(acc.device)
         self.step = 0
 
+    @property
+    def total_batch(self) -> int:
+        """Samples per optimizer step over all processes."""
+        return self.cfg.batch_size * self.cfg.grad_accum * self.accelerator.num_processes
+
     # ------------------------------------------------------------------ data
     def _loader(self, dataset, sampler) -> torch.utils.data.DataLoader:
         return torch.utils.data.DataLoader(
@@ -245,7 +285,8 @@ class Trainer:
             collate_fn=self.collate_fn,
             persistent_workers=False,
             pin_memory=torch.cuda.is_available(),
-            generator=torch.Generator(),  # keeps the global RNG (dropout) untouched by loader seeding
+            generator=torch.Generator(),  # keeps the global RNG (dropout) untouched; seeded per epoch and rank
+            worker_init_fn=_seed_worker,
         )
 
     def _batches(self) -> Iterator[dict]:
@@ -254,6 +295,10 @@ class Trainer:
         epoch, offset = divmod(consumed, self.batches_per_epoch)
         while True:
             self.sampler.set_epoch(epoch, start=offset * self.cfg.batch_size)
+            # Worker seeds (augmentation) are drawn from this generator: a function of (seed, rank,
+            # epoch), so ranks differ and a resumed epoch draws what the uninterrupted one drew.
+            self.loader.generator.manual_seed(
+                (self.cfg.seed * 1_000_003 + epoch) * 1_009 + self.accelerator.process_index)
             for batch in self.loader:
                 yield _to_device(batch, self.accelerator.device)
             epoch, offset = epoch + 1, 0
@@ -265,6 +310,9 @@ class Trainer:
         if acc.is_main_process:
             self._remove_partials()
         acc.wait_for_everyone()
+        # Dropout and in-process augmentation differ per rank (the weights were drawn before, with
+        # the shared seed); a resume then restores each rank's own RNG states.
+        set_seed(cfg.seed, device_specific=True)
         if cfg.resume:
             self._resume()
         if acc.is_main_process:
@@ -275,6 +323,20 @@ class Trainer:
         batches = self._batches()
         bar = tqdm(total=cfg.steps, initial=self.step, disable=not (cfg.progress and acc.is_main_process),
                    desc="train", dynamic_ncols=True)  # fmt: skip
+        try:  # the bar is closed before any error is printed, so the error is the last line
+            last_eval = self._train_loop(batches, bar)
+        finally:
+            bar.close()
+        # 4. The final model.
+        self._save_model(self.out_dir / "model")
+        acc.wait_for_everyone()
+        if cfg.tracker != "none":
+            acc.end_training()
+        return {"step": self.step, **{f"val/{k}": v for k, v in last_eval.items()}}
+
+    def _train_loop(self, batches: Iterator[dict], bar: tqdm) -> dict[str, float]:
+        """Optimizer steps up to ``cfg.steps`` with logging, evaluation and checkpoints; the last evaluation."""
+        cfg, acc = self.cfg, self.accelerator
         last_eval: dict[str, float] = {}
         # 2. Optimizer steps, each over `grad_accum` micro-batches.
         while self.step < cfg.steps:
@@ -299,7 +361,7 @@ class Trainer:
             bar.update(1)
             # 3. Logging, evaluation, checkpoints.
             if self.step % cfg.log_every == 0 or self.step == cfg.steps:
-                record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **sums}
+                record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **self._mean_over_ranks(sums)}
                 self._log(record, "train")
                 bar.set_postfix(loss=f"{sums['loss']:.4f}", refresh=False)
             if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0)
@@ -308,13 +370,16 @@ class Trainer:
                 self._log({"step": self.step, **last_eval}, "val")
             if (cfg.save_every and self.step % cfg.save_every == 0) or self.step == cfg.steps:
                 self.save_checkpoint()
-        bar.close()
-        # 4. The final model.
-        self._save_model(self.out_dir / "model")
-        acc.wait_for_everyone()
-        if cfg.tracker != "none":
-            acc.end_training()
-        return {"step": self.step, **{f"val/{k}": v for k, v in last_eval.items()}}
+        return last_eval
+
+    def _mean_over_ranks(self, values: dict[str, float]) -> dict[str, float]:
+        """The mean of each logged value over the processes (every rank calls this at the same steps)."""
+        acc = self.accelerator
+        if acc.num_processes == 1:
+            return values
+        names = sorted(values)
+        t = acc.reduce(torch.tensor([values[k] for k in names], dtype=torch.float64, device=acc.device), "mean")
+        return dict(zip(names, t.tolist()))
 
     def _check_finite(self, loss: torch.Tensor) -> None:
         ok = torch.isfinite(loss.detach()).float()
@@ -322,7 +387,7 @@ class Trainer:
             ok = self.accelerator.reduce(ok, reduction="sum") == self.accelerator.num_processes
         if not bool(ok):
             last = latest_checkpoint(self.out_dir)
-            raise FloatingPointError(
+            raise NonFiniteLoss(
                 f"non-finite loss at step {self.step + 1}; nothing was saved for this step"
                 + (f"; the newest good checkpoint is {last}" if last else "")
                 + " (lower train.lr, enable clipping, or check the data for NaNs)"
@@ -339,7 +404,11 @@ class Trainer:
 
     @torch.no_grad()
     def evaluate(self) -> dict[str, float]:
-        """Mean of the model's metrics over validation batches, averaged across processes."""
+        """Mean of the model's metrics over the validation samples, each scored once across processes.
+
+        Rank r scores samples r, r + world, ... (no sample dropped, none twice); batch metrics are
+        weighted by batch size and summed over ranks, so the result is the mean over samples.
+        """
         acc, cfg = self.accelerator, self.cfg
         model = self.raw_model
         if self.ema is not None:  # evaluate the weights that will be shipped
@@ -347,27 +416,32 @@ class Trainer:
             self.ema.copy_to(model.parameters())
         was_training = model.training
         model.eval()
-        sampler = EpochSampler(len(self.val_set), seed=0, rank=acc.process_index, world=acc.num_processes,
-                               shuffle=False)  # fmt: skip
-        bs = min(cfg.batch_size, len(sampler))
-        loader = torch.utils.data.DataLoader(self.val_set, batch_size=bs, sampler=sampler, drop_last=True,
+        total = len(self.val_set)
+        mine = list(range(acc.process_index, total, acc.num_processes))
+        loader = torch.utils.data.DataLoader(self.val_set, batch_size=cfg.batch_size, sampler=mine, drop_last=False,
                                              num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
         sums: dict[str, torch.Tensor] = {}
         n = 0
         for i, batch in enumerate(loader):
             if cfg.eval_batches is not None and i >= cfg.eval_batches:
                 break
+            b = _batch_len(batch)
             with acc.autocast():
                 loss, metrics = model(_to_device(batch, acc.device))
             for k, v in {"loss": loss, **metrics}.items():
-                sums[k] = sums.get(k, 0.0) + torch.as_tensor(v, dtype=torch.float64, device=acc.device)
-            n += 1
+                sums[k] = sums.get(k, 0.0) + torch.as_tensor(v, dtype=torch.float64, device=acc.device) * b
+            n += b
         model.train(was_training)
         if self.ema is not None:
             self.ema.restore(model.parameters())
-        if n == 0:
-            return {}
-        return {k: float(acc.reduce(v / n, reduction="mean")) for k, v in sums.items()}
+        names = sorted(sums)
+        # One collective for all metrics and the count: the sums over every rank's samples.
+        totals = acc.reduce(torch.stack([sums[k] for k in names] + [torch.tensor(float(n), dtype=torch.float64,
+                                                                                 device=acc.device)]), "sum")  # fmt: skip
+        scored = int(totals[-1])
+        log.info("validation at step %d: scored %d of %d samples%s", self.step, scored, total,
+                 "" if scored == total else f" (eval_batches={cfg.eval_batches} per process)")  # fmt: skip
+        return {**{k: float(v) / scored for k, v in zip(names, totals[:-1])}, "samples": scored}
 
     # ------------------------------------------------------------------ checkpoints
     def _remove_partials(self) -> None:

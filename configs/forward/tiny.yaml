@@ -23,7 +23,6 @@ train:
   lr: 1.0e-3
   warmup_steps: 100
   eval_every: 300
-  eval_batches: 10
   save_every: 300
   log_every: 50
 out_dir: runs/forward/tiny

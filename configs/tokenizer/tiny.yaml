@@ -15,7 +15,6 @@ train:
   lr: 1.0e-3
   warmup_steps: 100
   eval_every: 400
-  eval_batches: 20
   save_every: 400
   log_every: 50
 out_dir: runs/tokenizer/tiny
