@@ -222,9 +222,13 @@ def test_authors_track_file_reads_with_image_size(tmp_path):
     out = read_tracks(path, image_size=(128, 128))
     norm, vis_back = out["agentview"]
     assert norm.shape == (5, 16, 400, 2)
-    np.testing.assert_allclose(norm[..., 0], xy[..., 1] / 64 - 1, atol=1e-6)  # row from y
-    np.testing.assert_allclose(norm[..., 1], xy[..., 0] / 64 - 1, atol=1e-6)  # col from x
-    np.testing.assert_array_equal(vis_back, vis > 0.5)
+    # The authors' grid is column-major (their point c * 20 + r is our r * 20 + c) and their
+    # pixels have centres at integers (ours = theirs + 0.5).
+    ours = np.arange(400).reshape(20, 20)  # ours[r, c] = r * 20 + c
+    theirs = ours.T.ravel()  # the authors' index of our point k
+    np.testing.assert_allclose(norm[..., 0], np.clip((xy[..., theirs, 1] + 0.5) / 64 - 1, -1, 1), atol=1e-6)  # row = y
+    np.testing.assert_allclose(norm[..., 1], np.clip((xy[..., theirs, 0] + 0.5) / 64 - 1, -1, 1), atol=1e-6)  # col = x
+    np.testing.assert_array_equal(vis_back, vis[..., theirs] > 0.5)
 
 
 def test_authors_track_file_without_image_size_is_a_clear_error(tmp_path):

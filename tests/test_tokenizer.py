@@ -489,10 +489,11 @@ def test_view_weights_follow_camera_names_whatever_the_order(views):
 
 def test_the_train_command_names_the_views_from_the_data_and_refuses_other_cameras():
     from amplify_wm.data.dataset import DataConfig
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, check_data_fits_model
+    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, check_data_fits_model, with_view_names
     from amplify_wm.training.checkpoint import CheckpointError
 
-    cfg = TrainTokenizerConfig(data=DataConfig(views=["eye_in_hand", "agentview"]), model=tiny_config(num_views=2))
+    cfg = with_view_names(TrainTokenizerConfig(data=DataConfig(views=["eye_in_hand", "agentview"]),
+                                               model=tiny_config(num_views=2)))  # fmt: skip
     assert cfg.model.views == ["eye_in_hand", "agentview"]
     assert cfg.model.weights == pytest.approx([0.1, 0.9])
     with pytest.raises(CheckpointError, match="not the model's views"):
@@ -540,5 +541,7 @@ def test_image_conditioned_tokenizer_uses_the_images(tmp_path):
     d = model.save_pretrained(tmp_path / "tok")
     _edit_config(d, lambda m: m["config"].update(vision_weights="imagenet"))
     loaded = MotionTokenizer.from_pretrained(d).eval()
+    assert loaded.vision.convention == "imagenet"  # the input convention follows the (edited) weights
+    model.vision.convention = "imagenet"
     with torch.no_grad():
         assert torch.equal(loaded.encode(tracks, images), model.encode(tracks, images))

@@ -9,6 +9,8 @@ import subprocess
 import sys
 from pathlib import Path
 
+import h5py
+import numpy as np
 import pytest
 import torch
 from safetensors.torch import load_file
@@ -17,7 +19,7 @@ from amplify_wm.training.checkpoint import CheckpointError, load_pretrained
 from amplify_wm.training.trainer import EpochSampler, Trainer, TrainConfig, latest_checkpoint, lr_factor, seed_everything
 
 sys.path.insert(0, str(Path(__file__).parent))
-from tiny_model import TinyConfig, TinyRegressor, ToyData  # noqa: E402
+from tiny_model import CACHE_SIZE, VAL_SIZE, TinyConfig, TinyRegressor, ToyData  # noqa: E402
 
 TESTS = Path(__file__).parent
 
@@ -153,6 +155,28 @@ def test_two_processes_end_with_identical_weights(tmp_path):
     seed_everything(0)
     init = TinyRegressor(TinyConfig()).state_dict()
     assert any(not torch.equal(init[k], ranks[0][k]) for k in weights)
+    info = [json.loads((tmp_path / f"rank{r}.json").read_text()) for r in range(2)]
+    # Dropout is seeded per rank: the ranks draw different noise (the same weights, by DDP).
+    assert info[0]["dropout"] != info[1]["dropout"]
+    # Validation scored every held-out sample exactly once across the ranks...
+    val0, val1 = info[0]["val_seen"], info[1]["val_seen"]
+    assert sorted(val0 + val1) == list(range(VAL_SIZE)) and not set(val0) & set(val1)
+    assert info[0]["val_result"]["samples"] == VAL_SIZE == info[1]["val_result"]["samples"]
+    # ... and reports the mean over all of them, as one process would compute it.
+    model = TinyRegressor(TinyConfig()).eval()
+    model.load_state_dict({k: ranks[0][k] for k in weights})
+    val = ToyData(VAL_SIZE, seed=1)
+    with torch.no_grad():
+        mae = (model.net(val.x).squeeze(-1) - val.y).abs().mean()
+    assert info[0]["val_result"]["mae"] == pytest.approx(float(mae), rel=1e-5)
+    assert info[0]["val_result"] == info[1]["val_result"]
+    # The cache: each rank encoded its own half, at the same time, and the joined file holds every sample in order.
+    enc0, enc1 = info[0]["encoded"], info[1]["encoded"]
+    assert sorted(enc0 + enc1) == list(range(CACHE_SIZE)) and not set(enc0) & set(enc1)
+    assert info[0]["encode_start"] < info[1]["encode_end"] and info[1]["encode_start"] < info[0]["encode_end"]
+    with h5py.File(info[0]["cache"], "r") as f:
+        np.testing.assert_array_equal(f["x"][:], ToyData(CACHE_SIZE, seed=2).x.numpy())
+    assert not list(tmp_path.glob(".cache*"))  # no shard left behind
 
 
 @pytest.mark.slow

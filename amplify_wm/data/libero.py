@@ -165,16 +165,28 @@ class LiberoReader(EpisodeReader):
             self._refs, self._ref_paths = refs, ref_paths
         return list(self._refs)
 
-    def load(self, ref: EpisodeRef) -> dict[str, Any]:
-        # 1. Locate the demo group.
+    def _demo(self, ref: EpisodeRef) -> tuple[Path, h5py.Group, h5py.Group]:
+        """(file, its 'data' group, the demo group) of ``ref``."""
         if self._refs is None:
             self.refs()
         path = self._ref_paths.get(ref)
         if path is None:
             raise DataError(f"episode {ref.name} is not in this reader (files: {self.files})")
-        f = self._file(path)
-        data = require(f, "data", "the LIBERO demo group")
-        demo = require(data, f"demo_{ref.index}")
+        data = require(self._file(path), "data", "the LIBERO demo group")
+        return path, data, require(data, f"demo_{ref.index}")
+
+    def frames(self, ref: EpisodeRef, view: str, index) -> np.ndarray:
+        """Only frames ``index`` of one view, checked and turned upright like ``load``'s."""
+        path, _, demo = self._demo(ref)
+        return self._read_view(path, require(demo, "obs"), view, index)
+
+    def instruction(self, ref: EpisodeRef) -> str:
+        path, data, _ = self._demo(ref)
+        return self._instruction(path, data)
+
+    def load(self, ref: EpisodeRef) -> dict[str, Any]:
+        # 1. Locate the demo group.
+        path, data, demo = self._demo(ref)
         obs = require(demo, "obs")
 
         # 2. Images of every view, checked and flipped upright.
@@ -204,7 +216,8 @@ class LiberoReader(EpisodeReader):
 
     # ------------------------------------------------------------------ helpers
 
-    def _read_view(self, path: Path, obs: h5py.Group, view: str) -> np.ndarray:
+    def _read_view(self, path: Path, obs: h5py.Group, view: str, index=None) -> np.ndarray:
+        """(t H W 3) frames of ``view`` (all, or ``index``: an int -> (H W 3)), turned upright."""
         key = f"{view}_rgb"
         if key not in obs:
             available = sorted(k[: -len("_rgb")] for k in obs.keys() if k.endswith("_rgb"))
@@ -212,22 +225,29 @@ class LiberoReader(EpisodeReader):
                 f"{path}: unknown view '{view}' in '{obs.name}' (no '{key}'); "
                 f"available views: {available}"
             )
-        img = read_array(obs, key)  # (t H W 3)
-        if img.dtype != np.uint8 or img.ndim != 4 or img.shape[-1] != 3:
+        dset = require(obs, key)
+        if dset.dtype != np.uint8 or dset.ndim != 4 or dset.shape[-1] != 3:
             raise DataError(
                 f"{path}: '{obs.name}/{key}' must be (t H W 3) uint8, "
-                f"got shape {img.shape} dtype {img.dtype}"
+                f"got shape {dset.shape} dtype {dset.dtype}"
             )
-        if self.image_size is not None and img.shape[1:3] != self.image_size:
+        if self.image_size is not None and dset.shape[1:3] != self.image_size:
             raise DataError(
-                f"{path}: '{obs.name}/{key}' has image size {img.shape[1:3]}, "
+                f"{path}: '{obs.name}/{key}' has image size {dset.shape[1:3]}, "
                 f"expected {self.image_size}"
             )
+        if index is None:
+            img = read_array(obs, key)
+        else:
+            try:
+                img = dset[index]
+            except (OSError, RuntimeError) as err:
+                raise DataError(f"{path}: cannot read '{dset.name}' frames {index} (truncated file?): {err}") from err
         if self.orientation == "rotate180":
-            img = np.ascontiguousarray(img[:, ::-1, ::-1])
+            img = img[..., ::-1, ::-1, :]
         elif self.orientation == "flip_vertical":
-            img = np.ascontiguousarray(img[:, ::-1])
-        return img
+            img = img[..., ::-1, :, :]
+        return np.ascontiguousarray(img)
 
     @staticmethod
     def _read_2d(path: Path, group: h5py.Group, key: str) -> np.ndarray:

@@ -22,7 +22,6 @@ import hashlib
 import json
 import logging
 import os
-from collections.abc import Callable
 from pathlib import Path
 
 import h5py
@@ -31,8 +30,9 @@ import torch
 
 from amplify_wm.config import ConfigError, _build, atomic_write_text, save_config, to_dict
 from amplify_wm.data import keys
+from amplify_wm.data.cache import build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
-from amplify_wm.data.hdf5 import atomic_h5, open_h5
+from amplify_wm.data.hdf5 import open_h5
 from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder
 from amplify_wm.errors import InputError, InputNotFound
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
@@ -89,67 +89,6 @@ def _cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
     for name in sorted(state or {}):  # the weights, so another init or another training is another cache
         h.update(state[name].detach().cpu().numpy().tobytes())
     return h.hexdigest()[:16]
-
-
-def _shard(n: int, rank: int, world: int) -> range:
-    """Contiguous share of ``n`` items for ``rank`` (sizes differ by at most one)."""
-    return range(rank * n // world, (rank + 1) * n // world)
-
-
-def build_sharded_cache(path: Path, name: str, dataset: torch.utils.data.Dataset,
-                        encode: Callable[[dict], torch.Tensor], dtype, batch_size: int = 32) -> Path:  # fmt: skip
-    """``encode`` of every item of ``dataset``, stacked into ``path`` (HDF5 dataset ``name``), written atomically.
-
-    Under several processes each rank encodes its own contiguous share on its own device and
-    writes it to a shard file; the main process then joins the shards in order. No rank sits in a
-    barrier while another encodes the whole dataset.
-    """
-    from accelerate import PartialState
-
-    state = PartialState(cpu=not torch.cuda.is_available())
-    state.wait_for_everyone()  # every rank sees the same answer to "is it cached?"
-    if path.is_file():
-        return path
-    rank, world = state.process_index, state.num_processes
-    part = path.with_name(f".{path.stem}.shard{rank}of{world}.h5")
-    share = _shard(len(dataset), rank, world)
-    loader = torch.utils.data.DataLoader(torch.utils.data.Subset(dataset, share), batch_size=batch_size,
-                                         shuffle=False, collate_fn=default_collate)  # fmt: skip
-    # 1. This rank's share.
-    with atomic_h5(part) as f:
-        dset, i = None, 0
-        for batch in loader:
-            out = encode(batch).cpu().numpy().astype(dtype)
-            if dset is None:
-                dset = f.create_dataset(name, shape=(len(share), *out.shape[1:]), dtype=dtype,
-                                        chunks=(1, *out.shape[1:]))  # fmt: skip
-            dset[i : i + len(out)] = out
-            i += len(out)
-        if dset is None:  # an empty share (more ranks than items)
-            f.create_dataset(name, shape=(0,), dtype=dtype)
-    state.wait_for_everyone()
-    # 2. The main process joins the shards in rank order.
-    if state.is_main_process:
-        parts = [path.with_name(f".{path.stem}.shard{r}of{world}.h5") for r in range(world)]
-        with atomic_h5(path) as f:
-            dset, i = None, 0
-            for p in parts:
-                with open_h5(p) as src:
-                    block = src[name]
-                    if block.shape[0] == 0:
-                        continue
-                    if dset is None:
-                        dset = f.create_dataset(name, shape=(len(dataset), *block.shape[1:]), dtype=dtype,
-                                                chunks=(1, *block.shape[1:]))  # fmt: skip
-                    for j in range(0, block.shape[0], 1024):
-                        chunk = block[j : j + 1024]
-                        dset[i : i + len(chunk)] = chunk
-                        i += len(chunk)
-        for p in parts:
-            p.unlink(missing_ok=True)
-        log.info("cached %s of %d samples in %s (%d process(es))", name, len(dataset), path, world)
-    state.wait_for_everyone()
-    return path
 
 
 class ForwardDataset(torch.utils.data.Dataset):

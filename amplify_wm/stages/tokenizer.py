@@ -56,8 +56,6 @@ class TrainTokenizerConfig:
     out_dir: str = "runs/tokenizer"
 
     def __post_init__(self):
-        if self.model.views is None and len(self.data.views) == self.model.num_views:  # names in data order
-            self.model = dataclasses.replace(self.model, views=list(self.data.views))
         if data_model_mismatches(self.data, self.model):
             raise ValueError(
                 "model.views / model.num_views / model.horizon / model.image_size must match data.views / "
@@ -65,11 +63,19 @@ class TrainTokenizerConfig:
             )
 
 
+def with_view_names(cfg: TrainTokenizerConfig) -> TrainTokenizerConfig:
+    """``model.views`` = the data's camera names, in data order, unless set (then they must agree)."""
+    if cfg.model.views is not None:
+        return cfg
+    return dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, views=list(cfg.data.views)))
+
+
 def _fields(model: TokenizerConfig) -> tuple[str, ...]:
     return (keys.TRACKS, keys.IMAGES) if model.image_conditioned else (keys.TRACKS,)
 
 
 def train_tokenizer(cfg: TrainTokenizerConfig) -> dict:
+    cfg = with_view_names(cfg)  # the loss weights follow camera names (paper: agentview 0.9, eye_in_hand 0.1)
     # 1. Data: episodes split into train / validation; windows read lazily from the track files.
     train_set = WindowDataset(cfg.data, "train", fields=_fields(cfg.model))
     val_set = WindowDataset(cfg.data, "val", fields=_fields(cfg.model)) if cfg.data.val_fraction > 0 else None

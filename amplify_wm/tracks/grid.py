@@ -6,7 +6,8 @@ Conventions (DESIGN.md §2):
 - Pixel coordinates are continuous, the image spans [0, W] x [0, H]; pixel (i, j) covers
   [j, j+1) x [i, i+1).
 - Internally tracks are normalised (row, col) in [-1, 1]: ``norm = (p - H/2) / (H/2)``.
-- On disk (reference layout) tracks are (x, y) = (col, row) pixels.
+- On disk tracks are (x, y) = (col, row) pixels, in our or the authors' point order and pixel
+  convention: ``amplify_wm.tracks.io.decode_points`` is the one conversion.
 """
 
 from __future__ import annotations
@@ -16,7 +17,7 @@ from scipy.interpolate import CubicSpline
 
 
 def grid_points(grid_size: int = 20) -> np.ndarray:
-    """Uniform grid at normalised positions ±(1 − 1/s), row-major.  Returns (s*s 2) (row, col)."""
+    """Uniform grid at normalised positions ±(1 − 1/s), row-major (point r * s + c).  Returns (s*s 2) (row, col)."""
     if grid_size < 1:
         raise ValueError(f"grid_size must be >= 1, got {grid_size}")
     axis = np.linspace(-1 + 1 / grid_size, 1 - 1 / grid_size, grid_size, dtype=np.float32)
@@ -34,16 +35,6 @@ def unnormalise(rc_norm: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
     """(… 2) normalised (row, col) -> (row, col) pixels."""
     half = np.asarray(image_size, dtype=np.float32) / 2
     return (rc_norm * half + half).astype(np.float32)
-
-
-def xy_pixels_to_norm_rc(xy: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
-    """Reference on-disk (x, y) pixels -> internal normalised (row, col)."""
-    return normalise(xy[..., ::-1], image_size)
-
-
-def norm_rc_to_xy_pixels(rc: np.ndarray, image_size: tuple[int, int]) -> np.ndarray:
-    """Internal normalised (row, col) -> reference on-disk (x, y) pixels."""
-    return np.ascontiguousarray(unnormalise(rc, image_size)[..., ::-1])
 
 
 def resample_horizon(tracks: np.ndarray, horizon: int) -> np.ndarray:
