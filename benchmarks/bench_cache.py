@@ -75,7 +75,7 @@ def main() -> None:
     p.add_argument("--out")
     p.add_argument("--data", default=str(ROOT / "runs/main/data/metaworld"))
     p.add_argument("--tracks", default=str(ROOT / "runs/main/tracks/sim"))
-    p.add_argument("--tasks", nargs="+", default=["door-open", "drawer-open", "hammer", "shelf-place"])
+    p.add_argument("--tasks", nargs="+", default=["door-open", "door-close", "hammer", "shelf-place"])
     args = p.parse_args()
     if args.worker:
         return worker(args)

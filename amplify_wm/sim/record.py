@@ -278,8 +278,29 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     save_config(cfg, out / "data_config.yaml")  # after the check: a refused run keeps the old one
 
     t0 = time.perf_counter()
-    results = []
     bar = tqdm(total=len(todo) * cfg.episodes, desc="episodes", unit="ep", dynamic_ncols=True)
+    try:  # closed before any error is printed, so the error is the last line
+        results = _generate(todo, cfg, bar)
+    finally:
+        bar.close()
+    seconds = time.perf_counter() - t0
+    attempts = sum(r["attempts"] for r in results)
+    succ = sum(r["successes"] for r in results)
+    report = {
+        "tasks": {r["task"]: r for r in results},
+        "skipped": skipped,
+        "expert_success_rate": succ / attempts if attempts else None,
+        "episodes_recorded": sum(r["kept"] for r in results),
+        "seconds": seconds,
+        "episodes_per_second": (sum(r["kept"] for r in results) / seconds) if results else None,
+    }
+    (out / "generation_report.json").write_text(json.dumps(report, indent=2))
+    return report
+
+
+def _generate(todo, cfg, bar) -> list[dict]:
+    """Record every (task, index) of ``todo``, in-process or on spawned workers, updating ``bar``."""
+    results = []
     if cfg.workers == 1 or len(todo) <= 1:
         queue = queue_mod.SimpleQueue()  # in-process: no helper process needed
         for task, j in todo:
@@ -296,20 +317,7 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
                     bar.update(n)
             results = pending.get()
             bar.update(_drain(queue))
-    bar.close()
-    seconds = time.perf_counter() - t0
-    attempts = sum(r["attempts"] for r in results)
-    succ = sum(r["successes"] for r in results)
-    report = {
-        "tasks": {r["task"]: r for r in results},
-        "skipped": skipped,
-        "expert_success_rate": succ / attempts if attempts else None,
-        "episodes_recorded": sum(r["kept"] for r in results),
-        "seconds": seconds,
-        "episodes_per_second": (sum(r["kept"] for r in results) / seconds) if results else None,
-    }
-    (out / "generation_report.json").write_text(json.dumps(report, indent=2))
-    return report
+    return results
 
 
 def _drain(queue) -> int:

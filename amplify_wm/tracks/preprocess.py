@@ -214,17 +214,17 @@ def run_tracks(cfg: TracksConfig) -> dict:
     # 3. Track the rest.
     t0 = time.perf_counter()
     done = []
-    bar = tqdm(total=len(todo), desc=f"tracks ({cfg.tracker})", unit="demo", dynamic_ncols=True)
-    if cfg.workers <= 1 or len(todo) <= 1:
-        _init_worker(cfg)
-        for ref in todo:
-            done.append(_run_one(ref))
-            bar.update()
-    else:
-        ctx = mp.get_context("spawn")
-        with ctx.Pool(min(cfg.workers, len(todo)), initializer=_init_worker, initargs=(cfg,)) as pool:
-            for name in pool.imap_unordered(_run_one, todo):
-                done.append(name)
+    with tqdm(total=len(todo), desc=f"tracks ({cfg.tracker})", unit="demo", dynamic_ncols=True) as bar:
+        # the bar closes before any error is printed, so the error is the last line
+        if cfg.workers <= 1 or len(todo) <= 1:
+            _init_worker(cfg)
+            for ref in todo:
+                done.append(_run_one(ref))
                 bar.update()
-    bar.close()
+        else:
+            ctx = mp.get_context("spawn")
+            with ctx.Pool(min(cfg.workers, len(todo)), initializer=_init_worker, initargs=(cfg,)) as pool:
+                for name in pool.imap_unordered(_run_one, todo):
+                    done.append(name)
+                    bar.update()
     return {"tracked": len(done), "skipped": skipped, "seconds": time.perf_counter() - t0, "out_dir": str(out)}

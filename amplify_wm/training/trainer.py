@@ -295,8 +295,9 @@ class Trainer:
         epoch, offset = divmod(consumed, self.batches_per_epoch)
         while True:
             self.sampler.set_epoch(epoch, start=offset * self.cfg.batch_size)
-            # Worker seeds (augmentation) are drawn from this generator: a function of (seed, rank,
-            # epoch), so ranks differ and a resumed epoch draws what the uninterrupted one drew.
+            # Worker seeds (augmentation in workers) are drawn from this generator: a function of
+            # (seed, rank, epoch), so ranks differ and runs repeat. (Mid-epoch, a resumed worker
+            # starts from its epoch seed, not from where the killed one stopped.)
             self.loader.generator.manual_seed(
                 (self.cfg.seed * 1_000_003 + epoch) * 1_009 + self.accelerator.process_index)
             for batch in self.loader:
