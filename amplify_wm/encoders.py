@@ -190,6 +190,55 @@ class ResNet18Tokens(nn.Module):
         return rearrange(fmap, "(b v) c h w -> b (v h w) c", v=num_views)
 
 
+class ConvTokens(nn.Module):
+    """A compact CNN trained from scratch: 4 stride-2 3x3 convolutions (GroupNorm, GELU) on the
+    frames at their own size, no resize -> (H/16 x W/16) patch tokens of ``width`` channels.
+
+    At 128 px: 8 x 8 = 64 tokens of 128 channels, ~0.3M parameters: a cheap encoder that can be
+    trained end to end on a CPU when no pretrained weights are at hand.
+    """
+
+    def __init__(self, image_size: tuple[int, int], width: int = 128, pooled: bool = False):
+        super().__init__()
+        if image_size[0] % 16 or image_size[1] % 16:
+            raise ValueError(f"the compact CNN needs image sides divisible by 16, got {tuple(image_size)}")
+        chans = [3, width // 4, width // 2, width, width]
+        layers = []
+        for cin, cout in zip(chans[:-1], chans[1:]):
+            layers += [nn.Conv2d(cin, cout, 3, stride=2, padding=1), nn.GroupNorm(min(8, cout), cout), nn.GELU()]
+        self.net = nn.Sequential(*layers)
+        self.out_dim = width
+        self.pooled = pooled
+        self.frozen = False
+        self.convention = "unit"
+        self.num_tokens = 1 if pooled else (image_size[0] // 16) * (image_size[1] // 16)
+
+    def forward(self, images: torch.Tensor, num_views: int) -> torch.Tensor:
+        x = rearrange(images, "b v h w c -> (b v) c h w").float() / 255.0
+        fmap = self.net(x)  # ((b v) c h/16 w/16)
+        if self.pooled:
+            return rearrange(fmap.mean(dim=(2, 3)), "(b v) c -> b v c", v=num_views)
+        return rearrange(fmap, "(b v) c h w -> b (v h w) c", v=num_views)
+
+
+def random_shift(images: torch.Tensor, pad: int, generator: torch.Generator | None = None) -> torch.Tensor:
+    """(b v H W 3) uint8 -> the same frames shifted by up to ``pad`` pixels each way (DrQ's random shift).
+
+    Every image gets its own integer shift; pixels shifted in from outside repeat the border
+    (replicate padding, then a crop back to H x W).
+    """
+    if pad <= 0:
+        return images
+    b, v, h, w, _ = images.shape
+    n = b * v
+    flat = images.reshape(n, h, w, 3)
+    off = torch.randint(-pad, pad + 1, (n, 2), generator=generator, device="cpu").to(images.device)
+    rows = (torch.arange(h, device=images.device)[None] + off[:, :1]).clamp(0, h - 1)  # (n h)
+    cols = (torch.arange(w, device=images.device)[None] + off[:, 1:]).clamp(0, w - 1)  # (n w)
+    out = flat[torch.arange(n, device=images.device)[:, None, None], rows[:, :, None], cols[:, None, :]]  # (n h w 3)
+    return out.reshape(b, v, h, w, 3)
+
+
 # ------------------------------------------------------------------------------------------------
 # Language encoders: instructions -> one text token.
 #

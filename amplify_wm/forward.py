@@ -33,7 +33,7 @@ from einops import rearrange
 from torch import nn
 
 from amplify_wm.data import keys
-from amplify_wm.encoders import ResNet18Tokens, check_images
+from amplify_wm.encoders import ConvTokens, ResNet18Tokens, check_images, random_shift
 from amplify_wm.layers import Block, KVCache, causal_mask
 from amplify_wm.tokenizer import check_tracks
 from amplify_wm.training.checkpoint import PretrainedModel
@@ -60,6 +60,33 @@ class ConditioningConfig:
     vision_frozen: bool = True  # paper: frozen (ablation: fine-tuned)
     vision_input_size: int = 224  # frames are resized to this (reference: 128 -> 224, 7 x 7 tokens)
     vision_tokens: Literal["patch", "pooled"] = "patch"  # ablation: one pooled token per view
+    # resnet18 = the paper's encoder; cnn = a compact CNN trained from scratch (ConvTokens: 4
+    # stride-2 convolutions, 8 x 8 tokens at 128 px, no resize) for CPUs without pretrained weights.
+    vision_arch: Literal["resnet18", "cnn"] = "resnet18"
+    vision_width: int = 128  # channels of the compact CNN's tokens
+    # Learning rate of a trained encoder as a share of train.lr (e.g. 0.1 for a ResNet-18 that
+    # should move slowly); 1 = the same as the rest of the model.
+    vision_lr_scale: float = 1.0
+    # Random-shift augmentation (DrQ) of the frames while training, up to this many pixels each
+    # way (0 = off). Never applied in evaluation, nor to cached frozen-encoder tokens.
+    augment_shift: int = 0
+
+    def __post_init__(self):
+        for name, allowed in (("vision_arch", ("resnet18", "cnn")), ("vision_tokens", ("patch", "pooled"))):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")
+        if self.vision_arch == "cnn" and (self.vision_frozen or self.vision_weights != "none"):
+            raise ValueError("the compact CNN has no pretrained weights: set vision_weights none and "
+                             "vision_frozen false to train it")  # fmt: skip
+        if self.augment_shift < 0:
+            raise ValueError(f"augment_shift must be >= 0, got {self.augment_shift}")
+        if self.augment_shift and self.vision_frozen:
+            raise ValueError("augment_shift needs a trained encoder (vision_frozen false): a frozen encoder's "
+                             "tokens are cached once, so there are no frames to shift")  # fmt: skip
+        if not self.vision_lr_scale > 0:
+            raise ValueError(f"vision_lr_scale must be > 0, got {self.vision_lr_scale}")
+        if self.vision_width < 8:
+            raise ValueError(f"vision_width must be >= 8, got {self.vision_width}")
 
 
 @dataclasses.dataclass
@@ -111,9 +138,12 @@ class Conditioning(nn.Module):
     def __init__(self, cfg: ConditioningConfig, hidden: int):
         super().__init__()
         self.cfg = cfg
-        self.vision = ResNet18Tokens(cfg.vision_weights, frozen=cfg.vision_frozen, input_size=cfg.vision_input_size,
-                                     pooled=cfg.vision_tokens == "pooled", input_convention=cfg.vision_input,
-                                     weights_path=cfg.vision_weights_path)  # fmt: skip
+        if cfg.vision_arch == "cnn":
+            self.vision = ConvTokens(cfg.image_size, cfg.vision_width, pooled=cfg.vision_tokens == "pooled")
+        else:
+            self.vision = ResNet18Tokens(cfg.vision_weights, frozen=cfg.vision_frozen,
+                                         input_size=cfg.vision_input_size, pooled=cfg.vision_tokens == "pooled",
+                                         input_convention=cfg.vision_input, weights_path=cfg.vision_weights_path)  # fmt: skip
         self.num_image_tokens = cfg.num_views * self.vision.num_tokens
         self.img_in = nn.Linear(self.vision.out_dim, hidden)
         self.img_pos = nn.Parameter(torch.randn(self.num_image_tokens, hidden) * 0.02)
@@ -123,6 +153,10 @@ class Conditioning(nn.Module):
     @property
     def length(self) -> int:
         return self.num_image_tokens + 1
+
+    def lr_scales(self, prefix: str = "cond.") -> dict[str, float]:
+        """Learning-rate multipliers by parameter-name prefix (read by the trainer's optimizer)."""
+        return {f"{prefix}vision.": self.cfg.vision_lr_scale} if self.cfg.vision_lr_scale != 1.0 else {}
 
     def image_tokens(self, images: torch.Tensor) -> torch.Tensor:
         """(b v H W 3) uint8 -> (b p 512) encoder tokens (what the feature cache stores)."""
@@ -134,7 +168,11 @@ class Conditioning(nn.Module):
         if feats is None:
             if keys.IMAGES not in batch:
                 raise ValueError(f"the batch needs '{keys.IMAGES}' (b v H W 3) uint8 or cached '{IMAGE_FEATURES}'")
-            feats = self.image_tokens(batch[keys.IMAGES])
+            images = batch[keys.IMAGES]
+            if self.training and self.cfg.augment_shift:
+                check_images(images, self.cfg.image_size, self.cfg.num_views)
+                images = random_shift(images, self.cfg.augment_shift)
+            feats = self.image_tokens(images)
         elif tuple(feats.shape[1:]) != (self.num_image_tokens, self.vision.out_dim):
             raise ValueError(f"{IMAGE_FEATURES} have shape {tuple(feats.shape)}, expected "
                              f"(b, {self.num_image_tokens}, {self.vision.out_dim})")  # fmt: skip
@@ -177,10 +215,15 @@ class ForwardModel(PretrainedModel):
         self.head = nn.Linear(c.hidden, c.codebook_size)
         self.register_buffer("mask", prefix_lm_mask(self.cond.length, c.code_length), persistent=False)
 
-    def _run(self, x: torch.Tensor, mask: torch.Tensor | None, cache: KVCache | None = None) -> torch.Tensor:
+    def _run(self, x: torch.Tensor, mask: torch.Tensor | None, cache: KVCache | None = None,
+             last: bool = False) -> torch.Tensor:  # fmt: skip
+        """(b s d) inputs -> (b s k) logits, or (b 1 k) of the last position only when sampling."""
         for i, block in enumerate(self.blocks):
             x = block(x, mask=mask, cache=cache, layer=i)
-        return self.head(self.norm(x))
+        return self.head(self.norm(x[:, -1:] if last else x))
+
+    def lr_scales(self) -> dict[str, float]:
+        return self.cond.lr_scales()
 
     def set_code_table(self, table: torch.Tensor) -> None:
         """Fill the code-vector table from the tokenizer (``MotionTokenizer.code_table()``, (k d))."""
@@ -241,17 +284,18 @@ class ForwardModel(PretrainedModel):
         b, p = cond.shape[0], cond.shape[1]
         prefix = torch.cat([cond, self.sos.expand(b, -1, -1) + self.code_pos[:1]], dim=1)  # (b p+1+1 d)
         out = torch.empty(b, c.code_length, dtype=torch.int64, device=cond.device)
-        cache = KVCache() if use_cache else None
+        # Allocated once for the whole plan: each step writes only its own keys and values.
+        cache = KVCache(capacity=p + c.code_length) if use_cache else None
         # 1. The conditioning and SOS in one pass.
-        logits = self._run(prefix, self.mask[: p + 1, : p + 1], cache)[:, -1]
+        logits = self._run(prefix, self.mask[: p + 1, : p + 1], cache, last=True)[:, -1]
         out[:, 0] = self._pick(logits, temperature, top_k, generator)
         for i in range(1, c.code_length):
             if use_cache:  # 2a. One new position; it may attend to everything cached.
                 x = self._code_inputs(out[:, i - 1 : i], i - 1)
-                logits = self._run(x, None, cache)[:, -1]
+                logits = self._run(x, None, cache, last=True)[:, -1]
             else:  # 2b. The reference: recompute the whole sequence.
                 x = torch.cat([prefix, self._code_inputs(out[:, :i], 0)], dim=1)
-                logits = self._run(x, self.mask[: p + 1 + i, : p + 1 + i])[:, -1]
+                logits = self._run(x, self.mask[: p + 1 + i, : p + 1 + i], last=True)[:, -1]
             out[:, i] = self._pick(logits, temperature, top_k, generator)
         return out
 
@@ -270,6 +314,9 @@ class TrackRegressor(PretrainedModel):
         self.blocks = nn.ModuleList(Block(c.hidden, c.heads, c.dropout) for _ in range(c.layers))
         self.norm = nn.LayerNorm(c.hidden)
         self.head = nn.Linear(c.hidden, c.cond.num_views * c.num_points * 2)
+
+    def lr_scales(self) -> dict[str, float]:
+        return self.cond.lr_scales()
 
     def predict(self, batch: dict, start: torch.Tensor) -> torch.Tensor:
         """(b v n 2) frame-0 points -> (b v t n 2) predicted tracks (offsets from the start, normalised)."""

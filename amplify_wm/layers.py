@@ -17,18 +17,40 @@ from torch import nn
 
 
 class KVCache:
-    """Keys and values of the positions decoded so far, one entry per layer."""
+    """Keys and values of the positions decoded so far, one entry per layer.
 
-    def __init__(self) -> None:
-        self.keys: dict[int, torch.Tensor] = {}  # layer -> (b h m k)
+    With ``capacity`` (the longest sequence to be decoded) each layer's buffer (b h capacity k) is
+    allocated once, at its first append, and later appends write their new positions in place:
+    a decoding step copies only what it adds. Without it the cache grows by concatenation, which
+    copies the whole cache at every step.
+    """
+
+    def __init__(self, capacity: int | None = None) -> None:
+        self.capacity = capacity
+        self.keys: dict[int, torch.Tensor] = {}  # layer -> (b h capacity k) or (b h m k)
         self.values: dict[int, torch.Tensor] = {}
+        self.lengths: dict[int, int] = {}  # layer -> positions filled
 
     def append(self, layer: int, k: torch.Tensor, v: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
-        if layer in self.keys:
-            k = torch.cat([self.keys[layer], k], dim=2)
-            v = torch.cat([self.values[layer], v], dim=2)
-        self.keys[layer], self.values[layer] = k, v
-        return k, v
+        """Add (b h n k) keys and values; returns all of this layer's so far, (b h m k)."""
+        if self.capacity is None:
+            if layer in self.keys:
+                k = torch.cat([self.keys[layer], k], dim=2)
+                v = torch.cat([self.values[layer], v], dim=2)
+            self.keys[layer], self.values[layer] = k, v
+            return k, v
+        start = self.lengths.get(layer, 0)
+        end = start + k.shape[2]
+        if end > self.capacity:
+            raise ValueError(f"KV cache of capacity {self.capacity} cannot hold {end} positions")
+        if layer not in self.keys:
+            b, h, _, d = k.shape
+            self.keys[layer] = k.new_empty(b, h, self.capacity, d)
+            self.values[layer] = v.new_empty(b, h, self.capacity, d)
+        self.keys[layer][:, :, start:end] = k
+        self.values[layer][:, :, start:end] = v
+        self.lengths[layer] = end
+        return self.keys[layer][:, :, :end], self.values[layer][:, :, :end]
 
 
 class Attention(nn.Module):

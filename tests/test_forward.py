@@ -95,15 +95,32 @@ def test_model_is_causal_over_codes_and_conditioned_on_everything(code_inputs):
     assert not torch.allclose(logits(other_image)[:, 0], base[:, 0]), "the image conditions the first code"
 
 
+@pytest.mark.parametrize("size", [1, 32])  # one observation; an evaluation batch / one per environment
 @pytest.mark.parametrize("temperature, top_k", [(0.0, None), (1.0, 20)])
-def test_kv_cached_decoding_equals_full_recomputation(temperature, top_k):
+def test_kv_cached_decoding_equals_full_recomputation(temperature, top_k, size):
     model = tiny_forward(layers=3)
-    for seed in range(3):
-        b = batch(4, seed)
+    for seed in range(2):
+        b = batch(size, seed)
         g1, g2 = torch.Generator().manual_seed(seed), torch.Generator().manual_seed(seed)
         cached = model.generate(b, temperature=temperature, top_k=top_k, generator=g1, use_cache=True)
         full = model.generate(b, temperature=temperature, top_k=top_k, generator=g2, use_cache=False)
-        assert cached.shape == (4, 15) and torch.equal(cached, full)
+        assert cached.shape == (size, 15) and torch.equal(cached, full)
+
+
+def test_a_kv_cache_with_capacity_writes_in_place_and_refuses_overflow():
+    from amplify_wm.layers import KVCache
+
+    grow, fixed = KVCache(), KVCache(capacity=5)
+    k = [torch.randn(2, 3, n, 4) for n in (3, 1, 1)]
+    for part in k:
+        kg, _ = grow.append(0, part, part)
+        kf, _ = fixed.append(0, part, part)
+        assert torch.equal(kg, kf)
+    buffer = fixed.keys[0]
+    fixed_again = fixed.append(1, k[0], k[0])[0]  # another layer: its own buffer
+    assert fixed.keys[0] is buffer and fixed_again.shape == (2, 3, 3, 4)  # allocated once per layer
+    with pytest.raises(ValueError, match="capacity 5"):
+        fixed.append(0, k[0], k[0])
 
 
 def test_greedy_decoding_follows_the_training_logits():

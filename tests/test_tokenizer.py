@@ -235,7 +235,7 @@ def _first_window_file(data, tracks) -> tuple[DataConfig, Path]:
     cfg = DataConfig(data=str(data), tracks=str(tracks), views=["corner"], val_fraction=0.0)
     ds = WindowDataset(cfg, "all")
     path = ds.track_files[int(ds.index[0, 0])]
-    assert int(ds.index[0, 1]) == 0
+    assert int(ds.index[0, 2]) == 0
     ds.close()
     return cfg, path
 

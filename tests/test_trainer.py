@@ -195,3 +195,18 @@ def test_the_cli_runs_unchanged_under_accelerate_launch(mw_data, mw_tracks, tmp_
     state = tmp_path / "checkpoints/step_000002/state"
     assert (state / "random_states_0.pkl").is_file() and (state / "random_states_1.pkl").is_file()
     assert (tmp_path / "model/model.safetensors").is_file()
+
+
+def test_learning_curves_are_drawn_next_to_the_run(tmp_path):
+    from PIL import Image
+
+    from amplify_wm.training.curves import read_log
+
+    _trainer(tmp_path, _cfg()).fit()
+    png = tmp_path / "learning_curves.png"
+    with Image.open(png) as im:
+        assert im.format == "PNG" and im.size[0] > 300
+        assert len(set(np.asarray(im.convert("L")).ravel().tolist())) > 10  # something is drawn
+    log = read_log(tmp_path / "train_log.jsonl")
+    assert [s for s, _ in log["val"]["loss"]] == [4, 8]  # the validation points it plots
+    assert len(log["train"]["loss"]) == 8 and "mae" in log["val"]

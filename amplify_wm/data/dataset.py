@@ -5,6 +5,8 @@ Shape legend: v - views, h - track horizon, n - points, H W - image size.
 A sample is the window that starts at frame ``t`` of an episode:
 
 - ``TRACKS``      (v h n 2) float32, normalised (row, col) in [-1, 1], from the track file
+  (v = every camera of ``views``; 1 with ``view_samples``, where each camera's windows are
+  separate single-view samples)
 - ``VIS``         (v h n)   bool
 - ``IMAGES``      (v H W 3) uint8, frame t of every view            (only if asked for)
 - ``INSTRUCTION`` str                                                (only if asked for)
@@ -62,6 +64,10 @@ class DataConfig:
     # recorded in ours (rotate180 unless said otherwise), flip_vertical for the authors' files
     # (their preprocessing flips frames[:, ::-1] only). Other sources ignore it.
     orientation: Literal["auto", "rotate180", "flip_vertical", "none"] = "auto"
+    # Each camera's episode as its own single-view sample: a sample is (episode, camera, frame)
+    # and models take one view, so they work from whichever camera a user has. All cameras of
+    # an episode stay in the same split.
+    view_samples: bool = False
 
     def __post_init__(self):
         if self.source not in SOURCES:
@@ -72,8 +78,16 @@ class DataConfig:
             raise ValueError(f"horizon must be >= 2, got {self.horizon}")
         if not 0.0 <= self.val_fraction < 1.0:
             raise ValueError(f"val_fraction must be in [0, 1), got {self.val_fraction}")
+        if len(set(self.views)) != len(self.views):
+            raise ValueError(f"views has duplicates: {self.views}")
         if self.orientation not in ("auto",) + ORIENTATIONS:
             raise ValueError(f"orientation must be auto or one of {ORIENTATIONS}, got {self.orientation!r}")
+
+
+    @property
+    def sample_views(self) -> int:
+        """Views in one sample: every camera, or one with ``view_samples``."""
+        return 1 if self.view_samples else len(self.views)
 
 
 def split_episodes(refs: list[EpisodeRef], split: str, val_fraction: float) -> list[EpisodeRef]:
@@ -129,11 +143,25 @@ class WindowDataset(torch.utils.data.Dataset):
         self.instructions = [reader.instruction(r) for r in self.refs] if keys.INSTRUCTION in fields else None
         if self._reader is None:
             reader.close()
+        slots = range(len(self.views)) if cfg.view_samples else [0]
         self.index = np.concatenate(
-            [np.stack([np.full(n, e), np.arange(n)], axis=1) for e, n in enumerate(lengths)]
-        ).astype(np.int64)  # (windows 2): episode, start frame
+            [np.stack([np.full(n, e), np.full(n, s), np.arange(n)], axis=1) for e, n in enumerate(lengths) for s in slots]
+        ).astype(np.int64)  # (windows 3): episode, camera slot (0 = all views unless view_samples), start frame
         self._handles: dict[int, h5py.File] = {}
         self._pid = os.getpid()
+
+    def episode_windows(self, episode: int) -> np.ndarray:
+        """Sample indices of every frame of ``episode`` (its first camera with ``view_samples``), in order."""
+        return np.flatnonzero((self.index[:, 0] == episode) & (self.index[:, 1] == 0))
+
+    def frames(self, episode: int, view: str, index) -> np.ndarray:
+        """Frames ``index`` of one camera of ``episode``, (k H W 3) uint8, read on demand."""
+        if self._reader is None:  # opened lazily: a tracks-only dataset needs no frames to train
+            extra = {"orientation": self.orientation} if self.cfg.source == "libero" else {}
+            c = self.cfg
+            self._reader = open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite,
+                                       tasks=c.tasks, **extra)  # fmt: skip
+        return self._reader.frames(self.refs[episode], view, index)
 
     def _suite_ref(self, ref: EpisodeRef) -> EpisodeRef:
         return dataclasses.replace(ref, suite=self.cfg.suite) if self.cfg.suite else ref
@@ -193,14 +221,20 @@ class WindowDataset(torch.utils.data.Dataset):
     def __len__(self) -> int:
         return len(self.index)
 
+    def sample_views(self, i: int) -> tuple[str, ...]:
+        """The cameras of sample ``i``: all views, or its own one with ``view_samples``."""
+        slot = int(self.index[i, 1])
+        return (self.views[slot],) if self.cfg.view_samples else self.views
+
     def __getitem__(self, i: int) -> dict:
-        episode, t = (int(x) for x in self.index[i])
+        episode, _, t = (int(x) for x in self.index[i])
+        views = self.sample_views(i)
         root = self._file(episode)["root"]
         path, h = self.track_files[episode], self.cfg.horizon
         out = {}
         if keys.TRACKS in self.fields or keys.VIS in self.fields:
             rc, vis = [], []
-            for view in self.views:
+            for view in views:
                 try:
                     xy = root[view]["tracks"][t, :h]  # (h n 2) (x, y) pixels, in the file's layout
                     v = root[view]["vis"][t, :h] > 0.5
@@ -214,7 +248,7 @@ class WindowDataset(torch.utils.data.Dataset):
                 out[keys.VIS] = torch.from_numpy(np.stack(vis))  # (v h n)
         if keys.IMAGES in self.fields:
             ref = self.refs[episode]
-            out[keys.IMAGES] = torch.from_numpy(np.stack([self._reader.frames(ref, v, t) for v in self.views]))
+            out[keys.IMAGES] = torch.from_numpy(np.stack([self._reader.frames(ref, v, t) for v in views]))
         if keys.INSTRUCTION in self.fields:
             out[keys.INSTRUCTION] = self.instructions[episode]
         return out

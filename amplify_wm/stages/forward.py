@@ -38,7 +38,8 @@ from amplify_wm.errors import InputError, InputNotFound
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
 from amplify_wm.metrics import moving_points, track_metrics
-from amplify_wm.stages.tokenizer import _device, resolve_model_dir
+from amplify_wm.stages.common import resolve_device, tracks_gif
+from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.tokenizer import MotionTokenizer
 from amplify_wm.training.checkpoint import CheckpointError, load_pretrained, read_model_config
 from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
@@ -75,8 +76,8 @@ def load_tokenizer(path: str | Path, expect_fingerprint: str | None = None) -> t
 # ---------------------------------------------------------------------- data
 def check_data_fits(data: DataConfig, cond: ConditioningConfig, where: str) -> None:
     problems = []
-    if len(data.views) != cond.num_views:
-        problems.append(f"data.views {data.views} vs model num_views {cond.num_views}")
+    if data.sample_views != cond.num_views:
+        problems.append(f"data.views {data.views} ({data.sample_views} per sample) vs model num_views {cond.num_views}")
     if tuple(data.image_size) != tuple(cond.image_size):
         problems.append(f"data.image_size {tuple(data.image_size)} vs model image_size {tuple(cond.image_size)}")
     if problems:
@@ -222,9 +223,9 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
     # 1. The frozen tokenizer fixes the vocabulary; the data must fit both models.
     tokenizer, fp = load_tokenizer(cfg.tokenizer)
     tcfg = tokenizer.config
-    if len(cfg.data.views) != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
+    if cfg.data.sample_views != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
         raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tcfg.num_views} views x {tcfg.horizon} "
-                              f"frames; data has {len(cfg.data.views)} x {cfg.data.horizon}")  # fmt: skip
+                              f"frames; data has {cfg.data.sample_views} x {cfg.data.horizon}")  # fmt: skip
     cond = _derive(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
     model_cfg = dataclasses.replace(cfg.model, cond=cond)
     model_cfg = _derive(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
@@ -319,7 +320,7 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
         check_data_fits(data, baseline.config.cond, cfg.baseline)
         if bmeta["text"] != meta["text"]:
             raise CheckpointError(f"{cfg.baseline} uses another text encoder than {model_dir}")
-    device = _device(cfg.device)
+    device = resolve_device(cfg.device)
     for m in (model, tokenizer, baseline):
         if m is not None:
             m.to(device)
@@ -383,21 +384,19 @@ def _to(batch: dict, device) -> dict:
     return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
 
-def _prediction_gif(model, tokenizer, baseline, inputs, base_inputs, path: Path, device) -> Path:
-    """Every frame of the first episode: true, AMPLIFY-predicted and regressed tracks side by side."""
-    from amplify_wm.tracks.viz import render_track_video
+def _prediction_gif(model, tokenizer, baseline, inputs, base_inputs, path: Path, device, max_tasks: int = 4) -> Path:
+    """True, AMPLIFY-predicted and regressed tracks over one held-out episode of each of ``max_tasks`` tasks."""
 
-    idx = np.flatnonzero(inputs.windows.index[:, 0] == 0).tolist()
-    batch = _to(default_collate([inputs[j] for j in idx]), device)
-    tracks = batch[keys.TRACKS]
-    panels = {"amplify": tokenizer.decode(model.generate(batch), tracks[:, :, 0])[:, 0].cpu().numpy()}
-    if baseline is not None:
-        bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
-        panels["regression"] = baseline.predict(bbatch, tracks[:, :, 0])[:, 0].cpu().numpy()
-    windows = inputs.windows
-    frames = windows._reader.frames(windows.refs[0], windows.views[0], np.arange(len(idx)))
-    return render_track_video(frames, tracks[:, 0].cpu().numpy(), path, label="true", side_by_side=panels,
-                              image_size=tuple(windows.cfg.image_size))  # fmt: skip
+    def predict(idx: list[int]) -> dict[str, np.ndarray]:
+        batch = _to(default_collate([inputs[j] for j in idx]), device)
+        start = batch[keys.TRACKS][:, :, 0]
+        panels = {"amplify": tokenizer.decode(model.generate(batch), start)[:, 0].cpu().numpy()}
+        if baseline is not None:
+            bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
+            panels["regression"] = baseline.predict(bbatch, start)[:, 0].cpu().numpy()
+        return panels
+
+    return tracks_gif(inputs.windows, predict, path, max_tasks)
 
 
 # ---------------------------------------------------------------------- one picture
@@ -451,7 +450,7 @@ def predict_tracks(cfg: PredictTracksConfig) -> dict:
     if model.config.cond.num_views != 1:
         raise InputError(f"{model_dir} takes {model.config.cond.num_views} views; predict-tracks draws one image")
     tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
-    device = _device(cfg.device)
+    device = resolve_device(cfg.device)
     model.to(device), tokenizer.to(device)
     size = tuple(model.config.cond.image_size)
     image = load_rgb(cfg.image, size)

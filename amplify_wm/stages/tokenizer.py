@@ -19,6 +19,7 @@ from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.errors import InputError
 from amplify_wm.metrics import moving_points, track_metrics
+from amplify_wm.stages.common import resolve_device, tracks_gif
 from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
@@ -29,9 +30,11 @@ log = logging.getLogger(__name__)
 def data_model_mismatches(data: DataConfig, model: TokenizerConfig) -> list[str]:
     """How the data windows differ from the layout the tokenizer is built for (empty if they fit)."""
     problems = []
-    if len(data.views) != model.num_views:
-        problems.append(f"data.views {data.views} has {len(data.views)} views, model.num_views is {model.num_views}")
-    elif model.views is not None and list(data.views) != list(model.views):
+    if data.sample_views != model.num_views:
+        per = " per sample (view_samples)" if data.view_samples else ""
+        problems.append(f"data.views {data.views} has {data.sample_views} views{per}, model.num_views is "
+                        f"{model.num_views}")  # fmt: skip
+    elif model.views is not None and not data.view_samples and list(data.views) != list(model.views):
         problems.append(f"data.views {list(data.views)} are not the model's views {list(model.views)} (in order)")
     if data.horizon != model.horizon:
         problems.append(f"data.horizon {data.horizon} != model.horizon {model.horizon}")
@@ -65,7 +68,7 @@ class TrainTokenizerConfig:
 
 def with_view_names(cfg: TrainTokenizerConfig) -> TrainTokenizerConfig:
     """``model.views`` = the data's camera names, in data order, unless set (then they must agree)."""
-    if cfg.model.views is not None:
+    if cfg.model.views is not None or cfg.data.view_samples:  # one camera per sample: no names to weigh
         return cfg
     return dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, views=list(cfg.data.views)))
 
@@ -128,12 +131,6 @@ def resolve_model_dir(path: str | Path) -> Path:
     raise CheckpointError(f"{path} holds no model (no config.json in it or in {path / 'model'})")
 
 
-def _device(choice: str) -> torch.device:
-    if choice == "auto":
-        return torch.device("cuda" if torch.cuda.is_available() else "cpu")
-    return torch.device(choice)
-
-
 def codebook_stats(counts: np.ndarray) -> dict[str, float]:
     """Usage (share of codes ever used) and perplexity (exp of the code entropy) from counts."""
     total = counts.sum()
@@ -157,7 +154,7 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
     else:
         raise CheckpointError(f"{model_dir}/config.json records no data config; pass --data.* settings")
     check_data_fits_model(data_cfg, model.config, str(model_dir))
-    device = _device(cfg.device)
+    device = resolve_device(cfg.device)
     model.to(device).eval()
     dataset = WindowDataset(data_cfg, cfg.split, fields=(*_fields(model.config), keys.VIS))
     loader = torch.utils.data.DataLoader(dataset, batch_size=cfg.batch_size, shuffle=False,
@@ -216,24 +213,12 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
     return result
 
 
-def reconstruction_gif(model: MotionTokenizer, dataset: WindowDataset, path: str, device, view: int = 0) -> Path:
-    """True vs reconstructed tracks over every frame of the dataset's first episode."""
-    from amplify_wm.tracks.viz import render_track_video
+def reconstruction_gif(model: MotionTokenizer, dataset: WindowDataset, path: str, device, max_tasks: int = 4) -> Path:
+    """True vs reconstructed tracks over every frame of one held-out episode of each of ``max_tasks`` tasks."""
 
-    windows = np.flatnonzero(dataset.index[:, 0] == 0)
-    items = [dataset[int(i)] for i in windows]
-    tracks = torch.stack([it[keys.TRACKS] for it in items]).to(device)  # (t v h n 2)
-    images = torch.stack([it[keys.IMAGES] for it in items]).to(device) if keys.IMAGES in items[0] else None
-    recon = model.reconstruct(tracks, images)
-    ref = dataset.refs[0]
-    from amplify_wm.data.sources import open_reader
+    def reconstruct(idx: list[int]) -> dict[str, np.ndarray]:
+        batch = default_collate([dataset[i] for i in idx])
+        images = batch[keys.IMAGES].to(device) if keys.IMAGES in batch else None
+        return {"tokenizer": model.reconstruct(batch[keys.TRACKS].to(device), images)[:, 0].cpu().numpy()}
 
-    c = dataset.cfg
-    reader = open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite, tasks=c.tasks)
-    try:
-        frames = reader.frames(ref, dataset.views[view], np.arange(len(windows)))  # (t H W 3)
-    finally:
-        reader.close()
-    return render_track_video(frames, tracks[:, view].cpu().numpy(), path, label="true",
-                              side_by_side={"tokenizer": recon[:, view].cpu().numpy()},
-                              image_size=tuple(model.config.image_size))  # fmt: skip
+    return tracks_gif(dataset, reconstruct, path, max_tasks)

@@ -15,6 +15,7 @@ Output folder::
         trainer_state.json        step, scheduler, EMA counters, the run's config
       model/                      the final model (EMA weights if EMA is on)
       train_log.jsonl             one line per logged step
+      learning_curves.png         train / validation loss and validation metrics over steps
       logs/                       tracker files
 
 Exact resume: the data order is a function of (seed, epoch) alone, computed per process, so a
@@ -149,6 +150,19 @@ class EpochSampler(torch.utils.data.Sampler):
 default_collate = torch.utils.data.default_collate
 
 
+def param_groups(model: torch.nn.Module, cfg: TrainConfig) -> list[dict]:
+    """AdamW groups by (weight decay, learning-rate scale); empty groups are left out."""
+    scales = model.lr_scales() if hasattr(model, "lr_scales") else {}
+    groups: dict[tuple[bool, float], list] = {}
+    for name, p in model.named_parameters():
+        if not p.requires_grad:
+            continue
+        scale = next((f for prefix, f in scales.items() if name.startswith(prefix)), 1.0)
+        groups.setdefault((p.ndim >= 2, scale), []).append(p)
+    return [{"params": ps, "weight_decay": cfg.weight_decay if decay else 0.0, "lr": cfg.lr * scale}
+            for (decay, scale), ps in sorted(groups.items(), key=lambda kv: (not kv[0][0], kv[0][1]))]  # fmt: skip
+
+
 def _batch_len(batch: dict) -> int:
     """Samples in a collated batch: the leading size of its first tensor."""
     for v in batch.values():
@@ -249,13 +263,9 @@ class Trainer:
         log.info("training: %d samples per optimizer step = batch_size %d x grad_accum %d x %d process(es)",
                  self.total_batch, cfg.batch_size, cfg.grad_accum, acc.num_processes)  # fmt: skip
 
-        # 1. Optimizer: no weight decay on biases, norms and embeddings (1-D parameters).
-        decay = [p for p in model.parameters() if p.requires_grad and p.ndim >= 2]
-        no_decay = [p for p in model.parameters() if p.requires_grad and p.ndim < 2]
-        optimizer = torch.optim.AdamW(
-            [{"params": decay, "weight_decay": cfg.weight_decay}, {"params": no_decay, "weight_decay": 0.0}],
-            lr=cfg.lr, betas=tuple(cfg.betas),
-        )  # fmt: skip
+        # 1. Optimizer: no weight decay on biases, norms and embeddings (1-D parameters); a model
+        # may scale the learning rate of some parameters (``lr_scales()``: name prefix -> factor).
+        optimizer = torch.optim.AdamW(param_groups(model, cfg), lr=cfg.lr, betas=tuple(cfg.betas))
         # The schedule is stepped by hand once per optimizer step (accelerate's prepared
         # scheduler would step once per process).
         self.scheduler = torch.optim.lr_scheduler.LambdaLR(optimizer, lambda s: lr_factor(s, cfg))
@@ -328,8 +338,9 @@ class Trainer:
             last_eval = self._train_loop(batches, bar)
         finally:
             bar.close()
-        # 4. The final model.
+        # 4. The final model and its learning curves.
         self._save_model(self.out_dir / "model")
+        self._plot()
         acc.wait_for_everyone()
         if cfg.tracker != "none":
             acc.end_training()
@@ -369,6 +380,7 @@ class Trainer:
                                              or self.step == cfg.steps):  # fmt: skip
                 last_eval = self.evaluate()
                 self._log({"step": self.step, **last_eval}, "val")
+                self._plot()
             if (cfg.save_every and self.step % cfg.save_every == 0) or self.step == cfg.steps:
                 self.save_checkpoint()
         return last_eval
@@ -381,6 +393,19 @@ class Trainer:
         names = sorted(values)
         t = acc.reduce(torch.tensor([values[k] for k in names], dtype=torch.float64, device=acc.device), "mean")
         return dict(zip(names, t.tolist()))
+
+    def _plot(self) -> None:
+        """Redraw ``learning_curves.png`` from the log (main process; a plotting failure never stops training)."""
+        log_file = self.out_dir / "train_log.jsonl"
+        if not (self.accelerator.is_main_process and log_file.is_file()):
+            return
+        from amplify_wm.training.curves import plot_learning_curves
+
+        try:
+            plot_learning_curves(log_file, self.out_dir / "learning_curves.png",
+                                 title=f"{self.raw_model.model_type} - {self.out_dir.name}")  # fmt: skip
+        except (ImportError, OSError, ValueError) as err:  # e.g. matplotlib missing: the run matters more
+            log.warning("learning curves not drawn: %s", err)
 
     def _check_finite(self, loss: torch.Tensor) -> None:
         ok = torch.isfinite(loss.detach()).float()

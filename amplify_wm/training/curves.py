@@ -1,0 +1,77 @@
+"""Learning curves as a PNG next to the run, from its ``train_log.jsonl``.
+
+One panel with the training and validation loss over optimizer steps, then one panel per
+validation metric (accuracy, MSE, ΔAUC, ...). The trainer redraws the file after every
+evaluation and at the end, so a stopped run keeps a picture of how far it got.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from amplify_wm.config import atomic_path
+
+SKIP = {"step", "split", "lr", "samples", "grad_norm"}  # bookkeeping, not learning curves
+MAX_PANELS = 8
+
+
+def read_log(path: str | Path) -> dict[str, dict[str, list[tuple[int, float]]]]:
+    """split -> metric -> [(step, value)] from a ``train_log.jsonl``."""
+    out: dict[str, dict[str, list[tuple[int, float]]]] = {}
+    for line in Path(path).read_text().splitlines():
+        if not line.strip():
+            continue
+        rec = json.loads(line)
+        for k, v in rec.items():
+            if k in SKIP or not isinstance(v, (int, float)) or not math.isfinite(v):
+                continue
+            out.setdefault(rec["split"], {}).setdefault(k, []).append((int(rec["step"]), float(v)))
+    return out
+
+
+def plot_learning_curves(log_path: str | Path, out: str | Path, title: str | None = None) -> Path:
+    """Write the curves of ``log_path`` to ``out`` (PNG, atomically); returns ``out``."""
+    import matplotlib
+
+    matplotlib.use("Agg")  # files only, never a window
+    import matplotlib.pyplot as plt
+
+    log = read_log(log_path)
+    train, val = log.get("train", {}), log.get("val", {})
+    metrics = [k for k in val if k != "loss"][: MAX_PANELS - 1]
+    panels = 1 + len(metrics)
+    cols = min(panels, 4)
+    rows = math.ceil(panels / cols)
+    fig, axes = plt.subplots(rows, cols, figsize=(4 * cols, 3 * rows), squeeze=False)
+    ax = axes[0][0]
+    for split, series, style in (("train", train.get("loss"), "-"), ("val", val.get("loss"), "o-")):
+        if series:
+            steps, values = zip(*series)
+            ax.plot(steps, values, style, label=f"{split} loss", markersize=3)
+    ax.set_xlabel("step")
+    ax.set_title("loss")
+    if any(v > 0 for _, v in train.get("loss", []) + val.get("loss", [])):
+        ax.set_yscale("log")
+    ax.legend()
+    for i, name in enumerate(metrics, start=1):
+        ax = axes[i // cols][i % cols]
+        steps, values = zip(*val[name])
+        ax.plot(steps, values, "o-", markersize=3, color="tab:orange", label="val")
+        if name in train:
+            t_steps, t_values = zip(*train[name])
+            ax.plot(t_steps, t_values, "-", alpha=0.6, color="tab:blue", label="train")
+        ax.set_title(f"{name}")
+        ax.set_xlabel("step")
+        ax.legend()
+    for j in range(panels, rows * cols):
+        axes[j // cols][j % cols].axis("off")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png", dpi=90)
+    plt.close(fig)
+    return out

@@ -1,0 +1,5 @@
+# Ground-truth `sim` tracks of every camera of the experiments dataset.
+source: metaworld
+data: data/metaworld_experiments
+out_dir: data/tracks/sim_experiments
+tracker: sim
