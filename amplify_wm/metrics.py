@@ -121,3 +121,66 @@ def moving_points(gt: Any, image_size: tuple[int, int] = (128, 128), threshold_p
     disp = ((gt - gt[..., :1, :, :]) * half).abs().amax(dim=-1)  # (b... t n) pixels
     moving = disp.amax(dim=-2, keepdim=True) > threshold_px  # (b... 1 n)
     return moving.expand_as(disp)
+
+
+class TrackScores:
+    """Running means of ``track_metrics`` for several predictions of the same true tracks.
+
+    Over all points and over the moving points (``moving_points``), for all windows and per
+    task; each mean is weighted by what it averages over (windows, or moving point-steps), so the
+    result equals the metric over the whole split, whatever the batching.
+    """
+
+    ALL = "all tasks"
+
+    def __init__(self, image_size: tuple[int, int] = (128, 128)):
+        self.image_size = tuple(image_size)
+        self.sums: dict[tuple[str, str, str], dict[str, float]] = {}  # (scope, task, name) -> metric sums
+        self.weights: dict[tuple[str, str, str], float] = {}
+        self.windows: dict[str, int] = {}
+        self.point_steps: dict[str, int] = {}
+        self.moving_steps: dict[str, int] = {}
+
+    def add(self, true: Any, preds: dict[str, Any], tasks: list[str]) -> None:
+        """true (b v t n 2) and each prediction (b v t n 2) normalised (row, col); ``tasks`` one per window."""
+        torch = sys.modules["torch"]
+        moving = moving_points(true, self.image_size)
+        groups = {self.ALL: list(range(len(tasks)))}
+        for i, task in enumerate(tasks):
+            groups.setdefault(task, []).append(i)
+        for task, idx in groups.items():
+            sel = torch.as_tensor(idx, device=true.device)
+            t, mv = true[sel], moving[sel]
+            m = int(mv.sum())
+            self.windows[task] = self.windows.get(task, 0) + len(idx)
+            self.point_steps[task] = self.point_steps.get(task, 0) + mv.numel()
+            self.moving_steps[task] = self.moving_steps.get(task, 0) + m
+            for name, pred in preds.items():
+                p = pred[sel]
+                self._add(("all", task, name), track_metrics(p, t, self.image_size), len(idx))
+                if m:
+                    self._add(("moving", task, name), track_metrics(p, t, self.image_size, valid=mv), m)
+
+    def _add(self, key: tuple[str, str, str], metrics: dict[str, float], weight: float) -> None:
+        sums = self.sums.setdefault(key, {})
+        for k, v in metrics.items():
+            sums[k] = sums.get(k, 0.0) + v * weight
+        self.weights[key] = self.weights.get(key, 0.0) + weight
+
+    def _means(self, scope: str, task: str) -> dict[str, dict[str, float]]:
+        return {name: {k: v / self.weights[(s, t, name)] for k, v in sums.items()}
+                for (s, t, name), sums in self.sums.items() if s == scope and t == task}  # fmt: skip
+
+    def result(self) -> dict:
+        """``{name: metrics}`` over all points, ``moving_points`` {share, name: metrics}, and ``per_task``."""
+        if not self.windows:
+            raise ValueError("no windows were scored")
+
+        def block(task: str) -> dict:
+            return {**self._means("all", task),
+                    "moving_points": {"share": self.moving_steps[task] / self.point_steps[task],
+                                      **self._means("moving", task)}}  # fmt: skip
+
+        tasks = sorted(t for t in self.windows if t != self.ALL)
+        return {"windows": self.windows[self.ALL], **block(self.ALL),
+                "per_task": {t: {"windows": self.windows[t], **block(t)} for t in tasks}}

@@ -75,6 +75,10 @@ class TokenizerConfig:
     # there (agentview 0.9, eye_in_hand 0.1), else equal weights. Weights follow names, never
     # list positions, so a config with its views swapped gets the same weighting.
     view_weights: dict[str, float] | None = None
+    # Cross-entropy weight of the zero-motion (centre) class. 1 = plain cross-entropy, the paper's
+    # and the reference's training (it defines a 0.05 weight but never uses it); < 1 shifts the
+    # loss towards the ~12 % of point-steps that move.
+    zero_class_weight: float = 1.0
     image_conditioned: bool = False  # ablation "Tracks + Image": encoder also sees ResNet-18 tokens
     vision_weights: Literal["imagenet", "timm", "none"] = "imagenet"  # only with image_conditioned
 
@@ -90,6 +94,8 @@ class TokenizerConfig:
             raise ValueError(f"window must be odd and >= 3, got {self.window}")
         if self.code_length is not None and self.code_length < 1:
             raise ValueError(f"code_length must be >= 1 or null, got {self.code_length}")
+        if not 0.0 < self.zero_class_weight <= 1.0:
+            raise ValueError(f"zero_class_weight must be in (0, 1], got {self.zero_class_weight}")
         if self.head_hidden < 1:
             raise ValueError(f"head_hidden must be >= 1, got {self.head_hidden}")
         if self.views is not None:
@@ -294,6 +300,8 @@ class MotionTokenizer(PretrainedModel):
             target = displacement_classes(tracks, c.image_size, c.window)  # (b v s n)
             # Classes on the last axis, flattened: no permuted copy of the (b v s n c) logits.
             per = F.cross_entropy(out.float().flatten(0, -2), target.flatten(), reduction="none").view(target.shape)
+            if c.zero_class_weight != 1.0:  # down-weight the static points' centre class
+                per = per * torch.where(target == c.window**2 // 2, c.zero_class_weight, 1.0)
             correct = (out.argmax(-1) == target).float()
         else:
             target = (tracks[:, :, 1:] - tracks[:, :, :-1]) * self.px_per_unit  # (b v s n 2) px

@@ -234,7 +234,9 @@ def test_commands_end_to_end(mw_data, mw_tracks, tmp_path):
     assert main(["eval", "forward", "--checkpoint", str(tmp_path / "fwd"), "--baseline", str(tmp_path / "reg"),
                  "--split", "all", "--out", str(out), "--cache_dir", str(tmp_path / "cache")]) == 0  # fmt: skip
     result = json.loads(out.read_text())
-    assert {"amplify", "zero_motion", "regression", "token_accuracy"} <= set(result)
+    assert {"amplify", "amplify_sampled", "zero_motion", "regression", "token_accuracy", "token_accuracy_sampled"} <= set(result)
+    assert sorted(result["per_task"]) == ["button-press", "door-open"]  # scored per task too
+    assert {"amplify", "regression", "zero_motion"} <= set(result["per_task"]["door-open"]["moving_points"])
     assert out.with_suffix(".gif").is_file()
     # predict-tracks on a real frame.
     frame = np.asarray(Image.open(out.with_suffix(".gif")).convert("RGB"))  # any RGB picture of the right size:

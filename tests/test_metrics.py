@@ -105,3 +105,29 @@ def test_nan_and_empty_mask_raise():
         track_metrics(gt, pred)
     with pytest.raises(ValueError, match="masks out every point"):
         track_metrics(gt, gt, valid=np.zeros((3, 2), bool))
+
+
+def test_track_scores_equal_the_metrics_over_the_whole_split_whatever_the_batching():
+    import torch
+
+    from amplify_wm.metrics import TrackScores, moving_points
+
+    g = torch.Generator().manual_seed(0)
+    true = (torch.rand(10, 1, 1, 6, 2, generator=g) * 1.6 - 0.8).repeat(1, 1, 5, 1, 1)
+    true[:, :, 1:, :3] += torch.rand(10, 1, 4, 3, 2, generator=g) * 0.2  # half the points move
+    pred = true + torch.randn(true.shape, generator=g) * 0.02
+    tasks = ["a"] * 4 + ["b"] * 6
+    whole = {"all": track_metrics(pred, true), "moving": track_metrics(pred, true, valid=moving_points(true))}
+    for sizes in ([10], [3, 3, 4], [1] * 10):
+        scores, start = TrackScores(), 0
+        for n in sizes:
+            scores.add(true[start : start + n], {"p": pred[start : start + n]}, tasks[start : start + n])
+            start += n
+        r = scores.result()
+        assert r["windows"] == 10
+        for k, v in whole["all"].items():
+            assert r["p"][k] == pytest.approx(v, rel=1e-9), (sizes, k)
+        for k, v in whole["moving"].items():
+            assert r["moving_points"]["p"][k] == pytest.approx(v, rel=1e-9), (sizes, k)
+        b = r["per_task"]["b"]
+        assert b["windows"] == 6 and b["p"]["mse"] == pytest.approx(track_metrics(pred[4:], true[4:])["mse"])

@@ -150,6 +150,10 @@ class WindowDataset(torch.utils.data.Dataset):
         self._handles: dict[int, h5py.File] = {}
         self._pid = os.getpid()
 
+    def task(self, i: int) -> str:
+        """The task of sample ``i``."""
+        return self.refs[int(self.index[i, 0])].task
+
     def episode_windows(self, episode: int) -> np.ndarray:
         """Sample indices of every frame of ``episode`` (its first camera with ``view_samples``), in order."""
         return np.flatnonzero((self.index[:, 0] == episode) & (self.index[:, 1] == 0))

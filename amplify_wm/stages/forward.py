@@ -37,7 +37,7 @@ from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text
 from amplify_wm.errors import InputError, InputNotFound
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
-from amplify_wm.metrics import moving_points, track_metrics
+from amplify_wm.metrics import TrackScores
 from amplify_wm.stages.common import resolve_device, tracks_gif
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.tokenizer import MotionTokenizer
@@ -285,8 +285,12 @@ class EvalForwardConfig:
     split: str = "val"
     batch_size: int = 32
     max_batches: int | None = None
-    temperature: float = 0.0  # 0 = greedy (the paper's setting)
+    temperature: float = 0.0  # the main plan ("amplify"): 0 = greedy (the paper's setting)
     top_k: int | None = None
+    # Also score sampled plans ("amplify_sampled") in the same run, at this temperature / top-k
+    # (null = skip them).
+    sample_temperature: float | None = 1.0
+    sample_top_k: int | None = None
     seed: int = 0
     cache_dir: str = "runs/cache"
     out: str | None = None  # default: <run>/eval_forward_<split>.json
@@ -296,6 +300,8 @@ class EvalForwardConfig:
     def __post_init__(self):
         if self.split not in ("val", "train", "all"):
             raise ValueError(f"split must be val, train or all, got {self.split!r}")
+        if self.sample_temperature is not None and not self.sample_temperature > 0:
+            raise ValueError(f"sample_temperature must be > 0 (or null to skip sampled plans), got {self.sample_temperature}")
 
 
 def _load(path: str, cls):
@@ -328,44 +334,34 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     inputs = make_inputs(model, data, cfg.split, text_cfg, cfg.cache_dir, tokenizer)
     base_inputs = make_inputs(baseline, data, cfg.split, text_cfg, cfg.cache_dir, None) if baseline else None
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
-    size = tuple(data.image_size)
-    names = ["amplify", "zero_motion"] + (["regression"] if baseline else [])
-    sums = {k: {} for k in names}
-    moving_sums = {k: {} for k in names}
-    token_acc, n, n_moving, n_all = 0.0, 0, 0, 0
-    order = torch.arange(len(inputs))
+    scores = TrackScores(tuple(data.image_size))
+    plans = {"amplify": (cfg.temperature, cfg.top_k)}
+    if cfg.sample_temperature is not None:
+        plans["amplify_sampled"] = (cfg.sample_temperature, cfg.sample_top_k)
+    token_hits = {name: 0.0 for name in plans}
     for i, start in enumerate(range(0, len(inputs), cfg.batch_size)):
         if cfg.max_batches is not None and i >= cfg.max_batches:
             break
-        idx = order[start : start + cfg.batch_size].tolist()
+        idx = list(range(start, min(start + cfg.batch_size, len(inputs))))
         batch = _to(default_collate([inputs[j] for j in idx]), device)
         tracks = batch[keys.TRACKS]  # (b v t n 2)
-        codes = model.generate(batch, temperature=cfg.temperature, top_k=cfg.top_k, generator=gen)
-        preds = {"amplify": tokenizer.decode(codes, tracks[:, :, 0]),
-                 "zero_motion": tracks[:, :, :1].expand_as(tracks)}  # fmt: skip
+        preds = {"zero_motion": tracks[:, :, :1].expand_as(tracks)}
+        for name, (temperature, top_k) in plans.items():
+            codes = model.generate(batch, temperature=temperature, top_k=top_k, generator=gen)
+            preds[name] = tokenizer.decode(codes, tracks[:, :, 0])
+            token_hits[name] += float((codes == batch[CODES]).float().sum(1).div(codes.shape[1]).sum())
         if baseline:
             bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
             preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])
-        moving = moving_points(tracks, size)
-        m = int(moving.sum())
-        for name, pred in preds.items():
-            for k, v in track_metrics(pred, tracks, size).items():
-                sums[name][k] = sums[name].get(k, 0.0) + v * len(idx)
-            if m:  # the points that move (> 1 px), weighted by their count
-                for k, v in track_metrics(pred, tracks, size, valid=moving).items():
-                    moving_sums[name][k] = moving_sums[name].get(k, 0.0) + v * m
-        n_moving += m
-        n_all += moving.numel()
-        token_acc += float((codes == batch[CODES]).float().mean()) * len(idx)
-        n += len(idx)
-    if n == 0:
+        scores.add(tracks, preds, [inputs.windows.task(j) for j in idx])
+    if not scores.windows:
         raise InputError(f"split {cfg.split!r} has no windows")
-    result = {"checkpoint": str(model_dir), "split": cfg.split, "windows": n,
-              "episodes": len(inputs.windows.refs), "token_accuracy": token_acc / n,
-              **{name: {k: v / n for k, v in sums[name].items()} for name in names},
-              "moving_points": {"share": n_moving / n_all,
-                                **{name: {k: v / max(n_moving, 1) for k, v in moving_sums[name].items()}
-                                   for name in names}},
+    n = scores.windows[TrackScores.ALL]
+    result = {"checkpoint": str(model_dir), "split": cfg.split, "episodes": len(inputs.windows.refs),
+              "plans": {name: {"temperature": t, "top_k": k} for name, (t, k) in plans.items()},
+              "token_accuracy": token_hits["amplify"] / n,
+              **({"token_accuracy_sampled": token_hits["amplify_sampled"] / n} if "amplify_sampled" in plans else {}),
+              **scores.result(),
               "paper_libero": {"amplify": {"mse": 0.006, "pixel_accuracy": 0.629, "delta_auc": 0.913},
                                "atm": {"mse": 0.022, "pixel_accuracy": 0.250, "delta_auc": 0.767}}}  # fmt: skip
     if baseline:

@@ -18,7 +18,7 @@ from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.errors import InputError
-from amplify_wm.metrics import moving_points, track_metrics
+from amplify_wm.metrics import TrackScores
 from amplify_wm.stages.common import resolve_device, tracks_gif
 from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
@@ -89,7 +89,8 @@ def train_tokenizer(cfg: TrainTokenizerConfig) -> dict:
     model = MotionTokenizer(cfg.model)
     n_params = sum(p.numel() for p in model.parameters())
     log.info("tokenizer: %.2fM parameters (paper: 31M); view loss weights %s", n_params / 1e6,
-             dict(zip(cfg.model.views, (round(w, 4) for w in cfg.model.weights))))  # fmt: skip
+             dict(zip(cfg.model.views or [f"view {i}" for i in range(cfg.model.num_views)],
+                      (round(w, 4) for w in cfg.model.weights))))  # fmt: skip
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out / "config.yaml")
@@ -159,13 +160,9 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
     dataset = WindowDataset(data_cfg, cfg.split, fields=(*_fields(model.config), keys.VIS))
     loader = torch.utils.data.DataLoader(dataset, batch_size=cfg.batch_size, shuffle=False,
                                          collate_fn=default_collate, num_workers=0)  # fmt: skip
-    # 2. Reconstruct every window; accumulate metrics weighted by batch size.
-    size = tuple(model.config.image_size)
-    sums: dict[str, dict[str, float]] = {"tokenizer": {}, "zero_motion": {}, "tokenizer_moving": {},
-                                         "zero_motion_moving": {}}  # fmt: skip
-    n_moving = 0
+    # 2. Reconstruct every window; scores over all and moving points, overall and per task.
+    scores = TrackScores(tuple(model.config.image_size))
     counts = np.zeros(model.codebook_size, dtype=np.int64)
-    n = 0
     for i, batch in enumerate(loader):
         if cfg.max_batches is not None and i >= cfg.max_batches:
             break
@@ -174,31 +171,19 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         images = images.to(device) if images is not None else None
         recon, indices = model.reconstruct_with_indices(tracks, images)  # (b v t n 2), (b l)
         zero = tracks[:, :, :1].expand_as(tracks)  # every point stays where it was seeded
-        b = tracks.shape[0]
-        moving = moving_points(tracks, size)
-        m = int(moving.sum())
-        for name, pred in (("tokenizer", recon), ("zero_motion", zero)):
-            for k, v in track_metrics(pred, tracks, size).items():
-                sums[name][k] = sums[name].get(k, 0.0) + v * b
-            if m:  # weighted by the number of moving point-steps in the batch
-                for k, v in track_metrics(pred, tracks, size, valid=moving).items():
-                    sums[f"{name}_moving"][k] = sums[f"{name}_moving"].get(k, 0.0) + v * m
-        n_moving += m
+        first = i * cfg.batch_size  # the loader keeps dataset order
+        scores.add(tracks, {"reconstruction": recon, "zero_motion": zero},
+                   [dataset.task(j) for j in range(first, first + len(tracks))])  # fmt: skip
         counts += np.bincount(indices.flatten().cpu().numpy(), minlength=model.codebook_size)
-        n += b
-    if n == 0:
+    if not scores.windows:
         raise InputError(f"split {cfg.split!r} gave no windows to evaluate")
     result = {
         "checkpoint": str(model_dir),
         "split": cfg.split,
-        "windows": n,
         "episodes": len(dataset.refs),
-        "reconstruction": {k: v / n for k, v in sums["tokenizer"].items()},
-        "zero_motion": {k: v / n for k, v in sums["zero_motion"].items()},
-        # The same metrics on the points that move (> 1 px at some step) only.
-        "moving_points": {"share": n_moving / (n * model.config.num_views * model.config.horizon * model.config.num_points),
-                          "reconstruction": {k: v / max(n_moving, 1) for k, v in sums["tokenizer_moving"].items()},
-                          "zero_motion": {k: v / max(n_moving, 1) for k, v in sums["zero_motion_moving"].items()}},
+        # reconstruction / zero_motion over all points; the same on the points that move
+        # (> 1 px at some step) under moving_points; and both per task.
+        **scores.result(),
         "codebook": codebook_stats(counts),
         "parameters": sum(p.numel() for p in model.parameters()),
         "paper_libero_delta_auc_h16": 0.919,  # paper Table "Motion Tokenizer Ablations", causal mask
