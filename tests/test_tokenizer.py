@@ -545,3 +545,18 @@ def test_image_conditioned_tokenizer_uses_the_images(tmp_path):
     model.vision.convention = "imagenet"
     with torch.no_grad():
         assert torch.equal(loaded.encode(tracks, images), model.encode(tracks, images))
+
+
+def test_zero_class_weight_scales_only_the_static_point_steps():
+    torch.manual_seed(0)
+    plain = MotionTokenizer(tiny_config()).eval()
+    weighted = MotionTokenizer(tiny_config(zero_class_weight=0.05)).eval()
+    weighted.load_state_dict(plain.state_dict())
+    cfg = plain.config
+    static = random_tracks(2, cfg)[:, :, :1].expand(-1, -1, cfg.horizon, -1, -1).contiguous()  # nothing moves
+    with torch.no_grad():
+        assert weighted({"tracks": static})[0] == pytest.approx(0.05 * float(plain({"tracks": static})[0]), rel=1e-5)
+        moving = random_tracks(2, cfg)  # every step moves ~1 px: mostly non-centre classes
+        assert weighted({"tracks": moving})[0] < plain({"tracks": moving})[0]
+    with pytest.raises(ValueError, match="zero_class_weight"):
+        tiny_config(zero_class_weight=0.0)
