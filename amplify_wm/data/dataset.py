@@ -136,9 +136,7 @@ class WindowDataset(torch.utils.data.Dataset):
         self.layouts = [layout for _, layout, _ in checked]  # per episode: how its file stores points
         # 2. Frames in the orientation the tracks were made on.
         self.orientation = self._orientation([o for _, _, o in checked])
-        extra = {"orientation": self.orientation} if cfg.source == "libero" else {}
-        reader = open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite,
-                             tasks=cfg.tasks, **extra)  # fmt: skip
+        reader = self._open_reader()
         self._reader = reader if (keys.IMAGES in fields or keys.INSTRUCTION in fields) else None
         self.instructions = [reader.instruction(r) for r in self.refs] if keys.INSTRUCTION in fields else None
         if self._reader is None:
@@ -161,11 +159,15 @@ class WindowDataset(torch.utils.data.Dataset):
     def frames(self, episode: int, view: str, index) -> np.ndarray:
         """Frames ``index`` of one camera of ``episode``, (k H W 3) uint8, read on demand."""
         if self._reader is None:  # opened lazily: a tracks-only dataset needs no frames to train
-            extra = {"orientation": self.orientation} if self.cfg.source == "libero" else {}
-            c = self.cfg
-            self._reader = open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite,
-                                       tasks=c.tasks, **extra)  # fmt: skip
+            self._reader = self._open_reader()
         return self._reader.frames(self.refs[episode], view, index)
+
+    def _open_reader(self):
+        """The episode reader, with LIBERO frames in the orientation the tracks were made on."""
+        c = self.cfg
+        extra = {"orientation": self.orientation} if c.source == "libero" else {}
+        return open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite, tasks=c.tasks,
+                           **extra)  # fmt: skip
 
     def _suite_ref(self, ref: EpisodeRef) -> EpisodeRef:
         return dataclasses.replace(ref, suite=self.cfg.suite) if self.cfg.suite else ref
