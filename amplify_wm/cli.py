@@ -115,7 +115,35 @@ COMMANDS = {  # command words -> its config class
 }
 
 
-def _dispatch(cmd: tuple[str, ...], cfg):
+def _extensions() -> dict[tuple[str, ...], object]:
+    """Commands the branches add (``policy``, ``video_diffusion``) through the ``amplify_wm.commands``
+    entry-point group: each names a module with ``COMMANDS`` (words -> config class) and
+    ``dispatch(cmd, cfg)``. ``amplify_wm`` never imports the branches by name."""
+    from importlib import import_module
+    from importlib.metadata import entry_points
+
+    found = {}
+    for ep in entry_points(group="amplify_wm.commands"):
+        module = import_module(ep.value)
+        for words in module.COMMANDS:
+            found[tuple(words)] = module
+    return found
+
+
+def _commands() -> tuple[dict, dict]:
+    """All command words -> config class, and the extension words -> their module."""
+    ext = _extensions()
+    merged = dict(COMMANDS)
+    for words, module in ext.items():
+        if words in COMMANDS:
+            raise RuntimeError(f"extension {module.__name__} redefines the command {' '.join(words)!r}")
+        merged[words] = module.COMMANDS[words]
+    return merged, ext
+
+
+def _dispatch(cmd: tuple[str, ...], cfg, ext: dict | None = None):
+    if ext and cmd in ext:
+        return ext[cmd].dispatch(cmd, cfg)
     if cmd == ("run",):
         return run_main(cfg)
     if cmd == ("data", "metaworld"):
@@ -156,8 +184,9 @@ def main(argv: list[str] | None = None) -> int:
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
         return 0
+    commands, ext = _commands()
     cmd = None
-    for c in sorted(COMMANDS, key=len, reverse=True):
+    for c in sorted(commands, key=len, reverse=True):
         if tuple(argv[: len(c)]) == c:
             cmd = c
             break
@@ -166,7 +195,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     rest = argv[len(cmd) :]
     if rest and rest[0] in ("-h", "--help"):
-        cls = COMMANDS[cmd]
+        cls = commands[cmd]
         print(f"{usage}\n\n{cls.__doc__}\nfields (dotted overrides):")
         from amplify_wm.config import to_dict
 
@@ -176,8 +205,8 @@ def main(argv: list[str] | None = None) -> int:
         path, overrides = _split_config(rest)
         if cmd[0] == "train" and "--resume" in overrides:  # shorthand for --train.resume true
             overrides = [a for a in overrides if a != "--resume"] + ["--train.resume", "true"]
-        cfg = load_config(COMMANDS[cmd], path, overrides)
-        result = _dispatch(cmd, cfg)
+        cfg = load_config(commands[cmd], path, overrides)
+        result = _dispatch(cmd, cfg, ext)
     except UserError as err:  # expected: bad config, data, checkpoint, weights; one line, the last thing printed
         if os.environ.get("AMPLIFY_DEBUG"):  # the full traceback, for bug reports
             raise

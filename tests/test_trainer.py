@@ -96,6 +96,19 @@ def test_resume_reproduces_the_uninterrupted_run(tmp_path, ema, monkeypatch):
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
 
 
+def test_training_time_is_logged_and_carried_through_a_resume(tmp_path):
+    _trainer(tmp_path, _cfg(steps=4)).fit()
+    saved = json.loads((tmp_path / "checkpoints/step_000004/trainer_state.json").read_text())
+    assert saved["time_s"] > 0 and saved["cpu_s"] > 0
+    resumed = _trainer(tmp_path, _cfg(steps=8, resume=True))
+    assert resumed.time_s == 0.0
+    resumed.fit()
+    lines = [json.loads(x) for x in (tmp_path / "train_log.jsonl").read_text().splitlines()]
+    times = [r["time_s"] for r in lines if r["split"] == "train"]
+    assert len(times) == 8 and times == sorted(times)  # cumulative, never reset by the resume
+    assert resumed.time_s > saved["time_s"] and resumed.cpu_s > saved["cpu_s"]
+
+
 def test_ema_weights_are_saved_and_differ_from_raw(tmp_path):
     t = _trainer(tmp_path, _cfg(ema=True, ema_decay=0.9))
     t.fit()

@@ -13,7 +13,7 @@ from pathlib import Path
 
 from amplify_wm.config import atomic_path
 
-SKIP = {"step", "split", "lr", "samples", "grad_norm"}  # bookkeeping, not learning curves
+SKIP = {"step", "split", "lr", "samples", "grad_norm", "time_s", "cpu_s"}  # bookkeeping, not learning curves
 MAX_PANELS = 8
 
 

@@ -41,6 +41,7 @@ import math
 import os
 import re
 import shutil
+import time
 from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Literal
@@ -278,6 +279,9 @@ class Trainer:
             self.ema = EMAModel(self.raw_model.parameters(), decay=cfg.ema_decay)
             self.ema.to(acc.device)
         self.step = 0
+        # Training time so far, evaluation excluded (wall and this process's CPU, all threads), carried
+        # through resumes: runs of different models compare at equal time (`time_s`, `cpu_s` in the log).
+        self.time_s = self.cpu_s = 0.0
 
     @property
     def total_batch(self) -> int:
@@ -352,6 +356,7 @@ class Trainer:
         last_eval: dict[str, float] = {}
         # 2. Optimizer steps, each over `grad_accum` micro-batches.
         while self.step < cfg.steps:
+            t0, c0 = time.perf_counter(), time.process_time()
             sums: dict[str, float] = {}
             for _ in range(cfg.grad_accum):
                 batch = next(batches)
@@ -370,16 +375,20 @@ class Trainer:
             if self.ema is not None:
                 self.ema.step(self.raw_model.parameters())
             self.step += 1
+            self.time_s += time.perf_counter() - t0
+            self.cpu_s += time.process_time() - c0
             bar.update(1)
             # 3. Logging, evaluation, checkpoints.
             if self.step % cfg.log_every == 0 or self.step == cfg.steps:
-                record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **self._mean_over_ranks(sums)}
+                record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **self._mean_over_ranks(sums),
+                          "time_s": round(self.time_s, 3), "cpu_s": round(self.cpu_s, 3)}  # fmt: skip
                 self._log(record, "train")
                 bar.set_postfix(loss=f"{sums['loss']:.4f}", refresh=False)
             if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0)
                                              or self.step == cfg.steps):  # fmt: skip
                 last_eval = self.evaluate()
-                self._log({"step": self.step, **last_eval}, "val")
+                self._log({"step": self.step, **last_eval, "time_s": round(self.time_s, 3),
+                           "cpu_s": round(self.cpu_s, 3)}, "val")  # fmt: skip
                 self._plot()
             if (cfg.save_every and self.step % cfg.save_every == 0) or self.step == cfg.steps:
                 self.save_checkpoint()
@@ -505,7 +514,7 @@ class Trainer:
         if acc.is_main_process:
             self._save_model(tmp / "model")
             state = {"step": self.step, "scheduler": self.scheduler.state_dict(), "run_config": self.run_config,
-                     "model_type": self.raw_model.model_type}  # fmt: skip
+                     "model_type": self.raw_model.model_type, "time_s": self.time_s, "cpu_s": self.cpu_s}  # fmt: skip
             if self.ema is not None:
                 save_file({f"{i}": p.detach().contiguous().cpu() for i, p in enumerate(self.ema.shadow_params)},
                           tmp / "ema.safetensors")  # fmt: skip
@@ -546,6 +555,7 @@ class Trainer:
                 p.data.copy_(shadow[f"{i}"])
             self.ema.optimization_step = state["ema"]["optimization_step"]
         self.step = int(state["step"])
+        self.time_s, self.cpu_s = float(state.get("time_s", 0.0)), float(state.get("cpu_s", 0.0))
         if acc.is_main_process:  # the log must not hold lines from beyond the resumed step
             log_file = self.out_dir / "train_log.jsonl"
             if log_file.is_file():
