@@ -310,9 +310,17 @@ class MotionTokenizer(PretrainedModel):
         loss = (per.mean(dim=(2, 3)) * self.view_weights).sum(-1).mean()  # views weighted, then batch mean
         metrics = {"accuracy": correct.mean().detach()}
         if not self.training:  # evaluation: reconstruction in pixel space, as the paper reports it
-            from amplify_wm.metrics import track_metrics
+            from amplify_wm.metrics import moving_points, track_metrics
 
             recon = self._to_points(out, tracks[:, :, 0])
             metrics.update(track_metrics(recon, tracks, c.image_size))
+            # The same on the points that move (~8 % on Meta-World), where zero motion is wrong,
+            # weighted by their point-steps when the trainer averages over batches.
+            moving = moving_points(tracks, c.image_size)
+            m = int(moving.sum())
+            scores = track_metrics(recon, tracks, c.image_size, valid=moving) if m else \
+                {"mse": float("nan"), "pixel_accuracy": float("nan"), "delta_auc": float("nan")}  # fmt: skip
+            metrics.update({f"moving_{k}": v for k, v in scores.items()})
+            metrics["_weights"] = {f"moving_{k}": m for k in scores}
             metrics["codes_used_in_batch"] = float(indices.unique().numel())
         return loss, metrics

@@ -23,7 +23,7 @@ from amplify_wm.cli import main
 from amplify_wm.config import to_dict
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.reader import DataError
-from amplify_wm.metrics import track_metrics
+from amplify_wm.metrics import moving_points, track_metrics
 from amplify_wm.stages.tokenizer import EvalTokenizerConfig, eval_tokenizer
 from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.training.checkpoint import CheckpointError
@@ -332,6 +332,15 @@ def test_tiny_tokenizer_overfits_real_tracks_beyond_zero_motion(mw_data, mw_trac
     assert recon["delta_auc"] >= 0.95, f"tokenizer {recon} vs zero motion {zero}"
     assert recon["pixel_accuracy"] > zero["pixel_accuracy"], f"tokenizer {recon} vs zero motion {zero}"
     assert recon["mse"] < zero["mse"] / 2, f"tokenizer {recon} vs zero motion {zero}"
+
+    # 4. Validation reports the moving points too, with their point-step count as the weight.
+    with torch.no_grad():
+        _, metrics = model({"tracks": batch})
+    moving = moving_points(batch)
+    assert metrics["_weights"]["moving_delta_auc"] == int(moving.sum()) > 0
+    want = track_metrics(model.reconstruct(batch), batch, valid=moving)
+    assert metrics["moving_delta_auc"] == pytest.approx(want["delta_auc"])
+    assert metrics["moving_delta_auc"] < metrics["delta_auc"]  # the static background is the easy part
 
 
 # ---------------------------------------------------------------------- 7. the CLI

@@ -109,6 +109,27 @@ def test_training_time_is_logged_and_carried_through_a_resume(tmp_path):
     assert resumed.time_s > saved["time_s"] and resumed.cpu_s > saved["cpu_s"]
 
 
+def test_validation_weights_a_metric_by_what_the_model_says_it_averages(tmp_path):
+    """A metric with its own weight (e.g. moving point-steps) is the weighted mean over batches;
+    a batch that gives it weight 0 (and a NaN) counts nothing."""
+    t = _trainer(tmp_path, _cfg(steps=1, batch_size=4))
+    seen = []
+
+    def weighted(batch):
+        loss, _ = TinyRegressor.forward(t.raw_model, batch)
+        i = len(seen)
+        value, weight = (float("nan"), 0) if i == 0 else (float(i), i * 10)
+        seen.append((value, weight))
+        return loss, {"part": torch.tensor(value), "_weights": {"part": weight}}
+
+    t.raw_model.forward = weighted
+    out = t.evaluate()
+    kept = [(v, w) for v, w in seen if w]
+    assert len(seen) == 4 and out["samples"] == 16
+    assert out["part"] == pytest.approx(sum(v * w for v, w in kept) / sum(w for _, w in kept))
+    assert "_weights" not in out
+
+
 def test_ema_weights_are_saved_and_differ_from_raw(tmp_path):
     t = _trainer(tmp_path, _cfg(ema=True, ema_decay=0.9))
     t.fit()

@@ -1,6 +1,7 @@
 """Training windows over episodes and their track files: the one loader every stage uses.
 
-Shape legend: v - views, h - track horizon, n - points, H W - image size.
+Shape legend: v - views, h - track horizon, n - points, H W - image size, d - proprio dim,
+k - action chunk, a - action dim.
 
 A sample is the window that starts at frame ``t`` of an episode:
 
@@ -10,11 +11,17 @@ A sample is the window that starts at frame ``t`` of an episode:
 - ``VIS``         (v h n)   bool
 - ``IMAGES``      (v H W 3) uint8, frame t of every view            (only if asked for)
 - ``INSTRUCTION`` str                                                (only if asked for)
+- ``PROPRIO``     (d)       float32, the robot state at frame t      (only if asked for)
+- ``ACTIONS``     (k a)     float32, actions t .. t+k-1 (k = ``action_chunk``; steps past the
+  episode's end are 0)                                              (only if asked for)
+- ``ACTION_MASK`` (k)       bool, False for the steps past the episode's end (with ``ACTIONS``)
 
 Nothing is loaded up front but an index of (episode, frame) pairs: each item reads one window
 from HDF5, through file handles kept open per worker process (reopened after a fork), so
-resident memory does not grow with the dataset. Episodes, not windows, are split into train
-and validation, so held-out windows come from held-out demonstrations.
+resident memory does not grow with the dataset (proprio and actions, a few floats per frame,
+are read once per episode when asked for). Episodes, not windows, are split into train and
+validation, so held-out windows come from held-out demonstrations; ``episodes_per_task`` then
+keeps the first k training episodes of each task (few-shot).
 """
 
 from __future__ import annotations
@@ -56,7 +63,7 @@ class DataConfig:
     tracks: str = "runs/main/tracks/sim"  # track root, <tracks>/<suite>/<task>_demo/demo_<i>.hdf5
     suite: str | None = None  # suite folder of the track files (default: the reader's)
     views: list[str] = dataclasses.field(default_factory=lambda: ["corner"])
-    tasks: list[str] | None = None  # Meta-World tasks to use (default: all files)
+    tasks: list[str] | None = None  # Meta-World tasks to use (default: all files); an unknown one is an error
     image_size: tuple[int, int] = (128, 128)  # (H, W) the tracks and frames must have
     horizon: int = 16  # track steps per window (<= the stored horizon; paper: 16)
     val_fraction: float = 0.2  # share of each task's episodes held out (at least one if > 0)
@@ -68,6 +75,9 @@ class DataConfig:
     # and models take one view, so they work from whichever camera a user has. All cameras of
     # an episode stay in the same split.
     view_samples: bool = False
+    # Few-shot: keep only the first k training episodes (by index) of every task (null = all).
+    # The validation split is unchanged, so held-out scores stay comparable across k.
+    episodes_per_task: int | None = None
 
     def __post_init__(self):
         if self.source not in SOURCES:
@@ -82,7 +92,10 @@ class DataConfig:
             raise ValueError(f"views has duplicates: {self.views}")
         if self.orientation not in ("auto",) + ORIENTATIONS:
             raise ValueError(f"orientation must be auto or one of {ORIENTATIONS}, got {self.orientation!r}")
-
+        if self.episodes_per_task is not None and self.episodes_per_task < 1:
+            raise ValueError(f"episodes_per_task must be >= 1 or null, got {self.episodes_per_task}")
+        if self.tasks is not None and (not self.tasks or len(set(self.tasks)) != len(self.tasks)):
+            raise ValueError(f"tasks must be null or a non-empty list without duplicates, got {self.tasks}")
 
     @property
     def sample_views(self) -> int:
@@ -107,20 +120,40 @@ def split_episodes(refs: list[EpisodeRef], split: str, val_fraction: float) -> l
     return out
 
 
-class WindowDataset(torch.utils.data.Dataset):
-    """Every (episode, start frame) window of a split; ``fields`` picks what an item holds."""
+def first_per_task(refs: list[EpisodeRef], k: int) -> list[EpisodeRef]:
+    """The first ``k`` episodes (by index) of every task; a task with fewer is an error."""
+    by_task: dict[tuple[str, str], list[EpisodeRef]] = {}
+    for ref in refs:
+        by_task.setdefault((ref.suite, ref.task), []).append(ref)
+    short = {task: len(r) for (_, task), r in by_task.items() if len(r) < k}
+    if short:
+        raise DataError(f"episodes_per_task is {k}, but these tasks have fewer training episodes: {short}")
+    return [ref for task_refs in by_task.values() for ref in sorted(task_refs, key=lambda r: r.index)[:k]]
 
-    def __init__(self, cfg: DataConfig, split: str = "train", fields=(keys.TRACKS, keys.VIS)):
-        unknown = set(fields) - {keys.TRACKS, keys.VIS, keys.IMAGES, keys.INSTRUCTION}
+
+class WindowDataset(torch.utils.data.Dataset):
+    """Every (episode, start frame) window of a split; ``fields`` picks what an item holds.
+
+    ``action_chunk``: actions per sample when ``ACTIONS`` is asked for (the inverse model's chunk).
+    """
+
+    def __init__(self, cfg: DataConfig, split: str = "train", fields=(keys.TRACKS, keys.VIS),
+                 action_chunk: int = 16):  # fmt: skip
+        unknown = set(fields) - {keys.TRACKS, keys.VIS, keys.IMAGES, keys.INSTRUCTION, keys.PROPRIO, keys.ACTIONS}
         if unknown:
             raise ValueError(f"unknown dataset fields {sorted(unknown)}")
+        if action_chunk < 1:
+            raise ValueError(f"action_chunk must be >= 1, got {action_chunk}")
         self.cfg = cfg
         self.split = split
         self.fields = tuple(fields)
         self.views = tuple(cfg.views)
+        self.action_chunk = action_chunk
         with open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite,
                          tasks=cfg.tasks) as reader:  # fmt: skip
             self.refs = split_episodes(reader.refs(), split, cfg.val_fraction)
+        if cfg.episodes_per_task is not None and split == "train":
+            self.refs = first_per_task(self.refs, cfg.episodes_per_task)
         if not self.refs:
             raise DataError(f"split {split!r} of {cfg.data} has no episodes (val_fraction={cfg.val_fraction})")
         # 1. Index the windows from the track files' shapes (metadata only).
@@ -139,6 +172,10 @@ class WindowDataset(torch.utils.data.Dataset):
         reader = self._open_reader()
         self._reader = reader if (keys.IMAGES in fields or keys.INSTRUCTION in fields) else None
         self.instructions = [reader.instruction(r) for r in self.refs] if keys.INSTRUCTION in fields else None
+        # 3. Proprio and actions, read once per episode (a few floats per frame).
+        self.proprio = self.actions = None
+        if keys.PROPRIO in fields or keys.ACTIONS in fields:
+            self.proprio, self.actions = self._low_dim(reader, lengths)
         if self._reader is None:
             reader.close()
         slots = range(len(self.views)) if cfg.view_samples else [0]
@@ -147,6 +184,30 @@ class WindowDataset(torch.utils.data.Dataset):
         ).astype(np.int64)  # (windows 3): episode, camera slot (0 = all views unless view_samples), start frame
         self._handles: dict[int, h5py.File] = {}
         self._pid = os.getpid()
+
+    def _low_dim(self, reader, lengths: list[int]) -> tuple[list[np.ndarray] | None, list[np.ndarray] | None]:
+        """Per episode (t d) proprio and (t a) actions, checked: present, finite, one row per frame."""
+        wanted = [k for k in (keys.PROPRIO, keys.ACTIONS) if k in self.fields]
+        out: dict[str, list[np.ndarray]] = {k: [] for k in wanted}
+        for ref, n in zip(self.refs, lengths):
+            arrays = reader.low_dim(ref)
+            where = f"{ref.path or self.cfg.data}: {ref.name}"
+            for k in wanted:
+                if k not in arrays:
+                    raise DataError(f"{where} has no {k}: training on {k} needs robot data, not action-free "
+                                    f"video (source {self.cfg.source!r})")  # fmt: skip
+                arr = np.asarray(arrays[k], dtype=np.float32)
+                if arr.ndim != 2 or arr.shape[0] != n:
+                    raise DataError(f"{where}: {k} have shape {arr.shape}, expected ({n}, dim): one row per "
+                                    "tracked frame")  # fmt: skip
+                if not np.isfinite(arr).all():
+                    bad = np.argwhere(~np.isfinite(arr))[0].tolist()
+                    raise DataError(f"{where}: {k} hold {int((~np.isfinite(arr)).sum())} NaN/inf values "
+                                    f"(first at frame {bad[0]}, dim {bad[1]})")  # fmt: skip
+                if out[k] and arr.shape[1] != out[k][0].shape[1]:
+                    raise DataError(f"{where}: {k} have {arr.shape[1]} dims, other episodes {out[k][0].shape[1]}")
+                out[k].append(arr)
+        return out.get(keys.PROPRIO), out.get(keys.ACTIONS)
 
     def task(self, i: int) -> str:
         """The task of sample ``i``."""
@@ -257,6 +318,15 @@ class WindowDataset(torch.utils.data.Dataset):
             out[keys.IMAGES] = torch.from_numpy(np.stack([self._reader.frames(ref, v, t) for v in views]))
         if keys.INSTRUCTION in self.fields:
             out[keys.INSTRUCTION] = self.instructions[episode]
+        if keys.PROPRIO in self.fields:
+            out[keys.PROPRIO] = torch.from_numpy(self.proprio[episode][t])  # (d)
+        if keys.ACTIONS in self.fields:
+            actions = self.actions[episode][t : t + self.action_chunk]  # (<=k a): the chunk may run past the end
+            k, valid = self.action_chunk, len(actions)
+            padded = np.zeros((k, actions.shape[1]), dtype=np.float32)
+            padded[:valid] = actions
+            out[keys.ACTIONS] = torch.from_numpy(padded)  # (k a)
+            out[keys.ACTION_MASK] = torch.arange(k) < valid  # (k)
         return out
 
     def _normalise(self, rc_px: np.ndarray, path: Path, view: str, t: int) -> np.ndarray:

@@ -12,6 +12,10 @@ An episode is a ``dict`` with:
 - ``FPS``:         ``float``, frames per second of the stored frames.
 - ``TRACKS`` / ``VIS`` (when loaded with tracks): ``{view: (t h n 2) float32}`` normalised
   (row, col) in [-1, 1] and ``{view: (t h n) bool}``.
+
+A training window (``WindowDataset``) reuses ``PROPRIO`` for the state at its first frame
+``(d,)``, ``ACTIONS`` for the chunk from that frame on ``(k a)`` (k = action chunk), and adds
+``ACTION_MASK`` ``(k,) bool``: False for the steps past the episode's end (their actions are 0).
 """
 
 IMAGES = "images"
@@ -22,3 +26,4 @@ EPISODE_ID = "episode_id"
 FPS = "fps"
 TRACKS = "tracks"
 VIS = "vis"
+ACTION_MASK = "action_mask"

@@ -214,6 +214,18 @@ class LiberoReader(EpisodeReader):
             keys.FPS: LIBERO_FPS,
         }
 
+    def low_dim(self, ref: EpisodeRef) -> dict[str, Any]:
+        """Proprio (joint ++ gripper states) and actions only, as ``load`` builds them, without frames."""
+        path, _, demo = self._demo(ref)
+        obs = require(demo, "obs")
+        out = {}
+        if "joint_states" in obs and "gripper_states" in obs:
+            out[keys.PROPRIO] = np.concatenate([self._read_2d(path, obs, "joint_states"),
+                                                self._read_2d(path, obs, "gripper_states")], axis=-1)  # fmt: skip
+        if "actions" in demo:
+            out[keys.ACTIONS] = self._read_2d(path, demo, "actions")
+        return out
+
     # ------------------------------------------------------------------ helpers
 
     def _read_view(self, path: Path, obs: h5py.Group, view: str, index=None) -> np.ndarray:

@@ -124,6 +124,16 @@ class MetaWorldReader(EpisodeReader):
     def instruction(self, ref: EpisodeRef) -> str:
         return attr_str(self._data(Path(ref.path)).attrs.get("instruction", ref.task.replace("-", " ")))
 
+    def low_dim(self, ref: EpisodeRef) -> dict[str, Any]:
+        """Proprio and actions only (no frames); a demo without one of them simply lacks its key."""
+        demo = self._demo(ref)
+        out = {}
+        if "proprio" in require(demo, "obs"):
+            out[keys.PROPRIO] = read_array(demo["obs"], "proprio").astype(np.float32)
+        if "actions" in demo:
+            out[keys.ACTIONS] = read_array(demo, "actions").astype(np.float32)
+        return out
+
     def load(self, ref: EpisodeRef, with_sim: bool = False) -> dict[str, Any]:
         data = self._data(Path(ref.path))
         demo = self._demo(ref)

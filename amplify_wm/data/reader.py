@@ -58,6 +58,14 @@ class EpisodeReader(abc.ABC):
     def instruction(self, ref: EpisodeRef) -> str:
         return self.load(ref)[keys.INSTRUCTION]
 
+    def low_dim(self, ref: EpisodeRef) -> dict[str, Any]:
+        """``PROPRIO`` (t d) and ``ACTIONS`` (t a) of one episode, whichever it has (none for video).
+
+        Readers over HDF5 override this to read only those arrays; the default loads the episode.
+        """
+        episode = self.load(ref)
+        return {k: episode[k] for k in (keys.PROPRIO, keys.ACTIONS) if k in episode}
+
     def __len__(self) -> int:
         return len(self.refs())
 

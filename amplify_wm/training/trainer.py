@@ -370,6 +370,8 @@ class Trainer:
                     self.optimizer.step()
                     self.optimizer.zero_grad(set_to_none=True)
                 for k, v in {"loss": loss, **metrics}.items():
+                    if k.startswith("_"):  # bookkeeping (e.g. "_weights"), not a logged value
+                        continue
                     sums[k] = sums.get(k, 0.0) + float(v.detach() if isinstance(v, torch.Tensor) else v) / cfg.grad_accum
             self.scheduler.step()
             if self.ema is not None:
@@ -455,7 +457,10 @@ class Trainer:
         mine = list(range(acc.process_index, total, acc.num_processes))
         loader = torch.utils.data.DataLoader(self.val_set, batch_size=cfg.batch_size, sampler=mine, drop_last=False,
                                              num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
+        # A metric is weighted by the batch size, or by the weight the model gives it in
+        # metrics["_weights"] (e.g. the number of moving point-steps it averages over; 0 = absent).
         sums: dict[str, torch.Tensor] = {}
+        weights: dict[str, torch.Tensor] = {}
         n = 0
         for i, batch in enumerate(loader):
             if cfg.eval_batches is not None and i >= cfg.eval_batches:
@@ -463,20 +468,27 @@ class Trainer:
             b = _batch_len(batch)
             with acc.autocast():
                 loss, metrics = model(_to_device(batch, acc.device))
+            own = metrics.pop("_weights", {})
             for k, v in {"loss": loss, **metrics}.items():
-                sums[k] = sums.get(k, 0.0) + torch.as_tensor(v, dtype=torch.float64, device=acc.device) * b
+                w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)
+                v = torch.as_tensor(v, dtype=torch.float64, device=acc.device)
+                sums[k] = sums.get(k, 0.0) + (v * w if w > 0 else 0.0 * w)  # a NaN of weight 0 counts nothing
+                weights[k] = weights.get(k, 0.0) + w
             n += b
         model.train(was_training)
         if self.ema is not None:
             self.ema.restore(model.parameters())
         names = sorted(sums)
-        # One collective for all metrics and the count: the sums over every rank's samples.
-        totals = acc.reduce(torch.stack([sums[k] for k in names] + [torch.tensor(float(n), dtype=torch.float64,
-                                                                                 device=acc.device)]), "sum")  # fmt: skip
+        # One collective for all metrics, their weights and the count: the sums over every rank's samples.
+        totals = acc.reduce(torch.stack([sums[k] for k in names] + [weights[k] for k in names]
+                                        + [torch.tensor(float(n), dtype=torch.float64, device=acc.device)]), "sum")  # fmt: skip
         scored = int(totals[-1])
         log.info("validation at step %d: scored %d of %d samples%s", self.step, scored, total,
                  "" if scored == total else f" (eval_batches={cfg.eval_batches} per process)")  # fmt: skip
-        return {**{k: float(v) / scored for k, v in zip(names, totals[:-1])}, "samples": scored}
+        k = len(names)
+        means = {name: (float(totals[i]) / float(totals[k + i]) if float(totals[k + i]) > 0 else float("nan"))
+                 for i, name in enumerate(names)}  # fmt: skip
+        return {**means, "samples": scored}
 
     # ------------------------------------------------------------------ checkpoints
     def _remove_partials(self) -> None:
