@@ -121,3 +121,18 @@ def test_the_encoder_learning_rate_scale_makes_its_own_groups():
     assert sum(len(g["params"]) for g in groups) == sum(1 for p in model.parameters() if p.requires_grad)
     with pytest.raises(ValueError, match="compact CNN"):
         ConditioningConfig(vision_arch="cnn")  # no pretrained weights exist for it
+
+
+@pytest.mark.parametrize("override, named", [(["--cameras", "[corner, cornr]"], "cornr"),
+                                             (["--tasks", "[door-open, hamer]"], "hamer")])
+def test_the_experiments_config_with_an_unknown_camera_or_task_stops_before_any_work(tmp_path, capsys,
+                                                                                     override, named):
+    from amplify_wm.cli import main
+
+    out = tmp_path / "data"
+    argv = ["data", "metaworld", "--config", "configs/data/metaworld_experiments.yaml", *override,
+            "--out_dir", str(out)]  # fmt: skip
+    assert main(argv) == 2
+    err = capsys.readouterr().err
+    assert named in err and err.strip().count("\n") == 0  # one line naming it
+    assert not out.exists() or not any(out.iterdir())

@@ -72,6 +72,33 @@ def check_tasks(tasks) -> None:
         raise DataError(f"unknown Meta-World task(s) {unknown}; available -v3 tasks: {sorted(known)}")
 
 
+def camera_names(task: str) -> list[str]:
+    """The cameras of ``task``'s scene, read from its MuJoCo model (no renderer is made)."""
+    import gymnasium as gym
+    import metaworld  # noqa: F401  (registers the Meta-World/ namespace)
+    import mujoco
+
+    check_tasks([task])
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make("Meta-World/MT1", env_name=f"{task}-v3")
+    try:
+        model = env.unwrapped.model
+        return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+    finally:
+        env.close()
+
+
+def check_cameras(tasks, cameras) -> None:
+    """Every camera exists in every task's scene; checked before any worker starts."""
+    check_tasks(tasks)
+    for task in tasks:
+        names = camera_names(task)
+        unknown = [c for c in cameras if c not in names]
+        if unknown:
+            raise DataError(f"unknown camera(s) {unknown} for {task}; available: {names}")
+
+
 class MetaWorldEnv:
     """One Meta-World task with a scripted expert and offscreen cameras."""
 

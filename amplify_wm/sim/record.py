@@ -257,9 +257,9 @@ def _worker(args):
 
 def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     """Record every task (skipping finished task files), report the expert's success rate."""
-    from amplify_wm.sim.metaworld_env import check_tasks
+    from amplify_wm.sim.metaworld_env import check_cameras
 
-    check_tasks(cfg.tasks)
+    check_cameras(cfg.tasks, cfg.cameras)  # tasks and cameras, before any file or worker
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(out)
