@@ -2,12 +2,36 @@
 
 ``COMMANDS`` maps command words to their config class; ``dispatch`` runs one. Imports of the
 heavy modules happen inside ``dispatch``, so ``amplify-wm --help`` stays fast.
+
+    amplify-wm train inverse --config configs/inverse/tiny.yaml [--resume] [--key value ...]
+    amplify-wm bundle policy --tokenizer T --forward F --inverse I --out DIR   (BC: --inverse only)
+    amplify-wm eval policy   --config configs/eval/fast.yaml --policy <bundle dir | expert>
 """
 
 from __future__ import annotations
 
-COMMANDS: dict[tuple[str, ...], type] = {}
+from policy.evaluate import EvalPolicyConfig
+from policy.policy import BundlePolicyConfig
+from policy.stages import TrainInverseConfig
+
+COMMANDS: dict[tuple[str, ...], type] = {
+    ("train", "inverse"): TrainInverseConfig,
+    ("bundle", "policy"): BundlePolicyConfig,
+    ("eval", "policy"): EvalPolicyConfig,
+}
 
 
 def dispatch(cmd: tuple[str, ...], cfg):
+    if cmd == ("train", "inverse"):
+        from policy.stages import train_inverse
+
+        return train_inverse(cfg)
+    if cmd == ("bundle", "policy"):
+        from policy.policy import bundle_policy
+
+        return bundle_policy(cfg)
+    if cmd == ("eval", "policy"):
+        from policy.evaluate import evaluate_policy
+
+        return evaluate_policy(cfg)
     raise KeyError(f"policy has no command {' '.join(cmd)!r}")

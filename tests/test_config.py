@@ -222,6 +222,18 @@ def _preset_class(path: Path):
         from amplify_wm.stages.tokenizer import TrainTokenizerConfig
 
         return TrainTokenizerConfig
+    if rel.parts[0] == "inverse":
+        from policy.stages import TrainInverseConfig
+
+        return TrainInverseConfig
+    if rel.parts[0] == "inverse":
+        from policy.stages import TrainInverseConfig
+
+        return TrainInverseConfig
+    if rel.parts[0] == "eval":
+        from policy.evaluate import EvalPolicyConfig
+
+        return EvalPolicyConfig
     raise AssertionError(f"preset {rel} has no known config class; add it to this test")
 
 

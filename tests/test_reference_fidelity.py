@@ -239,7 +239,7 @@ def test_timm_weights_load_from_a_local_file_and_are_refused_when_absent(tmp_pat
 def test_a_bug_keeps_its_traceback_while_a_data_error_is_one_line(monkeypatch, capsys):
     from amplify_wm import cli
 
-    def data_problem(cmd, cfg):
+    def data_problem(cmd, cfg, ext=None):
         raise DataError("demo_3.hdf5: missing key 'root'")
 
     monkeypatch.setattr(cli, "_dispatch", data_problem)
@@ -247,7 +247,7 @@ def test_a_bug_keeps_its_traceback_while_a_data_error_is_one_line(monkeypatch, c
     err = capsys.readouterr().err.strip().splitlines()
     assert err == ["error: demo_3.hdf5: missing key 'root'"]
 
-    def bug(cmd, cfg):
+    def bug(cmd, cfg, ext=None):
         raise ValueError("an internal invariant broke")  # a plain ValueError inside the library is a bug
 
     monkeypatch.setattr(cli, "_dispatch", bug)

@@ -1,0 +1,372 @@
+"""``amplify-wm eval policy``: closed-loop success in simulation, per task, batched and resumable.
+
+Protocol (Meta-World, AVDC's; DESIGN.md §2 "Paper results"): each task is rolled out from
+``seeds`` seeds per camera, at most ``max_env_steps`` = 500 simulator steps (= 125 policy steps
+at ``frame_stride`` 4: the policy acts at 20 Hz and each action is held 4 simulator steps, as in
+the data), success = the simulator's ``info['success']`` at any step (the episode ends there).
+
+Seeds: episode k of task j (j = the task's index among all Meta-World ``-v3`` tasks, sorted, so a
+task's seeds do not depend on which other tasks are evaluated) uses
+``seed_base * 100000 + j * 1000 + k``; the same seeds for every camera. Training data is recorded
+with seed bases 0, 1, 7 (configs/data/); evaluation bases are >= 9, and the training data's
+recorded seeds (``training_data`` plus the datasets the bundle's models record) are checked:
+an overlap is refused.
+
+All episodes of a task (every camera x seed) step together, one batched policy call per control
+step, spread over ``num_workers`` processes (``policy.rollouts``). Per task a JSON (reused when
+the same config evaluated it before: resumable) and a video grid of its first episodes with the
+policy's predicted tracks; then ``results.json`` with per-task and mean success, standard errors.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import hashlib
+import json
+import logging
+import math
+import time
+from pathlib import Path
+
+import numpy as np
+
+from amplify_wm.config import ConfigError, atomic_write_text, save_config, to_dict
+from amplify_wm.data.reader import DataError
+from amplify_wm.errors import InputNotFound
+from amplify_wm.sim.metaworld_env import AVDC_TASKS
+from policy.policy import ExecutionConfig
+from policy.rollouts import EpisodeRecord, EpisodeSpec, ExpertPolicy, rollout
+
+log = logging.getLogger(__name__)
+
+RESULTS_VERSION = 1
+SEED_STRIDE_TASK = 1000  # seeds per task within a base
+SEED_STRIDE_BASE = 100000  # as in amplify_wm.sim.record
+MIN_EVAL_SEED_BASE = 9  # bases 0-8 are reserved for training / benchmark data (configs/data/)
+
+
+@dataclasses.dataclass
+class EvalPolicyConfig:
+    """``amplify-wm eval policy``: Meta-World rollouts of a policy bundle or the scripted expert."""
+
+    policy: str = "expert"  # a policy bundle directory (`amplify-wm bundle policy`) or 'expert'
+    tasks: list[str] = dataclasses.field(default_factory=lambda: list(AVDC_TASKS))
+    # Cameras evaluated, each its own condition (AVDC: corner, corner2, corner3). A one-view policy
+    # sees each camera in turn as its view; a multi-view policy needs null (= its own cameras).
+    cameras: list[str] | None = dataclasses.field(default_factory=lambda: ["corner"])
+    seeds: int = 25  # episodes per task and camera (AVDC: 25)
+    seed_base: int = 9  # seeds seed_base * 100000 + task_index * 1000 + k; >= 9 (training uses 0-8)
+    max_env_steps: int = 500  # simulator steps per episode (Meta-World's limit; 125 policy steps at stride 4)
+    frame_stride: int = 4  # simulator steps per policy step; must equal the bundle's (the data's)
+    image_size: tuple[int, int] | None = None  # default: the bundle's (expert: 128 x 128)
+    execution: ExecutionConfig | None = None  # default: the bundle's (ACT ensembling, greedy plans)
+    training_data: list[str] = dataclasses.field(default_factory=list)  # datasets whose seeds must not be used
+    num_workers: int = 2  # rollout processes (0 = in the main process)
+    batch_size: int | None = None  # episodes stepped together; None = all of a task (1 = one at a time)
+    video: bool = True
+    video_episodes: int = 4  # first episodes of each task drawn in its video grid
+    video_format: str = "gif"  # gif | mp4
+    video_fps: float = 10.0
+    video_scale: int = 2
+    out_dir: str = "runs/eval_policy"
+    overwrite: bool = False  # re-run tasks whose results exist for this config
+    device: str = "auto"
+    progress: bool = True
+
+    def __post_init__(self):
+        if not self.tasks:
+            raise ValueError("tasks must not be empty")
+        if len(set(self.tasks)) != len(self.tasks):
+            raise ValueError(f"tasks has duplicates: {self.tasks}")
+        if self.cameras is not None and (not self.cameras or len(set(self.cameras)) != len(self.cameras)):
+            raise ValueError(f"cameras must be a non-empty list without duplicates (or null), got {self.cameras}")
+        if not 1 <= self.seeds <= SEED_STRIDE_TASK:
+            raise ValueError(f"seeds must be in [1, {SEED_STRIDE_TASK}], got {self.seeds}")
+        if self.seed_base < MIN_EVAL_SEED_BASE:
+            raise ValueError(f"seed_base {self.seed_base} is reserved for training data (bases 0-8, configs/data/); "
+                             f"evaluation seeds use bases >= {MIN_EVAL_SEED_BASE}")  # fmt: skip
+        if self.frame_stride < 1 or self.max_env_steps < self.frame_stride:
+            raise ValueError(f"need frame_stride >= 1 and max_env_steps >= frame_stride, got {self.frame_stride}, "
+                             f"{self.max_env_steps}")  # fmt: skip
+        if self.num_workers < 0:
+            raise ValueError(f"num_workers must be >= 0, got {self.num_workers}")
+        if self.batch_size is not None and self.batch_size < 1:
+            raise ValueError(f"batch_size must be >= 1 or null, got {self.batch_size}")
+        if self.video_format not in ("gif", "mp4"):
+            raise ValueError(f"video_format must be gif or mp4, got {self.video_format!r}")
+        if self.video_episodes < 0 or self.video_scale < 1:
+            raise ValueError("video_episodes must be >= 0 and video_scale >= 1")
+
+    @property
+    def policy_steps(self) -> int:
+        return self.max_env_steps // self.frame_stride
+
+
+# ---------------------------------------------------------------------- seeds
+def task_index(task: str) -> int:
+    from amplify_wm.sim.metaworld_env import available_tasks
+
+    return available_tasks().index(task)
+
+
+def episode_seeds(seed_base: int, task: str, n: int) -> list[int]:
+    j = task_index(task)
+    return [seed_base * SEED_STRIDE_BASE + j * SEED_STRIDE_TASK + k for k in range(n)]
+
+
+def recorded_seeds(data_dir: str | Path) -> dict[int, str]:
+    """Every demo seed recorded in a Meta-World dataset folder: seed -> '<file>:<demo>'."""
+    from amplify_wm.data.hdf5 import open_h5
+
+    root = Path(data_dir)
+    if not root.exists():
+        raise InputNotFound(f"training data not found: {root}")
+    files = sorted(root.glob("*.hdf5")) if root.is_dir() else [root]
+    if not files:
+        raise DataError(f"{root} holds no .hdf5 task files, so its seeds cannot be checked")
+    out = {}
+    for path in files:
+        with open_h5(path) as f:
+            for name, demo in f.get("data", {}).items():
+                if "seed" in demo.attrs:
+                    out[int(demo.attrs["seed"])] = f"{path.name}:{name}"
+    return out
+
+
+def check_seed_overlap(seeds: dict[str, list[int]], datasets: list[str]) -> None:
+    """Refuse evaluation seeds that any training dataset recorded."""
+    for data in datasets:
+        used = recorded_seeds(data)
+        clash = sorted((s, task) for task, ss in seeds.items() for s in ss if s in used)
+        if clash:
+            s, task = clash[0]
+            raise ConfigError(f"{len(clash)} evaluation seed(s) were training seeds of {data}, e.g. seed {s} "
+                              f"({task}) = {used[s]}; pick another seed_base (>= {MIN_EVAL_SEED_BASE})")  # fmt: skip
+
+
+def bundle_datasets(bundle: Path) -> list[str]:
+    """The training datasets the bundle's models record (their config.json 'data.data'), where present."""
+    out = []
+    for stage in ("tokenizer", "forward", "inverse"):
+        cfg = bundle / stage / "config.json"
+        if cfg.is_file():
+            data = (json.loads(cfg.read_text()).get("data") or {}).get("data")
+            if data and data not in out:
+                if Path(data).exists():
+                    out.append(data)
+                else:
+                    log.warning("the %s model was trained on %s, which is not here: its seeds are not checked",
+                                stage, data)  # fmt: skip
+    return out
+
+
+# ---------------------------------------------------------------------- statistics
+def success_stats(successes: list[bool]) -> dict:
+    """Success rate and its standard error sqrt(p (1 - p) / n)."""
+    n = len(successes)
+    p = sum(successes) / n if n else float("nan")
+    return {"success_rate": p, "stderr": math.sqrt(p * (1 - p) / n) if n else float("nan"), "episodes": n}
+
+
+def summarise(per_task: dict[str, dict]) -> dict:
+    """Mean over tasks of the task success rates; its standard error from the tasks' (independent) ones."""
+    rates = [r["success_rate"] for r in per_task.values()]
+    ses = [r["stderr"] for r in per_task.values()]
+    t = len(rates)
+    cams: dict[str, list[bool]] = {}
+    for r in per_task.values():
+        for ep in r["episodes"]:
+            cams.setdefault(ep["camera"], []).append(ep["success"])
+    return {"mean_success": sum(rates) / t, "mean_stderr": math.sqrt(sum(s * s for s in ses)) / t,
+            "episodes": sum(r["episodes_total"] for r in per_task.values()),
+            "per_camera": {c: success_stats(v) for c, v in cams.items()}}  # fmt: skip
+
+
+# ---------------------------------------------------------------------- the policy
+def load_policy(cfg: EvalPolicyConfig):
+    """The policy and a description that names it (for resuming and the results)."""
+    if cfg.policy == "expert":
+        from amplify_wm.sim.record import simulator_versions
+
+        return ExpertPolicy(), {"policy": "expert", "simulator": simulator_versions()}
+    from amplify_wm.stages.common import resolve_device
+    from policy.policy import AmplifyPolicy, read_bundle
+
+    path = Path(cfg.policy)
+    if not path.exists():
+        raise InputNotFound(f"policy bundle not found: {path} (or pass --policy expert)")
+    desc = read_bundle(path)
+    if desc["frame_stride"] != cfg.frame_stride:
+        raise ConfigError(f"the bundle acts every {desc['frame_stride']} simulator steps (its data's frame_stride), "
+                          f"the evaluation every {cfg.frame_stride}: set --frame_stride {desc['frame_stride']}")  # fmt: skip
+    if cfg.image_size is not None and list(cfg.image_size) != list(desc["image_size"]):
+        raise ConfigError(f"image_size {list(cfg.image_size)} differs from the bundle's {desc['image_size']}")
+    pol = AmplifyPolicy.from_pretrained(path, execution=cfg.execution, device=resolve_device(cfg.device))
+    ident = {"policy": str(path.resolve()), "kind": desc["kind"],
+             "stages": {k: v["fingerprint"] for k, v in desc["stages"].items()},
+             "execution": to_dict(pol.execution)}  # fmt: skip
+    return pol, ident
+
+
+def conditions(cfg: EvalPolicyConfig, policy) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
+    """(label, simulator cameras, names the policy sees them by) per evaluated camera condition."""
+    own = getattr(policy, "cameras", None)
+    if own is None:  # the expert: frames only for the video
+        cams = cfg.cameras or ["corner"]
+        return [(c, (c,), (c,)) for c in cams]
+    if cfg.cameras is None:
+        return [("+".join(own), tuple(own), tuple(own))]
+    if len(own) != 1:
+        raise ConfigError(f"the policy takes {len(own)} views {own}: set cameras to null to evaluate it on its own "
+                          "cameras (per-camera conditions need a one-view policy)")  # fmt: skip
+    return [(c, (c,), (own[0],)) for c in cfg.cameras]
+
+
+def check_inputs(cfg: EvalPolicyConfig, conds) -> None:
+    """Unknown tasks or cameras fail before any rollout starts."""
+    import mujoco
+
+    from amplify_wm.sim.metaworld_env import check_tasks
+
+    check_tasks(cfg.tasks)
+    import gymnasium as gym
+    import metaworld  # noqa: F401
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        env = gym.make("Meta-World/MT1", env_name=f"{cfg.tasks[0]}-v3", seed=0)
+    try:
+        model = env.unwrapped.model
+        names = [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
+    finally:
+        env.close()
+    unknown = sorted({c for _, cams, _ in conds for c in cams} - set(names))
+    if unknown:
+        raise ConfigError(f"unknown camera(s) {unknown}; Meta-World cameras: {names}")
+
+
+# ---------------------------------------------------------------------- one task
+def task_key(ident: dict, cfg: EvalPolicyConfig, task: str, specs: list[EpisodeSpec]) -> str:
+    """Names everything a task's result depends on: reused only when all of it is unchanged."""
+    what = {"version": RESULTS_VERSION, "ident": ident, "task": task,
+            "episodes": [(s.cameras, s.obs_names, s.seed) for s in specs],
+            "max_env_steps": cfg.max_env_steps, "frame_stride": cfg.frame_stride,
+            "image_size": list(specs[0].image_size)}  # fmt: skip
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def task_specs(cfg: EvalPolicyConfig, task: str, conds, image_size, expert: bool) -> list[EpisodeSpec]:
+    seeds = episode_seeds(cfg.seed_base, task, cfg.seeds)
+    return [EpisodeSpec("metaworld", task, cams, names, s, tuple(image_size), cfg.frame_stride, cfg.max_env_steps,
+                        expert) for _, cams, names in conds for s in seeds]  # fmt: skip
+
+
+def run_episodes(policy, specs: list[EpisodeSpec], cfg: EvalPolicyConfig, record: int) -> list[EpisodeRecord]:
+    """``specs`` in batches of ``batch_size`` (all at once by default)."""
+    size = cfg.batch_size or len(specs)
+    out = []
+    for start in range(0, len(specs), size):
+        part = specs[start : start + size]
+        out += rollout(policy, part, cfg.num_workers, record=max(0, record - start), progress=cfg.progress)
+    return out
+
+
+def episode_video(records: list[EpisodeRecord], path: Path, image_size, fps: float, scale: int) -> Path:
+    """A grid of episodes, predicted tracks drawn on each frame; a green / red border once an episode
+    has succeeded / failed (then its last frame is held)."""
+    import cv2
+
+    from amplify_wm.tracks.viz import draw_tracks, write_video
+
+    records = [r for r in records if r.frames]
+    length = max(len(r.frames) for r in records)
+    cols = math.ceil(math.sqrt(len(records)))
+    rows = math.ceil(len(records) / cols)
+    h, w = image_size[0] * scale, image_size[1] * scale
+    video = np.zeros((length, rows * h, cols * w, 3), dtype=np.uint8)
+    for e, r in enumerate(records):
+        y, x = (e // cols) * h, (e % cols) * w
+        for t in range(length):
+            i = min(t, len(r.frames) - 1)
+            tr = r.tracks[i] if r.tracks and r.tracks[i] is not None else None
+            if tr is not None:
+                panel = draw_tracks(r.frames[i], tr, image_size=image_size, hide_static=True, scale=scale)
+            else:
+                panel = np.repeat(np.repeat(r.frames[i], scale, 0), scale, 1)
+            panel = np.ascontiguousarray(panel)
+            if t >= len(r.frames) - 1:  # the episode is over
+                colour = (0, 200, 0) if r.success else (220, 0, 0)
+                cv2.rectangle(panel, (0, 0), (w - 1, h - 1), colour, max(2, scale))
+            cv2.putText(panel, str(r.spec.seed), (3, 12 * scale // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.3 * scale,
+                        (255, 255, 255), 1, cv2.LINE_AA)  # fmt: skip
+            video[t, y : y + h, x : x + w] = panel
+    return write_video(video, path, fps)
+
+
+def evaluate_task(policy, ident: dict, cfg: EvalPolicyConfig, task: str, conds, image_size, out: Path) -> dict:
+    expert = isinstance(policy, ExpertPolicy)
+    specs = task_specs(cfg, task, conds, image_size, expert)
+    key = task_key(ident, cfg, task, specs)
+    path = out / "tasks" / f"{task}.json"
+    if path.is_file() and not cfg.overwrite:
+        try:
+            old = json.loads(path.read_text())
+        except json.JSONDecodeError:
+            old = {}
+        if old.get("key") == key:
+            log.info("%s: reusing %s (same config)", task, path)
+            old["reused"] = True
+            return old
+    t0 = time.perf_counter()
+    records = run_episodes(policy, specs, cfg, cfg.video_episodes if cfg.video else 0)
+    seconds = time.perf_counter() - t0
+    labels = [c for c, _, _ in conds for _ in range(cfg.seeds)]  # specs run conditions x seeds
+    episodes = [{"camera": label, "seed": r.spec.seed, "success": r.success,
+                 "success_step": r.success_step, "env_steps": r.env_steps} for label, r in zip(labels, records)]  # fmt: skip
+    result = {"task": task, "key": key, **success_stats([e["success"] for e in episodes]),
+              "episodes_total": len(episodes),
+              "per_camera": {c: success_stats([e["success"] for e in episodes if e["camera"] == c]) for c, _, _ in conds},
+              "seconds": seconds, "env_steps_per_second": sum(e["env_steps"] for e in episodes) / max(seconds, 1e-9),
+              "episodes": episodes}  # fmt: skip
+    if cfg.video and cfg.video_episodes:
+        vpath = out / "videos" / f"{task}.{cfg.video_format}"
+        result["video"] = str(episode_video(records[: cfg.video_episodes], vpath, image_size, cfg.video_fps,
+                                            cfg.video_scale))  # fmt: skip
+    atomic_write_text(path, json.dumps(result, indent=2))
+    result["reused"] = False
+    return result
+
+
+# ---------------------------------------------------------------------- the command
+def evaluate_policy(cfg: EvalPolicyConfig) -> dict:
+    # 1. The policy, the episode conditions, and the inputs checked before any rollout.
+    policy, ident = load_policy(cfg)
+    conds = conditions(cfg, policy)
+    check_inputs(cfg, conds)
+    image_size = tuple(cfg.image_size or getattr(policy, "image_size", None) or (128, 128))
+    # 2. Seeds disjoint from every training seed we can see.
+    seeds = {t: episode_seeds(cfg.seed_base, t, cfg.seeds) for t in cfg.tasks}
+    datasets = list(dict.fromkeys(cfg.training_data + (bundle_datasets(Path(cfg.policy)) if cfg.policy != "expert"
+                                                        else [])))  # fmt: skip
+    check_seed_overlap(seeds, datasets)
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / "eval_config.yaml")
+    # 3. Task by task (each resumable), then the summary.
+    t0 = time.perf_counter()
+    per_task = {}
+    for task in cfg.tasks:
+        per_task[task] = evaluate_task(policy, ident, cfg, task, conds, image_size, out)
+        log.info("%s: success %.3f +- %.3f over %d episodes", task, per_task[task]["success_rate"],
+                 per_task[task]["stderr"], per_task[task]["episodes_total"])  # fmt: skip
+    summary = {"version": RESULTS_VERSION, **ident, "tasks": {t: {k: r[k] for k in ("success_rate", "stderr",
+               "episodes", "per_camera", "seconds", "reused") if k in r} | ({"video": r["video"]} if "video" in r
+               else {}) for t, r in per_task.items()},
+               **summarise(per_task), "cameras": [c for c, _, _ in conds], "seeds_per_camera": cfg.seeds,
+               "seed_base": cfg.seed_base, "max_env_steps": cfg.max_env_steps, "frame_stride": cfg.frame_stride,
+               "policy_steps": cfg.policy_steps, "control_hz": 80.0 / cfg.frame_stride,
+               "checked_training_data": datasets, "seconds": time.perf_counter() - t0}  # fmt: skip
+    atomic_write_text(out / "results.json", json.dumps(summary, indent=2))
+    summary["out"] = str(out / "results.json")
+    return summary

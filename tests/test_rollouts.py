@@ -1,0 +1,177 @@
+"""Closed-loop evaluation: batched rollouts, resume, seed checks, bad input, the LIBERO pre-env path."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import h5py
+import numpy as np
+import pytest
+import torch
+
+sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside this file
+
+from amplify_wm.config import ConfigError, load_config  # noqa: E402
+from amplify_wm.data.reader import DataError  # noqa: E402
+from amplify_wm.errors import InputNotFound, UserError  # noqa: E402
+from policy.evaluate import EvalPolicyConfig, episode_seeds, evaluate_policy, task_specs  # noqa: E402
+from policy.rollouts import EpisodeSpec, ExpertPolicy, rollout  # noqa: E402
+
+
+def _cfg(tmp_path, **kw) -> EvalPolicyConfig:
+    base = dict(policy="expert", tasks=["button-press"], cameras=["corner"], seeds=2, max_env_steps=40,
+                num_workers=0, video=False, out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    return EvalPolicyConfig(**{**base, **kw})
+
+
+def test_batched_rollout_equals_sequential_for_the_expert():
+    specs = [EpisodeSpec("metaworld", "button-press", ("corner",), ("corner",), s, (64, 64), 4, 160, True)
+             for s in episode_seeds(9, "button-press", 3)]  # fmt: skip
+    batched = rollout(ExpertPolicy(), specs, num_workers=2, record=3)
+    sequential = [rollout(ExpertPolicy(), [s], num_workers=0, record=1)[0] for s in specs]
+    for b, s in zip(batched, sequential):
+        assert (b.success, b.success_step, b.env_steps) == (s.success, s.success_step, s.env_steps)
+        assert len(b.frames) == len(s.frames)
+        assert all(np.array_equal(x, y) for x, y in zip(b.frames, s.frames))
+    assert any(r.success for r in batched)  # the expert presses the button within 160 simulator steps
+    # The seeds matter: different seeds start from different states.
+    assert not np.array_equal(batched[0].frames[0], batched[1].frames[0])
+
+
+def test_success_is_any_step_and_the_step_budget_holds():
+    spec = EpisodeSpec("metaworld", "button-press", ("corner",), ("corner",), episode_seeds(9, "button-press", 1)[0],
+                       (64, 64), 4, 500, True)  # fmt: skip
+    rec = rollout(ExpertPolicy(), [spec], num_workers=0)[0]
+    assert rec.success and rec.env_steps == rec.success_step * 4 < 500  # ended at its first success
+    short = rollout(ExpertPolicy(), [EpisodeSpec(**{**spec.__dict__, "max_env_steps": 12})], num_workers=0)[0]
+    assert short.env_steps == 12 and not short.success  # 3 policy steps of 4 simulator steps
+
+
+def test_eval_writes_results_and_resumes_per_task(tmp_path):
+    cfg = _cfg(tmp_path, tasks=["button-press", "door-open"], seeds=1, max_env_steps=24)
+    first = evaluate_policy(cfg)
+    assert set(first["tasks"]) == {"button-press", "door-open"}
+    assert all(not t["reused"] for t in first["tasks"].values())
+    per_task = json.loads((tmp_path / "eval/tasks/door-open.json").read_text())
+    assert per_task["episodes_total"] == 1 and per_task["episodes"][0]["env_steps"] <= 24
+    rates = [t["success_rate"] for t in first["tasks"].values()]
+    assert first["mean_success"] == pytest.approx(sum(rates) / 2)
+    assert first["policy_steps"] == 6 and first["control_hz"] == 20.0
+    # Same config: both reused. One task's result removed: only that one runs again.
+    (tmp_path / "eval/tasks/button-press.json").unlink()
+    again = evaluate_policy(cfg)
+    assert again["tasks"]["door-open"]["reused"] and not again["tasks"]["button-press"]["reused"]
+    assert again["mean_success"] == first["mean_success"]
+    # Another step budget is another config: nothing reused.
+    third = evaluate_policy(_cfg(tmp_path, tasks=["button-press", "door-open"], max_env_steps=28, seeds=1))
+    assert not any(t["reused"] for t in third["tasks"].values())
+
+
+def test_eval_refuses_seeds_used_for_training(tmp_path):
+    data = tmp_path / "data"
+    data.mkdir()
+    clash = episode_seeds(9, "button-press", 2)[1]
+    with h5py.File(data / "button-press.hdf5", "w") as f:
+        f.create_group("data/demo_0").attrs["seed"] = clash
+    with pytest.raises(ConfigError, match=f"training seeds of .*seed {clash}"):
+        evaluate_policy(_cfg(tmp_path, training_data=[str(data)]))
+    assert not (tmp_path / "eval" / "results.json").exists()
+    evaluate_policy(_cfg(tmp_path, training_data=[str(data)], seed_base=10, seeds=1, max_env_steps=8))  # disjoint
+    with pytest.raises(ConfigError, match="reserved for training data"):
+        load_config(EvalPolicyConfig, overrides={"seed_base": 1})
+    with pytest.raises(InputNotFound, match="training data not found"):
+        evaluate_policy(_cfg(tmp_path, training_data=[str(tmp_path / "nowhere")]))
+
+
+def test_eval_seeds_are_disjoint_from_the_experiments_dataset_formula():
+    # configs/data/metaworld_experiments.yaml: seed 1 -> 100000 + j * 1000 + k; evaluation base 9.
+    train = {1 * 100000 + j * 1000 + k for j in range(50) for k in range(75)}
+    assert not train & {s for t in ("door-open", "hammer") for s in episode_seeds(9, t, 25)}
+
+
+def test_eval_rejects_unknown_tasks_and_cameras(tmp_path):
+    with pytest.raises(DataError, match="unknown Meta-World task"):
+        evaluate_policy(_cfg(tmp_path, tasks=["open-the-fridge"]))
+    with pytest.raises(ConfigError, match=r"unknown camera\(s\) \['side'\]"):
+        evaluate_policy(_cfg(tmp_path, cameras=["side"]))
+    with pytest.raises(InputNotFound, match="policy bundle not found"):
+        evaluate_policy(_cfg(tmp_path, policy=str(tmp_path / "no_bundle")))
+
+
+def test_eval_policy_bundle_end_to_end(tmp_path):
+    """A real Meta-World rollout of a tiny (untrained) AMPLIFY bundle through the CLI's function, with the
+    per-camera conditions, the predicted tracks in the video and the bundle's training data checked."""
+    from policy_stages import make_stages
+
+    from policy.policy import save_bundle
+
+    st = make_stages(tmp_path / "stages")
+    bundle = save_bundle(tmp_path / "bundle", st["tokenizer"], st["forward"], st["inverse"])
+    cfg = _cfg(tmp_path, policy=str(bundle), cameras=["corner", "corner2"], seeds=1, max_env_steps=12, video=True,
+               video_episodes=2)  # fmt: skip
+    out = evaluate_policy(cfg)
+    assert out["kind"] == "amplify" and out["episodes"] == 2
+    assert set(out["per_camera"]) == {"corner", "corner2"}
+    assert Path(out["tasks"]["button-press"]["video"]).is_file()
+    with pytest.raises(ConfigError, match="acts every 4 simulator steps"):
+        evaluate_policy(_cfg(tmp_path, policy=str(bundle), frame_stride=2))
+
+
+# ---------------------------------------------------------------------- LIBERO, up to the environment
+class ArbitraryObject:  # unpickling an arbitrary class could run code: init-state files may not hold one
+    pass
+
+
+def test_libero_evaluator_without_libero_names_what_to_install(monkeypatch, tmp_path):
+    from policy.libero_eval import LiberoEpisode, LiberoUnavailable, episode_specs, LiberoEvalConfig
+
+    cfg = LiberoEvalConfig(suite="libero_goal", episodes=2)
+    specs = episode_specs(cfg, 3, [0, 1], ["agentview", "eye_in_hand"])
+    assert [s.seed for s in specs] == [0, 1] and specs[0].max_env_steps == 600 and specs[0].frame_stride == 1
+    monkeypatch.delenv("LIBERO_CONFIG_PATH", raising=False)
+    with pytest.raises(LiberoUnavailable, match="pip install libero"):
+        LiberoEpisode(specs[0])
+    monkeypatch.setenv("LIBERO_CONFIG_PATH", str(tmp_path))
+    monkeypatch.setitem(sys.modules, "libero", None)  # absent, whatever is installed
+    with pytest.raises(LiberoUnavailable, match="pip install libero") as err:
+        LiberoEpisode(specs[0])
+    assert isinstance(err.value, UserError)
+    with pytest.raises(ValueError, match="unknown LIBERO camera"):
+        LiberoEvalConfig(cameras=["corner"])
+
+
+def test_libero_init_states_and_observations(tmp_path):
+    from policy.libero_eval import LiberoEvalConfig, libero_obs, load_init_states, pick_init_states
+
+    states = np.arange(12, dtype=np.float64).reshape(3, 4)
+    torch.save(states, tmp_path / "task.pruned_init")  # LIBERO's files are torch.save'd numpy arrays
+    loaded = load_init_states(tmp_path / "task.pruned_init")
+    assert np.array_equal(loaded, states)
+    assert pick_init_states(loaded, LiberoEvalConfig(episodes=2, first_init=1), "f") == [1, 2]
+    with pytest.raises(UserError, match="holds 3 init states"):
+        pick_init_states(loaded, LiberoEvalConfig(episodes=3, first_init=1), "f")
+
+    torch.save({"x": ArbitraryObject()}, tmp_path / "evil.pruned_init")
+    with pytest.raises(UserError, match="not a LIBERO init-state file"):
+        load_init_states(tmp_path / "evil.pruned_init")
+    with pytest.raises(InputNotFound):
+        load_init_states(tmp_path / "missing.pruned_init")
+    img = np.arange(4 * 4 * 3, dtype=np.uint8).reshape(4, 4, 3)
+    raw = {"agentview_image": img, "robot0_eye_in_hand_image": img, "robot0_joint_pos": np.zeros(7),
+           "robot0_gripper_qpos": np.ones(2)}  # fmt: skip
+    obs = libero_obs(raw, ["agentview"])
+    assert np.array_equal(obs["images"]["agentview"], img[::-1, ::-1])  # upright, as the demos are read
+    assert obs["proprio"].tolist() == [0.0] * 7 + [1.0, 1.0]
+    with pytest.raises(KeyError, match="robot0_eye_in_hand_image"):
+        libero_obs({k: v for k, v in raw.items() if "eye" not in k}, ["eye_in_hand"])
+
+
+def test_task_specs_cover_every_camera_and_seed(tmp_path):
+    cfg = _cfg(tmp_path, cameras=["corner", "corner3"], seeds=3)
+    conds = [(c, (c,), ("corner",)) for c in cfg.cameras]
+    specs = task_specs(cfg, "button-press", conds, (128, 128), expert=False)
+    assert [(s.cameras[0], s.seed) for s in specs] == [(c, s) for c in ("corner", "corner3")
+                                                       for s in episode_seeds(9, "button-press", 3)]  # fmt: skip
+    assert all(s.obs_names == ("corner",) for s in specs)
