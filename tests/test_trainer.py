@@ -130,6 +130,21 @@ def test_validation_weights_a_metric_by_what_the_model_says_it_averages(tmp_path
     assert "_weights" not in out
 
 
+def test_runs_compare_against_training_time(tmp_path):
+    from amplify_wm.training.curves import compare_runs
+
+    for name in ("a", "b"):
+        _trainer(tmp_path / name, _cfg()).fit()
+    out = compare_runs({n: tmp_path / n / "train_log.jsonl" for n in "ab"}, tmp_path / "cmp.png", ["loss", "mae"])
+    assert (tmp_path / "cmp.png").stat().st_size > 1000
+    times = [t for t, _ in out["a"]["loss"]]
+    assert len(times) == 2 and times[0] < times[1]  # the two validation points, at increasing time
+    old = tmp_path / "old.jsonl"  # a log from before time was logged is refused, not drawn against steps
+    old.write_text(json.dumps({"split": "val", "step": 4, "loss": 1.0}) + "\n")
+    with pytest.raises(ValueError, match="cpu_s"):
+        compare_runs({"old": old}, tmp_path / "x.png", ["loss"])
+
+
 def test_ema_weights_are_saved_and_differ_from_raw(tmp_path):
     t = _trainer(tmp_path, _cfg(ema=True, ema_decay=0.9))
     t.fit()

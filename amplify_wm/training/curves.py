@@ -75,3 +75,42 @@ def plot_learning_curves(log_path: str | Path, out: str | Path, title: str | Non
         fig.savefig(tmp, format="png", dpi=90)
     plt.close(fig)
     return out
+
+
+def compare_runs(logs: dict[str, str | Path], out: str | Path, metrics: list[str], x: str = "cpu_s",
+                 title: str | None = None) -> dict[str, dict[str, list[tuple[float, float]]]]:  # fmt: skip
+    """Validation ``metrics`` of several runs against their training time (``x``: ``cpu_s`` or
+    ``time_s``, logged by the trainer, evaluation excluded), one panel per metric, to ``out`` (PNG).
+
+    Returns name -> metric -> [(time, value)], the points drawn. Runs whose logs have no ``x``
+    (written before the trainer logged time) are refused, not drawn against steps.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    points: dict[str, dict[str, list[tuple[float, float]]]] = {}
+    for name, path in logs.items():
+        recs = [json.loads(ln) for ln in Path(path).read_text().splitlines() if ln.strip()]
+        val = [r for r in recs if r.get("split") == "val"]
+        if not val or any(x not in r for r in val):
+            raise ValueError(f"{path}: validation records without {x!r} (a log from before time was logged?)")
+        points[name] = {m: [(float(r[x]), float(r[m])) for r in val if m in r] for m in metrics}
+    fig, axes = plt.subplots(1, len(metrics), figsize=(4.5 * len(metrics), 3.4), squeeze=False)
+    for ax, m in zip(axes[0], metrics):
+        for name, series in points.items():
+            if series[m]:
+                xs, ys = zip(*series[m])
+                ax.plot([v / 60 for v in xs], ys, "o-", markersize=3, label=name)
+        ax.set_xlabel(f"training {'CPU' if x == 'cpu_s' else 'wall'} minutes")
+        ax.set_title(m)
+        ax.legend(fontsize=8)
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    out = Path(out)
+    with atomic_path(out) as tmp:
+        fig.savefig(tmp, format="png", dpi=90)
+    plt.close(fig)
+    return points
