@@ -6,11 +6,13 @@ heavy modules happen inside ``dispatch``, so ``amplify-wm --help`` stays fast.
     amplify-wm train inverse --config configs/inverse/tiny.yaml [--resume] [--key value ...]
     amplify-wm bundle policy --tokenizer T --forward F --inverse I --out DIR   (BC: --inverse only)
     amplify-wm eval policy   --config configs/eval/fast.yaml --policy <bundle dir | expert>
+    amplify-wm experiment policy --config configs/experiments/few_shot.yaml   (in_distribution, zero_shot, video_scaling)
 """
 
 from __future__ import annotations
 
 from policy.evaluate import EvalPolicyConfig
+from policy.experiments import ExperimentConfig
 from policy.policy import BundlePolicyConfig
 from policy.stages import TrainInverseConfig
 
@@ -18,6 +20,7 @@ COMMANDS: dict[tuple[str, ...], type] = {
     ("train", "inverse"): TrainInverseConfig,
     ("bundle", "policy"): BundlePolicyConfig,
     ("eval", "policy"): EvalPolicyConfig,
+    ("experiment", "policy"): ExperimentConfig,
 }
 
 
@@ -34,4 +37,8 @@ def dispatch(cmd: tuple[str, ...], cfg):
         from policy.evaluate import evaluate_policy
 
         return evaluate_policy(cfg)
+    if cmd == ("experiment", "policy"):
+        from policy.experiments import run_experiment
+
+        return run_experiment(cfg)
     raise KeyError(f"policy has no command {' '.join(cmd)!r}")

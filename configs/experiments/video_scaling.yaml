@@ -1,0 +1,29 @@
+# Video scaling: the forward model on 0 / 2 / 5 / 10 / all (20) videos per task, the inverse model
+# on 2 demos per task in every row. The video subsets are the first k training episodes of each
+# task (data.episodes_per_task k on the forward model: nested, 2 = exactly the inverse model's
+# own 2 demos, so "2 videos" adds no action-free video); the forward models train with the
+# experiments preset's optimisation, "all" is runs/forward/experiments.
+#
+# "0 videos" is behaviour cloning on the 2 demos: with no video there is no forward model to plan
+# with, and the policy that remains is the inverse model without motion codes. It is not AMPLIFY
+# with an untrained forward model. Caveat: the motion tokenizer (runs/tokenizer/experiments) is
+# the same in every row, trained on the tracks of all videos; only the forward model's videos vary.
+#   amplify-wm experiment policy --config configs/experiments/video_scaling.yaml
+name: video_scaling
+description: "Video scaling: forward model on 0 / 2 / 5 / 10 / all videos per task, inverse model on 2 demos per task (0 videos = BC)."
+tokenizer: runs/tokenizer/experiments
+forwards:
+  - {name: videos_2, config: configs/forward/experiments.yaml, overrides: {data.episodes_per_task: 2}}
+  - {name: videos_5, config: configs/forward/experiments.yaml, overrides: {data.episodes_per_task: 5}}
+  - {name: videos_10, config: configs/forward/experiments.yaml, overrides: {data.episodes_per_task: 10}}
+  - {name: videos_all, path: runs/forward/experiments}
+inverse_overrides: {data.episodes_per_task: 2}
+runs:
+  - {name: bc_videos_0, method: BC (no video), x: "0", inverse: configs/inverse/experiments_bc.yaml}
+  - {name: amplify_videos_2, method: AMPLIFY, x: "2", forward: videos_2, inverse: configs/inverse/experiments.yaml}
+  - {name: amplify_videos_5, method: AMPLIFY, x: "5", forward: videos_5, inverse: configs/inverse/experiments.yaml}
+  - {name: amplify_videos_10, method: AMPLIFY, x: "10", forward: videos_10, inverse: configs/inverse/experiments.yaml}
+  - {name: amplify_videos_all, method: AMPLIFY, x: all, forward: videos_all, inverse: configs/inverse/experiments.yaml}
+eval: configs/eval/avdc.yaml
+x_label: videos per task (forward model)
+out_dir: runs/experiments/video_scaling

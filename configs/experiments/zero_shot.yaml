@@ -1,0 +1,26 @@
+# Zero-shot task generalisation (paper "Zero-shot" table; target: AMPLIFY >= 30% where BC ~ 0):
+# the forward model on the videos of all 11 tasks (runs/forward/experiments), the inverse model
+# on the actions of 8 tasks only, evaluated on the other 3 (AVDC's cameras x 25 seeds each).
+#
+# Our split: each held-out task has a training task on the same object whose motion is its
+# reverse or its mirror - door-close (door-open trains), faucet-open (faucet-close trains),
+# button-press-topdown (button-press trains). The inverse model so has seen actions that produce
+# such motions (translating motion into action is what it learns), but never these tasks; what
+# to do in them is only in the videos the forward model saw. Holding out a task with no related
+# training motion (e.g. assembly) would test something else: whether an inverse model
+# extrapolates to motions it never saw, which neither the paper's claim nor BC addresses.
+#   amplify-wm experiment policy --config configs/experiments/zero_shot.yaml
+name: zero_shot
+description: "Zero-shot: forward model on the videos of all tasks; inverse model on the actions of 8 tasks; evaluated on the 3 held-out tasks."
+tokenizer: runs/tokenizer/experiments
+split:
+  train_tasks: [door-open, basketball, shelf-place, button-press, faucet-close, handle-press, hammer, assembly]
+  held_out_tasks: [door-close, faucet-open, button-press-topdown]
+forwards:
+  - {name: all_videos, path: runs/forward/experiments}
+runs:
+  - {name: amplify, method: AMPLIFY, x: held-out tasks, forward: all_videos, inverse: configs/inverse/experiments.yaml}
+  - {name: bc, method: BC, x: held-out tasks, inverse: configs/inverse/experiments_bc.yaml}
+eval: configs/eval/avdc.yaml
+x_label: split
+out_dir: runs/experiments/zero_shot

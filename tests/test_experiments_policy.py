@@ -1,0 +1,198 @@
+"""``amplify-wm experiment policy``: a tiny experiment end to end (train, bundle, evaluate, table,
+plot), skipped when complete, resumed after an interruption; bad experiment configs refused."""
+
+from __future__ import annotations
+
+import json
+import sys
+from pathlib import Path
+
+import pytest
+import yaml
+
+sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside this file
+
+from amplify_wm.cli import main  # noqa: E402
+from amplify_wm.config import ConfigError, load_config  # noqa: E402
+from amplify_wm.data.reader import DataError  # noqa: E402
+from policy import experiments  # noqa: E402
+from policy.experiments import ExperimentConfig, plan_experiment, run_experiment  # noqa: E402
+from policy_stages import make_tokenizer  # noqa: E402
+
+ROOT = Path(__file__).resolve().parents[1]
+TINY = ROOT / "configs/experiments/tiny.yaml"
+TRAIN = {"train.batch_size": 8, "train.num_workers": 0, "train.tracker": "none", "train.progress": False,
+         "train.warmup_steps": 1, "train.save_every": 1, "train.log_every": 1, "train.steps": 2}  # fmt: skip
+SMALL = {"model.hidden": 16, "model.layers": 1, "model.heads": 2}
+
+
+def _overrides(mw_data, mw_tracks, tmp_path, **kw) -> dict:
+    """The tiny preset on the session fixtures: 2 tasks x 1 demo, tiny models, 2 steps, 1 short episode."""
+    tok = tmp_path / "tok"
+    if not tok.exists():
+        make_tokenizer(tok)
+    return {"tokenizer": str(tok),
+            "data": {"data": str(mw_data), "tracks": str(mw_tracks), "views": ["corner"], "val_fraction": 0.0},
+            "forward_overrides": {**TRAIN, **SMALL, "model.cond.vision_arch": "cnn", "model.cond.vision_frozen": False,
+                                  "model.cond.vision_width": 16},
+            "inverse_overrides": {**TRAIN, **SMALL, "data.episodes_per_task": 1, "model.vision.vision_width": 16,
+                                  "model.chunk_size": 4},
+            "eval_overrides": {"tasks": ["button-press"], "seeds": 1, "max_env_steps": 8, "num_workers": 0,
+                               "video": False, "progress": False},
+            "stages_dir": str(tmp_path / "stages"), "cache_dir": str(tmp_path / "cache"),
+            "out_dir": str(tmp_path / "exp"), **kw}  # fmt: skip
+
+
+class Killed(Exception):
+    """Stands for the run being killed (KeyboardInterrupt would stop pytest itself)."""
+
+
+class Calls:
+    """Counts (and optionally interrupts) the stage functions the experiment calls."""
+
+    def __init__(self, monkeypatch, interrupt_bc_training: bool = False):
+        self.inverse, self.forward, self.evals = [], [], []
+        from amplify_wm.stages.forward import train_forward as real_fwd
+        from policy.evaluate import evaluate_policy as real_eval
+        from policy.stages import train_inverse as real_inv
+
+        def inverse(cfg):
+            self.inverse.append((cfg.model.use_codes, cfg.train.resume))
+            out = real_inv(cfg)
+            if interrupt_bc_training and not cfg.model.use_codes:
+                raise Killed  # killed after training, before the experiment recorded the stage
+            return out
+
+        def forward(cfg):
+            self.forward.append(cfg.train.resume)
+            return real_fwd(cfg)
+
+        def evaluate(cfg):
+            self.evals.append(Path(cfg.out_dir).name)
+            return real_eval(cfg)
+
+        monkeypatch.setattr(experiments, "train_inverse", inverse)
+        monkeypatch.setattr(experiments, "train_forward", forward)
+        monkeypatch.setattr(experiments, "evaluate_policy", evaluate)
+
+
+def test_tiny_experiment_end_to_end_skips_when_complete_and_resumes(mw_data, mw_tracks, tmp_path, monkeypatch):
+    cfg = load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path))
+    out = tmp_path / "exp"
+    # 1. Interrupted while the second run (BC) trains: the first run is recorded, nothing tabulated.
+    calls = Calls(monkeypatch, interrupt_bc_training=True)
+    with pytest.raises(Killed):
+        run_experiment(cfg)
+    assert calls.forward == [False] and calls.inverse == [(True, False), (False, False)]
+    assert calls.evals == ["amplify_k1"]
+    assert (out / "runs/amplify_k1.json").is_file() and not (out / "runs/bc_k1.json").exists()
+    assert not (out / "results.md").exists()
+    # 2. Run again: the finished stages are skipped, the interrupted BC stage is resumed (not restarted),
+    #    then BC and the expert are evaluated and everything tabulated.
+    calls = Calls(monkeypatch)
+    first = run_experiment(cfg)
+    assert calls.forward == [] and calls.inverse == [(False, True)]
+    assert calls.evals == ["bc_k1", "expert"]
+    assert first["runs"]["amplify_k1"]["reused"] and not first["runs"]["bc_k1"]["reused"]
+    results = json.loads((out / "results.json").read_text())
+    assert [r["name"] for r in results["runs"]] == ["amplify_k1", "bc_k1"]
+    assert [r["kind"] for r in results["runs"]] == ["amplify", "bc"]
+    assert results["tasks"] == ["button-press"] and results["expert"]["kind"] == "expert"
+    for row in results["runs"] + [results["expert"]]:
+        assert row["episodes"] == 1 and 0.0 <= row["mean_success"] <= 1.0
+        # The row is the evaluation's own result, on the same seeds for every row.
+        ev = json.loads(Path(row["eval_results"]).read_text())
+        assert ev["mean_success"] == row["mean_success"] and ev["seed_base"] == 9 and ev["seeds_per_camera"] == 1
+        assert ev["max_env_steps"] == 8
+    bundle = json.loads((Path(results["runs"][0]["bundle"]) / "bundle.json").read_text())
+    assert bundle["kind"] == "amplify" and bundle["frame_stride"] == 4
+    table = (out / "results.md").read_text()
+    assert "| run | method | demos per task | button-press | mean ± s.e. | episodes |" in table
+    for name in ("amplify_k1", "bc_k1", "expert"):
+        assert f"| {name} |" in table
+    assert (out / "results.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    # 3. Unchanged config: every run skipped, nothing trained or evaluated, the same numbers.
+    calls = Calls(monkeypatch)
+    again = run_experiment(cfg)
+    assert calls.inverse == calls.forward == calls.evals == []
+    assert all(r["reused"] for r in again["runs"].values())
+    assert again["runs"] == {k: {**v, "reused": True} for k, v in first["runs"].items()}
+    # 4. Another evaluation config (long enough for the expert to press the button): every row
+    #    evaluated again, no stage retrained; the table shows what the evaluation measured.
+    cfg2 = load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, eval_overrides={
+        **_overrides(mw_data, mw_tracks, tmp_path)["eval_overrides"], "max_env_steps": 160}))  # fmt: skip
+    calls = Calls(monkeypatch)
+    run_experiment(cfg2)
+    assert calls.inverse == calls.forward == [] and calls.evals == ["amplify_k1", "bc_k1", "expert"]
+    assert json.loads((out / "eval/bc_k1/results.json").read_text())["max_env_steps"] == 160
+    results = json.loads((out / "results.json").read_text())
+    assert results["expert"]["mean_success"] == 1.0 and results["eval"]["max_env_steps"] == 160
+    assert "| expert | scripted expert |  | 100.0 | 100.0 ± 0.0 | 1 |" in (out / "results.md").read_text()
+
+
+def _plan(mw_data, mw_tracks, tmp_path, **kw):
+    return plan_experiment(load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, **kw)))
+
+
+def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_tracks, tmp_path, capsys):
+    runs = [{"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
+            {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
+    # The split reaches the inverse models' data and the evaluation.
+    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None,
+                         split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    assert [p.inverse.data.tasks for p in plans] == [["button-press"], ["button-press"]]
+    assert ev.tasks == ["door-open"] and str(mw_data) in ev.training_data
+    assert plans[1].kind == "bc" and plans[1].forward is None
+    # A typo in the experiment file, through the command line: one line, exit status 2.
+    bad = tmp_path / "typo.yaml"
+    bad.write_text(yaml.safe_dump({**yaml.safe_load(TINY.read_text()), "runz": []}))
+    assert main(["experiment", "policy", "--config", str(bad)]) == 2
+    assert "unknown config key 'runz' (did you mean 'runs'?)" in capsys.readouterr().err
+    # A typo in a run's overrides names the run and the key.
+    typo = [{**runs[0], "overrides": {"data.episodes_per_tsk": 1}}]
+    with pytest.raises(ConfigError, match=r"run 'amplify': unknown config key 'data.episodes_per_tsk'"):
+        _plan(mw_data, mw_tracks, tmp_path, runs=typo)
+    # Unknown tasks in the split, or tasks the data does not hold.
+    with pytest.raises(DataError, match=r"unknown Meta-World task\(s\) \['open-the-fridge'\]"):
+        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
+              split={"train_tasks": ["button-press"], "held_out_tasks": ["open-the-fridge"]})  # fmt: skip
+    with pytest.raises(DataError, match=r"holds no demos of task\(s\) \['drawer-open'\]"):
+        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
+              split={"train_tasks": ["button-press", "drawer-open"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    # A zero-shot split whose held-out tasks are training tasks.
+    with pytest.raises(ConfigError, match=r"held-out task\(s\) \['door-open'\] are also training tasks"):
+        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
+              split={"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    # The split decides the evaluated tasks: a second say in eval_overrides is refused.
+    with pytest.raises(ConfigError, match="eval_overrides.tasks conflicts with split"):
+        _plan(mw_data, mw_tracks, tmp_path, split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})
+    # BC with a forward model, AMPLIFY without one, a forward model nobody defined.
+    with pytest.raises(ConfigError, match="behaviour cloning .* set forward null"):
+        _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[1], "forward": "videos_1"}])
+    with pytest.raises(ConfigError, match="reads motion codes .* name a forward model"):
+        _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "forward": None}])
+    with pytest.raises(ConfigError, match="forward 'nowhere' is not in forwards"):
+        _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "forward": "nowhere"}])
+    with pytest.raises(ConfigError, match="duplicate name"):
+        _plan(mw_data, mw_tracks, tmp_path, runs=[runs[0], runs[0]])
+    assert not (tmp_path / "exp").exists() and not (tmp_path / "stages").exists()  # nothing written
+
+
+def test_the_presets_mirror_the_papers_splits():
+    cfgs = {n: load_config(ExperimentConfig, ROOT / f"configs/experiments/{n}.yaml")
+            for n in ("in_distribution", "few_shot", "zero_shot", "video_scaling")}  # fmt: skip
+    for name, cfg in cfgs.items():
+        assert cfg.eval == "configs/eval/avdc.yaml" and cfg.expert, name
+        assert cfg.tokenizer == "runs/tokenizer/experiments", name
+        assert {r.method for r in cfg.runs} >= {"AMPLIFY"}, name
+    few = cfgs["few_shot"]
+    assert sorted({r.overrides["data.episodes_per_task"] for r in few.runs}) == [2, 5, 10]
+    assert {r.forward for r in few.runs if r.forward} == {"all_videos"}
+    split = cfgs["zero_shot"].split
+    from amplify_wm.sim.metaworld_env import AVDC_TASKS
+
+    assert sorted(split.train_tasks + split.held_out_tasks) == sorted(AVDC_TASKS) and len(split.held_out_tasks) == 3
+    vs = cfgs["video_scaling"]
+    assert [r.x for r in vs.runs] == ["0", "2", "5", "10", "all"]
+    assert vs.inverse_overrides == {"data.episodes_per_task": 2}
+    assert vs.runs[0].forward is None  # 0 videos = behaviour cloning on the 2 demos
