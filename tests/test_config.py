@@ -230,19 +230,19 @@ def _preset_class(path: Path):
         from policy.stages import TrainInverseConfig
 
         return TrainInverseConfig
+    if rel.parts[0] == "video":
+        from video_diffusion.stages import TrainVideoConfig
+
+        return TrainVideoConfig
     if rel.parts[0] == "eval":
         from policy.evaluate import EvalPolicyConfig
 
         return EvalPolicyConfig
+    if rel.parts[0] == "experiments":
+        from policy.experiments import ExperimentConfig
+
+        return ExperimentConfig
     raise AssertionError(f"preset {rel} has no known config class; add it to this test")
-
-
-def _leaves(tree, prefix=""):
-    for k, v in tree.items():
-        if isinstance(v, dict):
-            yield from _leaves(v, f"{prefix}{k}.")
-        else:
-            yield prefix + k, v
 
 
 PRESETS = sorted(CONFIGS.glob("**/*.yaml"))
@@ -262,8 +262,17 @@ def test_every_preset_loads_into_its_class(path):
     cfg = load_config(cls, path)
     assert type(cfg) is cls
     # Every value the preset sets is the value the config holds.
-    for dotted, value in _leaves(yaml.safe_load(path.read_text())):
-        got = cfg
-        for part in dotted.split("."):
-            got = getattr(got, part)
-        assert (list(got) if isinstance(got, tuple) else got) == value, dotted
+    _holds(cfg, yaml.safe_load(path.read_text()), path.name)
+
+
+def _holds(got, value, where: str) -> None:
+    """``got`` (a config value) holds what the preset set: a mapping's keys and a list's items, recursively."""
+    if isinstance(value, dict):
+        for k, v in value.items():
+            _holds(got[k] if isinstance(got, dict) else getattr(got, k), v, f"{where}.{k}")
+    elif isinstance(value, list):
+        assert len(got) == len(value), where
+        for i, (g, v) in enumerate(zip(got, value)):
+            _holds(g, v, f"{where}[{i}]")
+    else:
+        assert got == value, where

@@ -1,0 +1,21 @@
+# AVDC's Meta-World size (Ko et al. 2023; DESIGN.md §2): 128 x 128 frames, 1 + 7 frames over the
+# 16 track steps, 128 base channels with multipliers 1-5, cross-attention at the lowest
+# resolution and the mid block: 218.2M parameters with the experiments tokenizer (AVDC: ~200M).
+# A GPU preset: at batch 16, bf16 where the GPU supports it (train.mixed_precision auto).
+# The defaults of the model and of `train` are already AVDC's (100-step cosine schedule,
+# v-prediction, min-SNR 5, Adam 1e-4, clip 1.0, EMA 0.999, CFG dropout 0.1).
+data:
+  data: data/metaworld_experiments
+  tracks: data/tracks/sim_experiments
+  views: [corner, corner2, corner3]
+  view_samples: true
+  val_fraction: 0.2
+tokenizer: runs/tokenizer/experiments
+train:
+  steps: 100000
+  warmup_steps: 1000
+  eval_every: 5000
+  eval_batches: 20
+  save_every: 2500
+  num_workers: 4
+out_dir: runs/video/avdc

@@ -1,0 +1,38 @@
+# Tiny motion-conditioned video model for 2 CPU cores (<= 30 minutes of training), on the
+# experiments dataset (AVDC's 11 Meta-World tasks x 25 demos x corner/corner2/corner3, one
+# camera per sample), its tokenizer's codes of the true tracks and the offline MiniLM's token
+# states. 32 x 32 frames, 1 + 4 frames over the 16 track steps (AVDC: 1 + 7 at 128 px), a
+# 2.4M-parameter UNet with cross-attention only at its lowest resolution (and the mid block),
+# GroupNorm 8. The text-only AVDC baseline is the same preset with
+#   --model.use_motion false --tokenizer null --out_dir runs/video/tiny_text
+data:
+  data: data/metaworld_experiments
+  tracks: data/tracks/sim_experiments
+  views: [corner, corner2, corner3]
+  view_samples: true
+  val_fraction: 0.2
+tokenizer: runs/tokenizer/experiments
+model:
+  image_size: [32, 32]
+  future_frames: 4
+  channels: 32
+  channel_mults: [1, 2, 2]
+  layers_per_block: 1
+  attention_levels: 1
+  attention_heads: 4
+  norm_groups: 8
+  cond_dim: 64
+  resampler_latents: 16
+  resampler_heads: 4
+train:
+  steps: 600
+  batch_size: 8
+  grad_accum: 1
+  lr: 5.0e-4
+  warmup_steps: 50
+  eval_every: 300
+  eval_batches: 10
+  save_every: 100
+  log_every: 25
+  num_workers: 1
+out_dir: runs/video/tiny

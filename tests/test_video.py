@@ -1,0 +1,445 @@
+"""The video branch: diffusion maths, metrics against scikit-image, conditioning, checkpoints, commands."""
+
+from __future__ import annotations
+
+import dataclasses
+import os
+import subprocess
+import sys
+from pathlib import Path
+
+import numpy as np
+import pytest
+import torch
+
+from amplify_wm.forward import CODES
+from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, PerceiverResampler, VideoDiffusion, \
+    VideoDiffusionConfig, frame_steps, make_scheduler, prepare_frames, x0_from_v  # fmt: skip
+
+ROOT = Path(__file__).parent.parent
+TINY = dict(image_size=(16, 16), future_frames=3, channels=8, channel_mults=[1, 2], layers_per_block=1,
+            attention_levels=1, attention_heads=2, norm_groups=4, cond_dim=16, resampler_latents=4,
+            resampler_depth=1, resampler_heads=2, text_dim=12, max_text_tokens=6, codebook_size=20, code_length=5,
+            code_dim=10)  # fmt: skip
+
+
+def tiny_model(seed: int = 0, **kw) -> VideoDiffusion:
+    torch.manual_seed(seed)
+    model = VideoDiffusion(VideoDiffusionConfig(**{**TINY, **kw}))
+    if model.config.use_motion:
+        model.set_code_table(torch.randn(20, 10))
+    return model.eval()
+
+
+def tiny_batch(b: int = 2, tokens: int = 4, seed: int = 0) -> dict:
+    g = torch.Generator().manual_seed(seed)
+    mask = torch.ones(b, 6, dtype=torch.bool)
+    mask[:, tokens:] = False
+    return {VIDEO: torch.rand(b, 4, 3, 16, 16, generator=g) * 2 - 1, TEXT_TOKENS: torch.randn(b, 6, 12, generator=g) * mask[..., None],
+            TEXT_MASK: mask, CODES: torch.randint(0, 20, (b, 5), generator=g)}  # fmt: skip
+
+
+# ---------------------------------------------------------------------- diffusion
+def test_frames_spread_over_the_track_window_as_avdc():
+    assert frame_steps(16, 7).tolist() == [0, 2, 4, 6, 9, 11, 13, 15]
+    assert frame_steps(16, 4).tolist() == [0, 4, 8, 11, 15]
+    with pytest.raises(ValueError, match="future_frames"):
+        frame_steps(16, 16)
+
+
+def test_v_target_to_x0_recovers_the_clean_sample():
+    scheduler = make_scheduler(VideoDiffusionConfig(), "ddpm")
+    assert scheduler.config.prediction_type == "v_prediction" and scheduler.config.num_train_timesteps == 100
+    g = torch.Generator().manual_seed(0)
+    x0 = torch.rand(100, 3, 2, 4, 4, generator=g) * 2 - 1
+    noise = torch.randn(x0.shape, generator=g)
+    t = torch.arange(100)  # every step, the almost clean and the almost pure-noise ones
+    x_t = scheduler.add_noise(x0, noise, t)
+    v = scheduler.get_velocity(x0, noise, t)
+    torch.testing.assert_close(x0_from_v(scheduler, x_t, v, t), x0, atol=1e-5, rtol=0)
+    # The v target of the wrong sample does not give it back.
+    assert not torch.allclose(x0_from_v(scheduler, x_t, torch.zeros_like(v), t), x0, atol=1e-2)
+
+
+def test_classifier_free_guidance_weights_one_and_zero():
+    model = tiny_model()
+    batch = tiny_batch()
+    first = batch[VIDEO][:, 0]
+    x_t = torch.randn(2, 3, 3, 16, 16)
+    t = torch.tensor([10, 70])
+    with torch.no_grad():
+        ctx = model.context(batch)
+        cond = model.denoise(x_t, t, first, ctx)
+        uncond = model.denoise(x_t, t, first, model.null_context.expand_as(ctx))
+        assert not torch.allclose(cond, uncond)
+        assert torch.equal(model.guided(x_t, t, first, ctx, 1.0), cond)
+        assert torch.equal(model.guided(x_t, t, first, ctx, 0.0), uncond)
+        # Any other weight runs both in one batch and mixes them.
+        torch.testing.assert_close(model.guided(x_t, t, first, ctx, 2.5), uncond + 2.5 * (cond - uncond),
+                                   atol=1e-5, rtol=1e-5)  # fmt: skip
+
+
+def test_conditioning_is_dropped_for_cfg_only_while_training():
+    model = tiny_model(cond_drop_prob=0.5)
+    batch = tiny_batch(b=8)
+    torch.manual_seed(0)
+    model.train()
+    loss, _ = model(batch)
+    assert torch.isfinite(loss)
+    loss.backward()
+    assert model.null_context.grad is not None and model.null_context.grad.abs().sum() > 0  # the null context learns
+    model.zero_grad()
+    model.eval()
+    loss, metrics = model(batch)
+    loss.backward()
+    assert model.null_context.grad is None or model.null_context.grad.abs().sum() == 0  # never used in evaluation
+    assert "x0_mse" in metrics
+
+
+@pytest.mark.parametrize("sampler,steps", [("ddpm", 4), ("ddim", 3)])
+def test_sampling_is_seeded_and_in_range(sampler, steps):
+    model = tiny_model()
+    batch = tiny_batch()
+    run = [model.sample(batch, batch[VIDEO][:, 0], sampler, steps, 2.0, torch.Generator().manual_seed(s)) for s in (0, 0, 1)]
+    assert run[0].shape == (2, 3, 3, 16, 16) and run[0].abs().max() <= 1
+    assert torch.equal(run[0], run[1]) and not torch.equal(run[0], run[2])
+
+
+def test_min_snr_weights_follow_the_v_prediction_formula():
+    from diffusers.training_utils import compute_snr
+
+    model = tiny_model(cond_drop_prob=0.0)
+    batch = tiny_batch(b=4)
+    torch.manual_seed(3)
+    loss, _ = model(batch)
+    # The same draws by hand: t, then the noise; weight min(snr, 5) / (snr + 1).
+    torch.manual_seed(3)
+    t = torch.randint(0, 100, (4,))
+    x0 = batch[VIDEO][:, 1:].permute(0, 2, 1, 3, 4)
+    noise = torch.randn_like(x0)
+    s = model.scheduler
+    with torch.no_grad():
+        pred = model.denoise(s.add_noise(x0, noise, t), t, batch[VIDEO][:, 0], model.context(batch))
+    per = (pred - s.get_velocity(x0, noise, t)).pow(2).mean(dim=(1, 2, 3, 4))
+    snr = compute_snr(s, t)
+    torch.testing.assert_close(loss.detach(), (per * snr.clamp(max=5) / (snr + 1)).mean(), rtol=1e-5, atol=1e-7)
+
+
+# ---------------------------------------------------------------------- conditioning
+def test_the_resampler_takes_any_number_of_tokens_and_ignores_padding():
+    torch.manual_seed(0)
+    r = PerceiverResampler(16, latents=4, depth=2, heads=2).eval()
+    for n in (1, 7, 40):
+        assert r(torch.randn(3, n, 16)).shape == (3, 4, 16)
+    tokens = torch.randn(2, 5, 16)
+    padded = torch.cat([tokens, 100 * torch.randn(2, 9, 16)], dim=1)  # padding with wild values
+    mask = torch.arange(14)[None].expand(2, -1) < 5
+    torch.testing.assert_close(r(padded, mask), r(tokens), atol=1e-6, rtol=0)
+    with pytest.raises(ValueError, match="real token"):
+        r(tokens, torch.zeros(2, 5, dtype=torch.bool))
+
+
+def test_text_and_motion_tokens_of_any_length_reach_the_context():
+    model = tiny_model()
+    short, long = tiny_batch(tokens=2), tiny_batch(tokens=6)
+    assert model.context(short).shape == model.context(long).shape == (2, 4, 16)
+    other = dict(short, **{CODES: (short[CODES] + 1) % 20})
+    assert not torch.allclose(model.context(short), model.context(other))  # the motion codes matter
+    with pytest.raises(ValueError, match="another tokenizer"):
+        model.context(dict(short, **{CODES: short[CODES] + 20}))
+
+
+def test_text_only_is_one_switch():
+    text_only = tiny_model(use_motion=False)
+    assert not hasattr(text_only, "code_table") and not hasattr(text_only, "motion_in")
+    batch = tiny_batch()
+    other = dict(batch, **{CODES: (batch[CODES] + 1) % 20})
+    assert torch.equal(text_only.context(batch), text_only.context(other))  # codes are not read
+    no_codes = {k: v for k, v in batch.items() if k != CODES}
+    assert text_only.context(no_codes).shape == (2, 4, 16)
+    with pytest.raises(ValueError, match="codes"):
+        tiny_model().context(no_codes)
+
+
+def test_pooled_conditioning_adds_to_the_timestep_embedding():
+    model = tiny_model(cond_mode="pooled")
+    assert model.unet.time_embedding.cond_proj is not None
+    batch = tiny_batch()
+    loss, _ = model(batch)
+    assert torch.isfinite(loss)
+
+
+def test_bad_configs_are_refused_with_the_value():
+    with pytest.raises(ValueError, match="norm_groups 32"):
+        VideoDiffusionConfig(channels=8, norm_groups=32)
+    with pytest.raises(ValueError, match="divisible by 16"):
+        VideoDiffusionConfig(image_size=(120, 120))
+    with pytest.raises(ValueError, match="cond_mode"):
+        VideoDiffusionConfig(cond_mode="film")
+
+
+def test_frames_are_prepared_one_way():
+    frames = torch.randint(0, 256, (2, 5, 64, 48, 3), dtype=torch.uint8)
+    x = prepare_frames(frames, (32, 24))
+    assert x.shape == (2, 5, 3, 32, 24) and x.min() >= -1 and x.max() <= 1
+    assert torch.equal(prepare_frames(frames[0, 0], (64, 48)), frames[0, 0].permute(2, 0, 1).float() / 127.5 - 1)
+    with pytest.raises(ValueError, match="uint8"):
+        prepare_frames(frames.float(), (32, 24))
+
+
+# ---------------------------------------------------------------------- checkpoints
+def test_save_then_load_is_exact(tmp_path):
+    from amplify_wm.training.checkpoint import CheckpointError
+
+    model = tiny_model(seed=1)
+    model.save_pretrained(tmp_path / "m")
+    loaded = VideoDiffusion.from_pretrained(tmp_path / "m")
+    a, b = model.state_dict(), loaded.state_dict()
+    assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
+    batch = tiny_batch()
+    outs = [m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.5, torch.Generator().manual_seed(0)) for m in (model, loaded)]
+    assert torch.equal(outs[0], outs[1])
+    with pytest.raises(CheckpointError, match="not a 'forward'"):
+        from amplify_wm.forward import ForwardModel
+
+        ForwardModel.from_pretrained(tmp_path / "m")
+
+
+def test_the_avdc_preset_has_about_200m_parameters():
+    from amplify_wm.config import load_config
+    from video_diffusion.stages import TrainVideoConfig
+
+    cfg = load_config(TrainVideoConfig, ROOT / "configs/video/avdc.yaml")
+    with torch.device("meta"):  # count without allocating 0.9 GB
+        model = VideoDiffusion(dataclasses.replace(cfg.model, code_dim=128))  # the experiments tokenizer's width
+    n = sum(p.numel() for p in model.parameters())
+    assert n == 218_218_627, n  # AVDC: ~200M (218.5M with the paper tokenizer's 768-d codes)
+    assert model.config.image_size == (128, 128) and model.config.widths == [128, 256, 384, 512, 640]
+
+
+# ---------------------------------------------------------------------- metrics
+def test_psnr_and_ssim_equal_scikit_image_per_frame():
+    import skimage.metrics as metrics
+    peak_signal_noise_ratio, structural_similarity = metrics.peak_signal_noise_ratio, metrics.structural_similarity
+
+    from video_diffusion.metrics import psnr, ssim
+
+    g = torch.Generator().manual_seed(0)
+    target = torch.rand(3, 4, 3, 24, 20, generator=g, dtype=torch.float64)
+    pred = (target + 0.15 * torch.randn(target.shape, generator=g, dtype=torch.float64)).clamp(0, 1)
+    want_p = np.zeros(3)
+    want_s = np.zeros(3)
+    for b in range(3):
+        for t in range(4):
+            x, y = pred[b, t].permute(1, 2, 0).numpy(), target[b, t].permute(1, 2, 0).numpy()
+            want_p[b] += peak_signal_noise_ratio(y, x, data_range=1) / 4
+            want_s[b] += structural_similarity(y, x, channel_axis=-1, data_range=1, gaussian_weights=True, sigma=1.5,
+                                               use_sample_covariance=False) / 4  # fmt: skip
+    np.testing.assert_allclose(psnr(pred, target).numpy(), want_p, rtol=0, atol=1e-10)
+    np.testing.assert_allclose(ssim(pred, target).numpy(), want_s, rtol=0, atol=1e-10)
+    # float32 inputs give the same values (computed in float64).
+    np.testing.assert_allclose(ssim(pred.float(), target.float()).numpy(), want_s, atol=1e-6)
+    with pytest.raises(ValueError, match="one shape"):
+        psnr(pred[:, :2], target)
+
+
+def test_lpips_wiring_with_a_random_backbone_for_tests_only(tmp_path):
+    """A RANDOMLY INITIALISED AlexNet backbone: these values test the wiring, they are no LPIPS scores."""
+    import torchvision
+
+    from video_diffusion.metrics import LPIPS
+
+    torch.manual_seed(0)
+    metric = LPIPS(random_backbone=True)
+    g = torch.Generator().manual_seed(1)
+    x = torch.rand(2, 3, 3, 32, 32, generator=g)
+    y = torch.rand(2, 3, 3, 32, 32, generator=g)
+    d = metric(x, y)
+    assert d.shape == (2,) and (d > 0).all()
+    assert torch.equal(metric(x, x), torch.zeros(2, dtype=torch.float64))
+    # Per clip: the mean over frames of the package's own distance on [-1, 1] inputs.
+    direct = metric.net(x[1] * 2 - 1, y[1] * 2 - 1).flatten().double().mean()
+    torch.testing.assert_close(d[1], direct)
+    # A backbone file in torchvision's layout is loaded into lpips' slices (here a random AlexNet).
+    state = torchvision.models.alexnet(weights=None).state_dict()
+    path = tmp_path / "alexnet-owt-7be5be79.pth"
+    torch.save(state, path)
+    loaded = LPIPS(weights_path=path)
+    assert torch.equal(loaded.net.net.slice1[0].weight, state["features.0.weight"])
+    assert torch.equal(loaded.net.net.slice5.state_dict()["10.bias"], state["features.10.bias"])
+    assert not torch.equal(metric.net.net.slice1[0].weight, state["features.0.weight"])  # it was not there before
+
+
+def test_lpips_is_unavailable_without_the_local_weights(tmp_path):
+    from amplify_wm.encoders import WeightsUnavailable
+    from video_diffusion.metrics import ALEXNET_FILE, LPIPS, lpips_or_reason
+
+    missing = tmp_path / ALEXNET_FILE
+    with pytest.raises(WeightsUnavailable, match=ALEXNET_FILE):
+        LPIPS(weights_path=missing)
+    metric, reason = lpips_or_reason(missing)
+    assert metric is None and str(missing) in reason
+
+
+# ---------------------------------------------------------------------- commands
+@pytest.fixture(scope="module")
+def stack(tmp_path_factory):
+    """A tokenizer, a forward model on it and a motion video model (random weights), saved as the commands save them."""
+    from amplify_wm.forward import ConditioningConfig, ForwardConfig, ForwardModel
+    from amplify_wm.stages.forward import fingerprint
+    from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+
+    root = tmp_path_factory.mktemp("stack")
+    text = {"name": "minilm", "path": None, "max_length": 32}
+    data = {"image_size": [32, 32], "views": ["corner"]}
+    torch.manual_seed(0)
+    dirs = {}
+    for name in ("tokenizer", "other_tokenizer"):
+        tok = MotionTokenizer(TokenizerConfig(hidden=16, heads=2, image_size=(32, 32), fsq_levels=[4, 4]))
+        dirs[name] = tok.save_pretrained(root / name)
+    fp = fingerprint(dirs["tokenizer"])
+    for name, tok_dir in (("forward", "tokenizer"), ("other_forward", "other_tokenizer")):
+        cond = ConditioningConfig(image_size=(32, 32), vision_arch="cnn", vision_weights="none", vision_frozen=False,
+                                  vision_width=8)  # fmt: skip
+        fwd = ForwardModel(ForwardConfig(cond=cond, codebook_size=16, code_length=15, hidden=16, layers=1, heads=2,
+                                         code_dim=16, tokenizer_path=str(dirs[tok_dir]),
+                                         tokenizer_fingerprint=fingerprint(dirs[tok_dir])))  # fmt: skip
+        fwd.set_code_table(MotionTokenizer.from_pretrained(dirs[tok_dir]).code_table())
+        dirs[name] = fwd.save_pretrained(root / name, extra={"data": data, "text": text})
+    cfg = VideoDiffusionConfig(**{**TINY, "text_dim": 384, "max_text_tokens": 32, "codebook_size": 16,
+                                  "code_length": 15, "code_dim": 16, "image_size": (16, 16)},
+                               tokenizer_path=str(dirs["tokenizer"]), tokenizer_fingerprint=fp)  # fmt: skip
+    video = VideoDiffusion(cfg)
+    video.set_code_table(MotionTokenizer.from_pretrained(dirs["tokenizer"]).code_table())
+    dirs["video"] = video.save_pretrained(root / "video", extra={"data": data, "text": text})
+    from PIL import Image
+
+    rng = np.random.default_rng(0)
+    Image.fromarray(rng.integers(0, 256, (32, 32, 3), dtype=np.uint8)).save(root / "first.png")
+    Image.fromarray(rng.integers(0, 256, (48, 32, 3), dtype=np.uint8)).save(root / "wrong_size.png")
+    Image.fromarray(rng.integers(0, 256, (32, 32, 4), dtype=np.uint8), mode="RGBA").save(root / "rgba.png")
+    dirs["root"] = root
+    return dirs
+
+
+def _read_video(path: Path) -> np.ndarray:
+    import imageio.v3 as iio
+
+    if path.suffix == ".gif":
+        return iio.imread(path, index=None)  # (t h w c)
+    import cv2
+
+    cap, frames = cv2.VideoCapture(str(path)), []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        frames.append(frame)
+    cap.release()
+    return np.stack(frames)
+
+
+@pytest.mark.parametrize("suffix,segments,tracks", [(".gif", 2, True), (".mp4", 1, False)])
+def test_generate_writes_a_playable_video_of_the_right_size_and_length(stack, tmp_path, suffix, segments, tracks):
+    from video_diffusion.stages import GenerateConfig, generate
+
+    out = tmp_path / f"clip{suffix}"
+    result = generate(GenerateConfig(checkpoint=str(stack["video"]), forward=str(stack["forward"]),
+                                     image=str(stack["root"] / "first.png"), prompt="open the door", out=str(out),
+                                     segments=segments, steps=2, tracks=tracks, scale=2, cache_dir=str(tmp_path)))  # fmt: skip
+    frames = _read_video(out)
+    assert len(frames) == result["frames"] == 1 + segments * 3  # the first frame, then 3 per segment
+    assert frames.shape[1:3] == (32, 64 if tracks else 32)  # 16 px x scale 2, tracks panel beside it
+    assert len(result["codes"]) == segments
+    if suffix == ".gif":  # the generated frames differ from the given one
+        assert not np.array_equal(frames[0], frames[-1])
+
+
+def test_generate_refuses_bad_inputs_with_clear_errors(stack, tmp_path):
+    from amplify_wm.errors import InputError, InputNotFound
+    from amplify_wm.training.checkpoint import CheckpointError
+    from video_diffusion.stages import GenerateConfig, generate
+
+    base = dict(checkpoint=str(stack["video"]), forward=str(stack["forward"]), image=str(stack["root"] / "first.png"),
+                prompt="open the door", out=str(tmp_path / "x.gif"), steps=1, cache_dir=str(tmp_path))  # fmt: skip
+    cases = [
+        (dict(image=str(stack["root"] / "wrong_size.png")), InputError, "48x32"),
+        (dict(image=str(stack["root"] / "rgba.png")), InputError, "RGBA"),
+        (dict(image=str(tmp_path / "none.png")), InputNotFound, "not found"),
+        (dict(prompt="  "), InputError, "prompt is empty"),
+        (dict(out=str(tmp_path / "x.avi")), InputError, ".gif"),
+        (dict(checkpoint=str(stack["forward"])), CheckpointError, "not a video model"),
+        (dict(checkpoint=str(tmp_path)), CheckpointError, "no config.json"),
+        (dict(forward=str(stack["other_forward"])), CheckpointError, "codes of tokenizer"),
+        (dict(forward=str(stack["tokenizer"])), CheckpointError, "not a forward model"),
+    ]
+    for change, error, message in cases:
+        with pytest.raises(error, match=message):
+            generate(GenerateConfig(**{**base, **change}))
+    assert not (tmp_path / "x.gif").exists()  # nothing half-written
+
+
+def test_train_config_derives_and_refuses_conflicts(stack):
+    from amplify_wm.config import ConfigError
+    from amplify_wm.data.dataset import DataConfig
+    from amplify_wm.stages.forward import load_tokenizer
+    from video_diffusion.stages import TrainVideoConfig, resolve_model_config
+
+    data = DataConfig(views=["corner", "corner2"], view_samples=True)
+    tok = load_tokenizer(stack["tokenizer"])
+    cfg = TrainVideoConfig(data=data, tokenizer=str(stack["tokenizer"]))
+    m = resolve_model_config(cfg, 384, tok)
+    assert (m.codebook_size, m.code_length, m.code_dim, m.tokenizer_fingerprint) == (16, 15, 16, tok[1])
+    with pytest.raises(ConfigError, match="one view per sample"):
+        resolve_model_config(dataclasses.replace(cfg, data=DataConfig(views=["corner", "corner2"])), 384, tok)
+    with pytest.raises(ConfigError, match="set tokenizer null"):
+        resolve_model_config(dataclasses.replace(cfg, model=VideoDiffusionConfig(use_motion=False)), 384, None)
+    with pytest.raises(ConfigError, match="codebook_size"):
+        resolve_model_config(dataclasses.replace(cfg, model=VideoDiffusionConfig(codebook_size=99)), 384, tok)
+
+
+def test_clips_are_aligned_with_the_motion_window(mw_data, mw_tracks, tmp_path):
+    from amplify_wm.data.dataset import DataConfig
+    from amplify_wm.data.metaworld import MetaWorldReader
+    from video_diffusion.data import VideoClips
+
+    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
+                      val_fraction=0.0)  # fmt: skip
+    from amplify_wm.data import keys
+    from amplify_wm.data.dataset import WindowDataset
+
+    instructions = sorted(set(WindowDataset(data, "train", fields=(keys.INSTRUCTION,)).instructions))
+    text = {t: torch.randn(5 + 2 * j, 12) for j, t in enumerate(instructions)}  # 5 and 7 tokens
+    clips = VideoClips(data, "train", (32, 32), 4, text, max_text_tokens=8)
+    reader = MetaWorldReader(mw_data)
+    for i in (0, len(clips) - 1):  # an episode's first window, and the last window of the last camera
+        episode, slot, t = (int(x) for x in clips.windows.index[i])
+        ref, view = clips.windows.refs[episode], data.views[slot]
+        n = clips.lengths[episode]
+        want = reader.frames(ref, view, ())[np.minimum(t + frame_steps(16, 4), n - 1)]  # the end repeats the last frame
+        np.testing.assert_array_equal(clips.raw_frames(i), want)
+        item = clips[i]
+        assert item[VIDEO].shape == (5, 3, 32, 32) and int(item[TEXT_MASK].sum()) in (5, 7)
+
+
+def test_two_processes_train_the_video_model(mw_data, mw_tracks, tmp_path):
+    """`accelerate launch -m amplify_wm.cli train video` on two CPU processes (DESIGN.md §3 flags); ~20 s."""
+    from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+
+    torch.manual_seed(0)
+    tok = MotionTokenizer(TokenizerConfig(hidden=16, heads=2, fsq_levels=[4, 4])).save_pretrained(tmp_path / "tok")
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    accelerate = Path(sys.executable).with_name("accelerate")
+    cmd = [str(accelerate), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",
+           "--mixed_precision", "no", "--dynamo_backend", "no", "-m", "amplify_wm.cli", "train", "video",
+           "--config", str(ROOT / "configs/video/tiny.yaml"), "--data.data", str(mw_data), "--data.tracks",
+           str(mw_tracks), "--data.views", "[corner, corner2]", "--data.val_fraction", "0", "--tokenizer", str(tok),
+           "--model.image_size", "[16, 16]", "--train.steps", "2", "--train.batch_size", "2",
+           "--train.save_every", "2", "--train.num_workers", "0", "--train.tracker", "none",
+           "--train.progress", "false", "--cache_dir", str(tmp_path / "cache"), "--out_dir", str(tmp_path / "run")]  # fmt: skip
+    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    state = tmp_path / "run/checkpoints/step_000002/state"
+    assert (state / "random_states_0.pkl").is_file() and (state / "random_states_1.pkl").is_file()
+    model = VideoDiffusion.from_pretrained(tmp_path / "run/model")
+    assert model.config.use_motion and model.config.codebook_size == 16

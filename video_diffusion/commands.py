@@ -1,0 +1,29 @@
+"""The video branch's ``amplify-wm`` commands (found through the ``amplify_wm.commands`` entry point).
+
+``COMMANDS`` maps command words to their config class; ``dispatch`` runs one. The heavy modules
+(diffusers, the models) are imported inside ``dispatch``, so ``amplify-wm --help`` stays fast.
+
+    amplify-wm train video --config configs/video/tiny.yaml [--resume] [--key value ...]
+    amplify-wm generate    --checkpoint runs/video/tiny --forward runs/forward/experiments \\
+                           --image first.png --prompt "open the door" --out clip.mp4 [--segments 2] [--tracks true]
+    amplify-wm eval video  --checkpoint runs/video/tiny --baseline runs/video/tiny_text --forward F
+"""
+
+from __future__ import annotations
+
+from video_diffusion.stages import EvalVideoConfig, GenerateConfig, TrainVideoConfig
+
+COMMANDS: dict[tuple[str, ...], type] = {
+    ("train", "video"): TrainVideoConfig,
+    ("generate",): GenerateConfig,
+    ("eval", "video"): EvalVideoConfig,
+}
+
+
+def dispatch(cmd: tuple[str, ...], cfg):
+    from video_diffusion import stages
+
+    run = {("train", "video"): stages.train_video, ("generate",): stages.generate, ("eval", "video"): stages.eval_video}
+    if cmd not in run:
+        raise KeyError(f"video_diffusion has no command {' '.join(cmd)!r}")
+    return run[cmd](cfg)

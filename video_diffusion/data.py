@@ -1,0 +1,127 @@
+"""Training and evaluation clips of the video branch: frames aligned with the motion window.
+
+Shape legend: f - future frames, H W - stored frame size, h w - model frame size, l - text
+tokens, e - text width, q - motion codes.
+
+A clip is one window of ``WindowDataset`` (one camera per sample with ``view_samples``): the
+window's frame t and the frames at t + ``frame_steps(horizon, future_frames)[1:]``, where steps
+past the episode's end repeat its last frame, as the track files pad it. An item holds
+
+- ``VIDEO``       (1+f 3 h w) float32 in [-1, 1]   (``prepare_frames``: the one preprocessing)
+- ``TEXT_TOKENS`` (l e) float32, ``TEXT_MASK`` (l) bool   the instruction's token states, zero-padded
+- ``CODES``       (q) int64   the frozen tokenizer's codes of the window's true tracks (when asked)
+- ``TEXT_EMB``    (e) float32 the forward model's instruction embedding (when asked, for its plans)
+- ``IMAGES``      (1 H W 3) uint8 the stored first frame (when asked: the forward model's input)
+
+Caches under ``cache_dir``: the instruction token states (``TextTokenCache``) and the codes of the
+true tracks, which is the very file ``train forward`` builds for the same data and tokenizer
+(``codes_<key>.h5``; built on every process's share when missing).
+"""
+
+from __future__ import annotations
+
+import logging
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from amplify_wm.config import to_dict
+from amplify_wm.data import keys
+from amplify_wm.data.cache import build_sharded_cache
+from amplify_wm.data.dataset import DataConfig, WindowDataset
+from amplify_wm.data.hdf5 import open_h5
+from amplify_wm.data.reader import DataError
+from amplify_wm.encoders import TextEncoderConfig
+from amplify_wm.forward import CODES, TEXT_EMB
+from amplify_wm.stages.forward import _cache_key, _encode_codes  # the forward stage's cache keys: one file for both
+from amplify_wm.tokenizer import MotionTokenizer
+from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, frame_steps, prepare_frames
+from video_diffusion.text import TextTokenCache
+
+log = logging.getLogger(__name__)
+
+
+def true_track_codes(data: DataConfig, split: str, tokenizer: MotionTokenizer, cache_dir: str) -> torch.Tensor:
+    """(windows q) int64: the frozen tokenizer's codes of every window's true tracks, cached."""
+    where = {"data": to_dict(data), "split": split}
+    key = _cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
+    fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
+    path = build_sharded_cache(Path(cache_dir) / f"codes_{key}.h5", CODES, WindowDataset(data, split, fields),
+                               lambda batch: _encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
+    with open_h5(path) as f:
+        return torch.from_numpy(f[CODES][:])
+
+
+def pad_tokens(states: torch.Tensor, length: int) -> tuple[torch.Tensor, torch.Tensor]:
+    """(l e) token states -> (length e) zero-padded and (length) bool mask."""
+    if states.shape[0] > length:
+        raise ValueError(f"{states.shape[0]} text tokens, more than max_text_tokens {length}")
+    out = torch.zeros(length, states.shape[1], dtype=torch.float32)
+    out[: states.shape[0]] = states
+    return out, torch.arange(length) < states.shape[0]
+
+
+class VideoClips(torch.utils.data.Dataset):
+    """Clips of a split (see the module docstring); ``codes`` / ``text_emb`` add those keys."""
+
+    def __init__(self, data: DataConfig, split: str, image_size: tuple[int, int], future_frames: int,
+                 text: dict[str, torch.Tensor], max_text_tokens: int, codes: torch.Tensor | None = None,
+                 text_emb: dict[str, torch.Tensor] | None = None, with_images: bool = False):  # fmt: skip
+        self.windows = WindowDataset(data, split, fields=(keys.INSTRUCTION,))
+        self.image_size, self.max_text_tokens = tuple(image_size), max_text_tokens
+        self.steps = frame_steps(data.horizon, future_frames)  # (1+f)
+        self.text, self.codes, self.text_emb, self.with_images = text, codes, text_emb, with_images
+        if codes is not None and len(codes) != len(self.windows):
+            raise DataError(f"the codes cache holds {len(codes)} windows, the {split} split {len(self.windows)}: "
+                            "a stale cache? delete it")  # fmt: skip
+        index = self.windows.index
+        self.lengths = np.bincount(index[index[:, 1] == 0, 0])  # frames per episode (one window per frame)
+
+    def __len__(self) -> int:
+        return len(self.windows)
+
+    def task(self, i: int) -> str:
+        return self.windows.task(i)
+
+    def raw_frames(self, i: int) -> np.ndarray:
+        """(1+f H W 3) uint8 stored frames of clip ``i`` (steps past the episode's end repeat its last frame)."""
+        episode, _, t = (int(x) for x in self.windows.index[i])
+        frames = np.minimum(t + self.steps, self.lengths[episode] - 1)
+        unique, inverse = np.unique(frames, return_inverse=True)  # HDF5 reads increasing, distinct indices
+        return self.windows.frames(episode, self.windows.sample_views(i)[0], unique)[inverse]
+
+    def __getitem__(self, i: int) -> dict:
+        raw = torch.from_numpy(self.raw_frames(i))
+        instruction = self.windows.instructions[int(self.windows.index[i, 0])]
+        tokens, mask = pad_tokens(self.text[instruction], self.max_text_tokens)
+        item = {VIDEO: prepare_frames(raw, self.image_size), TEXT_TOKENS: tokens, TEXT_MASK: mask}
+        if self.codes is not None:
+            item[CODES] = self.codes[i]
+        if self.text_emb is not None:
+            item[TEXT_EMB] = self.text_emb[instruction]
+        if self.with_images:
+            item[keys.IMAGES] = raw[:1]  # (1 H W 3): the forward model's view of the first frame
+        return item
+
+
+def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, cache_dir: str,
+               tokenizer: MotionTokenizer | None, forward_text: TextEncoderConfig | None = None,
+               with_images: bool = False) -> VideoClips:  # fmt: skip
+    """The one input pipeline of training and evaluation: text tokens and codes from their caches.
+
+    ``forward_text``: also the forward model's instruction embeddings (``TEXT_EMB``), for its plans.
+    """
+    from accelerate import PartialState
+
+    from amplify_wm.stages.forward import text_embeddings
+
+    windows = WindowDataset(data, split, fields=(keys.INSTRUCTION,))
+    text_emb = None
+    with PartialState(cpu=not torch.cuda.is_available()).main_process_first():  # a few texts: one process writes
+        states = text.get(windows.instructions)
+        if forward_text is not None:
+            text_emb = text_embeddings(forward_text, windows.instructions, cache_dir)
+    codes = true_track_codes(data, split, tokenizer, cache_dir) if tokenizer is not None else None
+    return VideoClips(data, split, model_cfg.image_size, model_cfg.future_frames, states, model_cfg.max_text_tokens,
+                      codes, text_emb, with_images)  # fmt: skip

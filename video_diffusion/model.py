@@ -1,0 +1,374 @@
+"""Motion-conditioned video diffusion (paper §3.3 and appendix "Video Prediction"; AVDC, Ko et al. 2023).
+
+Shape legend: b - batch, f - generated frames, c - channels, h w - frame size, H W - stored frame
+size, l - text tokens, k - codebook size, q - motion codes, e - text width, d - conditioning
+width, m - resampler latents.
+
+1. Frames: the window's first frame and ``future_frames`` frames spread over its ``horizon``
+   track steps (``frame_steps``: AVDC's 1 + 7 at the paper's 16 steps), resized to
+   ``image_size`` and scaled to [-1, 1] by ``prepare_frames`` (training and inference alike).
+2. Denoiser: diffusers' ``UNet3DConditionModel`` - (2+1)-D: spatial ResNet and attention blocks
+   with temporal convolutions and temporal attention, downsampling in space only. The first
+   frame is repeated over time and concatenated on channels to every noisy frame (in 6 -> out 3).
+   Cross-attention blocks sit only at the ``attention_levels`` lowest resolutions (AVDC keeps
+   attention at low resolution; the mid block always has it).
+3. Conditioning: the instruction's token states and the motion codes' embeddings (the frozen
+   tokenizer's code vectors, as the forward model uses them), each projected to ``cond_dim``
+   and concatenated, go through a Perceiver resampler to ``resampler_latents`` latents. They
+   condition the UNet by cross-attention, or, with ``cond_mode: pooled`` (AVDC's own), their
+   mean is added to the timestep embedding (diffusers' ``timestep_cond``); the mid block's
+   cross-attention then sees that pooled vector as its one token. ``use_motion: false`` is the
+   text-only AVDC baseline: the same model without the motion tokens.
+4. Diffusion: 100-step cosine schedule, v-prediction, min-SNR-gamma loss weights (gamma 5);
+   classifier-free guidance: with probability ``cond_drop_prob`` the resampler's latents (text
+   and motion together) are replaced by a learned null context; sampling with DDPM or DDIM
+   (diffusers' schedulers) mixes ``uncond + w (cond - uncond)``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Literal
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from einops import rearrange, repeat
+from torch import nn
+
+from amplify_wm.forward import CODES
+from amplify_wm.training.checkpoint import PretrainedModel
+
+VIDEO = "video"  # batch key: (b 1+f 3 h w) float32 in [-1, 1], the first frame then the future frames
+TEXT_TOKENS = "text_tokens"  # batch key: (b l e) float32 instruction token states (zero-padded)
+TEXT_MASK = "text_mask"  # batch key: (b l) bool, True for a real token
+
+SAMPLERS = ("ddpm", "ddim")
+
+
+def frame_steps(horizon: int, future_frames: int) -> np.ndarray:
+    """Track steps of the clip's frames: 0 then ``future_frames`` steps spread evenly up to ``horizon - 1``.
+
+    AVDC's 1 + 7 frames over the paper's 16 steps: [0, 2, 4, 6, 9, 11, 13, 15].
+    """
+    if not 1 <= future_frames <= horizon - 1:
+        raise ValueError(f"future_frames must be in [1, {horizon - 1}] for a horizon of {horizon}, got {future_frames}")
+    return np.round(np.linspace(0, horizon - 1, future_frames + 1)).astype(np.int64)
+
+
+def prepare_frames(frames: torch.Tensor, image_size: tuple[int, int]) -> torch.Tensor:
+    """(... H W 3) uint8 RGB -> (... 3 h w) float32 in [-1, 1] at ``image_size`` (antialiased resize).
+
+    The one preprocessing of training clips, of a user's first frame and of a re-planning frame.
+    """
+    if frames.dtype != torch.uint8 or frames.ndim < 3 or frames.shape[-1] != 3:
+        raise ValueError(f"frames must be (... H W 3) uint8 RGB, got {frames.dtype} {tuple(frames.shape)}")
+    lead = frames.shape[:-3]
+    x = rearrange(frames.reshape(-1, *frames.shape[-3:]), "n H W c -> n c H W").float() / 255.0
+    if tuple(x.shape[-2:]) != tuple(image_size):
+        x = F.interpolate(x, size=tuple(image_size), mode="bilinear", antialias=True, align_corners=False)
+    return (x * 2 - 1).reshape(*lead, 3, *image_size)
+
+
+def to_uint8(video: torch.Tensor) -> np.ndarray:
+    """(... 3 h w) in [-1, 1] -> (... h w 3) uint8 numpy (for writing and for the forward model)."""
+    x = ((video.detach().float().clamp(-1, 1) + 1) * 127.5).round().to(torch.uint8)
+    return x.movedim(-3, -1).cpu().numpy()
+
+
+@dataclasses.dataclass
+class VideoDiffusionConfig:
+    """AVDC-style video diffusion; defaults are AVDC's Meta-World model (128 px, 1 + 7 frames, 128 channels)."""
+
+    image_size: tuple[int, int] = (128, 128)  # (h, w) of the generated frames (AVDC Meta-World: 128 x 128)
+    future_frames: int = 7  # frames generated after the first one (AVDC: 7)
+    horizon: int = 16  # track steps the frames are spread over (the tokenizer's window, paper: 16)
+    # UNet (diffusers UNet3DConditionModel).
+    channels: int = 128  # base width (AVDC Meta-World: 128)
+    channel_mults: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 4, 5])  # AVDC: 1-5
+    # 1 ResNet (+ temporal conv) layer per block and cross-attention at the lowest resolution (8 x 8
+    # at 128 px) and the mid block: 218.2M parameters with 128-d codes, 218.5M with 768-d (AVDC: ~200M;
+    # 2 layers per block: 320M).
+    layers_per_block: int = 1
+    attention_levels: int = 1  # cross-attention blocks at the lowest N resolutions (0 = mid block only)
+    attention_heads: int = 8
+    norm_groups: int = 32  # GroupNorm groups; must divide every width (small for tiny CPU models)
+    # Conditioning.
+    use_motion: bool = True  # false = text only: the AVDC baseline
+    cond_mode: Literal["cross_attention", "pooled"] = "cross_attention"  # pooled = AVDC's additive conditioning
+    cond_dim: int = 512  # width of the projected tokens, the resampler and the cross-attention
+    resampler_latents: int = 64  # AVDC: 64
+    resampler_depth: int = 2  # AVDC: 2
+    resampler_heads: int = 8
+    text_dim: int = 384  # the text encoder's width (MiniLM 384, T5-small 512; set from the encoder)
+    max_text_tokens: int = 32  # the text encoder's max_length
+    codebook_size: int = 1920  # of the tokenizer (set from it)
+    code_length: int = 15  # motion codes per window (set from the tokenizer)
+    code_dim: int = 768  # width of the tokenizer's code vectors (set from it)
+    tokenizer_path: str = ""  # the tokenizer whose codes condition this model ...
+    tokenizer_fingerprint: str = ""  # ... and its fingerprint, checked against the forward model's
+    # Diffusion (AVDC: 100-step cosine schedule, v-prediction, min-SNR gamma 5, p = 0.1 CFG dropout).
+    train_timesteps: int = 100
+    min_snr_gamma: float | None = 5.0  # None = plain MSE on v
+    cond_drop_prob: float = 0.1
+
+    def __post_init__(self):
+        for name in ("future_frames", "channels", "layers_per_block", "attention_heads", "norm_groups", "cond_dim",
+                     "resampler_latents", "resampler_depth", "resampler_heads", "text_dim", "max_text_tokens",
+                     "codebook_size", "code_length", "code_dim", "train_timesteps"):  # fmt: skip
+            if getattr(self, name) < 1:
+                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        frame_steps(self.horizon, self.future_frames)  # validates future_frames against horizon
+        if len(self.image_size) != 2 or min(self.image_size) < 8:
+            raise ValueError(f"image_size must be (h, w) of at least 8 px, got {self.image_size}")
+        if not self.channel_mults or min(self.channel_mults) < 1:
+            raise ValueError(f"channel_mults must be a non-empty list of positive integers, got {self.channel_mults}")
+        down = 2 ** (len(self.channel_mults) - 1)
+        if self.image_size[0] % down or self.image_size[1] % down:
+            raise ValueError(f"image_size {tuple(self.image_size)} must be divisible by {down} "
+                             f"({len(self.channel_mults)} levels halve it {len(self.channel_mults) - 1} times)")  # fmt: skip
+        bad = [self.channels * m for m in self.channel_mults if (self.channels * m) % self.norm_groups]
+        if bad:
+            raise ValueError(f"norm_groups {self.norm_groups} must divide every UNet width; it does not divide {bad}")
+        if not 0 <= self.attention_levels <= len(self.channel_mults):
+            raise ValueError(f"attention_levels must be in [0, {len(self.channel_mults)}], got {self.attention_levels}")
+        if self.cond_mode not in ("cross_attention", "pooled"):
+            raise ValueError(f"cond_mode must be 'cross_attention' or 'pooled', got {self.cond_mode!r}")
+        if self.cond_dim % self.resampler_heads:
+            raise ValueError(f"cond_dim ({self.cond_dim}) must be divisible by resampler_heads ({self.resampler_heads})")
+        if not 0.0 <= self.cond_drop_prob < 1.0:
+            raise ValueError(f"cond_drop_prob must be in [0, 1), got {self.cond_drop_prob}")
+        if self.min_snr_gamma is not None and not self.min_snr_gamma > 0:
+            raise ValueError(f"min_snr_gamma must be > 0 or null, got {self.min_snr_gamma}")
+
+    @property
+    def widths(self) -> list[int]:
+        return [self.channels * m for m in self.channel_mults]
+
+
+# ---------------------------------------------------------------------- conditioning
+class PerceiverResampler(nn.Module):
+    """Flamingo's Perceiver resampler: ``latents`` learned queries attend to [tokens ; latents], ``depth`` times.
+
+    Any number of input tokens; padded ones (``mask`` False) are never attended to.
+    """
+
+    def __init__(self, dim: int, latents: int = 64, depth: int = 2, heads: int = 8, ff_mult: int = 4):
+        super().__init__()
+        self.latents = nn.Parameter(torch.randn(latents, dim) * 0.02)
+        self.layers = nn.ModuleList(
+            nn.ModuleDict({
+                "norm_tokens": nn.LayerNorm(dim), "norm_latents": nn.LayerNorm(dim),
+                "attn": nn.MultiheadAttention(dim, heads, batch_first=True),
+                "ff": nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, ff_mult * dim), nn.GELU(),
+                                    nn.Linear(ff_mult * dim, dim)),
+            })
+            for _ in range(depth)
+        )  # fmt: skip
+        self.norm = nn.LayerNorm(dim)
+
+    def forward(self, tokens: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
+        """(b n d) tokens, (b n) bool mask (True = real) -> (b m d) latents."""
+        if tokens.ndim != 3 or tokens.shape[-1] != self.latents.shape[-1]:
+            raise ValueError(f"resampler tokens must be (b n {self.latents.shape[-1]}), got {tuple(tokens.shape)}")
+        b, m = tokens.shape[0], self.latents.shape[0]
+        mask = torch.ones(tokens.shape[:2], dtype=torch.bool, device=tokens.device) if mask is None else mask
+        if mask.shape != tokens.shape[:2] or not mask.any(1).all():
+            raise ValueError(f"resampler mask must be (b n) bool with a real token in every row, got {tuple(mask.shape)}")
+        ignore = torch.cat([~mask, torch.zeros(b, m, dtype=torch.bool, device=mask.device)], dim=1)  # (b n+m)
+        x = self.latents.expand(b, -1, -1)
+        for layer in self.layers:
+            q = layer["norm_latents"](x)
+            kv = torch.cat([layer["norm_tokens"](tokens), q], dim=1)  # latents also attend to themselves
+            x = x + layer["attn"](q, kv, kv, key_padding_mask=ignore, need_weights=False)[0]
+            x = x + layer["ff"](x)
+        return self.norm(x)
+
+
+# ---------------------------------------------------------------------- the model
+def make_scheduler(cfg: VideoDiffusionConfig, sampler: str = "ddpm"):
+    """diffusers' DDPM or DDIM scheduler on AVDC's schedule: cosine betas, v-prediction, x0 clipped to [-1, 1]."""
+    from diffusers import DDIMScheduler, DDPMScheduler
+
+    if sampler not in SAMPLERS:
+        raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
+    common = dict(num_train_timesteps=cfg.train_timesteps, beta_schedule="squaredcos_cap_v2",
+                  prediction_type="v_prediction", clip_sample=True, clip_sample_range=1.0)  # fmt: skip
+    if sampler == "ddpm":
+        return DDPMScheduler(**common)
+    # "trailing": few-step DDIM starts at the last training step (pure noise), not at T - T/k.
+    return DDIMScheduler(**common, timestep_spacing="trailing", set_alpha_to_one=True)
+
+
+def x0_from_v(scheduler, x_t: torch.Tensor, v: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """The clean sample from a v-prediction: x0 = sqrt(abar_t) x_t - sqrt(1 - abar_t) v (per-sample t)."""
+    abar = scheduler.alphas_cumprod.to(x_t.device, torch.float64)[t.to(x_t.device)]
+    shape = (-1,) + (1,) * (x_t.ndim - 1)
+    a, s = abar.sqrt().view(shape), (1 - abar).sqrt().view(shape)
+    return (a * x_t.double() - s * v.double()).to(x_t.dtype)
+
+
+class VideoDiffusion(PretrainedModel):
+    """First frame + instruction (+ motion codes) -> the next ``future_frames`` frames."""
+
+    model_type = "video_diffusion"
+    config_class = VideoDiffusionConfig
+
+    def __init__(self, config: VideoDiffusionConfig):
+        from diffusers import UNet3DConditionModel
+
+        super().__init__(config)
+        c = config
+        # 1. Conditioning tokens -> resampler latents (and the learned null context for CFG).
+        self.text_in = nn.Linear(c.text_dim, c.cond_dim)
+        self.text_pos = nn.Parameter(torch.randn(c.max_text_tokens, c.cond_dim) * 0.02)
+        if c.use_motion:
+            # The frozen tokenizer's code vectors (``MotionTokenizer.code_table()``), saved with the model.
+            self.register_buffer("code_table", torch.zeros(c.codebook_size, c.code_dim))
+            self.motion_in = nn.Linear(c.code_dim, c.cond_dim)
+            self.motion_pos = nn.Parameter(torch.randn(c.code_length, c.cond_dim) * 0.02)
+        self.resampler = PerceiverResampler(c.cond_dim, c.resampler_latents, c.resampler_depth, c.resampler_heads)
+        self.null_context = nn.Parameter(torch.randn(c.resampler_latents, c.cond_dim) * 0.02)
+        # 2. The (2+1)-D UNet: cross-attention blocks at the lowest `attention_levels` resolutions only.
+        levels = len(c.channel_mults)
+        attn = [i >= levels - c.attention_levels for i in range(levels)]
+        self.unet = UNet3DConditionModel(
+            sample_size=c.image_size[0], in_channels=6, out_channels=3,
+            down_block_types=tuple("CrossAttnDownBlock3D" if a else "DownBlock3D" for a in attn),
+            up_block_types=tuple("CrossAttnUpBlock3D" if a else "UpBlock3D" for a in reversed(attn)),
+            block_out_channels=tuple(c.widths), layers_per_block=c.layers_per_block, norm_num_groups=c.norm_groups,
+            cross_attention_dim=c.cond_dim, attention_head_dim=c.attention_heads,  # diffusers: this is the head count
+            time_cond_proj_dim=c.cond_dim if c.cond_mode == "pooled" else None,
+        )  # fmt: skip
+        self.scheduler = make_scheduler(c, "ddpm")  # the training schedule (not a module: nothing to save)
+
+    # ------------------------------------------------------------------ checks
+    def set_code_table(self, table: torch.Tensor) -> None:
+        """Fill the motion-code vectors from the tokenizer (``MotionTokenizer.code_table()``, (k d))."""
+        c = self.config
+        if not c.use_motion:
+            raise ValueError("this is a text-only video model (use_motion false): it has no motion codes")
+        if tuple(table.shape) != (c.codebook_size, c.code_dim):
+            raise ValueError(f"code table has shape {tuple(table.shape)}, expected ({c.codebook_size}, {c.code_dim})")
+        self.code_table.copy_(table.detach())
+
+    def check_video(self, video: torch.Tensor) -> None:
+        c = self.config
+        want = (c.future_frames + 1, 3, *c.image_size)
+        if video.ndim != 5 or tuple(video.shape[1:]) != want:
+            raise ValueError(f"'{VIDEO}' has shape {tuple(video.shape)}, expected (b, {', '.join(map(str, want))}) = "
+                             "(b 1+f 3 h w) in [-1, 1]")  # fmt: skip
+
+    def check_first(self, first: torch.Tensor) -> None:
+        want = (3, *self.config.image_size)
+        if first.ndim != 4 or tuple(first.shape[1:]) != want:
+            raise ValueError(f"first frames have shape {tuple(first.shape)}, expected (b, {', '.join(map(str, want))})")
+
+    # ------------------------------------------------------------------ conditioning
+    def context(self, batch: dict) -> torch.Tensor:
+        """Text tokens (+ motion codes) of a batch -> (b m d) resampler latents."""
+        c = self.config
+        text, mask = batch[TEXT_TOKENS], batch[TEXT_MASK]  # (b l e), (b l)
+        if text.ndim != 3 or text.shape[-1] != c.text_dim or text.shape[1] > c.max_text_tokens:
+            raise ValueError(f"'{TEXT_TOKENS}' must be (b, <= {c.max_text_tokens}, {c.text_dim}), got {tuple(text.shape)}"
+                             " - from another text encoder?")  # fmt: skip
+        tokens = [self.text_in(text.to(self.text_in.weight.dtype)) + self.text_pos[: text.shape[1]]]
+        masks = [mask.bool()]
+        if c.use_motion:
+            codes = batch.get(CODES)
+            if codes is None or codes.ndim != 2 or codes.shape[1] != c.code_length or codes.dtype != torch.int64:
+                got = None if codes is None else f"{codes.dtype} {tuple(codes.shape)}"
+                raise ValueError(f"'{CODES}' must be int64 (b, {c.code_length}) motion codes, got {got}")
+            if codes.min() < 0 or codes.max() >= c.codebook_size:
+                raise ValueError(f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
+                                 " - from another tokenizer?")  # fmt: skip
+            tokens.append(self.motion_in(F.embedding(codes, self.code_table)) + self.motion_pos)  # (b q d)
+            masks.append(torch.ones_like(codes, dtype=torch.bool))
+        return self.resampler(torch.cat(tokens, dim=1), torch.cat(masks, dim=1))
+
+    def denoise(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+        """(b 3 f h w) noisy frames, (b) steps, (b 3 h w) first frame, (b m d) context -> (b 3 f h w) v."""
+        inp = torch.cat([x_t, repeat(first, "b c h w -> b c f h w", f=x_t.shape[2])], dim=1)  # (b 6 f h w)
+        if self.config.cond_mode == "pooled":  # AVDC: the pooled context is added to the timestep embedding
+            pooled = context.mean(dim=1)  # (b d)
+            return self.unet(inp, t, encoder_hidden_states=pooled[:, None], timestep_cond=pooled).sample
+        return self.unet(inp, t, encoder_hidden_states=context).sample
+
+    # ------------------------------------------------------------------ training
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        from diffusers.training_utils import compute_snr
+
+        c = self.config
+        video = batch[VIDEO]  # (b 1+f 3 h w)
+        self.check_video(video)
+        first = video[:, 0]  # (b 3 h w)
+        x0 = rearrange(video[:, 1:], "b f c h w -> b c f h w")
+        b = x0.shape[0]
+        # 1. Conditioning, dropped (text and motion together) with p = cond_drop_prob for CFG.
+        context = self.context(batch)
+        if self.training and c.cond_drop_prob > 0:
+            drop = torch.rand(b, device=x0.device) < c.cond_drop_prob
+            context = torch.where(drop[:, None, None], self.null_context.to(context.dtype), context)
+        # 2. Noise at a random step; the v target.
+        t = torch.randint(0, c.train_timesteps, (b,), device=x0.device)
+        noise = torch.randn_like(x0)
+        x_t = self.scheduler.add_noise(x0, noise, t)
+        target = self.scheduler.get_velocity(x0, noise, t)
+        # 3. Min-SNR-gamma weights for v-prediction: min(snr, gamma) / (snr + 1) (Hang et al. 2023).
+        pred = self.denoise(x_t, t, first, context)
+        per = (pred.float() - target.float()).pow(2).mean(dim=(1, 2, 3, 4))  # (b)
+        if c.min_snr_gamma is not None:
+            snr = compute_snr(self.scheduler, t)
+            per = per * snr.clamp(max=c.min_snr_gamma) / (snr + 1)
+        loss = per.mean()
+        metrics = {"v_mse": (pred.float() - target.float()).pow(2).mean().detach()}
+        if not self.training:  # a one-step x0 estimate, in pixel terms
+            x0_hat = x0_from_v(self.scheduler, x_t.float(), pred.float(), t).clamp(-1, 1)
+            metrics["x0_mse"] = ((x0_hat - x0.float()) / 2).pow(2).mean().detach()
+        return loss, metrics
+
+    # ------------------------------------------------------------------ sampling
+    def guided(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor,
+               guidance: float) -> torch.Tensor:  # fmt: skip
+        """Classifier-free guidance: uncond + w (cond - uncond); w = 1 is the conditional pass, w = 0 the unconditional."""
+        null = self.null_context.to(context.dtype).expand_as(context)
+        if guidance == 1.0:
+            return self.denoise(x_t, t, first, context)
+        if guidance == 0.0:
+            return self.denoise(x_t, t, first, null)
+        both = self.denoise(torch.cat([x_t, x_t]), torch.cat([t, t]), torch.cat([first, first]),
+                            torch.cat([context, null]))  # fmt: skip
+        cond, uncond = both.chunk(2)
+        return uncond + guidance * (cond - uncond)
+
+    @torch.no_grad()
+    def sample(self, batch: dict, first: torch.Tensor, sampler: str = "ddpm", steps: int | None = None,
+               guidance: float = 1.0, generator: torch.Generator | None = None) -> torch.Tensor:  # fmt: skip
+        """(b 3 h w) first frames in [-1, 1] + conditioning -> (b f 3 h w) generated frames in [-1, 1].
+
+        ``steps``: denoising steps (default: all ``train_timesteps`` for DDPM, 10 for DDIM).
+        ``generator``: a CPU generator; the initial noise (and DDPM's) comes from it, so equal
+        seeds give equal noise whatever the conditioning.
+        """
+        c = self.config
+        # 1. Check inputs.
+        self.check_first(first)
+        if not guidance >= 0:
+            raise ValueError(f"guidance must be >= 0, got {guidance}")
+        steps = steps or (c.train_timesteps if sampler == "ddpm" else 10)
+        if not 1 <= steps <= c.train_timesteps:
+            raise ValueError(f"steps must be in [1, {c.train_timesteps}], got {steps}")
+        # 2. Conditioning.
+        context = self.context(batch)
+        # 3. Scheduler.
+        scheduler = make_scheduler(c, sampler)
+        scheduler.set_timesteps(steps, device=first.device)
+        # 4. Initial noise (drawn on the CPU generator: reproducible across devices).
+        shape = (first.shape[0], 3, c.future_frames, *c.image_size)
+        x = torch.randn(shape, generator=generator, dtype=torch.float32).to(first.device) * scheduler.init_noise_sigma
+        # 5. Denoising loop.
+        for t in scheduler.timesteps:
+            tt = torch.full((first.shape[0],), int(t), device=first.device, dtype=torch.int64)
+            v = self.guided(x, tt, first, context, guidance)
+            x = scheduler.step(v.float(), t, x, generator=generator).prev_sample
+        return rearrange(x.clamp(-1, 1), "b c f h w -> b f c h w")

@@ -1,0 +1,460 @@
+"""``amplify-wm train video``, ``amplify-wm generate`` and ``amplify-wm eval video``.
+
+Shape legend: b - clips, f - generated frames, h w - model frame size, H W - stored frame size,
+q - motion codes, t - track steps, n - points.
+
+- train: the video model on the frozen tokenizer's codes of the true tracks (AMPLIFY), or on
+  text alone (``model.use_motion false``: the AVDC baseline), through the one trainer.
+- generate: the forward model plans motion codes from the first frame and the instruction, the
+  video model renders the next frames; each further segment re-plans from the last generated
+  frame (resized back to the forward model's input size).
+- eval: on held-out episodes, with the same seeds (hence the same noise): text only (AVDC),
+  text + the forward model's predicted codes (AMPLIFY), text + the true tracks' codes (the upper
+  bound); PSNR / SSIM / LPIPS on the generated frames; a GIF grid of real and generated clips.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import time
+from pathlib import Path
+from typing import Literal
+
+import numpy as np
+import torch
+
+from amplify_wm.config import ConfigError, _build, atomic_write_text, save_config, to_dict
+from amplify_wm.data import keys
+from amplify_wm.data.dataset import DataConfig
+from amplify_wm.encoders import TextEncoderConfig
+from amplify_wm.errors import InputError
+from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
+from amplify_wm.stages.common import resolve_device
+from amplify_wm.stages.forward import _derive, load_rgb, load_tokenizer, text_embeddings
+from amplify_wm.stages.tokenizer import resolve_model_dir
+from amplify_wm.training.checkpoint import CheckpointError, read_model_config
+from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
+from video_diffusion.data import make_clips, pad_tokens
+from video_diffusion.metrics import lpips_or_reason, psnr, ssim
+from video_diffusion.model import SAMPLERS, TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, \
+    prepare_frames, to_uint8  # fmt: skip
+from video_diffusion.text import TextTokenCache
+
+log = logging.getLogger(__name__)
+
+# Paper Table "Video Prediction" (Bridge): AVDC vs AVDC + AMPLIFY (LPIPS: lower is better).
+PAPER_BRIDGE = {"avdc": {"psnr": 15.93, "ssim": 0.56, "lpips": 0.16}, "amplify": {"psnr": 16.40, "ssim": 0.59, "lpips": 0.19}}
+
+
+def _avdc_train() -> TrainConfig:
+    """AVDC's optimisation: Adam 1e-4, no weight decay, gradient clipping 1.0, EMA 0.999."""
+    return TrainConfig(lr=1e-4, weight_decay=0.0, clip_grad=1.0, ema=True, ema_decay=0.999, batch_size=16,
+                       grad_accum=1)  # fmt: skip
+
+
+def _to(batch: dict, device) -> dict:
+    return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
+
+
+def load_video_model(path: str) -> tuple[VideoDiffusion, dict, Path]:
+    """A video model from a run folder or model dir; another model type is a ``CheckpointError``."""
+    model_dir = resolve_model_dir(path)
+    meta = read_model_config(model_dir)
+    if meta["model_type"] != VideoDiffusion.model_type:
+        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a video model "
+                              f"({VideoDiffusion.model_type!r})")  # fmt: skip
+    for key in ("data", "text"):
+        if key not in meta:
+            raise CheckpointError(f"{model_dir}/config.json has no {key!r}: not written by `amplify-wm train video`")
+    return VideoDiffusion.from_pretrained(model_dir).eval(), meta, model_dir
+
+
+def load_forward_for(video: VideoDiffusion, path: str) -> tuple[ForwardModel, dict]:
+    """The forward model that plans codes for ``video``: it must predict the same tokenizer's codes."""
+    model_dir = resolve_model_dir(path)
+    meta = read_model_config(model_dir)
+    if meta["model_type"] != ForwardModel.model_type:
+        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a forward model")
+    forward = ForwardModel.from_pretrained(model_dir).eval()
+    want, got = video.config.tokenizer_fingerprint, forward.config.tokenizer_fingerprint
+    if want != got:
+        raise CheckpointError(f"the forward model {model_dir} predicts the codes of tokenizer {got} "
+                              f"({forward.config.tokenizer_path}), the video model was trained on tokenizer {want} "
+                              f"({video.config.tokenizer_path}): the codes would mean something else")  # fmt: skip
+    if forward.config.cond.num_views != 1:
+        raise CheckpointError(f"{model_dir} takes {forward.config.cond.num_views} views; the video model plans from one")
+    return forward, meta
+
+
+# ---------------------------------------------------------------------- training
+@dataclasses.dataclass
+class TrainVideoConfig:
+    """``amplify-wm train video``: the motion-conditioned (or text-only) video diffusion model."""
+
+    data: DataConfig = dataclasses.field(default_factory=DataConfig)
+    tokenizer: str | None = "runs/tokenizer/tiny"  # the frozen tokenizer of the motion codes; null for text only
+    text: TextEncoderConfig = dataclasses.field(default_factory=TextEncoderConfig)
+    # horizon comes from the data; text_dim, max_text_tokens from the text encoder; codebook_size,
+    # code_length, code_dim and the tokenizer's path and fingerprint from the tokenizer (a
+    # conflicting value set by hand is an error).
+    model: VideoDiffusionConfig = dataclasses.field(default_factory=VideoDiffusionConfig)
+    train: TrainConfig = dataclasses.field(default_factory=_avdc_train)
+    cache_dir: str = "runs/cache"
+    out_dir: str = "runs/video"
+
+
+def resolve_model_config(cfg: TrainVideoConfig, text_dim: int, tokenizer) -> VideoDiffusionConfig:
+    """The model config with everything the data, text encoder and tokenizer fix filled in (checked)."""
+    m = cfg.model
+    if cfg.data.sample_views != 1:
+        raise ConfigError(f"the video model renders one camera: data needs one view per sample (views "
+                          f"{cfg.data.views}: set data.view_samples true or name one view)")  # fmt: skip
+    if m.use_motion and not cfg.tokenizer:
+        raise ConfigError("model.use_motion is true: set tokenizer to the frozen motion tokenizer's folder "
+                          "(or model.use_motion false for the text-only baseline)")  # fmt: skip
+    if not m.use_motion and cfg.tokenizer:
+        raise ConfigError("model.use_motion is false (text only): set tokenizer null, this model reads no codes")
+    m = _derive(m, "horizon", cfg.data.horizon, "model")
+    m = _derive(m, "text_dim", text_dim, "model")
+    m = _derive(m, "max_text_tokens", cfg.text.max_length, "model")
+    if tokenizer is not None:
+        tok, fp = tokenizer
+        if tok.config.num_views != 1 or tok.config.horizon != cfg.data.horizon:
+            raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tok.config.num_views} views x "
+                                  f"{tok.config.horizon} steps; the data gives 1 x {cfg.data.horizon}")  # fmt: skip
+        m = _derive(m, "codebook_size", tok.codebook_size, "model")
+        m = _derive(m, "code_length", tok.config.codes, "model")
+        m = _derive(m, "code_dim", tok.config.hidden, "model")
+        m = dataclasses.replace(m, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)), tokenizer_fingerprint=fp)
+    return m
+
+
+def train_video(cfg: TrainVideoConfig) -> dict:
+    from accelerate import PartialState
+
+    # 1. The frozen tokenizer and text encoder fix the conditioning's vocabulary and width.
+    tokenizer = load_tokenizer(cfg.tokenizer) if cfg.model.use_motion and cfg.tokenizer else None
+    text = TextTokenCache(cfg.text, cfg.cache_dir)
+    model_cfg = resolve_model_config(cfg, text.dim, tokenizer)
+    cfg = dataclasses.replace(cfg, model=model_cfg)
+    # 2. The model (seeded) with the tokenizer's code vectors.
+    seed_everything(cfg.train.seed)
+    model = VideoDiffusion(model_cfg)
+    tok = tokenizer[0] if tokenizer else None
+    if tok is not None:
+        model.set_code_table(tok.code_table())
+        tok.to(PartialState(cpu=not torch.cuda.is_available()).device)  # codes are encoded on the accelerator
+    # 3. Clips of both splits through the one pipeline; then the generic trainer.
+    train_set = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
+    val_set = make_clips(cfg.data, "val", model_cfg, text, cfg.cache_dir, tok) if cfg.data.val_fraction else None
+    n_params = sum(p.numel() for p in model.parameters())
+    log.info("video model (%s): %.2fM parameters, %d training clips",
+             "text + motion" if model_cfg.use_motion else "text only", n_params / 1e6, len(train_set))  # fmt: skip
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / "config.yaml")
+    extra = {"data": to_dict(cfg.data), "text": to_dict(cfg.text)}
+    trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg), model_extra=extra)
+    result = trainer.fit()
+    return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+
+
+# ---------------------------------------------------------------------- generation
+@dataclasses.dataclass
+class GenerateConfig:
+    """``amplify-wm generate --image first.png --prompt "..." --out clip.mp4``: a motion-conditioned video."""
+
+    checkpoint: str = "runs/video/tiny"  # the video model (run folder or model dir)
+    forward: str | None = "runs/forward/experiments"  # plans the motion codes (ignored by a text-only model)
+    image: str = ""  # the first frame: RGB PNG/JPEG at the training data's frame size
+    prompt: str = ""
+    out: str = "clip.gif"  # .gif or .mp4 (OpenCV mp4v)
+    segments: int = 1  # motion windows one after another; each re-plans from the last generated frame
+    sampler: Literal["ddpm", "ddim"] = "ddim"
+    steps: int | None = None  # denoising steps (default: 100 for DDPM, 10 for DDIM)
+    guidance: float = 1.0  # classifier-free guidance weight (1 = the conditional model, 0 = unconditional)
+    temperature: float = 0.0  # of the forward model's plan (0 = greedy, the paper's)
+    top_k: int | None = None
+    seed: int = 0
+    tracks: bool = False  # draw each segment's predicted tracks on its first frame, beside the video
+    scale: int = 2  # pixel upscaling of the written frames
+    fps: float = 4.0
+    cache_dir: str = "runs/cache"
+    device: str = "auto"
+
+    def __post_init__(self):
+        if self.segments < 1 or self.scale < 1:
+            raise ValueError(f"segments and scale must be >= 1, got {self.segments} and {self.scale}")
+        if self.sampler not in SAMPLERS:
+            raise ValueError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
+        if not self.guidance >= 0:
+            raise ValueError(f"guidance must be >= 0, got {self.guidance}")
+
+
+def text_batch(states: torch.Tensor, max_tokens: int, b: int = 1) -> dict[str, torch.Tensor]:
+    tokens, mask = pad_tokens(states, max_tokens)
+    return {TEXT_TOKENS: tokens[None].expand(b, -1, -1), TEXT_MASK: mask[None].expand(b, -1)}
+
+
+def _resize_uint8(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    import cv2
+
+    if tuple(frame.shape[:2]) == tuple(size):
+        return frame
+    interp = cv2.INTER_CUBIC if size[0] > frame.shape[0] else cv2.INTER_AREA
+    return cv2.resize(frame, (size[1], size[0]), interpolation=interp)
+
+
+@torch.no_grad()
+def generate(cfg: GenerateConfig) -> dict:
+    from amplify_wm.tracks.grid import grid_points
+    from amplify_wm.tracks.viz import VIDEO_SUFFIXES, draw_tracks, write_video
+
+    # 1. Check inputs before loading anything heavy.
+    if not cfg.prompt.strip():
+        raise InputError("--prompt is empty: the video model is conditioned on an instruction")
+    if not cfg.image:
+        raise InputError("--image is required (the first frame)")
+    if Path(cfg.out).suffix.lower() not in VIDEO_SUFFIXES:
+        raise InputError(f"--out {cfg.out}: the video is written as one of {VIDEO_SUFFIXES}")
+    # 2. Models: the video model, and for motion conditioning the forward model of the same tokenizer.
+    video, meta, model_dir = load_video_model(cfg.checkpoint)
+    c = video.config
+    data_size = tuple(_build(DataConfig, meta["data"]).image_size)
+    forward = tokenizer = None
+    if c.use_motion:
+        if not cfg.forward:
+            raise InputError(f"{model_dir} is conditioned on motion codes: --forward must name the forward model")
+        forward, fmeta = load_forward_for(video, cfg.forward)
+        if tuple(forward.config.cond.image_size) != data_size:
+            raise CheckpointError(f"the forward model takes {forward.config.cond.image_size} frames, the video model "
+                                  f"was trained on {data_size} frames")  # fmt: skip
+        tokenizer, _ = load_tokenizer(c.tokenizer_path, c.tokenizer_fingerprint)
+    image = load_rgb(cfg.image, data_size)  # (H W 3) uint8: wrong size or channel layout -> InputError
+    device = resolve_device(cfg.device)
+    for m in (video, forward, tokenizer):
+        if m is not None:
+            m.to(device)
+    # 3. Conditioning of the instruction: token states (video) and one embedding (forward model).
+    text = _to(text_batch(TextTokenCache(_build(TextEncoderConfig, meta["text"]), cfg.cache_dir).get([cfg.prompt])[cfg.prompt],
+                          c.max_text_tokens), device)  # fmt: skip
+    emb = None
+    if forward is not None:
+        emb = text_embeddings(_build(TextEncoderConfig, fmeta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
+    # 4. Segments: plan from the current frame, render, continue from the last generated frame.
+    gen = torch.Generator().manual_seed(cfg.seed)
+    frame = image
+    frames = [to_uint8(prepare_frames(torch.from_numpy(image), c.image_size))]  # (h w 3): the given first frame
+    panels, codes_out = [], []
+    for _ in range(cfg.segments):
+        batch = dict(text)
+        if forward is not None:
+            plan_in = {keys.IMAGES: torch.from_numpy(frame)[None, None].to(device), TEXT_EMB: emb[None].to(device)}
+            codes = forward.generate(plan_in, temperature=cfg.temperature, top_k=cfg.top_k, generator=gen)  # (1 q)
+            batch[CODES] = codes
+            codes_out.append(codes[0].tolist())
+            if cfg.tracks:
+                n = tokenizer.config.num_points
+                start = torch.from_numpy(grid_points(int(round(n**0.5))))[None, None].to(device)  # (1 1 n 2)
+                tracks = tokenizer.decode(codes, start)[0, 0].cpu().numpy()  # (t n 2)
+                panels.append(draw_tracks(frame, tracks, None, image_size=data_size, scale=1))
+        first = prepare_frames(torch.from_numpy(frame).to(device), c.image_size)[None]  # (1 3 h w)
+        clip = video.sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen)[0]  # (f 3 h w)
+        frames.extend(to_uint8(clip))
+        frame = _resize_uint8(to_uint8(clip[-1]), data_size)  # the re-planning frame at the forward model's size
+    # 5. Compose (tracks beside the video when asked) and write atomically.
+    h, w = c.image_size[0] * cfg.scale, c.image_size[1] * cfg.scale
+    out_frames = []
+    for i, f in enumerate(frames):
+        row = [_resize_uint8(f, (h, w)) if cfg.scale > 1 else f]
+        if panels:
+            segment = max(0, (i - 1) // c.future_frames)  # frame 0 and segment 0's frames show plan 0
+            row.append(_resize_uint8(panels[segment], (h, w)))
+        out_frames.append(np.concatenate(row, axis=1))
+    if cfg.tracks and not panels:
+        log.warning("--tracks: %s is a text-only model; there are no motion plans to draw", model_dir)
+    path = write_video(np.stack(out_frames), cfg.out, fps=cfg.fps)
+    return {"out": str(path), "frames": len(out_frames), "size": list(out_frames[0].shape[:2]), "prompt": cfg.prompt,
+            "segments": cfg.segments, "codes": codes_out, "sampler": cfg.sampler, "guidance": cfg.guidance}  # fmt: skip
+
+
+# ---------------------------------------------------------------------- evaluation
+CONDITIONS = ("text_only", "predicted_tokens", "true_tokens")
+
+
+@dataclasses.dataclass
+class EvalVideoConfig:
+    """``amplify-wm eval video``: text only vs text + predicted vs text + true motion tokens, same seeds."""
+
+    checkpoint: str = "runs/video/tiny"  # the motion-conditioned video model
+    baseline: str | None = "runs/video/tiny_text"  # the text-only model (AVDC); null = skip that row
+    forward: str = "runs/forward/experiments"  # plans the predicted tokens (same tokenizer as checkpoint)
+    data: DataConfig | None = None  # default: the data the video model was trained on
+    split: str = "val"
+    clip_starts: list[int] = dataclasses.field(default_factory=lambda: [0])  # window start frames per episode
+    max_clips: int | None = None  # spread evenly over the split's clips (null = all)
+    seeds: int = 1  # samples per clip and condition; seed s gives every condition the same noise
+    seed: int = 0
+    sampler: Literal["ddpm", "ddim"] = "ddim"
+    steps: int | None = None
+    guidance: float = 1.0
+    temperature: float = 0.0  # of the forward model's plans (0 = greedy)
+    batch_size: int = 8
+    gif: bool = True
+    gif_tasks: int = 4  # rows of the GIF grid: one held-out clip of each of this many tasks
+    gif_scale: int = 3
+    lpips_weights: str | None = None  # AlexNet file; default the torch hub cache
+    cache_dir: str = "runs/cache"
+    out: str | None = None  # default: <run>/eval_video_<split>.json
+    device: str = "auto"
+
+    def __post_init__(self):
+        if self.seeds < 1 or self.batch_size < 1:
+            raise ValueError(f"seeds and batch_size must be >= 1, got {self.seeds} and {self.batch_size}")
+        if not self.clip_starts or min(self.clip_starts) < 0:
+            raise ValueError(f"clip_starts must be non-negative start frames, got {self.clip_starts}")
+        if self.max_clips is not None and self.max_clips < 1:
+            raise ValueError(f"max_clips must be >= 1 or null, got {self.max_clips}")
+
+
+def _eval_models(cfg: EvalVideoConfig):
+    """The three models (and the tokenizer) the evaluation compares, checked to belong together."""
+    model, meta, model_dir = load_video_model(cfg.checkpoint)
+    if not model.config.use_motion:
+        raise CheckpointError(f"{model_dir} is a text-only model; --checkpoint must be the motion-conditioned "
+                              "one (pass the text-only model as --baseline)")  # fmt: skip
+    forward, fmeta = load_forward_for(model, cfg.forward)
+    tokenizer, _ = load_tokenizer(model.config.tokenizer_path, model.config.tokenizer_fingerprint)
+    baseline = None
+    if cfg.baseline:
+        baseline, bmeta, bdir = load_video_model(cfg.baseline)
+        if baseline.config.use_motion:
+            raise CheckpointError(f"the baseline {bdir} reads motion codes; it must be a text-only model")
+        for name in ("image_size", "future_frames", "horizon"):
+            if getattr(baseline.config, name) != getattr(model.config, name):
+                raise CheckpointError(f"the baseline {bdir} has {name} {getattr(baseline.config, name)}, "
+                                      f"{model_dir} has {getattr(model.config, name)}")  # fmt: skip
+        if bmeta["text"] != meta["text"]:
+            raise CheckpointError(f"the baseline {bdir} uses another text encoder than {model_dir}")
+    return model, meta, model_dir, forward, fmeta, tokenizer, baseline
+
+
+def select_clips(clips, starts: list[int], max_clips: int | None) -> list[int]:
+    """Sample indices whose window starts at one of ``starts`` (every camera), evenly thinned to ``max_clips``."""
+    chosen = np.flatnonzero(np.isin(clips.windows.index[:, 2], starts))
+    if not len(chosen):
+        raise InputError(f"no held-out window starts at frames {starts}")
+    if max_clips is not None and len(chosen) > max_clips:
+        chosen = chosen[np.round(np.linspace(0, len(chosen) - 1, max_clips)).astype(int)]
+    return chosen.tolist()
+
+
+@torch.no_grad()
+def eval_video(cfg: EvalVideoConfig) -> dict:
+    start_time = time.perf_counter()
+    # 1. Models and metrics.
+    model, meta, model_dir, forward, fmeta, tokenizer, baseline = _eval_models(cfg)
+    data = cfg.data or _build(DataConfig, meta["data"])
+    lpips_metric, lpips_reason = lpips_or_reason(cfg.lpips_weights)
+    device = resolve_device(cfg.device)
+    for m in (model, forward, tokenizer, baseline, lpips_metric):
+        if m is not None:
+            m.to(device)
+    # 2. Held-out clips through the training pipeline, with the forward model's inputs and the true codes.
+    text = TextTokenCache(_build(TextEncoderConfig, meta["text"]), cfg.cache_dir)
+    clips = make_clips(data, cfg.split, model.config, text, cfg.cache_dir,
+                       tokenizer, forward_text=_build(TextEncoderConfig, fmeta["text"]), with_images=True)  # fmt: skip
+    chosen = select_clips(clips, cfg.clip_starts, cfg.max_clips)
+    # 3. Every batch of clips under every condition and seed, with the same noise per seed.
+    models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model}
+    active = [k for k in CONDITIONS if models[k] is not None]
+    scores = {k: {"psnr": [], "ssim": [], "lpips": []} for k in active}
+    tasks, token_hits, gif_pick = [], 0.0, {}
+    for start in range(0, len(chosen), cfg.batch_size):
+        idx = chosen[start : start + cfg.batch_size]
+        batch = _to(default_collate([clips[i] for i in idx]), device)
+        video = batch[VIDEO]  # (b 1+f 3 h w)
+        predicted = forward.generate({keys.IMAGES: batch[keys.IMAGES], TEXT_EMB: batch[TEXT_EMB]},
+                                     temperature=cfg.temperature, generator=torch.Generator(device=device).manual_seed(cfg.seed))  # fmt: skip
+        token_hits += float((predicted == batch[CODES]).float().mean(1).sum())
+        codes = {"text_only": None, "predicted_tokens": predicted, "true_tokens": batch[CODES]}
+        target = (video[:, 1:].float().cpu() + 1) / 2  # generated frames only
+        tasks += [clips.task(i) for i in idx] * cfg.seeds
+        for s in range(cfg.seeds):
+            for name in active:
+                cond = {TEXT_TOKENS: batch[TEXT_TOKENS], TEXT_MASK: batch[TEXT_MASK]}
+                if codes[name] is not None:
+                    cond[CODES] = codes[name]
+                gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + start)  # same noise for every condition
+                out = models[name].sample(cond, video[:, 0], cfg.sampler, cfg.steps, cfg.guidance, gen).cpu()
+                pred = (out + 1) / 2
+                scores[name]["psnr"] += psnr(pred, target).tolist()
+                scores[name]["ssim"] += ssim(pred, target).tolist()
+                if lpips_metric is not None:
+                    scores[name]["lpips"] += lpips_metric(pred, target).tolist()
+                if s == 0:
+                    for j, i in enumerate(idx):
+                        task = clips.task(i)
+                        if task not in gif_pick or gif_pick[task][0] == i:
+                            gif_pick.setdefault(task, (i, {}))[1][name] = to_uint8(out[j])
+        log.info("eval video: %d / %d clips", min(start + cfg.batch_size, len(chosen)), len(chosen))
+    # 4. Means, per task, and the gains over text only.
+    result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "forward": cfg.forward, "split": cfg.split,
+              "clips": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
+              "episodes": len(clips.windows.refs), "sampler": cfg.sampler,
+              "steps": cfg.steps or (model.config.train_timesteps if cfg.sampler == "ddpm" else 10),
+              "guidance": cfg.guidance, "frames_scored_per_clip": model.config.future_frames,
+              "image_size": list(model.config.image_size),
+              "predicted_token_accuracy": token_hits / len(chosen),
+              "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"]}  # fmt: skip
+    if lpips_reason:
+        result["lpips_unavailable"] = lpips_reason
+    for name in active:
+        result[name] = _summary(scores[name])
+        result[name]["per_task"] = {t: _summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in
+                                                 scores[name].items()}) for t in sorted(set(tasks))}  # fmt: skip
+    if "text_only" in active:
+        for name in ("predicted_tokens", "true_tokens"):
+            result[f"{name}_minus_text_only"] = {k: result[name][k] - result["text_only"][k] for k in ("psnr", "ssim")
+                                                 if result[name][k] is not None}  # fmt: skip
+    result["paper_bridge"] = PAPER_BRIDGE
+    out = Path(cfg.out) if cfg.out else model_dir.parent / f"eval_video_{cfg.split}.json"
+    if cfg.gif:
+        result["gif"] = str(_grid_gif(clips, gif_pick, active, out.with_suffix(".gif"), cfg.gif_tasks, cfg.gif_scale))
+    result["wall_s"] = round(time.perf_counter() - start_time, 1)
+    atomic_write_text(out, json.dumps(result, indent=2))
+    result["out"] = str(out)
+    return result
+
+
+def _summary(values: dict[str, list[float]]) -> dict:
+    out = {}
+    for k, v in values.items():
+        arr = np.asarray(v, dtype=np.float64)
+        out[k] = float(arr.mean()) if len(arr) else None
+        out[f"{k}_sem"] = float(arr.std(ddof=1) / np.sqrt(len(arr))) if len(arr) > 1 else None
+    out["n"] = len(values["psnr"])
+    return out
+
+
+def _grid_gif(clips, picks: dict, conditions: list[str], path: Path, max_tasks: int, scale: int) -> Path:
+    """Rows: one held-out clip per task; columns: real, then each condition; frames play over time."""
+    import cv2
+
+    from amplify_wm.tracks.viz import write_video
+
+    labels = {"text_only": "text", "predicted_tokens": "+pred", "true_tokens": "+true"}
+    rows = []
+    for task in sorted(picks)[:max_tasks]:
+        i, generated = picks[task]
+        real = to_uint8(clips[i][VIDEO])  # (1+f h w 3)
+        columns = [real] + [np.concatenate([real[:1], generated[name]]) for name in conditions]
+        rows.append(np.concatenate([np.repeat(np.repeat(c, scale, 1), scale, 2) for c in columns], axis=2))
+    grid = np.ascontiguousarray(np.concatenate(rows, axis=1))  # (1+f H' W' 3)
+    panel_w = grid.shape[2] // (1 + len(conditions))
+    for frame in grid:
+        for j, name in enumerate(["real"] + [labels[c] for c in conditions]):
+            cv2.putText(frame, name, (j * panel_w + 2, 10), cv2.FONT_HERSHEY_SIMPLEX, 0.3, (255, 255, 255), 1)
+    return write_video(grid, path, fps=2.0)
