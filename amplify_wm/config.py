@@ -71,7 +71,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
             return value
         if not isinstance(value, dict):
             raise ConfigError(f"config key '{key}': expected a mapping for {tp.__name__}, got {value!r}")
-        return _build(tp, value, prefix=key + ".")
+        return build_config(tp, value, prefix=key + ".")
     if origin in (list, tuple):
         if not isinstance(value, (list, tuple)):
             raise ConfigError(f"config key '{key}': expected a list, got {value!r}")
@@ -113,7 +113,17 @@ def _unknown_key(key: str, known: list[str]) -> ConfigError:
     return ConfigError(f"unknown config key '{key}'{hint}; known keys here: {', '.join(sorted(known))}")
 
 
-def _build(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
+def derive_field(cfg_obj, field: str, value, where: str):
+    """Set a field derived from the data, a tokenizer or a text encoder; a hand-set value that
+    disagrees (not the field's default) is an error, not silently replaced."""
+    default = getattr(type(cfg_obj)(), field)
+    current = getattr(cfg_obj, field)
+    if current != value and current != default:
+        raise ConfigError(f"{where}.{field} is {current!r}, but the data / tokenizer / text encoder give {value!r}")
+    return dataclasses.replace(cfg_obj, **{field: value})
+
+
+def build_config(cls: type[T], values: dict[str, Any], prefix: str = "") -> T:
     """Instantiate dataclass ``cls`` from a mapping, strictly."""
     hints = typing.get_type_hints(cls)
     fields = {f.name: f for f in dataclasses.fields(cls) if f.init}
@@ -245,7 +255,7 @@ def load_config(
             overrides = parse_overrides(cls, overrides)
         for key, value in overrides.items():
             _set_dotted(tree, key, value)
-    return _build(cls, tree)
+    return build_config(cls, tree)
 
 
 def _merge(base: dict[str, Any], new: dict[str, Any], prefix: str) -> None:

@@ -27,7 +27,7 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from amplify_wm.config import _build, load_config  # noqa: E402
+from amplify_wm.config import build_config, load_config  # noqa: E402
 from amplify_wm.data.dataset import DataConfig  # noqa: E402
 from amplify_wm.encoders import TextEncoderConfig  # noqa: E402
 from amplify_wm.forward import CODES  # noqa: E402
@@ -50,7 +50,7 @@ def build(checkpoint: str | None):
     if checkpoint:
         model, meta, _ = load_video_model(checkpoint)
         tok, _ = load_tokenizer(model.config.tokenizer_path, model.config.tokenizer_fingerprint)
-        return model, _build(DataConfig, meta["data"]), _build(TextEncoderConfig, meta["text"]), tok, "trained"
+        return model, build_config(DataConfig, meta["data"]), build_config(TextEncoderConfig, meta["text"]), tok, "trained"
     tok = load_tokenizer(cfg.tokenizer)
     text = TextTokenCache(cfg.text, cfg.cache_dir)
     torch.manual_seed(0)

@@ -43,9 +43,9 @@ from typing import Any, Literal
 import numpy as np
 import torch
 
-from amplify_wm.config import _build, atomic_write_text, to_dict
+from amplify_wm.config import build_config, atomic_write_text, to_dict
 from amplify_wm.errors import InputError
-from amplify_wm.training.checkpoint import CheckpointError, _atomic_dir, commit_dir, read_model_config
+from amplify_wm.training.checkpoint import CheckpointError, atomic_dir, commit_dir, read_model_config
 from policy.ensemble import ChunkExecutor, TemporalEnsembler
 
 log = logging.getLogger(__name__)
@@ -244,7 +244,7 @@ def save_bundle(out_dir: str | os.PathLike, tokenizer_dir: str | os.PathLike | N
     desc = describe_bundle(tok, fwd, inv, frame_stride)
     if execution is not None:
         desc["execution"] = to_dict(execution)
-    tmp = _atomic_dir(out)
+    tmp = atomic_dir(out)
     try:
         for name, src in (("tokenizer", tok), ("forward", fwd), ("inverse", inv)):
             if src is not None:
@@ -323,7 +323,7 @@ class AmplifyPolicy:
         self.chunk_size = int(inverse.chunk_size)
         self.action_dim = int(inverse.action_dim)
         self.frame_stride = int(desc["frame_stride"])
-        self.execution = execution or _build(ExecutionConfig, desc.get("execution", {}))
+        self.execution = execution or build_config(ExecutionConfig, desc.get("execution", {}))
         self._text = None
         if text_encoder is not None:
             from amplify_wm.encoders import TextEmbeddingCache
@@ -359,7 +359,7 @@ class AmplifyPolicy:
             tokenizer = MotionTokenizer.from_pretrained(directory / "tokenizer")
             forward = ForwardModel.from_pretrained(directory / "forward")
             if text_encoder is None:
-                text_encoder = make_text_encoder(_build(TextEncoderConfig, desc["text"]))
+                text_encoder = make_text_encoder(build_config(TextEncoderConfig, desc["text"]))
         return cls(inverse, desc, tokenizer, forward, text_encoder, execution, device)
 
     # ------------------------------------------------------------------ episode control

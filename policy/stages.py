@@ -43,7 +43,7 @@ import h5py
 import numpy as np
 import torch
 
-from amplify_wm.config import ConfigError, _build, save_config, to_dict
+from amplify_wm.config import ConfigError, build_config, derive_field, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.cache import build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
@@ -236,15 +236,6 @@ def normalization_stats(windows: WindowDataset, action_norm: str) -> dict[str, t
 
 
 # ---------------------------------------------------------------------- model config
-def _derive(cfg_obj, field: str, value, where: str):
-    """Set a derived config field; a hand-set value that disagrees with the default is an error."""
-    default = getattr(type(cfg_obj)(), field)
-    current = getattr(cfg_obj, field)
-    if current != value and current != default:
-        raise ConfigError(f"{where}.{field} is {current!r}, but the data / tokenizer give {value!r}")
-    return dataclasses.replace(cfg_obj, **{field: value})
-
-
 def load_forward(path: str, tokenizer_fp: str) -> tuple[ForwardModel, str, dict, Path]:
     """The frozen forward model, its fingerprint and saved metadata; it must read this tokenizer's codes."""
     model_dir = resolve_model_dir(path)
@@ -269,16 +260,16 @@ def _model_config(cfg: TrainInverseConfig, train_windows: WindowDataset, tokeniz
         raise ConfigError(f"model.vision takes {v.num_views} view(s) of {tuple(v.image_size)}; the data gives "
                           f"{cfg.data.sample_views} of {tuple(cfg.data.image_size)} (set model.vision.num_views / "
                           "image_size)")  # fmt: skip
-    m = _derive(m, "proprio_dim", int(train_windows.proprio[0].shape[1]), "model")
-    m = _derive(m, "action_dim", int(train_windows.actions[0].shape[1]), "model")
+    m = derive_field(m, "proprio_dim", int(train_windows.proprio[0].shape[1]), "model")
+    m = derive_field(m, "action_dim", int(train_windows.actions[0].shape[1]), "model")
     if tokenizer is not None:
         tcfg = tokenizer.config
         if cfg.data.sample_views != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
             raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tcfg.num_views} views x {tcfg.horizon} "
                                   f"frames; data has {cfg.data.sample_views} x {cfg.data.horizon}")  # fmt: skip
-        m = _derive(m, "codebook_size", tokenizer.codebook_size, "model")
-        m = _derive(m, "code_length", tcfg.codes, "model")
-        m = _derive(m, "code_dim", tcfg.hidden, "model")
+        m = derive_field(m, "codebook_size", tokenizer.codebook_size, "model")
+        m = derive_field(m, "code_length", tcfg.codes, "model")
+        m = derive_field(m, "code_dim", tcfg.hidden, "model")
         m = dataclasses.replace(m, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)), tokenizer_fingerprint=tokenizer_fp)
     return m
 
@@ -348,7 +339,7 @@ def train_inverse(cfg: TrainInverseConfig) -> dict:
     final = out / "phase1" / "model"
     # 4. Phase 2 on the frozen forward model's greedy plans, from phase 1's weights.
     if forward is not None:
-        text = _build(TextEncoderConfig, forward_meta["text"])
+        text = build_config(TextEncoderConfig, forward_meta["text"])
         forward.to(device)
         plans = {s: forward_plans(forward, forward_fp, text, cfg.data, s, cfg.cache_dir) for s in splits}
         del forward

@@ -34,7 +34,7 @@ from amplify_wm.data.hdf5 import open_h5
 from amplify_wm.data.reader import DataError
 from amplify_wm.encoders import TextEncoderConfig
 from amplify_wm.forward import CODES, TEXT_EMB
-from amplify_wm.stages.forward import _cache_key, _encode_codes  # the forward stage's cache keys: one file for both
+from amplify_wm.stages.forward import cache_key, encode_codes  # the forward stage's cache keys: one file for both
 from amplify_wm.tokenizer import MotionTokenizer
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, frame_steps, prepare_frames
 from video_diffusion.text import TextTokenCache
@@ -45,10 +45,10 @@ log = logging.getLogger(__name__)
 def true_track_codes(data: DataConfig, split: str, tokenizer: MotionTokenizer, cache_dir: str) -> torch.Tensor:
     """(windows q) int64: the frozen tokenizer's codes of every window's true tracks, cached."""
     where = {"data": to_dict(data), "split": split}
-    key = _cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
+    key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
     fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
     path = build_sharded_cache(Path(cache_dir) / f"codes_{key}.h5", CODES, WindowDataset(data, split, fields),
-                               lambda batch: _encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
+                               lambda batch: encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
     with open_h5(path) as f:
         return torch.from_numpy(f[CODES][:])
 

@@ -25,14 +25,14 @@ from typing import Literal
 import numpy as np
 import torch
 
-from amplify_wm.config import ConfigError, _build, atomic_write_text, save_config, to_dict
+from amplify_wm.config import ConfigError, atomic_write_text, build_config, derive_field, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
 from amplify_wm.encoders import TextEncoderConfig
 from amplify_wm.errors import InputError
 from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
 from amplify_wm.stages.common import resolve_device
-from amplify_wm.stages.forward import _derive, load_rgb, load_tokenizer, text_embeddings
+from amplify_wm.stages.forward import load_rgb, load_tokenizer, text_embeddings
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
@@ -116,17 +116,17 @@ def resolve_model_config(cfg: TrainVideoConfig, text_dim: int, tokenizer) -> Vid
                           "(or model.use_motion false for the text-only baseline)")  # fmt: skip
     if not m.use_motion and cfg.tokenizer:
         raise ConfigError("model.use_motion is false (text only): set tokenizer null, this model reads no codes")
-    m = _derive(m, "horizon", cfg.data.horizon, "model")
-    m = _derive(m, "text_dim", text_dim, "model")
-    m = _derive(m, "max_text_tokens", cfg.text.max_length, "model")
+    m = derive_field(m, "horizon", cfg.data.horizon, "model")
+    m = derive_field(m, "text_dim", text_dim, "model")
+    m = derive_field(m, "max_text_tokens", cfg.text.max_length, "model")
     if tokenizer is not None:
         tok, fp = tokenizer
         if tok.config.num_views != 1 or tok.config.horizon != cfg.data.horizon:
             raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tok.config.num_views} views x "
                                   f"{tok.config.horizon} steps; the data gives 1 x {cfg.data.horizon}")  # fmt: skip
-        m = _derive(m, "codebook_size", tok.codebook_size, "model")
-        m = _derive(m, "code_length", tok.config.codes, "model")
-        m = _derive(m, "code_dim", tok.config.hidden, "model")
+        m = derive_field(m, "codebook_size", tok.codebook_size, "model")
+        m = derive_field(m, "code_length", tok.config.codes, "model")
+        m = derive_field(m, "code_dim", tok.config.hidden, "model")
         m = dataclasses.replace(m, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)), tokenizer_fingerprint=fp)
     return m
 
@@ -222,7 +222,7 @@ def generate(cfg: GenerateConfig) -> dict:
     # 2. Models: the video model, and for motion conditioning the forward model of the same tokenizer.
     video, meta, model_dir = load_video_model(cfg.checkpoint)
     c = video.config
-    data_size = tuple(_build(DataConfig, meta["data"]).image_size)
+    data_size = tuple(build_config(DataConfig, meta["data"]).image_size)
     forward = tokenizer = None
     if c.use_motion:
         if not cfg.forward:
@@ -238,11 +238,11 @@ def generate(cfg: GenerateConfig) -> dict:
         if m is not None:
             m.to(device)
     # 3. Conditioning of the instruction: token states (video) and one embedding (forward model).
-    text = _to(text_batch(TextTokenCache(_build(TextEncoderConfig, meta["text"]), cfg.cache_dir).get([cfg.prompt])[cfg.prompt],
+    text = _to(text_batch(TextTokenCache(build_config(TextEncoderConfig, meta["text"]), cfg.cache_dir).get([cfg.prompt])[cfg.prompt],
                           c.max_text_tokens), device)  # fmt: skip
     emb = None
     if forward is not None:
-        emb = text_embeddings(_build(TextEncoderConfig, fmeta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
+        emb = text_embeddings(build_config(TextEncoderConfig, fmeta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
     # 4. Segments: plan from the current frame, render, continue from the last generated frame.
     gen = torch.Generator().manual_seed(cfg.seed)
     frame = image
@@ -356,16 +356,16 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     start_time = time.perf_counter()
     # 1. Models and metrics.
     model, meta, model_dir, forward, fmeta, tokenizer, baseline = _eval_models(cfg)
-    data = cfg.data or _build(DataConfig, meta["data"])
+    data = cfg.data or build_config(DataConfig, meta["data"])
     lpips_metric, lpips_reason = lpips_or_reason(cfg.lpips_weights)
     device = resolve_device(cfg.device)
     for m in (model, forward, tokenizer, baseline, lpips_metric):
         if m is not None:
             m.to(device)
     # 2. Held-out clips through the training pipeline, with the forward model's inputs and the true codes.
-    text = TextTokenCache(_build(TextEncoderConfig, meta["text"]), cfg.cache_dir)
+    text = TextTokenCache(build_config(TextEncoderConfig, meta["text"]), cfg.cache_dir)
     clips = make_clips(data, cfg.split, model.config, text, cfg.cache_dir,
-                       tokenizer, forward_text=_build(TextEncoderConfig, fmeta["text"]), with_images=True)  # fmt: skip
+                       tokenizer, forward_text=build_config(TextEncoderConfig, fmeta["text"]), with_images=True)  # fmt: skip
     chosen = select_clips(clips, cfg.clip_starts, cfg.max_clips)
     # 3. Every batch of clips under every condition and seed, with the same noise per seed.
     models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model}

@@ -28,7 +28,7 @@ import h5py
 import numpy as np
 import torch
 
-from amplify_wm.config import ConfigError, _build, atomic_write_text, save_config, to_dict
+from amplify_wm.config import atomic_write_text, build_config, derive_field, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.cache import build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
@@ -41,7 +41,7 @@ from amplify_wm.metrics import TrackScores
 from amplify_wm.stages.common import resolve_device, tracks_gif
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.tokenizer import MotionTokenizer
-from amplify_wm.training.checkpoint import CheckpointError, load_pretrained, read_model_config
+from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
 
 log = logging.getLogger(__name__)
@@ -84,7 +84,7 @@ def check_data_fits(data: DataConfig, cond: ConditioningConfig, where: str) -> N
         raise CheckpointError(f"{where}: the data does not match the model: " + "; ".join(problems))
 
 
-def _cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
+def cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
     """16 hex digits of sha256 over a JSON description and (optionally) a model's weights."""
     h = hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode())
     for name in sorted(state or {}):  # the weights, so another init or another training is another cache
@@ -135,7 +135,7 @@ def text_embeddings(text_cfg: TextEncoderConfig, instructions: list[str], cache_
 
 
 @torch.no_grad()
-def _encode_codes(tokenizer: MotionTokenizer, batch: dict) -> torch.Tensor:
+def encode_codes(tokenizer: MotionTokenizer, batch: dict) -> torch.Tensor:
     device = next(tokenizer.parameters()).device
     images = batch.get(keys.IMAGES) if tokenizer.config.image_conditioned else None
     return tokenizer.encode(batch[keys.TRACKS].to(device), None if images is None else images.to(device))
@@ -160,15 +160,15 @@ def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig
     where = {"data": to_dict(data), "split": split}
     codes = None
     if tokenizer is not None:
-        key = _cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
+        key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
         tok_fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
         path = build_sharded_cache(Path(cache_dir) / f"codes_{key}.h5", CODES, WindowDataset(data, split, tok_fields),
-                                   lambda batch: _encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
+                                   lambda batch: encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
         with open_h5(path) as f:
             codes = torch.from_numpy(f[CODES][:])  # (windows l) int64: 8 bytes per code, kept in memory
     features = None
     if cond.vision_frozen:  # a frozen encoder gives the same tokens every epoch: compute them once
-        key = _cache_key({**where, "cond": to_dict(cond)}, model.cond.vision.state_dict())
+        key = cache_key({**where, "cond": to_dict(cond)}, model.cond.vision.state_dict())
         device = next(model.parameters()).device
         # Frames are read only to fill the cache; training then reads the tokens.
         features = build_sharded_cache(Path(cache_dir) / f"vision_{key}.h5", IMAGE_FEATURES,
@@ -206,15 +206,6 @@ class TrainRegressorConfig:
     out_dir: str = "runs/regressor"
 
 
-def _derive(cfg_obj, field: str, value, where: str):
-    """Set a derived config field; a hand-set value that disagrees is an error, not silently replaced."""
-    default = getattr(type(cfg_obj)(), field)
-    current = getattr(cfg_obj, field)
-    if current != value and current != default:
-        raise ConfigError(f"{where}.{field} is {current!r}, but the data/tokenizer/text encoder give {value!r}")
-    return dataclasses.replace(cfg_obj, **{field: value})
-
-
 def _text_dim(text_cfg: TextEncoderConfig) -> int:
     return make_text_encoder(text_cfg).dim
 
@@ -226,11 +217,11 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
     if cfg.data.sample_views != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
         raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tcfg.num_views} views x {tcfg.horizon} "
                               f"frames; data has {cfg.data.sample_views} x {cfg.data.horizon}")  # fmt: skip
-    cond = _derive(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
+    cond = derive_field(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
     model_cfg = dataclasses.replace(cfg.model, cond=cond)
-    model_cfg = _derive(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
-    model_cfg = _derive(model_cfg, "code_length", tcfg.codes, "model")
-    model_cfg = _derive(model_cfg, "code_dim", tcfg.hidden, "model")
+    model_cfg = derive_field(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
+    model_cfg = derive_field(model_cfg, "code_length", tcfg.codes, "model")
+    model_cfg = derive_field(model_cfg, "code_dim", tcfg.hidden, "model")
     model_cfg = dataclasses.replace(model_cfg, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)),
                                     tokenizer_fingerprint=fp)  # fmt: skip
     check_data_fits(cfg.data, model_cfg.cond, "train forward")
@@ -244,8 +235,8 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
 
 
 def train_regressor(cfg: TrainRegressorConfig) -> dict:
-    cond = _derive(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
-    model_cfg = _derive(dataclasses.replace(cfg.model, cond=cond), "horizon", cfg.data.horizon, "model")
+    cond = derive_field(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
+    model_cfg = derive_field(dataclasses.replace(cfg.model, cond=cond), "horizon", cfg.data.horizon, "model")
     check_data_fits(cfg.data, model_cfg.cond, "train regressor")
     cfg = dataclasses.replace(cfg, model=model_cfg)
     seed_everything(cfg.train.seed)
@@ -317,8 +308,8 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     # 1. Models: the forward model, the tokenizer it was trained on, the baseline.
     model, meta, model_dir = _load(cfg.checkpoint, ForwardModel)
     tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
-    data = cfg.data or _build(DataConfig, meta["data"])
-    text_cfg = _build(TextEncoderConfig, meta["text"])
+    data = cfg.data or build_config(DataConfig, meta["data"])
+    text_cfg = build_config(TextEncoderConfig, meta["text"])
     check_data_fits(data, model.config.cond, str(model_dir))
     baseline = None
     if cfg.baseline:
@@ -450,7 +441,7 @@ def predict_tracks(cfg: PredictTracksConfig) -> dict:
     model.to(device), tokenizer.to(device)
     size = tuple(model.config.cond.image_size)
     image = load_rgb(cfg.image, size)
-    text = text_embeddings(_build(TextEncoderConfig, meta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
+    text = text_embeddings(build_config(TextEncoderConfig, meta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
     batch = {keys.IMAGES: torch.from_numpy(image)[None, None].to(device), TEXT_EMB: text[None].to(device)}
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
     codes = model.generate(batch, temperature=cfg.temperature, top_k=cfg.top_k, generator=gen)

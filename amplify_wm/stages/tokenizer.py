@@ -14,7 +14,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amplify_wm.config import _build, atomic_write_text, save_config, to_dict
+from amplify_wm.config import build_config, atomic_write_text, save_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.errors import InputError
@@ -151,7 +151,7 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
     if cfg.data is not None:
         data_cfg = cfg.data
     elif "data" in meta:
-        data_cfg = _build(DataConfig, meta["data"])
+        data_cfg = build_config(DataConfig, meta["data"])
     else:
         raise CheckpointError(f"{model_dir}/config.json records no data config; pass --data.* settings")
     check_data_fits_model(data_cfg, model.config, str(model_dir))

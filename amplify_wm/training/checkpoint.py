@@ -19,7 +19,7 @@ import torch
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from amplify_wm.config import ConfigError, _build, to_dict
+from amplify_wm.config import ConfigError, build_config, to_dict
 from amplify_wm.errors import UserError
 
 MODEL_FORMAT_VERSION = 1
@@ -65,7 +65,7 @@ def load_pretrained(directory: str | os.PathLike, **kwargs) -> PretrainedModel:
     return cls.from_pretrained(directory, **kwargs)
 
 
-def _atomic_dir(final: Path):
+def atomic_dir(final: Path):
     """A fresh temporary folder next to ``final``; ``commit(tmp)`` swaps it into place."""
     final.parent.mkdir(parents=True, exist_ok=True)
     return Path(tempfile.mkdtemp(dir=final.parent, prefix=f".{final.name}.", suffix=".partial"))
@@ -106,7 +106,7 @@ class PretrainedModel(nn.Module):
         """Write ``config.json`` + ``model.safetensors`` atomically (a temporary folder, then rename)."""
         directory = Path(directory)
         state_dict = self.state_dict() if state_dict is None else state_dict
-        tmp = _atomic_dir(directory)
+        tmp = atomic_dir(directory)
         try:
             tensors = {k: v.detach().contiguous().cpu() for k, v in state_dict.items()}
             save_file(tensors, tmp / WEIGHTS_NAME, metadata={"format": "pt", "model_type": self.model_type})
@@ -130,7 +130,7 @@ class PretrainedModel(nn.Module):
                 f"{directory} holds a {meta['model_type']!r} model, not a {cls.model_type!r} model"
             )
         try:
-            config = _build(cls.config_class, meta["config"])
+            config = build_config(cls.config_class, meta["config"])
         except (ConfigError, ValueError, TypeError) as err:
             raise CheckpointError(f"{directory}/{CONFIG_NAME}: config does not fit this version: {err}") from err
         from amplify_wm.encoders import loading_checkpoint
