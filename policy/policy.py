@@ -332,6 +332,7 @@ class AmplifyPolicy:
         self.executor = self._make_executor()
         self.generator = torch.Generator(device=self.device).manual_seed(self.execution.seed)
         self.last_tracks: np.ndarray | None = None
+        self.track_rows: int | None = None  # environments whose plans are decoded into last_tracks (None = all)
         self.last_codes: torch.Tensor | None = None
         self.n_envs: int | None = None
 
@@ -417,7 +418,8 @@ class AmplifyPolicy:
     # ------------------------------------------------------------------ inference
     @torch.no_grad()
     def plan(self, obs: dict, images: torch.Tensor | None = None) -> torch.Tensor:
-        """(b l) motion codes from the forward model; also decodes them into ``last_tracks``."""
+        """(b l) motion codes from the forward model; the first ``track_rows`` plans (all when None)
+        are also decoded into ``last_tracks``."""
         from amplify_wm.data import keys
         from amplify_wm.forward import TEXT_EMB
         from amplify_wm.tracks.grid import grid_points
@@ -427,10 +429,15 @@ class AmplifyPolicy:
         e = self.execution
         codes = self.forward.generate({keys.IMAGES: images, TEXT_EMB: text}, temperature=e.temperature,
                                       top_k=e.top_k, generator=self.generator)  # fmt: skip
-        n = self.tokenizer.config.num_points
-        start = torch.from_numpy(grid_points(int(round(n**0.5)))).to(self.device)  # (n 2)
-        start = start[None, None].expand(images.shape[0], images.shape[1], -1, -1)  # (b v n 2)
-        self.last_tracks = self.tokenizer.decode(codes, start).float().cpu().numpy()  # (b v t n 2)
+        # Tracks only for the rows someone draws (the inverse model reads codes, never tracks):
+        # decoding is ~17 % of a paper-size control step (benchmarks/bench_policy.py).
+        rows = codes.shape[0] if self.track_rows is None else min(self.track_rows, codes.shape[0])
+        self.last_tracks = None
+        if rows:
+            n = self.tokenizer.config.num_points
+            start = torch.from_numpy(grid_points(int(round(n**0.5)))).to(self.device)  # (n 2)
+            start = start[None, None].expand(rows, images.shape[1], -1, -1)  # (rows v n 2)
+            self.last_tracks = self.tokenizer.decode(codes[:rows], start).float().cpu().numpy()  # (rows v t n 2)
         self.last_codes = codes
         return codes
 

@@ -308,6 +308,8 @@ def rollout(policy, specs: list[EpisodeSpec], num_workers: int = 2, record: int 
         obs["instruction"] = list(envs.instructions)
         b = len(specs)
         policy.reset(b)
+        if hasattr(policy, "track_rows"):  # decode only the plans that are drawn
+            policy.track_rows = min(record, b)
         done = np.zeros(b, dtype=bool)
         success_step = np.full(b, -1, dtype=np.int64)
         env_steps = np.zeros(b, dtype=np.int64)

@@ -101,6 +101,15 @@ def test_bundle_round_trip_gives_identical_actions(stages, tmp_path):
     assert actions[0].shape == (3, 2, 4)
     assert torch.equal(actions[0], actions[1])
     assert pol.last_tracks.shape == (2, 1, 16, 400, 2)  # the plan, decoded
+    # Only the drawn rows are decoded, the same tracks; the actions do not depend on it.
+    full, codes = pol.last_tracks, pol.last_codes
+    pol.track_rows = 1
+    pol.plan(obs)
+    assert torch.equal(pol.last_codes, codes) and np.array_equal(pol.last_tracks, full[:1])
+    pol.track_rows = 0
+    pol.plan(obs)
+    assert pol.last_tracks is None
+    pol.track_rows = None
     chunk = pol.predict_action_chunk(obs)
     assert chunk.shape == (2, 4, 4)
     # Chunk execution: the first k actions of the chunk, verbatim.
