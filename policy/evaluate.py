@@ -208,12 +208,15 @@ def load_policy(cfg: EvalPolicyConfig):
     return pol, ident
 
 
+EXPERT_VIEW = "view"  # the name the expert's frames go by, whichever camera rendered them
+
+
 def conditions(cfg: EvalPolicyConfig, policy) -> list[tuple[str, tuple[str, ...], tuple[str, ...]]]:
     """(label, simulator cameras, names the policy sees them by) per evaluated camera condition."""
     own = getattr(policy, "cameras", None)
-    if own is None:  # the expert: frames only for the video
+    if own is None:  # the expert: frames only for the video, under one name so cameras batch together
         cams = cfg.cameras or ["corner"]
-        return [(c, (c,), (c,)) for c in cams]
+        return [(c, (c,), (EXPERT_VIEW,)) for c in cams]
     if cfg.cameras is None:
         return [("+".join(own), tuple(own), tuple(own))]
     if len(own) != 1:

@@ -69,6 +69,16 @@ def test_eval_writes_results_and_resumes_per_task(tmp_path):
     assert not any(t["reused"] for t in third["tasks"].values())
 
 
+def test_the_expert_steps_several_cameras_in_one_batch(tmp_path):
+    """AVDC's protocol evaluates each task from three cameras at once; the expert's frames must
+    stack across them (they go by one name), with one video row per camera."""
+    out = evaluate_policy(_cfg(tmp_path, cameras=["corner", "corner2"], seeds=1, max_env_steps=8, video=True,
+                               video_episodes=2))  # fmt: skip
+    task = out["tasks"]["button-press"]
+    assert [e["camera"] for e in task["episodes"]] == ["corner", "corner2"]
+    assert (tmp_path / "eval/videos/button-press.gif").is_file()
+
+
 def test_eval_refuses_seeds_used_for_training(tmp_path):
     data = tmp_path / "data"
     data.mkdir()
