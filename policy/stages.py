@@ -35,17 +35,15 @@ import dataclasses
 import hashlib
 import json
 import logging
-import os
 import shutil
 from pathlib import Path
 
-import h5py
 import numpy as np
 import torch
 
 from amplify_wm.config import ConfigError, build_config, derive_field, save_config, to_dict
 from amplify_wm.data import keys
-from amplify_wm.data.cache import build_sharded_cache
+from amplify_wm.data.cache import CachedRows, build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
 from amplify_wm.data.reader import DataError
@@ -179,29 +177,19 @@ class InverseDataset(torch.utils.data.Dataset):
     def __init__(self, windows: WindowDataset, codes: torch.Tensor | None, features: Path | None):
         if codes is not None and len(codes) != len(windows):
             raise ValueError(f"{len(codes)} code rows for {len(windows)} windows")
-        self.windows, self.codes, self.features = windows, codes, features
-        self._h5, self._pid = None, os.getpid()
+        self.windows, self.codes = windows, codes
+        self.features = CachedRows(features, IMAGE_FEATURES) if features is not None else None
 
     def __len__(self) -> int:
         return len(self.windows)
-
-    def _feats(self) -> h5py.Dataset:
-        if self._h5 is None or self._pid != os.getpid():  # one handle per worker process
-            self._h5, self._pid = open_h5(self.features), os.getpid()
-        return self._h5[IMAGE_FEATURES]
 
     def __getitem__(self, i: int) -> dict:
         item = self.windows[i]
         if self.codes is not None:
             item[CODES] = self.codes[i]
         if self.features is not None:
-            item[IMAGE_FEATURES] = torch.from_numpy(self._feats()[i].astype(np.float32))
+            item[IMAGE_FEATURES] = self.features[i]
         return item
-
-    def __getstate__(self) -> dict:
-        state = dict(self.__dict__)
-        state["_h5"] = None
-        return state
 
 
 def make_inverse_inputs(model: InverseDynamics, data: DataConfig, split: str, codes: torch.Tensor | None,

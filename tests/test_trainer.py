@@ -258,3 +258,18 @@ def test_learning_curves_are_drawn_next_to_the_run(tmp_path):
     log = read_log(tmp_path / "train_log.jsonl")
     assert [s for s, _ in log["val"]["loss"]] == [4, 8]  # the validation points it plots
     assert len(log["train"]["loss"]) == 8 and "mae" in log["val"]
+
+
+def test_cached_rows_read_on_demand_and_travel_to_workers(tmp_path):
+    import pickle
+
+    import h5py
+
+    from amplify_wm.data.cache import CachedRows
+
+    with h5py.File(tmp_path / "c.h5", "w") as f:
+        f["feats"] = np.arange(12, dtype=np.float16).reshape(3, 4)
+    rows = CachedRows(tmp_path / "c.h5", "feats")
+    assert torch.equal(rows[1], torch.tensor([4.0, 5.0, 6.0, 7.0]))  # float32, one row
+    copy = pickle.loads(pickle.dumps(rows))  # the open handle is not pickled; the copy opens its own
+    assert copy._h5 is None and torch.equal(copy[2], rows[2])

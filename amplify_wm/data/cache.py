@@ -12,6 +12,7 @@ a barrier while one process encodes the whole dataset.
 from __future__ import annotations
 
 import logging
+import os
 from collections.abc import Callable
 from pathlib import Path
 
@@ -90,3 +91,23 @@ def build_sharded_cache(path: Path, name: str, dataset: torch.utils.data.Dataset
         log.info("cached %s of %d samples in %s (%d process(es))", name, len(dataset), path, world)
     state.wait_for_everyone()
     return path
+
+
+class CachedRows:
+    """Row ``i`` of one dataset of a cache file as a float32 tensor, read on demand.
+
+    The HDF5 handle is opened on first use in each process (DataLoader workers get their own)
+    and is never pickled, so a dataset holding this can go to worker processes.
+    """
+
+    def __init__(self, path: str | Path, name: str):
+        self.path, self.name = Path(path), name
+        self._h5, self._pid = None, None
+
+    def __getitem__(self, i: int) -> torch.Tensor:
+        if self._h5 is None or self._pid != os.getpid():
+            self._h5, self._pid = open_h5(self.path), os.getpid()
+        return torch.from_numpy(self._h5[self.name][i].astype("float32"))
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_h5": None, "_pid": None}
