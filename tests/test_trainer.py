@@ -261,7 +261,7 @@ def test_learning_curves_are_drawn_next_to_the_run(tmp_path):
 
 
 def test_cached_rows_read_on_demand_and_travel_to_workers(tmp_path):
-    import pickle
+    import copy
 
     import h5py
 
@@ -271,5 +271,5 @@ def test_cached_rows_read_on_demand_and_travel_to_workers(tmp_path):
         f["feats"] = np.arange(12, dtype=np.float16).reshape(3, 4)
     rows = CachedRows(tmp_path / "c.h5", "feats")
     assert torch.equal(rows[1], torch.tensor([4.0, 5.0, 6.0, 7.0]))  # float32, one row
-    copy = pickle.loads(pickle.dumps(rows))  # the open handle is not pickled; the copy opens its own
-    assert copy._h5 is None and torch.equal(copy[2], rows[2])
+    moved = copy.deepcopy(rows)  # as pickling to a worker does: the open handle stays behind
+    assert moved._h5 is None and torch.equal(moved[2], rows[2])

@@ -25,17 +25,17 @@ from typing import Literal
 import numpy as np
 import torch
 
-from amplify_wm.config import ConfigError, atomic_write_text, build_config, derive_field, save_config, to_dict
+from amplify_wm.config import ConfigError, atomic_write_text, build_config, derive_field, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
 from amplify_wm.encoders import TextEncoderConfig
 from amplify_wm.errors import InputError
 from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
-from amplify_wm.stages.common import resolve_device
+from amplify_wm.stages.common import resolve_device, train_stage
 from amplify_wm.stages.forward import load_rgb, load_tokenizer, text_embeddings
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
-from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
+from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 from video_diffusion.data import make_clips, pad_tokens
 from video_diffusion.metrics import lpips_or_reason, psnr, ssim
 from video_diffusion.model import SAMPLERS, TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, \
@@ -152,13 +152,7 @@ def train_video(cfg: TrainVideoConfig) -> dict:
     n_params = sum(p.numel() for p in model.parameters())
     log.info("video model (%s): %.2fM parameters, %d training clips",
              "text + motion" if model_cfg.use_motion else "text only", n_params / 1e6, len(train_set))  # fmt: skip
-    out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, out / "config.yaml")
-    extra = {"data": to_dict(cfg.data), "text": to_dict(cfg.text)}
-    trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg), model_extra=extra)
-    result = trainer.fit()
-    return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+    return train_stage(model, train_set, val_set, cfg, {"data": to_dict(cfg.data), "text": to_dict(cfg.text)})
 
 
 # ---------------------------------------------------------------------- generation

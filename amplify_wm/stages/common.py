@@ -1,4 +1,4 @@
-"""Pieces every evaluation command shares: the device choice and the held-out tracks GIF.
+"""Pieces the stage commands share: one training run, the device choice and the held-out tracks GIF.
 
 Shape legend: t - frames (one window per frame), v - views, h - track horizon, n - points.
 """
@@ -13,6 +13,21 @@ import torch
 
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import WindowDataset
+
+
+def train_stage(model, train_set, val_set, cfg, model_extra: dict) -> dict:
+    """Train ``model`` with the one trainer into ``cfg.out_dir`` (its config saved beside the run);
+    ``model_extra`` is recorded in the saved model (its data / text configs). Returns the summary."""
+    from amplify_wm.config import save_config, to_dict
+    from amplify_wm.training.trainer import Trainer
+
+    out = Path(cfg.out_dir)
+    out.mkdir(parents=True, exist_ok=True)
+    save_config(cfg, out / "config.yaml")
+    trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg), model_extra=model_extra)
+    result = trainer.fit()
+    n_params = sum(p.numel() for p in model.parameters())
+    return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
 
 
 def resolve_device(choice: str) -> torch.device:

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amplify_wm.config import atomic_write_text, build_config, derive_field, save_config, to_dict
+from amplify_wm.config import atomic_write_text, build_config, derive_field, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.cache import CachedRows, build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
@@ -36,11 +36,11 @@ from amplify_wm.errors import InputError, InputNotFound
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
 from amplify_wm.metrics import TrackScores
-from amplify_wm.stages.common import resolve_device, tracks_gif
+from amplify_wm.stages.common import resolve_device, tracks_gif, train_stage
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.tokenizer import MotionTokenizer
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
-from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
+from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 
 log = logging.getLogger(__name__)
 
@@ -243,13 +243,7 @@ def _fit(model, cfg, tokenizer: MotionTokenizer | None, what: str) -> dict:
     val_set = make_inputs(model, cfg.data, "val", cfg.text, cfg.cache_dir, tokenizer) if cfg.data.val_fraction else None
     n_params = sum(p.numel() for p in model.parameters())
     log.info("%s: %.2fM parameters, %d train windows", what, n_params / 1e6, len(train_set))
-    out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, out / "config.yaml")
-    extra = {"data": to_dict(cfg.data), "text": to_dict(cfg.text)}
-    trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg), model_extra=extra)
-    result = trainer.fit()
-    return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+    return train_stage(model, train_set, val_set, cfg, {"data": to_dict(cfg.data), "text": to_dict(cfg.text)})
 
 
 # ---------------------------------------------------------------------- evaluation

@@ -14,15 +14,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amplify_wm.config import build_config, atomic_write_text, save_config, to_dict
+from amplify_wm.config import build_config, atomic_write_text, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.errors import InputError
 from amplify_wm.metrics import TrackScores
-from amplify_wm.stages.common import resolve_device, tracks_gif
+from amplify_wm.stages.common import resolve_device, tracks_gif, train_stage
 from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
-from amplify_wm.training.trainer import Trainer, TrainConfig, default_collate, seed_everything
+from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 
 log = logging.getLogger(__name__)
 
@@ -91,14 +91,8 @@ def train_tokenizer(cfg: TrainTokenizerConfig) -> dict:
     log.info("tokenizer: %.2fM parameters (paper: 31M); view loss weights %s", n_params / 1e6,
              dict(zip(cfg.model.views or [f"view {i}" for i in range(cfg.model.num_views)],
                       (round(w, 4) for w in cfg.model.weights))))  # fmt: skip
-    out = Path(cfg.out_dir)
-    out.mkdir(parents=True, exist_ok=True)
-    save_config(cfg, out / "config.yaml")
     # 3. Train.
-    trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg),
-                      model_extra={"data": to_dict(cfg.data)})  # fmt: skip
-    result = trainer.fit()
-    return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+    return train_stage(model, train_set, val_set, cfg, {"data": to_dict(cfg.data)})
 
 
 @dataclasses.dataclass

@@ -17,6 +17,15 @@ SKIP = {"step", "split", "lr", "samples", "grad_norm", "time_s", "cpu_s"}  # boo
 MAX_PANELS = 8
 
 
+def _save_png(fig, out: str | Path) -> None:
+    """Write ``fig`` to ``out`` as PNG, atomically, and free it."""
+    import matplotlib.pyplot as plt
+
+    with atomic_path(Path(out)) as tmp:
+        fig.savefig(tmp, format="png", dpi=90)
+    plt.close(fig)
+
+
 def read_log(path: str | Path) -> dict[str, dict[str, list[tuple[int, float]]]]:
     """split -> metric -> [(step, value)] from a ``train_log.jsonl``."""
     out: dict[str, dict[str, list[tuple[int, float]]]] = {}
@@ -70,11 +79,8 @@ def plot_learning_curves(log_path: str | Path, out: str | Path, title: str | Non
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
-    return out
+    _save_png(fig, out)
+    return Path(out)
 
 
 def compare_runs(logs: dict[str, str | Path], out: str | Path, metrics: list[str], x: str = "cpu_s",
@@ -109,8 +115,5 @@ def compare_runs(logs: dict[str, str | Path], out: str | Path, metrics: list[str
     if title:
         fig.suptitle(title)
     fig.tight_layout()
-    out = Path(out)
-    with atomic_path(out) as tmp:
-        fig.savefig(tmp, format="png", dpi=90)
-    plt.close(fig)
+    _save_png(fig, out)
     return points
