@@ -160,15 +160,37 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return plain(cfg)
 
 
-def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
+def _unwrap(tp: Any) -> Any:
+    """Optional[X] -> X (the first non-None member of a union)."""
+    if typing.get_origin(tp) in (typing.Union, types.UnionType):
+        inner = [a for a in typing.get_args(tp) if a is not type(None)]
+        dc = [a for a in inner if dataclasses.is_dataclass(a)]
+        return dc[0] if dc else (inner[0] if len(inner) == 1 else tp)
+    return tp
+
+
+def _free_mapping(tp: Any) -> bool:
+    """A ``dict[...]`` field (not a config class): its keys are free, set and replaced as a whole."""
+    tp = _unwrap(tp)
+    return tp is dict or typing.get_origin(tp) is dict or tp is Any
+
+
+def _set_dotted(tree: dict[str, Any], dotted: str, value: Any, cls: type | None = None) -> None:
+    """Set ``a.b.c`` in ``tree``; inside a free mapping field of ``cls`` (``dict[str, Any]``) missing
+    keys are created, elsewhere an unknown key is an error."""
     parts = dotted.split(".")
-    node = tree
+    node, tp, free = tree, cls, False
     for part in parts[:-1]:
+        if not free and tp is not None and dataclasses.is_dataclass(tp):
+            tp = _unwrap(typing.get_type_hints(tp).get(part, Any))
+            free = _free_mapping(tp)
         child = node.get(part)
+        if child is None and free:
+            child = node[part] = {}
         if not isinstance(child, dict):
             raise _unknown_key(dotted, list(node))
         node = child
-    if parts[-1] not in node:
+    if parts[-1] not in node and not free:
         raise _unknown_key(dotted, list(node))
     node[parts[-1]] = value
 
@@ -176,11 +198,13 @@ def _set_dotted(tree: dict[str, Any], dotted: str, value: Any) -> None:
 def _field_type(cls: type, dotted: str) -> Any:
     tp: Any = cls
     for part in dotted.split("."):
+        if _free_mapping(tp) and tp is not cls:
+            return Any  # a key inside a free mapping: its value is read as YAML
         hints = typing.get_type_hints(tp) if dataclasses.is_dataclass(tp) else {}
         if part not in hints:
             raise _unknown_key(dotted, list(hints))
         tp = hints[part]
-        # Optional[Dataclass] -> Dataclass
+        # Optional[Dataclass] -> Dataclass (Optional[str] stays: "null" must parse as None)
         if typing.get_origin(tp) in (typing.Union, types.UnionType):
             inner = [a for a in typing.get_args(tp) if dataclasses.is_dataclass(a)]
             tp = inner[0] if inner else tp
@@ -249,21 +273,25 @@ def load_config(
         if not isinstance(loaded, dict):
             raise ConfigError(f"config file {path} must hold a mapping, got {type(loaded).__name__}")
         loaded.pop("config_format_version", None)
-        _merge(tree, loaded, prefix="")
+        _merge(tree, loaded, prefix="", cls=cls)
     if overrides:
         if isinstance(overrides, list):
             overrides = parse_overrides(cls, overrides)
         for key, value in overrides.items():
-            _set_dotted(tree, key, value)
+            _set_dotted(tree, key, value, cls)
     return build_config(cls, tree)
 
 
-def _merge(base: dict[str, Any], new: dict[str, Any], prefix: str) -> None:
+def _merge(base: dict[str, Any], new: dict[str, Any], prefix: str, cls: type | None = None) -> None:
+    """Merge a YAML mapping into the defaults' tree: config classes key by key (an unknown key is
+    an error), a free mapping field (``dict[str, Any]``) replaced as a whole."""
+    hints = typing.get_type_hints(cls) if cls is not None and dataclasses.is_dataclass(cls) else {}
     for key, value in new.items():
         if key not in base:
             raise _unknown_key(prefix + str(key), list(base))
-        if isinstance(base[key], dict) and isinstance(value, dict):
-            _merge(base[key], value, prefix + key + ".")
+        tp = _unwrap(hints[key]) if key in hints else None
+        if isinstance(base[key], dict) and isinstance(value, dict) and not (tp is not None and _free_mapping(tp)):
+            _merge(base[key], value, prefix + key + ".", tp if dataclasses.is_dataclass(tp) else None)
         else:
             base[key] = value
 

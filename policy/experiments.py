@@ -37,7 +37,6 @@ a complete run is skipped without loading any model. The evaluation resumes per 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 import math
@@ -48,6 +47,7 @@ from typing import Any
 
 from amplify_wm.config import ConfigError, atomic_path, atomic_write_text, load_config, save_config, to_dict
 from amplify_wm.data.reader import DataError
+from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
 from amplify_wm.stages.forward import TrainForwardConfig, fingerprint, train_forward
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
@@ -58,12 +58,8 @@ from policy.stages import TrainInverseConfig, train_inverse
 log = logging.getLogger(__name__)
 
 EXPERIMENT_VERSION = 1
-STAGE_JSON = "stage.json"
 EXPERT = "expert"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-# Fields that change where or how visibly a stage runs, not what it learns: left out of its key.
-_BOOKKEEPING = ("out_dir", "cache_dir", "tokenizer", "forward", "train.resume", "train.progress", "train.tracker",
-                "train.num_workers")  # fmt: skip
 # Evaluation fields that do not change an episode's outcome.
 _EVAL_BOOKKEEPING = ("policy", "out_dir", "overwrite", "progress", "num_workers", "batch_size", "video",
                      "video_episodes", "video_format", "video_fps", "video_scale", "device")  # fmt: skip
@@ -163,7 +159,7 @@ class ExperimentConfig:
         for key in ("policy", "out_dir"):
             if key in (self.eval_overrides or {}):
                 raise ValueError(f"eval_overrides.{key}: set by the experiment for each run")
-        if self.split is not None and "tasks" in _dotted(self.eval_overrides or {}):
+        if self.split is not None and "tasks" in dotted(self.eval_overrides or {}):
             raise ValueError("eval_overrides.tasks conflicts with split: the held-out tasks are evaluated")
 
 
@@ -190,27 +186,6 @@ class RunPlan:
         return "amplify" if self.forward is not None else "bc"
 
 
-def _dotted(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
-    """Nested mappings -> dotted keys (``{"data": {"tasks": x}}`` -> ``{"data.tasks": x}``)."""
-    out = {}
-    for key, value in tree.items():
-        if isinstance(value, dict) and value:
-            out.update(_dotted(value, f"{prefix}{key}."))
-        else:
-            out[f"{prefix}{key}"] = value
-    return out
-
-
-def _hash(what: Any) -> str:
-    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
-
-
-def _stable(cfg: Any, leave_out: tuple[str, ...]) -> dict[str, Any]:
-    """A config's dotted values without the bookkeeping fields (and everything under them)."""
-    return {k: v for k, v in _dotted(to_dict(cfg)).items()
-            if not any(k == f or k.startswith(f + ".") for f in leave_out)}  # fmt: skip
-
-
 def _load(cls: type, preset: str, overrides: dict[str, Any], where: str):
     try:
         return load_config(cls, preset, overrides)
@@ -220,7 +195,7 @@ def _load(cls: type, preset: str, overrides: dict[str, Any], where: str):
 
 def _stage_overrides(cfg: ExperimentConfig, own: dict[str, Any], shared: dict[str, Any]) -> dict[str, Any]:
     """preset <- the experiment's data <- its shared stage overrides <- the run's own."""
-    return {**{f"data.{k}": v for k, v in _dotted(cfg.data or {}).items()}, **_dotted(shared or {}), **_dotted(own),
+    return {**{f"data.{k}": v for k, v in dotted(cfg.data or {}).items()}, **dotted(shared or {}), **dotted(own),
             "cache_dir": cfg.cache_dir}  # fmt: skip
 
 
@@ -278,7 +253,7 @@ def _plan_forward(cfg: ExperimentConfig, spec: ForwardSpec, tok_fps: dict[str, s
         if missing:
             raise ConfigError(f"forward {spec.name!r}: data.tasks leaves out held-out task(s) {missing}: "
                               "zero-shot needs their videos in the forward model's data")  # fmt: skip
-    key = _hash({"stage": "forward", "config": _stable(train, _BOOKKEEPING), "tokenizer": tok_fps[train.tokenizer]})
+    key = stable_hash({"stage": "forward", "config": stable_config(train), "tokenizer": tok_fps[train.tokenizer]})
     out = Path(cfg.stages_dir) / "forward" / key
     return ForwardPlan(spec.name, key, out / "model", dataclasses.replace(train, out_dir=str(out)))
 
@@ -317,12 +292,12 @@ def _plan_run(cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardP
                               f"{forward.train.tokenizer}, the inverse model with {inverse.tokenizer}")  # fmt: skip
     if inverse.data.tasks is not None and inverse.data.source == "metaworld":
         _check_tasks_in(list(inverse.data.tasks), inverse.data.data, where)
-    inverse_key = _hash({"stage": "inverse", "config": _stable(inverse, _BOOKKEEPING), "tokenizer": tok_fp,
+    inverse_key = stable_hash({"stage": "inverse", "config": stable_config(inverse), "tokenizer": tok_fp,
                          "forward": forward.key if forward and inverse.finetune_steps else None})  # fmt: skip
     inverse = dataclasses.replace(inverse, out_dir=str(Path(cfg.stages_dir) / "inverse" / inverse_key))
-    bundle_key = _hash({"stage": "bundle", "inverse": inverse_key, "tokenizer": tok_fp,
+    bundle_key = stable_hash({"stage": "bundle", "inverse": inverse_key, "tokenizer": tok_fp,
                         "forward": forward.key if forward else None})  # fmt: skip
-    key = _hash({"version": EXPERIMENT_VERSION, "bundle": bundle_key, "eval": eval_key})
+    key = stable_hash({"version": EXPERIMENT_VERSION, "bundle": bundle_key, "eval": eval_key})
     return RunPlan(spec, inverse, inverse_key, forward, bundle_key, key)
 
 
@@ -333,13 +308,13 @@ def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyCon
     if not cfg.runs:
         raise ConfigError("the experiment lists no runs (runs: [{name, method, x, inverse, forward, overrides}, ...])")
     # 1. The one evaluation config (the split's held-out tasks for zero-shot).
-    eval_over = _dotted(cfg.eval_overrides or {})
+    eval_over = dotted(cfg.eval_overrides or {})
     if cfg.split is not None:
         check_tasks(cfg.split.train_tasks + cfg.split.held_out_tasks)
         eval_over["tasks"] = list(cfg.split.held_out_tasks)
     ev = _load(EvalPolicyConfig, cfg.eval, eval_over, "eval")
     check_tasks(ev.tasks)
-    eval_key = _hash(_stable(ev, _EVAL_BOOKKEEPING))
+    eval_key = stable_hash(stable_config(ev, _EVAL_BOOKKEEPING))
     # 2. Forward models, then runs (each run's inverse config, its forward model and tokenizer).
     tok_fps: dict[str, str] = {}
     if cfg.tokenizer is not None:
@@ -361,30 +336,6 @@ def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyCon
 
 
 # ---------------------------------------------------------------------- stages
-def _stage_done(out: Path, key: str) -> bool:
-    marker = out / STAGE_JSON
-    if not (marker.is_file() and (out / "model" / "config.json").is_file()):
-        return False
-    try:
-        return json.loads(marker.read_text()).get("key") == key
-    except json.JSONDecodeError:
-        return False
-
-
-def _train_stage(kind: str, train_cfg, key: str, train_fn) -> Path:
-    """Train one stage in its keyed folder, resuming an interrupted one; skip a complete one."""
-    out = Path(train_cfg.out_dir)
-    if _stage_done(out, key):
-        log.info("%s %s: complete, not retrained", kind, out)
-        return out / "model"
-    resume = out.exists()  # an interrupted training: the stage continues from its newest checkpoint
-    log.info("%s %s: %s", kind, out, "resuming" if resume else "training")
-    train_fn(dataclasses.replace(train_cfg, train=dataclasses.replace(train_cfg.train, resume=resume)))
-    atomic_write_text(out / STAGE_JSON, json.dumps({"key": key, "kind": kind, "fingerprint": fingerprint(out / "model"),
-                                                    "config": to_dict(train_cfg)}, indent=2))  # fmt: skip
-    return out / "model"
-
-
 def _bundle(cfg: ExperimentConfig, run: RunPlan, trained: dict[str, Path]) -> Path:
     out = Path(cfg.stages_dir) / "bundles" / run.bundle_key
     if (out / "bundle.json").is_file():
@@ -466,14 +417,14 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
             continue
         f = run.forward
         if f is not None and f.train is not None and f.key not in trained:
-            trained[f.key] = _train_stage("forward", f.train, f.key, train_forward)
-        _train_stage("inverse", run.inverse, run.inverse_key, train_inverse)
+            trained[f.key] = train_once("forward", f.train, f.key, train_forward)[0]
+        train_once("inverse", run.inverse, run.inverse_key, train_inverse)
         bundle = _bundle(cfg, run, trained)
         rows.append(_evaluate(cfg, ev, run.spec.name, str(bundle), run.key, {**extra, "bundle": str(bundle)}))
     # 3. The scripted expert on the same seeds.
     expert = None
     if cfg.expert:
-        expert = _evaluate(cfg, ev, EXPERT, EXPERT, _hash({"version": EXPERIMENT_VERSION, "expert": eval_key}),
+        expert = _evaluate(cfg, ev, EXPERT, EXPERT, stable_hash({"version": EXPERIMENT_VERSION, "expert": eval_key}),
                            {"method": "scripted expert", "x": "", "kind": "expert"})  # fmt: skip
     # 4. The table, its JSON and the plot.
     results = {"version": EXPERIMENT_VERSION, "name": cfg.name, "description": cfg.description,

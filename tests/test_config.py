@@ -180,7 +180,8 @@ def test_bare_flag_on_a_non_bool_field_is_an_error():
             data=MetaWorldDataConfig(out_dir="x/data", tasks=["hammer"], episodes=2, image_size=(96, 64)),
             trackers=["sim", "opencv", "cotracker"],
             hide_static=True,
-            report="x/r.json",
+            out_dir="x/main",
+            branches={"policy": {"experiment": "e.yaml", "overrides": {"eval_overrides": {"seeds": 2}}}},
         ),
         TracksConfig(
             tracker="cotracker", views=["corner2"], image_size=(64, 96), grid_size=8, source_horizon=4,
@@ -276,3 +277,19 @@ def _holds(got, value, where: str) -> None:
             _holds(g, v, f"{where}[{i}]")
     else:
         assert got == value, where
+
+
+# ---------------------------------------------------------------------- free mappings
+def test_a_free_mapping_field_is_replaced_whole_and_takes_new_keys(tmp_path):
+    """`dict[str, Any]` fields (the main job's branches, a stage's overrides) are not config
+    classes: YAML replaces them as a whole, dotted overrides may add keys inside them; a typo in a
+    config class next to them is still an error."""
+    cfg = load_config(MainConfig, _yaml(tmp_path, "branches:\n  policy: {experiment: e.yaml}\n"
+                                                  "tokenizer:\n  config: t.yaml\n  overrides: {train.steps: 3}\n"))
+    assert cfg.branches == {"policy": {"experiment": "e.yaml"}}  # "video" (a default) is gone: replaced whole
+    assert cfg.tokenizer.config == "t.yaml" and cfg.tokenizer.overrides == {"train.steps": 3}
+    cfg = load_config(MainConfig, overrides=["--branches.video.eval.seeds", "2", "--tokenizer.overrides.lr", "0.1"])
+    assert cfg.branches["video"] == {"eval": {"seeds": 2}} and cfg.branches["policy"] == {}
+    assert cfg.tokenizer.overrides == {"lr": 0.1}
+    with pytest.raises(ConfigError, match="tokenizer.confg"):
+        load_config(MainConfig, overrides=["--tokenizer.confg", "x.yaml"])

@@ -1,18 +1,33 @@
-"""Pieces the stage commands share: one training run, the device choice and the held-out tracks GIF.
+"""Pieces the stage commands share: one training run, a stage trained once (skipped when complete,
+resumed when interrupted, retrained when its config changed), the device choice and the held-out
+tracks GIF.
 
 Shape legend: t - frames (one window per frame), v - views, h - track horizon, n - points.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
+import json
+import logging
+import shutil
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import torch
 
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import WindowDataset
+
+log = logging.getLogger(__name__)
+
+STAGE_JSON = "stage.json"  # a stage folder's marker: {"key", "kind", "complete", "fingerprint", "config"}
+# Fields that change where or how visibly a stage runs, not what it learns: left out of its key.
+BOOKKEEPING = ("out_dir", "cache_dir", "tokenizer", "forward", "train.resume", "train.progress", "train.tracker",
+               "train.num_workers")  # fmt: skip
 
 
 def train_stage(model, train_set, val_set, cfg, model_extra: dict) -> dict:
@@ -28,6 +43,79 @@ def train_stage(model, train_set, val_set, cfg, model_extra: dict) -> dict:
     result = trainer.fit()
     n_params = sum(p.numel() for p in model.parameters())
     return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+
+
+def dotted(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    """Nested mappings -> dotted keys (``{"data": {"tasks": x}}`` -> ``{"data.tasks": x}``)."""
+    out = {}
+    for key, value in tree.items():
+        if isinstance(value, dict) and value:
+            out.update(dotted(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
+
+
+def stable_hash(what: Any) -> str:
+    """16 hex digits of sha256 over ``what`` as sorted JSON: the key of a stage or a result."""
+    return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
+
+
+def stable_config(cfg: Any, leave_out: tuple[str, ...] = BOOKKEEPING) -> dict[str, Any]:
+    """A config's dotted values without the bookkeeping fields (and everything under them)."""
+    from amplify_wm.config import to_dict
+
+    return {k: v for k, v in dotted(to_dict(cfg)).items()
+            if not any(k == f or k.startswith(f + ".") for f in leave_out)}  # fmt: skip
+
+
+def _read_marker(out: Path) -> dict | None:
+    try:
+        return json.loads((out / STAGE_JSON).read_text())
+    except (FileNotFoundError, json.JSONDecodeError):
+        return None
+
+
+def stage_complete(out: str | Path, key: str) -> bool:
+    """Whether ``out`` holds a finished training of the stage keyed ``key``."""
+    out = Path(out)
+    marker = _read_marker(out)
+    return (marker is not None and marker.get("key") == key and marker.get("complete", True)
+            and (out / "model" / "config.json").is_file())  # fmt: skip
+
+
+def train_once(kind: str, train_cfg, key: str, train_fn: Callable) -> tuple[Path, bool]:
+    """Train one stage into ``train_cfg.out_dir`` unless it is complete for ``key``: (model dir, trained?).
+
+    1. Complete with this key: skipped.
+    2. A folder marked with another key (its config or an upstream model changed): moved aside to
+       ``<out_dir>.previous`` (replacing an older one), then trained from scratch.
+    3. Otherwise (interrupted, or new): marked with the key, trained, resuming from the newest
+       checkpoint when there is one; marked complete with the model's fingerprint at the end.
+    """
+    from amplify_wm.config import atomic_write_text, to_dict
+    from amplify_wm.stages.forward import fingerprint
+
+    out = Path(train_cfg.out_dir)
+    if stage_complete(out, key):
+        log.info("%s %s: complete, not retrained", kind, out)
+        return out / "model", False
+    marker = _read_marker(out)
+    if marker is not None and marker.get("key") != key:
+        previous = out.with_name(out.name + ".previous")
+        shutil.rmtree(previous, ignore_errors=True)
+        out.rename(previous)
+        log.warning("%s %s: its config or inputs changed; the old run is moved to %s, training anew", kind, out,
+                    previous)  # fmt: skip
+    resume = out.exists()  # an interrupted training continues from its newest checkpoint (the trainer finds it)
+    log.info("%s %s: %s", kind, out, "resuming" if resume else "training")
+    record = {"key": key, "kind": kind, "config": to_dict(train_cfg)}
+    out.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(out / STAGE_JSON, json.dumps({**record, "complete": False}, indent=2))
+    train_fn(dataclasses.replace(train_cfg, train=dataclasses.replace(train_cfg.train, resume=resume)))
+    atomic_write_text(out / STAGE_JSON, json.dumps({**record, "complete": True,
+                                                    "fingerprint": fingerprint(out / "model")}, indent=2))  # fmt: skip
+    return out / "model", True
 
 
 def resolve_device(choice: str) -> torch.device:
