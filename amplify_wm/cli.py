@@ -1,6 +1,6 @@
 """``amplify-wm <command>``: the only place that wires the stages together.
 
-    amplify-wm run            [--config configs/main.yaml] [--key value ...]   the main job
+    amplify-wm run            [--config configs/main.yaml] [--key value ...]   the main job (every stage, a report)
     amplify-wm data metaworld [--config configs/data/metaworld.yaml] [--key value ...]
     amplify-wm tracks         [--config configs/tracks/sim.yaml] [--key value ...]
     amplify-wm viz tracks     [--config ...] [--key value ...]
@@ -18,15 +18,14 @@ Overrides name config fields with dots (``--tracks.tracker opencv``); an unknown
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import logging
 import os
 import sys
-from pathlib import Path
 
-from amplify_wm.config import ConfigError, load_config, save_config
+from amplify_wm.config import ConfigError, load_config
 from amplify_wm.errors import UserError, one_line
+from amplify_wm.main_job import MainConfig
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.stages.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, \
     TrainRegressorConfig  # fmt: skip
@@ -35,58 +34,6 @@ from amplify_wm.tracks.preprocess import TracksConfig
 from amplify_wm.tracks.visualize import VizTracksConfig
 
 log = logging.getLogger("amplify_wm")
-
-
-@dataclasses.dataclass
-class MainConfig:
-    """``amplify-wm run``: Meta-World demos -> tracks from every tracker -> tracker report -> GIF."""
-
-    data: MetaWorldDataConfig = dataclasses.field(
-        default_factory=lambda: MetaWorldDataConfig(out_dir="runs/main/data/metaworld", episodes=3)
-    )
-    # Template for every tracker in `trackers`; each writes to <tracks.out_dir>/<tracker>.
-    tracks: TracksConfig = dataclasses.field(
-        default_factory=lambda: TracksConfig(data="runs/main/data/metaworld", out_dir="runs/main/tracks")
-    )
-    trackers: list[str] = dataclasses.field(default_factory=lambda: ["sim", "opencv"])  # the first is the reference
-    report: str = "runs/main/tracker_report.json"
-    gif: str = "runs/main/tracks.gif"  # first demo of the first task, one panel per tracker
-    hide_static: bool = False
-
-    def __post_init__(self):
-        if not self.trackers or self.trackers[0] != "sim":
-            raise ValueError(f"trackers must start with the reference 'sim', got {self.trackers}")
-
-
-def run_main(cfg: MainConfig) -> dict:
-    from amplify_wm.data.metaworld import MetaWorldReader
-    from amplify_wm.sim.record import generate_dataset
-    from amplify_wm.tracks.preprocess import run_tracks
-    from amplify_wm.tracks.report import tracker_report
-    from amplify_wm.tracks.visualize import visualize_tracks
-
-    # 1. Demonstrations.
-    gen = generate_dataset(cfg.data)
-    log.info("expert success rate %s, %s episodes recorded", gen["expert_success_rate"], gen["episodes_recorded"])
-    # 2. Tracks from every tracker.
-    roots = {}
-    for name in cfg.trackers:
-        tcfg = dataclasses.replace(cfg.tracks, tracker=name, data=cfg.data.out_dir,
-                                   out_dir=str(Path(cfg.tracks.out_dir) / name))  # fmt: skip
-        run_tracks(tcfg)
-        roots[name] = tcfg.out_dir
-    # 3. Tracker report against the sim ground truth.
-    reader = MetaWorldReader(cfg.data.out_dir, views=cfg.tracks.views)
-    report = tracker_report(reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"},
-                            image_size=tuple(cfg.data.image_size))  # fmt: skip
-    report["generation"] = {k: gen[k] for k in ("expert_success_rate", "episodes_recorded", "seconds")}
-    Path(cfg.report).parent.mkdir(parents=True, exist_ok=True)
-    Path(cfg.report).write_text(json.dumps(report, indent=2))
-    # 4. A picture.
-    gif = visualize_tracks(VizTracksConfig(data=cfg.data.out_dir, tracks=list(roots.values()), labels=list(roots),
-                                           out=cfg.gif, hide_static=cfg.hide_static))  # fmt: skip
-    save_config(cfg, Path(cfg.report).with_name("main_config.yaml"))
-    return {"report": cfg.report, "gif": str(gif), **report}
 
 
 def _split_config(argv: list[str]) -> tuple[str | None, list[str]]:
@@ -145,6 +92,8 @@ def _dispatch(cmd: tuple[str, ...], cfg, ext: dict | None = None):
     if ext and cmd in ext:
         return ext[cmd].dispatch(cmd, cfg)
     if cmd == ("run",):
+        from amplify_wm.main_job import run_main
+
         return run_main(cfg)
     if cmd == ("data", "metaworld"):
         from amplify_wm.sim.record import generate_dataset

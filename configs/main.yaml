@@ -1,5 +1,11 @@
-# The main job (README): 11 AVDC Meta-World tasks x 3 expert demos, `corner` camera,
-# ground-truth `sim` tracks and `opencv` tracks, the tracker report and a GIF.
+# The main job (README): every stage of AMPLIFY at tiny size on a 2-core CPU, one report.
+#   amplify-wm run --config configs/main.yaml
+# 11 AVDC Meta-World tasks x 3 expert demos (`corner` camera; 2 train, 1 held out per task) ->
+# `sim` and `opencv` tracks -> tokenizer -> forward model + regression baseline -> inverse model
+# (AMPLIFY and BC) in closed loop beside the scripted expert -> video diffusion (text + motion vs
+# text only) -> runs/main/report/report.html. Steps are cut from the tiny presets so the whole
+# job fits in ~20 minutes: the numbers are weak and the report says so.
+out_dir: runs/main
 data:
   out_dir: runs/main/data/metaworld
   episodes: 3
@@ -7,5 +13,20 @@ tracks:
   data: runs/main/data/metaworld
   out_dir: runs/main/tracks
 trackers: [sim, opencv]
-report: runs/main/tracker_report.json
-gif: runs/main/tracks.gif
+tokenizer:
+  config: configs/tokenizer/tiny.yaml
+  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150, train.progress: false}
+forward:
+  config: configs/forward/tiny.yaml
+  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150, train.progress: false}
+regressor:
+  config: configs/regressor/tiny.yaml
+  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150, train.progress: false}
+branches:
+  policy:
+    experiment: configs/experiments/main.yaml
+  video:
+    train: configs/video/tiny.yaml
+    overrides: {train.steps: 100, train.batch_size: 4, train.eval_every: 50, train.eval_batches: 4,
+                train.save_every: 50, train.progress: false}
+    eval: {seeds: 1}

@@ -42,3 +42,21 @@ def dispatch(cmd: tuple[str, ...], cfg):
 
         return run_experiment(cfg)
     raise KeyError(f"policy has no command {' '.join(cmd)!r}")
+
+
+# The main job (`amplify-wm run`) runs this branch's part when its config names it (branches.policy).
+MAIN_JOB_NAME = "policy"
+
+
+def main_job_config(spec: dict):
+    """``branches.policy`` of the main job, checked (an unknown key is an error)."""
+    from amplify_wm.config import build_config
+    from policy.main_job import MainPolicyConfig
+
+    return build_config(MainPolicyConfig, spec, "branches.policy.")
+
+
+def main_job(cfg, ctx):
+    from policy.main_job import main_job as run
+
+    return run(cfg, ctx)

@@ -27,3 +27,21 @@ def dispatch(cmd: tuple[str, ...], cfg):
     if cmd not in run:
         raise KeyError(f"video_diffusion has no command {' '.join(cmd)!r}")
     return run[cmd](cfg)
+
+
+# The main job (`amplify-wm run`) runs this branch's part when its config names it (branches.video).
+MAIN_JOB_NAME = "video"
+
+
+def main_job_config(spec: dict):
+    """``branches.video`` of the main job, checked (an unknown key is an error)."""
+    from amplify_wm.config import build_config
+    from video_diffusion.main_job import MainVideoConfig
+
+    return build_config(MainVideoConfig, spec, "branches.video.")
+
+
+def main_job(cfg, ctx):
+    from video_diffusion.main_job import main_job as run
+
+    return run(cfg, ctx)

@@ -1,0 +1,293 @@
+"""``amplify-wm run``: the whole pipeline on the embedded default, one command, one report.
+
+Meta-World demos -> tracks (``sim`` ground truth and ``opencv``) -> the motion tokenizer -> the
+forward model and the regression baseline -> every installed branch (``policy``: inverse
+dynamics, AMPLIFY vs BC vs the scripted expert in closed loop; ``video``: motion-conditioned vs
+text-only video diffusion) -> ``<out_dir>/report/report.html`` (+ ``report.md``).
+
+Each stage is recorded in ``<out_dir>/main_job.json`` with the key of everything it depends on
+(its resolved config and the fingerprints of the models it reads): a stage whose key and outputs
+are unchanged is skipped, a training that was interrupted resumes from its newest checkpoint
+(``train_once``), and one whose config changed is trained anew. Wall time and peak memory are
+recorded per stage.
+
+The branches (``policy/``, ``video_diffusion/``) take part through the ``amplify_wm.commands``
+entry points: a module there with ``MAIN_JOB_NAME``, ``main_job_config(spec) -> its config`` (checked
+before anything runs) and ``main_job(config, ctx) -> [Section]`` is run when ``MainConfig.branches``
+names it; this module never imports a branch by name.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import logging
+import resource
+import time
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from amplify_wm.config import ConfigError, atomic_write_text, load_config, save_config
+from amplify_wm.sim.record import MetaWorldDataConfig
+from amplify_wm.stages.common import stable_config, stable_hash, train_once
+from amplify_wm.tracks.preprocess import TracksConfig
+
+log = logging.getLogger(__name__)
+
+MAIN_JOB_VERSION = 1
+TINY_NOTE = ("These are tiny models trained for minutes on 2 demos per task: their numbers show that every "
+             "part of the pipeline works, not what AMPLIFY can do. The experiments presets (configs/experiments/, "
+             "docs/RESULTS.md) train the same code at a scale where the comparisons mean something.")  # fmt: skip
+
+
+@dataclasses.dataclass
+class StagePreset:
+    """One stage of the main job: its command's preset and the fields that differ from it."""
+
+    config: str  # a YAML preset of that stage's train command (e.g. configs/tokenizer/tiny.yaml)
+    overrides: dict[str, Any] = dataclasses.field(default_factory=dict)  # dotted or nested keys over the preset
+
+
+def _preset(config: str, **overrides) -> Callable[[], StagePreset]:
+    return lambda: StagePreset(config, dict(overrides))
+
+
+@dataclasses.dataclass
+class MainConfig:
+    """``amplify-wm run``: demos -> tracks -> tokenizer -> forward model + regressor -> policy and
+    video branches -> one HTML report. Stages that are complete and unchanged are skipped."""
+
+    out_dir: str = "runs/main"  # everything below is written here (report: <out_dir>/report/report.html)
+    data: MetaWorldDataConfig = dataclasses.field(
+        default_factory=lambda: MetaWorldDataConfig(out_dir="runs/main/data/metaworld", episodes=3)
+    )
+    # Template for every tracker in `trackers`; each writes to <tracks.out_dir>/<tracker>.
+    tracks: TracksConfig = dataclasses.field(
+        default_factory=lambda: TracksConfig(data="runs/main/data/metaworld", out_dir="runs/main/tracks")
+    )
+    trackers: list[str] = dataclasses.field(default_factory=lambda: ["sim", "opencv"])  # the first is the reference
+    hide_static: bool = False  # the tracks GIF: hide points that do not move
+    # The world model, each trained on the main job's data and sim tracks (data.data, data.tracks,
+    # out_dir and the forward model's tokenizer are set by the main job).
+    tokenizer: StagePreset = dataclasses.field(default_factory=_preset("configs/tokenizer/tiny.yaml"))
+    forward: StagePreset = dataclasses.field(default_factory=_preset("configs/forward/tiny.yaml"))
+    regressor: StagePreset = dataclasses.field(default_factory=_preset("configs/regressor/tiny.yaml"))
+    # Branch name -> its own main-job config (each branch documents and checks its keys); {} = its
+    # defaults. A branch left out is not run; a name no installed branch answers to is an error.
+    branches: dict[str, dict[str, Any]] = dataclasses.field(default_factory=lambda: {"policy": {}, "video": {}})
+    title: str = "amplify-wm: the main job"
+
+    def __post_init__(self):
+        if not self.trackers or self.trackers[0] != "sim":
+            raise ValueError(f"trackers must start with the reference 'sim', got {self.trackers}")
+        for name, spec in self.branches.items():
+            if not isinstance(spec, dict):
+                raise ValueError(f"branches.{name} must be a mapping of that branch's main-job fields, got {spec!r}")
+
+    @property
+    def tracks_dir(self) -> Path:  # the reference tracks every model trains on
+        return Path(self.tracks.out_dir) / "sim"
+
+
+@dataclasses.dataclass
+class MainContext:
+    """What a branch's ``main_job`` gets: where things are, and the one way to run a stage."""
+
+    out_dir: Path
+    data_dir: str  # the Meta-World demos (one <task>.hdf5 per task)
+    tracks_dir: str  # their sim tracks
+    views: list[str]  # the cameras recorded
+    tokenizer: str  # model directories of the world model
+    forward: str
+    regressor: str
+    cache_dir: str
+    data_key: str  # the key of the data and tracks (a stage trained on them includes it in its own)
+    run_stage: Callable[..., Any]  # run_stage(name, key, fn, outputs=()) -> fn's result, or the recorded one
+
+    def data_overrides(self) -> dict[str, Any]:
+        """The ``data.*`` fields that point any stage at the main job's data."""
+        return {"data.data": self.data_dir, "data.tracks": self.tracks_dir, "data.views": list(self.views)}
+
+
+# ---------------------------------------------------------------------- stage bookkeeping
+def _peak_rss_mb() -> dict[str, float]:
+    """Peak resident memory so far (Linux reports KiB): this process, and its largest finished child."""
+    return {"self": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            "children": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024}  # fmt: skip
+
+
+class StageLog:
+    """``<out_dir>/main_job.json``: per stage its key, outputs, result, wall time and peak memory."""
+
+    def __init__(self, path: Path):
+        self.path = path
+        self.records: dict[str, dict] = {}
+        if path.is_file():
+            try:
+                self.records = json.loads(path.read_text()).get("stages", {})
+            except json.JSONDecodeError:
+                log.warning("%s is not valid JSON: every stage is checked anew", path)
+        self.ran: list[str] = []
+
+    def run(self, name: str, key: str, fn: Callable[[], Any], outputs: tuple[str | Path, ...] = ()) -> Any:
+        rec = self.records.get(name)
+        if rec and rec.get("key") == key and all(Path(p).exists() for p in rec.get("outputs", [])):
+            log.info("main job: %s is complete and unchanged, skipped", name)
+            rec["skipped"] = True
+            return rec["result"]
+        log.info("main job: %s ...", name)
+        t0 = time.perf_counter()
+        result = fn()
+        self.records[name] = {"key": key, "outputs": [str(p) for p in outputs], "result": result, "skipped": False,
+                              "seconds": round(time.perf_counter() - t0, 1), "peak_rss_mb": _peak_rss_mb()}  # fmt: skip
+        self.ran.append(name)
+        self.save()
+        log.info("main job: %s done in %.0f s", name, self.records[name]["seconds"])
+        return result
+
+    def save(self) -> None:
+        self.path.parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(self.path, json.dumps({"version": MAIN_JOB_VERSION, "stages": self.records}, indent=2,
+                                                default=str))  # fmt: skip
+
+
+def _load_stage(cls: type, preset: StagePreset, forced: dict[str, Any], where: str):
+    """preset <- its overrides <- what the main job must set (data paths, out_dir): the typed config."""
+    from amplify_wm.stages.common import dotted
+
+    own = dotted(preset.overrides)
+    clash = sorted(k for k in own if k in forced and own[k] != forced[k])
+    if clash:
+        raise ConfigError(f"{where}.overrides sets {clash}, which the main job sets itself "
+                          f"(to {[forced[k] for k in clash]})")  # fmt: skip
+    try:
+        return load_config(cls, preset.config, {**own, **forced})
+    except ConfigError as err:
+        raise ConfigError(f"{where}: {err}") from err
+
+
+def _branches() -> dict[str, Any]:
+    """Installed branches with a main-job part: ``MAIN_JOB_NAME`` -> its commands module."""
+    from amplify_wm.cli import _extensions
+
+    return {m.MAIN_JOB_NAME: m for m in set(_extensions().values()) if hasattr(m, "MAIN_JOB_NAME")}
+
+
+# ---------------------------------------------------------------------- the job
+def run_main(cfg: MainConfig) -> dict:
+    from amplify_wm.data.metaworld import MetaWorldReader
+    from amplify_wm.sim.record import generate_dataset
+    from amplify_wm.stages.forward import (EvalForwardConfig, TrainForwardConfig, TrainRegressorConfig, eval_forward,
+                                           fingerprint, train_forward, train_regressor)  # fmt: skip
+    from amplify_wm.stages.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig, eval_tokenizer, train_tokenizer
+    from amplify_wm.tracks.preprocess import run_tracks
+    from amplify_wm.tracks.report import tracker_report
+    from amplify_wm.tracks.visualize import VizTracksConfig, visualize_tracks
+
+    # Rendering (MuJoCo through Mesa's EGL) loads libLLVM; torch importing triton afterwards (at
+    # the first optimizer) then segfaults. Importing torch's compiler stack first avoids it.
+    import torch._dynamo  # noqa: F401
+
+    t_start = time.perf_counter()
+    out = Path(cfg.out_dir)
+    # 0. Everything checked before anything runs: the branches asked for exist, every stage config loads.
+    branches = _branches()
+    unknown = sorted(set(cfg.branches) - set(branches))
+    if unknown:
+        raise ConfigError(f"branches: no installed branch is called {unknown} (installed: {sorted(branches)}); "
+                          "is the package installed (pip install -e .)?")  # fmt: skip
+    branch_cfgs = {name: branches[name].main_job_config(spec) for name, spec in cfg.branches.items()}
+    cache = str(out / "cache")
+    views = list(cfg.tracks.views or cfg.data.cameras)
+    data_over = {"data.data": cfg.data.out_dir, "data.tracks": str(cfg.tracks_dir), "data.views": views}
+    tok_cfg = _load_stage(TrainTokenizerConfig, cfg.tokenizer, {**data_over, "out_dir": str(out / "tokenizer")},
+                          "tokenizer")  # fmt: skip
+    tok_dir = str(out / "tokenizer" / "model")
+    fwd_cfg = _load_stage(TrainForwardConfig, cfg.forward, {**data_over, "out_dir": str(out / "forward"),
+                                                            "tokenizer": tok_dir, "cache_dir": cache}, "forward")  # fmt: skip
+    reg_cfg = _load_stage(TrainRegressorConfig, cfg.regressor, {**data_over, "out_dir": str(out / "regressor"),
+                                                                "cache_dir": cache}, "regressor")  # fmt: skip
+    stages = StageLog(out / "main_job.json")
+    save_config(cfg, out / "main_config.yaml")
+    data_key = stable_hash({"data": stable_config(cfg.data, ("workers",)), "version": MAIN_JOB_VERSION})
+
+    # 1. Demonstrations (generation also skips finished task files on its own).
+    gen = stages.run("data", data_key, lambda: generate_dataset(cfg.data), (cfg.data.out_dir,))
+    # 2. Tracks from every tracker.
+    roots = {}
+    for name in cfg.trackers:
+        tcfg = dataclasses.replace(cfg.tracks, tracker=name, data=cfg.data.out_dir,
+                                   out_dir=str(Path(cfg.tracks.out_dir) / name))  # fmt: skip
+        stages.run(f"tracks_{name}", stable_hash([data_key, stable_config(tcfg, ("workers",))]),
+                   lambda t=tcfg: (run_tracks(t), str(t.out_dir))[1], (tcfg.out_dir,))  # fmt: skip
+        roots[name] = tcfg.out_dir
+    tracks_key = stable_hash([data_key, stable_config(cfg.tracks, ("workers", "tracker", "out_dir"))])
+
+    # 3. Tracker report against the sim ground truth, and a GIF.
+    def tracker_stage() -> dict:
+        reader = MetaWorldReader(cfg.data.out_dir, views=cfg.tracks.views)
+        rep = tracker_report(reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"},
+                             image_size=tuple(cfg.data.image_size))  # fmt: skip
+        rep["generation"] = {k: gen[k] for k in ("expert_success_rate", "episodes_recorded", "seconds")}
+        atomic_write_text(out / "tracker_report.json", json.dumps(rep, indent=2))
+        gif = visualize_tracks(VizTracksConfig(data=cfg.data.out_dir, tracks=list(roots.values()), labels=list(roots),
+                                               out=str(out / "tracks.gif"), hide_static=cfg.hide_static))  # fmt: skip
+        return {**rep, "gif": str(gif)}
+
+    trackers = stages.run("tracker_report", stable_hash([tracks_key, cfg.trackers, cfg.hide_static]), tracker_stage,
+                          (out / "tracker_report.json", out / "tracks.gif"))  # fmt: skip
+
+    # 4. The motion tokenizer, and its held-out reconstruction.
+    tok_key = stable_hash({"stage": "tokenizer", "config": stable_config(tok_cfg), "tracks": tracks_key})
+    stages.run("train_tokenizer", tok_key, lambda: str(train_once("tokenizer", tok_cfg, tok_key, train_tokenizer)[0]),
+               (tok_dir,))  # fmt: skip
+    tok_fp = fingerprint(tok_dir)
+    tok_eval = stages.run("eval_tokenizer", tok_fp, lambda: eval_tokenizer(EvalTokenizerConfig(
+        checkpoint=tok_dir, out=str(out / "tokenizer" / "eval_tokenizer_val.json"))),
+        (out / "tokenizer" / "eval_tokenizer_val.json",))  # fmt: skip
+
+    # 5. The forward model and the regression baseline; plans scored against both and zero motion.
+    fwd_key = stable_hash({"stage": "forward", "config": stable_config(fwd_cfg), "tokenizer": tok_fp,
+                           "tracks": tracks_key})  # fmt: skip
+    fwd_dir = str(out / "forward" / "model")
+    stages.run("train_forward", fwd_key, lambda: str(train_once("forward", fwd_cfg, fwd_key, train_forward)[0]),
+               (fwd_dir,))  # fmt: skip
+    reg_key = stable_hash({"stage": "regressor", "config": stable_config(reg_cfg), "tracks": tracks_key})
+    reg_dir = str(out / "regressor" / "model")
+    stages.run("train_regressor", reg_key, lambda: str(train_once("regressor", reg_cfg, reg_key, train_regressor)[0]),
+               (reg_dir,))  # fmt: skip
+    fwd_fp, reg_fp = fingerprint(fwd_dir), fingerprint(reg_dir)
+    fwd_json = out / "forward" / "eval_forward_val.json"
+    fwd_eval = stages.run("eval_forward", stable_hash([fwd_fp, reg_fp]), lambda: eval_forward(EvalForwardConfig(
+        checkpoint=fwd_dir, baseline=reg_dir, cache_dir=cache, out=str(fwd_json))), (fwd_json,))  # fmt: skip
+
+    # 6. The branches, each on the same data and world model.
+    ctx = MainContext(out_dir=out, data_dir=cfg.data.out_dir, tracks_dir=str(cfg.tracks_dir), views=views,
+                      tokenizer=tok_dir, forward=fwd_dir, regressor=reg_dir, cache_dir=cache, data_key=tracks_key,
+                      run_stage=stages.run)  # fmt: skip
+    branch_sections = []
+    for name, branch_cfg in branch_cfgs.items():
+        log.info("main job: the %s branch", name)
+        branch_sections += branches[name].main_job(branch_cfg, ctx)
+
+    # 7. The report (and the stage record, with what this run skipped).
+    from amplify_wm import main_report
+
+    stages.save()
+
+    sections = main_report.world_model_sections(gen, trackers, tok_eval, fwd_eval, out)
+    report = main_report.write(cfg, out, sections + branch_sections, stages, time.perf_counter() - t_start)
+    print(f"\nreport: {report['html']}\n(Markdown twin: {report['markdown']})", flush=True)
+    return {"report": report["html"], "markdown": report["markdown"], "stages": str(stages.path),
+            "ran": stages.ran, "seconds": round(time.perf_counter() - t_start, 1)}  # fmt: skip
+
+
+def stage_summary(stages: StageLog) -> list[list]:
+    """Rows for the report's stage table: name, ran or skipped, seconds, peak RSS (MB)."""
+    rows = []
+    for name, rec in stages.records.items():
+        rss = rec.get("peak_rss_mb") or {}
+        rows.append([name, "skipped (complete)" if rec.get("skipped") else "ran", rec.get("seconds"),
+                     round(max(rss.get("self", 0), rss.get("children", 0))) if rss else None])  # fmt: skip
+    return rows

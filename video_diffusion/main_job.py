@@ -1,0 +1,97 @@
+"""The video branch's part of the main job (``amplify-wm run``): the motion-conditioned video model
+(AMPLIFY) and the text-only one (AVDC), trained on the main job's data with its tokenizer, then
+``eval video`` on the held-out episodes: text only vs text + predicted vs text + true tokens,
+the same seeds for every condition. Returns the report's sections.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+from pathlib import Path
+from typing import Any
+
+from amplify_wm.config import ConfigError, load_config, to_dict
+from amplify_wm.report import Figure, Section, Table
+from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
+from amplify_wm.stages.forward import fingerprint
+
+
+@dataclasses.dataclass
+class MainVideoConfig:
+    """``branches.video`` of the main job."""
+
+    train: str = "configs/video/tiny.yaml"  # the preset of both video models
+    overrides: dict[str, Any] = dataclasses.field(default_factory=dict)  # TrainVideoConfig keys over it
+    text_only: bool = True  # also train the text-only baseline (AVDC) with the same steps and seed
+    eval: dict[str, Any] = dataclasses.field(default_factory=dict)  # EvalVideoConfig keys (seeds, max_clips, ...)
+
+
+_OWN_TRAIN = ("data.data", "data.tracks", "data.views", "tokenizer", "out_dir", "cache_dir", "model.use_motion")
+_OWN_EVAL = ("checkpoint", "baseline", "forward", "cache_dir", "out")
+
+
+def _check_own(over: dict, own: tuple[str, ...], where: str) -> None:
+    clash = sorted(k for k in over if k in own)
+    if clash:
+        raise ConfigError(f"branches.video.{where} sets {clash}: the main job sets {list(own)} itself")
+
+
+def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
+    from video_diffusion.stages import EvalVideoConfig, TrainVideoConfig, eval_video, train_video
+
+    over = dotted(cfg.overrides)
+    _check_own(over, _OWN_TRAIN, "overrides")
+    _check_own(dotted(cfg.eval), _OWN_EVAL, "eval")
+    out = ctx.out_dir / "video"
+    tok_fp = fingerprint(ctx.tokenizer)
+    # 1. Both models: the same preset, steps and seed; the baseline reads no motion codes.
+    variants = {"motion": {"model.use_motion": True, "tokenizer": ctx.tokenizer}}
+    if cfg.text_only:
+        variants["text_only"] = {"model.use_motion": False, "tokenizer": None}
+    models = {}
+    for name, own in variants.items():
+        train = load_config(TrainVideoConfig, cfg.train, {**over, **ctx.data_overrides(), **own,
+                                                          "out_dir": str(out / name), "cache_dir": ctx.cache_dir})  # fmt: skip
+        key = stable_hash({"stage": "video", "config": stable_config(train), "data": ctx.data_key,
+                           "tokenizer": tok_fp if own["tokenizer"] else None})  # fmt: skip
+        models[name] = str(out / name / "model")
+        ctx.run_stage(f"train_video_{name}", key, lambda t=train, k=key: str(train_once("video", t, k, train_video)[0]),
+                      (models[name],))  # fmt: skip
+    # 2. The evaluation: every condition on the same held-out clips and noise.
+    result_json = out / "eval_video_val.json"
+    ev = load_config(EvalVideoConfig, None, {**dotted(cfg.eval), "checkpoint": models["motion"],
+                                             "baseline": models.get("text_only"), "forward": ctx.forward,
+                                             "cache_dir": ctx.cache_dir, "out": str(result_json)})  # fmt: skip
+    key = stable_hash({"eval": to_dict(ev), "models": [fingerprint(m) for m in models.values()],
+                       "forward": fingerprint(ctx.forward)})  # fmt: skip
+    ctx.run_stage("eval_video", key, lambda: eval_video(ev), (result_json,))
+    return sections(json.loads(result_json.read_text()), out)
+
+
+def sections(result: dict, out: Path) -> list[Section]:
+    """The metrics table (PSNR, SSIM, LPIPS with standard errors), the clip grid and learning curves."""
+    names = {"text_only": "text only (AVDC)", "predicted_tokens": "text + predicted motion tokens (AMPLIFY)",
+             "true_tokens": "text + true motion tokens (upper bound)"}  # fmt: skip
+
+    def cell(r: dict, m: str):
+        if r.get(m) is None:
+            return None
+        sem = r.get(f"{m}_sem")
+        return f"{r[m]:.3f}" + ("" if sem is None else f" ± {sem:.3f}")
+
+    rows = [[label, cell(result[k], "psnr"), cell(result[k], "ssim"), cell(result[k], "lpips"), result[k]["n"]]
+            for k, label in names.items() if k in result]  # fmt: skip
+    text = [f"{result['clips']} held-out clips × {result['seeds']} seed(s), {result['image_size'][0]} px, "
+            f"{result['frames_scored_per_clip']} generated frames scored per clip (not the given first frame), "
+            f"{result['sampler'].upper()}-{result['steps']}, guidance {result['guidance']}. The forward model's "
+            f"predicted tokens match the true ones {100 * result['predicted_token_accuracy']:.1f}% of the time."]
+    if not result.get("lpips_available"):
+        text.append(f"LPIPS unavailable: {result.get('lpips_unavailable')}")
+    figures = []
+    if result.get("gif") and Path(result["gif"]).is_file():
+        figures.append(Figure(result["gif"], "held-out clips: the real clip, then each condition's generated clip"))
+    for curve in sorted(out.glob("*/learning_curves.png")):
+        figures.append(Figure(curve, f"video model ({curve.parent.name}): learning curves"))
+    table = Table(["condition", "PSNR ↑ (dB)", "SSIM ↑", "LPIPS ↓", "samples"], rows, "mean ± standard error")
+    return [Section("Video: motion-conditioned vs text-only diffusion", text=text, tables=[table], figures=figures)]
