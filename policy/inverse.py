@@ -90,7 +90,11 @@ class VisionConfig:
 
 @dataclasses.dataclass
 class InverseConfig:
-    """Inverse dynamics model (paper Table "Hyperparameters": 4 layers, 8 heads, hidden 768, 57M)."""
+    """Inverse dynamics model (paper Table "Hyperparameters": 4 layers, 8 heads, hidden 768, 57M).
+
+    The paper's 57M leaves out the frozen image encoder: ours is 57.8M without the ResNet-18, 69.0M
+    with it (2 views, LIBERO's 9-d proprio and 7-d actions; ``benchmarks/param_counts.py``).
+    """
 
     vision: VisionConfig = dataclasses.field(default_factory=VisionConfig)
     proprio_dim: int = 4  # set from the data by the stage (Meta-World: hand xyz + gripper)

@@ -315,8 +315,10 @@ def train_inverse(cfg: TrainInverseConfig) -> dict:
         tokenizer.to(device)
     model.to(device)
     n_params = sum(p.numel() for p in model.parameters())
-    log.info("inverse dynamics (%s head, %s): %.2fM parameters (paper: 57M)", model_cfg.head,
-             "AMPLIFY" if model_cfg.use_codes else "behaviour cloning", n_params / 1e6)  # fmt: skip
+    n_vision = sum(p.numel() for p in model.vision.parameters())
+    log.info("inverse dynamics (%s head, %s): %.2fM parameters, %.2fM without the image encoder (paper: 57M "
+             "without it)", model_cfg.head, "AMPLIFY" if model_cfg.use_codes else "behaviour cloning",
+             n_params / 1e6, (n_params - n_vision) / 1e6)  # fmt: skip
     result = {"out_dir": str(out), "parameters": n_params}
     if cfg.train.resume and _finished(out / "phase1", cfg.train.steps):
         log.info("phase 1 finished before (%s): not retrained", out / "phase1" / "model")

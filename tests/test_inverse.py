@@ -194,8 +194,9 @@ def test_learned_std_is_a_parameter_and_fixed_is_not():
 
 
 def test_paper_size_parameter_count():
-    """Paper: 57M incl. encoders. Ours at the paper preset (2 views, frozen ResNet-18): 69.0M =
-    11.2M ResNet-18 + 56.7M decoder (4 blocks of self-attention, MLP, cross-attention, MLP) + the rest."""
+    """Ours at the paper preset (2 views, frozen ResNet-18): 69.0M = 11.2M ResNet-18 + 56.7M decoder
+    (4 blocks of self-attention, MLP, cross-attention, MLP) + the rest; the paper's 57M is the model
+    without the frozen encoder (57.8M here; tests/test_reference_fidelity.py)."""
     model = InverseDynamics(InverseConfig(vision=VisionConfig(vision_weights="none", num_views=2), proprio_dim=9,
                                           action_dim=7))  # fmt: skip
     total = sum(p.numel() for p in model.parameters())

@@ -8,6 +8,7 @@ convention, and the command line's handling of expected errors versus bugs.
 from __future__ import annotations
 
 import json
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -50,6 +51,36 @@ def test_paper_tokenizer_has_the_reference_head_and_31m_parameters():
     assert tuple(model.head_mid.weight.shape) == (d, 256)
     assert tuple(model.head_out.weight.shape) == (225, d)
     assert not any("code_pos" in k for k in model.state_dict())  # no positional embedding on the codes
+
+
+def _param_counts() -> dict[str, dict]:
+    """benchmarks/param_counts.py's counts of the paper presets (the numbers docs/RESULTS.md quotes)."""
+    import importlib.util
+
+    path = Path(__file__).parents[1] / "benchmarks/param_counts.py"
+    spec = importlib.util.spec_from_file_location("param_counts", path)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module.paper_counts()
+
+
+def test_paper_presets_have_the_papers_parameter_counts():
+    """Paper Table "Hyperparameters": tokenizer 31M, forward model 70M, inverse model 57M, each within 3%.
+
+    The forward model's 70M includes its frozen ResNet-18 (59.1M without); the inverse model's 57M
+    does not (69.0M with it): the reference's InverseDynamics reads image tokens from a separate
+    encoder. What separates our inverse total from the paper's number is exactly that encoder."""
+    counts = _param_counts()
+    for name, paper in (("tokenizer", 31e6), ("forward", 70e6), ("inverse", 57e6)):
+        row = counts[name]
+        print(f"paper {name}: {row['compared'] / 1e6:.2f}M (paper: {paper / 1e6:.0f}M)")
+        assert row["published"] == paper and abs(row["compared"] / paper - 1) <= 0.03, (name, row)
+    resnet18_trunk = 11_689_512 - (512 * 1000 + 1000)  # torchvision's ResNet-18 without its classifier
+    for name in ("forward", "regressor", "inverse"):
+        assert counts[name]["frozen"] == resnet18_trunk, (name, counts[name])
+    assert counts["forward"]["compared"] == counts["forward"]["total"]
+    assert counts["inverse"]["compared"] == counts["inverse"]["total"] - resnet18_trunk
+    assert counts["video_avdc"]["total"] == 218_218_627  # AVDC's Meta-World model: ~200M
 
 
 def test_point_head_equals_x_plus_mlp_of_the_concatenation():

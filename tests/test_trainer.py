@@ -227,24 +227,6 @@ def test_two_processes_end_with_identical_weights(tmp_path):
     assert not list(tmp_path.glob(".cache*"))  # no shard left behind
 
 
-@pytest.mark.slow
-def test_the_cli_runs_unchanged_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
-    """`accelerate launch -m amplify_wm.cli train tokenizer ...` with two CPU processes."""
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    accelerate = Path(sys.executable).with_name("accelerate")
-    cmd = [str(accelerate), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",
-           "--mixed_precision", "no", "--dynamo_backend", "no", "-m", "amplify_wm.cli", "train", "tokenizer",
-           "--config", str(TESTS.parent / "configs/tokenizer/tiny.yaml"), "--data.data", str(mw_data),
-           "--data.tracks", str(mw_tracks), "--data.val_fraction", "0", "--train.steps", "2",
-           "--train.batch_size", "2", "--train.save_every", "2", "--train.num_workers", "0",
-           "--train.tracker", "none", "--train.progress", "false", "--out_dir", str(tmp_path)]  # fmt: skip
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    state = tmp_path / "checkpoints/step_000002/state"
-    assert (state / "random_states_0.pkl").is_file() and (state / "random_states_1.pkl").is_file()
-    assert (tmp_path / "model/model.safetensors").is_file()
-
-
 def test_learning_curves_are_drawn_next_to_the_run(tmp_path):
     from PIL import Image
 

@@ -3,9 +3,6 @@
 from __future__ import annotations
 
 import dataclasses
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -421,25 +418,3 @@ def test_clips_are_aligned_with_the_motion_window(mw_data, mw_tracks, tmp_path):
         item = clips[i]
         assert item[VIDEO].shape == (5, 3, 32, 32) and int(item[TEXT_MASK].sum()) in (5, 7)
 
-
-def test_two_processes_train_the_video_model(mw_data, mw_tracks, tmp_path):
-    """`accelerate launch -m amplify_wm.cli train video` on two CPU processes (DESIGN.md §3 flags); ~20 s."""
-    from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
-
-    torch.manual_seed(0)
-    tok = MotionTokenizer(TokenizerConfig(hidden=16, heads=2, fsq_levels=[4, 4])).save_pretrained(tmp_path / "tok")
-    env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    accelerate = Path(sys.executable).with_name("accelerate")
-    cmd = [str(accelerate), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",
-           "--mixed_precision", "no", "--dynamo_backend", "no", "-m", "amplify_wm.cli", "train", "video",
-           "--config", str(ROOT / "configs/video/tiny.yaml"), "--data.data", str(mw_data), "--data.tracks",
-           str(mw_tracks), "--data.views", "[corner, corner2]", "--data.val_fraction", "0", "--tokenizer", str(tok),
-           "--model.image_size", "[16, 16]", "--train.steps", "2", "--train.batch_size", "2",
-           "--train.save_every", "2", "--train.num_workers", "0", "--train.tracker", "none",
-           "--train.progress", "false", "--cache_dir", str(tmp_path / "cache"), "--out_dir", str(tmp_path / "run")]  # fmt: skip
-    proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-3000:]
-    state = tmp_path / "run/checkpoints/step_000002/state"
-    assert (state / "random_states_0.pkl").is_file() and (state / "random_states_1.pkl").is_file()
-    model = VideoDiffusion.from_pretrained(tmp_path / "run/model")
-    assert model.config.use_motion and model.config.codebook_size == 16

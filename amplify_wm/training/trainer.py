@@ -15,6 +15,7 @@ Output folder::
         trainer_state.json        step, scheduler, EMA counters, the run's config
       model/                      the final model (EMA weights if EMA is on)
       train_log.jsonl             one line per logged step
+      world.json                  who trained: world size, backend, each rank's samples and weights checksum
       learning_curves.png         train / validation loss and validation metrics over steps
       logs/                       tracker files
 
@@ -26,7 +27,9 @@ Several processes: each takes its own shard of every epoch's permutation; dropou
 augmentation (in the process and in its data-loader workers) are seeded by seed + rank, so the
 ranks do not draw the same noise; logged training metrics are averaged over the ranks;
 validation scores every held-out sample exactly once across the ranks (rank r takes samples
-r, r + world, ...) and the log says how many were scored.
+r, r + world, ...) and the log says how many were scored. At the end, ``world.json`` records what
+every rank did, gathered from the ranks themselves: the samples it trained on in this run and a
+checksum of its weights (equal on every rank when the gradients were synchronised).
 
 Batch arithmetic: one optimizer step sees ``batch_size x grad_accum x processes`` samples (the
 paper: 64 x 4 x 1 = 256; on 8 GPUs 32 x 1 x 8 keeps 256).
@@ -52,7 +55,7 @@ from accelerate.utils import set_seed
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
-from amplify_wm.config import ConfigError
+from amplify_wm.config import ConfigError, atomic_write_text
 from amplify_wm.errors import NonFiniteLoss
 from amplify_wm.training.checkpoint import CheckpointError, PretrainedModel, commit_dir, config_diff
 
@@ -279,6 +282,7 @@ class Trainer:
             self.ema = EMAModel(self.raw_model.parameters(), decay=cfg.ema_decay)
             self.ema.to(acc.device)
         self.step = 0
+        self.samples_read = 0  # training samples this process consumed in this run (not carried through resumes)
         # Training time so far, evaluation excluded (wall and this process's CPU, all threads), carried
         # through resumes: runs of different models compare at equal time (`time_s`, `cpu_s` in the log).
         self.time_s = self.cpu_s = 0.0
@@ -342,8 +346,9 @@ class Trainer:
             last_eval = self._train_loop(batches, bar)
         finally:
             bar.close()
-        # 4. The final model and its learning curves.
+        # 4. The final model, what every process did, and the learning curves.
         self._save_model(self.out_dir / "model")
+        self._record_world()
         self._plot()
         acc.wait_for_everyone()
         if cfg.tracker != "none":
@@ -360,6 +365,7 @@ class Trainer:
             sums: dict[str, float] = {}
             for _ in range(cfg.grad_accum):
                 batch = next(batches)
+                self.samples_read += _batch_len(batch)
                 with acc.accumulate(self.model), acc.autocast():
                     loss, metrics = self.model(batch)
                     self._check_finite(loss)
@@ -395,6 +401,26 @@ class Trainer:
             if (cfg.save_every and self.step % cfg.save_every == 0) or self.step == cfg.steps:
                 self.save_checkpoint()
         return last_eval
+
+    def _record_world(self) -> dict[str, Any]:
+        """``world.json`` (written by the main process; every rank must call this): the process count,
+        backend and precision, and from each rank - gathered, not assumed - the training samples it
+        read in this run and a float64 checksum of its weights."""
+        acc = self.accelerator
+        with torch.no_grad():
+            checksum = sum(float(p.detach().double().sum()) for p in self.raw_model.parameters())
+        mine = torch.tensor([[float(self.samples_read), checksum]], dtype=torch.float64, device=acc.device)
+        rows = acc.gather(mine).cpu().tolist() if acc.num_processes > 1 else mine.cpu().tolist()  # (world, 2)
+        record = {"world_size": acc.num_processes, "distributed_type": str(acc.distributed_type.value),
+                  "backend": acc.state.backend, "mixed_precision": acc.mixed_precision, "step": self.step,
+                  "total_batch": self.total_batch, "samples_per_rank": [int(r[0]) for r in rows],
+                  "weights_checksum_per_rank": [r[1] for r in rows]}  # fmt: skip
+        if len(set(record["weights_checksum_per_rank"])) > 1:
+            log.warning("the ranks end with different weights (checksums %s): were the gradients synchronised?",
+                        record["weights_checksum_per_rank"])  # fmt: skip
+        if acc.is_main_process:
+            atomic_write_text(self.out_dir / "world.json", json.dumps(record, indent=2))
+        return record
 
     def _mean_over_ranks(self, values: dict[str, float]) -> dict[str, float]:
         """The mean of each logged value over the processes (every rank calls this at the same steps)."""
