@@ -1,3 +1,41 @@
-"""amplify-wm: AMPLIFY latent motion world model (keypoint tracks, motion tokens, dynamics)."""
+"""amplify-wm: AMPLIFY latent motion world model (keypoint tracks, motion tokens, dynamics).
+
+The public names below are imported on first use, so ``import amplify_wm`` stays light::
+
+    from amplify_wm import ForwardModel, MotionTokenizer, track_metrics
+"""
+
+from __future__ import annotations
+
+import importlib
 
 __version__ = "0.1.0"
+
+_EXPORTS = {
+    # models (one file each)
+    "MotionTokenizer": "amplify_wm.tokenizer",
+    "TokenizerConfig": "amplify_wm.tokenizer",
+    "ForwardModel": "amplify_wm.forward",
+    "ForwardConfig": "amplify_wm.forward",
+    "TrackRegressor": "amplify_wm.forward",
+    # data and tracks
+    "open_reader": "amplify_wm.data.sources",
+    "read_tracks": "amplify_wm.tracks.io",
+    "draw_tracks": "amplify_wm.tracks.viz",
+    "plan_tracks": "amplify_wm.stages.forward",
+    # metrics (paper Table 1)
+    "track_metrics": "amplify_wm.metrics",
+    "moving_points": "amplify_wm.metrics",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'amplify_wm' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

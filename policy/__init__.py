@@ -1,1 +1,43 @@
-"""Control branch of AMPLIFY (inverse dynamics). Imports from ``amplify_wm``, never the reverse."""
+"""Control branch of AMPLIFY (inverse dynamics). Imports from ``amplify_wm``, never the reverse.
+
+The public names below are imported on first use, so ``import policy`` (which the ``amplify-wm``
+command line does for every command) stays light::
+
+    from policy import AmplifyPolicy
+    pol = AmplifyPolicy.from_pretrained("runs/policy/amplify")   # a bundle: `amplify-wm bundle policy`
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    # the policy and its bundle (policy.policy)
+    "AmplifyPolicy": "policy.policy",
+    "ExecutionConfig": "policy.policy",
+    "save_bundle": "policy.policy",
+    "read_bundle": "policy.policy",
+    # the inverse dynamics model (policy.inverse)
+    "InverseDynamics": "policy.inverse",
+    "InverseConfig": "policy.inverse",
+    # closed-loop evaluation (policy.rollouts, policy.evaluate, policy.libero_eval)
+    "EpisodeSpec": "policy.rollouts",
+    "ExpertPolicy": "policy.rollouts",
+    "rollout": "policy.rollouts",
+    "EvalPolicyConfig": "policy.evaluate",
+    "evaluate_policy": "policy.evaluate",
+    "episode_seeds": "policy.evaluate",
+    "LiberoEvalConfig": "policy.libero_eval",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'policy' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -479,13 +479,13 @@ class BundlePolicyConfig:
     execution: ExecutionConfig = dataclasses.field(default_factory=ExecutionConfig)  # defaults stored in the bundle
 
     def __post_init__(self):
-        if not self.inverse:
-            raise ValueError("--inverse is required (the inverse model's run folder or model dir)")
         if self.frame_stride < 1:
             raise ValueError(f"frame_stride must be >= 1, got {self.frame_stride}")
 
 
 def bundle_policy(cfg: BundlePolicyConfig) -> dict:
+    if not cfg.inverse:  # checked here, not in __post_init__: `--help` builds the default config
+        raise InputError("--inverse is required (the inverse model's run folder or model dir)")
     out = save_bundle(cfg.out, cfg.tokenizer, cfg.forward, cfg.inverse, cfg.frame_stride, cfg.execution)
     desc = json.loads((out / BUNDLE_JSON).read_text())
     return {"out": str(out), "kind": desc["kind"], "cameras": desc["cameras"], "chunk_size": desc["chunk_size"]}

@@ -1,1 +1,41 @@
-"""Motion-conditioned video diffusion branch (AVDC-style). Imports from ``amplify_wm``, never the reverse."""
+"""Motion-conditioned video diffusion branch (AVDC-style). Imports from ``amplify_wm``, never the reverse.
+
+The public names below are imported on first use, so ``import video_diffusion`` stays light::
+
+    from video_diffusion import GenerateConfig, generate, psnr, ssim, lpips_or_reason
+"""
+
+from __future__ import annotations
+
+import importlib
+
+_EXPORTS = {
+    # the model (video_diffusion.model)
+    "VideoDiffusion": "video_diffusion.model",
+    "VideoDiffusionConfig": "video_diffusion.model",
+    # commands as library functions (video_diffusion.stages)
+    "GenerateConfig": "video_diffusion.stages",
+    "generate": "video_diffusion.stages",
+    "EvalVideoConfig": "video_diffusion.stages",
+    "eval_video": "video_diffusion.stages",
+    "TrainVideoConfig": "video_diffusion.stages",
+    "train_video": "video_diffusion.stages",
+    "load_video_model": "video_diffusion.stages",
+    # metrics (video_diffusion.metrics)
+    "psnr": "video_diffusion.metrics",
+    "ssim": "video_diffusion.metrics",
+    "LPIPS": "video_diffusion.metrics",
+    "lpips_or_reason": "video_diffusion.metrics",
+}
+
+__all__ = sorted(_EXPORTS)
+
+
+def __getattr__(name: str):
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name]), name)
+    raise AttributeError(f"module 'video_diffusion' has no attribute {name!r}")
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(__all__))

@@ -408,7 +408,6 @@ def load_rgb(path: str, image_size: tuple[int, int]) -> np.ndarray:
 def predict_tracks(cfg: PredictTracksConfig) -> dict:
     from PIL import Image
 
-    from amplify_wm.tracks.grid import grid_points
     from amplify_wm.tracks.viz import draw_tracks
 
     if not cfg.prompt.strip():
@@ -424,14 +423,28 @@ def predict_tracks(cfg: PredictTracksConfig) -> dict:
     size = tuple(model.config.cond.image_size)
     image = load_rgb(cfg.image, size)
     text = text_embeddings(build_config(TextEncoderConfig, meta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
-    batch = {keys.IMAGES: torch.from_numpy(image)[None, None].to(device), TEXT_EMB: text[None].to(device)}
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
-    codes = model.generate(batch, temperature=cfg.temperature, top_k=cfg.top_k, generator=gen)
-    n = tokenizer.config.num_points
-    start = torch.from_numpy(grid_points(int(round(n**0.5))))[None, None].to(device)  # (1 1 n 2)
-    tracks = tokenizer.decode(codes, start)[0, 0].cpu().numpy()  # (t n 2)
+    codes, tracks = plan_tracks(model, tokenizer, image, text, cfg.temperature, cfg.top_k, gen)
     drawn = draw_tracks(image, tracks, None, image_size=size, scale=cfg.scale)
     out = Path(cfg.out)
     out.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(drawn).save(out)
-    return {"out": str(out), "codes": codes[0].tolist(), "prompt": cfg.prompt}
+    return {"out": str(out), "codes": codes.tolist(), "prompt": cfg.prompt}
+
+
+@torch.no_grad()
+def plan_tracks(model: ForwardModel, tokenizer: MotionTokenizer, image: np.ndarray, text: torch.Tensor,
+                temperature: float = 0.0, top_k: int | None = None,
+                generator: torch.Generator | None = None) -> tuple[torch.Tensor, np.ndarray]:  # fmt: skip
+    """One view's motion plan: the forward model's codes (l) for ``image`` (H W 3) uint8 and the
+    instruction embedding ``text`` (e), and the tokenizer's decoding of them from the query grid,
+    tracks (t n 2) normalised (row, col). Greedy at temperature 0 (the paper's setting)."""
+    from amplify_wm.tracks.grid import grid_points
+
+    device = next(model.parameters()).device
+    batch = {keys.IMAGES: torch.from_numpy(image)[None, None].to(device), TEXT_EMB: text[None].to(device)}
+    codes = model.generate(batch, temperature=temperature, top_k=top_k, generator=generator)  # (1 l)
+    n = tokenizer.config.num_points
+    start = torch.from_numpy(grid_points(int(round(n**0.5))))[None, None].to(device)  # (1 1 n 2)
+    tracks = tokenizer.decode(codes, start)[0, 0].cpu().numpy()  # (t n 2)
+    return codes[0], tracks
