@@ -128,12 +128,15 @@ def main(argv: list[str] | None = None) -> int:
     logging.basicConfig(level=logging.INFO if rank == 0 else logging.WARNING,
                         format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
     logging.getLogger("OpenGL").setLevel(logging.WARNING)  # "No OpenGL_accelerate module" is noise
-    usage = ("usage: amplify-wm {run | data metaworld | tracks | viz tracks | train tokenizer|forward|regressor | "
-             "eval tokenizer|forward | predict-tracks} [--config FILE] [--key value ...]")  # fmt: skip
+    commands, ext = _commands()  # the branches' commands too (policy, video_diffusion)
+    usage = "usage: amplify-wm {" + " | ".join(" ".join(c) for c in commands) + "} [--config FILE] [--key value ...]"
     if not argv or argv[0] in ("-h", "--help"):
         print(__doc__)
+        branch_words = [" ".join(c) for c in ext]
+        if branch_words:
+            print("Commands of the installed branches: " + ", ".join(branch_words) + "\n")
+        print(usage)
         return 0
-    commands, ext = _commands()
     cmd = None
     for c in sorted(commands, key=len, reverse=True):
         if tuple(argv[: len(c)]) == c:

@@ -293,3 +293,13 @@ def test_a_free_mapping_field_is_replaced_whole_and_takes_new_keys(tmp_path):
     assert cfg.tokenizer.overrides == {"lr": 0.1}
     with pytest.raises(ConfigError, match="tokenizer.confg"):
         load_config(MainConfig, overrides=["--tokenizer.confg", "x.yaml"])
+
+
+def test_help_and_unknown_command_list_every_command_including_the_branches(capsys):
+    assert main(["--help"]) == 0
+    out = capsys.readouterr().out
+    for words in ("run", "train tokenizer", "train inverse", "eval policy", "train video", "generate"):
+        assert words in out, words
+    assert main(["trian", "tokenizer"]) == 2
+    err = capsys.readouterr().err
+    assert "unknown command 'trian tokenizer'" in err and "experiment policy" in err
