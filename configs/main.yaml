@@ -15,18 +15,18 @@ tracks:
 trackers: [sim, opencv]
 tokenizer:
   config: configs/tokenizer/tiny.yaml
-  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150, train.progress: false}
+  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150}
 forward:
   config: configs/forward/tiny.yaml
-  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150, train.progress: false}
+  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150}
 regressor:
   config: configs/regressor/tiny.yaml
-  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150, train.progress: false}
+  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150}
 branches:
   policy:
     experiment: configs/experiments/main.yaml
   video:
     train: configs/video/tiny.yaml
     overrides: {train.steps: 100, train.batch_size: 4, train.eval_every: 50, train.eval_batches: 4,
-                train.save_every: 50, train.progress: false}
+                train.save_every: 50}
     eval: {seeds: 1}

@@ -16,10 +16,9 @@ stages_dir: runs/main/policy/stages
 out_dir: runs/main/policy
 runs:
   - {name: amplify, method: AMPLIFY, x: "2 demos", forward: main, inverse: configs/inverse/tiny.yaml,
-     overrides: {train.steps: 300, finetune_steps: 100, train.progress: false}}
+     overrides: {train.steps: 300, finetune_steps: 100}}
   - {name: bc, method: BC, x: "2 demos", inverse: configs/inverse/tiny.yaml,
-     overrides: {model.use_codes: false, tokenizer: null, forward: null, finetune_steps: 0, train.steps: 400,
-                 train.progress: false}}
+     overrides: {model.use_codes: false, tokenizer: null, forward: null, finetune_steps: 0, train.steps: 400}}
 eval: configs/eval/fast.yaml
-eval_overrides: {tasks: [button-press, door-close, handle-press, door-open], seeds: 3, progress: false}
+eval_overrides: {tasks: [button-press, door-close, handle-press, door-open], seeds: 3, progress: true}
 x_label: training data
