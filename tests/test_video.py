@@ -418,3 +418,97 @@ def test_clips_are_aligned_with_the_motion_window(mw_data, mw_tracks, tmp_path):
         item = clips[i]
         assert item[VIDEO].shape == (5, 3, 32, 32) and int(item[TEXT_MASK].sum()) in (5, 7)
 
+
+
+@pytest.fixture(scope="module")
+def eval_stack(stack, tmp_path_factory):
+    """For `eval video` on the 128 px fixture data: a forward model at 128 px on the stack's tokenizer,
+    the stack's random motion model, a copy whose motion path is zeroed (it reads codes and ignores
+    them), and a text-only baseline."""
+    from amplify_wm.forward import ConditioningConfig, ForwardConfig, ForwardModel
+    from amplify_wm.stages.forward import fingerprint
+    from amplify_wm.tokenizer import MotionTokenizer
+    from amplify_wm.training.checkpoint import read_model_config
+
+    root = tmp_path_factory.mktemp("eval_stack")
+    meta = read_model_config(stack["video"])
+    extra = {"data": meta["data"], "text": meta["text"]}
+    torch.manual_seed(1)
+    cond = ConditioningConfig(image_size=(128, 128), vision_arch="cnn", vision_weights="none", vision_frozen=False,
+                              vision_width=8)  # fmt: skip
+    fwd = ForwardModel(ForwardConfig(cond=cond, codebook_size=16, code_length=15, hidden=16, layers=1, heads=2,
+                                     code_dim=16, tokenizer_path=str(stack["tokenizer"]),
+                                     tokenizer_fingerprint=fingerprint(stack["tokenizer"])))  # fmt: skip
+    fwd.set_code_table(MotionTokenizer.from_pretrained(stack["tokenizer"]).code_table())
+    dirs = {"forward": fwd.save_pretrained(root / "forward", extra=extra), "video": stack["video"]}
+    ignores = VideoDiffusion.from_pretrained(stack["video"])
+    with torch.no_grad():  # every code embeds to 0: the context no longer depends on the codes
+        ignores.motion_in.weight.zero_()
+        ignores.motion_in.bias.zero_()
+    dirs["video_ignores_codes"] = ignores.save_pretrained(root / "video_ignores_codes", extra=extra)
+    text_only = VideoDiffusion(dataclasses.replace(ignores.config, use_motion=False, tokenizer_path="",
+                                                   tokenizer_fingerprint=""))  # fmt: skip
+    dirs["text_only"] = text_only.save_pretrained(root / "text_only", extra=extra)
+    dirs["cache"] = root / "cache"  # one codes / text cache for every evaluation here
+    return dirs
+
+
+def _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="video", **kw) -> dict:
+    """`eval video` on the fixture's 2 episodes x 2 cameras (first windows: 4 clips), DDIM-2, batches of 3 and 1."""
+    from amplify_wm.data.dataset import DataConfig
+    from video_diffusion.stages import EvalVideoConfig, eval_video
+
+    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
+                      val_fraction=0.0)  # fmt: skip
+    cfg = dict(checkpoint=str(eval_stack[checkpoint]), baseline=str(eval_stack["text_only"]),
+               forward=str(eval_stack["forward"]), data=data, split="train", steps=2, batch_size=3, gif=False,
+               cache_dir=str(eval_stack["cache"]), out=str(tmp_path / f"{checkpoint}.json"))  # fmt: skip
+    return eval_video(EvalVideoConfig(**{**cfg, **kw}))
+
+
+def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_stack, mw_data, mw_tracks, tmp_path):
+    import imageio.v3 as iio
+
+    # 1. A (random) model that reads its codes: the shuffled codes change the samples.
+    on = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=True, gif=True, gif_scale=1)
+    conditions = ("text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
+    assert all(on[c]["n"] == 4 for c in conditions) and on["clips"] == 4
+    assert on["shuffled_tokens_minus_text_only"]["psnr"] == on["shuffled_tokens"]["psnr"] - on["text_only"]["psnr"]
+    controls, vs = on["controls"], on["vs_true_tokens"]
+    assert controls["shuffled_same_task_fraction"] == 0  # half the clips away: the other task's episode
+    assert controls["shuffled_token_agreement"] < 1  # the donors' codes differ
+    assert set(vs) == {"predicted_tokens", "shuffled_tokens", "true_tokens_error"}
+    assert vs["shuffled_tokens"]["pixel_abs_diff"] > 0 and vs["shuffled_tokens"]["n"] == 4
+    # Paired per-clip differences: their mean is the difference of the means.
+    for name in ("predicted_tokens", "shuffled_tokens"):
+        for k in ("psnr", "ssim"):
+            assert vs[name][k] == pytest.approx(on[name][k] - on["true_tokens"][k], abs=1e-9)
+    assert vs["true_tokens_error"]["pixel_abs_diff"] > 0
+    frames = iio.imread(on["gif"], index=None)  # real + the 4 conditions side by side
+    assert frames.shape[2] == (1 + len(conditions)) * 16
+
+    # 2. Without controls: no new condition, and the others are unchanged (the same noise).
+    off = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=False)
+    assert "shuffled_tokens" not in off and "controls" not in off and "shuffled_tokens" not in off["vs_true_tokens"]
+    for name in conditions[:3]:
+        assert off[name]["psnr"] == on[name]["psnr"] and off[name]["ssim"] == on[name]["ssim"]
+
+    # 3. A model whose motion path is zeroed ignores the codes: the samples are the same to the pixel.
+    ignores = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="video_ignores_codes", controls=True)
+    for name in ("predicted_tokens", "shuffled_tokens"):
+        assert ignores["vs_true_tokens"][name]["pixel_abs_diff"] == 0.0
+        assert ignores["vs_true_tokens"][name]["psnr"] == 0.0 and ignores[name]["psnr"] == ignores["true_tokens"]["psnr"]
+
+
+def test_eval_video_controls_with_one_clip_are_skipped_and_said(eval_stack, mw_data, mw_tracks, tmp_path, caplog):
+    import logging
+
+    from video_diffusion.stages import shuffled_donors
+
+    for n in (2, 3, 4, 7, 110):  # a derangement whatever n
+        donors = shuffled_donors(n)
+        assert sorted(donors.tolist()) == list(range(n)) and (donors != np.arange(n)).all()
+    with caplog.at_level(logging.WARNING, logger="video_diffusion.stages"):
+        result = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=True, max_clips=1)
+    assert "shuffled_tokens" not in result and "at least 2 clips" in result["controls"]["skipped"]
+    assert "the condition is skipped" in caplog.text

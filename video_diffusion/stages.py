@@ -11,6 +11,9 @@ q - motion codes, t - track steps, n - points.
 - eval: on held-out episodes, with the same seeds (hence the same noise): text only (AVDC),
   text + the forward model's predicted codes (AMPLIFY), text + the true tracks' codes (the upper
   bound); PSNR / SSIM / LPIPS on the generated frames; a GIF grid of real and generated clips.
+  With ``controls``, also text + the true codes of *another* clip (``shuffled_tokens``), and for
+  every token condition its per-clip difference to the true-codes sample: a model that ignores its
+  codes gives shuffled = true to the pixel.
 """
 
 from __future__ import annotations
@@ -275,12 +278,20 @@ def generate(cfg: GenerateConfig) -> dict:
 
 
 # ---------------------------------------------------------------------- evaluation
-CONDITIONS = ("text_only", "predicted_tokens", "true_tokens")
+CONDITIONS = ("text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
+TOKEN_CONDITIONS = ("predicted_tokens", "true_tokens", "shuffled_tokens")  # the motion model's conditions
 
 
 @dataclasses.dataclass
 class EvalVideoConfig:
-    """``amplify-wm eval video``: text only vs text + predicted vs text + true motion tokens, same seeds."""
+    """``amplify-wm eval video``: text only vs text + predicted vs text + true motion tokens, same seeds.
+
+    ``controls``: also ``shuffled_tokens``, the motion model given the true codes of another evaluated
+    clip. The donor of clip k (of the n evaluated, in order) is clip (k + n // 2) mod n: a derangement
+    for any n >= 2, the same whatever ``batch_size``, and half the split away, so (episodes being
+    ordered by task) mostly another task's motion rather than the same episode's other camera. With a
+    single clip there is no other clip: the condition is skipped with a warning, said in the result.
+    """
 
     checkpoint: str = "runs/video/tiny"  # the motion-conditioned video model
     baseline: str | None = "runs/video/tiny_text"  # the text-only model (AVDC); null = skip that row
@@ -296,6 +307,7 @@ class EvalVideoConfig:
     guidance: float = 1.0
     temperature: float = 0.0  # of the forward model's plans (0 = greedy)
     batch_size: int = 8
+    controls: bool = False  # add shuffled_tokens and the per-clip differences to true_tokens (see above)
     gif: bool = True
     gif_tasks: int = 4  # rows of the GIF grid: one held-out clip of each of this many tasks
     gif_scale: int = 3
@@ -345,6 +357,27 @@ def select_clips(clips, starts: list[int], max_clips: int | None) -> list[int]:
     return chosen.tolist()
 
 
+def shuffled_donors(n: int) -> np.ndarray:
+    """(n) positions: evaluated clip k takes the true codes of clip (k + n // 2) mod n (no clip its own, n >= 2)."""
+    if n < 2:
+        raise ValueError(f"shuffled codes need at least 2 clips, got {n}")
+    return (np.arange(n) + n // 2) % n
+
+
+def _controls(clips, chosen: list[int]) -> tuple[dict, np.ndarray | None]:
+    """The donor clip of each evaluated clip (None with a single clip: skipped, said) and how alike the codes are."""
+    if len(chosen) < 2:
+        skipped = f"shuffled_tokens needs at least 2 clips, {len(chosen)} evaluated"
+        log.warning("eval video: controls are on, but %s: the condition is skipped", skipped)
+        return {"skipped": skipped}, None
+    donors = np.asarray(chosen)[shuffled_donors(len(chosen))]
+    true_codes, donor_codes = clips.codes[chosen], clips.codes[donors]  # (n q)
+    same_task = [clips.task(i) == clips.task(j) for i, j in zip(chosen, donors)]
+    return {"shuffled_donor": "clip k of the n evaluated takes the true codes of clip (k + n // 2) mod n",
+            "shuffled_token_agreement": float((donor_codes == true_codes).float().mean()),  # cf. predicted accuracy
+            "shuffled_same_task_fraction": float(np.mean(same_task))}, donors  # fmt: skip
+
+
 @torch.no_grad()
 def eval_video(cfg: EvalVideoConfig) -> dict:
     start_time = time.perf_counter()
@@ -361,10 +394,15 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     clips = make_clips(data, cfg.split, model.config, text, cfg.cache_dir,
                        tokenizer, forward_text=build_config(TextEncoderConfig, fmeta["text"]), with_images=True)  # fmt: skip
     chosen = select_clips(clips, cfg.clip_starts, cfg.max_clips)
-    # 3. Every batch of clips under every condition and seed, with the same noise per seed.
-    models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model}
+    # 3. The controls' donors: clip k is given the true codes of clip donors[k] (another clip).
+    controls, donors = _controls(clips, chosen) if cfg.controls else ({}, None)
+    # 4. Every batch of clips under every condition and seed, with the same noise per seed.
+    models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model,
+              "shuffled_tokens": model if donors is not None else None}  # fmt: skip
     active = [k for k in CONDITIONS if models[k] is not None]
     scores = {k: {"psnr": [], "ssim": [], "lpips": []} for k in active}
+    pixel_diff = {k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"}  # |sample - true-codes sample|
+    true_error = []  # |true-codes sample - real frames|: the scale of pixel_diff
     tasks, token_hits, gif_pick = [], 0.0, {}
     for start in range(0, len(chosen), cfg.batch_size):
         idx = chosen[start : start + cfg.batch_size]
@@ -374,16 +412,19 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                                      temperature=cfg.temperature, generator=torch.Generator(device=device).manual_seed(cfg.seed))  # fmt: skip
         token_hits += float((predicted == batch[CODES]).float().mean(1).sum())
         codes = {"text_only": None, "predicted_tokens": predicted, "true_tokens": batch[CODES]}
+        if donors is not None:
+            codes["shuffled_tokens"] = clips.codes[donors[start : start + len(idx)]].to(device)  # (b q)
         target = (video[:, 1:].float().cpu() + 1) / 2  # generated frames only
         tasks += [clips.task(i) for i in idx] * cfg.seeds
         for s in range(cfg.seeds):
+            preds = {}
             for name in active:
                 cond = {TEXT_TOKENS: batch[TEXT_TOKENS], TEXT_MASK: batch[TEXT_MASK]}
                 if codes[name] is not None:
                     cond[CODES] = codes[name]
                 gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + start)  # same noise for every condition
                 out = models[name].sample(cond, video[:, 0], cfg.sampler, cfg.steps, cfg.guidance, gen).cpu()
-                pred = (out + 1) / 2
+                pred = preds[name] = (out + 1) / 2
                 scores[name]["psnr"] += psnr(pred, target).tolist()
                 scores[name]["ssim"] += ssim(pred, target).tolist()
                 if lpips_metric is not None:
@@ -393,8 +434,11 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                         task = clips.task(i)
                         if task not in gif_pick or gif_pick[task][0] == i:
                             gif_pick.setdefault(task, (i, {}))[1][name] = to_uint8(out[j])
+            for name in pixel_diff:  # same noise: only the codes differ
+                pixel_diff[name] += _mean_abs(preds[name], preds["true_tokens"]).tolist()
+            true_error += _mean_abs(preds["true_tokens"], target).tolist()
         log.info("eval video: %d / %d clips", min(start + cfg.batch_size, len(chosen)), len(chosen))
-    # 4. Means, per task, and the gains over text only.
+    # 5. Means, per task, the gains over text only and the paired differences to the true codes.
     result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "forward": cfg.forward, "split": cfg.split,
               "clips": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
               "episodes": len(clips.windows.refs), "sampler": cfg.sampler,
@@ -409,10 +453,12 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
         result[name] = _summary(scores[name])
         result[name]["per_task"] = {t: _summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in
                                                  scores[name].items()}) for t in sorted(set(tasks))}  # fmt: skip
-    if "text_only" in active:
-        for name in ("predicted_tokens", "true_tokens"):
-            result[f"{name}_minus_text_only"] = {k: result[name][k] - result["text_only"][k] for k in ("psnr", "ssim")
-                                                 if result[name][k] is not None}  # fmt: skip
+    for name in [k for k in TOKEN_CONDITIONS if k in active and "text_only" in active]:
+        result[f"{name}_minus_text_only"] = {k: result[name][k] - result["text_only"][k] for k in ("psnr", "ssim")
+                                             if result[name][k] is not None}  # fmt: skip
+    result["vs_true_tokens"] = _vs_true_tokens(scores, pixel_diff, true_error)
+    if cfg.controls:
+        result["controls"] = controls
     result["paper_bridge"] = PAPER_BRIDGE
     out = Path(cfg.out) if cfg.out else model_dir.parent / f"eval_video_{cfg.split}.json"
     if cfg.gif:
@@ -423,13 +469,33 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     return result
 
 
+def _mean_abs(a: torch.Tensor, b: torch.Tensor) -> torch.Tensor:
+    """(b f 3 h w) x2 in [0, 1] -> (b) mean absolute pixel difference per clip."""
+    return (a.double() - b.double()).abs().mean(dim=(1, 2, 3, 4))
+
+
+def _vs_true_tokens(scores: dict, pixel_diff: dict[str, list[float]], true_error: list[float]) -> dict:
+    """Per token condition, the mean per-sample (condition - true_tokens) PSNR / SSIM and |sample - true sample|.
+
+    Samples are paired (same clip, same noise), so the s.e.m. is that of the paired differences.
+    ``true_tokens_error`` (|true-codes sample - real frames|) is the scale a pixel difference is read against.
+    """
+    true = scores["true_tokens"]
+    out = {}
+    for name, diffs in pixel_diff.items():
+        paired = {k: (np.asarray(scores[name][k]) - np.asarray(true[k])).tolist() for k in ("psnr", "ssim")}
+        out[name] = _summary({**paired, "pixel_abs_diff": diffs})
+    out["true_tokens_error"] = _summary({"pixel_abs_diff": true_error})
+    return out
+
+
 def _summary(values: dict[str, list[float]]) -> dict:
     out = {}
     for k, v in values.items():
         arr = np.asarray(v, dtype=np.float64)
         out[k] = float(arr.mean()) if len(arr) else None
         out[f"{k}_sem"] = float(arr.std(ddof=1) / np.sqrt(len(arr))) if len(arr) > 1 else None
-    out["n"] = len(values["psnr"])
+    out["n"] = len(next(iter(values.values())))
     return out
 
 
@@ -439,7 +505,7 @@ def _grid_gif(clips, picks: dict, conditions: list[str], path: Path, max_tasks: 
 
     from amplify_wm.tracks.viz import write_video
 
-    labels = {"text_only": "text", "predicted_tokens": "+pred", "true_tokens": "+true"}
+    labels = {"text_only": "text", "predicted_tokens": "+pred", "true_tokens": "+true", "shuffled_tokens": "+shuf"}
     rows = []
     for task in sorted(picks)[:max_tasks]:
         i, generated = picks[task]
