@@ -7,7 +7,7 @@ The public names below are imported on first use, so ``import amplify_wm`` stays
 
 from __future__ import annotations
 
-import importlib
+from amplify_wm.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
@@ -31,11 +31,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'amplify_wm' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -9,7 +9,7 @@ command line does for every command) stays light::
 
 from __future__ import annotations
 
-import importlib
+from amplify_wm.lazy import lazy_exports
 
 _EXPORTS = {
     # the policy and its bundle (policy.policy)
@@ -33,11 +33,4 @@ _EXPORTS = {
 __all__ = sorted(_EXPORTS)
 
 
-def __getattr__(name: str):
-    if name in _EXPORTS:
-        return getattr(importlib.import_module(_EXPORTS[name]), name)
-    raise AttributeError(f"module 'policy' has no attribute {name!r}")
-
-
-def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(__all__))
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
