@@ -30,7 +30,7 @@ from typing import Any
 
 from amplify_wm.config import ConfigError, atomic_write_text, load_config, save_config
 from amplify_wm.sim.record import MetaWorldDataConfig
-from amplify_wm.stages.common import stable_config, stable_hash, train_once
+from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
 from amplify_wm.tracks.preprocess import TracksConfig
 
 log = logging.getLogger(__name__)
@@ -154,8 +154,6 @@ class StageLog:
 
 def _load_stage(cls: type, preset: StagePreset, forced: dict[str, Any], where: str):
     """preset <- its overrides <- what the main job must set (data paths, out_dir): the typed config."""
-    from amplify_wm.stages.common import dotted
-
     own = dotted(preset.overrides)
     clash = sorted(k for k in own if k in forced and own[k] != forced[k])
     if clash:
