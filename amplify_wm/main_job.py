@@ -152,13 +152,21 @@ class StageLog:
                                                 default=str))  # fmt: skip
 
 
+def reject_owned(overrides: dict[str, Any], owned, where: str, values: dict[str, Any] | None = None) -> None:
+    """A main-job section's dotted ``overrides`` may not set what the main job sets itself: a key
+    equal to an ``owned`` one or under it (``data`` owns ``data.tasks``). With ``values``, setting
+    a key to exactly the main job's value is allowed."""
+    owned = list(owned)
+    clash = sorted(k for k in overrides if any(k == o or k.startswith(o + ".") for o in owned)
+                   and not (values is not None and k in values and overrides[k] == values[k]))  # fmt: skip
+    if clash:
+        raise ConfigError(f"{where} sets {clash}, which the main job sets itself (it sets {sorted(owned)})")
+
+
 def _load_stage(cls: type, preset: StagePreset, forced: dict[str, Any], where: str):
     """preset <- its overrides <- what the main job must set (data paths, out_dir): the typed config."""
     own = dotted(preset.overrides)
-    clash = sorted(k for k in own if k in forced and own[k] != forced[k])
-    if clash:
-        raise ConfigError(f"{where}.overrides sets {clash}, which the main job sets itself "
-                          f"(to {[forced[k] for k in clash]})")  # fmt: skip
+    reject_owned(own, forced, f"{where}.overrides", values=forced)
     try:
         return load_config(cls, preset.config, {**own, **forced})
     except ConfigError as err:

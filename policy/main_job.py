@@ -14,7 +14,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from amplify_wm.config import ConfigError, load_config, to_dict
+from amplify_wm.config import load_config, to_dict
+from amplify_wm.main_job import reject_owned
 from amplify_wm.report import Figure, Section, Table
 from amplify_wm.stages.common import dotted, stable_hash
 from amplify_wm.stages.forward import fingerprint
@@ -37,9 +38,7 @@ def experiment_config(cfg: MainPolicyConfig, ctx):
     from policy.experiments import ExperimentConfig
 
     over = dotted(cfg.overrides)
-    clash = sorted(k for k in over if k.split(".")[0] in _OWN)
-    if clash:
-        raise ConfigError(f"branches.policy.overrides sets {clash}: the main job sets {list(_OWN)} itself")
+    reject_owned(over, _OWN, "branches.policy.overrides")
     out = ctx.out_dir / "policy"
     forced = {"tokenizer": ctx.tokenizer, "forwards": [{"name": "main", "path": ctx.forward}],
               "data": {"data": ctx.data_dir, "tracks": ctx.tracks_dir, "views": list(ctx.views)},

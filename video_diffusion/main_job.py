@@ -11,7 +11,8 @@ import json
 from pathlib import Path
 from typing import Any
 
-from amplify_wm.config import ConfigError, load_config, to_dict
+from amplify_wm.config import load_config, to_dict
+from amplify_wm.main_job import reject_owned
 from amplify_wm.report import Figure, Section, Table
 from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
 from amplify_wm.stages.forward import fingerprint
@@ -31,18 +32,12 @@ _OWN_TRAIN = ("data.data", "data.tracks", "data.views", "tokenizer", "out_dir", 
 _OWN_EVAL = ("checkpoint", "baseline", "forward", "cache_dir", "out")
 
 
-def _check_own(over: dict, own: tuple[str, ...], where: str) -> None:
-    clash = sorted(k for k in over if k in own)
-    if clash:
-        raise ConfigError(f"branches.video.{where} sets {clash}: the main job sets {list(own)} itself")
-
-
 def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
     from video_diffusion.stages import EvalVideoConfig, TrainVideoConfig, eval_video, train_video
 
     over = dotted(cfg.overrides)
-    _check_own(over, _OWN_TRAIN, "overrides")
-    _check_own(dotted(cfg.eval), _OWN_EVAL, "eval")
+    reject_owned(over, _OWN_TRAIN, "branches.video.overrides")
+    reject_owned(dotted(cfg.eval), _OWN_EVAL, "branches.video.eval")
     out = ctx.out_dir / "video"
     tok_fp = fingerprint(ctx.tokenizer)
     # 1. Both models: the same preset, steps and seed; the baseline reads no motion codes.
