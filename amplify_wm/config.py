@@ -187,6 +187,8 @@ def _set_dotted(tree: dict[str, Any], dotted: str, value: Any, cls: type | None 
         child = node.get(part)
         if child is None and free:
             child = node[part] = {}
+        elif child is None and part in node and dataclasses.is_dataclass(tp):  # a null config section: its defaults
+            child = node[part] = to_dict(tp())
         if not isinstance(child, dict):
             raise _unknown_key(dotted, list(node))
         node = child

@@ -16,6 +16,14 @@ All episodes of a task (every camera x seed) step together, one batched policy c
 step, spread over ``num_workers`` processes (``policy.rollouts``). Per task a JSON (reused when
 the same config evaluated it before: resumable) and a video grid of its first episodes with the
 policy's predicted tracks; then ``results.json`` with per-task and mean success, standard errors.
+
+LIBERO (``simulator: libero``, ``configs/eval/libero.yaml``; needs the ``libero`` package and its
+assets): the same loop over the ``libero`` section's suite and tasks, each episode starting from
+one of LIBERO's fixed init states (``policy.libero_eval``), at most its ``max_env_steps`` (600)
+control steps, on the policy's own cameras, one action per control step (``frame_stride`` 1, 20
+Hz). Whether LIBERO and its asset folders are here is checked before the policy loads. The
+Meta-World fields (``tasks``, ``cameras``, ``seeds``, ``seed_base``, ``max_env_steps``,
+``training_data``) are not used there: a LIBERO config that sets ``cameras`` is refused.
 """
 
 from __future__ import annotations
@@ -34,6 +42,7 @@ from amplify_wm.config import ConfigError, atomic_write_text, save_config, to_di
 from amplify_wm.data.reader import DataError
 from amplify_wm.errors import InputNotFound
 from amplify_wm.sim.metaworld_env import AVDC_TASKS
+from policy.libero_eval import LiberoEvalConfig
 from policy.policy import ExecutionConfig
 from policy.rollouts import EpisodeRecord, EpisodeSpec, ExpertPolicy, rollout
 
@@ -43,13 +52,16 @@ RESULTS_VERSION = 1
 SEED_STRIDE_TASK = 1000  # seeds per task within a base
 SEED_STRIDE_BASE = 100000  # as in amplify_wm.sim.record
 MIN_EVAL_SEED_BASE = 9  # bases 0-8 are reserved for training / benchmark data (configs/data/)
+SIMULATORS = {"metaworld": 80.0, "libero": 20.0}  # simulator steps per second (Meta-World 80, LIBERO 20 Hz)
 
 
 @dataclasses.dataclass
 class EvalPolicyConfig:
-    """``amplify-wm eval policy``: Meta-World rollouts of a policy bundle or the scripted expert."""
+    """``amplify-wm eval policy``: Meta-World (or LIBERO) rollouts of a policy bundle or the scripted expert."""
 
-    policy: str = "expert"  # a policy bundle directory (`amplify-wm bundle policy`) or 'expert'
+    policy: str = "expert"  # a policy bundle directory (`amplify-wm bundle policy`) or 'expert' (Meta-World)
+    simulator: str = "metaworld"  # metaworld | libero (then the libero section; needs LIBERO and its assets)
+    libero: LiberoEvalConfig | None = None  # simulator libero: suite, tasks, init states, 600 steps (default libero_10)
     tasks: list[str] = dataclasses.field(default_factory=lambda: list(AVDC_TASKS))
     # Cameras evaluated, each its own condition (AVDC: corner, corner2, corner3). A one-view policy
     # sees each camera in turn as its view; a multi-view policy needs null (= its own cameras).
@@ -74,6 +86,18 @@ class EvalPolicyConfig:
     progress: bool = True
 
     def __post_init__(self):
+        if self.simulator not in SIMULATORS:
+            raise ValueError(f"simulator must be one of {sorted(SIMULATORS)}, got {self.simulator!r}")
+        if self.simulator == "libero":
+            self.libero = self.libero or LiberoEvalConfig()
+            if self.cameras is not None:
+                raise ValueError("LIBERO policies are evaluated on their own cameras: set cameras to null")
+            if self.frame_stride != 1:
+                raise ValueError(f"LIBERO data holds one frame per control step: frame_stride must be 1, got "
+                                 f"{self.frame_stride}")  # fmt: skip
+            self.max_env_steps = self.libero.max_env_steps
+        elif self.libero is not None:
+            raise ValueError("the libero section is for simulator libero (this config evaluates in metaworld)")
         if not self.tasks:
             raise ValueError("tasks must not be empty")
         if len(set(self.tasks)) != len(self.tasks):
@@ -201,6 +225,11 @@ def load_policy(cfg: EvalPolicyConfig):
                           f"the evaluation every {cfg.frame_stride}: set --frame_stride {desc['frame_stride']}")  # fmt: skip
     if cfg.image_size is not None and list(cfg.image_size) != list(desc["image_size"]):
         raise ConfigError(f"image_size {list(cfg.image_size)} differs from the bundle's {desc['image_size']}")
+    sim_hz = float(desc.get("sim_hz", SIMULATORS["metaworld"]))  # bundles before sim_hz were Meta-World's
+    if sim_hz != SIMULATORS[cfg.simulator]:
+        raise ConfigError(f"the bundle's data ran at {sim_hz:g} simulator steps/s, {cfg.simulator} runs at "
+                          f"{SIMULATORS[cfg.simulator]:g}: re-bundle with --sim_hz {SIMULATORS[cfg.simulator]:g} "
+                          "if its data came from this simulator")  # fmt: skip
     pol = AmplifyPolicy.from_pretrained(path, execution=cfg.execution, device=resolve_device(cfg.device))
     ident = {"policy": str(path.resolve()), "kind": desc["kind"],
              "stages": {k: v["fingerprint"] for k, v in desc["stages"].items()},
@@ -253,7 +282,7 @@ def check_inputs(cfg: EvalPolicyConfig, conds) -> None:
 def task_key(ident: dict, cfg: EvalPolicyConfig, task: str, specs: list[EpisodeSpec]) -> str:
     """Names everything a task's result depends on: reused only when all of it is unchanged."""
     what = {"version": RESULTS_VERSION, "ident": ident, "task": task,
-            "episodes": [(s.cameras, s.obs_names, s.seed) for s in specs],
+            "episodes": [(s.cameras, s.obs_names, s.seed) + ((s.extra,) if s.extra else ()) for s in specs],
             "max_env_steps": cfg.max_env_steps, "frame_stride": cfg.frame_stride,
             "image_size": list(specs[0].image_size)}  # fmt: skip
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
@@ -307,11 +336,12 @@ def episode_video(records: list[EpisodeRecord], path: Path, image_size, fps: flo
     return write_video(video, path, fps)
 
 
-def evaluate_task(policy, ident: dict, cfg: EvalPolicyConfig, task: str, conds, image_size, out: Path) -> dict:
-    expert = isinstance(policy, ExpertPolicy)
-    specs = task_specs(cfg, task, conds, image_size, expert)
+def evaluate_task(policy, ident: dict, cfg: EvalPolicyConfig, task: str, specs: list[EpisodeSpec], labels: list[str],
+                  image_size, out: Path) -> dict:  # fmt: skip
+    """One task's episodes (``labels[i]`` = the condition of ``specs[i]``), or its earlier result when the
+    same config produced it."""
     key = task_key(ident, cfg, task, specs)
-    path = out / "tasks" / f"{task}.json"
+    path = out / "tasks" / f"{task.replace('/', '_')}.json"
     if path.is_file() and not cfg.overwrite:
         try:
             old = json.loads(path.read_text())
@@ -324,16 +354,16 @@ def evaluate_task(policy, ident: dict, cfg: EvalPolicyConfig, task: str, conds, 
     t0 = time.perf_counter()
     records = run_episodes(policy, specs, cfg, cfg.video_episodes if cfg.video else 0)
     seconds = time.perf_counter() - t0
-    labels = [c for c, _, _ in conds for _ in range(cfg.seeds)]  # specs run conditions x seeds
     episodes = [{"camera": label, "seed": r.spec.seed, "success": r.success,
                  "success_step": r.success_step, "env_steps": r.env_steps} for label, r in zip(labels, records)]  # fmt: skip
     result = {"task": task, "key": key, **success_stats([e["success"] for e in episodes]),
               "episodes_total": len(episodes),
-              "per_camera": {c: success_stats([e["success"] for e in episodes if e["camera"] == c]) for c, _, _ in conds},
+              "per_camera": {c: success_stats([e["success"] for e in episodes if e["camera"] == c])
+                             for c in dict.fromkeys(labels)},
               "seconds": seconds, "env_steps_per_second": sum(e["env_steps"] for e in episodes) / max(seconds, 1e-9),
               "episodes": episodes}  # fmt: skip
     if cfg.video and cfg.video_episodes:
-        vpath = out / "videos" / f"{task}.{cfg.video_format}"
+        vpath = out / "videos" / f"{task.replace('/', '_')}.{cfg.video_format}"
         result["video"] = str(episode_video(records[: cfg.video_episodes], vpath, image_size, cfg.video_fps,
                                             cfg.video_scale))  # fmt: skip
     atomic_write_text(path, json.dumps(result, indent=2))
@@ -341,35 +371,92 @@ def evaluate_task(policy, ident: dict, cfg: EvalPolicyConfig, task: str, conds, 
     return result
 
 
-# ---------------------------------------------------------------------- the command
-def evaluate_policy(cfg: EvalPolicyConfig) -> dict:
-    # 1. The policy, the episode conditions, and the inputs checked before any rollout.
-    policy, ident = load_policy(cfg)
+# ---------------------------------------------------------------------- the episodes per task
+@dataclasses.dataclass
+class EvalPlan:
+    """What one evaluation rolls out: per task its episodes and their condition labels."""
+
+    conditions: list[str]
+    tasks: dict[str, tuple[list[EpisodeSpec], list[str]]]  # task -> (specs, labels)
+    summary: dict  # the simulator's protocol fields for results.json
+
+
+def metaworld_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
+    """AVDC's protocol: every task x camera condition x seed; seeds disjoint from the training data's."""
     conds = conditions(cfg, policy)
     check_inputs(cfg, conds)
-    image_size = tuple(cfg.image_size or getattr(policy, "image_size", None) or (128, 128))
-    # 2. Seeds disjoint from every training seed we can see.
     seeds = {t: episode_seeds(cfg.seed_base, t, cfg.seeds) for t in cfg.tasks}
     datasets = list(dict.fromkeys(cfg.training_data + (bundle_datasets(Path(cfg.policy)) if cfg.policy != "expert"
                                                         else [])))  # fmt: skip
     check_seed_overlap(seeds, datasets)
+    expert = isinstance(policy, ExpertPolicy)
+    # task_specs runs conditions x seeds, so the labels repeat each condition seeds times
+    tasks = {t: (task_specs(cfg, t, conds, image_size, expert), [c for c, _, _ in conds for _ in range(cfg.seeds)])
+             for t in cfg.tasks}  # fmt: skip
+    return EvalPlan([c for c, _, _ in conds], tasks,
+                    {"seeds_per_camera": cfg.seeds, "seed_base": cfg.seed_base, "checked_training_data": datasets})
+
+
+def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
+    """LIBERO's protocol: each task of the suite from its fixed init states, on the policy's cameras.
+    The suite, task indices and init-state files are checked here, before any environment is made."""
+    from policy.libero_eval import episode_specs, load_init_states, pick_init_states, require_libero
+
+    libero = require_libero()
+    from libero.libero import benchmark
+    try:
+        lc = dataclasses.replace(cfg.libero, cameras=list(policy.cameras), image_size=tuple(image_size))
+    except ValueError as err:
+        raise ConfigError(f"the policy's cameras {list(policy.cameras)} are not LIBERO's: {err}") from err
+    suite = benchmark.get_benchmark_dict()[lc.suite]()
+    indices = lc.tasks if lc.tasks is not None else list(range(suite.n_tasks))
+    bad = [i for i in indices if not 0 <= i < suite.n_tasks]
+    if bad:
+        raise ConfigError(f"{lc.suite} has tasks 0-{suite.n_tasks - 1}; asked for {bad}")
+    init_dir = Path(lc.init_states_dir or libero.get_libero_path("init_states"))
+    tasks = {}
+    for i in indices:
+        task = suite.get_task(i)
+        where = init_dir / task.problem_folder / task.init_states_file
+        inits = pick_init_states(load_init_states(where), lc, str(where))
+        specs = episode_specs(lc, i, inits, list(policy.cameras))
+        tasks[f"{lc.suite}/{task.name}"] = (specs, ["+".join(policy.cameras)] * len(specs))
+    return EvalPlan(["+".join(policy.cameras)], tasks,
+                    {"suite": lc.suite, "task_indices": indices, "episodes_per_task": lc.episodes,
+                     "first_init": lc.first_init, "settle_steps": lc.settle_steps})  # fmt: skip
+
+
+# ---------------------------------------------------------------------- the command
+def evaluate_policy(cfg: EvalPolicyConfig) -> dict:
+    # 1. The simulator (LIBERO: its package and config, before any model loads), the policy, and
+    #    the episodes of every task, checked before any rollout.
+    if cfg.simulator == "libero":
+        from policy.libero_eval import require_libero
+
+        if cfg.policy == "expert":  # checked here, not in __post_init__: the preset is loaded before --policy
+            raise ConfigError("LIBERO has no scripted expert: pass --policy <bundle dir>")
+        require_libero()
+    policy, ident = load_policy(cfg)
+    image_size = tuple(cfg.image_size or getattr(policy, "image_size", None) or (128, 128))
+    plan = (libero_plan if cfg.simulator == "libero" else metaworld_plan)(cfg, policy, image_size)
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out / "eval_config.yaml")
-    # 3. Task by task (each resumable), then the summary.
+    # 2. Task by task (each resumable), then the summary.
     t0 = time.perf_counter()
     per_task = {}
-    for task in cfg.tasks:
-        per_task[task] = evaluate_task(policy, ident, cfg, task, conds, image_size, out)
+    for task, (specs, labels) in plan.tasks.items():
+        per_task[task] = evaluate_task(policy, ident, cfg, task, specs, labels, image_size, out)
         log.info("%s: success %.3f +- %.3f over %d episodes", task, per_task[task]["success_rate"],
                  per_task[task]["stderr"], per_task[task]["episodes_total"])  # fmt: skip
-    summary = {"version": RESULTS_VERSION, **ident, "tasks": {t: {k: r[k] for k in ("success_rate", "stderr",
-               "episodes", "per_camera", "seconds", "reused") if k in r} | ({"video": r["video"]} if "video" in r
-               else {}) for t, r in per_task.items()},
-               **summarise(per_task), "cameras": [c for c, _, _ in conds], "seeds_per_camera": cfg.seeds,
-               "seed_base": cfg.seed_base, "max_env_steps": cfg.max_env_steps, "frame_stride": cfg.frame_stride,
-               "policy_steps": cfg.policy_steps, "control_hz": 80.0 / cfg.frame_stride,
-               "checked_training_data": datasets, "seconds": time.perf_counter() - t0}  # fmt: skip
+    summary = {"version": RESULTS_VERSION, **ident, "simulator": cfg.simulator,
+               "tasks": {t: {k: r[k] for k in ("success_rate", "stderr", "episodes", "per_camera", "seconds",
+                                               "reused") if k in r} | ({"video": r["video"]} if "video" in r else {})
+                         for t, r in per_task.items()},
+               **summarise(per_task), "cameras": plan.conditions, **plan.summary,
+               "max_env_steps": cfg.max_env_steps, "frame_stride": cfg.frame_stride,
+               "policy_steps": cfg.policy_steps, "control_hz": SIMULATORS[cfg.simulator] / cfg.frame_stride,
+               "seconds": time.perf_counter() - t0}  # fmt: skip
     atomic_write_text(out / "results.json", json.dumps(summary, indent=2))
     summary["out"] = str(out / "results.json")
     return summary

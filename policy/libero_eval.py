@@ -80,7 +80,8 @@ def load_init_states(path: str | os.PathLike) -> np.ndarray:
     path = Path(path)
     if not path.is_file():
         raise InputNotFound(f"LIBERO init-state file not found: {path}")
-    allowed = [np.core.multiarray._reconstruct, np.ndarray, np.dtype, type(np.dtype(np.float64))]
+    core = getattr(np, "_core", None) or np.core  # numpy >= 2 renamed numpy.core (the same objects)
+    allowed = [core.multiarray._reconstruct, np.ndarray, np.dtype, type(np.dtype(np.float64))]
     try:
         with torch.serialization.safe_globals(allowed):
             states = torch.load(path, map_location="cpu", weights_only=True)

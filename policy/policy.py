@@ -15,7 +15,8 @@ Action rate: the training data holds every ``frame_stride``-th simulator step (4
 80 Hz -> 20 Hz) with each action held for those ``frame_stride`` steps
 (``amplify_wm.sim.metaworld_env``), so the policy is queried at 20 Hz and each action it returns
 is held for ``frame_stride`` simulator steps, exactly as in the data. ``bundle.json`` records
-``frame_stride`` and ``control_hz``.
+``frame_stride``, the simulator's rate ``sim_hz`` (Meta-World 80; LIBERO 20, one frame per control
+step: ``--frame_stride 1 --sim_hz 20``) and ``control_hz`` = ``sim_hz / frame_stride``.
 
 Bundle directory (``save_bundle``, ``amplify-wm bundle policy``)::
 
@@ -153,7 +154,7 @@ def _check_type(meta: dict, expected: str, where: Path) -> None:
 
 
 def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, inverse_dir: Path,
-                    frame_stride: int = 4) -> dict[str, Any]:  # fmt: skip
+                    frame_stride: int = 4, sim_hz: float = SIM_HZ) -> dict[str, Any]:  # fmt: skip
     """``bundle.json`` for these stage directories; a ``CheckpointError`` when they do not belong together."""
     from amplify_wm.stages.forward import fingerprint
 
@@ -210,8 +211,8 @@ def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, invers
                         "--tokenizer and --forward")  # fmt: skip
     if problems:
         raise CheckpointError("these stages do not belong together: " + "; ".join(problems))
-    if frame_stride < 1:
-        raise CheckpointError(f"frame_stride must be >= 1, got {frame_stride}")
+    if frame_stride < 1 or not sim_hz > 0:
+        raise CheckpointError(f"need frame_stride >= 1 and sim_hz > 0, got {frame_stride}, {sim_hz}")
     return {
         "format": BUNDLE_FORMAT,
         "bundle_version": BUNDLE_VERSION,
@@ -224,7 +225,8 @@ def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, invers
         "action_dim": int(inv["action_dim"]),
         "proprio_dim": int(inv["proprio_dim"]),
         "frame_stride": int(frame_stride),  # each action is held this many simulator steps
-        "control_hz": SIM_HZ / frame_stride,
+        "sim_hz": float(sim_hz),  # simulator steps per second of the data
+        "control_hz": sim_hz / frame_stride,
         "text": text,
         "tokenizer_fingerprint": tok_fp,
         "stages": stages,
@@ -234,14 +236,14 @@ def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, invers
 
 def save_bundle(out_dir: str | os.PathLike, tokenizer_dir: str | os.PathLike | None,
                 forward_dir: str | os.PathLike | None, inverse_dir: str | os.PathLike,
-                frame_stride: int = 4, execution: ExecutionConfig | None = None) -> Path:  # fmt: skip
+                frame_stride: int = 4, execution: ExecutionConfig | None = None, sim_hz: float = SIM_HZ) -> Path:  # fmt: skip
     """Assemble a policy bundle atomically: check the stages belong together, copy them, write
     ``bundle.json``; ``out_dir`` appears complete or not at all. Run folders or model dirs."""
     out = Path(out_dir)
     inv = _stage_dir(inverse_dir, "inverse")
     tok = _stage_dir(tokenizer_dir, "tokenizer") if tokenizer_dir else None
     fwd = _stage_dir(forward_dir, "forward") if forward_dir else None
-    desc = describe_bundle(tok, fwd, inv, frame_stride)
+    desc = describe_bundle(tok, fwd, inv, frame_stride, sim_hz)
     if execution is not None:
         desc["execution"] = to_dict(execution)
     tmp = atomic_dir(out)
@@ -476,16 +478,19 @@ class BundlePolicyConfig:
     forward: str | None = None  # forward model (AMPLIFY; none for BC)
     out: str = "runs/policy/bundle"
     frame_stride: int = 4  # simulator steps per action: the data's frame_stride (Meta-World 4 = 20 Hz)
+    sim_hz: float = SIM_HZ  # the data's simulator rate (Meta-World 80; LIBERO 20 with frame_stride 1)
     execution: ExecutionConfig = dataclasses.field(default_factory=ExecutionConfig)  # defaults stored in the bundle
 
     def __post_init__(self):
         if self.frame_stride < 1:
             raise ValueError(f"frame_stride must be >= 1, got {self.frame_stride}")
+        if not self.sim_hz > 0:
+            raise ValueError(f"sim_hz must be > 0, got {self.sim_hz}")
 
 
 def bundle_policy(cfg: BundlePolicyConfig) -> dict:
     if not cfg.inverse:  # checked here, not in __post_init__: `--help` builds the default config
         raise InputError("--inverse is required (the inverse model's run folder or model dir)")
-    out = save_bundle(cfg.out, cfg.tokenizer, cfg.forward, cfg.inverse, cfg.frame_stride, cfg.execution)
+    out = save_bundle(cfg.out, cfg.tokenizer, cfg.forward, cfg.inverse, cfg.frame_stride, cfg.execution, cfg.sim_hz)
     desc = json.loads((out / BUNDLE_JSON).read_text())
     return {"out": str(out), "kind": desc["kind"], "cameras": desc["cameras"], "chunk_size": desc["chunk_size"]}

@@ -134,6 +134,19 @@ def test_dotted_override_sets_only_the_nested_value():
     assert cfg.data == default.data
 
 
+def test_dotted_override_inside_a_null_config_section_starts_from_its_defaults():
+    from policy.evaluate import EvalPolicyConfig
+    from policy.libero_eval import LiberoEvalConfig
+
+    base = ["--simulator", "libero", "--cameras", "null", "--frame_stride", "1", "--policy", "b"]
+    cfg = load_config(EvalPolicyConfig, overrides=base + ["--libero.episodes", "5"])  # libero is null by default
+    assert cfg.libero == LiberoEvalConfig(episodes=5)
+    cfg = load_config(EvalPolicyConfig, overrides=base + ["--execution.mode", "chunk", "--execution.k", "4"])
+    assert (cfg.execution.mode, cfg.execution.k) == ("chunk", 4)
+    with pytest.raises(ConfigError, match=r"unknown config key 'libero.episdoes'"):
+        load_config(EvalPolicyConfig, overrides=base + ["--libero.episdoes", "5"])
+
+
 def test_override_on_top_of_a_preset(tmp_path):
     path = _yaml(tmp_path, "episodes: 7\ncameras: [corner, corner2]\n")
     cfg = load_config(MetaWorldDataConfig, path, ["--episodes", "2", "--seed=5"])

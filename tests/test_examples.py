@@ -179,7 +179,8 @@ def guide_commands() -> list[list[str]]:
 
 
 def test_every_command_and_field_in_the_guide_exists(capsys):
-    from amplify_wm.cli import main
+    from amplify_wm.cli import _commands, main
+    from amplify_wm.config import _field_type
 
     commands = guide_commands()
     assert len(commands) >= 10
@@ -190,5 +191,8 @@ def test_every_command_and_field_in_the_guide_exists(capsys):
         for key in (t[2:] for t in argv if t.startswith("--") and t not in ("--config", "--resume")):
             node = fields
             for part in key.split("."):
+                if node is None:  # a config section that is null by default (e.g. eval policy's libero)
+                    _field_type(_commands()[0][tuple(words)], key)  # raises ConfigError for an unknown key
+                    break
                 assert isinstance(node, dict) and part in node, f"amplify-wm {' '.join(words)}: no field --{key}"
                 node = node[part]

@@ -91,7 +91,7 @@ def test_bundle_round_trip_gives_identical_actions(stages, tmp_path):
     out = save_bundle(tmp_path / "bundle", stages["tokenizer"], stages["forward"], stages["inverse"])
     desc = json.loads((out / "bundle.json").read_text())
     assert desc["kind"] == "amplify" and desc["cameras"] == ["corner"] and desc["frame_stride"] == 4
-    assert desc["control_hz"] == 20.0 and desc["chunk_size"] == 4
+    assert desc["control_hz"] == 20.0 and desc["sim_hz"] == 80.0 and desc["chunk_size"] == 4
     obs = _obs()
     actions = []
     for _ in range(2):

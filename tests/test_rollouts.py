@@ -185,3 +185,140 @@ def test_task_specs_cover_every_camera_and_seed(tmp_path):
     assert [(s.cameras[0], s.seed) for s in specs] == [(c, s) for c in ("corner", "corner3")
                                                        for s in episode_seeds(9, "button-press", 3)]  # fmt: skip
     assert all(s.obs_names == ("corner",) for s in specs)
+
+
+# ---------------------------------------------------------------------- LIBERO through `eval policy`
+def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> dict:
+    """A stand-in for the ``libero`` package (not installed here): a suite of ``n_tasks`` tasks whose
+    env reports success after 3 steps from init state 0 and never from the others. It stands in for
+    LIBERO's simulator only; everything around it (config, init-state files, the policy, the
+    rollout loop, results) is the real code."""
+    import types
+
+    made = {"envs": 0, "steps": 0}
+    for i in range(n_tasks):
+        (root / "init_states" / "libero_10").mkdir(parents=True, exist_ok=True)
+        torch.save(np.arange(states * 5, dtype=np.float64).reshape(states, 5) + i,
+                   root / "init_states" / "libero_10" / f"task{i}.pruned_init")  # fmt: skip
+
+    class Suite:
+        def __init__(self):
+            self.n_tasks = n_tasks
+
+        def get_task(self, i):
+            return types.SimpleNamespace(name=f"TASK_{i}", language=f"put the bowl {i} on the plate",
+                                         problem_folder="libero_10", init_states_file=f"task{i}.pruned_init",
+                                         bddl_file=f"task{i}.bddl")  # fmt: skip
+
+    class Env:
+        def __init__(self, bddl_file_name, camera_heights, camera_widths):
+            self.size, self.t, self.start = (camera_heights, camera_widths), 0, None
+            made["envs"] += 1
+
+        def seed(self, s):
+            pass
+
+        def _raw(self):
+            img = np.full((*self.size, 3), (self.t * 7) % 255, dtype=np.uint8)
+            return {"agentview_image": img, "robot0_eye_in_hand_image": img,
+                    "robot0_joint_pos": np.full(7, self.start[0] + self.t), "robot0_gripper_qpos": np.zeros(2)}  # fmt: skip
+
+        def reset(self):
+            self.t = 0
+
+        def set_init_state(self, state):
+            self.start = np.asarray(state)
+            return self._raw()
+
+        def step(self, action):
+            assert np.asarray(action).shape == (7,)
+            self.t += 1
+            made["steps"] += 1
+            done = self.start[0] % 5 == 0 and self.start[0] < 5 and self.t >= 3 + 5  # init 0 of task 0
+            return self._raw(), 0.0, bool(done), {}
+
+        def close(self):
+            pass
+
+    pkg, lib = types.ModuleType("libero"), types.ModuleType("libero.libero")
+    lib.get_libero_path = lambda name: str(root / name)
+    lib.benchmark = types.SimpleNamespace(get_benchmark_dict=lambda: {"libero_10": Suite})
+    lib.envs = types.SimpleNamespace(OffScreenRenderEnv=Env)
+    pkg.libero = lib
+    for name, mod in (("libero", pkg), ("libero.libero", lib), ("libero.libero.benchmark", lib.benchmark),
+                      ("libero.libero.envs", lib.envs)):  # fmt: skip
+        monkeypatch.setitem(sys.modules, name, mod)
+    monkeypatch.setenv("LIBERO_CONFIG_PATH", str(root))
+    return made
+
+
+def _libero_bundle(tmp_path, sim_hz=20.0) -> Path:
+    from policy_stages import make_inverse
+
+    from policy.policy import save_bundle
+
+    inv = make_inverse(tmp_path / f"inverse_{sim_hz}", None, views=("agentview",), proprio_dim=9, action_dim=7)
+    return save_bundle(tmp_path / f"bundle_{sim_hz}", None, None, inv, frame_stride=1, sim_hz=sim_hz)
+
+
+def test_eval_policy_in_libero_from_init_states(monkeypatch, tmp_path):
+    """`eval policy` with simulator libero: the preset loads, every task runs from its init states on the
+    policy's cameras, one action per control step, results per task with standard errors, resumable."""
+    from policy.libero_eval import LiberoEvalConfig
+
+    made = _fake_libero(monkeypatch, tmp_path / "libero")
+    bundle = _libero_bundle(tmp_path)
+    preset = load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", str(bundle)])
+    assert (preset.simulator, preset.frame_stride, preset.max_env_steps) == ("libero", 1, 600)
+    cfg = EvalPolicyConfig(policy=str(bundle), simulator="libero", cameras=None, frame_stride=1, num_workers=0,
+                           libero=LiberoEvalConfig(episodes=2, max_env_steps=12), video=True, video_episodes=2,
+                           out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    out = evaluate_policy(cfg)
+    assert list(out["tasks"]) == ["libero_10/TASK_0", "libero_10/TASK_1"]
+    assert out["tasks"]["libero_10/TASK_0"]["success_rate"] == 0.5  # init 0 succeeds, init 1 does not
+    assert out["tasks"]["libero_10/TASK_1"]["success_rate"] == 0.0
+    assert out["mean_success"] == 0.25 and out["episodes"] == 4 and out["cameras"] == ["agentview"]
+    assert (out["control_hz"], out["max_env_steps"], out["suite"]) == (20.0, 12, "libero_10")
+    saved = json.loads((tmp_path / "eval" / "tasks" / "libero_10_TASK_0.json").read_text())
+    assert [e["seed"] for e in saved["episodes"]] == [0, 1]  # the init-state indices
+    assert saved["episodes"][0]["success_step"] is not None
+    assert Path(out["tasks"]["libero_10/TASK_1"]["video"]).is_file()
+    # 4 episodes: the failing ones run all 12 control steps after the 5 settling steps.
+    assert made["envs"] == 4 and made["steps"] > 2 * (12 + 5)
+    steps = made["steps"]
+    again = evaluate_policy(cfg)  # resumable: nothing is rolled out again
+    assert made["steps"] == steps and all(t["reused"] for t in again["tasks"].values())
+    assert again["mean_success"] == out["mean_success"]
+
+
+def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
+    from policy.libero_eval import LiberoEvalConfig, LiberoUnavailable
+
+    def cfg(**kw):
+        base = dict(policy=str(tmp_path / "no_bundle"), simulator="libero", cameras=None, frame_stride=1,
+                    num_workers=0, video=False, out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+        return EvalPolicyConfig(**{**base, **kw})
+
+    # LIBERO is checked before the policy is read (the bundle here does not exist).
+    monkeypatch.delenv("LIBERO_CONFIG_PATH", raising=False)
+    with pytest.raises(LiberoUnavailable, match="LIBERO_CONFIG_PATH is not set"):
+        evaluate_policy(cfg())
+    for kw, match in ((dict(cameras=["agentview"]), "own cameras"), (dict(frame_stride=4), "frame_stride must be 1"),
+                      (dict(simulator="isaac"), "simulator must be"),
+                      (dict(simulator="metaworld", libero=LiberoEvalConfig()), "for simulator libero")):  # fmt: skip
+        with pytest.raises(ValueError, match=match):
+            cfg(**kw)
+    with pytest.raises(ConfigError, match="no scripted expert"):
+        evaluate_policy(cfg(policy="expert"))
+    _fake_libero(monkeypatch, tmp_path / "libero", states=3)
+    bundle = _libero_bundle(tmp_path)
+    with pytest.raises(ConfigError, match=r"libero_10 has tasks 0-1; asked for \[5\]"):
+        evaluate_policy(cfg(policy=str(bundle), libero=LiberoEvalConfig(tasks=[0, 5])))
+    with pytest.raises(UserError, match="holds 3 init states; asked for 4"):
+        evaluate_policy(cfg(policy=str(bundle), libero=LiberoEvalConfig(episodes=4)))
+    with pytest.raises(ConfigError, match="--sim_hz 20"):  # a Meta-World-rate bundle
+        evaluate_policy(cfg(policy=str(_libero_bundle(tmp_path, sim_hz=80.0))))
+    assert not (tmp_path / "eval" / "tasks").exists()  # nothing rolled out
+    metaworld = _cfg(tmp_path, policy=str(bundle), cameras=None, frame_stride=1)
+    with pytest.raises(ConfigError, match="--sim_hz 80"):  # and the other way round
+        evaluate_policy(metaworld)
