@@ -257,6 +257,16 @@ def test_video_gif_resize_and_max_frames(video_root):
     np.testing.assert_array_equal(gif[keys.IMAGES]["video"][:, 0, 0], [[255, 0, 0]] * 5)
 
 
+def test_video_source_names_its_view_after_the_camera(video_root):
+    from amplify_wm.data.sources import open_reader
+
+    reader = open_reader("video", str(video_root), views=["agentview"])
+    assert list(reader.load(reader.refs()[0])[keys.IMAGES]) == ["agentview"]
+    assert list(open_reader("video", str(video_root)).load(reader.refs()[0])[keys.IMAGES]) == ["video"]
+    with pytest.raises(ValueError, match="a video folder has one view"):
+        open_reader("video", str(video_root), views=["agentview", "eye_in_hand"])
+
+
 def test_video_errors(tmp_path):
     root = tmp_path / "vids"
     root.mkdir()
@@ -284,3 +294,24 @@ def test_gif_falls_back_to_imageio_when_cv2_fails(video_root, monkeypatch):
     np.testing.assert_array_equal(frames[:, 0, 0], [[255, 0, 0]] * 4)
     with pytest.raises(DataError, match="clip_a.mp4"):  # no fallback for other containers
         reader.load(reader.refs()[1])
+
+
+def test_video_folder_named_after_a_camera_tracks_and_loads_under_that_name(tmp_path):
+    """`--views [agentview]` on `tracks` and `data.views [agentview]` in training: the track files and
+    the loader agree on the name, so a forward model on these videos sees the robot's camera."""
+    from amplify_wm.data.dataset import DataConfig, WindowDataset
+    from amplify_wm.tracks.preprocess import TracksConfig, run_tracks
+
+    root = tmp_path / "my_videos"
+    rng = np.random.default_rng(0)
+    for i in range(2):  # textured frames drifting right, so optical flow has something to follow
+        base = rng.integers(0, 255, (32, 64, 3), dtype=np.uint8)
+        _write_mp4(root / "open_drawer" / f"clip_{i}.mp4", np.stack([np.roll(base, t, axis=1)[:, :48] for t in range(20)]))
+    run_tracks(TracksConfig(source="video", data=str(root), out_dir=str(tmp_path / "tracks"), tracker="opencv",
+                            views=["agentview"], image_size=(32, 48), grid_size=4, workers=0))  # fmt: skip
+    cfg = DataConfig(source="video", data=str(root), tracks=str(tmp_path / "tracks"), views=["agentview"],
+                     image_size=(32, 48), val_fraction=0.0)  # fmt: skip
+    item = WindowDataset(cfg, fields=(keys.TRACKS, keys.IMAGES))[0]
+    assert item[keys.TRACKS].shape[0] == 1 and tuple(item[keys.IMAGES].shape) == (1, 32, 48, 3)
+    with pytest.raises(DataError, match=r"view.*video"):  # the default name does not find views made as agentview
+        WindowDataset(DataConfig(**{**cfg.__dict__, "views": ["video"]}), fields=(keys.TRACKS,))[0]

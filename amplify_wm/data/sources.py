@@ -18,7 +18,10 @@ def open_reader(
 ) -> EpisodeReader:
     """A reader for ``source`` (one of ``SOURCES``) at path ``data``; imports only what it needs.
 
-    ``orientation`` (LIBERO only; default ``rotate180``) turns its upside-down frames upright.
+    ``orientation`` (LIBERO only; default ``rotate180``) turns its upside-down frames upright. For a
+    video folder, ``views`` is one name, what its single view is called (default ``video``): the
+    camera the videos were filmed with, so a forward model trained on them bundles with an inverse
+    model trained on that camera's robot data.
     """
     if source == "metaworld":
         from amplify_wm.data.metaworld import MetaWorldReader
@@ -38,5 +41,9 @@ def open_reader(
     if source == "video":
         from amplify_wm.data.video import VideoFolderReader
 
-        return VideoFolderReader(data, suite=suite, image_size=image_size)
+        if views is not None and len(views) != 1:
+            raise ValueError(f"a video folder has one view: views takes one name, the camera the videos were filmed "
+                             f"with (e.g. [agentview], to match a robot dataset's inverse model), got {list(views)}")  # fmt: skip
+        kw = {"view": views[0]} if views else {}
+        return VideoFolderReader(data, suite=suite, image_size=image_size, **kw)
     raise ValueError(f"source must be one of {SOURCES}, got {source!r}")
