@@ -419,11 +419,12 @@ def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
         task = suite.get_task(i)
         where = init_dir / task.problem_folder / task.init_states_file
         inits = pick_init_states(load_init_states(where), lc, str(where))
-        specs = episode_specs(lc, i, inits, list(policy.cameras))
+        specs = episode_specs(lc, i, inits, list(policy.cameras), policy.frame_orientation or "rotate180")
         tasks[f"{lc.suite}/{task.name}"] = (specs, ["+".join(policy.cameras)] * len(specs))
     return EvalPlan(["+".join(policy.cameras)], tasks,
                     {"suite": lc.suite, "task_indices": indices, "episodes_per_task": lc.episodes,
-                     "first_init": lc.first_init, "settle_steps": lc.settle_steps})  # fmt: skip
+                     "first_init": lc.first_init, "settle_steps": lc.settle_steps,
+                     "frame_orientation": policy.frame_orientation or "rotate180"})  # fmt: skip
 
 
 # ---------------------------------------------------------------------- the command

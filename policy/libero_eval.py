@@ -22,6 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
+from amplify_wm.data.libero import ORIENTATIONS
 from amplify_wm.errors import InputNotFound, UserError
 from policy.rollouts import EpisodeSpec
 
@@ -103,26 +104,34 @@ def pick_init_states(states: np.ndarray, cfg: LiberoEvalConfig, where: str) -> l
     return list(range(cfg.first_init, last))
 
 
-def libero_obs(raw: dict, cameras: list[str], proprio_dim: int = 9) -> dict:
-    """One LIBERO observation -> ``{"images": {camera: (H W 3) upright}, "proprio": (d)}``: frames
-    rotated by 180° (the renderer's frames are upside down, as in the demos: the data's default
-    ``rotate180``), proprio = 7 joint positions + 2 gripper qpos (the demos' ``joint_states`` +
-    ``gripper_states``)."""
+def libero_obs(raw: dict, cameras: list[str], proprio_dim: int = 9, orientation: str = "rotate180") -> dict:
+    """One LIBERO observation -> ``{"images": {camera: (H W 3) upright}, "proprio": (d)}``: the
+    renderer's upside-down frames turned as the policy's training frames were (the bundle's
+    ``frame_orientation``: ``rotate180``, our default, or ``flip_vertical``, the authors' tracks;
+    ``amplify_wm.data.libero``), proprio = 7 joint positions + 2 gripper qpos (the demos'
+    ``joint_states`` + ``gripper_states``)."""
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     images = {}
     for c in cameras:
         key = LIBERO_CAMERAS[c]
         if key not in raw:
             raise KeyError(f"the LIBERO observation has no {key!r} (camera {c}); it has {sorted(raw)}")
-        images[c] = np.ascontiguousarray(np.asarray(raw[key])[::-1, ::-1])
+        frame = np.asarray(raw[key])
+        frame = {"rotate180": frame[::-1, ::-1], "flip_vertical": frame[::-1], "none": frame}[orientation]
+        images[c] = np.ascontiguousarray(frame)
     proprio = np.concatenate([np.asarray(raw["robot0_joint_pos"]), np.asarray(raw["robot0_gripper_qpos"])])
     if proprio.shape != (proprio_dim,):
         raise ValueError(f"LIBERO proprio has {proprio.shape[0]} values, expected {proprio_dim}")
     return {"images": images, "proprio": proprio.astype(np.float32)}
 
 
-def episode_specs(cfg: LiberoEvalConfig, task_index: int, init_indices: list[int], obs_names: list[str]) -> list[EpisodeSpec]:
+def episode_specs(cfg: LiberoEvalConfig, task_index: int, init_indices: list[int], obs_names: list[str],
+                  orientation: str = "rotate180") -> list[EpisodeSpec]:  # fmt: skip
+    if orientation not in ORIENTATIONS:
+        raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     extra = (("suite", cfg.suite), ("task_index", task_index), ("settle_steps", cfg.settle_steps),
-             ("init_states_dir", cfg.init_states_dir or ""))  # fmt: skip
+             ("init_states_dir", cfg.init_states_dir or ""), ("orientation", orientation))  # fmt: skip
     return [EpisodeSpec("libero", f"{cfg.suite}/{task_index}", tuple(cfg.cameras), tuple(obs_names), i,
                         tuple(cfg.image_size), 1, cfg.max_env_steps, False, extra) for i in init_indices]  # fmt: skip
 
@@ -144,6 +153,7 @@ class LiberoEpisode:
             raise UserError(f"{task.name}: init state {spec.seed} asked for, the file holds {len(states)}")
         self.init_state = states[spec.seed]
         self.spec, self.settle = spec, int(opts["settle_steps"])
+        self.orientation = str(opts.get("orientation", "rotate180"))
         self.instruction = task.language
         bddl = Path(libero.get_libero_path("bddl_files")) / task.problem_folder / task.bddl_file
         h, w = spec.image_size
@@ -151,7 +161,7 @@ class LiberoEpisode:
         self.env.seed(0)
 
     def _obs(self, raw) -> dict:
-        obs = libero_obs(raw, list(self.spec.cameras))
+        obs = libero_obs(raw, list(self.spec.cameras), orientation=self.orientation)
         obs["images"] = {name: obs["images"][c] for c, name in zip(self.spec.cameras, self.spec.obs_names)}
         return obs
 

@@ -209,6 +209,11 @@ def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, invers
     elif tokenizer_dir is not None or forward_dir is not None:
         problems.append("the inverse model takes no motion codes (behaviour cloning): bundle it without "
                         "--tokenizer and --forward")  # fmt: skip
+    # LIBERO: how the stages turned the upside-down frames upright in training (recorded by the stages).
+    orientation = inv_meta.get("frame_orientation")
+    if inv["use_codes"] and fwd_meta.get("frame_orientation") != orientation:
+        problems.append(f"forward model frames turned {fwd_meta.get('frame_orientation')!r}, inverse model frames "
+                        f"{orientation!r} (data.orientation)")  # fmt: skip
     if problems:
         raise CheckpointError("these stages do not belong together: " + "; ".join(problems))
     if frame_stride < 1 or not sim_hz > 0:
@@ -226,6 +231,7 @@ def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, invers
         "proprio_dim": int(inv["proprio_dim"]),
         "frame_stride": int(frame_stride),  # each action is held this many simulator steps
         "sim_hz": float(sim_hz),  # simulator steps per second of the data
+        "frame_orientation": orientation,  # LIBERO: rotate180 | flip_vertical | none; null = not LIBERO data
         "control_hz": sim_hz / frame_stride,
         "text": text,
         "tokenizer_fingerprint": tok_fp,
@@ -325,6 +331,7 @@ class AmplifyPolicy:
         self.chunk_size = int(inverse.chunk_size)
         self.action_dim = int(inverse.action_dim)
         self.frame_stride = int(desc["frame_stride"])
+        self.frame_orientation = desc.get("frame_orientation")  # LIBERO data only (policy.libero_eval)
         self.execution = execution or build_config(ExecutionConfig, desc.get("execution", {}))
         self._text = None
         if text_encoder is not None:

@@ -49,6 +49,7 @@ from amplify_wm.data.hdf5 import open_h5
 from amplify_wm.data.reader import DataError
 from amplify_wm.encoders import TextEncoderConfig
 from amplify_wm.forward import CODES, IMAGE_FEATURES, ForwardModel
+from amplify_wm.stages.common import frame_orientation
 from amplify_wm.stages.forward import check_data_fits, fingerprint, load_tokenizer, make_inputs
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.tokenizer import MotionTokenizer
@@ -282,7 +283,7 @@ def _run_phase(model: InverseDynamics, cfg: TrainInverseConfig, train_cfg: Train
     val_set = (make_inverse_inputs(model, cfg.data, "val", codes["val"], cfg.cache_dir)
                if cfg.data.val_fraction else None)  # fmt: skip
     run_cfg = dataclasses.replace(cfg, model=model.config, train=train_cfg)
-    extra = {"data": to_dict(cfg.data), "phase": phase}
+    extra = {"data": to_dict(cfg.data), "phase": phase, **frame_orientation(train_set)}
     out = Path(cfg.out_dir) / f"phase{phase}"
     trainer = Trainer(model, train_set, val_set, train_cfg, out, run_config=to_dict(run_cfg), model_extra=extra)
     return trainer.fit()

@@ -142,6 +142,11 @@ def test_bundle_refuses_stages_that_do_not_belong_together(stages, tmp_path):
         save_bundle(tmp_path / "b6", None, None, stages["inverse"])
     with pytest.raises(CheckpointError, match="expected a 'forward' model"):
         save_bundle(tmp_path / "b7", stages["tokenizer"], stages["tokenizer"], stages["inverse"])
+    inv_flip = make_inverse(tmp_path / "inv_flip", stages["tokenizer"])  # LIBERO frames turned another way
+    meta = json.loads((inv_flip / "config.json").read_text())
+    (inv_flip / "config.json").write_text(json.dumps({**meta, "frame_orientation": "flip_vertical"}))
+    with pytest.raises(CheckpointError, match="frames turned None, inverse model frames 'flip_vertical'"):
+        save_bundle(tmp_path / "b8", stages["tokenizer"], stages["forward"], inv_flip)
     assert not any(p.name.startswith(("b", ".b")) for p in tmp_path.iterdir())  # nothing half-written
 
 

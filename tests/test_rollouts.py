@@ -173,6 +173,10 @@ def test_libero_init_states_and_observations(tmp_path):
            "robot0_gripper_qpos": np.ones(2)}  # fmt: skip
     obs = libero_obs(raw, ["agentview"])
     assert np.array_equal(obs["images"]["agentview"], img[::-1, ::-1])  # upright, as the demos are read
+    flipped = libero_obs(raw, ["agentview"], orientation="flip_vertical")  # the authors' tracks' convention
+    assert np.array_equal(flipped["images"]["agentview"], img[::-1])
+    with pytest.raises(ValueError, match="orientation must be one of"):
+        libero_obs(raw, ["agentview"], orientation="upside_down")
     assert obs["proprio"].tolist() == [0.0] * 7 + [1.0, 1.0]
     with pytest.raises(KeyError, match="robot0_eye_in_hand_image"):
         libero_obs({k: v for k, v in raw.items() if "eye" not in k}, ["eye_in_hand"])
@@ -219,7 +223,9 @@ def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> 
             pass
 
         def _raw(self):
-            img = np.full((*self.size, 3), (self.t * 7) % 255, dtype=np.uint8)
+            h, w = self.size  # row index, column index and time in the three channels
+            img = np.stack(np.broadcast_arrays(np.arange(h)[:, None], np.arange(w)[None, :], (self.t * 7) % 255), -1)
+            img = img.astype(np.uint8)
             return {"agentview_image": img, "robot0_eye_in_hand_image": img,
                     "robot0_joint_pos": np.full(7, self.start[0] + self.t), "robot0_gripper_qpos": np.zeros(2)}  # fmt: skip
 
@@ -289,6 +295,7 @@ def test_eval_policy_in_libero_from_init_states(monkeypatch, tmp_path):
     again = evaluate_policy(cfg)  # resumable: nothing is rolled out again
     assert made["steps"] == steps and all(t["reused"] for t in again["tasks"].values())
     assert again["mean_success"] == out["mean_success"]
+    assert out["frame_orientation"] == "rotate180"  # the default for a bundle that records none
 
 
 def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
@@ -322,3 +329,41 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
     metaworld = _cfg(tmp_path, policy=str(bundle), cameras=None, frame_stride=1)
     with pytest.raises(ConfigError, match="--sim_hz 80"):  # and the other way round
         evaluate_policy(metaworld)
+
+
+def test_libero_frames_are_turned_as_the_policy_was_trained(monkeypatch, tmp_path):
+    """A bundle whose stages recorded flip_vertical (trained on the authors' tracks) sees the
+    simulator's frames flipped that way, not rotated."""
+    from amplify_wm.stages.common import frame_orientation
+    from amplify_wm.data.dataset import DataConfig
+    from policy_stages import make_inverse
+
+    from policy.libero_eval import LiberoEvalConfig
+    from policy.policy import AmplifyPolicy, save_bundle
+
+    import types
+
+    windows = types.SimpleNamespace(cfg=DataConfig(source="libero", views=["agentview"]), orientation="flip_vertical")
+    assert frame_orientation(types.SimpleNamespace(windows=windows)) == {"frame_orientation": "flip_vertical"}
+    assert frame_orientation(types.SimpleNamespace(windows=types.SimpleNamespace(cfg=DataConfig()))) == {}
+    _fake_libero(monkeypatch, tmp_path / "libero", n_tasks=1)
+    inv = make_inverse(tmp_path / "inverse", None, views=("agentview",), proprio_dim=9, action_dim=7)
+    meta = json.loads((inv / "config.json").read_text())
+    (inv / "config.json").write_text(json.dumps({**meta, **frame_orientation(types.SimpleNamespace(windows=windows))}))
+    bundle = save_bundle(tmp_path / "bundle", None, None, inv, frame_stride=1, sim_hz=20.0)
+    assert json.loads((bundle / "bundle.json").read_text())["frame_orientation"] == "flip_vertical"
+    seen = []
+    real = AmplifyPolicy.predict_action_chunk
+
+    def spy(self, obs):
+        seen.append(np.asarray(obs["images"]["agentview"]).copy())
+        return real(self, obs)
+
+    monkeypatch.setattr(AmplifyPolicy, "predict_action_chunk", spy)
+    cfg = EvalPolicyConfig(policy=str(bundle), simulator="libero", cameras=None, frame_stride=1, num_workers=0,
+                           libero=LiberoEvalConfig(episodes=1, max_env_steps=2), video=False,
+                           out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    out = evaluate_policy(cfg)
+    assert out["frame_orientation"] == "flip_vertical" and seen
+    first = seen[0][0]  # (H W 3) of the first control step: rows reversed, columns not
+    assert first[0, 0, 0] == 127 and first[-1, 0, 0] == 0 and first[0, 0, 1] == 0 and first[0, -1, 1] == 127

@@ -39,10 +39,22 @@ def train_stage(model, train_set, val_set, cfg, model_extra: dict) -> dict:
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     save_config(cfg, out / "config.yaml")
+    model_extra = {**model_extra, **frame_orientation(train_set)}
     trainer = Trainer(model, train_set, val_set, cfg.train, out, run_config=to_dict(cfg), model_extra=model_extra)
     result = trainer.fit()
     n_params = sum(p.numel() for p in model.parameters())
     return {"out_dir": str(out), "model": str(out / "model"), "parameters": n_params, **result}
+
+
+def frame_orientation(dataset) -> dict[str, str]:
+    """``{"frame_orientation": o}`` for LIBERO data (else empty), recorded in the saved model: how its
+    upside-down frames were turned upright in training (``DataConfig.orientation``, ``auto`` resolved
+    from the track files), so that evaluation turns the simulator's frames the same way."""
+    windows = getattr(dataset, "windows", dataset)  # the stages' datasets wrap a WindowDataset
+    cfg = getattr(windows, "cfg", None)
+    if cfg is not None and getattr(cfg, "source", None) == "libero":
+        return {"frame_orientation": str(windows.orientation)}
+    return {}
 
 
 def dotted(tree: dict[str, Any], prefix: str = "") -> dict[str, Any]:
