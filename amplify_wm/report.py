@@ -23,7 +23,8 @@ check's own flags):
   *write* H.264, though (fourcc ``avc1`` / ``H264`` fail to open).
 - MP4, MPEG-4 Part 2 (``mp4v``, what ``tracks.viz.write_video`` and OpenCV write for ``.mp4``):
   does **not** play (the ``<source>`` errors, ``readyState`` stays 0); nor does it in Firefox or
-  Safari. ``write_report`` warns when it embeds one; write GIF (or WebM) for a report instead.
+  Safari. ``write_report`` warns when it embeds one; write GIF or WebM (``write_video(..., 'x.webm')``,
+  VP8) for a report instead.
 - GIF: an image, always decoded.
 """
 

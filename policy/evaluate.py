@@ -77,7 +77,7 @@ class EvalPolicyConfig:
     batch_size: int | None = None  # episodes stepped together; None = all of a task (1 = one at a time)
     video: bool = True
     video_episodes: int = 4  # first episodes of each task drawn in its video grid
-    video_format: str = "gif"  # gif | mp4
+    video_format: str = "gif"  # gif | mp4 (mp4v, players only) | webm (VP8, browsers too)
     video_fps: float = 10.0
     video_scale: int = 2
     out_dir: str = "runs/eval_policy"
@@ -116,8 +116,8 @@ class EvalPolicyConfig:
             raise ValueError(f"num_workers must be >= 0, got {self.num_workers}")
         if self.batch_size is not None and self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1 or null, got {self.batch_size}")
-        if self.video_format not in ("gif", "mp4"):
-            raise ValueError(f"video_format must be gif or mp4, got {self.video_format!r}")
+        if self.video_format not in ("gif", "mp4", "webm"):
+            raise ValueError(f"video_format must be gif, mp4 or webm, got {self.video_format!r}")
         if self.video_episodes < 0 or self.video_scale < 1:
             raise ValueError("video_episodes must be >= 0 and video_scale >= 1")
 

@@ -11,7 +11,7 @@ import numpy as np
 import pytest
 
 from amplify_wm.tracks.grid import normalise
-from amplify_wm.tracks.viz import draw_tracks, render_track_frames, render_track_video
+from amplify_wm.tracks.viz import draw_tracks, render_track_frames, render_track_video, write_video
 
 SIZE = (32, 32)
 RED = (255, 0, 0)
@@ -130,7 +130,26 @@ def test_mp4_side_by_side(tmp_path):
 def test_video_errors_leave_no_file(tmp_path):
     images, tracks = _clip()
     with pytest.raises(ValueError, match="unsupported video suffix"):
-        render_track_video(images, tracks, tmp_path / "x.webm")
+        render_track_video(images, tracks, tmp_path / "x.avi")
     with pytest.raises(ValueError, match="cover 3 frames, images have 4"):
         render_track_video(images, tracks[:3], tmp_path / "x.gif")
     assert list(tmp_path.iterdir()) == []
+
+
+def test_webm_is_vp8_and_reads_back(tmp_path, capfd):
+    """.webm is VP8 (browsers play it, unlike OpenCV's mp4v), frames and rate read back, and FFmpeg's
+    tag notice does not reach the terminal."""
+    frames = np.zeros((6, 32, 48, 3), np.uint8)
+    frames[..., 0] = (40 * np.arange(6))[:, None, None]
+    path = write_video(frames, tmp_path / "clip.webm", fps=5.0)
+    assert "not supported" not in capfd.readouterr().err
+    cap = cv2.VideoCapture(str(path))
+    codec = int(cap.get(cv2.CAP_PROP_FOURCC)).to_bytes(4, "little").decode()
+    read = []
+    while True:
+        ok, frame = cap.read()
+        if not ok:
+            break
+        read.append(cv2.cvtColor(frame, cv2.COLOR_BGR2RGB))
+    assert codec.upper() == "VP80" and cap.get(cv2.CAP_PROP_FPS) == 5.0 and len(read) == 6
+    assert np.abs(np.stack(read)[..., 0].astype(int).mean((1, 2)) - 40 * np.arange(6)).max() < 8  # lossy, in order

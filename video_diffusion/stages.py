@@ -167,7 +167,7 @@ class GenerateConfig:
     forward: str | None = "runs/forward/experiments"  # plans the motion codes (ignored by a text-only model)
     image: str = ""  # the first frame: RGB PNG/JPEG at the training data's frame size
     prompt: str = ""
-    out: str = "clip.gif"  # .gif or .mp4 (OpenCV mp4v)
+    out: str = "clip.gif"  # .gif, .mp4 (OpenCV mp4v: players only) or .webm (VP8: browsers too)
     segments: int = 1  # motion windows one after another; each re-plans from the last generated frame
     sampler: Literal["ddpm", "ddim"] = "ddim"
     steps: int | None = None  # denoising steps (default: 100 for DDPM, 10 for DDIM)

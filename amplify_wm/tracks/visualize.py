@@ -9,7 +9,7 @@ from amplify_wm.data import keys
 from amplify_wm.data.reader import DataError
 from amplify_wm.tracks.io import read_tracks, track_path
 from amplify_wm.data.sources import SOURCES, open_reader
-from amplify_wm.tracks.viz import render_track_video
+from amplify_wm.tracks.viz import VIDEO_SUFFIXES, render_track_video
 
 
 @dataclasses.dataclass
@@ -21,7 +21,7 @@ class VizTracksConfig:
     task: str | None = None  # default: the first task
     demo: int = 0
     view: str | None = None  # default: the first view
-    out: str = "outputs/tracks.gif"  # .gif or .mp4
+    out: str = "outputs/tracks.gif"  # .gif, .mp4 (mp4v) or .webm (VP8, plays in browsers)
     fps: float = 8.0
     scale: int = 3  # upsampling of the 128 px frames
     hide_static: bool = False  # hide points that move less than static_threshold_px
@@ -34,8 +34,8 @@ class VizTracksConfig:
             raise ValueError("tracks must name at least one track root")
         if self.labels is not None and len(self.labels) != len(self.tracks):
             raise ValueError(f"labels ({len(self.labels)}) must match tracks ({len(self.tracks)})")
-        if Path(self.out).suffix not in (".gif", ".mp4"):
-            raise ValueError(f"out must end in .gif or .mp4, got {self.out!r}")
+        if Path(self.out).suffix.lower() not in VIDEO_SUFFIXES:
+            raise ValueError(f"out must end in one of {VIDEO_SUFFIXES}, got {self.out!r}")
 
 
 def visualize_tracks(cfg: VizTracksConfig) -> Path:

@@ -11,8 +11,10 @@ continuous pixel position p lies in pixel floor(p), whose centre OpenCV draws at
 
 from __future__ import annotations
 
+import contextlib
 import logging
 import os
+import sys
 import tempfile
 from collections.abc import Mapping
 from pathlib import Path
@@ -31,7 +33,10 @@ GAP_RGB = (40, 40, 40)  # separator between side-by-side panels
 FADE_MIN_ALPHA = 0.3  # opacity of the last trajectory segment (first one is opaque)
 HIDDEN_ALPHA = 0.35  # opacity factor for occluded (vis False) points
 _SHIFT = 4  # OpenCV fixed-point bits: draw at 1/16 px precision
-VIDEO_SUFFIXES = (".gif", ".mp4")
+VIDEO_SUFFIXES = (".gif", ".mp4", ".webm")
+# OpenCV's pip wheel cannot write H.264; its .mp4 is MPEG-4 Part 2, which browsers do not play
+# (amplify_wm.report): .webm (VP8) plays in browsers, .mp4 in desktop players.
+FOURCC = {".mp4": "mp4v", ".webm": "VP80"}
 
 
 def _check_tracks(tracks: np.ndarray, vis: np.ndarray | None, lead: str) -> None:
@@ -218,8 +223,23 @@ def render_track_frames(
     return np.stack(frames)
 
 
+@contextlib.contextmanager
+def _quiet_stderr():
+    """Silence what C libraries print to file descriptor 2 meanwhile (OpenCV's FFmpeg notices)."""
+    sys.stderr.flush()
+    saved = os.dup(2)
+    try:
+        with open(os.devnull, "w") as null:
+            os.dup2(null.fileno(), 2)
+        yield
+    finally:
+        os.dup2(saved, 2)
+        os.close(saved)
+
+
 def write_video(frames: np.ndarray, path: str | os.PathLike, fps: float = 10.0) -> Path:
-    """Write (t H W 3) uint8 RGB frames as GIF or MP4 (mp4v), chosen by the suffix of ``path``.
+    """Write (t H W 3) uint8 RGB frames as GIF, MP4 (mp4v) or WebM (VP8, plays in browsers), chosen
+    by the suffix of ``path``.
 
     The file is written under a temporary name in the same folder and moved into place when
     complete, so a crash never leaves a half-written video. A GIF merges identical consecutive
@@ -244,9 +264,10 @@ def write_video(frames: np.ndarray, path: str | os.PathLike, fps: float = 10.0) 
             iio.imwrite(tmp, frames, extension=".gif", duration=1000.0 / fps, loop=0)
         else:
             height, width = frames.shape[1:3]
-            writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*"mp4v"), fps, (width, height))
+            with _quiet_stderr():  # FFmpeg's tag-fallback notice for VP8 in WebM (the file is fine)
+                writer = cv2.VideoWriter(tmp, cv2.VideoWriter_fourcc(*FOURCC[suffix]), fps, (width, height))
             if not writer.isOpened():
-                raise OSError(f"OpenCV cannot open an mp4v writer for {tmp}")
+                raise OSError(f"OpenCV cannot open a {FOURCC[suffix]} writer for {tmp}")
             try:
                 for frame in frames:
                     writer.write(cv2.cvtColor(frame, cv2.COLOR_RGB2BGR))
