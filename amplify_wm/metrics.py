@@ -114,9 +114,18 @@ def _valid_to_numpy(valid: Any) -> np.ndarray:
 
 def moving_points(gt: Any, image_size: tuple[int, int] = (128, 128), threshold_px: float = 1.0) -> Any:
     """(b... t n) bool mask of the points whose true track leaves its start by more than
-    ``threshold_px`` at some step (torch in, torch out). Scores restricted to these points show
-    what zero motion cannot get right; ~90 % of a Meta-World grid is static background."""
-    torch = sys.modules["torch"]
+    ``threshold_px`` at some step (torch in, torch out; numpy in, numpy out). Scores restricted to
+    these points show what zero motion cannot get right; ~90 % of a Meta-World grid is static
+    background."""
+    if isinstance(gt, np.ndarray):
+        g = gt.astype(np.float64, copy=False)
+        if g.ndim < 3 or g.shape[-1] != 2:
+            raise ValueError(f"gt must have shape (..., t, n, 2) (row, col), got {g.shape}")
+        disp = np.abs((g - g[..., :1, :, :]) * (np.asarray(image_size, np.float64) / 2)).max(axis=-1)
+        return np.broadcast_to(disp.max(axis=-2, keepdims=True) > threshold_px, disp.shape).copy()
+    torch = sys.modules.get("torch")
+    if torch is None or not isinstance(gt, torch.Tensor):
+        raise TypeError(f"gt must be a numpy array or a torch tensor, got {type(gt).__name__}")
     half = torch.tensor(image_size, dtype=torch.float32, device=gt.device) / 2
     disp = ((gt - gt[..., :1, :, :]) * half).abs().amax(dim=-1)  # (b... t n) pixels
     moving = disp.amax(dim=-2, keepdim=True) > threshold_px  # (b... 1 n)

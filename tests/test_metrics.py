@@ -131,3 +131,20 @@ def test_track_scores_equal_the_metrics_over_the_whole_split_whatever_the_batchi
             assert r["moving_points"]["p"][k] == pytest.approx(v, rel=1e-9), (sizes, k)
         b = r["per_task"]["b"]
         assert b["windows"] == 6 and b["p"]["mse"] == pytest.approx(track_metrics(pred[4:], true[4:])["mse"])
+
+
+def test_moving_points_numpy_equals_torch():
+    import torch
+
+    from amplify_wm.metrics import moving_points
+
+    rng = np.random.default_rng(0)
+    gt = np.repeat(rng.uniform(-1, 1, (2, 1, 5, 2)), 4, axis=1)  # (b t n 2), every point static
+    gt[0, 2:, 1, 0] += 3 / 64  # 1.5 px at 128 px: moving
+    gt[1, 3, 4, 1] += 1 / 64  # 0.5 px: below the 1 px threshold
+    mask = moving_points(gt)
+    assert isinstance(mask, np.ndarray) and mask.shape == (2, 4, 5)
+    assert mask[0, :, 1].all() and mask.sum() == 4  # the whole track of the one moving point
+    assert np.array_equal(mask, moving_points(torch.from_numpy(gt)).numpy())
+    with pytest.raises(TypeError, match="numpy array or a torch tensor"):
+        moving_points(gt.tolist())
