@@ -41,6 +41,7 @@ import json
 import logging
 import math
 import re
+import statistics
 import time
 from pathlib import Path
 from typing import Any
@@ -468,11 +469,26 @@ def results_table(results: dict) -> str:
                  *[_pct(r["tasks"][t]["success_rate"]) if t in r["tasks"] else "-" for t in tasks],
                  f"{_pct(r['mean_success'])} ± {_pct(r['mean_stderr'])}", str(r["episodes"])]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
+    # Several runs of one method and condition (training seeds): their mean, and their spread.
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in results["runs"]:
+        groups.setdefault((r["method"], str(r.get("x", ""))), []).append(r)
+    for (method, x), same in groups.items():
+        if len(same) > 1:
+            per_task = [statistics.mean(r["tasks"][t]["success_rate"] for r in same) if all(t in r["tasks"] for r in same)
+                        else None for t in tasks]  # fmt: skip
+            means = [r["mean_success"] for r in same]
+            cells = [f"*mean of {len(same)} runs*", method, x, *[_pct(v) for v in per_task],
+                     f"{_pct(statistics.mean(means))} ± {_pct(statistics.stdev(means))} (s.d. over runs)",
+                     str(sum(r["episodes"] for r in same))]  # fmt: skip
+            lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines) + "\n"
 
 
 def plot_results(results: dict, path: Path) -> Path:
-    """Mean success (+- standard error) per condition and method, grouped bars; the expert as a line."""
+    """Mean success (+- standard error) per condition and method, grouped bars; the expert as a line.
+    Several runs of one method and condition (training seeds) make one bar at their mean, each
+    run a dot, the error bar their spread (standard deviation)."""
     import matplotlib
 
     matplotlib.use("Agg")
@@ -486,11 +502,17 @@ def plot_results(results: dict, path: Path) -> Path:
     for m, method in enumerate(methods):
         pos, mean, err = [], [], []
         for i, x in enumerate(xs):
-            for r in rows:
-                if r["method"] == method and str(r.get("x", "")) == x:
-                    pos.append(i - 0.4 + width * (m + 0.5))
-                    mean.append(100 * r["mean_success"])
-                    err.append(100 * r["mean_stderr"])
+            same = [100 * r["mean_success"] for r in rows if r["method"] == method and str(r.get("x", "")) == x]
+            if not same:
+                continue
+            pos.append(i - 0.4 + width * (m + 0.5))
+            mean.append(statistics.mean(same))
+            if len(same) == 1:
+                err.append(100 * next(r["mean_stderr"] for r in rows if r["method"] == method
+                                      and str(r.get("x", "")) == x))  # fmt: skip
+            else:
+                err.append(statistics.stdev(same))
+                ax.plot([pos[-1]] * len(same), same, "k.", ms=4, zorder=3)
         ax.bar(pos, mean, width * 0.95, yerr=err, capsize=3, label=method)
     if results.get("expert"):
         ax.axhline(100 * results["expert"]["mean_success"], color="0.3", ls="--", lw=1, label="scripted expert")

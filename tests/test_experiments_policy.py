@@ -196,3 +196,26 @@ def test_the_presets_mirror_the_papers_splits():
     assert [r.x for r in vs.runs] == ["0", "2", "5", "10", "all"]
     assert vs.inverse_overrides == {"data.episodes_per_task": 2}
     assert vs.runs[0].forward is None  # 0 videos = behaviour cloning on the 2 demos
+
+
+def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path):
+    """Training-seed replicates (several runs with the same method and x): each keeps its row, a
+    'mean of n runs' row gives their mean and standard deviation, and the plot draws one bar."""
+    from policy.experiments import plot_results, results_table
+
+    def run(name, method, x, rates):
+        tasks = {t: {"success_rate": p} for t, p in zip(("a", "b"), rates)}
+        return {"name": name, "method": method, "x": x, "tasks": tasks, "mean_success": sum(rates) / 2,
+                "mean_stderr": 0.05, "episodes": 6}  # fmt: skip
+
+    results = {"name": "seeds", "description": "", "x_label": "demos", "tasks": ["a", "b"], "split": None,
+               "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
+               "runs": [run("amp_s0", "AMPLIFY", "2", [1.0, 0.0]), run("amp_s1", "AMPLIFY", "2", [1.0, 0.5]),
+                        run("bc_s0", "BC", "2", [0.0, 0.5])],
+               "expert": None}  # fmt: skip
+    table = results_table(results)
+    assert "| amp_s0 | AMPLIFY | 2 | 100.0 | 0.0 | 50.0 ± 5.0 | 6 |" in table
+    # mean of 0.50 and 0.75 = 62.5, sample s.d. 17.7; per task 100.0 and 25.0; 12 episodes
+    assert "| *mean of 2 runs* | AMPLIFY | 2 | 100.0 | 25.0 | 62.5 ± 17.7 (s.d. over runs) | 12 |" in table
+    assert "mean of 1 runs" not in table and table.count("mean of") == 1
+    assert plot_results(results, tmp_path / "r.png").stat().st_size > 0
