@@ -71,7 +71,8 @@ class EvalPolicyConfig:
     max_env_steps: int = 500  # simulator steps per episode (Meta-World's limit; 125 policy steps at stride 4)
     frame_stride: int = 4  # simulator steps per policy step; must equal the bundle's (the data's)
     image_size: tuple[int, int] | None = None  # default: the bundle's (expert: 128 x 128)
-    execution: ExecutionConfig | None = None  # default: the bundle's (ACT ensembling, greedy plans)
+    # default: the bundle's (ACT ensembling, greedy plans); --execution.<key> starts from ExecutionConfig's defaults
+    execution: ExecutionConfig | None = None
     training_data: list[str] = dataclasses.field(default_factory=list)  # datasets whose seeds must not be used
     num_workers: int = 2  # rollout processes (0 = in the main process)
     batch_size: int | None = None  # episodes stepped together; None = all of a task (1 = one at a time)
