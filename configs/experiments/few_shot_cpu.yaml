@@ -14,6 +14,12 @@ runs:
      overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false}}
   - {name: bc_k2, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml,
      overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false}}
+  # k = 2 again with training seed 1 (the same data, schedule and rollouts): how much one training
+  # run's luck moves a row; the table adds the mean of the two runs.
+  - {name: amplify_k2_seed1, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml,
+     overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false, train.seed: 1}}
+  - {name: bc_k2_seed1, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml,
+     overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false, train.seed: 1}}
   - {name: amplify_k5, method: AMPLIFY, x: "5", forward: all_videos, inverse: configs/inverse/experiments.yaml,
      overrides: {data.episodes_per_task: 5, train.steps: 1000, finetune_steps: 300, train.progress: false}}
   - {name: bc_k5, method: BC, x: "5", inverse: configs/inverse/experiments_bc.yaml,
