@@ -39,11 +39,12 @@ from pathlib import Path
 import numpy as np
 
 from amplify_wm.config import ConfigError, atomic_write_text, save_config, to_dict
+from amplify_wm.data.libero import LIBERO_FPS
 from amplify_wm.data.reader import DataError
 from amplify_wm.errors import InputNotFound
 from amplify_wm.sim.metaworld_env import AVDC_TASKS
 from policy.libero_eval import LiberoEvalConfig
-from policy.policy import ExecutionConfig
+from policy.policy import SIM_HZ, ExecutionConfig
 from policy.rollouts import EpisodeRecord, EpisodeSpec, ExpertPolicy, rollout
 
 log = logging.getLogger(__name__)
@@ -52,7 +53,7 @@ RESULTS_VERSION = 1
 SEED_STRIDE_TASK = 1000  # seeds per task within a base
 SEED_STRIDE_BASE = 100000  # as in amplify_wm.sim.record
 MIN_EVAL_SEED_BASE = 9  # bases 0-8 are reserved for training / benchmark data (configs/data/)
-SIMULATORS = {"metaworld": 80.0, "libero": 20.0}  # simulator steps per second (Meta-World 80, LIBERO 20 Hz)
+SIMULATORS = {"metaworld": SIM_HZ, "libero": LIBERO_FPS}  # simulator steps per second (Meta-World 80, LIBERO 20)
 
 
 @dataclasses.dataclass
@@ -415,17 +416,18 @@ def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
     if bad:
         raise ConfigError(f"{lc.suite} has tasks 0-{suite.n_tasks - 1}; asked for {bad}")
     init_dir = Path(lc.init_states_dir or libero.get_libero_path("init_states"))
+    orientation = policy.frame_orientation or "rotate180"  # bundles without one: our default
     tasks = {}
     for i in indices:
         task = suite.get_task(i)
         where = init_dir / task.problem_folder / task.init_states_file
         inits = pick_init_states(load_init_states(where), lc, str(where))
-        specs = episode_specs(lc, i, inits, list(policy.cameras), policy.frame_orientation or "rotate180")
+        specs = episode_specs(lc, i, inits, list(policy.cameras), orientation)
         tasks[f"{lc.suite}/{task.name}"] = (specs, ["+".join(policy.cameras)] * len(specs))
     return EvalPlan(["+".join(policy.cameras)], tasks,
                     {"suite": lc.suite, "task_indices": indices, "episodes_per_task": lc.episodes,
                      "first_init": lc.first_init, "settle_steps": lc.settle_steps,
-                     "frame_orientation": policy.frame_orientation or "rotate180"})  # fmt: skip
+                     "frame_orientation": orientation})  # fmt: skip
 
 
 # ---------------------------------------------------------------------- the command

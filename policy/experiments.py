@@ -502,17 +502,17 @@ def plot_results(results: dict, path: Path) -> Path:
     for m, method in enumerate(methods):
         pos, mean, err = [], [], []
         for i, x in enumerate(xs):
-            same = [100 * r["mean_success"] for r in rows if r["method"] == method and str(r.get("x", "")) == x]
+            same = [r for r in rows if r["method"] == method and str(r.get("x", "")) == x]
             if not same:
                 continue
+            rates = [100 * r["mean_success"] for r in same]
             pos.append(i - 0.4 + width * (m + 0.5))
-            mean.append(statistics.mean(same))
+            mean.append(statistics.mean(rates))
             if len(same) == 1:
-                err.append(100 * next(r["mean_stderr"] for r in rows if r["method"] == method
-                                      and str(r.get("x", "")) == x))  # fmt: skip
+                err.append(100 * same[0]["mean_stderr"])
             else:
-                err.append(statistics.stdev(same))
-                ax.plot([pos[-1]] * len(same), same, "k.", ms=4, zorder=3)
+                err.append(statistics.stdev(rates))
+                ax.plot([pos[-1]] * len(rates), rates, "k.", ms=4, zorder=3)
         ax.bar(pos, mean, width * 0.95, yerr=err, capsize=3, label=method)
     if results.get("expert"):
         ax.axhline(100 * results["expert"]["mean_success"], color="0.3", ls="--", lw=1, label="scripted expert")

@@ -22,7 +22,7 @@ from pathlib import Path
 
 import numpy as np
 
-from amplify_wm.data.libero import ORIENTATIONS
+from amplify_wm.data.libero import ORIENTATIONS, upright
 from amplify_wm.errors import InputNotFound, UserError
 from policy.rollouts import EpisodeSpec
 
@@ -110,16 +110,12 @@ def libero_obs(raw: dict, cameras: list[str], proprio_dim: int = 9, orientation:
     ``frame_orientation``: ``rotate180``, our default, or ``flip_vertical``, the authors' tracks;
     ``amplify_wm.data.libero``), proprio = 7 joint positions + 2 gripper qpos (the demos'
     ``joint_states`` + ``gripper_states``)."""
-    if orientation not in ORIENTATIONS:
-        raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     images = {}
     for c in cameras:
         key = LIBERO_CAMERAS[c]
         if key not in raw:
             raise KeyError(f"the LIBERO observation has no {key!r} (camera {c}); it has {sorted(raw)}")
-        frame = np.asarray(raw[key])
-        frame = {"rotate180": frame[::-1, ::-1], "flip_vertical": frame[::-1], "none": frame}[orientation]
-        images[c] = np.ascontiguousarray(frame)
+        images[c] = upright(np.asarray(raw[key]), orientation)
     proprio = np.concatenate([np.asarray(raw["robot0_joint_pos"]), np.asarray(raw["robot0_gripper_qpos"])])
     if proprio.shape != (proprio_dim,):
         raise ValueError(f"LIBERO proprio has {proprio.shape[0]} values, expected {proprio_dim}")

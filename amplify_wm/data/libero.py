@@ -45,6 +45,18 @@ from amplify_wm.data.reader import DataError, EpisodeReader, EpisodeRef
 logger = logging.getLogger(__name__)
 
 ORIENTATIONS = ("rotate180", "flip_vertical", "none")
+
+
+def upright(frames: np.ndarray, orientation: str) -> np.ndarray:
+    """(... H W 3) frames as stored or rendered (upside down) -> turned by ``orientation``, contiguous.
+    The one turn for the demos (``LiberoReader``) and the simulator's frames (``policy.libero_eval``)."""
+    if orientation == "rotate180":
+        frames = frames[..., ::-1, ::-1, :]
+    elif orientation == "flip_vertical":
+        frames = frames[..., ::-1, :, :]
+    elif orientation != "none":
+        raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
+    return np.ascontiguousarray(frames)
 LIBERO_FPS = 20.0  # LIBERO records one frame per control step, robosuite control_freq=20
 HDF5_SUFFIXES = (".hdf5", ".h5")
 _DEMO_RE = re.compile(r"^demo_(\d+)$")
@@ -255,11 +267,7 @@ class LiberoReader(EpisodeReader):
                 img = dset[index]
             except (OSError, RuntimeError) as err:
                 raise DataError(f"{path}: cannot read '{dset.name}' frames {index} (truncated file?): {err}") from err
-        if self.orientation == "rotate180":
-            img = img[..., ::-1, ::-1, :]
-        elif self.orientation == "flip_vertical":
-            img = img[..., ::-1, :, :]
-        return np.ascontiguousarray(img)
+        return upright(img, self.orientation)
 
     @staticmethod
     def _read_2d(path: Path, group: h5py.Group, key: str) -> np.ndarray:
