@@ -25,6 +25,7 @@ import sys
 
 from amplify_wm.config import ConfigError, load_config
 from amplify_wm.errors import UserError, one_line
+from amplify_wm.extensions import branch_commands
 from amplify_wm.main_job import MainConfig
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.stages.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, \
@@ -62,24 +63,9 @@ COMMANDS = {  # command words -> its config class
 }
 
 
-def _extensions() -> dict[tuple[str, ...], object]:
-    """Commands the branches add (``policy``, ``video_diffusion``) through the ``amplify_wm.commands``
-    entry-point group: each names a module with ``COMMANDS`` (words -> config class) and
-    ``dispatch(cmd, cfg)``. ``amplify_wm`` never imports the branches by name."""
-    from importlib import import_module
-    from importlib.metadata import entry_points
-
-    found = {}
-    for ep in entry_points(group="amplify_wm.commands"):
-        module = import_module(ep.value)
-        for words in module.COMMANDS:
-            found[tuple(words)] = module
-    return found
-
-
 def _commands() -> tuple[dict, dict]:
     """All command words -> config class, and the extension words -> their module."""
-    ext = _extensions()
+    ext = branch_commands()
     merged = dict(COMMANDS)
     for words, module in ext.items():
         if words in COMMANDS:

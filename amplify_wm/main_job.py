@@ -11,10 +11,10 @@ are unchanged is skipped, a training that was interrupted resumes from its newes
 (``train_once``), and one whose config changed is trained anew. Wall time and peak memory are
 recorded per stage.
 
-The branches (``policy/``, ``video_diffusion/``) take part through the ``amplify_wm.commands``
-entry points: a module there with ``MAIN_JOB_NAME``, ``main_job_config(spec) -> its config`` (checked
-before anything runs) and ``main_job(config, ctx) -> [Section]`` is run when ``MainConfig.branches``
-names it; this module never imports a branch by name.
+The branches (``policy/``, ``video_diffusion/``) take part through the ``amplify_wm.commands`` entry
+points (``amplify_wm.extensions``): a module there with ``MAIN_JOB_NAME``, ``main_job_config(spec)
+-> its config`` (checked before anything runs) and ``main_job(config, ctx) -> [Section]`` is run
+when ``MainConfig.branches`` names it; this module never imports a branch by name.
 """
 
 from __future__ import annotations
@@ -29,6 +29,9 @@ from pathlib import Path
 from typing import Any
 
 from amplify_wm.config import ConfigError, atomic_write_text, load_config, save_config
+from amplify_wm.extensions import branch_commands
+from amplify_wm import main_report
+from amplify_wm.main_report import TINY_NOTE, stage_summary  # noqa: F401  (public names of this module before)
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
 from amplify_wm.tracks.preprocess import TracksConfig
@@ -36,9 +39,6 @@ from amplify_wm.tracks.preprocess import TracksConfig
 log = logging.getLogger(__name__)
 
 MAIN_JOB_VERSION = 1
-TINY_NOTE = ("These are tiny models trained for minutes on 2 demos per task: their numbers show that every "
-             "part of the pipeline works, not what AMPLIFY can do. The experiments presets (configs/experiments/, "
-             "docs/RESULTS.md) train the same code at a scale where the comparisons mean something.")  # fmt: skip
 
 
 @dataclasses.dataclass
@@ -175,9 +175,7 @@ def _load_stage(cls: type, preset: StagePreset, forced: dict[str, Any], where: s
 
 def _branches() -> dict[str, Any]:
     """Installed branches with a main-job part: ``MAIN_JOB_NAME`` -> its commands module."""
-    from amplify_wm.cli import _extensions
-
-    return {m.MAIN_JOB_NAME: m for m in set(_extensions().values()) if hasattr(m, "MAIN_JOB_NAME")}
+    return {m.MAIN_JOB_NAME: m for m in set(branch_commands().values()) if hasattr(m, "MAIN_JOB_NAME")}
 
 
 # ---------------------------------------------------------------------- the job
@@ -278,8 +276,6 @@ def run_main(cfg: MainConfig) -> dict:
         branch_sections += branches[name].main_job(branch_cfg, ctx)
 
     # 7. The report (and the stage record, with what this run skipped).
-    from amplify_wm import main_report
-
     stages.save()
 
     sections = main_report.world_model_sections(gen, trackers, tok_eval, fwd_eval, out)
@@ -287,13 +283,3 @@ def run_main(cfg: MainConfig) -> dict:
     print(f"\nreport: {report['html']}\n(Markdown twin: {report['markdown']})", flush=True)
     return {"report": report["html"], "markdown": report["markdown"], "stages": str(stages.path),
             "ran": stages.ran, "seconds": round(time.perf_counter() - t_start, 1)}  # fmt: skip
-
-
-def stage_summary(stages: StageLog) -> list[list]:
-    """Rows for the report's stage table: name, ran or skipped, seconds, peak RSS (MB)."""
-    rows = []
-    for name, rec in stages.records.items():
-        rss = rec.get("peak_rss_mb") or {}
-        rows.append([name, "skipped (complete)" if rec.get("skipped") else "ran", rec.get("seconds"),
-                     round(max(rss.get("self", 0), rss.get("children", 0))) if rss else None])  # fmt: skip
-    return rows

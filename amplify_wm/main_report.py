@@ -13,11 +13,25 @@ from amplify_wm.report import Figure, Section, Table, write_report
 
 TRACK_METRICS = ("mse", "pixel_accuracy", "delta_auc")
 TRACK_COLUMNS = ["MSE ↓", "pixel acc ↑", "ΔAUC ↑"]
+TINY_NOTE = ("These are tiny models trained for minutes on 2 demos per task: their numbers show that every "
+             "part of the pipeline works, not what AMPLIFY can do. The experiments presets (configs/experiments/, "
+             "docs/RESULTS.md) train the same code at a scale where the comparisons mean something.")  # fmt: skip
 
 
 def metric_rows(named: dict[str, dict | None], metrics: tuple[str, ...] = TRACK_METRICS) -> list[list]:
     """``{row name: {metric: value}}`` -> table rows in ``metrics`` order (a missing row or value: None)."""
     return [[name, *[(vals or {}).get(m) for m in metrics]] for name, vals in named.items()]
+
+
+def stage_summary(stages) -> list[list]:
+    """Rows for the report's stage table from the main job's ``StageLog`` (its ``records``): name, ran
+    or skipped, seconds, peak RSS (MB)."""
+    rows = []
+    for name, rec in stages.records.items():
+        rss = rec.get("peak_rss_mb") or {}
+        rows.append([name, "skipped (complete)" if rec.get("skipped") else "ran", rec.get("seconds"),
+                     round(max(rss.get("self", 0), rss.get("children", 0))) if rss else None])  # fmt: skip
+    return rows
 
 
 def _figure(path: str | Path | None, caption: str) -> list[Figure]:
@@ -75,7 +89,6 @@ def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: P
 
 def write(cfg, out: Path, sections: list[Section], stages, seconds: float) -> dict:
     from amplify_wm.config import to_dict
-    from amplify_wm.main_job import TINY_NOTE, stage_summary
 
     import yaml
 

@@ -20,8 +20,8 @@ _EXPORTS = {
     # the inverse dynamics model (policy.inverse)
     "InverseDynamics": "policy.inverse",
     "InverseConfig": "policy.inverse",
-    # closed-loop evaluation (policy.rollouts, policy.evaluate, policy.libero_eval)
-    "EpisodeSpec": "policy.rollouts",
+    # closed-loop evaluation (policy.episodes, policy.rollouts, policy.evaluate, policy.libero_eval)
+    "EpisodeSpec": "policy.episodes",
     "ExpertPolicy": "policy.rollouts",
     "rollout": "policy.rollouts",
     "EvalPolicyConfig": "policy.evaluate",

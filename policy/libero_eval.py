@@ -24,7 +24,7 @@ import numpy as np
 
 from amplify_wm.data.libero import ORIENTATIONS, upright
 from amplify_wm.errors import InputNotFound, UserError
-from policy.rollouts import EpisodeSpec
+from policy.episodes import EpisodeSpec
 
 LIBERO_SUITES = ("libero_spatial", "libero_object", "libero_goal", "libero_10", "libero_90")
 LIBERO_CAMERAS = {"agentview": "agentview_image", "eye_in_hand": "robot0_eye_in_hand_image"}

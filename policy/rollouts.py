@@ -3,14 +3,14 @@
 Shape legend: b - environments (episodes stepped together), H W - image size, d - proprio dim,
 a - action dim.
 
-An episode is an ``EpisodeSpec`` (simulator, task, cameras, seed or init state); ``VecEnv`` runs a
-list of them at once, spread over ``num_workers`` processes (each owns several environments and
-renders its own cameras, talking to the main process through a pipe), or in the main process
-with ``num_workers = 0``. Each control step: the main process calls the policy once for all
-environments, sends each worker its rows of actions, and gets back every environment's next
-observation. An episode ends at its first success (``info['success']``, reported by the
-simulator wrapper's ``step``) or when its simulator-step budget is spent; finished environments
-are neither stepped nor rendered again, their last observation is repeated.
+An episode is an ``EpisodeSpec`` (``policy.episodes``: simulator, task, cameras, seed or init
+state); ``VecEnv`` runs a list of them at once, spread over ``num_workers`` processes (each owns
+several environments and renders its own cameras, talking to the main process through a pipe), or in
+the main process with ``num_workers = 0``. Each control step: the main process calls the policy once
+for all environments, sends each worker its rows of actions, and gets back every environment's next
+observation. An episode ends at its first success (``info['success']``, reported by the simulator
+wrapper's ``step``) or when its simulator-step budget is spent; finished environments are neither
+stepped nor rendered again, their last observation is repeated.
 
 The simulators plug in through ``make_episode_env(spec)`` (Meta-World here, LIBERO in
 ``policy.libero_eval``): an object with ``reset() -> obs``, ``step(action) -> (obs, success, done)``
@@ -28,21 +28,7 @@ from typing import Any
 
 import numpy as np
 
-
-@dataclasses.dataclass(frozen=True)
-class EpisodeSpec:
-    """One episode to roll out."""
-
-    suite: str  # metaworld | libero
-    task: str
-    cameras: tuple[str, ...]  # simulator cameras to render
-    obs_names: tuple[str, ...]  # the names the policy sees them under (same length as cameras)
-    seed: int  # Meta-World: the episode seed; LIBERO: the init-state index
-    image_size: tuple[int, int] = (128, 128)
-    frame_stride: int = 4  # simulator steps per control step (each action held this long)
-    max_env_steps: int = 500  # simulator steps per episode
-    expert: bool = False  # also report the scripted expert's action in each observation
-    extra: tuple = ()  # simulator-specific settings as (key, value) pairs (hashable)
+from policy.episodes import EpisodeSpec
 
 
 class MetaWorldEpisode:

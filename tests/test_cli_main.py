@@ -154,9 +154,9 @@ def _fake_train(calls: list):
 
 
 def test_train_once_skips_resumes_and_retrains(tmp_path, monkeypatch):
-    import amplify_wm.stages.forward as fwd
+    import amplify_wm.stages.common as common  # fingerprint() reads the model config there
 
-    monkeypatch.setattr(fwd, "read_model_config", lambda d: json.loads((Path(d) / "config.json").read_text()))
+    monkeypatch.setattr(common, "read_model_config", lambda d: json.loads((Path(d) / "config.json").read_text()))
     out = tmp_path / "stage"
     cfg, calls = _stage_cfg(out), []
     _, trained = train_once("x", cfg, "k1", _fake_train(calls))

@@ -1,6 +1,6 @@
-"""Pieces the stage commands share: one training run, a stage trained once (skipped when complete,
-resumed when interrupted, retrained when its config changed), the device choice and the held-out
-tracks GIF.
+"""Pieces the stage commands share: one training run, a model's fingerprint, a stage trained once
+(skipped when complete, resumed when interrupted, retrained when its config changed), the device
+choice and the held-out tracks GIF.
 
 Shape legend: t - frames (one window per frame), v - views, h - track horizon, n - points.
 """
@@ -21,6 +21,7 @@ import torch
 
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import WindowDataset
+from amplify_wm.training.checkpoint import read_model_config
 
 log = logging.getLogger(__name__)
 
@@ -81,6 +82,17 @@ def stable_config(cfg: Any, leave_out: tuple[str, ...] = BOOKKEEPING) -> dict[st
             if not any(k == f or k.startswith(f + ".") for f in leave_out)}  # fmt: skip
 
 
+def fingerprint(model_dir: str | Path) -> str:
+    """sha256 of a model directory's weights and config (first 16 hex digits)."""
+    model_dir = Path(model_dir)
+    h = hashlib.sha256()
+    h.update(json.dumps(read_model_config(model_dir)["config"], sort_keys=True).encode())
+    with open(model_dir / "model.safetensors", "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
 def _read_marker(out: Path) -> dict | None:
     try:
         return json.loads((out / STAGE_JSON).read_text())
@@ -106,7 +118,6 @@ def train_once(kind: str, train_cfg, key: str, train_fn: Callable) -> tuple[Path
        checkpoint when there is one; marked complete with the model's fingerprint at the end.
     """
     from amplify_wm.config import atomic_write_text, to_dict
-    from amplify_wm.stages.forward import fingerprint
 
     out = Path(train_cfg.out_dir)
     if stage_complete(out, key):

@@ -36,7 +36,7 @@ from amplify_wm.errors import InputError, InputNotFound
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
 from amplify_wm.metrics import TrackScores
-from amplify_wm.stages.common import resolve_device, tracks_gif, train_stage
+from amplify_wm.stages.common import fingerprint, resolve_device, tracks_gif, train_stage
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.tokenizer import MotionTokenizer
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
@@ -46,17 +46,6 @@ log = logging.getLogger(__name__)
 
 
 # ---------------------------------------------------------------------- tokenizer identity
-def fingerprint(model_dir: str | Path) -> str:
-    """sha256 of a model directory's weights and config (first 16 hex digits)."""
-    model_dir = Path(model_dir)
-    h = hashlib.sha256()
-    h.update(json.dumps(read_model_config(model_dir)["config"], sort_keys=True).encode())
-    with open(model_dir / "model.safetensors", "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()[:16]
-
-
 def load_tokenizer(path: str | Path, expect_fingerprint: str | None = None) -> tuple[MotionTokenizer, str]:
     model_dir = resolve_model_dir(path)
     meta = read_model_config(model_dir)
