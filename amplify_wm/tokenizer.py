@@ -16,11 +16,19 @@ p - image tokens.
 5. Loss: cross-entropy against ``displacement_classes``, views weighted by camera name (paper:
    agentview 0.9, eye_in_hand 0.1).
 6. Decoding: argmax -> displacement -> cumulative sum from the frame-0 points.
+
+Switches beside the paper's recipe (defaults off; see ``TokenizerConfig`` and docs/RESULTS.md,
+"Leaving the zero-motion plateau"): ``point_embedding: position`` (each point's embedding is a
+learned map of Fourier features of its frame-0 position, so neighbouring points start out alike),
+``train_points`` / ``moving_point_fraction`` (decode a sample of each window's points in
+training, drawing the points that move at a stated rate), ``focal_gamma``, ``zero_class_weight``,
+``velocity_scale`` and ``fsq_scale``.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Literal
 
 import torch
@@ -79,6 +87,21 @@ class TokenizerConfig:
     # and the reference's training (it defines a 0.05 weight but never uses it); < 1 shifts the
     # loss towards the ~12 % of point-steps that move.
     zero_class_weight: float = 1.0
+    # Each point's decoder embedding: "learned" = one free vector per point id (the paper's and
+    # the reference's); "position" = a learned linear map of Fourier features of the point's
+    # frame-0 (row, col), so points that sit together start with similar embeddings and what the
+    # decoder learns for one point carries to its neighbours.
+    point_embedding: Literal["learned", "position"] = "learned"
+    position_frequencies: int = 8  # Fourier frequencies per axis for point_embedding: position
+    # Training only: decode `train_points` points of every window instead of all (null = all, the
+    # paper's). With `moving_point_fraction`, that share of them is drawn from the window's
+    # moving points (class != zero motion at some step; all of them if there are fewer) and the
+    # rest from its static points; without it, uniformly. Validation always decodes every point.
+    train_points: int | None = None
+    moving_point_fraction: float | None = None
+    focal_gamma: float = 0.0  # focal loss (1 - p)^gamma * CE on every point-step; 0 = plain CE (paper)
+    velocity_scale: float = 1.0  # the encoder reads velocities in pixels per step times this
+    fsq_scale: float = 1.0  # the encoder's latent is multiplied by this before FSQ's tanh bound
     image_conditioned: bool = False  # ablation "Tracks + Image": encoder also sees ResNet-18 tokens
     vision_weights: Literal["imagenet", "timm", "none"] = "imagenet"  # only with image_conditioned
 
@@ -96,6 +119,23 @@ class TokenizerConfig:
             raise ValueError(f"code_length must be >= 1 or null, got {self.code_length}")
         if not 0.0 < self.zero_class_weight <= 1.0:
             raise ValueError(f"zero_class_weight must be in (0, 1], got {self.zero_class_weight}")
+        if self.position_frequencies < 1:
+            raise ValueError(f"position_frequencies must be >= 1, got {self.position_frequencies}")
+        if self.train_points is not None and not 1 <= self.train_points <= self.num_points:
+            raise ValueError(f"train_points must be in [1, num_points = {self.num_points}] or null, got {self.train_points}")
+        if self.moving_point_fraction is not None:
+            if self.train_points is None:
+                raise ValueError("moving_point_fraction draws from the train_points sample: set train_points too")
+            if not 0.0 < self.moving_point_fraction <= 1.0:
+                raise ValueError(f"moving_point_fraction must be in (0, 1] or null, got {self.moving_point_fraction}")
+            if round(self.moving_point_fraction * self.train_points) < 1:
+                raise ValueError(f"moving_point_fraction {self.moving_point_fraction} of train_points "
+                                 f"{self.train_points} draws no moving point: raise either")  # fmt: skip
+        if not 0.0 <= self.focal_gamma <= 10.0:
+            raise ValueError(f"focal_gamma must be in [0, 10], got {self.focal_gamma}")
+        for name in ("velocity_scale", "fsq_scale"):
+            if not 0.0 < getattr(self, name) <= 100.0:
+                raise ValueError(f"{name} must be in (0, 100], got {getattr(self, name)}")
         if self.head_hidden < 1:
             raise ValueError(f"head_hidden must be >= 1, got {self.head_hidden}")
         if self.views is not None:
@@ -116,7 +156,8 @@ class TokenizerConfig:
         # The YAML loader checks these Literals; a config built in Python must not silently
         # fall through to the regression decoder on a typo.
         for name, allowed in (("encoder_mask", ("causal", "full", "per_step")),
-                              ("decoder", ("classification", "regression")), ("vision_weights", ("imagenet", "timm", "none"))):
+                              ("decoder", ("classification", "regression")), ("vision_weights", ("imagenet", "timm", "none")),
+                              ("point_embedding", ("learned", "position"))):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")  # fmt: skip
 
@@ -168,7 +209,12 @@ class MotionTokenizer(PretrainedModel):
         self.queries = nn.Parameter(torch.randn(s, d) * 0.02)
         self.decoder = nn.ModuleList(Block(d, c.heads, c.dropout, cross=True) for _ in range(c.decoder_layers))
         self.dec_norm = nn.LayerNorm(d)
-        self.point_emb = nn.Parameter(torch.randn(n, d) * 0.02)
+        if c.point_embedding == "learned":
+            self.point_emb = nn.Parameter(torch.randn(n, d) * 0.02)
+        else:  # a map of Fourier features of each point's frame-0 position (sin, cos per axis)
+            self.point_pos = nn.Linear(4 * c.position_frequencies, d)
+            freqs = math.pi * 2.0 ** torch.arange(c.position_frequencies, dtype=torch.float32) / 2
+            self.register_buffer("pos_freqs", freqs, persistent=False)
         self.view_emb = nn.Parameter(torch.randn(v, d) * 0.02)
         self.head_in = nn.Linear(3 * d, c.head_hidden)  # on cat[x, point emb, view emb]
         self.head_mid = nn.Linear(c.head_hidden, d)
@@ -202,7 +248,7 @@ class MotionTokenizer(PretrainedModel):
         """(b v t n 2) tracks -> (b l q) continuous latents before quantisation."""
         self.check_tracks(tracks)
         c = self.config
-        vel = (tracks[:, :, 1:] - tracks[:, :, :-1]) * self.px_per_unit  # (b v s n 2) pixels per step
+        vel = (tracks[:, :, 1:] - tracks[:, :, :-1]) * (self.px_per_unit * c.velocity_scale)  # (b v s n 2) px per step
         x = self.vel_in(rearrange(vel, "b v s n two -> b s (v n two)")) + self.enc_pos  # (b s d)
         p = 0
         if self.vision is not None:
@@ -220,7 +266,7 @@ class MotionTokenizer(PretrainedModel):
         if c.codes != c.steps:  # code-length ablation: resample the step sequence to l positions
             x = rearrange(F.interpolate(rearrange(x, "b s d -> b d s"), size=c.codes, mode="linear",
                                         align_corners=True), "b d l -> b l d")  # fmt: skip
-        return self.to_fsq(x)  # (b l q)
+        return self.to_fsq(x) * c.fsq_scale  # (b l q)
 
     def quantize(self, tracks: torch.Tensor, images: torch.Tensor | None = None):
         """(b v t n 2) -> codes (b l q) in [-1, 1] (straight-through) and indices (b l) int64."""
@@ -232,8 +278,38 @@ class MotionTokenizer(PretrainedModel):
         return self.quantize(tracks, images)[1]
 
     # ------------------------------------------------------------------ decoder
-    def decode_logits(self, codes: torch.Tensor) -> torch.Tensor:
-        """(b l q) codes -> (b v s n c) logits (classification) or (b v s n 2) px velocities (regression)."""
+    def point_features(
+        self,
+        start: torch.Tensor | None,  # (b v n 2) frame-0 normalised (row, col); needed for "position"
+        points: torch.Tensor | None = None,  # (b k) int64 indices of the points to decode; None = all
+    ) -> torch.Tensor:  # (b|1 v|1 k d) each decoded point's embedding
+        """The decoder's per-point embedding: a learned vector per id, or a map of its position."""
+        if self.config.point_embedding == "learned":
+            emb = self.point_emb[None, None]  # (1 1 n d)
+            if points is not None:
+                emb = self.point_emb[points][:, None]  # (b 1 k d)
+            return emb
+        if start is None:
+            raise ValueError("point_embedding 'position' decodes from the frame-0 points: pass start (b v n 2)")
+        c = self.config
+        if start.ndim != 4 or tuple(start.shape[1:]) != (c.num_views, c.num_points, 2):
+            raise ValueError(f"start has shape {tuple(start.shape)}, expected (b, {c.num_views}, {c.num_points}, 2)")
+        if points is not None:  # (b v k 2): the sampled points of every view
+            start = torch.gather(start, 2, points[:, None, :, None].expand(-1, start.shape[1], -1, 2))
+        angles = start.float()[..., None] * self.pos_freqs  # (b v k 2 f)
+        feats = torch.cat([angles.sin(), angles.cos()], dim=-1).flatten(-2)  # (b v k 4f)
+        return self.point_pos(feats.to(self.point_pos.weight.dtype))  # (b v k d)
+
+    def decode_logits(
+        self,
+        codes: torch.Tensor,  # (b l q)
+        start: torch.Tensor | None = None,  # (b v n 2) frame-0 points (point_embedding: position)
+        points: torch.Tensor | None = None,  # (b k) int64: decode only these points (training)
+    ) -> torch.Tensor:
+        """(b l q) codes -> (b v s k c) logits (classification) or (b v s k 2) px velocities (regression).
+
+        k = every point (n), or the ``points`` asked for.
+        """
         c = self.config
         b = codes.shape[0]
         memory = self.from_fsq(codes)  # (b l d)
@@ -242,15 +318,42 @@ class MotionTokenizer(PretrainedModel):
             x = block(x, memory=memory)
         x = self.dec_norm(x)
         # Per point: x + MLP(cat[x, point, view]). The first linear layer of the MLP splits over
-        # the concatenation, so it runs on (b s d), (n d) and (v d) apart and the parts are
-        # broadcast-added, instead of on a (b v s n 3d) concatenated copy.
+        # the concatenation, so it runs on (b s d), (k d) and (v d) apart and the parts are
+        # broadcast-added, instead of on a (b v s k 3d) concatenated copy.
         d = c.hidden
         w_x, w_p, w_v = self.head_in.weight.split(d, dim=1)  # each (head_hidden d)
         h = (F.linear(x, w_x, self.head_in.bias)[:, None, :, None]  # (b 1 s 1 f)
-             + F.linear(self.point_emb, w_p)[None, None, None]  # (1 1 1 n f)
+             + F.linear(self.point_features(start, points), w_p)[:, :, None]  # (b|1 v|1 1 k f)
              + F.linear(self.view_emb, w_v)[None, :, None, None])  # (1 v 1 1 f)  # fmt: skip
-        y = x[:, None, :, None] + self.head_mid(F.relu(h))  # (b v s n d)
+        y = x[:, None, :, None] + self.head_mid(F.relu(h))  # (b v s k d)
         return self.head_out(y)
+
+    def sample_points(
+        self,
+        target: torch.Tensor,  # (b v s n) displacement classes
+    ) -> torch.Tensor:  # (b k) int64 point indices, k = train_points
+        """The points one training window decodes (``train_points``, ``moving_point_fraction``).
+
+        Moving = some step of some view leaves the zero-motion class. With a fraction f, each
+        window draws round(f * k) of its moving points (all of them if it has fewer) and fills
+        the rest with static ones (or with more moving ones when it has too few static points).
+        """
+        c = self.config
+        b, n, k = target.shape[0], target.shape[-1], c.train_points
+        noise = torch.rand(b, n, device=target.device)
+        if c.moving_point_fraction is None:
+            return noise.argsort(dim=1)[:, :k]
+        moving = (target != c.window**2 // 2).any(dim=2).any(dim=1)  # (b n)
+        n_moving = moving.sum(dim=1, keepdim=True)  # (b 1)
+        want = round(c.moving_point_fraction * k)
+        take_moving = torch.maximum(torch.clamp(n_moving, max=want), k - (n - n_moving))  # (b 1)
+        # Random order within each group: moving points first, then static ones; keep the first
+        # take_moving of the moving and the first k - take_moving of the static points.
+        order_moving = torch.where(moving, noise, noise + 2).argsort(dim=1)  # moving points lead
+        order_static = torch.where(moving, noise + 2, noise).argsort(dim=1)  # static points lead
+        slot = torch.arange(k, device=target.device)[None]  # (1 k)
+        return torch.where(slot < take_moving, order_moving[:, :k],
+                           order_static.gather(1, (slot - take_moving).clamp(min=0)))  # fmt: skip
 
     def indices_to_codes(self, indices: torch.Tensor) -> torch.Tensor:
         if indices.dtype not in (torch.int32, torch.int64) or indices.ndim != 2 or indices.shape[1] != self.config.codes:
@@ -269,7 +372,7 @@ class MotionTokenizer(PretrainedModel):
     @torch.no_grad()
     def decode(self, indices: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
         """(b l) code indices + (b v n 2) frame-0 points -> (b v t n 2) tracks."""
-        out = self.decode_logits(self.indices_to_codes(indices))
+        out = self.decode_logits(self.indices_to_codes(indices), start)
         return self._to_points(out, start)
 
     def _to_points(self, out: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
@@ -288,23 +391,36 @@ class MotionTokenizer(PretrainedModel):
     def reconstruct_with_indices(self, tracks: torch.Tensor, images: torch.Tensor | None = None):
         """(b v t n 2) -> reconstructed (b v t n 2) and the (b l) code indices, encoding once."""
         codes, indices = self.quantize(tracks, images)
-        return self._to_points(self.decode_logits(codes), tracks[:, :, 0]), indices
+        start = tracks[:, :, 0]  # (b v n 2)
+        return self._to_points(self.decode_logits(codes, start), start), indices
 
     # ------------------------------------------------------------------ training
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
         c = self.config
         tracks = batch[keys.TRACKS]  # (b v t n 2)
         codes, indices = self.quantize(tracks, batch.get(keys.IMAGES))
-        out = self.decode_logits(codes)
+        start = tracks[:, :, 0]  # (b v n 2)
+        points = None  # every point, or the training sample of them
         if c.decoder == "classification":
             target = displacement_classes(tracks, c.image_size, c.window)  # (b v s n)
-            # Classes on the last axis, flattened: no permuted copy of the (b v s n c) logits.
+            if self.training and c.train_points is not None:
+                points = self.sample_points(target)  # (b k)
+                target = target.gather(3, points[:, None, None].expand(*target.shape[:3], -1))  # (b v s k)
+            out = self.decode_logits(codes, start, points)  # (b v s k c)
+            # Classes on the last axis, flattened: no permuted copy of the (b v s k c) logits.
             per = F.cross_entropy(out.float().flatten(0, -2), target.flatten(), reduction="none").view(target.shape)
+            if c.focal_gamma:  # focal loss: (1 - p_target)^gamma down-weights the point-steps already right
+                per = per * (1 - torch.exp(-per.detach())).pow(c.focal_gamma)
             if c.zero_class_weight != 1.0:  # down-weight the static points' centre class
                 per = per * torch.where(target == c.window**2 // 2, c.zero_class_weight, 1.0)
             correct = (out.argmax(-1) == target).float()
         else:
+            if self.training and c.train_points is not None:
+                points = torch.rand(tracks.shape[0], c.num_points, device=tracks.device).argsort(dim=1)[:, :c.train_points]
+            out = self.decode_logits(codes, start, points)  # (b v s k 2)
             target = (tracks[:, :, 1:] - tracks[:, :, :-1]) * self.px_per_unit  # (b v s n 2) px
+            if points is not None:
+                target = target.gather(3, points[:, None, None, :, None].expand(*target.shape[:3], -1, 2))
             per = (out.float() - target).pow(2).mean(-1)
             correct = ((out.float() - target).abs() < 0.5).all(-1).float()
         loss = (per.mean(dim=(2, 3)) * self.view_weights).sum(-1).mean()  # views weighted, then batch mean
@@ -312,7 +428,7 @@ class MotionTokenizer(PretrainedModel):
         if not self.training:  # evaluation: reconstruction in pixel space, as the paper reports it
             from amplify_wm.metrics import moving_points, track_metrics
 
-            recon = self._to_points(out, tracks[:, :, 0])
+            recon = self._to_points(out, start)
             metrics.update(track_metrics(recon, tracks, c.image_size))
             # The same on the points that move (~8 % on Meta-World), where zero motion is wrong,
             # weighted by their point-steps when the trainer averages over batches.

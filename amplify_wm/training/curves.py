@@ -84,9 +84,11 @@ def plot_learning_curves(log_path: str | Path, out: str | Path, title: str | Non
 
 
 def compare_runs(logs: dict[str, str | Path], out: str | Path, metrics: list[str], x: str = "cpu_s",
-                 title: str | None = None) -> dict[str, dict[str, list[tuple[float, float]]]]:  # fmt: skip
+                 title: str | None = None, references: dict[str, dict[str, float]] | None = None,
+                 ) -> dict[str, dict[str, list[tuple[float, float]]]]:  # fmt: skip
     """Validation ``metrics`` of several runs against their training time (``x``: ``cpu_s`` or
     ``time_s``, logged by the trainer, evaluation excluded), one panel per metric, to ``out`` (PNG).
+    ``references``: metric -> {label: value}, drawn as dashed horizontal lines (e.g. zero motion).
 
     Returns name -> metric -> [(time, value)], the points drawn. Runs whose logs have no ``x``
     (written before the trainer logged time) are refused, not drawn against steps.
@@ -109,6 +111,8 @@ def compare_runs(logs: dict[str, str | Path], out: str | Path, metrics: list[str
             if series[m]:
                 xs, ys = zip(*series[m])
                 ax.plot([v / 60 for v in xs], ys, "o-", markersize=3, label=name)
+        for label, value in (references or {}).get(m, {}).items():
+            ax.axhline(value, color="black", linestyle="--", linewidth=1, label=label)
         ax.set_xlabel(f"training {'CPU' if x == 'cpu_s' else 'wall'} minutes")
         ax.set_title(m)
         ax.legend(fontsize=8)
