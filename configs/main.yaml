@@ -13,15 +13,19 @@ tracks:
   data: runs/main/data/metaworld
   out_dir: runs/main/tracks
 trackers: [sim, opencv]
+# Steps per stage (issue 17, measured on a fresh clone in docs/RESULTS.md): the tokenizer's
+# sampled training points make its step ~1/6 as costly, so it gets 1000 steps in less time than
+# 300 took; the time saved goes to the forward model and its regression baseline (450 steps each,
+# the same for both).
 tokenizer:
   config: configs/tokenizer/tiny.yaml
-  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150}
+  overrides: {train.steps: 1000, train.eval_every: 250, train.save_every: 500}
 forward:
   config: configs/forward/tiny.yaml
-  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150}
+  overrides: {train.steps: 450, train.eval_every: 150, train.save_every: 450}
 regressor:
   config: configs/regressor/tiny.yaml
-  overrides: {train.steps: 300, train.eval_every: 150, train.save_every: 150}
+  overrides: {train.steps: 450, train.eval_every: 150, train.save_every: 450}
 branches:
   policy:
     experiment: configs/experiments/main.yaml

@@ -6,7 +6,13 @@ data:
   views: [corner]
 model:
   cond:
+    # The compact CNN trained end to end with +-4 px shifts, as the experiments presets (issue 9's
+    # encoder study: ahead of a frozen random ResNet-18 per CPU minute; measured again on the
+    # main job's data in issue 17). The paper's frozen ImageNet ResNet-18: `configs/*/paper.yaml`.
     vision_weights: none
+    vision_frozen: false
+    vision_arch: cnn
+    augment_shift: 4
   hidden: 128
   layers: 4
   heads: 4
