@@ -76,7 +76,7 @@ def main() -> None:
         from amplify_wm.training.curves import compare_runs
 
         compare_runs({r["run"]: root / r["run"] / "train_log.jsonl" for r in rows}, args.plot,
-                     ["moving_delta_auc"], title="tokenizer ablation: held-out moving points vs training CPU time",
+                     ["moving_delta_auc"], title="tokenizer ablation, held-out moving points",
                      references={"moving_delta_auc": {"zero motion": zero["moving_delta_auc"]}})  # fmt: skip
         print(f"\nwrote {args.plot}")
     if args.json:
