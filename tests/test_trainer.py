@@ -161,6 +161,29 @@ def test_resume_refuses_another_model_config(tmp_path):
         _trainer(tmp_path, _cfg(steps=8, resume=True), model_cfg=TinyConfig(width=32)).fit()
 
 
+def test_resuming_a_finished_run_keeps_its_model_byte_for_byte(tmp_path):
+    """Later stages record a model's fingerprint; resuming a finished run must not change it."""
+    from amplify_wm.stages.common import fingerprint
+
+    _trainer(tmp_path, _cfg(ema=True)).fit()
+    before = (tmp_path / "model/model.safetensors").read_bytes(), fingerprint(tmp_path / "model")
+    world = (tmp_path / "world.json").read_text()
+    _trainer(tmp_path, _cfg(ema=True, resume=True)).fit()
+    assert ((tmp_path / "model/model.safetensors").read_bytes(), fingerprint(tmp_path / "model")) == before
+    assert (tmp_path / "world.json").read_text() == world  # it still describes the run that trained
+
+
+def test_the_same_weights_save_to_the_same_bytes_in_every_process(tmp_path):
+    """safetensors orders its metadata map at random per process; one key leaves nothing to order.
+    With two keys, five processes agree by chance with probability 1/16."""
+    code = ("import sys, torch; sys.path.insert(0, sys.argv[2]); from tiny_model import TinyConfig, TinyRegressor; "
+            "torch.manual_seed(0); TinyRegressor(TinyConfig()).save_pretrained(sys.argv[1])")  # fmt: skip
+    for i in range(5):
+        subprocess.run([sys.executable, "-c", code, str(tmp_path / f"m{i}"), str(TESTS)], check=True)
+    files = {(tmp_path / f"m{i}/model.safetensors").read_bytes() for i in range(5)}
+    assert len(files) == 1
+
+
 def test_checkpoints_are_complete_and_pruned(tmp_path):
     _trainer(tmp_path, _cfg(steps=8, save_every=2, keep_checkpoints=2)).fit()
     kept = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())

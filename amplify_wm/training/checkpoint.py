@@ -109,7 +109,9 @@ class PretrainedModel(nn.Module):
         tmp = atomic_dir(directory)
         try:
             tensors = {k: v.detach().contiguous().cpu() for k, v in state_dict.items()}
-            save_file(tensors, tmp / WEIGHTS_NAME, metadata={"format": "pt", "model_type": self.model_type})
+            # One metadata key: safetensors writes its metadata map in a random order per process, so with
+            # two keys the same weights could give two different files (and two fingerprints).
+            save_file(tensors, tmp / WEIGHTS_NAME, metadata={"format": "pt"})
             meta = {"model_type": self.model_type, "format_version": MODEL_FORMAT_VERSION,
                     "config": to_dict(self.config), **(extra or {})}  # fmt: skip
             (tmp / CONFIG_NAME).write_text(json.dumps(meta, indent=2))

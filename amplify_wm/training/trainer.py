@@ -334,6 +334,7 @@ class Trainer:
         set_seed(cfg.seed, device_specific=True)
         if cfg.resume:
             self._resume()
+        resumed_at = self.step
         if acc.is_main_process:
             self.out_dir.mkdir(parents=True, exist_ok=True)
         if cfg.tracker != "none":
@@ -346,9 +347,14 @@ class Trainer:
             last_eval = self._train_loop(batches, bar)
         finally:
             bar.close()
-        # 4. The final model, what every process did, and the learning curves.
-        self._save_model(self.out_dir / "model")
-        self._record_world()
+        # 4. The final model, what every process did, and the learning curves. A resumed run that had
+        # nothing left to train keeps the model it wrote when it finished (byte for byte: its fingerprint,
+        # which later stages record, stays valid).
+        trained = self.step > resumed_at  # the same on every rank
+        if trained or not (self.out_dir / "model" / "model.safetensors").is_file():
+            self._save_model(self.out_dir / "model")
+        if trained:  # world.json describes the run that trained
+            self._record_world()
         self._plot()
         acc.wait_for_everyone()
         if cfg.tracker != "none":
