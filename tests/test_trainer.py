@@ -161,6 +161,19 @@ def test_resume_refuses_another_model_config(tmp_path):
         _trainer(tmp_path, _cfg(steps=8, resume=True), model_cfg=TinyConfig(width=32)).fit()
 
 
+def test_how_often_a_run_evaluates_does_not_change_its_training(tmp_path):
+    """Each validation pass's DataLoader draws a seed from the global RNG; the trainer must give the
+    stream back, or dropout (and a tokenizer's point sampler) would draw differently."""
+    rare = _trainer(tmp_path / "rare", _cfg(eval_every=8))
+    rare.fit()
+    often = _trainer(tmp_path / "often", _cfg(eval_every=1))
+    often.fit()
+    assert _train_losses(tmp_path / "rare") == _train_losses(tmp_path / "often")
+    a = load_file(tmp_path / "rare/model/model.safetensors")
+    b = load_file(tmp_path / "often/model/model.safetensors")
+    assert all(torch.equal(a[k], b[k]) for k in a)
+
+
 def test_resuming_a_finished_run_keeps_its_model_byte_for_byte(tmp_path):
     """Later stages record a model's fingerprint; resuming a finished run must not change it."""
     from amplify_wm.stages.common import fingerprint

@@ -37,11 +37,13 @@ paper: 64 x 4 x 1 = 256; on 8 GPUs 32 x 1 x 8 keeps 256).
 
 from __future__ import annotations
 
+import contextlib
 import dataclasses
 import json
 import logging
 import math
 import os
+import random
 import re
 import shutil
 import time
@@ -49,6 +51,7 @@ from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any, Literal
 
+import numpy as np
 import torch
 from accelerate import Accelerator
 from accelerate.utils import set_seed
@@ -184,6 +187,19 @@ def _seed_worker(worker_id: int) -> None:
     seed = torch.initial_seed() % 2**32
     np.random.seed(seed)
     random.seed(seed)
+
+
+@contextlib.contextmanager
+def _rng_untouched(device: torch.device) -> Iterator[None]:
+    """Run a block without moving the random streams training draws from (torch on the CPU and the
+    device, numpy, Python): a validation pass - its DataLoader draws a seed - must not change what
+    training samples next, so how often a run evaluates does not change the run."""
+    np_state, py_state = np.random.get_state(), random.getstate()
+    cuda = device.type == "cuda"
+    with torch.random.fork_rng(devices=[device] if cuda else [], device_type="cuda" if cuda else None):
+        yield
+    np.random.set_state(np_state)
+    random.setstate(py_state)
 
 
 def _to_device(batch: dict, device: torch.device) -> dict:
@@ -494,19 +510,20 @@ class Trainer:
         sums: dict[str, torch.Tensor] = {}
         weights: dict[str, torch.Tensor] = {}
         n = 0
-        for i, batch in enumerate(loader):
-            if cfg.eval_batches is not None and i >= cfg.eval_batches:
-                break
-            b = _batch_len(batch)
-            with acc.autocast():
-                loss, metrics = model(_to_device(batch, acc.device))
-            own = metrics.pop("_weights", {})
-            for k, v in {"loss": loss, **metrics}.items():
-                w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)
-                v = torch.as_tensor(v, dtype=torch.float64, device=acc.device)
-                sums[k] = sums.get(k, 0.0) + (v * w if w > 0 else 0.0 * w)  # a NaN of weight 0 counts nothing
-                weights[k] = weights.get(k, 0.0) + w
-            n += b
+        with _rng_untouched(acc.device):
+            for i, batch in enumerate(loader):
+                if cfg.eval_batches is not None and i >= cfg.eval_batches:
+                    break
+                b = _batch_len(batch)
+                with acc.autocast():
+                    loss, metrics = model(_to_device(batch, acc.device))
+                own = metrics.pop("_weights", {})
+                for k, v in {"loss": loss, **metrics}.items():
+                    w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)
+                    v = torch.as_tensor(v, dtype=torch.float64, device=acc.device)
+                    sums[k] = sums.get(k, 0.0) + (v * w if w > 0 else 0.0 * w)  # a NaN of weight 0 counts nothing
+                    weights[k] = weights.get(k, 0.0) + w
+                n += b
         model.train(was_training)
         if self.ema is not None:
             self.ema.restore(model.parameters())
