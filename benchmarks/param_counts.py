@@ -11,7 +11,7 @@ video model takes the experiments tokenizer's 128-d codes and MiniLM's 384-d tok
 
 Per model: ``total`` parameters, ``frozen`` ones (the frozen ResNet-18 image encoder),
 ``trainable``, and ``compared`` - the count set against the published one (``published``: the
-paper's Table "Hyperparameters"; for the video model AVDC's ~200M) as ``ratio``. ``compared`` is
+paper's Table "Hyperparameters"; for the video model AVDC's UnetMW, 201,087,649) as ``ratio``. ``compared`` is
 the total, except for the inverse model, whose 57M leaves out the frozen image encoder (the
 reference's ``InverseDynamics`` module reads image tokens from a separate encoder; the forward
 model's 70M includes it - see docs/RESULTS.md "Parameter counts").
@@ -33,7 +33,7 @@ T5_SMALL_DIM = 512  # the paper's text embedding (T5-small's width; the preset's
 LIBERO_PROPRIO_DIM, LIBERO_ACTION_DIM = 9, 7  # amplify_wm.data.libero: 7 joints + 2 gripper; 7-d actions
 EXPERIMENTS_CODE_DIM = 128  # the experiments tokenizer's width (configs/tokenizer/experiments.yaml)
 PAPER = {"tokenizer": 31e6, "forward": 70e6, "inverse": 57e6}  # paper Table "Hyperparameters"
-AVDC_METAWORLD = 200e6  # AVDC's Meta-World video model, about 200M (Ko et al. 2023)
+AVDC_METAWORLD = 201_087_649  # AVDC's UnetMW (flow-diffusion/AVDC 176fbe1), counted by instantiating it (issue 18)
 
 
 def _no_weights(vision):

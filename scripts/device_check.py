@@ -70,7 +70,7 @@ SMOKE_MODEL = {  # tiny sizes for --smoke, overriding the paper presets' fields
     "forward": {"hidden": 32, "heads": 2, "layers": 1},
     "inverse": {"hidden": 32, "heads": 2, "layers": 1},
     "video": {"image_size": (16, 16), "future_frames": 2, "channels": 8, "channel_mults": [1, 2], "norm_groups": 4,
-              "attention_heads": 2, "cond_dim": 16, "resampler_latents": 4, "resampler_depth": 1,
+              "attention_factors": [2], "attention_head_dim": 4, "cond_dim": 16, "resampler_latents": 4, "resampler_depth": 1,
               "resampler_heads": 2},  # fmt: skip
 }
 SMOKE_VISION_INPUT = 64  # ResNet-18 at 64 px: 2 x 2 tokens per view instead of 7 x 7

@@ -80,7 +80,7 @@ def test_paper_presets_have_the_papers_parameter_counts():
         assert counts[name]["frozen"] == resnet18_trunk, (name, counts[name])
     assert counts["forward"]["compared"] == counts["forward"]["total"]
     assert counts["inverse"]["compared"] == counts["inverse"]["total"] - resnet18_trunk
-    assert counts["video_avdc"]["total"] == 218_218_627  # AVDC's Meta-World model: ~200M
+    assert counts["video_avdc"]["total"] == 201_152_929  # AVDC's UnetMW: 201,087,649 (+0.03 %)
 
 
 def test_point_head_equals_x_plus_mlp_of_the_concatenation():

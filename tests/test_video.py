@@ -3,11 +3,13 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 
 from amplify_wm.forward import CODES
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, PerceiverResampler, VideoDiffusion, \
@@ -15,9 +17,9 @@ from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, PerceiverResamp
 
 ROOT = Path(__file__).parent.parent
 TINY = dict(image_size=(16, 16), future_frames=3, channels=8, channel_mults=[1, 2], layers_per_block=1,
-            attention_levels=1, attention_heads=2, norm_groups=4, cond_dim=16, resampler_latents=4,
-            resampler_depth=1, resampler_heads=2, text_dim=12, max_text_tokens=6, codebook_size=20, code_length=5,
-            code_dim=10)  # fmt: skip
+            attention_factors=[2], attention_head_dim=4, attention_levels=1, attention_heads=2, norm_groups=4,
+            cond_dim=16, resampler_latents=4, resampler_mean_latents=2, resampler_depth=1, resampler_heads=2,
+            text_dim=12, max_text_tokens=6, codebook_size=20, code_length=5, code_dim=10)  # fmt: skip
 
 
 def tiny_model(seed: int = 0, **kw) -> VideoDiffusion:
@@ -125,13 +127,13 @@ def test_min_snr_weights_follow_the_v_prediction_formula():
 # ---------------------------------------------------------------------- conditioning
 def test_the_resampler_takes_any_number_of_tokens_and_ignores_padding():
     torch.manual_seed(0)
-    r = PerceiverResampler(16, latents=4, depth=2, heads=2).eval()
+    r = PerceiverResampler(16, latents=4, depth=2, heads=2, mean_latents=2).eval()  # AVDC: 64 + 4
     for n in (1, 7, 40):
-        assert r(torch.randn(3, n, 16)).shape == (3, 4, 16)
+        assert r(torch.randn(3, n, 16)).shape == (3, 6, 16)
     tokens = torch.randn(2, 5, 16)
     padded = torch.cat([tokens, 100 * torch.randn(2, 9, 16)], dim=1)  # padding with wild values
     mask = torch.arange(14)[None].expand(2, -1) < 5
-    torch.testing.assert_close(r(padded, mask), r(tokens), atol=1e-6, rtol=0)
+    torch.testing.assert_close(r(padded, mask), r(tokens), atol=1e-5, rtol=0)
     with pytest.raises(ValueError, match="real token"):
         r(tokens, torch.zeros(2, 5, dtype=torch.bool))
 
@@ -139,7 +141,7 @@ def test_the_resampler_takes_any_number_of_tokens_and_ignores_padding():
 def test_text_and_motion_tokens_of_any_length_reach_the_context():
     model = tiny_model()
     short, long = tiny_batch(tokens=2), tiny_batch(tokens=6)
-    assert model.context(short).shape == model.context(long).shape == (2, 4, 16)
+    assert model.context(short).shape == model.context(long).shape == (2, 6, 16)
     other = dict(short, **{CODES: (short[CODES] + 1) % 20})
     assert not torch.allclose(model.context(short), model.context(other))  # the motion codes matter
     with pytest.raises(ValueError, match="another tokenizer"):
@@ -153,17 +155,99 @@ def test_text_only_is_one_switch():
     other = dict(batch, **{CODES: (batch[CODES] + 1) % 20})
     assert torch.equal(text_only.context(batch), text_only.context(other))  # codes are not read
     no_codes = {k: v for k, v in batch.items() if k != CODES}
-    assert text_only.context(no_codes).shape == (2, 4, 16)
+    assert text_only.context(no_codes).shape == (2, 6, 16)
     with pytest.raises(ValueError, match="codes"):
         tiny_model().context(no_codes)
 
 
-def test_pooled_conditioning_adds_to_the_timestep_embedding():
-    model = tiny_model(cond_mode="pooled")
-    assert model.unet.time_embedding.cond_proj is not None
+def test_pooled_conditioning_adds_the_resamplers_mean_to_the_timestep_embedding():
+    """AVDC: emb = MLP(sinusoid(t), cos first) + Linear(mean of the latents), assembled here by hand."""
+    model = tiny_model(seed=3)
+    unet, batch = model.unet, tiny_batch()
+    t = torch.tensor([7, 93])
+    context = model.context(batch)  # (b m d)
+    # 1. By hand: the sinusoid, the MLP, the Linear of the latents' mean.
+    half = 4  # channels 8
+    freqs = torch.exp(-math.log(10000) * torch.arange(half) / half)
+    sinusoid = torch.cat([torch.cos(t[:, None] * freqs), torch.sin(t[:, None] * freqs)], dim=1)
+    mlp = unet.time_embedding
+    emb = mlp.linear_2(F.silu(mlp.linear_1(sinusoid)))
+    emb = emb + context.mean(dim=1) @ unet.cond_proj.weight.T + unet.cond_proj.bias
+    torch.testing.assert_close(unet.embed(t, context), emb, atol=1e-6, rtol=0)
+    # 2. That embedding is all the UNet reads of the conditioning: latents with the same mean give the
+    # same frames, another mean other frames; the cross-attention ablation reads every latent.
+    x = torch.randn(2, 6, 3, 16, 16)
+    shuffled = context[:, torch.randperm(context.shape[1])] + torch.tensor([1.0, -1.0]).repeat(3)[None, :, None]
+    torch.testing.assert_close(shuffled.mean(1), context.mean(1), atol=1e-6, rtol=0)
+    with torch.no_grad():
+        torch.testing.assert_close(unet(x, t, shuffled), unet(x, t, context), atol=1e-5, rtol=0)
+        torch.testing.assert_close(unet.run(x, emb, context), unet(x, t, context), atol=1e-5, rtol=0)
+        assert not torch.allclose(unet(x, t, context + 1), unet(x, t, context), atol=1e-3)
+        cross = tiny_model(seed=3, cond_mode="cross_attention").unet
+        assert cross.cond_proj is None and not torch.allclose(cross(x, t, shuffled), cross(x, t, context), atol=1e-4)
+
+
+def test_text_only_equals_the_motion_model_with_its_motion_tokens_masked():
+    """use_motion false is the same model without the motion tokens: with the motion model's shared
+    weights it gives what the motion model gives when its motion tokens are padding."""
+    motion = tiny_model(seed=4)
+    text_only = tiny_model(use_motion=False)
+    shared = {k: v for k, v in motion.state_dict().items() if k in text_only.state_dict()}
+    assert set(text_only.state_dict()) == set(shared)  # nothing of its own
+    text_only.load_state_dict(shared)
+    batch = tiny_batch(tokens=3)
+    c = motion.config
+    text = motion.text_in(F.pad(batch[TEXT_TOKENS], (0, 0, 0, c.max_text_tokens - 6))) + motion.text_pos
+    codes = motion.motion_in(F.embedding(batch[CODES], motion.code_table)) + motion.motion_pos
+    tokens = torch.cat([text, 100 * codes], dim=1)  # wild motion tokens, all of them padding
+    mask = torch.cat([batch[TEXT_MASK], torch.zeros(2, c.code_length, dtype=torch.bool)], dim=1)
+    with torch.no_grad():
+        masked = motion.resampler(tokens, mask)
+        torch.testing.assert_close(text_only.context(batch), masked, atol=1e-6, rtol=0)
+        x, t = torch.randn(2, 3, 3, 16, 16), torch.tensor([5, 50])
+        first = batch[VIDEO][:, 0]
+        torch.testing.assert_close(text_only.denoise(x, t, first, text_only.context(batch)),
+                                   motion.denoise(x, t, first, masked), atol=1e-6, rtol=0)  # fmt: skip
+
+
+def test_the_avdc_preset_has_avdcs_parameter_count():
+    """AVDC's UnetMW (flow-diffusion/AVDC 176fbe1) counted by instantiating it: 201,087,649, of which
+    the UNet without its text resampler 193,175,969 and the resampler's Linear 262,656."""
+    from amplify_wm.config import load_config
+    from video_diffusion.stages import TrainVideoConfig
+
+    cfg = load_config(TrainVideoConfig, ROOT / "configs/video/avdc.yaml").model
+    assert cfg.image_size == (128, 128) and cfg.future_frames == 7 and cfg.widths == [128, 256, 384, 512, 640]
+    with torch.device("meta"):  # shapes only: no 200M-parameter allocation in the test suite
+        text_only = VideoDiffusion(dataclasses.replace(cfg, use_motion=False))
+        motion = VideoDiffusion(dataclasses.replace(cfg, code_dim=128))  # the experiments tokenizer's width
+    unet = sum(p.numel() for p in text_only.unet.parameters())
+    assert unet == 193_175_969 + 262_656  # AVDC's UNet + the Linear from the pooled latents: exactly
+    for model in (text_only, motion):
+        total = sum(p.numel() for p in model.parameters())
+        assert abs(total / 201_087_649 - 1) < 0.10, total
+    widths = [blk.conv1.spatial.out_channels for level in text_only.unet.down for blk in level.blocks]
+    assert widths == [128, 128, 256, 256, 384, 384, 512, 512, 640, 640]
+    attention = [len(level.attentions or []) for level in text_only.unet.down]
+    assert attention == [0, 0, 0, 2, 2]  # factors 8 and 16 (the 16 x 16 and 8 x 8 maps at 128 px)
+    assert not any("temporal" in n and "attn" in n for n, _ in text_only.named_parameters())
+
+
+def test_checkpoints_of_the_diffusers_unet_still_load(tmp_path):
+    """A model saved before the avdc UNet existed (no `unet` in its config) is diffusers' UNet3D."""
+    import json
+
+    old = tiny_model(seed=5, unet="diffusers_3d", resampler_mean_latents=0)
+    old.save_pretrained(tmp_path / "old")
+    meta = json.loads((tmp_path / "old/config.json").read_text())
+    for field in ("unet", "resampler_mean_latents", "attention_factors", "attention_head_dim"):
+        del meta["config"][field]
+    (tmp_path / "old/config.json").write_text(json.dumps(meta))
+    loaded = VideoDiffusion.from_pretrained(tmp_path / "old")
+    assert loaded.config.unet == "diffusers_3d"
     batch = tiny_batch()
-    loss, _ = model(batch)
-    assert torch.isfinite(loss)
+    outs = [m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.0, torch.Generator().manual_seed(0)) for m in (old, loaded)]
+    assert torch.equal(outs[0], outs[1])
 
 
 def test_bad_configs_are_refused_with_the_value():
@@ -200,18 +284,6 @@ def test_save_then_load_is_exact(tmp_path):
         from amplify_wm.forward import ForwardModel
 
         ForwardModel.from_pretrained(tmp_path / "m")
-
-
-def test_the_avdc_preset_has_about_200m_parameters():
-    from amplify_wm.config import load_config
-    from video_diffusion.stages import TrainVideoConfig
-
-    cfg = load_config(TrainVideoConfig, ROOT / "configs/video/avdc.yaml")
-    with torch.device("meta"):  # count without allocating 0.9 GB
-        model = VideoDiffusion(dataclasses.replace(cfg.model, code_dim=128))  # the experiments tokenizer's width
-    n = sum(p.numel() for p in model.parameters())
-    assert n == 218_218_627, n  # AVDC: ~200M (218.5M with the paper tokenizer's 768-d codes)
-    assert model.config.image_size == (128, 128) and model.config.widths == [128, 256, 384, 512, 640]
 
 
 # ---------------------------------------------------------------------- metrics

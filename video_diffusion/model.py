@@ -7,18 +7,24 @@ width, m - resampler latents.
 1. Frames: the window's first frame and ``future_frames`` frames spread over its ``horizon``
    track steps (``frame_steps``: AVDC's 1 + 7 at the paper's 16 steps), resized to
    ``image_size`` and scaled to [-1, 1] by ``prepare_frames`` (training and inference alike).
-2. Denoiser: diffusers' ``UNet3DConditionModel`` - (2+1)-D: spatial ResNet and attention blocks
-   with temporal convolutions and temporal attention, downsampling in space only. The first
-   frame is repeated over time and concatenated on channels to every noisy frame (in 6 -> out 3).
-   Cross-attention blocks sit only at the ``attention_levels`` lowest resolutions (AVDC keeps
-   attention at low resolution; the mid block always has it).
-3. Conditioning: the instruction's token states and the motion codes' embeddings (the frozen
-   tokenizer's code vectors, as the forward model uses them), each projected to ``cond_dim``
-   and concatenated, go through a Perceiver resampler to ``resampler_latents`` latents. They
-   condition the UNet by cross-attention, or, with ``cond_mode: pooled`` (AVDC's own), their
-   mean is added to the timestep embedding (diffusers' ``timestep_cond``); the mid block's
-   cross-attention then sees that pooled vector as its one token. ``use_motion: false`` is the
-   text-only AVDC baseline: the same model without the motion tokens.
+2. Denoiser (``unet: avdc``, the default): AVDC's (2+1)-D UNet (``video_diffusion/unet.py``):
+   every 3 x 3 convolution a spatial one followed by a temporal Conv1d, ``layers_per_block``
+   ResNet blocks per level down (+ 1 up), spatial-only self-attention at the downsampling
+   factors ``attention_factors`` and in the middle, no temporal attention, space-only
+   resampling. The first frame is repeated over time and concatenated on channels to every noisy
+   frame (in 6 -> out 3). ``unet: diffusers_3d`` is diffusers' ``UNet3DConditionModel`` (temporal
+   attention, cross-attention at the ``attention_levels`` lowest resolutions): the model of
+   issues 11-17, kept to load their checkpoints and as an ablation.
+3. Conditioning: the instruction's token states, zero-padded to ``max_text_tokens``, and the
+   motion codes' embeddings (the frozen tokenizer's code vectors, as the forward model uses them),
+   each projected to ``cond_dim`` and concatenated into one fixed-length sequence (paper, appendix
+   "Video Prediction"), go through a Perceiver resampler: ``resampler_latents`` learned latents
+   plus ``resampler_mean_latents`` made from the tokens' mean (AVDC: 64 + 4); padded tokens are
+   never attended to. With ``cond_mode: pooled`` (AVDC's, the default) the latents' mean goes
+   through a Linear and is added to the timestep embedding; there is no cross-attention.
+   ``cross_attention`` is the ablation: the UNet attends to the latents after every
+   self-attention. ``use_motion: false`` is the text-only AVDC baseline: the same model without
+   the motion tokens.
 4. Diffusion: 100-step cosine schedule, v-prediction, min-SNR-gamma loss weights (gamma 5);
    classifier-free guidance: with probability ``cond_drop_prob`` the resampler's latents (text
    and motion together) are replaced by a learned null context; sampling with DDPM or DDIM
@@ -38,6 +44,7 @@ from torch import nn
 
 from amplify_wm.forward import CODES
 from amplify_wm.training.checkpoint import PretrainedModel
+from video_diffusion.unet import AVDCUNet
 
 VIDEO = "video"  # batch key: (b 1+f 3 h w) float32 in [-1, 1], the first frame then the future frames
 TEXT_TOKENS = "text_tokens"  # batch key: (b l e) float32 instruction token states (zero-padded)
@@ -83,21 +90,25 @@ class VideoDiffusionConfig:
     image_size: tuple[int, int] = (128, 128)  # (h, w) of the generated frames (AVDC Meta-World: 128 x 128)
     future_frames: int = 7  # frames generated after the first one (AVDC: 7)
     horizon: int = 16  # track steps the frames are spread over (the tokenizer's window, paper: 16)
-    # UNet (diffusers UNet3DConditionModel).
+    # UNet.
+    unet: Literal["avdc", "diffusers_3d"] = "avdc"  # avdc = AVDC's UNet (video_diffusion/unet.py)
     channels: int = 128  # base width (AVDC Meta-World: 128)
     channel_mults: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 4, 5])  # AVDC: 1-5
-    # 1 ResNet (+ temporal conv) layer per block and cross-attention at the lowest resolution (8 x 8
-    # at 128 px) and the mid block: 218.2M parameters with 128-d codes, 218.5M with 768-d (AVDC: ~200M;
-    # 2 layers per block: 320M).
-    layers_per_block: int = 1
-    attention_levels: int = 1  # cross-attention blocks at the lowest N resolutions (0 = mid block only)
-    attention_heads: int = 8
+    # ResNet blocks per level going down (up: one more). AVDC: 2. At AVDC's size the avdc UNet has
+    # 193.4M parameters with the conditioning Linear, exactly AVDC's (RESULTS, issue 18).
+    layers_per_block: int = 2
+    attention_factors: list[int] = dataclasses.field(default_factory=lambda: [8, 16])  # avdc: self-attention
+    # at these downsampling factors (AVDC: 8 and 16 = the 16 x 16 and 8 x 8 maps at 128 px) and in the middle
+    attention_head_dim: int = 32  # avdc: channels per attention head (AVDC: 32)
+    attention_levels: int = 1  # diffusers_3d: cross-attention blocks at the lowest N resolutions (0 = mid only)
+    attention_heads: int = 8  # diffusers_3d: heads
     norm_groups: int = 32  # GroupNorm groups; must divide every width (small for tiny CPU models)
     # Conditioning.
     use_motion: bool = True  # false = text only: the AVDC baseline
-    cond_mode: Literal["cross_attention", "pooled"] = "cross_attention"  # pooled = AVDC's additive conditioning
-    cond_dim: int = 512  # width of the projected tokens, the resampler and the cross-attention
-    resampler_latents: int = 64  # AVDC: 64
+    cond_mode: Literal["cross_attention", "pooled"] = "pooled"  # pooled = AVDC's: added to the timestep embedding
+    cond_dim: int = 512  # width of the projected tokens and the resampler (AVDC: 512)
+    resampler_latents: int = 64  # learned latents (AVDC: 64)
+    resampler_mean_latents: int = 4  # latents made from the tokens' mean (AVDC: 4)
     resampler_depth: int = 2  # AVDC: 2
     resampler_heads: int = 8
     text_dim: int = 384  # the text encoder's width (MiniLM 384, T5-small 512; set from the encoder)
@@ -130,6 +141,17 @@ class VideoDiffusionConfig:
         bad = [self.channels * m for m in self.channel_mults if (self.channels * m) % self.norm_groups]
         if bad:
             raise ValueError(f"norm_groups {self.norm_groups} must divide every UNet width; it does not divide {bad}")
+        if self.unet not in ("avdc", "diffusers_3d"):
+            raise ValueError(f"unet must be 'avdc' or 'diffusers_3d', got {self.unet!r}")
+        if self.resampler_mean_latents < 0:
+            raise ValueError(f"resampler_mean_latents must be >= 0, got {self.resampler_mean_latents}")
+        factors = [2**i for i in range(len(self.channel_mults))]
+        if self.unet == "avdc" and any(f not in factors for f in self.attention_factors):
+            raise ValueError(f"attention_factors must be downsampling factors of this UNet {factors}, "
+                             f"got {self.attention_factors}")  # fmt: skip
+        if self.unet == "avdc" and (self.attention_head_dim < 1
+                                    or any(w % self.attention_head_dim for w in self.widths)):  # fmt: skip
+            raise ValueError(f"attention_head_dim {self.attention_head_dim} must divide every UNet width {self.widths}")
         if not 0 <= self.attention_levels <= len(self.channel_mults):
             raise ValueError(f"attention_levels must be in [0, {len(self.channel_mults)}], got {self.attention_levels}")
         if self.cond_mode not in ("cross_attention", "pooled"):
@@ -153,9 +175,14 @@ class PerceiverResampler(nn.Module):
     Any number of input tokens; padded ones (``mask`` False) are never attended to.
     """
 
-    def __init__(self, dim: int, latents: int = 64, depth: int = 2, heads: int = 8, ff_mult: int = 4):
+    def __init__(self, dim: int, latents: int = 64, depth: int = 2, heads: int = 8, ff_mult: int = 4,
+                 mean_latents: int = 0):  # fmt: skip
         super().__init__()
         self.latents = nn.Parameter(torch.randn(latents, dim) * 0.02)
+        # AVDC (imagen-pytorch's resampler): ``mean_latents`` more latents made from the tokens' mean.
+        self.mean_latents = mean_latents
+        self.from_mean = (nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, mean_latents * dim))
+                          if mean_latents else None)  # fmt: skip
         self.layers = nn.ModuleList(
             nn.ModuleDict({
                 "norm_tokens": nn.LayerNorm(dim), "norm_latents": nn.LayerNorm(dim),
@@ -168,15 +195,21 @@ class PerceiverResampler(nn.Module):
         self.norm = nn.LayerNorm(dim)
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
-        """(b n d) tokens, (b n) bool mask (True = real) -> (b m d) latents."""
+        """(b n d) tokens, (b n) bool mask (True = real) -> (b m d) latents, m = mean_latents + latents."""
         if tokens.ndim != 3 or tokens.shape[-1] != self.latents.shape[-1]:
             raise ValueError(f"resampler tokens must be (b n {self.latents.shape[-1]}), got {tuple(tokens.shape)}")
         b, m = tokens.shape[0], self.latents.shape[0]
         mask = torch.ones(tokens.shape[:2], dtype=torch.bool, device=tokens.device) if mask is None else mask
         if mask.shape != tokens.shape[:2] or not mask.any(1).all():
             raise ValueError(f"resampler mask must be (b n) bool with a real token in every row, got {tuple(mask.shape)}")
-        ignore = torch.cat([~mask, torch.zeros(b, m, dtype=torch.bool, device=mask.device)], dim=1)  # (b n+m)
         x = self.latents.expand(b, -1, -1)
+        if self.from_mean is not None:  # the mean over real tokens only
+            keep = mask[..., None].to(tokens.dtype)
+            mean = (tokens * keep).sum(1) / keep.sum(1)  # (b d)
+            extra = rearrange(self.from_mean(mean), "b (m d) -> b m d", m=self.mean_latents)
+            x = torch.cat([extra, x], dim=1)
+            m += self.mean_latents
+        ignore = torch.cat([~mask, torch.zeros(b, m, dtype=torch.bool, device=mask.device)], dim=1)  # (b n+m)
         for layer in self.layers:
             q = layer["norm_latents"](x)
             kv = torch.cat([layer["norm_tokens"](tokens), q], dim=1)  # latents also attend to themselves
@@ -215,8 +248,6 @@ class VideoDiffusion(PretrainedModel):
     config_class = VideoDiffusionConfig
 
     def __init__(self, config: VideoDiffusionConfig):
-        from diffusers import UNet3DConditionModel
-
         super().__init__(config)
         c = config
         # 1. Conditioning tokens -> resampler latents (and the learned null context for CFG).
@@ -227,12 +258,26 @@ class VideoDiffusion(PretrainedModel):
             self.register_buffer("code_table", torch.zeros(c.codebook_size, c.code_dim))
             self.motion_in = nn.Linear(c.code_dim, c.cond_dim)
             self.motion_pos = nn.Parameter(torch.randn(c.code_length, c.cond_dim) * 0.02)
-        self.resampler = PerceiverResampler(c.cond_dim, c.resampler_latents, c.resampler_depth, c.resampler_heads)
-        self.null_context = nn.Parameter(torch.randn(c.resampler_latents, c.cond_dim) * 0.02)
-        # 2. The (2+1)-D UNet: cross-attention blocks at the lowest `attention_levels` resolutions only.
+        self.resampler = PerceiverResampler(c.cond_dim, c.resampler_latents, c.resampler_depth, c.resampler_heads,
+                                            mean_latents=c.resampler_mean_latents)  # fmt: skip
+        latents = c.resampler_latents + c.resampler_mean_latents
+        self.null_context = nn.Parameter(torch.randn(latents, c.cond_dim) * 0.02)
+        # 2. The (2+1)-D UNet.
+        if c.unet == "avdc":
+            self.unet = AVDCUNet(6, 3, c.channels, c.channel_mults, c.layers_per_block, c.attention_factors,
+                                 c.attention_head_dim, c.norm_groups, c.cond_dim, c.cond_mode)  # fmt: skip
+        else:
+            self.unet = self._diffusers_unet()
+        self.scheduler = make_scheduler(c, "ddpm")  # the training schedule (not a module: nothing to save)
+
+    def _diffusers_unet(self) -> nn.Module:
+        """diffusers' UNet3DConditionModel, cross-attention blocks at the lowest ``attention_levels`` resolutions."""
+        from diffusers import UNet3DConditionModel
+
+        c = self.config
         levels = len(c.channel_mults)
         attn = [i >= levels - c.attention_levels for i in range(levels)]
-        self.unet = UNet3DConditionModel(
+        return UNet3DConditionModel(
             sample_size=c.image_size[0], in_channels=6, out_channels=3,
             down_block_types=tuple("CrossAttnDownBlock3D" if a else "DownBlock3D" for a in attn),
             up_block_types=tuple("CrossAttnUpBlock3D" if a else "UpBlock3D" for a in reversed(attn)),
@@ -240,7 +285,13 @@ class VideoDiffusion(PretrainedModel):
             cross_attention_dim=c.cond_dim, attention_head_dim=c.attention_heads,  # diffusers: this is the head count
             time_cond_proj_dim=c.cond_dim if c.cond_mode == "pooled" else None,
         )  # fmt: skip
-        self.scheduler = make_scheduler(c, "ddpm")  # the training schedule (not a module: nothing to save)
+
+    @classmethod
+    def upgrade_config(cls, config: dict) -> dict:
+        """Checkpoints from before the avdc UNet (issues 11-17) were diffusers' UNet3D without mean-pooled latents."""
+        if "unet" not in config:
+            config = {**config, "unet": "diffusers_3d", "resampler_mean_latents": 0}
+        return config
 
     # ------------------------------------------------------------------ checks
     def set_code_table(self, table: torch.Tensor) -> None:
@@ -272,8 +323,10 @@ class VideoDiffusion(PretrainedModel):
         if text.ndim != 3 or text.shape[-1] != c.text_dim or text.shape[1] > c.max_text_tokens:
             raise ValueError(f"'{TEXT_TOKENS}' must be (b, <= {c.max_text_tokens}, {c.text_dim}), got {tuple(text.shape)}"
                              " - from another text encoder?")  # fmt: skip
-        tokens = [self.text_in(text.to(self.text_in.weight.dtype)) + self.text_pos[: text.shape[1]]]
-        masks = [mask.bool()]
+        pad = c.max_text_tokens - text.shape[1]  # one fixed-length sequence (paper, appendix "Video Prediction")
+        text, mask = F.pad(text, (0, 0, 0, pad)), F.pad(mask.bool(), (0, pad), value=False)
+        tokens = [self.text_in(text.to(self.text_in.weight.dtype)) + self.text_pos]
+        masks = [mask]
         if c.use_motion:
             codes = batch.get(CODES)
             if codes is None or codes.ndim != 2 or codes.shape[1] != c.code_length or codes.dtype != torch.int64:
@@ -289,6 +342,8 @@ class VideoDiffusion(PretrainedModel):
     def denoise(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
         """(b 3 f h w) noisy frames, (b) steps, (b 3 h w) first frame, (b m d) context -> (b 3 f h w) v."""
         inp = torch.cat([x_t, repeat(first, "b c h w -> b c f h w", f=x_t.shape[2])], dim=1)  # (b 6 f h w)
+        if self.config.unet == "avdc":
+            return self.unet(inp, t, context)
         if self.config.cond_mode == "pooled":  # AVDC: the pooled context is added to the timestep embedding
             pooled = context.mean(dim=1)  # (b d)
             return self.unet(inp, t, encoder_hidden_states=pooled[:, None], timestep_cond=pooled).sample

@@ -124,6 +124,11 @@ class PretrainedModel(nn.Module):
         return directory
 
     @classmethod
+    def upgrade_config(cls, config: dict[str, Any]) -> dict[str, Any]:
+        """A saved config from an older version, with the fields added since set to what it was built with."""
+        return config
+
+    @classmethod
     def from_pretrained(cls: type[M], directory: str | os.PathLike, map_location: str | torch.device = "cpu") -> M:
         directory = Path(directory)
         meta = read_model_config(directory)
@@ -132,7 +137,7 @@ class PretrainedModel(nn.Module):
                 f"{directory} holds a {meta['model_type']!r} model, not a {cls.model_type!r} model"
             )
         try:
-            config = build_config(cls.config_class, meta["config"])
+            config = build_config(cls.config_class, cls.upgrade_config(dict(meta["config"])))
         except (ConfigError, ValueError, TypeError) as err:
             raise CheckpointError(f"{directory}/{CONFIG_NAME}: config does not fit this version: {err}") from err
         from amplify_wm.encoders import loading_checkpoint

@@ -1,6 +1,8 @@
-# AVDC's Meta-World size (Ko et al. 2023; DESIGN.md §2): 128 x 128 frames, 1 + 7 frames over the
-# 16 track steps, 128 base channels with multipliers 1-5, cross-attention at the lowest
-# resolution and the mid block: 218.2M parameters with the experiments tokenizer (AVDC: ~200M).
+# AVDC's Meta-World model (Ko et al. 2023, flow-diffusion/AVDC UnetMW; DESIGN.md §2): 128 x 128
+# frames, 1 + 7 frames over the 16 track steps, 128 base channels with multipliers 1-5, 2 ResNet
+# blocks per level down and 3 up, spatial self-attention at downsampling factors 8 and 16, the
+# resampler's mean added to the timestep embedding (the model defaults). 201.08M parameters text
+# only, 201.15M with the experiments tokenizer's codes; AVDC's UnetMW: 201.09M (RESULTS, issue 18).
 # A GPU preset: at batch 16, bf16 where the GPU supports it (train.mixed_precision auto).
 # The defaults of the model and of `train` are already AVDC's (100-step cosine schedule,
 # v-prediction, min-SNR 5, Adam 1e-4, clip 1.0, EMA 0.999, CFG dropout 0.1).

@@ -1,9 +1,12 @@
 # Tiny motion-conditioned video model for 2 CPU cores (<= 30 minutes of training), on the
 # experiments dataset (AVDC's 11 Meta-World tasks x 25 demos x corner/corner2/corner3, one
 # camera per sample), its tokenizer's codes of the true tracks and the offline MiniLM's token
-# states. 32 x 32 frames, 1 + 4 frames over the 16 track steps (AVDC: 1 + 7 at 128 px), a
-# 2.4M-parameter UNet with cross-attention only at its lowest resolution (and the mid block),
-# GroupNorm 8. The text-only AVDC baseline is the same preset with
+# states. 32 x 32 frames, 1 + 4 frames over the 16 track steps (AVDC: 1 + 7 at 128 px). AVDC's
+# UNet and conditioning at 1/4 width: 2 ResNet blocks per level down and 3 up, self-attention on
+# the 8 x 8 map (factor 4; AVDC's lowest map is 8 x 8 too) and in the middle, the resampler's mean
+# added to the timestep embedding: 2.16M parameters, GroupNorm 8. (Issues 11-17 used diffusers'
+# UNet3D with cross-attention, 2.38M: `--model.unet diffusers_3d --model.cond_mode cross_attention`.)
+# The text-only AVDC baseline is the same preset with
 #   --model.use_motion false --tokenizer null --out_dir runs/video/tiny_text
 data:
   data: data/metaworld_experiments
@@ -17,9 +20,9 @@ model:
   future_frames: 4
   channels: 32
   channel_mults: [1, 2, 2]
-  layers_per_block: 1
-  attention_levels: 1
-  attention_heads: 4
+  layers_per_block: 2
+  attention_factors: [4]
+  attention_head_dim: 16
   norm_groups: 8
   cond_dim: 64
   resampler_latents: 16
