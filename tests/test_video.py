@@ -538,6 +538,17 @@ def _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="video", **
     return eval_video(EvalVideoConfig(**{**cfg, **kw}))
 
 
+def _clips_like_eval(data, cfg):
+    """The evaluation's clips (frames only: any text states will do)."""
+    from amplify_wm.data import keys
+    from amplify_wm.data.dataset import WindowDataset
+    from video_diffusion.data import VideoClips
+
+    instructions = set(WindowDataset(data, "train", fields=(keys.INSTRUCTION,)).instructions)
+    return VideoClips(data, "train", cfg.image_size, cfg.future_frames, {t: torch.zeros(1, cfg.text_dim) for t in
+                      instructions}, cfg.max_text_tokens)  # fmt: skip
+
+
 def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_stack, mw_data, mw_tracks, tmp_path):
     import imageio.v3 as iio
 
@@ -558,6 +569,25 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     assert vs["true_tokens_error"]["pixel_abs_diff"] > 0
     frames = iio.imread(on["gif"], index=None)  # real + the 4 conditions side by side
     assert frames.shape[2] == (1 + len(conditions)) * 16
+
+    # The copy-first-frame row: scikit-image's PSNR of each clip's first frame, repeated, against its real frames.
+    import skimage.metrics
+
+    from amplify_wm.data.dataset import DataConfig
+    from video_diffusion.stages import select_clips
+
+    copy = on["copy_first_frame"]
+    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
+                      val_fraction=0.0)  # fmt: skip
+    cfg = VideoDiffusion.from_pretrained(eval_stack["video"]).config
+    clips, want = _clips_like_eval(data, cfg), []
+    for i in select_clips(clips, [0], None):
+        real = ((clips[i][VIDEO].double() + 1) / 2).permute(0, 2, 3, 1).numpy()  # (1+f h w 3) in [0, 1]
+        want.append(np.mean([skimage.metrics.peak_signal_noise_ratio(frame, real[0], data_range=1.0)
+                             for frame in real[1:]]))  # fmt: skip
+    assert copy["n"] == 4 and copy["psnr"] == pytest.approx(np.mean(want), abs=1e-4)  # float32 frames in eval
+    assert on["text_only_minus_copy_first_frame"]["psnr"] == pytest.approx(on["text_only"]["psnr"] - copy["psnr"],
+                                                                           abs=1e-9)  # fmt: skip
 
     # 2. Without controls: no new condition, and the others are unchanged (the same noise).
     off = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=False)

@@ -66,7 +66,7 @@ def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
 
 def sections(result: dict, out: Path) -> list[Section]:
     """The metrics table (PSNR, SSIM, LPIPS with standard errors), the clip grid and learning curves."""
-    names = {"text_only": "text only (AVDC)", "predicted_tokens": "text + predicted motion tokens (AMPLIFY)",
+    names = {"copy_first_frame": "copy the first frame (no model)", "text_only": "text only (AVDC)", "predicted_tokens": "text + predicted motion tokens (AMPLIFY)",
              "true_tokens": "text + true motion tokens (upper bound)"}  # fmt: skip
 
     def cell(r: dict, m: str):

@@ -8,7 +8,8 @@ q - motion codes, t - track steps, n - points.
 - generate: the forward model plans motion codes from the first frame and the instruction, the
   video model renders the next frames; each further segment re-plans from the last generated
   frame (resized back to the forward model's input size).
-- eval: on held-out episodes, with the same seeds (hence the same noise): text only (AVDC),
+- eval: on held-out episodes, with the same seeds (hence the same noise): copying the first frame
+  (no model: what the given frame alone scores; every condition is also paired against it), text only (AVDC),
   text + the forward model's predicted codes (AMPLIFY), text + the true tracks' codes (the upper
   bound); PSNR / SSIM / LPIPS on the generated frames; a GIF grid of real and generated clips.
   With ``controls``, also text + the true codes of *another* clip (``shuffled_tokens``), and for
@@ -403,6 +404,9 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     scores = {k: {"psnr": [], "ssim": [], "lpips": []} for k in active}
     pixel_diff = {k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"}  # |sample - true-codes sample|
     true_error = []  # |true-codes sample - real frames|: the scale of pixel_diff
+    # Copying the first frame (no model): what a clip's PSNR owes to the frame every condition is given.
+    copy_scores, copy_tasks = {"psnr": [], "ssim": [], "lpips": []}, []
+    copy_paired = {"psnr": [], "ssim": []}  # per sample, aligned with scores[name] (repeated per seed)
     tasks, token_hits, gif_pick = [], 0.0, {}
     for start in range(0, len(chosen), cfg.batch_size):
         idx = chosen[start : start + cfg.batch_size]
@@ -415,6 +419,14 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
         if donors is not None:
             codes["shuffled_tokens"] = clips.codes[donors[start : start + len(idx)]].to(device)  # (b q)
         target = (video[:, 1:].float().cpu() + 1) / 2  # generated frames only
+        copied = ((video[:, :1].float().cpu() + 1) / 2).expand_as(target).contiguous()  # (b f 3 h w)
+        copy = {"psnr": psnr(copied, target).tolist(), "ssim": ssim(copied, target).tolist()}
+        for k, v in copy.items():
+            copy_scores[k] += v
+            copy_paired[k] += v * cfg.seeds
+        if lpips_metric is not None:
+            copy_scores["lpips"] += lpips_metric(copied, target).tolist()
+        copy_tasks += [clips.task(i) for i in idx]
         tasks += [clips.task(i) for i in idx] * cfg.seeds
         for s in range(cfg.seeds):
             preds = {}
@@ -449,8 +461,14 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
               "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"]}  # fmt: skip
     if lpips_reason:
         result["lpips_unavailable"] = lpips_reason
+    result["copy_first_frame"] = _summary(copy_scores)  # deterministic: one score per clip (n = clips)
+    result["copy_first_frame"]["per_task"] = {t: _summary({k: [v for v, tt in zip(vals, copy_tasks) if tt == t]
+                                                          for k, vals in copy_scores.items()}) for t in sorted(set(copy_tasks))}  # fmt: skip
     for name in active:
         result[name] = _summary(scores[name])
+        # Paired with the copy of the same clip's first frame: what the model adds to it.
+        result[f"{name}_minus_copy_first_frame"] = _summary({k: (np.asarray(scores[name][k]) - np.asarray(copy_paired[k])).tolist()
+                                                             for k in ("psnr", "ssim")})  # fmt: skip
         result[name]["per_task"] = {t: _summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in
                                                  scores[name].items()}) for t in sorted(set(tasks))}  # fmt: skip
     for name in [k for k in TOKEN_CONDITIONS if k in active and "text_only" in active]:
