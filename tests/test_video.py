@@ -489,6 +489,17 @@ def test_clips_are_aligned_with_the_motion_window(mw_data, mw_tracks, tmp_path):
         np.testing.assert_array_equal(clips.raw_frames(i), want)
         item = clips[i]
         assert item[VIDEO].shape == (5, 3, 32, 32) and int(item[TEXT_MASK].sum()) in (5, 7)
+    # AVDC's clip: 1 + 4 frames from the window's start to the episode's last frame.
+    avdc = VideoClips(data, "train", (32, 32), 4, text, max_text_tokens=8, clip="episode")
+    i = int(np.flatnonzero(avdc.windows.index[:, 2] == 0)[-1])  # the last camera's first window
+    episode, slot, t = (int(x) for x in avdc.windows.index[i])
+    n = avdc.lengths[episode]
+    frames = reader.frames(avdc.windows.refs[episode], data.views[slot], ())
+    steps = np.round(np.linspace(t, n - 1, 5)).astype(int)
+    assert steps[0] == t and steps[-1] == n - 1 > t + 15  # beyond the 16-step window
+    np.testing.assert_array_equal(avdc.raw_frames(i), frames[steps])
+    with pytest.raises(ValueError, match="clip must be"):
+        VideoDiffusionConfig(clip="all")
 
 
 

@@ -4,8 +4,10 @@ Shape legend: f - future frames, H W - stored frame size, h w - model frame size
 tokens, e - text width, q - motion codes.
 
 A clip is one window of ``WindowDataset`` (one camera per sample with ``view_samples``): the
-window's frame t and the frames at t + ``frame_steps(horizon, future_frames)[1:]``, where steps
-past the episode's end repeat its last frame, as the track files pad it. An item holds
+window's frame t and ``future_frames`` more (``clip_frames``): with ``clip: window`` the frames at
+t + ``frame_steps(horizon, future_frames)[1:]``, where steps past the episode's end repeat its
+last frame, as the track files pad it; with ``clip: episode`` (AVDC's) frames spread evenly from t
+to the episode's last frame. An item holds
 
 - ``VIDEO``       (1+f 3 h w) float32 in [-1, 1]   (``prepare_frames``: the one preprocessing)
 - ``TEXT_TOKENS`` (l e) float32, ``TEXT_MASK`` (l) bool   the instruction's token states, zero-padded
@@ -36,7 +38,7 @@ from amplify_wm.encoders import TextEncoderConfig
 from amplify_wm.forward import CODES, TEXT_EMB
 from amplify_wm.stages.forward import cache_key, encode_codes  # the forward stage's cache keys: one file for both
 from amplify_wm.tokenizer import MotionTokenizer
-from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, frame_steps, prepare_frames
+from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, prepare_frames
 from video_diffusion.text import TextTokenCache
 
 log = logging.getLogger(__name__)
@@ -67,10 +69,11 @@ class VideoClips(torch.utils.data.Dataset):
 
     def __init__(self, data: DataConfig, split: str, image_size: tuple[int, int], future_frames: int,
                  text: dict[str, torch.Tensor], max_text_tokens: int, codes: torch.Tensor | None = None,
-                 text_emb: dict[str, torch.Tensor] | None = None, with_images: bool = False):  # fmt: skip
+                 text_emb: dict[str, torch.Tensor] | None = None, with_images: bool = False,
+                 clip: str = "window"):  # fmt: skip
         self.windows = WindowDataset(data, split, fields=(keys.INSTRUCTION,))
         self.image_size, self.max_text_tokens = tuple(image_size), max_text_tokens
-        self.steps = frame_steps(data.horizon, future_frames)  # (1+f)
+        self.clip, self.horizon, self.future_frames = clip, data.horizon, future_frames
         self.text, self.codes, self.text_emb, self.with_images = text, codes, text_emb, with_images
         if codes is not None and len(codes) != len(self.windows):
             raise DataError(f"the codes cache holds {len(codes)} windows, the {split} split {len(self.windows)}: "
@@ -87,7 +90,7 @@ class VideoClips(torch.utils.data.Dataset):
     def raw_frames(self, i: int) -> np.ndarray:
         """(1+f H W 3) uint8 stored frames of clip ``i`` (steps past the episode's end repeat its last frame)."""
         episode, _, t = (int(x) for x in self.windows.index[i])
-        frames = np.minimum(t + self.steps, self.lengths[episode] - 1)
+        frames = clip_frames(self.clip, t, int(self.lengths[episode]), self.horizon, self.future_frames)
         unique, inverse = np.unique(frames, return_inverse=True)  # HDF5 reads increasing, distinct indices
         return self.windows.frames(episode, self.windows.sample_views(i)[0], unique)[inverse]
 
@@ -124,4 +127,4 @@ def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, ca
             text_emb = text_embeddings(forward_text, windows.instructions, cache_dir)
     codes = true_track_codes(data, split, tokenizer, cache_dir) if tokenizer is not None else None
     return VideoClips(data, split, model_cfg.image_size, model_cfg.future_frames, states, model_cfg.max_text_tokens,
-                      codes, text_emb, with_images)  # fmt: skip
+                      codes, text_emb, with_images, model_cfg.clip)  # fmt: skip

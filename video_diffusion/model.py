@@ -53,6 +53,18 @@ TEXT_MASK = "text_mask"  # batch key: (b l) bool, True for a real token
 SAMPLERS = ("ddpm", "ddim")
 
 
+def clip_frames(clip: str, start: int, length: int, horizon: int, future_frames: int) -> np.ndarray:
+    """(1+f) frame indices of the clip starting at ``start`` in an episode of ``length`` frames.
+
+    ``window``: the motion window's frames, ``start + frame_steps(...)``; steps past the episode's end
+    repeat its last frame, as the track files pad it. ``episode`` (AVDC's clip): 1 + f frames spread
+    evenly from ``start`` to the episode's last frame.
+    """
+    if clip == "episode":
+        return np.round(np.linspace(start, length - 1, future_frames + 1)).astype(np.int64)
+    return np.minimum(start + frame_steps(horizon, future_frames), length - 1)
+
+
 def frame_steps(horizon: int, future_frames: int) -> np.ndarray:
     """Track steps of the clip's frames: 0 then ``future_frames`` steps spread evenly up to ``horizon - 1``.
 
@@ -90,6 +102,9 @@ class VideoDiffusionConfig:
     image_size: tuple[int, int] = (128, 128)  # (h, w) of the generated frames (AVDC Meta-World: 128 x 128)
     future_frames: int = 7  # frames generated after the first one (AVDC: 7)
     horizon: int = 16  # track steps the frames are spread over (the tokenizer's window, paper: 16)
+    # window: the frames of the motion window (16 steps); episode: AVDC's clip, 1 + f frames from the
+    # start frame to the episode's last frame (conditioned on the codes of the window at the start).
+    clip: Literal["window", "episode"] = "window"
     # UNet.
     unet: Literal["avdc", "diffusers_3d"] = "avdc"  # avdc = AVDC's UNet (video_diffusion/unet.py)
     channels: int = 128  # base width (AVDC Meta-World: 128)
@@ -141,6 +156,8 @@ class VideoDiffusionConfig:
         bad = [self.channels * m for m in self.channel_mults if (self.channels * m) % self.norm_groups]
         if bad:
             raise ValueError(f"norm_groups {self.norm_groups} must divide every UNet width; it does not divide {bad}")
+        if self.clip not in ("window", "episode"):
+            raise ValueError(f"clip must be 'window' or 'episode', got {self.clip!r}")
         if self.unet not in ("avdc", "diffusers_3d"):
             raise ValueError(f"unet must be 'avdc' or 'diffusers_3d', got {self.unet!r}")
         if self.resampler_mean_latents < 0:
