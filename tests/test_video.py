@@ -13,7 +13,7 @@ import torch.nn.functional as F
 
 from amplify_wm.forward import CODES
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, PerceiverResampler, VideoDiffusion, \
-    VideoDiffusionConfig, frame_steps, make_scheduler, prepare_frames, x0_from_v  # fmt: skip
+    VideoDiffusionConfig, frame_steps, make_scheduler, prepare_frames, to_uint8, x0_from_v  # fmt: skip
 
 ROOT = Path(__file__).parent.parent
 TINY = dict(image_size=(16, 16), future_frames=3, channels=8, channel_mults=[1, 2], layers_per_block=1,
@@ -625,3 +625,61 @@ def test_eval_video_controls_with_one_clip_are_skipped_and_said(eval_stack, mw_d
         result = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=True, max_clips=1)
     assert "shuffled_tokens" not in result and "at least 2 clips" in result["controls"]["skipped"]
     assert "the condition is skipped" in caplog.text
+
+
+def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame(eval_stack, mw_data, mw_tracks,
+                                                                                tmp_path, monkeypatch):  # fmt: skip
+    """Each segment after the first starts from the previous segment's last generated frame, for the
+    video model and for the forward model's plan, and every condition is scored over the whole episode."""
+    from video_diffusion.stages import _resize_uint8
+
+    calls = []
+    real_sample = VideoDiffusion.sample
+
+    def recording(self, batch, first, *args, **kw):
+        out = real_sample(self, batch, first, *args, **kw)
+        calls.append((self.config.use_motion, CODES in batch, first.clone(), out.clone(), batch.get(CODES)))
+        return out
+
+    monkeypatch.setattr(VideoDiffusion, "sample", recording)
+    from amplify_wm.data import keys
+    from amplify_wm.forward import ForwardModel
+
+    plans, real_generate = [], ForwardModel.generate
+
+    def planning(self, batch, *args, **kw):
+        plans.append(batch[keys.IMAGES].clone())
+        return real_generate(self, batch, *args, **kw)
+
+    monkeypatch.setattr(ForwardModel, "generate", planning)
+    result = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, episodes=True, controls=True, gif=True,
+                         gif_scale=1, batch_size=4)  # fmt: skip
+    conditions = ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
+    assert result["mode"] == "episodes" and result["episodes"] == 4 and result["segments_per_episode"] == 2
+    assert all(result[c]["n"] == 4 and set(result[c]["per_segment_psnr"]) == {"0", "1"} for c in conditions)
+    assert result["frames_scored_per_episode"] == 2 * 3  # 2 segments x 3 generated frames (21-frame episodes)
+    # 5 model conditions... 4 here (copy has no model) x 2 segments, batch of 4 episodes each call.
+    assert len(calls) == 4 * 2
+    for (_, _, first0, out0, _), (_, _, first1, _, _) in zip(calls[0::2], calls[1::2]):
+        last = np.stack([_resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])  # back at the data's size
+        want = prepare_frames(torch.from_numpy(last), (16, 16))
+        assert torch.equal(first1, want) and not torch.equal(first1, first0)
+    # The forward model plans segment 1 from predicted_tokens' last generated frame of segment 0.
+    _, _, _, out0, codes0 = calls[2]  # text_only's 2 calls, then predicted_tokens' segment 0
+    assert codes0.shape == (4, 15) and len(plans) == 2  # one plan per segment
+    last = np.stack([_resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])
+    assert torch.equal(plans[-1][:, 0].cpu(), torch.from_numpy(last))
+    assert result["predicted_tokens_minus_copy_first_frame"]["psnr"] == pytest.approx(
+        result["predicted_tokens"]["psnr"] - result["copy_first_frame"]["psnr"], abs=1e-9)
+    frames = iio_frames(result["gif"])
+    assert frames.shape[0] == 1 + 6 and frames.shape[2] == (1 + len(conditions)) * 16
+    with pytest.raises(ValueError, match="segments"):
+        from video_diffusion.stages import GenerateConfig
+
+        GenerateConfig(segments=0)
+
+
+def iio_frames(path) -> np.ndarray:
+    import imageio.v3 as iio
+
+    return iio.imread(path, index=None)
