@@ -5,7 +5,8 @@
 # UNet and conditioning at 1/4 width: 2 ResNet blocks per level down and 3 up, self-attention on
 # the 8 x 8 map (factor 4; AVDC's lowest map is 8 x 8 too) and in the middle, the resampler's mean
 # added to the timestep embedding: 2.16M parameters, GroupNorm 8. (Issues 11-17 used diffusers'
-# UNet3D with cross-attention, 2.38M: `--model.unet diffusers_3d --model.cond_mode cross_attention`.)
+# UNet3D with cross-attention, 2.38M: `--model.unet diffusers_3d --model.cond_mode cross_attention
+# --model.layers_per_block 1 --model.attention_heads 4 --model.resampler_mean_latents 0`.)
 # The text-only AVDC baseline is the same preset with
 #   --model.use_motion false --tokenizer null --out_dir runs/video/tiny_text
 data:
