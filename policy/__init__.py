@@ -17,6 +17,8 @@ _EXPORTS = {
     "ExecutionConfig": "policy.policy",
     "save_bundle": "policy.policy",
     "read_bundle": "policy.policy",
+    # ACT's temporal ensembling of overlapping action chunks (policy.ensemble; issue 10 names it here)
+    "TemporalEnsembler": "policy.ensemble",
     # the inverse dynamics model (policy.inverse)
     "InverseDynamics": "policy.inverse",
     "InverseConfig": "policy.inverse",

@@ -67,6 +67,13 @@ def test_every_exported_name_resolves(package):
         module.not_a_name  # noqa: B018
 
 
+def test_the_temporal_ensembler_is_exported_from_the_policy_package():
+    import policy
+    from policy.ensemble import TemporalEnsembler
+
+    assert policy.TemporalEnsembler is TemporalEnsembler and "TemporalEnsembler" in policy.__all__
+
+
 # ---------------------------------------------------------------------- a. policy in Meta-World
 def test_run_policy_acts_in_metaworld(bundle, tmp_path, capsys):
     out = run_example("run_policy", ["--policy", bundle[0], "--task", "button-press", "--steps", 6], capsys)
