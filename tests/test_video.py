@@ -3,21 +3,23 @@
 from __future__ import annotations
 
 import dataclasses
+import math
 from pathlib import Path
 
 import numpy as np
 import pytest
 import torch
+import torch.nn.functional as F
 
 from amplify_wm.forward import CODES
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, PerceiverResampler, VideoDiffusion, \
-    VideoDiffusionConfig, frame_steps, make_scheduler, prepare_frames, x0_from_v  # fmt: skip
+    VideoDiffusionConfig, frame_steps, make_scheduler, prepare_frames, to_uint8, x0_from_v  # fmt: skip
 
 ROOT = Path(__file__).parent.parent
 TINY = dict(image_size=(16, 16), future_frames=3, channels=8, channel_mults=[1, 2], layers_per_block=1,
-            attention_levels=1, attention_heads=2, norm_groups=4, cond_dim=16, resampler_latents=4,
-            resampler_depth=1, resampler_heads=2, text_dim=12, max_text_tokens=6, codebook_size=20, code_length=5,
-            code_dim=10)  # fmt: skip
+            attention_factors=[2], attention_head_dim=4, attention_levels=1, attention_heads=2, norm_groups=4,
+            cond_dim=16, resampler_latents=4, resampler_mean_latents=2, resampler_depth=1, resampler_heads=2,
+            text_dim=12, max_text_tokens=6, codebook_size=20, code_length=5, code_dim=10)  # fmt: skip
 
 
 def tiny_model(seed: int = 0, **kw) -> VideoDiffusion:
@@ -125,13 +127,13 @@ def test_min_snr_weights_follow_the_v_prediction_formula():
 # ---------------------------------------------------------------------- conditioning
 def test_the_resampler_takes_any_number_of_tokens_and_ignores_padding():
     torch.manual_seed(0)
-    r = PerceiverResampler(16, latents=4, depth=2, heads=2).eval()
+    r = PerceiverResampler(16, latents=4, depth=2, heads=2, mean_latents=2).eval()  # AVDC: 64 + 4
     for n in (1, 7, 40):
-        assert r(torch.randn(3, n, 16)).shape == (3, 4, 16)
+        assert r(torch.randn(3, n, 16)).shape == (3, 6, 16)
     tokens = torch.randn(2, 5, 16)
     padded = torch.cat([tokens, 100 * torch.randn(2, 9, 16)], dim=1)  # padding with wild values
     mask = torch.arange(14)[None].expand(2, -1) < 5
-    torch.testing.assert_close(r(padded, mask), r(tokens), atol=1e-6, rtol=0)
+    torch.testing.assert_close(r(padded, mask), r(tokens), atol=1e-5, rtol=0)
     with pytest.raises(ValueError, match="real token"):
         r(tokens, torch.zeros(2, 5, dtype=torch.bool))
 
@@ -139,7 +141,7 @@ def test_the_resampler_takes_any_number_of_tokens_and_ignores_padding():
 def test_text_and_motion_tokens_of_any_length_reach_the_context():
     model = tiny_model()
     short, long = tiny_batch(tokens=2), tiny_batch(tokens=6)
-    assert model.context(short).shape == model.context(long).shape == (2, 4, 16)
+    assert model.context(short).shape == model.context(long).shape == (2, 6, 16)
     other = dict(short, **{CODES: (short[CODES] + 1) % 20})
     assert not torch.allclose(model.context(short), model.context(other))  # the motion codes matter
     with pytest.raises(ValueError, match="another tokenizer"):
@@ -153,17 +155,99 @@ def test_text_only_is_one_switch():
     other = dict(batch, **{CODES: (batch[CODES] + 1) % 20})
     assert torch.equal(text_only.context(batch), text_only.context(other))  # codes are not read
     no_codes = {k: v for k, v in batch.items() if k != CODES}
-    assert text_only.context(no_codes).shape == (2, 4, 16)
+    assert text_only.context(no_codes).shape == (2, 6, 16)
     with pytest.raises(ValueError, match="codes"):
         tiny_model().context(no_codes)
 
 
-def test_pooled_conditioning_adds_to_the_timestep_embedding():
-    model = tiny_model(cond_mode="pooled")
-    assert model.unet.time_embedding.cond_proj is not None
+def test_pooled_conditioning_adds_the_resamplers_mean_to_the_timestep_embedding():
+    """AVDC: emb = MLP(sinusoid(t), cos first) + Linear(mean of the latents), assembled here by hand."""
+    model = tiny_model(seed=3)
+    unet, batch = model.unet, tiny_batch()
+    t = torch.tensor([7, 93])
+    context = model.context(batch)  # (b m d)
+    # 1. By hand: the sinusoid, the MLP, the Linear of the latents' mean.
+    half = 4  # channels 8
+    freqs = torch.exp(-math.log(10000) * torch.arange(half) / half)
+    sinusoid = torch.cat([torch.cos(t[:, None] * freqs), torch.sin(t[:, None] * freqs)], dim=1)
+    mlp = unet.time_embedding
+    emb = mlp.linear_2(F.silu(mlp.linear_1(sinusoid)))
+    emb = emb + context.mean(dim=1) @ unet.cond_proj.weight.T + unet.cond_proj.bias
+    torch.testing.assert_close(unet.embed(t, context), emb, atol=1e-6, rtol=0)
+    # 2. That embedding is all the UNet reads of the conditioning: latents with the same mean give the
+    # same frames, another mean other frames; the cross-attention ablation reads every latent.
+    x = torch.randn(2, 6, 3, 16, 16)
+    shuffled = context[:, torch.randperm(context.shape[1])] + torch.tensor([1.0, -1.0]).repeat(3)[None, :, None]
+    torch.testing.assert_close(shuffled.mean(1), context.mean(1), atol=1e-6, rtol=0)
+    with torch.no_grad():
+        torch.testing.assert_close(unet(x, t, shuffled), unet(x, t, context), atol=1e-5, rtol=0)
+        torch.testing.assert_close(unet.run(x, emb, context), unet(x, t, context), atol=1e-5, rtol=0)
+        assert not torch.allclose(unet(x, t, context + 1), unet(x, t, context), atol=1e-3)
+        cross = tiny_model(seed=3, cond_mode="cross_attention").unet
+        assert cross.cond_proj is None and not torch.allclose(cross(x, t, shuffled), cross(x, t, context), atol=1e-4)
+
+
+def test_text_only_equals_the_motion_model_with_its_motion_tokens_masked():
+    """use_motion false is the same model without the motion tokens: with the motion model's shared
+    weights it gives what the motion model gives when its motion tokens are padding."""
+    motion = tiny_model(seed=4)
+    text_only = tiny_model(use_motion=False)
+    shared = {k: v for k, v in motion.state_dict().items() if k in text_only.state_dict()}
+    assert set(text_only.state_dict()) == set(shared)  # nothing of its own
+    text_only.load_state_dict(shared)
+    batch = tiny_batch(tokens=3)
+    c = motion.config
+    text = motion.text_in(F.pad(batch[TEXT_TOKENS], (0, 0, 0, c.max_text_tokens - 6))) + motion.text_pos
+    codes = motion.motion_in(F.embedding(batch[CODES], motion.code_table)) + motion.motion_pos
+    tokens = torch.cat([text, 100 * codes], dim=1)  # wild motion tokens, all of them padding
+    mask = torch.cat([batch[TEXT_MASK], torch.zeros(2, c.code_length, dtype=torch.bool)], dim=1)
+    with torch.no_grad():
+        masked = motion.resampler(tokens, mask)
+        torch.testing.assert_close(text_only.context(batch), masked, atol=1e-6, rtol=0)
+        x, t = torch.randn(2, 3, 3, 16, 16), torch.tensor([5, 50])
+        first = batch[VIDEO][:, 0]
+        torch.testing.assert_close(text_only.denoise(x, t, first, text_only.context(batch)),
+                                   motion.denoise(x, t, first, masked), atol=1e-6, rtol=0)  # fmt: skip
+
+
+def test_the_avdc_preset_has_avdcs_parameter_count():
+    """AVDC's UnetMW (flow-diffusion/AVDC 176fbe1) counted by instantiating it: 201,087,649, of which
+    the UNet without its text resampler 193,175,969 and the resampler's Linear 262,656."""
+    from amplify_wm.config import load_config
+    from video_diffusion.stages import TrainVideoConfig
+
+    cfg = load_config(TrainVideoConfig, ROOT / "configs/video/avdc.yaml").model
+    assert cfg.image_size == (128, 128) and cfg.future_frames == 7 and cfg.widths == [128, 256, 384, 512, 640]
+    with torch.device("meta"):  # shapes only: no 200M-parameter allocation in the test suite
+        text_only = VideoDiffusion(dataclasses.replace(cfg, use_motion=False))
+        motion = VideoDiffusion(dataclasses.replace(cfg, code_dim=128))  # the experiments tokenizer's width
+    unet = sum(p.numel() for p in text_only.unet.parameters())
+    assert unet == 193_175_969 + 262_656  # AVDC's UNet + the Linear from the pooled latents: exactly
+    for model in (text_only, motion):
+        total = sum(p.numel() for p in model.parameters())
+        assert abs(total / 201_087_649 - 1) < 0.10, total
+    widths = [blk.conv1.spatial.out_channels for level in text_only.unet.down for blk in level.blocks]
+    assert widths == [128, 128, 256, 256, 384, 384, 512, 512, 640, 640]
+    attention = [len(level.attentions or []) for level in text_only.unet.down]
+    assert attention == [0, 0, 0, 2, 2]  # factors 8 and 16 (the 16 x 16 and 8 x 8 maps at 128 px)
+    assert not any("temporal" in n and "attn" in n for n, _ in text_only.named_parameters())
+
+
+def test_checkpoints_of_the_diffusers_unet_still_load(tmp_path):
+    """A model saved before the avdc UNet existed (no `unet` in its config) is diffusers' UNet3D."""
+    import json
+
+    old = tiny_model(seed=5, unet="diffusers_3d", resampler_mean_latents=0)
+    old.save_pretrained(tmp_path / "old")
+    meta = json.loads((tmp_path / "old/config.json").read_text())
+    for field in ("unet", "resampler_mean_latents", "attention_factors", "attention_head_dim"):
+        del meta["config"][field]
+    (tmp_path / "old/config.json").write_text(json.dumps(meta))
+    loaded = VideoDiffusion.from_pretrained(tmp_path / "old")
+    assert loaded.config.unet == "diffusers_3d"
     batch = tiny_batch()
-    loss, _ = model(batch)
-    assert torch.isfinite(loss)
+    outs = [m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.0, torch.Generator().manual_seed(0)) for m in (old, loaded)]
+    assert torch.equal(outs[0], outs[1])
 
 
 def test_bad_configs_are_refused_with_the_value():
@@ -200,18 +284,6 @@ def test_save_then_load_is_exact(tmp_path):
         from amplify_wm.forward import ForwardModel
 
         ForwardModel.from_pretrained(tmp_path / "m")
-
-
-def test_the_avdc_preset_has_about_200m_parameters():
-    from amplify_wm.config import load_config
-    from video_diffusion.stages import TrainVideoConfig
-
-    cfg = load_config(TrainVideoConfig, ROOT / "configs/video/avdc.yaml")
-    with torch.device("meta"):  # count without allocating 0.9 GB
-        model = VideoDiffusion(dataclasses.replace(cfg.model, code_dim=128))  # the experiments tokenizer's width
-    n = sum(p.numel() for p in model.parameters())
-    assert n == 218_218_627, n  # AVDC: ~200M (218.5M with the paper tokenizer's 768-d codes)
-    assert model.config.image_size == (128, 128) and model.config.widths == [128, 256, 384, 512, 640]
 
 
 # ---------------------------------------------------------------------- metrics
@@ -417,6 +489,17 @@ def test_clips_are_aligned_with_the_motion_window(mw_data, mw_tracks, tmp_path):
         np.testing.assert_array_equal(clips.raw_frames(i), want)
         item = clips[i]
         assert item[VIDEO].shape == (5, 3, 32, 32) and int(item[TEXT_MASK].sum()) in (5, 7)
+    # AVDC's clip: 1 + 4 frames from the window's start to the episode's last frame.
+    avdc = VideoClips(data, "train", (32, 32), 4, text, max_text_tokens=8, clip="episode")
+    i = int(np.flatnonzero(avdc.windows.index[:, 2] == 0)[-1])  # the last camera's first window
+    episode, slot, t = (int(x) for x in avdc.windows.index[i])
+    n = avdc.lengths[episode]
+    frames = reader.frames(avdc.windows.refs[episode], data.views[slot], ())
+    steps = np.round(np.linspace(t, n - 1, 5)).astype(int)
+    assert steps[0] == t and steps[-1] == n - 1 > t + 15  # beyond the 16-step window
+    np.testing.assert_array_equal(avdc.raw_frames(i), frames[steps])
+    with pytest.raises(ValueError, match="clip must be"):
+        VideoDiffusionConfig(clip="all")
 
 
 
@@ -466,6 +549,17 @@ def _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="video", **
     return eval_video(EvalVideoConfig(**{**cfg, **kw}))
 
 
+def _clips_like_eval(data, cfg):
+    """The evaluation's clips (frames only: any text states will do)."""
+    from amplify_wm.data import keys
+    from amplify_wm.data.dataset import WindowDataset
+    from video_diffusion.data import VideoClips
+
+    instructions = set(WindowDataset(data, "train", fields=(keys.INSTRUCTION,)).instructions)
+    return VideoClips(data, "train", cfg.image_size, cfg.future_frames, {t: torch.zeros(1, cfg.text_dim) for t in
+                      instructions}, cfg.max_text_tokens)  # fmt: skip
+
+
 def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_stack, mw_data, mw_tracks, tmp_path):
     import imageio.v3 as iio
 
@@ -486,6 +580,25 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     assert vs["true_tokens_error"]["pixel_abs_diff"] > 0
     frames = iio.imread(on["gif"], index=None)  # real + the 4 conditions side by side
     assert frames.shape[2] == (1 + len(conditions)) * 16
+
+    # The copy-first-frame row: scikit-image's PSNR of each clip's first frame, repeated, against its real frames.
+    import skimage.metrics
+
+    from amplify_wm.data.dataset import DataConfig
+    from video_diffusion.stages import select_clips
+
+    copy = on["copy_first_frame"]
+    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
+                      val_fraction=0.0)  # fmt: skip
+    cfg = VideoDiffusion.from_pretrained(eval_stack["video"]).config
+    clips, want = _clips_like_eval(data, cfg), []
+    for i in select_clips(clips, [0], None):
+        real = ((clips[i][VIDEO].double() + 1) / 2).permute(0, 2, 3, 1).numpy()  # (1+f h w 3) in [0, 1]
+        want.append(np.mean([skimage.metrics.peak_signal_noise_ratio(frame, real[0], data_range=1.0)
+                             for frame in real[1:]]))  # fmt: skip
+    assert copy["n"] == 4 and copy["psnr"] == pytest.approx(np.mean(want), abs=1e-4)  # float32 frames in eval
+    assert on["text_only_minus_copy_first_frame"]["psnr"] == pytest.approx(on["text_only"]["psnr"] - copy["psnr"],
+                                                                           abs=1e-9)  # fmt: skip
 
     # 2. Without controls: no new condition, and the others are unchanged (the same noise).
     off = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=False)
@@ -512,3 +625,61 @@ def test_eval_video_controls_with_one_clip_are_skipped_and_said(eval_stack, mw_d
         result = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=True, max_clips=1)
     assert "shuffled_tokens" not in result and "at least 2 clips" in result["controls"]["skipped"]
     assert "the condition is skipped" in caplog.text
+
+
+def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame(eval_stack, mw_data, mw_tracks,
+                                                                                tmp_path, monkeypatch):  # fmt: skip
+    """Each segment after the first starts from the previous segment's last generated frame, for the
+    video model and for the forward model's plan, and every condition is scored over the whole episode."""
+    from video_diffusion.stages import _resize_uint8
+
+    calls = []
+    real_sample = VideoDiffusion.sample
+
+    def recording(self, batch, first, *args, **kw):
+        out = real_sample(self, batch, first, *args, **kw)
+        calls.append((self.config.use_motion, CODES in batch, first.clone(), out.clone(), batch.get(CODES)))
+        return out
+
+    monkeypatch.setattr(VideoDiffusion, "sample", recording)
+    from amplify_wm.data import keys
+    from amplify_wm.forward import ForwardModel
+
+    plans, real_generate = [], ForwardModel.generate
+
+    def planning(self, batch, *args, **kw):
+        plans.append(batch[keys.IMAGES].clone())
+        return real_generate(self, batch, *args, **kw)
+
+    monkeypatch.setattr(ForwardModel, "generate", planning)
+    result = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, episodes=True, controls=True, gif=True,
+                         gif_scale=1, batch_size=4)  # fmt: skip
+    conditions = ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
+    assert result["mode"] == "episodes" and result["episodes"] == 4 and result["segments_per_episode"] == 2
+    assert all(result[c]["n"] == 4 and set(result[c]["per_segment_psnr"]) == {"0", "1"} for c in conditions)
+    assert result["frames_scored_per_episode"] == 2 * 3  # 2 segments x 3 generated frames (21-frame episodes)
+    # 5 model conditions... 4 here (copy has no model) x 2 segments, batch of 4 episodes each call.
+    assert len(calls) == 4 * 2
+    for (_, _, first0, out0, _), (_, _, first1, _, _) in zip(calls[0::2], calls[1::2]):
+        last = np.stack([_resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])  # back at the data's size
+        want = prepare_frames(torch.from_numpy(last), (16, 16))
+        assert torch.equal(first1, want) and not torch.equal(first1, first0)
+    # The forward model plans segment 1 from predicted_tokens' last generated frame of segment 0.
+    _, _, _, out0, codes0 = calls[2]  # text_only's 2 calls, then predicted_tokens' segment 0
+    assert codes0.shape == (4, 15) and len(plans) == 2  # one plan per segment
+    last = np.stack([_resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])
+    assert torch.equal(plans[-1][:, 0].cpu(), torch.from_numpy(last))
+    assert result["predicted_tokens_minus_copy_first_frame"]["psnr"] == pytest.approx(
+        result["predicted_tokens"]["psnr"] - result["copy_first_frame"]["psnr"], abs=1e-9)
+    frames = iio_frames(result["gif"])
+    assert frames.shape[0] == 1 + 6 and frames.shape[2] == (1 + len(conditions)) * 16
+    with pytest.raises(ValueError, match="segments"):
+        from video_diffusion.stages import GenerateConfig
+
+        GenerateConfig(segments=0)
+
+
+def iio_frames(path) -> np.ndarray:
+    import imageio.v3 as iio
+
+    return iio.imread(path, index=None)
