@@ -15,18 +15,19 @@ tracks:
 trackers: [sim, opencv]
 # Steps per stage (issue 17, measured on a fresh clone in docs/RESULTS.md): the tokenizer's
 # sampled training points make its step ~1/6 as costly, so it gets 1000 steps in less time than
-# 300 took; the time saved goes to the forward model and its regression baseline (450 steps each,
-# the same for both). Two curve points per model, and 40 steps per video model (a smoke test of
-# that branch, as the report says) keep the whole job within 20 minutes.
+# 300 took; the time saved goes to the forward model and its regression baseline (400 steps each,
+# the same for both; 450 took the job to 20 min 16 s on a fresh clone at 1bdfcc3). Two curve points
+# per model, and 40 steps per video model (a smoke test of that branch, as the report says) keep
+# the whole job within 20 minutes.
 tokenizer:
   config: configs/tokenizer/tiny.yaml
   overrides: {train.steps: 1000, train.eval_every: 500, train.save_every: 500}
 forward:
   config: configs/forward/tiny.yaml
-  overrides: {train.steps: 450, train.eval_every: 225, train.save_every: 450}
+  overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}
 regressor:
   config: configs/regressor/tiny.yaml
-  overrides: {train.steps: 450, train.eval_every: 225, train.save_every: 450}
+  overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}
 branches:
   policy:
     experiment: configs/experiments/main.yaml
