@@ -683,3 +683,17 @@ def iio_frames(path) -> np.ndarray:
     import imageio.v3 as iio
 
     return iio.imread(path, index=None)
+
+
+def test_the_report_says_when_the_video_model_is_no_better_than_copying_the_first_frame(tmp_path):
+    from video_diffusion.main_job import sections
+
+    row = {"psnr": 16.5, "psnr_sem": 0.3, "ssim": 0.2, "ssim_sem": 0.01, "lpips": None, "n": 11}
+    result = {"clips": 11, "seeds": 1, "image_size": [32, 32], "frames_scored_per_clip": 4, "sampler": "ddim",
+              "steps": 10, "guidance": 1.0, "predicted_token_accuracy": 0.1, "lpips_available": True,
+              "copy_first_frame": {**row, "psnr": 24.25}, "text_only": row, "predicted_tokens": row}  # fmt: skip
+    (section,) = sections(result, tmp_path)
+    assert section.tables[0].rows[0][0].startswith("copy the first frame")
+    assert any("7.75 dB below copying the first frame" in t for t in section.text)
+    better = dict(result, text_only={**row, "psnr": 25.0})
+    assert not any("below copying" in t for t in sections(better, tmp_path)[0].text)

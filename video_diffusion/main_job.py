@@ -81,6 +81,10 @@ def sections(result: dict, out: Path) -> list[Section]:
             f"{result['frames_scored_per_clip']} generated frames scored per clip (not the given first frame), "
             f"{result['sampler'].upper()}-{result['steps']}, guidance {result['guidance']}. The forward model's "
             f"predicted tokens match the true ones {100 * result['predicted_token_accuracy']:.1f}% of the time."]
+    copy, text_only = result.get("copy_first_frame", {}).get("psnr"), result.get("text_only", {}).get("psnr")
+    if copy is not None and text_only is not None and text_only <= copy:
+        text.append(f"Text only scores {copy - text_only:.2f} dB below copying the first frame: this video model does "
+                    "not yet predict the future, so its token rows say nothing yet about what motion tokens add.")  # fmt: skip
     if not result.get("lpips_available"):
         text.append(f"LPIPS unavailable: {result.get('lpips_unavailable')}")
     figures = []
