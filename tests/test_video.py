@@ -631,7 +631,7 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
                                                                                 tmp_path, monkeypatch):  # fmt: skip
     """Each segment after the first starts from the previous segment's last generated frame, for the
     video model and for the forward model's plan, and every condition is scored over the whole episode."""
-    from video_diffusion.stages import _resize_uint8
+    from video_diffusion.data import resize_uint8
 
     calls = []
     real_sample = VideoDiffusion.sample
@@ -661,13 +661,13 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
     # 5 model conditions... 4 here (copy has no model) x 2 segments, batch of 4 episodes each call.
     assert len(calls) == 4 * 2
     for (_, _, first0, out0, _), (_, _, first1, _, _) in zip(calls[0::2], calls[1::2]):
-        last = np.stack([_resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])  # back at the data's size
+        last = np.stack([resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])  # back at the data's size
         want = prepare_frames(torch.from_numpy(last), (16, 16))
         assert torch.equal(first1, want) and not torch.equal(first1, first0)
     # The forward model plans segment 1 from predicted_tokens' last generated frame of segment 0.
     _, _, _, out0, codes0 = calls[2]  # text_only's 2 calls, then predicted_tokens' segment 0
     assert codes0.shape == (4, 15) and len(plans) == 2  # one plan per segment
-    last = np.stack([_resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])
+    last = np.stack([resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])
     assert torch.equal(plans[-1][:, 0].cpu(), torch.from_numpy(last))
     assert result["predicted_tokens_minus_copy_first_frame"]["psnr"] == pytest.approx(
         result["predicted_tokens"]["psnr"] - result["copy_first_frame"]["psnr"], abs=1e-9)

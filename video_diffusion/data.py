@@ -128,3 +128,14 @@ def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, ca
     codes = true_track_codes(data, split, tokenizer, cache_dir) if tokenizer is not None else None
     return VideoClips(data, split, model_cfg.image_size, model_cfg.future_frames, states, model_cfg.max_text_tokens,
                       codes, text_emb, with_images, model_cfg.clip)  # fmt: skip
+
+
+def resize_uint8(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
+    """(H W 3) uint8 -> (h w 3) uint8: cubic when enlarging, area when shrinking (a re-planning frame's resize)."""
+    import cv2
+
+    if tuple(frame.shape[:2]) == tuple(size):
+        return frame
+    interp = cv2.INTER_CUBIC if size[0] > frame.shape[0] else cv2.INTER_AREA
+    return cv2.resize(frame, (size[1], size[0]), interpolation=interp)
+

@@ -33,7 +33,8 @@ import torch
 
 from amplify_wm.data import keys
 from amplify_wm.forward import CODES, TEXT_EMB
-from video_diffusion.metrics import psnr, ssim
+from video_diffusion.data import resize_uint8
+from video_diffusion.metrics import psnr, ssim, summary
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, prepare_frames, to_uint8
 
 log = logging.getLogger(__name__)
@@ -108,8 +109,6 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
     ``models``: condition -> video model (``None`` = absent); ``donor_of[sample]``: the sample whose
     true codes shuffled_tokens gives it.
     """
-    from video_diffusion.stages import _resize_uint8
-
     plans = _Plans(clips, forward, cfg, device, donor_of)
     active = [c for c in EPISODE_CONDITIONS if c == "copy_first_frame" or models.get(c) is not None]
     scores = {c: {"psnr": [], "ssim": [], "lpips": []} for c in active}
@@ -151,7 +150,7 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
                         out = models[cond].sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen).cpu()
                         for n, j in enumerate(live):
                             generated[j].append((out[n] + 1) / 2)
-                            current[j] = _resize_uint8(to_uint8(out[n, -1]), frame_size)
+                            current[j] = resize_uint8(to_uint8(out[n, -1]), frame_size)
                 # 3. Scores: the whole episode, and each segment.
                 for j in range(len(idx)):
                     pred, real = torch.cat(generated[j])[None], torch.cat(reals[j])[None]  # (1 F 3 h w)
@@ -172,8 +171,6 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
 
 def episode_result(chained: dict, chosen: list[int], cfg, started: float) -> dict:
     """Means with standard errors, per task and per segment, and every condition paired against copy and text only."""
-    from video_diffusion.stages import _summary
-
     scores, tasks = chained["scores"], chained["tasks"]
     copy = scores["copy_first_frame"]
     result = {"episodes": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
@@ -181,15 +178,15 @@ def episode_result(chained: dict, chosen: list[int], cfg, started: float) -> dic
               "frames_scored_per_episode": float(np.mean(chained["frames_scored"])),
               "predicted_token_accuracy": chained["token_accuracy"]}  # fmt: skip
     for cond in chained["active"]:
-        r = result[cond] = _summary(scores[cond])
-        r["per_task"] = {t: _summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in scores[cond].items()})
+        r = result[cond] = summary(scores[cond])
+        r["per_task"] = {t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in scores[cond].items()})
                          for t in sorted(set(tasks))}  # fmt: skip
         r["per_segment_psnr"] = {str(k): float(np.mean(v)) for k, v in sorted(chained["per_segment"][cond].items())}
         if cond != "copy_first_frame":
-            result[f"{cond}_minus_copy_first_frame"] = _summary({k: (np.asarray(scores[cond][k]) - np.asarray(copy[k])).tolist()
+            result[f"{cond}_minus_copy_first_frame"] = summary({k: (np.asarray(scores[cond][k]) - np.asarray(copy[k])).tolist()
                                                                  for k in ("psnr", "ssim")})  # fmt: skip
         if cond not in ("copy_first_frame", "text_only") and "text_only" in scores:
-            result[f"{cond}_minus_text_only"] = _summary({k: (np.asarray(scores[cond][k]) - np.asarray(scores["text_only"][k])).tolist()
+            result[f"{cond}_minus_text_only"] = summary({k: (np.asarray(scores[cond][k]) - np.asarray(scores["text_only"][k])).tolist()
                                                           for k in ("psnr", "ssim")})  # fmt: skip
     result["wall_s"] = round(time.perf_counter() - started, 1)
     return result

@@ -22,6 +22,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+import numpy as np
 import torch
 import torch.nn.functional as F
 from einops import rearrange
@@ -140,3 +141,15 @@ def lpips_or_reason(weights_path: str | Path | None = None) -> tuple[LPIPS | Non
         return LPIPS(weights_path), None
     except WeightsUnavailable as err:
         return None, str(err)
+
+
+def summary(values: dict[str, list[float]]) -> dict:
+    """Per metric its mean and standard error of the mean (None where undefined), and the count ``n``."""
+    out = {}
+    for k, v in values.items():
+        arr = np.asarray(v, dtype=np.float64)
+        out[k] = float(arr.mean()) if len(arr) else None
+        out[f"{k}_sem"] = float(arr.std(ddof=1) / np.sqrt(len(arr))) if len(arr) > 1 else None
+    out["n"] = len(next(iter(values.values())))
+    return out
+

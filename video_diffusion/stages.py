@@ -40,8 +40,8 @@ from amplify_wm.stages.forward import load_rgb, load_tokenizer, text_embeddings
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
-from video_diffusion.data import make_clips, pad_tokens
-from video_diffusion.metrics import lpips_or_reason, psnr, ssim
+from video_diffusion.data import make_clips, pad_tokens, resize_uint8
+from video_diffusion.metrics import lpips_or_reason, psnr, ssim, summary
 from video_diffusion.model import SAMPLERS, TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, \
     prepare_frames, to_uint8  # fmt: skip
 from video_diffusion.text import TextTokenCache
@@ -196,15 +196,6 @@ def text_batch(states: torch.Tensor, max_tokens: int, b: int = 1) -> dict[str, t
     return {TEXT_TOKENS: tokens[None].expand(b, -1, -1), TEXT_MASK: mask[None].expand(b, -1)}
 
 
-def _resize_uint8(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
-    import cv2
-
-    if tuple(frame.shape[:2]) == tuple(size):
-        return frame
-    interp = cv2.INTER_CUBIC if size[0] > frame.shape[0] else cv2.INTER_AREA
-    return cv2.resize(frame, (size[1], size[0]), interpolation=interp)
-
-
 @torch.no_grad()
 def generate(cfg: GenerateConfig) -> dict:
     from amplify_wm.tracks.grid import grid_points
@@ -261,15 +252,15 @@ def generate(cfg: GenerateConfig) -> dict:
         first = prepare_frames(torch.from_numpy(frame).to(device), c.image_size)[None]  # (1 3 h w)
         clip = video.sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen)[0]  # (f 3 h w)
         frames.extend(to_uint8(clip))
-        frame = _resize_uint8(to_uint8(clip[-1]), data_size)  # the re-planning frame at the forward model's size
+        frame = resize_uint8(to_uint8(clip[-1]), data_size)  # the re-planning frame at the forward model's size
     # 5. Compose (tracks beside the video when asked) and write atomically.
     h, w = c.image_size[0] * cfg.scale, c.image_size[1] * cfg.scale
     out_frames = []
     for i, f in enumerate(frames):
-        row = [_resize_uint8(f, (h, w)) if cfg.scale > 1 else f]
+        row = [resize_uint8(f, (h, w)) if cfg.scale > 1 else f]
         if panels:
             segment = max(0, (i - 1) // c.future_frames)  # frame 0 and segment 0's frames show plan 0
-            row.append(_resize_uint8(panels[segment], (h, w)))
+            row.append(resize_uint8(panels[segment], (h, w)))
         out_frames.append(np.concatenate(row, axis=1))
     if cfg.tracks and not panels:
         log.warning("--tracks: %s is a text-only model; there are no motion plans to draw", model_dir)
@@ -467,15 +458,15 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
               "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"]}  # fmt: skip
     if lpips_reason:
         result["lpips_unavailable"] = lpips_reason
-    result["copy_first_frame"] = _summary(copy_scores)  # deterministic: one score per clip (n = clips)
-    result["copy_first_frame"]["per_task"] = {t: _summary({k: [v for v, tt in zip(vals, copy_tasks) if tt == t]
+    result["copy_first_frame"] = summary(copy_scores)  # deterministic: one score per clip (n = clips)
+    result["copy_first_frame"]["per_task"] = {t: summary({k: [v for v, tt in zip(vals, copy_tasks) if tt == t]
                                                           for k, vals in copy_scores.items()}) for t in sorted(set(copy_tasks))}  # fmt: skip
     for name in active:
-        result[name] = _summary(scores[name])
+        result[name] = summary(scores[name])
         # Paired with the copy of the same clip's first frame: what the model adds to it.
-        result[f"{name}_minus_copy_first_frame"] = _summary({k: (np.asarray(scores[name][k]) - np.asarray(copy_paired[k])).tolist()
+        result[f"{name}_minus_copy_first_frame"] = summary({k: (np.asarray(scores[name][k]) - np.asarray(copy_paired[k])).tolist()
                                                              for k in ("psnr", "ssim")})  # fmt: skip
-        result[name]["per_task"] = {t: _summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in
+        result[name]["per_task"] = {t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in
                                                  scores[name].items()}) for t in sorted(set(tasks))}  # fmt: skip
     for name in [k for k in TOKEN_CONDITIONS if k in active and "text_only" in active]:
         result[f"{name}_minus_text_only"] = {k: result[name][k] - result["text_only"][k] for k in ("psnr", "ssim")
@@ -546,18 +537,8 @@ def _vs_true_tokens(scores: dict, pixel_diff: dict[str, list[float]], true_error
     out = {}
     for name, diffs in pixel_diff.items():
         paired = {k: (np.asarray(scores[name][k]) - np.asarray(true[k])).tolist() for k in ("psnr", "ssim")}
-        out[name] = _summary({**paired, "pixel_abs_diff": diffs})
-    out["true_tokens_error"] = _summary({"pixel_abs_diff": true_error})
-    return out
-
-
-def _summary(values: dict[str, list[float]]) -> dict:
-    out = {}
-    for k, v in values.items():
-        arr = np.asarray(v, dtype=np.float64)
-        out[k] = float(arr.mean()) if len(arr) else None
-        out[f"{k}_sem"] = float(arr.std(ddof=1) / np.sqrt(len(arr))) if len(arr) > 1 else None
-    out["n"] = len(next(iter(values.values())))
+        out[name] = summary({**paired, "pixel_abs_diff": diffs})
+    out["true_tokens_error"] = summary({"pixel_abs_diff": true_error})
     return out
 
 
