@@ -87,9 +87,11 @@ class VideoClips(torch.utils.data.Dataset):
     def task(self, i: int) -> str:
         return self.windows.task(i)
 
-    def raw_frames(self, i: int) -> np.ndarray:
-        """(1+f H W 3) uint8 stored frames of clip ``i`` (steps past the episode's end repeat its last frame)."""
+    def raw_frames(self, i: int, start: int | None = None) -> np.ndarray:
+        """(1+f H W 3) uint8 stored frames of clip ``i``, or of the clip of its episode and camera starting at
+        frame ``start`` (steps past the episode's end repeat its last frame)."""
         episode, _, t = (int(x) for x in self.windows.index[i])
+        t = t if start is None else start
         frames = clip_frames(self.clip, t, int(self.lengths[episode]), self.horizon, self.future_frames)
         unique, inverse = np.unique(frames, return_inverse=True)  # HDF5 reads increasing, distinct indices
         return self.windows.frames(episode, self.windows.sample_views(i)[0], unique)[inverse]

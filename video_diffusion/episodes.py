@@ -35,7 +35,7 @@ from amplify_wm.data import keys
 from amplify_wm.forward import CODES, TEXT_EMB
 from video_diffusion.data import resize_uint8
 from video_diffusion.metrics import psnr, ssim, summary
-from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, prepare_frames, to_uint8
+from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, prepare_frames, to_uint8
 
 log = logging.getLogger(__name__)
 
@@ -58,10 +58,7 @@ def window_lookup(clips) -> dict[tuple[int, int, int], int]:
 
 def _real_segment(clips, sample: int, start: int) -> torch.Tensor:
     """(f 3 h w) in [0, 1]: the real frames segment ``start`` is scored against (the model's preprocessing)."""
-    episode, slot, _ = (int(x) for x in clips.windows.index[sample])
-    steps = clip_frames(clips.clip, start, int(clips.lengths[episode]), clips.horizon, clips.future_frames)[1:]
-    unique, inverse = np.unique(steps, return_inverse=True)
-    raw = clips.windows.frames(episode, clips.windows.sample_views(sample)[0], unique)[inverse]
+    raw = clips.raw_frames(sample, start)[1:]
     return (prepare_frames(torch.from_numpy(raw), clips.image_size) + 1) / 2
 
 
