@@ -261,17 +261,40 @@ TOKENIZER_FILES = ("tokenizer.json", "spiece.model", "tokenizer.model", "vocab.t
 class TextEncoderConfig:
     """Frozen instruction encoder; one text token per instruction (paper §2.3)."""
 
-    name: Literal["minilm", "t5"] = "minilm"  # minilm = offline default (384-d); t5 = the paper's (T5-small, 512-d)
+    # minilm = offline default (384-d); t5 = the paper's (T5-small, 512-d); auto = T5 where its weights
+    # are found (``path``, or t5-small in the local HF cache), else MiniLM (``resolve_text_config``)
+    name: Literal["minilm", "t5", "auto"] = "minilm"
     path: str | None = None  # model folder or HF model id; None = packaged MiniLM folder / "t5-small" (HF cache)
     max_length: int = 32  # tokens kept per instruction (longer ones are truncated); part of the cache signature
 
     def __post_init__(self):
-        if self.name not in ("minilm", "t5"):
-            raise ValueError(f"text encoder name must be 'minilm' or 't5', got {self.name!r}")
+        if self.name not in ("minilm", "t5", "auto"):
+            raise ValueError(f"text encoder name must be 'minilm', 't5' or 'auto', got {self.name!r}")
         if self.path is not None and (not isinstance(self.path, str) or not self.path.strip()):
             raise ValueError(f"text encoder path must be a non-empty string or null, got {self.path!r}")
         if isinstance(self.max_length, bool) or not isinstance(self.max_length, int) or self.max_length < 1:
             raise ValueError(f"text encoder max_length must be an integer >= 1, got {self.max_length!r}")
+
+
+def resolve_text_config(cfg: TextEncoderConfig) -> TextEncoderConfig:
+    """``name: auto`` made concrete: T5 when its weights are on this machine, else the offline MiniLM.
+
+    T5's weights are ``cfg.path`` (a folder or a Hub id in the local HF cache) or, without a path,
+    t5-small in the local HF cache. A run stores the resolved config, so its evaluation reloads the
+    same encoder on any machine (or says what is missing) instead of resolving again.
+    """
+    if cfg.name != "auto":
+        return cfg
+    t5 = dataclasses.replace(cfg, name="t5")
+    try:
+        _check_text_folder("t5", Path(_resolve_text_source(t5)))
+    except WeightsUnavailable as err:
+        if cfg.path is not None:  # weights the user named but that are not there: say so, do not fall back
+            raise
+        logger.info("text encoder auto: no T5 weights here (%s); using the offline MiniLM", str(err).split(". ")[0])
+        return dataclasses.replace(cfg, name="minilm")
+    logger.info("text encoder auto: T5 weights found (%s)", t5.path or T5_DEFAULT)
+    return t5
 
 
 def check_texts(texts: list[str]) -> None:
@@ -364,7 +387,7 @@ class TextEncoder:
     def __init__(self, cfg: TextEncoderConfig, device: str | torch.device = "cpu"):
         from transformers import AutoModel, AutoTokenizer, T5EncoderModel  # transformers is the `text` extra
 
-        self.cfg = cfg
+        self.cfg = cfg = resolve_text_config(cfg)
         self.device = torch.device(device)
         # 1. Find the local folder and say exactly what is missing from it.
         self.source = _resolve_text_source(cfg)

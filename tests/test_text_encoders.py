@@ -243,3 +243,27 @@ def test_text_encoder_is_what_the_factory_builds(minilm):
     assert isinstance(minilm, TextEncoder)
     with pytest.raises(TypeError, match="TextEncoderConfig"):
         make_text_encoder({"name": "minilm"})
+
+
+# --- auto: T5 where its weights are here, MiniLM otherwise ----------------------------------------
+
+
+def test_auto_takes_t5_where_its_weights_are_and_minilm_otherwise(tiny_t5, tmp_path):
+    from huggingface_hub import snapshot_download
+
+    from amplify_wm.encoders import resolve_text_config
+    from video_diffusion.text import TextTokenCache
+
+    t5 = resolve_text_config(TextEncoderConfig(name="auto", path=str(tiny_t5), max_length=8))
+    assert t5 == TextEncoderConfig(name="t5", path=str(tiny_t5), max_length=8)
+    cache = TextTokenCache(TextEncoderConfig(name="auto", path=str(tiny_t5)), tmp_path)
+    assert cache.encoder.cfg.name == "t5" and cache.dim == 16  # the video branch's token states are T5's
+    with pytest.raises(WeightsUnavailable, match="does not exist"):  # weights named but absent: no silent fallback
+        resolve_text_config(TextEncoderConfig(name="auto", path=str(tmp_path / "no_t5")))
+    try:
+        snapshot_download("t5-small", local_files_only=True)
+        pytest.skip("t5-small is in the local HF cache")
+    except OSError:
+        pass
+    assert resolve_text_config(TextEncoderConfig(name="auto")).name == "minilm"
+    assert make_text_encoder(TextEncoderConfig(name="auto")).cfg.name == "minilm"

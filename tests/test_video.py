@@ -567,6 +567,7 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     on = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=True, gif=True, gif_scale=1)
     conditions = ("text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
     assert all(on[c]["n"] == 4 for c in conditions) and on["clips"] == 4
+    assert on["text_encoder"] == {"name": "minilm", "path": None, "max_length": 32}
     assert on["shuffled_tokens_minus_text_only"]["psnr"] == on["shuffled_tokens"]["psnr"] - on["text_only"]["psnr"]
     controls, vs = on["controls"], on["vs_true_tokens"]
     assert controls["shuffled_same_task_fraction"] == 0  # half the clips away: the other task's episode
@@ -656,6 +657,7 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
                          gif_scale=1, batch_size=4)  # fmt: skip
     conditions = ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
     assert result["mode"] == "episodes" and result["episodes"] == 4 and result["segments_per_episode"] == 2
+    assert result["text_encoder"]["name"] == "minilm"  # the encoder the models were trained with, named
     assert all(result[c]["n"] == 4 and set(result[c]["per_segment_psnr"]) == {"0", "1"} for c in conditions)
     assert result["frames_scored_per_episode"] == 2 * 3  # 2 segments x 3 generated frames (21-frame episodes)
     # 5 model conditions... 4 here (copy has no model) x 2 segments, batch of 4 episodes each call.
@@ -697,3 +699,8 @@ def test_the_report_says_when_the_video_model_is_no_better_than_copying_the_firs
     assert any("7.75 dB below copying the first frame" in t for t in section.text)
     better = dict(result, text_only={**row, "psnr": 25.0})
     assert not any("below copying" in t for t in sections(better, tmp_path)[0].text)
+    # The report names the text encoder the evaluation's models read (recorded, resolved, in the checkpoint).
+    assert any("all-MiniLM-L6-v2" in t for t in sections(dict(result, text_encoder={"name": "minilm", "path": None,
+                                                                                    "max_length": 32}), tmp_path)[0].text)  # fmt: skip
+    assert any("T5 token states (/w/t5, the paper" in t for t in sections(dict(result, text_encoder={"name": "t5", "path": "/w/t5"}),
+                                                                  tmp_path)[0].text)  # fmt: skip

@@ -64,6 +64,16 @@ def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
     return sections(json.loads(result_json.read_text()), out)
 
 
+def text_encoder_name(text: dict | None) -> str:
+    """What read the instructions, for the report: T5's token states, or the offline MiniLM's."""
+    if not text:
+        return "encoder not recorded (an evaluation from before issue 18)"
+    if text["name"] == "t5":
+        return f"T5 token states ({text.get('path') or 't5-small'}, the paper's encoder)"
+    return (f"the offline all-MiniLM-L6-v2's token states{'' if text.get('path') is None else ' (' + text['path'] + ')'}; "
+            "no T5 weights were found here (the paper uses T5, AVDC CLIP-B/32)")  # fmt: skip
+
+
 def sections(result: dict, out: Path) -> list[Section]:
     """The metrics table (PSNR, SSIM, LPIPS with standard errors), the clip grid and learning curves."""
     names = {"copy_first_frame": "copy the first frame (no model)", "text_only": "text only (AVDC)", "predicted_tokens": "text + predicted motion tokens (AMPLIFY)",
@@ -80,7 +90,8 @@ def sections(result: dict, out: Path) -> list[Section]:
     text = [f"{result['clips']} held-out clips × {result['seeds']} seed(s), {result['image_size'][0]} px, "
             f"{result['frames_scored_per_clip']} generated frames scored per clip (not the given first frame), "
             f"{result['sampler'].upper()}-{result['steps']}, guidance {result['guidance']}. The forward model's "
-            f"predicted tokens match the true ones {100 * result['predicted_token_accuracy']:.1f}% of the time."]
+            f"predicted tokens match the true ones {100 * result['predicted_token_accuracy']:.1f}% of the time.",
+            f"Instruction tokens: {text_encoder_name(result.get('text_encoder'))}."]
     copy, text_only = result.get("copy_first_frame", {}).get("psnr"), result.get("text_only", {}).get("psnr")
     if copy is not None and text_only is not None and text_only <= copy:
         text.append(f"Text only scores {copy - text_only:.2f} dB below copying the first frame: this video model does "

@@ -32,7 +32,7 @@ import torch
 from amplify_wm.config import ConfigError, atomic_write_text, build_config, derive_field, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.encoders import TextEncoderConfig
+from amplify_wm.encoders import TextEncoderConfig, resolve_text_config
 from amplify_wm.errors import InputError
 from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
 from amplify_wm.stages.common import resolve_device, train_stage
@@ -99,7 +99,9 @@ class TrainVideoConfig:
 
     data: DataConfig = dataclasses.field(default_factory=DataConfig)
     tokenizer: str | None = "runs/tokenizer/tiny"  # the frozen tokenizer of the motion codes; null for text only
-    text: TextEncoderConfig = dataclasses.field(default_factory=TextEncoderConfig)
+    # Token states of T5 where its weights are here (the paper's), else of the offline MiniLM; the
+    # checkpoint records which (``text.name`` resolved), and RESULTS and the report name it.
+    text: TextEncoderConfig = dataclasses.field(default_factory=lambda: TextEncoderConfig(name="auto"))
     # horizon comes from the data; text_dim, max_text_tokens from the text encoder; codebook_size,
     # code_length, code_dim and the tokenizer's path and fingerprint from the tokenizer (a
     # conflicting value set by hand is an error).
@@ -139,6 +141,7 @@ def train_video(cfg: TrainVideoConfig) -> dict:
     from accelerate import PartialState
 
     # 1. The frozen tokenizer and text encoder fix the conditioning's vocabulary and width.
+    cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text))  # auto -> t5 or minilm, as stored
     tokenizer = load_tokenizer(cfg.tokenizer) if cfg.model.use_motion and cfg.tokenizer else None
     text = TextTokenCache(cfg.text, cfg.cache_dir)
     model_cfg = resolve_model_config(cfg, text.dim, tokenizer)
@@ -393,7 +396,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     controls, donors = _controls(clips, chosen) if cfg.controls else ({}, None)
     if cfg.episodes:
         return _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline,
-                              tuple(data.image_size), lpips_metric, device, start_time)  # fmt: skip
+                              tuple(data.image_size), lpips_metric, device, start_time, meta["text"])  # fmt: skip
     # 4. Every batch of clips under every condition and seed, with the same noise per seed.
     models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model,
               "shuffled_tokens": model if donors is not None else None}  # fmt: skip
@@ -454,7 +457,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
               "steps": cfg.steps or (model.config.train_timesteps if cfg.sampler == "ddpm" else 10),
               "guidance": cfg.guidance, "frames_scored_per_clip": model.config.future_frames,
               "image_size": list(model.config.image_size),
-              "predicted_token_accuracy": token_hits / len(chosen),
+              "predicted_token_accuracy": token_hits / len(chosen), "text_encoder": meta["text"],
               "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"]}  # fmt: skip
     if lpips_reason:
         result["lpips_unavailable"] = lpips_reason
@@ -485,7 +488,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
 
 
 def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline, frame_size,
-                   lpips_metric, device, start_time) -> dict:  # fmt: skip
+                   lpips_metric, device, start_time, text_encoder: dict) -> dict:  # fmt: skip
     """``eval video --episodes true``: whole held-out episodes by chained segments (video_diffusion/episodes.py)."""
     from amplify_wm.tracks.viz import write_video
     from video_diffusion.episodes import chain_episodes, episode_result
@@ -497,7 +500,7 @@ def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forwa
     result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "forward": cfg.forward, "split": cfg.split,
               "mode": "episodes", "clip": model.config.clip, "sampler": cfg.sampler,
               "steps": cfg.steps or (model.config.train_timesteps if cfg.sampler == "ddpm" else 10),
-              "guidance": cfg.guidance, "image_size": list(model.config.image_size),
+              "guidance": cfg.guidance, "image_size": list(model.config.image_size), "text_encoder": text_encoder,
               "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"],
               **episode_result(chained, chosen, cfg, start_time)}  # fmt: skip
     if cfg.controls:

@@ -31,7 +31,7 @@ from amplify_wm.data import keys
 from amplify_wm.data.cache import CachedRows, build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
-from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder
+from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder, resolve_text_config
 from amplify_wm.errors import InputError, InputNotFound
 from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
     RegressorConfig, TrackRegressor  # fmt: skip
@@ -189,6 +189,7 @@ def _text_dim(text_cfg: TextEncoderConfig) -> int:
 
 def train_forward(cfg: TrainForwardConfig) -> dict:
     # 1. The frozen tokenizer fixes the vocabulary; the data must fit both models.
+    cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text))  # auto -> t5 or minilm, as stored
     tokenizer, fp = load_tokenizer(cfg.tokenizer)
     tcfg = tokenizer.config
     if cfg.data.sample_views != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
@@ -212,6 +213,7 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
 
 
 def train_regressor(cfg: TrainRegressorConfig) -> dict:
+    cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text))  # auto -> t5 or minilm, as stored
     cond = derive_field(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
     model_cfg = derive_field(dataclasses.replace(cfg.model, cond=cond), "horizon", cfg.data.horizon, "model")
     check_data_fits(cfg.data, model_cfg.cond, "train regressor")

@@ -1,0 +1,51 @@
+"""Aggregation over training seeds (amplify_wm/seeds.py), checked against numbers worked by hand."""
+
+import pytest
+
+from amplify_wm.seeds import exceeds_spread, over_seeds, paired_over_seeds
+
+
+def test_mean_and_spread_over_seeds_as_by_hand():
+    s = over_seeds([0.50, 0.40, 0.30])
+    # mean 0.4; deviations 0.1, 0, -0.1 -> sum of squares 0.02 / (3 - 1) = 0.01 -> s.d. 0.1
+    assert s["mean"] == pytest.approx(0.4) and s["sd"] == pytest.approx(0.1)
+    assert (s["min"], s["max"], s["n"]) == (0.30, 0.50, 3)
+    one = over_seeds([0.7])
+    assert one["mean"] == 0.7 and one["sd"] is None and not exceeds_spread(one)
+
+
+def test_paired_differences_and_the_verdict():
+    # seeds 0, 1: AMPLIFY 24.1, 23.9 dB; text only 23.5, 23.6 -> differences 0.6, 0.3: mean 0.45, s.d. 0.2121
+    d = paired_over_seeds([24.1, 23.9], [23.5, 23.6])
+    assert d["values"] == pytest.approx([0.6, 0.3]) and d["mean"] == pytest.approx(0.45)
+    assert d["sd"] == pytest.approx(0.3 / 2**0.5)
+    assert exceeds_spread(d) and not exceeds_spread(d, target=0.5)  # above its spread, below the +0.5 dB goal
+    assert not exceeds_spread(paired_over_seeds([1.0, 0.0], [0.0, 0.2]))  # mean 0.4 < s.d. 0.85
+    with pytest.raises(ValueError, match="one value of each condition per seed"):
+        paired_over_seeds([1.0], [1.0, 2.0])
+    with pytest.raises(ValueError, match="NaN"):
+        over_seeds([1.0, float("nan")])
+
+
+def test_the_video_seed_table_pairs_each_seeds_conditions():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "scripts" / "experiments" / "video_seeds.py"
+    spec = importlib.util.spec_from_file_location("video_seeds", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+
+    def run(copy, text, pred, true):
+        row = lambda p: {"psnr": p, "ssim": 0.5, "lpips": None}  # noqa: E731
+        return {"checkpoint": "x", "clips": 4, "sampler": "ddim", "steps": 10, "copy_first_frame": row(copy),
+                "text_only": row(text), "predicted_tokens": row(pred), "true_tokens": row(true)}  # fmt: skip
+
+    agg = mod.aggregate([run(20.0, 21.5, 22.1, 22.4), run(20.0, 21.0, 21.8, 21.9)])
+    assert agg["conditions"]["text_only"]["psnr"]["mean"] == pytest.approx(21.25)
+    assert "lpips" not in agg["conditions"]["text_only"] and "shuffled_tokens" not in agg["conditions"]
+    gain = agg["differences"]["+ predicted - text only"]  # 0.6 and 0.8: mean 0.7, s.d. 0.141
+    assert gain["values"] == pytest.approx([0.6, 0.8]) and gain["met"] is True
+    assert agg["differences"]["text only - copy"]["met"] is True  # 1.5 and 1.0: mean 1.25 >= 1, s.d. 0.35
+    assert agg["differences"]["+ true - + predicted"]["values"] == pytest.approx([0.3, 0.1])
+    assert "| + predicted - text only | +0.60 | +0.80 | 0.70 ± 0.14 |" in mod.table(agg)
