@@ -1,0 +1,45 @@
+# Issue 18 at 64 px (configs/video/experiments64.yaml): for each training seed in $SEEDS the AMPLIFY
+# model and the text-only AVDC baseline (the same preset, steps and seed), resumable; then, per seed,
+# on held-out episodes of the experiments dataset, the same episodes and noise for every condition:
+#   - whole episodes by chained segments (copy / text / + predicted / + true / + another's), DDIM-10
+#     on $EPISODES episodes, and DDPM-100 (AVDC's sampler) beside DDIM-10 on $DDPM of them;
+#   - the first window of each episode (the clip), DDIM-10 on $CLIPS clips;
+# and the tables over seeds (scripts/experiments/video_seeds.py).
+# Everything is skipped when its output exists, so a stopped run continues where it stopped.
+# STEP=N evaluates every model's checkpoint of step N instead of its final model (a run in progress).
+#   SEEDS="0 1" bash scripts/experiments/video_64.sh
+set -e
+cd "$(dirname "$0")/../.."
+SEEDS=${SEEDS:-0 1}
+EPISODES=${EPISODES:-66}
+DDPM=${DDPM:-22}
+CLIPS=${CLIPS:-66}
+T="--train.progress false --train.resume true"
+PY=.venv/bin/amplify-wm
+dir() { [ "$1" = 0 ] && echo "runs/video/experiments64$2" || echo "runs/video/experiments64$2_s$1"; }
+model() { [ -n "$STEP" ] && echo "$1/checkpoints/step_$(printf %06d "$STEP")/model" || echo "$1/model"; }
+tag=${STEP:+_step$STEP}
+for s in $SEEDS; do
+  motion=$(dir "$s" ""); text=$(dir "$s" _text)
+  if [ -z "$STEP" ]; then
+    [ -f "$motion/model/model.safetensors" ] || /usr/bin/time -v $PY train video --config configs/video/experiments64.yaml \
+      $T --train.seed "$s" --out_dir "$motion" > "$motion.log" 2>&1
+    [ -f "$text/model/model.safetensors" ] || /usr/bin/time -v $PY train video --config configs/video/experiments64.yaml \
+      $T --train.seed "$s" --model.use_motion false --tokenizer null --out_dir "$text" > "$text.log" 2>&1
+  fi
+  E="--checkpoint $(model "$motion") --baseline $(model "$text") --forward runs/forward/experiments --controls true"
+  out=$motion/eval$tag
+  mkdir -p "$out"
+  [ -f "$out/episodes_ddim10.json" ] || $PY eval video $E --episodes true --max_clips "$EPISODES" --sampler ddim \
+    --steps 10 --out "$out/episodes_ddim10.json" > "$out/episodes_ddim10.log" 2>&1
+  [ -f "$out/episodes_ddpm100.json" ] || $PY eval video $E --episodes true --max_clips "$DDPM" --sampler ddpm \
+    --steps 100 --out "$out/episodes_ddpm100.json" > "$out/episodes_ddpm100.log" 2>&1
+  [ -f "$out/episodes_ddim10_same.json" ] || $PY eval video $E --episodes true --max_clips "$DDPM" --sampler ddim \
+    --steps 10 --gif false --out "$out/episodes_ddim10_same.json" > "$out/episodes_ddim10_same.log" 2>&1
+  [ -f "$out/clips_ddim10.json" ] || $PY eval video $E --max_clips "$CLIPS" --sampler ddim --steps 10 \
+    --out "$out/clips_ddim10.json" > "$out/clips_ddim10.log" 2>&1
+done
+for kind in episodes_ddim10 episodes_ddpm100 episodes_ddim10_same clips_ddim10; do
+  files=$(for s in $SEEDS; do echo "$(dir "$s" "")/eval$tag/$kind.json"; done)
+  .venv/bin/python scripts/experiments/video_seeds.py --evals $files --out "runs/video/experiments64_seeds${tag}_$kind.json"
+done
