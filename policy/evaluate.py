@@ -18,8 +18,8 @@ the same config evaluated it before: resumable) and a video grid of its first ep
 policy's predicted tracks; then ``results.json`` with per-task and mean success, standard errors.
 
 LIBERO (``simulator: libero``, ``configs/eval/libero.yaml``; needs the ``libero`` package and its
-assets): the same loop over the ``libero`` section's suite and tasks, each episode starting from
-one of LIBERO's fixed init states (``policy.libero_eval``), at most its ``max_env_steps`` (600)
+assets, the `libero` extra): the same loop over the ``libero`` section's suite and tasks, each episode starting from
+one of LIBERO's fixed init states (``policy.libero_eval``), at most its ``max_env_steps`` (the paper's 500)
 control steps, on the policy's own cameras, one action per control step (``frame_stride`` 1, 20
 Hz). Whether LIBERO and its asset folders are here is checked before the policy loads. The
 Meta-World fields (``tasks``, ``cameras``, ``seeds``, ``seed_base``, ``max_env_steps``,
@@ -62,7 +62,7 @@ class EvalPolicyConfig:
 
     policy: str = "expert"  # a policy bundle directory (`amplify-wm bundle policy`) or 'expert' (Meta-World)
     simulator: str = "metaworld"  # metaworld | libero (then the libero section; needs LIBERO and its assets)
-    libero: LiberoEvalConfig | None = None  # simulator libero: suite, tasks, init states, 600 steps (default libero_10)
+    libero: LiberoEvalConfig | None = None  # simulator libero: suite, tasks, init states, 500 steps (default libero_10)
     tasks: list[str] = dataclasses.field(default_factory=lambda: list(AVDC_TASKS))
     # Cameras evaluated, each its own condition (AVDC: corner, corner2, corner3). A one-view policy
     # sees each camera in turn as its view; a multi-view policy needs null (= its own cameras).
@@ -416,7 +416,7 @@ def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
     if bad:
         raise ConfigError(f"{lc.suite} has tasks 0-{suite.n_tasks - 1}; asked for {bad}")
     init_dir = Path(lc.init_states_dir or libero.get_libero_path("init_states"))
-    orientation = policy.frame_orientation or "rotate180"  # bundles without one: our default
+    orientation = policy.frame_orientation or "flip_vertical"  # bundles without one: the true view
     tasks = {}
     for i in indices:
         task = suite.get_task(i)

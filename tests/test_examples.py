@@ -152,19 +152,15 @@ def test_score_metrics_runs_as_a_script(mw_data, mw_tracks, tmp_path):
     assert still["lpips"] is None and ALEXNET_FILE in video["lpips_unavailable"]  # unavailable, never faked
 
 
-# ---------------------------------------------------------------------- LIBERO (no assets here)
+# ---------------------------------------------------------------------- LIBERO missing
 def test_eval_libero_names_what_is_missing_before_loading_anything(monkeypatch, tmp_path, capsys):
-    """LIBERO's scene assets are not on PyPI, so only the path that stops before any environment runs here;
-    the evaluator's init-state reading and observations are tested in test_rollouts.py."""
+    """Without LIBERO the example stops before any environment is made, naming the install; the real
+    environment is tested in test_libero.py, the evaluator's logic in test_rollouts.py."""
     from policy.libero_eval import LiberoUnavailable
 
     argv = ["--policy", tmp_path / "no_bundle", "--suite", "libero_10"]  # not read: LIBERO is checked first
-    monkeypatch.delenv("LIBERO_CONFIG_PATH", raising=False)
-    with pytest.raises(LiberoUnavailable, match="LIBERO_CONFIG_PATH is not set"):
-        run_example("eval_libero", argv, capsys)
-    monkeypatch.setenv("LIBERO_CONFIG_PATH", str(tmp_path))
     monkeypatch.setitem(sys.modules, "libero", None)  # absent, whatever is installed
-    with pytest.raises(LiberoUnavailable, match="pip install libero"):
+    with pytest.raises(LiberoUnavailable, match=r"pip install -e \"\.\[libero\]\""):
         run_example("eval_libero", argv, capsys)
 
 

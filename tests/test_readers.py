@@ -89,9 +89,12 @@ def test_libero_episode_keys_shapes_and_flip(libero_dir):
         img = ep[keys.IMAGES][view]
         assert img.shape == (T, HW, HW, 3) and img.dtype == np.uint8
         assert img.flags["C_CONTIGUOUS"]
-        # Rotated by 180 degrees: output (r, c) is stored (H-1-r, W-1-c).
-        np.testing.assert_array_equal(img, _stored_images(10, offset)[:, ::-1, ::-1])
-        assert tuple(img[3, 0, 0]) == ((HW - 1) * 10, (HW - 1) * 10, 3 + 100 + offset)
+        # Flipped vertically (the true view): output (r, c) is stored (H-1-r, c).
+        np.testing.assert_array_equal(img, _stored_images(10, offset)[:, ::-1])
+        assert tuple(img[3, 0, 0]) == ((HW - 1) * 10, 0, 3 + 100 + offset)
+    with LiberoReader(libero_dir, orientation="rotate180") as reader:  # data preprocessed the old way
+        rotated = reader.load(reader.refs()[1])[keys.IMAGES]["agentview"]
+    np.testing.assert_array_equal(rotated, _stored_images(10, 0)[:, ::-1, ::-1])  # (H-1-r, W-1-c)
     assert ep[keys.PROPRIO].shape == (T, 9) and ep[keys.PROPRIO].dtype == np.float32
     np.testing.assert_array_equal(ep[keys.PROPRIO][0], [10] * 7 + [-10] * 2)
     assert ep[keys.ACTIONS].shape == (T, 7) and ep[keys.ACTIONS].dtype == np.float32

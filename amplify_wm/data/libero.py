@@ -16,11 +16,17 @@ Layout of a LIBERO demo file ``<suite>/<task>_demo.hdf5``::
 LIBERO renders with OpenGL's bottom-left origin, so its images are stored upside down. The
 reader's ``orientation`` says how frames are turned upright:
 
-- ``rotate180`` (our default): ``img[:, ::-1, ::-1]``, the convention of most LIBERO policy code;
-- ``flip_vertical``: ``img[:, ::-1]``, what the authors' preprocessing does before tracking - the
-  datasets read their track files with it (``DataConfig.orientation = auto``), since the two
-  conventions are mirror images of each other left to right;
+- ``flip_vertical`` (the default): ``img[:, ::-1]``, the true view (a 512 px render of
+  ``libero_object`` task 0: the milk carton's text reads correctly) and what the authors'
+  preprocessing does before tracking;
+- ``rotate180``: ``img[:, ::-1, ::-1]``, the mirror image of the true view left to right, our
+  default before issue 19 and the convention of some LIBERO policy code; kept for data
+  preprocessed that way;
 - ``none``: as stored.
+
+Track files record the orientation they were made on, and the datasets read the frames the same
+way (``DataConfig.orientation = auto``), so the two are never mixed; our files from before the
+orientation was recorded were made on ``rotate180`` frames and are read so.
 
 Tracks are always in the frame of the images they were computed on; our track files record the
 orientation they were made on.
@@ -87,7 +93,7 @@ class LiberoReader(EpisodeReader):
         path: str | os.PathLike,
         views: tuple[str, ...] = ("agentview", "eye_in_hand"),
         suite: str | None = None,
-        orientation: str = "rotate180",
+        orientation: str = "flip_vertical",
         image_size: tuple[int, int] | None = None,
     ) -> None:
         root = Path(path)

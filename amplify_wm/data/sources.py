@@ -18,7 +18,7 @@ def open_reader(
 ) -> EpisodeReader:
     """A reader for ``source`` (one of ``SOURCES``) at path ``data``; imports only what it needs.
 
-    ``orientation`` (LIBERO only; default ``rotate180``) turns its upside-down frames upright. For a
+    ``orientation`` (LIBERO only; default ``flip_vertical``, the true view) turns its upside-down frames upright. For a
     video folder, ``views`` is one name, what its single view is called (default ``video``): the
     camera the videos were filmed with, so a forward model trained on them bundles with an inverse
     model trained on that camera's robot data.

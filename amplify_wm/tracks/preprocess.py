@@ -73,8 +73,9 @@ class TracksConfig:
     overwrite: bool = False  # recompute track files that exist
     limit: int | None = None  # track only the first N demos (quick looks)
     # LIBERO only: how its upside-down frames are turned upright before tracking (recorded in the
-    # files). rotate180 is ours; flip_vertical is what the authors' preprocessing does.
-    orientation: Literal["rotate180", "flip_vertical", "none"] = "rotate180"
+    # files). flip_vertical is the true view and what the authors' preprocessing does; rotate180
+    # (its mirror image, our default before issue 19) stays for data preprocessed that way.
+    orientation: Literal["rotate180", "flip_vertical", "none"] = "flip_vertical"
     # How points are stored: amplify_wm (row-major grid, our pixel convention) or reference (the
     # authors' column-major grid and CoTracker pixel convention, for their code to read).
     layout: Literal["amplify_wm", "reference"] = "amplify_wm"

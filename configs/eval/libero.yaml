@@ -1,18 +1,21 @@
-# LIBERO's protocol (its lifelong/evaluate.py, the paper's): each task of a suite from LIBERO's
-# fixed init states (20 of the 50 it ships per task), 5 zero actions to let the objects settle,
-# then at most 600 control steps at 20 Hz; success = the task's predicate. The policy acts every
-# control step (bundle it with --frame_stride 1 --sim_hz 20) on its own cameras (agentview,
-# eye_in_hand). Needs `pip install libero`, LIBERO_CONFIG_PATH and LIBERO's assets, bddl_files and
-# init_files; without them it stops before anything loads, naming what is missing.
-#   LIBERO_CONFIG_PATH=~/.libero amplify-wm eval policy --config configs/eval/libero.yaml --policy runs/policy/libero
+# LIBERO evaluation, each part labelled by whose it is (policy/libero_eval.py):
+#   paper's: at most 500 control steps at 20 Hz; 10 rollouts per task from init states 0-9
+#            (libero_90: 1 per task); success = the task's predicate.
+#   LIBERO's (lifelong/evaluate.py): its fixed init states; 5 settling steps, arm still, gripper open.
+#   ours: frames turned upright the way the policy's training frames were (the bundle's
+#         frame_orientation; the true view, flip_vertical, by default).
+# The policy acts every control step (bundle it with --frame_stride 1 --sim_hz 20) on its own
+# cameras (agentview, eye_in_hand). Needs the libero extra (bash scripts/setup.sh libero); without
+# it, it stops before anything loads, naming what is missing.
+#   amplify-wm eval policy --config configs/eval/libero.yaml --policy runs/policy/libero
 simulator: libero
 libero:
   suite: libero_10
   tasks: null        # all of the suite's tasks (10; libero_90: 90)
-  episodes: 20
+  # episodes (init states per task) unset: the paper's 10, and 1 for libero_90
   first_init: 0
   settle_steps: 5
-  max_env_steps: 600
+  max_env_steps: 500
 cameras: null
 frame_stride: 1
 num_workers: 2
