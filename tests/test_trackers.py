@@ -159,3 +159,42 @@ def test_tracks_resume_after_a_killed_run(mw_data, tmp_path):
     after = read_tracks(finished[0])
     for view in before:
         np.testing.assert_array_equal(before[view][0], after[view][0])
+
+
+def test_sharded_tracking_two_processes_give_the_files_of_one(mw_data, mw_tracks, tmp_path):
+    """`tracks --shard k/n` (or torchrun's RANK / WORLD_SIZE): two processes at once, each writing only
+    its own demos' files, give exactly one process's files; a finished file is never redone."""
+    import h5py
+
+    out = tmp_path / "sharded"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    cli = [sys.executable, "-m", "amplify_wm.cli", "tracks", "--data", str(mw_data), "--out_dir", str(out),
+           "--tracker", "sim", "--workers", "1"]  # fmt: skip
+    procs = [subprocess.Popen(cli + ["--shard", "0/2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE),
+             subprocess.Popen(cli, env={**env, "RANK": "1", "WORLD_SIZE": "2"}, stderr=subprocess.PIPE)]  # torchrun's rank 1
+    for p in procs:
+        assert p.wait(timeout=300) == 0, p.stderr.read().decode()[-2000:]
+    import json
+
+    report = json.loads(procs[0].stdout.read().decode())  # (rank 1 prints nothing, as every command there)
+    assert (report["tracked"], report["skipped"], report["shard"]) == (1, 0, "0/2")  # its own half only
+    mine = sorted(p.relative_to(out) for p in out.rglob("demo_*.hdf5"))
+    one = sorted(p.relative_to(mw_tracks) for p in mw_tracks.rglob("demo_*.hdf5"))
+    assert mine == one and len(one) == 2 and not list(out.rglob("*.partial"))
+
+    def content(path):
+        with h5py.File(path, "r") as f:
+            data = {}
+            f.visititems(lambda k, v: data.setdefault(k, v[()] if isinstance(v, h5py.Dataset) else None))
+            return data, dict(f["root"].attrs)
+
+    for rel in one:
+        (a, attrs_a), (b, attrs_b) = content(out / rel), content(mw_tracks / rel)
+        assert a.keys() == b.keys() and all(np.array_equal(a[k], b[k]) for k in a if a[k] is not None)
+        assert {k: str(v) for k, v in attrs_a.items()} == {k: str(v) for k, v in attrs_b.items()}
+    # Rerun shard 1: its file is done, so nothing is tracked again.
+    again = run_tracks(TracksConfig(data=str(mw_data), out_dir=str(out), tracker="sim", workers=1, shard="1/2"))
+    assert (again["tracked"], again["skipped"], again["shard"]) == (0, 1, "1/2")
+    for bad in ("2/2", "1", "a/b", "0/0"):
+        with pytest.raises(ValueError, match="shard"):
+            TracksConfig(shard=bad)

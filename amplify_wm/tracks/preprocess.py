@@ -13,6 +13,7 @@ import dataclasses
 import json
 import logging
 import multiprocessing as mp
+import os
 import time
 from pathlib import Path
 from typing import Literal
@@ -81,8 +82,14 @@ class TracksConfig:
     layout: Literal["amplify_wm", "reference"] = "amplify_wm"
     opencv: OpenCVConfig = dataclasses.field(default_factory=OpenCVConfig)
     cotracker: CoTrackerConfig = dataclasses.field(default_factory=CoTrackerConfig)
+    # Corpus scale: "k/n" tracks the demos k, k + n, k + 2n, ... of the sorted list (job arrays,
+    # machines); null = the launcher's rank and world size (torchrun, accelerate launch), else all.
+    # Each shard writes only its own demos' files; nothing coordinates them (``shard_of``).
+    shard: str | None = None
 
     def __post_init__(self):
+        if self.shard is not None:
+            parse_shard(self.shard)
         if self.tracker not in TRACKERS:
             raise ValueError(f"tracker must be one of {TRACKERS}, got {self.tracker!r}")
         if self.source not in SOURCES:
@@ -93,6 +100,28 @@ class TracksConfig:
             raise ValueError(f"source_horizon must be >= 2, got {self.source_horizon}")
         if self.tracker == "sim" and self.source != "metaworld":
             raise ValueError("the `sim` tracker needs simulator state: only source=metaworld has it")
+
+
+def parse_shard(text: str) -> tuple[int, int]:
+    """``"k/n"`` -> (k, n) with 0 <= k < n; anything else is a ``ValueError`` naming the value."""
+    try:
+        k, n = (int(x) for x in str(text).split("/"))
+    except ValueError:
+        raise ValueError(f"shard must be 'k/n' (e.g. 0/4), got {text!r}") from None
+    if n < 1 or not 0 <= k < n:
+        raise ValueError(f"shard {text!r}: need 0 <= k < n")
+    return k, n
+
+
+def shard_of(cfg: TracksConfig) -> tuple[int, int]:
+    """(this process's shard, number of shards): ``cfg.shard``, else torchrun's / accelerate's RANK
+    and WORLD_SIZE (the processes of one launch), else (0, 1)."""
+    if cfg.shard is not None:
+        return parse_shard(cfg.shard)
+    world = int(os.environ.get("WORLD_SIZE", "1"))
+    if world > 1:
+        return int(os.environ.get("RANK", "0")), world
+    return 0, 1
 
 
 def make_reader(cfg: TracksConfig) -> EpisodeReader:
@@ -192,9 +221,17 @@ def run_tracks(cfg: TracksConfig) -> dict:
     make_tracker(cfg)
     refs = reader.refs()[: cfg.limit] if cfg.limit else reader.refs()
     reader.close()
+    shard, shards = shard_of(cfg)
+    refs = refs[shard::shards]  # every shard lists the same demos in the same order: no coordinator
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    remove_stale_partials(out)
+    if shards == 1:
+        remove_stale_partials(out)
+    else:  # only this shard's own leftovers: another shard may be writing its files right now
+        for ref in refs:
+            path = track_path(cfg.out_dir, _suite_ref(ref, cfg))
+            for stale in path.parent.glob(f".{path.name}.*.partial"):
+                stale.unlink(missing_ok=True)
 
     # 2. Skip finished demos.
     todo, skipped, sig = [], 0, tracker_signature(cfg)
@@ -210,7 +247,8 @@ def run_tracks(cfg: TracksConfig) -> dict:
         todo.append(ref)
     if skipped:
         log.info("skipping %d demo(s) already tracked", skipped)
-    save_config(cfg, out / f"tracks_config_{cfg.tracker}.yaml")  # after the check: a refused run keeps the old one
+    if shard == 0:  # one writer; the other shards' configs differ only in `shard`
+        save_config(cfg, out / f"tracks_config_{cfg.tracker}.yaml")  # after the check: a refused run keeps the old one
 
     # 3. Track the rest.
     t0 = time.perf_counter()
@@ -228,4 +266,5 @@ def run_tracks(cfg: TracksConfig) -> dict:
                 for name in pool.imap_unordered(_run_one, todo):
                     done.append(name)
                     bar.update()
-    return {"tracked": len(done), "skipped": skipped, "seconds": time.perf_counter() - t0, "out_dir": str(out)}
+    return {"tracked": len(done), "skipped": skipped, "seconds": time.perf_counter() - t0, "out_dir": str(out),
+            "shard": f"{shard}/{shards}"}  # fmt: skip
