@@ -6,12 +6,14 @@ heavy modules happen inside ``dispatch``, so ``amplify-wm --help`` stays fast.
     amplify-wm train inverse --config configs/inverse/tiny.yaml [--resume] [--key value ...]
     amplify-wm bundle policy --tokenizer T --forward F --inverse I --out DIR   (BC: --inverse only)
     amplify-wm eval policy   --config configs/eval/fast.yaml --policy <bundle dir | expert>
+    amplify-wm data libero   --suite libero_object --episodes 20 --out_dir data/libero_object
     amplify-wm experiment policy --config configs/experiments/few_shot.yaml   (in_distribution, zero_shot, video_scaling)
 """
 
 from __future__ import annotations
 
 from policy.evaluate import EvalPolicyConfig
+from policy.libero_data import LiberoDataConfig
 from policy.experiments import ExperimentConfig
 from policy.policy import BundlePolicyConfig
 from policy.stages import TrainInverseConfig
@@ -21,6 +23,7 @@ COMMANDS: dict[tuple[str, ...], type] = {
     ("bundle", "policy"): BundlePolicyConfig,
     ("eval", "policy"): EvalPolicyConfig,
     ("experiment", "policy"): ExperimentConfig,
+    ("data", "libero"): LiberoDataConfig,
 }
 
 
@@ -37,6 +40,10 @@ def dispatch(cmd: tuple[str, ...], cfg):
         from policy.evaluate import evaluate_policy
 
         return evaluate_policy(cfg)
+    if cmd == ("data", "libero"):
+        from policy.libero_data import generate_libero_dataset
+
+        return generate_libero_dataset(cfg)
     if cmd == ("experiment", "policy"):
         from policy.experiments import run_experiment
 

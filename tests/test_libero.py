@@ -5,6 +5,7 @@ test_rollouts.py."""
 
 from __future__ import annotations
 
+import dataclasses
 import importlib.util
 import os
 
@@ -54,3 +55,41 @@ def test_eval_policy_runs_a_bundle_in_real_libero(tmp_path):
     assert task == "libero_object/pick_up_the_alphabet_soup_and_place_it_in_the_basket"
     assert out["episodes"] == 1 and out["mean_success"] == 0.0 and out["frame_orientation"] == "flip_vertical"
     assert out["max_env_steps"] == 4 and out["suite"] == "libero_object"
+
+
+def test_data_libero_writes_libero_layout_that_the_reader_reads(tmp_path):
+    """`amplify-wm data libero`: the scripted expert's demos in LIBERO's own layout, read by the
+    reader that reads LIBERO's downloads (frames in the true view, actions, proprio); a rerun
+    redoes nothing; other settings and unknown tasks are refused before anything is made."""
+    import h5py
+
+    from amplify_wm.config import ConfigError
+    from amplify_wm.data import keys
+    from amplify_wm.data.libero import LiberoReader
+    from amplify_wm.data.reader import DataError
+    from policy.libero_data import LiberoDataConfig, generate_libero_dataset
+
+    cfg = LiberoDataConfig(out_dir=str(tmp_path / "lo"), tasks=[1], episodes=1, image_size=(32, 32), workers=1)
+    report = generate_libero_dataset(cfg)
+    name = "pick_up_the_cream_cheese_and_place_it_in_the_basket"
+    assert report["tasks"][name]["kept"] == 1 and report["expert_success_rate"] > 0
+    path = tmp_path / "lo" / f"{name}_demo.hdf5"
+    with h5py.File(path, "r") as f:
+        demo = f["data/demo_0"]
+        raw = demo["obs/agentview_rgb"][()]  # as rendered: upside down, like LIBERO's files
+        assert demo.attrs["success"] and demo.attrs["init_state"] == 10  # 0-9 are the evaluation's
+        assert demo["states"].shape[0] == len(raw) and demo["actions"].shape == (len(raw), 7)
+    ep = LiberoReader(tmp_path / "lo").load(LiberoReader(tmp_path / "lo").refs()[0])
+    assert ep[keys.INSTRUCTION] == "pick up the cream cheese and place it in the basket"
+    np.testing.assert_array_equal(ep[keys.IMAGES]["agentview"], raw[:, ::-1])  # the true view
+    assert ep[keys.PROPRIO].shape == (len(raw), 9) and ep[keys.ACTIONS].shape == (len(raw), 7)
+    assert set(np.unique(ep[keys.ACTIONS][:, 6])) <= {-1.0, 1.0}  # the gripper opens and closes
+    mtime = path.stat().st_mtime_ns
+    again = generate_libero_dataset(cfg)
+    assert again["skipped"] == [name] and path.stat().st_mtime_ns == mtime  # finished work is not redone
+    with pytest.raises(DataError, match="other settings"):
+        generate_libero_dataset(dataclasses.replace(cfg, perturb_std=0.02))
+    with pytest.raises(ConfigError, match="libero_object has tasks 0-9"):
+        generate_libero_dataset(dataclasses.replace(cfg, tasks=[12]))
+    with pytest.raises(ValueError, match="suite must be one of"):
+        LiberoDataConfig(suite="libero_100")

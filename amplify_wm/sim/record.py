@@ -298,19 +298,22 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     return report
 
 
-def _generate(todo, cfg, bar) -> list[dict]:
-    """Record every (task, index) of ``todo``, in-process or on spawned workers, updating ``bar``."""
+def _generate(todo, cfg, bar, run_one=generate_task, worker=_worker) -> list[dict]:
+    """Record every (task, index) of ``todo``, in-process or on spawned workers, updating ``bar``.
+
+    ``run_one(task, index, cfg, queue)`` records one task file (in this process); ``worker`` does the
+    same from one tuple in a spawned worker (Meta-World's here, LIBERO's in ``sim.libero_record``)."""
     results = []
     if cfg.workers == 1 or len(todo) <= 1:
         queue = queue_mod.SimpleQueue()  # in-process: no helper process needed
         for task, j in todo:
-            results.append(generate_task(task, j, cfg, queue))
+            results.append(run_one(task, j, cfg, queue))
             bar.update(_drain(queue))
     else:
         ctx = mp.get_context("spawn")  # fresh GL contexts per worker
         with ctx.Manager() as manager, ctx.Pool(min(cfg.workers, len(todo))) as pool:
             queue = manager.Queue()
-            pending = pool.map_async(_worker, [(task, j, cfg, queue) for task, j in todo])
+            pending = pool.map_async(worker, [(task, j, cfg, queue) for task, j in todo])
             while not pending.ready():
                 pending.wait(0.5)
                 if n := _drain(queue):  # update(0) would redraw the bar for nothing
