@@ -478,6 +478,7 @@ def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
     from param_counts import EXPERIMENTS_CODE_DIM
 
     from amplify_wm.config import load_config
+    from amplify_wm.encoders import resolve_text_config  # text.name auto: T5 where its weights are, else MiniLM
     from amplify_wm.forward import CODES
     from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, frame_steps
     from video_diffusion.stages import TrainVideoConfig
@@ -489,7 +490,7 @@ def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
     vocab = _tokenizer_vocab(check)
     code_dim = vocab["code_dim"] if check.args.smoke else EXPERIMENTS_CODE_DIM
     m = dataclasses.replace(m, codebook_size=vocab["codebook_size"], code_length=vocab["code_length"],
-                            code_dim=code_dim, text_dim=TEXT_DIMS[cfg.text.name],
+                            code_dim=code_dim, text_dim=TEXT_DIMS[resolve_text_config(cfg.text).name],
                             max_text_tokens=cfg.text.max_length)  # fmt: skip
     torch.manual_seed(0)
     model = VideoDiffusion(m)

@@ -1,0 +1,68 @@
+"""The scripted LIBERO expert's success per task from the suite's init states (issue 19 item 4).
+
+    MUJOCO_GL=egl OMP_NUM_THREADS=1 .venv/bin/python scripts/experiments/libero_expert_success.py \
+        --suite libero_object --inits 0-9 --out docs/benchmarks/libero_expert_success.json
+
+Each episode: the init state, LIBERO's 5 settling steps (gripper open), then the expert for at most
+the paper's 500 control steps; success = the task's predicate. Renders at 16 px (the expert reads
+no pixels). Prints one line per episode; writes per-task success and steps as JSON.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("--suite", default="libero_object")
+    p.add_argument("--tasks", default=None, help="comma-separated task indices (default: all)")
+    p.add_argument("--inits", default="0-9", help="init states, e.g. 0-9")
+    p.add_argument("--out", default=None)
+    args = p.parse_args()
+    from libero.libero import benchmark, get_libero_path
+    from libero.libero.envs import OffScreenRenderEnv
+
+    from amplify_wm.config import atomic_write_text
+    from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
+    from policy.libero_eval import PAPER_MAX_STEPS, SETTLE_ACTION, load_init_states, require_libero
+
+    require_libero()
+    suite = benchmark.get_benchmark_dict()[args.suite]()
+    tasks = [int(t) for t in args.tasks.split(",")] if args.tasks else list(range(suite.n_tasks))
+    lo, hi = (int(x) for x in args.inits.split("-"))
+    result, t0 = {"suite": args.suite, "inits": list(range(lo, hi + 1)), "tasks": {}}, time.perf_counter()
+    for i in tasks:
+        task = suite.get_task(i)
+        bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
+        env = OffScreenRenderEnv(bddl_file_name=bddl, camera_heights=16, camera_widths=16)
+        states = load_init_states(Path(get_libero_path("init_states")) / task.problem_folder / task.init_states_file)
+        episodes = []
+        for s in range(lo, hi + 1):
+            env.seed(0)
+            env.reset()
+            obs = env.set_init_state(states[s])
+            for _ in range(5):
+                obs, _, _, _ = env.step(SETTLE_ACTION)
+            expert, done, step = LiberoPickPlaceExpert(env), False, 0
+            for step in range(1, PAPER_MAX_STEPS + 1):
+                obs, _, done, _ = env.step(expert.act(obs))
+                if done:
+                    break
+            episodes.append({"init": s, "success": bool(done), "steps": step})
+            print(i, task.name, "init", s, "success", done, "steps", step, flush=True)
+        env.close()
+        result["tasks"][task.name] = {"success_rate": sum(e["success"] for e in episodes) / len(episodes),
+                                      "episodes": episodes}  # fmt: skip
+    result["wall_s"] = round(time.perf_counter() - t0, 1)
+    if args.out:
+        atomic_write_text(Path(args.out), json.dumps(result, indent=2))
+    print(json.dumps({t: r["success_rate"] for t, r in result["tasks"].items()}))
+
+
+if __name__ == "__main__":
+    main()
