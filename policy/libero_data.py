@@ -43,10 +43,9 @@ from tqdm import tqdm
 from amplify_wm.config import ConfigError, atomic_write_text, save_config
 from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials
 from amplify_wm.data.reader import DataError
+from policy.libero_eval import LIBERO_CAMERAS, check_suite_and_cameras
 
 log = logging.getLogger(__name__)
-
-LIBERO_CAMERAS = {"agentview": "agentview_image", "eye_in_hand": "robot0_eye_in_hand_image"}
 
 
 @dataclasses.dataclass
@@ -70,13 +69,7 @@ class LiberoDataConfig:
     overwrite: bool = False  # regenerate task files that exist
 
     def __post_init__(self):
-        from policy.libero_eval import LIBERO_SUITES  # the one list of suites
-
-        if self.suite not in LIBERO_SUITES:
-            raise ValueError(f"suite must be one of {LIBERO_SUITES}, got {self.suite!r}")
-        unknown = [c for c in self.cameras if c not in LIBERO_CAMERAS]
-        if unknown or not self.cameras:
-            raise ValueError(f"unknown LIBERO camera(s) {unknown}; available: {sorted(LIBERO_CAMERAS)}")
+        check_suite_and_cameras(self.suite, self.cameras)
         for name in ("episodes", "max_attempts", "max_env_steps", "workers"):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")

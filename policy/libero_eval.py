@@ -41,6 +41,15 @@ PAPER_EPISODES = 10  # rollouts per task from init states 0-9; LIBERO-90: 1 per 
 SETTLE_ACTION = np.array([0, 0, 0, 0, 0, 0, -1], dtype=np.float64)  # LIBERO's settling: still arm, gripper open
 
 
+def check_suite_and_cameras(suite: str, cameras: list[str]) -> None:
+    """A known LIBERO suite and a non-empty list of its cameras, else a ``ValueError`` naming them."""
+    if suite not in LIBERO_SUITES:
+        raise ValueError(f"suite must be one of {LIBERO_SUITES}, got {suite!r}")
+    unknown = [c for c in cameras if c not in LIBERO_CAMERAS]
+    if unknown or not cameras:
+        raise ValueError(f"unknown LIBERO camera(s) {unknown}; available: {sorted(LIBERO_CAMERAS)}")
+
+
 class LiberoUnavailable(UserError, ImportError):
     """LIBERO (the package or its asset files) is not installed here."""
 
@@ -61,11 +70,7 @@ class LiberoEvalConfig:
     init_states_dir: str | None = None  # default: LIBERO's get_libero_path("init_states")
 
     def __post_init__(self):
-        if self.suite not in LIBERO_SUITES:
-            raise ValueError(f"suite must be one of {LIBERO_SUITES}, got {self.suite!r}")
-        unknown = [c for c in self.cameras if c not in LIBERO_CAMERAS]
-        if unknown or not self.cameras:
-            raise ValueError(f"unknown LIBERO camera(s) {unknown}; available: {sorted(LIBERO_CAMERAS)}")
+        check_suite_and_cameras(self.suite, self.cameras)
         if self.episodes is None:
             self.episodes = 1 if self.suite == "libero_90" else PAPER_EPISODES
         if self.episodes < 1 or self.first_init < 0 or self.max_env_steps < 1 or self.settle_steps < 0:
