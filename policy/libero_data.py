@@ -14,8 +14,16 @@ download and the ones made here)::
         obs/ee_pos                  (t 3)
         actions                     (t 7)  OSC position deltas + gripper (-1 open, +1 close)
         states                      (t s)  the flattened MuJoCo state (LIBERO's ``states``)
+        sim/                        (record_sim) what the ``sim`` tracker needs, in the layout of
+                                    ``amplify_wm.data.hdf5.write_sim_group``: body poses, and per
+                                    camera depth and body ids (stored upside down like the frames),
+                                    pose and fovy; LIBERO's own files have none
 
 Shape legend: t - frames (one per 20 Hz control step), H W - image size, s - state size.
+
+The simulator state is rendered with ``mujoco.Renderer`` on the env's own MuJoCo model and data,
+at the moment each frame is observed, from the camera the frame came from (geometry identical to
+robosuite's renderer; only its lighting differs), so tracks reprojected from it land on the frames.
 
 Episodes: demo k starts from the suite's init state ``first_init + k`` (wrapping over the 50 a task
 ships), and past one pass over them from the same states with the objects' xy moved by seeded
@@ -41,9 +49,9 @@ import numpy as np
 from tqdm import tqdm
 
 from amplify_wm.config import ConfigError, atomic_write_text, save_config
-from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials
+from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_sim_group
 from amplify_wm.data.reader import DataError
-from policy.libero_eval import LIBERO_CAMERAS, check_suite_and_cameras
+from policy.libero_eval import LIBERO_CAMERAS, MUJOCO_CAMERAS, check_suite_and_cameras
 
 log = logging.getLogger(__name__)
 
@@ -65,6 +73,7 @@ class LiberoDataConfig:
     max_env_steps: int = 300  # control steps per attempt (the expert needs about 120)
     settle_steps: int = 5  # LIBERO's settling before the expert acts: still arm, gripper open (not recorded)
     post_success_frames: int = 4  # frames kept after the task first succeeds
+    record_sim: bool = True  # depth / body ids / poses per frame for the `sim` tracker (ground-truth tracks)
     workers: int = 2  # worker processes (one task at a time each)
     overwrite: bool = False  # regenerate task files that exist
 
@@ -83,7 +92,7 @@ def _settings(cfg: LiberoDataConfig) -> dict:
     """What a task file must have been made with to be reused."""
     return {"suite": cfg.suite, "cameras": list(cfg.cameras), "image_size": list(cfg.image_size),
             "first_init": cfg.first_init, "perturb_std": cfg.perturb_std, "seed": cfg.seed,
-            "settle_steps": cfg.settle_steps}  # fmt: skip
+            "settle_steps": cfg.settle_steps, "record_sim": cfg.record_sim}  # fmt: skip
 
 
 def _suite_tasks(cfg: LiberoDataConfig) -> list[tuple[int, str]]:
@@ -113,6 +122,47 @@ def _object_joints(inner) -> list[int]:
     return out
 
 
+class SimStateRecorder:
+    """Depth, body ids and camera poses of ``cameras`` and every body's pose, from the env's MuJoCo
+    model as it is now. Made after each reset: robosuite rebuilds its model on a hard reset."""
+
+    def __init__(self, env, cameras: list[str], image_size: tuple[int, int]):
+        import mujoco
+
+        sim = env.env.sim
+        self.model, self.data = sim.model._model, sim.data._data  # the raw mujoco.MjModel / MjData
+        self.renderer = mujoco.Renderer(self.model, height=image_size[0], width=image_size[1])
+        self.option = mujoco.MjvOption()
+        self.option.sitegroup[:] = 0  # sites are markers, not surfaces
+        self.cameras = {c: MUJOCO_CAMERAS[c] for c in cameras}
+        self.ids = {c: mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_CAMERA, n) for c, n in self.cameras.items()}
+        self.frames = {c: {"depth": [], "body_id": [], "cam_pos": [], "cam_mat": []} for c in cameras}
+        self.xpos, self.xmat = [], []
+
+    def observe(self) -> None:
+        from amplify_wm.sim.render import depth_and_bodies
+
+        for c, name in self.cameras.items():
+            depth, body = depth_and_bodies(self.renderer, self.model, self.data, name, self.option)
+            rec, i = self.frames[c], self.ids[c]
+            rec["depth"].append(depth[::-1])  # stored upside down, like LIBERO's frames
+            rec["body_id"].append(body[::-1])
+            rec["cam_pos"].append(self.data.cam_xpos[i].copy())
+            rec["cam_mat"].append(self.data.cam_xmat[i].reshape(3, 3).copy())
+        self.xpos.append(self.data.xpos.copy())
+        self.xmat.append(self.data.xmat.reshape(-1, 3, 3).copy())
+
+    def result(self) -> dict:
+        """``write_sim_group``'s input; ``flipped`` is False: LIBERO's cameras are mounted upright."""
+        cams = {c: {k: np.stack(v) for k, v in rec.items()} | {"fovy": float(self.model.cam_fovy[self.ids[c]]),
+                                                                "flipped": False}
+                for c, rec in self.frames.items()}  # fmt: skip
+        return {"body_xpos": np.stack(self.xpos), "body_xmat": np.stack(self.xmat), "cameras": cams}
+
+    def close(self) -> None:
+        self.renderer.close()
+
+
 def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg: LiberoDataConfig) -> dict:
     """One expert episode from ``state`` (objects' xy perturbed with ``rng`` when given); arrays in memory."""
     from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
@@ -129,12 +179,15 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
     for _ in range(cfg.settle_steps):
         obs, _, _, _ = env.step(SETTLE_ACTION)
     expert = LiberoPickPlaceExpert(env)
+    recorder = SimStateRecorder(env, cfg.cameras, cfg.image_size) if cfg.record_sim else None
     frames = {c: [] for c in cfg.cameras}
     joints, gripper, ee, actions, states = [], [], [], [], []
     success_at = None
     for t in range(cfg.max_env_steps):
         for c in cfg.cameras:
             frames[c].append(np.asarray(obs[LIBERO_CAMERAS[c]]))
+        if recorder is not None:
+            recorder.observe()  # the state `obs` was rendered from
         joints.append(obs["robot0_joint_pos"])
         gripper.append(obs["robot0_gripper_qpos"])
         ee.append(obs["robot0_eef_pos"])
@@ -146,10 +199,14 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
         obs, _, done, _ = env.step(action)
         if done and success_at is None:
             success_at = t + 1
-    return {"success": success_at is not None, "frames": {c: np.stack(v) for c, v in frames.items()},
-            "joint_states": np.stack(joints).astype(np.float64), "gripper_states": np.stack(gripper).astype(np.float64),
-            "ee_pos": np.stack(ee).astype(np.float64), "actions": np.stack(actions).astype(np.float64),
-            "states": np.stack(states)}  # fmt: skip
+    out = {"success": success_at is not None, "frames": {c: np.stack(v) for c, v in frames.items()},
+           "joint_states": np.stack(joints).astype(np.float64), "gripper_states": np.stack(gripper).astype(np.float64),
+           "ee_pos": np.stack(ee).astype(np.float64), "actions": np.stack(actions).astype(np.float64),
+           "states": np.stack(states)}  # fmt: skip
+    if recorder is not None:
+        out["sim"] = recorder.result()
+        recorder.close()
+    return out
 
 
 def _write_demo(group, ep: dict, meta: dict) -> None:
@@ -162,6 +219,8 @@ def _write_demo(group, ep: dict, meta: dict) -> None:
         obs.create_dataset(name, data=ep[name])
     group.create_dataset("actions", data=ep["actions"])
     group.create_dataset("states", data=ep["states"], **gz)
+    if "sim" in ep:
+        write_sim_group(group, ep["sim"])
 
 
 def _task_file_matches(path: Path, cfg: LiberoDataConfig) -> bool:
@@ -187,7 +246,7 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
     bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
     h, w = cfg.image_size
     env = OffScreenRenderEnv(bddl_file_name=bddl, camera_heights=h, camera_widths=w,
-                             camera_names=[c if c != "eye_in_hand" else "robot0_eye_in_hand" for c in cfg.cameras])  # fmt: skip
+                             camera_names=[MUJOCO_CAMERAS[c] for c in cfg.cameras])  # fmt: skip
     env.seed(0)
     path = Path(cfg.out_dir) / f"{task_name}_demo.hdf5"
     attempts, kept, t0 = 0, 0, time.perf_counter()

@@ -53,7 +53,10 @@ def test_main_job_end_to_end(tmp_path, capsys):
                             "train_video_motion", "train_video_text_only", "eval_video"]  # fmt: skip
     assert all(not s["skipped"] and s["seconds"] >= 0 and s["peak_rss_mb"]["self"] > 0 for s in stages.values())
     report = json.loads((root / "tracker_report.json").read_text())
-    assert set(report["metrics"]) == {"opencv", "zero_motion"}
+    assert set(report["metrics"]) == {"opencv", "zero_motion"} == set(report["metrics_moving_points"])
+    # Zero motion is right on the static background, not on the points that move.
+    assert report["metrics_moving_points"]["zero_motion"]["pixel_accuracy"] < report["metrics"]["zero_motion"]["pixel_accuracy"]
+    assert 0 < report["moving_fraction"] < 1
     for m in report["metrics"].values():
         assert 0 <= m["pixel_accuracy"] <= 1 and 0 <= m["delta_auc"] <= 1 and m["mse"] >= 0
     frames = iio.imread(root / "tracks.gif", index=None)

@@ -84,6 +84,17 @@ def test_data_libero_writes_libero_layout_that_the_reader_reads(tmp_path):
     np.testing.assert_array_equal(ep[keys.IMAGES]["agentview"], raw[:, ::-1])  # the true view
     assert ep[keys.PROPRIO].shape == (len(raw), 9) and ep[keys.ACTIONS].shape == (len(raw), 7)
     assert set(np.unique(ep[keys.ACTIONS][:, 6])) <= {-1.0, 1.0}  # the gripper opens and closes
+    # The simulator state for the `sim` tracker, stored upside down like the frames, read turned like them.
+    reader = LiberoReader(tmp_path / "lo")
+    sim = reader.load(reader.refs()[0], with_sim=True)[keys.SIM]
+    with h5py.File(path, "r") as f:
+        raw_depth = f["data/demo_0/sim/agentview/depth"][()]
+    np.testing.assert_array_equal(sim["cameras"]["agentview"]["depth"], raw_depth[:, ::-1])
+    assert sim["body_xpos"].shape[0] == len(raw) and sim["cameras"]["eye_in_hand"]["body_id"].shape == raw.shape[:3]
+    rotated = LiberoReader(tmp_path / "lo", orientation="rotate180")
+    cam = rotated.load(rotated.refs()[0], with_sim=True)[keys.SIM]["cameras"]["agentview"]
+    np.testing.assert_array_equal(cam["depth"], raw_depth[:, ::-1, ::-1])
+    assert (cam["flip_rows"], cam["flip_cols"]) == (False, True)
     mtime = path.stat().st_mtime_ns
     again = generate_libero_dataset(cfg)
     assert again["skipped"] == [name] and path.stat().st_mtime_ns == mtime  # finished work is not redone
@@ -93,3 +104,105 @@ def test_data_libero_writes_libero_layout_that_the_reader_reads(tmp_path):
         generate_libero_dataset(dataclasses.replace(cfg, tasks=[12]))
     with pytest.raises(ValueError, match="suite must be one of"):
         LiberoDataConfig(suite="libero_100")
+
+
+def _pinhole(world, cam_pos, cam_mat, fovy, size):
+    """A textbook pinhole camera (K [R | t]) from MuJoCo's camera pose: world -> true-view (row, col)."""
+    h, w = size
+    f = 0.5 * h / np.tan(np.deg2rad(fovy) / 2)
+    k = np.array([[f, 0, w / 2], [0, f, h / 2], [0, 0, 1]])
+    to_cv = np.diag([1.0, -1.0, -1.0])  # MuJoCo's camera looks along -z with y up; OpenCV's along +z, y down
+    p = (k @ to_cv @ cam_mat.T @ (world - cam_pos).T).T
+    return np.stack([p[:, 1] / p[:, 2], p[:, 0] / p[:, 2]], axis=-1)
+
+
+def test_sim_tracks_of_a_body_moved_by_a_known_rigid_motion():
+    """An object in a real LIBERO scene is turned 25° about z and moved 5 cm; the `sim` tracker's
+    points on it land within 0.5 px of a pinhole camera's projection of the moved points, in the
+    frames' orientation (the true view, and the mirror image `rotate180` leaves), and on the object
+    in the frame rendered after the move."""
+    from libero.libero import benchmark, get_libero_path
+    from libero.libero.envs import OffScreenRenderEnv
+
+    from policy.libero_data import SimStateRecorder, _object_joints
+    from policy.libero_eval import load_init_states
+
+    suite = benchmark.get_benchmark_dict()["libero_object"]()
+    task = suite.get_task(0)
+    size = (128, 128)
+    env = OffScreenRenderEnv(bddl_file_name=os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file),
+                             camera_heights=size[0], camera_widths=size[1])  # fmt: skip
+    try:
+        env.seed(0)
+        env.reset()
+        env.set_init_state(load_init_states(os.path.join(get_libero_path("init_states"), task.problem_folder,
+                                                         task.init_states_file))[0])  # fmt: skip
+        inner = env.env
+        rec = SimStateRecorder(env, ["agentview"], size)
+        rec.observe()
+        # The object that covers most of the agentview image among those with a free joint.
+        body_id = rec.frames["agentview"]["body_id"][0]
+        model = inner.sim.model._model
+        joints = {int(model.jnt_bodyid[j]): int(model.jnt_qposadr[j]) for j in range(model.njnt) if model.jnt_type[j] == 0}
+        assert sorted(joints.values()) == sorted(_object_joints(inner))
+        body = max(joints, key=lambda b: (body_id == b).sum())
+        adr = joints[body]
+        pos0 = inner.sim.data.qpos[adr : adr + 3].copy()
+        rot0 = inner.sim.data._data.xmat[body].reshape(3, 3).copy()
+        angle, shift = np.deg2rad(25.0), np.array([0.04, -0.03, 0.0])
+        rz = np.array([[np.cos(angle), -np.sin(angle), 0], [np.sin(angle), np.cos(angle), 0], [0, 0, 1]])
+        quat = np.zeros(4)
+        import mujoco
+
+        mujoco.mju_mat2Quat(quat, (rz @ rot0).flatten())
+        inner.sim.data.qpos[adr : adr + 3] = pos0 + shift
+        inner.sim.data.qpos[adr + 3 : adr + 7] = quat
+        inner.sim.forward()
+        rec.observe()
+        sim = rec.result()
+        rec.close()
+    finally:
+        env.close()
+
+    stored = sim["cameras"]["agentview"]
+    for orientation in ("flip_vertical", "rotate180"):
+        _check_rigid_motion(sim, stored, orientation, body, pos0, rz, shift, size)
+
+
+def _check_rigid_motion(sim, stored, orientation, body, pos0, rz, shift, size):
+    from amplify_wm.data.keys import SIM
+    from amplify_wm.data.libero import TRUE_VIEW_FLIPS, upright
+    from amplify_wm.tracks.sim import SimTracker
+
+    # As LiberoReader.load_sim turns it for `orientation`.
+    cam = dict(stored)
+    for name in ("depth", "body_id"):
+        cam[name] = upright(cam[name][..., None], orientation)[..., 0]
+    cam["flip_rows"], cam["flip_cols"] = TRUE_VIEW_FLIPS[orientation]
+    ys, xs = np.meshgrid(np.arange(size[0]) + 0.5, np.arange(size[1]) + 0.5, indexing="ij")
+    queries = np.stack([ys.ravel(), xs.ravel()], axis=-1)  # every pixel centre
+    rc, vis = SimTracker().track({SIM: {**sim, "cameras": {"agentview": cam}}}, "agentview", queries, horizon=2)
+    on = cam["body_id"][0][queries[:, 0].astype(int), queries[:, 1].astype(int)] == body
+    assert on.sum() > 30  # the object covers enough of the image to test
+
+    # Expected: each point's world position from the first frame's depth, moved rigidly, projected.
+    flips = TRUE_VIEW_FLIPS[orientation]
+    true_rc = queries[on].copy()
+    true_rc[:, 0] = size[0] - true_rc[:, 0] if flips[0] else true_rc[:, 0]
+    true_rc[:, 1] = size[1] - true_rc[:, 1] if flips[1] else true_rc[:, 1]
+    d = cam["depth"][0][queries[on, 0].astype(int), queries[on, 1].astype(int)]
+    h, w = size
+    f = 0.5 * h / np.tan(np.deg2rad(cam["fovy"]) / 2)
+    ray = np.stack([(true_rc[:, 1] - w / 2) / f, -(true_rc[:, 0] - h / 2) / f, -np.ones(len(d))], axis=-1) * d[:, None]
+    world0 = ray @ cam["cam_mat"][0].T + cam["cam_pos"][0]
+    world1 = (world0 - pos0) @ rz.T + pos0 + shift
+    want = _pinhole(world1, cam["cam_pos"][1], cam["cam_mat"][1], cam["fovy"], size)
+    want[:, 0] = size[0] - want[:, 0] if flips[0] else want[:, 0]
+    want[:, 1] = size[1] - want[:, 1] if flips[1] else want[:, 1]
+    got = rc[0, 1, on]
+    assert np.abs(got - want).max() < 0.5
+    moved = np.linalg.norm(got - queries[on], axis=-1)
+    assert np.median(moved) > 3  # the motion is visible in the image
+    # And the frame rendered after the move shows the object where the visible points land.
+    px = np.clip(np.floor(got[vis[0, 1, on]]).astype(int), 0, [h - 1, w - 1])
+    assert (cam["body_id"][1][px[:, 0], px[:, 1]] == body).mean() > 0.9

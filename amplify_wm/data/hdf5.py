@@ -8,7 +8,18 @@ Demo files follow the LIBERO / robomimic layout::
         obs/<camera>_rgb        (t H W 3) uint8, upright
         obs/proprio             (t d) float32
         actions                 (t a) float32
-        sim/...                 simulator state for ground-truth tracks (Meta-World only)
+        sim/...                 simulator state for ground-truth tracks (``write_sim_group``)
+
+The ``sim`` group (our recorders' files, Meta-World's and LIBERO's; shape legend: t - frames,
+b - bodies, H W - image size)::
+
+    sim/body_xpos               (t b 3) float64   world position of every body
+    sim/body_xmat               (t b 3 3) float64 world rotation of every body
+    sim/<camera>/depth          (t H W) float32   depth along the view axis (m), stored like the frames
+    sim/<camera>/body_id        (t H W) int16     body seen at each pixel, -1 none, stored like the frames
+    sim/<camera>/cam_pos        (t 3), cam_mat (t 3 3): the camera's world pose (columns: its x, y, z)
+                                attrs fovy (degrees), flipped (the camera's up axis points down, so its
+                                frames are stored rotated 180°: Meta-World's corner cameras)
 """
 
 from __future__ import annotations
@@ -84,6 +95,46 @@ def atomic_h5(path: str | os.PathLike) -> Iterator[h5py.File]:
     so a killed run never leaves a half-written file under the final name."""
     with atomic_path(path) as tmp, h5py.File(tmp, "w") as f:
         yield f
+
+
+def write_sim_group(demo: h5py.Group, sim: dict) -> None:
+    """``demo/sim`` from a recorder's ``{"body_xpos", "body_xmat", "cameras": {camera: {...}}}``."""
+    gz = dict(compression="gzip", compression_opts=4, shuffle=True)
+    group = demo.create_group("sim")
+    group.create_dataset("body_xpos", data=sim["body_xpos"], **gz)
+    group.create_dataset("body_xmat", data=sim["body_xmat"], **gz)
+    for camera, cam in sim["cameras"].items():
+        g = group.create_group(camera)
+        g.create_dataset("depth", data=cam["depth"], **gz)
+        g.create_dataset("body_id", data=cam["body_id"], **gz)
+        g.create_dataset("cam_pos", data=cam["cam_pos"])
+        g.create_dataset("cam_mat", data=cam["cam_mat"])
+        g.attrs["fovy"] = cam["fovy"]
+        g.attrs["flipped"] = cam["flipped"]
+
+
+def read_sim_group(demo: h5py.Group, views, recorded_by: str) -> dict:
+    """The ``sim`` group of one demo, for ``views``, as ``write_sim_group`` wrote it; a clear
+    error when the demo has none (``recorded_by`` names the command that records it)."""
+    if "sim" not in demo:
+        raise DataError(
+            f"{demo.file.filename}: '{demo.name}' has no 'sim' group: the `sim` tracker needs demos "
+            f"recorded with simulator state ({recorded_by} with record_sim=true); use --tracker opencv "
+            "or cotracker for data without it"
+        )
+    sim = demo["sim"]
+    out = {"body_xpos": read_array(sim, "body_xpos"), "body_xmat": read_array(sim, "body_xmat"), "cameras": {}}
+    for view in views:
+        g = require(sim, view, "camera recorded without sim state")
+        out["cameras"][view] = {
+            "depth": read_array(g, "depth"),
+            "body_id": read_array(g, "body_id"),
+            "cam_pos": read_array(g, "cam_pos"),
+            "cam_mat": read_array(g, "cam_mat"),
+            "fovy": float(g.attrs["fovy"]),
+            "flipped": bool(g.attrs["flipped"]),
+        }
+    return out
 
 
 def remove_stale_partials(folder: str | os.PathLike) -> int:

@@ -10,6 +10,8 @@ An episode is a ``dict`` with:
 - ``INSTRUCTION``: ``str``, the language instruction.
 - ``EPISODE_ID``:  ``EpisodeRef``, where the episode came from.
 - ``FPS``:         ``float``, frames per second of the stored frames.
+- ``SIM`` (``load(ref, with_sim=True)``, our recorders' files only): the simulator state the
+  ``sim`` tracker reads (``amplify_wm.data.hdf5.write_sim_group``).
 - ``TRACKS`` / ``VIS`` (when loaded with tracks): ``{view: (t h n 2) float32}`` normalised
   (row, col) in [-1, 1] and ``{view: (t h n) bool}``.
 
@@ -27,3 +29,4 @@ FPS = "fps"
 TRACKS = "tracks"
 VIS = "vis"
 ACTION_MASK = "action_mask"
+SIM = "sim"

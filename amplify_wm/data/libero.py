@@ -45,12 +45,17 @@ import h5py
 import numpy as np
 
 from amplify_wm.data import keys
-from amplify_wm.data.hdf5 import attr_str, demo_keys, open_h5, read_array, require
+from amplify_wm.data.hdf5 import attr_str, demo_keys, open_h5, read_array, read_sim_group, require
+from amplify_wm.data.keys import SIM
 from amplify_wm.data.reader import DataError, EpisodeReader, EpisodeRef
 
 logger = logging.getLogger(__name__)
 
 ORIENTATIONS = ("rotate180", "flip_vertical", "none")
+# Which axes of the true view's pixel grid each orientation leaves reversed (rows, cols): the
+# renderer's frames are the true view upside down, so a vertical flip restores it, and a 180°
+# turn leaves it mirrored left to right.
+TRUE_VIEW_FLIPS = {"flip_vertical": (False, False), "rotate180": (False, True), "none": (True, False)}
 
 
 def upright(frames: np.ndarray, orientation: str) -> np.ndarray:
@@ -202,7 +207,7 @@ class LiberoReader(EpisodeReader):
         path, data, _ = self._demo(ref)
         return self._instruction(path, data)
 
-    def load(self, ref: EpisodeRef) -> dict[str, Any]:
+    def load(self, ref: EpisodeRef, with_sim: bool = False) -> dict[str, Any]:
         # 1. Locate the demo group.
         path, data, demo = self._demo(ref)
         obs = require(demo, "obs")
@@ -223,7 +228,7 @@ class LiberoReader(EpisodeReader):
         if len(set(lengths.values())) != 1:
             raise DataError(f"{path}: demo_{ref.index} streams differ in length: {lengths}")
 
-        return {
+        ep = {
             keys.IMAGES: images,
             keys.PROPRIO: proprio,
             keys.ACTIONS: actions,
@@ -231,6 +236,23 @@ class LiberoReader(EpisodeReader):
             keys.EPISODE_ID: ref,
             keys.FPS: LIBERO_FPS,
         }
+        if with_sim:
+            ep[SIM] = self.load_sim(ref)
+        return ep
+
+    def load_sim(self, ref: EpisodeRef) -> dict[str, Any]:
+        """The simulator state ``amplify-wm data libero`` records (``write_sim_group``'s layout,
+        depth and body ids stored upside down like the frames), turned like the frames; per camera
+        ``flip_rows`` / ``flip_cols`` map the true view's pixels to the frames as read. LIBERO's own
+        downloads have no such group (a clear error: track them with opencv or cotracker)."""
+        _, _, demo = self._demo(ref)
+        sim = read_sim_group(demo, self.views, "amplify-wm data libero")
+        flip_rows, flip_cols = TRUE_VIEW_FLIPS[self.orientation]
+        for cam in sim["cameras"].values():
+            for name in ("depth", "body_id"):
+                cam[name] = upright(cam[name][..., None], self.orientation)[..., 0]
+            cam["flip_rows"], cam["flip_cols"] = flip_rows, flip_cols
+        return sim
 
     def low_dim(self, ref: EpisodeRef) -> dict[str, Any]:
         """Proprio (joint ++ gripper states) and actions only, as ``load`` builds them, without frames."""

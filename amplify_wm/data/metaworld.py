@@ -13,10 +13,10 @@ import h5py
 import numpy as np
 
 from amplify_wm.data import keys
-from amplify_wm.data.hdf5 import attr_str, demo_keys, open_h5, read_array, require
+from amplify_wm.data.hdf5 import attr_str, demo_keys, open_h5, read_array, read_sim_group, require
 from amplify_wm.data.reader import DataError, EpisodeReader, EpisodeRef
 
-SIM = "sim"  # extra episode key when loaded with ``with_sim=True`` (see record.py for layout)
+SIM = keys.SIM  # extra episode key when loaded with ``with_sim=True``
 
 
 class MetaWorldReader(EpisodeReader):
@@ -152,23 +152,9 @@ class MetaWorldReader(EpisodeReader):
         return ep
 
     def load_sim(self, ref: EpisodeRef) -> dict[str, Any]:
-        """Ground-truth simulator state of one demo (see ``amplify_wm.sim.record``)."""
-        demo = self._demo(ref)
-        if "sim" not in demo:
-            raise DataError(
-                f"{ref.path}: demo_{ref.index} has no 'sim' group: the `sim` tracker needs data recorded "
-                "with record_sim=true"
-            )
-        sim = demo["sim"]
-        out = {"body_xpos": read_array(sim, "body_xpos"), "body_xmat": read_array(sim, "body_xmat"), "cameras": {}}
-        for view in self.views:
-            g = require(sim, view, "camera recorded without sim state")
-            out["cameras"][view] = {
-                "depth": read_array(g, "depth"),
-                "body_id": read_array(g, "body_id"),
-                "cam_pos": read_array(g, "cam_pos"),
-                "cam_mat": read_array(g, "cam_mat"),
-                "fovy": float(g.attrs["fovy"]),
-                "flipped": bool(g.attrs["flipped"]),
-            }
-        return out
+        """Ground-truth simulator state of one demo (``amplify_wm.data.hdf5.write_sim_group``);
+        per camera ``flip_rows`` / ``flip_cols`` map the true view's pixels to the stored frames'."""
+        sim = read_sim_group(self._demo(ref), self.views, "amplify-wm data metaworld")
+        for cam in sim["cameras"].values():
+            cam["flip_rows"] = cam["flip_cols"] = cam["flipped"]  # rotated 180°
+        return sim

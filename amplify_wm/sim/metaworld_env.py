@@ -21,6 +21,7 @@ import amplify_wm.sim  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 import numpy as np
 
 from amplify_wm.data.reader import DataError
+from amplify_wm.sim.render import depth_and_bodies
 
 log = logging.getLogger(__name__)
 
@@ -231,17 +232,9 @@ class MetaWorldEnv:
     def render_depth_segmentation(self, camera: str) -> tuple[np.ndarray, np.ndarray]:
         """Depth along the view axis in metres (H W) float32 and body id per pixel (H W) int16
         (-1 where no geom is hit)."""
-        r = self.renderer
-        r.enable_depth_rendering()
-        depth = self._render(camera).astype(np.float32)
-        r.disable_depth_rendering()
-        r.enable_segmentation_rendering()
-        seg = self._render(camera)
-        r.disable_segmentation_rendering()
-        geom_ids, obj_types = seg[..., 0], seg[..., 1]
-        is_geom = (obj_types == int(self._mujoco.mjtObj.mjOBJ_GEOM)) & (geom_ids >= 0)
-        body = np.full(geom_ids.shape, -1, dtype=np.int16)
-        body[is_geom] = self.model.geom_bodyid[geom_ids[is_geom]]
+        depth, body = depth_and_bodies(self.renderer, self.model, self.data, camera, self.scene_option)
+        if self.camera_flipped(camera):
+            depth, body = np.ascontiguousarray(depth[::-1, ::-1]), np.ascontiguousarray(body[::-1, ::-1])
         return depth, body
 
     def body_poses(self) -> tuple[np.ndarray, np.ndarray]:

@@ -1,15 +1,9 @@
 """Record scripted-expert demonstrations in Meta-World (``amplify-wm data metaworld``).
 
 Per task one HDF5 file ``<out_dir>/<task>.hdf5`` in the LIBERO / robomimic layout
-(``amplify_wm.data.hdf5``), plus, per demo, the simulator state the ``sim`` tracker needs:
-
-    data/demo_<i>/sim/body_xpos          (t b 3) float64   world position of every body
-    data/demo_<i>/sim/body_xmat          (t b 3 3) float64 world rotation of every body
-    data/demo_<i>/sim/<camera>/depth     (t H W) float32   depth along the view axis (m)
-    data/demo_<i>/sim/<camera>/body_id   (t H W) int16     body seen at each pixel, -1 none
-    data/demo_<i>/sim/<camera>/cam_pos   (t 3), cam_mat (t 3 3); attrs fovy, flipped
-
-Shape legend: t - frames, b - bodies, H, W - image size.
+(``amplify_wm.data.hdf5``), plus, per demo, the simulator state the ``sim`` tracker needs
+(``data/demo_<i>/sim``: body poses, and per camera depth, body ids and pose; the layout is
+``amplify_wm.data.hdf5.write_sim_group``'s).
 """
 
 from __future__ import annotations
@@ -27,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from amplify_wm.config import save_config
-from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials
+from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_sim_group
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.metaworld_env import AVDC_TASKS  # no mujoco import at module level
 
@@ -165,17 +159,7 @@ def _write_demo(group, ep: dict, cfg: MetaWorldDataConfig) -> None:
     obs.create_dataset("proprio", data=ep["proprio"])
     group.create_dataset("actions", data=ep["actions"])
     if "sim" in ep:
-        sim = group.create_group("sim")
-        sim.create_dataset("body_xpos", data=ep["sim"]["body_xpos"], **gz)
-        sim.create_dataset("body_xmat", data=ep["sim"]["body_xmat"], **gz)
-        for c, cam in ep["sim"]["cameras"].items():
-            g = sim.create_group(c)
-            g.create_dataset("depth", data=cam["depth"], **gz)
-            g.create_dataset("body_id", data=cam["body_id"], **gz)
-            g.create_dataset("cam_pos", data=cam["cam_pos"])
-            g.create_dataset("cam_mat", data=cam["cam_mat"])
-            g.attrs["fovy"] = cam["fovy"]
-            g.attrs["flipped"] = cam["flipped"]
+        write_sim_group(group, ep["sim"])
 
 
 def _task_file_matches(path: Path, cfg: MetaWorldDataConfig) -> bool:

@@ -62,7 +62,8 @@ class TracksConfig:
     data: str = "data/metaworld"  # the demo files / video folder
     out_dir: str = "data/tracks"  # <out_dir>/<suite>/<task>_demo/demo_<i>.hdf5
     suite: str | None = None  # suite folder name (default: "metaworld", or the data folder's name)
-    tracker: str = "sim"  # sim (ground truth, simulated data only) | opencv | cotracker
+    # sim (ground truth from the state `data metaworld` / `data libero` record) | opencv | cotracker
+    tracker: str = "sim"
     views: list[str] | None = None  # cameras to track (default: all)
     image_size: tuple[int, int] | None = None  # expected (H, W) of the frames; checked, or resized for video
     grid_size: int = 20  # s x s query grid, re-seeded at every frame (paper: 20)
@@ -98,8 +99,8 @@ class TracksConfig:
             raise ValueError(f"need grid_size >= 1 and horizon >= 2, got {self.grid_size}, {self.horizon}")
         if self.source_horizon is not None and self.source_horizon < 2:
             raise ValueError(f"source_horizon must be >= 2, got {self.source_horizon}")
-        if self.tracker == "sim" and self.source != "metaworld":
-            raise ValueError("the `sim` tracker needs simulator state: only source=metaworld has it")
+        if self.tracker == "sim" and self.source == "video":
+            raise ValueError("the `sim` tracker needs simulator state: source metaworld or libero (demos we recorded)")
 
 
 def parse_shard(text: str) -> tuple[int, int]:

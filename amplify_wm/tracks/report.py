@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 
 from amplify_wm.data.reader import DataError, EpisodeReader
-from amplify_wm.metrics import track_metrics
+from amplify_wm.metrics import moving_points, track_metrics
 from amplify_wm.tracks.io import read_tracks, track_path
 
 
@@ -20,7 +20,9 @@ def tracker_report(
     refs=None,
 ) -> dict:
     """Metrics of each candidate and of zero motion against the reference (``sim``) tracks,
-    pooled over every coordinate of every demo and view (the reference definitions)."""
+    pooled over every coordinate of every demo and view (the reference definitions), and over the
+    moving points only (``moving_points``: the true track leaves its start by > 1 px), where zero
+    motion cannot be right."""
     refs = reader.refs() if refs is None else refs
     gts, preds = [], {name: [] for name in [*candidate_roots, "zero_motion"]}
     for ref in refs:
@@ -36,7 +38,12 @@ def tracker_report(
             gts.append(tracks)
             preds["zero_motion"].append(np.broadcast_to(tracks[:, :1], tracks.shape))
     gt_all = np.concatenate(gts)
-    out = {
-        name: track_metrics(np.concatenate(p), gt_all, image_size=image_size) for name, p in preds.items()
-    }
-    return {"reference": "sim", "demos": len(refs), "windows": int(gt_all.shape[0]), "metrics": out}
+    pred_all = {name: np.concatenate(p) for name, p in preds.items()}
+    out = {name: track_metrics(p, gt_all, image_size=image_size) for name, p in pred_all.items()}
+    moving = moving_points(gt_all, image_size)  # (t h n)
+    report = {"reference": "sim", "demos": len(refs), "windows": int(gt_all.shape[0]), "metrics": out,
+              "moving_fraction": float(moving[:, 0].mean())}  # fmt: skip
+    if moving.any():
+        report["metrics_moving_points"] = {name: track_metrics(p, gt_all, image_size=image_size, valid=moving)
+                                           for name, p in pred_all.items()}  # fmt: skip
+    return report

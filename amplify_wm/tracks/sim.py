@@ -8,14 +8,18 @@ and not behind the rendered depth at its new pixel.
 
 Shape legend: t - frames, h - horizon, n - points, b - bodies.
 Camera frame (MuJoCo): x right, y up, looking along -z; ``cam_mat`` columns are those axes in
-the world. Pixel coordinates are continuous (the image spans [0, W] x [0, H]).
+the world. Pixel coordinates are continuous (the image spans [0, W] x [0, H]). The stored frames
+may be the true view turned: ``flip = (rows, cols)`` says which axes of the true view's pixel grid
+are reversed in them (Meta-World's upside-down corner cameras: both; LIBERO read ``rotate180``:
+the columns; ``flip_vertical``, the true view: neither), and the episode's ``sim`` cameras say it
+(``flip_rows``, ``flip_cols``) for the orientation its frames were read in.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from amplify_wm.data.metaworld import SIM
+from amplify_wm.data.keys import SIM
 from amplify_wm.data.reader import DataError
 from amplify_wm.tracks.base import Tracker
 from amplify_wm.tracks.grid import windows_with_padding
@@ -25,15 +29,20 @@ def _focal(fovy_deg: float, height: int) -> float:
     return 0.5 * height / np.tan(np.deg2rad(fovy_deg) / 2)
 
 
+def _flips(flip: bool | tuple[bool, bool]) -> tuple[bool, bool]:
+    """``True`` (rotated 180°) -> both axes; else (rows, cols)."""
+    return (flip, flip) if isinstance(flip, bool | np.bool_) else (bool(flip[0]), bool(flip[1]))
+
+
 def project(
     points: np.ndarray,  # (… 3) world
     cam_pos: np.ndarray,  # (… 3)
     cam_mat: np.ndarray,  # (… 3 3)
     fovy: float,
     image_size: tuple[int, int],
-    flipped: bool,
+    flip: bool | tuple[bool, bool],
 ) -> tuple[np.ndarray, np.ndarray]:
-    """World points -> (row, col) pixels (… 2) and depth along the view axis (…)."""
+    """World points -> (row, col) pixels (… 2) of the stored frames and depth along the view axis (…)."""
     h, w = image_size
     f = _focal(fovy, h)
     p_cam = np.einsum("...ji,...j->...i", cam_mat, points - cam_pos)  # R^T (p - c)
@@ -41,8 +50,9 @@ def project(
     safe = np.where(np.abs(depth) < 1e-9, 1e-9, depth)
     col = w / 2 + f * p_cam[..., 0] / safe
     row = h / 2 - f * p_cam[..., 1] / safe
-    if flipped:  # the stored image is rotated by 180°
-        row, col = h - row, w - col
+    flip_rows, flip_cols = _flips(flip)
+    row = h - row if flip_rows else row
+    col = w - col if flip_cols else col
     return np.stack([row, col], axis=-1), depth
 
 
@@ -53,14 +63,15 @@ def unproject(
     cam_mat: np.ndarray,  # (… 3 3)
     fovy: float,
     image_size: tuple[int, int],
-    flipped: bool,
+    flip: bool | tuple[bool, bool],
 ) -> np.ndarray:
-    """(row, col) pixels with depth -> world points (… 3)."""
+    """(row, col) pixels of the stored frames with depth -> world points (… 3)."""
     h, w = image_size
     f = _focal(fovy, h)
     row, col = rc[..., 0], rc[..., 1]
-    if flipped:
-        row, col = h - row, w - col
+    flip_rows, flip_cols = _flips(flip)
+    row = h - row if flip_rows else row
+    col = w - col if flip_cols else col
     p_cam = np.stack([(col - w / 2) / f * depth, -(row - h / 2) / f * depth, -depth], axis=-1)
     return np.einsum("...ij,...j->...i", cam_mat, p_cam) + cam_pos
 
@@ -82,7 +93,7 @@ class SimTracker(Tracker):
         depth, body_id = cam["depth"], cam["body_id"].astype(np.int64)  # (t H W)
         t_len, h_img, w_img = depth.shape
         size = (h_img, w_img)
-        fovy, flipped = cam["fovy"], cam["flipped"]
+        fovy, flip = cam["fovy"], (cam["flip_rows"], cam["flip_cols"])
         cam_pos, cam_mat = cam["cam_pos"], cam["cam_mat"]  # (t 3), (t 3 3)
         xpos, xmat = sim["body_xpos"], sim["body_xmat"]  # (t b 3), (t b 3 3)
 
@@ -92,7 +103,7 @@ class SimTracker(Tracker):
         body = body_id[:, pix[:, 0], pix[:, 1]]  # (t n)
         body = np.where(body < 0, 0, body)  # background: far away and static (the world body)
         rc0 = np.broadcast_to(queries, (t_len, *queries.shape))
-        world0 = unproject(rc0, d0, cam_pos[:, None], cam_mat[:, None], fovy, size, flipped)  # (t n 3)
+        world0 = unproject(rc0, d0, cam_pos[:, None], cam_mat[:, None], fovy, size, flip)  # (t n 3)
         t_idx = np.arange(t_len)[:, None]
         r0, x0 = xmat[t_idx, body], xpos[t_idx, body]  # (t n 3 3), (t n 3)
         local = np.einsum("tnji,tnj->tni", r0, world0 - x0)  # body frame
@@ -102,7 +113,7 @@ class SimTracker(Tracker):
         bodies = np.broadcast_to(body[:, None, :], (t_len, horizon, body.shape[1]))  # (t h n)
         s = np.broadcast_to(frames[:, :, None], bodies.shape)
         world = np.einsum("thnij,tnj->thni", xmat[s, bodies], local) + xpos[s, bodies]  # (t h n 3)
-        rc, z = project(world, cam_pos[frames][:, :, None], cam_mat[frames][:, :, None], fovy, size, flipped)
+        rc, z = project(world, cam_pos[frames][:, :, None], cam_mat[frames][:, :, None], fovy, size, flip)
 
         # 3. Visible when in the image and not behind what was rendered there.
         inside = (rc[..., 0] >= 0) & (rc[..., 0] < h_img) & (rc[..., 1] >= 0) & (rc[..., 1] < w_img) & (z > 0)
