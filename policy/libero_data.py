@@ -129,9 +129,16 @@ class SimStateRecorder:
     def __init__(self, env, cameras: list[str], image_size: tuple[int, int]):
         import mujoco
 
+        from amplify_wm.sim.render import geometry_renderer
+
         sim = env.env.sim
         self.model, self.data = sim.model._model, sim.data._data  # the raw mujoco.MjModel / MjData
-        self.renderer = mujoco.Renderer(self.model, height=image_size[0], width=image_size[1])
+        # robosuite renders its frames without making its GL context current, so whichever context
+        # was made current last receives them: ours must hand it back after every use (else the
+        # frames come out as uninitialised buffers; measured, and tested).
+        self._robosuite_context = getattr(getattr(sim, "_render_context_offscreen", None), "gl_ctx", None)
+        self.renderer = geometry_renderer(self.model, *image_size)
+        self._give_context_back()
         self.option = mujoco.MjvOption()
         self.option.sitegroup[:] = 0  # sites are markers, not surfaces
         self.cameras = {c: MUJOCO_CAMERAS[c] for c in cameras}
@@ -151,6 +158,11 @@ class SimStateRecorder:
             rec["cam_mat"].append(self.data.cam_xmat[i].reshape(3, 3).copy())
         self.xpos.append(self.data.xpos.copy())
         self.xmat.append(self.data.xmat.reshape(-1, 3, 3).copy())
+        self._give_context_back()
+
+    def _give_context_back(self) -> None:
+        if self._robosuite_context is not None:
+            self._robosuite_context.make_current()
 
     def result(self) -> dict:
         """``write_sim_group``'s input; ``flipped`` is False: LIBERO's cameras are mounted upright."""
@@ -161,15 +173,16 @@ class SimStateRecorder:
 
     def close(self) -> None:
         self.renderer.close()
+        self._give_context_back()
 
 
 def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg: LiberoDataConfig) -> dict:
     """One expert episode from ``state`` (objects' xy perturbed with ``rng`` when given); arrays in memory."""
     from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
-    from policy.libero_eval import SETTLE_ACTION
+    from policy.libero_eval import SETTLE_ACTION, set_init_state
 
     env.reset()
-    obs = env.set_init_state(state)
+    obs = set_init_state(env, state, "data libero")
     inner = env.env
     if rng is not None:
         for adr in _object_joints(inner):

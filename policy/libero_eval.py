@@ -147,6 +147,16 @@ def load_init_states(path: str | os.PathLike) -> np.ndarray:
     return states.astype(np.float64)
 
 
+def set_init_state(env, state: np.ndarray, where: str) -> dict:
+    """``env.set_init_state(state)`` after checking that ``state`` has as many values as this task's
+    flattened MuJoCo state (an init-state file of another task otherwise fails deep in robosuite)."""
+    size = env.env.sim.get_state().flatten().shape[0]
+    if state.shape != (size,):
+        raise UserError(f"{where}: an init state has {state.shape[-1]} values; this task's MuJoCo state has {size} "
+                        "(an init-state file of another task or suite?)")  # fmt: skip
+    return env.set_init_state(state)
+
+
 def pick_init_states(states: np.ndarray, cfg: LiberoEvalConfig, where: str) -> list[int]:
     """Indices of the init states this evaluation uses; refuses asking for more than the file has."""
     last = cfg.first_init + cfg.episodes
@@ -215,7 +225,7 @@ class LiberoEpisode:
 
     def reset(self) -> dict:
         self.env.reset()
-        raw = self.env.set_init_state(self.init_state)
+        raw = set_init_state(self.env, self.init_state, self.spec.task)
         for _ in range(self.settle):
             raw, _, _, _ = self.env.step(SETTLE_ACTION)
         return self._obs(raw)

@@ -3,7 +3,7 @@
 # on held-out episodes of the experiments dataset, the same episodes and noise for every condition:
 #   - whole episodes by chained segments (copy / text / + predicted / + true / + another's), DDIM-10
 #     on $EPISODES episodes, and DDPM-100 (AVDC's sampler) beside DDIM-10 on $DDPM of them;
-#   - the first window of each episode (the clip), DDIM-10 on $CLIPS clips;
+#   - the clip: the windows from frames 0 and 8 of each episode, DDIM-10 on $CLIPS of them;
 # and the tables over seeds (scripts/experiments/video_seeds.py).
 # Everything is skipped when its output exists, so a stopped run continues where it stopped.
 # STEP=N evaluates every model's checkpoint of step N instead of its final model (a run in progress).
@@ -36,7 +36,7 @@ for s in $SEEDS; do
     --steps 100 --out "$out/episodes_ddpm100.json" > "$out/episodes_ddpm100.log" 2>&1
   [ -f "$out/episodes_ddim10_same.json" ] || $PY eval video $E --episodes true --max_clips "$DDPM" --sampler ddim \
     --steps 10 --gif false --out "$out/episodes_ddim10_same.json" > "$out/episodes_ddim10_same.log" 2>&1
-  [ -f "$out/clips_ddim10.json" ] || $PY eval video $E --max_clips "$CLIPS" --sampler ddim --steps 10 \
+  [ -f "$out/clips_ddim10.json" ] || $PY eval video $E --max_clips "$CLIPS" --clip_starts "[0,8]" --sampler ddim --steps 10 \
     --out "$out/clips_ddim10.json" > "$out/clips_ddim10.log" 2>&1
 done
 for kind in episodes_ddim10 episodes_ddpm100 episodes_ddim10_same clips_ddim10; do
