@@ -160,6 +160,19 @@ def to_dict(cfg: Any) -> dict[str, Any]:
     return plain(cfg)
 
 
+def _field_defaults(cls: type) -> dict[str, Any]:
+    """The declared defaults of a config class as a plain tree, without running its
+    ``__post_init__`` (which may resolve a null default from other fields, e.g. LIBERO's episodes
+    per task from its suite: frozen here, it would ignore the suite the user then sets)."""
+    out = {}
+    for f in dataclasses.fields(cls):
+        if f.default is not dataclasses.MISSING:
+            out[f.name] = to_dict(f.default) if dataclasses.is_dataclass(f.default) else f.default
+        elif f.default_factory is not dataclasses.MISSING:
+            out[f.name] = to_dict(f.default_factory())
+    return out
+
+
 def _unwrap(tp: Any) -> Any:
     """Optional[X] -> X (the first non-None member of a union)."""
     if typing.get_origin(tp) in (typing.Union, types.UnionType):
@@ -188,7 +201,7 @@ def _set_dotted(tree: dict[str, Any], dotted: str, value: Any, cls: type | None 
         if child is None and free:
             child = node[part] = {}
         elif child is None and part in node and dataclasses.is_dataclass(tp):  # a null config section: its defaults
-            child = node[part] = to_dict(tp())
+            child = node[part] = _field_defaults(tp)
         if not isinstance(child, dict):
             raise _unknown_key(dotted, list(node))
         node = child
@@ -292,6 +305,8 @@ def _merge(base: dict[str, Any], new: dict[str, Any], prefix: str, cls: type | N
         if key not in base:
             raise _unknown_key(prefix + str(key), list(base))
         tp = _unwrap(hints[key]) if key in hints else None
+        if base[key] is None and isinstance(value, dict) and dataclasses.is_dataclass(tp):
+            base[key] = _field_defaults(tp)  # a null config section: the YAML's keys over its defaults
         if isinstance(base[key], dict) and isinstance(value, dict) and not (tp is not None and _free_mapping(tp)):
             _merge(base[key], value, prefix + key + ".", tp if dataclasses.is_dataclass(tp) else None)
         else:

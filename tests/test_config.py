@@ -316,3 +316,22 @@ def test_help_and_unknown_command_list_every_command_including_the_branches(caps
     assert main(["trian", "tokenizer"]) == 2
     err = capsys.readouterr().err
     assert "unknown command 'trian tokenizer'" in err and "experiment policy" in err
+
+
+def test_a_preset_section_over_a_null_default_keeps_the_sections_defaults(tmp_path):
+    """`eval policy --config configs/eval/libero.yaml --libero.episodes 2`: the preset's `libero`
+    section lists only some keys over a null default; the others keep their declared defaults, can
+    be overridden, and defaults resolved from other fields follow the user's values (episodes per
+    task from the suite), not the defaults' suite."""
+    from policy.evaluate import EvalPolicyConfig
+
+    cfg = load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", "x", "--libero.episodes", "2"])
+    assert cfg.libero.episodes == 2 and cfg.libero.cameras == ["agentview", "eye_in_hand"]
+    assert load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", "x"]).libero.episodes == 10
+    ninety = load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", "x", "--libero.suite", "libero_90"])
+    assert ninety.libero.episodes == 1  # the paper's one init state per LIBERO-90 task
+    preset = tmp_path / "p.yaml"
+    preset.write_text("simulator: libero\ncameras: null\nframe_stride: 1\nlibero:\n  suite: libero_90\n")
+    assert load_config(EvalPolicyConfig, preset, ["--policy", "x"]).libero.episodes == 1
+    with pytest.raises(ConfigError, match="libero.episdoes"):
+        load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", "x", "--libero.episdoes", "2"])
