@@ -333,5 +333,7 @@ def test_a_preset_section_over_a_null_default_keeps_the_sections_defaults(tmp_pa
     preset = tmp_path / "p.yaml"
     preset.write_text("simulator: libero\ncameras: null\nframe_stride: 1\nlibero:\n  suite: libero_90\n")
     assert load_config(EvalPolicyConfig, preset, ["--policy", "x"]).libero.episodes == 1
+    bare = ["--policy", "x", "--simulator", "libero", "--cameras", "null", "--frame_stride", "1", "--libero.suite", "libero_90"]
+    assert load_config(EvalPolicyConfig, None, bare).libero.episodes == 1  # no preset: the section from its defaults
     with pytest.raises(ConfigError, match="libero.episdoes"):
         load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", "x", "--libero.episdoes", "2"])
