@@ -49,7 +49,8 @@ import numpy as np
 from tqdm import tqdm
 
 from amplify_wm.config import ConfigError, atomic_write_text, save_config
-from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_sim_group
+from amplify_wm.data.hdf5 import (DEMO_FORMAT_VERSION, GZIP, atomic_h5, open_h5, remove_stale_partials, write_frames,
+                                  write_sim_group)
 from amplify_wm.data.reader import DataError
 from policy.libero_eval import LIBERO_CAMERAS, MUJOCO_CAMERAS, check_suite_and_cameras
 
@@ -223,15 +224,13 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
 
 
 def _write_demo(group, ep: dict, meta: dict) -> None:
-    gz = dict(compression="gzip", compression_opts=4, shuffle=True)
     group.attrs.update(num_samples=len(ep["actions"]), success=ep["success"], **meta)
     obs = group.create_group("obs")
-    for c, frames in ep["frames"].items():
-        obs.create_dataset(f"{c}_rgb", data=frames, chunks=(1, *frames.shape[1:]), **gz)
+    write_frames(obs, ep["frames"])
     for name in ("joint_states", "gripper_states", "ee_pos"):
         obs.create_dataset(name, data=ep[name])
     group.create_dataset("actions", data=ep["actions"])
-    group.create_dataset("states", data=ep["states"], **gz)
+    group.create_dataset("states", data=ep["states"], **GZIP)
     if "sim" in ep:
         write_sim_group(group, ep["sim"])
 

@@ -97,16 +97,24 @@ def atomic_h5(path: str | os.PathLike) -> Iterator[h5py.File]:
         yield f
 
 
+GZIP = dict(compression="gzip", compression_opts=4, shuffle=True)  # our writers' compression
+
+
+def write_frames(obs: h5py.Group, frames: dict) -> None:
+    """``obs/<camera>_rgb`` (t H W 3) uint8 per camera, one frame per chunk (frames are read one by one)."""
+    for camera, video in frames.items():
+        obs.create_dataset(f"{camera}_rgb", data=video, chunks=(1, *video.shape[1:]), **GZIP)
+
+
 def write_sim_group(demo: h5py.Group, sim: dict) -> None:
     """``demo/sim`` from a recorder's ``{"body_xpos", "body_xmat", "cameras": {camera: {...}}}``."""
-    gz = dict(compression="gzip", compression_opts=4, shuffle=True)
     group = demo.create_group("sim")
-    group.create_dataset("body_xpos", data=sim["body_xpos"], **gz)
-    group.create_dataset("body_xmat", data=sim["body_xmat"], **gz)
+    group.create_dataset("body_xpos", data=sim["body_xpos"], **GZIP)
+    group.create_dataset("body_xmat", data=sim["body_xmat"], **GZIP)
     for camera, cam in sim["cameras"].items():
         g = group.create_group(camera)
-        g.create_dataset("depth", data=cam["depth"], **gz)
-        g.create_dataset("body_id", data=cam["body_id"], **gz)
+        g.create_dataset("depth", data=cam["depth"], **GZIP)
+        g.create_dataset("body_id", data=cam["body_id"], **GZIP)
         g.create_dataset("cam_pos", data=cam["cam_pos"])
         g.create_dataset("cam_mat", data=cam["cam_mat"])
         g.attrs["fovy"] = cam["fovy"]

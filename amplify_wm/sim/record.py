@@ -21,7 +21,7 @@ import numpy as np
 from tqdm import tqdm
 
 from amplify_wm.config import save_config
-from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_sim_group
+from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_frames, write_sim_group
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.metaworld_env import AVDC_TASKS  # no mujoco import at module level
 
@@ -148,14 +148,12 @@ def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
 
 
 def _write_demo(group, ep: dict, cfg: MetaWorldDataConfig) -> None:
-    gz = dict(compression="gzip", compression_opts=4, shuffle=True)
     group.attrs["seed"] = ep["seed"]
     group.attrs["success"] = ep["success"]
     group.attrs["num_samples"] = len(ep["actions"])
     group.attrs["env_steps"] = ep["env_steps"]
     obs = group.create_group("obs")
-    for c, frames in ep["frames"].items():
-        obs.create_dataset(f"{c}_rgb", data=frames, chunks=(1, *frames.shape[1:]), **gz)
+    write_frames(obs, ep["frames"])
     obs.create_dataset("proprio", data=ep["proprio"])
     group.create_dataset("actions", data=ep["actions"])
     if "sim" in ep:

@@ -36,8 +36,7 @@ def main() -> None:
                        orientation=args.orientation, tracker="opencv")  # fmt: skip
     reader = make_reader(cfg)
     t0 = time.perf_counter()
-    first = reader.load(reader.refs()[0])
-    size = next(iter(first["images"].values())).shape[1:3]
+    size = reader.frames(reader.refs()[0], reader.views[0], 0).shape[:2]  # one frame, not a whole episode
     report = tracker_report(reader, args.sim, candidates, size)
     report |= {"source": args.source, "data": args.data, "views": list(reader.views), "image_size": list(size),
                "seconds": round(time.perf_counter() - t0, 1)}  # fmt: skip
