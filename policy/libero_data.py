@@ -40,7 +40,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import logging
 import time
 from importlib import metadata
 from pathlib import Path
@@ -53,8 +52,6 @@ from amplify_wm.data.hdf5 import (DEMO_FORMAT_VERSION, GZIP, atomic_h5, open_h5,
                                   write_sim_group)
 from amplify_wm.data.reader import DataError
 from policy.libero_eval import LIBERO_CAMERAS, MUJOCO_CAMERAS, check_suite_and_cameras
-
-log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
@@ -320,23 +317,14 @@ def _run_one(task_index, task_name, cfg, queue):
 
 def generate_libero_dataset(cfg: LiberoDataConfig) -> dict:
     """Record every task (skipping finished task files); report the expert's success rate."""
-    from amplify_wm.sim.record import _generate
+    from amplify_wm.sim.record import _generate, split_finished
 
     tasks = _suite_tasks(cfg)  # LIBERO and the task indices, before any file or worker
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(out)
-    todo, skipped = [], []
-    for i, name in tasks:
-        path = out / f"{name}_demo.hdf5"
-        if path.exists() and not cfg.overwrite:
-            if not _task_file_matches(path, cfg):
-                raise DataError(f"{path} exists but was made with other settings; pass --overwrite true to regenerate")
-            skipped.append(name)
-            continue
-        todo.append((i, name))
-    if skipped:
-        log.info("skipping %d finished task file(s): %s", len(skipped), ", ".join(skipped))
+    todo, skipped = split_finished(tasks, lambda item: item[1], lambda item: out / f"{item[1]}_demo.hdf5",
+                                   lambda path: _task_file_matches(path, cfg), cfg.overwrite)  # fmt: skip
     save_config(cfg, out / "data_config.yaml")
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo) * cfg.episodes, desc="episodes", unit="ep", dynamic_ncols=True)

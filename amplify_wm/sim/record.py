@@ -237,6 +237,24 @@ def _worker(args):
     return generate_task(task, j, cfg, queue)
 
 
+def split_finished(items: list, name_of, path_of, matches, overwrite: bool) -> tuple[list, list[str]]:
+    """(items still to record, names of those skipped): a task whose file exists is skipped when
+    ``matches(path)`` (made with the same settings) and refused otherwise, unless ``overwrite``.
+    The one resume rule of the demo generators (``data metaworld``, ``data libero``)."""
+    todo, skipped = [], []
+    for item in items:
+        path = path_of(item)
+        if path.exists() and not overwrite:
+            if not matches(path):
+                raise DataError(f"{path} exists but was made with other settings; pass --overwrite true to regenerate")
+            skipped.append(name_of(item))
+            continue
+        todo.append(item)
+    if skipped:
+        log.info("skipping %d finished task file(s): %s", len(skipped), ", ".join(skipped))
+    return todo, skipped
+
+
 def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     """Record every task (skipping finished task files), report the expert's success rate."""
     from amplify_wm.sim.metaworld_env import check_cameras
@@ -246,17 +264,9 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(out)
 
-    todo, skipped = [], []
-    for j, task in enumerate(cfg.tasks):
-        path = out / f"{task}.hdf5"
-        if path.exists() and not cfg.overwrite:
-            if not _task_file_matches(path, cfg):
-                raise DataError(f"{path} exists but was made with other settings; pass --overwrite true to regenerate")
-            skipped.append(task)
-            continue
-        todo.append((task, j))
-    if skipped:
-        log.info("skipping %d finished task file(s): %s", len(skipped), ", ".join(skipped))
+    todo, skipped = split_finished([(task, j) for j, task in enumerate(cfg.tasks)], lambda item: item[0],
+                                   lambda item: out / f"{item[0]}.hdf5", lambda path: _task_file_matches(path, cfg),
+                                   cfg.overwrite)  # fmt: skip
     save_config(cfg, out / "data_config.yaml")  # after the check: a refused run keeps the old one
 
     t0 = time.perf_counter()
