@@ -317,7 +317,7 @@ def _run_one(task_index, task_name, cfg, queue):
 
 def generate_libero_dataset(cfg: LiberoDataConfig) -> dict:
     """Record every task (skipping finished task files); report the expert's success rate."""
-    from amplify_wm.sim.record import _generate, split_finished
+    from amplify_wm.sim.record import _generate, generation_report, split_finished
 
     tasks = _suite_tasks(cfg)  # LIBERO and the task indices, before any file or worker
     out = Path(cfg.out_dir)
@@ -332,10 +332,7 @@ def generate_libero_dataset(cfg: LiberoDataConfig) -> dict:
         results = _generate(todo, cfg, bar, run_one=_run_one, worker=_worker)
     finally:
         bar.close()
-    seconds = time.perf_counter() - t0
-    attempts = sum(r["attempts"] for r in results)
-    report = {"suite": cfg.suite, "tasks": {r["task"]: r for r in results}, "skipped": skipped,
-              "expert_success_rate": sum(r["successes"] for r in results) / attempts if attempts else None,
-              "episodes_recorded": sum(r["kept"] for r in results), "seconds": seconds}  # fmt: skip
+    report = generation_report(results, {name: out / f"{name}_demo.hdf5" for name in skipped},
+                               time.perf_counter() - t0, suite=cfg.suite)  # fmt: skip
     atomic_write_text(out / "generation_report.json", json.dumps(report, indent=2))
     return report

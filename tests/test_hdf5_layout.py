@@ -72,6 +72,27 @@ def test_demo_layout_on_disk(mw_data, task_index, task):
         assert versions["metaworld"] == metadata.version("metaworld")
 
 
+def test_a_rerun_reports_every_task_file_not_only_its_own(tmp_path):
+    """A rerun that adds a task reports the finished one from its file's record, so nothing an
+    earlier run measured is lost from generation_report.json."""
+    from amplify_wm.sim.record import MetaWorldDataConfig, generate_dataset
+
+    cfg = MetaWorldDataConfig(out_dir=str(tmp_path / "mw"), tasks=["button-press"], episodes=1, record_sim=False,
+                              image_size=(32, 32), workers=1)  # fmt: skip
+    first = generate_dataset(cfg)
+    cfg.tasks = ["button-press", "door-close"]
+    again = generate_dataset(cfg)
+    assert again["skipped"] == ["button-press"] and again["episodes_recorded"] == 1 and again["episodes"] == 2
+    old, new = again["tasks"]["button-press"], again["tasks"]["door-close"]
+    assert (old["recorded"], new["recorded"]) == ("earlier", "now")
+    assert {k: old[k] for k in ("attempts", "successes", "kept")} == \
+        {k: first["tasks"]["button-press"][k] for k in ("attempts", "successes", "kept")}
+    on_disk = json.loads((tmp_path / "mw" / "generation_report.json").read_text())
+    assert set(on_disk["tasks"]) == {"button-press", "door-close"}
+    attempts = old["attempts"] + new["attempts"]
+    assert on_disk["expert_success_rate"] == pytest.approx((old["successes"] + new["successes"]) / attempts)
+
+
 def test_instructions_differ_between_tasks(mw_data):
     texts = set()
     for task in TASKS:

@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from amplify_wm.config import save_config
+from amplify_wm.config import atomic_write_text, save_config
 from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_frames, write_sim_group
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.metaworld_env import AVDC_TASKS  # no mujoco import at module level
@@ -255,6 +255,26 @@ def split_finished(items: list, name_of, path_of, matches, overwrite: bool) -> t
     return todo, skipped
 
 
+def generation_report(results: list[dict], skipped: dict[str, Path], seconds: float, **head) -> dict:
+    """The report of a generation run over every task file, not only this run's: a task skipped
+    as finished is reported from its file's own record (``expert_attempts``, ``expert_successes``,
+    ``num_demos``), so a rerun never loses what an earlier run measured."""
+    tasks = {r["task"]: {**r, "recorded": "now"} for r in results}
+    for name, path in skipped.items():
+        with open_h5(path) as f:
+            attrs = f["data"].attrs
+            attempts, succ = int(attrs["expert_attempts"]), int(attrs["expert_successes"])
+            tasks[name] = {"task": name, "attempts": attempts, "successes": succ,
+                           "success_rate": succ / max(attempts, 1), "kept": int(attrs["num_demos"]),
+                           "recorded": "earlier"}  # fmt: skip
+    attempts = sum(t["attempts"] for t in tasks.values())
+    kept_now = sum(r["kept"] for r in results)
+    return {**head, "tasks": tasks, "skipped": list(skipped),
+            "expert_success_rate": sum(t["successes"] for t in tasks.values()) / attempts if attempts else None,
+            "episodes": sum(t["kept"] for t in tasks.values()), "episodes_recorded": kept_now, "seconds": seconds,
+            "episodes_per_second": kept_now / seconds if results and seconds > 0 else None}  # fmt: skip
+
+
 def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     """Record every task (skipping finished task files), report the expert's success rate."""
     from amplify_wm.sim.metaworld_env import check_cameras
@@ -275,18 +295,9 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
         results = _generate(todo, cfg, bar)
     finally:
         bar.close()
-    seconds = time.perf_counter() - t0
-    attempts = sum(r["attempts"] for r in results)
-    succ = sum(r["successes"] for r in results)
-    report = {
-        "tasks": {r["task"]: r for r in results},
-        "skipped": skipped,
-        "expert_success_rate": succ / attempts if attempts else None,
-        "episodes_recorded": sum(r["kept"] for r in results),
-        "seconds": seconds,
-        "episodes_per_second": (sum(r["kept"] for r in results) / seconds) if results else None,
-    }
-    (out / "generation_report.json").write_text(json.dumps(report, indent=2))
+    report = generation_report(results, {name: out / f"{name}.hdf5" for name in skipped},
+                               time.perf_counter() - t0)  # fmt: skip
+    atomic_write_text(out / "generation_report.json", json.dumps(report, indent=2))
     return report
 
 
