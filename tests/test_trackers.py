@@ -85,6 +85,29 @@ def test_sim_points_stay_on_their_body(sim_tracks):
     assert same / total > 0.95
 
 
+def test_sim_points_off_image_or_behind_a_moving_camera_stay_on_the_border():
+    """A body flies at the camera and past it (an eye-in-hand camera's view of the table when the arm
+    dives): its points leave the image and then go behind the camera, where a pinhole projection is
+    a mirror image. The tracks stay on the image (its border), invisible, and a point behind the
+    camera keeps its last position in front."""
+    t_len, horizon = 4, 4
+    cam_mat = np.broadcast_to(np.eye(3), (t_len, 3, 3))  # looking along -z
+    xpos = np.zeros((t_len, 2, 3))
+    xpos[:, 1, 2] = [0.0, 0.6, 0.9, 1.4]  # body 1 (a plane at z = -1 at frame 0) moves +z, past the camera
+    sim = {"body_xpos": xpos, "body_xmat": np.broadcast_to(np.eye(3), (t_len, 2, 3, 3)).copy(),
+           "cameras": {"cam": {"depth": np.ones((t_len, *SIZE), np.float32), "body_id": np.ones((t_len, *SIZE), np.int32),
+                               "fovy": 45.0, "flip_rows": False, "flip_cols": False,
+                               "cam_pos": np.zeros((t_len, 3)), "cam_mat": cam_mat}}}  # fmt: skip
+    rc, vis = SimTracker().track({"sim": sim}, "cam", QUERIES, horizon)
+    first = rc[0]  # the window seeded at frame 0: depth 1 -> 0.4 -> 0.1 -> behind (-0.4)
+    assert np.isfinite(rc).all() and rc.min() >= 0 and rc[..., 0].max() <= SIZE[0] and rc[..., 1].max() <= SIZE[1]
+    np.testing.assert_allclose(first[0], QUERIES, atol=1e-3)
+    corner = np.argmin(QUERIES.sum(-1))  # the grid's top-left point: pushed out to the top-left border
+    np.testing.assert_allclose(first[2, corner], [0.0, 0.0])
+    np.testing.assert_array_equal(first[3], first[2])  # behind the camera: held where it was in front
+    assert not vis[0, 3].any() and vis[0, 0].all()
+
+
 def _texture(size=160, seed=0) -> np.ndarray:
     rng = np.random.default_rng(seed)
     img = cv2.GaussianBlur(rng.uniform(0, 255, (size, size)).astype(np.float32), (0, 0), 2.0)

@@ -4,7 +4,8 @@ against; DESIGN.md §3).
 Each grid pixel of frame t is unprojected with the rendered depth, attached to the body the
 segmentation shows there, moved rigidly with that body's recorded pose through t..t+h-1 and
 projected back with the camera of each frame. Visible = inside the image, in front of the camera
-and not behind the rendered depth at its new pixel.
+and not behind the rendered depth at its new pixel. Positions off the image are held at its border
+(where the loader clamps them), and a point behind the camera keeps its last position in front.
 
 Shape legend: t - frames, h - horizon, n - points, b - bodies.
 Camera frame (MuJoCo): x right, y up, looking along -z; ``cam_mat`` columns are those axes in
@@ -128,4 +129,11 @@ class SimTracker(Tracker):
                 pc = np.clip(c0 + dc, 0, w_img - 1)
                 rendered = np.maximum(rendered, depth[s, pr, pc])
         vis = inside & (z <= rendered * 1.01 + self.depth_tolerance)
+        # 4. Off-image points are held at the image's border, where the loader clamps them anyway
+        #    (and a 2-D tracker reports them). A point behind the camera (a moving one: eye-in-hand)
+        #    has no projection at all, only a mirrored one: it keeps its last position in front.
+        for k in range(1, horizon):
+            behind = z[:, k] <= 0
+            rc[:, k][behind] = rc[:, k - 1][behind]
+        rc = np.clip(rc, 0.0, [h_img, w_img])
         return rc.astype(np.float32), vis
