@@ -60,7 +60,7 @@ SIMULATORS = {"metaworld": SIM_HZ, "libero": LIBERO_FPS}  # simulator steps per 
 class EvalPolicyConfig:
     """``amplify-wm eval policy``: Meta-World (or LIBERO) rollouts of a policy bundle or the scripted expert."""
 
-    policy: str = "expert"  # a policy bundle directory (`amplify-wm bundle policy`) or 'expert' (Meta-World)
+    policy: str = "expert"  # a policy bundle directory (`amplify-wm bundle policy`) or 'expert' (scripted)
     simulator: str = "metaworld"  # metaworld | libero (then the libero section; needs LIBERO and its assets)
     libero: LiberoEvalConfig | None = None  # simulator libero: suite, tasks, init states, 500 steps (default libero_10)
     tasks: list[str] = dataclasses.field(default_factory=lambda: list(AVDC_TASKS))
@@ -402,29 +402,33 @@ def metaworld_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
 def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
     """LIBERO's protocol: each task of the suite from its fixed init states, on the policy's cameras.
     The suite, task indices and init-state files are checked here, before any environment is made."""
-    from policy.libero_eval import episode_specs, load_init_states, pick_init_states, require_libero
+    from policy.libero_eval import check_expert_task, episode_specs, load_init_states, pick_init_states, require_libero
 
     libero = require_libero()
     from libero.libero import benchmark
+    expert = isinstance(policy, ExpertPolicy)  # the scripted pick-and-place expert, on the config's cameras
+    cameras = list(cfg.libero.cameras) if expert else list(policy.cameras)
     try:
-        lc = dataclasses.replace(cfg.libero, cameras=list(policy.cameras), image_size=tuple(image_size))
+        lc = dataclasses.replace(cfg.libero, cameras=cameras, image_size=tuple(image_size))
     except ValueError as err:
-        raise ConfigError(f"the policy's cameras {list(policy.cameras)} are not LIBERO's: {err}") from err
+        raise ConfigError(f"the policy's cameras {cameras} are not LIBERO's: {err}") from err
     suite = benchmark.get_benchmark_dict()[lc.suite]()
     indices = lc.tasks if lc.tasks is not None else list(range(suite.n_tasks))
     bad = [i for i in indices if not 0 <= i < suite.n_tasks]
     if bad:
         raise ConfigError(f"{lc.suite} has tasks 0-{suite.n_tasks - 1}; asked for {bad}")
     init_dir = Path(lc.init_states_dir or libero.get_libero_path("init_states"))
-    orientation = policy.frame_orientation or "flip_vertical"  # bundles without one: the true view
+    orientation = (None if expert else policy.frame_orientation) or "flip_vertical"  # none recorded: the true view
     tasks = {}
     for i in indices:
         task = suite.get_task(i)
+        if expert:
+            check_expert_task(task)
         where = init_dir / task.problem_folder / task.init_states_file
         inits = pick_init_states(load_init_states(where), lc, str(where))
-        specs = episode_specs(lc, i, inits, list(policy.cameras), orientation)
-        tasks[f"{lc.suite}/{task.name}"] = (specs, ["+".join(policy.cameras)] * len(specs))
-    return EvalPlan(["+".join(policy.cameras)], tasks,
+        specs = episode_specs(lc, i, inits, cameras, orientation, expert=expert)
+        tasks[f"{lc.suite}/{task.name}"] = (specs, ["+".join(cameras)] * len(specs))
+    return EvalPlan(["+".join(cameras)], tasks,
                     {"suite": lc.suite, "task_indices": indices, "episodes_per_task": lc.episodes,
                      "first_init": lc.first_init, "settle_steps": lc.settle_steps,
                      "frame_orientation": orientation})  # fmt: skip
@@ -437,8 +441,6 @@ def evaluate_policy(cfg: EvalPolicyConfig) -> dict:
     if cfg.simulator == "libero":
         from policy.libero_eval import require_libero
 
-        if cfg.policy == "expert":  # checked here, not in __post_init__: the preset is loaded before --policy
-            raise ConfigError("LIBERO has no scripted expert: pass --policy <bundle dir>")
         require_libero()
     policy, ident = load_policy(cfg)
     image_size = tuple(cfg.image_size or getattr(policy, "image_size", None) or (128, 128))

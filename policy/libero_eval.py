@@ -185,13 +185,36 @@ def libero_obs(raw: dict, cameras: list[str], proprio_dim: int = 9, orientation:
 
 
 def episode_specs(cfg: LiberoEvalConfig, task_index: int, init_indices: list[int], obs_names: list[str],
-                  orientation: str = "flip_vertical") -> list[EpisodeSpec]:  # fmt: skip
+                  orientation: str = "flip_vertical", expert: bool = False) -> list[EpisodeSpec]:  # fmt: skip
+    """``expert``: each observation also carries the scripted pick-and-place expert's action
+    (``amplify_wm.sim.libero_expert``, privileged object poses), for ``--policy expert``."""
     if orientation not in ORIENTATIONS:
         raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     extra = (("suite", cfg.suite), ("task_index", task_index), ("settle_steps", cfg.settle_steps),
              ("init_states_dir", cfg.init_states_dir or ""), ("orientation", orientation))  # fmt: skip
     return [EpisodeSpec("libero", f"{cfg.suite}/{task_index}", tuple(cfg.cameras), tuple(obs_names), i,
-                        tuple(cfg.image_size), 1, cfg.max_env_steps, False, extra) for i in init_indices]  # fmt: skip
+                        tuple(cfg.image_size), 1, cfg.max_env_steps, expert, extra) for i in init_indices]  # fmt: skip
+
+
+def suite_task_names(suite: str) -> list[str]:
+    """The task names of a LIBERO suite, by task index (needs LIBERO: ``require_libero``)."""
+    require_libero()
+    from libero.libero import benchmark
+
+    if suite not in LIBERO_SUITES:
+        raise ValueError(f"suite must be one of {LIBERO_SUITES}, got {suite!r}")
+    tasks = benchmark.get_benchmark_dict()[suite]()
+    return [tasks.get_task(i).name for i in range(tasks.n_tasks)]
+
+
+def check_expert_task(task) -> None:
+    """The scripted expert does pick-and-place tasks only ("pick up the X and place it in the Y")."""
+    from amplify_wm.sim.libero_expert import PICK_PLACE_TEMPLATE
+
+    words = task.language.lower()
+    if not (words.startswith(PICK_PLACE_TEMPLATE[0]) and PICK_PLACE_TEMPLATE[1] in words):
+        raise UserError(f"the scripted LIBERO expert does pick-and-place tasks only; {task.name!r} is "
+                        f"{task.language!r}")  # fmt: skip
 
 
 class LiberoEpisode:
@@ -217,10 +240,13 @@ class LiberoEpisode:
         h, w = spec.image_size
         self.env = OffScreenRenderEnv(bddl_file_name=str(bddl), camera_heights=h, camera_widths=w)
         self.env.seed(0)
+        self.expert = None
 
     def _obs(self, raw) -> dict:
         obs = libero_obs(raw, list(self.spec.cameras), orientation=self.orientation)
         obs["images"] = {name: obs["images"][c] for c, name in zip(self.spec.cameras, self.spec.obs_names)}
+        if self.expert is not None:
+            obs["expert_action"] = self.expert.act(raw).astype(np.float32)
         return obs
 
     def reset(self) -> dict:
@@ -228,6 +254,10 @@ class LiberoEpisode:
         raw = set_init_state(self.env, self.init_state, self.spec.task)
         for _ in range(self.settle):
             raw, _, _, _ = self.env.step(SETTLE_ACTION)
+        if self.spec.expert:  # made after the init state: it reads the objects' geometry from the scene
+            from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
+
+            self.expert = LiberoPickPlaceExpert(self.env)
         return self._obs(raw)
 
     def step(self, action: np.ndarray) -> tuple[dict, bool, bool]:

@@ -336,9 +336,9 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
                       (dict(simulator="metaworld", libero=LiberoEvalConfig()), "for simulator libero")):  # fmt: skip
         with pytest.raises(ValueError, match=match):
             cfg(**kw)
-    with pytest.raises(ConfigError, match="no scripted expert"):
-        evaluate_policy(cfg(policy="expert"))
     _fake_libero(monkeypatch, tmp_path / "libero", states=3)
+    with pytest.raises(UserError, match="pick-and-place tasks only; 'TASK_0' is 'put the bowl 0 on the plate'"):
+        evaluate_policy(cfg(policy="expert"))  # the scripted expert picks and places, nothing else
     bundle = _libero_bundle(tmp_path)
     with pytest.raises(ConfigError, match=r"libero_10 has tasks 0-1; asked for \[5\]"):
         evaluate_policy(cfg(policy=str(bundle), libero=LiberoEvalConfig(tasks=[0, 5])))
