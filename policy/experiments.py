@@ -47,6 +47,7 @@ from pathlib import Path
 from typing import Any
 
 from amplify_wm.config import ConfigError, atomic_path, atomic_write_text, load_config, save_config, to_dict
+from amplify_wm.data.libero import LIBERO_FPS
 from amplify_wm.data.reader import DataError
 from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
 from amplify_wm.stages.forward import TrainForwardConfig, fingerprint, train_forward
@@ -160,7 +161,7 @@ class ExperimentConfig:
         for key in ("policy", "out_dir"):
             if key in (self.eval_overrides or {}):
                 raise ValueError(f"eval_overrides.{key}: set by the experiment for each run")
-        if self.split is not None and "tasks" in dotted(self.eval_overrides or {}):
+        if self.split is not None and {"tasks", "libero.tasks"} & set(dotted(self.eval_overrides or {})):
             raise ValueError("eval_overrides.tasks conflicts with split: the held-out tasks are evaluated")
 
 
@@ -207,14 +208,19 @@ def _tokenizer_fp(path: str) -> str:
     return fingerprint(model_dir)
 
 
-def _data_tasks(data_dir: str) -> set[str] | None:
-    """The Meta-World tasks a dataset folder holds (``<task>.hdf5``), or None where it is not here."""
+def _data_tasks(data_dir: str, source: str = "metaworld") -> set[str] | None:
+    """The tasks a dataset folder holds (Meta-World ``<task>.hdf5``, LIBERO ``<task>_demo.hdf5``),
+    or None where it is not here."""
+    from amplify_wm.data.libero import task_from_filename
+
     root = Path(data_dir)
-    return {p.stem for p in root.glob("*.hdf5")} if root.is_dir() else None
+    if not root.is_dir():
+        return None
+    return {task_from_filename(p) if source == "libero" else p.stem for p in root.glob("*.hdf5")}
 
 
-def _check_tasks_in(tasks: list[str], data_dir: str, what: str) -> None:
-    held = _data_tasks(data_dir)
+def _check_tasks_in(tasks: list[str], data_dir: str, what: str, source: str = "metaworld") -> None:
+    held = _data_tasks(data_dir, source)
     if held is not None:
         missing = [t for t in tasks if t not in held]
         if missing:
@@ -291,8 +297,8 @@ def _plan_run(cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardP
         if forward is not None and forward.train is not None and tok_fps.get(forward.train.tokenizer) != tok_fp:
             raise ConfigError(f"{where}: the forward model {forward.name!r} is trained with tokenizer "
                               f"{forward.train.tokenizer}, the inverse model with {inverse.tokenizer}")  # fmt: skip
-    if inverse.data.tasks is not None and inverse.data.source == "metaworld":
-        _check_tasks_in(list(inverse.data.tasks), inverse.data.data, where)
+    if inverse.data.tasks is not None and inverse.data.source in ("metaworld", "libero"):
+        _check_tasks_in(list(inverse.data.tasks), inverse.data.data, where, inverse.data.source)
     inverse_key = stable_hash({"stage": "inverse", "config": stable_config(inverse), "tokenizer": tok_fp,
                          "forward": forward.key if forward and inverse.finetune_steps else None})  # fmt: skip
     inverse = dataclasses.replace(inverse, out_dir=str(Path(cfg.stages_dir) / "inverse" / inverse_key))
@@ -302,19 +308,49 @@ def _plan_run(cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardP
     return RunPlan(spec, inverse, inverse_key, forward, bundle_key, key)
 
 
-def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyConfig, str]:
-    """Every stage config resolved and checked, before anything trains: (runs, evaluation, its key)."""
+def _split_eval_overrides(cfg: ExperimentConfig, eval_over: dict[str, Any]) -> dict[str, Any]:
+    """The split's tasks checked against the simulator's, and its held-out tasks as the evaluated
+    ones: Meta-World's ``tasks``, or LIBERO's ``libero.tasks`` (their indices in the suite)."""
     from amplify_wm.sim.metaworld_env import check_tasks
 
+    ev = _load(EvalPolicyConfig, cfg.eval, eval_over, "eval")
+    split = cfg.split
+    if ev.simulator == "metaworld":
+        if split is not None:
+            check_tasks(split.train_tasks + split.held_out_tasks)
+            eval_over["tasks"] = list(split.held_out_tasks)
+        else:
+            check_tasks(ev.tasks)
+        return eval_over
+    if split is not None:
+        from policy.libero_eval import suite_task_names
+
+        names = suite_task_names(ev.libero.suite)
+        unknown = [t for t in split.train_tasks + split.held_out_tasks if t not in names]
+        if unknown:
+            raise ConfigError(f"split: unknown {ev.libero.suite} task(s) {unknown}; its tasks are {names}")
+        eval_over["libero.tasks"] = [names.index(t) for t in split.held_out_tasks]
+    return eval_over
+
+
+def eval_task_keys(ev: EvalPolicyConfig) -> list[str]:
+    """The evaluated tasks as the evaluation's results name them (LIBERO: ``<suite>/<task name>``)."""
+    if ev.simulator == "metaworld":
+        return list(ev.tasks)
+    from policy.libero_eval import suite_task_names
+
+    names = suite_task_names(ev.libero.suite)
+    indices = ev.libero.tasks if ev.libero.tasks is not None else range(len(names))
+    return [f"{ev.libero.suite}/{names[i]}" for i in indices]
+
+
+def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyConfig, str]:
+    """Every stage config resolved and checked, before anything trains: (runs, evaluation, its key)."""
     if not cfg.runs:
         raise ConfigError("the experiment lists no runs (runs: [{name, method, x, inverse, forward, overrides}, ...])")
     # 1. The one evaluation config (the split's held-out tasks for zero-shot).
-    eval_over = dotted(cfg.eval_overrides or {})
-    if cfg.split is not None:
-        check_tasks(cfg.split.train_tasks + cfg.split.held_out_tasks)
-        eval_over["tasks"] = list(cfg.split.held_out_tasks)
+    eval_over = _split_eval_overrides(cfg, dotted(cfg.eval_overrides or {}))
     ev = _load(EvalPolicyConfig, cfg.eval, eval_over, "eval")
-    check_tasks(ev.tasks)
     eval_key = stable_hash(stable_config(ev, _EVAL_BOOKKEEPING))
     # 2. Forward models, then runs (each run's inverse config, its forward model and tokenizer).
     tok_fps: dict[str, str] = {}
@@ -328,8 +364,8 @@ def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyCon
     runs = [_plan_run(cfg, spec, forwards, tok_fps, eval_key) for spec in cfg.runs]
     if cfg.split is not None:
         for f in forwards.values():
-            if f.train is not None and f.train.data.source == "metaworld":
-                _check_tasks_in(cfg.split.held_out_tasks, f.train.data.data, f"forward {f.name!r}")
+            if f.train is not None and f.train.data.source in ("metaworld", "libero"):
+                _check_tasks_in(cfg.split.held_out_tasks, f.train.data.data, f"forward {f.name!r}", f.train.data.source)
     # 3. Every dataset a stage trains on: its seeds must not be evaluation seeds.
     data = [r.inverse.data.data for r in runs] + [f.train.data.data for f in forwards.values() if f.train]
     ev = dataclasses.replace(ev, training_data=list(dict.fromkeys(ev.training_data + data)))
@@ -345,8 +381,11 @@ def _bundle(cfg: ExperimentConfig, run: RunPlan, trained: dict[str, Path]) -> Pa
     if run.forward is not None:
         forward = trained[run.forward.key] if run.forward.train is not None else run.forward.model_dir
     tokenizer = run.inverse.tokenizer if run.inverse.model.use_codes else None
-    return save_bundle(out, tokenizer, forward, Path(run.inverse.out_dir) / "model",
-                       frame_stride=_frame_stride(run.inverse.data.data))  # fmt: skip
+    if run.inverse.data.source == "libero":  # one frame per control step, at LIBERO's 20 Hz
+        stride, hz = 1, {"sim_hz": LIBERO_FPS}
+    else:
+        stride, hz = _frame_stride(run.inverse.data.data), {}
+    return save_bundle(out, tokenizer, forward, Path(run.inverse.out_dir) / "model", frame_stride=stride, **hz)
 
 
 def _frame_stride(data_dir: str) -> int:
@@ -429,7 +468,7 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
                            {"method": "scripted expert", "x": "", "kind": "expert"})  # fmt: skip
     # 4. The table, its JSON and the plot.
     results = {"version": EXPERIMENT_VERSION, "name": cfg.name, "description": cfg.description,
-               "x_label": cfg.x_label, "tasks": list(ev.tasks),
+               "x_label": cfg.x_label, "tasks": eval_task_keys(ev),
                "split": to_dict(cfg.split) if cfg.split else None,
                "eval": {k: v for k, v in to_dict(ev).items() if k not in ("policy", "out_dir")},
                "runs": rows, "expert": expert, "seconds": time.perf_counter() - t0}  # fmt: skip
@@ -454,9 +493,17 @@ def results_table(results: dict) -> str:
     lines = [f"# {results['name']}", ""]
     if results["description"]:
         lines += [results["description"], ""]
-    lines += [f"Success (%) over {ev['seeds']} seeds x {len(cams)} camera(s) ({', '.join(cams)}) per task, seed base "
-              f"{ev['seed_base']}, at most {ev['max_env_steps']} simulator steps; mean over tasks +- its standard "
-              "error (the task rates' binomial errors combined). Every row on the same seeds.", ""]  # fmt: skip
+    if ev.get("simulator") == "libero":
+        lib = ev["libero"]
+        first, n = lib["first_init"], lib["episodes"]
+        lines += [f"Success (%) per {lib['suite']} task from its init states {first}-{first + n - 1} ({n} per task), "
+                  f"{lib['settle_steps']} settling steps, at most {lib['max_env_steps']} control steps; mean over tasks "
+                  "+- its standard error (the task rates' binomial errors combined). Every row from the same init "
+                  "states.", ""]  # fmt: skip
+    else:
+        lines += [f"Success (%) over {ev['seeds']} seeds x {len(cams)} camera(s) ({', '.join(cams)}) per task, seed "
+                  f"base {ev['seed_base']}, at most {ev['max_env_steps']} simulator steps; mean over tasks +- its "
+                  "standard error (the task rates' binomial errors combined). Every row on the same seeds.", ""]  # fmt: skip
     if results.get("split"):
         s = results["split"]
         lines += [f"Inverse models trained on the actions of {', '.join(s['train_tasks'])}; evaluated on the "

@@ -6,6 +6,7 @@ test_rollouts.py."""
 from __future__ import annotations
 
 import dataclasses
+import json
 import importlib.util
 import os
 
@@ -62,6 +63,21 @@ def test_eval_policy_runs_a_bundle_in_real_libero(tmp_path):
     assert out["max_env_steps"] == 4 and out["suite"] == "libero_object"
 
 
+def test_eval_policy_expert_solves_a_real_libero_object_task(tmp_path):
+    """`eval policy --policy expert` in LIBERO: the scripted pick-and-place expert through the same
+    rollout loop, from the suite's first init state."""
+    from policy.evaluate import EvalPolicyConfig, evaluate_policy
+    from policy.libero_eval import LiberoEvalConfig
+
+    cfg = EvalPolicyConfig(policy="expert", simulator="libero", cameras=None, frame_stride=1, num_workers=0,
+                           libero=LiberoEvalConfig(suite="libero_object", tasks=[1], episodes=1, image_size=(32, 32)),
+                           image_size=(32, 32), video=False, out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    out = evaluate_policy(cfg)
+    (task,) = out["tasks"]
+    assert task == "libero_object/pick_up_the_cream_cheese_and_place_it_in_the_basket"
+    assert out["mean_success"] == 1.0 and out["episodes"] == 1 and out["cameras"] == ["agentview+eye_in_hand"]
+
+
 def test_data_libero_writes_libero_layout_that_the_reader_reads(tmp_path):
     """`amplify-wm data libero`: the scripted expert's demos in LIBERO's own layout, read by the
     reader that reads LIBERO's downloads (frames in the true view, actions, proprio); a rerun
@@ -103,6 +119,12 @@ def test_data_libero_writes_libero_layout_that_the_reader_reads(tmp_path):
     mtime = path.stat().st_mtime_ns
     again = generate_libero_dataset(cfg)
     assert again["skipped"] == [name] and path.stat().st_mtime_ns == mtime  # finished work is not redone
+    # The rerun's report still holds what the first run measured, read back from the task file.
+    assert again["tasks"][name]["recorded"] == "earlier" and again["episodes"] == 1
+    assert {k: again["tasks"][name][k] for k in ("attempts", "successes", "kept")} == \
+        {k: report["tasks"][name][k] for k in ("attempts", "successes", "kept")}
+    assert json.loads((tmp_path / "lo" / "generation_report.json").read_text())["expert_success_rate"] == \
+        report["expert_success_rate"]
     with pytest.raises(DataError, match="other settings"):
         generate_libero_dataset(dataclasses.replace(cfg, perturb_std=0.02))
     with pytest.raises(ConfigError, match="libero_object has tasks 0-9"):
@@ -222,3 +244,30 @@ def _check_rigid_motion(sim, stored, orientation, body, pos0, rz, shift, size):
     # And the frame rendered after the move shows the object where the visible points land.
     px = np.clip(np.floor(got[vis[0, 1, on]]).astype(int), 0, [h - 1, w - 1])
     assert (cam["body_id"][1][px[:, 0], px[:, 1]] == body).mean() > 0.9
+
+
+def test_a_libero_split_is_checked_against_the_suite_and_evaluates_its_held_out_tasks():
+    """The LIBERO zero-shot preset: its task names are the suite's; the held-out ones become the
+    evaluation's task indices and the results' task names; an unknown task is one clear error."""
+    from amplify_wm.config import ConfigError, load_config
+    from amplify_wm.stages.common import dotted
+    from policy.evaluate import EvalPolicyConfig
+    from policy.experiments import ExperimentConfig, SplitConfig, _split_eval_overrides, eval_task_keys, results_table
+
+    cfg = load_config(ExperimentConfig, "configs/experiments/libero_object_zero_shot_cpu.yaml")
+    over = _split_eval_overrides(cfg, dotted(cfg.eval_overrides))
+    assert over["libero.tasks"] == [4, 6, 9] and len(cfg.split.train_tasks) == 7
+    ev = load_config(EvalPolicyConfig, cfg.eval, over)
+    keys = eval_task_keys(ev)
+    assert keys == [f"libero_object/{t}" for t in cfg.split.held_out_tasks]
+    bad = dataclasses.replace(cfg, split=SplitConfig(cfg.split.train_tasks, ["pick_up_the_fridge"]))
+    with pytest.raises(ConfigError, match=r"split: unknown libero_object task\(s\) \['pick_up_the_fridge'\]"):
+        _split_eval_overrides(bad, dotted(cfg.eval_overrides))
+    row = {"name": "bc", "method": "BC", "x": "held-out", "tasks": {k: {"success_rate": 0.2} for k in keys},
+           "mean_success": 0.2, "mean_stderr": 0.1, "episodes": 15}  # fmt: skip
+    from amplify_wm.config import to_dict
+
+    table = results_table({"name": cfg.name, "description": "", "x_label": "split", "tasks": keys, "split": None,
+                           "eval": to_dict(ev), "runs": [row], "expert": None})  # fmt: skip
+    assert "from its init states 0-4 (5 per task), 5 settling steps, at most 500 control steps" in table
+    assert "| bc | BC | held-out | 20.0 | 20.0 | 20.0 | 20.0 ± 10.0 | 15 |" in table

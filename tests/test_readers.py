@@ -79,6 +79,18 @@ def test_libero_refs_are_numeric_and_named(libero_dir):
     reader.close()
 
 
+def test_libero_tasks_select_files_and_a_missing_one_is_named(libero_dir):
+    from amplify_wm.data.sources import open_reader
+
+    reader = open_reader("libero", str(libero_dir), tasks=["pick_up_the_bowl"])
+    assert {r.task for r in reader.refs()} == {"pick_up_the_bowl"} and len(reader.refs()) == 1
+    with pytest.raises(DataError, match=r"no demo file for LIBERO task\(s\) \['open_the_fridge'\] .*found "
+                                         r"\['open_the_top_drawer', 'pick_up_the_bowl'\]"):
+        LiberoReader(libero_dir, tasks=["pick_up_the_bowl", "open_the_fridge"])
+    with pytest.raises(ValueError, match="selecting tasks is supported for source metaworld and libero"):
+        open_reader("video", str(libero_dir), tasks=["pick_up_the_bowl"])
+
+
 def test_libero_episode_keys_shapes_and_flip(libero_dir):
     with LiberoReader(libero_dir) as reader:
         ep = reader.load(reader.refs()[1])  # demo_10

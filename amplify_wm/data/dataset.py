@@ -63,7 +63,7 @@ class DataConfig:
     tracks: str = "runs/main/tracks/sim"  # track root, <tracks>/<suite>/<task>_demo/demo_<i>.hdf5
     suite: str | None = None  # suite folder of the track files (default: the reader's)
     views: list[str] = dataclasses.field(default_factory=lambda: ["corner"])
-    tasks: list[str] | None = None  # Meta-World tasks to use (default: all files); an unknown one is an error
+    tasks: list[str] | None = None  # tasks to use (Meta-World's or LIBERO's names; default: all files); a missing one is an error
     image_size: tuple[int, int] = (128, 128)  # (H, W) the tracks and frames must have
     horizon: int = 16  # track steps per window (<= the stored horizon; paper: 16)
     val_fraction: float = 0.2  # share of each task's episodes held out (at least one if > 0)

@@ -88,6 +88,8 @@ class LiberoReader(EpisodeReader):
         suite: suite name of the refs; default the folder name (the file's folder for a file).
         orientation: how frames are turned upright (``ORIENTATIONS``, see the module docstring).
         image_size: (H, W) every image must have; a file with another size is a ``DataError``.
+        tasks: task names to read (``<task>_demo.hdf5``; default all files); a missing one is a
+            ``DataError`` naming the tasks there are.
 
     HDF5 files are opened lazily, kept open between loads, reopened in a forked child (a handle
     must not be shared across processes) and closed by ``close()``.
@@ -100,6 +102,7 @@ class LiberoReader(EpisodeReader):
         suite: str | None = None,
         orientation: str = "flip_vertical",
         image_size: tuple[int, int] | None = None,
+        tasks: list[str] | None = None,
     ) -> None:
         root = Path(path)
         if root.is_dir():
@@ -112,6 +115,12 @@ class LiberoReader(EpisodeReader):
             default_suite = root.resolve().parent.name
         else:
             raise DataError(f"LIBERO demo path does not exist: {root}")
+        if tasks is not None:
+            by_task = {task_from_filename(p): p for p in files}
+            missing = [t for t in tasks if t not in by_task]
+            if missing:
+                raise DataError(f"no demo file for LIBERO task(s) {missing} in {root}; found {sorted(by_task)}")
+            files = [by_task[t] for t in tasks]
         if isinstance(views, str) or not views or not all(isinstance(v, str) and v for v in views):
             raise ValueError(f"views must be a non-empty tuple of view names, got {views!r}")
         if image_size is not None and (len(image_size) != 2 or min(image_size) <= 0):

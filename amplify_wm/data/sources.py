@@ -29,15 +29,15 @@ def open_reader(
         return MetaWorldReader(data, views=views, image_size=image_size, tasks=tasks)
     if orientation is not None and source != "libero":
         raise ValueError(f"orientation applies to source=libero only, got source={source!r}")
-    if tasks is not None:
-        raise ValueError(f"selecting tasks is supported for source=metaworld only, got source={source!r}")
+    if tasks is not None and source not in ("metaworld", "libero"):
+        raise ValueError(f"selecting tasks is supported for source metaworld and libero, got source={source!r}")
     if source == "libero":
         from amplify_wm.data.libero import LiberoReader
 
         kw = {"views": tuple(views)} if views else {}
         if orientation is not None:
             kw["orientation"] = orientation
-        return LiberoReader(data, suite=suite, image_size=image_size, **kw)
+        return LiberoReader(data, suite=suite, image_size=image_size, tasks=tasks, **kw)
     if source == "video":
         from amplify_wm.data.video import VideoFolderReader
 
