@@ -115,6 +115,9 @@ class SplitConfig:
     held_out_tasks: list[str] = dataclasses.field(default_factory=list)
 
     def __post_init__(self):
+        if not self.train_tasks and self.held_out_tasks:
+            raise ValueError(f"split holds out every task ({self.held_out_tasks}): the inverse models would have no "
+                             "actions to train on; list the training tasks in split.train_tasks")  # fmt: skip
         for name in ("train_tasks", "held_out_tasks"):
             tasks = getattr(self, name)
             if not tasks or len(set(tasks)) != len(tasks):

@@ -3,10 +3,12 @@ plot), skipped when complete, resumed after an interruption; bad experiment conf
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import sys
 from pathlib import Path
 
+import numpy as np
 import pytest
 import yaml
 
@@ -163,6 +165,10 @@ def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_t
     with pytest.raises(ConfigError, match=r"held-out task\(s\) \['door-open'\] are also training tasks"):
         _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
               split={"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    # A split that holds out every task: nothing for the inverse models to learn from.
+    with pytest.raises(ConfigError, match=r"split holds out every task \(\['button-press', 'door-open'\]\)"):
+        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
+              split={"train_tasks": [], "held_out_tasks": ["button-press", "door-open"]})  # fmt: skip
     # The split decides the evaluated tasks: a second say in eval_overrides is refused.
     with pytest.raises(ConfigError, match="eval_overrides.tasks conflicts with split"):
         _plan(mw_data, mw_tracks, tmp_path, split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})
@@ -176,6 +182,32 @@ def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_t
     with pytest.raises(ConfigError, match="duplicate name"):
         _plan(mw_data, mw_tracks, tmp_path, runs=[runs[0], runs[0]])
     assert not (tmp_path / "exp").exists() and not (tmp_path / "stages").exists()  # nothing written
+
+
+def test_a_split_never_gives_the_inverse_models_a_held_out_tasks_actions(mw_data, mw_tracks, tmp_path):
+    """Asserted on the data the inverse stages load (``make_inverse_inputs``, both splits): only the
+    training task's windows, and no action of a held-out demo; the forward model keeps every video."""
+    from amplify_wm.data.metaworld import MetaWorldReader
+    from policy.inverse import InverseConfig, InverseDynamics
+    from policy.stages import make_inverse_inputs
+
+    runs = [{"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
+            {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
+    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None,
+                         split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    reader = MetaWorldReader(mw_data)
+    held_out = [reader.low_dim(r)["actions"] for r in reader.refs() if r.task == "door-open"]
+    assert held_out and ev.tasks == ["door-open"]
+    for plan in plans:
+        model = InverseDynamics(InverseConfig(use_codes=False, vision=dataclasses.replace(
+            plan.inverse.model.vision, vision_frozen=False), chunk_size=4))  # fmt: skip
+        for split in ("train", "all"):  # "all": every episode the stage's reader gives
+            inputs = make_inverse_inputs(model, plan.inverse.data, split, None, str(tmp_path / "cache"))
+            windows = inputs.windows
+            assert {windows.task(i) for i in range(len(windows))} == {"button-press"}, (plan.spec.name, split)
+            for seen in windows.actions:
+                assert not any(seen.shape == a.shape and np.allclose(seen, a) for a in held_out)
+    assert plans[0].forward.train.data.tasks is None  # the forward model: the videos of every task
 
 
 def test_the_presets_mirror_the_papers_splits():
