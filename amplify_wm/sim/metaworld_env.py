@@ -75,14 +75,12 @@ def check_tasks(tasks) -> None:
 
 def camera_names(task: str) -> list[str]:
     """The cameras of ``task``'s scene, read from its MuJoCo model (no renderer is made)."""
-    import gymnasium as gym
-    import metaworld  # noqa: F401  (registers the Meta-World/ namespace)
     import mujoco
 
     check_tasks([task])
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        env = gym.make("Meta-World/MT1", env_name=f"{task}-v3")
+        env = make_task_env(f"{task}-v3")
     try:
         model = env.unwrapped.model
         return [mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(model.ncam)]
@@ -100,6 +98,23 @@ def check_cameras(tasks, cameras) -> None:
             raise DataError(f"unknown camera(s) {unknown} for {task}; available: {names}")
 
 
+def make_task_env(env_name: str):
+    """The task's environment as ``gym.make("Meta-World/MT1", env_name=...)`` sets it up (goal
+    observable, v2 reward), without building the MT1 benchmark: that resets a fresh environment 52
+    times to draw 50 goals we never use (episodes draw theirs from the seed, ``MetaWorldEnv.reset``),
+    4 of the 6 s an environment took to make. The same episodes, step for step
+    (``tests/test_sim_env.py``)."""
+    from metaworld.env_dict import ALL_V3_ENVIRONMENTS
+
+    env = ALL_V3_ENVIRONMENTS[env_name](reward_function_version="v2")
+    env._set_task_called = True  # what set_task(one of MT1's tasks) leaves, less the goal it freezes
+    env._freeze_rand_vec = False
+    if env._partially_observable:  # MT1 (_MT_OVERRIDE): the goal is observable
+        env._partially_observable = False
+        env.__dict__.pop("sawyer_observation_space", None)  # a cached property of the observability
+    return env
+
+
 class MetaWorldEnv:
     """One Meta-World task with a scripted expert and offscreen cameras."""
 
@@ -111,8 +126,6 @@ class MetaWorldEnv:
         frame_stride: int = 4,
         seed: int = 0,
     ):
-        import gymnasium as gym
-        import metaworld  # noqa: F401  (registers the Meta-World/ namespace)
         import mujoco
         from metaworld.policies import ENV_POLICY_MAP
 
@@ -125,14 +138,11 @@ class MetaWorldEnv:
         env_name = f"{task}-v3"
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            self.env = gym.make("Meta-World/MT1", env_name=env_name, seed=seed)
+            self.env = make_task_env(env_name)
         self.model = self.env.unwrapped.model
         self.data = self.env.unwrapped.data
         self.expert = ENV_POLICY_MAP[env_name]()
-        self.max_env_steps = int(self.env.spec.max_episode_steps or 500)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            self.env.reset(seed=seed)  # the wrapper sets a task once; episodes are seeded in reset()
+        self.max_env_steps = int(self.env.unwrapped.max_path_length)
 
         cam_names = [mujoco.mj_id2name(self.model, mujoco.mjtObj.mjOBJ_CAMERA, i) for i in range(self.model.ncam)]
         unknown = [c for c in cameras if c not in cam_names]
