@@ -23,4 +23,7 @@ class EpisodeSpec:
     max_env_steps: int = 500  # simulator steps per episode
     expert: bool = False  # also report the scripted expert's action in each observation
     extra: tuple = ()  # simulator-specific settings as (key, value) pairs (hashable)
+    # Render the cameras each step. The scripted expert reads no images: its episodes outside the
+    # video skip rendering and carry black frames (Meta-World; LIBERO's env renders regardless).
+    render: bool = True
 

@@ -54,6 +54,7 @@ SEED_STRIDE_TASK = 1000  # seeds per task within a base
 SEED_STRIDE_BASE = 100000  # as in amplify_wm.sim.record
 MIN_EVAL_SEED_BASE = 9  # bases 0-8 are reserved for training / benchmark data (configs/data/)
 SIMULATORS = {"metaworld": SIM_HZ, "libero": LIBERO_FPS}  # simulator steps per second (Meta-World 80, LIBERO 20)
+DEFAULT_BATCH = {"metaworld": 64, "libero": 8}  # environments stepped together (memory: ~40 MB / ~0.75 GB each)
 
 
 @dataclasses.dataclass
@@ -76,7 +77,13 @@ class EvalPolicyConfig:
     execution: ExecutionConfig | None = None
     training_data: list[str] = dataclasses.field(default_factory=list)  # datasets whose seeds must not be used
     num_workers: int = 2  # rollout processes (0 = in the main process)
-    batch_size: int | None = None  # episodes stepped together; None = all of a task (1 = one at a time)
+    # Episodes stepped together, one batched policy call per control step (1 = one at a time).
+    # With pack_tasks several tasks' episodes share a batch (whole tasks, up to batch_size episodes;
+    # a larger task is split); without it each task is its own batch (our earlier layout, kept as
+    # the throughput benchmark's baseline). null = the simulator's: Meta-World 64 environments
+    # (~40 MB each), LIBERO 8 (~0.75 GB each, measured: benchmarks/bench_rollouts.py).
+    batch_size: int | None = None
+    pack_tasks: bool = True
     video: bool = True
     video_episodes: int = 4  # first episodes of each task drawn in its video grid
     video_format: str = "gif"  # gif | mp4 (mp4v, players only) | webm (VP8, browsers too)
@@ -118,6 +125,8 @@ class EvalPolicyConfig:
             raise ValueError(f"num_workers must be >= 0, got {self.num_workers}")
         if self.batch_size is not None and self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1 or null, got {self.batch_size}")
+        if self.batch_size is None:
+            self.batch_size = DEFAULT_BATCH[self.simulator]
         if self.video_format not in ("gif", "mp4", "webm"):
             raise ValueError(f"video_format must be gif, mp4 or webm, got {self.video_format!r}")
         if self.video_episodes < 0 or self.video_scale < 1:
@@ -291,19 +300,56 @@ def task_key(ident: dict, cfg: EvalPolicyConfig, task: str, specs: list[EpisodeS
 
 
 def task_specs(cfg: EvalPolicyConfig, task: str, conds, image_size, expert: bool) -> list[EpisodeSpec]:
+    """Every camera condition x seed of ``task``. The expert renders only the episodes its video draws."""
     seeds = episode_seeds(cfg.seed_base, task, cfg.seeds)
+    drawn = cfg.video_episodes if cfg.video else 0
+    pairs = [(cams, names, s) for _, cams, names in conds for s in seeds]
     return [EpisodeSpec("metaworld", task, cams, names, s, tuple(image_size), cfg.frame_stride, cfg.max_env_steps,
-                        expert) for _, cams, names in conds for s in seeds]  # fmt: skip
+                        expert, render=not expert or k < drawn) for k, (cams, names, s) in enumerate(pairs)]  # fmt: skip
 
 
-def run_episodes(policy, specs: list[EpisodeSpec], cfg: EvalPolicyConfig, record: int) -> list[EpisodeRecord]:
-    """``specs`` in batches of ``batch_size`` (all at once by default)."""
-    size = cfg.batch_size or len(specs)
-    out = []
-    for start in range(0, len(specs), size):
-        part = specs[start : start + size]
-        out += rollout(policy, part, cfg.num_workers, record=max(0, record - start), progress=cfg.progress)
-    return out
+@dataclasses.dataclass
+class TaskEpisodes:
+    """One task's episodes to roll out: ``labels[i]`` is the condition of ``specs[i]``."""
+
+    task: str
+    specs: list[EpisodeSpec]
+    labels: list[str]
+    key: str  # task_key: what its result depends on
+    path: Path  # its result file
+
+
+def pack_tasks(tasks: list[TaskEpisodes], cfg: EvalPolicyConfig) -> list[list[TaskEpisodes]]:
+    """Whole tasks packed in order into batches of at most ``batch_size`` episodes (``pack_tasks``),
+    or one task per batch; a task larger than ``batch_size`` is a batch of its own (split later)."""
+    if not cfg.pack_tasks:
+        return [[t] for t in tasks]
+    limit = cfg.batch_size
+    groups: list[list[TaskEpisodes]] = []
+    for t in tasks:
+        if groups and sum(len(g.specs) for g in groups[-1]) + len(t.specs) <= limit:
+            groups[-1].append(t)
+        else:
+            groups.append([t])
+    return groups
+
+
+def run_batch(policy, group: list[TaskEpisodes], cfg: EvalPolicyConfig) -> dict[str, list[EpisodeRecord]]:
+    """Every episode of ``group``'s tasks, stepped together in chunks of ``batch_size``. The first
+    ``video_episodes`` of each task keep their frames: they are put first, so each chunk records a
+    leading block (``rollout(record=)``). Returns each task's records in its own order."""
+    keep = cfg.video_episodes if cfg.video else 0
+    order = [(g, i) for g, t in enumerate(group) for i in range(len(t.specs)) if i < keep]
+    order += [(g, i) for g, t in enumerate(group) for i in range(len(t.specs)) if i >= keep]
+    size = cfg.batch_size
+    records: dict[tuple[int, int], EpisodeRecord] = {}
+    for start in range(0, len(order), size):
+        part = order[start : start + size]
+        recorded = sum(i < keep for _, i in part)
+        out = rollout(policy, [group[g].specs[i] for g, i in part], cfg.num_workers, record=recorded,
+                      progress=cfg.progress)  # fmt: skip
+        records.update(zip(part, out))
+    return {t.task: [records[(g, i)] for i in range(len(t.specs))] for g, t in enumerate(group)}
 
 
 def episode_video(records: list[EpisodeRecord], path: Path, image_size, fps: float, scale: int) -> Path:
@@ -338,39 +384,56 @@ def episode_video(records: list[EpisodeRecord], path: Path, image_size, fps: flo
     return write_video(video, path, fps)
 
 
-def evaluate_task(policy, ident: dict, cfg: EvalPolicyConfig, task: str, specs: list[EpisodeSpec], labels: list[str],
-                  image_size, out: Path) -> dict:  # fmt: skip
-    """One task's episodes (``labels[i]`` = the condition of ``specs[i]``), or its earlier result when the
-    same config produced it."""
-    key = task_key(ident, cfg, task, specs)
-    path = out / "tasks" / f"{task.replace('/', '_')}.json"
-    if path.is_file() and not cfg.overwrite:
-        try:
-            old = json.loads(path.read_text())
-        except json.JSONDecodeError:
-            old = {}
-        if old.get("key") == key:
-            log.info("%s: reusing %s (same config)", task, path)
-            old["reused"] = True
-            return old
-    t0 = time.perf_counter()
-    records = run_episodes(policy, specs, cfg, cfg.video_episodes if cfg.video else 0)
-    seconds = time.perf_counter() - t0
+def reusable_result(t: TaskEpisodes, cfg: EvalPolicyConfig) -> dict | None:
+    """A task's earlier result, when the same config produced it (and ``overwrite`` is off)."""
+    if not t.path.is_file() or cfg.overwrite:
+        return None
+    try:
+        old = json.loads(t.path.read_text())
+    except json.JSONDecodeError:
+        return None
+    if old.get("key") != t.key:
+        return None
+    log.info("%s: reusing %s (same config)", t.task, t.path)
+    return {**old, "reused": True}
+
+
+def task_result(t: TaskEpisodes, records: list[EpisodeRecord], cfg: EvalPolicyConfig, image_size, out: Path,
+                seconds: float, batch: list[str]) -> dict:  # fmt: skip
+    """One task's result (``batch``: the tasks rolled out with it in ``seconds``), written atomically."""
     episodes = [{"camera": label, "seed": r.spec.seed, "success": r.success,
-                 "success_step": r.success_step, "env_steps": r.env_steps} for label, r in zip(labels, records)]  # fmt: skip
-    result = {"task": task, "key": key, **success_stats([e["success"] for e in episodes]),
+                 "success_step": r.success_step, "env_steps": r.env_steps} for label, r in zip(t.labels, records)]  # fmt: skip
+    result = {"task": t.task, "key": t.key, **success_stats([e["success"] for e in episodes]),
               "episodes_total": len(episodes),
               "per_camera": {c: success_stats([e["success"] for e in episodes if e["camera"] == c])
-                             for c in dict.fromkeys(labels)},
-              "seconds": seconds, "env_steps_per_second": sum(e["env_steps"] for e in episodes) / max(seconds, 1e-9),
+                             for c in dict.fromkeys(t.labels)},
+              "seconds": seconds, "batched_with": [b for b in batch if b != t.task],
               "episodes": episodes}  # fmt: skip
     if cfg.video and cfg.video_episodes:
-        vpath = out / "videos" / f"{task.replace('/', '_')}.{cfg.video_format}"
+        vpath = out / "videos" / f"{t.task.replace('/', '_')}.{cfg.video_format}"
         result["video"] = str(episode_video(records[: cfg.video_episodes], vpath, image_size, cfg.video_fps,
                                             cfg.video_scale))  # fmt: skip
-    atomic_write_text(path, json.dumps(result, indent=2))
-    result["reused"] = False
-    return result
+    atomic_write_text(t.path, json.dumps(result, indent=2))
+    return {**result, "reused": False}
+
+
+def evaluate_tasks(policy, ident: dict, cfg: EvalPolicyConfig, plan: EvalPlan, image_size, out: Path) -> dict:
+    """Every task of ``plan``: earlier results reused, the rest rolled out in packed batches, each
+    task's result written as soon as its batch is done (so a stopped evaluation resumes there)."""
+    tasks = [TaskEpisodes(task, specs, labels, task_key(ident, cfg, task, specs),
+                          out / "tasks" / f"{task.replace('/', '_')}.json")
+             for task, (specs, labels) in plan.tasks.items()]  # fmt: skip
+    per_task = {t.task: r for t in tasks if (r := reusable_result(t, cfg)) is not None}
+    for group in pack_tasks([t for t in tasks if t.task not in per_task], cfg):
+        t0 = time.perf_counter()
+        records = run_batch(policy, group, cfg)
+        seconds = time.perf_counter() - t0
+        names = [t.task for t in group]
+        for t in group:
+            per_task[t.task] = r = task_result(t, records[t.task], cfg, image_size, out, seconds, names)
+            log.info("%s: success %.3f +- %.3f over %d episodes", t.task, r["success_rate"], r["stderr"],
+                     r["episodes_total"])  # fmt: skip
+    return {t.task: per_task[t.task] for t in tasks}
 
 
 # ---------------------------------------------------------------------- the episodes per task
@@ -450,11 +513,7 @@ def evaluate_policy(cfg: EvalPolicyConfig) -> dict:
     save_config(cfg, out / "eval_config.yaml")
     # 2. Task by task (each resumable), then the summary.
     t0 = time.perf_counter()
-    per_task = {}
-    for task, (specs, labels) in plan.tasks.items():
-        per_task[task] = evaluate_task(policy, ident, cfg, task, specs, labels, image_size, out)
-        log.info("%s: success %.3f +- %.3f over %d episodes", task, per_task[task]["success_rate"],
-                 per_task[task]["stderr"], per_task[task]["episodes_total"])  # fmt: skip
+    per_task = evaluate_tasks(policy, ident, cfg, plan, image_size, out)
     summary = {"version": RESULTS_VERSION, **ident, "simulator": cfg.simulator,
                "tasks": {t: {k: r[k] for k in ("success_rate", "stderr", "episodes", "per_camera", "seconds",
                                                "reused") if k in r} | ({"video": r["video"]} if "video" in r else {})

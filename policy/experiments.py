@@ -63,7 +63,7 @@ EXPERIMENT_VERSION = 1
 EXPERT = "expert"
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 # Evaluation fields that do not change an episode's outcome.
-_EVAL_BOOKKEEPING = ("policy", "out_dir", "overwrite", "progress", "num_workers", "batch_size", "video",
+_EVAL_BOOKKEEPING = ("policy", "out_dir", "overwrite", "progress", "num_workers", "batch_size", "pack_tasks", "video",
                      "video_episodes", "video_format", "video_fps", "video_scale", "device")  # fmt: skip
 
 

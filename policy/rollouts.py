@@ -43,7 +43,11 @@ class MetaWorldEpisode:
         self.instruction = self.env.instruction
 
     def _obs(self, raw: np.ndarray) -> dict:
-        rendered = {c: self.env.render_rgb(c) for c in dict.fromkeys(self.spec.cameras)}
+        if self.spec.render:
+            rendered = {c: self.env.render_rgb(c) for c in dict.fromkeys(self.spec.cameras)}
+        else:  # nothing reads the images (the expert outside the video): one black frame, not rendered
+            black = np.zeros((*self.spec.image_size, 3), dtype=np.uint8)
+            rendered = dict.fromkeys(self.spec.cameras, black)
         obs = {"images": {name: rendered[c] for c, name in zip(self.spec.cameras, self.spec.obs_names)},
                "proprio": self.env.proprio(raw)}  # fmt: skip
         if self.spec.expert:

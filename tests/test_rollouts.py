@@ -69,6 +69,59 @@ def test_eval_writes_results_and_resumes_per_task(tmp_path):
     assert not any(t["reused"] for t in third["tasks"].values())
 
 
+def test_packed_tasks_give_the_results_of_one_task_at_a_time(tmp_path, monkeypatch):
+    """pack_tasks steps several tasks' episodes in one batch (whole tasks, at most batch_size
+    episodes): the same episodes and videos as one batch per task, in fewer rollout calls; a task
+    larger than batch_size is split; the expert renders only the episodes its video draws."""
+    import policy.evaluate as ev_mod
+
+    batches = []
+    real = ev_mod.rollout
+
+    def counting(policy, specs, *a, **kw):
+        batches.append(([s.task for s in specs], kw.get("record"), [s.render for s in specs]))
+        return real(policy, specs, *a, **kw)
+
+    monkeypatch.setattr(ev_mod, "rollout", counting)
+    tasks = ["button-press", "door-open", "handle-press"]
+    kw = dict(tasks=tasks, seeds=2, max_env_steps=40, video=True, video_episodes=1)
+    apart = evaluate_policy(_cfg(tmp_path, out_dir=str(tmp_path / "apart"), pack_tasks=False, **kw))
+    assert [b[0] for b in batches] == [[t, t] for t in tasks] and [b[1] for b in batches] == [1, 1, 1]
+    batches.clear()
+    packed = evaluate_policy(_cfg(tmp_path, out_dir=str(tmp_path / "packed"), batch_size=4, **kw))
+    # Two tasks (4 episodes) fill the first batch; each task's video episode comes first in its batch.
+    assert [b[0] for b in batches] == [["button-press", "door-open", "button-press", "door-open"],
+                                       ["handle-press", "handle-press"]]  # fmt: skip
+    assert [b[1] for b in batches] == [2, 1] and [b[2] for b in batches] == [[True, True, False, False], [True, False]]
+    for t in tasks:
+        a, b = (json.loads((tmp_path / d / "tasks" / f"{t}.json").read_text()) for d in ("apart", "packed"))
+        assert a["episodes"] == b["episodes"], t
+        assert Path(packed["tasks"][t]["video"]).is_file()
+    assert packed["mean_success"] == apart["mean_success"] > 0
+    assert json.loads((tmp_path / "packed/tasks/door-open.json").read_text())["batched_with"] == ["button-press"]
+    batches.clear()
+    evaluate_policy(_cfg(tmp_path, out_dir=str(tmp_path / "split"), batch_size=1, **{**kw, "tasks": tasks[:1]}))
+    assert [b[0] for b in batches] == [["button-press"], ["button-press"]]  # larger than batch_size: split
+    with pytest.raises(ValueError, match="batch_size must be >= 1"):
+        _cfg(tmp_path, batch_size=0)
+    assert (_cfg(tmp_path).batch_size, EvalPolicyConfig(simulator="libero", cameras=None, frame_stride=1).batch_size) \
+        == (64, 8)  # the simulators' defaults (memory per environment)
+
+
+def test_an_episode_that_is_not_drawn_is_not_rendered_for_the_expert():
+    from policy.rollouts import MetaWorldEpisode
+
+    seed = episode_seeds(9, "button-press", 1)[0]
+    spec = EpisodeSpec("metaworld", "button-press", ("corner",), ("view",), seed, (32, 32), 4, 40, True, render=False)
+    env = MetaWorldEpisode(spec)
+    try:
+        obs = env.reset()
+        assert obs["images"]["view"].shape == (32, 32, 3) and not obs["images"]["view"].any()
+        assert obs["expert_action"].shape == (4,)
+    finally:
+        env.close()
+
+
 def test_the_expert_steps_several_cameras_in_one_batch(tmp_path):
     """AVDC's protocol evaluates each task from three cameras at once; the expert's frames must
     stack across them (they go by one name), with one video row per camera."""

@@ -1,0 +1,79 @@
+"""Evaluation throughput: rollouts per minute of ``eval policy``, today's layout against the
+earlier one, in the same run on the same episodes; prints JSON.
+
+- baseline: one task per batch (``pack_tasks false``, so worker processes and environments are
+  made per task) and every episode rendered, the layout before issue 20;
+- packed (the default): whole tasks packed into batches of up to ``batch_size`` episodes, one
+  batched policy call per control step across tasks, and the scripted expert renders only the
+  episodes its video draws.
+
+Both write their results to temporary folders (nothing is reused between them) and must give the
+same episodes (success, success step, length).
+
+    OMP_NUM_THREADS=1 MUJOCO_GL=egl python benchmarks/bench_eval.py [--policy expert|BUNDLE]
+        [--tasks door-open door-close ...] [--cameras corner corner2 corner3] [--seeds 3] [--num-workers 2]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import resource
+import tempfile
+import time
+from pathlib import Path
+
+
+def main() -> None:
+    from amplify_wm.sim.metaworld_env import AVDC_TASKS
+
+    p = argparse.ArgumentParser()
+    p.add_argument("--policy", default="expert")
+    p.add_argument("--tasks", nargs="+", default=list(AVDC_TASKS))
+    p.add_argument("--cameras", nargs="+", default=["corner", "corner2", "corner3"])
+    p.add_argument("--seeds", type=int, default=1)
+    p.add_argument("--num-workers", type=int, default=2)
+    p.add_argument("--video-episodes", type=int, default=4)
+    a = p.parse_args()
+
+    import policy.evaluate as ev
+
+    def run(packed: bool, out: Path) -> tuple[dict, float]:
+        cfg = ev.EvalPolicyConfig(policy=a.policy, tasks=a.tasks, cameras=a.cameras, seeds=a.seeds,
+                                  num_workers=a.num_workers, video=True, video_episodes=a.video_episodes,
+                                  pack_tasks=packed, out_dir=str(out), progress=False)  # fmt: skip
+        real = ev.task_specs
+        if not packed:  # the earlier layout rendered every episode, the expert's too
+            ev.task_specs = lambda *args, **kw: [dataclasses.replace(s, render=True) for s in real(*args, **kw)]
+        try:
+            t0 = time.perf_counter()
+            result = ev.evaluate_policy(cfg)
+            return result, time.perf_counter() - t0
+        finally:
+            ev.task_specs = real
+
+    with tempfile.TemporaryDirectory() as tmp:
+        base, t_base = run(False, Path(tmp) / "baseline")
+        packed, t_packed = run(True, Path(tmp) / "packed")
+
+        def episodes(root: str) -> dict:
+            return {t: json.loads((Path(tmp) / root / "tasks" / f"{t}.json").read_text())["episodes"] for t in a.tasks}
+
+        same = episodes("baseline") == episodes("packed")
+    n = base["episodes"]
+    kib = 1024  # ru_maxrss is in KiB on Linux
+    print(json.dumps({
+        "policy": a.policy, "tasks": len(a.tasks), "cameras": a.cameras, "seeds": a.seeds, "rollouts": n,
+        "num_workers": a.num_workers, "batch_size": ev.DEFAULT_BATCH["metaworld"],
+        "baseline_seconds": t_base, "packed_seconds": t_packed,
+        "baseline_rollouts_per_min": 60 * n / t_base, "packed_rollouts_per_min": 60 * n / t_packed,
+        "speedup": t_base / t_packed, "same_episodes": same,
+        "success_rate": {"baseline": base["mean_success"], "packed": packed["mean_success"]},
+        "peak_rss_main_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / kib,
+        "peak_rss_largest_worker_mib": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / kib,
+    }, indent=2))
+
+
+if __name__ == "__main__":
+    main()
