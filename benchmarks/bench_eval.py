@@ -10,8 +10,14 @@ earlier one, in the same run on the same episodes; prints JSON.
 Both write their results to temporary folders (nothing is reused between them) and must give the
 same episodes (success, success step, length).
 
+``--before CHECKOUT`` also times ``amplify-wm eval policy`` run from another checkout of this
+repository (e.g. ``git worktree add /tmp/before <commit>``, with this venv) on the same episodes: the
+code as it was, environment construction included (it made each environment through MT1's
+50-goal benchmark).
+
     OMP_NUM_THREADS=1 MUJOCO_GL=egl python benchmarks/bench_eval.py [--policy expert|BUNDLE]
         [--tasks door-open door-close ...] [--cameras corner corner2 corner3] [--seeds 3] [--num-workers 2]
+        [--before /tmp/before]
 """
 
 from __future__ import annotations
@@ -19,7 +25,10 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
+import os
 import resource
+import subprocess
+import sys
 import tempfile
 import time
 from pathlib import Path
@@ -35,6 +44,7 @@ def main() -> None:
     p.add_argument("--seeds", type=int, default=1)
     p.add_argument("--num-workers", type=int, default=2)
     p.add_argument("--video-episodes", type=int, default=4)
+    p.add_argument("--before", default=None, help="another checkout whose `eval policy` is timed too")
     a = p.parse_args()
 
     import policy.evaluate as ev
@@ -53,7 +63,20 @@ def main() -> None:
         finally:
             ev.task_specs = real
 
+    def before(out: Path) -> float:
+        cmd = [sys.executable, "-m", "amplify_wm.cli", "eval", "policy", "--policy", a.policy,
+               "--tasks", json.dumps(a.tasks), "--cameras", json.dumps(a.cameras), "--seeds", str(a.seeds),
+               "--num_workers", str(a.num_workers), "--video_episodes", str(a.video_episodes), "--progress", "false",
+               "--out_dir", str(out)]  # fmt: skip
+        t0 = time.perf_counter()
+        subprocess.run(cmd, cwd=a.before, check=True, stdout=subprocess.DEVNULL,
+                       env={**os.environ, "PYTHONPATH": str(Path(a.before).resolve())})  # fmt: skip
+        return time.perf_counter() - t0
+
+    extra = {}
     with tempfile.TemporaryDirectory() as tmp:
+        if a.before:
+            t_before = before(Path(tmp) / "before")
         base, t_base = run(False, Path(tmp) / "baseline")
         packed, t_packed = run(True, Path(tmp) / "packed")
 
@@ -61,9 +84,13 @@ def main() -> None:
             return {t: json.loads((Path(tmp) / root / "tasks" / f"{t}.json").read_text())["episodes"] for t in a.tasks}
 
         same = episodes("baseline") == episodes("packed")
+        if a.before:
+            n = base["episodes"]
+            extra = {"before_checkout": a.before, "before_seconds": t_before, "before_rollouts_per_min": 60 * n / t_before,
+                     "speedup_vs_before": t_before / t_packed, "same_episodes_as_before": episodes("before") == episodes("packed")}  # fmt: skip
     n = base["episodes"]
     kib = 1024  # ru_maxrss is in KiB on Linux
-    print(json.dumps({
+    print(json.dumps({**extra,
         "policy": a.policy, "tasks": len(a.tasks), "cameras": a.cameras, "seeds": a.seeds, "rollouts": n,
         "num_workers": a.num_workers, "batch_size": ev.DEFAULT_BATCH["metaworld"],
         "baseline_seconds": t_base, "packed_seconds": t_packed,

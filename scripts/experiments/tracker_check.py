@@ -3,7 +3,7 @@ each candidate tracker and zero motion, over all points and over the moving poin
 
     python scripts/experiments/tracker_check.py --source libero --data data/libero_object_sim \
         --sim data/tracks/libero_object_sim --candidate opencv=data/tracks/libero_object_opencv \
-        --out docs/benchmarks/libero_tracker_check.json
+        --out docs/benchmarks/libero_tracker_check.json [--tasks a,b,c]
 
 Prints the report as JSON (and writes it to --out).
 """
@@ -24,17 +24,21 @@ def main() -> None:
     p.add_argument("--candidate", action="append", default=[], help="name=track folder; repeatable")
     p.add_argument("--views", default=None, help="comma-separated cameras (default: all)")
     p.add_argument("--orientation", default="flip_vertical", help="LIBERO frames: as the tracks were made")
+    p.add_argument("--tasks", default=None, help="comma-separated task names (default: every demo file)")
     p.add_argument("--out", default=None)
     args = p.parse_args()
 
     from amplify_wm.config import atomic_write_text
-    from amplify_wm.tracks.preprocess import TracksConfig, make_reader
+    from amplify_wm.data.sources import open_reader
+    from amplify_wm.tracks.preprocess import TracksConfig
     from amplify_wm.tracks.report import tracker_report
 
     candidates = dict(c.split("=", 1) for c in args.candidate)
     cfg = TracksConfig(source=args.source, data=args.data, views=args.views.split(",") if args.views else None,
                        orientation=args.orientation, tracker="opencv")  # fmt: skip
-    reader = make_reader(cfg)
+    extra = {"orientation": cfg.orientation} if cfg.source == "libero" else {}
+    reader = open_reader(cfg.source, cfg.data, views=cfg.views, tasks=args.tasks.split(",") if args.tasks else None,
+                         **extra)  # fmt: skip
     t0 = time.perf_counter()
     size = reader.frames(reader.refs()[0], reader.views[0], 0).shape[:2]  # one frame, not a whole episode
     report = tracker_report(reader, args.sim, candidates, size)
