@@ -488,6 +488,23 @@ def _pct(p: float) -> str:
     return "-" if p is None or math.isnan(p) else f"{100 * p:.1f}"
 
 
+def short_task_names(tasks: list[str]) -> list[str]:
+    """Column labels: without the suite prefix and the words every task name shares at its start and
+    end (LIBERO-Object's ``libero_object/pick_up_the_milk_and_place_it_in_the_basket`` -> ``milk``)."""
+    names = [t.split("/", 1)[-1] for t in tasks]
+    if len(names) < 2:
+        return names
+    words = [n.split("_") for n in names]
+    head = 0
+    while all(len(w) > head + 1 and w[head] == words[0][head] for w in words):
+        head += 1
+    tail = 0
+    while all(len(w) > head + tail + 1 and w[-1 - tail] == words[0][-1 - tail] for w in words):
+        tail += 1
+    short = ["_".join(w[head : len(w) - tail]) for w in words]
+    return short if len(set(short)) == len(short) else names
+
+
 def results_table(results: dict) -> str:
     """The paper's layout: one row per policy, success (%) per task, mean +- standard error, episodes."""
     tasks = results["tasks"]
@@ -511,7 +528,7 @@ def results_table(results: dict) -> str:
         s = results["split"]
         lines += [f"Inverse models trained on the actions of {', '.join(s['train_tasks'])}; evaluated on the "
                   f"held-out {', '.join(s['held_out_tasks'])} (forward models on the videos of all tasks).", ""]  # fmt: skip
-    head = ["run", "method", results["x_label"], *tasks, "mean ± s.e.", "episodes"]
+    head = ["run", "method", results["x_label"], *short_task_names(tasks), "mean ± s.e.", "episodes"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     rows = list(results["runs"]) + ([results["expert"]] if results.get("expert") else [])
     for r in rows:

@@ -230,6 +230,15 @@ def test_the_presets_mirror_the_papers_splits():
     assert vs.runs[0].forward is None  # 0 videos = behaviour cloning on the 2 demos
 
 
+def test_task_columns_drop_what_every_task_name_shares():
+    from policy.experiments import short_task_names
+
+    lo = [f"libero_object/pick_up_the_{o}_and_place_it_in_the_basket" for o in ("milk", "bbq_sauce", "butter")]
+    assert short_task_names(lo) == ["milk", "bbq_sauce", "butter"]
+    assert short_task_names(["door-open", "door-close"]) == ["door-open", "door-close"]  # nothing shared by words
+    assert short_task_names(["a_x", "a_x_y"]) == ["x", "x_y"] and short_task_names(["suite/only_one"]) == ["only_one"]
+
+
 def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path):
     """Training-seed replicates (several runs with the same method and x): each keeps its row, a
     'mean of n runs' row gives their mean and standard deviation, and the plot draws one bar."""

@@ -264,10 +264,10 @@ def test_a_libero_split_is_checked_against_the_suite_and_evaluates_its_held_out_
     with pytest.raises(ConfigError, match=r"split: unknown libero_object task\(s\) \['pick_up_the_fridge'\]"):
         _split_eval_overrides(bad, dotted(cfg.eval_overrides))
     row = {"name": "bc", "method": "BC", "x": "held-out", "tasks": {k: {"success_rate": 0.2} for k in keys},
-           "mean_success": 0.2, "mean_stderr": 0.1, "episodes": 15}  # fmt: skip
+           "mean_success": 0.2, "mean_stderr": 0.1, "episodes": 9}  # fmt: skip
     from amplify_wm.config import to_dict
 
     table = results_table({"name": cfg.name, "description": "", "x_label": "split", "tasks": keys, "split": None,
                            "eval": to_dict(ev), "runs": [row], "expert": None})  # fmt: skip
-    assert "from its init states 0-4 (5 per task), 5 settling steps, at most 500 control steps" in table
-    assert "| bc | BC | held-out | 20.0 | 20.0 | 20.0 | 20.0 ± 10.0 | 15 |" in table
+    assert "from its init states 0-2 (3 per task), 5 settling steps, at most 500 control steps" in table
+    assert "| bc | BC | held-out | 20.0 | 20.0 | 20.0 | 20.0 ± 10.0 | 9 |" in table
