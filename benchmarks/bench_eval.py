@@ -38,7 +38,9 @@ def main() -> None:
     from amplify_wm.sim.metaworld_env import AVDC_TASKS
 
     p = argparse.ArgumentParser()
-    p.add_argument("--policy", default="expert")
+    p.add_argument("--policy", default="expert",
+                   help="expert, a bundle, or random: the experiments presets' AMPLIFY with seeded random weights "
+                        "(benchmarks/bench_policy.py), which fails every episode, so each runs its 500 steps")
     p.add_argument("--tasks", nargs="+", default=list(AVDC_TASKS))
     p.add_argument("--cameras", nargs="+", default=["corner", "corner2", "corner3"])
     p.add_argument("--seeds", type=int, default=1)
@@ -48,6 +50,19 @@ def main() -> None:
     a = p.parse_args()
 
     import policy.evaluate as ev
+
+    keep = tempfile.TemporaryDirectory()
+    if a.policy == "random":
+        sys.path.insert(0, str(Path(__file__).parent))
+        from bench_policy import build_stages
+
+        from policy.policy import save_bundle
+
+        dirs, _ = build_stages("experiments", Path(keep.name), use_codes=True)
+        a.policy = str(save_bundle(Path(keep.name) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"]))
+        label = "random AMPLIFY (experiments presets)"
+    else:
+        label = a.policy
 
     def run(packed: bool, out: Path) -> tuple[dict, float]:
         cfg = ev.EvalPolicyConfig(policy=a.policy, tasks=a.tasks, cameras=a.cameras, seeds=a.seeds,
@@ -91,7 +106,7 @@ def main() -> None:
     n = base["episodes"]
     kib = 1024  # ru_maxrss is in KiB on Linux
     print(json.dumps({**extra,
-        "policy": a.policy, "tasks": len(a.tasks), "cameras": a.cameras, "seeds": a.seeds, "rollouts": n,
+        "policy": label, "tasks": len(a.tasks), "cameras": a.cameras, "seeds": a.seeds, "rollouts": n,
         "num_workers": a.num_workers, "batch_size": ev.DEFAULT_BATCH["metaworld"],
         "baseline_seconds": t_base, "packed_seconds": t_packed,
         "baseline_rollouts_per_min": 60 * n / t_base, "packed_rollouts_per_min": 60 * n / t_packed,
