@@ -125,12 +125,15 @@ class EvalPolicyConfig:
             raise ValueError(f"num_workers must be >= 0, got {self.num_workers}")
         if self.batch_size is not None and self.batch_size < 1:
             raise ValueError(f"batch_size must be >= 1 or null, got {self.batch_size}")
-        if self.batch_size is None:
-            self.batch_size = DEFAULT_BATCH[self.simulator]
         if self.video_format not in ("gif", "mp4", "webm"):
             raise ValueError(f"video_format must be gif, mp4 or webm, got {self.video_format!r}")
         if self.video_episodes < 0 or self.video_scale < 1:
             raise ValueError("video_episodes must be >= 0 and video_scale >= 1")
+
+    @property
+    def batch_limit(self) -> int:
+        """Episodes stepped together: ``batch_size``, or the simulator's default."""
+        return self.batch_size or DEFAULT_BATCH[self.simulator]
 
     @property
     def policy_steps(self) -> int:
@@ -324,7 +327,7 @@ def pack_tasks(tasks: list[TaskEpisodes], cfg: EvalPolicyConfig) -> list[list[Ta
     or one task per batch; a task larger than ``batch_size`` is a batch of its own (split later)."""
     if not cfg.pack_tasks:
         return [[t] for t in tasks]
-    limit = cfg.batch_size
+    limit = cfg.batch_limit
     groups: list[list[TaskEpisodes]] = []
     for t in tasks:
         if groups and sum(len(g.specs) for g in groups[-1]) + len(t.specs) <= limit:
@@ -341,7 +344,7 @@ def run_batch(policy, group: list[TaskEpisodes], cfg: EvalPolicyConfig) -> dict[
     keep = cfg.video_episodes if cfg.video else 0
     order = [(g, i) for g, t in enumerate(group) for i in range(len(t.specs)) if i < keep]
     order += [(g, i) for g, t in enumerate(group) for i in range(len(t.specs)) if i >= keep]
-    size = cfg.batch_size
+    size = cfg.batch_limit
     records: dict[tuple[int, int], EpisodeRecord] = {}
     for start in range(0, len(order), size):
         part = order[start : start + size]

@@ -104,8 +104,10 @@ def test_packed_tasks_give_the_results_of_one_task_at_a_time(tmp_path, monkeypat
     assert [b[0] for b in batches] == [["button-press"], ["button-press"]]  # larger than batch_size: split
     with pytest.raises(ValueError, match="batch_size must be >= 1"):
         _cfg(tmp_path, batch_size=0)
-    assert (_cfg(tmp_path).batch_size, EvalPolicyConfig(simulator="libero", cameras=None, frame_stride=1).batch_size) \
+    assert (_cfg(tmp_path).batch_limit, EvalPolicyConfig(simulator="libero", cameras=None, frame_stride=1).batch_limit) \
         == (64, 8)  # the simulators' defaults (memory per environment)
+    # ... also through a preset, whose simulator is set after the defaults (LIBERO's eight, not 64).
+    assert load_config(EvalPolicyConfig, "configs/eval/libero.yaml").batch_limit == 8
 
 
 def test_an_episode_that_is_not_drawn_is_not_rendered_for_the_expert():
