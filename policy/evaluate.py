@@ -81,7 +81,7 @@ class EvalPolicyConfig:
     # With pack_tasks several tasks' episodes share a batch (whole tasks, up to batch_size episodes;
     # a larger task is split); without it each task is its own batch (our earlier layout, kept as
     # the throughput benchmark's baseline). null = the simulator's: Meta-World 64 environments
-    # (~40 MB each), LIBERO 8 (~0.75 GB each, measured: benchmarks/bench_rollouts.py).
+    # (~40 MB each), LIBERO 8 (~0.75 GB each, measured: docs/RESULTS.md, issue 20).
     batch_size: int | None = None
     pack_tasks: bool = True
     video: bool = True
