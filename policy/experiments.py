@@ -97,8 +97,14 @@ class RunSpec:
     inverse: str = ""  # the `train inverse` preset (configs/inverse/*.yaml)
     forward: str | None = None  # a `forwards` entry for AMPLIFY (model.use_codes true); null for BC
     overrides: dict[str, Any] = dataclasses.field(default_factory=dict)  # dotted (or nested) TrainInverseConfig keys
+    # With a split: the inverse model sees the actions of the first n of split.train_tasks only
+    # (nested subsets, for a curve over the number of training tasks); null = all of them.
+    train_tasks: int | None = None
 
     def __post_init__(self):
+        if self.train_tasks is not None and self.train_tasks < 1:
+            raise ValueError(f"run {self.name!r}: train_tasks must be >= 1 (the first n of split.train_tasks), "
+                             f"got {self.train_tasks}")  # fmt: skip
         if not _NAME.match(self.name or "") or self.name == EXPERT:
             raise ValueError(f"runs: name must be letters, digits, '_', '-', '.' and not {EXPERT!r}, got {self.name!r}")
         if not self.inverse:
@@ -164,6 +170,13 @@ class ExperimentConfig:
         for key in ("policy", "out_dir"):
             if key in (self.eval_overrides or {}):
                 raise ValueError(f"eval_overrides.{key}: set by the experiment for each run")
+        for run in self.runs:
+            if run.train_tasks is not None and self.split is None:
+                raise ValueError(f"run {run.name!r}: train_tasks ({run.train_tasks}) counts split.train_tasks, but "
+                                 "the experiment has no split")  # fmt: skip
+            if run.train_tasks is not None and run.train_tasks > len(self.split.train_tasks):
+                raise ValueError(f"run {run.name!r}: train_tasks ({run.train_tasks}) exceeds the split's "
+                                 f"{len(self.split.train_tasks)} training tasks")  # fmt: skip
         if self.split is not None and {"tasks", "libero.tasks"} & set(dotted(self.eval_overrides or {})):
             raise ValueError("eval_overrides.tasks conflicts with split: the held-out tasks are evaluated")
 
@@ -268,15 +281,25 @@ def _plan_forward(cfg: ExperimentConfig, spec: ForwardSpec, tok_fps: dict[str, s
     return ForwardPlan(spec.name, key, out / "model", dataclasses.replace(train, out_dir=str(out)))
 
 
+def run_train_tasks(cfg: ExperimentConfig, spec: RunSpec) -> list[str] | None:
+    """The tasks whose actions a run's inverse model sees: the split's training tasks, or the first
+    ``spec.train_tasks`` of them; None without a split (every task of the data)."""
+    if cfg.split is None:
+        return None
+    tasks = list(cfg.split.train_tasks)
+    return tasks if spec.train_tasks is None else tasks[: spec.train_tasks]
+
+
 def _plan_run(cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardPlan], tok_fps: dict[str, str],
               eval_key: str) -> RunPlan:  # fmt: skip
     where = f"run {spec.name!r}"
     overrides = _stage_overrides(cfg, spec.overrides, cfg.inverse_overrides)
     if cfg.split is not None:
+        tasks = run_train_tasks(cfg, spec)
         own = overrides.get("data.tasks")
-        if own is not None and list(own) != list(cfg.split.train_tasks):
-            raise ConfigError(f"{where}: data.tasks {own} conflicts with split.train_tasks {cfg.split.train_tasks}")
-        overrides["data.tasks"] = list(cfg.split.train_tasks)
+        if own is not None and list(own) != tasks:
+            raise ConfigError(f"{where}: data.tasks {own} conflicts with the split's training tasks {tasks}")
+        overrides["data.tasks"] = tasks
     preset = _load(TrainInverseConfig, spec.inverse, overrides, where)
     forward = forwards[spec.forward] if spec.forward is not None else None
     if preset.model.use_codes:
@@ -451,7 +474,7 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
     trained: dict[str, Path] = {}
     rows = []
     for run in runs:
-        extra = {"method": run.spec.method, "x": run.spec.x, "kind": run.kind,
+        extra = {"method": run.spec.method, "x": run.spec.x, "kind": run.kind, "train_tasks": run_train_tasks(cfg, run.spec),
                  "inverse": run.inverse.out_dir, "forward": str(run.forward.model_dir) if run.forward else None}  # fmt: skip
         rec = _read_record(cfg, run.spec.name, run.key)
         if rec is not None:
@@ -526,7 +549,10 @@ def results_table(results: dict) -> str:
                   "standard error (the task rates' binomial errors combined). Every row on the same seeds.", ""]  # fmt: skip
     if results.get("split"):
         s = results["split"]
-        lines += [f"Inverse models trained on the actions of {', '.join(s['train_tasks'])}; evaluated on the "
+        counts = sorted({len(r["train_tasks"]) for r in results["runs"] if r.get("train_tasks")})
+        which = (f"the actions of the first {' / '.join(map(str, counts))} (per run) of"
+                 if counts and counts != [len(s["train_tasks"])] else "the actions of")  # fmt: skip
+        lines += [f"Inverse models trained on {which} {', '.join(s['train_tasks'])}; evaluated on the "
                   f"held-out {', '.join(s['held_out_tasks'])} (forward models on the videos of all tasks).", ""]  # fmt: skip
     head = ["run", "method", results["x_label"], *short_task_names(tasks), "mean ± s.e.", "episodes"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
@@ -537,9 +563,7 @@ def results_table(results: dict) -> str:
                  f"{_pct(r['mean_success'])} ± {_pct(r['mean_stderr'])}", str(r["episodes"])]  # fmt: skip
         lines.append("| " + " | ".join(cells) + " |")
     # Several runs of one method and condition (training seeds): their mean, and their spread.
-    groups: dict[tuple[str, str], list[dict]] = {}
-    for r in results["runs"]:
-        groups.setdefault((r["method"], str(r.get("x", ""))), []).append(r)
+    groups = _groups(results["runs"])
     for (method, x), same in groups.items():
         if len(same) > 1:
             per_task = [statistics.mean(r["tasks"][t]["success_rate"] for r in same) if all(t in r["tasks"] for r in same)
@@ -549,7 +573,45 @@ def results_table(results: dict) -> str:
                      f"{_pct(statistics.mean(means))} ± {_pct(statistics.stdev(means))} (s.d. over runs)",
                      str(sum(r["episodes"] for r in same))]  # fmt: skip
             lines.append("| " + " | ".join(cells) + " |")
+    diffs = method_differences(results["runs"])
+    if diffs:
+        lines += ["", f"Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
+                  "exceeds the larger of the two methods' standard deviations over their runs):", "",
+                  f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | beyond the spread |",
+                  "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for d in diffs:
+            ratio = "-" if d["ratio"] is None else f"{d['ratio']:.2f}×"
+            lines.append(f"| {d['x']} | {d['a']} − {d['b']} | {100 * d['difference']:+.1f} | {ratio} | "
+                         f"{_pct(d['sd_a'])} / {_pct(d['sd_b'])} | {d['runs_a']} / {d['runs_b']} | "
+                         f"{'yes' if d['beyond_spread'] else 'no'} |")  # fmt: skip
     return "\n".join(lines) + "\n"
+
+
+def _groups(rows: list[dict]) -> dict[tuple[str, str], list[dict]]:
+    groups: dict[tuple[str, str], list[dict]] = {}
+    for r in rows:
+        groups.setdefault((r["method"], str(r.get("x", ""))), []).append(r)
+    return groups
+
+
+def method_differences(rows: list[dict]) -> list[dict]:
+    """Per condition, the first-listed method against each other one, where both have >= 2 runs
+    (training seeds): the difference and ratio of their mean success, each one's standard deviation
+    over its runs, and whether the difference exceeds the larger of the two."""
+    groups = _groups(rows)
+    methods = list(dict.fromkeys(r["method"] for r in rows))
+    out = []
+    for x in dict.fromkeys(str(r.get("x", "")) for r in rows):
+        for b in methods[1:]:
+            ra, rb = groups.get((methods[0], x), []), groups.get((b, x), [])
+            if len(ra) < 2 or len(rb) < 2:
+                continue
+            ma, mb = (statistics.mean(r["mean_success"] for r in g) for g in (ra, rb))
+            sa, sb = (statistics.stdev(r["mean_success"] for r in g) for g in (ra, rb))
+            out.append({"x": x, "a": methods[0], "b": b, "difference": ma - mb, "ratio": ma / mb if mb > 0 else None,
+                        "sd_a": sa, "sd_b": sb, "runs_a": len(ra), "runs_b": len(rb),
+                        "beyond_spread": abs(ma - mb) > max(sa, sb)})  # fmt: skip
+    return out
 
 
 def plot_results(results: dict, path: Path) -> Path:

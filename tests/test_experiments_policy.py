@@ -210,6 +210,31 @@ def test_a_split_never_gives_the_inverse_models_a_held_out_tasks_actions(mw_data
     assert plans[0].forward.train.data.tasks is None  # the forward model: the videos of every task
 
 
+def test_runs_of_a_curve_train_on_nested_subsets_of_the_splits_training_tasks(mw_data, mw_tracks, tmp_path):
+    """``train_tasks: n`` = the first n of split.train_tasks (the zero-shot curve over the number of
+    training tasks); a count the split cannot give is refused in one line before anything trains."""
+    bc = {"inverse": "configs/inverse/experiments_bc.yaml"}
+    split = {"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["drawer-open"]}
+    runs = [{"name": "bc_1", "x": "1", "train_tasks": 1, **bc}, {"name": "bc_2", "x": "2", "train_tasks": 2, **bc},
+            {"name": "bc_all", **bc}]  # fmt: skip
+    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None, split=split)
+    assert [p.inverse.data.tasks for p in plans] == [["button-press"], ["button-press", "door-open"],
+                                                      ["button-press", "door-open"]]  # fmt: skip
+    assert plans[1].inverse_key == plans[2].inverse_key  # all of them = the split's list: the same stage
+    assert plans[0].inverse_key != plans[1].inverse_key and ev.tasks == ["drawer-open"]
+    for bad, match in ((3, r"run 'bc_1': train_tasks \(3\) exceeds the split's 2 training tasks"),
+                       (0, r"run 'bc_1': train_tasks must be >= 1")):  # fmt: skip
+        with pytest.raises(ConfigError, match=match):
+            _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "train_tasks": bad}], eval_overrides=None, split=split)
+    with pytest.raises(ConfigError, match=r"train_tasks \(1\) counts split.train_tasks, but the experiment has no split"):
+        _plan(mw_data, mw_tracks, tmp_path, runs=runs[:1])
+    # A run's own data.tasks must be the tasks its count gives.
+    with pytest.raises(ConfigError, match=r"conflicts with the split's training tasks \['button-press'\]"):
+        _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "overrides": {"data.tasks": ["door-open"]}}],
+              eval_overrides=None, split=split)  # fmt: skip
+    assert not (tmp_path / "exp").exists() and not (tmp_path / "stages").exists()  # nothing written
+
+
 def test_the_presets_mirror_the_papers_splits():
     cfgs = {n: load_config(ExperimentConfig, ROOT / f"configs/experiments/{n}.yaml")
             for n in ("in_distribution", "few_shot", "zero_shot", "video_scaling")}  # fmt: skip
@@ -228,6 +253,41 @@ def test_the_presets_mirror_the_papers_splits():
     assert [r.x for r in vs.runs] == ["0", "2", "5", "10", "all"]
     assert vs.inverse_overrides == {"data.episodes_per_task": 2}
     assert vs.runs[0].forward is None  # 0 videos = behaviour cloning on the 2 demos
+
+
+def test_the_replication_and_many_task_presets_are_what_they_say():
+    """Issue 20's presets: 3 training seeds per method and condition, seed 0 the single-run preset's
+    own run; the many-task split covers the 50 v3 tasks with nested subsets; the full protocol."""
+    from amplify_wm.sim.metaworld_env import available_tasks
+
+    def load(name):
+        return load_config(ExperimentConfig, ROOT / f"configs/experiments/{name}.yaml")
+
+    single = {r.name: r for r in load("in_distribution_cpu").runs}
+    for name, conditions in (("in_distribution_cpu_seeds", ["all demos"]), ("few_shot_cpu_seeds", ["2", "5"])):
+        cfg = load(name)
+        for method in ("AMPLIFY", "BC"):
+            for x in conditions:
+                runs = [r for r in cfg.runs if r.method == method and r.x == x]
+                assert sorted(r.overrides["train.seed"] for r in runs) == [0, 1, 2], (name, method, x)
+                # the runs differ in their seed only
+                assert len({json.dumps({k: v for k, v in r.overrides.items() if k != "train.seed"}) for r in runs}) == 1
+    for r in load("in_distribution_cpu_seeds").runs:
+        if r.overrides["train.seed"] == 0:  # the same stage as in_distribution_cpu.yaml's run
+            base = single["amplify" if r.method == "AMPLIFY" else "bc"]
+            assert {k: v for k, v in r.overrides.items() if k != "train.seed"} == base.overrides
+            assert r.inverse == base.inverse
+    many = load("zero_shot_many_cpu")
+    split = many.split
+    assert sorted(split.train_tasks + split.held_out_tasks) == available_tasks()
+    assert len(split.held_out_tasks) == 10 and many.data["data"] == "data/metaworld_all"
+    for method in ("AMPLIFY", "BC"):
+        counts = [r.train_tasks or len(split.train_tasks) for r in many.runs if r.method == method]
+        assert counts == [5, 10, 20, 40]
+        assert [r.x for r in many.runs if r.method == method] == [str(c) for c in counts]
+    full = load("in_distribution_cpu_825")
+    assert "seeds" not in (full.eval_overrides or {}) and full.eval == "configs/eval/avdc.yaml"
+    assert [r.overrides for r in full.runs] == [single["amplify"].overrides, single["bc"].overrides]
 
 
 def test_task_columns_drop_what_every_task_name_shares():
@@ -259,4 +319,17 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     # mean of 0.50 and 0.75 = 62.5, sample s.d. 17.7; per task 100.0 and 25.0; 12 episodes
     assert "| *mean of 2 runs* | AMPLIFY | 2 | 100.0 | 25.0 | 62.5 ± 17.7 (s.d. over runs) | 12 |" in table
     assert "mean of 1 runs" not in table and table.count("mean of") == 1
+    assert "Differences over training seeds" not in table  # BC has one run: no spread to compare with
     assert plot_results(results, tmp_path / "r.png").stat().st_size > 0
+    # A second BC seed: AMPLIFY 0.625 (s.d. 0.177) against BC 0.25 and 0.50 = 0.375 (s.d. 0.177).
+    results["runs"].append(run("bc_s1", "BC", "2", [0.5, 0.5]))
+    (d,) = experiments.method_differences(results["runs"])
+    assert d["a"] == "AMPLIFY" and d["b"] == "BC" and d["runs_a"] == d["runs_b"] == 2
+    assert d["difference"] == pytest.approx(0.25) and d["ratio"] == pytest.approx(0.625 / 0.375)
+    assert d["sd_a"] == pytest.approx(0.125 * 2**0.5) and d["sd_b"] == pytest.approx(0.125 * 2**0.5)
+    assert d["beyond_spread"]  # 0.25 > 0.177
+    assert "| 2 | AMPLIFY − BC | +25.0 | 1.67× | 17.7 / 17.7 | 2 / 2 | yes |" in results_table(results)
+    # The same means with a larger BC spread (0.0 and 0.75): 0.25 < 0.53, not beyond it.
+    results["runs"][-2:] = [run("bc_s0", "BC", "2", [0.0, 0.0]), run("bc_s1", "BC", "2", [0.75, 0.75])]
+    (d,) = experiments.method_differences(results["runs"])
+    assert d["difference"] == pytest.approx(0.25) and not d["beyond_spread"]

@@ -48,3 +48,17 @@ def test_direct_environments_give_mt1s_episodes_step_for_step(task):
     finally:
         env.close()
         reference.env.close()
+
+
+def test_every_v3_task_has_its_own_instruction():
+    """The forward model tells tasks apart by their text alone: a many-task dataset needs one
+    instruction per task, and no two tasks may share one."""
+    from amplify_wm.sim.metaworld_env import INSTRUCTIONS, available_tasks, instruction_for
+
+    tasks = available_tasks()
+    assert len(tasks) == 50
+    assert sorted(INSTRUCTIONS) == tasks
+    texts = [instruction_for(t) for t in tasks]
+    assert len(set(texts)) == len(texts)
+    assert instruction_for("door-open") == "open the door"  # the experiments dataset's, unchanged
+    assert instruction_for("not-a-task") == "not a task"

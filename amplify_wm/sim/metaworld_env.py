@@ -31,7 +31,7 @@ AVDC_TASKS = (
     "button-press-topdown", "faucet-close", "faucet-open", "handle-press", "hammer", "assembly",
 )  # fmt: skip
 
-#: Language instructions; other tasks fall back to their name with dashes as spaces.
+#: Language instructions, one per v3 task; a name not listed falls back to itself with dashes as spaces.
 INSTRUCTIONS = {
     "door-open": "open the door",
     "door-close": "close the door",
@@ -51,6 +51,39 @@ INSTRUCTIONS = {
     "pick-place": "pick up the puck and place it at the goal",
     "push": "push the puck to the goal",
     "reach": "reach the goal",
+    # The other v3 tasks, after Meta-World's own task descriptions (Yu et al. 2019, appendix).
+    "bin-picking": "move the puck from one bin into the other",
+    "box-close": "put the lid on the box",
+    "button-press-topdown-wall": "press the button from the top behind the wall",
+    "button-press-wall": "press the button behind the wall",
+    "coffee-button": "press the button on the coffee machine",
+    "coffee-pull": "pull the mug out of the coffee machine",
+    "coffee-push": "push the mug under the coffee machine",
+    "dial-turn": "turn the dial",
+    "disassemble": "take the ring off the peg",
+    "door-lock": "lock the door",
+    "door-unlock": "unlock the door",
+    "hand-insert": "put the gripper into the hole",
+    "handle-press-side": "press the handle down from the side",
+    "handle-pull": "pull the handle up",
+    "handle-pull-side": "pull the handle up from the side",
+    "lever-pull": "pull the lever up",
+    "peg-insert-side": "insert the peg into the hole from the side",
+    "peg-unplug-side": "unplug the peg from the side",
+    "pick-out-of-hole": "pick the puck out of the hole",
+    "pick-place-wall": "pick up the puck and place it at the goal behind the wall",
+    "plate-slide": "slide the plate into the cabinet",
+    "plate-slide-back": "slide the plate out of the cabinet",
+    "plate-slide-back-side": "slide the plate out of the cabinet from the side",
+    "plate-slide-side": "slide the plate into the cabinet from the side",
+    "push-back": "pull the puck back to the goal",
+    "push-wall": "push the puck to the goal behind the wall",
+    "reach-wall": "reach the goal behind the wall",
+    "soccer": "kick the ball into the goal",
+    "stick-pull": "pull the box with the stick",
+    "stick-push": "push the box with the stick",
+    "sweep": "sweep the puck off the table",
+    "sweep-into": "sweep the puck into the hole",
 }
 
 CONTROL_HZ_SIM = 80.0  # Meta-World: 1 / (0.0025 s * frame_skip 5)
