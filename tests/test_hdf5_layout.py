@@ -93,6 +93,40 @@ def test_a_rerun_reports_every_task_file_not_only_its_own(tmp_path):
     assert on_disk["expert_success_rate"] == pytest.approx((old["successes"] + new["successes"]) / attempts)
 
 
+def test_a_task_out_of_the_experts_reach_is_skipped_and_listed_with_expert_failures_skip(tmp_path):
+    """Many-task datasets keep every task whose expert succeeds: with ``expert_failures: skip`` a task
+    that falls short gets no file and a tally, reported now and by every rerun, stops once its
+    quota is out of reach, and is retried when the settings that decide its success change."""
+    from amplify_wm.sim.record import MetaWorldDataConfig, generate_dataset
+
+    out = tmp_path / "mw"
+    # 8 simulator steps: the expert cannot press the button in time.
+    cfg = MetaWorldDataConfig(out_dir=str(out), tasks=["button-press"], episodes=2, max_attempts=2, max_env_steps=8,
+                              record_sim=False, image_size=(32, 32), workers=1, expert_failures="skip")  # fmt: skip
+    first = generate_dataset(cfg)
+    assert not (out / "button-press.hdf5").exists() and not list(out.glob("*.partial*"))
+    rec = first["tasks"]["button-press"]
+    # 4 tries at most; after 3 failures 2 demos are out of reach, so the 4th is not run.
+    assert (rec["attempts"], rec["successes"], rec["kept"], rec["expert_failed"]) == (3, 0, 0, True)
+    assert first["expert_failed"] == ["button-press"] and first["episodes"] == 0
+    assert json.loads((out / "expert_failed/button-press.json").read_text())["attempts"] == 3
+    # A rerun records nothing and still reports the task.
+    again = generate_dataset(cfg)
+    assert again["episodes_recorded"] == 0 and again["expert_failed"] == ["button-press"]
+    assert again["tasks"]["button-press"]["recorded"] == "earlier"
+    assert again["tasks"]["button-press"]["attempts"] == 3
+    # The default, "error", stops with one line.
+    with pytest.raises(DataError, match=r"button-press: the scripted expert succeeded in only 0 of 3 attempts"):
+        generate_dataset(MetaWorldDataConfig(**{**cfg.__dict__, "expert_failures": "error"}))
+    # Episodes long enough to succeed: the old tally does not apply, the task is recorded, its tally removed.
+    cfg.max_env_steps = 500
+    done = generate_dataset(cfg)
+    assert done["expert_failed"] == [] and done["tasks"]["button-press"]["kept"] == 2
+    assert (out / "button-press.hdf5").is_file() and not (out / "expert_failed/button-press.json").exists()
+    with pytest.raises(ValueError, match="expert_failures must be 'error' or 'skip'"):
+        MetaWorldDataConfig(expert_failures="ignore")
+
+
 def test_instructions_differ_between_tasks(mw_data):
     texts = set()
     for task in TASKS:

@@ -47,6 +47,11 @@ class MetaWorldDataConfig:
     max_env_steps: int = 500  # Meta-World's episode limit
     post_success_frames: int = 4  # frames kept after the task first succeeds
     keep_failed: bool = False  # also store episodes the expert failed (attr success=False)
+    # A task whose expert cannot reach `episodes` successes in episodes * max_attempts tries:
+    # "error" stops the run with a one-line error; "skip" writes no task file, records the task's
+    # tally in <out_dir>/expert_failed/<task>.json (a rerun with the same settings skips it too) and
+    # goes on, for many-task datasets of "every task whose expert succeeds".
+    expert_failures: str = "error"
     record_sim: bool = True  # store depth / segmentation / poses for the `sim` tracker
     workers: int = 2  # worker processes (one task at a time each)
     overwrite: bool = False  # regenerate task files that already exist
@@ -66,6 +71,10 @@ class MetaWorldDataConfig:
             raise ValueError(f"tasks has duplicates: {self.tasks}")
         if self.workers < 1:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
+        if self.expert_failures not in ("error", "skip"):
+            raise ValueError(f"expert_failures must be 'error' or 'skip', got {self.expert_failures!r}")
+        if self.max_attempts < 1:
+            raise ValueError(f"max_attempts must be >= 1, got {self.max_attempts}")
 
 
 def simulator_versions() -> dict[str, str]:
@@ -175,6 +184,30 @@ def _task_file_matches(path: Path, cfg: MetaWorldDataConfig) -> bool:
         )
 
 
+class _ExpertFailed(Exception):
+    """A task's expert fell short with ``expert_failures: skip`` (caught in ``generate_task``)."""
+
+
+def _failure_path(cfg: MetaWorldDataConfig, task: str) -> Path:
+    return Path(cfg.out_dir) / "expert_failed" / f"{task}.json"
+
+
+def _failure_settings(cfg: MetaWorldDataConfig, task_index: int) -> dict:
+    """What decides whether the expert reaches ``episodes`` successes: its seeds and episode rules."""
+    return {"task_index": task_index, "seed": cfg.seed, "episodes": cfg.episodes, "max_attempts": cfg.max_attempts,
+            "frame_stride": cfg.frame_stride, "max_env_steps": cfg.max_env_steps}  # fmt: skip
+
+
+def read_expert_failure(cfg: MetaWorldDataConfig, task: str, task_index: int) -> dict | None:
+    """The record of an earlier run in which ``task``'s expert fell short with these settings, or None."""
+    path = _failure_path(cfg, task)
+    try:
+        rec = json.loads(path.read_text())
+    except (OSError, json.JSONDecodeError):
+        return None
+    return rec if rec.get("settings") == _failure_settings(cfg, task_index) else None
+
+
 def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress=None) -> dict:
     """Record ``cfg.episodes`` episodes of one task into ``<out_dir>/<task>.hdf5`` atomically."""
     from amplify_wm.sim.metaworld_env import CONTROL_HZ_SIM, MetaWorldEnv
@@ -182,11 +215,12 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
     path = Path(cfg.out_dir) / f"{task}.hdf5"
     env = MetaWorldEnv(task, cameras=cfg.cameras, image_size=cfg.image_size, frame_stride=cfg.frame_stride)
     attempts, successes, kept, t0 = 0, 0, 0, time.perf_counter()
+    tries = cfg.episodes * cfg.max_attempts
     try:
         with atomic_h5(path) as f:
             data = f.create_group("data")
-            for k in range(cfg.episodes * cfg.max_attempts):
-                if kept >= cfg.episodes:
+            for k in range(tries):
+                if kept >= cfg.episodes or kept + (tries - k) < cfg.episodes:  # done, or out of reach
                     break
                 seed = cfg.seed * 100000 + task_index * 1000 + k
                 ep = record_episode(env, seed, cfg)
@@ -198,10 +232,10 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
                     if progress is not None:
                         progress.put(1)
             if kept < cfg.episodes:
-                raise DataError(
-                    f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts; "
-                    f"raise max_attempts (now {cfg.max_attempts}) or set keep_failed"
-                )
+                msg = (f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts, "
+                       f"short of {cfg.episodes} demos; raise max_attempts (now {cfg.max_attempts}), set "
+                       "keep_failed, or set expert_failures: skip")  # fmt: skip
+                raise (_ExpertFailed if cfg.expert_failures == "skip" else DataError)(msg)
             data.attrs.update(
                 suite="metaworld",
                 task=task,
@@ -217,6 +251,13 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
                 expert_attempts=attempts,
                 expert_successes=successes,
             )
+        _failure_path(cfg, task).unlink(missing_ok=True)  # an earlier shortfall's record, now out of date
+    except _ExpertFailed as err:  # the partial file is gone (atomic_h5); its tally is kept
+        log.warning("%s: skipped (expert_failures: skip)", err)
+        kept = 0
+        rec = {"task": task, "attempts": attempts, "successes": successes, "settings": _failure_settings(cfg, task_index)}
+        _failure_path(cfg, task).parent.mkdir(parents=True, exist_ok=True)
+        atomic_write_text(_failure_path(cfg, task), json.dumps(rec, indent=2))
     finally:
         env.close()
     return {
@@ -225,6 +266,7 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
         "successes": successes,
         "success_rate": successes / max(attempts, 1),
         "kept": kept,
+        **({"expert_failed": True} if kept < cfg.episodes else {}),
         "seconds": time.perf_counter() - t0,
     }
 
@@ -255,11 +297,17 @@ def split_finished(items: list, name_of, path_of, matches, overwrite: bool) -> t
     return todo, skipped
 
 
-def generation_report(results: list[dict], skipped: dict[str, Path], seconds: float, **head) -> dict:
+def generation_report(results: list[dict], skipped: dict[str, Path], seconds: float, failed: dict | None = None,
+                      **head) -> dict:  # fmt: skip
     """The report of a generation run over every task file, not only this run's: a task skipped
     as finished is reported from its file's own record (``expert_attempts``, ``expert_successes``,
-    ``num_demos``), so a rerun never loses what an earlier run measured."""
+    ``num_demos``), so a rerun never loses what an earlier run measured; ``failed`` holds the
+    records of tasks an earlier run skipped because their expert fell short."""
     tasks = {r["task"]: {**r, "recorded": "now"} for r in results}
+    for name, rec in (failed or {}).items():
+        tasks[name] = {"task": name, "attempts": rec["attempts"], "successes": rec["successes"],
+                       "success_rate": rec["successes"] / max(rec["attempts"], 1), "kept": 0, "expert_failed": True,
+                       "recorded": "earlier"}  # fmt: skip
     for name, path in skipped.items():
         with open_h5(path) as f:
             attrs = f["data"].attrs
@@ -270,6 +318,7 @@ def generation_report(results: list[dict], skipped: dict[str, Path], seconds: fl
     attempts = sum(t["attempts"] for t in tasks.values())
     kept_now = sum(r["kept"] for r in results)
     return {**head, "tasks": tasks, "skipped": list(skipped),
+            "expert_failed": sorted(t["task"] for t in tasks.values() if t.get("expert_failed")),
             "expert_success_rate": sum(t["successes"] for t in tasks.values()) / attempts if attempts else None,
             "episodes": sum(t["kept"] for t in tasks.values()), "episodes_recorded": kept_now, "seconds": seconds,
             "episodes_per_second": kept_now / seconds if results and seconds > 0 else None}  # fmt: skip
@@ -284,9 +333,14 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(out)
 
-    todo, skipped = split_finished([(task, j) for j, task in enumerate(cfg.tasks)], lambda item: item[0],
-                                   lambda item: out / f"{item[0]}.hdf5", lambda path: _task_file_matches(path, cfg),
-                                   cfg.overwrite)  # fmt: skip
+    items, failed = [(task, j) for j, task in enumerate(cfg.tasks)], {}
+    if cfg.expert_failures == "skip" and not cfg.overwrite:  # tasks an earlier run found out of the expert's reach
+        failed = {t: rec for t, j in items if (rec := read_expert_failure(cfg, t, j)) is not None}
+        items = [(t, j) for t, j in items if t not in failed]
+        if failed:
+            log.info("skipping %d task(s) whose expert fell short before: %s", len(failed), ", ".join(failed))
+    todo, skipped = split_finished(items, lambda item: item[0], lambda item: out / f"{item[0]}.hdf5",
+                                   lambda path: _task_file_matches(path, cfg), cfg.overwrite)  # fmt: skip
     save_config(cfg, out / "data_config.yaml")  # after the check: a refused run keeps the old one
 
     t0 = time.perf_counter()
@@ -296,7 +350,7 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
     finally:
         bar.close()
     report = generation_report(results, {name: out / f"{name}.hdf5" for name in skipped},
-                               time.perf_counter() - t0)  # fmt: skip
+                               time.perf_counter() - t0, failed)  # fmt: skip
     atomic_write_text(out / "generation_report.json", json.dumps(report, indent=2))
     return report
 
