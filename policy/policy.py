@@ -37,6 +37,7 @@ import json
 import logging
 import os
 import shutil
+from collections import OrderedDict
 from importlib import metadata
 from pathlib import Path
 from typing import Any, Literal
@@ -342,6 +343,9 @@ class AmplifyPolicy:
         self.generator = torch.Generator(device=self.device).manual_seed(self.execution.seed)
         self.last_tracks: np.ndarray | None = None
         self.track_rows: int | None = None  # environments whose plans are decoded into last_tracks (None = all)
+        # Decoded tracks by plan: the tracks are a function of the codes alone (the grid is fixed), and
+        # consecutive plans often repeat (55 % of consecutive frames of held-out expert episodes).
+        self._tracks_of_plan: OrderedDict[bytes, np.ndarray] = OrderedDict()
         self.last_codes: torch.Tensor | None = None
         self.n_envs: int | None = None
 
@@ -431,7 +435,6 @@ class AmplifyPolicy:
         are also decoded into ``last_tracks``."""
         from amplify_wm.data import keys
         from amplify_wm.forward import TEXT_EMB
-        from amplify_wm.tracks.grid import grid_points
 
         images = self._images(obs) if images is None else images  # (b v H W 3)
         text = self._text.get(list(obs[OBS_INSTRUCTION])).to(self.device)  # (b e)
@@ -441,14 +444,32 @@ class AmplifyPolicy:
         # Tracks only for the rows someone draws (the inverse model reads codes, never tracks):
         # decoding is ~17 % of a paper-size control step (benchmarks/bench_policy.py).
         rows = codes.shape[0] if self.track_rows is None else min(self.track_rows, codes.shape[0])
-        self.last_tracks = None
-        if rows:
-            n = self.tokenizer.config.num_points
-            start = torch.from_numpy(grid_points(int(round(n**0.5)))).to(self.device)  # (n 2)
-            start = start[None, None].expand(rows, images.shape[1], -1, -1)  # (rows v n 2)
-            self.last_tracks = self.tokenizer.decode(codes[:rows], start).float().cpu().numpy()  # (rows v t n 2)
+        self.last_tracks = self._decode_tracks(codes[:rows], images.shape[1]) if rows else None
         self.last_codes = codes
         return codes
+
+    TRACK_CACHE_PLANS = 1024  # decoded plans kept (each v x 16 x 400 x 2 float32: 51 KB per view)
+
+    def _decode_tracks(self, codes: torch.Tensor, views: int) -> np.ndarray:
+        """(r l) plans -> (r v t n 2) tracks, decoding only the plans not decoded before."""
+        from amplify_wm.tracks.grid import grid_points
+
+        memo = self._tracks_of_plan
+        plan_keys = [row.tobytes() for row in codes.cpu().numpy()]
+        new = list(dict.fromkeys(k for k in plan_keys if k not in memo))  # each new plan once
+        if new:
+            n = self.tokenizer.config.num_points
+            rows = torch.tensor([plan_keys.index(k) for k in new], device=codes.device)
+            start = torch.from_numpy(grid_points(int(round(n**0.5)))).to(self.device)  # (n 2)
+            start = start[None, None].expand(len(new), views, -1, -1)  # (new v n 2)
+            for k, tracks in zip(new, self.tokenizer.decode(codes[rows], start).float().cpu().numpy()):
+                memo[k] = tracks
+        for k in plan_keys:
+            memo.move_to_end(k)
+        out = np.stack([memo[k] for k in plan_keys])
+        while len(memo) > self.TRACK_CACHE_PLANS:
+            memo.popitem(last=False)
+        return out
 
     @torch.no_grad()
     def predict_action_chunk(self, obs: dict) -> torch.Tensor:

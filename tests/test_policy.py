@@ -87,6 +87,32 @@ def _obs(b: int = 2, cams=("corner",), d: int = 4, seed: int = 0) -> dict:
             "proprio": rng.normal(size=(b, d)).astype(np.float32), "instruction": ["press the button"] * b}  # fmt: skip
 
 
+def test_a_repeated_plan_is_decoded_once_into_the_same_tracks(stages, tmp_path, monkeypatch):
+    """The drawn tracks are a function of the plan alone: a plan decoded before comes from the memo,
+    equal to decoding it again; rows with the same plan are decoded once; the memo is bounded."""
+    from amplify_wm.tracks.grid import grid_points
+
+    out = save_bundle(tmp_path / "bundle", stages["tokenizer"], stages["forward"], stages["inverse"])
+    pol = AmplifyPolicy.from_pretrained(out, text_encoder=HashTextEncoder())
+    decoded = []
+    real = pol.tokenizer.decode
+    monkeypatch.setattr(pol.tokenizer, "decode", lambda codes, start: decoded.append(len(codes)) or real(codes, start))
+    obs = _obs(b=3)
+    obs["images"]["corner"][2] = obs["images"]["corner"][0]  # rows 0 and 2: the same frame, the same plan
+    obs["proprio"][2] = obs["proprio"][0]
+    codes = pol.plan(obs)
+    assert torch.equal(codes[0], codes[2]) and decoded == [len({tuple(c.tolist()) for c in codes})]
+    start = torch.from_numpy(grid_points(20))[None, None].expand(3, 1, -1, -1)
+    direct = real(codes, start).float().numpy()
+    np.testing.assert_array_equal(pol.last_tracks, direct)
+    pol.plan(obs)  # the same plans again: nothing decoded, the same tracks
+    assert len(decoded) == 1
+    np.testing.assert_array_equal(pol.last_tracks, direct)
+    monkeypatch.setattr(AmplifyPolicy, "TRACK_CACHE_PLANS", 1)
+    pol.plan(_obs(b=2, seed=1))
+    assert len(pol._tracks_of_plan) == 1
+
+
 def test_bundle_round_trip_gives_identical_actions(stages, tmp_path):
     out = save_bundle(tmp_path / "bundle", stages["tokenizer"], stages["forward"], stages["inverse"])
     desc = json.loads((out / "bundle.json").read_text())
