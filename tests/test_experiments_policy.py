@@ -285,6 +285,22 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
         counts = [r.train_tasks or len(split.train_tasks) for r in many.runs if r.method == method]
         assert counts == [5, 10, 20, 40]
         assert [r.x for r in many.runs if r.method == method] == [str(c) for c in counts]
+    # Play data: the same split, forward model and evaluation; the play dataset holds the training
+    # tasks only; the demo-trained rows are zero_shot_many's own runs (the same stages).
+    from amplify_wm.sim.record import MetaWorldDataConfig
+
+    play = load("zero_shot_play_cpu")
+    assert play.split == split and play.stages_dir == many.stages_dir and play.forwards == many.forwards
+    data = load_config(MetaWorldDataConfig, ROOT / "configs/data/metaworld_play.yaml")
+    assert data.tasks == split.train_tasks and data.action_noise > 0 and data.keep_failed
+    on_play = [r for r in play.runs if r.x == "play"]
+    assert {r.method for r in on_play} == {"AMPLIFY", "BC"}
+    assert all(r.overrides["data.data"] == data.out_dir for r in on_play)
+    by_name = {r.name: r for r in many.runs}
+    for r in play.runs:
+        if r.x == "demos":
+            assert (r.inverse, r.forward, r.overrides, r.train_tasks) == \
+                (by_name[r.name].inverse, by_name[r.name].forward, by_name[r.name].overrides, by_name[r.name].train_tasks)
     full = load("in_distribution_cpu_825")
     assert "seeds" not in (full.eval_overrides or {}) and full.eval == "configs/eval/avdc.yaml"
     assert [r.overrides for r in full.runs] == [single["amplify"].overrides, single["bc"].overrides]

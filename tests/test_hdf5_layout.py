@@ -127,6 +127,32 @@ def test_a_task_out_of_the_experts_reach_is_skipped_and_listed_with_expert_failu
         MetaWorldDataConfig(expert_failures="ignore")
 
 
+def test_play_data_perturbs_the_experts_actions_reproducibly(tmp_path):
+    """``action_noise``: the executed (and recorded) actions are the expert's plus seeded noise,
+    within [-1, 1]; the same config gives the same file; the noise is part of the file's settings."""
+    from amplify_wm.sim.record import MetaWorldDataConfig, generate_dataset
+
+    def make(name, noise):
+        cfg = MetaWorldDataConfig(out_dir=str(tmp_path / name), tasks=["button-press"], episodes=1, keep_failed=True,
+                                  max_env_steps=80, record_sim=False, image_size=(32, 32), workers=1,
+                                  action_noise=noise)  # fmt: skip
+        generate_dataset(cfg)
+        with h5py.File(tmp_path / name / "button-press.hdf5", "r") as f:
+            return cfg, f["data/demo_0/actions"][()], f["data/demo_0/obs/proprio"][()], float(f["data"].attrs["action_noise"])
+
+    _, clean, clean_proprio, attr0 = make("expert", 0.0)
+    cfg, play, play_proprio, attr = make("play", 0.3)
+    _, again, _, _ = make("play_again", 0.3)
+    assert (attr0, attr) == (0.0, 0.3)
+    assert np.abs(play).max() <= 1.0 and not np.allclose(play[0], clean[0])
+    assert not np.allclose(play_proprio[5:], clean_proprio[5:])  # the perturbed actions were executed
+    np.testing.assert_array_equal(play, again)
+    with pytest.raises(DataError, match="made with other settings"):
+        generate_dataset(MetaWorldDataConfig(**{**cfg.__dict__, "action_noise": 0.1}))
+    with pytest.raises(ValueError, match="action_noise must be >= 0"):
+        MetaWorldDataConfig(action_noise=-0.1)
+
+
 def test_instructions_differ_between_tasks(mw_data):
     texts = set()
     for task in TASKS:

@@ -47,6 +47,10 @@ class MetaWorldDataConfig:
     max_env_steps: int = 500  # Meta-World's episode limit
     post_success_frames: int = 4  # frames kept after the task first succeeds
     keep_failed: bool = False  # also store episodes the expert failed (attr success=False)
+    # "Play" data: Gaussian noise of this standard deviation on every expert action (in the
+    # action space's [-1, 1] units, then clipped), seeded by the episode's seed. The recorded
+    # action is the one executed. 0 = the expert's own demonstrations.
+    action_noise: float = 0.0
     # A task whose expert cannot reach `episodes` successes in episodes * max_attempts tries:
     # "error" stops the run with a one-line error; "skip" writes no task file, records the task's
     # tally in <out_dir>/expert_failed/<task>.json (a rerun with the same settings skips it too) and
@@ -73,6 +77,8 @@ class MetaWorldDataConfig:
             raise ValueError(f"workers must be >= 1, got {self.workers}")
         if self.expert_failures not in ("error", "skip"):
             raise ValueError(f"expert_failures must be 'error' or 'skip', got {self.expert_failures!r}")
+        if not self.action_noise >= 0:
+            raise ValueError(f"action_noise must be >= 0, got {self.action_noise}")
         if self.max_attempts < 1:
             raise ValueError(f"max_attempts must be >= 1, got {self.max_attempts}")
 
@@ -90,6 +96,7 @@ def simulator_versions() -> dict[str, str]:
 def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
     """Run the scripted expert for one seeded episode; returns arrays in memory."""
     obs = env.reset(seed)
+    noise = np.random.default_rng([seed, 1]) if cfg.action_noise else None  # its own stream per episode
     frames = {c: [] for c in cfg.cameras}
     depth = {c: [] for c in cfg.cameras}
     body_id = {c: [] for c in cfg.cameras}
@@ -116,6 +123,8 @@ def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
         proprio.append(env.proprio(obs))
         # 2. The expert's action at frame t (recorded for the last frame too, not executed).
         action = env.expert_action()
+        if noise is not None:
+            action = np.clip(action + noise.normal(0.0, cfg.action_noise, action.shape), -1.0, 1.0).astype(np.float32)
         actions.append(action)
         t = len(actions) - 1
         if success_at is not None and t - success_at >= cfg.post_success_frames:
@@ -181,6 +190,7 @@ def _task_file_matches(path: Path, cfg: MetaWorldDataConfig) -> bool:
             and tuple(int(x) for x in a.get("image_size", ())) == tuple(cfg.image_size)
             and int(a.get("frame_stride", -1)) == cfg.frame_stride
             and bool(a.get("has_sim", False)) >= cfg.record_sim
+            and float(a.get("action_noise", 0.0)) == cfg.action_noise
         )
 
 
@@ -195,7 +205,7 @@ def _failure_path(cfg: MetaWorldDataConfig, task: str) -> Path:
 def _failure_settings(cfg: MetaWorldDataConfig, task_index: int) -> dict:
     """What decides whether the expert reaches ``episodes`` successes: its seeds and episode rules."""
     return {"task_index": task_index, "seed": cfg.seed, "episodes": cfg.episodes, "max_attempts": cfg.max_attempts,
-            "frame_stride": cfg.frame_stride, "max_env_steps": cfg.max_env_steps}  # fmt: skip
+            "frame_stride": cfg.frame_stride, "max_env_steps": cfg.max_env_steps, "action_noise": cfg.action_noise}  # fmt: skip
 
 
 def read_expert_failure(cfg: MetaWorldDataConfig, task: str, task_index: int) -> dict | None:
@@ -250,6 +260,7 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
                 simulator_versions=json.dumps(simulator_versions()),
                 expert_attempts=attempts,
                 expert_successes=successes,
+                action_noise=cfg.action_noise,
             )
         _failure_path(cfg, task).unlink(missing_ok=True)  # an earlier shortfall's record, now out of date
     except _ExpertFailed as err:  # the partial file is gone (atomic_h5); its tally is kept
