@@ -39,8 +39,10 @@ def main() -> None:
 
     p = argparse.ArgumentParser()
     p.add_argument("--policy", default="expert",
-                   help="expert, a bundle, or random: the experiments presets' AMPLIFY with seeded random weights "
-                        "(benchmarks/bench_policy.py), which fails every episode, so each runs its 500 steps")
+                   help="expert, a bundle, random: the experiments presets' AMPLIFY with seeded random weights "
+                        "(benchmarks/bench_policy.py), which fails every episode, so each runs its 500 steps; or "
+                        "trained-world: the trained experiments tokenizer and forward model with a random inverse "
+                        "model (realistic plans; random weights plan the same codes at every step)")
     p.add_argument("--tasks", nargs="+", default=list(AVDC_TASKS))
     p.add_argument("--cameras", nargs="+", default=["corner", "corner2", "corner3"])
     p.add_argument("--seeds", type=int, default=1)
@@ -52,15 +54,18 @@ def main() -> None:
     import policy.evaluate as ev
 
     keep = tempfile.TemporaryDirectory()
-    if a.policy == "random":
+    if a.policy in ("random", "trained-world"):
         sys.path.insert(0, str(Path(__file__).parent))
         from bench_policy import build_stages
 
         from policy.policy import save_bundle
 
-        dirs, _ = build_stages("experiments", Path(keep.name), use_codes=True)
+        world = (Path("runs/tokenizer/experiments/model"), Path("runs/forward/experiments/model"))
+        dirs, _ = build_stages("experiments", Path(keep.name), use_codes=True,
+                               world=world if a.policy == "trained-world" else None)  # fmt: skip
+        label = {"random": "random AMPLIFY (experiments presets)",
+                 "trained-world": "trained tokenizer and forward model (runs/*/experiments), random inverse model"}[a.policy]  # fmt: skip
         a.policy = str(save_bundle(Path(keep.name) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"]))
-        label = "random AMPLIFY (experiments presets)"
     else:
         label = a.policy
 

@@ -106,17 +106,23 @@ def no_pretrained(vision_cfg):
     return dataclasses.replace(vision_cfg, vision_weights="none")  # ImageNet weights are not on this machine
 
 
-def build_stages(size: str, root: Path, use_codes: bool) -> tuple[dict[str, Path | None], bool]:
+def build_stages(size: str, root: Path, use_codes: bool,
+                 world: tuple[Path, Path] | None = None) -> tuple[dict[str, Path | None], bool]:  # fmt: skip
     """Seeded random tokenizer / forward / inverse model dirs under ``root`` (tokenizer and forward
-    only when ``use_codes``); also whether the text encoder's weights are here."""
+    only when ``use_codes``); also whether the text encoder's weights are here. ``world`` =
+    (tokenizer, forward) model dirs of trained models to use instead of random ones (the inverse
+    model is then built against them)."""
     torch.manual_seed(0)
     tok_cfg = with_view_names(load_config(TrainTokenizerConfig, ROOT / f"configs/tokenizer/{size}.yaml"))
     inv_cfg = load_config(TrainInverseConfig, ROOT / f"configs/inverse/{size}.yaml")
     dirs: dict[str, Path | None] = {"tokenizer": None, "forward": None}
     text_here = True
+    if world is not None and use_codes:
+        dirs["tokenizer"], dirs["forward"] = (Path(d) for d in world)
+        tok = MotionTokenizer.from_pretrained(dirs["tokenizer"])
+        tok_fp = fingerprint(dirs["tokenizer"])
     # 1. Tokenizer (saved as the trainer saves it: the data config next to the model config).
-    tok = MotionTokenizer(tok_cfg.model)
-    if use_codes:
+    elif (tok := MotionTokenizer(tok_cfg.model)) is not None and use_codes:
         dirs["tokenizer"] = tok.save_pretrained(root / "tokenizer", extra={"data": to_dict(tok_cfg.data)})
         tok_fp = fingerprint(dirs["tokenizer"])
         # 2. Forward model: train_forward's derived fields.

@@ -271,3 +271,19 @@ def test_a_libero_split_is_checked_against_the_suite_and_evaluates_its_held_out_
                            "eval": to_dict(ev), "runs": [row], "expert": None})  # fmt: skip
     assert "from its init states 0-2 (3 per task), 5 settling steps, at most 500 control steps" in table
     assert "| bc | BC | held-out | 20.0 | 20.0 | 20.0 | 20.0 ± 10.0 | 9 |" in table
+
+
+def test_the_expert_refuses_a_target_that_is_not_an_object():
+    """libero_goal's "put the bowl on the stove" names a fixture's region as its target: the
+    pick-and-place expert says so in one line instead of failing on a missing key."""
+    from types import SimpleNamespace
+
+    from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
+
+    bowl = SimpleNamespace(root_body="akita_black_bowl_1_main")
+    env = SimpleNamespace(sim=None, obj_of_interest=["akita_black_bowl_1", "flat_stove_1_cook_region"],
+                          objects_dict={"akita_black_bowl_1": bowl})  # fmt: skip
+    with pytest.raises(ValueError, match=r"\['flat_stove_1_cook_region'\] .* are not objects of the scene"):
+        LiberoPickPlaceExpert(env)
+    with pytest.raises(ValueError, match="needs an object and a container"):
+        LiberoPickPlaceExpert(SimpleNamespace(sim=None, obj_of_interest=["a"], objects_dict={}))

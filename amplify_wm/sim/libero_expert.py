@@ -96,6 +96,10 @@ class LiberoPickPlaceExpert:
         if len(names) != 2:
             raise ValueError(f"the pick-and-place expert needs an object and a container, the task names {names}")
         self.obj, self.container = names
+        missing = [n for n in names if n not in inner.objects_dict]
+        if missing:  # e.g. libero_goal's "put the bowl on the stove": a region of a fixture, not an object
+            raise ValueError(f"the pick-and-place expert carries an object into an object; {missing} of {names} "
+                             "are not objects of the scene (regions or fixtures)")  # fmt: skip
         self.obj_body = inner.objects_dict[self.obj].root_body
         self.container_body = inner.objects_dict[self.container].root_body
         self.phase, self.t = "above", 0
