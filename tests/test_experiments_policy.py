@@ -337,6 +337,20 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     assert "mean of 1 runs" not in table and table.count("mean of") == 1
     assert "Differences over training seeds" not in table  # BC has one run: no spread to compare with
     assert plot_results(results, tmp_path / "r.png").stat().st_size > 0
+    # Numeric conditions (a curve over the number of training tasks) make one line per method.
+    import matplotlib.pyplot as plt
+
+    curve = {**results, "runs": [run(f"{m}_{n}", m, str(n), [n / 40, 0.0]) for m in ("AMPLIFY", "BC") for n in (5, 40)]}
+    drawn = []
+    real_close = plt.close
+    with pytest.MonkeyPatch.context() as mp:
+        mp.setattr(plt, "close", lambda fig: drawn.append(fig) or real_close(fig))
+        plot_results(curve, tmp_path / "curve.png")
+    (ax,) = drawn[0].axes
+    assert ax.get_xscale() == "log" and [t.get_text() for t in ax.get_xticklabels()] == ["5", "40"]
+    lines = [ln for ln in ax.get_lines() if ln.get_marker() == "o"]
+    assert [list(ln.get_xdata()) for ln in lines] == [[5.0, 40.0], [5.0, 40.0]]
+    assert list(lines[0].get_ydata()) == pytest.approx([100 * 5 / 80, 50.0])  # AMPLIFY's means, in %
     # A second BC seed: AMPLIFY 0.625 (s.d. 0.177) against BC 0.25 and 0.50 = 0.375 (s.d. 0.177).
     results["runs"].append(run("bc_s1", "BC", "2", [0.5, 0.5]))
     (d,) = experiments.method_differences(results["runs"])
