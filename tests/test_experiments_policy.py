@@ -279,11 +279,12 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
             assert r.inverse == base.inverse
     many = load("zero_shot_many_cpu")
     split = many.split
-    assert sorted(split.train_tasks + split.held_out_tasks) == available_tasks()
+    # every v3 task but bin-picking, whose expert fell short of 20 demos (docs/RESULTS.md)
+    assert sorted(split.train_tasks + split.held_out_tasks) == [t for t in available_tasks() if t != "bin-picking"]
     assert len(split.held_out_tasks) == 10 and many.data["data"] == "data/metaworld_all"
     for method in ("AMPLIFY", "BC"):
         counts = [r.train_tasks or len(split.train_tasks) for r in many.runs if r.method == method]
-        assert counts == [5, 10, 20, 40]
+        assert counts == [5, 10, 20, 39]
         assert [r.x for r in many.runs if r.method == method] == [str(c) for c in counts]
     # Play data: the same split, forward model and evaluation; the play dataset holds the training
     # tasks only; the demo-trained rows are zero_shot_many's own runs (the same stages).

@@ -1,4 +1,4 @@
-# "Play" data (issue 20, item 2): perturbed-expert rollouts of the 40 training tasks of
+# "Play" data (issue 20, item 2): perturbed-expert rollouts of the 39 training tasks of
 # configs/experiments/zero_shot_many_cpu.yaml, 20 per task: every expert action plus Gaussian noise of
 # standard deviation 0.5 (in the action space's [-1, 1] units, clipped), seeded per episode; the
 # recorded action is the one executed. Every rollout is kept, whether it succeeded or not
@@ -8,7 +8,7 @@
 #   amplify-wm data metaworld --config configs/data/metaworld_play.yaml
 #   amplify-wm tracks --config configs/tracks/sim_play.yaml
 out_dir: data/metaworld_play
-tasks: [door-lock, plate-slide-back-side, button-press, pick-place, pick-out-of-hole, bin-picking, box-close, soccer,
+tasks: [door-lock, plate-slide-back-side, button-press, pick-place, pick-out-of-hole, box-close, soccer,
         handle-press, basketball, disassemble, peg-insert-side, handle-pull-side, plate-slide, plate-slide-side,
         push-wall, sweep, sweep-into, hand-insert, assembly, lever-pull, stick-pull, dial-turn, button-press-wall,
         reach-wall, pick-place-wall, handle-press-side, stick-push, coffee-push, hammer, door-unlock, door-open,
