@@ -26,7 +26,6 @@ import argparse
 import dataclasses
 import json
 import os
-import resource
 import subprocess
 import sys
 import tempfile
@@ -53,9 +52,11 @@ def main() -> None:
 
     import policy.evaluate as ev
 
+    sys.path.insert(0, str(Path(__file__).parent))  # the other benchmarks, beside this file
+    from bench_rollouts import peak_rss_mib
+
     keep = tempfile.TemporaryDirectory()
     if a.policy in ("random", "trained-world"):
-        sys.path.insert(0, str(Path(__file__).parent))
         from bench_policy import build_stages
 
         from policy.policy import save_bundle
@@ -109,7 +110,6 @@ def main() -> None:
             extra = {"before_checkout": a.before, "before_seconds": t_before, "before_rollouts_per_min": 60 * n / t_before,
                      "speedup_vs_before": t_before / t_packed, "same_episodes_as_before": episodes("before") == episodes("packed")}  # fmt: skip
     n = base["episodes"]
-    kib = 1024  # ru_maxrss is in KiB on Linux
     print(json.dumps({**extra,
         "policy": label, "tasks": len(a.tasks), "cameras": a.cameras, "seeds": a.seeds, "rollouts": n,
         "num_workers": a.num_workers, "batch_size": ev.DEFAULT_BATCH["metaworld"],
@@ -117,8 +117,7 @@ def main() -> None:
         "baseline_rollouts_per_min": 60 * n / t_base, "packed_rollouts_per_min": 60 * n / t_packed,
         "speedup": t_base / t_packed, "same_episodes": same,
         "success_rate": {"baseline": base["mean_success"], "packed": packed["mean_success"]},
-        "peak_rss_main_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / kib,
-        "peak_rss_largest_worker_mib": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / kib,
+        **peak_rss_mib(),
     }, indent=2))
 
 

@@ -18,7 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import resource
 import tempfile
 import time
 from pathlib import Path
@@ -33,8 +32,10 @@ def main() -> None:
     p.add_argument("--num-workers", type=int, default=2)
     a = p.parse_args()
 
+    from bench_rollouts import peak_rss_mib  # beside this file
+
     from amplify_wm.config import load_config
-    from policy.evaluate import EvalPolicyConfig, evaluate_policy
+    from policy.evaluate import DEFAULT_BATCH, EvalPolicyConfig, evaluate_policy
 
     def run(batched: bool, out: Path) -> tuple[dict, float]:
         layout = {"num_workers": a.num_workers, "pack_tasks": True} if batched else \
@@ -55,16 +56,14 @@ def main() -> None:
 
         same = episodes("single") == episodes("batched")
     n = single["episodes"]
-    kib = 1024  # ru_maxrss is in KiB on Linux
     print(json.dumps({
         "policy": a.policy, "suite": a.suite, "tasks": a.tasks, "init_states_per_task": a.episodes, "episodes": n,
-        "num_workers": a.num_workers, "batch_size": 8,
+        "num_workers": a.num_workers, "batch_size": DEFAULT_BATCH["libero"],
         "one_at_a_time_seconds": t_single, "batched_seconds": t_batched,
         "one_at_a_time_episodes_per_min": 60 * n / t_single, "batched_episodes_per_min": 60 * n / t_batched,
         "speedup": t_single / t_batched, "same_episodes": same,
         "success_rate": {"one_at_a_time": single["mean_success"], "batched": batched["mean_success"]},
-        "peak_rss_main_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / kib,
-        "peak_rss_largest_worker_mib": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / kib,
+        **peak_rss_mib(),
     }, indent=2))  # fmt: skip
 
 

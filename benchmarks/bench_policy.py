@@ -117,12 +117,14 @@ def build_stages(size: str, root: Path, use_codes: bool,
     inv_cfg = load_config(TrainInverseConfig, ROOT / f"configs/inverse/{size}.yaml")
     dirs: dict[str, Path | None] = {"tokenizer": None, "forward": None}
     text_here = True
-    if world is not None and use_codes:
+    if world is not None and use_codes:  # trained tokenizer and forward model
         dirs["tokenizer"], dirs["forward"] = (Path(d) for d in world)
         tok = MotionTokenizer.from_pretrained(dirs["tokenizer"])
         tok_fp = fingerprint(dirs["tokenizer"])
-    # 1. Tokenizer (saved as the trainer saves it: the data config next to the model config).
-    elif (tok := MotionTokenizer(tok_cfg.model)) is not None and use_codes:
+    else:
+        # 1. Tokenizer (saved as the trainer saves it: the data config next to the model config).
+        tok = MotionTokenizer(tok_cfg.model)
+    if use_codes and world is None:
         dirs["tokenizer"] = tok.save_pretrained(root / "tokenizer", extra={"data": to_dict(tok_cfg.data)})
         tok_fp = fingerprint(dirs["tokenizer"])
         # 2. Forward model: train_forward's derived fields.

@@ -15,6 +15,13 @@ import resource
 import time
 
 
+def peak_rss_mib() -> dict[str, float]:
+    """Peak resident memory (MiB) of this process and of its largest child (the rollout workers)."""
+    kib = 1024  # ru_maxrss is in KiB on Linux
+    return {"peak_rss_main_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / kib,
+            "peak_rss_largest_worker_mib": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / kib}  # fmt: skip
+
+
 def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--policy", default="expert")
@@ -45,7 +52,6 @@ def main() -> None:
     steps = sum(r.env_steps for r in batched)
     same = all((x.success, x.success_step, x.env_steps) == (y.success, y.success_step, y.env_steps)
                for x, y in zip(batched, one))
-    kib = 1024  # ru_maxrss is in KiB on Linux
     print(json.dumps({
         "policy": ident.get("kind", "expert"), "task": a.task, "camera": a.camera, "episodes": a.episodes,
         "max_env_steps": a.max_env_steps, "num_workers": a.num_workers, "simulator_steps": steps,
@@ -56,8 +62,7 @@ def main() -> None:
         "batched_loop_env_steps_per_s": steps / tb["loop_s"], "one_at_a_time_loop_env_steps_per_s": steps / to["loop_s"],
         "loop_speedup": to["loop_s"] / tb["loop_s"], "setup_seconds": {"batched": tb["setup_s"], "one_at_a_time": to["setup_s"]},
         "success_rate": sum(r.success for r in batched) / len(batched),
-        "peak_rss_main_mib": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / kib,
-        "peak_rss_largest_worker_mib": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / kib,
+        **peak_rss_mib(),
     }, indent=2))
 
 

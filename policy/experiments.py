@@ -474,7 +474,7 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
     trained: dict[str, Path] = {}
     rows = []
     for run in runs:
-        extra = {"method": run.spec.method, "x": run.spec.x, "kind": run.kind, "train_tasks": run_train_tasks(cfg, run.spec),
+        extra = {"method": run.spec.method, "x": run.spec.x, "kind": run.kind, "train_tasks": run.inverse.data.tasks,
                  "inverse": run.inverse.out_dir, "forward": str(run.forward.model_dir) if run.forward else None}  # fmt: skip
         rec = _read_record(cfg, run.spec.name, run.key)
         if rec is not None:
@@ -575,7 +575,7 @@ def results_table(results: dict) -> str:
             lines.append("| " + " | ".join(cells) + " |")
     diffs = method_differences(results["runs"])
     if diffs:
-        lines += ["", f"Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
+        lines += ["", "Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
                   "exceeds the larger of the two methods' standard deviations over their runs):", "",
                   f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | beyond the spread |",
                   "|---|---|---|---|---|---|---|"]  # fmt: skip
@@ -632,6 +632,7 @@ def plot_results(results: dict, path: Path) -> Path:
     import matplotlib.pyplot as plt
 
     rows = results["runs"]
+    groups = _groups(rows)
     xs = list(dict.fromkeys(str(r.get("x", "")) for r in rows))
     curve = len(xs) > 1 and all(_number(x) is not None for x in xs)
     methods = list(dict.fromkeys(r["method"] for r in rows))
@@ -640,7 +641,7 @@ def plot_results(results: dict, path: Path) -> Path:
     for m, method in enumerate(methods):
         pos, mean, err = [], [], []
         for i, x in enumerate(xs):
-            same = [r for r in rows if r["method"] == method and str(r.get("x", "")) == x]
+            same = groups.get((method, x))
             if not same:
                 continue
             rates = [100 * r["mean_success"] for r in same]

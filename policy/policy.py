@@ -456,12 +456,15 @@ class AmplifyPolicy:
 
         memo = self._tracks_of_plan
         plan_keys = [row.tobytes() for row in codes.cpu().numpy()]
-        new = list(dict.fromkeys(k for k in plan_keys if k not in memo))  # each new plan once
+        new: dict[bytes, int] = {}  # each plan not decoded before -> its first row
+        for i, k in enumerate(plan_keys):
+            if k not in memo:
+                new.setdefault(k, i)
         if new:
             n = self.tokenizer.config.num_points
-            rows = torch.tensor([plan_keys.index(k) for k in new], device=codes.device)
             start = torch.from_numpy(grid_points(int(round(n**0.5)))).to(self.device)  # (n 2)
             start = start[None, None].expand(len(new), views, -1, -1)  # (new v n 2)
+            rows = torch.tensor(list(new.values()), device=codes.device)
             for k, tracks in zip(new, self.tokenizer.decode(codes[rows], start).float().cpu().numpy()):
                 memo[k] = tracks
         for k in plan_keys:
