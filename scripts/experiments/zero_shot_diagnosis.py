@@ -50,7 +50,7 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from amplify_wm.config import build_config, load_config, to_dict  # noqa: E402
+from amplify_wm.config import atomic_write_text, build_config, load_config, to_dict  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import DataConfig, WindowDataset, split_episodes  # noqa: E402
 from amplify_wm.data.sources import open_reader  # noqa: E402
@@ -212,8 +212,13 @@ def main() -> None:
         raise ValueError(f"AMPLIFY and BC were trained on different data: {to_dict(cfg.data)} vs "
                          f"{to_dict(bc_cfg.data)}")  # fmt: skip
     split = yaml.safe_load(Path(args.experiment).read_text())["split"]
-    if list(cfg.data.tasks) != list(split["train_tasks"]):
-        raise ValueError(f"{args.inverse} trained on {cfg.data.tasks}, the experiment says {split['train_tasks']}")
+    trained, listed = list(cfg.data.tasks), list(split["train_tasks"])
+    if not trained or trained != listed[: len(trained)]:  # all of them, or the first n (a run's train_tasks: n)
+        raise ValueError(f"{args.inverse} trained on {trained}, not the experiment's train_tasks {listed} "
+                         f"or their first n")  # fmt: skip
+    leaked = sorted(set(trained) & set(split["held_out_tasks"]))
+    if leaked:
+        raise ValueError(f"{args.inverse} trained on held-out task(s) {leaked}")
     amplify = InverseDynamics.from_pretrained(Path(args.inverse) / "model").eval()
     bc = InverseDynamics.from_pretrained(Path(args.bc) / "model").eval()
     if not amplify.use_codes or bc.use_codes:
@@ -234,6 +239,7 @@ def main() -> None:
     result = {
         "command": " ".join(sys.argv),
         "inverse": args.inverse, "bc": args.bc, "tokenizer": cfg.tokenizer, "forward": cfg.forward,
+        "train_tasks": trained, "held_out_tasks": list(split["held_out_tasks"]),
         "views": list(cfg.data.views), "view_samples": cfg.data.view_samples,
         "max_windows_per_task": args.max_windows,
         "action_norm": amplify.config.action_norm,  # none: raw actions lie in [-1, 1], so mse_raw == mse
@@ -249,7 +255,8 @@ def main() -> None:
     }  # fmt: skip
     result["wall_s"] = round(time.time() - t0, 1)
     text = json.dumps(result, indent=1)
-    Path(args.out).write_text(text + "\n")
+    Path(args.out).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(Path(args.out), text + "\n")  # no half-written file: the curve script skips finished points
     print(text)
 
 
