@@ -54,7 +54,7 @@ SEED_STRIDE_TASK = 1000  # seeds per task within a base
 SEED_STRIDE_BASE = 100000  # as in amplify_wm.sim.record
 MIN_EVAL_SEED_BASE = 9  # bases 0-8 are reserved for training / benchmark data (configs/data/)
 SIMULATORS = {"metaworld": SIM_HZ, "libero": LIBERO_FPS}  # simulator steps per second (Meta-World 80, LIBERO 20)
-DEFAULT_BATCH = {"metaworld": 64, "libero": 8}  # environments stepped together (memory: ~40 MB / ~0.75 GB each)
+DEFAULT_BATCH = {"metaworld": 64, "libero": 8}  # environments stepped together (memory: ~35 MB / ~0.75 GB each)
 
 
 @dataclasses.dataclass
@@ -81,7 +81,8 @@ class EvalPolicyConfig:
     # With pack_tasks several tasks' episodes share a batch (whole tasks, up to batch_size episodes;
     # a larger task is split); without it each task is its own batch (our earlier layout, kept as
     # the throughput benchmark's baseline). null = the simulator's: Meta-World 64 environments
-    # (~40 MB each), LIBERO 8 (~0.75 GB each, measured: docs/RESULTS.md, issue 20).
+    # (~35 MB each, plus one ~50 MB render context per task and worker), LIBERO 8 (~0.75 GB each;
+    # measured: docs/RESULTS.md, issue 20).
     batch_size: int | None = None
     pack_tasks: bool = True
     video: bool = True

@@ -62,3 +62,59 @@ def test_every_v3_task_has_its_own_instruction():
     assert len(set(texts)) == len(texts)
     assert instruction_for("door-open") == "open the door"  # the experiments dataset's, unchanged
     assert instruction_for("not-a-task") == "not a task"
+
+
+def _own_renderer(env: MetaWorldEnv):
+    """A renderer of the environment's own, as before shared contexts: MuJoCo's 4096 px shadow map."""
+    import mujoco
+
+    saved = env.model.vis.quality.shadowsize
+    env.model.vis.quality.shadowsize = 4096
+    try:
+        return mujoco.Renderer(env.model, *env.image_size)
+    finally:
+        env.model.vis.quality.shadowsize = saved
+
+
+def test_environments_of_a_task_share_a_render_context_and_render_as_their_own():
+    """A batched rollout holds many environments per worker; those of one task share one render
+    context (memory), yet every RGB, depth and segmentation pixel is what a renderer of the
+    environment's own draws, for two episodes of one task stepped side by side (button-press
+    moves its box in the model at reset, which the shared context must not carry over)."""
+    from amplify_wm.sim import render
+    from amplify_wm.sim.render import depth_and_bodies
+
+    cams = ("corner", "corner2", "topview")
+    before = len(render._CONTEXTS)
+    envs = [MetaWorldEnv(task, cameras=cams, image_size=(48, 64), seed=s)
+            for task, s in (("button-press", 1), ("button-press", 2), ("door-open", 1))]  # fmt: skip
+    own = [_own_renderer(e) for e in envs]
+    try:
+        assert len(render._CONTEXTS) == before + 2  # one per task
+        assert envs[0].renderer._mjr_context is envs[1].renderer._mjr_context
+        assert envs[0].renderer._mjr_context is not envs[2].renderer._mjr_context
+        for k, e in enumerate(envs):
+            e.reset(900010 + k)
+        images = []
+        for _ in range(12):
+            for e, r in zip(envs, own):
+                e.step(e.expert_action())
+                for cam in cams:
+                    rgb = e.render_rgb(cam)
+                    r.update_scene(e.data, camera=cam, scene_option=e.scene_option)
+                    ref = r.render()
+                    depth, body = depth_and_bodies(r, e.model, e.data, cam, e.scene_option)
+                    if e.camera_flipped(cam):
+                        ref, depth, body = ref[::-1, ::-1], depth[::-1, ::-1], body[::-1, ::-1]
+                    np.testing.assert_array_equal(rgb, ref)
+                    ours_depth, ours_body = e.render_depth_segmentation(cam)
+                    np.testing.assert_array_equal(ours_depth, depth)
+                    np.testing.assert_array_equal(ours_body, body)
+                    images.append(rgb)
+        assert not np.array_equal(envs[0].render_rgb("corner"), envs[1].render_rgb("corner"))  # two episodes
+        assert np.std(np.stack(images)) > 10  # scenes, not blank frames
+    finally:
+        for e, r in zip(envs, own):
+            e.close()
+            r.close()
+    assert len(render._CONTEXTS) == before  # freed with the last environment of its task

@@ -7,7 +7,8 @@ Shape legend: H, W - image size; b - bodies.
   times (Meta-World steps at 80 Hz: timestep 2.5 ms x frame_skip 5), so observations, proprio
   and actions stay aligned frame by frame, in recording and in closed-loop rollouts alike.
 - Images are rendered with ``mujoco.Renderer`` at H x W with shadows, reflections and
-  multisampling off (DESIGN.md §3: ~7x faster) and sites hidden. Cameras whose up axis points
+  multisampling off (DESIGN.md §3: ~7x faster) and sites hidden; environments of one task in a
+  process share its render context (``amplify_wm.sim.render.shared_context_renderer``). Cameras whose up axis points
   down in the world (``corner``, ``corner2``, ...) are rotated by 180° so images are upright;
   the projection maths below applies the same rotation.
 """
@@ -21,7 +22,7 @@ import amplify_wm.sim  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 import numpy as np
 
 from amplify_wm.data.reader import DataError
-from amplify_wm.sim.render import depth_and_bodies
+from amplify_wm.sim.render import depth_and_bodies, shared_context_renderer
 
 log = logging.getLogger(__name__)
 
@@ -185,12 +186,15 @@ class MetaWorldEnv:
         self.cameras = tuple(cameras)
         self.cam_ids = {c: cam_names.index(c) for c in cameras}
 
-        # Fast rendering settings (DESIGN.md §3).
+        # Fast rendering settings (DESIGN.md §3). No light casts a shadow, so the 4096 px shadow
+        # map (65 MB per render context) is never drawn: shadowsize 0 leaves every pixel as it was.
         self.model.vis.quality.offsamples = 0
+        self.model.vis.quality.shadowsize = 0
         self.model.light_castshadow[:] = 0
         self.model.mat_reflectance[:] = 0
         h, w = self.image_size
-        self.renderer = mujoco.Renderer(self.model, height=h, width=w)
+        # One render context per task in this process, however many episodes of it are stepped.
+        self.renderer = shared_context_renderer(self.model, h, w)
         self.scene_option = mujoco.MjvOption()
         self.scene_option.sitegroup[:] = 0  # sites are markers, not objects: keep them out of images
         self._mujoco = mujoco
