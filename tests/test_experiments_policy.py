@@ -264,7 +264,8 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
         return load_config(ExperimentConfig, ROOT / f"configs/experiments/{name}.yaml")
 
     single = {r.name: r for r in load("in_distribution_cpu").runs}
-    for name, conditions in (("in_distribution_cpu_seeds", ["all demos"]), ("few_shot_cpu_seeds", ["2", "5"])):
+    for name, conditions in (("in_distribution_cpu_seeds", ["all demos"]), ("few_shot_cpu_seeds", ["2"]),
+                             ("few_shot_k5_cpu_seeds", ["5"])):  # fmt: skip
         cfg = load(name)
         for method in ("AMPLIFY", "BC"):
             for x in conditions:
