@@ -152,6 +152,11 @@ class ExperimentConfig:
     eval: str = "configs/eval/avdc.yaml"  # the one evaluation config of every run (`eval policy` preset)
     eval_overrides: dict[str, Any] | None = None  # EvalPolicyConfig keys
     expert: bool = True  # the scripted expert on the same seeds, as the reference row
+    # Train and evaluate only these runs (names or methods; 'expert' for the expert's row) and
+    # tabulate the others' records where they exist: one experiment split over processes that
+    # write into one out_dir (`--only '["BC", "expert"]'` beside `--only '["AMPLIFY"]'`), the
+    # whole table once the last finishes. null = every run.
+    only: list[str] | None = None
     x_label: str = "condition"  # the plot's x axis (what RunSpec.x means)
     stages_dir: str = "runs/experiments/stages"  # trained stages, keyed by content, shared between experiments
     cache_dir: str = "runs/cache"  # the stages' caches (codes, plans, frozen-encoder tokens)
@@ -179,6 +184,16 @@ class ExperimentConfig:
                                  f"{len(self.split.train_tasks)} training tasks")  # fmt: skip
         if self.split is not None and {"tasks", "libero.tasks"} & set(dotted(self.eval_overrides or {})):
             raise ValueError("eval_overrides.tasks conflicts with split: the held-out tasks are evaluated")
+        if self.only is not None:
+            known = {r.name for r in self.runs} | {r.method for r in self.runs} | {EXPERT}
+            unknown = [o for o in self.only if o not in known]
+            if unknown or not self.only:
+                raise ValueError(f"only: {unknown or 'empty'}; each must be a run's name or method, or "
+                                 f"{EXPERT!r} (known: {sorted(known)})")  # fmt: skip
+
+    def selected(self, name: str, method: str | None = None) -> bool:
+        """Whether this process trains and evaluates the run (``only``)."""
+        return self.only is None or name in self.only or method in self.only
 
 
 # ---------------------------------------------------------------------- resolved plan
@@ -481,6 +496,9 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
             log.info("%s: complete (%s), skipped", run.spec.name, _record_path(cfg, run.spec.name))
             rows.append({**rec, "reused": True})
             continue
+        if not cfg.selected(run.spec.name, run.spec.method):
+            log.info("%s: not in only %s and not recorded yet: left out of this table", run.spec.name, cfg.only)
+            continue
         f = run.forward
         if f is not None and f.train is not None and f.key not in trained:
             trained[f.key] = train_once("forward", f.train, f.key, train_forward)[0]
@@ -489,9 +507,11 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
         rows.append(_evaluate(cfg, ev, run.spec.name, str(bundle), run.key, {**extra, "bundle": str(bundle)}))
     # 3. The scripted expert on the same seeds.
     expert = None
-    if cfg.expert:
-        expert = _evaluate(cfg, ev, EXPERT, EXPERT, stable_hash({"version": EXPERIMENT_VERSION, "expert": eval_key}),
-                           {"method": "scripted expert", "x": "", "kind": "expert"})  # fmt: skip
+    expert_key = stable_hash({"version": EXPERIMENT_VERSION, "expert": eval_key})
+    if cfg.expert and cfg.selected(EXPERT):
+        expert = _evaluate(cfg, ev, EXPERT, EXPERT, expert_key, {"method": "scripted expert", "x": "", "kind": "expert"})
+    elif cfg.expert and (rec := _read_record(cfg, EXPERT, expert_key)) is not None:
+        expert = {**rec, "reused": True}
     # 4. The table, its JSON and the plot.
     results = {"version": EXPERIMENT_VERSION, "name": cfg.name, "description": cfg.description,
                "x_label": cfg.x_label, "tasks": eval_task_keys(ev),

@@ -132,6 +132,34 @@ def test_tiny_experiment_end_to_end_skips_when_complete_and_resumes(mw_data, mw_
     assert "| expert | scripted expert |  | 100.0 | 100.0 ± 0.0 | 1 |" in (out / "results.md").read_text()
 
 
+def test_an_experiment_split_over_processes_by_only_gives_the_whole_table(mw_data, mw_tracks, tmp_path, monkeypatch):
+    """``only`` splits one experiment over processes writing into one out_dir: each trains and
+    evaluates its own runs, tabulates the others' records where they exist, and the last run
+    without ``only`` reuses everything. A name that is neither a run, a method nor the expert is
+    refused before anything trains."""
+    def cfg(**kw):
+        return load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, **kw))
+
+    out = tmp_path / "exp"
+    calls = Calls(monkeypatch)
+    run_experiment(cfg(only=["BC", "expert"]))
+    assert calls.inverse == [(False, False)] and calls.evals == ["bc_k1", "expert"] and calls.forward == []
+    results = json.loads((out / "results.json").read_text())
+    assert [r["name"] for r in results["runs"]] == ["bc_k1"] and results["expert"]["name"] == "expert"
+    calls = Calls(monkeypatch)
+    run_experiment(cfg(only=["amplify_k1"]))
+    assert calls.inverse == [(True, False)] and calls.evals == ["amplify_k1"]
+    results = json.loads((out / "results.json").read_text())
+    assert [r["name"] for r in results["runs"]] == ["amplify_k1", "bc_k1"]  # the preset's order, BC's record reused
+    assert results["expert"]["reused"]
+    calls = Calls(monkeypatch)
+    whole = run_experiment(cfg())
+    assert calls.inverse == calls.forward == calls.evals == []
+    assert all(r["reused"] for r in whole["runs"].values()) and set(whole["runs"]) == {"amplify_k1", "bc_k1", "expert"}
+    with pytest.raises(ValueError, match=r"only: \['bc'\]; each must be a run's name or method"):
+        cfg(only=["bc"])
+
+
 def _plan(mw_data, mw_tracks, tmp_path, **kw):
     return plan_experiment(load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, **kw)))
 
