@@ -7,10 +7,10 @@ Shape legend: H, W - image size; b - bodies.
   times (Meta-World steps at 80 Hz: timestep 2.5 ms x frame_skip 5), so observations, proprio
   and actions stay aligned frame by frame, in recording and in closed-loop rollouts alike.
 - Images are rendered with ``mujoco.Renderer`` at H x W with shadows, reflections and
-  multisampling off (DESIGN.md §3: ~7x faster) and sites hidden; environments of one task in a
-  process share its render context (``amplify_wm.sim.render.shared_context_renderer``). Cameras whose up axis points
-  down in the world (``corner``, ``corner2``, ...) are rotated by 180° so images are upright;
-  the projection maths below applies the same rotation.
+  multisampling off (DESIGN.md §3: ~7x faster) and sites hidden; the environments of one task in
+  a process share its render context (``amplify_wm.sim.render.shared_context_renderer``). Cameras
+  whose up axis points down in the world (``corner``, ``corner2``, ...) are rotated by 180° so
+  images are upright; the projection maths below applies the same rotation.
 """
 
 from __future__ import annotations
