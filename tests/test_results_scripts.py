@@ -1,0 +1,83 @@
+"""The scripts that carry an experiment's results across sessions: a RESULTS table back into
+results.json form (scripts/experiments/results_from_table.py) and several sessions' points joined into
+one curve (scripts/experiments/zero_shot_curve_figure.py)."""
+
+import importlib.util
+import json
+import math
+from pathlib import Path
+
+import pytest
+
+from policy.experiments import results_table
+
+SCRIPTS = Path(__file__).parents[1] / "scripts" / "experiments"
+
+
+def _load(name):
+    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def _row(name, method, x, rates, n=4):
+    tasks = {t: {"success_rate": p, "stderr": math.sqrt(p * (1 - p) / n), "episodes": n} for t, p in rates.items()}
+    err = math.sqrt(sum(v["stderr"] ** 2 for v in tasks.values())) / len(rates)
+    return {"name": name, "method": method, "x": x, "tasks": tasks, "mean_success": sum(rates.values()) / len(rates),
+            "mean_stderr": err, "episodes": n * len(rates)}  # fmt: skip
+
+
+def _results(runs, expert=None, seeds=2):
+    tasks = ["door-close", "faucet-open"]
+    return {"version": 1, "name": "curve", "description": "A curve.", "x_label": "inverse-training tasks",
+            "tasks": tasks, "split": {"train_tasks": ["reach", "push", "hammer"], "held_out_tasks": tasks},
+            "eval": {"seeds": seeds, "seed_base": 9, "cameras": ["corner", "corner2"], "max_env_steps": 500},
+            "runs": runs, "expert": expert}  # fmt: skip
+
+
+def test_a_results_table_reads_back_into_the_numbers_it_was_written_from(tmp_path):
+    mod = _load("results_from_table")
+    runs = [_row("amplify_2", "AMPLIFY", "2", {"door-close": 0.5, "faucet-open": 0.25}),
+            _row("bc_2", "BC", "2", {"door-close": 0.0, "faucet-open": 0.25})]  # fmt: skip
+    for r in runs:
+        r["train_tasks"] = ["reach", "push"]
+    expert = {**_row("expert", "scripted expert", "", {"door-close": 1.0, "faucet-open": 0.75}), "kind": "expert"}
+    results = _results(runs, expert)
+    table = results_table(results).split("\n", 1)[1]  # as RESULTS quotes it: without its "# name" title
+    doc = f"# Results\n\n### The curve\n\nSome text.\n\n{table}\n### Next\n\n| a | b |\n|---|---|\n"
+    back = mod.transcribe(doc, "### The curve", {**results, "runs": []}, "RESULTS, 'The curve'")
+    assert [r["name"] for r in back["runs"]] == ["amplify_2", "bc_2"] and back["expert"]["name"] == "expert"
+    for got, want in zip(back["runs"] + [back["expert"]], runs + [expert]):
+        assert got["mean_success"] == pytest.approx(want["mean_success"], abs=5e-4)
+        assert got["mean_stderr"] == pytest.approx(want["mean_stderr"], abs=5e-4)
+        for t in results["tasks"]:
+            assert got["tasks"][t]["success_rate"] == pytest.approx(want["tasks"][t]["success_rate"], abs=5e-4)
+            assert got["tasks"][t]["episodes"] == 4
+    assert back["runs"][0]["train_tasks"] == ["reach", "push"] and "Transcribed from" in back["description"]
+    # A mean that disagrees with its own cells is refused, not carried over.
+    bad = doc.replace("| 37.5 ±", "| 40.0 ±")
+    assert bad != doc
+    with pytest.raises(SystemExit, match="disagrees with its cells"):
+        mod.transcribe(bad, "### The curve", results, "x")
+    with pytest.raises(SystemExit, match="no heading"):
+        mod.transcribe(doc, "### Missing", results, "x")
+
+
+def test_points_of_one_experiment_join_and_others_are_refused(tmp_path):
+    mod = _load("zero_shot_curve_figure")
+    first = _results([_row("amplify_2", "AMPLIFY", "2", {"door-close": 0.5, "faucet-open": 0.0}),
+                      _row("bc_3", "BC", "3", {"door-close": 0.0, "faucet-open": 0.0})])  # fmt: skip
+    second = _results([_row("amplify_3", "AMPLIFY", "3", {"door-close": 0.75, "faucet-open": 0.5}),
+                       _row("bc_3", "BC", "3", {"door-close": 0.25, "faucet-open": 0.0})])  # fmt: skip
+    files = []
+    for i, r in enumerate((first, second)):
+        files.append(tmp_path / f"points_{i}.json")
+        files[-1].write_text(json.dumps(r))
+    joined = mod.join(files)
+    assert [r["name"] for r in joined["runs"]] == ["amplify_2", "amplify_3", "bc_3"]
+    assert joined["runs"][2]["mean_success"] == pytest.approx(0.125)  # the later file's bc_3
+    other = tmp_path / "other.json"
+    other.write_text(json.dumps(_results([], seeds=3)))  # other seeds: other episodes
+    with pytest.raises(SystemExit, match="'eval' differs"):
+        mod.join([files[0], other])
