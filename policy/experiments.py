@@ -656,7 +656,7 @@ def plot_results(results: dict, path: Path) -> Path:
     xs = list(dict.fromkeys(str(r.get("x", "")) for r in rows))
     curve = len(xs) > 1 and all(_number(x) is not None for x in xs)
     methods = list(dict.fromkeys(r["method"] for r in rows))
-    width = 0.8 / len(methods)
+    width = 0.8 / max(1, len(methods))  # no run recorded yet (`--only '["expert"]'` first): the expert's line alone
     fig, ax = plt.subplots(figsize=(max(4.0, 1.2 * len(xs) * max(1, len(methods)) / 2 + 2), 3.6))
     for m, method in enumerate(methods):
         pos, mean, err = [], [], []

@@ -345,6 +345,21 @@ def test_task_columns_drop_what_every_task_name_shares():
     assert short_task_names(["a_x", "a_x_y"]) == ["x", "x_y"] and short_task_names(["suite/only_one"]) == ["only_one"]
 
 
+def test_a_table_with_only_the_expert_recorded_yet_is_written(tmp_path):
+    """`--only '["expert"]'` run before any policy's record exists: its table and plot hold the
+    expert alone (this once stopped the process after the expert's evaluation was recorded)."""
+    from policy.experiments import plot_results, results_table
+
+    expert = {"name": "expert", "method": "scripted expert", "x": "", "kind": "expert", "mean_success": 1.0,
+              "mean_stderr": 0.0, "episodes": 6, "tasks": {t: {"success_rate": 1.0} for t in ("a", "b")}}  # fmt: skip
+    results = {"name": "zs", "description": "", "x_label": "inverse-training tasks", "tasks": ["a", "b"],
+               "split": {"train_tasks": ["c"], "held_out_tasks": ["a", "b"]},
+               "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
+               "runs": [], "expert": expert}  # fmt: skip
+    assert plot_results(results, tmp_path / "r.png").stat().st_size > 0
+    assert "| expert | scripted expert |  | 100.0 | 100.0 | 100.0 ± 0.0 | 6 |" in results_table(results)
+
+
 def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path):
     """Training-seed replicates (several runs with the same method and x): each keeps its row, a
     'mean of n runs' row gives their mean and standard deviation, and the plot draws one bar."""
