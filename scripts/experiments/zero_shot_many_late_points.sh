@@ -5,8 +5,10 @@
 # here laid out over two one-thread processes so both cores work throughout:
 #   A (experiments data -> tracks -> tokenizer) beside B (many-task data -> tracks); then
 #   X (forward model on all 49 tasks' videos -> amplify_39's phase 2 and evaluation) beside
-#   Y (phase 1 of amplify_39 and amplify_20 -> expert -> bc_39 -> amplify_20's phase 2 and evaluation,
-#      once X's forward model is complete); then the table and the diagnosis at 39 tasks.
+#   Y (phase 1 of amplify_39 and amplify_20 -> expert -> bc_39), and Z (amplify_20's phase 2 and
+#   evaluation, once X's forward model is complete: for a while three processes share the two cores,
+#   as the forward model trains in about 35 min, not the 63 of the earlier session); then the table
+#   and the diagnosis at 39 tasks.
 # Every step resumes where it stopped. Logs in runs/logs/.
 #   bash scripts/experiments/zero_shot_many_late_points.sh
 set -euo pipefail
@@ -41,12 +43,16 @@ x=$!
 step "Y: phase 1 done"
 /usr/bin/time -v $amp experiment policy --config "$exp" --only '["expert"]' > "$logs/zs_expert.log" 2>&1
 step "Y: expert done"
+(
+  until grep -qs '"complete": true' runs/experiments/stages_many/forward/*/stage.json; do sleep 30; done
+  echo "$(date +%H:%M:%S) Z: forward complete; amplify_20"
+  /usr/bin/time -v $amp experiment policy --config "$exp" --only '["amplify_20"]' > "$logs/zs_amplify_20.log" 2>&1
+  echo "$(date +%H:%M:%S) Z: amplify_20 done"
+) &
+z=$!
 /usr/bin/time -v $amp experiment policy --config "$exp" --only '["bc_39"]' > "$logs/zs_bc_39.log" 2>&1
 step "Y: bc_39 done"
-until grep -qs '"complete": true' runs/experiments/stages_many/forward/*/stage.json; do sleep 30; done
-step "Y: forward complete; amplify_20"
-/usr/bin/time -v $amp experiment policy --config "$exp" --only '["amplify_20"]' > "$logs/zs_amplify_20.log" 2>&1
-step "Y: amplify_20 done"
+wait "$z"
 wait "$x"
 step "X: amplify_39 done"
 $amp experiment policy --config "$exp" --only '["amplify_20", "amplify_39", "bc_39", "expert"]' > "$logs/zs_table.log" 2>&1
