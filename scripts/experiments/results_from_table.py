@@ -7,8 +7,8 @@ s.e., episodes). Every row becomes a run, and the scripted expert's row becomes 
 fields that say which experiment it was (name, tasks, split, evaluation) come from a
 ``results.json`` of the same preset; its runs are not copied.
 
-- Per task, the rate is the table's percentage over ``episodes / tasks`` rollouts, with its
-  binomial standard error.
+- Per task, the table's percentage is read as successes of ``episodes / tasks`` rollouts and
+  scored by the evaluator's own ``success_stats`` (rate and binomial standard error).
 - The mean and its error are the table's own. The script stops if they do not agree, within
   rounding, with the per-task cells.
 
@@ -24,6 +24,8 @@ import json
 import math
 from pathlib import Path
 
+from amplify_wm.config import atomic_write_text
+from policy.evaluate import success_stats
 from policy.experiments import short_task_names
 
 
@@ -58,16 +60,17 @@ def transcribe(markdown: str, heading: str, template: dict, source: str) -> dict
     for cells in rows:
         episodes = int(cells[i_eps])
         per_task = episodes // len(tasks)
-        rates = {t: float(cells[col[t]]) / 100 for t in tasks}
+        # Per task: the successes the percentage stands for, scored as the evaluator scores them.
+        wins = {t: round(float(cells[col[t]]) / 100 * per_task) for t in tasks}
+        per = {t: success_stats([True] * k + [False] * (per_task - k)) for t, k in wins.items()}
         mean, stderr = (float(v) / 100 for v in cells[i_mean].split("±"))
-        errs = {t: math.sqrt(p * (1 - p) / per_task) for t, p in rates.items()}
-        own_mean = sum(rates.values()) / len(tasks)
-        own_err = math.sqrt(sum(e * e for e in errs.values())) / len(tasks)
+        own_mean = sum(r["success_rate"] for r in per.values()) / len(tasks)
+        own_err = math.sqrt(sum(r["stderr"] ** 2 for r in per.values())) / len(tasks)
         if abs(own_mean - mean) > 0.0006 or abs(own_err - stderr) > 0.0006:
             raise SystemExit(f"{cells[0]}: the mean {cells[i_mean]} disagrees with its cells "
                              f"({100 * own_mean:.1f} ± {100 * own_err:.1f})")  # fmt: skip
         row = {"name": cells[0], "method": cells[1], "x": cells[2],
-               "tasks": {t: {"success_rate": rates[t], "stderr": errs[t], "episodes": per_task} for t in tasks},
+               "tasks": per,
                "mean_success": mean, "mean_stderr": stderr, "episodes": episodes,
                "transcribed_from": source}  # fmt: skip
         if cells[1] == "scripted expert":
@@ -90,7 +93,7 @@ def main() -> None:
     args = parser.parse_args()
     source = f"{args.markdown}, '{args.heading.lstrip('# ')}'"
     results = transcribe(args.markdown.read_text(), args.heading, json.loads(args.template.read_text()), source)
-    args.out.write_text(json.dumps(results, indent=2) + "\n")
+    atomic_write_text(args.out, json.dumps(results, indent=2) + "\n")
     print(f"{args.out}: {len(results['runs'])} runs, expert {'yes' if results['expert'] else 'no'}")
 
 

@@ -14,6 +14,7 @@ import argparse
 import json
 from pathlib import Path
 
+from amplify_wm.config import atomic_write_text
 from policy.experiments import plot_results, results_table
 
 SAME = ("name", "tasks", "split", "eval")  # what every file must share to be one experiment
@@ -43,7 +44,7 @@ def main() -> None:
     args = parser.parse_args()
     results = join(args.results)
     plot_results(results, args.out)
-    args.out.with_suffix(".md").write_text(results_table(results))
+    atomic_write_text(args.out.with_suffix(".md"), results_table(results))
     print(f"{args.out} and {args.out.with_suffix('.md')}: {len(results['runs'])} runs")
 
 
