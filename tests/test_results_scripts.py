@@ -81,3 +81,26 @@ def test_points_of_one_experiment_join_and_others_are_refused(tmp_path):
     other.write_text(json.dumps(_results([], seeds=3)))  # other seeds: other episodes
     with pytest.raises(SystemExit, match="'eval' differs"):
         mod.join([files[0], other])
+
+
+def test_the_diagnosis_reads_held_out_tasks_from_the_experiments_data_not_the_play_data():
+    """Inverse models trained on play data (training tasks only): the held-out windows come from the
+    experiment's data, and the training tasks are scored on both datasets' validation episodes."""
+    from amplify_wm.data.dataset import DataConfig
+
+    mod = _load("zero_shot_diagnosis")
+    split = {"train_tasks": ["reach", "push"], "held_out_tasks": ["door-close"]}
+    play = DataConfig(data="data/play", tracks="tracks/play", tasks=["reach", "push"])
+    groups = mod.diagnosis_groups(play, split, {"data": "data/all", "tracks": "tracks/all"})
+    assert list(groups) == ["held_out", "training", "training_demos"]
+    held, how = groups["held_out"]
+    assert (held.data, held.tracks, list(held.tasks), how) == ("data/all", "tracks/all", ["door-close"], "all")
+    assert groups["training"] == (play, "val")
+    demos, how = groups["training_demos"]
+    assert (demos.data, demos.tracks, list(demos.tasks), how) == ("data/all", "tracks/all", ["reach", "push"], "val")
+    # Trained on the experiment's own data (or none named): two groups, both from that data.
+    same = DataConfig(data="data/all", tracks="tracks/all", tasks=["reach", "push"])
+    for exp_data in ({"data": "data/all", "tracks": "tracks/all"}, None):
+        groups = mod.diagnosis_groups(same, split, exp_data)
+        assert list(groups) == ["held_out", "training"]
+        assert groups["held_out"][0].data == "data/all" and list(groups["held_out"][0].tasks) == ["door-close"]

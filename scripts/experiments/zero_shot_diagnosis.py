@@ -14,7 +14,9 @@ through the inverse stage's own input pipeline (``make_inverse_inputs``) and cac
 (``tokenizer_codes``, ``forward_plans``):
 
 1. groups: the held-out tasks of the experiment, every episode (split ``all``: the inverse
-   models saw none of them), and the training tasks' validation episodes (split ``val``);
+   models saw none of them), from the experiment's data; the training tasks' validation episodes
+   (split ``val``) of the inverse models' data; and, where that is other data (play), of the
+   experiment's too (``training_demos``; ``diagnosis_groups``);
 2. per window, the motion codes under each condition:
    ``true_codes`` - the frozen tokenizer's codes of the true tracks (a perfect forward model),
    ``plans``      - the frozen forward model's greedy plan from the frame and instruction (what
@@ -192,6 +194,25 @@ def diagnose_group(name: str, data: DataConfig, split: str, models: dict, args, 
     return out
 
 
+def diagnosis_groups(trained: DataConfig, split: dict, experiment_data: dict | None) -> dict[str, tuple[DataConfig, str]]:
+    """The window groups: name -> (data, split).
+
+    ``held_out``: every episode of the held-out tasks, from the experiment's own data (its ``data``
+    block, which the evaluation and the forward model read) - not the inverse model's, which for
+    play data holds the training tasks only. ``training``: the validation episodes of the inverse
+    model's own data. Where the two datasets differ (play data), ``training_demos`` adds the
+    training tasks' validation episodes of the experiment's data, so models trained on different
+    data are also compared on the same windows.
+    """
+    own = {"data": trained.data, "tracks": trained.tracks}
+    shared = {**own, **{k: v for k, v in (experiment_data or {}).items() if k in own}}
+    groups = {"held_out": (dataclasses.replace(trained, **shared, tasks=list(split["held_out_tasks"])), "all"),
+              "training": (trained, "val")}  # fmt: skip
+    if shared != own:
+        groups["training_demos"] = (dataclasses.replace(trained, **shared), "val")
+    return groups
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--experiment", default="configs/experiments/zero_shot_cpu.yaml")
@@ -234,8 +255,7 @@ def main() -> None:
               "forward_fp": forward_fp, "text": build_config(TextEncoderConfig, forward_meta["text"])}  # fmt: skip
     forward_val = float(forward_meta["data"]["val_fraction"])
     # 2. The groups: held-out tasks (every episode), training tasks (their validation episodes).
-    groups = {"held_out": (dataclasses.replace(cfg.data, tasks=list(split["held_out_tasks"])), "all"),
-              "training": (cfg.data, "val")}  # fmt: skip
+    groups = diagnosis_groups(cfg.data, split, yaml.safe_load(Path(args.experiment).read_text()).get("data"))
     result = {
         "command": " ".join(sys.argv),
         "inverse": args.inverse, "bc": args.bc, "tokenizer": cfg.tokenizer, "forward": cfg.forward,
