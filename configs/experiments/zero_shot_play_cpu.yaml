@@ -6,6 +6,7 @@
 # (zero_shot_many_cpu.yaml's amplify_39 and bc_39: the same stages, reused from stages_many).
 # The paper's claim is that the inverse model needs no task-specific actions: AMPLIFY on play data
 # should then be near AMPLIFY on demos, and both above BC.
+# The play-trained runs have a second training seed (_s1); the demo-trained rows are the curve's one run each.
 #   amplify-wm data metaworld --config configs/data/metaworld_play.yaml
 #   amplify-wm tracks --config configs/tracks/sim_play.yaml
 #   amplify-wm experiment policy --config configs/experiments/zero_shot_play_cpu.yaml
@@ -30,6 +31,12 @@ runs:
                  train.progress: false}}
   - {name: bc_play, method: BC, x: play, inverse: configs/inverse/experiments_bc.yaml,
      overrides: {data.data: data/metaworld_play, data.tracks: data/tracks/sim_play, train.steps: 2000, train.progress: false}}
+  - {name: amplify_play_s1, method: AMPLIFY, x: play, forward: all_tasks, inverse: configs/inverse/experiments.yaml,
+     overrides: {data.data: data/metaworld_play, data.tracks: data/tracks/sim_play, train.steps: 1500, finetune_steps: 500,
+                 train.progress: false, train.seed: 1}}
+  - {name: bc_play_s1, method: BC, x: play, inverse: configs/inverse/experiments_bc.yaml,
+     overrides: {data.data: data/metaworld_play, data.tracks: data/tracks/sim_play, train.steps: 2000, train.progress: false,
+                 train.seed: 1}}
   - {name: amplify_39, method: AMPLIFY, x: demos, forward: all_tasks, inverse: configs/inverse/experiments.yaml,
      overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
   - {name: bc_39, method: BC, x: demos, inverse: configs/inverse/experiments_bc.yaml,
