@@ -232,7 +232,8 @@ def main() -> None:
     if to_dict(cfg.data) != to_dict(bc_cfg.data):
         raise ValueError(f"AMPLIFY and BC were trained on different data: {to_dict(cfg.data)} vs "
                          f"{to_dict(bc_cfg.data)}")  # fmt: skip
-    split = yaml.safe_load(Path(args.experiment).read_text())["split"]
+    experiment = yaml.safe_load(Path(args.experiment).read_text())
+    split = experiment["split"]
     trained, listed = list(cfg.data.tasks), list(split["train_tasks"])
     if not trained or trained != listed[: len(trained)]:  # all of them, or the first n (a run's train_tasks: n)
         raise ValueError(f"{args.inverse} trained on {trained}, not the experiment's train_tasks {listed} "
@@ -254,8 +255,9 @@ def main() -> None:
     models = {"amplify": amplify, "bc": bc, "tokenizer": tokenizer, "tokenizer_fp": tok_fp, "forward": forward,
               "forward_fp": forward_fp, "text": build_config(TextEncoderConfig, forward_meta["text"])}  # fmt: skip
     forward_val = float(forward_meta["data"]["val_fraction"])
-    # 2. The groups: held-out tasks (every episode), training tasks (their validation episodes).
-    groups = diagnosis_groups(cfg.data, split, yaml.safe_load(Path(args.experiment).read_text()).get("data"))
+    # 2. The groups: held-out tasks (every episode, the experiment's data), training tasks (their
+    #    validation episodes; on the experiment's data too where the inverse models' is other).
+    groups = diagnosis_groups(cfg.data, split, experiment.get("data"))
     result = {
         "command": " ".join(sys.argv),
         "inverse": args.inverse, "bc": args.bc, "tokenizer": cfg.tokenizer, "forward": cfg.forward,
