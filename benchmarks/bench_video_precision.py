@@ -1,0 +1,132 @@
+"""Video training step in float32 against bf16 autocast on this CPU, printed as JSON.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_video_precision.py \
+        [--config configs/video/experiments64.yaml] [--steps 4] [--batch 8]
+
+``train.mixed_precision bf16`` makes the trainer enter accelerate's autocast, which on a CPU is
+``torch.autocast("cpu", dtype=torch.bfloat16)``: convolutions and matrix products run in bf16
+(oneDNN uses the CPU's AVX-512 BF16 instructions where it has them), the weights, the optimiser
+and the loss stay float32. This measures what that buys for the preset's model:
+
+1. The model of ``--config`` (its resolved config: the preset's tokenizer and text encoder),
+   seeded, on ``--batch`` real training clips of its data.
+2. Training steps (forward + backward + AdamW step), float32 and bf16 interleaved A B A B on the
+   same batches from two copies of the same initial weights, so the machine's load falls on both
+   alike; the median seconds per step of each and their ratio.
+3. What bf16 changes numerically, on one batch with the same noise and timesteps: the loss and
+   the gradient of the float32 and the bf16 pass (relative difference, cosine of the gradients).
+4. Peak resident memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import copy
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from amplify_wm.config import load_config  # noqa: E402
+from amplify_wm.stages.forward import load_tokenizer  # noqa: E402
+from amplify_wm.training.trainer import default_collate  # noqa: E402
+from video_diffusion.data import make_clips  # noqa: E402
+from video_diffusion.model import VideoDiffusion  # noqa: E402
+from video_diffusion.stages import TrainVideoConfig, resolve_model_config  # noqa: E402
+from video_diffusion.text import TextTokenCache  # noqa: E402
+
+
+def median(xs):
+    return sorted(xs)[len(xs) // 2]
+
+
+def precision(name: str):
+    """The context the trainer's ``mixed_precision`` enters on a CPU."""
+    return torch.autocast("cpu", dtype=torch.bfloat16) if name == "bf16" else contextlib.nullcontext()
+
+
+def train_step(model, opt, batch, name: str, seed: int) -> tuple[float, float]:
+    torch.manual_seed(seed)  # the same noise, timesteps and CFG drops for both precisions
+    t0 = time.perf_counter()
+    with precision(name):
+        loss, _ = model(batch)
+    loss.backward()
+    opt.step()
+    opt.zero_grad(set_to_none=True)
+    return time.perf_counter() - t0, float(loss.detach())
+
+
+def gradient(model, batch, name: str, seed: int) -> tuple[float, torch.Tensor]:
+    model.zero_grad(set_to_none=True)
+    torch.manual_seed(seed)
+    with precision(name):
+        loss, _ = model(batch)
+    loss.backward()
+    flat = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]).double()
+    model.zero_grad(set_to_none=True)
+    return float(loss.detach()), flat
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--config", default="configs/video/experiments64.yaml")
+    parser.add_argument("--steps", type=int, default=4)  # timed steps per precision (after one warm-up each)
+    parser.add_argument("--batch", type=int, default=8)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+
+    # 1. The preset's model and real clips.
+    cfg = load_config(TrainVideoConfig, ROOT / args.config)
+    tok = load_tokenizer(cfg.tokenizer) if cfg.model.use_motion and cfg.tokenizer else None
+    text = TextTokenCache(cfg.text, cfg.cache_dir)
+    model_cfg = resolve_model_config(cfg, text.dim, tok)
+    torch.manual_seed(0)
+    fp32 = VideoDiffusion(model_cfg)
+    if tok is not None:
+        fp32.set_code_table(tok[0].code_table())
+    train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok[0] if tok else None)
+    g = torch.Generator().manual_seed(0)
+    batches = [default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
+               for _ in range(args.steps + 1)]  # fmt: skip
+
+    # 3. (first, on the untrained weights) what bf16 changes in the loss and the gradient.
+    fp32.train()
+    loss32, grad32 = gradient(fp32, batches[0], "fp32", seed=1)
+    loss16, grad16 = gradient(fp32, batches[0], "bf16", seed=1)
+    numerics = {
+        "loss_fp32": loss32, "loss_bf16": loss16, "loss_relative_difference": abs(loss16 - loss32) / abs(loss32),
+        "gradient_relative_difference": float((grad16 - grad32).norm() / grad32.norm()),
+        "gradient_cosine": float(torch.nn.functional.cosine_similarity(grad16, grad32, dim=0)),
+    }  # fmt: skip
+
+    # 2. Interleaved steps from the same initial weights.
+    models = {"fp32": fp32, "bf16": copy.deepcopy(fp32)}
+    opts = {k: torch.optim.AdamW(m.parameters(), lr=cfg.train.lr) for k, m in models.items()}
+    seconds = {k: [] for k in models}
+    for i, batch in enumerate(batches):
+        for name in models:
+            dt, _ = train_step(models[name], opts[name], batch, name, seed=100 + i)
+            if i:  # the first step of each pays for allocation
+                seconds[name].append(dt)
+    step = {k: median(v) for k, v in seconds.items()}
+
+    print(json.dumps({
+        "config": args.config, "threads": torch.get_num_threads(), "batch": args.batch, "timed_steps": args.steps,
+        "image_size": list(model_cfg.image_size), "frames_generated": model_cfg.future_frames,
+        "parameters": sum(p.numel() for p in fp32.parameters()),
+        "cpu_has_avx512_bf16": "avx512_bf16" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else None,
+        "seconds_per_step": step, "all_seconds": seconds, "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"],
+        "numerics_one_batch": numerics,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }, indent=2))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
