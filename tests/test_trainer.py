@@ -186,6 +186,32 @@ def test_resuming_a_finished_run_keeps_its_model_byte_for_byte(tmp_path):
     assert (tmp_path / "world.json").read_text() == world  # it still describes the run that trained
 
 
+def test_bf16_autocast_on_cpu_between_fp32_stages_of_one_process(tmp_path, monkeypatch):
+    """Stages of one process may differ in precision (accelerate alone refuses a second one): bf16
+    autocasts the forward pass, keeps fp32 weights and trains like fp32; the fp32 stage after it is fp32."""
+    seen = []
+    forward = TinyRegressor.forward
+
+    def spy(self, batch):
+        seen.append(self.net[0](batch["x"]).dtype)  # a Linear's output: bf16 under autocast
+        return forward(self, batch)
+
+    monkeypatch.setattr(TinyRegressor, "forward", spy)
+    runs = {}
+    for name, precision in [("fp32", "no"), ("bf16", "bf16"), ("fp32_again", "no")]:
+        seen.clear()
+        t = _trainer(tmp_path / name, _cfg(steps=64, eval_every=64, save_every=64, lr=3e-2, mixed_precision=precision))
+        t.fit()
+        assert t.accelerator.mixed_precision == precision
+        runs[name] = (set(seen), t.evaluate()["loss"])
+    assert runs["fp32"][0] == runs["fp32_again"][0] == {torch.float32} and runs["bf16"][0] == {torch.bfloat16}
+    assert {v.dtype for v in load_file(tmp_path / "bf16/model/model.safetensors").values()} == {torch.float32}
+    # the same run twice in fp32, bit for bit, around a bf16 one: nothing of bf16 stayed behind
+    assert (tmp_path / "fp32/model/model.safetensors").read_bytes() == (tmp_path / "fp32_again/model/model.safetensors").read_bytes()
+    first = json.loads((tmp_path / "bf16/train_log.jsonl").read_text().splitlines()[0])["loss"]
+    assert runs["bf16"][1] < 0.1 * first and abs(runs["bf16"][1] - runs["fp32"][1]) < 0.05 * runs["fp32"][1]
+
+
 def test_the_same_weights_save_to_the_same_bytes_in_every_process(tmp_path):
     """safetensors orders its metadata map at random per process; one key leaves nothing to order.
     With two keys, five processes agree by chance with probability 1/16."""

@@ -207,11 +207,26 @@ def _to_device(batch: dict, device: torch.device) -> dict:
 
 
 def resolve_mixed_precision(choice: str) -> str:
+    """``auto`` -> bf16 on a GPU that has it, fp32 ("no") elsewhere. bf16 on a CPU is autocast too
+    (convolutions and matmuls in bf16, weights and optimiser in fp32): 1.76x faster per step for the
+    64 px video preset here (benchmarks/bench_video_precision.py), so presets may ask for it."""
     if choice == "auto":
         return "bf16" if torch.cuda.is_available() and torch.cuda.is_bf16_supported() else "no"
     if choice == "fp16" and not torch.cuda.is_available():
         raise ValueError("mixed_precision=fp16 needs a GPU; use 'no' (or 'bf16') on CPU")
     return choice
+
+
+def _release_other_precision(mixed_precision: str) -> None:
+    """accelerate keeps one precision per process and refuses an Accelerator with another. Stages run
+    one after the other in one process (the main job, experiments, tests) may differ in precision, so
+    drop the precision state of the finished stage's Accelerator; the process group (PartialState)
+    stays as it is."""
+    from accelerate.state import AcceleratorState
+
+    state = AcceleratorState._shared_state
+    if state and state.get("_mixed_precision") not in (None, mixed_precision):
+        AcceleratorState._reset_state(reset_partial_state=False)
 
 
 def latest_checkpoint(out_dir: str | os.PathLike) -> Path | None:
@@ -258,6 +273,7 @@ class Trainer:
         self.collate_fn = collate_fn
         self.model_extra = model_extra or {}  # written into every saved config.json (e.g. the data config)
         trackers = None if cfg.tracker == "none" else cfg.tracker
+        _release_other_precision(resolve_mixed_precision(cfg.mixed_precision))
         self.accelerator = Accelerator(
             # Without a GPU, say so: accelerate then runs several launched processes over gloo
             # (otherwise each process of `accelerate launch --multi_gpu` on CPU trains alone).
