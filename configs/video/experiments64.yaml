@@ -41,4 +41,9 @@ train:
   save_every: 50
   log_every: 25
   num_workers: 1
+  # bf16 autocast (our switch, not AVDC's, which trains in fp32): convolutions and matmuls in bf16 on the
+  # CPU's AVX-512 BF16, weights and optimiser in fp32; 1.76x faster per step here, gradients within 0.6 %
+  # (benchmarks/bench_video_precision.py). The step-300 models of RESULTS issue 18 trained in fp32
+  # (--train.mixed_precision no); every later one with this.
+  mixed_precision: bf16
 out_dir: runs/video/experiments64
