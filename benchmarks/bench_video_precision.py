@@ -8,8 +8,8 @@
 (oneDNN uses the CPU's AVX-512 BF16 instructions where it has them), the weights, the optimiser
 and the loss stay float32. This measures what that buys for the preset's model:
 
-1. The model of ``--config`` (its resolved config: the preset's tokenizer and text encoder),
-   seeded, on ``--batch`` real training clips of its data.
+1. The model of ``--config``, built as ``train video`` builds it (``build_video_model``: the
+   preset's tokenizer, text encoder and seed), on ``--batch`` real training clips of its data.
 2. Training steps (forward + backward + AdamW step), float32 and bf16 interleaved A B A B on the
    same batches from two copies of the same initial weights, so the machine's load falls on both
    alike; the median seconds per step of each and their ratio.
@@ -35,12 +35,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from amplify_wm.config import load_config  # noqa: E402
-from amplify_wm.stages.forward import load_tokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
-from video_diffusion.model import VideoDiffusion  # noqa: E402
-from video_diffusion.stages import TrainVideoConfig, resolve_model_config  # noqa: E402
-from video_diffusion.text import TextTokenCache  # noqa: E402
+from video_diffusion.stages import TrainVideoConfig, build_video_model  # noqa: E402
 
 
 def median(xs):
@@ -83,15 +80,9 @@ def main() -> None:
     torch.set_num_threads(1)
 
     # 1. The preset's model and real clips.
-    cfg = load_config(TrainVideoConfig, ROOT / args.config)
-    tok = load_tokenizer(cfg.tokenizer) if cfg.model.use_motion and cfg.tokenizer else None
-    text = TextTokenCache(cfg.text, cfg.cache_dir)
-    model_cfg = resolve_model_config(cfg, text.dim, tok)
-    torch.manual_seed(0)
-    fp32 = VideoDiffusion(model_cfg)
-    if tok is not None:
-        fp32.set_code_table(tok[0].code_table())
-    train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok[0] if tok else None)
+    cfg, fp32, text, tok = build_video_model(load_config(TrainVideoConfig, ROOT / args.config))
+    model_cfg = cfg.model
+    train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
     g = torch.Generator().manual_seed(0)
     batches = [default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
                for _ in range(args.steps + 1)]  # fmt: skip

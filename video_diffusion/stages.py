@@ -137,9 +137,9 @@ def resolve_model_config(cfg: TrainVideoConfig, text_dim: int, tokenizer) -> Vid
     return m
 
 
-def train_video(cfg: TrainVideoConfig) -> dict:
-    from accelerate import PartialState
-
+def build_video_model(cfg: TrainVideoConfig):
+    """Steps 1-2 of training (the precision benchmark builds its model the same way):
+    (cfg with the text encoder and model config resolved, the seeded model, the text cache, the tokenizer or None)."""
     # 1. The frozen tokenizer and text encoder fix the conditioning's vocabulary and width.
     cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text))  # auto -> t5 or minilm, as stored
     tokenizer = load_tokenizer(cfg.tokenizer) if cfg.model.use_motion and cfg.tokenizer else None
@@ -152,6 +152,15 @@ def train_video(cfg: TrainVideoConfig) -> dict:
     tok = tokenizer[0] if tokenizer else None
     if tok is not None:
         model.set_code_table(tok.code_table())
+    return cfg, model, text, tok
+
+
+def train_video(cfg: TrainVideoConfig) -> dict:
+    from accelerate import PartialState
+
+    cfg, model, text, tok = build_video_model(cfg)
+    model_cfg = cfg.model
+    if tok is not None:
         tok.to(PartialState(cpu=not torch.cuda.is_available()).device)  # codes are encoded on the accelerator
     # 3. Clips of both splits through the one pipeline; then the generic trainer.
     train_set = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
