@@ -7,16 +7,20 @@
 # and the tables over seeds (scripts/experiments/video_seeds.py).
 # Everything is skipped when its output exists, so a stopped run continues where it stopped.
 # STEP=N evaluates every model's checkpoint of step N instead of its final model (a run in progress).
-#   SEEDS="0 1" bash scripts/experiments/video_64.sh
+# NAME names the run folders: runs/video/$NAME (seed 0), ${NAME}_s1, ${NAME}_text, ${NAME}_text_s1.
+# The defaults are the sizes docs/RESULTS.md reports (33 episodes, 33 clips, DDPM-100 on 4 episodes);
+# its step-1200 tables are NAME=experiments64_bf16 (the preset trains in bf16 autocast).
+#   NAME=experiments64_bf16 SEEDS="0 1" bash scripts/experiments/video_64.sh
 set -e
 cd "$(dirname "$0")/../.."
 SEEDS=${SEEDS:-0 1}
-EPISODES=${EPISODES:-66}
-DDPM=${DDPM:-22}
-CLIPS=${CLIPS:-66}
+NAME=${NAME:-experiments64}
+EPISODES=${EPISODES:-33}
+DDPM=${DDPM:-4}
+CLIPS=${CLIPS:-33}
 T="--train.progress false --train.resume true"
 PY=.venv/bin/amplify-wm
-dir() { [ "$1" = 0 ] && echo "runs/video/experiments64$2" || echo "runs/video/experiments64$2_s$1"; }
+dir() { [ "$1" = 0 ] && echo "runs/video/$NAME$2" || echo "runs/video/$NAME$2_s$1"; }
 model() { [ -n "$STEP" ] && echo "$1/checkpoints/step_$(printf %06d "$STEP")/model" || echo "$1/model"; }
 tag=${STEP:+_step$STEP}
 for s in $SEEDS; do
@@ -32,7 +36,7 @@ for s in $SEEDS; do
   mkdir -p "$out"
   [ -f "$out/episodes_ddim10.json" ] || $PY eval video $E --episodes true --max_clips "$EPISODES" --sampler ddim \
     --steps 10 --out "$out/episodes_ddim10.json" > "$out/episodes_ddim10.log" 2>&1
-  [ -f "$out/episodes_ddpm100.json" ] || $PY eval video $E --episodes true --max_clips "$DDPM" --sampler ddpm \
+  [ -f "$out/episodes_ddpm100.json" ] || $PY eval video $E --episodes true --max_clips "$DDPM" --sampler ddpm --gif false \
     --steps 100 --out "$out/episodes_ddpm100.json" > "$out/episodes_ddpm100.log" 2>&1
   [ -f "$out/episodes_ddim10_same.json" ] || $PY eval video $E --episodes true --max_clips "$DDPM" --sampler ddim \
     --steps 10 --gif false --out "$out/episodes_ddim10_same.json" > "$out/episodes_ddim10_same.log" 2>&1
@@ -41,5 +45,5 @@ for s in $SEEDS; do
 done
 for kind in episodes_ddim10 episodes_ddpm100 episodes_ddim10_same clips_ddim10; do
   files=$(for s in $SEEDS; do echo "$(dir "$s" "")/eval$tag/$kind.json"; done)
-  .venv/bin/python scripts/experiments/video_seeds.py --evals $files --out "runs/video/experiments64_seeds${tag}_$kind.json"
+  .venv/bin/python scripts/experiments/video_seeds.py --evals $files --out "runs/video/${NAME}_seeds${tag}_$kind.json"
 done
