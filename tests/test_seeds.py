@@ -49,3 +49,34 @@ def test_the_video_seed_table_pairs_each_seeds_conditions():
     assert agg["differences"]["text only - copy"]["met"] is True  # 1.5 and 1.0: mean 1.25 >= 1, s.d. 0.35
     assert agg["differences"]["+ true - + predicted"]["values"] == pytest.approx([0.3, 0.1])
     assert "| + predicted - text only | +0.60 | +0.80 | 0.70 ± 0.14 |" in mod.table(agg)
+    assert agg["per_task"] == {}  # these JSONs have no per-task rows: the table leaves the section out
+
+
+def test_the_video_seed_table_breaks_the_gain_down_per_task_and_says_where_its_sign_holds():
+    import importlib.util
+    from pathlib import Path
+
+    path = Path(__file__).parents[1] / "scripts" / "experiments" / "video_seeds.py"
+    spec = importlib.util.spec_from_file_location("video_seeds", path)
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+
+    def run(per_task):  # per_task: task -> (text, predicted, true) PSNR
+        def row(i):
+            return {"psnr": 0.0, "ssim": 0.5, "lpips": None,
+                    "per_task": {t: {"psnr": v[i], "n": 3} for t, v in per_task.items()}}  # fmt: skip
+
+        return {"checkpoint": "x", "sampler": "ddim", "steps": 10, "copy_first_frame": {"psnr": 0.0, "ssim": 0.5},
+                "text_only": row(0), "predicted_tokens": row(1), "true_tokens": row(2)}  # fmt: skip
+
+    seed0 = run({"door-open": (20.0, 20.5, 20.7), "hammer": (22.0, 22.2, 21.9), "reach": (21.0, 21.0, 21.0)})
+    seed1 = run({"door-open": (21.0, 21.3, 21.1), "hammer": (22.0, 21.6, 21.8)})  # "reach" is not in seed 1
+    rows = mod.aggregate([seed0, seed1])["per_task"]
+    assert sorted(rows) == ["door-open", "hammer"]
+    assert rows["door-open"]["predicted - text only"]["values"] == pytest.approx([0.5, 0.3])
+    assert rows["door-open"]["predicted - text only"]["same_sign_every_seed"] is True
+    assert rows["hammer"]["predicted - text only"]["mean"] == pytest.approx(-0.1)  # +0.2 and -0.4
+    assert rows["hammer"]["predicted - text only"]["same_sign_every_seed"] is False
+    assert rows["hammer"]["true - text only"]["values"] == pytest.approx([-0.1, -0.2])
+    assert rows["hammer"]["true - text only"]["same_sign_every_seed"] is True
+    assert "| door-open (3/3) | +0.50 / +0.30 | +0.40 | yes |" in mod.table(mod.aggregate([seed0, seed1]))

@@ -39,7 +39,28 @@ def aggregate(evals: list[dict]) -> dict:
             d["target_db"] = target
             d["met"] = None if target is None else exceeds_spread(d, target)
             out["differences"][name] = d
+    out["per_task"] = per_task(evals)
     return out
+
+
+def per_task(evals: list[dict]) -> dict:
+    """Per task in every seed's JSON, + predicted and + true tokens minus text only, paired per seed.
+
+    Issue 18 asks where a missed gain goes: a task whose difference keeps its sign in every seed is
+    the tokens' doing; one whose sign follows the seed is the training run's.
+    """
+    rows = {}
+    if not all(c in e and "per_task" in e[c] for e in evals for c in ("text_only", "predicted_tokens", "true_tokens")):
+        return rows
+    tasks = sorted(set.intersection(*(set(e["text_only"]["per_task"]) for e in evals)))
+    for task in tasks:
+        psnr = lambda e, c: e[c]["per_task"][task]["psnr"]  # noqa: E731
+        rows[task] = {"n_per_seed": [e["text_only"]["per_task"][task]["n"] for e in evals]}
+        for name, c in (("predicted - text only", "predicted_tokens"), ("true - text only", "true_tokens")):
+            d = paired_over_seeds([psnr(e, c) for e in evals], [psnr(e, "text_only") for e in evals])
+            d["same_sign_every_seed"] = all(v > 0 for v in d["values"]) or all(v < 0 for v in d["values"])
+            rows[task][name] = d
+    return rows
 
 
 def _pm(s: dict, digits: int) -> str:
@@ -60,6 +81,16 @@ def table(agg: dict) -> str:
         target = "–" if d["target_db"] is None else f"≥ {d['target_db']:+.1f}, above the spread"
         met = "–" if d["met"] is None else ("yes" if d["met"] else "no")
         lines.append(f"| {name} | " + " | ".join(f"{v:+.2f}" for v in d["values"]) + f" | {_pm(d, 2)} | {target} | {met} |")
+    if agg.get("per_task"):
+        lines += ["", "| task (episodes per seed) | + predicted − text only, per seed (dB) | mean | same sign | "
+                  "+ true − text only, per seed | mean | same sign |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+        for task, r in agg["per_task"].items():
+            cells = [f"{task} ({'/'.join(map(str, r['n_per_seed']))})"]
+            for name in ("predicted - text only", "true - text only"):
+                d = r[name]
+                cells += [" / ".join(f"{v:+.2f}" for v in d["values"]), f"{d['mean']:+.2f}",
+                          "yes" if d["same_sign_every_seed"] else "no"]  # fmt: skip
+            lines.append("| " + " | ".join(cells) + " |")
     return "\n".join(lines)
 
 
