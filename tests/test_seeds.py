@@ -80,3 +80,11 @@ def test_the_video_seed_table_breaks_the_gain_down_per_task_and_says_where_its_s
     assert rows["hammer"]["true - text only"]["values"] == pytest.approx([-0.1, -0.2])
     assert rows["hammer"]["true - text only"]["same_sign_every_seed"] is True
     assert "| door-open (3/3) | +0.50 / +0.30 | +0.40 | yes |" in mod.table(mod.aggregate([seed0, seed1]))
+
+    seed0["text_only"]["per_segment_psnr"] = {"0": 23.0, "1": 22.0, "2": 21.0}
+    seed0["predicted_tokens"]["per_segment_psnr"] = {"0": 23.5, "1": 21.5, "2": 22.0}
+    seed1["text_only"]["per_segment_psnr"] = {"0": 23.0, "1": 22.0}  # no third segment in seed 1's episodes
+    seed1["predicted_tokens"]["per_segment_psnr"] = {"0": 23.1, "1": 22.3}
+    segments = mod.aggregate([seed0, seed1])["per_segment"]
+    assert list(segments) == ["0", "1"]
+    assert segments["0"]["values"] == pytest.approx([0.5, 0.1]) and segments["1"]["mean"] == pytest.approx(-0.1)

@@ -40,7 +40,17 @@ def aggregate(evals: list[dict]) -> dict:
             d["met"] = None if target is None else exceeds_spread(d, target)
             out["differences"][name] = d
     out["per_task"] = per_task(evals)
+    out["per_segment"] = per_segment(evals)
     return out
+
+
+def per_segment(evals: list[dict]) -> dict:
+    """Per chained segment in every seed's JSON, + predicted tokens minus text only, paired per seed."""
+    if not all("per_segment_psnr" in e.get(c, {}) for e in evals for c in ("text_only", "predicted_tokens")):
+        return {}
+    segments = sorted(set.intersection(*(set(e["text_only"]["per_segment_psnr"]) for e in evals)), key=int)
+    return {k: paired_over_seeds([e["predicted_tokens"]["per_segment_psnr"][k] for e in evals],
+                                 [e["text_only"]["per_segment_psnr"][k] for e in evals]) for k in segments}  # fmt: skip
 
 
 def per_task(evals: list[dict]) -> dict:
@@ -91,6 +101,10 @@ def table(agg: dict) -> str:
                 cells += [" / ".join(f"{v:+.2f}" for v in d["values"]), f"{d['mean']:+.2f}",
                           "yes" if d["same_sign_every_seed"] else "no"]  # fmt: skip
             lines.append("| " + " | ".join(cells) + " |")
+    if agg.get("per_segment"):
+        lines += ["", "| segment | + predicted − text only, per seed (dB) | mean ± s.d. |", "|---|---|---|"]
+        for k, d in agg["per_segment"].items():
+            lines.append(f"| {k} | " + " / ".join(f"{v:+.2f}" for v in d["values"]) + f" | {_pm(d, 2)} |")
     return "\n".join(lines)
 
 
