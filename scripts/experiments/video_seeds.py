@@ -92,7 +92,7 @@ def table(agg: dict) -> str:
         met = "–" if d["met"] is None else ("yes" if d["met"] else "no")
         lines.append(f"| {name} | " + " | ".join(f"{v:+.2f}" for v in d["values"]) + f" | {_pm(d, 2)} | {target} | {met} |")
     if agg.get("per_task"):
-        lines += ["", "| task (episodes per seed) | + predicted − text only, per seed (dB) | mean | same sign | "
+        lines += ["", "| task (samples per seed) | + predicted − text only, per seed (dB) | mean | same sign | "
                   "+ true − text only, per seed | mean | same sign |", "|---|---|---|---|---|---|---|"]  # fmt: skip
         for task, r in agg["per_task"].items():
             cells = [f"{task} ({'/'.join(map(str, r['n_per_seed']))})"]
