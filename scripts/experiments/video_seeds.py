@@ -56,8 +56,9 @@ def per_segment(evals: list[dict]) -> dict:
 def per_task(evals: list[dict]) -> dict:
     """Per task in every seed's JSON, + predicted and + true tokens minus text only, paired per seed.
 
-    Issue 18 asks where a missed gain goes: a task whose difference keeps its sign in every seed is
-    the tokens' doing; one whose sign follows the seed is the training run's.
+    Issue 18 asks where a missed gain goes. A task whose difference keeps its sign in every seed
+    points at the tokens; one whose sign follows the seed points at the training run. With few
+    seeds and episodes per task this is a pointer, not a test.
     """
     rows = {}
     if not all(c in e and "per_task" in e[c] for e in evals for c in ("text_only", "predicted_tokens", "true_tokens")):
