@@ -27,7 +27,8 @@ def test_paired_differences_and_the_verdict():
         over_seeds([1.0, float("nan")])
 
 
-def test_the_video_seed_table_pairs_each_seeds_conditions():
+def _video_seeds():
+    """scripts/experiments/video_seeds.py as a module (scripts/ is not a package)."""
     import importlib.util
     from pathlib import Path
 
@@ -35,6 +36,11 @@ def test_the_video_seed_table_pairs_each_seeds_conditions():
     spec = importlib.util.spec_from_file_location("video_seeds", path)
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_video_seed_table_pairs_each_seeds_conditions():
+    mod = _video_seeds()
 
     def run(copy, text, pred, true):
         row = lambda p: {"psnr": p, "ssim": 0.5, "lpips": None}  # noqa: E731
@@ -53,13 +59,7 @@ def test_the_video_seed_table_pairs_each_seeds_conditions():
 
 
 def test_the_video_seed_table_breaks_the_gain_down_per_task_and_says_where_its_sign_holds():
-    import importlib.util
-    from pathlib import Path
-
-    path = Path(__file__).parents[1] / "scripts" / "experiments" / "video_seeds.py"
-    spec = importlib.util.spec_from_file_location("video_seeds", path)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    mod = _video_seeds()
 
     def run(per_task):  # per_task: task -> (text, predicted, true) PSNR
         def row(i):
