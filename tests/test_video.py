@@ -614,6 +614,27 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
         assert ignores["vs_true_tokens"][name]["psnr"] == 0.0 and ignores[name]["psnr"] == ignores["true_tokens"]["psnr"]
 
 
+def test_eval_video_scores_a_text_only_model_alone_as_beside_the_motion_model(eval_stack, mw_data, mw_tracks,
+                                                                               tmp_path):  # fmt: skip
+    """AVDC alone (a text-only --checkpoint, --baseline null): the copy and text-only rows, with the
+    same noise and so the same scores as beside the motion model, without a forward model or tokenizer."""
+    from amplify_wm.errors import InputError
+    from amplify_wm.training.checkpoint import CheckpointError
+
+    for episodes in (False, True):
+        both = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, episodes=episodes)
+        alone = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="text_only", baseline=None,
+                            forward="/nonexistent/forward", episodes=episodes)  # fmt: skip
+        for name in ("copy_first_frame", "text_only", "text_only_minus_copy_first_frame"):
+            assert alone[name]["psnr"] == both[name]["psnr"] and alone[name]["ssim"] == both[name]["ssim"]
+        assert not any(k.startswith(("predicted_tokens", "true_tokens", "shuffled_tokens")) for k in alone)
+        assert alone["predicted_token_accuracy"] is None and "vs_true_tokens" not in alone
+    with pytest.raises(CheckpointError, match="--baseline null to score the text-only model alone"):
+        _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="text_only")
+    with pytest.raises(InputError, match="--controls true needs a motion-conditioned --checkpoint"):
+        _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="text_only", baseline=None, controls=True)
+
+
 def test_eval_video_controls_with_one_clip_are_skipped_and_said(eval_stack, mw_data, mw_tracks, tmp_path, caplog):
     import logging
 

@@ -120,7 +120,7 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
         reals = [[_real_segment(clips, i, t) for t in st] for i, st in zip(idx, starts)]  # per episode, per segment
         text = {TEXT_TOKENS: torch.stack([it[TEXT_TOKENS] for it in items]).to(device),
                 TEXT_MASK: torch.stack([it[TEXT_MASK] for it in items]).to(device)}  # fmt: skip
-        text_emb = torch.stack([it[TEXT_EMB] for it in items]).to(device)
+        text_emb = torch.stack([it[TEXT_EMB] for it in items]).to(device) if forward is not None else None
         tasks += [clips.task(i) for i in idx] * cfg.seeds
         frames_scored += [sum(r.shape[0] for r in rs) for rs in reals]
         segments_run += [len(st) for st in starts]

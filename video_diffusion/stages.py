@@ -297,7 +297,7 @@ class EvalVideoConfig:
     single clip there is no other clip: the condition is skipped with a warning, said in the result.
     """
 
-    checkpoint: str = "runs/video/tiny"  # the motion-conditioned video model
+    checkpoint: str = "runs/video/tiny"  # the motion-conditioned video model (or a text-only one, scored alone)
     baseline: str | None = "runs/video/tiny_text"  # the text-only model (AVDC); null = skip that row
     forward: str = "runs/forward/experiments"  # plans the predicted tokens (same tokenizer as checkpoint)
     data: DataConfig | None = None  # default: the data the video model was trained on
@@ -333,11 +333,20 @@ class EvalVideoConfig:
 
 
 def _eval_models(cfg: EvalVideoConfig):
-    """The three models (and the tokenizer) the evaluation compares, checked to belong together."""
+    """The three models (and the tokenizer) the evaluation compares, checked to belong together.
+
+    A text-only ``--checkpoint`` with ``--baseline null`` is AVDC alone: the rows are copying the
+    first frame and text only, with no forward model or tokenizer (returned as ``None``).
+    """
     model, meta, model_dir = load_video_model(cfg.checkpoint)
     if not model.config.use_motion:
-        raise CheckpointError(f"{model_dir} is a text-only model; --checkpoint must be the motion-conditioned "
-                              "one (pass the text-only model as --baseline)")  # fmt: skip
+        if cfg.baseline:
+            raise CheckpointError(f"{model_dir} is a text-only model; --checkpoint must be the motion-conditioned "
+                                  "one (pass the text-only model as --baseline), or pass --baseline null to "
+                                  "score the text-only model alone")  # fmt: skip
+        if cfg.controls:
+            raise InputError(f"--controls true needs a motion-conditioned --checkpoint; {model_dir} is text only")
+        return None, meta, model_dir, None, None, None, model
     forward, fmeta = load_forward_for(model, cfg.forward)
     tokenizer, _ = load_tokenizer(model.config.tokenizer_path, model.config.tokenizer_fingerprint)
     baseline = None
@@ -396,15 +405,17 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     for m in (model, forward, tokenizer, baseline, lpips_metric):
         if m is not None:
             m.to(device)
+    video_cfg = (model or baseline).config  # the sizes every evaluated model shares (checked above)
     # 2. Held-out clips through the training pipeline, with the forward model's inputs and the true codes.
     text = TextTokenCache(build_config(TextEncoderConfig, meta["text"]), cfg.cache_dir)
-    clips = make_clips(data, cfg.split, model.config, text, cfg.cache_dir,
-                       tokenizer, forward_text=build_config(TextEncoderConfig, fmeta["text"]), with_images=True)  # fmt: skip
+    forward_text = build_config(TextEncoderConfig, fmeta["text"]) if fmeta else None
+    clips = make_clips(data, cfg.split, video_cfg, text, cfg.cache_dir, tokenizer, forward_text=forward_text,
+                       with_images=True)  # fmt: skip
     chosen = select_clips(clips, [0] if cfg.episodes else cfg.clip_starts, cfg.max_clips)
     # 3. The controls' donors: clip k is given the true codes of clip donors[k] (another clip).
     controls, donors = _controls(clips, chosen) if cfg.controls else ({}, None)
     if cfg.episodes:
-        return _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline,
+        return _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline, video_cfg,
                               tuple(data.image_size), lpips_metric, device, start_time, meta["text"])  # fmt: skip
     # 4. Every batch of clips under every condition and seed, with the same noise per seed.
     models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model,
@@ -412,6 +423,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     active = [k for k in CONDITIONS if models[k] is not None]
     scores = {k: {"psnr": [], "ssim": [], "lpips": []} for k in active}
     pixel_diff = {k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"}  # |sample - true-codes sample|
+    with_true = "true_tokens" in active  # false for a text-only model scored alone
     true_error = []  # |true-codes sample - real frames|: the scale of pixel_diff
     # Copying the first frame (no model): what a clip's PSNR owes to the frame every condition is given.
     copy_scores, copy_tasks = {"psnr": [], "ssim": [], "lpips": []}, []
@@ -421,10 +433,12 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
         idx = chosen[start : start + cfg.batch_size]
         batch = _to(default_collate([clips[i] for i in idx]), device)
         video = batch[VIDEO]  # (b 1+f 3 h w)
-        predicted = forward.generate({keys.IMAGES: batch[keys.IMAGES], TEXT_EMB: batch[TEXT_EMB]},
-                                     temperature=cfg.temperature, generator=torch.Generator(device=device).manual_seed(cfg.seed))  # fmt: skip
-        token_hits += float((predicted == batch[CODES]).float().mean(1).sum())
-        codes = {"text_only": None, "predicted_tokens": predicted, "true_tokens": batch[CODES]}
+        codes = {"text_only": None}
+        if forward is not None:
+            predicted = forward.generate({keys.IMAGES: batch[keys.IMAGES], TEXT_EMB: batch[TEXT_EMB]}, temperature=cfg.temperature,
+                                         generator=torch.Generator(device=device).manual_seed(cfg.seed))  # fmt: skip
+            token_hits += float((predicted == batch[CODES]).float().mean(1).sum())
+            codes.update(predicted_tokens=predicted, true_tokens=batch[CODES])
         if donors is not None:
             codes["shuffled_tokens"] = clips.codes[donors[start : start + len(idx)]].to(device)  # (b q)
         target = (video[:, 1:].float().cpu() + 1) / 2  # generated frames only
@@ -457,16 +471,18 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                             gif_pick.setdefault(task, (i, {}))[1][name] = to_uint8(out[j])
             for name in pixel_diff:  # same noise: only the codes differ
                 pixel_diff[name] += _mean_abs(preds[name], preds["true_tokens"]).tolist()
-            true_error += _mean_abs(preds["true_tokens"], target).tolist()
+            if with_true:
+                true_error += _mean_abs(preds["true_tokens"], target).tolist()
         log.info("eval video: %d / %d clips", min(start + cfg.batch_size, len(chosen)), len(chosen))
     # 5. Means, per task, the gains over text only and the paired differences to the true codes.
     result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "forward": cfg.forward, "split": cfg.split,
               "clips": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
               "episodes": len(clips.windows.refs), "sampler": cfg.sampler,
-              "steps": cfg.steps or (model.config.train_timesteps if cfg.sampler == "ddpm" else 10),
-              "guidance": cfg.guidance, "frames_scored_per_clip": model.config.future_frames,
-              "image_size": list(model.config.image_size),
-              "predicted_token_accuracy": token_hits / len(chosen), "text_encoder": meta["text"],
+              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
+              "guidance": cfg.guidance, "frames_scored_per_clip": video_cfg.future_frames,
+              "image_size": list(video_cfg.image_size),
+              "predicted_token_accuracy": token_hits / len(chosen) if forward is not None else None,
+              "text_encoder": meta["text"],
               "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"]}  # fmt: skip
     if lpips_reason:
         result["lpips_unavailable"] = lpips_reason
@@ -483,7 +499,8 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     for name in [k for k in TOKEN_CONDITIONS if k in active and "text_only" in active]:
         result[f"{name}_minus_text_only"] = {k: result[name][k] - result["text_only"][k] for k in ("psnr", "ssim")
                                              if result[name][k] is not None}  # fmt: skip
-    result["vs_true_tokens"] = _vs_true_tokens(scores, pixel_diff, true_error)
+    if with_true:
+        result["vs_true_tokens"] = _vs_true_tokens(scores, pixel_diff, true_error)
     if cfg.controls:
         result["controls"] = controls
     result["paper_bridge"] = PAPER_BRIDGE
@@ -496,7 +513,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     return result
 
 
-def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline, frame_size,
+def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline, video_cfg, frame_size,
                    lpips_metric, device, start_time, text_encoder: dict) -> dict:  # fmt: skip
     """``eval video --episodes true``: whole held-out episodes by chained segments (video_diffusion/episodes.py)."""
     from amplify_wm.tracks.viz import write_video
@@ -507,9 +524,9 @@ def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forwa
     donor_of = {} if donors is None else {int(i): int(d) for i, d in zip(chosen, donors)}
     chained = chain_episodes(clips, chosen, models, forward, cfg, device, donor_of, frame_size, lpips_metric)
     result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "forward": cfg.forward, "split": cfg.split,
-              "mode": "episodes", "clip": model.config.clip, "sampler": cfg.sampler,
-              "steps": cfg.steps or (model.config.train_timesteps if cfg.sampler == "ddpm" else 10),
-              "guidance": cfg.guidance, "image_size": list(model.config.image_size), "text_encoder": text_encoder,
+              "mode": "episodes", "clip": video_cfg.clip, "sampler": cfg.sampler,
+              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
+              "guidance": cfg.guidance, "image_size": list(video_cfg.image_size), "text_encoder": text_encoder,
               "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"],
               **episode_result(chained, chosen, cfg, start_time)}  # fmt: skip
     if cfg.controls:
