@@ -16,6 +16,12 @@ and the loss stay float32. This measures what that buys for the preset's model:
 3. What bf16 changes numerically, on one batch with the same noise and timesteps: the loss and
    the gradient of the float32 and the bf16 pass (relative difference, cosine of the gradients).
 4. Peak resident memory.
+
+``--synthetic``: no data or tokenizer needed (a machine where the experiments dataset is not made):
+the preset's model without motion codes (the text-only baseline, the same UNet) on random clips of
+the preset's shapes. Speed depends on the shapes, not the pixels; the numerics are then those of
+random inputs. The JSON says which, and whether the CPU has native bf16 (oneDNN's check, which the
+trainer's ``mixed_precision auto`` reads): without it bf16 autocast is emulated and slower.
 """
 
 from __future__ import annotations
@@ -23,6 +29,7 @@ from __future__ import annotations
 import argparse
 import contextlib
 import copy
+import dataclasses
 import json
 import resource
 import sys
@@ -37,6 +44,8 @@ sys.path.insert(0, str(ROOT))
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
+from amplify_wm.training.trainer import cpu_has_native_bf16  # noqa: E402
+from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO  # noqa: E402
 from video_diffusion.stages import TrainVideoConfig, build_video_model  # noqa: E402
 
 
@@ -76,16 +85,26 @@ def main() -> None:
     parser.add_argument("--config", default="configs/video/experiments64.yaml")
     parser.add_argument("--steps", type=int, default=4)  # timed steps per precision (after one warm-up each)
     parser.add_argument("--batch", type=int, default=8)
+    parser.add_argument("--synthetic", action="store_true", help="random clips, text-only model (see above)")
     args = parser.parse_args()
     torch.set_num_threads(1)
 
-    # 1. The preset's model and real clips.
-    cfg, fp32, text, tok = build_video_model(load_config(TrainVideoConfig, ROOT / args.config))
+    # 1. The preset's model and real clips (or, --synthetic, random clips of their shapes).
+    cfg = load_config(TrainVideoConfig, ROOT / args.config)
+    if args.synthetic:
+        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_motion=False), tokenizer=None)
+    cfg, fp32, text, tok = build_video_model(cfg)
     model_cfg = cfg.model
-    train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
     g = torch.Generator().manual_seed(0)
-    batches = [default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
-               for _ in range(args.steps + 1)]  # fmt: skip
+    if args.synthetic:
+        b, f, (h, w), n = args.batch, model_cfg.future_frames, model_cfg.image_size, model_cfg.max_text_tokens
+        batches = [{VIDEO: torch.rand(b, 1 + f, 3, h, w, generator=g) * 2 - 1,
+                    TEXT_TOKENS: torch.randn(b, n, model_cfg.text_dim, generator=g),
+                    TEXT_MASK: torch.ones(b, n, dtype=torch.bool)} for _ in range(args.steps + 1)]  # fmt: skip
+    else:
+        train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
+        batches = [default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
+                   for _ in range(args.steps + 1)]  # fmt: skip
 
     # 3. (first, on the untrained weights) what bf16 changes in the loss and the gradient.
     fp32.train()
@@ -112,7 +131,9 @@ def main() -> None:
         "config": args.config, "threads": torch.get_num_threads(), "batch": args.batch, "timed_steps": args.steps,
         "image_size": list(model_cfg.image_size), "frames_generated": model_cfg.future_frames,
         "parameters": sum(p.numel() for p in fp32.parameters()),
+        "batches": "synthetic (random clips, text-only model)" if args.synthetic else "real training clips",
         "cpu_has_avx512_bf16": "avx512_bf16" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else None,
+        "cpu_native_bf16": cpu_has_native_bf16(),
         "seconds_per_step": step, "all_seconds": seconds, "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"],
         "numerics_one_batch": numerics,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,

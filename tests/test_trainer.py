@@ -212,6 +212,27 @@ def test_bf16_autocast_on_cpu_between_fp32_stages_of_one_process(tmp_path, monke
     assert runs["bf16"][1] < 0.1 * first and abs(runs["bf16"][1] - runs["fp32"][1]) < 0.05 * runs["fp32"][1]
 
 
+def test_bf16_native_is_bf16_only_where_the_cpu_has_it_and_auto_keeps_the_cpu_in_fp32(monkeypatch, caplog):
+    """Emulated bf16 autocast is far slower than fp32 (RESULTS, issue 18): ``bf16_native`` asks for it
+    only on a CPU with native bf16; an explicit ``bf16`` there is kept, with a warning."""
+    import logging
+
+    from amplify_wm.training import trainer
+
+    assert type(trainer.cpu_has_native_bf16()) is bool  # this machine's answer, whichever it is
+    monkeypatch.setattr(torch.cuda, "is_available", lambda: False)
+    for native in (True, False):
+        monkeypatch.setattr(trainer, "cpu_has_native_bf16", lambda native=native: native)
+        assert trainer.resolve_mixed_precision("bf16_native") == ("bf16" if native else "no")
+        assert trainer.resolve_mixed_precision("auto") == "no" and trainer.resolve_mixed_precision("no") == "no"
+        caplog.clear()
+        with caplog.at_level(logging.WARNING, logger=trainer.__name__):
+            assert trainer.resolve_mixed_precision("bf16") == "bf16"
+        assert ("emulated and far slower" in caplog.text) is not native
+    with pytest.raises(ValueError, match="fp16 needs a GPU"):
+        trainer.resolve_mixed_precision("fp16")
+
+
 def test_the_same_weights_save_to_the_same_bytes_in_every_process(tmp_path):
     """safetensors orders its metadata map at random per process; one key leaves nothing to order.
     With two keys, five processes agree by chance with probability 1/16."""

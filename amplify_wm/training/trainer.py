@@ -81,7 +81,8 @@ class TrainConfig:
     schedule: Literal["cosine", "constant"] = "cosine"  # after warm-up
     min_lr_ratio: float = 0.1  # cosine floor as a share of lr
     clip_grad: float | None = 1.0  # max gradient norm; None = no clipping
-    mixed_precision: Literal["auto", "no", "bf16", "fp16"] = "auto"  # auto: bf16 on a capable GPU, fp32 on CPU
+    # auto: bf16 on a capable GPU, fp32 on CPU; bf16_native: also bf16 on a CPU with native bf16 (else fp32)
+    mixed_precision: Literal["auto", "bf16_native", "no", "bf16", "fp16"] = "auto"
     ema: bool = False
     ema_decay: float = 0.999
     eval_every: int = 1000  # steps between evaluations (0 = only at the end)
@@ -206,14 +207,35 @@ def _to_device(batch: dict, device: torch.device) -> dict:
     return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
 
+def cpu_has_native_bf16() -> bool:
+    """Whether oneDNN runs bf16 convolutions and matmuls natively on this CPU (AVX-512 BF16 or AMX)."""
+    try:
+        return bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):  # a build without oneDNN: no native bf16 kernels
+        return False
+
+
 def resolve_mixed_precision(choice: str) -> str:
-    """``auto`` -> bf16 on a GPU that has it, fp32 ("no") elsewhere. bf16 on a CPU is autocast too
-    (convolutions and matmuls in bf16, weights and optimiser in fp32): 1.76x faster per step for the
-    64 px video preset here (benchmarks/bench_video_precision.py), so presets may ask for it."""
-    if choice == "auto":
-        return "bf16" if torch.cuda.is_available() and torch.cuda.is_bf16_supported() else "no"
-    if choice == "fp16" and not torch.cuda.is_available():
+    """``auto`` -> bf16 on a GPU that has it, fp32 ("no") elsewhere; ``bf16_native`` -> the same, and
+    bf16 on a CPU with native bf16 too.
+
+    bf16 on a CPU is autocast (convolutions and matmuls in bf16, weights and optimiser in fp32): 1.76x
+    faster per step for the 64 px video preset on a CPU with AVX-512 BF16, but emulated without it,
+    and then far slower than fp32 (the 64 px preset's step 24x slower on an AVX2-only CPU; RESULTS, issue 18).
+    So presets that want it on the CPU ask for ``bf16_native``, and an explicit ``bf16`` on such a
+    CPU is kept (numerics tests want it) but warned about. ``auto``, every stage's default, keeps the
+    CPU in fp32 whatever its instructions, so CPU-scale results do not depend on the CPU's model.
+    """
+    on_gpu = torch.cuda.is_available()
+    if choice in ("auto", "bf16_native"):
+        if on_gpu:
+            return "bf16" if torch.cuda.is_bf16_supported() else "no"
+        return "bf16" if choice == "bf16_native" and cpu_has_native_bf16() else "no"
+    if choice == "fp16" and not on_gpu:
         raise ValueError("mixed_precision=fp16 needs a GPU; use 'no' (or 'bf16') on CPU")
+    if choice == "bf16" and not on_gpu and not cpu_has_native_bf16():
+        log.warning("mixed_precision bf16 on a CPU without native bf16 (no AVX-512 BF16 or AMX): autocast is "
+                    "emulated and far slower than fp32 here; use mixed_precision bf16_native or no")  # fmt: skip
     return choice
 
 
@@ -273,13 +295,14 @@ class Trainer:
         self.collate_fn = collate_fn
         self.model_extra = model_extra or {}  # written into every saved config.json (e.g. the data config)
         trackers = None if cfg.tracker == "none" else cfg.tracker
-        _release_other_precision(resolve_mixed_precision(cfg.mixed_precision))
+        precision = resolve_mixed_precision(cfg.mixed_precision)
+        _release_other_precision(precision)
         self.accelerator = Accelerator(
             # Without a GPU, say so: accelerate then runs several launched processes over gloo
             # (otherwise each process of `accelerate launch --multi_gpu` on CPU trains alone).
             cpu=not torch.cuda.is_available(),
             gradient_accumulation_steps=cfg.grad_accum,
-            mixed_precision=resolve_mixed_precision(cfg.mixed_precision),
+            mixed_precision=precision,
             log_with=trackers,
             project_dir=str(self.out_dir / "logs"),
         )

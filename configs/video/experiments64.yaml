@@ -41,9 +41,11 @@ train:
   save_every: 50
   log_every: 25
   num_workers: 1
-  # bf16 autocast (our switch, not AVDC's, which trains in fp32): convolutions and matmuls in bf16 on the
-  # CPU's AVX-512 BF16, weights and optimiser in fp32; 1.76x faster per step here, gradients within 0.6 %
-  # (benchmarks/bench_video_precision.py). The step-300 models of RESULTS issue 18 trained in fp32
-  # (--train.mixed_precision no); every later one with this.
-  mixed_precision: bf16
+  # bf16 autocast where the hardware runs it natively (our switch, not AVDC's, which trains in fp32):
+  # convolutions and matmuls in bf16 on a CPU's AVX-512 BF16 or AMX (or a GPU), weights and optimiser in
+  # fp32; 1.76x faster per step on such a CPU, gradients within 0.6 % (benchmarks/bench_video_precision.py).
+  # On a CPU without it (AVX2 only) bf16 is emulated, a step 24x slower than fp32, so this trains
+  # in fp32 there. The step-300 models of RESULTS issue 18 trained in fp32 (--train.mixed_precision no);
+  # every later one in bf16, on an AVX-512 BF16 CPU.
+  mixed_precision: bf16_native
 out_dir: runs/video/experiments64
