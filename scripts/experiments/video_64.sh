@@ -11,6 +11,9 @@
 # The defaults are the sizes docs/RESULTS.md reports (33 episodes, 33 clips, DDPM-100 on 4 episodes);
 # its step-1200 tables are NAME=experiments64_bf16 (the preset trains in bf16 autocast).
 #   NAME=experiments64_bf16 SEEDS="0 1" bash scripts/experiments/video_64.sh
+# TEXT_ONLY=1: only the text-only models, each scored alone (copy the first frame and text only, no
+# forward model or tokenizer) on $DDPM whole episodes with DDPM-100: the text-only target's run.
+#   TEXT_ONLY=1 DDPM=33 NAME=experiments64_bf16 SEEDS="0 1" bash scripts/experiments/video_64.sh
 set -e
 cd "$(dirname "$0")/../.."
 SEEDS=${SEEDS:-0 1}
@@ -23,6 +26,18 @@ PY=.venv/bin/amplify-wm
 dir() { [ "$1" = 0 ] && echo "runs/video/$NAME$2" || echo "runs/video/$NAME$2_s$1"; }
 model() { [ -n "$STEP" ] && echo "$1/checkpoints/step_$(printf %06d "$STEP")/model" || echo "$1/model"; }
 tag=${STEP:+_step$STEP}
+if [ -n "$TEXT_ONLY" ]; then
+  for s in $SEEDS; do
+    text=$(dir "$s" _text)
+    [ -f "$text/model/model.safetensors" ] || /usr/bin/time -v $PY train video --config configs/video/experiments64.yaml \
+      $T --train.seed "$s" --model.use_motion false --tokenizer null --out_dir "$text" > "$text.log" 2>&1
+    mkdir -p "$text/eval"
+    [ -f "$text/eval/episodes_ddpm100_$DDPM.json" ] || $PY eval video --checkpoint "$text/model" --baseline null \
+      --episodes true --max_clips "$DDPM" --sampler ddpm --steps 100 --gif false \
+      --out "$text/eval/episodes_ddpm100_$DDPM.json" > "$text/eval/episodes_ddpm100_$DDPM.log" 2>&1
+  done
+  exit 0
+fi
 for s in $SEEDS; do
   motion=$(dir "$s" ""); text=$(dir "$s" _text)
   if [ -z "$STEP" ]; then
