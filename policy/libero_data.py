@@ -94,8 +94,8 @@ def _settings(cfg: LiberoDataConfig) -> dict:
 
 
 def _suite_tasks(cfg: LiberoDataConfig) -> list[tuple[int, str]]:
-    """(index, name) of the tasks to record, checked against the suite before any env is made."""
-    from policy.libero_eval import require_libero
+    """(index, name) of the tasks to record, checked against the suite and the expert before any env is made."""
+    from policy.libero_eval import check_expert_task, require_libero
 
     require_libero()
     from libero.libero import benchmark
@@ -105,6 +105,8 @@ def _suite_tasks(cfg: LiberoDataConfig) -> list[tuple[int, str]]:
     bad = [i for i in indices if not 0 <= i < suite.n_tasks]
     if bad:
         raise ConfigError(f"{cfg.suite} has tasks 0-{suite.n_tasks - 1}; asked for {bad}")
+    for i in indices:  # the demos are the scripted expert's: a task it cannot do is refused now, in one line
+        check_expert_task(suite.get_task(i))
     return [(i, suite.get_task(i).name) for i in indices]
 
 

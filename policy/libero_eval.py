@@ -208,13 +208,18 @@ def suite_task_names(suite: str) -> list[str]:
 
 
 def check_expert_task(task) -> None:
-    """The scripted expert does pick-and-place tasks only ("pick up the X and place it in the Y")."""
-    from amplify_wm.sim.libero_expert import PICK_PLACE_TEMPLATE
+    """The scripted expert carries one object onto or into another (``pick_place_problem`` of the
+    task's BDDL file: libero_object, libero_spatial and libero_goal's object-to-object tasks)."""
+    from amplify_wm.sim.libero_expert import pick_place_problem
 
-    words = task.language.lower()
-    if not (words.startswith(PICK_PLACE_TEMPLATE[0]) and PICK_PLACE_TEMPLATE[1] in words):
-        raise UserError(f"the scripted LIBERO expert does pick-and-place tasks only; {task.name!r} is "
-                        f"{task.language!r}")  # fmt: skip
+    libero = require_libero()
+    path = Path(libero.get_libero_path("bddl_files")) / task.problem_folder / task.bddl_file
+    if not path.is_file():
+        raise InputNotFound(f"{task.name}: its BDDL file {path} is missing")
+    problem = pick_place_problem(path.read_text())
+    if problem:
+        raise UserError(f"the scripted LIBERO expert does pick-and-place tasks only; {task.name!r} "
+                        f"({task.language!r}): {problem}")  # fmt: skip
 
 
 class LiberoEpisode:

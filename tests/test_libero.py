@@ -129,6 +129,11 @@ def test_data_libero_writes_libero_layout_that_the_reader_reads(tmp_path):
         generate_libero_dataset(dataclasses.replace(cfg, perturb_std=0.02))
     with pytest.raises(ConfigError, match="libero_object has tasks 0-9"):
         generate_libero_dataset(dataclasses.replace(cfg, tasks=[12]))
+    from amplify_wm.errors import UserError
+
+    with pytest.raises(UserError, match="the scripted LIBERO expert does pick-and-place tasks only"):
+        generate_libero_dataset(dataclasses.replace(cfg, suite="libero_goal", tasks=[0], out_dir=str(tmp_path / "goal")))
+    assert not (tmp_path / "goal").exists()  # refused before any file or environment
     with pytest.raises(ValueError, match="suite must be one of"):
         LiberoDataConfig(suite="libero_100")
 
@@ -141,6 +146,63 @@ def _pinhole(world, cam_pos, cam_mat, fovy, size):
     to_cv = np.diag([1.0, -1.0, -1.0])  # MuJoCo's camera looks along -z with y up; OpenCV's along +z, y down
     p = (k @ to_cv @ cam_mat.T @ (world - cam_pos).T).T
     return np.stack([p[:, 1] / p[:, 2], p[:, 0] / p[:, 2]], axis=-1)
+
+
+def test_eval_policy_expert_solves_a_real_libero_spatial_task_by_the_bowls_rim(tmp_path):
+    """libero_spatial's black bowl is hollow: the expert pinches its wall (closing at its middle grasped
+    nothing, RESULTS issue 19) and sets it on the plate, from the suite's first init state."""
+    from policy.evaluate import EvalPolicyConfig, evaluate_policy
+    from policy.libero_eval import LiberoEvalConfig
+
+    cfg = EvalPolicyConfig(policy="expert", simulator="libero", cameras=None, frame_stride=1, num_workers=0,
+                           libero=LiberoEvalConfig(suite="libero_spatial", tasks=[0], episodes=1, image_size=(32, 32)),
+                           image_size=(32, 32), video=False, out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    out = evaluate_policy(cfg)
+    (task,) = out["tasks"]
+    assert task.startswith("libero_spatial/pick_up_the_black_bowl_between_the_plate_and_the_ramekin")
+    assert out["mean_success"] == 1.0 and out["episodes"] == 1
+
+
+def test_the_expert_takes_a_hollow_object_by_its_wall_and_a_solid_one_by_its_middle():
+    """A bowl (a floor and four walls) is hollow, a box is not: a ray down its middle meets the floor
+    (depth = wall height - floor), and the expert's first target moves out to the wall along the
+    fingers' closing direction, its carry target by the same offset; the box's stays at its middle."""
+    from types import SimpleNamespace
+
+    from robosuite.utils.binding_utils import MjSim
+
+    from amplify_wm.sim.libero_expert import LiberoExpertConfig, LiberoPickPlaceExpert, hollow_depth
+
+    walls = "".join(f'<geom type="box" size="{sx} {sy} 0.025" pos="{px} {py} 0.03"/>' for sx, sy, px, py in
+                    [(0.005, 0.05, 0.045, 0), (0.005, 0.05, -0.045, 0), (0.05, 0.005, 0, 0.045), (0.05, 0.005, 0, -0.045)])  # fmt: skip
+    xml = f"""<mujoco><worldbody>
+      <body name="bowl" pos="0 0 0.8"><freejoint/><geom type="box" size="0.05 0.05 0.005"/>{walls}</body>
+      <body name="box" pos="0.3 0 0.8"><freejoint/><geom type="box" size="0.02 0.03 0.04" pos="0 0 0.04"/></body>
+      <body name="basket" pos="0 0.3 0.8"><geom type="box" size="0.1 0.1 0.01"/></body>
+    </worldbody></mujoco>"""
+    sim = MjSim.from_xml_string(xml)
+    sim.forward()
+    assert hollow_depth(sim, "bowl") == pytest.approx(0.055 - 0.005, abs=1e-4)  # wall top 0.855, floor top 0.805
+    assert hollow_depth(sim, "box") == pytest.approx(0.0, abs=1e-4)
+    objects = {n: SimpleNamespace(root_body=n) for n in ("bowl", "box", "basket")}
+    quat = np.array([0.0, 0.0, np.sin(np.pi / 8), np.cos(np.pi / 8)])  # fingers closing along 45 degrees
+    for name, hollow in (("bowl", True), ("box", False)):
+        env = SimpleNamespace(sim=sim, obj_of_interest=[name, "basket"], objects_dict=objects)
+        expert = LiberoPickPlaceExpert(env, LiberoExpertConfig())
+        centre = sim.data.body_xpos[sim.model.body_name2id(name)].copy()
+        obs = {"robot0_eef_pos": centre + [0, 0, 0.3], "robot0_eef_quat": quat, f"{name}_pos": centre,
+               "basket_pos": np.array([0.0, 0.3, 0.8])}  # fmt: skip
+        expert.act(obs)
+        target, _ = expert._targets(obs)
+        offset = target[:2] - centre[:2]
+        assert expert.hollow is hollow
+        if hollow:  # the wall's radius (0.05) less the inset, along the fingers' axis
+            assert np.linalg.norm(offset) == pytest.approx(0.05 - LiberoExpertConfig().rim_inset, abs=1e-6)
+            assert abs(offset @ np.array([-np.sin(np.pi / 4), np.cos(np.pi / 4)])) == pytest.approx(np.linalg.norm(offset))
+            expert.phase, expert.hold = "carry", target  # lifted from the grasp point
+            np.testing.assert_allclose(expert._targets(obs)[0][:2], np.array([0.0, 0.3]) + offset)
+        else:
+            np.testing.assert_allclose(offset, 0.0, atol=1e-12)
 
 
 def test_sim_tracks_of_a_body_moved_by_a_known_rigid_motion():
@@ -271,6 +333,24 @@ def test_a_libero_split_is_checked_against_the_suite_and_evaluates_its_held_out_
                            "eval": to_dict(ev), "runs": [row], "expert": None})  # fmt: skip
     assert "from its init states 0-2 (3 per task), 5 settling steps, at most 500 control steps" in table
     assert "| bc | BC | held-out | 20.0 | 20.0 | 20.0 | 20.0 ± 10.0 | 9 |" in table
+
+
+def test_the_expert_takes_the_tasks_whose_bddl_goal_is_one_object_on_or_in_another():
+    """From each suite's own BDDL files: every libero_object and libero_spatial task, libero_goal's
+    object-to-object ones (cream cheese in the bowl, bowl on the plate), none of libero_10's two-step tasks."""
+    from libero.libero import benchmark, get_libero_path
+
+    from amplify_wm.sim.libero_expert import pick_place_problem
+
+    def doable(suite):
+        tasks = benchmark.get_benchmark_dict()[suite]()
+        return [i for i in range(tasks.n_tasks) if pick_place_problem(open(os.path.join(get_libero_path("bddl_files"),
+                tasks.get_task(i).problem_folder, tasks.get_task(i).bddl_file)).read()) is None]  # fmt: skip
+
+    assert doable("libero_object") == doable("libero_spatial") == list(range(10))
+    assert doable("libero_goal") == [6, 8]
+    assert doable("libero_10") == []
+    assert "not one object on or in another" in pick_place_problem("(:goal (And (Open drawer_1)))")
 
 
 def test_the_expert_refuses_a_target_that_is_not_an_object():

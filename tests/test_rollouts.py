@@ -271,7 +271,11 @@ def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> 
     made = {"envs": 0, "steps": 0}
     for folder in ("bddl_files", "assets"):
         (root / folder).mkdir(parents=True, exist_ok=True)
-    for i in range(n_tasks):
+    (root / "bddl_files" / "libero_10").mkdir(parents=True, exist_ok=True)
+    for i in range(n_tasks):  # the bowl onto a fixture's region (as libero_goal's stove): not the expert's
+        (root / "bddl_files" / "libero_10" / f"task{i}.bddl").write_text(
+            f"(define (problem t{i})\n  (:objects\n    bowl_{i} - bowl\n  )\n  (:obj_of_interest\n    bowl_{i}\n"
+            f"    flat_stove_1_cook_region\n  )\n  (:goal\n    (And (On bowl_{i} flat_stove_1_cook_region))\n  )\n)\n")
         (root / "init_states" / "libero_10").mkdir(parents=True, exist_ok=True)
         torch.save(np.arange(states * 5, dtype=np.float64).reshape(states, 5) + i,
                    root / "init_states" / "libero_10" / f"task{i}.pruned_init")  # fmt: skip
@@ -392,7 +396,8 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
         with pytest.raises(ValueError, match=match):
             cfg(**kw)
     _fake_libero(monkeypatch, tmp_path / "libero", states=3)
-    with pytest.raises(UserError, match="pick-and-place tasks only; 'TASK_0' is 'put the bowl 0 on the plate'"):
+    with pytest.raises(UserError, match=r"pick-and-place tasks only; 'TASK_0' \('put the bowl 0 on the plate'\): "
+                                        r"its objects of interest \['bowl_0', 'flat_stove_1_cook_region'\] are not two"):
         evaluate_policy(cfg(policy="expert"))  # the scripted expert picks and places, nothing else
     bundle = _libero_bundle(tmp_path)
     with pytest.raises(ConfigError, match=r"libero_10 has tasks 0-1; asked for \[5\]"):

@@ -5,7 +5,12 @@ It drives the arm by LIBERO's 7-D OSC action (position deltas in [-1, 1], no rot
 object's position and its geometry's vertical extent, and the target container's:
 
 1. above: the object's xy, ``approach`` above the grasp height, gripper open, the fingers turned
-   (about the vertical) to close across the object's narrower side;
+   (about the vertical) to close across the object's narrower side. A hollow object (a bowl: a
+   vertical ray down its middle meets it more than ``hollow_depth`` below its top) is taken by its
+   rim instead: the grasp point moves out from the middle to the wall on the side with no
+   neighbour under the outer finger, the fingers turned to close radially there, so one finger goes
+   inside and one outside; the carry keeps the offset so that the object's middle, not the hand,
+   ends above the container;
 2. descend to the grasp height (its geometry's top less ``grasp_depth``, never below a floor
    clearance), then close for ``close_steps``;
 3. lift by ``lift`` and carry above the container, ``drop_height`` over its rim;
@@ -17,10 +22,38 @@ Shape legend: none (3-vectors in the world frame, metres).
 from __future__ import annotations
 
 import dataclasses
+import re
 
 import numpy as np
 
-PICK_PLACE_TEMPLATE = ("pick up the ", " and place it in the ")
+def _section(bddl: str, name: str) -> str:
+    """The text of a BDDL section ``(:name ...)``, its parentheses balanced ('' when absent)."""
+    start = bddl.find(f"(:{name}")
+    if start < 0:
+        return ""
+    depth = 0
+    for end in range(start, len(bddl)):
+        depth += {"(": 1, ")": -1}.get(bddl[end], 0)
+        if depth == 0:
+            return bddl[start + len(name) + 2 : end]
+    return bddl[start + len(name) + 2 :]
+
+
+def pick_place_problem(bddl: str) -> str | None:
+    """Why the expert cannot do a task, from its BDDL problem text, or None when it can: its goal must
+    be one ``(On X Y)`` or ``(In X Y...)`` and its two objects of interest objects of the scene (not a
+    fixture's region, as libero_goal's "put the bowl on the stove")."""
+    goal = _section(bddl, "goal")
+    predicates = [p for p in re.findall(r"\(\s*(\w+)", goal) if p.lower() != "and"]
+    if [p.lower() for p in predicates] not in (["on"], ["in"]):
+        return f"its goal is {' '.join(goal.split())}, not one object on or in another"
+    objects = set()
+    for line in _section(bddl, "objects").splitlines():  # "name1 name2 - type"
+        objects.update(line.split(" - ")[0].split())
+    interest = _section(bddl, "obj_of_interest").split()
+    if len(interest) != 2 or not set(interest) <= objects:
+        return f"its objects of interest {interest} are not two objects of the scene (regions or fixtures)"
+    return None
 
 
 @dataclasses.dataclass
@@ -37,6 +70,11 @@ class LiberoExpertConfig:
     max_phase_steps: int = 120  # a waypoint not reached by then is given up (the next phase starts)
     yaw_gain: float = 2.0  # rotation action per radian of yaw error (clipped to [-1, 1])
     yaw_ratio: float = 1.2  # align the fingers only when one horizontal side is this much longer
+    hollow_depth: float = 0.02  # m: a ray down the middle meeting the object this far below its top = hollow
+    rim_inset: float = 0.008  # m inside the outer radius where a hollow object's wall is pinched
+    finger_reach: float = 0.045  # m from the hand's centre to its outer finger, open (a Panda opens 8 cm)
+    finger_half_width: float = 0.012  # m: half the finger's width, across the closing direction
+    side_tolerance: float = 0.003  # m: wall sides whose obstacles are this close in height count as equally free
 
 
 def body_extent(sim, body_name: str) -> tuple[float, float]:
@@ -60,22 +98,50 @@ def body_extent(sim, body_name: str) -> tuple[float, float]:
     return float(lo), float(hi)
 
 
-def narrow_axis(sim, body_name: str, ratio: float) -> np.ndarray | None:
-    """World xy direction of a body's narrower horizontal side (its local x or y axis), or None when
-    its two sides are within ``ratio`` of each other (a can, a bottle: any grasp direction)."""
+def _collision_geoms(model, body: int) -> list[int]:
+    return [g for g in range(model.ngeom)
+            if model.geom_bodyid[g] == body and not (model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0)]  # fmt: skip
+
+
+def half_extents(sim, body_name: str) -> tuple[np.ndarray, np.ndarray]:
+    """((3,) half extents of a body's collision geoms along its own axes, about its origin; (3, 3) its world axes)."""
     model, data = sim.model, sim.data
     b = model.body_name2id(body_name)
     rb = data.body_xmat[b].reshape(3, 3)
     ext = np.zeros(3)
-    for g in range(model.ngeom):
-        if model.geom_bodyid[g] != b or model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0:
-            continue
+    for g in _collision_geoms(model, b):
         local = rb.T @ data.geom_xmat[g].reshape(3, 3)  # the geom's axes in the body frame
         ext = np.maximum(ext, np.abs(local) @ model.geom_aabb[g][3:] + np.abs(rb.T @ (data.geom_xpos[g] - data.body_xpos[b])))
+    return ext, rb
+
+
+def narrow_axis(sim, body_name: str, ratio: float) -> np.ndarray | None:
+    """World xy direction of a body's narrower horizontal side (its local x or y axis), or None when
+    its two sides are within ``ratio`` of each other (a can, a bottle: any grasp direction)."""
+    ext, rb = half_extents(sim, body_name)
     if max(ext[0], ext[1]) < ratio * min(ext[0], ext[1]):
         return None
     axis = rb[:, 0] if ext[0] < ext[1] else rb[:, 1]
     return axis[:2] / max(np.linalg.norm(axis[:2]), 1e-9)
+
+
+def hollow_depth(sim, body_name: str) -> float:
+    """How far below the body's top a vertical ray down through its origin first meets one of its
+    own geoms (about 0 for a solid top; a bowl's inner floor lies deeper; its whole height when the
+    ray misses it). Other bodies' geoms on the way are looked through."""
+    import mujoco
+
+    model, data = sim.model, sim.data
+    b = model.body_name2id(body_name)
+    low, top = body_extent(sim, body_name)
+    point, down, geom = np.array([*data.body_xpos[b][:2], top + 0.05]), np.array([0.0, 0.0, -1.0]), np.zeros(1, np.int32)
+    while True:  # robosuite's MjSim wraps mujoco's own model and data
+        dist = mujoco.mj_ray(model._model, data._data, point, down, None, 1, -1, geom)
+        if dist < 0 or point[2] - dist < low:
+            return float(top - low)
+        point = point + (dist + 1e-6) * down
+        if model.geom_bodyid[geom[0]] == b:
+            return float(top - point[2])
 
 
 def _finger_axis(quat_xyzw: np.ndarray) -> np.ndarray:
@@ -105,6 +171,13 @@ class LiberoPickPlaceExpert:
         self.phase, self.t = "above", 0
         self.grasp_z = None
         self.axis = narrow_axis(self.sim, self.obj_body, self.cfg.yaw_ratio)
+        # A hollow object is pinched at its wall: the grasp point's offset from its middle, set at the
+        # first action along the fingers' closing direction (the outer radius less rim_inset).
+        self.hollow = hollow_depth(self.sim, self.obj_body) > self.cfg.hollow_depth
+        if self.hollow:
+            self.axis = None  # set with the side at the first action: the fingers close radially
+        self.radius = float(min(half_extents(self.sim, self.obj_body)[0][:2])) - self.cfg.rim_inset
+        self.offset = np.zeros(3)
 
     def _targets(self, obs: dict) -> tuple[np.ndarray, float]:
         c = self.cfg
@@ -112,8 +185,8 @@ class LiberoPickPlaceExpert:
         if self.grasp_z is None or self.phase in ("above", "descend"):
             lo, hi = body_extent(self.sim, self.obj_body)
             self.grasp_z = max(hi - c.grasp_depth, lo + c.floor_clearance)
-        grasp = np.array([obj[0], obj[1], self.grasp_z])
-        box = np.asarray(obs[f"{self.container}_pos"], dtype=np.float64)
+        grasp = np.array([obj[0], obj[1], self.grasp_z]) + self.offset
+        box = np.asarray(obs[f"{self.container}_pos"], dtype=np.float64) + self.offset  # the object's middle over it
         _, box_top = body_extent(self.sim, self.container_body)
         if self.phase == "above":
             return grasp + [0, 0, c.approach], -1.0
@@ -129,6 +202,10 @@ class LiberoPickPlaceExpert:
     def act(self, obs: dict) -> np.ndarray:
         c = self.cfg
         eef = np.asarray(obs["robot0_eef_pos"], dtype=np.float64)
+        if self.hollow and self.phase == "above" and self.t == 0:  # the wall between the fingers, on its free side
+            side = self._free_side(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64),
+                                   _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64)))  # fmt: skip
+            self.offset, self.axis = np.array([*(self.radius * side), 0.0]), side
         target, grip = self._targets(obs)
         reached = np.linalg.norm(target - eef) < c.tolerance
         self.t += 1
@@ -154,6 +231,32 @@ class LiberoPickPlaceExpert:
             action[5] = np.clip(c.yaw_gain * err, -1.0, 1.0)
         action[6] = grip
         return action
+
+    def _free_side(self, centre: np.ndarray, fingers: np.ndarray) -> np.ndarray:
+        """The xy direction from a hollow object's middle to the point of its wall to pinch: of 12
+        directions, the one where rays down the outer finger's footprint meet the lowest obstacle
+        (a neighbour there would push the hand off the wall), the least wrist turn among those as low
+        within ``side_tolerance``. The fingers are then turned to close along it."""
+        import mujoco
+
+        c, model, data = self.cfg, self.sim.model, self.sim.data
+        body, geom, down = model.body_name2id(self.obj_body), np.zeros(1, np.int32), np.array([0.0, 0.0, -1.0])
+        _, top = body_extent(self.sim, self.obj_body)
+        base = np.arctan2(fingers[1], fingers[0])
+        options = []
+        for k in range(12):
+            angle = base + k * np.pi / 6
+            side, across = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
+            hit = -np.inf  # the highest obstacle under the outer finger's footprint
+            for reach in np.linspace(0.5, 1.5, 5) * c.finger_reach:
+                for lateral in (-c.finger_half_width, 0.0, c.finger_half_width):
+                    start = np.array([*(centre[:2] + (self.radius + reach) * side + lateral * across), top + 0.1])
+                    dist = mujoco.mj_ray(model._model, data._data, start, down, None, 1, body, geom)
+                    hit = max(hit, start[2] - dist if dist >= 0 else -np.inf)
+            turn = abs((k * np.pi / 6 + np.pi / 2) % np.pi - np.pi / 2)  # the fingers are symmetric
+            options.append((hit, turn, side))
+        lowest = min(h for h, _, _ in options)
+        return min((o for o in options if o[0] <= lowest + c.side_tolerance), key=lambda o: o[1])[2]
 
     def _next(self, phase: str) -> None:
         self.phase, self.t = phase, 0

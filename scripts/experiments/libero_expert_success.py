@@ -29,13 +29,15 @@ def main() -> None:
 
     from amplify_wm.config import atomic_write_text
     from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
-    from policy.libero_eval import PAPER_MAX_STEPS, SETTLE_ACTION, load_init_states, require_libero
+    from policy.libero_eval import PAPER_MAX_STEPS, SETTLE_ACTION, check_expert_task, load_init_states, require_libero
 
     require_libero()
     suite = benchmark.get_benchmark_dict()[args.suite]()
     tasks = [int(t) for t in args.tasks.split(",")] if args.tasks else list(range(suite.n_tasks))
     lo, hi = (int(x) for x in args.inits.split("-"))
     result, t0 = {"suite": args.suite, "inits": list(range(lo, hi + 1)), "tasks": {}}, time.perf_counter()
+    for i in tasks:  # every task checked first: one the expert cannot do stops the run in one line
+        check_expert_task(suite.get_task(i))
     for i in tasks:
         task = suite.get_task(i)
         bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
