@@ -21,7 +21,7 @@ and the loss stay float32. This measures what that buys for the preset's model:
 the preset's model without motion codes (the text-only baseline, the same UNet) on random clips of
 the preset's shapes. Speed depends on the shapes, not the pixels; the numerics are then those of
 random inputs. The JSON says which, and whether the CPU has native bf16 (oneDNN's check, which the
-trainer's ``mixed_precision auto`` reads): without it bf16 autocast is emulated and slower.
+trainer's ``mixed_precision bf16_native`` reads): without it bf16 autocast is emulated and slower.
 """
 
 from __future__ import annotations
@@ -42,9 +42,8 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from amplify_wm.config import load_config  # noqa: E402
-from amplify_wm.training.trainer import default_collate  # noqa: E402
+from amplify_wm.training.trainer import cpu_has_native_bf16, default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
-from amplify_wm.training.trainer import cpu_has_native_bf16  # noqa: E402
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO  # noqa: E402
 from video_diffusion.stages import TrainVideoConfig, build_video_model  # noqa: E402
 

@@ -475,7 +475,8 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                 true_error += _mean_abs(preds["true_tokens"], target).tolist()
         log.info("eval video: %d / %d clips", min(start + cfg.batch_size, len(chosen)), len(chosen))
     # 5. Means, per task, the gains over text only and the paired differences to the true codes.
-    result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "forward": cfg.forward, "split": cfg.split,
+    result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "split": cfg.split,
+              "forward": cfg.forward if forward is not None else None,  # unused by a text-only model alone
               "clips": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
               "episodes": len(clips.windows.refs), "sampler": cfg.sampler,
               "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
@@ -523,7 +524,8 @@ def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forwa
               "shuffled_tokens": model if donors is not None else None}  # fmt: skip
     donor_of = {} if donors is None else {int(i): int(d) for i, d in zip(chosen, donors)}
     chained = chain_episodes(clips, chosen, models, forward, cfg, device, donor_of, frame_size, lpips_metric)
-    result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "forward": cfg.forward, "split": cfg.split,
+    result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "split": cfg.split,
+              "forward": cfg.forward if forward is not None else None,  # unused by a text-only model alone
               "mode": "episodes", "clip": video_cfg.clip, "sampler": cfg.sampler,
               "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
               "guidance": cfg.guidance, "image_size": list(video_cfg.image_size), "text_encoder": text_encoder,

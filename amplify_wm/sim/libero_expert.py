@@ -125,22 +125,29 @@ def narrow_axis(sim, body_name: str, ratio: float) -> np.ndarray | None:
     return axis[:2] / max(np.linalg.norm(axis[:2]), 1e-9)
 
 
+def _ray_down(sim, point: np.ndarray, exclude_body: int = -1) -> tuple[float, int]:
+    """(z of the first geom a vertical ray down from ``point`` meets, or -inf; that geom's body, or -1),
+    looking through ``exclude_body``. robosuite's MjSim wraps mujoco's own model and data."""
+    import mujoco
+
+    geom = np.zeros(1, np.int32)
+    dist = mujoco.mj_ray(sim.model._model, sim.data._data, point, np.array([0.0, 0.0, -1.0]), None, 1, exclude_body, geom)
+    return (point[2] - dist, int(sim.model.geom_bodyid[geom[0]])) if dist >= 0 else (-np.inf, -1)
+
+
 def hollow_depth(sim, body_name: str) -> float:
     """How far below the body's top a vertical ray down through its origin first meets one of its
     own geoms (about 0 for a solid top; a bowl's inner floor lies deeper; its whole height when the
     ray misses it). Other bodies' geoms on the way are looked through."""
-    import mujoco
-
-    model, data = sim.model, sim.data
-    b = model.body_name2id(body_name)
+    b = sim.model.body_name2id(body_name)
     low, top = body_extent(sim, body_name)
-    point, down, geom = np.array([*data.body_xpos[b][:2], top + 0.05]), np.array([0.0, 0.0, -1.0]), np.zeros(1, np.int32)
-    while True:  # robosuite's MjSim wraps mujoco's own model and data
-        dist = mujoco.mj_ray(model._model, data._data, point, down, None, 1, -1, geom)
-        if dist < 0 or point[2] - dist < low:
+    point = np.array([*sim.data.body_xpos[b][:2], top + 0.05])
+    while True:
+        z, body = _ray_down(sim, point)
+        if z < low:
             return float(top - low)
-        point = point + (dist + 1e-6) * down
-        if model.geom_bodyid[geom[0]] == b:
+        point = np.array([point[0], point[1], z - 1e-6])
+        if body == b:
             return float(top - point[2])
 
 
@@ -171,12 +178,12 @@ class LiberoPickPlaceExpert:
         self.phase, self.t = "above", 0
         self.grasp_z = None
         self.axis = narrow_axis(self.sim, self.obj_body, self.cfg.yaw_ratio)
-        # A hollow object is pinched at its wall: the grasp point's offset from its middle, set at the
-        # first action along the fingers' closing direction (the outer radius less rim_inset).
+        # A hollow object is pinched at its wall (the outer radius less rim_inset): the grasp point's
+        # offset from its middle and the fingers' axis are set at the first action (_free_side).
         self.hollow = hollow_depth(self.sim, self.obj_body) > self.cfg.hollow_depth
+        self.radius = float(min(half_extents(self.sim, self.obj_body)[0][:2])) - self.cfg.rim_inset if self.hollow else 0.0
         if self.hollow:
-            self.axis = None  # set with the side at the first action: the fingers close radially
-        self.radius = float(min(half_extents(self.sim, self.obj_body)[0][:2])) - self.cfg.rim_inset
+            self.axis = None  # the fingers close radially, along the side chosen then
         self.offset = np.zeros(3)
 
     def _targets(self, obs: dict) -> tuple[np.ndarray, float]:
@@ -237,22 +244,18 @@ class LiberoPickPlaceExpert:
         directions, the one where rays down the outer finger's footprint meet the lowest obstacle
         (a neighbour there would push the hand off the wall), the least wrist turn among those as low
         within ``side_tolerance``. The fingers are then turned to close along it."""
-        import mujoco
-
-        c, model, data = self.cfg, self.sim.model, self.sim.data
-        body, geom, down = model.body_name2id(self.obj_body), np.zeros(1, np.int32), np.array([0.0, 0.0, -1.0])
+        c = self.cfg
+        body = self.sim.model.body_name2id(self.obj_body)
         _, top = body_extent(self.sim, self.obj_body)
         base = np.arctan2(fingers[1], fingers[0])
         options = []
         for k in range(12):
             angle = base + k * np.pi / 6
             side, across = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
-            hit = -np.inf  # the highest obstacle under the outer finger's footprint
-            for reach in np.linspace(0.5, 1.5, 5) * c.finger_reach:
-                for lateral in (-c.finger_half_width, 0.0, c.finger_half_width):
-                    start = np.array([*(centre[:2] + (self.radius + reach) * side + lateral * across), top + 0.1])
-                    dist = mujoco.mj_ray(model._model, data._data, start, down, None, 1, body, geom)
-                    hit = max(hit, start[2] - dist if dist >= 0 else -np.inf)
+            hit = max(_ray_down(self.sim, np.array([*(centre[:2] + (self.radius + reach) * side + lateral * across),
+                                                    top + 0.1]), exclude_body=body)[0]
+                      for reach in np.linspace(0.5, 1.5, 5) * c.finger_reach
+                      for lateral in (-c.finger_half_width, 0.0, c.finger_half_width))  # the outer finger's footprint
             turn = abs((k * np.pi / 6 + np.pi / 2) % np.pi - np.pi / 2)  # the fingers are symmetric
             options.append((hit, turn, side))
         lowest = min(h for h, _, _ in options)
