@@ -3,7 +3,7 @@
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_video.py [--checkpoint runs/video/tiny] [--clips 4]
 
 1. Sampling at batch 1, one clip at a time: DDPM with all 100 steps (AVDC's sampler) against
-   DDIM with k steps, on the same held-out clips with the same seeds, interleaved in one run:
+   DDIM with k steps (and each ``--ddim_eta``), on the same held-out clips with the same seeds, interleaved in one run:
    seconds per clip, the speed-up, and PSNR (generated frames against the real ones) of each,
    with the PSNR change DDIM - DDPM. Without ``--checkpoint`` the model is the tiny preset at its
    seeded random initialisation: the timings hold, the PSNR change then means nothing (the
@@ -65,6 +65,7 @@ def main() -> None:
     parser.add_argument("--clips", type=int, default=4)
     parser.add_argument("--ddim_steps", type=int, nargs="+", default=[10, 25])
     parser.add_argument("--guidance", type=float, default=1.0)  # 1 = one UNet pass per step
+    parser.add_argument("--ddim_eta", type=float, nargs="+", default=[0.0])  # DDIM's stochasticity, each beside DDPM
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--train_steps", type=int, default=6)
     parser.add_argument("--cache_dir", default="runs/cache")
@@ -78,18 +79,19 @@ def main() -> None:
     picks = torch.linspace(0, len(val) - 1, args.clips).round().long().tolist()
 
     # 1. Sampling: DDPM-100 vs DDIM-k, interleaved per clip, the same seed per clip.
-    samplers = [("ddpm", c.train_timesteps)] + [("ddim", k) for k in args.ddim_steps]
-    seconds = {f"{s}_{k}": [] for s, k in samplers}
-    scores = {f"{s}_{k}": [] for s, k in samplers}
+    samplers = [("ddpm", c.train_timesteps, 0.0)] + [("ddim", k, eta) for k in args.ddim_steps for eta in args.ddim_eta]
+    key = {(s, k, eta): f"{s}_{k}" + (f"_eta{eta:g}" if eta else "") for s, k, eta in samplers}
+    seconds = {name: [] for name in key.values()}
+    scores = {name: [] for name in key.values()}
     for n, i in enumerate(picks):
         batch = default_collate([val[i]])
         cond = {TEXT_TOKENS: batch[TEXT_TOKENS], TEXT_MASK: batch[TEXT_MASK], CODES: batch[CODES]}
         target = (batch[VIDEO][:, 1:] + 1) / 2
-        for sampler, k in samplers:
+        for sampler, k, eta in samplers:
             t0 = time.perf_counter()
-            out = model.sample(cond, batch[VIDEO][:, 0], sampler, k, args.guidance, torch.Generator().manual_seed(n))
-            seconds[f"{sampler}_{k}"].append(time.perf_counter() - t0)
-            scores[f"{sampler}_{k}"].append(float(psnr((out + 1) / 2, target)[0]))
+            out = model.sample(cond, batch[VIDEO][:, 0], sampler, k, args.guidance, torch.Generator().manual_seed(n), eta=eta)
+            seconds[key[sampler, k, eta]].append(time.perf_counter() - t0)
+            scores[key[sampler, k, eta]].append(float(psnr((out + 1) / 2, target)[0]))
     ddpm = f"ddpm_{c.train_timesteps}"
     sampling = {}
     for name in seconds:

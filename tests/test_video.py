@@ -104,6 +104,32 @@ def test_sampling_is_seeded_and_in_range(sampler, steps):
     assert torch.equal(run[0], run[1]) and not torch.equal(run[0], run[2])
 
 
+def test_ddim_eta_adds_seeded_noise_and_is_ddims_alone():
+    """eta 0 is the deterministic DDIM of the default; eta 1 draws DDIM's variance noise from the same
+    generator (reproducible, and another path than eta 0's); DDPM takes no eta, and eta is in [0, 1]."""
+    model = tiny_model()
+    batch = tiny_batch()
+    first = batch[VIDEO][:, 0]
+
+    def run(eta, seed=0, sampler="ddim"):
+        return model.sample(batch, first, sampler, 3, 1.0, torch.Generator().manual_seed(seed), eta=eta)
+
+    default = model.sample(batch, first, "ddim", 3, 1.0, torch.Generator().manual_seed(0))
+    assert torch.equal(run(0.0), default)
+    assert torch.equal(run(1.0), run(1.0)) and not torch.allclose(run(1.0), default, atol=1e-4)
+    assert not torch.equal(run(1.0), run(1.0, seed=1))
+    with pytest.raises(ValueError, match="eta is DDIM's"):
+        run(0.5, sampler="ddpm")
+    with pytest.raises(ValueError, match=r"eta must be in \[0, 1\], got 1.5"):
+        run(1.5)
+    from video_diffusion.stages import EvalVideoConfig, GenerateConfig
+
+    with pytest.raises(ValueError, match="eta is DDIM's"):
+        EvalVideoConfig(sampler="ddpm", eta=0.3)
+    with pytest.raises(ValueError, match=r"eta must be in \[0, 1\]"):
+        GenerateConfig(eta=-0.1)
+
+
 def test_min_snr_weights_follow_the_v_prediction_formula():
     from diffusers.training_utils import compute_snr
 

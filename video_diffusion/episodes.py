@@ -144,7 +144,7 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
                         first = prepare_frames(torch.from_numpy(np.stack([current[j] for j in live])).to(device),
                                                clips.image_size)  # (b' 3 h w)  # fmt: skip
                         gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + b0 * 1009 + k)  # same for all
-                        out = models[cond].sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen).cpu()
+                        out = models[cond].sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen, eta=cfg.eta).cpu()
                         for n, j in enumerate(live):
                             generated[j].append((out[n] + 1) / 2)
                             current[j] = resize_uint8(to_uint8(out[n, -1]), frame_size)

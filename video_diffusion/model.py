@@ -250,6 +250,14 @@ def make_scheduler(cfg: VideoDiffusionConfig, sampler: str = "ddpm"):
     return DDIMScheduler(**common, timestep_spacing="trailing", set_alpha_to_one=True)
 
 
+def check_eta(sampler: str, eta: float) -> None:
+    """DDIM's eta is in [0, 1]; DDPM has none (its variance is the posterior's)."""
+    if not 0.0 <= eta <= 1.0:
+        raise ValueError(f"eta must be in [0, 1], got {eta}")
+    if eta and sampler != "ddim":
+        raise ValueError(f"eta is DDIM's; the {sampler} sampler takes none (got eta {eta})")
+
+
 def x0_from_v(scheduler, x_t: torch.Tensor, v: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
     """The clean sample from a v-prediction: x0 = sqrt(abar_t) x_t - sqrt(1 - abar_t) v (per-sample t)."""
     abar = scheduler.alphas_cumprod.to(x_t.device, torch.float64)[t.to(x_t.device)]
@@ -415,10 +423,12 @@ class VideoDiffusion(PretrainedModel):
 
     @torch.no_grad()
     def sample(self, batch: dict, first: torch.Tensor, sampler: str = "ddpm", steps: int | None = None,
-               guidance: float = 1.0, generator: torch.Generator | None = None) -> torch.Tensor:  # fmt: skip
+               guidance: float = 1.0, generator: torch.Generator | None = None, eta: float = 0.0) -> torch.Tensor:  # fmt: skip
         """(b 3 h w) first frames in [-1, 1] + conditioning -> (b f 3 h w) generated frames in [-1, 1].
 
         ``steps``: denoising steps (default: all ``train_timesteps`` for DDPM, 10 for DDIM).
+        ``eta``: DDIM's stochasticity (0 deterministic, 1 the DDPM posterior's variance at DDIM's
+        steps; diffusers' ``eta``); DDIM only.
         ``generator``: a CPU generator; the initial noise (and DDPM's) comes from it, so equal
         seeds give equal noise whatever the conditioning.
         """
@@ -427,6 +437,7 @@ class VideoDiffusion(PretrainedModel):
         self.check_first(first)
         if not guidance >= 0:
             raise ValueError(f"guidance must be >= 0, got {guidance}")
+        check_eta(sampler, eta)
         steps = steps or (c.train_timesteps if sampler == "ddpm" else 10)
         if not 1 <= steps <= c.train_timesteps:
             raise ValueError(f"steps must be in [1, {c.train_timesteps}], got {steps}")
@@ -442,5 +453,6 @@ class VideoDiffusion(PretrainedModel):
         for t in scheduler.timesteps:
             tt = torch.full((first.shape[0],), int(t), device=first.device, dtype=torch.int64)
             v = self.guided(x, tt, first, context, guidance)
-            x = scheduler.step(v.float(), t, x, generator=generator).prev_sample
+            extra = {"eta": eta} if sampler == "ddim" else {}
+            x = scheduler.step(v.float(), t, x, generator=generator, **extra).prev_sample
         return rearrange(x.clamp(-1, 1), "b c f h w -> b f c h w")

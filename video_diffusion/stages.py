@@ -43,7 +43,7 @@ from amplify_wm.training.trainer import TrainConfig, default_collate, seed_every
 from video_diffusion.data import make_clips, pad_tokens, resize_uint8
 from video_diffusion.metrics import lpips_or_reason, psnr, ssim, summary
 from video_diffusion.model import SAMPLERS, TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, \
-    prepare_frames, to_uint8  # fmt: skip
+    check_eta, prepare_frames, to_uint8  # fmt: skip
 from video_diffusion.text import TextTokenCache
 
 log = logging.getLogger(__name__)
@@ -184,6 +184,7 @@ class GenerateConfig:
     segments: int = 1  # motion windows one after another; each re-plans from the last generated frame
     sampler: Literal["ddpm", "ddim"] = "ddim"
     steps: int | None = None  # denoising steps (default: 100 for DDPM, 10 for DDIM)
+    eta: float = 0.0  # DDIM's stochasticity (0 = deterministic, 1 = the posterior's variance); DDIM only
     guidance: float = 1.0  # classifier-free guidance weight (1 = the conditional model, 0 = unconditional)
     temperature: float = 0.0  # of the forward model's plan (0 = greedy, the paper's)
     top_k: int | None = None
@@ -201,6 +202,7 @@ class GenerateConfig:
             raise ValueError(f"sampler must be one of {SAMPLERS}, got {self.sampler!r}")
         if not self.guidance >= 0:
             raise ValueError(f"guidance must be >= 0, got {self.guidance}")
+        check_eta(self.sampler, self.eta)
 
 
 def text_batch(states: torch.Tensor, max_tokens: int, b: int = 1) -> dict[str, torch.Tensor]:
@@ -262,7 +264,7 @@ def generate(cfg: GenerateConfig) -> dict:
                 tracks = tokenizer.decode(codes, start)[0, 0].cpu().numpy()  # (t n 2)
                 panels.append(draw_tracks(frame, tracks, None, image_size=data_size, scale=1))
         first = prepare_frames(torch.from_numpy(frame).to(device), c.image_size)[None]  # (1 3 h w)
-        clip = video.sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen)[0]  # (f 3 h w)
+        clip = video.sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen, eta=cfg.eta)[0]  # (f 3 h w)
         frames.extend(to_uint8(clip))
         frame = resize_uint8(to_uint8(clip[-1]), data_size)  # the re-planning frame at the forward model's size
     # 5. Compose (tracks beside the video when asked) and write atomically.
@@ -278,7 +280,7 @@ def generate(cfg: GenerateConfig) -> dict:
         log.warning("--tracks: %s is a text-only model; there are no motion plans to draw", model_dir)
     path = write_video(np.stack(out_frames), cfg.out, fps=cfg.fps)
     return {"out": str(path), "frames": len(out_frames), "size": list(out_frames[0].shape[:2]), "prompt": cfg.prompt,
-            "segments": cfg.segments, "codes": codes_out, "sampler": cfg.sampler, "guidance": cfg.guidance}  # fmt: skip
+            "segments": cfg.segments, "codes": codes_out, "sampler": cfg.sampler, "eta": cfg.eta, "guidance": cfg.guidance}  # fmt: skip
 
 
 # ---------------------------------------------------------------------- evaluation
@@ -308,6 +310,7 @@ class EvalVideoConfig:
     seed: int = 0
     sampler: Literal["ddpm", "ddim"] = "ddim"
     steps: int | None = None
+    eta: float = 0.0  # DDIM's stochasticity (0 = deterministic); DDIM only
     guidance: float = 1.0
     temperature: float = 0.0  # of the forward model's plans (0 = greedy)
     batch_size: int = 8
@@ -330,6 +333,7 @@ class EvalVideoConfig:
             raise ValueError(f"clip_starts must be non-negative start frames, got {self.clip_starts}")
         if self.max_clips is not None and self.max_clips < 1:
             raise ValueError(f"max_clips must be >= 1 or null, got {self.max_clips}")
+        check_eta(self.sampler, self.eta)
 
 
 def _eval_models(cfg: EvalVideoConfig):
@@ -458,7 +462,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                 if codes[name] is not None:
                     cond[CODES] = codes[name]
                 gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + start)  # same noise for every condition
-                out = models[name].sample(cond, video[:, 0], cfg.sampler, cfg.steps, cfg.guidance, gen).cpu()
+                out = models[name].sample(cond, video[:, 0], cfg.sampler, cfg.steps, cfg.guidance, gen, eta=cfg.eta).cpu()
                 pred = preds[name] = (out + 1) / 2
                 scores[name]["psnr"] += psnr(pred, target).tolist()
                 scores[name]["ssim"] += ssim(pred, target).tolist()
@@ -479,7 +483,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
               "forward": cfg.forward if forward is not None else None,  # unused by a text-only model alone
               "clips": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
               "episodes": len(clips.windows.refs), "sampler": cfg.sampler,
-              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
+              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10), "eta": cfg.eta,
               "guidance": cfg.guidance, "frames_scored_per_clip": video_cfg.future_frames,
               "image_size": list(video_cfg.image_size),
               "predicted_token_accuracy": token_hits / len(chosen) if forward is not None else None,
@@ -527,7 +531,7 @@ def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forwa
     result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "split": cfg.split,
               "forward": cfg.forward if forward is not None else None,  # unused by a text-only model alone
               "mode": "episodes", "clip": video_cfg.clip, "sampler": cfg.sampler,
-              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
+              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10), "eta": cfg.eta,
               "guidance": cfg.guidance, "image_size": list(video_cfg.image_size), "text_encoder": text_encoder,
               "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"],
               **episode_result(chained, chosen, cfg, start_time)}  # fmt: skip
