@@ -12,9 +12,8 @@ object's position and its geometry's vertical extent, and the target container's
    rim instead: the grasp point moves out from the middle to the wall on the side with no
    neighbour under the outer finger, the fingers turned to close radially there, so one finger goes
    inside and one outside; the carry keeps the offset so that the object's middle, not the hand,
-   ends above the container. Where the wall is pinched is measured by rays down the chosen side
-   (again when the descent starts, the object settled): the fingertips ``pinch_depth`` below the
-   rim on that side, the hand's centre midway through the wall's
+   ends above the container. Where the wall is pinched is measured by rays down the chosen side:
+   the fingertips ``pinch_depth`` below the rim, the hand's centre midway through the wall's
    thickness at that height (a bowl's wall slopes into its floor: pinched lower or further in, the
    inner finger pressed on the slope and tipped the bowl out of the grasp);
 2. descend to the grasp height (its geometry's top less ``grasp_depth``, never below a floor
@@ -164,24 +163,20 @@ def hollow_depth(sim, body_name: str) -> float:
     return float(top - max(_own_surface(sim, b, sim.data.body_xpos[b][:2], top, low), low))
 
 
-def pinch_point(sim, body_name: str, centre: np.ndarray, side: np.ndarray, depth: float,
-                step: float = 0.001) -> tuple[float, float]:
-    """(radius, z): where the fingertips pinch a hollow body's wall on the xy direction ``side`` from
-    ``centre``: ``depth`` below the wall's top on that side (a bowl tipped on a ramekin has its rim
-    higher on one side than the other), the hand's centre midway between where its inner surface
-    rises to that height and where its outer surface ends (rays down every ``step``)."""
+def pinch_radius(sim, body_name: str, centre: np.ndarray, side: np.ndarray, depth: float, step: float = 0.001) -> float:
+    """How far from ``centre`` along the xy direction ``side`` the hand's centre pinches a hollow
+    body's wall, ``depth`` below its top: midway between where its inner surface rises to that
+    height and where its outer surface ends (rays down every ``step``)."""
     b = sim.model.body_name2id(body_name)
     low, top = body_extent(sim, body_name)
     reach = 1.5 * float(max(half_extents(sim, body_name)[0][:2])) + 2 * step
     radii = np.arange(0.0, reach, step)
-    surface = np.array([_own_surface(sim, b, centre[:2] + r * side[:2], top, low) for r in radii])
-    if not np.isfinite(surface).any():
-        raise ValueError(f"no geom of {body_name!r} lies along {side[:2]} from {centre[:2]}")
-    z = float(surface.max()) - depth
-    wall = surface >= z
+    wall = np.array([_own_surface(sim, b, centre[:2] + r * side[:2], top, low) for r in radii]) >= top - depth
+    if not wall.any():
+        raise ValueError(f"{body_name!r} has no wall within {depth} m of its top along {side[:2]}")
     inner = int(np.argmax(wall))
     outer = inner + int(np.argmin(wall[inner:])) if not wall[inner:].all() else len(radii)
-    return float((radii[inner] + radii[outer - 1]) / 2), z
+    return float((radii[inner] + radii[outer - 1]) / 2)
 
 
 def fingertips_z(sim) -> float:
@@ -228,15 +223,14 @@ class LiberoPickPlaceExpert:
         self.offset = np.zeros(3)
         self.finger_drop = 0.0  # m from the end effector's site down to the fingertips (set at the first action)
         self.travel_z = -np.inf  # a hollow object's approach height, at least: the hand's at the first action
-        self.pinch_z = -np.inf  # a hollow object's: the fingertips' height at its wall (_pinch)
 
     def _targets(self, obs: dict) -> tuple[np.ndarray, float]:
         c = self.cfg
         obj = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
         if self.grasp_z is None or self.phase in ("above", "descend"):
             lo, hi = body_extent(self.sim, self.obj_body)
-            if self.hollow:  # the fingertips at the pinch height (pinch_point)
-                self.grasp_z = self.pinch_z + self.finger_drop
+            if self.hollow:  # the fingertips pinch_depth below the rim
+                self.grasp_z = hi - c.pinch_depth + self.finger_drop
             else:
                 self.grasp_z = max(hi - c.grasp_depth, lo + c.floor_clearance)
         grasp = np.array([obj[0], obj[1], self.grasp_z]) + self.offset
@@ -260,8 +254,8 @@ class LiberoPickPlaceExpert:
             centre = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
             fingers = _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64))
             side = self._free_side(centre, fingers, float(eef[2]))
-            self.axis = side
-            self._pinch(centre)
+            radius = pinch_radius(self.sim, self.obj_body, centre, side, c.pinch_depth)
+            self.offset, self.axis = np.array([*(radius * side), 0.0]), side
             self.travel_z = float(eef[2])
             tips = fingertips_z(self.sim)
             self.finger_drop = float(eef[2]) - tips if np.isfinite(tips) else 0.0
@@ -271,8 +265,6 @@ class LiberoPickPlaceExpert:
         timed_out = self.t >= c.max_phase_steps
         if self.phase == "above" and (reached or timed_out):
             self._next("descend")
-            if self.hollow:  # the wall measured again where the object has settled (it may still fall at the start)
-                self._pinch(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64))
         elif self.phase == "descend" and (reached or timed_out):
             self.hold = eef.copy()
             self._next("close")
@@ -292,11 +284,6 @@ class LiberoPickPlaceExpert:
             action[5] = np.clip(c.yaw_gain * err, -1.0, 1.0)
         action[6] = grip
         return action
-
-    def _pinch(self, centre: np.ndarray) -> None:
-        """The grasp point's offset from a hollow object's middle and the fingertips' height, along ``axis``."""
-        radius, self.pinch_z = pinch_point(self.sim, self.obj_body, centre, self.axis, self.cfg.pinch_depth)
-        self.offset = np.array([*(radius * self.axis), 0.0])
 
     def _free_side(self, centre: np.ndarray, fingers: np.ndarray, hand_z: float) -> np.ndarray:
         """The xy direction from a hollow object's middle to the point of its wall to pinch: of 12
