@@ -182,8 +182,7 @@ def pinch_radius(sim, body_name: str, centre: np.ndarray, side: np.ndarray, dept
 def fingertips_z(sim) -> float:
     """The lowest world z of the gripper's finger geoms (bodies named ``*finger*``), or -inf without
     any (then the end effector's site stands for its fingertips)."""
-    names = [sim.model.body_id2name(b) or "" for b in range(sim.model.nbody)]
-    fingers = [n for n in names if "finger" in n]
+    fingers = [sim.model.body_id2name(b) for b in range(sim.model.nbody) if "finger" in (sim.model.body_id2name(b) or "")]
     return min((body_extent(sim, f)[0] for f in fingers), default=-np.inf)
 
 
@@ -229,10 +228,7 @@ class LiberoPickPlaceExpert:
         obj = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
         if self.grasp_z is None or self.phase in ("above", "descend"):
             lo, hi = body_extent(self.sim, self.obj_body)
-            if self.hollow:  # the fingertips pinch_depth below the rim
-                self.grasp_z = hi - c.pinch_depth + self.finger_drop
-            else:
-                self.grasp_z = max(hi - c.grasp_depth, lo + c.floor_clearance)
+            self.grasp_z = hi - c.pinch_depth + self.finger_drop if self.hollow else max(hi - c.grasp_depth, lo + c.floor_clearance)
         grasp = np.array([obj[0], obj[1], self.grasp_z]) + self.offset
         box = np.asarray(obs[f"{self.container}_pos"], dtype=np.float64) + self.offset  # the object's middle over it
         _, box_top = body_extent(self.sim, self.container_body)
@@ -252,10 +248,8 @@ class LiberoPickPlaceExpert:
         eef = np.asarray(obs["robot0_eef_pos"], dtype=np.float64)
         if self.hollow and self.phase == "above" and self.t == 0:  # the wall between the fingers, on its free side
             centre = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
-            fingers = _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64))
-            side = self._free_side(centre, fingers, float(eef[2]))
-            radius = pinch_radius(self.sim, self.obj_body, centre, side, c.pinch_depth)
-            self.offset, self.axis = np.array([*(radius * side), 0.0]), side
+            side = self._free_side(centre, _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64)), float(eef[2]))
+            self.offset, self.axis = np.array([*(pinch_radius(self.sim, self.obj_body, centre, side, c.pinch_depth) * side), 0.0]), side
             self.travel_z = float(eef[2])
             tips = fingertips_z(self.sim)
             self.finger_drop = float(eef[2]) - tips if np.isfinite(tips) else 0.0
@@ -303,7 +297,7 @@ class LiberoPickPlaceExpert:
             hit = max(_ray_down(self.sim, np.array([*(centre[:2] + (self.radius + reach) * side + lateral * across),
                                                     max(top + 0.1, hand_z)]), exclude_body=body)[0]
                       for reach in np.arange(0.5 * c.finger_reach, c.hand_reach + 1e-9, 0.01)
-                      for lateral in (-c.finger_half_width, 0.0, c.finger_half_width))  # the outer finger's, the housing's
+                      for lateral in (-c.finger_half_width, 0.0, c.finger_half_width))  # the outer finger's and housing's footprint
             turn = abs((k * np.pi / 6 + np.pi / 2) % np.pi - np.pi / 2)  # the fingers are symmetric
             options.append((hit, turn, side))
         lowest = min(h for h, _, _ in options)
