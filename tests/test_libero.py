@@ -165,10 +165,8 @@ def test_eval_policy_expert_solves_a_real_libero_spatial_task_by_the_bowls_rim(t
 
 def test_the_expert_takes_a_hollow_object_by_its_wall_and_a_solid_one_by_its_middle():
     """A bowl (a floor and four walls) is hollow, a box is not: a ray down its middle meets the floor
-    (depth = wall height - floor), and the expert's first target moves out to the middle of the wall's
-    thickness along the fingers' closing direction, ``pinch_depth`` below its top (no fingers in this
-    scene: the end effector stands for them), its carry target by the same offset; the box's stays
-    at its middle."""
+    (depth = wall height - floor), and the expert's first target moves out to the wall along the
+    fingers' closing direction, its carry target by the same offset; the box's stays at its middle."""
     from types import SimpleNamespace
 
     from robosuite.utils.binding_utils import MjSim
@@ -198,10 +196,8 @@ def test_the_expert_takes_a_hollow_object_by_its_wall_and_a_solid_one_by_its_mid
         target, _ = expert._targets(obs)
         offset = target[:2] - centre[:2]
         assert expert.hollow is hollow
-        if hollow:  # midway through the wall (0.04 to 0.05 from the middle, square) along the fingers' 45 degrees
-            assert np.linalg.norm(offset) == pytest.approx((0.04 + 0.05) / 2 * np.sqrt(2), abs=1.5e-3)
-            assert expert.grasp_z == pytest.approx(0.855 - LiberoExpertConfig().pinch_depth)
-            assert target[2] == pytest.approx(centre[2] + 0.3)  # over its neighbours: at the hand's starting height
+        if hollow:  # the wall's radius (0.05) less the inset, along the fingers' axis
+            assert np.linalg.norm(offset) == pytest.approx(0.05 - LiberoExpertConfig().rim_inset, abs=1e-6)
             assert abs(offset @ np.array([-np.sin(np.pi / 4), np.cos(np.pi / 4)])) == pytest.approx(np.linalg.norm(offset))
             expert.phase, expert.hold = "carry", target  # lifted from the grasp point
             np.testing.assert_allclose(expert._targets(obs)[0][:2], np.array([0.0, 0.3]) + offset)

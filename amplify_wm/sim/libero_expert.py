@@ -4,20 +4,15 @@ It drives the arm by LIBERO's 7-D OSC action (position deltas in [-1, 1], no rot
 -1 open / +1 close) through phases toward targets computed from the simulator's state: the
 object's position and its geometry's vertical extent, and the target container's:
 
-1. above: the object's xy, ``approach`` above the grasp height (for a hollow object, at least the
-   hand's starting height: its pinch point beside the wall is near its neighbours, and lower the
-   hand's housing met a cabinet's top on the way), gripper open, the fingers turned
+1. above: the object's xy, ``approach`` above the grasp height, gripper open, the fingers turned
    (about the vertical) to close across the object's narrower side. A hollow object (a bowl: a
    vertical ray down its middle meets it more than ``hollow_depth`` below its top) is taken by its
    rim instead: the grasp point moves out from the middle to the wall on the side with no
    neighbour under the outer finger, the fingers turned to close radially there, so one finger goes
    inside and one outside; the carry keeps the offset so that the object's middle, not the hand,
-   ends above the container. Where the wall is pinched is measured by rays down the chosen side:
-   the fingertips ``pinch_depth`` below the rim, the hand's centre midway through the wall's
-   thickness at that height (a bowl's wall slopes into its floor: pinched lower or further in, the
-   inner finger pressed on the slope and tipped the bowl out of the grasp);
+   ends above the container;
 2. descend to the grasp height (its geometry's top less ``grasp_depth``, never below a floor
-   clearance; for a hollow object, the fingertips at the pinch height), then close for ``close_steps``;
+   clearance), then close for ``close_steps``;
 3. lift by ``lift`` and carry above the container, ``drop_height`` over its rim;
 4. open for ``open_steps``; done when the task's predicate holds (the env's ``done``).
 
@@ -76,10 +71,9 @@ class LiberoExpertConfig:
     yaw_gain: float = 2.0  # rotation action per radian of yaw error (clipped to [-1, 1])
     yaw_ratio: float = 1.2  # align the fingers only when one horizontal side is this much longer
     hollow_depth: float = 0.02  # m: a ray down the middle meeting the object this far below its top = hollow
-    pinch_depth: float = 0.03  # m below a hollow object's top where the fingertips pinch its wall
+    rim_inset: float = 0.008  # m inside the outer radius where a hollow object's wall is pinched
     finger_reach: float = 0.045  # m from the hand's centre to its outer finger, open (a Panda opens 8 cm)
     finger_half_width: float = 0.012  # m: half the finger's width, across the closing direction
-    hand_reach: float = 0.11  # m from the hand's centre to the end of its housing, along the closing direction
     side_tolerance: float = 0.003  # m: wall sides whose obstacles are this close in height count as equally free
 
 
@@ -141,49 +135,20 @@ def _ray_down(sim, point: np.ndarray, exclude_body: int = -1) -> tuple[float, in
     return (point[2] - dist, int(sim.model.geom_bodyid[geom[0]])) if dist >= 0 else (-np.inf, -1)
 
 
-def _own_surface(sim, body: int, xy: np.ndarray, top: float, low: float) -> float:
-    """z where a vertical ray down at ``xy`` first meets one of the body's own geoms (other bodies'
-    geoms on the way are looked through), or -inf when it passes below ``low`` without."""
-    point = np.array([xy[0], xy[1], top + 0.05])
-    while True:
-        z, hit = _ray_down(sim, point)
-        if z < low:
-            return -np.inf
-        if hit == body:
-            return float(z)
-        point = np.array([xy[0], xy[1], z - 1e-6])
-
-
 def hollow_depth(sim, body_name: str) -> float:
     """How far below the body's top a vertical ray down through its origin first meets one of its
     own geoms (about 0 for a solid top; a bowl's inner floor lies deeper; its whole height when the
-    ray misses it)."""
+    ray misses it). Other bodies' geoms on the way are looked through."""
     b = sim.model.body_name2id(body_name)
     low, top = body_extent(sim, body_name)
-    return float(top - max(_own_surface(sim, b, sim.data.body_xpos[b][:2], top, low), low))
-
-
-def pinch_radius(sim, body_name: str, centre: np.ndarray, side: np.ndarray, depth: float, step: float = 0.001) -> float:
-    """How far from ``centre`` along the xy direction ``side`` the hand's centre pinches a hollow
-    body's wall, ``depth`` below its top: midway between where its inner surface rises to that
-    height and where its outer surface ends (rays down every ``step``)."""
-    b = sim.model.body_name2id(body_name)
-    low, top = body_extent(sim, body_name)
-    reach = 1.5 * float(max(half_extents(sim, body_name)[0][:2])) + 2 * step
-    radii = np.arange(0.0, reach, step)
-    wall = np.array([_own_surface(sim, b, centre[:2] + r * side[:2], top, low) for r in radii]) >= top - depth
-    if not wall.any():
-        raise ValueError(f"{body_name!r} has no wall within {depth} m of its top along {side[:2]}")
-    inner = int(np.argmax(wall))
-    outer = inner + int(np.argmin(wall[inner:])) if not wall[inner:].all() else len(radii)
-    return float((radii[inner] + radii[outer - 1]) / 2)
-
-
-def fingertips_z(sim) -> float:
-    """The lowest world z of the gripper's finger geoms (bodies named ``*finger*``), or -inf without
-    any (then the end effector's site stands for its fingertips)."""
-    fingers = [sim.model.body_id2name(b) for b in range(sim.model.nbody) if "finger" in (sim.model.body_id2name(b) or "")]
-    return min((body_extent(sim, f)[0] for f in fingers), default=-np.inf)
+    point = np.array([*sim.data.body_xpos[b][:2], top + 0.05])
+    while True:
+        z, body = _ray_down(sim, point)
+        if z < low:
+            return float(top - low)
+        point = np.array([point[0], point[1], z - 1e-6])
+        if body == b:
+            return float(top - point[2])
 
 
 def _finger_axis(quat_xyzw: np.ndarray) -> np.ndarray:
@@ -213,27 +178,25 @@ class LiberoPickPlaceExpert:
         self.phase, self.t = "above", 0
         self.grasp_z = None
         self.axis = narrow_axis(self.sim, self.obj_body, self.cfg.yaw_ratio)
-        # A hollow object is pinched at its wall: the side (_free_side), the grasp point's offset from
-        # its middle (pinch_radius) and the fingers' axis are set at the first action.
+        # A hollow object is pinched at its wall (the outer radius less rim_inset): the grasp point's
+        # offset from its middle and the fingers' axis are set at the first action (_free_side).
         self.hollow = hollow_depth(self.sim, self.obj_body) > self.cfg.hollow_depth
-        self.radius = float(min(half_extents(self.sim, self.obj_body)[0][:2])) if self.hollow else 0.0  # outer
+        self.radius = float(min(half_extents(self.sim, self.obj_body)[0][:2])) - self.cfg.rim_inset if self.hollow else 0.0
         if self.hollow:
             self.axis = None  # the fingers close radially, along the side chosen then
         self.offset = np.zeros(3)
-        self.finger_drop = 0.0  # m from the end effector's site down to the fingertips (set at the first action)
-        self.travel_z = -np.inf  # a hollow object's approach height, at least: the hand's at the first action
 
     def _targets(self, obs: dict) -> tuple[np.ndarray, float]:
         c = self.cfg
         obj = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
         if self.grasp_z is None or self.phase in ("above", "descend"):
             lo, hi = body_extent(self.sim, self.obj_body)
-            self.grasp_z = hi - c.pinch_depth + self.finger_drop if self.hollow else max(hi - c.grasp_depth, lo + c.floor_clearance)
+            self.grasp_z = max(hi - c.grasp_depth, lo + c.floor_clearance)
         grasp = np.array([obj[0], obj[1], self.grasp_z]) + self.offset
         box = np.asarray(obs[f"{self.container}_pos"], dtype=np.float64) + self.offset  # the object's middle over it
         _, box_top = body_extent(self.sim, self.container_body)
-        if self.phase == "above":  # a hollow object's hand comes at its starting height, over its neighbours
-            return np.array([grasp[0], grasp[1], max(grasp[2] + c.approach, self.travel_z)]), -1.0
+        if self.phase == "above":
+            return grasp + [0, 0, c.approach], -1.0
         if self.phase in ("descend", "close"):
             return grasp if self.phase == "descend" else self.hold, -1.0 if self.phase == "descend" else 1.0
         if self.phase == "lift":
@@ -247,12 +210,9 @@ class LiberoPickPlaceExpert:
         c = self.cfg
         eef = np.asarray(obs["robot0_eef_pos"], dtype=np.float64)
         if self.hollow and self.phase == "above" and self.t == 0:  # the wall between the fingers, on its free side
-            centre = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
-            side = self._free_side(centre, _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64)), float(eef[2]))
-            self.offset, self.axis = np.array([*(pinch_radius(self.sim, self.obj_body, centre, side, c.pinch_depth) * side), 0.0]), side
-            self.travel_z = float(eef[2])
-            tips = fingertips_z(self.sim)
-            self.finger_drop = float(eef[2]) - tips if np.isfinite(tips) else 0.0
+            side = self._free_side(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64),
+                                   _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64)))  # fmt: skip
+            self.offset, self.axis = np.array([*(self.radius * side), 0.0]), side
         target, grip = self._targets(obs)
         reached = np.linalg.norm(target - eef) < c.tolerance
         self.t += 1
@@ -279,13 +239,11 @@ class LiberoPickPlaceExpert:
         action[6] = grip
         return action
 
-    def _free_side(self, centre: np.ndarray, fingers: np.ndarray, hand_z: float) -> np.ndarray:
+    def _free_side(self, centre: np.ndarray, fingers: np.ndarray) -> np.ndarray:
         """The xy direction from a hollow object's middle to the point of its wall to pinch: of 12
-        directions, the one where rays down the outer finger's footprint, out to the end of the hand's
-        housing (which met a cabinet's top beside a bowl), meet the lowest obstacle
+        directions, the one where rays down the outer finger's footprint meet the lowest obstacle
         (a neighbour there would push the hand off the wall), the least wrist turn among those as low
-        within ``side_tolerance``. The fingers are then turned to close along it. The rays start at
-        the hand's height, at least (a cabinet's top beside a bowl stands above the bowl's own)."""
+        within ``side_tolerance``. The fingers are then turned to close along it."""
         c = self.cfg
         body = self.sim.model.body_name2id(self.obj_body)
         _, top = body_extent(self.sim, self.obj_body)
@@ -295,9 +253,9 @@ class LiberoPickPlaceExpert:
             angle = base + k * np.pi / 6
             side, across = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
             hit = max(_ray_down(self.sim, np.array([*(centre[:2] + (self.radius + reach) * side + lateral * across),
-                                                    max(top + 0.1, hand_z)]), exclude_body=body)[0]
-                      for reach in np.arange(0.5 * c.finger_reach, c.hand_reach + 1e-9, 0.01)
-                      for lateral in (-c.finger_half_width, 0.0, c.finger_half_width))  # the outer finger's and housing's footprint
+                                                    top + 0.1]), exclude_body=body)[0]
+                      for reach in np.linspace(0.5, 1.5, 5) * c.finger_reach
+                      for lateral in (-c.finger_half_width, 0.0, c.finger_half_width))  # the outer finger's footprint
             turn = abs((k * np.pi / 6 + np.pi / 2) % np.pi - np.pi / 2)  # the fingers are symmetric
             options.append((hit, turn, side))
         lowest = min(h for h, _, _ in options)
