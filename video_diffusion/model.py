@@ -450,9 +450,9 @@ class VideoDiffusion(PretrainedModel):
         shape = (first.shape[0], 3, c.future_frames, *c.image_size)
         x = torch.randn(shape, generator=generator, dtype=torch.float32).to(first.device) * scheduler.init_noise_sigma
         # 5. Denoising loop.
+        extra = {"eta": eta} if sampler == "ddim" else {}  # DDPMScheduler.step takes no eta
         for t in scheduler.timesteps:
             tt = torch.full((first.shape[0],), int(t), device=first.device, dtype=torch.int64)
             v = self.guided(x, tt, first, context, guidance)
-            extra = {"eta": eta} if sampler == "ddim" else {}
             x = scheduler.step(v.float(), t, x, generator=generator, **extra).prev_sample
         return rearrange(x.clamp(-1, 1), "b c f h w -> b f c h w")
