@@ -163,46 +163,131 @@ def test_eval_policy_expert_solves_a_real_libero_spatial_task_by_the_bowls_rim(t
     assert out["mean_success"] == 1.0 and out["episodes"] == 1
 
 
-def test_the_expert_takes_a_hollow_object_by_its_wall_and_a_solid_one_by_its_middle():
-    """A bowl (a floor and four walls) is hollow, a box is not: a ray down its middle meets the floor
-    (depth = wall height - floor), and the expert's first target moves out to the wall along the
-    fingers' closing direction, its carry target by the same offset; the box's stays at its middle."""
-    from types import SimpleNamespace
+_BOWL_WALLS = "".join(f'<geom type="box" size="{sx} {sy} 0.025" pos="{px} {py} 0.03"/>' for sx, sy, px, py in
+                      [(0.005, 0.05, 0.045, 0), (0.005, 0.05, -0.045, 0), (0.05, 0.005, 0, 0.045), (0.05, 0.005, 0, -0.045)])  # fmt: skip
 
+
+def _bowl_scene(extra: str = ""):
+    """A square bowl (a floor and four walls 1 cm thick, outer half width 5 cm, wall top 0.855) at
+    the origin, a box and a basket beside it, and ``extra`` world geoms: a real MjSim."""
     from robosuite.utils.binding_utils import MjSim
 
-    from amplify_wm.sim.libero_expert import LiberoExpertConfig, LiberoPickPlaceExpert, hollow_depth
-
-    walls = "".join(f'<geom type="box" size="{sx} {sy} 0.025" pos="{px} {py} 0.03"/>' for sx, sy, px, py in
-                    [(0.005, 0.05, 0.045, 0), (0.005, 0.05, -0.045, 0), (0.05, 0.005, 0, 0.045), (0.05, 0.005, 0, -0.045)])  # fmt: skip
     xml = f"""<mujoco><worldbody>
-      <body name="bowl" pos="0 0 0.8"><freejoint/><geom type="box" size="0.05 0.05 0.005"/>{walls}</body>
+      <body name="bowl" pos="0 0 0.8"><freejoint/><geom type="box" size="0.05 0.05 0.005"/>{_BOWL_WALLS}</body>
       <body name="box" pos="0.3 0 0.8"><freejoint/><geom type="box" size="0.02 0.03 0.04" pos="0 0 0.04"/></body>
       <body name="basket" pos="0 0.3 0.8"><geom type="box" size="0.1 0.1 0.01"/></body>
+      {extra}
     </worldbody></mujoco>"""
     sim = MjSim.from_xml_string(xml)
     sim.forward()
+    return sim
+
+
+def _first_step(sim, name: str, quat: np.ndarray):
+    """The expert for carrying ``name`` into the basket after its first action, the hand 30 cm above it."""
+    from types import SimpleNamespace
+
+    from amplify_wm.sim.libero_expert import LiberoExpertConfig, LiberoPickPlaceExpert
+
+    objects = {n: SimpleNamespace(root_body=n) for n in ("bowl", "box", "basket")}
+    env = SimpleNamespace(sim=sim, obj_of_interest=[name, "basket"], objects_dict=objects)
+    expert = LiberoPickPlaceExpert(env, LiberoExpertConfig())
+    centre = sim.data.body_xpos[sim.model.body_name2id(name)].copy()
+    obs = {"robot0_eef_pos": centre + [0, 0, 0.3], "robot0_eef_quat": quat, f"{name}_pos": centre,
+           "basket_pos": np.array([0.0, 0.3, 0.8])}  # fmt: skip
+    expert.act(obs)
+    return expert, obs, centre
+
+
+def test_the_expert_takes_a_hollow_object_by_its_wall_and_a_solid_one_by_its_middle():
+    """A bowl (a floor and four walls) is hollow, a box is not: a ray down its middle meets the floor
+    (depth = wall height - floor), and the expert's first target moves out to the middle of the wall's
+    thickness along the fingers' closing direction, ``pinch_depth`` below its top (no fingers in this
+    scene: the end effector stands for them). The carry steers the bowl's middle as it hangs over
+    the basket's; the box's target stays at its middle."""
+    from amplify_wm.sim.libero_expert import LiberoExpertConfig, hollow_depth
+
+    sim = _bowl_scene()
     assert hollow_depth(sim, "bowl") == pytest.approx(0.055 - 0.005, abs=1e-4)  # wall top 0.855, floor top 0.805
     assert hollow_depth(sim, "box") == pytest.approx(0.0, abs=1e-4)
-    objects = {n: SimpleNamespace(root_body=n) for n in ("bowl", "box", "basket")}
     quat = np.array([0.0, 0.0, np.sin(np.pi / 8), np.cos(np.pi / 8)])  # fingers closing along 45 degrees
     for name, hollow in (("bowl", True), ("box", False)):
-        env = SimpleNamespace(sim=sim, obj_of_interest=[name, "basket"], objects_dict=objects)
-        expert = LiberoPickPlaceExpert(env, LiberoExpertConfig())
-        centre = sim.data.body_xpos[sim.model.body_name2id(name)].copy()
-        obs = {"robot0_eef_pos": centre + [0, 0, 0.3], "robot0_eef_quat": quat, f"{name}_pos": centre,
-               "basket_pos": np.array([0.0, 0.3, 0.8])}  # fmt: skip
-        expert.act(obs)
+        expert, obs, centre = _first_step(sim, name, quat)
         target, _ = expert._targets(obs)
         offset = target[:2] - centre[:2]
         assert expert.hollow is hollow
-        if hollow:  # the wall's radius (0.05) less the inset, along the fingers' axis
-            assert np.linalg.norm(offset) == pytest.approx(0.05 - LiberoExpertConfig().rim_inset, abs=1e-6)
+        if hollow:  # midway through the wall (0.04 to 0.05 from the middle, square) along the fingers' 45 degrees
+            assert np.linalg.norm(offset) == pytest.approx((0.04 + 0.05) / 2 * np.sqrt(2), abs=1.5e-3)
+            assert expert.grasp_z == pytest.approx(0.855 - LiberoExpertConfig().pinch_depth)
+            assert target[2] == pytest.approx(expert.grasp_z + LiberoExpertConfig().approach)
             assert abs(offset @ np.array([-np.sin(np.pi / 4), np.cos(np.pi / 4)])) == pytest.approx(np.linalg.norm(offset))
             expert.phase, expert.hold = "carry", target  # lifted from the grasp point
+            obs["robot0_eef_pos"] = np.array([*target[:2], target[2] + 0.1])
             np.testing.assert_allclose(expert._targets(obs)[0][:2], np.array([0.0, 0.3]) + offset)
+            obs["bowl_pos"] = centre + [0.01, 0.0, 0.0]  # slid 1 cm in the grasp: the hand goes 1 cm back
+            np.testing.assert_allclose(expert._targets(obs)[0][:2], np.array([-0.01, 0.3]) + offset, atol=1e-12)
         else:
             np.testing.assert_allclose(offset, 0.0, atol=1e-12)
+
+
+@pytest.mark.parametrize(
+    "block, side_y",
+    [
+        ("", 1.0),  # nothing beside the bowl: the side the fingers already close along (+y)
+        ("0.08 0.815", -1.0),  # under the outer finger, 1 cm below the fingertips (0.825): too close
+        ("0.08 0.795", 1.0),  # under the outer finger, 3 cm below the fingertips: free
+        ("0.13 0.815", 1.0),  # beyond the finger, under the housing, 3.2 cm below its bottom (0.847): free
+        ("0.13 0.840", -1.0),  # under the housing, 7 mm below its bottom: too close
+    ],
+)
+def test_the_bowls_side_is_chosen_by_clearance_under_the_finger_and_the_housing(block, side_y):
+    """A block beside the bowl's +y wall blocks that side where it would meet the outer finger above
+    the fingertips less ``clearance``, or the hand's housing (its bottom 2.2 cm above the site) above
+    that less ``clearance``; the same block height is free under the housing and not under the
+    finger. The fingers close along y at the start, so +y and -y need no wrist turn and +y comes first."""
+    extra = ""
+    if block:
+        y, top = (float(v) for v in block.split())
+        extra = f'<geom type="box" size="0.1 0.01 {(top - 0.7) / 2}" pos="0 {y} {(top + 0.7) / 2}"/>'
+    expert, _, _ = _first_step(_bowl_scene(extra), "bowl", np.array([0.0, 0.0, 0.0, 1.0]))
+    np.testing.assert_allclose(expert.axis, [0.0, side_y], atol=1e-9)
+    assert expert.offset[1] == pytest.approx(side_y * 0.045, abs=1.5e-3)
+
+
+def test_a_bowl_that_slips_out_of_the_fingers_in_the_lift_is_taken_again_from_another_side():
+    """In the lift, fingers closed on nothing (their gap under ``empty_grip``) open where they are,
+    for ``open_steps``, and the expert goes back above the bowl on a side not tried before; fingers
+    holding the wall lift on; after ``regrasps`` retries a slip no longer starts another."""
+    from amplify_wm.sim.libero_expert import LiberoExpertConfig
+
+    c = LiberoExpertConfig()
+    expert, obs, centre = _first_step(_bowl_scene(), "bowl", np.array([0.0, 0.0, 0.0, 1.0]))
+    first = expert.axis.copy()
+
+    def lifting(gap):
+        expert.phase, expert.t, expert.hold = "lift", c.close_steps + 1, np.array([*expert.offset[:2], 0.83])
+        obs["robot0_gripper_qpos"] = np.array([gap / 2, -gap / 2])
+        obs["robot0_eef_pos"] = expert.hold + [0, 0, 0.02]
+        return expert.act(obs)
+
+    lifting(0.01)  # the wall between the fingers (1 cm): lifting on
+    assert expert.phase == "lift"
+    action = lifting(c.empty_grip / 2)
+    assert expert.phase == "reopen"
+    assert action[6] == -1.0 and np.allclose(action[:3], 0.0, atol=1e-9)  # opens where it is
+    for _ in range(c.open_steps):
+        expert.act(obs)
+    assert expert.phase == "above"
+    expert.act(obs)  # the side chosen again, not the one that slipped
+    assert len(expert.tried) == 2 and expert.axis @ first < np.cos(np.pi / 12)
+    assert expert.offset[:2] @ expert.axis > 0.04  # the pinch point moved to the new side's wall
+    for _ in range(c.regrasps - 1):
+        lifting(0.0)
+        for _ in range(c.open_steps + 1):
+            expert.act(obs)
+    assert len(expert.tried) == c.regrasps + 1
+    lifting(0.0)  # out of retries: the lift goes on
+    assert expert.phase == "lift"
 
 
 def test_sim_tracks_of_a_body_moved_by_a_known_rigid_motion():

@@ -7,13 +7,20 @@ object's position and its geometry's vertical extent, and the target container's
 1. above: the object's xy, ``approach`` above the grasp height, gripper open, the fingers turned
    (about the vertical) to close across the object's narrower side. A hollow object (a bowl: a
    vertical ray down its middle meets it more than ``hollow_depth`` below its top) is taken by its
-   rim instead: the grasp point moves out from the middle to the wall on the side with no
-   neighbour under the outer finger, the fingers turned to close radially there, so one finger goes
-   inside and one outside; the carry keeps the offset so that the object's middle, not the hand,
-   ends above the container;
+   wall instead, the fingers turned to close radially there, so one finger goes inside and one
+   outside. Where the wall is pinched is measured by rays down each side (again when the descent
+   starts, the object settled): the fingertips ``pinch_depth`` below the rim on that side, the
+   hand's centre midway through the wall's thickness at that height (a bowl's wall slopes into its
+   floor: pinched lower or further in, the inner finger pressed on the slope and tipped the bowl
+   out of the grasp). The side is chosen by clearance (``_free_side``): under the outer finger
+   every obstacle below the fingertips, under the rest of the hand's housing below its bottom;
+   the carry steers the object's own middle, measured as it hangs, over the container's, and a
+   hollow object is released ``hollow_drop_height`` over the container;
 2. descend to the grasp height (its geometry's top less ``grasp_depth``, never below a floor
-   clearance), then close for ``close_steps``;
-3. lift by ``lift`` and carry above the container, ``drop_height`` over its rim;
+   clearance; for a hollow object, the fingertips at the pinch height), then close for ``close_steps``;
+3. lift by ``lift`` and carry above the container, ``drop_height`` over its rim; a hollow object
+   whose wall slips out of the fingers in the lift (their gap under ``empty_grip``) is let go and
+   taken again from another side, at most ``regrasps`` times;
 4. open for ``open_steps``; done when the task's predicate holds (the env's ``done``).
 
 Shape legend: none (3-vectors in the world frame, metres).
@@ -66,15 +73,24 @@ class LiberoExpertConfig:
     lift: float = 0.15  # m above the grasp point before carrying
     drop_height: float = 0.10  # m above the container's top before opening
     open_steps: int = 10
+    empty_grip: float = 0.002  # m between the closed fingers, at most: they hold nothing (a hollow object slipped)
+    regrasps: int = 2  # a hollow object that slipped out in the lift is taken again, by another side, this often
     tolerance: float = 0.01  # m: a waypoint counts as reached
     max_phase_steps: int = 120  # a waypoint not reached by then is given up (the next phase starts)
     yaw_gain: float = 2.0  # rotation action per radian of yaw error (clipped to [-1, 1])
     yaw_ratio: float = 1.2  # align the fingers only when one horizontal side is this much longer
     hollow_depth: float = 0.02  # m: a ray down the middle meeting the object this far below its top = hollow
-    rim_inset: float = 0.008  # m inside the outer radius where a hollow object's wall is pinched
+    pinch_depth: float = 0.03  # m below a hollow object's top where the fingertips pinch its wall
     finger_reach: float = 0.045  # m from the hand's centre to its outer finger, open (a Panda opens 8 cm)
     finger_half_width: float = 0.012  # m: half the finger's width, across the closing direction
-    side_tolerance: float = 0.003  # m: wall sides whose obstacles are this close in height count as equally free
+    # The Panda hand's collision box, measured about the end effector's site (robosuite 1.4's
+    # gripper0_hand_collision): 10.4 cm along the closing direction, 3.4 cm across, its bottom 2.2 cm up.
+    hand_reach: float = 0.11  # m from the hand's centre to the end of its housing, along the closing direction
+    hand_half_width: float = 0.035  # m: the housing's half width, across the closing direction
+    hand_bottom: float = 0.022  # m from the end effector's site up to the housing's bottom
+    clearance: float = 0.02  # m: a wall side whose obstacles all lie this far below the finger and housing is free
+    side_tolerance: float = 0.003  # m: without a free side, sides this close to the most clearance count as equal
+    hollow_drop_height: float = 0.03  # m above the container's top where a hollow object is released (a bowl bounces)
 
 
 def body_extent(sim, body_name: str) -> tuple[float, float]:
@@ -135,20 +151,70 @@ def _ray_down(sim, point: np.ndarray, exclude_body: int = -1) -> tuple[float, in
     return (point[2] - dist, int(sim.model.geom_bodyid[geom[0]])) if dist >= 0 else (-np.inf, -1)
 
 
+def _own_surface(sim, body: int, xy: np.ndarray, top: float, low: float) -> float:
+    """z where a vertical ray down at ``xy`` first meets one of the body's own geoms (other bodies'
+    geoms on the way are looked through), or -inf when it passes below ``low`` without."""
+    point = np.array([xy[0], xy[1], top + 0.05])
+    while True:
+        z, hit = _ray_down(sim, point)
+        if z < low:
+            return -np.inf
+        if hit == body:
+            return float(z)
+        point = np.array([xy[0], xy[1], z - 1e-6])
+
+
 def hollow_depth(sim, body_name: str) -> float:
     """How far below the body's top a vertical ray down through its origin first meets one of its
     own geoms (about 0 for a solid top; a bowl's inner floor lies deeper; its whole height when the
-    ray misses it). Other bodies' geoms on the way are looked through."""
+    ray misses it)."""
     b = sim.model.body_name2id(body_name)
     low, top = body_extent(sim, body_name)
-    point = np.array([*sim.data.body_xpos[b][:2], top + 0.05])
+    return float(top - max(_own_surface(sim, b, sim.data.body_xpos[b][:2], top, low), low))
+
+
+def pinch_point(sim, body_name: str, centre: np.ndarray, side: np.ndarray, depth: float,
+                step: float = 0.001) -> tuple[float, float]:
+    """(radius, z): where the fingertips pinch a hollow body's wall on the xy direction ``side`` from
+    ``centre``: ``depth`` below the wall's top on that side (a bowl tipped on a ramekin has its rim
+    higher on one side than the other), the hand's centre midway between where its inner surface
+    rises to that height and where its outer surface ends (rays down every ``step``)."""
+    b = sim.model.body_name2id(body_name)
+    low, top = body_extent(sim, body_name)
+    reach = 1.5 * float(max(half_extents(sim, body_name)[0][:2])) + 2 * step
+    radii = np.arange(0.0, reach, step)
+    surface = np.array([_own_surface(sim, b, centre[:2] + r * side[:2], top, low) for r in radii])
+    if not np.isfinite(surface).any():
+        raise ValueError(f"no geom of {body_name!r} lies along {side[:2]} from {centre[:2]}")
+    z = float(surface.max()) - depth
+    wall = surface >= z
+    inner = int(np.argmax(wall))
+    outer = inner + int(np.argmin(wall[inner:])) if not wall[inner:].all() else len(radii)
+    return float((radii[inner] + radii[outer - 1]) / 2), z
+
+
+def _robot_bodies(sim) -> set[int]:
+    """The robot's bodies (robosuite names them ``robot0_*``, ``gripper0_*``, ``mount0_*``)."""
+    names = ((b, sim.model.body_id2name(b) or "") for b in range(sim.model.nbody))
+    return {b for b, n in names if n.startswith(("robot", "gripper", "mount"))}
+
+
+def _obstacle_z(sim, xy: np.ndarray, start: float, skip: set[int]) -> float:
+    """z of the highest geom under ``xy`` below ``start``, looking through the bodies in ``skip``, or -inf."""
+    point = np.array([xy[0], xy[1], start])
     while True:
-        z, body = _ray_down(sim, point)
-        if z < low:
-            return float(top - low)
-        point = np.array([point[0], point[1], z - 1e-6])
-        if body == b:
-            return float(top - point[2])
+        z, hit = _ray_down(sim, point)
+        if hit not in skip:
+            return float(z)
+        point = np.array([xy[0], xy[1], z - 1e-6])
+
+
+def fingertips_z(sim) -> float:
+    """The lowest world z of the gripper's finger geoms (bodies named ``*finger*``), or -inf without
+    any (then the end effector's site stands for its fingertips)."""
+    names = [sim.model.body_id2name(b) or "" for b in range(sim.model.nbody)]
+    fingers = [n for n in names if "finger" in n]
+    return min((body_extent(sim, f)[0] for f in fingers), default=-np.inf)
 
 
 def _finger_axis(quat_xyzw: np.ndarray) -> np.ndarray:
@@ -178,20 +244,27 @@ class LiberoPickPlaceExpert:
         self.phase, self.t = "above", 0
         self.grasp_z = None
         self.axis = narrow_axis(self.sim, self.obj_body, self.cfg.yaw_ratio)
-        # A hollow object is pinched at its wall (the outer radius less rim_inset): the grasp point's
-        # offset from its middle and the fingers' axis are set at the first action (_free_side).
+        # A hollow object is pinched at its wall: the side (_free_side), the grasp point's offset from
+        # its middle (pinch_radius) and the fingers' axis are set at the first action.
         self.hollow = hollow_depth(self.sim, self.obj_body) > self.cfg.hollow_depth
-        self.radius = float(min(half_extents(self.sim, self.obj_body)[0][:2])) - self.cfg.rim_inset if self.hollow else 0.0
+        self.radius = float(min(half_extents(self.sim, self.obj_body)[0][:2])) if self.hollow else 0.0  # outer
         if self.hollow:
             self.axis = None  # the fingers close radially, along the side chosen then
         self.offset = np.zeros(3)
+        self.finger_drop = 0.0  # m from the end effector's site down to the fingertips (set at the first action)
+        self.pinch_z = -np.inf  # a hollow object's: the fingertips' height at its wall (_pinch)
+        self.carry_target = None  # the hand's last carry target, held while it opens
+        self.tried = []  # a hollow object's wall sides taken so far (a regrasp takes another)
 
     def _targets(self, obs: dict) -> tuple[np.ndarray, float]:
         c = self.cfg
         obj = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
         if self.grasp_z is None or self.phase in ("above", "descend"):
             lo, hi = body_extent(self.sim, self.obj_body)
-            self.grasp_z = max(hi - c.grasp_depth, lo + c.floor_clearance)
+            if self.hollow:  # the fingertips at the pinch height (pinch_point)
+                self.grasp_z = self.pinch_z + self.finger_drop
+            else:
+                self.grasp_z = max(hi - c.grasp_depth, lo + c.floor_clearance)
         grasp = np.array([obj[0], obj[1], self.grasp_z]) + self.offset
         box = np.asarray(obs[f"{self.container}_pos"], dtype=np.float64) + self.offset  # the object's middle over it
         _, box_top = body_extent(self.sim, self.container_body)
@@ -201,29 +274,47 @@ class LiberoPickPlaceExpert:
             return grasp if self.phase == "descend" else self.hold, -1.0 if self.phase == "descend" else 1.0
         if self.phase == "lift":
             return self.hold + [0, 0, c.lift], 1.0
-        carry_z = max(self.hold[2] + c.lift, box_top + c.drop_height + (self.grasp_z - body_extent(self.sim, self.obj_body)[0]))
-        if self.phase == "carry":
-            return np.array([box[0], box[1], carry_z]), 1.0
-        return np.array([box[0], box[1], carry_z]), -1.0  # release
+        if self.phase == "reopen":
+            return np.asarray(obs["robot0_eef_pos"], dtype=np.float64), -1.0
+        if self.phase == "release":  # where the carry ended: the object falls free of the hand now
+            return self.carry_target, -1.0
+        drop = c.hollow_drop_height if self.hollow else c.drop_height
+        carry_z = max(self.hold[2] + c.lift, box_top + drop + (self.grasp_z - body_extent(self.sim, self.obj_body)[0]))
+        if self.hollow:  # the object's middle as it hangs, not as it was gripped (it turns and slides in the grasp)
+            box = box - self.offset + np.asarray(obs["robot0_eef_pos"], dtype=np.float64) - obj
+        self.carry_target = np.array([box[0], box[1], carry_z])
+        return self.carry_target, 1.0
 
     def act(self, obs: dict) -> np.ndarray:
         c = self.cfg
         eef = np.asarray(obs["robot0_eef_pos"], dtype=np.float64)
         if self.hollow and self.phase == "above" and self.t == 0:  # the wall between the fingers, on its free side
-            side = self._free_side(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64),
-                                   _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64)))  # fmt: skip
-            self.offset, self.axis = np.array([*(self.radius * side), 0.0]), side
+            centre = np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64)
+            fingers = _finger_axis(np.asarray(obs["robot0_eef_quat"], dtype=np.float64))
+            if not self.tried:  # the fingers open, as at the start
+                tips = fingertips_z(self.sim)
+                self.finger_drop = float(eef[2]) - tips if np.isfinite(tips) else 0.0
+            self.axis = self._free_side(centre, fingers, float(eef[2]))
+            self.tried.append(self.axis)
+            self._pinch(centre)
         target, grip = self._targets(obs)
         reached = np.linalg.norm(target - eef) < c.tolerance
         self.t += 1
         timed_out = self.t >= c.max_phase_steps
         if self.phase == "above" and (reached or timed_out):
             self._next("descend")
-        elif self.phase == "descend" and (reached or timed_out):
-            self.hold = eef.copy()
+            if self.hollow:  # the wall measured again where the object has settled (it may still fall at the start)
+                self._pinch(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64))
+        elif self.phase == "descend" and (reached or timed_out):  # a wall is pinched where measured, not a tolerance above
+            self.hold = target.copy() if self.hollow else eef.copy()
             self._next("close")
         elif self.phase == "close" and self.t >= c.close_steps:
             self._next("lift")
+        elif (self.phase == "lift" and self.hollow and self.t > c.close_steps and len(self.tried) <= c.regrasps
+              and obs["robot0_gripper_qpos"][0] - obs["robot0_gripper_qpos"][1] < c.empty_grip):
+            self._next("reopen")  # the wall slipped out of the fingers: open, then another side
+        elif self.phase == "reopen" and self.t >= c.open_steps:
+            self._next("above")
         elif self.phase == "lift" and (reached or timed_out):
             self._next("carry")
         elif self.phase == "carry" and (reached or timed_out):
@@ -239,27 +330,46 @@ class LiberoPickPlaceExpert:
         action[6] = grip
         return action
 
-    def _free_side(self, centre: np.ndarray, fingers: np.ndarray) -> np.ndarray:
-        """The xy direction from a hollow object's middle to the point of its wall to pinch: of 12
-        directions, the one where rays down the outer finger's footprint meet the lowest obstacle
-        (a neighbour there would push the hand off the wall), the least wrist turn among those as low
-        within ``side_tolerance``. The fingers are then turned to close along it."""
+    def _pinch(self, centre: np.ndarray) -> None:
+        """The grasp point's offset from a hollow object's middle and the fingertips' height, along ``axis``."""
+        radius, self.pinch_z = pinch_point(self.sim, self.obj_body, centre, self.axis, self.cfg.pinch_depth)
+        self.offset = np.array([*(radius * self.axis), 0.0])
+
+    def _free_side(self, centre: np.ndarray, fingers: np.ndarray, hand_z: float) -> np.ndarray:
+        """The xy direction from a hollow object's middle to the point of its wall to pinch, of 12
+        directions, not one tried before (a regrasp takes another): one with clearance. With the hand
+        at that side's pinch point (``pinch_point``), every obstacle under the outer finger's
+        footprint must lie ``clearance`` below the fingertips, and every one under the rest of the
+        housing (10 cm along the closing direction each way) that far below the housing's bottom: a
+        cabinet's top beside a bowl stopped the housing above the grasp, and the same top over a
+        drawer stopped the outer finger. Of the free sides, the least wrist turn; without one, the
+        most clearance (within ``side_tolerance``). The fingers are then turned to close along it.
+        The rays start at the hand's height, at least, and look through the robot."""
         c = self.cfg
         body = self.sim.model.body_name2id(self.obj_body)
+        skip = {body} | _robot_bodies(self.sim)
         _, top = body_extent(self.sim, self.obj_body)
+        start = max(top + 0.1, hand_z)
         base = np.arctan2(fingers[1], fingers[0])
         options = []
         for k in range(12):
             angle = base + k * np.pi / 6
             side, across = np.array([np.cos(angle), np.sin(angle)]), np.array([-np.sin(angle), np.cos(angle)])
-            hit = max(_ray_down(self.sim, np.array([*(centre[:2] + (self.radius + reach) * side + lateral * across),
-                                                    top + 0.1]), exclude_body=body)[0]
-                      for reach in np.linspace(0.5, 1.5, 5) * c.finger_reach
-                      for lateral in (-c.finger_half_width, 0.0, c.finger_half_width))  # the outer finger's footprint
+            radius, pinch_z = pinch_point(self.sim, self.obj_body, centre, side, c.pinch_depth)
+            hand = centre[:2] + radius * side
+
+            def highest(along, lateral):
+                return max(_obstacle_z(self.sim, hand + a * side + w * across, start, skip) for a in along for w in lateral)
+
+            finger = highest(np.linspace(0.5, 1.25, 4) * c.finger_reach, (-c.finger_half_width, 0.0, c.finger_half_width))
+            housing = highest(np.arange(-c.hand_reach, c.hand_reach + 1e-9, 0.01), (-c.hand_half_width, 0.0, c.hand_half_width))
+            room = min(pinch_z - finger, pinch_z + self.finger_drop + c.hand_bottom - housing)
             turn = abs((k * np.pi / 6 + np.pi / 2) % np.pi - np.pi / 2)  # the fingers are symmetric
-            options.append((hit, turn, side))
-        lowest = min(h for h, _, _ in options)
-        return min((o for o in options if o[0] <= lowest + c.side_tolerance), key=lambda o: o[1])[2]
+            if all(side @ t < np.cos(np.pi / 12) for t in self.tried):  # not a side that slipped already
+                options.append((room, turn, side))
+        most = max(r for r, _, _ in options)
+        free = min(c.clearance, most - c.side_tolerance)
+        return min((o for o in options if o[0] >= free), key=lambda o: o[1])[2]
 
     def _next(self, phase: str) -> None:
         self.phase, self.t = phase, 0
