@@ -5,7 +5,8 @@
 
 Each episode: the init state, LIBERO's 5 settling steps (gripper open), then the expert for at most
 the paper's 500 control steps; success = the task's predicate. Renders at 16 px (the expert reads
-no pixels). Prints one line per episode; writes per-task success and steps as JSON.
+no pixels). Prints one line per episode; writes per-task success and steps as JSON after every
+episode (a stopped run keeps what it finished).
 """
 
 from __future__ import annotations
@@ -17,11 +18,20 @@ import time
 from pathlib import Path
 
 
+def parse_inits(text: str) -> list[int]:
+    """"0-4" -> [0, 1, 2, 3, 4]; "1,3,5-6" -> [1, 3, 5, 6]."""
+    out = []
+    for part in text.split(","):
+        lo, _, hi = part.partition("-")
+        out.extend(range(int(lo), int(hi or lo) + 1))
+    return out
+
+
 def main() -> None:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("--suite", default="libero_object")
     p.add_argument("--tasks", default=None, help="comma-separated task indices (default: all)")
-    p.add_argument("--inits", default="0-9", help="init states, e.g. 0-9")
+    p.add_argument("--inits", default="0-9", help="init states: a range and/or a list, e.g. 0-9 or 1,2,5-7")
     p.add_argument("--out", default=None)
     args = p.parse_args()
     from libero.libero import benchmark, get_libero_path
@@ -34,8 +44,8 @@ def main() -> None:
     require_libero()
     suite = benchmark.get_benchmark_dict()[args.suite]()
     tasks = [int(t) for t in args.tasks.split(",")] if args.tasks else list(range(suite.n_tasks))
-    lo, hi = (int(x) for x in args.inits.split("-"))
-    result, t0 = {"suite": args.suite, "inits": list(range(lo, hi + 1)), "tasks": {}}, time.perf_counter()
+    inits = parse_inits(args.inits)
+    result, t0 = {"suite": args.suite, "inits": inits, "tasks": {}}, time.perf_counter()
     for i in tasks:  # every task checked first: one the expert cannot do stops the run in one line
         check_expert_task(suite.get_task(i))
     for i in tasks:
@@ -44,7 +54,7 @@ def main() -> None:
         env = OffScreenRenderEnv(bddl_file_name=bddl, camera_heights=16, camera_widths=16)
         states = load_init_states(Path(get_libero_path("init_states")) / task.problem_folder / task.init_states_file)
         episodes = []
-        for s in range(lo, hi + 1):
+        for s in inits:
             env.seed(0)
             env.reset()
             obs = env.set_init_state(states[s])
@@ -57,12 +67,12 @@ def main() -> None:
                     break
             episodes.append({"init": s, "success": bool(done), "steps": step})
             print(i, task.name, "init", s, "success", done, "steps", step, flush=True)
+            result["tasks"][task.name] = {"success_rate": sum(e["success"] for e in episodes) / len(episodes),
+                                          "episodes": episodes}  # fmt: skip
+            result["wall_s"] = round(time.perf_counter() - t0, 1)
+            if args.out:
+                atomic_write_text(Path(args.out), json.dumps(result, indent=2))
         env.close()
-        result["tasks"][task.name] = {"success_rate": sum(e["success"] for e in episodes) / len(episodes),
-                                      "episodes": episodes}  # fmt: skip
-    result["wall_s"] = round(time.perf_counter() - t0, 1)
-    if args.out:
-        atomic_write_text(Path(args.out), json.dumps(result, indent=2))
     print(json.dumps({t: r["success_rate"] for t, r in result["tasks"].items()}))
 
 
