@@ -226,8 +226,15 @@ def test_the_expert_takes_a_hollow_object_by_its_wall_and_a_solid_one_by_its_mid
             np.testing.assert_allclose(expert._targets(obs)[0][:2], np.array([0.0, 0.3]) + offset)
             obs["bowl_pos"] = centre + [0.01, 0.0, 0.0]  # slid 1 cm in the grasp: the hand goes 1 cm back
             np.testing.assert_allclose(expert._targets(obs)[0][:2], np.array([-0.01, 0.3]) + offset, atol=1e-12)
+            carried = expert.carry_target.copy()
+            expert.phase, obs["bowl_pos"] = "release", centre + [0.03, 0.0, 0.0]  # swinging as the fingers open
+            target, grip = expert._targets(obs)
+            assert grip == -1.0 and np.array_equal(target, carried)  # the hand stays where the carry ended
         else:
             np.testing.assert_allclose(offset, 0.0, atol=1e-12)
+            expert.phase, expert.hold = "release", target
+            target, grip = expert._targets(obs)
+            assert grip == -1.0 and np.allclose(target[:2], [0.0, 0.3])  # opened over the basket's middle
 
 
 @pytest.mark.parametrize(

@@ -276,14 +276,14 @@ class LiberoPickPlaceExpert:
             return self.hold + [0, 0, c.lift], 1.0
         if self.phase == "reopen":
             return np.asarray(obs["robot0_eef_pos"], dtype=np.float64), -1.0
-        if self.phase == "release":  # where the carry ended: the object falls free of the hand now
+        if self.phase == "release" and self.hollow:  # where the carry ended: the object falls free of the hand now
             return self.carry_target, -1.0
         drop = c.hollow_drop_height if self.hollow else c.drop_height
         carry_z = max(self.hold[2] + c.lift, box_top + drop + (self.grasp_z - body_extent(self.sim, self.obj_body)[0]))
         if self.hollow:  # the object's middle as it hangs, not as it was gripped (it turns and slides in the grasp)
             box = box - self.offset + np.asarray(obs["robot0_eef_pos"], dtype=np.float64) - obj
         self.carry_target = np.array([box[0], box[1], carry_z])
-        return self.carry_target, 1.0
+        return self.carry_target, 1.0 if self.phase == "carry" else -1.0  # a solid object is released over the container
 
     def act(self, obs: dict) -> np.ndarray:
         c = self.cfg
