@@ -6,7 +6,9 @@
 Each episode: the init state, LIBERO's 5 settling steps (gripper open), then the expert for at most
 the paper's 500 control steps; success = the task's predicate. Renders at 16 px (the expert reads
 no pixels). Prints one line per episode; writes per-task success and steps as JSON after every
-episode (a stopped run keeps what it finished).
+episode (a stopped run keeps what it finished), with the regrasps each took (a bowl's wall that
+slipped out of the fingers). ``--expert '{"regrasps": 0}'`` runs it with other settings of
+``LiberoExpertConfig`` (the ablations in RESULTS).
 """
 
 from __future__ import annotations
@@ -32,20 +34,23 @@ def main() -> None:
     p.add_argument("--suite", default="libero_object")
     p.add_argument("--tasks", default=None, help="comma-separated task indices (default: all)")
     p.add_argument("--inits", default="0-9", help="init states: a range and/or a list, e.g. 0-9 or 1,2,5-7")
+    p.add_argument("--expert", default="{}", help='expert settings as JSON, e.g. \'{"regrasps": 0}\' (LiberoExpertConfig)')
     p.add_argument("--out", default=None)
     args = p.parse_args()
     from libero.libero import benchmark, get_libero_path
     from libero.libero.envs import OffScreenRenderEnv
 
     from amplify_wm.config import atomic_write_text
-    from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
+    from amplify_wm.sim.libero_expert import LiberoExpertConfig, LiberoPickPlaceExpert
     from policy.libero_eval import PAPER_MAX_STEPS, SETTLE_ACTION, check_expert_task, load_init_states, require_libero
 
     require_libero()
     suite = benchmark.get_benchmark_dict()[args.suite]()
     tasks = [int(t) for t in args.tasks.split(",")] if args.tasks else list(range(suite.n_tasks))
     inits = parse_inits(args.inits)
-    result, t0 = {"suite": args.suite, "inits": inits, "tasks": {}}, time.perf_counter()
+    settings = json.loads(args.expert)
+    cfg = LiberoExpertConfig(**settings)  # an unknown setting is a TypeError here, before any environment
+    result, t0 = {"suite": args.suite, "inits": inits, "expert": settings, "tasks": {}}, time.perf_counter()
     for i in tasks:  # every task checked first: one the expert cannot do stops the run in one line
         check_expert_task(suite.get_task(i))
     for i in tasks:
@@ -60,13 +65,14 @@ def main() -> None:
             obs = env.set_init_state(states[s])
             for _ in range(5):
                 obs, _, _, _ = env.step(SETTLE_ACTION)
-            expert, done, step = LiberoPickPlaceExpert(env), False, 0
+            expert, done, step = LiberoPickPlaceExpert(env, cfg), False, 0
             for step in range(1, PAPER_MAX_STEPS + 1):
                 obs, _, done, _ = env.step(expert.act(obs))
                 if done:
                     break
-            episodes.append({"init": s, "success": bool(done), "steps": step})
-            print(i, task.name, "init", s, "success", done, "steps", step, flush=True)
+            regrasps = max(len(expert.tried) - 1, 0)  # a hollow object's wall taken again after it slipped
+            episodes.append({"init": s, "success": bool(done), "steps": step, "regrasps": regrasps})
+            print(i, task.name, "init", s, "success", done, "steps", step, "regrasps", regrasps, flush=True)
             result["tasks"][task.name] = {"success_rate": sum(e["success"] for e in episodes) / len(episodes),
                                           "episodes": episodes}  # fmt: skip
             result["wall_s"] = round(time.perf_counter() - t0, 1)
