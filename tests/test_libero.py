@@ -297,6 +297,37 @@ def test_a_bowl_that_slips_out_of_the_fingers_in_the_lift_is_taken_again_from_an
     assert expert.phase == "lift"
 
 
+def test_a_carried_bowl_is_lowered_over_the_basket_before_it_is_let_go():
+    """At the carry's end a hollow object is lowered, over the same xy, until its bottom is
+    ``hollow_drop_height`` above the container's top (the hand keeps its height above the object's
+    bottom), gripped; within ``tolerance`` of that height it opens there."""
+    from amplify_wm.sim.libero_expert import LiberoExpertConfig, body_extent
+
+    c = LiberoExpertConfig()
+    sim = _bowl_scene()
+    expert, obs, centre = _first_step(sim, "bowl", np.array([0.0, 0.0, 0.0, 1.0]))
+    expert.phase, expert.t, expert.hold = "carry", 0, np.array([*expert.offset[:2], 0.83])
+    obs["bowl_pos"] = np.array([0.0, 0.3, 0.9])  # hanging over the basket's middle (the sim's bowl stays put)
+    obs["robot0_eef_pos"] = obs["bowl_pos"] + expert.offset
+    carried, _ = expert._targets(obs)
+    obs["robot0_eef_pos"] = carried.copy()  # the carry reached
+    expert.act(obs)
+    assert expert.phase == "lower"
+    bottom, _ = body_extent(sim, "bowl")
+    _, basket_top = body_extent(sim, "basket")
+    lowered, grip = expert._targets(obs)
+    np.testing.assert_allclose(lowered[:2], carried[:2])
+    assert lowered[2] == pytest.approx(basket_top + c.hollow_drop_height + carried[2] - bottom) and grip == 1.0
+    obs["robot0_eef_pos"] = lowered + [0.0, 0.0, 2 * c.tolerance]  # not yet down
+    expert.act(obs)
+    assert expert.phase == "lower"
+    obs["robot0_eef_pos"] = lowered + [0.015, 0.0, c.tolerance / 2]  # down (xy off by 1.5 cm still counts)
+    expert.act(obs)
+    assert expert.phase == "release"
+    target, grip = expert._targets(obs)
+    assert grip == -1.0 and np.array_equal(target, lowered)
+
+
 def test_sim_tracks_of_a_body_moved_by_a_known_rigid_motion():
     """An object in a real LIBERO scene is turned 25° about z and moved 5 cm; the `sim` tracker's
     points on it land within 0.5 px of a pinhole camera's projection of the moved points, in the

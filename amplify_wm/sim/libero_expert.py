@@ -14,8 +14,9 @@ object's position and its geometry's vertical extent, and the target container's
    floor: pinched lower or further in, the inner finger pressed on the slope and tipped the bowl
    out of the grasp). The side is chosen by clearance (``_free_side``): under the outer finger
    every obstacle below the fingertips, under the rest of the hand's housing below its bottom;
-   the carry steers the object's own middle, measured as it hangs, over the container's, and a
-   hollow object is released ``hollow_drop_height`` over the container;
+   the carry steers the object's own middle, measured as it hangs, over the container's, and then
+   lowers it until its bottom is ``hollow_drop_height`` over the container's top (dropped from the
+   carry's height, a bowl bounced off the plate);
 2. descend to the grasp height (its geometry's top less ``grasp_depth``, never below a floor
    clearance; for a hollow object, the fingertips at the pinch height), then close for ``close_steps``;
 3. lift by ``lift`` and carry above the container, ``drop_height`` over its rim; a hollow object
@@ -90,7 +91,7 @@ class LiberoExpertConfig:
     hand_bottom: float = 0.022  # m from the end effector's site up to the housing's bottom
     clearance: float = 0.02  # m: a wall side whose obstacles all lie this far below the finger and housing is free
     side_tolerance: float = 0.003  # m: without a free side, sides this close to the most clearance count as equal
-    hollow_drop_height: float = 0.03  # m above the container's top where a hollow object is released (a bowl bounces)
+    hollow_drop_height: float = 0.03  # m from the container's top up to a hollow object's bottom, lowered to before release
 
 
 def body_extent(sim, body_name: str) -> tuple[float, float]:
@@ -276,10 +277,9 @@ class LiberoPickPlaceExpert:
             return self.hold + [0, 0, c.lift], 1.0
         if self.phase == "reopen":
             return np.asarray(obs["robot0_eef_pos"], dtype=np.float64), -1.0
-        if self.phase == "release" and self.hollow:  # where the carry ended: the object falls free of the hand now
-            return self.carry_target, -1.0
-        drop = c.hollow_drop_height if self.hollow else c.drop_height
-        carry_z = max(self.hold[2] + c.lift, box_top + drop + (self.grasp_z - body_extent(self.sim, self.obj_body)[0]))
+        if self.phase in ("lower", "release") and self.hollow:  # over where the carry ended: lowered, then let go
+            return self.carry_target, 1.0 if self.phase == "lower" else -1.0
+        carry_z = max(self.hold[2] + c.lift, box_top + c.drop_height + (self.grasp_z - body_extent(self.sim, self.obj_body)[0]))
         if self.hollow:  # the object's middle as it hangs, not as it was gripped (it turns and slides in the grasp)
             box = box - self.offset + np.asarray(obs["robot0_eef_pos"], dtype=np.float64) - obj
         self.carry_target = np.array([box[0], box[1], carry_z])
@@ -317,7 +317,14 @@ class LiberoPickPlaceExpert:
             self._next("above")
         elif self.phase == "lift" and (reached or timed_out):
             self._next("carry")
-        elif self.phase == "carry" and (reached or timed_out):
+        elif self.phase == "carry" and (reached or timed_out) and self.hollow:  # its bottom hollow_drop_height over the top
+            lo, _ = body_extent(self.sim, self.obj_body)
+            _, box_top = body_extent(self.sim, self.container_body)
+            self.carry_target = np.array([*self.carry_target[:2], box_top + c.hollow_drop_height + float(eef[2]) - lo])
+            self._next("lower")
+        elif (self.phase == "carry" and (reached or timed_out)) or (
+            self.phase == "lower" and (abs(target[2] - eef[2]) < c.tolerance or timed_out)
+        ):
             self._next("release")
         target, grip = self._targets(obs)
         action = np.zeros(7)
