@@ -300,7 +300,8 @@ def test_a_bowl_that_slips_out_of_the_fingers_in_the_lift_is_taken_again_from_an
 def test_a_carried_bowl_is_lowered_over_the_basket_before_it_is_let_go():
     """At the carry's end a hollow object is lowered, over the same xy, until its bottom is
     ``hollow_drop_height`` above the container's top (the hand keeps its height above the object's
-    bottom), gripped; within ``tolerance`` of that height it opens there."""
+    bottom), gripped; within ``tolerance`` of that height it opens there, and where the arm stopped
+    short (moved under ``stall_distance`` in ``stall_steps``)."""
     from amplify_wm.sim.libero_expert import LiberoExpertConfig, body_extent
 
     c = LiberoExpertConfig()
@@ -318,9 +319,13 @@ def test_a_carried_bowl_is_lowered_over_the_basket_before_it_is_let_go():
     lowered, grip = expert._targets(obs)
     np.testing.assert_allclose(lowered[:2], carried[:2])
     assert lowered[2] == pytest.approx(basket_top + c.hollow_drop_height + carried[2] - bottom) and grip == 1.0
-    obs["robot0_eef_pos"] = lowered + [0.0, 0.0, 2 * c.tolerance]  # not yet down
-    expert.act(obs)
-    assert expert.phase == "lower"
+    obs["robot0_eef_pos"] = lowered + [0.0, 0.0, 2 * c.tolerance]  # not yet down, and stuck there
+    for _ in range(c.stall_steps - 1):
+        expert.act(obs)
+        assert expert.phase == "lower"
+    expert.act(obs)  # stopped short for stall_steps: let go there
+    assert expert.phase == "release"
+    expert._next("lower")
     obs["robot0_eef_pos"] = lowered + [0.015, 0.0, c.tolerance / 2]  # down (xy off by 1.5 cm still counts)
     expert.act(obs)
     assert expert.phase == "release"

@@ -16,7 +16,9 @@ object's position and its geometry's vertical extent, and the target container's
    every obstacle below the fingertips, under the rest of the hand's housing below its bottom;
    the carry steers the object's own middle, measured as it hangs, over the container's, and then
    lowers it until its bottom is ``hollow_drop_height`` over the container's top (dropped from the
-   carry's height, a bowl bounced off the plate);
+   carry's height, a bowl bounced off the plate); where the arm stops short of the carry's or the
+   lowering's target (the hand moved under ``stall_distance`` in ``stall_steps``), that phase ends
+   there rather than waiting out ``max_phase_steps``;
 2. descend to the grasp height (its geometry's top less ``grasp_depth``, never below a floor
    clearance; for a hollow object, the fingertips at the pinch height), then close for ``close_steps``;
 3. lift by ``lift`` and carry above the container, ``drop_height`` over its rim; a hollow object
@@ -91,6 +93,8 @@ class LiberoExpertConfig:
     hand_bottom: float = 0.022  # m from the end effector's site up to the housing's bottom
     clearance: float = 0.02  # m: a wall side whose obstacles all lie this far below the finger and housing is free
     side_tolerance: float = 0.003  # m: without a free side, sides this close to the most clearance count as equal
+    stall_steps: int = 10  # a hollow object's carry or lowering ends once the hand moved
+    stall_distance: float = 0.002  # less than this (m) in this many steps: it stopped short of the target
     hollow_drop_height: float = 0.03  # m from the container's top up to a hollow object's bottom, lowered to before release
 
 
@@ -256,6 +260,7 @@ class LiberoPickPlaceExpert:
         self.pinch_z = -np.inf  # a hollow object's: the fingertips' height at its wall (_pinch)
         self.carry_target = None  # the hand's last carry target, held while it opens
         self.tried = []  # a hollow object's wall sides taken so far (a regrasp takes another)
+        self.trace = []  # the hand's positions in the current phase, the last stall_steps
 
     def _targets(self, obs: dict) -> tuple[np.ndarray, float]:
         c = self.cfg
@@ -301,6 +306,9 @@ class LiberoPickPlaceExpert:
         reached = np.linalg.norm(target - eef) < c.tolerance
         self.t += 1
         timed_out = self.t >= c.max_phase_steps
+        self.trace = [*self.trace[-c.stall_steps + 1 :], eef]
+        if self.hollow and self.phase in ("carry", "lower") and self.t >= c.stall_steps:  # the arm stopped short
+            timed_out |= bool(np.linalg.norm(eef - self.trace[0]) < c.stall_distance)
         if self.phase == "above" and (reached or timed_out):
             self._next("descend")
             if self.hollow:  # the wall measured again where the object has settled (it may still fall at the start)
@@ -379,4 +387,4 @@ class LiberoPickPlaceExpert:
         return min((o for o in options if o[0] >= free), key=lambda o: o[1])[2]
 
     def _next(self, phase: str) -> None:
-        self.phase, self.t = phase, 0
+        self.phase, self.t, self.trace = phase, 0, []
