@@ -3,8 +3,11 @@
     MUJOCO_GL=egl OMP_NUM_THREADS=1 .venv/bin/python scripts/experiments/libero_expert_success.py \
         --suite libero_object --inits 0-9 --out docs/benchmarks/libero_expert_success.json
 
-Each episode: the init state, LIBERO's 5 settling steps (gripper open), then the expert for at most
-the paper's 500 control steps; success = the task's predicate. Renders at 16 px (the expert reads
+Each episode: a new environment (as the evaluator's ``LiberoEpisode``: LIBERO re-samples its fixtures'
+poses, such as the cabinet's, at every reset and the init state does not hold them, so in a reused
+environment an episode depends on the ones run before it), the init state, LIBERO's 5 settling steps
+(gripper open), then the expert for at most the paper's 500 control steps; success = the task's
+predicate. Renders at 16 px (the expert reads
 no pixels). Prints one line per episode; writes per-task success and steps as JSON after every
 episode (a stopped run keeps what it finished), with the regrasps each took (a bowl's wall that
 slipped out of the fingers). ``--expert '{"regrasps": 0}'`` runs it with other settings of
@@ -42,7 +45,8 @@ def main() -> None:
 
     from amplify_wm.config import atomic_write_text
     from amplify_wm.sim.libero_expert import LiberoExpertConfig, LiberoPickPlaceExpert
-    from policy.libero_eval import PAPER_MAX_STEPS, SETTLE_ACTION, check_expert_task, load_init_states, require_libero
+    from policy.libero_eval import (PAPER_MAX_STEPS, SETTLE_ACTION, check_expert_task, load_init_states, require_libero,
+                                    set_init_state)
 
     require_libero()
     suite = benchmark.get_benchmark_dict()[args.suite]()
@@ -56,13 +60,13 @@ def main() -> None:
     for i in tasks:
         task = suite.get_task(i)
         bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
-        env = OffScreenRenderEnv(bddl_file_name=bddl, camera_heights=16, camera_widths=16)
         states = load_init_states(Path(get_libero_path("init_states")) / task.problem_folder / task.init_states_file)
         episodes = []
         for s in inits:
+            env = OffScreenRenderEnv(bddl_file_name=bddl, camera_heights=16, camera_widths=16)
             env.seed(0)
             env.reset()
-            obs = env.set_init_state(states[s])
+            obs = set_init_state(env, states[s], task.name)
             for _ in range(5):
                 obs, _, _, _ = env.step(SETTLE_ACTION)
             expert, done, step = LiberoPickPlaceExpert(env, cfg), False, 0
@@ -70,6 +74,7 @@ def main() -> None:
                 obs, _, done, _ = env.step(expert.act(obs))
                 if done:
                     break
+            env.close()
             regrasps = max(len(expert.tried) - 1, 0)  # a hollow object's wall taken again after it slipped
             episodes.append({"init": s, "success": bool(done), "steps": step, "regrasps": regrasps})
             print(i, task.name, "init", s, "success", done, "steps", step, "regrasps", regrasps, flush=True)
@@ -78,7 +83,6 @@ def main() -> None:
             result["wall_s"] = round(time.perf_counter() - t0, 1)
             if args.out:
                 atomic_write_text(Path(args.out), json.dumps(result, indent=2))
-        env.close()
     print(json.dumps({t: r["success_rate"] for t, r in result["tasks"].items()}))
 
 
