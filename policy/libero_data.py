@@ -191,6 +191,10 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
         obs, _, _, _ = env.step(SETTLE_ACTION)
     for _ in range(cfg.settle_steps):
         obs, _, _, _ = env.step(SETTLE_ACTION)
+    # LIBERO re-samples its fixtures' poses (a cabinet's, a stove's) in the model at every reset, and
+    # the flattened state does not hold them: the model's MJCF, as LIBERO's and robomimic's files keep
+    # it, is what replays ``states`` in this episode's scene.
+    model_file = inner.sim.model.get_xml()
     expert = LiberoPickPlaceExpert(env)
     recorder = SimStateRecorder(env, cfg.cameras, cfg.image_size) if cfg.record_sim else None
     frames = {c: [] for c in cfg.cameras}
@@ -215,7 +219,7 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
     out = {"success": success_at is not None, "frames": {c: np.stack(v) for c, v in frames.items()},
            "joint_states": np.stack(joints).astype(np.float64), "gripper_states": np.stack(gripper).astype(np.float64),
            "ee_pos": np.stack(ee).astype(np.float64), "actions": np.stack(actions).astype(np.float64),
-           "states": np.stack(states)}  # fmt: skip
+           "states": np.stack(states), "model_file": model_file}  # fmt: skip
     if recorder is not None:
         out["sim"] = recorder.result()
         recorder.close()
@@ -223,7 +227,7 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
 
 
 def _write_demo(group, ep: dict, meta: dict) -> None:
-    group.attrs.update(num_samples=len(ep["actions"]), success=ep["success"], **meta)
+    group.attrs.update(num_samples=len(ep["actions"]), success=ep["success"], model_file=ep["model_file"], **meta)
     obs = group.create_group("obs")
     write_frames(obs, ep["frames"])
     for name in ("joint_states", "gripper_states", "ee_pos"):

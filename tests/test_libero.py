@@ -112,6 +112,20 @@ def test_data_libero_writes_libero_layout_that_the_reader_reads(tmp_path):
         raw_depth = f["data/demo_0/sim/agentview/depth"][()]
     np.testing.assert_array_equal(sim["cameras"]["agentview"]["depth"], raw_depth[:, ::-1])
     assert sim["body_xpos"].shape[0] == len(raw) and sim["cameras"]["eye_in_hand"]["body_id"].shape == raw.shape[:3]
+    # The demo's own model (LIBERO moves its fixtures at every reset) replays its first state in its scene.
+    import mujoco
+
+    with h5py.File(path, "r") as f:
+        model = mujoco.MjModel.from_xml_string(str(f["data/demo_0"].attrs["model_file"]))
+        first = f["data/demo_0/states"][0]
+    data = mujoco.MjData(model)
+    data.qpos[:] = first[1 : 1 + model.nq]
+    mujoco.mj_kinematics(model, data)
+    still = np.abs(sim["body_xpos"][1] - sim["body_xpos"][0]).max(axis=1) < 1e-9  # the table, fixtures, the world
+    assert still.sum() >= 5
+    np.testing.assert_allclose(data.xpos[still], sim["body_xpos"][0][still], atol=1e-5)
+    # A moving body's recorded pose is MuJoCo's kinematics from the step's start, one substep behind the state.
+    np.testing.assert_allclose(data.xpos, sim["body_xpos"][0], atol=2e-3)
     rotated = LiberoReader(tmp_path / "lo", orientation="rotate180")
     cam = rotated.load(rotated.refs()[0], with_sim=True)[keys.SIM]["cameras"]["agentview"]
     np.testing.assert_array_equal(cam["depth"], raw_depth[:, ::-1, ::-1])
