@@ -6,7 +6,8 @@ Per task one file ``<out_dir>/<task name>_demo.hdf5`` in LIBERO's own layout, th
 download and the ones made here)::
 
     data/                           attrs: problem_info (JSON: language_instruction, ...), env_args, ...
-      demo_<i>/                     attrs: init_state, perturbation_seed, success, num_samples
+      demo_<i>/                     attrs: init_state, perturbation_seed, success, num_samples,
+                                    model_file (the episode's MJCF: fixtures' poses, re-sampled at every reset)
         obs/agentview_rgb           (t H W 3) uint8, as rendered (upside down, like LIBERO's)
         obs/eye_in_hand_rgb         (t H W 3) uint8
         obs/joint_states            (t 7)
