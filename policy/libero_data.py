@@ -180,10 +180,9 @@ class SimStateRecorder:
 def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg: LiberoDataConfig) -> dict:
     """One expert episode from ``state`` (objects' xy perturbed with ``rng`` when given); arrays in memory."""
     from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
-    from policy.libero_eval import SETTLE_ACTION, set_init_state
+    from policy.libero_eval import SETTLE_ACTION, start_episode
 
-    env.reset()
-    obs = set_init_state(env, state, "data libero")
+    obs = start_episode(env, state, 0, "data libero")  # settled below, after any perturbation
     inner = env.env
     if rng is not None:
         for adr in _object_joints(inner):

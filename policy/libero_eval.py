@@ -157,6 +157,18 @@ def set_init_state(env, state: np.ndarray, where: str) -> dict:
     return env.set_init_state(state)
 
 
+def start_episode(env, state: np.ndarray, settle_steps: int, where: str) -> dict:
+    """Reset ``env``, set the init state (``set_init_state``) and take ``settle_steps`` still-arm,
+    gripper-open steps: LIBERO's episode start, the raw observation after it. The evaluator and the
+    expert's success script start every episode this way, each in a new environment (LIBERO
+    re-samples some fixtures' poses at every reset, and the init state does not hold them)."""
+    env.reset()
+    raw = set_init_state(env, state, where)
+    for _ in range(settle_steps):
+        raw, _, _, _ = env.step(SETTLE_ACTION)
+    return raw
+
+
 def pick_init_states(states: np.ndarray, cfg: LiberoEvalConfig, where: str) -> list[int]:
     """Indices of the init states this evaluation uses; refuses asking for more than the file has."""
     last = cfg.first_init + cfg.episodes
@@ -255,10 +267,7 @@ class LiberoEpisode:
         return obs
 
     def reset(self) -> dict:
-        self.env.reset()
-        raw = set_init_state(self.env, self.init_state, self.spec.task)
-        for _ in range(self.settle):
-            raw, _, _, _ = self.env.step(SETTLE_ACTION)
+        raw = start_episode(self.env, self.init_state, self.settle, self.spec.task)
         if self.spec.expert:  # made after the init state: it reads the objects' geometry from the scene
             from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert
 

@@ -45,8 +45,8 @@ def main() -> None:
 
     from amplify_wm.config import atomic_write_text
     from amplify_wm.sim.libero_expert import LiberoExpertConfig, LiberoPickPlaceExpert
-    from policy.libero_eval import (PAPER_MAX_STEPS, SETTLE_ACTION, check_expert_task, load_init_states, require_libero,
-                                    set_init_state)
+    from policy.libero_eval import (PAPER_MAX_STEPS, LiberoEvalConfig, check_expert_task, load_init_states, require_libero,
+                                    start_episode)
 
     require_libero()
     suite = benchmark.get_benchmark_dict()[args.suite]()
@@ -65,10 +65,7 @@ def main() -> None:
         for s in inits:
             env = OffScreenRenderEnv(bddl_file_name=bddl, camera_heights=16, camera_widths=16)
             env.seed(0)
-            env.reset()
-            obs = set_init_state(env, states[s], task.name)
-            for _ in range(5):
-                obs, _, _, _ = env.step(SETTLE_ACTION)
+            obs = start_episode(env, states[s], LiberoEvalConfig.settle_steps, task.name)
             expert, done, step = LiberoPickPlaceExpert(env, cfg), False, 0
             for step in range(1, PAPER_MAX_STEPS + 1):
                 obs, _, done, _ = env.step(expert.act(obs))
