@@ -6,16 +6,18 @@
 # inverse model, limited AMPLIFY there), into runs/forward/libero_object_$FORWARD_STEPS, with the same
 # held-out token accuracy every 400 steps: the learning curve.
 #   FORWARD_STEPS=4800 bash scripts/experiments/libero_object_world_model.sh
+# WORKERS (default 1) sets the processes of `data libero` and `tracks`; 2 when nothing else runs on two cores.
 set -e
 cd "$(dirname "$0")/../.."
 export MUJOCO_GL=${MUJOCO_GL:-egl} OMP_NUM_THREADS=${OMP_NUM_THREADS:-1}
 PY=.venv/bin/amplify-wm
 FORWARD_STEPS=${FORWARD_STEPS:-1200}
+WORKERS=${WORKERS:-1}
 T="--train.progress false --train.resume true"
 mkdir -p logs
-$PY data libero --suite libero_object --episodes 10 --out_dir data/libero_object --workers 1 >> logs/data_libero_object.log 2>&1
+$PY data libero --suite libero_object --episodes 10 --out_dir data/libero_object --workers "$WORKERS" >> logs/data_libero_object.log 2>&1
 $PY tracks --source libero --data data/libero_object --tracker sim --out_dir data/tracks/libero_object_sim \
-  --workers 1 >> logs/tracks_libero_object.log 2>&1
+  --workers "$WORKERS" >> logs/tracks_libero_object.log 2>&1
 [ -f runs/tokenizer/libero_object/model/model.safetensors ] || /usr/bin/time -v $PY train tokenizer \
   --config configs/tokenizer/libero_object.yaml $T >> logs/tokenizer_libero_object.log 2>&1
 if [ "$FORWARD_STEPS" = 1200 ]; then out=runs/forward/libero_object; else out=runs/forward/libero_object_$FORWARD_STEPS; fi
