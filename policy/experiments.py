@@ -259,6 +259,11 @@ def _check_tasks_in(tasks: list[str], data_dir: str, what: str, source: str = "m
                             f"{sorted(held)})")  # fmt: skip
 
 
+def _has_model(path: str) -> bool:
+    """Whether ``path`` (a run folder or its model dir) holds a saved model's config."""
+    return (Path(path) / "config.json").is_file() or (Path(path) / "model" / "config.json").is_file()
+
+
 def _plan_forward(cfg: ExperimentConfig, spec: ForwardSpec, tok_fps: dict[str, str]) -> ForwardPlan:
     if spec.path is not None:
         model_dir = resolve_model_dir(spec.path)
@@ -398,11 +403,19 @@ def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyCon
     if cfg.tokenizer is not None:
         tok_fps[cfg.tokenizer] = _tokenizer_fp(cfg.tokenizer)
     used = {r.forward for r in cfg.runs}
-    forwards = {f.name: _plan_forward(cfg, f, tok_fps) for f in cfg.forwards if f.name in used}
+    wanted = {r.forward for r in cfg.runs if cfg.selected(r.name, r.method)}
+    # An existing forward model (path) that is not there yet only matters to the runs that use it:
+    # with `only`, a process of the other runs (BC beside AMPLIFY) starts while it still trains.
+    absent = {f.name for f in cfg.forwards if f.name in used and f.name not in wanted and f.path is not None
+              and not _has_model(f.path)}  # fmt: skip
+    forwards = {f.name: _plan_forward(cfg, f, tok_fps) for f in cfg.forwards if f.name in used - absent}
     unused = [f.name for f in cfg.forwards if f.name not in used]
     if unused:
         log.warning("forwards %s are used by no run: not trained", unused)
-    runs = [_plan_run(cfg, spec, forwards, tok_fps, eval_key) for spec in cfg.runs]
+    if absent:
+        log.info("forwards %s are not there yet: their runs, not in only %s, are left out of this table",
+                 sorted(absent), cfg.only)  # fmt: skip
+    runs = [_plan_run(cfg, spec, forwards, tok_fps, eval_key) for spec in cfg.runs if spec.forward not in absent]
     if cfg.split is not None:
         for f in forwards.values():
             if f.train is not None and f.train.data.source in ("metaworld", "libero"):

@@ -17,6 +17,7 @@ sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside 
 from amplify_wm.cli import main  # noqa: E402
 from amplify_wm.config import ConfigError, load_config  # noqa: E402
 from amplify_wm.data.reader import DataError  # noqa: E402
+from amplify_wm.training.checkpoint import CheckpointError  # noqa: E402
 from policy import experiments  # noqa: E402
 from policy.experiments import ExperimentConfig, plan_experiment, run_experiment  # noqa: E402
 from policy_stages import make_tokenizer  # noqa: E402
@@ -158,6 +159,27 @@ def test_an_experiment_split_over_processes_by_only_gives_the_whole_table(mw_dat
     assert all(r["reused"] for r in whole["runs"].values()) and set(whole["runs"]) == {"amplify_k1", "bc_k1", "expert"}
     with pytest.raises(ValueError, match=r"only: \['bc'\]; each must be a run's name or method"):
         cfg(only=["bc"])
+
+
+def test_only_the_other_runs_start_while_an_existing_forward_model_is_not_there_yet(mw_data, mw_tracks, tmp_path):
+    """A forward model given by path that does not exist yet (still training elsewhere) leaves out the
+    runs that use it when ``only`` does not select them, so BC starts beside it; the same config
+    with its AMPLIFY run selected, or without ``only``, is refused with the path in the error.
+    The BC run's key is the one the whole experiment gives it, so its record is the same."""
+    later = tmp_path / "forward_later"
+    runs = [{"name": "amplify", "method": "AMPLIFY", "forward": "later", "inverse": "configs/inverse/tiny.yaml"},
+            {"name": "bc", "method": "BC", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
+    forwards = [{"name": "later", "path": str(later)}]
+    plans, _, eval_key = _plan(mw_data, mw_tracks, tmp_path, runs=runs, forwards=forwards, only=["BC", "expert"])
+    assert [p.spec.name for p in plans] == ["bc"]
+    for only in (["amplify"], None):
+        with pytest.raises(CheckpointError, match=f"checkpoint not found: {later}"):
+            _plan(mw_data, mw_tracks, tmp_path, runs=runs, forwards=forwards, only=only)
+    # Once it is there, every run is planned, and BC's key is unchanged.
+    fwd = [{"name": "later", "config": "configs/forward/tiny.yaml"}]
+    whole, _, whole_key = _plan(mw_data, mw_tracks, tmp_path, runs=runs, forwards=fwd)
+    assert [p.spec.name for p in whole] == ["amplify", "bc"] and whole_key == eval_key
+    assert whole[1].key == plans[0].key and whole[1].inverse_key == plans[0].inverse_key
 
 
 def _plan(mw_data, mw_tracks, tmp_path, **kw):
