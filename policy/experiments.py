@@ -260,8 +260,12 @@ def _check_tasks_in(tasks: list[str], data_dir: str, what: str, source: str = "m
 
 
 def _has_model(path: str) -> bool:
-    """Whether ``path`` (a run folder or its model dir) holds a saved model's config."""
-    return (Path(path) / "config.json").is_file() or (Path(path) / "model" / "config.json").is_file()
+    """Whether ``path`` holds a saved model where ``resolve_model_dir`` looks (a run still training has none)."""
+    try:
+        resolve_model_dir(path)
+    except CheckpointError:
+        return False
+    return True
 
 
 def _plan_forward(cfg: ExperimentConfig, spec: ForwardSpec, tok_fps: dict[str, str]) -> ForwardPlan:
