@@ -104,3 +104,36 @@ def test_the_diagnosis_reads_held_out_tasks_from_the_experiments_data_not_the_pl
         groups = mod.diagnosis_groups(same, split, exp_data)
         assert list(groups) == ["held_out", "training"]
         assert groups["held_out"][0].data == "data/all" and list(groups["held_out"][0].tasks) == ["door-close"]
+
+
+def _eval_dir(root, name, tasks):
+    """An `eval policy` output folder: tasks/<task>.json with one record per start."""
+    (root / name / "tasks").mkdir(parents=True)
+    for task, outcomes in tasks.items():
+        episodes = [{"camera": "agentview+eye_in_hand", "seed": s, "success": ok, "env_steps": 500}
+                    for s, ok in enumerate(outcomes)]  # fmt: skip
+        (root / name / "tasks" / f"{task.replace('/', '_')}.json").write_text(json.dumps({"task": task, "episodes": episodes}))
+    return root / name
+
+
+def test_paired_rollouts_count_the_starts_only_one_policy_solves_and_test_them_exactly(tmp_path, capsys):
+    mod = _load("paired_rollouts")
+    a = _eval_dir(tmp_path, "a", {"s/milk": [True, True, False, False], "s/butter": [True, False, True]})
+    b = _eval_dir(tmp_path, "b", {"s/milk": [True, False, False, False], "s/butter": [False, False, False]})
+    mod.main([str(a), str(b)])
+    out = json.loads(capsys.readouterr().out)
+    assert out["tasks"]["s/milk"] == {"starts": 4, "both": 1, "only_first": 1, "only_second": 0, "neither": 2,
+                                      "first": 2, "second": 1, "sign_test_p": 1.0}  # fmt: skip
+    assert out["all"]["only_first"] == 3 and out["all"]["only_second"] == 0 and out["all"]["both"] == 1
+    assert out["all"]["sign_test_p"] == pytest.approx(0.25)  # 3 of 3 discordant one way: 2 * (1/2)^3
+    assert mod.sign_test(0, 5) == pytest.approx(2 / 32) and mod.sign_test(2, 4) == 1.0 and mod.sign_test(0, 0) == 1.0
+    # different starts (another seed) are refused; --common drops a task only one has finished
+    c = _eval_dir(tmp_path, "c", {"s/milk": [True, True, False, False, True]})
+    with pytest.raises(SystemExit, match="not from the same starts"):
+        mod.main([str(a), str(c)])
+    d = _eval_dir(tmp_path, "d", {"s/milk": [False, False, True, False]})
+    mod.main([str(a), str(d), "--common"])
+    out = json.loads(capsys.readouterr().out)
+    assert list(out["tasks"]) == ["s/milk"] and out["all"]["only_first"] == 2 and out["all"]["only_second"] == 1
+    with pytest.raises(SystemExit, match="no tasks"):
+        mod.main([str(tmp_path / "missing"), str(a)])
