@@ -477,23 +477,25 @@ def test_a_libero_split_is_checked_against_the_suite_and_evaluates_its_held_out_
     assert "| bc | BC | held-out | 20.0 | 20.0 | 20.0 | 20.0 ± 10.0 | 9 |" in table
 
 
-def test_the_ten_init_state_preset_is_the_two_init_state_one_on_the_papers_protocol():
-    """libero_object_in_distribution_10_cpu.yaml trains nothing new: the same runs, tokenizer, forward
-    model and stages as the 2-init-state preset, evaluated from init states 0-9 (the paper's 10 per task)."""
+def test_the_ten_init_state_presets_are_the_cpu_scale_ones_on_the_papers_protocol():
+    """libero_object_{in_distribution,zero_shot}_10_cpu.yaml train nothing new: the same runs, split,
+    tokenizer, forward model and stages as their CPU-scale presets (2 and 3 init states), evaluated
+    from init states 0-9 (the paper's 10 per task)."""
     from amplify_wm.config import load_config
     from amplify_wm.stages.common import dotted
     from policy.evaluate import EvalPolicyConfig
     from policy.experiments import ExperimentConfig
 
-    two = load_config(ExperimentConfig, "configs/experiments/libero_object_in_distribution_cpu.yaml")
-    ten = load_config(ExperimentConfig, "configs/experiments/libero_object_in_distribution_10_cpu.yaml")
-    for field in ("tokenizer", "forwards", "runs", "split", "eval", "stages_dir", "cache_dir", "expert"):
-        assert getattr(ten, field) == getattr(two, field), field
-    o2, o10 = dotted(two.eval_overrides), dotted(ten.eval_overrides)
-    assert {k: v for k, v in o10.items() if k != "libero.episodes"} == {k: v for k, v in o2.items() if k != "libero.episodes"}
-    assert (o2["libero.episodes"], o10["libero.episodes"]) == (2, 10) and ten.out_dir != two.out_dir
-    ev = load_config(EvalPolicyConfig, ten.eval, o10)
-    assert (ev.libero.first_init, ev.libero.episodes, ev.libero.max_env_steps, ev.libero.settle_steps) == (0, 10, 500, 5)
+    for experiment, before in (("in_distribution", 2), ("zero_shot", 3)):  # the CPU-scale preset, its init states
+        two = load_config(ExperimentConfig, f"configs/experiments/libero_object_{experiment}_cpu.yaml")
+        ten = load_config(ExperimentConfig, f"configs/experiments/libero_object_{experiment}_10_cpu.yaml")
+        for field in ("tokenizer", "forwards", "runs", "split", "eval", "stages_dir", "cache_dir", "expert"):
+            assert getattr(ten, field) == getattr(two, field), (experiment, field)
+        o2, o10 = dotted(two.eval_overrides), dotted(ten.eval_overrides)
+        assert {k: v for k, v in o10.items() if k != "libero.episodes"} == {k: v for k, v in o2.items() if k != "libero.episodes"}
+        assert (o2["libero.episodes"], o10["libero.episodes"]) == (before, 10) and ten.out_dir != two.out_dir
+        ev = load_config(EvalPolicyConfig, ten.eval, o10)
+        assert (ev.libero.first_init, ev.libero.episodes, ev.libero.max_env_steps, ev.libero.settle_steps) == (0, 10, 500, 5)
 
 
 def test_the_expert_takes_the_tasks_whose_bddl_goal_is_one_object_on_or_in_another():
