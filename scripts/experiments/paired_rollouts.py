@@ -58,9 +58,10 @@ def compare(first: dict, second: dict) -> dict:
         missing = sorted(set(first) ^ set(second))[:3]
         raise SystemExit(f"the two evaluations are not from the same starts (e.g. {missing}); "
                          "pair only rows of one experiment, after both have finished the same tasks")  # fmt: skip
-    tasks = sorted({t for t, _, _ in first})
-    per_task = {t: counts([(first[k], second[k]) for k in sorted(first) if k[0] == t]) for t in tasks}
-    return {"tasks": per_task, "all": counts([(first[k], second[k]) for k in sorted(first)])}
+    by_task: dict[str, list[tuple[bool, bool]]] = {}
+    for k in sorted(first):
+        by_task.setdefault(k[0], []).append((first[k], second[k]))
+    return {"tasks": {t: counts(p) for t, p in by_task.items()}, "all": counts([p for ps in by_task.values() for p in ps])}
 
 
 def main(argv: list[str] | None = None) -> None:
