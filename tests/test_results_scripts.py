@@ -137,3 +137,29 @@ def test_paired_rollouts_count_the_starts_only_one_policy_solves_and_test_them_e
     assert list(out["tasks"]) == ["s/milk"] and out["all"]["only_first"] == 2 and out["all"]["only_second"] == 1
     with pytest.raises(SystemExit, match="no tasks"):
         mod.main([str(tmp_path / "missing"), str(a)])
+
+
+def test_plan_batch_invariance_decodes_in_chunks_and_counts_margins_and_flips():
+    import torch
+
+    from tests.test_forward import batch as forward_batch
+    from tests.test_forward import tiny_forward
+
+    mod = _load("plan_batch_invariance")
+    model = tiny_forward()
+    b = {k: v for k, v in forward_batch(6, 0).items() if k != "codes"}
+    halves = [{k: v[:3] for k, v in b.items()}, {k: v[3:] for k, v in b.items()}]
+    for size in (1, 4, 6):  # one at a time, 4 + 2, the whole batch: the same windows, in order
+        want = torch.cat([model.generate({k: v[s : s + size] for k, v in b.items()}) for s in range(0, 6, size)])
+        assert torch.equal(mod.plans_in_batches(model, halves, size), want)
+    whole = model.generate(b)
+    margins = mod.greedy_margins(model, b, whole)
+    assert margins.shape == whole.shape and margins.min() > -1e-4  # greedy: each code is (about) the argmax
+    other = (whole + 1) % 1920
+    assert (mod.greedy_margins(model, b, other)[:, 0] < 0).all()  # the first code sees the same context
+    ref = torch.tensor([[1, 2], [3, 4], [5, 6]])
+    diff = torch.tensor([[1, 2], [3, 9], [8, 8]])
+    out = mod.compare({1: ref, 8: ref.clone(), 32: diff}, torch.tensor([[0.5, 2e-5], [1.0, 3.0], [5e-3, 1.0]]))
+    assert out["plans_differing"] == {"8": 0, "32": 2} and out["codes_differing"] == {"8": 0, "32": 3}
+    assert out["plans_with_a_margin_below"] == {"1e-05": 0, "0.0001": 1, "0.001": 1, "0.01": 2}
+    assert out["steps_with_a_margin_below"]["0.01"] == 2 and out["median_smallest_margin"] == pytest.approx(5e-3)
