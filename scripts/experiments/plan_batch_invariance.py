@@ -1,6 +1,7 @@
 """Does a greedy plan depend on the batch it is decoded in? The forward model's held-out plans
 decoded one window at a time and in batches (a LIBERO evaluation decodes the environments of one
-batch together), with each plan's smallest logit margin between its greedy code and the runner-up.
+batch together), with each plan's smallest logit margin between its greedy code and the runner-up,
+and the largest change of a margin when the same plans are scored in batches of another size.
 
     OMP_NUM_THREADS=1 .venv/bin/python scripts/experiments/plan_batch_invariance.py \
         --forward runs/forward/libero_object --sizes 1 8 32 --out docs/benchmarks/plan_batch_invariance.json
@@ -94,10 +95,13 @@ def main() -> None:
     plans = {s: plans_in_batches(model, batches, s) for s in args.sizes}
     whole = {k: torch.cat([b[k] for b in batches]) for k in keep}
     ref = plans[args.sizes[0]]
-    margins = torch.cat([greedy_margins(model, {k: v[s : s + 32] for k, v in whole.items()}, ref[s : s + 32])
-                         for s in range(0, n, 32)])  # fmt: skip
+    # The reference plans' margins computed in chunks of every size: how far the batch moves them.
+    margins = {size: torch.cat([greedy_margins(model, {k: v[s : s + size] for k, v in whole.items()}, ref[s : s + size])
+                                for s in range(0, n, size)]) for size in args.sizes}  # fmt: skip
+    shift = {str(size): float((m - margins[args.sizes[0]]).abs().max()) for size, m in margins.items()}
     result = {"forward": str(model_dir), "split": args.split, "torch": torch.__version__,
-              "threads": torch.get_num_threads(), **compare(plans, margins)}  # fmt: skip
+              "threads": torch.get_num_threads(), **compare(plans, margins[args.sizes[0]]),
+              "largest_margin_shift": {k: v for k, v in shift.items() if k != str(args.sizes[0])}}  # fmt: skip
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:
