@@ -250,13 +250,18 @@ class ForwardModel(PretrainedModel):
             raise ValueError(f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
                              " - from another tokenizer?")  # fmt: skip
 
-    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
-        codes = batch[CODES]  # (b l)
+    def code_logits(self, batch: dict, codes: torch.Tensor) -> torch.Tensor:
+        """(b l k) logits of every code position, teacher-forced on ``codes`` (b l): position i
+        predicts code i from the conditioning and codes 0 .. i-1."""
         self.check_codes(codes)
         cond = self.cond(batch)  # (b p+1 d)
         b = codes.shape[0]
         x = torch.cat([cond, self.sos.expand(b, -1, -1) + self.code_pos[:1], self._code_inputs(codes[:, :-1], 0)], 1)
-        logits = self._run(x, self.mask)[:, self.cond.length :]  # (b l k): position i predicts code i
+        return self._run(x, self.mask)[:, self.cond.length :]
+
+    def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
+        codes = batch[CODES]  # (b l)
+        logits = self.code_logits(batch, codes)
         loss = F.cross_entropy(logits.float().flatten(0, 1), codes.flatten())
         return loss, {"token_accuracy": (logits.argmax(-1) == codes).float().mean().detach()}
 

@@ -4,7 +4,7 @@ batch together), with each plan's smallest logit margin between its greedy code 
 and the largest change of a margin when the same plans are scored in batches of another size.
 
     OMP_NUM_THREADS=1 .venv/bin/python scripts/experiments/plan_batch_invariance.py \
-        --forward runs/forward/libero_object --sizes 1 8 32 --out docs/benchmarks/plan_batch_invariance.json
+        --forward runs/forward/libero_object --sizes 1 8 32 --out docs/benchmarks/plan_batch_invariance_libero_object.json
 
 A row's float result can depend on how many rows share its matrix products (the CPU kernels block
 them differently). Where a greedy step's margin is below that difference, the argmax, and with
@@ -47,10 +47,7 @@ def plans_in_batches(model: ForwardModel, batches: list[dict], size: int) -> tor
 def greedy_margins(model: ForwardModel, batch: dict, plans: torch.Tensor) -> torch.Tensor:
     """(n l) logit of each plan's code minus the best other code's, at the step it was chosen
     (the plan fed back as the model's own previous codes, as decoding does)."""
-    cond = model.cond(batch)
-    b = plans.shape[0]
-    x = torch.cat([cond, model.sos.expand(b, -1, -1) + model.code_pos[:1], model._code_inputs(plans[:, :-1], 0)], 1)
-    logits = model._run(x, model.mask)[:, model.cond.length :].float()  # (n l k)
+    logits = model.code_logits(batch, plans).float()  # (n l k)
     chosen = logits.gather(-1, plans[..., None])[..., 0]
     others = logits.scatter(-1, plans[..., None], float("-inf")).amax(-1)
     return chosen - others  # negative where the plan's code is not this pass's argmax
