@@ -87,10 +87,8 @@ def main() -> None:
     inputs = make_inputs(model, data, args.split, text_cfg, args.cache_dir, tokenizer)
     n = min(args.windows, len(inputs))
     keep = (keys.IMAGES, TEXT_EMB)  # what a plan reads
-    batches = [{k: v for k, v in default_collate([inputs[j] for j in range(s, min(s + 32, n))]).items() if k in keep}
-               for s in range(0, n, 32)]  # fmt: skip
-    plans = {s: plans_in_batches(model, batches, s) for s in args.sizes}
-    whole = {k: torch.cat([b[k] for b in batches]) for k in keep}
+    whole = {k: v for k, v in default_collate([inputs[j] for j in range(n)]).items() if k in keep}
+    plans = {s: plans_in_batches(model, [whole], s) for s in args.sizes}
     ref = plans[args.sizes[0]]
     # The reference plans' margins computed in chunks of every size: how far the batch moves them.
     margins = {size: torch.cat([greedy_margins(model, {k: v[s : s + size] for k, v in whole.items()}, ref[s : s + size])
