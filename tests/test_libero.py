@@ -498,6 +498,36 @@ def test_the_ten_init_state_presets_are_the_cpu_scale_ones_on_the_papers_protoco
         assert (ev.libero.first_init, ev.libero.episodes, ev.libero.max_env_steps, ev.libero.settle_steps) == (0, 10, 500, 5)
 
 
+def test_the_zero_shot_seeds_preset_replicates_the_ten_init_state_run_over_training_seeds():
+    """libero_object_zero_shot_10_cpu_seeds.yaml: the 10-init-state zero-shot preset's world model,
+    split and evaluation; per method, runs that differ in train.seed only; seed 0 resolves to the
+    single-seed preset's own inverse stage (so it is reused, not retrained), seed 1 to another."""
+    from amplify_wm.config import load_config
+    from amplify_wm.stages.common import stable_config
+    from policy.experiments import ExperimentConfig, _load, _stage_overrides
+    from policy.stages import TrainInverseConfig
+
+    one = load_config(ExperimentConfig, "configs/experiments/libero_object_zero_shot_10_cpu.yaml")
+    seeds = load_config(ExperimentConfig, "configs/experiments/libero_object_zero_shot_10_cpu_seeds.yaml")
+    for field in ("tokenizer", "forwards", "split", "eval", "eval_overrides", "stages_dir", "cache_dir", "expert"):
+        assert getattr(seeds, field) == getattr(one, field), field
+    assert seeds.out_dir != one.out_dir
+    base = {r.method: r for r in one.runs}
+
+    def resolved(cfg, run):
+        return stable_config(_load(TrainInverseConfig, run.inverse, _stage_overrides(cfg, run.overrides, {}), run.name))
+
+    for method in ("AMPLIFY", "BC"):
+        runs = [r for r in seeds.runs if r.method == method]
+        assert sorted(r.overrides["train.seed"] for r in runs) == [0, 1], method
+        for r in runs:
+            assert (r.inverse, r.forward, r.x) == (base[method].inverse, base[method].forward, base[method].x)
+            assert {k: v for k, v in r.overrides.items() if k != "train.seed"} == base[method].overrides
+        s0, s1 = sorted(runs, key=lambda r: r.overrides["train.seed"])
+        assert resolved(seeds, s0) == resolved(one, base[method])
+        assert resolved(seeds, s1) != resolved(seeds, s0)
+
+
 def test_the_expert_takes_the_tasks_whose_bddl_goal_is_one_object_on_or_in_another():
     """From each suite's own BDDL files: every libero_object and libero_spatial task, libero_goal's
     object-to-object ones (cream cheese in the bowl, bowl on the plate), none of libero_10's two-step tasks."""
