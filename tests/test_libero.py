@@ -515,7 +515,8 @@ def test_the_zero_shot_seeds_preset_replicates_the_ten_init_state_run_over_train
     base = {r.method: r for r in one.runs}
 
     def resolved(cfg, run):
-        return stable_config(_load(TrainInverseConfig, run.inverse, _stage_overrides(cfg, run.overrides, {}), run.name))
+        over = _stage_overrides(cfg, run.overrides, cfg.inverse_overrides)  # as the experiment assembles them
+        return stable_config(_load(TrainInverseConfig, run.inverse, over, run.name))
 
     for method in ("AMPLIFY", "BC"):
         runs = [r for r in seeds.runs if r.method == method]

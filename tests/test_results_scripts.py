@@ -148,10 +148,9 @@ def test_plan_batch_invariance_decodes_in_chunks_and_counts_margins_and_flips():
     mod = _load("plan_batch_invariance")
     model = tiny_forward()
     b = {k: v for k, v in forward_batch(6, 0).items() if k != "codes"}
-    halves = [{k: v[:3] for k, v in b.items()}, {k: v[3:] for k, v in b.items()}]
     for size in (1, 4, 6):  # one at a time, 4 + 2, the whole batch: the same windows, in order
         want = torch.cat([model.generate({k: v[s : s + size] for k, v in b.items()}) for s in range(0, 6, size)])
-        assert torch.equal(mod.plans_in_batches(model, halves, size), want)
+        assert torch.equal(mod.plans_in_batches(model, b, size), want)
     whole = model.generate(b)
     margins = mod.greedy_margins(model, b, whole)
     assert margins.shape == whole.shape and margins.min() > -1e-4  # greedy: each code is (about) the argmax

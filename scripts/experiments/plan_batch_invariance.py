@@ -24,7 +24,7 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
-from amplify_wm.config import build_config  # noqa: E402
+from amplify_wm.config import atomic_write_text, build_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import DataConfig  # noqa: E402
 from amplify_wm.encoders import TextEncoderConfig  # noqa: E402
@@ -35,12 +35,17 @@ from amplify_wm.training.trainer import default_collate  # noqa: E402
 MARGINS = (1e-5, 1e-4, 1e-3, 1e-2)
 
 
+def chunks(batch: dict, size: int):
+    """``batch``'s rows ``size`` at a time, in order: (start, the sub-batch)."""
+    n = next(iter(batch.values())).shape[0]
+    for s in range(0, n, size):
+        yield s, {k: v[s : s + size] for k, v in batch.items()}
+
+
 @torch.no_grad()
-def plans_in_batches(model: ForwardModel, batches: list[dict], size: int) -> torch.Tensor:
-    """(n l) greedy plans of the windows of ``batches`` (n in all), decoded ``size`` at a time."""
-    whole = {k: torch.cat([b[k] for b in batches]) for k in batches[0]}
-    n = next(iter(whole.values())).shape[0]
-    return torch.cat([model.generate({k: v[s : s + size] for k, v in whole.items()}) for s in range(0, n, size)])
+def plans_in_batches(model: ForwardModel, batch: dict, size: int) -> torch.Tensor:
+    """(n l) greedy plans of the n windows of ``batch``, decoded ``size`` at a time."""
+    return torch.cat([model.generate(part) for _, part in chunks(batch, size)])
 
 
 @torch.no_grad()
@@ -88,11 +93,11 @@ def main() -> None:
     n = min(args.windows, len(inputs))
     keep = (keys.IMAGES, TEXT_EMB)  # what a plan reads
     whole = {k: v for k, v in default_collate([inputs[j] for j in range(n)]).items() if k in keep}
-    plans = {s: plans_in_batches(model, [whole], s) for s in args.sizes}
+    plans = {s: plans_in_batches(model, whole, s) for s in args.sizes}
     ref = plans[args.sizes[0]]
     # The reference plans' margins computed in chunks of every size: how far the batch moves them.
-    margins = {size: torch.cat([greedy_margins(model, {k: v[s : s + size] for k, v in whole.items()}, ref[s : s + size])
-                                for s in range(0, n, size)]) for size in args.sizes}  # fmt: skip
+    margins = {size: torch.cat([greedy_margins(model, part, ref[s : s + size]) for s, part in chunks(whole, size)])
+               for size in args.sizes}  # fmt: skip
     shift = {str(size): float((m - margins[args.sizes[0]]).abs().max()) for size, m in margins.items()}
     result = {"forward": str(model_dir), "split": args.split, "torch": torch.__version__,
               "threads": torch.get_num_threads(), **compare(plans, margins[args.sizes[0]]),
@@ -100,7 +105,7 @@ def main() -> None:
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:
-        Path(args.out).write_text(text + "\n")
+        atomic_write_text(Path(args.out), text + "\n")
 
 
 if __name__ == "__main__":
