@@ -1,7 +1,7 @@
 """Video training step in float32 against bf16 autocast on this CPU, printed as JSON.
 
     OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_video_precision.py \
-        [--config configs/video/experiments64.yaml] [--steps 4] [--batch 8]
+        [--config configs/video/experiments64.yaml] [--steps 4] [--batch 8] [--precisions fp32 bf16] [--threads 1]
 
 ``train.mixed_precision bf16`` makes the trainer enter accelerate's autocast, which on a CPU is
 ``torch.autocast("cpu", dtype=torch.bfloat16)``: convolutions and matrix products run in bf16
@@ -16,6 +16,9 @@ and the loss stay float32. This measures what that buys for the preset's model:
 3. What bf16 changes numerically, on one batch with the same noise and timesteps: the loss and
    the gradient of the float32 and the bf16 pass (relative difference, cosine of the gradients).
 4. Peak resident memory.
+
+``--precisions fp32`` times float32 alone (no bf16 model, no numerics): the step's cost on a CPU
+where bf16 is emulated, without waiting on the emulated steps (minutes each on an AVX2 CPU).
 
 ``--synthetic``: no data or tokenizer needed (a machine where the experiments dataset is not made):
 the preset's model without motion codes (the text-only baseline, the same UNet) on random clips of
@@ -85,8 +88,10 @@ def main() -> None:
     parser.add_argument("--steps", type=int, default=4)  # timed steps per precision (after one warm-up each)
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--synthetic", action="store_true", help="random clips, text-only model (see above)")
+    parser.add_argument("--precisions", nargs="+", default=["fp32", "bf16"], choices=["fp32", "bf16"])
+    parser.add_argument("--threads", type=int, default=1)
     args = parser.parse_args()
-    torch.set_num_threads(1)
+    torch.set_num_threads(args.threads)
 
     # 1. The preset's model and real clips (or, --synthetic, random clips of their shapes).
     cfg = load_config(TrainVideoConfig, ROOT / args.config)
@@ -107,16 +112,19 @@ def main() -> None:
 
     # 3. (first, on the untrained weights) what bf16 changes in the loss and the gradient.
     fp32.train()
-    loss32, grad32 = gradient(fp32, batches[0], "fp32", seed=1)
-    loss16, grad16 = gradient(fp32, batches[0], "bf16", seed=1)
-    numerics = {
-        "loss_fp32": loss32, "loss_bf16": loss16, "loss_relative_difference": abs(loss16 - loss32) / abs(loss32),
-        "gradient_relative_difference": float((grad16 - grad32).norm() / grad32.norm()),
-        "gradient_cosine": float(torch.nn.functional.cosine_similarity(grad16, grad32, dim=0)),
-    }  # fmt: skip
+    both = set(args.precisions) == {"fp32", "bf16"}
+    numerics = None
+    if both:
+        loss32, grad32 = gradient(fp32, batches[0], "fp32", seed=1)
+        loss16, grad16 = gradient(fp32, batches[0], "bf16", seed=1)
+        numerics = {
+            "loss_fp32": loss32, "loss_bf16": loss16, "loss_relative_difference": abs(loss16 - loss32) / abs(loss32),
+            "gradient_relative_difference": float((grad16 - grad32).norm() / grad32.norm()),
+            "gradient_cosine": float(torch.nn.functional.cosine_similarity(grad16, grad32, dim=0)),
+        }  # fmt: skip
 
     # 2. Interleaved steps from the same initial weights.
-    models = {"fp32": fp32, "bf16": copy.deepcopy(fp32)}
+    models = {name: fp32 if i == 0 else copy.deepcopy(fp32) for i, name in enumerate(dict.fromkeys(args.precisions))}
     opts = {k: torch.optim.AdamW(m.parameters(), lr=cfg.train.lr) for k, m in models.items()}
     seconds = {k: [] for k in models}
     for i, batch in enumerate(batches):
@@ -133,7 +141,8 @@ def main() -> None:
         "batches": "synthetic (random clips, text-only model)" if args.synthetic else "real training clips",
         "cpu_has_avx512_bf16": "avx512_bf16" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else None,
         "cpu_native_bf16": cpu_has_native_bf16(),
-        "seconds_per_step": step, "all_seconds": seconds, "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"],
+        "seconds_per_step": step, "all_seconds": seconds,
+        "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"] if both else None,
         "numerics_one_batch": numerics,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }, indent=2))  # fmt: skip

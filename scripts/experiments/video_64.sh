@@ -23,6 +23,7 @@ DDPM=${DDPM:-4}
 CLIPS=${CLIPS:-33}
 T="--train.progress false --train.resume true"
 PY=.venv/bin/amplify-wm
+mkdir -p runs/video  # the logs sit beside the run folders
 dir() { [ "$1" = 0 ] && echo "runs/video/$NAME$2" || echo "runs/video/$NAME$2_s$1"; }
 model() { [ -n "$STEP" ] && echo "$1/checkpoints/step_$(printf %06d "$STEP")/model" || echo "$1/model"; }
 tag=${STEP:+_step$STEP}
