@@ -213,6 +213,47 @@ def test_pooled_conditioning_adds_the_resamplers_mean_to_the_timestep_embedding(
         assert cross.cond_proj is None and not torch.allclose(cross(x, t, shuffled), cross(x, t, context), atol=1e-4)
 
 
+def test_the_cpu_3d_convolutions_compute_the_per_frame_ones(monkeypatch):
+    """On a CPU the (2+1)-D convolutions run as Conv3d calls on (b c f h w); folded per frame they are the same maths."""
+    import video_diffusion.unet as unet_module
+
+    unet = tiny_model(seed=5).unet
+    with torch.no_grad():  # temporal convolutions start as the identity: make them mix frames
+        for m in unet.modules():
+            if isinstance(m, unet_module.Temporal):
+                m.conv.weight.normal_(0, 0.3)
+    x = torch.randn(2, 6, 3, 16, 16)
+    t, context = torch.tensor([7, 93]), torch.randn(2, 6, 16)
+
+    def output_and_grads():
+        unet.zero_grad(set_to_none=True)
+        xi = x.clone().requires_grad_()
+        y = unet(xi, t, context)
+        (y * torch.linspace(-1, 1, y.numel()).view_as(y)).sum().backward()
+        return y.detach(), xi.grad, {n: p.grad.clone() for n, p in unet.named_parameters() if p.grad is not None}
+
+    # 1. The CPU's form never folds a convolution's frames or pixels into the batch (the resampling layers
+    # are diffusers' 2-D modules and stay per frame).
+    folded = []
+    for cls in (unet_module.Temporal, unet_module.PerFrame):
+        def spy(self, xs, _orig=cls.folded):
+            folded.append(self)
+            return _orig(self, xs)
+        monkeypatch.setattr(cls, "folded", spy)
+    y3, gx3, gp3 = output_and_grads()
+    assert folded and all(isinstance(m, unet_module.PerFrame) and not isinstance(m.spatial, torch.nn.Conv2d)
+                          for m in folded)  # fmt: skip
+    # 2. Folded everywhere (the GPU's form), the same outputs and gradients.
+    monkeypatch.setattr(unet_module, "as_3d", lambda xs: False)
+    yf, gxf, gpf = output_and_grads()
+    assert not torch.allclose(y3, x[:, :3], atol=1e-3)
+    torch.testing.assert_close(y3, yf, atol=1e-5, rtol=1e-5)
+    torch.testing.assert_close(gx3, gxf, atol=1e-5, rtol=1e-4)
+    assert gp3.keys() == gpf.keys()
+    for name in gp3:
+        torch.testing.assert_close(gp3[name], gpf[name], atol=1e-4, rtol=1e-4, msg=name)
+
+
 def test_text_only_equals_the_motion_model_with_its_motion_tokens_masked():
     """use_motion false is the same model without the motion tokens: with the motion model's shared
     weights it gives what the motion model gives when its motion tokens are padding."""
@@ -233,7 +274,7 @@ def test_text_only_equals_the_motion_model_with_its_motion_tokens_masked():
         x, t = torch.randn(2, 3, 3, 16, 16), torch.tensor([5, 50])
         first = batch[VIDEO][:, 0]
         torch.testing.assert_close(text_only.denoise(x, t, first, text_only.context(batch)),
-                                   motion.denoise(x, t, first, masked), atol=1e-6, rtol=0)  # fmt: skip
+                                   motion.denoise(x, t, first, masked), atol=1e-5, rtol=0)  # float rounding of the UNet  # fmt: skip
 
 
 def test_the_avdc_preset_has_avdcs_parameter_count():

@@ -36,6 +36,19 @@ from torch import nn
 COND_MODES = ("pooled", "cross_attention")
 
 
+def as_3d(x: torch.Tensor) -> bool:
+    """Whether the (2+1)-D convolutions run as 3-D ones on the (b c f h w) tensor itself.
+
+    They are the same convolutions either way (the same weights; outputs equal to float rounding).
+    Folding frames or pixels into the batch costs two copies of the activations per convolution.
+    On a CPU that is 1.17x of a training step on one thread and 1.45x on two, and 1.28x / 1.53x of
+    a forward pass (64 px preset, RESULTS issue 18). So a CPU skips the copies. On a GPU the copies
+    are cheap and per-frame 2-D kernels are the tuned ones, so the folded form stays there; it was
+    not timed there.
+    """
+    return x.device.type == "cpu"
+
+
 class Temporal(nn.Module):
     """Dense Conv1d over frames (kernel 3, zero padding), initialised to the identity (AVDC: ``dirac_``)."""
 
@@ -46,9 +59,17 @@ class Temporal(nn.Module):
         nn.init.zeros_(self.conv.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (b c f h w) -> (b c f h w)
+        return self.as_conv3d(x) if as_3d(x) else self.folded(x)
+
+    def folded(self, x: torch.Tensor) -> torch.Tensor:
+        """The Conv1d on every pixel's frames, pixels folded into the batch."""
         b, _, _, h, w = x.shape
         y = self.conv(rearrange(x, "b c f h w -> (b h w) c f"))
         return rearrange(y, "(b h w) c f -> b c f h w", b=b, h=h, w=w)
+
+    def as_conv3d(self, x: torch.Tensor) -> torch.Tensor:
+        """The same Conv1d as a 3 x 1 x 1 Conv3d over (f h w), with no copy of ``x``."""
+        return F.conv3d(x, self.conv.weight[..., None, None], self.conv.bias, padding=(1, 0, 0))
 
 
 class PerFrame(nn.Module):
@@ -60,10 +81,22 @@ class PerFrame(nn.Module):
         self.temporal = Temporal(temporal_channels) if temporal_channels else None
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (b c f h w) -> (b c' f h' w')
+        plain = isinstance(self.spatial, nn.Conv2d) and self.spatial.padding_mode == "zeros" \
+            and not isinstance(self.spatial.padding, str)  # fmt: skip
+        y = self.as_conv3d(x) if plain and as_3d(x) else self.folded(x)
+        return y if self.temporal is None else self.temporal(y)
+
+    def folded(self, x: torch.Tensor) -> torch.Tensor:
+        """The 2-D module on every frame, frames folded into the batch."""
         b = x.shape[0]
         y = self.spatial(rearrange(x, "b c f h w -> (b f) c h w"))
-        y = rearrange(y, "(b f) c h w -> b c f h w", b=b)
-        return y if self.temporal is None else self.temporal(y)
+        return rearrange(y, "(b f) c h w -> b c f h w", b=b)
+
+    def as_conv3d(self, x: torch.Tensor) -> torch.Tensor:
+        """A spatial Conv2d as a 1 x k x k Conv3d over (f h w), with no copy of ``x``."""
+        c = self.spatial
+        return F.conv3d(x, c.weight[:, :, None], c.bias, stride=(1, *c.stride), padding=(0, *c.padding),
+                        dilation=(1, *c.dilation), groups=c.groups)  # fmt: skip
 
 
 def conv3x3(cin: int, cout: int) -> PerFrame:

@@ -1,0 +1,131 @@
+"""The (2+1)-D UNet's convolutions on a CPU: frames folded into the batch against 3-D calls, as JSON.
+
+    OMP_NUM_THREADS=1 .venv/bin/python benchmarks/bench_video_conv_layout.py \
+        [--config configs/video/experiments64.yaml] [--steps 3] [--batch 8] [--threads 1]
+
+Every 3 x 3 convolution of AVDC's UNet (``video_diffusion/unet.py``) is a spatial Conv2d on each
+frame followed by a Conv1d over each pixel's frames. Written that way, each one folds frames (then
+pixels) into the batch: two copies of the activations per convolution. On a CPU the UNet instead
+calls the same weights as a 1 x 3 x 3 and a 3 x 1 x 1 Conv3d on the (b c f h w) tensor
+(``unet.as_3d``). This measures what that buys, on the preset's text-only UNet (no tokenizer or
+data needed) and random clips of its shapes (speed depends on the shapes, not the pixels):
+
+1. training steps (forward + backward + AdamW), the two layouts interleaved A B A B on the same
+   batches from two copies of the same initial weights; the median seconds of each, and the ratio;
+2. forward passes without gradients (the sampler's work), interleaved the same way;
+3. that both compute the same thing: the loss and the gradient on one batch, the same noise;
+4. peak resident memory.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import dataclasses
+import json
+import resource
+import sys
+import time
+from pathlib import Path
+
+import torch
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+import video_diffusion.unet as unet  # noqa: E402
+from amplify_wm.config import load_config  # noqa: E402
+from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO  # noqa: E402
+from video_diffusion.stages import TrainVideoConfig, build_video_model  # noqa: E402
+
+LAYOUTS = {"folded": lambda x: False, "3d": lambda x: x.device.type == "cpu"}
+
+
+def median(xs):
+    return sorted(xs)[len(xs) // 2]
+
+
+def timed(layout: str, fn) -> float:
+    unet.as_3d = LAYOUTS[layout]
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
+
+
+def loss_and_gradient(model, batch, layout: str) -> tuple[float, torch.Tensor]:
+    unet.as_3d = LAYOUTS[layout]
+    model.zero_grad(set_to_none=True)
+    torch.manual_seed(1)
+    loss, _ = model(batch)
+    loss.backward()
+    grad = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]).double()
+    model.zero_grad(set_to_none=True)
+    return float(loss.detach()), grad
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser()
+    parser.add_argument("--config", default="configs/video/experiments64.yaml")
+    parser.add_argument("--steps", type=int, default=3)  # timed steps per layout (after one warm-up each)
+    parser.add_argument("--batch", type=int, default=8)
+    parser.add_argument("--threads", type=int, default=1)
+    args = parser.parse_args()
+    torch.set_num_threads(args.threads)
+    cfg = load_config(TrainVideoConfig, ROOT / args.config)
+    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_motion=False), tokenizer=None)
+    cfg, model, _, _ = build_video_model(cfg)
+    mc = cfg.model
+    b, f, (h, w), n = args.batch, mc.future_frames, mc.image_size, mc.max_text_tokens
+    g = torch.Generator().manual_seed(0)
+    batches = [{VIDEO: torch.rand(b, 1 + f, 3, h, w, generator=g) * 2 - 1,
+                TEXT_TOKENS: torch.randn(b, n, mc.text_dim, generator=g),
+                TEXT_MASK: torch.ones(b, n, dtype=torch.bool)} for _ in range(args.steps + 1)]  # fmt: skip
+    model.train()
+
+    # 3. The same computation (first, on the untrained weights).
+    loss_f, grad_f = loss_and_gradient(model, batches[0], "folded")
+    loss_3, grad_3 = loss_and_gradient(model, batches[0], "3d")
+    numerics = {"loss_folded": loss_f, "loss_3d": loss_3, "loss_abs_difference": abs(loss_3 - loss_f),
+                "gradient_relative_difference": float((grad_3 - grad_f).norm() / grad_f.norm())}  # fmt: skip
+
+    # 1. Training steps, interleaved, from the same initial weights.
+    models = {k: model if i == 0 else copy.deepcopy(model) for i, k in enumerate(LAYOUTS)}
+    opts = {k: torch.optim.AdamW(m.parameters(), lr=cfg.train.lr) for k, m in models.items()}
+    train_s = {k: [] for k in LAYOUTS}
+    for i, batch in enumerate(batches):
+        for k in LAYOUTS:
+            def step(m=models[k], opt=opts[k], batch=batch, seed=100 + i):
+                torch.manual_seed(seed)
+                loss, _ = m(batch)
+                loss.backward()
+                opt.step()
+                opt.zero_grad(set_to_none=True)
+            dt = timed(k, step)
+            if i:  # the first of each pays for allocation
+                train_s[k].append(dt)
+
+    # 2. Forward passes without gradients, interleaved.
+    forward_s = {k: [] for k in LAYOUTS}
+    with torch.no_grad():
+        for i, batch in enumerate(batches):
+            for k in LAYOUTS:
+                torch.manual_seed(200 + i)
+                dt = timed(k, lambda m=models[k], batch=batch: m(batch))
+                if i:
+                    forward_s[k].append(dt)
+
+    train = {k: median(v) for k, v in train_s.items()}
+    fwd = {k: median(v) for k, v in forward_s.items()}
+    print(json.dumps({
+        "config": args.config, "threads": torch.get_num_threads(), "batch": args.batch, "timed_steps": args.steps,
+        "image_size": list(mc.image_size), "frames_generated": f, "parameters": sum(p.numel() for p in model.parameters()),
+        "batches": "synthetic (random clips, text-only model)",
+        "train_step_seconds": train, "train_step_all_seconds": train_s, "train_speedup_3d": train["folded"] / train["3d"],
+        "forward_seconds": fwd, "forward_all_seconds": forward_s, "forward_speedup_3d": fwd["folded"] / fwd["3d"],
+        "numerics_one_batch": numerics,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }, indent=2))  # fmt: skip
+
+
+if __name__ == "__main__":
+    main()
