@@ -9,7 +9,8 @@ What makes it AVDC's and not diffusers' ``UNet3DConditionModel``:
    (kernel 3, zero-padded, initialised to the identity); 1 x 1 skip convolutions have no temporal
    part. diffusers' ``TemporalConvLayer`` is a four-layer residual stack placed after a whole
    ResNet block instead, so the ResNet block is written here (diffusers' ``ResnetBlock2D`` has no
-   place for a temporal convolution after each of its convolutions).
+   place for a temporal convolution after each of its convolutions). On a CPU both run as Conv3d
+   calls (1 x 3 x 3, then 3 x 1 x 1) on the (b c f h w) tensor, with the same weights (``as_3d``).
 2. Self-attention is spatial only (per frame) and sits at the levels whose downsampling factor is
    in ``attention_factors`` (AVDC: 8 and 16) and in the middle block. There is no temporal
    attention: frames mix only through the temporal convolutions.
