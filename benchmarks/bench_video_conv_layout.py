@@ -33,16 +33,14 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+sys.path.insert(0, str(ROOT / "benchmarks"))
+
 import video_diffusion.unet as unet  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
-from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO  # noqa: E402
+from bench_video_precision import median, synthetic_batches  # noqa: E402
 from video_diffusion.stages import TrainVideoConfig, build_video_model  # noqa: E402
 
 LAYOUTS = {"folded": lambda x: False, "3d": lambda x: x.device.type == "cpu"}
-
-
-def median(xs):
-    return sorted(xs)[len(xs) // 2]
 
 
 def timed(layout: str, fn) -> float:
@@ -75,11 +73,7 @@ def main() -> None:
     cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_motion=False), tokenizer=None)
     cfg, model, _, _ = build_video_model(cfg)
     mc = cfg.model
-    b, f, (h, w), n = args.batch, mc.future_frames, mc.image_size, mc.max_text_tokens
-    g = torch.Generator().manual_seed(0)
-    batches = [{VIDEO: torch.rand(b, 1 + f, 3, h, w, generator=g) * 2 - 1,
-                TEXT_TOKENS: torch.randn(b, n, mc.text_dim, generator=g),
-                TEXT_MASK: torch.ones(b, n, dtype=torch.bool)} for _ in range(args.steps + 1)]  # fmt: skip
+    batches = synthetic_batches(mc, args.batch, args.steps + 1)
     model.train()
 
     # 3. The same computation (first, on the untrained weights).
@@ -118,7 +112,7 @@ def main() -> None:
     fwd = {k: median(v) for k, v in forward_s.items()}
     print(json.dumps({
         "config": args.config, "threads": torch.get_num_threads(), "batch": args.batch, "timed_steps": args.steps,
-        "image_size": list(mc.image_size), "frames_generated": f, "parameters": sum(p.numel() for p in model.parameters()),
+        "image_size": list(mc.image_size), "frames_generated": mc.future_frames, "parameters": sum(p.numel() for p in model.parameters()),
         "batches": "synthetic (random clips, text-only model)",
         "train_step_seconds": train, "train_step_all_seconds": train_s, "train_speedup_3d": train["folded"] / train["3d"],
         "forward_seconds": fwd, "forward_all_seconds": forward_s, "forward_speedup_3d": fwd["folded"] / fwd["3d"],

@@ -55,6 +55,15 @@ def median(xs):
     return sorted(xs)[len(xs) // 2]
 
 
+def synthetic_batches(model_cfg, batch: int, count: int) -> list[dict]:
+    """``count`` batches of random clips and text token states of the preset's shapes (seeded)."""
+    g = torch.Generator().manual_seed(0)
+    b, f, (h, w), n = batch, model_cfg.future_frames, model_cfg.image_size, model_cfg.max_text_tokens
+    return [{VIDEO: torch.rand(b, 1 + f, 3, h, w, generator=g) * 2 - 1,
+             TEXT_TOKENS: torch.randn(b, n, model_cfg.text_dim, generator=g),
+             TEXT_MASK: torch.ones(b, n, dtype=torch.bool)} for _ in range(count)]  # fmt: skip
+
+
 def precision(name: str):
     """The context the trainer's ``mixed_precision`` enters on a CPU."""
     return torch.autocast("cpu", dtype=torch.bfloat16) if name == "bf16" else contextlib.nullcontext()
@@ -99,13 +108,10 @@ def main() -> None:
         cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_motion=False), tokenizer=None)
     cfg, fp32, text, tok = build_video_model(cfg)
     model_cfg = cfg.model
-    g = torch.Generator().manual_seed(0)
     if args.synthetic:
-        b, f, (h, w), n = args.batch, model_cfg.future_frames, model_cfg.image_size, model_cfg.max_text_tokens
-        batches = [{VIDEO: torch.rand(b, 1 + f, 3, h, w, generator=g) * 2 - 1,
-                    TEXT_TOKENS: torch.randn(b, n, model_cfg.text_dim, generator=g),
-                    TEXT_MASK: torch.ones(b, n, dtype=torch.bool)} for _ in range(args.steps + 1)]  # fmt: skip
+        batches = synthetic_batches(model_cfg, args.batch, args.steps + 1)
     else:
+        g = torch.Generator().manual_seed(0)
         train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
         batches = [default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
                    for _ in range(args.steps + 1)]  # fmt: skip
