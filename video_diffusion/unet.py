@@ -42,8 +42,8 @@ def as_3d(x: torch.Tensor) -> bool:
 
     They are the same convolutions either way (the same weights; outputs equal to float rounding).
     Folding frames or pixels into the batch costs two copies of the activations per convolution.
-    On a CPU that is 1.17x of a training step on one thread and 1.45x on two, and 1.28x / 1.53x of
-    a forward pass (64 px preset, RESULTS issue 18). So a CPU skips the copies. On a GPU the copies
+    On a CPU that is 1.07-1.19x of a training step on one thread and 1.66x on two, and 1.32x / 1.49x
+    of a forward pass (64 px preset, ``benchmarks/bench_video_conv_layout.py``, RESULTS issue 18). So a CPU skips the copies. On a GPU the copies
     are cheap and per-frame 2-D kernels are the tuned ones, so the folded form stays there; it was
     not timed there.
     """
@@ -80,11 +80,12 @@ class PerFrame(nn.Module):
         super().__init__()
         self.spatial = spatial
         self.temporal = Temporal(temporal_channels) if temporal_channels else None
+        # A plain zero-padded Conv2d can run as a 1 x k x k Conv3d; diffusers' resampling modules cannot.
+        self.unfoldable = isinstance(spatial, nn.Conv2d) and spatial.padding_mode == "zeros" \
+            and not isinstance(spatial.padding, str)  # fmt: skip
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (b c f h w) -> (b c' f h' w')
-        plain = isinstance(self.spatial, nn.Conv2d) and self.spatial.padding_mode == "zeros" \
-            and not isinstance(self.spatial.padding, str)  # fmt: skip
-        y = self.as_conv3d(x) if plain and as_3d(x) else self.folded(x)
+        y = self.as_conv3d(x) if self.unfoldable and as_3d(x) else self.folded(x)
         return y if self.temporal is None else self.temporal(y)
 
     def folded(self, x: torch.Tensor) -> torch.Tensor:
