@@ -379,6 +379,27 @@ def test_psnr_and_ssim_equal_scikit_image_per_frame():
         psnr(pred[:, :2], target)
 
 
+def test_sharpness_is_the_laplacian_energy_of_scikit_image_relative_to_the_real_frames():
+    """Generated over real Laplacian energy per clip; blurring lowers it, noise raises it, a flat target is nan."""
+    from skimage.filters import gaussian, laplace
+
+    from video_diffusion.metrics import sharpness
+
+    g = torch.Generator().manual_seed(0)
+    target = torch.rand(2, 3, 3, 20, 18, generator=g, dtype=torch.float64)
+    pred = (target + 0.1 * torch.randn(target.shape, generator=g, dtype=torch.float64)).clamp(0, 1)
+
+    def energy(clip: torch.Tensor) -> float:  # (t 3 h w): skimage's Laplacian per frame and channel, inside the border
+        return sum(float((laplace(ch.numpy())[1:-1, 1:-1] ** 2).sum()) for frame in clip for ch in frame)
+
+    want = [energy(pred[b]) / energy(target[b]) for b in range(2)]
+    np.testing.assert_allclose(sharpness(pred, target).numpy(), want, rtol=1e-12)
+    assert torch.allclose(sharpness(target, target), torch.ones(2, dtype=torch.float64))
+    blurred = torch.from_numpy(np.stack([[gaussian(ch.numpy(), sigma=1.0) for ch in frame] for frame in target[0]]))[None]
+    assert sharpness(blurred, target[:1])[0] < 0.5 < 1 < sharpness(pred, target)[0]
+    assert torch.isnan(sharpness(pred, torch.full_like(target, 0.5))).all()
+
+
 def test_lpips_wiring_with_a_random_backbone_for_tests_only(tmp_path):
     """A RANDOMLY INITIALISED AlexNet backbone: these values test the wiring, they are no LPIPS scores."""
     import torchvision
@@ -761,6 +782,11 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
     assert torch.equal(plans[-1][:, 0].cpu(), torch.from_numpy(last))
     assert result["predicted_tokens_minus_copy_first_frame"]["psnr"] == pytest.approx(
         result["predicted_tokens"]["psnr"] - result["copy_first_frame"]["psnr"], abs=1e-9)
+    # Per-episode PSNRs pair runs on the same episodes; sharpness is scored for every condition.
+    for c in conditions:
+        assert len(result[c]["psnr_per_sample"]) == 4
+        assert np.mean(result[c]["psnr_per_sample"]) == pytest.approx(result[c]["psnr"], abs=1e-9)
+        assert result[c]["sharpness"] > 0
     frames = iio_frames(result["gif"])
     assert frames.shape[0] == 1 + 6 and frames.shape[2] == (1 + len(conditions)) * 16
     with pytest.raises(ValueError, match="segments"):

@@ -34,7 +34,7 @@ import torch
 from amplify_wm.data import keys
 from amplify_wm.forward import CODES, TEXT_EMB
 from video_diffusion.data import resize_uint8
-from video_diffusion.metrics import psnr, ssim, summary
+from video_diffusion.metrics import psnr, sharpness, ssim, summary
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, prepare_frames, to_uint8
 
 log = logging.getLogger(__name__)
@@ -108,7 +108,7 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
     """
     plans = _Plans(clips, forward, cfg, device, donor_of)
     active = [c for c in EPISODE_CONDITIONS if c == "copy_first_frame" or models.get(c) is not None]
-    scores = {c: {"psnr": [], "ssim": [], "lpips": []} for c in active}
+    scores = {c: {"psnr": [], "ssim": [], "sharpness": [], "lpips": []} for c in active}
     per_segment = {c: {} for c in active}  # condition -> segment -> PSNRs
     tasks, frames_scored, segments_run, hits, count = [], [], [], 0.0, 0
     gif = {}  # condition -> (1+F h w 3) uint8: the first chosen episode, seed 0
@@ -153,6 +153,7 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
                     pred, real = torch.cat(generated[j])[None], torch.cat(reals[j])[None]  # (1 F 3 h w)
                     scores[cond]["psnr"] += psnr(pred, real).tolist()
                     scores[cond]["ssim"] += ssim(pred, real).tolist()
+                    scores[cond]["sharpness"] += sharpness(pred, real).tolist()
                     if lpips_metric is not None:
                         scores[cond]["lpips"] += lpips_metric(pred, real).tolist()
                     for k, (p, r) in enumerate(zip(generated[j], reals[j])):
@@ -179,6 +180,7 @@ def episode_result(chained: dict, chosen: list[int], cfg, started: float) -> dic
         r["per_task"] = {t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in scores[cond].items()})
                          for t in sorted(set(tasks))}  # fmt: skip
         r["per_segment_psnr"] = {str(k): float(np.mean(v)) for k, v in sorted(chained["per_segment"][cond].items())}
+        r["psnr_per_sample"] = scores[cond]["psnr"]  # per batch, seed, episode (as tasks): pairs runs on the same episodes
         if cond != "copy_first_frame":
             result[f"{cond}_minus_copy_first_frame"] = summary({k: (np.asarray(scores[cond][k]) - np.asarray(copy[k])).tolist()
                                                                  for k in ("psnr", "ssim")})  # fmt: skip

@@ -16,6 +16,11 @@ per clip: the mean over its frames. Per frame they equal scikit-image's
   inputs. The backbone's ImageNet weights (torchvision's ``alexnet-owt-7be5be79.pth``) are read
   from the local torch hub cache only; without the file ``LPIPS`` raises ``WeightsUnavailable``
   naming where to put it, and evaluations report LPIPS as unavailable. Lower is better.
+- sharpness: the generated frames' fine detail relative to the real frames', the energy of the
+  3 x 3 Laplacian (scikit-image's ``filters.laplace``, on the pixels at least 1 from the border)
+  summed over frames, channels and pixels, generated over real. 1 is as detailed as the real
+  frames, below 1 blurrier. PSNR rewards a blurred mean over a sharp wrong guess, so a sampler or
+  model that gains PSNR by blurring shows here.
 """
 
 from __future__ import annotations
@@ -46,6 +51,22 @@ def psnr(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     _check(pred, target)
     mse = (pred.double() - target.double()).pow(2).mean(dim=(2, 3, 4))  # (b t)
     return (10 * torch.log10(1.0 / mse)).mean(dim=1)
+
+
+LAPLACIAN = ((0.0, 1.0, 0.0), (1.0, -4.0, 1.0), (0.0, 1.0, 0.0))  # skimage.filters.laplace's, negated
+
+
+def sharpness(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
+    """(b t 3 h w) in [0, 1] -> (b) float64: Laplacian energy of pred over that of target, per clip (nan if target is flat)."""
+    _check(pred, target)
+    kernel = torch.tensor(LAPLACIAN, dtype=torch.float64, device=pred.device).view(1, 1, 3, 3)
+
+    def energy(z: torch.Tensor) -> torch.Tensor:  # (b) sum of the squared valid Laplacian
+        lap = F.conv2d(rearrange(z.double(), "b t c h w -> (b t c) 1 h w"), kernel)
+        return lap.pow(2).view(z.shape[0], -1).sum(dim=1)
+
+    real = energy(target)
+    return energy(pred) / torch.where(real > 0, real, torch.nan)
 
 
 def _gaussian_window(device) -> torch.Tensor:

@@ -41,7 +41,7 @@ from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 from video_diffusion.data import make_clips, pad_tokens, resize_uint8
-from video_diffusion.metrics import lpips_or_reason, psnr, ssim, summary
+from video_diffusion.metrics import lpips_or_reason, psnr, sharpness, ssim, summary
 from video_diffusion.model import SAMPLERS, TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, \
     check_eta, prepare_frames, to_uint8  # fmt: skip
 from video_diffusion.text import TextTokenCache
@@ -425,12 +425,12 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model,
               "shuffled_tokens": model if donors is not None else None}  # fmt: skip
     active = [k for k in CONDITIONS if models[k] is not None]
-    scores = {k: {"psnr": [], "ssim": [], "lpips": []} for k in active}
+    scores = {k: {"psnr": [], "ssim": [], "sharpness": [], "lpips": []} for k in active}
     pixel_diff = {k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"}  # |sample - true-codes sample|
     with_true = "true_tokens" in active  # false for a text-only model scored alone
     true_error = []  # |true-codes sample - real frames|: the scale of pixel_diff
     # Copying the first frame (no model): what a clip's PSNR owes to the frame every condition is given.
-    copy_scores, copy_tasks = {"psnr": [], "ssim": [], "lpips": []}, []
+    copy_scores, copy_tasks = {"psnr": [], "ssim": [], "sharpness": [], "lpips": []}, []
     copy_paired = {"psnr": [], "ssim": []}  # per sample, aligned with scores[name] (repeated per seed)
     tasks, token_hits, gif_pick = [], 0.0, {}
     for start in range(0, len(chosen), cfg.batch_size):
@@ -451,6 +451,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
         for k, v in copy.items():
             copy_scores[k] += v
             copy_paired[k] += v * cfg.seeds
+        copy_scores["sharpness"] += sharpness(copied, target).tolist()
         if lpips_metric is not None:
             copy_scores["lpips"] += lpips_metric(copied, target).tolist()
         copy_tasks += [clips.task(i) for i in idx]
@@ -466,6 +467,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                 pred = preds[name] = (out + 1) / 2
                 scores[name]["psnr"] += psnr(pred, target).tolist()
                 scores[name]["ssim"] += ssim(pred, target).tolist()
+                scores[name]["sharpness"] += sharpness(pred, target).tolist()
                 if lpips_metric is not None:
                     scores[name]["lpips"] += lpips_metric(pred, target).tolist()
                 if s == 0:
@@ -488,7 +490,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
               "image_size": list(video_cfg.image_size),
               "predicted_token_accuracy": token_hits / len(chosen) if forward is not None else None,
               "text_encoder": meta["text"],
-              "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"]}  # fmt: skip
+              "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"], "best_at_one": ["sharpness"]}  # fmt: skip
     if lpips_reason:
         result["lpips_unavailable"] = lpips_reason
     result["copy_first_frame"] = summary(copy_scores)  # deterministic: one score per clip (n = clips)
@@ -533,7 +535,7 @@ def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forwa
               "mode": "episodes", "clip": video_cfg.clip, "sampler": cfg.sampler,
               "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10), "eta": cfg.eta,
               "guidance": cfg.guidance, "image_size": list(video_cfg.image_size), "text_encoder": text_encoder,
-              "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"],
+              "lpips_available": lpips_metric is not None, "lower_is_better": ["lpips"], "best_at_one": ["sharpness"],
               **episode_result(chained, chosen, cfg, start_time)}  # fmt: skip
     if cfg.controls:
         result["controls"] = controls
