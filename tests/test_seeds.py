@@ -88,3 +88,49 @@ def test_the_video_seed_table_breaks_the_gain_down_per_task_and_says_where_its_s
     segments = mod.aggregate([seed0, seed1])["per_segment"]
     assert list(segments) == ["0", "1"]
     assert segments["0"]["values"] == pytest.approx([0.5, 0.1]) and segments["1"]["mean"] == pytest.approx(-0.1)
+
+
+def _script(name: str):
+    """scripts/experiments/<name>.py as a module."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / "experiments" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+def test_the_sampler_table_pairs_episodes_with_the_reference_and_reads_the_speed_only_when_timed_alike():
+    mod = _script("video_samplers")
+
+    def run(sampler, steps, eta, wall, text, per_sample=True):
+        copy = [20.0, 21.0, 22.0]
+        row = {"psnr": sum(text) / 3, "psnr_sem": 0.1, "ssim": 0.7, "sharpness": 0.8, "n": 3}
+        if per_sample:
+            row["psnr_per_sample"] = text
+        gain = [t - c for t, c in zip(text, copy)]
+        return {"checkpoint": "m", "episodes": 3, "sampler": sampler, "steps": steps, "eta": eta, "wall_s": wall,
+                "copy_first_frame": {"psnr": 21.0, "n": 3, **({"psnr_per_sample": copy} if per_sample else {})},
+                "text_only": row, "text_only_minus_copy_first_frame": {"psnr": sum(gain) / 3, "psnr_sem": 0.2}}  # fmt: skip
+
+    ref = run("ddpm", 100, 0.0, 1000.0, [21.0, 22.0, 23.0])
+    fast = run("ddim", 10, 0.0, 100.0, [20.5, 21.5, 22.8])  # -0.5, -0.5, -0.2 by episode: -0.4 paired
+    slow_loss = run("ddim", 10, 1.0, 200.0, [20.0, 21.9, 23.0])  # 5x faster, -0.37 dB
+    out = mod.compare(ref, [fast, slow_loss], same_conditions=True)
+    f, s = out["samplers"]["ddim-10 η=0"], out["samplers"]["ddim-10 η=1"]
+    assert f["minus_reference"]["paired"] and f["minus_reference"]["psnr"] == pytest.approx(-0.4)
+    assert f["minus_reference"]["psnr_sem"] == pytest.approx(0.1)  # s.d. of (-0.5, -0.5, -0.2) / sqrt 3
+    assert f["speedup"] == pytest.approx(10.0) and f["met"] is True
+    assert s["within_loss"] is True and s["met"] is False  # within 0.5 dB but only 5x faster
+    assert mod.compare(ref, [fast])["samplers"]["ddim-10 η=0"]["met"] is None  # not timed alike: no verdict
+    assert "| ddim-10 η=0 | 100 | 21.60 ± 0.10 | 0.700 | 0.80 |" in mod.table(out)
+    # An older reference without per-episode scores: the difference of the means, said to be unpaired.
+    old = mod.compare(run("ddpm", 100, 0.0, 1000.0, [21.0, 22.0, 23.0], per_sample=False), [fast])
+    assert old["samplers"]["ddim-10 η=0"]["minus_reference"] == {"psnr": pytest.approx(-0.4), "psnr_sem": None,
+                                                                 "paired": False}  # fmt: skip
+    mod._check_same_episodes(ref, fast, "fast")
+    with pytest.raises(ValueError, match="episodes"):
+        mod._check_same_episodes(ref, {**fast, "copy_first_frame": {"psnr": 21.0, "n": 3, "psnr_per_sample": [20, 21, 23]}}, "x")
+    with pytest.raises(ValueError, match="one model"):
+        mod._check_same_episodes(ref, {**fast, "checkpoint": "other"}, "x")
