@@ -24,6 +24,7 @@ _EXPORTS = {
     # metrics (video_diffusion.metrics)
     "psnr": "video_diffusion.metrics",
     "ssim": "video_diffusion.metrics",
+    "sharpness": "video_diffusion.metrics",
     "LPIPS": "video_diffusion.metrics",
     "lpips_or_reason": "video_diffusion.metrics",
 }
