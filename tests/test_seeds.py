@@ -27,16 +27,19 @@ def test_paired_differences_and_the_verdict():
         over_seeds([1.0, float("nan")])
 
 
-def _video_seeds():
-    """scripts/experiments/video_seeds.py as a module (scripts/ is not a package)."""
+def _script(name: str):
+    """scripts/experiments/<name>.py as a module (scripts/ is not a package)."""
     import importlib.util
     from pathlib import Path
 
-    path = Path(__file__).parents[1] / "scripts" / "experiments" / "video_seeds.py"
-    spec = importlib.util.spec_from_file_location("video_seeds", path)
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / "experiments" / f"{name}.py")
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
+
+
+def _video_seeds():
+    return _script("video_seeds")
 
 
 def test_the_video_seed_table_pairs_each_seeds_conditions():
@@ -88,17 +91,6 @@ def test_the_video_seed_table_breaks_the_gain_down_per_task_and_says_where_its_s
     segments = mod.aggregate([seed0, seed1])["per_segment"]
     assert list(segments) == ["0", "1"]
     assert segments["0"]["values"] == pytest.approx([0.5, 0.1]) and segments["1"]["mean"] == pytest.approx(-0.1)
-
-
-def _script(name: str):
-    """scripts/experiments/<name>.py as a module."""
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / "experiments" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
 
 
 def test_the_sampler_table_pairs_episodes_with_the_reference_and_reads_the_speed_only_when_timed_alike():
