@@ -115,7 +115,9 @@ def test_the_sampler_table_pairs_episodes_with_the_reference_and_reads_the_speed
     assert f["minus_reference"]["psnr_sem"] == pytest.approx(0.1)  # s.d. of (-0.5, -0.5, -0.2) / sqrt 3
     assert f["speedup"] == pytest.approx(10.0) and f["met"] is True
     assert s["within_loss"] is True and s["met"] is False  # within 0.5 dB but only 5x faster
-    assert mod.compare(ref, [fast])["samplers"]["ddim-10 η=0"]["met"] is None  # not timed alike: no verdict
+    untimed = mod.compare(ref, [fast])  # not timed alike: no verdict, and the table prints no speed-up
+    assert untimed["samplers"]["ddim-10 η=0"]["met"] is None and "| 10.0× |" not in mod.table(untimed)
+    assert "| 10.0× | yes |" in mod.table(out)
     assert "| ddim-10 η=0 | 100 | 21.60 ± 0.10 | 0.700 | 0.80 |" in mod.table(out)
     # An older reference without per-episode scores: the difference of the means, said to be unpaired.
     old = mod.compare(run("ddpm", 100, 0.0, 1000.0, [21.0, 22.0, 23.0], per_sample=False), [fast])

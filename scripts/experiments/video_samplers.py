@@ -33,8 +33,10 @@ def _check_same_episodes(ref: dict, e: dict, where: str) -> None:
     if e["checkpoint"] != ref["checkpoint"]:
         raise ValueError(f"{where} scores {e['checkpoint']}, the reference {ref['checkpoint']}: one model only")
     copy_ref, copy_e = ref["copy_first_frame"], e["copy_first_frame"]
-    same = (copy_ref.get("psnr_per_sample") == copy_e.get("psnr_per_sample")) if "psnr_per_sample" in copy_ref \
-        and "psnr_per_sample" in copy_e else (copy_ref["n"] == copy_e["n"] and abs(copy_ref["psnr"] - copy_e["psnr"]) < 1e-9)  # fmt: skip
+    if "psnr_per_sample" in copy_ref and "psnr_per_sample" in copy_e:  # the copy row is deterministic per episode
+        same = copy_ref["psnr_per_sample"] == copy_e["psnr_per_sample"]
+    else:  # an older JSON: its count and mean
+        same = copy_ref["n"] == copy_e["n"] and abs(copy_ref["psnr"] - copy_e["psnr"]) < 1e-9
     if not same:
         raise ValueError(f"{where} was not scored on the reference's episodes (its copy-the-first-frame row differs)")
 
@@ -71,7 +73,7 @@ def table(out: dict) -> str:
     for name, r in out["samplers"].items():
         g, d = r["minus_copy_first_frame"], r.get("minus_reference")
         diff = "–" if d is None else f"{d['psnr']:+.2f}" + (f" ± {d['psnr_sem']:.2f}" if d["paired"] else " (unpaired)")
-        speed = "–" if "speedup" not in r else f"{r['speedup']:.1f}×"
+        speed = f"{r['speedup']:.1f}×" if "speedup" in r and out["same_conditions"] else "–"  # only when timed alike
         met = "–" if r.get("met") is None else ("yes" if r["met"] else "no")
         lines.append(f"| {name} | {r['wall_s']:.0f} | {f(r['psnr'], 2)} ± {f(r['psnr_sem'], 2)} | {f(r['ssim'], 3)} | "
                      f"{f(r['sharpness'], 2)} | {g['psnr']:+.2f} ± {f(g['psnr_sem'], 2)} | {diff} | {speed} | {met} |")  # fmt: skip
