@@ -20,7 +20,8 @@ per clip: the mean over its frames. Per frame they equal scikit-image's
   3 x 3 Laplacian (scikit-image's ``filters.laplace``, on the pixels at least 1 from the border)
   summed over frames, channels and pixels, generated over real. 1 is as detailed as the real
   frames, below 1 blurrier. PSNR rewards a blurred mean over a sharp wrong guess, so a sampler or
-  model that gains PSNR by blurring shows here.
+  model that gains PSNR by blurring shows here. It counts grain (left-over sampling noise) as detail
+  too, so a score near or above 1 is read beside the frames.
 """
 
 from __future__ import annotations
