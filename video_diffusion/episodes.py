@@ -34,7 +34,7 @@ import torch
 from amplify_wm.data import keys
 from amplify_wm.forward import CODES, TEXT_EMB
 from video_diffusion.data import resize_uint8
-from video_diffusion.metrics import psnr, sharpness, ssim, summary
+from video_diffusion.metrics import METRICS, clip_scores, psnr, summary
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, prepare_frames, to_uint8
 
 log = logging.getLogger(__name__)
@@ -108,7 +108,7 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
     """
     plans = _Plans(clips, forward, cfg, device, donor_of)
     active = [c for c in EPISODE_CONDITIONS if c == "copy_first_frame" or models.get(c) is not None]
-    scores = {c: {"psnr": [], "ssim": [], "sharpness": [], "lpips": []} for c in active}
+    scores = {c: {m: [] for m in METRICS} for c in active}
     per_segment = {c: {} for c in active}  # condition -> segment -> PSNRs
     tasks, frames_scored, segments_run, hits, count = [], [], [], 0.0, 0
     gif = {}  # condition -> (1+F h w 3) uint8: the first chosen episode, seed 0
@@ -151,11 +151,8 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
                 # 3. Scores: the whole episode, and each segment.
                 for j in range(len(idx)):
                     pred, real = torch.cat(generated[j])[None], torch.cat(reals[j])[None]  # (1 F 3 h w)
-                    scores[cond]["psnr"] += psnr(pred, real).tolist()
-                    scores[cond]["ssim"] += ssim(pred, real).tolist()
-                    scores[cond]["sharpness"] += sharpness(pred, real).tolist()
-                    if lpips_metric is not None:
-                        scores[cond]["lpips"] += lpips_metric(pred, real).tolist()
+                    for m, v in clip_scores(pred, real, lpips_metric).items():
+                        scores[cond][m] += v
                     for k, (p, r) in enumerate(zip(generated[j], reals[j])):
                         per_segment[cond].setdefault(k, []).append(float(psnr(p[None], r[None])[0]))
                 if s == 0 and b0 == 0:

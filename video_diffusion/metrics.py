@@ -99,6 +99,18 @@ def ssim(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
     return per_channel.mean(dim=2).mean(dim=1)
 
 
+METRICS = ("psnr", "ssim", "sharpness", "lpips")  # every per-clip score an evaluation keeps
+
+
+def clip_scores(pred: torch.Tensor, target: torch.Tensor, lpips_metric=None) -> dict[str, list[float]]:
+    """(b t 3 h w) x2 in [0, 1] -> every metric of ``METRICS`` per clip (LPIPS only with a metric given)."""
+    out = {"psnr": psnr(pred, target).tolist(), "ssim": ssim(pred, target).tolist(),
+           "sharpness": sharpness(pred, target).tolist()}  # fmt: skip
+    if lpips_metric is not None:
+        out["lpips"] = lpips_metric(pred, target).tolist()
+    return out
+
+
 def alexnet_weights_path() -> Path:
     """Where torchvision (and so lpips) looks for the AlexNet ImageNet weights."""
     return Path(torch.hub.get_dir()) / "checkpoints" / ALEXNET_FILE

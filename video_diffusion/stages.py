@@ -41,7 +41,7 @@ from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 from video_diffusion.data import make_clips, pad_tokens, resize_uint8
-from video_diffusion.metrics import lpips_or_reason, psnr, sharpness, ssim, summary
+from video_diffusion.metrics import METRICS, clip_scores, lpips_or_reason, summary
 from video_diffusion.model import SAMPLERS, TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, \
     check_eta, prepare_frames, to_uint8  # fmt: skip
 from video_diffusion.text import TextTokenCache
@@ -425,12 +425,12 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model,
               "shuffled_tokens": model if donors is not None else None}  # fmt: skip
     active = [k for k in CONDITIONS if models[k] is not None]
-    scores = {k: {"psnr": [], "ssim": [], "sharpness": [], "lpips": []} for k in active}
+    scores = {k: {m: [] for m in METRICS} for k in active}
     pixel_diff = {k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"}  # |sample - true-codes sample|
     with_true = "true_tokens" in active  # false for a text-only model scored alone
     true_error = []  # |true-codes sample - real frames|: the scale of pixel_diff
     # Copying the first frame (no model): what a clip's PSNR owes to the frame every condition is given.
-    copy_scores, copy_tasks = {"psnr": [], "ssim": [], "sharpness": [], "lpips": []}, []
+    copy_scores, copy_tasks = {m: [] for m in METRICS}, []
     copy_paired = {"psnr": [], "ssim": []}  # per sample, aligned with scores[name] (repeated per seed)
     tasks, token_hits, gif_pick = [], 0.0, {}
     for start in range(0, len(chosen), cfg.batch_size):
@@ -447,13 +447,11 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
             codes["shuffled_tokens"] = clips.codes[donors[start : start + len(idx)]].to(device)  # (b q)
         target = (video[:, 1:].float().cpu() + 1) / 2  # generated frames only
         copied = ((video[:, :1].float().cpu() + 1) / 2).expand_as(target).contiguous()  # (b f 3 h w)
-        copy = {"psnr": psnr(copied, target).tolist(), "ssim": ssim(copied, target).tolist()}
+        copy = clip_scores(copied, target, lpips_metric)
         for k, v in copy.items():
             copy_scores[k] += v
-            copy_paired[k] += v * cfg.seeds
-        copy_scores["sharpness"] += sharpness(copied, target).tolist()
-        if lpips_metric is not None:
-            copy_scores["lpips"] += lpips_metric(copied, target).tolist()
+        for k in copy_paired:
+            copy_paired[k] += copy[k] * cfg.seeds
         copy_tasks += [clips.task(i) for i in idx]
         tasks += [clips.task(i) for i in idx] * cfg.seeds
         for s in range(cfg.seeds):
@@ -465,11 +463,8 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                 gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + start)  # same noise for every condition
                 out = models[name].sample(cond, video[:, 0], cfg.sampler, cfg.steps, cfg.guidance, gen, eta=cfg.eta).cpu()
                 pred = preds[name] = (out + 1) / 2
-                scores[name]["psnr"] += psnr(pred, target).tolist()
-                scores[name]["ssim"] += ssim(pred, target).tolist()
-                scores[name]["sharpness"] += sharpness(pred, target).tolist()
-                if lpips_metric is not None:
-                    scores[name]["lpips"] += lpips_metric(pred, target).tolist()
+                for m, v in clip_scores(pred, target, lpips_metric).items():
+                    scores[name][m] += v
                 if s == 0:
                     for j, i in enumerate(idx):
                         task = clips.task(i)
