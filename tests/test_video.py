@@ -60,6 +60,45 @@ def test_v_target_to_x0_recovers_the_clean_sample():
     assert not torch.allclose(x0_from_v(scheduler, x_t, torch.zeros_like(v), t), x0, atol=1e-2)
 
 
+@pytest.mark.parametrize("sampler,steps", [("ddpm", 100), ("ddim", 10)])
+def test_an_untrained_residual_model_samples_the_first_frame_and_a_plain_one_does_not(sampler, steps):
+    """``target: residual``: the UNet's x0 output starts at zero, so sampling gives r = 0 at the last
+    step and the frames are the first frame repeated, whatever the noise and guidance."""
+    batch = tiny_batch()
+    first = batch[VIDEO][:, 0]
+    want = first[:, None].expand(-1, 3, -1, -1, -1)
+    residual = tiny_model(target="residual")
+    for guidance, seed in ((1.0, 0), (3.0, 1)):
+        out = residual.sample(batch, first, sampler, steps, guidance, torch.Generator().manual_seed(seed))
+        torch.testing.assert_close(out, want, atol=1e-5, rtol=0)
+    plain = tiny_model()  # AVDC's target: an untrained model samples noise, not the first frame
+    out = plain.sample(batch, first, sampler, steps, 1.0, torch.Generator().manual_seed(0))
+    assert (out - want).abs().mean() > 0.1
+
+
+def test_the_residual_target_is_the_halved_difference_from_the_first_frame_and_its_loss_falls():
+    model = tiny_model(target="residual")
+    batch = tiny_batch()
+    video = batch[VIDEO]
+    future = video[:, 1:].permute(0, 2, 1, 3, 4)  # (b 3 f h w)
+    r = model.to_target(future, video[:, 0])
+    torch.testing.assert_close(r, (future - video[:, :1].permute(0, 2, 1, 3, 4)) / 2)
+    assert r.abs().max() <= 1  # within the scheduler's x0 clipping range
+    torch.testing.assert_close(model.from_target(r, video[:, 0]), future)
+    # The zero-initialised output still learns: a few steps on one batch lower the loss.
+    model.train()
+    opt = torch.optim.Adam(model.parameters(), lr=3e-3)
+    losses = []
+    for step in range(30):
+        torch.manual_seed(step % 3)  # the same few timesteps and noises, so the loss is comparable
+        loss, _ = model(batch)
+        opt.zero_grad()
+        loss.backward()
+        opt.step()
+        losses.append(float(loss))
+    assert np.mean(losses[-3:]) < 0.7 * np.mean(losses[:3])
+
+
 def test_classifier_free_guidance_weights_one_and_zero():
     model = tiny_model()
     batch = tiny_batch()

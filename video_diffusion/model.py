@@ -25,7 +25,14 @@ width, m - resampler latents.
    ``cross_attention`` is the ablation: the UNet attends to the latents after every
    self-attention. ``use_motion: false`` is the text-only AVDC baseline: the same model without
    the motion tokens.
-4. Diffusion: 100-step cosine schedule, v-prediction, min-SNR-gamma loss weights (gamma 5);
+4. What is diffused (``target``). ``frames`` (AVDC's): the future frames themselves, the UNet
+   predicting v. ``residual`` (our switch, the CPU presets'): the future frames' difference from the
+   first frame, halved to stay in [-1, 1], ``r = (frame - first) / 2``; the UNet predicts the clean
+   residual (x0) and its output convolution starts at zero, so an untrained model predicts r = 0 and
+   samples the first frame repeated, exactly. Training only has to add what moves. The loss is the
+   same min-SNR v-loss, with v computed from the predicted x0 (``v_from_x0``): for x0 it weighs the
+   squared error by min(snr, gamma).
+5. Diffusion: 100-step cosine schedule, v-prediction, min-SNR-gamma loss weights (gamma 5);
    classifier-free guidance: with probability ``cond_drop_prob`` the resampler's latents (text
    and motion together) are replaced by a learned null context; sampling with DDPM or DDIM
    (diffusers' schedulers) mixes ``uncond + w (cond - uncond)``.
@@ -51,6 +58,7 @@ TEXT_TOKENS = "text_tokens"  # batch key: (b l e) float32 instruction token stat
 TEXT_MASK = "text_mask"  # batch key: (b l) bool, True for a real token
 
 SAMPLERS = ("ddpm", "ddim")
+TARGETS = ("frames", "residual")
 
 
 def clip_frames(clip: str, start: int, length: int, horizon: int, future_frames: int) -> np.ndarray:
@@ -105,6 +113,10 @@ class VideoDiffusionConfig:
     # window: the frames of the motion window (16 steps); episode: AVDC's clip, 1 + f frames from the
     # start frame to the episode's last frame (conditioned on the codes of the window at the start).
     clip: Literal["window", "episode"] = "window"
+    # frames: diffuse the future frames (AVDC's); residual: diffuse their difference from the first
+    # frame, the UNet predicting it with a zero-initialised output, so an untrained model copies the
+    # first frame (the CPU presets'; module docstring, step 4).
+    target: Literal["frames", "residual"] = "frames"
     # UNet.
     unet: Literal["avdc", "diffusers_3d"] = "avdc"  # avdc = AVDC's UNet (video_diffusion/unet.py)
     channels: int = 128  # base width (AVDC Meta-World: 128)
@@ -158,6 +170,8 @@ class VideoDiffusionConfig:
             raise ValueError(f"norm_groups {self.norm_groups} must divide every UNet width; it does not divide {bad}")
         if self.clip not in ("window", "episode"):
             raise ValueError(f"clip must be 'window' or 'episode', got {self.clip!r}")
+        if self.target not in TARGETS:
+            raise ValueError(f"target must be one of {TARGETS}, got {self.target!r}")
         if self.unet not in ("avdc", "diffusers_3d"):
             raise ValueError(f"unet must be 'avdc' or 'diffusers_3d', got {self.unet!r}")
         if self.resampler_mean_latents < 0:
@@ -266,6 +280,14 @@ def x0_from_v(scheduler, x_t: torch.Tensor, v: torch.Tensor, t: torch.Tensor) ->
     return (a * x_t.double() - s * v.double()).to(x_t.dtype)
 
 
+def v_from_x0(scheduler, x_t: torch.Tensor, x0: torch.Tensor, t: torch.Tensor) -> torch.Tensor:
+    """The v of a clean-sample prediction: v = (sqrt(abar_t) x_t - x0) / sqrt(1 - abar_t) (``x0_from_v``'s inverse)."""
+    abar = scheduler.alphas_cumprod.to(x_t.device, torch.float64)[t.to(x_t.device)]
+    shape = (-1,) + (1,) * (x_t.ndim - 1)
+    a, s = abar.sqrt().view(shape), (1 - abar).sqrt().view(shape)
+    return ((a * x_t.double() - x0.double()) / s).to(x_t.dtype)
+
+
 class VideoDiffusion(PretrainedModel):
     """First frame + instruction (+ motion codes) -> the next ``future_frames`` frames."""
 
@@ -293,6 +315,11 @@ class VideoDiffusion(PretrainedModel):
                                  c.attention_head_dim, c.norm_groups, c.cond_dim, c.cond_mode)  # fmt: skip
         else:
             self.unet = self._diffusers_unet()
+        if c.target == "residual":  # the UNet's x0 starts at 0: the untrained model copies the first frame
+            out = self.unet.conv_out
+            spatial = out.spatial if c.unet == "avdc" else out  # avdc: a Conv2d, then a Temporal with zero bias
+            nn.init.zeros_(spatial.weight)
+            nn.init.zeros_(spatial.bias)
         self.scheduler = make_scheduler(c, "ddpm")  # the training schedule (not a module: nothing to save)
 
     def _diffusers_unet(self) -> nn.Module:
@@ -365,14 +392,34 @@ class VideoDiffusion(PretrainedModel):
         return self.resampler(torch.cat(tokens, dim=1), torch.cat(masks, dim=1))
 
     def denoise(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
-        """(b 3 f h w) noisy frames, (b) steps, (b 3 h w) first frame, (b m d) context -> (b 3 f h w) v."""
+        """(b 3 f h w) noisy target, (b) steps, (b 3 h w) first frame, (b m d) context -> (b 3 f h w) v.
+
+        With ``target: residual`` the UNet's output is the clean residual, turned into v here, so the
+        loss, guidance and schedulers see v whatever the target.
+        """
         inp = torch.cat([x_t, repeat(first, "b c h w -> b c f h w", f=x_t.shape[2])], dim=1)  # (b 6 f h w)
         if self.config.unet == "avdc":
-            return self.unet(inp, t, context)
-        if self.config.cond_mode == "pooled":  # AVDC: the pooled context is added to the timestep embedding
+            out = self.unet(inp, t, context)
+        elif self.config.cond_mode == "pooled":  # AVDC: the pooled context is added to the timestep embedding
             pooled = context.mean(dim=1)  # (b d)
-            return self.unet(inp, t, encoder_hidden_states=pooled[:, None], timestep_cond=pooled).sample
-        return self.unet(inp, t, encoder_hidden_states=context).sample
+            out = self.unet(inp, t, encoder_hidden_states=pooled[:, None], timestep_cond=pooled).sample
+        else:
+            out = self.unet(inp, t, encoder_hidden_states=context).sample
+        if self.config.target == "residual":
+            return v_from_x0(self.scheduler, x_t, out.to(x_t.dtype), t)
+        return out
+
+    def to_target(self, future: torch.Tensor, first: torch.Tensor) -> torch.Tensor:
+        """(b 3 f h w) future frames, (b 3 h w) first frame in [-1, 1] -> (b 3 f h w) what is diffused."""
+        if self.config.target == "residual":
+            return (future - first[:, :, None]) / 2
+        return future
+
+    def from_target(self, x: torch.Tensor, first: torch.Tensor) -> torch.Tensor:
+        """``to_target``'s inverse: (b 3 f h w) diffused sample -> (b 3 f h w) frames in [-1, 1]."""
+        if self.config.target == "residual":
+            x = first[:, :, None] + 2 * x
+        return x.clamp(-1, 1)
 
     # ------------------------------------------------------------------ training
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:
@@ -382,7 +429,7 @@ class VideoDiffusion(PretrainedModel):
         video = batch[VIDEO]  # (b 1+f 3 h w)
         self.check_video(video)
         first = video[:, 0]  # (b 3 h w)
-        x0 = rearrange(video[:, 1:], "b f c h w -> b c f h w")
+        x0 = self.to_target(rearrange(video[:, 1:], "b f c h w -> b c f h w"), first)
         b = x0.shape[0]
         # 1. Conditioning, dropped (text and motion together) with p = cond_drop_prob for CFG.
         context = self.context(batch)
@@ -402,9 +449,10 @@ class VideoDiffusion(PretrainedModel):
             per = per * snr.clamp(max=c.min_snr_gamma) / (snr + 1)
         loss = per.mean()
         metrics = {"v_mse": (pred.float() - target.float()).pow(2).mean().detach()}
-        if not self.training:  # a one-step x0 estimate, in pixel terms
+        if not self.training:  # a one-step estimate of the frames, in pixel terms ([0, 1])
             x0_hat = x0_from_v(self.scheduler, x_t.float(), pred.float(), t).clamp(-1, 1)
-            metrics["x0_mse"] = ((x0_hat - x0.float()) / 2).pow(2).mean().detach()
+            frames_hat, frames = self.from_target(x0_hat, first.float()), self.from_target(x0.float(), first.float())
+            metrics["x0_mse"] = ((frames_hat - frames) / 2).pow(2).mean().detach()
         return loss, metrics
 
     # ------------------------------------------------------------------ sampling
@@ -425,6 +473,8 @@ class VideoDiffusion(PretrainedModel):
     def sample(self, batch: dict, first: torch.Tensor, sampler: str = "ddpm", steps: int | None = None,
                guidance: float = 1.0, generator: torch.Generator | None = None, eta: float = 0.0) -> torch.Tensor:  # fmt: skip
         """(b 3 h w) first frames in [-1, 1] + conditioning -> (b f 3 h w) generated frames in [-1, 1].
+
+        The scheduler denoises what the model diffuses (``target``); frames are made from it at the end.
 
         ``steps``: denoising steps (default: all ``train_timesteps`` for DDPM, 10 for DDIM).
         ``eta``: DDIM's stochasticity (0 deterministic, 1 the DDPM posterior's variance at DDIM's
@@ -455,4 +505,4 @@ class VideoDiffusion(PretrainedModel):
             tt = torch.full((first.shape[0],), int(t), device=first.device, dtype=torch.int64)
             v = self.guided(x, tt, first, context, guidance)
             x = scheduler.step(v.float(), t, x, generator=generator, **extra).prev_sample
-        return rearrange(x.clamp(-1, 1), "b c f h w -> b f c h w")
+        return rearrange(self.from_target(x, first), "b c f h w -> b f c h w")

@@ -17,6 +17,7 @@ data:
   val_fraction: 0.2
 tokenizer: runs/tokenizer/experiments
 model:
+  target: residual  # diffuse the change from the first frame (our switch; configs/video/avdc.yaml keeps AVDC's frames)
   image_size: [32, 32]
   future_frames: 4
   channels: 32
