@@ -338,3 +338,31 @@ def test_cached_rows_read_on_demand_and_travel_to_workers(tmp_path):
     assert torch.equal(rows[1], torch.tensor([4.0, 5.0, 6.0, 7.0]))  # float32, one row
     moved = copy.deepcopy(rows)  # as pickling to a worker does: the open handle stays behind
     assert moved._h5 is None and torch.equal(moved[2], rows[2])
+
+
+def test_validation_scores_two_models_on_the_same_spread_samples_with_the_same_draws(tmp_path):
+    """eval_batches picks samples spread over the whole split, and a model's own random draws in
+    validation (a diffusion model's timesteps and noise) are the same for every model and every evaluation."""
+    cfg = _cfg(eval_batches=2, batch_size=3)  # 6 of 40 samples
+    records = []
+    for seed in (0, 1):
+        seed_everything(seed)
+        model = TinyRegressor(TinyConfig(dropout=0.0))
+        trainer = Trainer(model, ToyData(), ToyData(40, seed=1), cfg, tmp_path / f"m{seed}")
+        seen, draws = [], []
+
+        def spy(batch, forward=model.forward, seen=seen, draws=draws):
+            seen.extend(batch["index"].tolist())
+            draws.append(torch.randint(0, 100, (len(batch["index"]),)))  # as a diffusion model draws its timesteps
+            return forward(batch)
+
+        model.forward = spy
+        before = torch.random.get_rng_state()
+        trainer.evaluate()
+        trainer.evaluate()
+        assert torch.equal(torch.random.get_rng_state(), before)  # training's stream is untouched
+        records.append((seen, torch.cat(draws)))
+    (seen0, draws0), (seen1, draws1) = records
+    assert seen0 == seen1 == [0, 8, 16, 23, 31, 39] * 2  # spread to the split's last sample, not 0-5
+    assert torch.equal(draws0, draws1)  # the same draws for both models ...
+    assert torch.equal(draws0[:6], draws0[6:])  # ... and at every evaluation

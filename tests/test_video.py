@@ -778,8 +778,9 @@ def test_eval_video_controls_with_one_clip_are_skipped_and_said(eval_stack, mw_d
 
 def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame(eval_stack, mw_data, mw_tracks,
                                                                                 tmp_path, monkeypatch):  # fmt: skip
-    """Each segment after the first starts from the previous segment's last generated frame, for the
-    video model and for the forward model's plan, and every condition is scored over the whole episode."""
+    """Each segment after the first starts from the previous segment's last generated frame: in float at
+    the model's size for the video model, as uint8 at the data's size for the forward model's plan; every
+    condition is scored over the whole episode."""
     from video_diffusion.data import resize_uint8
 
     calls = []
@@ -811,9 +812,7 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
     # 5 model conditions... 4 here (copy has no model) x 2 segments, batch of 4 episodes each call.
     assert len(calls) == 4 * 2
     for (_, _, first0, out0, _), (_, _, first1, _, _) in zip(calls[0::2], calls[1::2]):
-        last = np.stack([resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])  # back at the data's size
-        want = prepare_frames(torch.from_numpy(last), (16, 16))
-        assert torch.equal(first1, want) and not torch.equal(first1, first0)
+        assert torch.equal(first1, out0[:, -1]) and not torch.equal(first1, first0)  # no uint8 round trip
     # The forward model plans segment 1 from predicted_tokens' last generated frame of segment 0.
     _, _, _, out0, codes0 = calls[2]  # text_only's 2 calls, then predicted_tokens' segment 0
     assert codes0.shape == (4, 15) and len(plans) == 2  # one plan per segment
@@ -857,3 +856,59 @@ def test_the_report_says_when_the_video_model_is_no_better_than_copying_the_firs
                                                                                     "max_length": 32}), tmp_path)[0].text)  # fmt: skip
     assert any("T5 token states (/w/t5, the paper" in t for t in sections(dict(result, text_encoder={"name": "t5", "path": "/w/t5"}),
                                                                   tmp_path)[0].text)  # fmt: skip
+
+
+# ---------------------------------------------------------------------- the pipeline
+def test_the_pipeline_gives_the_samples_of_the_direct_model_calls_for_the_same_seed(stack, tmp_path):
+    """Segment 0 is the forward model's plan then the video model's sample, drawn from one generator in that
+    order (the code path of `generate` before the pipeline); segment 1 plans from the last generated frame
+    at the data's size and samples from it in float at the model's size."""
+    from amplify_wm.data import keys
+    from amplify_wm.forward import TEXT_EMB
+    from video_diffusion.data import resize_uint8
+    from video_diffusion.pipeline import VideoPipeline
+
+    pipe = VideoPipeline.from_pretrained(str(stack["video"]), forward=str(stack["forward"]), cache_dir=str(tmp_path))
+    image = np.asarray(__import__("PIL.Image", fromlist=["Image"]).open(stack["root"] / "first.png"))
+    out = pipe(image, "open the door", num_inference_steps=3, segments=2, generator=torch.Generator().manual_seed(5))
+    assert out.frames.shape == (1 + 2 * 3, 16, 16, 3) and out.frames.dtype == np.uint8
+    assert len(out.plans) == 2 and out.plans[0].shape == (15,) and out.tracks[0].shape == (16, 400, 2)
+    # The same by hand.
+    gen = torch.Generator().manual_seed(5)
+    text, emb = pipe.encode_prompt("open the door")
+    first = prepare_frames(torch.from_numpy(image), (16, 16))[None]
+    frame, want, plans = image, [to_uint8(first)], []
+    for _ in range(2):
+        codes = pipe.forward.generate({keys.IMAGES: torch.from_numpy(frame)[None, None], TEXT_EMB: emb}, generator=gen)
+        clip = pipe.video.sample({**text, CODES: codes}, first, "ddim", 3, 1.0, gen)
+        want.append(to_uint8(clip[0]))
+        plans.append(codes[0])
+        first, frame = clip[:, -1], resize_uint8(to_uint8(clip[0, -1]), (32, 32))
+    np.testing.assert_array_equal(out.frames, np.concatenate(want))
+    assert all(torch.equal(a, b) for a, b in zip(out.plans, plans))
+    # A text-only model needs no forward model; the same seed gives the same frames.
+    text_only = VideoDiffusion(dataclasses.replace(pipe.video.config, use_motion=False)).eval()
+    bare = VideoPipeline(text_only, pipe.text, pipe.frame_size)
+    a, b = (bare(image, "open the door", 2, generator=torch.Generator().manual_seed(1)).frames for _ in range(2))
+    np.testing.assert_array_equal(a, b)
+    assert bare(image, "open the door", 2).plans == []
+
+
+def test_the_pipeline_refuses_bad_inputs_in_one_line(stack, tmp_path):
+    from amplify_wm.errors import InputError
+    from video_diffusion.pipeline import VideoPipeline
+
+    with pytest.raises(InputError, match="conditioned on motion codes: pass forward="):
+        VideoPipeline.from_pretrained(str(stack["video"]), cache_dir=str(tmp_path))
+    pipe = VideoPipeline.from_pretrained(str(stack["video"]), forward=str(stack["forward"]), cache_dir=str(tmp_path))
+    with pytest.raises(InputError, match="needs its forward model"):
+        VideoPipeline(pipe.video, pipe.text, pipe.frame_size)
+    image = np.zeros((32, 32, 3), np.uint8)
+    cases = [((np.zeros((48, 32, 3), np.uint8), "open"), {}, "48x32 .* the models take 32x32"),
+             ((image.astype(np.float32), "open"), {}, "uint8 RGB"),
+             ((image, "  "), {}, "prompt is empty"),
+             ((image, "open"), {"segments": 0}, "segments must be an integer >= 1")]  # fmt: skip
+    for args, kw, match in cases:
+        with pytest.raises(InputError, match=match) as err:
+            pipe(*args, **kw)
+        assert "\n" not in str(err.value)

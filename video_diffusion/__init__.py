@@ -2,7 +2,7 @@
 
 The public names below are imported on first use, so ``import video_diffusion`` stays light::
 
-    from video_diffusion import GenerateConfig, generate, psnr, ssim, lpips_or_reason
+    from video_diffusion import VideoPipeline, GenerateConfig, generate, psnr, ssim, lpips_or_reason
 """
 
 from __future__ import annotations
@@ -13,6 +13,12 @@ _EXPORTS = {
     # the model (video_diffusion.model)
     "VideoDiffusion": "video_diffusion.model",
     "VideoDiffusionConfig": "video_diffusion.model",
+    # the in-memory pipeline (video_diffusion.pipeline)
+    "VideoPipeline": "video_diffusion.pipeline",
+    "VideoPipelineOutput": "video_diffusion.pipeline",
+    # motion adherence (video_diffusion.adherence)
+    "clip_tracks": "video_diffusion.adherence",
+    "adherence": "video_diffusion.adherence",
     # commands as library functions (video_diffusion.stages)
     "GenerateConfig": "video_diffusion.stages",
     "generate": "video_diffusion.stages",
@@ -20,7 +26,7 @@ _EXPORTS = {
     "eval_video": "video_diffusion.stages",
     "TrainVideoConfig": "video_diffusion.stages",
     "train_video": "video_diffusion.stages",
-    "load_video_model": "video_diffusion.stages",
+    "load_video_model": "video_diffusion.pipeline",
     # metrics (video_diffusion.metrics)
     "psnr": "video_diffusion.metrics",
     "ssim": "video_diffusion.metrics",

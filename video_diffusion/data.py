@@ -38,7 +38,7 @@ from amplify_wm.encoders import TextEncoderConfig
 from amplify_wm.forward import CODES, TEXT_EMB
 from amplify_wm.stages.forward import cache_key, encode_codes  # the forward stage's cache keys: one file for both
 from amplify_wm.tokenizer import MotionTokenizer
-from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, prepare_frames
+from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, frame_steps, prepare_frames
 from video_diffusion.text import TextTokenCache
 
 log = logging.getLogger(__name__)
@@ -72,6 +72,7 @@ class VideoClips(torch.utils.data.Dataset):
                  text_emb: dict[str, torch.Tensor] | None = None, with_images: bool = False,
                  clip: str = "window"):  # fmt: skip
         self.windows = WindowDataset(data, split, fields=(keys.INSTRUCTION,))
+        self.data, self.split, self._tracks = data, split, None
         self.image_size, self.max_text_tokens = tuple(image_size), max_text_tokens
         self.clip, self.horizon, self.future_frames = clip, data.horizon, future_frames
         self.text, self.codes, self.text_emb, self.with_images = text, codes, text_emb, with_images
@@ -86,6 +87,16 @@ class VideoClips(torch.utils.data.Dataset):
 
     def task(self, i: int) -> str:
         return self.windows.task(i)
+
+    def true_tracks(self, i: int) -> np.ndarray:
+        """(f n 2) normalised true tracks of window clip ``i`` at its frames' track steps (``frame_steps``)."""
+        if self.clip != "window":
+            raise ValueError("true tracks at a clip's frames exist for window clips only (clip: episode spans the "
+                             "whole episode, longer than one track window)")  # fmt: skip
+        if self._tracks is None:
+            self._tracks = WindowDataset(self.data, self.split, fields=(keys.TRACKS,))
+        tracks = self._tracks[i][keys.TRACKS][0].numpy()  # (h n 2) of its one camera
+        return tracks[frame_steps(self.horizon, self.future_frames)]
 
     def raw_frames(self, i: int, start: int | None = None) -> np.ndarray:
         """(1+f H W 3) uint8 stored frames of clip ``i``, or of the clip of its episode and camera starting at

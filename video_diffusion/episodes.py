@@ -1,11 +1,12 @@
-"""Whole-episode video generation by chained segments, scored against the real episode (issue 18 item 2).
+"""Whole-episode video generation by chained segments, scored against the real episode.
 
 Shape legend: b - episodes in a batch, f - generated frames per segment, h w - model frame size,
 H W - stored frame size, q - motion codes.
 
 Each held-out episode (one camera) starts from its real first frame. Segment k renders ``f`` frames
-from the current frame; the next segment starts from the last generated frame, exactly as
-``amplify-wm generate --segments`` does, so errors compound as they would for a user. With
+from the current frame; the next segment starts from the last generated frame, through the same
+``VideoPipeline.rollout`` as ``amplify-wm generate --segments``, so errors compound as they would for
+a user (the video model gets that frame in float at its size, the forward model as uint8 at the data's). With
 ``clip: window`` a segment spans one motion window (``horizon - 1`` track steps), and segment k's
 frames are compared with the real frames at ``15 k + frame_steps(...)[1:]`` (steps past the end
 repeat the last frame, as the track files pad it); ``ceil((length - 1) / 15)`` segments cover the
@@ -32,8 +33,7 @@ import numpy as np
 import torch
 
 from amplify_wm.data import keys
-from amplify_wm.forward import CODES, TEXT_EMB
-from video_diffusion.data import resize_uint8
+from amplify_wm.forward import TEXT_EMB
 from video_diffusion.metrics import METRICS, clip_scores, psnr, summary
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, prepare_frames, to_uint8
 
@@ -63,10 +63,10 @@ def _real_segment(clips, sample: int, start: int) -> torch.Tensor:
 
 
 class _Plans:
-    """The codes each token condition gives a segment: planned, true, or another episode's true ones."""
+    """The true codes each segment of an episode stands for (the pipeline plans the predicted ones)."""
 
-    def __init__(self, clips, forward, cfg, device, donor_of: dict[int, int]):
-        self.clips, self.forward, self.cfg, self.device, self.donor_of = clips, forward, cfg, device, donor_of
+    def __init__(self, clips, cfg, device, donor_of: dict[int, int]):
+        self.clips, self.cfg, self.device, self.donor_of = clips, cfg, device, donor_of
         self.lookup = window_lookup(clips)
 
     def starts(self, sample: int) -> list[int]:
@@ -82,15 +82,39 @@ class _Plans:
             rows.append(self.clips.codes[self.lookup[(episode, slot, own[min(k, len(own) - 1)])]])
         return torch.stack(rows).to(self.device)
 
-    def codes(self, cond: str, k: int, samples: list[int], frames: list[np.ndarray], text_emb: torch.Tensor):
-        if cond == "predicted_tokens":  # planned from the segment's first frame, the generated one after segment 0
-            images = torch.from_numpy(np.stack(frames))[:, None].to(self.device)  # (b' 1 H W 3)
-            gen = torch.Generator(device=self.device).manual_seed(self.cfg.seed + 7919 * k)
-            return self.forward.generate({keys.IMAGES: images, TEXT_EMB: text_emb}, temperature=self.cfg.temperature,
-                                         generator=gen)  # fmt: skip
+    def codes(self, cond: str, k: int, samples: list[int], *_) -> torch.Tensor:
         if cond == "shuffled_tokens":
             return self.true([self.donor_of[i] for i in samples], k)
         return self.true(samples, k)
+
+
+def _chain(pipe, cond: str, plans: _Plans, items: list, idx: list[int], starts: list[list[int]], text: dict,
+           text_emb, cfg, s: int, b0: int, device) -> list:  # fmt: skip
+    """One condition's chained segments for a batch of episodes (``VideoPipeline.rollout``).
+
+    Returns per episode its list of (f 3 h w) segments in [0, 1]; for ``predicted_tokens`` one more
+    entry, (matching codes, codes) against the true codes of the same segments.
+    """
+    first = torch.stack([it[VIDEO][0] for it in items]).to(device)  # (b 3 h w): the real first frames
+    plan_frames = np.stack([it[keys.IMAGES][0].numpy() for it in items])  # (b H W 3) uint8
+    codes = None
+    if cond in ("true_tokens", "shuffled_tokens"):
+        def codes(k, live):
+            return plans.codes(cond, k, [idx[j] for j in live], None, None)
+    segs, log_ = pipe.rollout(first, plan_frames if cond == "predicted_tokens" else None, text, text_emb,
+                              [len(st) for st in starts], codes=codes, sampler=cfg.sampler, steps=cfg.steps,
+                              guidance=cfg.guidance, eta=cfg.eta,
+                              generator=lambda k: torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + b0 * 1009 + k),
+                              plan_generator=lambda k: torch.Generator(device=device).manual_seed(cfg.seed + 7919 * k),
+                              temperature=cfg.temperature)  # same noise for all conditions  # fmt: skip
+    out = [[(seg.cpu() + 1) / 2 for seg in per] for per in segs]
+    if cond == "predicted_tokens":
+        hits = count = 0.0
+        for k, step in enumerate(log_):
+            true = plans.true([idx[j] for j in step["live"]], k)
+            hits, count = hits + float((step["codes"] == true).sum()), count + true.numel()
+        out.append((hits, count))
+    return out
 
 
 def _as_gif_frames(first: torch.Tensor, segments: list[torch.Tensor]) -> np.ndarray:
@@ -99,15 +123,15 @@ def _as_gif_frames(first: torch.Tensor, segments: list[torch.Tensor]) -> np.ndar
 
 
 @torch.no_grad()
-def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device, donor_of: dict[int, int],
-                   frame_size: tuple[int, int], lpips_metric=None) -> dict:  # fmt: skip
+def chain_episodes(clips, chosen: list[int], pipes: dict, cfg, device, donor_of: dict[int, int],
+                   lpips_metric=None) -> dict:  # fmt: skip
     """Every chosen episode under every condition and seed: per-sample and per-segment scores, GIF frames.
 
-    ``models``: condition -> video model (``None`` = absent); ``donor_of[sample]``: the sample whose
-    true codes shuffled_tokens gives it.
+    ``pipes``: condition -> the ``VideoPipeline`` that renders it (absent = not evaluated);
+    ``donor_of[sample]``: the sample whose true codes shuffled_tokens gives it.
     """
-    plans = _Plans(clips, forward, cfg, device, donor_of)
-    active = [c for c in EPISODE_CONDITIONS if c == "copy_first_frame" or models.get(c) is not None]
+    plans = _Plans(clips, cfg, device, donor_of)
+    active = [c for c in EPISODE_CONDITIONS if c == "copy_first_frame" or c in pipes]
     scores = {c: {m: [] for m in METRICS} for c in active}
     per_segment = {c: {} for c in active}  # condition -> segment -> PSNRs
     tasks, frames_scored, segments_run, hits, count = [], [], [], 0.0, 0
@@ -120,7 +144,7 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
         reals = [[_real_segment(clips, i, t) for t in st] for i, st in zip(idx, starts)]  # per episode, per segment
         text = {TEXT_TOKENS: torch.stack([it[TEXT_TOKENS] for it in items]).to(device),
                 TEXT_MASK: torch.stack([it[TEXT_MASK] for it in items]).to(device)}  # fmt: skip
-        text_emb = torch.stack([it[TEXT_EMB] for it in items]).to(device) if forward is not None else None
+        text_emb = torch.stack([it[TEXT_EMB] for it in items]).to(device) if TEXT_EMB in items[0] else None
         tasks += [clips.task(i) for i in idx] * cfg.seeds
         frames_scored += [sum(r.shape[0] for r in rs) for rs in reals]
         segments_run += [len(st) for st in starts]
@@ -131,23 +155,10 @@ def chain_episodes(clips, chosen: list[int], models: dict, forward, cfg, device,
                 if cond == "copy_first_frame":
                     generated = [[((it[VIDEO][0] + 1) / 2).expand_as(r) for r in rs] for it, rs in zip(items, reals)]
                 else:
-                    current = [it[keys.IMAGES][0].numpy() for it in items]  # (H W 3) uint8 segment-start frames
-                    for k in range(max(len(st) for st in starts)):
-                        live = [j for j, st in enumerate(starts) if k < len(st)]
-                        samples = [idx[j] for j in live]
-                        batch = {name: v[live] for name, v in text.items()}
-                        if cond != "text_only":
-                            batch[CODES] = plans.codes(cond, k, samples, [current[j] for j in live], text_emb[live])
-                            if cond == "predicted_tokens" and s == 0:
-                                true = plans.true(samples, k)
-                                hits, count = hits + float((batch[CODES] == true).sum()), count + true.numel()
-                        first = prepare_frames(torch.from_numpy(np.stack([current[j] for j in live])).to(device),
-                                               clips.image_size)  # (b' 3 h w)  # fmt: skip
-                        gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + b0 * 1009 + k)  # same for all
-                        out = models[cond].sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen, eta=cfg.eta).cpu()
-                        for n, j in enumerate(live):
-                            generated[j].append((out[n] + 1) / 2)
-                            current[j] = resize_uint8(to_uint8(out[n, -1]), frame_size)
+                    generated = _chain(pipes[cond], cond, plans, items, idx, starts, text, text_emb, cfg, s, b0, device)
+                    if cond == "predicted_tokens" and s == 0:
+                        h, c = generated.pop()
+                        hits, count = hits + h, count + c
                 # 3. Scores: the whole episode, and each segment.
                 for j in range(len(idx)):
                     pred, real = torch.cat(generated[j])[None], torch.cat(reals[j])[None]  # (1 F 3 h w)

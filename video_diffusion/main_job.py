@@ -67,7 +67,7 @@ def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
 def text_encoder_name(text: dict | None) -> str:
     """What read the instructions, for the report: T5's token states, or the offline MiniLM's."""
     if not text:
-        return "encoder not recorded (an evaluation from before issue 18)"
+        return "encoder not recorded (an older evaluation)"
     if text["name"] == "t5":
         return f"T5 token states ({text.get('path') or 't5-small'}, the paper's encoder)"
     return (f"the offline all-MiniLM-L6-v2's token states{'' if text.get('path') is None else ' (' + text['path'] + ')'}; "
@@ -85,6 +85,7 @@ def sections(result: dict, out: Path) -> list[Section]:
         sem = r.get(f"{m}_sem")
         return f"{r[m]:.3f}" + ("" if sem is None else f" ± {sem:.3f}")
 
+    names = {**names, "shuffled_tokens": "text + another clip's true tokens (control)"}
     rows = [[label, cell(result[k], "psnr"), cell(result[k], "ssim"), cell(result[k], "lpips"), result[k]["n"]]
             for k, label in names.items() if k in result]  # fmt: skip
     text = [f"{result['clips']} held-out clips × {result['seeds']} seed(s), {result['image_size'][0]} px, "
@@ -103,5 +104,29 @@ def sections(result: dict, out: Path) -> list[Section]:
         figures.append(Figure(result["gif"], "held-out clips: the real clip, then each condition's generated clip"))
     for curve in sorted(out.glob("*/learning_curves.png")):
         figures.append(Figure(curve, f"video model ({curve.parent.name}): learning curves"))
-    table = Table(["condition", "PSNR ↑ (dB)", "SSIM ↑", "LPIPS ↓", "samples"], rows, "mean ± standard error")
-    return [Section("Video: motion-conditioned vs text-only diffusion", text=text, tables=[table], figures=figures)]
+    tables = [Table(["condition", "PSNR ↑ (dB)", "SSIM ↑", "LPIPS ↓", "samples"], rows, "mean ± standard error")]
+    adherence = result.get("adherence")
+    if adherence:
+        tables.append(adherence_table(adherence, names))
+        text.append("Motion adherence: each clip is tracked with the optical-flow tracker from the 20 × 20 grid and "
+                    "its tracks are scored on the points the real clip moves, against the real clip's true tracks "
+                    "and against the tracks its conditioning tokens decode to. 'real clip' is the real frames "
+                    "tracked alike: what the tracker reaches at this frame size.")  # fmt: skip
+    return [Section("Video: motion-conditioned vs text-only diffusion", text=text, tables=tables, figures=figures)]
+
+
+def adherence_table(adherence: dict, names: dict) -> Table:
+    """Δ_AUC and pixel accuracy of the tracked clips, per row, on moving points."""
+
+    def cell(r: dict | None, m: str):
+        if not r or r.get(m) is None:
+            return None
+        sem = r.get(f"{m}_sem")
+        return f"{r[m]:.3f}" + ("" if sem is None else f" ± {sem:.3f}")
+
+    labels = {"real": "real clip (the tracker's ceiling)", **names}
+    rows = [[label, cell(adherence[k].get("vs_true"), "delta_auc"), cell(adherence[k].get("vs_true"), "pixel_accuracy"),
+             cell(adherence[k].get("vs_codes"), "delta_auc"), adherence[k]["vs_true"]["n"]]
+            for k, label in labels.items() if k in adherence]  # fmt: skip
+    return Table(["clip", "ΔAUC vs true tracks ↑", "pixel acc. vs true ↑", "ΔAUC vs its tokens' tracks ↑", "clips"],
+                 rows, "motion adherence on moving points, mean ± standard error")

@@ -34,16 +34,18 @@ from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
 from amplify_wm.encoders import TextEncoderConfig, resolve_text_config
 from amplify_wm.errors import InputError
-from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
+from amplify_wm.forward import CODES, TEXT_EMB
 from amplify_wm.stages.common import resolve_device, train_stage
-from amplify_wm.stages.forward import load_rgb, load_tokenizer, text_embeddings
+from amplify_wm.stages.forward import load_rgb, load_tokenizer
 from amplify_wm.stages.tokenizer import resolve_model_dir
-from amplify_wm.training.checkpoint import CheckpointError, read_model_config
+from amplify_wm.training.checkpoint import CheckpointError
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
-from video_diffusion.data import make_clips, pad_tokens, resize_uint8
+from video_diffusion.data import make_clips, resize_uint8
+from video_diffusion.adherence import AdherenceScores
 from video_diffusion.metrics import METRICS, clip_scores, lpips_or_reason, summary
 from video_diffusion.model import SAMPLERS, TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, \
-    check_eta, prepare_frames, to_uint8  # fmt: skip
+    check_eta, frame_steps, to_uint8  # fmt: skip
+from video_diffusion.pipeline import VideoPipeline, load_forward_for, load_video_model, text_batch  # noqa: F401
 from video_diffusion.text import TextTokenCache
 
 log = logging.getLogger(__name__)
@@ -60,36 +62,6 @@ def _avdc_train() -> TrainConfig:
 
 def _to(batch: dict, device) -> dict:
     return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
-
-
-def load_video_model(path: str) -> tuple[VideoDiffusion, dict, Path]:
-    """A video model from a run folder or model dir; another model type is a ``CheckpointError``."""
-    model_dir = resolve_model_dir(path)
-    meta = read_model_config(model_dir)
-    if meta["model_type"] != VideoDiffusion.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a video model "
-                              f"({VideoDiffusion.model_type!r})")  # fmt: skip
-    for key in ("data", "text"):
-        if key not in meta:
-            raise CheckpointError(f"{model_dir}/config.json has no {key!r}: not written by `amplify-wm train video`")
-    return VideoDiffusion.from_pretrained(model_dir).eval(), meta, model_dir
-
-
-def load_forward_for(video: VideoDiffusion, path: str) -> tuple[ForwardModel, dict]:
-    """The forward model that plans codes for ``video``: it must predict the same tokenizer's codes."""
-    model_dir = resolve_model_dir(path)
-    meta = read_model_config(model_dir)
-    if meta["model_type"] != ForwardModel.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a forward model")
-    forward = ForwardModel.from_pretrained(model_dir).eval()
-    want, got = video.config.tokenizer_fingerprint, forward.config.tokenizer_fingerprint
-    if want != got:
-        raise CheckpointError(f"the forward model {model_dir} predicts the codes of tokenizer {got} "
-                              f"({forward.config.tokenizer_path}), the video model was trained on tokenizer {want} "
-                              f"({video.config.tokenizer_path}): the codes would mean something else")  # fmt: skip
-    if forward.config.cond.num_views != 1:
-        raise CheckpointError(f"{model_dir} takes {forward.config.cond.num_views} views; the video model plans from one")
-    return forward, meta
 
 
 # ---------------------------------------------------------------------- training
@@ -205,14 +177,8 @@ class GenerateConfig:
         check_eta(self.sampler, self.eta)
 
 
-def text_batch(states: torch.Tensor, max_tokens: int, b: int = 1) -> dict[str, torch.Tensor]:
-    tokens, mask = pad_tokens(states, max_tokens)
-    return {TEXT_TOKENS: tokens[None].expand(b, -1, -1), TEXT_MASK: mask[None].expand(b, -1)}
-
-
 @torch.no_grad()
 def generate(cfg: GenerateConfig) -> dict:
-    from amplify_wm.tracks.grid import grid_points
     from amplify_wm.tracks.viz import VIDEO_SUFFIXES, draw_tracks, write_video
 
     # 1. Check inputs before loading anything heavy.
@@ -222,65 +188,34 @@ def generate(cfg: GenerateConfig) -> dict:
         raise InputError("--image is required (the first frame)")
     if Path(cfg.out).suffix.lower() not in VIDEO_SUFFIXES:
         raise InputError(f"--out {cfg.out}: the video is written as one of {VIDEO_SUFFIXES}")
-    # 2. Models: the video model, and for motion conditioning the forward model of the same tokenizer.
-    video, meta, model_dir = load_video_model(cfg.checkpoint)
-    c = video.config
-    data_size = tuple(build_config(DataConfig, meta["data"]).image_size)
-    forward = tokenizer = None
-    if c.use_motion:
-        if not cfg.forward:
-            raise InputError(f"{model_dir} is conditioned on motion codes: --forward must name the forward model")
-        forward, fmeta = load_forward_for(video, cfg.forward)
-        if tuple(forward.config.cond.image_size) != data_size:
-            raise CheckpointError(f"the forward model takes {forward.config.cond.image_size} frames, the video model "
-                                  f"was trained on {data_size} frames")  # fmt: skip
-        tokenizer, _ = load_tokenizer(c.tokenizer_path, c.tokenizer_fingerprint)
-    image = load_rgb(cfg.image, data_size)  # (H W 3) uint8: wrong size or channel layout -> InputError
-    device = resolve_device(cfg.device)
-    for m in (video, forward, tokenizer):
-        if m is not None:
-            m.to(device)
-    # 3. Conditioning of the instruction: token states (video) and one embedding (forward model).
-    text = _to(text_batch(TextTokenCache(build_config(TextEncoderConfig, meta["text"]), cfg.cache_dir).get([cfg.prompt])[cfg.prompt],
-                          c.max_text_tokens), device)  # fmt: skip
-    emb = None
-    if forward is not None:
-        emb = text_embeddings(build_config(TextEncoderConfig, fmeta["text"]), [cfg.prompt], cfg.cache_dir)[cfg.prompt]
-    # 4. Segments: plan from the current frame, render, continue from the last generated frame.
-    gen = torch.Generator().manual_seed(cfg.seed)
-    frame = image
-    frames = [to_uint8(prepare_frames(torch.from_numpy(image), c.image_size))]  # (h w 3): the given first frame
-    panels, codes_out = [], []
-    for _ in range(cfg.segments):
-        batch = dict(text)
-        if forward is not None:
-            plan_in = {keys.IMAGES: torch.from_numpy(frame)[None, None].to(device), TEXT_EMB: emb[None].to(device)}
-            codes = forward.generate(plan_in, temperature=cfg.temperature, top_k=cfg.top_k, generator=gen)  # (1 q)
-            batch[CODES] = codes
-            codes_out.append(codes[0].tolist())
-            if cfg.tracks:
-                n = tokenizer.config.num_points
-                start = torch.from_numpy(grid_points(int(round(n**0.5))))[None, None].to(device)  # (1 1 n 2)
-                tracks = tokenizer.decode(codes, start)[0, 0].cpu().numpy()  # (t n 2)
-                panels.append(draw_tracks(frame, tracks, None, image_size=data_size, scale=1))
-        first = prepare_frames(torch.from_numpy(frame).to(device), c.image_size)[None]  # (1 3 h w)
-        clip = video.sample(batch, first, cfg.sampler, cfg.steps, cfg.guidance, gen, eta=cfg.eta)[0]  # (f 3 h w)
-        frames.extend(to_uint8(clip))
-        frame = resize_uint8(to_uint8(clip[-1]), data_size)  # the re-planning frame at the forward model's size
-    # 5. Compose (tracks beside the video when asked) and write atomically.
+    # 2. The pipeline: the video model, and for motion conditioning the forward model of the same tokenizer.
+    pipe = VideoPipeline.from_pretrained(cfg.checkpoint, forward=cfg.forward, cache_dir=cfg.cache_dir,
+                                         device=resolve_device(cfg.device))  # fmt: skip
+    c = pipe.video.config
+    image = load_rgb(cfg.image, pipe.frame_size)  # (H W 3) uint8: wrong size or channel layout -> InputError
+    # 3. Plan, sample, go on from the last generated frame (one generator for plans and noise).
+    out = pipe(image, cfg.prompt, cfg.steps, cfg.guidance, cfg.segments, torch.Generator().manual_seed(cfg.seed),
+               cfg.sampler, cfg.eta, cfg.temperature, cfg.top_k)  # fmt: skip
+    # 4. Compose (each segment's planned tracks on its first frame, beside the video) and write atomically.
+    panels = []
+    if cfg.tracks:
+        for k, tracks in enumerate(out.tracks):  # segment k starts from frame k f (0: the given one)
+            start = image if k == 0 else resize_uint8(out.frames[k * c.future_frames], pipe.frame_size)
+            panels.append(draw_tracks(start, tracks, None, image_size=pipe.frame_size, scale=1))
+        if not panels:
+            log.warning("--tracks: %s is a text-only model; there are no motion plans to draw", cfg.checkpoint)
     h, w = c.image_size[0] * cfg.scale, c.image_size[1] * cfg.scale
     out_frames = []
-    for i, f in enumerate(frames):
+    for i, f in enumerate(out.frames):
         row = [resize_uint8(f, (h, w)) if cfg.scale > 1 else f]
         if panels:
             segment = max(0, (i - 1) // c.future_frames)  # frame 0 and segment 0's frames show plan 0
             row.append(resize_uint8(panels[segment], (h, w)))
         out_frames.append(np.concatenate(row, axis=1))
-    if cfg.tracks and not panels:
-        log.warning("--tracks: %s is a text-only model; there are no motion plans to draw", model_dir)
     path = write_video(np.stack(out_frames), cfg.out, fps=cfg.fps)
     return {"out": str(path), "frames": len(out_frames), "size": list(out_frames[0].shape[:2]), "prompt": cfg.prompt,
-            "segments": cfg.segments, "codes": codes_out, "sampler": cfg.sampler, "eta": cfg.eta, "guidance": cfg.guidance}  # fmt: skip
+            "segments": cfg.segments, "codes": [p.tolist() for p in out.plans], "sampler": cfg.sampler, "eta": cfg.eta,
+            "guidance": cfg.guidance}  # fmt: skip
 
 
 # ---------------------------------------------------------------------- evaluation
@@ -318,6 +253,8 @@ class EvalVideoConfig:
     # Whole episodes instead of clips: each held-out episode generated by chained segments from its
     # first frame and scored against the real episode (video_diffusion/episodes.py; clip_starts unused).
     episodes: bool = False
+    # Motion adherence of every row (video_diffusion/adherence.py): window clips, the true tracks' data.
+    adherence: bool = True
     gif: bool = True
     gif_tasks: int = 4  # rows of the GIF grid: one held-out clip of each of this many tasks
     gif_scale: int = 3
@@ -365,6 +302,24 @@ def _eval_models(cfg: EvalVideoConfig):
         if bmeta["text"] != meta["text"]:
             raise CheckpointError(f"the baseline {bdir} uses another text encoder than {model_dir}")
     return model, meta, model_dir, forward, fmeta, tokenizer, baseline
+
+
+ADHERENCE_ABOUT = ("each clip (first frame + generated frames) tracked with OpenCV Lucas-Kanade from the 20 x 20 "
+                   "grid at the tracks' frame size, scored (delta_auc, pixel_accuracy, first step left out) on the "
+                   "points the real clip moves: vs_true against its true tracks, vs_codes against the tracks its "
+                   "conditioning codes decode to; real = the real clip tracked alike (the tracker's ceiling), "
+                   "copy_first_frame = zero motion; n = clips with moving points")  # fmt: skip
+
+
+def _pipelines(model, baseline, text, frame_size, forward, forward_text, tokenizer, cache_dir) -> dict:
+    """condition -> the pipeline that renders it (the text-only model alone, the motion model for the token rows)."""
+    pipes = {}
+    if baseline is not None:
+        pipes["text_only"] = VideoPipeline(baseline, text, frame_size, cache_dir=cache_dir)
+    if model is not None:
+        motion = VideoPipeline(model, text, frame_size, forward, forward_text, tokenizer, cache_dir)
+        pipes.update({k: motion for k in TOKEN_CONDITIONS})
+    return pipes
 
 
 def select_clips(clips, starts: list[int], max_clips: int | None) -> list[int]:
@@ -420,11 +375,12 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     controls, donors = _controls(clips, chosen) if cfg.controls else ({}, None)
     if cfg.episodes:
         return _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline, video_cfg,
-                              tuple(data.image_size), lpips_metric, device, start_time, meta["text"])  # fmt: skip
+                              tuple(data.image_size), lpips_metric, device, start_time, meta["text"], text,
+                              forward_text, tokenizer)  # fmt: skip
     # 4. Every batch of clips under every condition and seed, with the same noise per seed.
-    models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model,
-              "shuffled_tokens": model if donors is not None else None}  # fmt: skip
-    active = [k for k in CONDITIONS if models[k] is not None]
+    frame_size = tuple(data.image_size)
+    pipes = _pipelines(model, baseline, text, frame_size, forward, forward_text, tokenizer, cfg.cache_dir)
+    active = [k for k in CONDITIONS if k in pipes and (k != "shuffled_tokens" or donors is not None)]
     scores = {k: {m: [] for m in METRICS} for k in active}
     pixel_diff = {k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"}  # |sample - true-codes sample|
     with_true = "true_tokens" in active  # false for a text-only model scored alone
@@ -433,20 +389,24 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     copy_scores, copy_tasks = {m: [] for m in METRICS}, []
     copy_paired = {"psnr": [], "ssim": []}  # per sample, aligned with scores[name] (repeated per seed)
     tasks, token_hits, gif_pick = [], 0.0, {}
+    # Motion adherence (window clips: the true tracks cover their frames): every row, and the real clip.
+    adh = AdherenceScores(frame_size) if cfg.adherence and video_cfg.clip == "window" else None
     for start in range(0, len(chosen), cfg.batch_size):
         idx = chosen[start : start + cfg.batch_size]
         batch = _to(default_collate([clips[i] for i in idx]), device)
         video = batch[VIDEO]  # (b 1+f 3 h w)
+        text_keys = {TEXT_TOKENS: batch[TEXT_TOKENS], TEXT_MASK: batch[TEXT_MASK]}
         codes = {"text_only": None}
         if forward is not None:
-            predicted = forward.generate({keys.IMAGES: batch[keys.IMAGES], TEXT_EMB: batch[TEXT_EMB]}, temperature=cfg.temperature,
-                                         generator=torch.Generator(device=device).manual_seed(cfg.seed))  # fmt: skip
+            predicted = pipes["predicted_tokens"].plan(batch[keys.IMAGES][:, 0].cpu().numpy(), batch[TEXT_EMB],
+                                                       cfg.temperature, generator=torch.Generator(device=device).manual_seed(cfg.seed))  # fmt: skip
             token_hits += float((predicted == batch[CODES]).float().mean(1).sum())
             codes.update(predicted_tokens=predicted, true_tokens=batch[CODES])
         if donors is not None:
             codes["shuffled_tokens"] = clips.codes[donors[start : start + len(idx)]].to(device)  # (b q)
         target = (video[:, 1:].float().cpu() + 1) / 2  # generated frames only
-        copied = ((video[:, :1].float().cpu() + 1) / 2).expand_as(target).contiguous()  # (b f 3 h w)
+        first01 = (video[:, :1].float().cpu() + 1) / 2  # (b 1 3 h w)
+        copied = first01.expand_as(target).contiguous()  # (b f 3 h w)
         copy = clip_scores(copied, target, lpips_metric)
         for k, v in copy.items():
             copy_scores[k] += v
@@ -454,17 +414,28 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
             copy_paired[k] += copy[k] * cfg.seeds
         copy_tasks += [clips.task(i) for i in idx]
         tasks += [clips.task(i) for i in idx] * cfg.seeds
+        true_tracks = decoded = None
+        if adh is not None:
+            true_tracks = np.stack([clips.true_tracks(i) for i in idx])  # (b f n 2)
+            steps = frame_steps(video_cfg.horizon, video_cfg.future_frames)
+            decoded = {k: pipes["true_tokens"].decode_tracks(v)[:, steps] for k, v in codes.items() if v is not None}
+            adh.add("real", torch.cat([first01, target], 1), true_tracks)  # the tracker's ceiling at this size
+            adh.add("copy_first_frame", torch.cat([first01, copied], 1), true_tracks)  # zero motion
         for s in range(cfg.seeds):
             preds = {}
             for name in active:
-                cond = {TEXT_TOKENS: batch[TEXT_TOKENS], TEXT_MASK: batch[TEXT_MASK]}
-                if codes[name] is not None:
-                    cond[CODES] = codes[name]
+                given = codes[name]
                 gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + start)  # same noise for every condition
-                out = models[name].sample(cond, video[:, 0], cfg.sampler, cfg.steps, cfg.guidance, gen, eta=cfg.eta).cpu()
+                segs, _ = pipes[name].rollout(video[:, 0], None, text_keys, None, 1,
+                                              codes=None if given is None else (lambda k, live, c=given: c[live]),
+                                              sampler=cfg.sampler, steps=cfg.steps, guidance=cfg.guidance, eta=cfg.eta,
+                                              generator=gen)  # fmt: skip
+                out = torch.stack([seg[0] for seg in segs]).cpu()  # (b f 3 h w) in [-1, 1]
                 pred = preds[name] = (out + 1) / 2
                 for m, v in clip_scores(pred, target, lpips_metric).items():
                     scores[name][m] += v
+                if adh is not None:
+                    adh.add(name, torch.cat([first01, pred], 1), true_tracks, decoded.get(name))
                 if s == 0:
                     for j, i in enumerate(idx):
                         task = clips.task(i)
@@ -503,6 +474,8 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                                              if result[name][k] is not None}  # fmt: skip
     if with_true:
         result["vs_true_tokens"] = _vs_true_tokens(scores, pixel_diff, true_error)
+    if adh is not None:
+        result["adherence"] = {"about": ADHERENCE_ABOUT, **adh.result()}
     if cfg.controls:
         result["controls"] = controls
     result["paper_bridge"] = PAPER_BRIDGE
@@ -516,15 +489,16 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
 
 
 def _eval_episodes(cfg, clips, chosen, donors, controls, model, model_dir, forward, baseline, video_cfg, frame_size,
-                   lpips_metric, device, start_time, text_encoder: dict) -> dict:  # fmt: skip
+                   lpips_metric, device, start_time, text_encoder: dict, text, forward_text, tokenizer) -> dict:  # fmt: skip
     """``eval video --episodes true``: whole held-out episodes by chained segments (video_diffusion/episodes.py)."""
     from amplify_wm.tracks.viz import write_video
     from video_diffusion.episodes import chain_episodes, episode_result
 
-    models = {"text_only": baseline, "predicted_tokens": model, "true_tokens": model,
-              "shuffled_tokens": model if donors is not None else None}  # fmt: skip
+    pipes = _pipelines(model, baseline, text, frame_size, forward, forward_text, tokenizer, cfg.cache_dir)
+    if donors is None:
+        pipes.pop("shuffled_tokens", None)
     donor_of = {} if donors is None else {int(i): int(d) for i, d in zip(chosen, donors)}
-    chained = chain_episodes(clips, chosen, models, forward, cfg, device, donor_of, frame_size, lpips_metric)
+    chained = chain_episodes(clips, chosen, pipes, cfg, device, donor_of, lpips_metric)
     result = {"checkpoint": str(model_dir), "baseline": cfg.baseline, "split": cfg.split,
               "forward": cfg.forward if forward is not None else None,  # unused by a text-only model alone
               "mode": "episodes", "clip": video_cfg.clip, "sampler": cfg.sampler,

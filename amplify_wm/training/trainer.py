@@ -190,6 +190,9 @@ def _seed_worker(worker_id: int) -> None:
     random.seed(seed)
 
 
+VALIDATION_SEED = 0  # validation's random draws (timesteps, noise) start here, whatever the model or run
+
+
 @contextlib.contextmanager
 def _rng_untouched(device: torch.device) -> Iterator[None]:
     """Run a block without moving the random streams training draws from (torch on the CPU and the
@@ -530,8 +533,13 @@ class Trainer:
     def evaluate(self) -> dict[str, float]:
         """Mean of the model's metrics over the validation samples, each scored once across processes.
 
-        Rank r scores samples r, r + world, ... (no sample dropped, none twice); batch metrics are
-        weighted by batch size and summed over ranks, so the result is the mean over samples.
+        The samples: all of them, or with ``eval_batches`` that many batches per process of samples
+        spread evenly over the whole split (every held-out episode, not the first few in index
+        order). Rank r scores every world-th of them (no sample dropped, none twice); batch metrics
+        are weighted by batch size and summed over ranks, so the result is the mean over samples.
+        Random draws inside the model (a diffusion model's timesteps and noise) start from
+        ``VALIDATION_SEED`` (+ rank) at every evaluation: two models scored on the same split see
+        the same samples, timesteps and noise, and the training streams are left untouched.
         """
         acc, cfg = self.accelerator, self.cfg
         model = self.raw_model
@@ -541,7 +549,10 @@ class Trainer:
         was_training = model.training
         model.eval()
         total = len(self.val_set)
-        mine = list(range(acc.process_index, total, acc.num_processes))
+        chosen = np.arange(total)
+        if cfg.eval_batches is not None and cfg.eval_batches * cfg.batch_size * acc.num_processes < total:
+            chosen = np.unique(np.round(np.linspace(0, total - 1, cfg.eval_batches * cfg.batch_size * acc.num_processes)))
+        mine = chosen[acc.process_index :: acc.num_processes].astype(int).tolist()
         loader = torch.utils.data.DataLoader(self.val_set, batch_size=cfg.batch_size, sampler=mine, drop_last=False,
                                              num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
         # A metric is weighted by the batch size, or by the weight the model gives it in
@@ -550,6 +561,7 @@ class Trainer:
         weights: dict[str, torch.Tensor] = {}
         n = 0
         with _rng_untouched(acc.device):
+            torch.manual_seed(VALIDATION_SEED + acc.process_index)  # the same draws for every model, every time
             for i, batch in enumerate(loader):
                 if cfg.eval_batches is not None and i >= cfg.eval_batches:
                     break
