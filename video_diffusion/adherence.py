@@ -8,16 +8,23 @@ copy of its first frame. Adherence tracks the clip itself and scores its motion:
 
 1. The clip's frames (the given first frame, then the generated ones) are resized to the tracks'
    frame size (128 px on Meta-World) and tracked with the project's optical-flow tracker
-   (``OpenCVTracker``, pyramidal Lucas-Kanade) from the 20 x 20 grid seeded on the first frame.
+   (``OpenCVTracker``, DIS dense flow sampled at the points) from the 20 x 20 grid seeded on the
+   first frame.
 2. Those tracks are scored with the paper's track metrics (``amplify_wm.metrics.track_metrics``:
-   Δ_AUC, pixel accuracy) against reference tracks at the clip's frame steps
-   (``frame_steps``): the real clip's ``sim`` tracks, and the tracks the conditioning codes decode to.
+   Δ_AUC, pixel accuracy, in pixels of the tracks' frame size) against reference tracks at the
+   clip's frame steps (``frame_steps``): ``vs_true``, the real clip's true (``sim``) tracks;
+   ``vs_real``, the real clip at the model's size tracked alike (what the tracker sees the real
+   clip do, its errors cancelled); ``vs_codes``, the tracks the conditioning codes decode to.
 3. Only on the points the real clip moves (``moving_points`` of its true tracks at those steps, by
    more than 1 px), and without the first step (shared by construction).
 
 Each clip gets one score (the mean over its moving point-steps); clips where nothing moves have
-none. The same tracking applied to the real clip at the model's size gives the tracker's ceiling
-(``real`` in ``eval video``), and copying the first frame gives zero motion's score.
+none. The real clip tracked alike, scored against its true tracks, is the tracker's ceiling
+(``real`` in ``eval video``), and copying the first frame gives zero motion's score. DIS, not
+Lucas-Kanade: on the main job's 32 px held-out clips (22 clips, tracked at 128 px) the real clip
+scores Δ_AUC 0.688 against its true tracks with DIS and 0.577 with Lucas-Kanade (window 15),
+where zero motion scores 0.609; the tracker's reach at such sizes is that small margin, which is
+why ``vs_real`` stands beside ``vs_true``.
 """
 
 from __future__ import annotations
@@ -36,7 +43,7 @@ GRID = 20  # the paper's 20 x 20 grid
 def _tracker():
     from amplify_wm.tracks.opencv import OpenCVTracker
 
-    return OpenCVTracker(method="lk")
+    return OpenCVTracker(method="dis")
 
 
 def clip_tracks(frames: torch.Tensor, image_size: tuple[int, int], tracker=None) -> np.ndarray:
@@ -96,11 +103,13 @@ def adherence_summary(per_clip: dict[str, list[float]]) -> dict:
 
 
 class AdherenceScores:
-    """Per-clip adherence of every evaluated row, against the true tracks and against the codes' tracks.
+    """Per-clip adherence of every evaluated row, against the true tracks, the real clip's tracked ones and
+    the tracks the codes decode to.
 
-    ``add(row, clips, true, decoded)``: (b f 3 h w) clips in [0, 1] (first frame included), their
-    (b f n 2) true tracks at the clips' frame steps, and the (b f n 2) tracks their conditioning
-    codes decode to (None for a row without codes). Rows added in the same order of clips pair up.
+    ``add(row, clips, true, real, decoded)``: (b f 3 h w) clips in [0, 1] (first frame included),
+    their (b f n 2) true tracks at the clips' frame steps, the real clips' tracks from ``track``
+    (None: not scored against them) and the (b f n 2) tracks their conditioning codes decode to
+    (None for a row without codes). Rows added in the same order of clips pair up.
     """
 
     def __init__(self, image_size: tuple[int, int]):
@@ -108,26 +117,38 @@ class AdherenceScores:
         self.scores: dict[str, dict[str, dict[str, list[float]]]] = {}
         self.tracker = _tracker()
 
-    def add(self, row: str, clips: torch.Tensor, true: np.ndarray, decoded: np.ndarray | None = None) -> None:
-        tracks = clip_tracks(clips, self.image_size, self.tracker)
-        refs = {"vs_true": true} if decoded is None else {"vs_true": true, "vs_codes": decoded}
+    def track(self, clips: torch.Tensor) -> np.ndarray:
+        """(b f 3 h w) clips in [0, 1] -> (b f n 2) their tracks from the grid on the first frame."""
+        return clip_tracks(clips, self.image_size, self.tracker)
+
+    def add(self, row: str, clips: torch.Tensor, true: np.ndarray, real: np.ndarray | None = None,
+            decoded: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+        """Score one row's clips; returns their tracks."""
+        tracks = self.track(clips)
+        refs = {"vs_true": true, "vs_real": real, "vs_codes": decoded}
         for ref, target in refs.items():
+            if target is None:
+                continue
             got = adherence(tracks, target, true, self.image_size)
             dest = self.scores.setdefault(row, {}).setdefault(ref, {m: [] for m in ADHERENCE_METRICS})
             for m in ADHERENCE_METRICS:
                 dest[m] += got[m]
+        return tracks
 
     def result(self, baseline: str = "text_only") -> dict:
         """Per row and reference, mean ± s.e.m. over clips with moving points; each row minus ``baseline``
-        on the true tracks, paired by clip."""
+        per reference, paired by clip."""
         out = {}
         for row, refs in self.scores.items():
             out[row] = {ref: adherence_summary(vals) for ref, vals in refs.items()}
-        base = self.scores.get(baseline, {}).get("vs_true")
+        base = self.scores.get(baseline, {})
         for row, refs in self.scores.items():
-            mine = refs["vs_true"]
-            if base is None or row == baseline or len(mine["delta_auc"]) != len(base["delta_auc"]):
+            if row == baseline or not base:
                 continue
-            out[row][f"minus_{baseline}"] = adherence_summary(
-                {m: (np.asarray(mine[m]) - np.asarray(base[m])).tolist() for m in ADHERENCE_METRICS})
+            for ref, mine in refs.items():
+                theirs = base.get(ref)
+                if theirs is None or len(mine["delta_auc"]) != len(theirs["delta_auc"]):
+                    continue
+                out[row].setdefault(f"minus_{baseline}", {})[ref] = adherence_summary(
+                    {m: (np.asarray(mine[m]) - np.asarray(theirs[m])).tolist() for m in ADHERENCE_METRICS})
         return out

@@ -304,11 +304,11 @@ def _eval_models(cfg: EvalVideoConfig):
     return model, meta, model_dir, forward, fmeta, tokenizer, baseline
 
 
-ADHERENCE_ABOUT = ("each clip (first frame + generated frames) tracked with OpenCV Lucas-Kanade from the 20 x 20 "
-                   "grid at the tracks' frame size, scored (delta_auc, pixel_accuracy, first step left out) on the "
-                   "points the real clip moves: vs_true against its true tracks, vs_codes against the tracks its "
-                   "conditioning codes decode to; real = the real clip tracked alike (the tracker's ceiling), "
-                   "copy_first_frame = zero motion; n = clips with moving points")  # fmt: skip
+ADHERENCE_ABOUT = ("each clip (first frame + generated frames) tracked with OpenCV DIS flow from the 20 x 20 grid at "
+                   "the tracks' frame size, scored (delta_auc, pixel_accuracy, first step left out) on the points the "
+                   "real clip moves: vs_true against its true tracks, vs_real against the real clip tracked alike, "
+                   "vs_codes against the tracks its conditioning codes decode to; real = the real clip tracked alike "
+                   "(the tracker's ceiling), copy_first_frame = zero motion; n = clips with moving points")  # fmt: skip
 
 
 def _pipelines(model, baseline, text, frame_size, forward, forward_text, tokenizer, cache_dir) -> dict:
@@ -419,8 +419,8 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
             true_tracks = np.stack([clips.true_tracks(i) for i in idx])  # (b f n 2)
             steps = frame_steps(video_cfg.horizon, video_cfg.future_frames)
             decoded = {k: pipes["true_tokens"].decode_tracks(v)[:, steps] for k, v in codes.items() if v is not None}
-            adh.add("real", torch.cat([first01, target], 1), true_tracks)  # the tracker's ceiling at this size
-            adh.add("copy_first_frame", torch.cat([first01, copied], 1), true_tracks)  # zero motion
+            real_tracks = adh.add("real", torch.cat([first01, target], 1), true_tracks)  # the tracker's ceiling
+            adh.add("copy_first_frame", torch.cat([first01, copied], 1), true_tracks, real_tracks)  # zero motion
         for s in range(cfg.seeds):
             preds = {}
             for name in active:
@@ -435,7 +435,7 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                 for m, v in clip_scores(pred, target, lpips_metric).items():
                     scores[name][m] += v
                 if adh is not None:
-                    adh.add(name, torch.cat([first01, pred], 1), true_tracks, decoded.get(name))
+                    adh.add(name, torch.cat([first01, pred], 1), true_tracks, real_tracks, decoded.get(name))
                 if s == 0:
                     for j, i in enumerate(idx):
                         task = clips.task(i)
