@@ -13,12 +13,12 @@ tracks:
   data: runs/main/data/metaworld
   out_dir: runs/main/tracks
 trackers: [sim, opencv]
-# Steps per stage (issue 17, measured on a fresh clone in docs/RESULTS.md): the tokenizer's
-# sampled training points make its step ~1/6 as costly, so it gets 1000 steps in less time than
-# 300 took; the time saved goes to the forward model and its regression baseline (400 steps each,
-# the same for both; 450 took the job to 20 min 16 s on a fresh clone at 1bdfcc3). Two curve points
-# per model, and 40 steps per video model (a smoke test of that branch, as the report says) keep
-# the whole job within 20 minutes.
+# Steps per stage (measured on a fresh clone, docs/RESULTS.md): the tokenizer's sampled training
+# points make its step ~1/6 as costly, so it gets 1000 steps; the forward model and its regression
+# baseline 400 steps each (the same for both). The two video models (the tiny preset's first-frame
+# switch, target residual) train 300 steps of 8 clips side by side, one thread each: at that budget
+# text + tokens beat copying the first frame on PSNR and SSIM on the held-out clips (docs/RESULTS.md,
+# "The first-frame switch"), where 200 steps fall short on SSIM.
 tokenizer:
   config: configs/tokenizer/tiny.yaml
   overrides: {train.steps: 1000, train.eval_every: 500, train.save_every: 500}
@@ -33,6 +33,6 @@ branches:
     experiment: configs/experiments/main.yaml
   video:
     train: configs/video/tiny.yaml
-    overrides: {train.steps: 40, train.batch_size: 4, train.eval_every: 20, train.eval_batches: 4,
-                train.save_every: 40}
-    eval: {seeds: 1}
+    overrides: {train.steps: 300, train.batch_size: 8, train.eval_every: 150, train.eval_batches: 4,
+                train.save_every: 150}
+    eval: {seeds: 1, controls: true}

@@ -50,7 +50,7 @@ def test_main_job_end_to_end(tmp_path, capsys):
     stages = json.loads((root / "main_job.json").read_text())["stages"]
     assert list(stages) == ["data", "tracks_sim", "tracks_opencv", "tracker_report", "train_tokenizer",
                             "eval_tokenizer", "train_forward", "train_regressor", "eval_forward", "policy",
-                            "train_video_motion", "train_video_text_only", "eval_video"]  # fmt: skip
+                            "train_video", "eval_video"]  # fmt: skip
     assert all(not s["skipped"] and s["seconds"] >= 0 and s["peak_rss_mb"]["self"] > 0 for s in stages.values())
     report = json.loads((root / "tracker_report.json").read_text())
     assert set(report["metrics"]) == {"opencv", "zero_motion"} == set(report["metrics_moving_points"])
@@ -67,6 +67,7 @@ def test_main_job_end_to_end(tmp_path, capsys):
     assert [r["kind"] for r in policy["runs"]] == ["amplify", "bc"] and policy["expert"]["episodes"] == 2
     video = json.loads((root / "video" / "eval_video_val.json").read_text())
     assert {"text_only", "predicted_tokens", "true_tokens"} <= set(video) and video["clips"] == 1  # 1 held-out episode x 1 camera
+    assert {"real", "copy_first_frame", "text_only", "true_tokens"} <= set(video["adherence"])
 
     # 2. The report: one self-contained page with every section, and its Markdown twin.
     html = (root / "report" / "report.html").read_text()

@@ -695,7 +695,8 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     conditions = ("text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
     assert all(on[c]["n"] == 4 for c in conditions) and on["clips"] == 4
     assert on["text_encoder"] == {"name": "minilm", "path": None, "max_length": 32}
-    assert on["shuffled_tokens_minus_text_only"]["psnr"] == on["shuffled_tokens"]["psnr"] - on["text_only"]["psnr"]
+    assert on["shuffled_tokens_minus_text_only"]["psnr"] == pytest.approx(on["shuffled_tokens"]["psnr"] - on["text_only"]["psnr"])
+    assert on["shuffled_tokens_minus_text_only"]["n"] == 4  # paired by clip
     controls, vs = on["controls"], on["vs_true_tokens"]
     assert controls["shuffled_same_task_fraction"] == 0  # half the clips away: the other task's episode
     assert controls["shuffled_token_agreement"] < 1  # the donors' codes differ
@@ -708,6 +709,16 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     assert vs["true_tokens_error"]["pixel_abs_diff"] > 0
     frames = iio.imread(on["gif"], index=None)  # real + the 4 conditions side by side
     assert frames.shape[2] == (1 + len(conditions)) * 16
+    # Motion adherence: every row, the real clip tracked alike, and the copy (zero motion).
+    adh = on["adherence"]
+    assert set(adh) >= {"real", "copy_first_frame", *conditions}
+    assert set(adh["true_tokens"]) == {"vs_true", "vs_real", "vs_codes", "minus_text_only"}
+    assert "vs_codes" not in adh["text_only"] and "vs_real" not in adh["real"]
+    for row in ("copy_first_frame", *conditions):
+        got = adh[row]["vs_true"]
+        assert 0 <= got["delta_auc"] <= 1 and got["n"] == adh["real"]["vs_true"]["n"] > 0
+    paired = adh["true_tokens"]["minus_text_only"]["vs_true"]["delta_auc"]
+    assert paired == pytest.approx(adh["true_tokens"]["vs_true"]["delta_auc"] - adh["text_only"]["vs_true"]["delta_auc"])
 
     # The copy-first-frame row: scikit-image's PSNR of each clip's first frame, repeated, against its real frames.
     import skimage.metrics

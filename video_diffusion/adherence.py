@@ -140,7 +140,9 @@ class AdherenceScores:
         per reference, paired by clip."""
         out = {}
         for row, refs in self.scores.items():
-            out[row] = {ref: adherence_summary(vals) for ref, vals in refs.items()}
+            out[row] = {ref: {**adherence_summary(vals),  # per clip, None where nothing moves (pairs runs)
+                              "delta_auc_per_clip": [v if np.isfinite(v) else None for v in vals["delta_auc"]]}
+                        for ref, vals in refs.items()}  # fmt: skip
         base = self.scores.get(baseline, {})
         for row, refs in self.scores.items():
             if row == baseline or not base:

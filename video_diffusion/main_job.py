@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 from pathlib import Path
 from typing import Any
 
@@ -25,7 +26,33 @@ class MainVideoConfig:
     train: str = "configs/video/tiny.yaml"  # the preset of both video models
     overrides: dict[str, Any] = dataclasses.field(default_factory=dict)  # TrainVideoConfig keys over it
     text_only: bool = True  # also train the text-only baseline (AVDC) with the same steps and seed
+    parallel: bool = True  # train both models at once, one process and one thread each
     eval: dict[str, Any] = dataclasses.field(default_factory=dict)  # EvalVideoConfig keys (seeds, max_clips, ...)
+
+
+def _train_one(job) -> str:
+    """One video model in its own process, on one thread (``train_side_by_side``'s worker)."""
+    import torch
+
+    from video_diffusion.stages import train_video
+
+    torch.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    train, key = job
+    return str(train_once("video", train, key, train_video)[0])
+
+
+def train_side_by_side(jobs: list, parallel: bool = True) -> list[str]:
+    """Train every (config, key) job, each in its own process at once (``parallel``), else one after another."""
+    if not parallel or len(jobs) < 2:
+        from video_diffusion.stages import train_video
+
+        return [str(train_once("video", t, k, train_video)[0]) for t, k in jobs]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(len(jobs), mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(_train_one, jobs))
 
 
 _OWN_TRAIN = ("data.data", "data.tracks", "data.views", "tokenizer", "out_dir", "cache_dir", "model.use_motion")
@@ -33,7 +60,7 @@ _OWN_EVAL = ("checkpoint", "baseline", "forward", "cache_dir", "out")
 
 
 def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
-    from video_diffusion.stages import EvalVideoConfig, TrainVideoConfig, eval_video, train_video
+    from video_diffusion.stages import EvalVideoConfig, TrainVideoConfig, eval_video
 
     over = dotted(cfg.overrides)
     reject_owned(over, _OWN_TRAIN, "branches.video.overrides")
@@ -44,15 +71,18 @@ def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
     variants = {"motion": {"model.use_motion": True, "tokenizer": ctx.tokenizer}}
     if cfg.text_only:
         variants["text_only"] = {"model.use_motion": False, "tokenizer": None}
-    models = {}
+    models, jobs = {}, []
     for name, own in variants.items():
         train = load_config(TrainVideoConfig, cfg.train, {**over, **ctx.data_overrides(), **own,
                                                           "out_dir": str(out / name), "cache_dir": ctx.cache_dir})  # fmt: skip
         key = stable_hash({"stage": "video", "config": stable_config(train), "data": ctx.data_key,
                            "tokenizer": tok_fp if own["tokenizer"] else None})  # fmt: skip
         models[name] = str(out / name / "model")
-        ctx.run_stage(f"train_video_{name}", key, lambda t=train, k=key: str(train_once("video", t, k, train_video)[0]),
-                      (models[name],))  # fmt: skip
+        jobs.append((train, key))
+    # Both models train at once, one thread each: on 2 cores that beats one after the other on two
+    # threads (a small model's step scales poorly over threads). Each resumes or skips on its own key.
+    ctx.run_stage("train_video", stable_hash([k for _, k in jobs]), lambda: train_side_by_side(jobs, cfg.parallel),
+                  tuple(models.values()))  # fmt: skip
     # 2. The evaluation: every condition on the same held-out clips and noise.
     result_json = out / "eval_video_val.json"
     ev = load_config(EvalVideoConfig, None, {**dotted(cfg.eval), "checkpoint": models["motion"],

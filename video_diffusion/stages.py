@@ -469,9 +469,12 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
                                                              for k in ("psnr", "ssim")})  # fmt: skip
         result[name]["per_task"] = {t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in
                                                  scores[name].items()}) for t in sorted(set(tasks))}  # fmt: skip
+    for name in active:  # per sample (batch, seed, clip), so runs on the same clips pair up
+        result[name].update(psnr_per_sample=scores[name]["psnr"], ssim_per_sample=scores[name]["ssim"])
     for name in [k for k in TOKEN_CONDITIONS if k in active and "text_only" in active]:
-        result[f"{name}_minus_text_only"] = {k: result[name][k] - result["text_only"][k] for k in ("psnr", "ssim")
-                                             if result[name][k] is not None}  # fmt: skip
+        # Paired by sample: the same clip and noise under both models.
+        result[f"{name}_minus_text_only"] = summary({k: (np.asarray(scores[name][k]) - np.asarray(scores["text_only"][k])).tolist()
+                                                     for k in ("psnr", "ssim")})  # fmt: skip
     if with_true:
         result["vs_true_tokens"] = _vs_true_tokens(scores, pixel_diff, true_error)
     if adh is not None:

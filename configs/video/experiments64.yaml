@@ -19,6 +19,10 @@ data:
   val_fraction: 0.2
 tokenizer: runs/tokenizer/experiments
 model:
+  # Diffuse the change from the first frame (our switch; AVDC's `frames` with --model.target frames).
+  # Chosen on the 32 px preset's learning curves (docs/RESULTS.md, "The first-frame switch"); the 64 px
+  # models of RESULTS' earlier tables trained with `frames`.
+  target: residual
   image_size: [64, 64]
   future_frames: 4
   channels: 32
