@@ -128,3 +128,38 @@ def test_the_sampler_table_pairs_episodes_with_the_reference_and_reads_the_speed
         mod._check_same_episodes(ref, {**fast, "copy_first_frame": {"psnr": 21.0, "n": 3, "psnr_per_sample": [20, 21, 23]}}, "x")
     with pytest.raises(ValueError, match="one model"):
         mod._check_same_episodes(ref, {**fast, "checkpoint": "other"}, "x")
+
+
+def _testbed_eval(copy: list[float], text: list[float], true: list[float], auc_text: list, auc_true: list) -> dict:
+    """The parts of an `eval video` JSON the testbed table reads: per-clip PSNR (SSIM alike) and ΔAUC."""
+    def row(psnr):
+        return {"psnr": sum(psnr) / len(psnr), "ssim": sum(psnr) / len(psnr) / 100, "psnr_per_sample": psnr,
+                "ssim_per_sample": [p / 100 for p in psnr]}  # fmt: skip
+
+    adh = {name: {"vs_true": {"delta_auc": sum(a for a in auc if a is not None) / 2, "delta_auc_per_clip": auc}}
+           for name, auc in (("text_only", auc_text), ("true_tokens", auc_true))}  # fmt: skip
+    return {"clips": len(copy), "sampler": "ddim", "steps": 10, "copy_first_frame": row(copy), "text_only": row(text),
+            "true_tokens": row(true), "adherence": adh}  # fmt: skip
+
+
+def test_the_video_testbed_table_pairs_rows_by_clip_and_pools_seeds():
+    mod = _script("video_testbed_table")
+    # seed 0: true - text per clip = +1, +3 ; seed 1: +2, +2  -> pooled mean 2, s.d. 0.8165, s.e.m. 0.4082
+    s0 = _testbed_eval([20, 21], [22, 22], [23, 25], [0.1, None], [0.3, 0.2])
+    s1 = _testbed_eval([20, 21], [21, 23], [23, 25], [0.2, 0.2], [0.25, 0.3])
+    out = mod.table([s0, s1])
+    diff = out["minus_text_only"]["true_tokens"]
+    assert diff["psnr"]["mean"] == pytest.approx(2.0) and diff["psnr"]["sem"] == pytest.approx((2 / 3) ** 0.5 / 2)
+    assert diff["psnr"]["per_seed"] == pytest.approx([2.0, 2.0])
+    # ΔAUC pairs skip the clip without moving points (None): 0.2, 0.05, 0.1
+    assert diff["delta_auc_vs_true"]["mean"] == pytest.approx(0.35 / 3) and diff["delta_auc_vs_true"]["n"] == 3
+    # Against other evaluations on the same clips: (23 - 22, 25 - 22) and (23 - 21, 25 - 23) of true tokens.
+    others = [_testbed_eval([20, 21], [0, 0], [22, 22], [0, 0], [0.1, 0.1]),
+              _testbed_eval([20, 21], [0, 0], [21, 23], [0, 0], [0.2, 0.2])]  # fmt: skip
+    vs = mod.versus([s0, s1], others)["true_tokens"]
+    assert vs["psnr"]["mean"] == pytest.approx(2.0) and vs["psnr"]["per_seed"] == pytest.approx([2.0, 2.0])
+    assert vs["delta_auc_vs_true"]["mean"] == pytest.approx((0.2 + 0.1 + 0.05 + 0.1) / 4)
+    with pytest.raises(SystemExit, match="not on the same clips"):
+        mod.versus([s0], [_testbed_eval([19, 21], [0, 0], [0, 0], [0, 0], [0, 0])])
+    with pytest.raises(SystemExit, match="one sampler per table"):
+        mod.table([s0, {**s1, "sampler": "ddpm", "steps": 100}])

@@ -867,6 +867,12 @@ def test_the_report_says_when_the_video_model_is_no_better_than_copying_the_firs
                                                                                     "max_length": 32}), tmp_path)[0].text)  # fmt: skip
     assert any("T5 token states (/w/t5, the paper" in t for t in sections(dict(result, text_encoder={"name": "t5", "path": "/w/t5"}),
                                                                   tmp_path)[0].text)  # fmt: skip
+    # The learning curves are this run's two models', not a replaced run's kept beside them.
+    for name in ("motion", "text_only", "motion.previous"):
+        (tmp_path / name).mkdir()
+        (tmp_path / name / "learning_curves.png").write_bytes(b"png")
+    captions = [f.caption for f in sections(result, tmp_path)[0].figures]
+    assert captions == ["video model (motion): learning curves", "video model (text_only): learning curves"]
 
 
 # ---------------------------------------------------------------------- the pipeline
@@ -923,3 +929,127 @@ def test_the_pipeline_refuses_bad_inputs_in_one_line(stack, tmp_path):
         with pytest.raises(InputError, match=match) as err:
             pipe(*args, **kw)
         assert "\n" not in str(err.value)
+
+
+# ---------------------------------------------------------------------- tracks as geometry (geometry: warp)
+def _shifted_grid(b: int, f: int, rows_px: float, cols_px: float, size: int) -> torch.Tensor:
+    """(b f n 2) the 20 x 20 grid moved by a uniform (rows_px, cols_px) pixel shift on a size x size frame."""
+    from amplify_wm.tracks.grid import grid_points
+
+    start = torch.from_numpy(grid_points(20))
+    shift = torch.tensor([rows_px, cols_px]) * 2 / size  # pixels -> normalised units
+    return (start + shift).expand(b, f, -1, -1).clone()
+
+
+def test_the_warp_moves_the_first_frame_along_the_tracks():
+    """No motion gives the first frame back; a uniform shift of whole pixels moves it by exactly that; a shift
+    of half the grid moves only that half."""
+    from video_diffusion.model import warp_first
+
+    first = torch.rand(2, 3, 16, 16) * 2 - 1
+    np.testing.assert_allclose(warp_first(first, _shifted_grid(2, 3, 0, 0, 16)).numpy(),
+                               first[:, :, None].expand(-1, -1, 3, -1, -1).numpy(), atol=1e-5)  # fmt: skip
+    moved = warp_first(first, _shifted_grid(2, 3, 2, 3, 16))  # content moves 2 px down, 3 px right
+    np.testing.assert_allclose(moved[:, :, 1, 2:, 3:].numpy(), first[:, :, :-2, :-3].numpy(), atol=1e-5)
+    tracks = _shifted_grid(1, 1, 0, 0, 16)
+    tracks[:, :, :200, 1] += 4 * 2 / 16  # the top 10 grid rows move 4 px right
+    half = warp_first(first[:1], tracks)[0, :, 0]
+    np.testing.assert_allclose(half[:, :6, 4:].numpy(), first[0, :, :6, :-4].numpy(), atol=1e-5)
+    np.testing.assert_allclose(half[:, 10:].numpy(), first[0, :, 10:].numpy(), atol=1e-5)
+    with pytest.raises(ValueError, match="square grid"):
+        warp_first(first, torch.zeros(2, 3, 10, 2))
+
+
+def test_the_warp_switch_feeds_the_warped_frame_and_drops_it_with_the_condition():
+    from video_diffusion.model import PLAN_TRACKS
+
+    model = tiny_model(geometry="warp", target="residual")
+    assert model.unet.conv_in.spatial.in_channels == 9 and tiny_model().unet.conv_in.spatial.in_channels == 6
+    batch = {**tiny_batch(), PLAN_TRACKS: _shifted_grid(2, 3, 1, 2, 16)}
+    with torch.no_grad():  # the UNet sees the warp: other tracks, other samples
+        a = model.sample(batch, batch[VIDEO][:, 0], "ddim", 3, generator=torch.Generator().manual_seed(0))
+        torch.nn.init.normal_(model.unet.conv_out.spatial.weight, std=0.1)
+        b = model.sample(batch, batch[VIDEO][:, 0], "ddim", 3, generator=torch.Generator().manual_seed(0))
+        still = {**batch, PLAN_TRACKS: _shifted_grid(2, 3, 0, 0, 16)}
+        c = model.sample(still, batch[VIDEO][:, 0], "ddim", 3, generator=torch.Generator().manual_seed(0))
+        # the unconditional pass (guidance 0) is the null context with the unwarped frame: the tracks do not matter
+        u1 = model.sample(batch, batch[VIDEO][:, 0], "ddim", 3, 0.0, torch.Generator().manual_seed(0))
+        u2 = model.sample(still, batch[VIDEO][:, 0], "ddim", 3, 0.0, torch.Generator().manual_seed(0))
+    torch.testing.assert_close(a, batch[VIDEO][:, :1].expand(-1, 3, -1, -1, -1).clamp(-1, 1))  # untrained: the copy
+    assert not torch.allclose(b, c)
+    torch.testing.assert_close(u1, u2)
+    model.train()
+    loss, _ = model(batch)
+    loss.backward()
+    assert torch.isfinite(loss) and model.unet.conv_in.spatial.weight.grad[:, 6:].abs().sum() > 0
+    with pytest.raises(ValueError, match="needs 'plan_tracks'"):
+        model.eval().sample(tiny_batch(), batch[VIDEO][:, 0], "ddim", 2)
+    bad = {**batch, PLAN_TRACKS: batch[PLAN_TRACKS].clone().fill_(float("nan"))}
+    with pytest.raises(ValueError, match="NaN"):
+        model.sample(bad, batch[VIDEO][:, 0], "ddim", 2)
+    with pytest.raises(ValueError, match="needs use_motion true"):
+        VideoDiffusionConfig(**TINY, geometry="warp", use_motion=False)
+    with pytest.raises(ValueError, match="needs clip window"):
+        VideoDiffusionConfig(**TINY, geometry="warp", clip="episode")
+    with pytest.raises(ValueError, match="geometry must be"):
+        VideoDiffusionConfig(**TINY, geometry="flow")
+
+
+def test_the_warp_pipeline_decodes_the_plans_to_the_tracks_the_model_warps_along(stack, tmp_path):
+    """The pipeline gives the warp model the tracks its planned codes decode to, at the frames' steps: the same
+    samples as calling the model with them by hand."""
+    from amplify_wm.data import keys
+    from amplify_wm.forward import TEXT_EMB
+    from amplify_wm.tokenizer import MotionTokenizer
+    from video_diffusion.data import decode_codes
+    from video_diffusion.model import PLAN_TRACKS
+    from video_diffusion.pipeline import VideoPipeline
+
+    base = VideoPipeline.from_pretrained(str(stack["video"]), forward=str(stack["forward"]), cache_dir=str(tmp_path))
+    torch.manual_seed(3)
+    video = VideoDiffusion(dataclasses.replace(base.video.config, geometry="warp")).eval()
+    video.set_code_table(MotionTokenizer.from_pretrained(stack["tokenizer"]).code_table())
+    pipe = VideoPipeline(video, base.text, base.frame_size, base.forward, base.forward_text, base.tokenizer)
+    image = np.asarray(__import__("PIL.Image", fromlist=["Image"]).open(stack["root"] / "first.png"))
+    out = pipe(image, "open the door", num_inference_steps=2, generator=torch.Generator().manual_seed(5))
+    gen = torch.Generator().manual_seed(5)
+    text, emb = pipe.encode_prompt("open the door")
+    codes = pipe.forward.generate({keys.IMAGES: torch.from_numpy(image)[None, None], TEXT_EMB: emb}, generator=gen)
+    tracks = decode_codes(pipe.tokenizer, codes)[:, torch.from_numpy(frame_steps(16, 3)[1:])]
+    assert tracks.shape == (1, 3, 400, 2)
+    first = prepare_frames(torch.from_numpy(image), (16, 16))[None]
+    clip = video.sample({**text, CODES: codes, PLAN_TRACKS: tracks}, first, "ddim", 2, 1.0, gen)
+    np.testing.assert_array_equal(out.frames[1:], to_uint8(clip[0]))
+    np.testing.assert_allclose(out.tracks[0], decode_codes(pipe.tokenizer, codes)[0].numpy())
+
+
+def test_the_warp_clips_read_the_decoded_true_codes_from_disk(mw_data, mw_tracks, tmp_path, stack):
+    """Training clips of a warp model carry the tracks the window's true codes decode to (what the pipeline
+    gives it for the true codes), cached once as float16 and read per clip."""
+    from amplify_wm.data import keys
+    from amplify_wm.data.dataset import DataConfig, WindowDataset
+    from amplify_wm.stages.forward import encode_codes
+    from amplify_wm.tokenizer import MotionTokenizer
+    from video_diffusion.data import decode_codes, make_clips
+    from video_diffusion.model import PLAN_TRACKS
+
+    class Text:  # the text cache's interface: token states per instruction
+        def get(self, instructions):
+            return {t: torch.randn(4, 12) for t in instructions}
+
+    tok = MotionTokenizer.from_pretrained(stack["tokenizer"]).eval()
+    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0)
+    cfg = VideoDiffusionConfig(**{**TINY, "codebook_size": 16, "code_length": 15, "code_dim": 16}, geometry="warp")
+    clips = make_clips(data, "train", cfg, Text(), str(tmp_path), tok)
+    windows = WindowDataset(data, "train", fields=(keys.TRACKS,))
+    for i in (0, len(clips) - 1):
+        batch = {keys.TRACKS: windows[i][keys.TRACKS][None]}
+        want = decode_codes(tok, encode_codes(tok, batch))[0, frame_steps(16, 3)[1:]]
+        item = clips[i]
+        assert item[PLAN_TRACKS].shape == (3, 400, 2) and torch.equal(item[CODES], encode_codes(tok, batch)[0])
+        torch.testing.assert_close(item[PLAN_TRACKS], want, atol=2e-3, rtol=0)  # float16 on disk
+    assert len(list(tmp_path.glob("plantracks_*.h5"))) == 1
+    import pickle
+
+    again = pickle.loads(pickle.dumps(clips.plan_tracks))  # a DataLoader worker opens its own handle
+    torch.testing.assert_close(again[0], clips[0][PLAN_TRACKS])

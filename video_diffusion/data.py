@@ -14,15 +14,19 @@ to the episode's last frame. An item holds
 - ``CODES``       (q) int64   the frozen tokenizer's codes of the window's true tracks (when asked)
 - ``TEXT_EMB``    (e) float32 the forward model's instruction embedding (when asked, for its plans)
 - ``IMAGES``      (1 H W 3) uint8 the stored first frame (when asked: the forward model's input)
+- ``PLAN_TRACKS`` (f n 2) float32 the tracks the true codes decode to at the future frames' track
+  steps (``geometry: warp``; the decoding the pipeline applies to planned codes, ``decode_codes``)
 
 Caches under ``cache_dir``: the instruction token states (``TextTokenCache``) and the codes of the
 true tracks, which is the very file ``train forward`` builds for the same data and tokenizer
-(``codes_<key>.h5``; built on every process's share when missing).
+(``codes_<key>.h5``; built on every process's share when missing); with the warp, the tracks those
+codes decode to (``plantracks_<key>.h5``, float16, read per clip from disk).
 """
 
 from __future__ import annotations
 
 import logging
+import os
 from pathlib import Path
 
 import numpy as np
@@ -38,7 +42,8 @@ from amplify_wm.encoders import TextEncoderConfig
 from amplify_wm.forward import CODES, TEXT_EMB
 from amplify_wm.stages.forward import cache_key, encode_codes  # the forward stage's cache keys: one file for both
 from amplify_wm.tokenizer import MotionTokenizer
-from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, frame_steps, prepare_frames
+from amplify_wm.tracks.grid import grid_points
+from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, frame_steps, prepare_frames
 from video_diffusion.text import TextTokenCache
 
 log = logging.getLogger(__name__)
@@ -53,6 +58,47 @@ def true_track_codes(data: DataConfig, split: str, tokenizer: MotionTokenizer, c
                                lambda batch: encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
     with open_h5(path) as f:
         return torch.from_numpy(f[CODES][:])
+
+
+def decode_codes(tokenizer: MotionTokenizer, codes: torch.Tensor) -> torch.Tensor:
+    """(b q) codes -> (b t n 2) normalised tracks of the grid seeded on the first frame (the tokenizer's decoding)."""
+    n = tokenizer.config.num_points
+    device = next(tokenizer.parameters()).device
+    start = torch.from_numpy(grid_points(round(n**0.5)))[None, None].to(device)  # (1 1 n 2)
+    return tokenizer.decode(codes.to(device), start.expand(codes.shape[0], -1, -1, -1))[:, 0]
+
+
+def plan_tracks_cache(data: DataConfig, split: str, tokenizer: MotionTokenizer, cache_dir: str,
+                      future_frames: int) -> Path:  # fmt: skip
+    """HDF5 of (windows f n 2) float16: every window's true codes decoded to tracks, at the future frames' steps."""
+    steps = torch.from_numpy(frame_steps(data.horizon, future_frames)[1:])
+    where = {"data": to_dict(data), "split": split, "future_frames": future_frames, "decoded": "plan_tracks"}
+    key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
+    fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
+    return build_sharded_cache(Path(cache_dir) / f"plantracks_{key}.h5", PLAN_TRACKS,
+                               WindowDataset(data, split, fields),
+                               lambda batch: decode_codes(tokenizer, encode_codes(tokenizer, batch))[:, steps],
+                               np.float16, batch_size=64)  # fmt: skip
+
+
+class PlanTracks:
+    """Rows of a ``plan_tracks_cache`` file, read from disk per clip (the file opened once per process)."""
+
+    def __init__(self, path: Path):
+        self.path, self._file, self._pid = Path(path), None, None
+        with open_h5(self.path) as f:
+            self.shape = tuple(f[PLAN_TRACKS].shape)
+
+    def __len__(self) -> int:
+        return self.shape[0]
+
+    def __getitem__(self, i: int) -> torch.Tensor:
+        if self._file is None or self._pid != os.getpid():  # a DataLoader worker opens its own handle
+            self._file, self._pid = open_h5(self.path), os.getpid()
+        return torch.from_numpy(self._file[PLAN_TRACKS][i].astype(np.float32))
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_file": None, "_pid": None}
 
 
 def pad_tokens(states: torch.Tensor, length: int) -> tuple[torch.Tensor, torch.Tensor]:
@@ -70,15 +116,17 @@ class VideoClips(torch.utils.data.Dataset):
     def __init__(self, data: DataConfig, split: str, image_size: tuple[int, int], future_frames: int,
                  text: dict[str, torch.Tensor], max_text_tokens: int, codes: torch.Tensor | None = None,
                  text_emb: dict[str, torch.Tensor] | None = None, with_images: bool = False,
-                 clip: str = "window"):  # fmt: skip
+                 clip: str = "window", plan_tracks: PlanTracks | None = None):  # fmt: skip
         self.windows = WindowDataset(data, split, fields=(keys.INSTRUCTION,))
         self.data, self.split, self._tracks = data, split, None
         self.image_size, self.max_text_tokens = tuple(image_size), max_text_tokens
         self.clip, self.horizon, self.future_frames = clip, data.horizon, future_frames
         self.text, self.codes, self.text_emb, self.with_images = text, codes, text_emb, with_images
-        if codes is not None and len(codes) != len(self.windows):
-            raise DataError(f"the codes cache holds {len(codes)} windows, the {split} split {len(self.windows)}: "
-                            "a stale cache? delete it")  # fmt: skip
+        self.plan_tracks = plan_tracks
+        for name, cache in (("codes", codes), ("plan tracks", plan_tracks)):
+            if cache is not None and len(cache) != len(self.windows):
+                raise DataError(f"the {name} cache holds {len(cache)} windows, the {split} split {len(self.windows)}: "
+                                "a stale cache? delete it")  # fmt: skip
         index = self.windows.index
         self.lengths = np.bincount(index[index[:, 1] == 0, 0])  # frames per episode (one window per frame)
 
@@ -116,6 +164,8 @@ class VideoClips(torch.utils.data.Dataset):
             item[CODES] = self.codes[i]
         if self.text_emb is not None:
             item[TEXT_EMB] = self.text_emb[instruction]
+        if self.plan_tracks is not None:
+            item[PLAN_TRACKS] = self.plan_tracks[i]
         if self.with_images:
             item[keys.IMAGES] = raw[:1]  # (1 H W 3): the forward model's view of the first frame
         return item
@@ -139,8 +189,13 @@ def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, ca
         if forward_text is not None:
             text_emb = text_embeddings(forward_text, windows.instructions, cache_dir)
     codes = true_track_codes(data, split, tokenizer, cache_dir) if tokenizer is not None else None
+    plans = None
+    if model_cfg.geometry == "warp":
+        if tokenizer is None:
+            raise ValueError("geometry warp decodes the codes to tracks: it needs the tokenizer")
+        plans = PlanTracks(plan_tracks_cache(data, split, tokenizer, cache_dir, model_cfg.future_frames))
     return VideoClips(data, split, model_cfg.image_size, model_cfg.future_frames, states, model_cfg.max_text_tokens,
-                      codes, text_emb, with_images, model_cfg.clip)  # fmt: skip
+                      codes, text_emb, with_images, model_cfg.clip, plans)  # fmt: skip
 
 
 def resize_uint8(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:

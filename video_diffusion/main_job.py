@@ -132,8 +132,10 @@ def sections(result: dict, out: Path) -> list[Section]:
     figures = []
     if result.get("gif") and Path(result["gif"]).is_file():
         figures.append(Figure(result["gif"], "held-out clips: the real clip, then each condition's generated clip"))
-    for curve in sorted(out.glob("*/learning_curves.png")):
-        figures.append(Figure(curve, f"video model ({curve.parent.name}): learning curves"))
+    for name in ("motion", "text_only"):  # this run's models (not a replaced run's ``<name>.previous``)
+        curve = out / name / "learning_curves.png"
+        if curve.is_file():
+            figures.append(Figure(curve, f"video model ({name}): learning curves"))
     tables = [Table(["condition", "PSNR ↑ (dB)", "SSIM ↑", "LPIPS ↓", "samples"], rows, "mean ± standard error")]
     adherence = result.get("adherence")
     if adherence:

@@ -32,7 +32,13 @@ width, m - resampler latents.
    samples the first frame repeated, exactly. Training only has to add what moves. The loss is the
    same min-SNR v-loss, with v computed from the predicted x0 (``v_from_x0``): for x0 it weighs the
    squared error by min(snr, gamma).
-5. Diffusion: 100-step cosine schedule, v-prediction, min-SNR-gamma loss weights (gamma 5);
+5. Tracks as geometry (``geometry: warp``, beyond the paper, a switch beside its Perceiver path):
+   the tracks the motion codes decode to (``PLAN_TRACKS``: the 20 x 20 grid's positions at the
+   generated frames' track steps) become a dense displacement field, the grid points' displacements
+   spread bilinearly over the frame (``warp_first``), and the first frame warped along it is given
+   to the UNet as 3 more input channels per frame (in 9 -> out 3). Where the conditioning is dropped
+   for classifier-free guidance, the warp is too: the unwarped first frame stands in.
+6. Diffusion: 100-step cosine schedule, v-prediction, min-SNR-gamma loss weights (gamma 5);
    classifier-free guidance: with probability ``cond_drop_prob`` the resampler's latents (text
    and motion together) are replaced by a learned null context; sampling with DDPM or DDIM
    (diffusers' schedulers) mixes ``uncond + w (cond - uncond)``.
@@ -50,15 +56,20 @@ from einops import rearrange, repeat
 from torch import nn
 
 from amplify_wm.forward import CODES
+from amplify_wm.tracks.grid import grid_points
 from amplify_wm.training.checkpoint import PretrainedModel
 from video_diffusion.unet import AVDCUNet
 
 VIDEO = "video"  # batch key: (b 1+f 3 h w) float32 in [-1, 1], the first frame then the future frames
 TEXT_TOKENS = "text_tokens"  # batch key: (b l e) float32 instruction token states (zero-padded)
 TEXT_MASK = "text_mask"  # batch key: (b l) bool, True for a real token
+# batch key (geometry warp): (b f n 2) normalised (row, col) tracks of the s x s grid that the codes decode
+# to, at the generated frames' track steps (``frame_steps(...)[1:]``)
+PLAN_TRACKS = "plan_tracks"
 
 SAMPLERS = ("ddpm", "ddim")
 TARGETS = ("frames", "residual")
+GEOMETRIES = ("none", "warp")
 
 
 def clip_frames(clip: str, start: int, length: int, horizon: int, future_frames: int) -> np.ndarray:
@@ -103,6 +114,29 @@ def to_uint8(video: torch.Tensor) -> np.ndarray:
     return x.movedim(-3, -1).cpu().numpy()
 
 
+def warp_first(first: torch.Tensor, tracks: torch.Tensor) -> torch.Tensor:
+    """(b 3 h w) first frames + (b f n 2) tracks of the s x s grid -> (b 3 f h w) the first frame moved along them.
+
+    The grid points' displacements from their start (``grid_points``: the centres of an s x s tiling
+    of the frame) are spread bilinearly over every pixel, and pixel q takes the first frame at
+    q - d(q) (a backward warp, exact for a uniform shift; borders repeat the edge).
+    """
+    if tracks.ndim != 4 or tracks.shape[-1] != 2 or round(tracks.shape[2] ** 0.5) ** 2 != tracks.shape[2]:
+        raise ValueError(f"tracks must be (b f n 2) on a square grid of n points, got {tuple(tracks.shape)}")
+    b, f, n, _ = tracks.shape
+    s, (h, w) = round(n**0.5), first.shape[-2:]
+    start = torch.from_numpy(grid_points(s)).to(device=first.device, dtype=torch.float32)  # (n 2)
+    d = rearrange(tracks.float() - start, "b f (r c) k -> (b f) k r c", r=s)
+    d = F.interpolate(d, size=(h, w), mode="bilinear", align_corners=False)  # (bf 2 h w): (row, col) per pixel
+    rows = torch.linspace(-1 + 1 / h, 1 - 1 / h, h, device=first.device)  # pixel centres (align_corners False)
+    cols = torch.linspace(-1 + 1 / w, 1 - 1 / w, w, device=first.device)
+    base = torch.stack(torch.meshgrid(rows, cols, indexing="ij"), dim=-1)  # (h w 2) (row, col)
+    source = (base - rearrange(d, "n k h w -> n h w k")).flip(-1)  # grid_sample takes (x, y) = (col, row)
+    image = repeat(first.float(), "b c h w -> (b f) c h w", f=f)
+    out = F.grid_sample(image, source, mode="bilinear", padding_mode="border", align_corners=False)
+    return rearrange(out, "(b f) c h w -> b c f h w", b=b).to(first.dtype)
+
+
 @dataclasses.dataclass
 class VideoDiffusionConfig:
     """AVDC-style video diffusion; defaults are AVDC's Meta-World model (128 px, 1 + 7 frames, 128 channels)."""
@@ -117,6 +151,9 @@ class VideoDiffusionConfig:
     # frame, the UNet predicting it with a zero-initialised output, so an untrained model copies the
     # first frame (the CPU presets'; module docstring, step 4).
     target: Literal["frames", "residual"] = "frames"
+    # none: the paper's conditioning; warp: also the first frame warped along the tracks the codes decode
+    # to, as 3 more input channels per frame (module docstring, step 5; needs use_motion)
+    geometry: Literal["none", "warp"] = "none"
     # UNet.
     unet: Literal["avdc", "diffusers_3d"] = "avdc"  # avdc = AVDC's UNet (video_diffusion/unet.py)
     channels: int = 128  # base width (AVDC Meta-World: 128)
@@ -172,6 +209,14 @@ class VideoDiffusionConfig:
             raise ValueError(f"clip must be 'window' or 'episode', got {self.clip!r}")
         if self.target not in TARGETS:
             raise ValueError(f"target must be one of {TARGETS}, got {self.target!r}")
+        if self.geometry not in GEOMETRIES:
+            raise ValueError(f"geometry must be one of {GEOMETRIES}, got {self.geometry!r}")
+        if self.geometry == "warp" and not self.use_motion:
+            raise ValueError("geometry warp warps the first frame along the tracks the motion codes decode to: "
+                             "it needs use_motion true")  # fmt: skip
+        if self.geometry == "warp" and self.clip != "window":
+            raise ValueError("geometry warp needs clip window: the decoded tracks cover one motion window, "
+                             "not an episode-long clip")  # fmt: skip
         if self.unet not in ("avdc", "diffusers_3d"):
             raise ValueError(f"unet must be 'avdc' or 'diffusers_3d', got {self.unet!r}")
         if self.resampler_mean_latents < 0:
@@ -197,6 +242,11 @@ class VideoDiffusionConfig:
     @property
     def widths(self) -> list[int]:
         return [self.channels * m for m in self.channel_mults]
+
+    @property
+    def in_channels(self) -> int:
+        """The UNet's input: the noisy frames, the first frame and, with the warp, the warped first frame."""
+        return 9 if self.geometry == "warp" else 6
 
 
 # ---------------------------------------------------------------------- conditioning
@@ -311,7 +361,7 @@ class VideoDiffusion(PretrainedModel):
         self.null_context = nn.Parameter(torch.randn(latents, c.cond_dim) * 0.02)
         # 2. The (2+1)-D UNet.
         if c.unet == "avdc":
-            self.unet = AVDCUNet(6, 3, c.channels, c.channel_mults, c.layers_per_block, c.attention_factors,
+            self.unet = AVDCUNet(c.in_channels, 3, c.channels, c.channel_mults, c.layers_per_block, c.attention_factors,
                                  c.attention_head_dim, c.norm_groups, c.cond_dim, c.cond_mode)  # fmt: skip
         else:
             self.unet = self._diffusers_unet()
@@ -330,7 +380,7 @@ class VideoDiffusion(PretrainedModel):
         levels = len(c.channel_mults)
         attn = [i >= levels - c.attention_levels for i in range(levels)]
         return UNet3DConditionModel(
-            sample_size=c.image_size[0], in_channels=6, out_channels=3,
+            sample_size=c.image_size[0], in_channels=c.in_channels, out_channels=3,
             down_block_types=tuple("CrossAttnDownBlock3D" if a else "DownBlock3D" for a in attn),
             up_block_types=tuple("CrossAttnUpBlock3D" if a else "UpBlock3D" for a in reversed(attn)),
             block_out_channels=tuple(c.widths), layers_per_block=c.layers_per_block, norm_num_groups=c.norm_groups,
@@ -391,13 +441,33 @@ class VideoDiffusion(PretrainedModel):
             masks.append(torch.ones_like(codes, dtype=torch.bool))
         return self.resampler(torch.cat(tokens, dim=1), torch.cat(masks, dim=1))
 
-    def denoise(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor) -> torch.Tensor:
+    def warped(self, batch: dict, first: torch.Tensor) -> torch.Tensor | None:
+        """``geometry: warp``: (b 3 f h w) the first frame warped along the batch's ``PLAN_TRACKS``; else None."""
+        c = self.config
+        if c.geometry != "warp":
+            return None
+        tracks = batch.get(PLAN_TRACKS)
+        if tracks is None or tracks.ndim != 4 or tracks.shape[:2] != (first.shape[0], c.future_frames):
+            got = None if tracks is None else tuple(tracks.shape)
+            raise ValueError(f"geometry warp needs '{PLAN_TRACKS}': (b, {c.future_frames}, n, 2) tracks the codes "
+                             f"decode to at the generated frames' steps, got {got}")  # fmt: skip
+        if not torch.isfinite(tracks).all():
+            raise ValueError(f"'{PLAN_TRACKS}' holds NaN or inf")
+        return warp_first(first, tracks.to(first.device))
+
+    def denoise(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor,
+                warped: torch.Tensor | None = None) -> torch.Tensor:  # fmt: skip
         """(b 3 f h w) noisy target, (b) steps, (b 3 h w) first frame, (b m d) context -> (b 3 f h w) v.
 
-        With ``target: residual`` the UNet's output is the clean residual, turned into v here, so the
-        loss, guidance and schedulers see v whatever the target.
+        ``warped``: (b 3 f h w) the warped first frame (``geometry: warp``; None there: the unwarped
+        first frame, as for the null context). With ``target: residual`` the UNet's output is the
+        clean residual, turned into v here, so the loss, guidance and schedulers see v whatever the target.
         """
-        inp = torch.cat([x_t, repeat(first, "b c h w -> b c f h w", f=x_t.shape[2])], dim=1)  # (b 6 f h w)
+        still = repeat(first, "b c h w -> b c f h w", f=x_t.shape[2])
+        parts = [x_t, still]
+        if self.config.geometry == "warp":
+            parts.append(still if warped is None else warped.to(x_t.dtype))
+        inp = torch.cat(parts, dim=1)  # (b 6 f h w), with the warp (b 9 f h w)
         if self.config.unet == "avdc":
             out = self.unet(inp, t, context)
         elif self.config.cond_mode == "pooled":  # AVDC: the pooled context is added to the timestep embedding
@@ -433,16 +503,20 @@ class VideoDiffusion(PretrainedModel):
         b = x0.shape[0]
         # 1. Conditioning, dropped (text and motion together) with p = cond_drop_prob for CFG.
         context = self.context(batch)
+        warped = self.warped(batch, first)
         if self.training and c.cond_drop_prob > 0:
             drop = torch.rand(b, device=x0.device) < c.cond_drop_prob
             context = torch.where(drop[:, None, None], self.null_context.to(context.dtype), context)
+            if warped is not None:  # the null condition has no motion: the unwarped first frame
+                still = repeat(first, "b c h w -> b c f h w", f=warped.shape[2])
+                warped = torch.where(drop[:, None, None, None, None], still, warped)
         # 2. Noise at a random step; the v target.
         t = torch.randint(0, c.train_timesteps, (b,), device=x0.device)
         noise = torch.randn_like(x0)
         x_t = self.scheduler.add_noise(x0, noise, t)
         target = self.scheduler.get_velocity(x0, noise, t)
         # 3. Min-SNR-gamma weights for v-prediction: min(snr, gamma) / (snr + 1) (Hang et al. 2023).
-        pred = self.denoise(x_t, t, first, context)
+        pred = self.denoise(x_t, t, first, context, warped)
         per = (pred.float() - target.float()).pow(2).mean(dim=(1, 2, 3, 4))  # (b)
         if c.min_snr_gamma is not None:
             snr = compute_snr(self.scheduler, t)
@@ -457,15 +531,20 @@ class VideoDiffusion(PretrainedModel):
 
     # ------------------------------------------------------------------ sampling
     def guided(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor,
-               guidance: float) -> torch.Tensor:  # fmt: skip
-        """Classifier-free guidance: uncond + w (cond - uncond); w = 1 is the conditional pass, w = 0 the unconditional."""
+               guidance: float, warped: torch.Tensor | None = None) -> torch.Tensor:  # fmt: skip
+        """Classifier-free guidance: uncond + w (cond - uncond); w = 1 is the conditional pass, w = 0 the unconditional.
+
+        The unconditional pass has the null context and, with the warp, the unwarped first frame.
+        """
         null = self.null_context.to(context.dtype).expand_as(context)
         if guidance == 1.0:
-            return self.denoise(x_t, t, first, context)
+            return self.denoise(x_t, t, first, context, warped)
         if guidance == 0.0:
             return self.denoise(x_t, t, first, null)
+        if warped is not None:
+            warped = torch.cat([warped, repeat(first, "b c h w -> b c f h w", f=warped.shape[2])])
         both = self.denoise(torch.cat([x_t, x_t]), torch.cat([t, t]), torch.cat([first, first]),
-                            torch.cat([context, null]))  # fmt: skip
+                            torch.cat([context, null]), warped)  # fmt: skip
         cond, uncond = both.chunk(2)
         return uncond + guidance * (cond - uncond)
 
@@ -493,6 +572,7 @@ class VideoDiffusion(PretrainedModel):
             raise ValueError(f"steps must be in [1, {c.train_timesteps}], got {steps}")
         # 2. Conditioning.
         context = self.context(batch)
+        warped = self.warped(batch, first)
         # 3. Scheduler.
         scheduler = make_scheduler(c, sampler)
         scheduler.set_timesteps(steps, device=first.device)
@@ -503,6 +583,6 @@ class VideoDiffusion(PretrainedModel):
         extra = {"eta": eta} if sampler == "ddim" else {}  # DDPMScheduler.step takes no eta
         for t in scheduler.timesteps:
             tt = torch.full((first.shape[0],), int(t), device=first.device, dtype=torch.int64)
-            v = self.guided(x, tt, first, context, guidance)
+            v = self.guided(x, tt, first, context, guidance, warped)
             x = scheduler.step(v.float(), t, x, generator=generator, **extra).prev_sample
         return rearrange(self.from_target(x, first), "b c f h w -> b f c h w")

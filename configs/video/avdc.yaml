@@ -4,6 +4,8 @@
 # resampler's mean added to the timestep embedding (the model defaults). 201.08M parameters text
 # only, 201.15M with the experiments tokenizer's codes; AVDC's UnetMW: 201.09M (RESULTS, issue 18).
 # A GPU preset: at batch 16, bf16 where the GPU supports it (train.mixed_precision auto).
+# It diffuses the frames themselves (model.target frames, the model default: AVDC's), not the CPU
+# presets' change from the first frame (target residual).
 # The defaults of the model and of `train` are already AVDC's (100-step cosine schedule,
 # v-prediction, min-SNR 5, Adam 1e-4, clip 1.0, EMA 0.999, CFG dropout 0.1).
 data:

@@ -5,7 +5,8 @@
 # thread each); then `eval video` on the held-out play clips (windows from frames 0, 16 and 32), one
 # sampler for every row of a table: DDIM-10 on every clip, DDPM-100 on $DDPM of them (evenly spread);
 # rows: copy the first frame, text only, + predicted tokens ($FORWARD), + true tokens, + another clip's
-# true tokens, each with its motion adherence.
+# true tokens, each with its motion adherence. With WARP=1 (the default) a third model trains beside
+# them: the motion model with `model.geometry warp` (tracks as geometry), evaluated alike.
 # scripts/experiments/video_testbed_table.py then pairs the rows by clip and pools the seeds.
 # Needs the main job's tokenizer and forward model (amplify-wm run --config configs/main.yaml), which
 # saw expert demos of the same tasks, never this play data. Everything is skipped when its output
@@ -19,6 +20,7 @@ TRAIN_STEPS=${TRAIN_STEPS:-1200}
 TOKENIZER=${TOKENIZER:-runs/main/tokenizer}
 FORWARD=${FORWARD:-runs/main/forward}
 DDPM=${DDPM:-24}
+WARP=${WARP:-1}
 OUT=${OUT:-runs/video/testbed}
 PY=.venv/bin/amplify-wm
 export OMP_NUM_THREADS=1 MUJOCO_GL=${MUJOCO_GL:-egl}
@@ -33,14 +35,25 @@ train() {  # $1 out dir, $2 seed, rest: model switches
   [ -f "$dir/model/model.safetensors" ] || /usr/bin/time -v $PY train video --config "$CONFIG" $D $T \
     --train.seed "$seed" --cache_dir "$OUT/cache" --out_dir "$dir" "$@" > "$dir.log" 2>&1
 }
-for s in $SEEDS; do
-  motion=$OUT/motion_s$s; text=$OUT/text_s$s
-  train "$motion" "$s" --tokenizer "$TOKENIZER" & train "$text" "$s" --model.use_motion false --tokenizer null & wait
-  [ -f "$motion/model/model.safetensors" ] && [ -f "$text/model/model.safetensors" ] || { echo "training failed: see $motion.log, $text.log"; exit 1; }
-  E="--checkpoint $motion --baseline $text --forward $FORWARD --controls true --clip_starts [0,16,32] --cache_dir $OUT/cache"
-  out=$motion/eval_ddim10.json
+evaluate() {  # $1 the motion-conditioned model's dir, $2 the text-only baseline's
+  local E="--checkpoint $1 --baseline $2 --forward $FORWARD --controls true --clip_starts [0,16,32] --cache_dir $OUT/cache"
+  local out=$1/eval_ddim10.json
   [ -f "$out" ] || OMP_NUM_THREADS=2 $PY eval video $E --sampler ddim --steps 10 --out "$out" > "${out%.json}.log" 2>&1
-  out=$motion/eval_ddpm100_$DDPM.json
+  out=$1/eval_ddpm100_$DDPM.json
   [ -f "$out" ] || OMP_NUM_THREADS=2 $PY eval video $E --sampler ddpm --steps 100 --max_clips "$DDPM" --gif false \
     --out "$out" > "${out%.json}.log" 2>&1
+}
+for s in $SEEDS; do
+  motion=$OUT/motion_s$s; text=$OUT/text_s$s; warp=$OUT/warp_s$s
+  train "$motion" "$s" --tokenizer "$TOKENIZER" & train "$text" "$s" --model.use_motion false --tokenizer null &
+  [ "$WARP" = 1 ] && train "$warp" "$s" --tokenizer "$TOKENIZER" --model.geometry warp &
+  wait
+  for dir in "$motion" "$text"; do
+    [ -f "$dir/model/model.safetensors" ] || { echo "training failed: see $dir.log"; exit 1; }
+  done
+  evaluate "$motion" "$text"
+  if [ "$WARP" = 1 ]; then
+    [ -f "$warp/model/model.safetensors" ] || { echo "training failed: see $warp.log"; exit 1; }
+    evaluate "$warp" "$text"
+  fi
 done

@@ -9,6 +9,15 @@ baseline, same clips and noise). Per row: the mean over seeds of the per-seed me
 seeds' spread. Per token row minus text only: the per-clip differences of every seed pooled
 (the same clips, each seed's own pair of models), with their standard error, and each seed's
 mean difference.
+
+``--versus`` (one evaluation per seed, in the same order, on the same clips) adds each token row
+against that row of the other evaluations, paired by clip: the warp models (``geometry: warp``)
+against the paper's conditioning,
+
+    python scripts/experiments/video_testbed_table.py --evals runs/video/testbed/warp_s*/eval_ddim10.json \
+        --versus runs/video/testbed/motion_s*/eval_ddim10.json --out docs/benchmarks/video_testbed_warp_ddim10.json
+
+The copy rows of the two must be equal clip for clip, or the clips differ and nothing is paired.
 """
 
 from __future__ import annotations
@@ -65,12 +74,46 @@ def table(evals: list[dict]) -> dict:
     return out
 
 
+def _paired(mine: list[float], base: list[float]) -> list[float]:
+    return [a - b for a, b in zip(mine, base) if a is not None and b is not None and np.isfinite(a) and np.isfinite(b)]
+
+
+def versus(evals: list[dict], others: list[dict]) -> dict:
+    """Each token row of ``evals`` minus the same row of ``others`` (seed by seed), paired by clip."""
+    if len(evals) != len(others):
+        raise SystemExit(f"--versus needs one evaluation per seed: {len(evals)} against {len(others)}")
+    for e, o in zip(evals, others):
+        if e["copy_first_frame"]["psnr_per_sample"] != o["copy_first_frame"]["psnr_per_sample"]:
+            raise SystemExit("the copy rows differ clip for clip: the evaluations are not on the same clips")
+    out = {}
+    for row in TOKEN_ROWS:
+        if not all(row in e and row in o for e, o in zip(evals, others)):
+            continue
+        diff = {}
+        for metric in ("psnr", "ssim"):
+            key = f"{metric}_per_sample"
+            per_seed = [_paired(e[row][key], o[row][key]) for e, o in zip(evals, others)]
+            diff[metric] = {**_mean_sem([d for s in per_seed for d in s]),
+                            "per_seed": [float(np.mean(s)) for s in per_seed]}  # fmt: skip
+        per_seed = [_paired(e["adherence"][row]["vs_true"]["delta_auc_per_clip"],
+                            o["adherence"][row]["vs_true"]["delta_auc_per_clip"]) for e, o in zip(evals, others)]  # fmt: skip
+        diff["delta_auc_vs_true"] = {**_mean_sem([d for s in per_seed for d in s]),
+                                     "per_seed": [float(np.mean(s)) for s in per_seed]}  # fmt: skip
+        out[row] = diff
+    return out
+
+
 def main(argv: list[str] | None = None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--evals", nargs="+", required=True)
+    parser.add_argument("--versus", nargs="+", default=None, help="the same row of these, paired by clip")
     parser.add_argument("--out", default=None)
     args = parser.parse_args(argv)
-    result = {"evals": args.evals, **table([json.loads(Path(p).read_text()) for p in args.evals])}
+    evals = [json.loads(Path(p).read_text()) for p in args.evals]
+    result = {"evals": args.evals, **table(evals)}
+    if args.versus:
+        result["versus"] = args.versus
+        result["minus_versus"] = versus(evals, [json.loads(Path(p).read_text()) for p in args.versus])
     text = json.dumps(result, indent=2)
     if args.out:
         tmp = Path(args.out).with_suffix(".partial")
