@@ -154,12 +154,12 @@ def test_the_video_testbed_table_pairs_rows_by_clip_and_pools_seeds():
     # ΔAUC pairs skip the clip without moving points (None): 0.2, 0.05, 0.1
     assert diff["delta_auc_vs_true"]["mean"] == pytest.approx(0.35 / 3) and diff["delta_auc_vs_true"]["n"] == 3
     # Against other evaluations on the same clips: (23 - 22, 25 - 22) and (23 - 21, 25 - 23) of true tokens.
-    others = [_testbed_eval([20, 21], [0, 0], [22, 22], [0, 0], [0.1, 0.1]),
-              _testbed_eval([20, 21], [0, 0], [21, 23], [0, 0], [0.2, 0.2])]  # fmt: skip
+    others = [_testbed_eval([20, 21], [22, 22], [22, 22], [0, 0], [0.1, 0.1]),
+              _testbed_eval([20, 21], [21, 23], [21, 23], [0, 0], [0.2, 0.2])]  # fmt: skip
     vs = mod.versus([s0, s1], others)["true_tokens"]
     assert vs["psnr"]["mean"] == pytest.approx(2.0) and vs["psnr"]["per_seed"] == pytest.approx([2.0, 2.0])
     assert vs["delta_auc_vs_true"]["mean"] == pytest.approx((0.2 + 0.1 + 0.05 + 0.1) / 4)
     with pytest.raises(SystemExit, match="not on the same clips"):
-        mod.versus([s0], [_testbed_eval([19, 21], [0, 0], [0, 0], [0, 0], [0, 0])])
+        mod.versus([s0], [_testbed_eval([20, 21], [22, 21], [0, 0], [0, 0], [0, 0])])
     with pytest.raises(SystemExit, match="one sampler per table"):
         mod.table([s0, {**s1, "sampler": "ddpm", "steps": 100}])

@@ -17,7 +17,8 @@ against the paper's conditioning,
     python scripts/experiments/video_testbed_table.py --evals runs/video/testbed/warp_s*/eval_ddim10.json \
         --versus runs/video/testbed/motion_s*/eval_ddim10.json --out docs/benchmarks/video_testbed_warp_ddim10.json
 
-The copy rows of the two must be equal clip for clip, or the clips differ and nothing is paired.
+Both must have scored the same text-only baseline, whose rows must then be equal clip for clip
+(the same clips and noise), or nothing is paired.
 """
 
 from __future__ import annotations
@@ -83,8 +84,9 @@ def versus(evals: list[dict], others: list[dict]) -> dict:
     if len(evals) != len(others):
         raise SystemExit(f"--versus needs one evaluation per seed: {len(evals)} against {len(others)}")
     for e, o in zip(evals, others):
-        if e["copy_first_frame"]["psnr_per_sample"] != o["copy_first_frame"]["psnr_per_sample"]:
-            raise SystemExit("the copy rows differ clip for clip: the evaluations are not on the same clips")
+        if e["text_only"]["psnr_per_sample"] != o["text_only"]["psnr_per_sample"]:
+            raise SystemExit("the text-only rows differ clip for clip: the evaluations are not on the same clips, "
+                             "baseline and noise")  # fmt: skip
     out = {}
     for row in TOKEN_ROWS:
         if not all(row in e and row in o for e, o in zip(evals, others)):
