@@ -1049,7 +1049,7 @@ def test_the_warp_clips_read_the_decoded_true_codes_from_disk(mw_data, mw_tracks
         assert item[PLAN_TRACKS].shape == (3, 400, 2) and torch.equal(item[CODES], encode_codes(tok, batch)[0])
         torch.testing.assert_close(item[PLAN_TRACKS], want, atol=2e-3, rtol=0)  # float16 on disk
     assert len(list(tmp_path.glob("plantracks_*.h5"))) == 1
-    import pickle
+    import copy
 
-    again = pickle.loads(pickle.dumps(clips.plan_tracks))  # a DataLoader worker opens its own handle
+    again = copy.deepcopy(clips.plan_tracks)  # a copy (as a DataLoader worker gets) opens its own handle
     torch.testing.assert_close(again[0], clips[0][PLAN_TRACKS])

@@ -15,7 +15,7 @@ to the episode's last frame. An item holds
 - ``TEXT_EMB``    (e) float32 the forward model's instruction embedding (when asked, for its plans)
 - ``IMAGES``      (1 H W 3) uint8 the stored first frame (when asked: the forward model's input)
 - ``PLAN_TRACKS`` (f n 2) float32 the tracks the true codes decode to at the future frames' track
-  steps (``geometry: warp``; the decoding the pipeline applies to planned codes, ``decode_codes``)
+  steps (``geometry: warp``; ``plan_tracks``, the decoding the pipeline applies to planned codes)
 
 Caches under ``cache_dir``: the instruction token states (``TextTokenCache``) and the codes of the
 true tracks, which is the very file ``train forward`` builds for the same data and tokenizer
@@ -68,16 +68,19 @@ def decode_codes(tokenizer: MotionTokenizer, codes: torch.Tensor) -> torch.Tenso
     return tokenizer.decode(codes.to(device), start.expand(codes.shape[0], -1, -1, -1))[:, 0]
 
 
-def plan_tracks_cache(data: DataConfig, split: str, tokenizer: MotionTokenizer, cache_dir: str,
+def plan_tracks(tokenizer: MotionTokenizer, codes: torch.Tensor, horizon: int, future_frames: int) -> torch.Tensor:
+    """(b q) codes -> (b f n 2) the tracks they decode to at the future frames' track steps (``PLAN_TRACKS``)."""
+    return decode_codes(tokenizer, codes)[:, torch.from_numpy(frame_steps(horizon, future_frames)[1:])]
+
+
+def plan_tracks_cache(data: DataConfig, split: str, tokenizer: MotionTokenizer, codes: torch.Tensor, cache_dir: str,
                       future_frames: int) -> Path:  # fmt: skip
-    """HDF5 of (windows f n 2) float16: every window's true codes decoded to tracks, at the future frames' steps."""
-    steps = torch.from_numpy(frame_steps(data.horizon, future_frames)[1:])
+    """HDF5 of (windows f n 2) float16: the split's true codes (``true_track_codes``) decoded by ``plan_tracks``."""
     where = {"data": to_dict(data), "split": split, "future_frames": future_frames, "decoded": "plan_tracks"}
     key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
-    fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
     return build_sharded_cache(Path(cache_dir) / f"plantracks_{key}.h5", PLAN_TRACKS,
-                               WindowDataset(data, split, fields),
-                               lambda batch: decode_codes(tokenizer, encode_codes(tokenizer, batch))[:, steps],
+                               torch.utils.data.StackDataset(codes=codes),
+                               lambda batch: plan_tracks(tokenizer, batch["codes"], data.horizon, future_frames),
                                np.float16, batch_size=64)  # fmt: skip
 
 
@@ -193,7 +196,7 @@ def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, ca
     if model_cfg.geometry == "warp":
         if tokenizer is None:
             raise ValueError("geometry warp decodes the codes to tracks: it needs the tokenizer")
-        plans = PlanTracks(plan_tracks_cache(data, split, tokenizer, cache_dir, model_cfg.future_frames))
+        plans = PlanTracks(plan_tracks_cache(data, split, tokenizer, codes, cache_dir, model_cfg.future_frames))
     return VideoClips(data, split, model_cfg.image_size, model_cfg.future_frames, states, model_cfg.max_text_tokens,
                       codes, text_emb, with_images, model_cfg.clip, plans)  # fmt: skip
 

@@ -17,7 +17,7 @@ episodes), the main job and ``examples/`` run: for each segment,
 1. plan: the forward model predicts the codes from the segment's first frame (or the caller gives
    the codes: the true ones, another episode's);
 2. sample: the video model renders ``future_frames`` frames from that frame, the instruction and
-   the codes (with ``geometry: warp``, also the tracks the codes decode to, ``decode_codes``);
+   the codes (with ``geometry: warp``, also the tracks the codes decode to, ``plan_tracks``);
 3. go on: the last generated frame starts the next segment. The video model gets it in float at
    its own size; the forward model gets it as the uint8 frame of the data's size it was trained on.
 """
@@ -40,9 +40,8 @@ from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
 from amplify_wm.stages.forward import load_tokenizer, text_embeddings
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
-from video_diffusion.data import decode_codes, pad_tokens, resize_uint8
-from video_diffusion.model import (PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VideoDiffusion, check_eta, frame_steps,
-                                   prepare_frames, to_uint8)  # fmt: skip
+from video_diffusion.data import decode_codes, pad_tokens, plan_tracks, resize_uint8
+from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VideoDiffusion, check_eta, prepare_frames, to_uint8
 from video_diffusion.text import TextTokenCache
 
 Generators = torch.Generator | Callable[[int], torch.Generator] | None  # one for every segment, or one per segment
@@ -219,8 +218,8 @@ class VideoPipeline:
                     seg_codes = self.plan(np.stack([frames[j] for j in live]), text_emb[live], temperature, top_k, gen)
                 cond[CODES] = seg_codes
                 if video.config.geometry == "warp":  # the tracks the codes decode to, at the frames' steps
-                    at = torch.from_numpy(frame_steps(video.config.horizon, video.config.future_frames)[1:])
-                    cond[PLAN_TRACKS] = decode_codes(self.tokenizer, seg_codes)[:, at].to(self.device)
+                    c = video.config
+                    cond[PLAN_TRACKS] = plan_tracks(self.tokenizer, seg_codes, c.horizon, c.future_frames).to(self.device)
             # 2. Sample the segment's frames from its first frame.
             clip = video.sample(cond, current[live], sampler, steps, guidance, _generator(generator, k), eta=eta)
             steps_log.append({"live": live, "codes": seg_codes})
