@@ -2,13 +2,16 @@
 # model sees. Two forward models plan the tokens that the testbed's motion models (video_testbed.sh,
 # trained on the 99 training play episodes of AVDC's 11 tasks, `corner` camera) are given:
 #   own:  trained on exactly the video model's training episodes (configs/data/metaworld_play_avdc.yaml);
-#   many: trained on the play data of 39 Meta-World tasks from all three cameras
-#         (configs/data/metaworld_play.yaml: 390 episodes x 3 views, 31 tasks the video model never saw).
+#   many: trained on those episodes and on the play episodes of 11 more Meta-World tasks
+#         (configs/data/metaworld_play.yaml's files of $UNSEEN, `corner` camera): 187 training episodes
+#         of 22 tasks, 11 of which the video model never saw.
 # Both use the main job's tokenizer, the tiny preset and the same steps. The main job's forward model
-# (expert demos of the 11 tasks) is the testbed's own `pred` row, and the third row here. Then:
-#   - `eval video` of each seed's motion model on the testbed's held-out clips with each forward model;
-#   - the same on held-out play episodes of the 31 tasks the video model never saw (`corner` camera),
-#     where only the `many` forward model has seen the task (`unseen_many`; `unseen_main` beside it).
+# (expert demos of the 11 tasks) is the testbed's own `pred` row. Then, per seed of the testbed:
+#   - `eval video` of the motion model on the testbed's held-out clips with each forward model;
+#   - the same on the held-out play episodes of the 11 tasks the video model never saw, where only the
+#     `many` forward model has seen the task (`unseen_many`; the main job's forward model beside it).
+# The play files come from `data metaworld --config configs/data/metaworld_play.yaml` (39 tasks; its
+# seeds depend on a task's place in that list, so the subset cannot be generated alone).
 # Everything is skipped when its output exists, so a stopped run continues where it stopped.
 #   bash scripts/experiments/video_premise.sh
 set -e
@@ -26,9 +29,20 @@ mkdir -p "$OUT" data runs/forward
 [ -f data/metaworld_play_avdc/generation_report.json ] || \
   $PY data metaworld --config configs/data/metaworld_play_avdc.yaml --workers 2 > "$OUT/data.log" 2>&1
 [ -d data/tracks/sim_play_avdc ] || $PY tracks --config configs/tracks/sim_play_avdc.yaml > "$OUT/tracks.log" 2>&1
-[ -f data/metaworld_play/generation_report.json ] || \
-  $PY data metaworld --config configs/data/metaworld_play.yaml --workers 2 > "$OUT/data_play.log" 2>&1
-[ -d data/tracks/sim_play ] || $PY tracks --config configs/tracks/sim_play.yaml > "$OUT/tracks_play.log" 2>&1
+UNSEEN=${UNSEEN:-box-close disassemble door-lock handle-pull-side peg-insert-side pick-out-of-hole pick-place plate-slide-back-side soccer sweep sweep-into}
+for t in $UNSEEN; do
+  [ -f data/metaworld_play/$t.hdf5 ] || { $PY data metaworld --config configs/data/metaworld_play.yaml --workers 2 \
+    > "$OUT/data_play.log" 2>&1; break; }
+done
+MANY=data/premise_many  # the union, as links: the testbed's 11 task files and the unseen tasks' play files
+if [ ! -f $MANY/.complete ]; then
+  mkdir -p $MANY
+  for f in data/metaworld_play_avdc/*.hdf5; do ln -sf "$(realpath "$f")" $MANY/; done
+  for t in $UNSEEN; do ln -sf "$(realpath data/metaworld_play/$t.hdf5)" $MANY/; done
+  touch $MANY/.complete
+fi
+[ -d data/tracks/sim_premise_many ] || $PY tracks --config configs/tracks/sim_play.yaml --data $MANY \
+  --out_dir data/tracks/sim_premise_many > "$OUT/tracks_many.log" 2>&1
 forward() {  # $1 out dir, rest: data switches
   local dir=$1; shift
   [ -f "$dir/model/model.safetensors" ] || /usr/bin/time -v $PY train forward --config configs/forward/tiny.yaml \
@@ -37,12 +51,8 @@ forward() {  # $1 out dir, rest: data switches
 }
 forward runs/forward/play_own --data.data data/metaworld_play_avdc --data.tracks data/tracks/sim_play_avdc \
   --data.views [corner]
-forward runs/forward/play_many --data.data data/metaworld_play --data.tracks data/tracks/sim_play \
-  --data.views [corner,corner2,corner3] --data.view_samples true
-UNSEEN="[door-lock,plate-slide-back-side,pick-place,pick-out-of-hole,box-close,soccer,disassemble,peg-insert-side,\
-handle-pull-side,plate-slide,plate-slide-side,push-wall,sweep,sweep-into,hand-insert,lever-pull,stick-pull,dial-turn,\
-button-press-wall,reach-wall,pick-place-wall,handle-press-side,stick-push,coffee-push,door-unlock,coffee-button,\
-window-open,button-press-topdown-wall,drawer-close,push,reach]"
+forward runs/forward/play_many --data.data $MANY --data.tracks data/tracks/sim_premise_many --data.views [corner]
+UNSEEN_LIST="[$(echo $UNSEEN | tr ' ' ,)]"
 evaluate() {  # $1 motion model, $2 text-only model, $3 forward model, $4 output tag, rest: eval switches
   local motion=$1 text=$2 fwd=$3 tag=$4; shift 4
   local E="--checkpoint $motion --baseline $text --forward $fwd --controls true --clip_starts [0,16,32]"
@@ -58,7 +68,7 @@ for s in $SEEDS; do
   motion=$OUT/motion_s$s; text=$OUT/text_s$s
   evaluate "$motion" "$text" runs/forward/play_own own
   evaluate "$motion" "$text" runs/forward/play_many many
-  U="--data.source metaworld --data.data data/metaworld_play --data.tracks data/tracks/sim_play --data.views [corner]"
-  evaluate "$motion" "$text" runs/forward/play_many unseen_many $U --data.tasks "$UNSEEN"
-  evaluate "$motion" "$text" runs/main/forward unseen_main $U --data.tasks "$UNSEEN"
+  U="--data.source metaworld --data.data $MANY --data.tracks data/tracks/sim_premise_many --data.views [corner]"
+  evaluate "$motion" "$text" runs/forward/play_many unseen_many $U --data.tasks "$UNSEEN_LIST"
+  evaluate "$motion" "$text" runs/main/forward unseen_main $U --data.tasks "$UNSEEN_LIST"
 done
