@@ -13,16 +13,16 @@ __version__ = "0.1.0"
 
 _EXPORTS = {
     # models (one file each)
-    "MotionTokenizer": "amplify_wm.tokenizer",
-    "TokenizerConfig": "amplify_wm.tokenizer",
-    "ForwardModel": "amplify_wm.forward",
-    "ForwardConfig": "amplify_wm.forward",
-    "TrackRegressor": "amplify_wm.forward",
+    "MotionTokenizer": "amplify_wm.models.tokenizer",
+    "TokenizerConfig": "amplify_wm.models.tokenizer",
+    "ForwardModel": "amplify_wm.models.forward",
+    "ForwardConfig": "amplify_wm.models.forward",
+    "TrackRegressor": "amplify_wm.models.forward",
     # data and tracks
     "open_reader": "amplify_wm.data.sources",
     "read_tracks": "amplify_wm.tracks.io",
     "draw_tracks": "amplify_wm.tracks.viz",
-    "plan_tracks": "amplify_wm.stages.forward",
+    "plan_tracks": "amplify_wm.planning",
     # metrics (paper Table 1)
     "track_metrics": "amplify_wm.metrics",
     "moving_points": "amplify_wm.metrics",

@@ -26,13 +26,12 @@ import sys
 from amplify_wm.config import ConfigError, load_config
 from amplify_wm.errors import UserError, one_line
 from amplify_wm.extensions import branch_commands
-from amplify_wm.main_job import MainConfig
+from amplify_wm.commands.main_job import MainConfig
 from amplify_wm.sim.record import MetaWorldDataConfig
-from amplify_wm.stages.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, \
-    TrainRegressorConfig  # fmt: skip
-from amplify_wm.stages.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
+from amplify_wm.commands.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, TrainRegressorConfig
+from amplify_wm.commands.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
 from amplify_wm.tracks.preprocess import TracksConfig
-from amplify_wm.tracks.visualize import VizTracksConfig
+from amplify_wm.commands.viz_tracks import VizTracksConfig
 
 log = logging.getLogger("amplify_wm")
 
@@ -78,7 +77,7 @@ def _dispatch(cmd: tuple[str, ...], cfg, ext: dict | None = None):
     if ext and cmd in ext:
         return ext[cmd].dispatch(cmd, cfg)
     if cmd == ("run",):
-        from amplify_wm.main_job import run_main
+        from amplify_wm.commands.main_job import run_main
 
         return run_main(cfg)
     if cmd == ("data", "metaworld"):
@@ -90,20 +89,20 @@ def _dispatch(cmd: tuple[str, ...], cfg, ext: dict | None = None):
 
         return run_tracks(cfg)
     if cmd == ("train", "tokenizer"):
-        from amplify_wm.stages.tokenizer import train_tokenizer
+        from amplify_wm.commands.tokenizer import train_tokenizer
 
         return train_tokenizer(cfg)
     if cmd == ("eval", "tokenizer"):
-        from amplify_wm.stages.tokenizer import eval_tokenizer
+        from amplify_wm.commands.tokenizer import eval_tokenizer
 
         return eval_tokenizer(cfg)
     if cmd in (("train", "forward"), ("train", "regressor"), ("eval", "forward"), ("predict-tracks",)):
-        from amplify_wm.stages import forward
+        from amplify_wm.commands import forward
 
         run = {("train", "forward"): forward.train_forward, ("train", "regressor"): forward.train_regressor,
                ("eval", "forward"): forward.eval_forward, ("predict-tracks",): forward.predict_tracks}[cmd]  # fmt: skip
         return run(cfg)
-    from amplify_wm.tracks.visualize import visualize_tracks
+    from amplify_wm.commands.viz_tracks import visualize_tracks
 
     return {"written": str(visualize_tracks(cfg))}
 

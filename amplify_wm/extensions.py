@@ -3,7 +3,7 @@
 Each entry point names a module (``policy.commands``, ``video_diffusion.commands``) with ``COMMANDS``
 (command words -> config class) and ``dispatch(cmd, cfg)``; one with ``MAIN_JOB_NAME`` also takes
 part in the main job. Both the command line (``amplify_wm.cli``) and the main job
-(``amplify_wm.main_job``) read them here, so ``amplify_wm`` never imports the branches by name.
+(``amplify_wm.commands.main_job``) read them here, so ``amplify_wm`` never imports the branches by name.
 """
 
 from __future__ import annotations

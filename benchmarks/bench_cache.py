@@ -36,7 +36,7 @@ def worker(args) -> None:
     from amplify_wm.data import keys
     from amplify_wm.data.cache import build_sharded_cache
     from amplify_wm.data.dataset import DataConfig, WindowDataset
-    from amplify_wm.forward import IMAGE_FEATURES, Conditioning, ConditioningConfig
+    from amplify_wm.models.forward import IMAGE_FEATURES, Conditioning, ConditioningConfig
 
     torch.manual_seed(0)  # the same encoder weights in every arm and rank
     cond = Conditioning(ConditioningConfig(vision_weights="none"), hidden=128).eval()

@@ -28,8 +28,8 @@ sys.path.insert(0, str(ROOT))
 
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
-from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ForwardModel  # noqa: E402
-from amplify_wm.stages.forward import TrainForwardConfig  # noqa: E402
+from amplify_wm.models.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ForwardModel  # noqa: E402
+from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
 
 ENCODERS = {  # name -> overrides of model.cond (the comparison's three runs)
     "cnn": {},

@@ -52,11 +52,12 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from amplify_wm.config import derive_field, load_config, to_dict  # noqa: E402
-from amplify_wm.encoders import WeightsUnavailable, make_text_encoder  # noqa: E402
-from amplify_wm.forward import ForwardModel  # noqa: E402
-from amplify_wm.stages.forward import TrainForwardConfig, fingerprint  # noqa: E402
-from amplify_wm.stages.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
-from amplify_wm.tokenizer import MotionTokenizer  # noqa: E402
+from amplify_wm.models.encoders import WeightsUnavailable, make_text_encoder  # noqa: E402
+from amplify_wm.models.forward import ForwardModel  # noqa: E402
+from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
+from amplify_wm.pretrained import fingerprint  # noqa: E402
+from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
+from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
 from policy.policy import AmplifyPolicy, save_bundle  # noqa: E402
 from policy.stages import TrainInverseConfig  # noqa: E402

@@ -27,8 +27,8 @@ sys.path.insert(0, str(ROOT))
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import dataset as dataset_module  # noqa: E402
 from amplify_wm.data.dataset import DataConfig, WindowDataset  # noqa: E402
-from amplify_wm.stages.tokenizer import TrainTokenizerConfig  # noqa: E402
-from amplify_wm.tokenizer import MotionTokenizer  # noqa: E402
+from amplify_wm.commands.tokenizer import TrainTokenizerConfig  # noqa: E402
+from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 
 

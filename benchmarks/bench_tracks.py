@@ -40,7 +40,7 @@ def main() -> None:
     from amplify_wm.tracks.base import TrackerUnavailable
     from amplify_wm.tracks.grid import grid_points, unnormalise
     from amplify_wm.tracks.preprocess import TracksConfig, make_tracker, run_tracks
-    from amplify_wm.tracks.report import tracker_report
+    from amplify_wm.tracks.scoring import tracker_report
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_tracks_"))
     data_dir = tmp / "data"

@@ -29,9 +29,9 @@ sys.path.insert(0, str(ROOT))
 
 from amplify_wm.config import build_config, load_config  # noqa: E402
 from amplify_wm.data.dataset import DataConfig  # noqa: E402
-from amplify_wm.encoders import TextEncoderConfig  # noqa: E402
-from amplify_wm.forward import CODES  # noqa: E402
-from amplify_wm.stages.forward import load_tokenizer  # noqa: E402
+from amplify_wm.models.encoders import TextEncoderConfig  # noqa: E402
+from amplify_wm.models.forward import CODES  # noqa: E402
+from amplify_wm.models.tokenizer import load_tokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
 from video_diffusion.metrics import psnr  # noqa: E402

@@ -43,10 +43,10 @@ def _no_weights(vision):
 def paper_models() -> dict[str, torch.nn.Module]:
     """The paper presets' models (and the AVDC-size video model), built on the meta device."""
     from amplify_wm.config import load_config
-    from amplify_wm.forward import ForwardModel, TrackRegressor
-    from amplify_wm.stages.forward import TrainForwardConfig, TrainRegressorConfig
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, with_view_names
-    from amplify_wm.tokenizer import MotionTokenizer
+    from amplify_wm.models.forward import ForwardModel, TrackRegressor
+    from amplify_wm.commands.forward import TrainForwardConfig, TrainRegressorConfig
+    from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names
+    from amplify_wm.models.tokenizer import MotionTokenizer
     from policy.inverse import InverseDynamics
     from policy.stages import TrainInverseConfig
     from video_diffusion.model import VideoDiffusion

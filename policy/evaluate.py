@@ -228,7 +228,7 @@ def load_policy(cfg: EvalPolicyConfig):
         from amplify_wm.sim.record import simulator_versions
 
         return ExpertPolicy(), {"policy": "expert", "simulator": simulator_versions()}
-    from amplify_wm.stages.common import resolve_device
+    from amplify_wm.training.runs import resolve_device
     from policy.policy import AmplifyPolicy, read_bundle
 
     path = Path(cfg.policy)

@@ -49,10 +49,11 @@ from typing import Any
 from amplify_wm.config import ConfigError, atomic_path, atomic_write_text, load_config, save_config, to_dict
 from amplify_wm.data.libero import LIBERO_FPS
 from amplify_wm.data.reader import DataError
-from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
-from amplify_wm.stages.forward import TrainForwardConfig, fingerprint, train_forward
-from amplify_wm.stages.tokenizer import resolve_model_dir
-from amplify_wm.training.checkpoint import CheckpointError, read_model_config
+from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once
+from amplify_wm.commands.forward import TrainForwardConfig, train_forward
+from amplify_wm.pretrained import fingerprint
+from amplify_wm.pretrained import resolve_model_dir
+from amplify_wm.pretrained import CheckpointError, read_model_config
 from policy.evaluate import EvalPolicyConfig, evaluate_policy
 from policy.policy import save_bundle
 from policy.stages import TrainInverseConfig, train_inverse

@@ -11,7 +11,7 @@ h - hidden width, c - code-vector width.
    ``MotionTokenizer.code_table()``, as the forward model's ``code_inputs tokenizer``), linearly
    projected, plus a learned position per code.
 2. Decoder: ``chunk_size`` learned action queries (one per chunk step), ``layers`` blocks of
-   self-attention -> MLP -> cross-attention to the memory -> MLP (``amplify_wm.layers.Block``).
+   self-attention -> MLP -> cross-attention to the memory -> MLP (``amplify_wm.models.layers.Block``).
 3. Head, on each query's output:
    - ``gaussian`` (the paper's): tanh mean, a normal truncated to the action support [-1, 1],
      std fixed (0.1) or learned; loss = NLL discounted by gamma^k over the chunk steps
@@ -53,10 +53,10 @@ from einops import rearrange, repeat
 from torch import nn
 
 from amplify_wm.data import keys
-from amplify_wm.encoders import ConvTokens, ResNet18Tokens, check_images, random_shift
-from amplify_wm.forward import CODES, IMAGE_FEATURES, ConditioningConfig
-from amplify_wm.layers import Block
-from amplify_wm.training.checkpoint import PretrainedModel
+from amplify_wm.models.encoders import ConvTokens, ResNet18Tokens, check_images, random_shift
+from amplify_wm.models.forward import CODES, IMAGE_FEATURES, ConditioningConfig
+from amplify_wm.models.layers import Block
+from amplify_wm.pretrained import PretrainedModel
 
 HEADS = ("gaussian", "diffusion", "flow")
 LOG_STD_RANGE = (math.log(1e-3), math.log(2.0))  # learned std bounds: keeps the NLL finite

@@ -47,7 +47,7 @@ import torch
 
 from amplify_wm.config import build_config, atomic_write_text, to_dict
 from amplify_wm.errors import InputError
-from amplify_wm.training.checkpoint import CheckpointError, atomic_dir, commit_dir, read_model_config
+from amplify_wm.pretrained import CheckpointError, atomic_dir, commit_dir, read_model_config
 from policy.ensemble import ChunkExecutor, TemporalEnsembler
 
 log = logging.getLogger(__name__)
@@ -141,7 +141,7 @@ def forward_requirements(meta: dict[str, Any]) -> dict[str, Any]:
 
 
 def _stage_dir(path: str | os.PathLike, name: str) -> Path:
-    from amplify_wm.stages.tokenizer import resolve_model_dir
+    from amplify_wm.pretrained import resolve_model_dir
 
     try:
         return resolve_model_dir(path)
@@ -157,7 +157,7 @@ def _check_type(meta: dict, expected: str, where: Path) -> None:
 def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, inverse_dir: Path,
                     frame_stride: int = 4, sim_hz: float = SIM_HZ) -> dict[str, Any]:  # fmt: skip
     """``bundle.json`` for these stage directories; a ``CheckpointError`` when they do not belong together."""
-    from amplify_wm.stages.forward import fingerprint
+    from amplify_wm.pretrained import fingerprint
 
     # 1. The inverse model fixes cameras, image size, chunk and whether codes are needed.
     inv_meta = read_model_config(inverse_dir)
@@ -270,7 +270,7 @@ def save_bundle(out_dir: str | os.PathLike, tokenizer_dir: str | os.PathLike | N
 
 def read_bundle(directory: str | os.PathLike) -> dict[str, Any]:
     """The checked ``bundle.json`` of a bundle: stages present, fingerprints unchanged since assembly."""
-    from amplify_wm.stages.forward import fingerprint
+    from amplify_wm.pretrained import fingerprint
 
     directory = Path(directory)
     path = directory / BUNDLE_JSON
@@ -336,7 +336,7 @@ class AmplifyPolicy:
         self.execution = execution or build_config(ExecutionConfig, desc.get("execution", {}))
         self._text = None
         if text_encoder is not None:
-            from amplify_wm.encoders import TextEmbeddingCache
+            from amplify_wm.models.encoders import TextEmbeddingCache
 
             self._text = TextEmbeddingCache(text_encoder)  # in memory: a handful of instructions
         self.executor = self._make_executor()
@@ -360,9 +360,9 @@ class AmplifyPolicy:
     def from_pretrained(cls, directory: str | os.PathLike, execution: ExecutionConfig | None = None,
                         device: str | torch.device = "cpu", text_encoder=None) -> AmplifyPolicy:  # fmt: skip
         """Load a bundle (``save_bundle``), refusing one whose stages do not belong together."""
-        from amplify_wm.encoders import TextEncoderConfig, make_text_encoder
-        from amplify_wm.forward import ForwardModel
-        from amplify_wm.tokenizer import MotionTokenizer
+        from amplify_wm.models.encoders import TextEncoderConfig, make_text_encoder
+        from amplify_wm.models.forward import ForwardModel
+        from amplify_wm.models.tokenizer import MotionTokenizer
         from policy.inverse import InverseDynamics
 
         directory = Path(directory)
@@ -434,7 +434,7 @@ class AmplifyPolicy:
         """(b l) motion codes from the forward model; the first ``track_rows`` plans (all when None)
         are also decoded into ``last_tracks``."""
         from amplify_wm.data import keys
-        from amplify_wm.forward import TEXT_EMB
+        from amplify_wm.models.forward import TEXT_EMB
 
         images = self._images(obs) if images is None else images  # (b v H W 3)
         text = self._text.get(list(obs[OBS_INSTRUCTION])).to(self.device)  # (b e)

@@ -47,13 +47,15 @@ from amplify_wm.data.cache import CachedRows, build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
 from amplify_wm.data.reader import DataError
-from amplify_wm.encoders import TextEncoderConfig
-from amplify_wm.forward import CODES, IMAGE_FEATURES, ForwardModel
-from amplify_wm.stages.common import frame_orientation
-from amplify_wm.stages.forward import check_data_fits, fingerprint, load_tokenizer, make_inputs
-from amplify_wm.stages.tokenizer import resolve_model_dir
-from amplify_wm.tokenizer import MotionTokenizer
-from amplify_wm.training.checkpoint import CheckpointError, commit_dir, read_model_config
+from amplify_wm.models.encoders import TextEncoderConfig
+from amplify_wm.models.forward import CODES, IMAGE_FEATURES, ForwardModel
+from amplify_wm.training.runs import frame_orientation
+from amplify_wm.data.inputs import check_data_fits, make_inputs
+from amplify_wm.pretrained import fingerprint
+from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.pretrained import resolve_model_dir
+from amplify_wm.models.tokenizer import MotionTokenizer
+from amplify_wm.pretrained import CheckpointError, commit_dir, read_model_config
 from amplify_wm.training.trainer import Trainer, TrainConfig, seed_everything
 from policy.inverse import ACTION_RANGE_TOL, InverseConfig, InverseDynamics
 

@@ -256,7 +256,7 @@ def kv_sampling(check: Check) -> dict:
     import bench_forward as bf
 
     from amplify_wm.data import keys
-    from amplify_wm.forward import IMAGE_FEATURES
+    from amplify_wm.models.forward import IMAGE_FEATURES
 
     torch, args = check.torch, check.args
     preset, b, repeats = ("tiny", 2, 1) if args.smoke else ("paper", args.sampling_batch, args.sampling_repeats)
@@ -371,8 +371,8 @@ def _replace(cfg, smoke: bool, overrides: dict):
 def build_tokenizer(check: Check, n: int) -> Stage:
     from amplify_wm.config import load_config
     from amplify_wm.data import keys
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, with_view_names
-    from amplify_wm.tokenizer import MotionTokenizer
+    from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names
+    from amplify_wm.models.tokenizer import MotionTokenizer
 
     cfg = with_view_names(load_config(TrainTokenizerConfig, ROOT / "configs/tokenizer/paper.yaml"))
     m = _replace(cfg.model, check.args.smoke, SMOKE_MODEL["tokenizer"])
@@ -387,7 +387,7 @@ def build_tokenizer(check: Check, n: int) -> Stage:
 def _tokenizer_vocab(check: Check) -> dict:
     """The paper tokenizer's vocabulary (FSQ levels -> codebook, one code per velocity step, its width)."""
     from amplify_wm.config import load_config
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig
+    from amplify_wm.commands.tokenizer import TrainTokenizerConfig
 
     m = load_config(TrainTokenizerConfig, ROOT / "configs/tokenizer/paper.yaml").model
     m = _replace(m, check.args.smoke, SMOKE_MODEL["tokenizer"])
@@ -405,8 +405,8 @@ def build_forward(check: Check, n: int, k_tasks: int = 16) -> Stage:
     from param_counts import T5_SMALL_DIM
 
     from amplify_wm.config import load_config
-    from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ForwardModel
-    from amplify_wm.stages.forward import TrainForwardConfig
+    from amplify_wm.models.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ForwardModel
+    from amplify_wm.commands.forward import TrainForwardConfig
 
     torch = check.torch
     cfg = load_config(TrainForwardConfig, ROOT / "configs/forward/paper.yaml")
@@ -435,7 +435,7 @@ def build_inverse(check: Check, n: int, k_tasks: int = 16) -> Stage:
 
     from amplify_wm.config import load_config
     from amplify_wm.data import keys
-    from amplify_wm.forward import CODES, IMAGE_FEATURES
+    from amplify_wm.models.forward import CODES, IMAGE_FEATURES
     from policy.inverse import InverseDynamics
     from policy.stages import TrainInverseConfig
 
@@ -478,8 +478,8 @@ def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
     from param_counts import EXPERIMENTS_CODE_DIM
 
     from amplify_wm.config import load_config
-    from amplify_wm.encoders import resolve_text_config  # text.name auto: T5 where its weights are, else MiniLM
-    from amplify_wm.forward import CODES
+    from amplify_wm.models.encoders import resolve_text_config  # text.name auto: T5 where its weights are, else MiniLM
+    from amplify_wm.models.forward import CODES
     from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, frame_steps
     from video_diffusion.stages import TrainVideoConfig
 

@@ -10,10 +10,10 @@ import torch
 
 from amplify_wm.config import to_dict
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.encoders import TextEncoderConfig
-from amplify_wm.forward import ConditioningConfig, ForwardConfig, ForwardModel
-from amplify_wm.stages.forward import fingerprint
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.models.encoders import TextEncoderConfig
+from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
+from amplify_wm.pretrained import fingerprint
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
 from policy.inverse import InverseConfig, InverseDynamics, VisionConfig
 
 CNN = dict(vision_weights="none", vision_frozen=False, vision_arch="cnn", vision_width=16)

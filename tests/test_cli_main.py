@@ -11,7 +11,7 @@ import imageio.v3 as iio
 import pytest
 
 from amplify_wm.cli import main
-from amplify_wm.stages.common import STAGE_JSON, stage_complete, train_once
+from amplify_wm.training.runs import STAGE_JSON, stage_complete, train_once
 
 STEPS = {"train.steps": 2, "train.batch_size": 8, "train.eval_every": 2, "train.save_every": 2, "train.progress": False}
 
@@ -158,9 +158,9 @@ def _fake_train(calls: list):
 
 
 def test_train_once_skips_resumes_and_retrains(tmp_path, monkeypatch):
-    import amplify_wm.stages.common as common  # fingerprint() reads the model config there
+    import amplify_wm.pretrained as pretrained  # fingerprint() reads the model config there
 
-    monkeypatch.setattr(common, "read_model_config", lambda d: json.loads((Path(d) / "config.json").read_text()))
+    monkeypatch.setattr(pretrained, "read_model_config", lambda d: json.loads((Path(d) / "config.json").read_text()))
     out = tmp_path / "stage"
     cfg, calls = _stage_cfg(out), []
     _, trained = train_once("x", cfg, "k1", _fake_train(calls))

@@ -229,11 +229,11 @@ def _preset_class(path: Path):
     if rel.parts[0] == "tracks":
         return TracksConfig
     if rel.parts[0] in ("forward", "regressor"):
-        from amplify_wm.stages.forward import TrainForwardConfig, TrainRegressorConfig
+        from amplify_wm.commands.forward import TrainForwardConfig, TrainRegressorConfig
 
         return TrainForwardConfig if rel.parts[0] == "forward" else TrainRegressorConfig
     if rel.parts[0] == "tokenizer":
-        from amplify_wm.stages.tokenizer import TrainTokenizerConfig
+        from amplify_wm.commands.tokenizer import TrainTokenizerConfig
 
         return TrainTokenizerConfig
     if rel.parts[0] == "inverse":

@@ -89,7 +89,7 @@ def test_run_policy_acts_in_metaworld(bundle, tmp_path, capsys):
 
 # ---------------------------------------------------------------------- b. tracks from an image
 def test_predict_tracks_plans_and_draws_like_the_command(bundle, mw_data, tmp_path, capsys):
-    from amplify_wm.stages.forward import PredictTracksConfig, predict_tracks
+    from amplify_wm.commands.forward import PredictTracksConfig, predict_tracks
 
     st = bundle[1]
     image = tmp_path / "frame.png"

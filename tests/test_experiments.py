@@ -10,8 +10,8 @@ from amplify_wm.config import load_config
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset, split_episodes
 from amplify_wm.data.reader import EpisodeRef
-from amplify_wm.encoders import random_shift
-from amplify_wm.forward import TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel
+from amplify_wm.models.encoders import random_shift
+from amplify_wm.models.forward import TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel
 from amplify_wm.sim.metaworld_env import AVDC_TASKS
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.training.trainer import TrainConfig, param_groups
@@ -53,8 +53,8 @@ def test_each_camera_of_an_episode_is_its_own_single_view_sample(mw_data, mw_tra
         torch.testing.assert_close(item[keys.TRACKS][0], joint[j][keys.TRACKS][slot])  # camera `slot`'s own view
         assert torch.equal(item[keys.IMAGES][0], joint[j][keys.IMAGES][slot])
     # Models built for one view accept the samples; a two-view model does not.
-    from amplify_wm.stages.forward import check_data_fits
-    from amplify_wm.training.checkpoint import CheckpointError
+    from amplify_wm.data.inputs import check_data_fits
+    from amplify_wm.pretrained import CheckpointError
 
     check_data_fits(apart, ConditioningConfig(num_views=1), "test")
     with pytest.raises(CheckpointError, match="per sample"):

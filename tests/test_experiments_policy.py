@@ -17,7 +17,7 @@ sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside 
 from amplify_wm.cli import main  # noqa: E402
 from amplify_wm.config import ConfigError, load_config  # noqa: E402
 from amplify_wm.data.reader import DataError  # noqa: E402
-from amplify_wm.training.checkpoint import CheckpointError  # noqa: E402
+from amplify_wm.pretrained import CheckpointError  # noqa: E402
 from policy import experiments  # noqa: E402
 from policy.experiments import ExperimentConfig, plan_experiment, run_experiment  # noqa: E402
 from policy_stages import make_tokenizer  # noqa: E402
@@ -55,7 +55,7 @@ class Calls:
 
     def __init__(self, monkeypatch, interrupt_bc_training: bool = False):
         self.inverse, self.forward, self.evals = [], [], []
-        from amplify_wm.stages.forward import train_forward as real_fwd
+        from amplify_wm.commands.forward import train_forward as real_fwd
         from policy.evaluate import evaluate_policy as real_eval
         from policy.stages import train_inverse as real_inv
 

@@ -12,11 +12,12 @@ from PIL import Image
 
 from amplify_wm.cli import main
 from amplify_wm.data import keys
-from amplify_wm.forward import CODES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, RegressorConfig, \
-    TrackRegressor, prefix_lm_mask  # fmt: skip
-from amplify_wm.stages.forward import fingerprint, load_rgb, load_tokenizer
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
-from amplify_wm.training.checkpoint import CheckpointError
+from amplify_wm.models.forward import CODES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, RegressorConfig, TrackRegressor, prefix_lm_mask
+from amplify_wm.pretrained import fingerprint
+from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.planning import load_rgb
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.pretrained import CheckpointError
 
 CONFIGS = Path(__file__).parents[1] / "configs"
 COND = ConditioningConfig(vision_weights="none", vision_input_size=64)  # 2 x 2 tokens: fast
@@ -108,7 +109,7 @@ def test_kv_cached_decoding_equals_full_recomputation(temperature, top_k, size):
 
 
 def test_a_kv_cache_with_capacity_writes_in_place_and_refuses_overflow():
-    from amplify_wm.layers import KVCache
+    from amplify_wm.models.layers import KVCache
 
     grow, fixed = KVCache(), KVCache(capacity=5)
     k = [torch.randn(2, 3, n, 4) for n in (3, 1, 1)]
@@ -194,8 +195,8 @@ def test_a_tokenizer_that_does_not_match_is_refused(tmp_path):
 def test_overfits_a_few_episodes(mw_data, mw_tracks, code_inputs, lr, steps):
     """A tiny forward model memorises the (frozen, random) tokenizer's codes of two episodes."""
     from amplify_wm.data.dataset import DataConfig
-    from amplify_wm.encoders import TextEncoderConfig
-    from amplify_wm.stages.forward import make_inputs
+    from amplify_wm.models.encoders import TextEncoderConfig
+    from amplify_wm.data.inputs import make_inputs
     from amplify_wm.training.trainer import default_collate
 
     torch.manual_seed(0)

@@ -10,7 +10,7 @@ import math
 import pytest
 import torch
 
-from amplify_wm.fsq import FSQ
+from amplify_wm.models.fsq import FSQ
 
 LEVELS = [8, 8, 6, 5]  # AMPLIFY default -> 1920 codes
 

@@ -1,5 +1,6 @@
 """The layers import downward: ``amplify_wm`` below the branches (``policy``, ``video_diffusion``),
-and no two modules importing each other, directly or round a longer circle.
+the library below its commands, and no two modules importing each other, directly or round a
+longer circle.
 
 Every ``import`` / ``from ... import`` counts, also those inside functions (a lazy import is still a
 dependency) and under ``TYPE_CHECKING``; relative imports are resolved against the importing module.
@@ -16,6 +17,20 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("amplify_wm", "policy", "video_diffusion")
 BRANCHES = ("policy", "video_diffusion")
 MAY_REACH_BRANCHES = {"amplify_wm.cli"}  # the one place that wires the branches' commands in
+# The commands: they parse a config and call the library; the library never imports them. A command
+# may call another (the main job runs the stage commands).
+COMMANDS = ("amplify_wm.cli", "amplify_wm.commands", "policy.commands", "policy.stages", "policy.main_job",
+            "policy.experiments", "video_diffusion.commands", "video_diffusion.stages", "video_diffusion.main_job")
+
+
+def is_command(module: str, commands: tuple[str, ...] = COMMANDS) -> bool:
+    return any(module == c or module.startswith(c + ".") for c in commands)
+
+
+def command_imports(graph: dict[str, set[str]], commands: tuple[str, ...] = COMMANDS) -> list[str]:
+    """``module -> command`` for each library module that imports a command module."""
+    return sorted(f"{m} -> {t}" for m, targets in graph.items() if not is_command(m, commands)
+                  for t in targets if is_command(t, commands))  # fmt: skip
 
 
 def _module_name(root: Path, path: Path) -> str:
@@ -92,6 +107,13 @@ def test_amplify_wm_imports_no_branch_except_the_cli():
     assert not upward, f"amplify_wm sits below the branches, yet: {upward}"
 
 
+def test_the_library_imports_no_command():
+    graph = import_graph(ROOT, PACKAGES)
+    assert sum(is_command(m) for m in graph) >= 8  # the command modules are there to be found
+    found = command_imports(graph)
+    assert not found, f"library modules import commands (move what they need into the library): {found}"
+
+
 # ---------------------------------------------------------------------- the checks can fail
 def _write(root: Path, files: dict[str, str]) -> None:
     for rel, text in files.items():
@@ -116,3 +138,5 @@ def test_the_checks_find_a_circle_and_an_upward_import(tmp_path):
     assert import_circles(graph) == [["low.a", "low.b"], ["low.c", "low.sub.d"]]
     assert upward_imports(graph, "low", ("top",)) == ["low.e -> top.mod"]
     assert upward_imports(graph, "low", ("top",), allowed={"low.e"}) == []
+    assert command_imports(graph, commands=("low.sub",)) == ["low.c -> low.sub.d"]
+    assert command_imports(graph, commands=("low.a",)) == ["low.b -> low.a", "low.c -> low.a", "top.mod -> low.a"]

@@ -17,10 +17,10 @@ from amplify_wm.cli import main
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.reader import DataError
-from amplify_wm.forward import CODES, ConditioningConfig, ForwardConfig, ForwardModel
-from amplify_wm.stages.forward import fingerprint
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
-from amplify_wm.training.checkpoint import CheckpointError, load_pretrained
+from amplify_wm.models.forward import CODES, ConditioningConfig, ForwardConfig, ForwardModel
+from amplify_wm.pretrained import fingerprint
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.pretrained import CheckpointError, load_pretrained
 from policy.inverse import InverseConfig, InverseDynamics, VisionConfig, discount_weights, \
     truncated_normal_log_prob, weighted_step_mean  # fmt: skip
 
@@ -265,7 +265,7 @@ def test_episodes_per_task_keeps_the_first_k_training_episodes(mw_data, mw_track
 def _frozen_stages(tmp_path) -> tuple[Path, Path]:
     """A (random) tokenizer and a forward model recorded as trained on its codes."""
     from amplify_wm.config import to_dict
-    from amplify_wm.encoders import TextEncoderConfig
+    from amplify_wm.models.encoders import TextEncoderConfig
 
     torch.manual_seed(0)
     tok = MotionTokenizer(TokenizerConfig(hidden=32, heads=2))

@@ -454,7 +454,7 @@ def test_a_libero_split_is_checked_against_the_suite_and_evaluates_its_held_out_
     """The LIBERO zero-shot preset: its task names are the suite's; the held-out ones become the
     evaluation's task indices and the results' task names; an unknown task is one clear error."""
     from amplify_wm.config import ConfigError, load_config
-    from amplify_wm.stages.common import dotted
+    from amplify_wm.training.runs import dotted
     from policy.evaluate import EvalPolicyConfig
     from policy.experiments import ExperimentConfig, SplitConfig, _split_eval_overrides, eval_task_keys, results_table
 
@@ -482,7 +482,7 @@ def test_the_ten_init_state_presets_are_the_cpu_scale_ones_on_the_papers_protoco
     tokenizer, forward model and stages as their CPU-scale presets (2 and 3 init states), evaluated
     from init states 0-9 (the paper's 10 per task)."""
     from amplify_wm.config import load_config
-    from amplify_wm.stages.common import dotted
+    from amplify_wm.training.runs import dotted
     from policy.evaluate import EvalPolicyConfig
     from policy.experiments import ExperimentConfig
 
@@ -503,7 +503,7 @@ def test_the_zero_shot_seeds_preset_replicates_the_ten_init_state_run_over_train
     split and evaluation; per method, runs that differ in train.seed only; seed 0 resolves to the
     single-seed preset's own inverse stage (so it is reused, not retrained), seed 1 to another."""
     from amplify_wm.config import load_config
-    from amplify_wm.stages.common import stable_config
+    from amplify_wm.training.runs import stable_config
     from policy.experiments import ExperimentConfig, _load, _stage_overrides
     from policy.stages import TrainInverseConfig
 

@@ -23,7 +23,7 @@ import torch
 
 import policy.inverse  # noqa: F401  (registers the model types that load_pretrained reads)
 import video_diffusion.model  # noqa: F401
-from amplify_wm.training.checkpoint import load_pretrained
+from amplify_wm.pretrained import load_pretrained
 
 TESTS = Path(__file__).parent
 ROOT = TESTS.parent
@@ -134,7 +134,7 @@ def test_inverse_with_codes_both_phases_under_torchrun(mw_data, mw_tracks, stage
 
 
 def test_video_model_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
-    from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+    from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
 
     torch.manual_seed(0)
     tok = MotionTokenizer(TokenizerConfig(hidden=16, heads=2, fsq_levels=[4, 4])).save_pretrained(tmp_path / "tok")

@@ -15,7 +15,7 @@ import torch
 sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside this file
 
 from amplify_wm.errors import InputError  # noqa: E402
-from amplify_wm.training.checkpoint import CheckpointError
+from amplify_wm.pretrained import CheckpointError
 from policy.ensemble import ChunkExecutor, TemporalEnsembler
 from policy.policy import AmplifyPolicy, ExecutionConfig, read_bundle, save_bundle
 from policy_stages import HashTextEncoder, make_forward, make_inverse, make_stages, make_tokenizer

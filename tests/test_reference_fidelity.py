@@ -19,8 +19,8 @@ from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.libero import LiberoReader
 from amplify_wm.data.reader import DataError
-from amplify_wm.layers import Block
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.models.layers import Block
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.tracks.classes import displacement_classes
 from amplify_wm.tracks.grid import grid_points, unnormalise
 from amplify_wm.tracks.io import read_tracks, write_tracks
@@ -231,7 +231,7 @@ def test_reference_layout_round_trips_exactly(tmp_path):
 # ---------------------------------------------------------------------- image encoder input
 def test_encoder_input_convention_follows_the_weights():
     pytest.importorskip("torchvision")
-    from amplify_wm.encoders import ResNet18Tokens, preprocess_images, resolve_input_convention
+    from amplify_wm.models.encoders import ResNet18Tokens, preprocess_images, resolve_input_convention
 
     assert resolve_input_convention("imagenet") == "imagenet"
     assert resolve_input_convention("timm") == "unit"  # the reference: [0, 1], no mean/std
@@ -255,7 +255,7 @@ def test_timm_weights_load_from_a_local_file_and_are_refused_when_absent(tmp_pat
     from safetensors.torch import save_file
     from torchvision.models import resnet18
 
-    from amplify_wm.encoders import ResNet18Tokens, WeightsUnavailable
+    from amplify_wm.models.encoders import ResNet18Tokens, WeightsUnavailable
 
     torch.manual_seed(0)
     state = resnet18(weights=None).state_dict()  # timm's ResNet-18 uses torchvision's tensor names
@@ -330,7 +330,7 @@ def test_paper_presets_follow_the_reference_optimisation():
         assert t.batch_size * t.grad_accum == 256, stage  # total batch 256 on one process
         assert (tuple(t.betas), t.weight_decay, t.schedule, t.lr) == ((0.9, 0.95), 0.0, "constant", 1e-4), stage
         assert t.clip_grad == clip, stage
-    from amplify_wm.stages.tokenizer import with_view_names
+    from amplify_wm.commands.tokenizer import with_view_names
 
     tok = with_view_names(load_config(COMMANDS[("train", "tokenizer")], "configs/tokenizer/paper.yaml", [])).model
     assert dict(zip(tok.views, tok.weights)) == pytest.approx({"agentview": 0.9, "eye_in_hand": 0.1})

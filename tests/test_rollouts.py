@@ -415,7 +415,7 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
 def test_libero_frames_are_turned_as_the_policy_was_trained(monkeypatch, tmp_path):
     """A bundle whose stages recorded flip_vertical (trained on the authors' tracks) sees the
     simulator's frames flipped that way, not rotated."""
-    from amplify_wm.stages.common import frame_orientation
+    from amplify_wm.training.runs import frame_orientation
     from amplify_wm.data.dataset import DataConfig
     from policy_stages import make_inverse
 

@@ -24,9 +24,9 @@ from amplify_wm.config import to_dict
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.reader import DataError
 from amplify_wm.metrics import moving_points, track_metrics
-from amplify_wm.stages.tokenizer import EvalTokenizerConfig, eval_tokenizer
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
-from amplify_wm.training.checkpoint import CheckpointError
+from amplify_wm.commands.tokenizer import EvalTokenizerConfig, eval_tokenizer
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.pretrained import CheckpointError
 
 # Import order matters: Mesa's EGL (the `mw_data` fixture renders with it) loads libLLVM-15, and
 # triton's bundled LLVM, imported lazily by torch._dynamo when the first optimizer is built,
@@ -498,8 +498,8 @@ def test_view_weights_follow_camera_names_whatever_the_order(views):
 
 def test_the_train_command_names_the_views_from_the_data_and_refuses_other_cameras():
     from amplify_wm.data.dataset import DataConfig
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, check_data_fits_model, with_view_names
-    from amplify_wm.training.checkpoint import CheckpointError
+    from amplify_wm.commands.tokenizer import TrainTokenizerConfig, check_data_fits_model, with_view_names
+    from amplify_wm.pretrained import CheckpointError
 
     cfg = with_view_names(TrainTokenizerConfig(data=DataConfig(views=["eye_in_hand", "agentview"]),
                                                model=tiny_config(num_views=2)))  # fmt: skip
@@ -513,7 +513,7 @@ def test_the_train_command_names_the_views_from_the_data_and_refuses_other_camer
 
 def test_image_conditioned_tokenizer_needs_local_imagenet_weights():
     pytest.importorskip("torchvision")
-    from amplify_wm.encoders import RESNET18_FILE, WeightsUnavailable, resnet18_weights_path
+    from amplify_wm.models.encoders import RESNET18_FILE, WeightsUnavailable, resnet18_weights_path
 
     if resnet18_weights_path().is_file():
         pytest.skip(f"{resnet18_weights_path()} exists on this machine")

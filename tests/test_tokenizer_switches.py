@@ -21,7 +21,7 @@ import torch.nn.functional as F
 
 from amplify_wm.cli import main
 from amplify_wm.data import keys
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.tracks.classes import displacement_classes
 from amplify_wm.tracks.grid import grid_points
 

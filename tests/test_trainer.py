@@ -14,7 +14,7 @@ import pytest
 import torch
 from safetensors.torch import load_file
 
-from amplify_wm.training.checkpoint import CheckpointError, load_pretrained
+from amplify_wm.pretrained import CheckpointError, load_pretrained
 from amplify_wm.training.trainer import EpochSampler, Trainer, TrainConfig, latest_checkpoint, lr_factor, seed_everything
 
 sys.path.insert(0, str(Path(__file__).parent))
@@ -176,7 +176,7 @@ def test_how_often_a_run_evaluates_does_not_change_its_training(tmp_path):
 
 def test_resuming_a_finished_run_keeps_its_model_byte_for_byte(tmp_path):
     """Later stages record a model's fingerprint; resuming a finished run must not change it."""
-    from amplify_wm.stages.common import fingerprint
+    from amplify_wm.pretrained import fingerprint
 
     _trainer(tmp_path, _cfg(ema=True)).fit()
     before = (tmp_path / "model/model.safetensors").read_bytes(), fingerprint(tmp_path / "model")

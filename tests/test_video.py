@@ -11,7 +11,7 @@ import pytest
 import torch
 import torch.nn.functional as F
 
-from amplify_wm.forward import CODES
+from amplify_wm.models.forward import CODES
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, PerceiverResampler, VideoDiffusion, \
     VideoDiffusionConfig, frame_steps, make_scheduler, prepare_frames, to_uint8, x0_from_v  # fmt: skip
 
@@ -376,7 +376,7 @@ def test_frames_are_prepared_one_way():
 
 # ---------------------------------------------------------------------- checkpoints
 def test_save_then_load_is_exact(tmp_path):
-    from amplify_wm.training.checkpoint import CheckpointError
+    from amplify_wm.pretrained import CheckpointError
 
     model = tiny_model(seed=1)
     model.save_pretrained(tmp_path / "m")
@@ -387,7 +387,7 @@ def test_save_then_load_is_exact(tmp_path):
     outs = [m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.5, torch.Generator().manual_seed(0)) for m in (model, loaded)]
     assert torch.equal(outs[0], outs[1])
     with pytest.raises(CheckpointError, match="not a 'forward'"):
-        from amplify_wm.forward import ForwardModel
+        from amplify_wm.models.forward import ForwardModel
 
         ForwardModel.from_pretrained(tmp_path / "m")
 
@@ -467,7 +467,7 @@ def test_lpips_wiring_with_a_random_backbone_for_tests_only(tmp_path):
 
 
 def test_lpips_is_unavailable_without_the_local_weights(tmp_path):
-    from amplify_wm.encoders import WeightsUnavailable
+    from amplify_wm.models.encoders import WeightsUnavailable
     from video_diffusion.metrics import ALEXNET_FILE, LPIPS, lpips_or_reason
 
     missing = tmp_path / ALEXNET_FILE
@@ -481,9 +481,9 @@ def test_lpips_is_unavailable_without_the_local_weights(tmp_path):
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     """A tokenizer, a forward model on it and a motion video model (random weights), saved as the commands save them."""
-    from amplify_wm.forward import ConditioningConfig, ForwardConfig, ForwardModel
-    from amplify_wm.stages.forward import fingerprint
-    from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+    from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
+    from amplify_wm.pretrained import fingerprint
+    from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
 
     root = tmp_path_factory.mktemp("stack")
     text = {"name": "minilm", "path": None, "max_length": 32}
@@ -553,7 +553,7 @@ def test_generate_writes_a_playable_video_of_the_right_size_and_length(stack, tm
 
 def test_generate_refuses_bad_inputs_with_clear_errors(stack, tmp_path):
     from amplify_wm.errors import InputError, InputNotFound
-    from amplify_wm.training.checkpoint import CheckpointError
+    from amplify_wm.pretrained import CheckpointError
     from video_diffusion.stages import GenerateConfig, generate
 
     base = dict(checkpoint=str(stack["video"]), forward=str(stack["forward"]), image=str(stack["root"] / "first.png"),
@@ -578,7 +578,7 @@ def test_generate_refuses_bad_inputs_with_clear_errors(stack, tmp_path):
 def test_train_config_derives_and_refuses_conflicts(stack):
     from amplify_wm.config import ConfigError
     from amplify_wm.data.dataset import DataConfig
-    from amplify_wm.stages.forward import load_tokenizer
+    from amplify_wm.models.tokenizer import load_tokenizer
     from video_diffusion.stages import TrainVideoConfig, resolve_model_config
 
     data = DataConfig(views=["corner", "corner2"], view_samples=True)
@@ -635,10 +635,10 @@ def eval_stack(stack, tmp_path_factory):
     """For `eval video` on the 128 px fixture data: a forward model at 128 px on the stack's tokenizer,
     the stack's random motion model, a copy whose motion path is zeroed (it reads codes and ignores
     them), and a text-only baseline."""
-    from amplify_wm.forward import ConditioningConfig, ForwardConfig, ForwardModel
-    from amplify_wm.stages.forward import fingerprint
-    from amplify_wm.tokenizer import MotionTokenizer
-    from amplify_wm.training.checkpoint import read_model_config
+    from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
+    from amplify_wm.pretrained import fingerprint
+    from amplify_wm.models.tokenizer import MotionTokenizer
+    from amplify_wm.pretrained import read_model_config
 
     root = tmp_path_factory.mktemp("eval_stack")
     meta = read_model_config(stack["video"])
@@ -757,7 +757,7 @@ def test_eval_video_scores_a_text_only_model_alone_as_beside_the_motion_model(ev
     """AVDC alone (a text-only --checkpoint, --baseline null): the copy and text-only rows, with the
     same noise and so the same scores as beside the motion model, without a forward model or tokenizer."""
     from amplify_wm.errors import InputError
-    from amplify_wm.training.checkpoint import CheckpointError
+    from amplify_wm.pretrained import CheckpointError
 
     for episodes in (False, True):
         both = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, episodes=episodes)
@@ -804,7 +804,7 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
 
     monkeypatch.setattr(VideoDiffusion, "sample", recording)
     from amplify_wm.data import keys
-    from amplify_wm.forward import ForwardModel
+    from amplify_wm.models.forward import ForwardModel
 
     plans, real_generate = [], ForwardModel.generate
 
@@ -881,7 +881,7 @@ def test_the_pipeline_gives_the_samples_of_the_direct_model_calls_for_the_same_s
     order (the code path of `generate` before the pipeline); segment 1 plans from the last generated frame
     at the data's size and samples from it in float at the model's size."""
     from amplify_wm.data import keys
-    from amplify_wm.forward import TEXT_EMB
+    from amplify_wm.models.forward import TEXT_EMB
     from video_diffusion.data import resize_uint8
     from video_diffusion.pipeline import VideoPipeline
 
@@ -999,8 +999,8 @@ def test_the_warp_pipeline_decodes_the_plans_to_the_tracks_the_model_warps_along
     """The pipeline gives the warp model the tracks its planned codes decode to, at the frames' steps: the same
     samples as calling the model with them by hand."""
     from amplify_wm.data import keys
-    from amplify_wm.forward import TEXT_EMB
-    from amplify_wm.tokenizer import MotionTokenizer
+    from amplify_wm.models.forward import TEXT_EMB
+    from amplify_wm.models.tokenizer import MotionTokenizer
     from video_diffusion.data import decode_codes
     from video_diffusion.model import PLAN_TRACKS
     from video_diffusion.pipeline import VideoPipeline
@@ -1028,8 +1028,8 @@ def test_the_warp_clips_read_the_decoded_true_codes_from_disk(mw_data, mw_tracks
     gives it for the true codes), cached once as float16 and read per clip."""
     from amplify_wm.data import keys
     from amplify_wm.data.dataset import DataConfig, WindowDataset
-    from amplify_wm.stages.forward import encode_codes
-    from amplify_wm.tokenizer import MotionTokenizer
+    from amplify_wm.data.inputs import encode_codes
+    from amplify_wm.models.tokenizer import MotionTokenizer
     from video_diffusion.data import decode_codes, make_clips
     from video_diffusion.model import PLAN_TRACKS
 

@@ -11,7 +11,7 @@ import sys
 import torch
 from torch import nn
 
-from amplify_wm.training.checkpoint import PretrainedModel
+from amplify_wm.pretrained import PretrainedModel
 
 
 @dataclasses.dataclass

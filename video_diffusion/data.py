@@ -38,10 +38,11 @@ from amplify_wm.data.cache import build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
 from amplify_wm.data.reader import DataError
-from amplify_wm.encoders import TextEncoderConfig
-from amplify_wm.forward import CODES, TEXT_EMB
-from amplify_wm.stages.forward import cache_key, encode_codes  # the forward stage's cache keys: one file for both
-from amplify_wm.tokenizer import MotionTokenizer
+from amplify_wm.models.encoders import TextEncoderConfig
+from amplify_wm.models.forward import CODES, TEXT_EMB
+from amplify_wm.pretrained import cache_key  # the forward stage's cache keys: one file for both
+from amplify_wm.data.inputs import encode_codes  # the forward stage's cache keys: one file for both
+from amplify_wm.models.tokenizer import MotionTokenizer
 from amplify_wm.tracks.grid import grid_points
 from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, frame_steps, prepare_frames
 from video_diffusion.text import TextTokenCache
@@ -183,7 +184,7 @@ def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, ca
     """
     from accelerate import PartialState
 
-    from amplify_wm.stages.forward import text_embeddings
+    from amplify_wm.data.inputs import text_embeddings
 
     windows = WindowDataset(data, split, fields=(keys.INSTRUCTION,))
     text_emb = None

@@ -33,7 +33,7 @@ import numpy as np
 import torch
 
 from amplify_wm.data import keys
-from amplify_wm.forward import TEXT_EMB
+from amplify_wm.models.forward import TEXT_EMB
 from video_diffusion.metrics import METRICS, clip_scores, psnr, summary
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, prepare_frames, to_uint8
 

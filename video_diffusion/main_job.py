@@ -13,10 +13,10 @@ from pathlib import Path
 from typing import Any
 
 from amplify_wm.config import load_config, to_dict
-from amplify_wm.main_job import reject_owned
+from amplify_wm.commands.main_job import reject_owned
 from amplify_wm.report import Figure, Section, Table
-from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
-from amplify_wm.stages.forward import fingerprint
+from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once
+from amplify_wm.pretrained import fingerprint
 
 
 @dataclasses.dataclass

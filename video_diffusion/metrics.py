@@ -33,7 +33,7 @@ import torch
 import torch.nn.functional as F
 from einops import rearrange
 
-from amplify_wm.encoders import WeightsUnavailable
+from amplify_wm.models.encoders import WeightsUnavailable
 
 ALEXNET_FILE = "alexnet-owt-7be5be79.pth"  # torchvision's ImageNet AlexNet (what lpips loads)
 SSIM_SIGMA, SSIM_TRUNCATE, SSIM_K1, SSIM_K2 = 1.5, 3.5, 0.01, 0.03

@@ -55,9 +55,9 @@ import torch.nn.functional as F
 from einops import rearrange, repeat
 from torch import nn
 
-from amplify_wm.forward import CODES
+from amplify_wm.models.forward import CODES
 from amplify_wm.tracks.grid import grid_points
-from amplify_wm.training.checkpoint import PretrainedModel
+from amplify_wm.pretrained import PretrainedModel
 from video_diffusion.unet import AVDCUNet
 
 VIDEO = "video"  # batch key: (b 1+f 3 h w) float32 in [-1, 1], the first frame then the future frames

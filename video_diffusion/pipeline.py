@@ -34,12 +34,13 @@ import torch
 from amplify_wm.config import build_config
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.encoders import TextEncoderConfig
+from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.errors import InputError
-from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
-from amplify_wm.stages.forward import load_tokenizer, text_embeddings
-from amplify_wm.stages.tokenizer import resolve_model_dir
-from amplify_wm.training.checkpoint import CheckpointError, read_model_config
+from amplify_wm.models.forward import CODES, TEXT_EMB, ForwardModel
+from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.data.inputs import text_embeddings
+from amplify_wm.pretrained import resolve_model_dir
+from amplify_wm.pretrained import CheckpointError, read_model_config
 from video_diffusion.data import decode_codes, pad_tokens, plan_tracks, resize_uint8
 from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VideoDiffusion, check_eta, prepare_frames, to_uint8
 from video_diffusion.text import TextTokenCache

@@ -32,13 +32,14 @@ import torch
 from amplify_wm.config import ConfigError, atomic_write_text, build_config, derive_field, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.encoders import TextEncoderConfig, resolve_text_config
+from amplify_wm.models.encoders import TextEncoderConfig, resolve_text_config
 from amplify_wm.errors import InputError
-from amplify_wm.forward import CODES, TEXT_EMB
-from amplify_wm.stages.common import resolve_device, train_stage
-from amplify_wm.stages.forward import load_rgb, load_tokenizer
-from amplify_wm.stages.tokenizer import resolve_model_dir
-from amplify_wm.training.checkpoint import CheckpointError
+from amplify_wm.models.forward import CODES, TEXT_EMB
+from amplify_wm.training.runs import resolve_device, train_stage
+from amplify_wm.planning import load_rgb
+from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.pretrained import resolve_model_dir
+from amplify_wm.pretrained import CheckpointError
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 from video_diffusion.data import make_clips, resize_uint8
 from video_diffusion.adherence import AdherenceScores

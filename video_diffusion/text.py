@@ -2,7 +2,7 @@
 
 Shape legend: b - instructions, l - tokens (at most ``max_length``), e - text width.
 
-The forward model reads one vector per instruction (``amplify_wm.encoders.TextEncoder``); the
+The forward model reads one vector per instruction (``amplify_wm.models.encoders.TextEncoder``); the
 video model's Perceiver resampler reads every token state (T5's or the offline MiniLM's last
 hidden states, paper §3.3 / AVDC). The same frozen encoder, loaded from local files only, gives
 both: ``TextTokenEncoder`` reuses its loading and checks and keeps the whole token sequence.
@@ -20,7 +20,7 @@ from pathlib import Path
 import torch
 
 from amplify_wm.config import atomic_path
-from amplify_wm.encoders import TextEncoder, TextEncoderConfig, check_texts
+from amplify_wm.models.encoders import TextEncoder, TextEncoderConfig, check_texts
 
 TOKEN_CACHE_FORMAT = "amplify-wm-text-tokens"
 TOKEN_CACHE_VERSION = "1"

@@ -16,13 +16,18 @@ import logging
 import os
 import sys
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
+from amplify_wm.data import keys
 from amplify_wm.tracks.grid import unnormalise
+
+if TYPE_CHECKING:
+    from amplify_wm.data.dataset import WindowDataset
 
 logger = logging.getLogger(__name__)
 
@@ -313,3 +318,31 @@ def render_track_video(
         static_threshold_px=static_threshold_px,
     )
     return write_video(frames, path, fps)
+def episodes_per_task(windows: WindowDataset, max_tasks: int) -> list[int]:
+    """The first episode of each of the first ``max_tasks`` tasks of the split (dataset episode indices)."""
+    seen, out = set(), []
+    for e, ref in enumerate(windows.refs):
+        if ref.task not in seen and len(out) < max_tasks:
+            seen.add(ref.task)
+            out.append(e)
+    return out
+
+
+def tracks_gif(windows: WindowDataset, predict: Callable[[list[int]], dict[str, np.ndarray]], path: str | Path,
+               max_tasks: int = 4) -> Path:  # fmt: skip
+    """True tracks next to each prediction, over every frame of one held-out episode per task.
+
+    ``predict(sample_indices)`` returns ``{label: (t h n 2)}`` predicted tracks of the first view
+    of those samples (one per frame); the episodes of up to ``max_tasks`` tasks play one after another.
+    """
+    frames, true, panels = [], [], {}
+    for episode in episodes_per_task(windows, max_tasks):
+        idx = windows.episode_windows(episode).tolist()
+        view = windows.sample_views(idx[0])[0]
+        frames.append(windows.frames(episode, view, np.arange(len(idx))))  # (t H W 3)
+        true.append(np.stack([windows[i][keys.TRACKS][0].numpy() for i in idx]))  # (t h n 2)
+        for label, tracks in predict(idx).items():
+            panels.setdefault(label, []).append(tracks)
+    return render_track_video(np.concatenate(frames), np.concatenate(true), path, label="true",
+                              side_by_side={k: np.concatenate(v) for k, v in panels.items()},
+                              image_size=tuple(windows.cfg.image_size))  # fmt: skip

@@ -60,7 +60,7 @@ from tqdm import tqdm
 
 from amplify_wm.config import ConfigError, atomic_write_text
 from amplify_wm.errors import NonFiniteLoss
-from amplify_wm.training.checkpoint import CheckpointError, PretrainedModel, commit_dir, config_diff
+from amplify_wm.pretrained import CheckpointError, PretrainedModel, commit_dir, config_diff
 
 log = logging.getLogger(__name__)
 
@@ -206,7 +206,8 @@ def _rng_untouched(device: torch.device) -> Iterator[None]:
     random.setstate(py_state)
 
 
-def _to_device(batch: dict, device: torch.device) -> dict:
+def to_device(batch: dict, device: torch.device | str) -> dict:
+    """A batch's tensors on ``device``; other values (instructions, names) as they are."""
     return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
 
@@ -377,7 +378,7 @@ class Trainer:
             self.loader.generator.manual_seed(
                 (self.cfg.seed * 1_000_003 + epoch) * 1_009 + self.accelerator.process_index)
             for batch in self.loader:
-                yield _to_device(batch, self.accelerator.device)
+                yield to_device(batch, self.accelerator.device)
             epoch, offset = epoch + 1, 0
 
     # ------------------------------------------------------------------ training
@@ -567,7 +568,7 @@ class Trainer:
                     break
                 b = _batch_len(batch)
                 with acc.autocast():
-                    loss, metrics = model(_to_device(batch, acc.device))
+                    loss, metrics = model(to_device(batch, acc.device))
                 own = metrics.pop("_weights", {})
                 for k, v in {"loss": loss, **metrics}.items():
                     w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)

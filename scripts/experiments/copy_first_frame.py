@@ -19,7 +19,7 @@ import torch
 from amplify_wm.config import build_config
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
-from amplify_wm.training.checkpoint import read_model_config
+from amplify_wm.pretrained import read_model_config
 from video_diffusion.data import VideoClips
 from video_diffusion.metrics import psnr, ssim
 from video_diffusion.model import VIDEO

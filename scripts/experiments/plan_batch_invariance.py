@@ -27,9 +27,11 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from amplify_wm.config import atomic_write_text, build_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import DataConfig  # noqa: E402
-from amplify_wm.encoders import TextEncoderConfig  # noqa: E402
-from amplify_wm.forward import TEXT_EMB, ForwardModel  # noqa: E402
-from amplify_wm.stages.forward import _load, load_tokenizer, make_inputs  # noqa: E402
+from amplify_wm.models.encoders import TextEncoderConfig  # noqa: E402
+from amplify_wm.models.forward import TEXT_EMB, ForwardModel  # noqa: E402
+from amplify_wm.commands.forward import _load  # noqa: E402
+from amplify_wm.models.tokenizer import load_tokenizer  # noqa: E402
+from amplify_wm.data.inputs import make_inputs  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 
 MARGINS = (1e-5, 1e-4, 1e-3, 1e-2)

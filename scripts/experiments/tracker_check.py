@@ -1,4 +1,4 @@
-"""Score track files against the `sim` tracker's ground truth (``amplify_wm.tracks.report``):
+"""Score track files against the `sim` tracker's ground truth (``amplify_wm.tracks.scoring``):
 each candidate tracker and zero motion, over all points and over the moving points only.
 
     python scripts/experiments/tracker_check.py --source libero --data data/libero_object_sim \
@@ -31,7 +31,7 @@ def main() -> None:
     from amplify_wm.config import atomic_write_text
     from amplify_wm.data.sources import open_reader
     from amplify_wm.tracks.preprocess import TracksConfig
-    from amplify_wm.tracks.report import tracker_report
+    from amplify_wm.tracks.scoring import tracker_report
 
     candidates = dict(c.split("=", 1) for c in args.candidate)
     cfg = TracksConfig(source=args.source, data=args.data, views=args.views.split(",") if args.views else None,

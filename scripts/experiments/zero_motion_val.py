@@ -22,7 +22,7 @@ from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import WindowDataset  # noqa: E402
 from amplify_wm.metrics import moving_points, track_metrics  # noqa: E402
-from amplify_wm.stages.tokenizer import TrainTokenizerConfig  # noqa: E402
+from amplify_wm.commands.tokenizer import TrainTokenizerConfig  # noqa: E402
 
 
 def main() -> None:

@@ -56,10 +56,10 @@ from amplify_wm.config import atomic_write_text, build_config, load_config, to_d
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import DataConfig, WindowDataset, split_episodes  # noqa: E402
 from amplify_wm.data.sources import open_reader  # noqa: E402
-from amplify_wm.encoders import TextEncoderConfig  # noqa: E402
-from amplify_wm.forward import CODES, IMAGE_FEATURES  # noqa: E402
-from amplify_wm.stages.forward import load_tokenizer  # noqa: E402
-from amplify_wm.tokenizer import MotionTokenizer  # noqa: E402
+from amplify_wm.models.encoders import TextEncoderConfig  # noqa: E402
+from amplify_wm.models.forward import CODES, IMAGE_FEATURES  # noqa: E402
+from amplify_wm.models.tokenizer import load_tokenizer  # noqa: E402
+from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
 from policy.stages import TrainInverseConfig, forward_plans, load_forward, make_inverse_inputs, \

@@ -16,12 +16,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
-from amplify_wm.data import keys
-from amplify_wm.data.dataset import WindowDataset
-from amplify_wm.training.checkpoint import read_model_config
+from amplify_wm.pretrained import fingerprint
 
 log = logging.getLogger(__name__)
 
@@ -82,16 +79,6 @@ def stable_config(cfg: Any, leave_out: tuple[str, ...] = BOOKKEEPING) -> dict[st
             if not any(k == f or k.startswith(f + ".") for f in leave_out)}  # fmt: skip
 
 
-def fingerprint(model_dir: str | Path) -> str:
-    """sha256 of a model directory's weights and config (first 16 hex digits)."""
-    model_dir = Path(model_dir)
-    h = hashlib.sha256()
-    h.update(json.dumps(read_model_config(model_dir)["config"], sort_keys=True).encode())
-    with open(model_dir / "model.safetensors", "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()[:16]
-
 
 def _read_marker(out: Path) -> dict | None:
     try:
@@ -148,33 +135,4 @@ def resolve_device(choice: str) -> torch.device:
     return torch.device(choice)
 
 
-def episodes_per_task(windows: WindowDataset, max_tasks: int) -> list[int]:
-    """The first episode of each of the first ``max_tasks`` tasks of the split (dataset episode indices)."""
-    seen, out = set(), []
-    for e, ref in enumerate(windows.refs):
-        if ref.task not in seen and len(out) < max_tasks:
-            seen.add(ref.task)
-            out.append(e)
-    return out
 
-
-def tracks_gif(windows: WindowDataset, predict: Callable[[list[int]], dict[str, np.ndarray]], path: str | Path,
-               max_tasks: int = 4) -> Path:  # fmt: skip
-    """True tracks next to each prediction, over every frame of one held-out episode per task.
-
-    ``predict(sample_indices)`` returns ``{label: (t h n 2)}`` predicted tracks of the first view
-    of those samples (one per frame); the episodes of up to ``max_tasks`` tasks play one after another.
-    """
-    from amplify_wm.tracks.viz import render_track_video
-
-    frames, true, panels = [], [], {}
-    for episode in episodes_per_task(windows, max_tasks):
-        idx = windows.episode_windows(episode).tolist()
-        view = windows.sample_views(idx[0])[0]
-        frames.append(windows.frames(episode, view, np.arange(len(idx))))  # (t H W 3)
-        true.append(np.stack([windows[i][keys.TRACKS][0].numpy() for i in idx]))  # (t h n 2)
-        for label, tracks in predict(idx).items():
-            panels.setdefault(label, []).append(tracks)
-    return render_track_video(np.concatenate(frames), np.concatenate(true), path, label="true",
-                              side_by_side={k: np.concatenate(v) for k, v in panels.items()},
-                              image_size=tuple(windows.cfg.image_size))  # fmt: skip

@@ -33,10 +33,10 @@ from einops import rearrange
 from torch import nn
 
 from amplify_wm.data import keys
-from amplify_wm.encoders import ConvTokens, ResNet18Tokens, check_images, random_shift
-from amplify_wm.layers import Block, KVCache, causal_mask
-from amplify_wm.tokenizer import check_tracks
-from amplify_wm.training.checkpoint import PretrainedModel
+from amplify_wm.models.encoders import ConvTokens, ResNet18Tokens, check_images, random_shift
+from amplify_wm.models.layers import Block, KVCache, causal_mask
+from amplify_wm.models.tokenizer import check_tracks
+from amplify_wm.pretrained import PretrainedModel
 
 CODES = "codes"  # batch key: (b l) int64 target indices from the frozen tokenizer
 TEXT_EMB = "text_emb"  # batch key: (b e) float32 instruction embedding (cached per instruction)
@@ -55,7 +55,7 @@ class ConditioningConfig:
     vision_weights: Literal["imagenet", "timm", "none"] = "imagenet"  # paper: ImageNet ResNet-18
     vision_weights_path: str | None = None  # default: the torch hub cache / the Hugging Face cache
     # Pixel convention: auto follows the weights (imagenet -> mean/std with antialiased resize;
-    # timm and none -> the reference's [0, 1] pixels, plain resize); see amplify_wm.encoders.
+    # timm and none -> the reference's [0, 1] pixels, plain resize); see amplify_wm.models.encoders.
     vision_input: Literal["auto", "imagenet", "unit"] = "auto"
     vision_frozen: bool = True  # paper: frozen (ablation: fine-tuned)
     vision_input_size: int = 224  # frames are resized to this (reference: 128 -> 224, 7 x 7 tokens)

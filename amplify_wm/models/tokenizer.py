@@ -29,6 +29,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from pathlib import Path
 from typing import Literal
 
 import torch
@@ -37,9 +38,9 @@ from einops import rearrange
 from torch import nn
 
 from amplify_wm.data import keys
-from amplify_wm.fsq import FSQ
-from amplify_wm.layers import Block, causal_mask
-from amplify_wm.training.checkpoint import PretrainedModel
+from amplify_wm.models.fsq import FSQ
+from amplify_wm.models.layers import Block, causal_mask
+from amplify_wm.pretrained import PretrainedModel, load_checked
 from amplify_wm.tracks.classes import classes_to_points, displacement_classes
 
 RANGE_EPS = 1e-4  # normalised tracks live in [-1, 1]
@@ -198,7 +199,7 @@ class MotionTokenizer(PretrainedModel):
         self.to_fsq = nn.Linear(d, self.fsq.dim)
         self.vision = None
         if c.image_conditioned:
-            from amplify_wm.encoders import ResNet18Tokens
+            from amplify_wm.models.encoders import ResNet18Tokens
 
             self.vision = ResNet18Tokens(c.vision_weights, frozen=True)
             self.img_in = nn.Linear(self.vision.out_dim, d)
@@ -254,7 +255,7 @@ class MotionTokenizer(PretrainedModel):
         if self.vision is not None:
             if images is None:
                 raise ValueError("this tokenizer is image-conditioned: the batch needs images")
-            from amplify_wm.encoders import check_images
+            from amplify_wm.models.encoders import check_images
 
             check_images(images, c.image_size, c.num_views)
             img = self.img_in(self.vision(images, c.num_views)) + self.img_pos  # (b p d)
@@ -440,3 +441,10 @@ class MotionTokenizer(PretrainedModel):
             metrics["_weights"] = {f"moving_{k}": m for k in scores}
             metrics["codes_used_in_batch"] = float(indices.unique().numel())
         return loss, metrics
+
+
+def load_tokenizer(path: str | Path, expect_fingerprint: str | None = None) -> tuple[MotionTokenizer, str]:
+    """The motion tokenizer at ``path`` and its fingerprint. With ``expect_fingerprint`` (what a model
+    built on a tokenizer recorded), another tokenizer is an error: its codes would mean something else."""
+    return load_checked(path, MotionTokenizer, expect_fingerprint, what="tokenizer",
+                        why="its codes would mean something else; pass --tokenizer with the right one")

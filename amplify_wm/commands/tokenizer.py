@@ -19,9 +19,11 @@ from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.errors import InputError
 from amplify_wm.metrics import TrackScores
-from amplify_wm.stages.common import resolve_device, tracks_gif, train_stage
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
-from amplify_wm.training.checkpoint import CheckpointError, read_model_config
+from amplify_wm.training.runs import resolve_device, train_stage
+from amplify_wm.tracks.viz import tracks_gif
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.pretrained import CheckpointError, resolve_model_dir, read_model_config
+from amplify_wm.models.tokenizer import load_tokenizer
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 
 log = logging.getLogger(__name__)
@@ -115,16 +117,6 @@ class EvalTokenizerConfig:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
 
 
-def resolve_model_dir(path: str | Path) -> Path:
-    """A model directory from a model dir, a run folder (its model/) or a checkpoint folder."""
-    path = Path(path)
-    for cand in (path, path / "model"):
-        if (cand / "config.json").is_file():
-            return cand
-    if not path.exists():
-        raise CheckpointError(f"checkpoint not found: {path}")
-    raise CheckpointError(f"{path} holds no model (no config.json in it or in {path / 'model'})")
-
 
 def codebook_stats(counts: np.ndarray) -> dict[str, float]:
     """Usage (share of codes ever used) and perplexity (exp of the code entropy) from counts."""
@@ -137,11 +129,9 @@ def codebook_stats(counts: np.ndarray) -> dict[str, float]:
 @torch.no_grad()
 def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
     # 1. The model and the data it was trained with (or the data asked for, if it fits).
+    model, _ = load_tokenizer(cfg.checkpoint)
     model_dir = resolve_model_dir(cfg.checkpoint)
     meta = read_model_config(model_dir)
-    if meta["model_type"] != MotionTokenizer.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a tokenizer")
-    model = MotionTokenizer.from_pretrained(model_dir)
     if cfg.data is not None:
         data_cfg = cfg.data
     elif "data" in meta:

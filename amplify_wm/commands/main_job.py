@@ -30,10 +30,10 @@ from typing import Any
 
 from amplify_wm.config import ConfigError, atomic_write_text, load_config, save_config
 from amplify_wm.extensions import branch_commands
-from amplify_wm import main_report
-from amplify_wm.main_report import TINY_NOTE, stage_summary  # noqa: F401  (public names of this module before)
+from amplify_wm.pretrained import fingerprint
+from amplify_wm.commands import main_report
 from amplify_wm.sim.record import MetaWorldDataConfig
-from amplify_wm.stages.common import dotted, stable_config, stable_hash, train_once
+from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once
 from amplify_wm.tracks.preprocess import TracksConfig
 
 log = logging.getLogger(__name__)
@@ -179,23 +179,23 @@ def _branches() -> dict[str, Any]:
 
 
 # ---------------------------------------------------------------------- the job
-def run_main(cfg: MainConfig) -> dict:
-    from amplify_wm.data.metaworld import MetaWorldReader
-    from amplify_wm.sim.record import generate_dataset
-    from amplify_wm.stages.forward import (EvalForwardConfig, TrainForwardConfig, TrainRegressorConfig, eval_forward,
-                                           fingerprint, train_forward, train_regressor)  # fmt: skip
-    from amplify_wm.stages.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig, eval_tokenizer, train_tokenizer
-    from amplify_wm.tracks.preprocess import run_tracks
-    from amplify_wm.tracks.report import tracker_report
-    from amplify_wm.tracks.visualize import VizTracksConfig, visualize_tracks
+@dataclasses.dataclass
+class _StageConfigs:
+    """Every stage's typed config, loaded (and so checked) before anything runs."""
 
-    # Rendering (MuJoCo through Mesa's EGL) loads libLLVM; torch importing triton afterwards (at
-    # the first optimizer) then segfaults. Importing torch's compiler stack first avoids it.
-    import torch._dynamo  # noqa: F401
+    branches: dict[str, Any]  # installed branch name -> its commands module
+    branch_cfgs: dict[str, Any]
+    tokenizer: Any
+    forward: Any
+    regressor: Any
+    views: list[str]
+    cache: str
 
-    t_start = time.perf_counter()
-    out = Path(cfg.out_dir)
-    # 0. Everything checked before anything runs: the branches asked for exist, every stage config loads.
+
+def _stage_configs(cfg: MainConfig, out: Path) -> _StageConfigs:
+    from amplify_wm.commands.forward import TrainForwardConfig, TrainRegressorConfig
+    from amplify_wm.commands.tokenizer import TrainTokenizerConfig
+
     branches = _branches()
     unknown = sorted(set(cfg.branches) - set(branches))
     if unknown:
@@ -207,15 +207,24 @@ def run_main(cfg: MainConfig) -> dict:
     data_over = {"data.data": cfg.data.out_dir, "data.tracks": str(cfg.tracks_dir), "data.views": views}
     tok_cfg = _load_stage(TrainTokenizerConfig, cfg.tokenizer, {**data_over, "out_dir": str(out / "tokenizer")},
                           "tokenizer")  # fmt: skip
-    tok_dir = str(out / "tokenizer" / "model")
-    fwd_cfg = _load_stage(TrainForwardConfig, cfg.forward, {**data_over, "out_dir": str(out / "forward"),
-                                                            "tokenizer": tok_dir, "cache_dir": cache}, "forward")  # fmt: skip
-    reg_cfg = _load_stage(TrainRegressorConfig, cfg.regressor, {**data_over, "out_dir": str(out / "regressor"),
-                                                                "cache_dir": cache}, "regressor")  # fmt: skip
-    stages = StageLog(out / "main_job.json")
-    save_config(cfg, out / "main_config.yaml")
-    data_key = stable_hash({"data": stable_config(cfg.data, ("workers",)), "version": MAIN_JOB_VERSION})
+    fwd_over = {**data_over, "out_dir": str(out / "forward"), "tokenizer": str(out / "tokenizer" / "model"),
+                "cache_dir": cache}  # fmt: skip
+    fwd_cfg = _load_stage(TrainForwardConfig, cfg.forward, fwd_over, "forward")
+    reg_over = {**data_over, "out_dir": str(out / "regressor"), "cache_dir": cache}
+    reg_cfg = _load_stage(TrainRegressorConfig, cfg.regressor, reg_over, "regressor")
+    return _StageConfigs(branches, branch_cfgs, tok_cfg, fwd_cfg, reg_cfg, views, cache)
 
+
+def _data_and_tracks(cfg: MainConfig, stages: StageLog, out: Path) -> tuple[dict, dict, str]:
+    """Stages 1-3: demonstrations, tracks from every tracker, the tracker report and its GIF.
+    Returns the generation summary, the tracker report and the key of the tracks."""
+    from amplify_wm.commands.viz_tracks import VizTracksConfig, visualize_tracks
+    from amplify_wm.data.metaworld import MetaWorldReader
+    from amplify_wm.sim.record import generate_dataset
+    from amplify_wm.tracks.preprocess import run_tracks
+    from amplify_wm.tracks.scoring import tracker_report
+
+    data_key = stable_hash({"data": stable_config(cfg.data, ("workers",)), "version": MAIN_JOB_VERSION})
     # 1. Demonstrations (generation also skips finished task files on its own).
     gen = stages.run("data", data_key, lambda: generate_dataset(cfg.data), (cfg.data.out_dir,))
     # 2. Tracks from every tracker.
@@ -241,43 +250,67 @@ def run_main(cfg: MainConfig) -> dict:
 
     trackers = stages.run("tracker_report", stable_hash([tracks_key, cfg.trackers, cfg.hide_static]), tracker_stage,
                           (out / "tracker_report.json", out / "tracks.gif"))  # fmt: skip
+    return gen, trackers, tracks_key
 
-    # 4. The motion tokenizer, and its held-out reconstruction.
-    tok_key = stable_hash({"stage": "tokenizer", "config": stable_config(tok_cfg), "tracks": tracks_key})
-    stages.run("train_tokenizer", tok_key, lambda: str(train_once("tokenizer", tok_cfg, tok_key, train_tokenizer)[0]),
-               (tok_dir,))  # fmt: skip
+
+def _train_stage(stages: StageLog, name: str, kind: str, cfg, key: str, train_fn) -> str:
+    """A model stage trained once (skipped when complete); its model directory."""
+    model_dir = str(Path(cfg.out_dir) / "model")
+    stages.run(f"train_{name}", key, lambda: str(train_once(kind, cfg, key, train_fn)[0]), (model_dir,))
+    return model_dir
+
+
+def _world_model(stages: StageLog, sc: _StageConfigs, tracks_key: str, out: Path) -> tuple[dict, dict, dict]:
+    """Stages 4-5: the tokenizer and its held-out reconstruction; the forward model and the regression
+    baseline, plans scored against both and zero motion. Returns their evaluations and model dirs."""
+    from amplify_wm.commands.forward import EvalForwardConfig, eval_forward, train_forward, train_regressor
+    from amplify_wm.commands.tokenizer import EvalTokenizerConfig, eval_tokenizer, train_tokenizer
+
+    tok_key = stable_hash({"stage": "tokenizer", "config": stable_config(sc.tokenizer), "tracks": tracks_key})
+    tok_dir = _train_stage(stages, "tokenizer", "tokenizer", sc.tokenizer, tok_key, train_tokenizer)
     tok_fp = fingerprint(tok_dir)
+    tok_json = out / "tokenizer" / "eval_tokenizer_val.json"
     tok_eval = stages.run("eval_tokenizer", tok_fp, lambda: eval_tokenizer(EvalTokenizerConfig(
-        checkpoint=tok_dir, out=str(out / "tokenizer" / "eval_tokenizer_val.json"))),
-        (out / "tokenizer" / "eval_tokenizer_val.json",))  # fmt: skip
+        checkpoint=tok_dir, out=str(tok_json))), (tok_json,))  # fmt: skip
 
-    # 5. The forward model and the regression baseline; plans scored against both and zero motion.
-    fwd_key = stable_hash({"stage": "forward", "config": stable_config(fwd_cfg), "tokenizer": tok_fp,
+    fwd_key = stable_hash({"stage": "forward", "config": stable_config(sc.forward), "tokenizer": tok_fp,
                            "tracks": tracks_key})  # fmt: skip
-    fwd_dir = str(out / "forward" / "model")
-    stages.run("train_forward", fwd_key, lambda: str(train_once("forward", fwd_cfg, fwd_key, train_forward)[0]),
-               (fwd_dir,))  # fmt: skip
-    reg_key = stable_hash({"stage": "regressor", "config": stable_config(reg_cfg), "tracks": tracks_key})
-    reg_dir = str(out / "regressor" / "model")
-    stages.run("train_regressor", reg_key, lambda: str(train_once("regressor", reg_cfg, reg_key, train_regressor)[0]),
-               (reg_dir,))  # fmt: skip
-    fwd_fp, reg_fp = fingerprint(fwd_dir), fingerprint(reg_dir)
+    fwd_dir = _train_stage(stages, "forward", "forward", sc.forward, fwd_key, train_forward)
+    reg_key = stable_hash({"stage": "regressor", "config": stable_config(sc.regressor), "tracks": tracks_key})
+    reg_dir = _train_stage(stages, "regressor", "regressor", sc.regressor, reg_key, train_regressor)
     fwd_json = out / "forward" / "eval_forward_val.json"
-    fwd_eval = stages.run("eval_forward", stable_hash([fwd_fp, reg_fp]), lambda: eval_forward(EvalForwardConfig(
-        checkpoint=fwd_dir, baseline=reg_dir, cache_dir=cache, out=str(fwd_json))), (fwd_json,))  # fmt: skip
+    fwd_eval = stages.run("eval_forward", stable_hash([fingerprint(fwd_dir), fingerprint(reg_dir)]),
+                          lambda: eval_forward(EvalForwardConfig(checkpoint=fwd_dir, baseline=reg_dir,
+                                                                 cache_dir=sc.cache, out=str(fwd_json))),
+                          (fwd_json,))  # fmt: skip
+    return tok_eval, fwd_eval, {"tokenizer": tok_dir, "forward": fwd_dir, "regressor": reg_dir}
+
+
+def run_main(cfg: MainConfig) -> dict:
+    # Rendering (MuJoCo through Mesa's EGL) loads libLLVM; torch importing triton afterwards (at
+    # the first optimizer) then segfaults. Importing torch's compiler stack first avoids it.
+    import torch._dynamo  # noqa: F401
+
+    t_start = time.perf_counter()
+    out = Path(cfg.out_dir)
+    # 0. Everything checked before anything runs: the branches asked for exist, every stage config loads.
+    sc = _stage_configs(cfg, out)
+    stages = StageLog(out / "main_job.json")
+    save_config(cfg, out / "main_config.yaml")
+    gen, trackers, tracks_key = _data_and_tracks(cfg, stages, out)  # 1-3
+    tok_eval, fwd_eval, dirs = _world_model(stages, sc, tracks_key, out)  # 4-5
 
     # 6. The branches, each on the same data and world model.
-    ctx = MainContext(out_dir=out, data_dir=cfg.data.out_dir, tracks_dir=str(cfg.tracks_dir), views=views,
-                      tokenizer=tok_dir, forward=fwd_dir, regressor=reg_dir, cache_dir=cache, data_key=tracks_key,
-                      run_stage=stages.run)  # fmt: skip
+    ctx = MainContext(out_dir=out, data_dir=cfg.data.out_dir, tracks_dir=str(cfg.tracks_dir), views=sc.views,
+                      tokenizer=dirs["tokenizer"], forward=dirs["forward"], regressor=dirs["regressor"],
+                      cache_dir=sc.cache, data_key=tracks_key, run_stage=stages.run)  # fmt: skip
     branch_sections = []
-    for name, branch_cfg in branch_cfgs.items():
+    for name, branch_cfg in sc.branch_cfgs.items():
         log.info("main job: the %s branch", name)
-        branch_sections += branches[name].main_job(branch_cfg, ctx)
+        branch_sections += sc.branches[name].main_job(branch_cfg, ctx)
 
     # 7. The report (and the stage record, with what this run skipped).
     stages.save()
-
     sections = main_report.world_model_sections(gen, trackers, tok_eval, fwd_eval, out)
     report = main_report.write(cfg, out, sections + branch_sections, stages, time.perf_counter() - t_start)
     print(f"\nreport: {report['html']}\n(Markdown twin: {report['markdown']})", flush=True)

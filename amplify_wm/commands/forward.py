@@ -1,24 +1,15 @@
 """``amplify-wm train forward``, ``train regressor``, ``eval forward`` and ``predict-tracks``.
 
-Shape legend: b - batch, v - views, t - track frames, n - points, l - codes, p - image tokens.
+Shape legend: b - batch, v - views, t - track frames, n - points, l - codes.
 
-Both models see the same inputs, built by one function for training and evaluation
-(``ForwardDataset``): the window's frame (or its cached frozen-encoder tokens), the cached
-instruction embedding, the frozen tokenizer's codes and the ground-truth tracks.
-
-Caches (``cache_dir``), each keyed by what produced it, so a change of encoder, tokenizer or data
-makes a new one instead of reusing a stale one:
-- instruction embeddings: one safetensors file per text encoder;
-- frozen image tokens: one HDF5 file per (vision encoder weights, data, split);
-- tokenizer codes: one HDF5 file per (tokenizer weights, data, split).
-Codes and image tokens are encoded on the accelerator, each process its share, and joined into
-one file written atomically (``build_sharded_cache``).
+Both models are trained and scored on the same inputs, from the one input pipeline
+(``amplify_wm.data.inputs.make_inputs``, with its caches); ``predict-tracks`` plans from one image
+with ``amplify_wm.planning.plan_tracks``.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import hashlib
 import json
 import logging
 from pathlib import Path
@@ -28,132 +19,26 @@ import torch
 
 from amplify_wm.config import atomic_write_text, build_config, derive_field, to_dict
 from amplify_wm.data import keys
-from amplify_wm.data.cache import CachedRows, build_sharded_cache
-from amplify_wm.data.dataset import DataConfig, WindowDataset
-from amplify_wm.data.hdf5 import open_h5
-from amplify_wm.encoders import TextEmbeddingCache, TextEncoderConfig, make_text_encoder, resolve_text_config
-from amplify_wm.errors import InputError, InputNotFound
-from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, \
-    RegressorConfig, TrackRegressor  # fmt: skip
+from amplify_wm.data.dataset import DataConfig
+from amplify_wm.models.encoders import TextEncoderConfig, make_text_encoder, resolve_text_config
+from amplify_wm.errors import InputError
+from amplify_wm.models.forward import CODES, ForwardConfig, ForwardModel, RegressorConfig, TrackRegressor
+from amplify_wm.data.inputs import check_data_fits, make_inputs, text_embeddings
 from amplify_wm.metrics import TrackScores
-from amplify_wm.stages.common import fingerprint, resolve_device, tracks_gif, train_stage
-from amplify_wm.stages.tokenizer import resolve_model_dir
-from amplify_wm.tokenizer import MotionTokenizer
-from amplify_wm.training.checkpoint import CheckpointError, read_model_config
-from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
+from amplify_wm.planning import load_rgb, plan_tracks
+from amplify_wm.training.runs import resolve_device, train_stage
+from amplify_wm.tracks.viz import tracks_gif
+from amplify_wm.models.tokenizer import MotionTokenizer
+from amplify_wm.pretrained import CheckpointError, bind_tokenizer, load_model
+from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything, to_device
 
 log = logging.getLogger(__name__)
 
 
 # ---------------------------------------------------------------------- tokenizer identity
-def load_tokenizer(path: str | Path, expect_fingerprint: str | None = None) -> tuple[MotionTokenizer, str]:
-    model_dir = resolve_model_dir(path)
-    meta = read_model_config(model_dir)
-    if meta["model_type"] != MotionTokenizer.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a tokenizer")
-    fp = fingerprint(model_dir)
-    if expect_fingerprint and fp != expect_fingerprint:
-        raise CheckpointError(
-            f"the tokenizer at {model_dir} (fingerprint {fp}) is not the one this model was trained on "
-            f"({expect_fingerprint}): its codes would mean something else; pass --tokenizer with the right one"
-        )
-    return MotionTokenizer.from_pretrained(model_dir).eval(), fp
-
 
 # ---------------------------------------------------------------------- data
-def check_data_fits(data: DataConfig, cond: ConditioningConfig, where: str) -> None:
-    problems = []
-    if data.sample_views != cond.num_views:
-        problems.append(f"data.views {data.views} ({data.sample_views} per sample) vs model num_views {cond.num_views}")
-    if tuple(data.image_size) != tuple(cond.image_size):
-        problems.append(f"data.image_size {tuple(data.image_size)} vs model image_size {tuple(cond.image_size)}")
-    if problems:
-        raise CheckpointError(f"{where}: the data does not match the model: " + "; ".join(problems))
-
-
-def cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
-    """16 hex digits of sha256 over a JSON description and (optionally) a model's weights."""
-    h = hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode())
-    for name in sorted(state or {}):  # the weights, so another init or another training is another cache
-        h.update(state[name].detach().cpu().numpy().tobytes())
-    return h.hexdigest()[:16]
-
-
-class ForwardDataset(torch.utils.data.Dataset):
-    """A ``WindowDataset`` plus codes, instruction embeddings and (optionally) cached image tokens."""
-
-    def __init__(self, windows: WindowDataset, codes: torch.Tensor | None, text: dict[str, torch.Tensor],
-                 features: Path | None):  # fmt: skip
-        self.windows, self.codes, self.text = windows, codes, text
-        self.features = CachedRows(features, IMAGE_FEATURES) if features is not None else None
-
-    def __len__(self) -> int:
-        return len(self.windows)
-
-    def __getitem__(self, i: int) -> dict:
-        item = self.windows[i]
-        instruction = item.pop(keys.INSTRUCTION)
-        item[TEXT_EMB] = self.text[instruction]
-        if self.codes is not None:
-            item[CODES] = self.codes[i]
-        if self.features is not None:
-            item.pop(keys.IMAGES, None)
-            item[IMAGE_FEATURES] = self.features[i]
-        return item
-
-
-def text_embeddings(text_cfg: TextEncoderConfig, instructions: list[str], cache_dir: str) -> dict[str, torch.Tensor]:
-    """Embeddings of the distinct instructions, from (and into) the on-disk cache."""
-    encoder = make_text_encoder(text_cfg)
-    name = hashlib.sha256(encoder.signature.encode()).hexdigest()[:16]
-    cache = TextEmbeddingCache(encoder, Path(cache_dir) / f"text_{name}.safetensors")
-    distinct = sorted(set(instructions))
-    return dict(zip(distinct, cache.get(distinct)))
-
-
-@torch.no_grad()
-def encode_codes(tokenizer: MotionTokenizer, batch: dict) -> torch.Tensor:
-    device = next(tokenizer.parameters()).device
-    images = batch.get(keys.IMAGES) if tokenizer.config.image_conditioned else None
-    return tokenizer.encode(batch[keys.TRACKS].to(device), None if images is None else images.to(device))
-
-
-def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig, cache_dir: str,
-                tokenizer: MotionTokenizer | None) -> ForwardDataset:  # fmt: skip
-    """The one input pipeline of both models, for training and evaluation alike.
-
-    Caches under ``cache_dir``, each keyed by what produced it: instruction embeddings; the
-    frozen tokenizer's codes; a frozen encoder's image tokens. Codes and image tokens are
-    computed on the models' device, every process encoding its share (``build_sharded_cache``).
-    """
-    from accelerate import PartialState
-
-    cond = model.cond.cfg
-    need_images = not cond.vision_frozen or (tokenizer is not None and tokenizer.config.image_conditioned)
-    fields = (keys.TRACKS, keys.VIS, keys.INSTRUCTION) + ((keys.IMAGES,) if need_images else ())
-    windows = WindowDataset(data, split, fields=fields)
-    with PartialState(cpu=not torch.cuda.is_available()).main_process_first():  # a few texts: one process
-        text = text_embeddings(text_cfg, windows.instructions, cache_dir)
-    where = {"data": to_dict(data), "split": split}
-    codes = None
-    if tokenizer is not None:
-        key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
-        tok_fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
-        path = build_sharded_cache(Path(cache_dir) / f"codes_{key}.h5", CODES, WindowDataset(data, split, tok_fields),
-                                   lambda batch: encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
-        with open_h5(path) as f:
-            codes = torch.from_numpy(f[CODES][:])  # (windows l) int64: 8 bytes per code, kept in memory
-    features = None
-    if cond.vision_frozen:  # a frozen encoder gives the same tokens every epoch: compute them once
-        key = cache_key({**where, "cond": to_dict(cond)}, model.cond.vision.state_dict())
-        device = next(model.parameters()).device
-        # Frames are read only to fill the cache; training then reads the tokens.
-        features = build_sharded_cache(Path(cache_dir) / f"vision_{key}.h5", IMAGE_FEATURES,
-                                       WindowDataset(data, split, fields=(keys.IMAGES,)),
-                                       lambda batch: model.cond.image_tokens(batch[keys.IMAGES].to(device)),
-                                       np.float16)  # fmt: skip
-    return ForwardDataset(windows, codes, text, features)
-
 
 # ---------------------------------------------------------------------- training
 @dataclasses.dataclass
@@ -191,17 +76,9 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
     # 1. The frozen tokenizer fixes the vocabulary; the data must fit both models.
     cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text))  # auto -> t5 or minilm, as stored
     tokenizer, fp = load_tokenizer(cfg.tokenizer)
-    tcfg = tokenizer.config
-    if cfg.data.sample_views != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
-        raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tcfg.num_views} views x {tcfg.horizon} "
-                              f"frames; data has {cfg.data.sample_views} x {cfg.data.horizon}")  # fmt: skip
     cond = derive_field(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
-    model_cfg = dataclasses.replace(cfg.model, cond=cond)
-    model_cfg = derive_field(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
-    model_cfg = derive_field(model_cfg, "code_length", tcfg.codes, "model")
-    model_cfg = derive_field(model_cfg, "code_dim", tcfg.hidden, "model")
-    model_cfg = dataclasses.replace(model_cfg, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)),
-                                    tokenizer_fingerprint=fp)  # fmt: skip
+    model_cfg = bind_tokenizer(dataclasses.replace(cfg.model, cond=cond), tokenizer, fp, cfg.tokenizer,
+                               cfg.data.sample_views, cfg.data.horizon)  # fmt: skip
     check_data_fits(cfg.data, model_cfg.cond, "train forward")
     cfg = dataclasses.replace(cfg, model=model_cfg)
     # 2. Model (seeded), then its inputs (the frozen-encoder cache needs the model's encoder).
@@ -268,25 +145,17 @@ class EvalForwardConfig:
             raise ValueError(f"sample_temperature must be > 0 (or null to skip sampled plans), got {self.sample_temperature}")
 
 
-def _load(path: str, cls):
-    model_dir = resolve_model_dir(path)
-    meta = read_model_config(model_dir)
-    if meta["model_type"] != cls.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, expected {cls.model_type!r}")
-    return cls.from_pretrained(model_dir).eval(), meta, model_dir
-
-
 @torch.no_grad()
 def eval_forward(cfg: EvalForwardConfig) -> dict:
     # 1. Models: the forward model, the tokenizer it was trained on, the baseline.
-    model, meta, model_dir = _load(cfg.checkpoint, ForwardModel)
+    model, meta, model_dir = load_model(cfg.checkpoint, ForwardModel)
     tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
     data = cfg.data or build_config(DataConfig, meta["data"])
     text_cfg = build_config(TextEncoderConfig, meta["text"])
     check_data_fits(data, model.config.cond, str(model_dir))
     baseline = None
     if cfg.baseline:
-        baseline, bmeta, _ = _load(cfg.baseline, TrackRegressor)
+        baseline, bmeta, _ = load_model(cfg.baseline, TrackRegressor)
         check_data_fits(data, baseline.config.cond, cfg.baseline)
         if bmeta["text"] != meta["text"]:
             raise CheckpointError(f"{cfg.baseline} uses another text encoder than {model_dir}")
@@ -307,7 +176,7 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
         if cfg.max_batches is not None and i >= cfg.max_batches:
             break
         idx = list(range(start, min(start + cfg.batch_size, len(inputs))))
-        batch = _to(default_collate([inputs[j] for j in idx]), device)
+        batch = to_device(default_collate([inputs[j] for j in idx]), device)
         tracks = batch[keys.TRACKS]  # (b v t n 2)
         preds = {"zero_motion": tracks[:, :, :1].expand_as(tracks)}
         for name, (temperature, top_k) in plans.items():
@@ -315,7 +184,7 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
             preds[name] = tokenizer.decode(codes, tracks[:, :, 0])
             token_hits[name] += float((codes == batch[CODES]).float().sum(1).div(codes.shape[1]).sum())
         if baseline:
-            bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
+            bbatch = to_device(default_collate([base_inputs[j] for j in idx]), device)
             preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])
         scores.add(tracks, preds, [inputs.windows.task(j) for j in idx])
     if not scores.windows:
@@ -340,19 +209,15 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     return result
 
 
-def _to(batch: dict, device) -> dict:
-    return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
-
-
 def _prediction_gif(model, tokenizer, baseline, inputs, base_inputs, path: Path, device, max_tasks: int = 4) -> Path:
     """True, AMPLIFY-predicted and regressed tracks over one held-out episode of each of ``max_tasks`` tasks."""
 
     def predict(idx: list[int]) -> dict[str, np.ndarray]:
-        batch = _to(default_collate([inputs[j] for j in idx]), device)
+        batch = to_device(default_collate([inputs[j] for j in idx]), device)
         start = batch[keys.TRACKS][:, :, 0]
         panels = {"amplify": tokenizer.decode(model.generate(batch), start)[:, 0].cpu().numpy()}
         if baseline is not None:
-            bbatch = _to(default_collate([base_inputs[j] for j in idx]), device)
+            bbatch = to_device(default_collate([base_inputs[j] for j in idx]), device)
             panels["regression"] = baseline.predict(bbatch, start)[:, 0].cpu().numpy()
         return panels
 
@@ -377,23 +242,6 @@ class PredictTracksConfig:
     device: str = "auto"
 
 
-def load_rgb(path: str, image_size: tuple[int, int]) -> np.ndarray:
-    """An RGB image file as (H W 3) uint8, refusing other sizes and non-RGB files."""
-    from PIL import Image
-
-    p = Path(path)
-    if not p.is_file():
-        raise InputNotFound(f"image not found: {p}")
-    with Image.open(p) as im:
-        if im.mode != "RGB":
-            raise InputError(f"{p} is a {im.mode} image; expected 3-channel RGB (convert it first, "
-                             "e.g. PIL's .convert('RGB'))")  # fmt: skip
-        arr = np.array(im)  # a writable copy
-    if tuple(arr.shape[:2]) != tuple(image_size):
-        raise InputError(f"{p} is {arr.shape[0]}x{arr.shape[1]} (H x W); the model takes {image_size[0]}x"
-                         f"{image_size[1]}: resize it the way the training frames were made")  # fmt: skip
-    return arr
-
 
 @torch.no_grad()
 def predict_tracks(cfg: PredictTracksConfig) -> dict:
@@ -405,7 +253,7 @@ def predict_tracks(cfg: PredictTracksConfig) -> dict:
         raise InputError("--prompt is empty: the forward model is conditioned on an instruction")
     if not cfg.image:
         raise InputError("--image is required")
-    model, meta, model_dir = _load(cfg.checkpoint, ForwardModel)
+    model, meta, model_dir = load_model(cfg.checkpoint, ForwardModel)
     if model.config.cond.num_views != 1:
         raise InputError(f"{model_dir} takes {model.config.cond.num_views} views; predict-tracks draws one image")
     tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
@@ -423,19 +271,3 @@ def predict_tracks(cfg: PredictTracksConfig) -> dict:
     return {"out": str(out), "codes": codes.tolist(), "prompt": cfg.prompt}
 
 
-@torch.no_grad()
-def plan_tracks(model: ForwardModel, tokenizer: MotionTokenizer, image: np.ndarray, text: torch.Tensor,
-                temperature: float = 0.0, top_k: int | None = None,
-                generator: torch.Generator | None = None) -> tuple[torch.Tensor, np.ndarray]:  # fmt: skip
-    """One view's motion plan: the forward model's codes (l) for ``image`` (H W 3) uint8 and the
-    instruction embedding ``text`` (e), and the tokenizer's decoding of them from the query grid,
-    tracks (t n 2) normalised (row, col). Greedy at temperature 0 (the paper's setting)."""
-    from amplify_wm.tracks.grid import grid_points
-
-    device = next(model.parameters()).device
-    batch = {keys.IMAGES: torch.from_numpy(image)[None, None].to(device), TEXT_EMB: text[None].to(device)}
-    codes = model.generate(batch, temperature=temperature, top_k=top_k, generator=generator)  # (1 l)
-    n = tokenizer.config.num_points
-    start = torch.from_numpy(grid_points(int(round(n**0.5))))[None, None].to(device)  # (1 1 n 2)
-    tracks = tokenizer.decode(codes, start)[0, 0].cpu().numpy()  # (t n 2)
-    return codes[0], tracks

@@ -1,13 +1,25 @@
-"""``save_pretrained`` / ``from_pretrained`` for every model: ``config.json`` + ``model.safetensors``.
+"""Pretrained models: ``save_pretrained`` / ``from_pretrained``, what identifies a model, and loading it.
 
-``config.json`` records the model type, a format version and the constructor config, so a
-directory names what it holds; loading checks all three and never unpickles anything
-(safetensors only). A model opts in by subclassing ``PretrainedModel`` and setting
-``model_type`` and ``config_class`` (a dataclass).
+A model directory is ``config.json`` + ``model.safetensors``. ``config.json`` records the model
+type, a format version and the constructor config, so a directory names what it holds; loading
+checks all three and never unpickles anything (safetensors only). A model opts in by subclassing
+``PretrainedModel`` and setting ``model_type`` and ``config_class`` (a dataclass).
+
+Around it, what every command and the pipelines share:
+
+- ``resolve_model_dir``: a model directory from a run folder, its ``model/`` or the directory itself;
+- ``fingerprint``: a model's identity (its weights and config), recorded by the models built on it;
+- ``load_model``: a model of an expected type from any of those paths;
+- ``load_checked``: the same, checked against the fingerprint that a model built on it recorded
+  (``amplify_wm.models.tokenizer.load_tokenizer`` for the tokenizer);
+- ``bind_tokenizer``: a model config given a tokenizer's vocabulary, path and fingerprint;
+- ``cache_key``: the key of a cache built from a description and (optionally) a model's weights.
 """
 
 from __future__ import annotations
 
+import dataclasses
+import hashlib
 import json
 import os
 import shutil
@@ -19,7 +31,7 @@ import torch
 from safetensors.torch import load_file, save_file
 from torch import nn
 
-from amplify_wm.config import ConfigError, build_config, to_dict
+from amplify_wm.config import ConfigError, build_config, derive_field, to_dict
 from amplify_wm.errors import UserError
 
 MODEL_FORMAT_VERSION = 1
@@ -140,7 +152,7 @@ class PretrainedModel(nn.Module):
             config = build_config(cls.config_class, cls.upgrade_config(dict(meta["config"])))
         except (ConfigError, ValueError, TypeError) as err:
             raise CheckpointError(f"{directory}/{CONFIG_NAME}: config does not fit this version: {err}") from err
-        from amplify_wm.encoders import loading_checkpoint
+        from amplify_wm.models.encoders import loading_checkpoint
 
         with loading_checkpoint():  # the saved weights replace any pretrained initialisation
             model = cls(config)
@@ -193,3 +205,74 @@ def config_diff(a: Any, b: Any) -> list[str]:
 
     walk(da, db, "")
     return out
+
+
+def resolve_model_dir(path: str | Path) -> Path:
+    """A model directory from a model dir, a run folder (its model/) or a checkpoint folder."""
+    path = Path(path)
+    for cand in (path, path / "model"):
+        if (cand / CONFIG_NAME).is_file():
+            return cand
+    if not path.exists():
+        raise CheckpointError(f"checkpoint not found: {path}")
+    raise CheckpointError(f"{path} holds no model (no {CONFIG_NAME} in it or in {path / 'model'})")
+
+
+def fingerprint(model_dir: str | Path) -> str:
+    """sha256 of a model directory's weights and config (first 16 hex digits)."""
+    model_dir = Path(model_dir)
+    h = hashlib.sha256()
+    h.update(json.dumps(read_model_config(model_dir)["config"], sort_keys=True).encode())
+    with open(model_dir / WEIGHTS_NAME, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()[:16]
+
+
+def load_model(path: str | Path, cls: type[M]) -> tuple[M, dict[str, Any], Path]:
+    """The ``cls`` model at ``path`` (a run folder or a model directory), in eval mode, with its saved
+    ``config.json`` and its directory; another model type is a ``CheckpointError`` naming both."""
+    model_dir = resolve_model_dir(path)
+    return cls.from_pretrained(model_dir).eval(), read_model_config(model_dir), model_dir
+
+
+def load_checked(path: str | Path, cls: type[M], expect_fingerprint: str | None = None, what: str | None = None,
+                 why: str = "what it gives would mean something else") -> tuple[M, str]:  # fmt: skip
+    """The ``cls`` model at ``path`` and its fingerprint. With ``expect_fingerprint`` (what a model built
+    on this one recorded), another model is an error, saying ``why``. ``what`` names the model in
+    errors (default its type)."""
+    model_dir = resolve_model_dir(path)
+    meta = read_model_config(model_dir)
+    what = what or repr(cls.model_type)
+    if meta["model_type"] != cls.model_type:
+        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a {what}")
+    fp = fingerprint(model_dir)
+    if expect_fingerprint and fp != expect_fingerprint:
+        raise CheckpointError(
+            f"the {what} at {model_dir} (fingerprint {fp}) is not the one this model was trained on "
+            f"({expect_fingerprint}): {why}"
+        )
+    return cls.from_pretrained(model_dir).eval(), fp
+
+
+def bind_tokenizer(model_cfg, tokenizer, fp: str, path: str | Path, views: int, horizon: int):
+    """``model_cfg`` for codes of ``tokenizer`` (loaded from ``path``, fingerprint ``fp``): its codebook
+    size, code length and code width derived (a config that sets one otherwise is an error), its path
+    and fingerprint recorded. The data's ``views`` per sample and track ``horizon`` must be the
+    tokenizer's."""
+    tcfg = tokenizer.config
+    if views != tcfg.num_views or horizon != tcfg.horizon:
+        raise CheckpointError(f"the tokenizer at {path} takes {tcfg.num_views} views x {tcfg.horizon} "
+                              f"steps; the data gives {views} x {horizon}")  # fmt: skip
+    m = derive_field(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
+    m = derive_field(m, "code_length", tcfg.codes, "model")
+    m = derive_field(m, "code_dim", tcfg.hidden, "model")
+    return dataclasses.replace(m, tokenizer_path=str(resolve_model_dir(path)), tokenizer_fingerprint=fp)
+
+
+def cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
+    """16 hex digits of sha256 over a JSON description and (optionally) a model's weights."""
+    h = hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode())
+    for name in sorted(state or {}):  # the weights, so another init or another training is another cache
+        h.update(state[name].detach().cpu().numpy().tobytes())
+    return h.hexdigest()[:16]
