@@ -17,7 +17,7 @@ LINK = re.compile(r"!?\[[^\]]*\]\(([^)\s]+)\)")
 
 def prose(text: str) -> str:
     """``text`` without its fenced code blocks (a link or "issue" there is code, not prose)."""
-    return re.sub(r"^```.*?^```", "", text, flags=re.S | re.M)
+    return re.sub(r"^```.*?^```", "", text, flags=re.DOTALL | re.MULTILINE)
 
 
 def slug(heading: str) -> str:
@@ -67,7 +67,7 @@ def test_the_readme_video_example_names_the_main_jobs_own_runs():
     import yaml
 
     text = (ROOT / "README.md").read_text()
-    code = re.search(r"```python\n(.*?VideoPipeline\.from_pretrained.*?)```", text, flags=re.S).group(1)
+    code = re.search(r"```python\n(.*?VideoPipeline\.from_pretrained.*?)```", text, flags=re.DOTALL).group(1)
     assert len(code.strip().splitlines()) <= 5
     main = yaml.safe_load((ROOT / "configs" / "main.yaml").read_text())
     out = main.get("out_dir", "runs/main")
@@ -88,12 +88,12 @@ def test_results_open_with_the_headline_table_and_keep_the_premise_section():
     assert len(rows) >= 10
     for row in rows:
         assert "`" in row.split("|")[3] and "](#" in row.split("|")[4], row
-    topics = [m for m in re.findall(r"^## (.*)", prose(text), flags=re.M)]
+    topics = [m for m in re.findall(r"^## (.*)", prose(text), flags=re.MULTILINE)]
     assert topics[-1] == "Test suite"
     video = prose(text).split("\n## Video branch\n", 1)[1].split("\n## ", 1)[0]
     testbed = video.index("### The video testbed")
     premise = video.index("### AMPLIFY's premise on the video testbed: forward models trained on more video")
-    assert testbed < premise and not re.search(r"^### ", video[testbed + 4 : premise], flags=re.M)
+    assert testbed < premise and not re.search(r"^### ", video[testbed + 4 : premise], flags=re.MULTILINE)
 
 
 @pytest.mark.parametrize("name", ["README.md", "docs/GUIDE.md"])

@@ -55,7 +55,7 @@ def guide_blocks(kind: str = "run") -> dict[str, list[list[str]]]:
     """``{name: [argv after the launcher word, ...]}`` of every block marked ``guide-<kind>: name``."""
     text = GUIDE.read_text()
     out = {}
-    for name, block in re.findall(rf"<!-- guide-{kind}: (\w+) -->\n```bash\n(.*?)```", text, flags=re.S):
+    for name, block in re.findall(rf"<!-- guide-{kind}: (\w+) -->\n```bash\n(.*?)```", text, flags=re.DOTALL):
         lines = [shlex.split(line, comments=True) for line in block.replace("\\\n", " ").splitlines()]
         out[name] = [t for t in lines if t]
     return out
