@@ -136,7 +136,9 @@ def test_world_model_sequence(world_model, workspace):
     for run in ("tokenizer/mw", "forward/mw", "regressor/mw"):
         assert (workspace / "runs" / run / "model" / "config.json").is_file(), run
     scores = json.loads((workspace / "runs" / "forward" / "mw" / "eval_forward_val.json").read_text())
-    assert scores  # eval forward scored the plans on the held-out demo
+    assert scores["episodes"] == 1  # the held-out demo of 2 (val_fraction 0.2, at least one)
+    for name in ("amplify", "zero_motion", "regression"):  # the plans beside zero motion and the baseline
+        assert 0 <= scores[name]["delta_auc"] <= 1, name
 
 
 # ---------------------------------------------------------------------- 3. policy on Meta-World
@@ -196,7 +198,9 @@ def test_generate_and_score_videos(world_model, workspace, mw_data, capsys):
     run_block("video", capsys)
     assert (workspace / "clip.gif").is_file()
     scores = json.loads((workspace / "runs" / "video" / "mw" / "eval_video_val.json").read_text())
-    assert scores
+    for name in ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens"):
+        assert scores[name]["psnr"] > 0, name
+    assert "predicted_tokens_minus_text_only" in scores  # the motion model against its text-only baseline
 
 
 # ---------------------------------------------------------------------- 6. many GPUs
