@@ -550,32 +550,11 @@ class Trainer:
         was_training = model.training
         model.eval()
         total = len(self.val_set)
-        chosen = np.arange(total)
-        if cfg.eval_batches is not None and cfg.eval_batches * cfg.batch_size * acc.num_processes < total:
-            chosen = np.unique(np.round(np.linspace(0, total - 1, cfg.eval_batches * cfg.batch_size * acc.num_processes)))
-        mine = chosen[acc.process_index :: acc.num_processes].astype(int).tolist()
-        loader = torch.utils.data.DataLoader(self.val_set, batch_size=cfg.batch_size, sampler=mine, drop_last=False,
-                                             num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
-        # A metric is weighted by the batch size, or by the weight the model gives it in
-        # metrics["_weights"] (e.g. the number of moving point-steps it averages over; 0 = absent).
-        sums: dict[str, torch.Tensor] = {}
-        weights: dict[str, torch.Tensor] = {}
-        n = 0
+        loader = torch.utils.data.DataLoader(self.val_set, batch_size=cfg.batch_size, sampler=self._validation_samples(),
+                                             drop_last=False, num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
         with _rng_untouched(acc.device):
             torch.manual_seed(VALIDATION_SEED + acc.process_index)  # the same draws for every model, every time
-            for i, batch in enumerate(loader):
-                if cfg.eval_batches is not None and i >= cfg.eval_batches:
-                    break
-                b = _batch_len(batch)
-                with acc.autocast():
-                    loss, metrics = model(to_device(batch, acc.device))
-                own = metrics.pop("_weights", {})
-                for k, v in {"loss": loss, **metrics}.items():
-                    w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)
-                    v = torch.as_tensor(v, dtype=torch.float64, device=acc.device)
-                    sums[k] = sums.get(k, 0.0) + (v * w if w > 0 else 0.0 * w)  # a NaN of weight 0 counts nothing
-                    weights[k] = weights.get(k, 0.0) + w
-                n += b
+            sums, weights, n = self._metric_sums(model, loader)
         model.train(was_training)
         if self.ema is not None:
             self.ema.restore(model.parameters())
@@ -590,6 +569,39 @@ class Trainer:
         means = {name: (float(totals[i]) / float(totals[k + i]) if float(totals[k + i]) > 0 else float("nan"))
                  for i, name in enumerate(names)}  # fmt: skip
         return {**means, "samples": scored}
+
+    def _validation_samples(self) -> list[int]:
+        """This rank's validation samples: all of them, or ``eval_batches`` batches per process spread
+        evenly over the split; rank r takes every world-th one."""
+        acc, cfg = self.accelerator, self.cfg
+        total = len(self.val_set)
+        chosen = np.arange(total)
+        if cfg.eval_batches is not None and cfg.eval_batches * cfg.batch_size * acc.num_processes < total:
+            chosen = np.unique(np.round(np.linspace(0, total - 1, cfg.eval_batches * cfg.batch_size * acc.num_processes)))
+        return chosen[acc.process_index :: acc.num_processes].astype(int).tolist()
+
+    def _metric_sums(self, model, loader) -> tuple[dict, dict, int]:
+        """Per metric, the weighted sum and the weight over this rank's batches, and the sample count.
+        A metric is weighted by the batch size, or by the weight the model gives it in
+        ``metrics["_weights"]`` (e.g. the number of moving point-steps it averages over; 0 = absent)."""
+        acc, cfg = self.accelerator, self.cfg
+        sums: dict[str, torch.Tensor] = {}
+        weights: dict[str, torch.Tensor] = {}
+        n = 0
+        for i, batch in enumerate(loader):
+            if cfg.eval_batches is not None and i >= cfg.eval_batches:
+                break
+            b = _batch_len(batch)
+            with acc.autocast():
+                loss, metrics = model(to_device(batch, acc.device))
+            own = metrics.pop("_weights", {})
+            for k, v in {"loss": loss, **metrics}.items():
+                w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)
+                v = torch.as_tensor(v, dtype=torch.float64, device=acc.device)
+                sums[k] = sums.get(k, 0.0) + (v * w if w > 0 else 0.0 * w)  # a NaN of weight 0 counts nothing
+                weights[k] = weights.get(k, 0.0) + w
+            n += b
+        return sums, weights, n
 
     # ------------------------------------------------------------------ checkpoints
     def _remove_partials(self) -> None:
