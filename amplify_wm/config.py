@@ -10,6 +10,7 @@ next to every output (``save_config``).
 from __future__ import annotations
 
 import contextlib
+import copy
 import dataclasses
 import difflib
 import os
@@ -275,26 +276,159 @@ def load_config(
     path: str | os.PathLike | None = None,
     overrides: list[str] | dict[str, Any] | None = None,
 ) -> T:
-    """Defaults of ``cls`` <- YAML preset at ``path`` <- dotted ``overrides``; strictly checked."""
+    """Defaults of ``cls`` <- YAML preset at ``path`` (after its bases) <- dotted ``overrides``; strictly checked."""
+    return load_config_with_sources(cls, path, overrides)[0]
+
+
+def load_config_with_sources(
+    cls: type[T],
+    path: str | os.PathLike | None = None,
+    overrides: list[str] | dict[str, Any] | None = None,
+) -> tuple[T, dict[tuple[str, ...], str]]:
+    """``load_config``, and which level set each key: key path -> the preset file or ``override``
+    (a key no level set is the default; a path set as a whole stands for every key under it)."""
     tree = to_dict(cls())
+    sources: dict[tuple[str, ...], str] = {}
     if path is not None:
-        path = Path(path)
-        if not path.is_file():
-            raise ConfigError(f"config file not found: {path}")
-        try:
-            loaded = yaml.safe_load(path.read_text()) or {}
-        except yaml.YAMLError as err:
-            raise ConfigError(f"config file {path} is not valid YAML: {err}") from err
-        if not isinstance(loaded, dict):
-            raise ConfigError(f"config file {path} must hold a mapping, got {type(loaded).__name__}")
-        loaded.pop("config_format_version", None)
-        _merge(tree, loaded, prefix="", cls=cls)
+        chain = read_preset_chain(path)
+        for i, (where, level) in enumerate(chain):  # each level checked on its own, so an error names its file
+            try:
+                _merge(to_dict(cls()), level, prefix="", cls=cls)
+            except ConfigError as err:
+                if i == len(chain) - 1:
+                    raise
+                raise ConfigError(f"config file {chain[-1][0]}: its base {where} does not fit {cls.__name__} "
+                                  f"(a preset of another command?): {err}") from err  # fmt: skip
+        merged, sources = merge_preset_chain(chain)
+        _merge(tree, merged, prefix="", cls=cls)
     if overrides:
         if isinstance(overrides, list):
             overrides = parse_overrides(cls, overrides)
         for key, value in overrides.items():
             _set_dotted(tree, key, value, cls)
-    return build_config(cls, tree)
+            _set_source(sources, tuple(key.split(".")), OVERRIDE)
+    return build_config(cls, tree), sources
+
+
+# --------------------------------------------------------------------------------------------
+# Presets that inherit: ``base:`` names a preset, relative to the file that names it.
+# --------------------------------------------------------------------------------------------
+
+BASE_KEY = "base"
+OVERRIDE = "override"  # the source of a command-line (or caller's) override
+
+
+def _read_yaml(path: Path) -> dict[str, Any]:
+    try:
+        loaded = yaml.safe_load(path.read_text()) or {}
+    except yaml.YAMLError as err:
+        raise ConfigError(f"config file {path} is not valid YAML: {err}") from err
+    if not isinstance(loaded, dict):
+        raise ConfigError(f"config file {path} must hold a mapping, got {type(loaded).__name__}")
+    loaded.pop("config_format_version", None)
+    return loaded
+
+
+def read_preset_chain(path: str | os.PathLike) -> list[tuple[str, dict[str, Any]]]:
+    """A preset and its bases, the root base first: ``[(file, its mapping without base), ...]``.
+    A missing file, a base that is not a path, or a cycle of bases is an error naming the files."""
+    chain: list[tuple[str, dict[str, Any]]] = []
+    seen: list[Path] = []
+    current = Path(path)
+    while True:
+        if not current.is_file():
+            if not chain:
+                raise ConfigError(f"config file not found: {current}")
+            raise ConfigError(f"config file {chain[-1][0]}: its base {current} is not found (a base is "
+                              "relative to the file that names it)")  # fmt: skip
+        if current.resolve() in seen:
+            names = " -> ".join([str(f) for f, _ in chain] + [str(current)])
+            raise ConfigError(f"config file {chain[0][0]}: its bases form a cycle: {names}")
+        seen.append(current.resolve())
+        level = _read_yaml(current)
+        base = level.pop(BASE_KEY, None)
+        chain.append((str(current), level))
+        if base is None:
+            return chain[::-1]
+        if not isinstance(base, str) or not base.endswith((".yaml", ".yml")):
+            raise ConfigError(f"config file {current}: base must name one YAML preset, got {base!r}")
+        current = Path(os.path.normpath(current.parent / base))
+
+
+def merge_preset_chain(chain: list[tuple[str, dict[str, Any]]]) -> tuple[dict[str, Any], dict[tuple[str, ...], str]]:
+    """The levels of ``read_preset_chain`` merged, each over the one before: mappings key by key at
+    every depth, lists and scalars replaced whole. Returns the tree and which file set each key."""
+    tree: dict[str, Any] = {}
+    sources: dict[tuple[str, ...], str] = {}
+
+    def merge(node: dict[str, Any], new: dict[str, Any], where: str, path: tuple[str, ...]) -> None:
+        for key, value in new.items():
+            at = path + (key,)
+            if isinstance(value, dict) and isinstance(node.get(key), dict):
+                merge(node[key], value, where, at)
+            else:
+                node[key] = copy.deepcopy(value)
+                _set_source(sources, at, where)  # replaces what the levels before set there
+                if isinstance(value, dict) and value:  # a mapping: this file set the keys it lists, no others
+                    del sources[at]
+                    sources.update((leaf, where) for leaf in _leaf_paths(value, at))
+
+    for where, level in chain:
+        merge(tree, level, where, ())
+    return tree, sources
+
+
+def _leaf_paths(value: Any, path: tuple[str, ...]) -> Iterator[tuple[str, ...]]:
+    """The key paths of a mapping's values that are not themselves non-empty mappings."""
+    for key, sub in value.items():
+        if isinstance(sub, dict) and sub:
+            yield from _leaf_paths(sub, path + (key,))
+        else:
+            yield path + (key,)
+
+
+def _set_source(sources: dict[tuple[str, ...], str], path: tuple[str, ...], where: str) -> None:
+    """``path`` set as a whole by ``where``: what earlier levels set under it is gone."""
+    for key in [k for k in sources if k[: len(path)] == path]:
+        del sources[key]
+    sources[path] = where
+
+
+def source_of(sources: dict[tuple[str, ...], str], path: tuple[str, ...]) -> str:
+    """The level that set ``path``: its own entry or the nearest enclosing one; else the default."""
+    for n in range(len(path), 0, -1):
+        if path[:n] in sources:
+            return sources[path[:n]]
+    return "default"
+
+
+def show_config(cls: type, path: str | os.PathLike | None = None,
+                overrides: list[str] | dict[str, Any] | None = None) -> str:  # fmt: skip
+    """The resolved config as YAML (it loads back to the same config), each key commented with the
+    preset file, ``override`` or ``default`` that set it."""
+    cfg, sources = load_config_with_sources(cls, path, overrides)
+    chain = " <- ".join(f for f, _ in read_preset_chain(path)[::-1]) if path is not None else "defaults"
+    lines: list[tuple[str, str]] = []
+
+    def flow(value: Any) -> str:
+        return yaml.safe_dump([value], default_flow_style=True, width=float("inf"), sort_keys=False).strip()[1:-1]
+
+    def walk(node: dict[str, Any], path: tuple[str, ...], indent: str) -> None:
+        for key, value in node.items():
+            at, head = path + (key,), f"{indent}{flow(key)}:"
+            if isinstance(value, dict) and value:
+                lines.append((head, source_of(sources, at) if at in sources else ""))
+                walk(value, at, indent + "  ")
+            elif isinstance(value, list) and value and all(isinstance(v, dict) for v in value):
+                lines.append((head, source_of(sources, at)))
+                lines.extend((f"{indent}  - {flow(v)}", "") for v in value)
+            else:
+                lines.append((f"{head} {flow(value)}", source_of(sources, at)))
+
+    walk(to_dict(cfg), (), "")
+    width = min(max(len(text) for text, _ in lines), 70)
+    body = [f"{text.ljust(width)}  # {src}" if src else text for text, src in lines]
+    return "\n".join([f"# {cls.__name__} resolved from {chain}", *body]) + "\n"
 
 
 def _merge(base: dict[str, Any], new: dict[str, Any], prefix: str, cls: type | None = None) -> None:
