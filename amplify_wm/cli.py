@@ -10,6 +10,8 @@
     amplify-wm train regressor --config configs/regressor/tiny.yaml [--resume] [--key value ...]
     amplify-wm eval forward    --checkpoint runs/forward/tiny --baseline runs/regressor/tiny
     amplify-wm predict-tracks  --checkpoint runs/forward/tiny --image x.png --prompt "open the door"
+    amplify-wm config show [COMMAND] --config configs/forward/tiny.yaml [--key value ...]
+                               the resolved preset, each key commented with the file (or override) that set it
 
 Training runs unchanged under ``accelerate launch -m amplify_wm.cli train ...`` on several processes.
 
@@ -18,12 +20,13 @@ Overrides name config fields with dots (``--tracks.tracker opencv``); an unknown
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import logging
 import os
 import sys
 
-from amplify_wm.config import ConfigError, load_config
+from amplify_wm.config import ConfigError, load_config, read_preset_chain, show_config
 from amplify_wm.errors import UserError, one_line
 from amplify_wm.extensions import branch_commands
 from amplify_wm.main_job import MainConfig
@@ -49,6 +52,15 @@ def _split_config(argv: list[str]) -> tuple[str | None, list[str]]:
     return None, argv
 
 
+@dataclasses.dataclass
+class ShowConfig:
+    """``amplify-wm config show [COMMAND] --config FILE [--key value ...]``: the config that COMMAND
+    (e.g. ``train forward``) would run with, as YAML, each key commented with the preset file (the
+    one named or one of its bases), ``override`` or ``default`` that set it. Without COMMAND it is
+    the one command whose config accepts the preset (where several do, the one the preset's folder
+    names: configs/regressor/ -> train regressor)."""
+
+
 COMMANDS = {  # command words -> its config class
     ("run",): MainConfig,
     ("data", "metaworld"): MetaWorldDataConfig,
@@ -60,7 +72,36 @@ COMMANDS = {  # command words -> its config class
     ("train", "regressor"): TrainRegressorConfig,
     ("eval", "forward"): EvalForwardConfig,
     ("predict-tracks",): PredictTracksConfig,
+    ("config", "show"): ShowConfig,
 }
+
+
+def _show(rest: list[str], commands: dict) -> str:
+    """``config show``'s text: the command named (the words before the first ``--``) or inferred."""
+    n = next((i for i, a in enumerate(rest) if a.startswith("--")), len(rest))
+    words, (path, overrides) = tuple(rest[:n]), _split_config(rest[n:])
+    if path is None:
+        raise ConfigError("config show needs --config FILE")
+    read_preset_chain(path)  # a missing file, bad YAML or a cycle of bases: its own error, not "fits nothing"
+    if words:
+        if words not in commands or words == ("config", "show"):
+            raise ConfigError(f"config show: unknown command {' '.join(words)!r}")
+    else:
+        fits = []
+        for c, cls in commands.items():
+            try:
+                load_config(cls, path, overrides)
+                fits.append(c)
+            except UserError:
+                pass
+        folders = set(os.path.normpath(path).split(os.sep)[:-1])
+        named = [c for c in fits if c[-1] in folders]
+        if len(fits) != 1 and len(named) != 1:
+            which = f"fits several commands' configs ({', '.join(' '.join(c) for c in fits)})" if fits else \
+                "fits no command's config"  # fmt: skip
+            raise ConfigError(f"{path} {which}; name the command: amplify-wm config show train forward --config {path}")
+        words = fits[0] if len(fits) == 1 else named[0]
+    return f"# amplify-wm {' '.join(words)}\n" + show_config(commands[words], path, overrides)
 
 
 def _commands() -> tuple[dict, dict]:
@@ -140,6 +181,9 @@ def main(argv: list[str] | None = None) -> int:
         print(json.dumps(to_dict(cls()), indent=2))
         return 0
     try:
+        if cmd == ("config", "show"):  # prints a preset instead of running a command
+            print(_show(rest, commands), end="")
+            return 0
         path, overrides = _split_config(rest)
         if cmd[0] == "train" and "--resume" in overrides:  # shorthand for --train.resume true
             overrides = [a for a in overrides if a != "--resume"] + ["--train.resume", "true"]
