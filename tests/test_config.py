@@ -9,7 +9,7 @@ import pytest
 import yaml
 
 from amplify_wm.cli import MainConfig, main
-from amplify_wm.config import ConfigError, load_config, parse_overrides, save_config
+from amplify_wm.config import ConfigError, load_config, merge_preset_chain, parse_overrides, read_preset_chain, save_config
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.tracks.preprocess import CoTrackerConfig, OpenCVConfig, TracksConfig
 
@@ -259,7 +259,7 @@ def _preset_class(path: Path):
     raise AssertionError(f"preset {rel} has no known config class; add it to this test")
 
 
-PRESETS = sorted(CONFIGS.glob("**/*.yaml"))
+PRESETS = sorted(p for p in CONFIGS.glob("**/*.yaml") if p.parent.name != "common")  # common/: partial bases
 
 
 def test_presets_exist():
@@ -275,8 +275,8 @@ def test_every_preset_loads_into_its_class(path):
     cls = _preset_class(path)
     cfg = load_config(cls, path)
     assert type(cfg) is cls
-    # Every value the preset sets is the value the config holds.
-    _holds(cfg, yaml.safe_load(path.read_text()), path.name)
+    # Every value the preset (after its bases) sets is the value the config holds.
+    _holds(cfg, merge_preset_chain(read_preset_chain(path))[0], path.name)
 
 
 def _holds(got, value, where: str) -> None:

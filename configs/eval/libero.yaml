@@ -18,5 +18,4 @@ libero:
   max_env_steps: 500
 cameras: null
 frame_stride: 1
-num_workers: 2
 out_dir: runs/eval_policy/libero_10

@@ -3,30 +3,11 @@
 # Phase 1 on the tokenizer's codes of the true tracks, phase 2 on the forward model's greedy
 # plans. The image encoder is the compact CNN trained end to end (no pretrained weights offline).
 # Actions are Meta-World's, already in [-1, 1]: used as stored (model.action_norm none).
-data:
-  data: runs/main/data/metaworld
-  tracks: runs/main/tracks/sim
-  views: [corner]
+base: ../common/tiny.yaml
 tokenizer: runs/tokenizer/tiny
 forward: runs/forward/tiny
 model:
-  vision:
-    vision_weights: none
-    vision_frozen: false
-    vision_arch: cnn
-    vision_width: 64
-  hidden: 128
+  vision: {vision_weights: none, vision_frozen: false, vision_arch: cnn, vision_width: 64}
   layers: 2
-  heads: 4
-  dropout: 0.0
-train:
-  steps: 600
-  batch_size: 32
-  grad_accum: 1
-  lr: 1.0e-3
-  warmup_steps: 100
-  eval_every: 300
-  save_every: 300
-  log_every: 50
 finetune_steps: 200
 out_dir: runs/inverse/tiny

@@ -1,30 +1,7 @@
-# The regression baseline of the experiments: the experiments forward model's conditioning
-# (compact CNN trained end to end, random shifts), width, depth and schedule, on the same data.
-data:
-  data: data/metaworld_experiments
-  tracks: data/tracks/sim_experiments
-  views: [corner, corner2, corner3]
-  view_samples: true
-  val_fraction: 0.2
+# The regression baseline with the experiments forward model's conditioning (compact CNN trained
+# end to end, random shifts), width, depth and schedule, on the same data.
+base: ../common/experiments.yaml
 model:
-  cond:
-    vision_weights: none
-    vision_frozen: false
-    vision_arch: cnn
-    augment_shift: 4
-  hidden: 128
+  cond: {vision_weights: none, vision_frozen: false, vision_arch: cnn, augment_shift: 4}
   layers: 4
-  heads: 4
-  dropout: 0.0
-train:
-  steps: 1500
-  batch_size: 32
-  grad_accum: 1
-  lr: 1.0e-3
-  warmup_steps: 100
-  eval_every: 500
-  eval_batches: 40
-  save_every: 250
-  log_every: 50
-  num_workers: 1
 out_dir: runs/regressor/experiments

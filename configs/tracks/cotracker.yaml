@@ -1,8 +1,5 @@
 # CoTracker, as in the paper: needs the cotracker package and a local checkpoint.
-source: metaworld
-data: data/metaworld
+base: sim.yaml
 out_dir: data/tracks/cotracker
 tracker: cotracker
-cotracker:
-  checkpoint: checkpoints/scaled_offline.pth
-  device: cuda
+cotracker: {checkpoint: checkpoints/scaled_offline.pth, device: cuda}

@@ -1,7 +1,4 @@
-# Offline optical-flow tracks (any video). DIS flow: measured more accurate and faster than LK.
-source: metaworld
-data: data/metaworld
+# Offline optical-flow tracks (any video). DIS flow (the default): measured more accurate and faster than LK.
+base: sim.yaml
 out_dir: data/tracks/opencv
 tracker: opencv
-opencv:
-  method: dis

@@ -1,5 +1,3 @@
-# Ground-truth tracks from the simulator state recorded with the demos.
-source: metaworld
+# Ground-truth tracks from the simulator state recorded with the demos (the defaults).
 data: data/metaworld
 out_dir: data/tracks/sim
-tracker: sim

@@ -1,5 +1,3 @@
 # Ground-truth `sim` tracks of every camera of the many-task dataset (configs/data/metaworld_all.yaml).
-source: metaworld
 data: data/metaworld_all
 out_dir: data/tracks/sim_all
-tracker: sim

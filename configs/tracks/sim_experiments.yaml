@@ -1,5 +1,3 @@
 # Ground-truth `sim` tracks of every camera of the experiments dataset.
-source: metaworld
 data: data/metaworld_experiments
 out_dir: data/tracks/sim_experiments
-tracker: sim

@@ -1,20 +1,12 @@
 # Tiny motion-conditioned video model for 2 CPU cores (<= 30 minutes of training), on the
-# experiments dataset (AVDC's 11 Meta-World tasks x 25 demos x corner/corner2/corner3, one
-# camera per sample), its tokenizer's codes of the true tracks and the offline MiniLM's token
-# states. 32 x 32 frames, 1 + 4 frames over the 16 track steps (AVDC: 1 + 7 at 128 px). AVDC's
-# UNet and conditioning at 1/4 width: 2 ResNet blocks per level down and 3 up, self-attention on
-# the 8 x 8 map (factor 4; AVDC's lowest map is 8 x 8 too) and in the middle, the resampler's mean
-# added to the timestep embedding: 2.16M parameters, GroupNorm 8. (Issues 11-17 used diffusers'
-# UNet3D with cross-attention, 2.38M: `--model.unet diffusers_3d --model.cond_mode cross_attention
-# --model.layers_per_block 1 --model.attention_heads 4 --model.resampler_mean_latents 0`.)
+# experiments dataset (one camera per sample), its tokenizer's codes of the true tracks and the
+# offline MiniLM's token states. 32 x 32 frames, 1 + 4 frames over the 16 track steps (AVDC: 1 + 7
+# at 128 px). AVDC's UNet and conditioning at 1/4 width: 2 ResNet blocks per level down and 3 up,
+# self-attention on the 8 x 8 map (factor 4; AVDC's lowest map is 8 x 8 too) and in the middle,
+# the resampler's mean added to the timestep embedding: 2.16M parameters, GroupNorm 8.
 # The text-only AVDC baseline is the same preset with
 #   --model.use_motion false --tokenizer null --out_dir runs/video/tiny_text
-data:
-  data: data/metaworld_experiments
-  tracks: data/tracks/sim_experiments
-  views: [corner, corner2, corner3]
-  view_samples: true
-  val_fraction: 0.2
+base: ../common/experiments_data.yaml
 tokenizer: runs/tokenizer/experiments
 model:
   target: residual  # diffuse the change from the first frame (our switch; configs/video/avdc.yaml keeps AVDC's frames)
@@ -22,7 +14,6 @@ model:
   future_frames: 4
   channels: 32
   channel_mults: [1, 2, 2]
-  layers_per_block: 2
   attention_factors: [4]
   attention_head_dim: 16
   norm_groups: 8
