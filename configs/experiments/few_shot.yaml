@@ -3,11 +3,9 @@
 # (data.episodes_per_task; nested subsets, the validation demos unchanged), the forward model on
 # all videos (runs/forward/experiments). Evaluated on AVDC's protocol, beside the expert.
 #   amplify-wm experiment policy --config configs/experiments/few_shot.yaml
+base: in_distribution.yaml
 name: few_shot
 description: "Few-shot: the inverse model on k demos per task (AMPLIFY, BC); the forward model on all videos."
-tokenizer: runs/tokenizer/experiments
-forwards:
-  - {name: all_videos, path: runs/forward/experiments}
 runs:
   - {name: amplify_k2, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {data.episodes_per_task: 2}}
   - {name: bc_k2, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml, overrides: {data.episodes_per_task: 2}}
@@ -15,6 +13,5 @@ runs:
   - {name: bc_k5, method: BC, x: "5", inverse: configs/inverse/experiments_bc.yaml, overrides: {data.episodes_per_task: 5}}
   - {name: amplify_k10, method: AMPLIFY, x: "10", forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {data.episodes_per_task: 10}}
   - {name: bc_k10, method: BC, x: "10", inverse: configs/inverse/experiments_bc.yaml, overrides: {data.episodes_per_task: 10}}
-eval: configs/eval/avdc.yaml
 x_label: demos per task (actions)
 out_dir: runs/experiments/few_shot

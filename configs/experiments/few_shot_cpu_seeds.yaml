@@ -1,29 +1,16 @@
-# Few-shot k = 2 at CPU scale, replicated over training seeds (issue 20, item 3): few_shot_cpu.yaml's
-# k = 2 demos per task (the forward model on all videos), with training seeds 0, 1 and 2 for AMPLIFY
-# and BC; the same evaluation (11 AVDC tasks x 3 cameras x the first 3 of AVDC's 25 seeds, 99
-# rollouts per policy). Seeds 0 and 1 are few_shot_cpu.yaml's runs, the same stages. The table adds
-# the mean and standard deviation over each method's three runs, and their difference and ratio
-# against that spread. k = 5 is few_shot_k5_cpu_seeds.yaml (its own out_dir, so each table is whole).
+# few_shot_cpu.yaml's k = 2 over training seeds 0, 1 and 2 for AMPLIFY and BC (seeds 0 and 1 are
+# few_shot_cpu.yaml's runs, the same stages), the same evaluation. The table adds the mean and
+# standard deviation over each method's three runs, and their difference and ratio against that
+# spread. k = 5 is few_shot_k5_cpu_seeds.yaml (its own out_dir, so each table is whole).
 #   amplify-wm experiment policy --config configs/experiments/few_shot_cpu_seeds.yaml
+base: few_shot_cpu.yaml
 name: few_shot_cpu_seeds
 description: "Few-shot k = 2 at CPU scale over 3 training seeds: the inverse model on 2 demos per task (AMPLIFY, BC); the forward model on all videos (11 tasks x 3 cameras x 3 seeds per run)."
-tokenizer: runs/tokenizer/experiments
-forwards:
-  - {name: all_videos, path: runs/forward/experiments}
 runs:
-  - {name: amplify_k2_s0, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml,
-     overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false, train.seed: 0}}
-  - {name: bc_k2_s0, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false, train.seed: 0}}
-  - {name: amplify_k2_s1, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml,
-     overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false, train.seed: 1}}
-  - {name: bc_k2_s1, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false, train.seed: 1}}
-  - {name: amplify_k2_s2, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml,
-     overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false, train.seed: 2}}
-  - {name: bc_k2_s2, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false, train.seed: 2}}
-eval: configs/eval/avdc.yaml
-eval_overrides: {seeds: 3, progress: false}
-x_label: demos per task (actions)
+  - {name: amplify_k2_s0, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false, train.seed: 0}}
+  - {name: bc_k2_s0, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml, overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false, train.seed: 0}}
+  - {name: amplify_k2_s1, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false, train.seed: 1}}
+  - {name: bc_k2_s1, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml, overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false, train.seed: 1}}
+  - {name: amplify_k2_s2, method: AMPLIFY, x: "2", forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {data.episodes_per_task: 2, train.steps: 1000, finetune_steps: 300, train.progress: false, train.seed: 2}}
+  - {name: bc_k2_s2, method: BC, x: "2", inverse: configs/inverse/experiments_bc.yaml, overrides: {data.episodes_per_task: 2, train.steps: 1300, train.progress: false, train.seed: 2}}
 out_dir: runs/experiments/few_shot_cpu_seeds

@@ -1,29 +1,15 @@
-# In-distribution at CPU scale, replicated over training seeds (issue 20, item 3): exactly
-# in_distribution_cpu.yaml's data, training and evaluation (11 AVDC tasks x 3 cameras x the first 3 of
-# AVDC's 25 seeds, 99 rollouts per policy), with training seeds 0, 1 and 2 for AMPLIFY and BC. Seed 0
-# is in_distribution_cpu.yaml's run (the same stage, reused where it was trained). The table adds the
-# mean and standard deviation over the three runs of each method, and their difference against that
-# spread.
+# in_distribution_cpu.yaml over training seeds 0, 1 and 2 for AMPLIFY and BC (seed 0 is that
+# preset's run, the same stage, reused where it was trained). The table adds the mean and standard
+# deviation over each method's three runs, and their difference against that spread.
 #   amplify-wm experiment policy --config configs/experiments/in_distribution_cpu_seeds.yaml
+base: in_distribution_cpu.yaml
 name: in_distribution_cpu_seeds
 description: "In-distribution at CPU scale over 3 training seeds: AMPLIFY vs behaviour cloning on every demo of the 11 AVDC tasks (11 tasks x 3 cameras x 3 seeds per run)."
-tokenizer: runs/tokenizer/experiments
-forwards:
-  - {name: all_videos, path: runs/forward/experiments}
 runs:
-  - {name: amplify_s0, method: AMPLIFY, x: all demos, forward: all_videos, inverse: configs/inverse/experiments.yaml,
-     overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false, train.seed: 0}}
-  - {name: bc_s0, method: BC, x: all demos, inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {train.steps: 2000, train.progress: false, train.seed: 0}}
-  - {name: amplify_s1, method: AMPLIFY, x: all demos, forward: all_videos, inverse: configs/inverse/experiments.yaml,
-     overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false, train.seed: 1}}
-  - {name: bc_s1, method: BC, x: all demos, inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {train.steps: 2000, train.progress: false, train.seed: 1}}
-  - {name: amplify_s2, method: AMPLIFY, x: all demos, forward: all_videos, inverse: configs/inverse/experiments.yaml,
-     overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false, train.seed: 2}}
-  - {name: bc_s2, method: BC, x: all demos, inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {train.steps: 2000, train.progress: false, train.seed: 2}}
-eval: configs/eval/avdc.yaml
-eval_overrides: {seeds: 3, progress: false}
-x_label: demos per task
+  - {name: amplify_s0, method: AMPLIFY, x: all demos, forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false, train.seed: 0}}
+  - {name: bc_s0, method: BC, x: all demos, inverse: configs/inverse/experiments_bc.yaml, overrides: {train.steps: 2000, train.progress: false, train.seed: 0}}
+  - {name: amplify_s1, method: AMPLIFY, x: all demos, forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false, train.seed: 1}}
+  - {name: bc_s1, method: BC, x: all demos, inverse: configs/inverse/experiments_bc.yaml, overrides: {train.steps: 2000, train.progress: false, train.seed: 1}}
+  - {name: amplify_s2, method: AMPLIFY, x: all demos, forward: all_videos, inverse: configs/inverse/experiments.yaml, overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false, train.seed: 2}}
+  - {name: bc_s2, method: BC, x: all demos, inverse: configs/inverse/experiments_bc.yaml, overrides: {train.steps: 2000, train.progress: false, train.seed: 2}}
 out_dir: runs/experiments/in_distribution_cpu_seeds

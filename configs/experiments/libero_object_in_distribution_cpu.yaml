@@ -1,13 +1,11 @@
-# LIBERO-Object in-distribution at the scale of a 2-core CPU (issue 19, item 6), on the generated
-# dataset (`amplify-wm data libero --suite libero_object --episodes 10`: 10 tasks x 10 scripted-expert
+# LIBERO-Object in-distribution at the scale of a 2-core CPU, on the generated dataset
+# (`amplify-wm data libero --suite libero_object --episodes 10`: 10 tasks x 10 scripted-expert
 # demos, 8 for training and 2 held out per task), both views. AMPLIFY (the libero_object tokenizer
 # and forward model, trained beforehand; inverse 1200 steps on true codes + 400 on plans) against
 # BC (the same inverse model without codes, 1600 steps) and the scripted expert, all on the same
-# init states.
-# Evaluation: the paper's LIBERO protocol (500 control steps, LIBERO's 5 settling steps, success =
-# the task predicate) on all 10 tasks, but from init states 0-1 only (20 rollouts per policy; the
-# paper's 10 per task would take ~5x the CPU time here). Our demos start from init states >= 10,
-# so no evaluation start was seen in training.
+# init states. Evaluation: the paper's LIBERO protocol (500 control steps, LIBERO's 5 settling
+# steps, success = the task predicate) on all 10 tasks, but from init states 0-1 only (20 rollouts
+# per policy). Our demos start from init states >= 10, so no evaluation start was seen in training.
 #   amplify-wm experiment policy --config configs/experiments/libero_object_in_distribution_cpu.yaml
 name: libero_object_in_distribution_cpu
 description: "LIBERO-Object in-distribution at CPU scale: 10 tasks x init states 0-1, both views; AMPLIFY vs BC vs the scripted expert."
@@ -15,10 +13,8 @@ tokenizer: runs/tokenizer/libero_object
 forwards:
   - {name: libero_object, path: runs/forward/libero_object}
 runs:
-  - {name: amplify, method: AMPLIFY, x: all 10 tasks, forward: libero_object, inverse: configs/inverse/libero_object.yaml,
-     overrides: {train.progress: false}}
-  - {name: bc, method: BC, x: all 10 tasks, inverse: configs/inverse/libero_object_bc.yaml,
-     overrides: {train.progress: false}}
+  - {name: amplify, method: AMPLIFY, x: all 10 tasks, forward: libero_object, inverse: configs/inverse/libero_object.yaml, overrides: {train.progress: false}}
+  - {name: bc, method: BC, x: all 10 tasks, inverse: configs/inverse/libero_object_bc.yaml, overrides: {train.progress: false}}
 eval: configs/eval/libero.yaml
 eval_overrides: {libero: {suite: libero_object, episodes: 2}, num_workers: 1, progress: false}
 x_label: split

@@ -1,14 +1,14 @@
-# LIBERO-Object zero-shot at the scale of a 2-core CPU (issue 19, item 6; the paper's LIBERO claim
-# on its own benchmark): the forward model saw the videos of all 10 tasks; the inverse models (AMPLIFY
-# and BC) see the actions of 7 tasks only and are evaluated on the other 3. Each held-out object has
-# a training object of the same shape: ketchup (bbq sauce, tomato sauce), butter (cream cheese,
+# LIBERO-Object zero-shot at the scale of a 2-core CPU (the paper's LIBERO claim on its own
+# benchmark): the forward model saw the videos of all 10 tasks; the inverse models (AMPLIFY and
+# BC) see the actions of 7 tasks only and are evaluated on the other 3. Each held-out object has a
+# training object of the same shape: ketchup (bbq sauce, tomato sauce), butter (cream cheese,
 # chocolate pudding), orange juice (milk). Training as libero_object_in_distribution_cpu.yaml.
 # Evaluation: the paper's LIBERO protocol on the 3 held-out tasks from init states 0-2 (9 rollouts
 # per policy; the paper's 10 per task would take 3x the CPU time here).
 #   amplify-wm experiment policy --config configs/experiments/libero_object_zero_shot_cpu.yaml
+base: libero_object_in_distribution_cpu.yaml
 name: libero_object_zero_shot_cpu
 description: "LIBERO-Object zero-shot at CPU scale: forward model on the videos of all 10 tasks; inverse models on the actions of 7; evaluated on the 3 held-out tasks x init states 0-2."
-tokenizer: runs/tokenizer/libero_object
 split:
   train_tasks: [pick_up_the_alphabet_soup_and_place_it_in_the_basket, pick_up_the_cream_cheese_and_place_it_in_the_basket,
                 pick_up_the_salad_dressing_and_place_it_in_the_basket, pick_up_the_bbq_sauce_and_place_it_in_the_basket,
@@ -19,12 +19,8 @@ split:
 forwards:
   - {name: all_videos, path: runs/forward/libero_object}
 runs:
-  - {name: amplify, method: AMPLIFY, x: held-out tasks, forward: all_videos, inverse: configs/inverse/libero_object.yaml,
-     overrides: {train.progress: false}}
-  - {name: bc, method: BC, x: held-out tasks, inverse: configs/inverse/libero_object_bc.yaml,
-     overrides: {train.progress: false}}
-eval: configs/eval/libero.yaml
-eval_overrides: {libero: {suite: libero_object, episodes: 3}, num_workers: 1, progress: false}
-x_label: split
+  - {name: amplify, method: AMPLIFY, x: held-out tasks, forward: all_videos, inverse: configs/inverse/libero_object.yaml, overrides: {train.progress: false}}
+  - {name: bc, method: BC, x: held-out tasks, inverse: configs/inverse/libero_object_bc.yaml, overrides: {train.progress: false}}
+eval_overrides: {libero: {episodes: 3}}
 stages_dir: runs/experiments/stages_libero_zs
 out_dir: runs/experiments/libero_object_zero_shot_cpu

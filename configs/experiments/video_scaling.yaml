@@ -9,9 +9,9 @@
 # with an untrained forward model. Caveat: the motion tokenizer (runs/tokenizer/experiments) is
 # the same in every row, trained on the tracks of all videos; only the forward model's videos vary.
 #   amplify-wm experiment policy --config configs/experiments/video_scaling.yaml
+base: in_distribution.yaml
 name: video_scaling
 description: "Video scaling: forward model on 0 / 2 / 5 / 10 / all videos per task, inverse model on 2 demos per task (0 videos = BC)."
-tokenizer: runs/tokenizer/experiments
 forwards:
   - {name: videos_2, config: configs/forward/experiments.yaml, overrides: {data.episodes_per_task: 2}}
   - {name: videos_5, config: configs/forward/experiments.yaml, overrides: {data.episodes_per_task: 5}}
@@ -24,6 +24,5 @@ runs:
   - {name: amplify_videos_5, method: AMPLIFY, x: "5", forward: videos_5, inverse: configs/inverse/experiments.yaml}
   - {name: amplify_videos_10, method: AMPLIFY, x: "10", forward: videos_10, inverse: configs/inverse/experiments.yaml}
   - {name: amplify_videos_all, method: AMPLIFY, x: all, forward: videos_all, inverse: configs/inverse/experiments.yaml}
-eval: configs/eval/avdc.yaml
 x_label: videos per task (forward model)
 out_dir: runs/experiments/video_scaling

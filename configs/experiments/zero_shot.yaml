@@ -10,17 +10,14 @@
 # training motion (e.g. assembly) would test something else: whether an inverse model
 # extrapolates to motions it never saw, which neither the paper's claim nor BC addresses.
 #   amplify-wm experiment policy --config configs/experiments/zero_shot.yaml
+base: in_distribution.yaml
 name: zero_shot
 description: "Zero-shot: forward model on the videos of all tasks; inverse model on the actions of 8 tasks; evaluated on the 3 held-out tasks."
-tokenizer: runs/tokenizer/experiments
 split:
   train_tasks: [door-open, basketball, shelf-place, button-press, faucet-close, handle-press, hammer, assembly]
   held_out_tasks: [door-close, faucet-open, button-press-topdown]
-forwards:
-  - {name: all_videos, path: runs/forward/experiments}
 runs:
   - {name: amplify, method: AMPLIFY, x: held-out tasks, forward: all_videos, inverse: configs/inverse/experiments.yaml}
   - {name: bc, method: BC, x: held-out tasks, inverse: configs/inverse/experiments_bc.yaml}
-eval: configs/eval/avdc.yaml
 x_label: split
 out_dir: runs/experiments/zero_shot

@@ -1,25 +1,25 @@
-# Zero-shot at many-task scale (issue 20, item 2), on the many-task dataset (configs/data/metaworld_all.yaml:
-# every Meta-World v3 task x 20 demos, sim tracks; bin-picking's expert fell short, so 49 tasks). The
-# forward model trains on the videos of all 49; the inverse models (AMPLIFY, and BC beside it) on the
-# actions of the first 5 / 10 / 20 / all 39 of the training tasks below, and every one is evaluated
-# on the same 10 held-out tasks.
+# Zero-shot at many-task scale, on the many-task dataset (configs/data/metaworld_all.yaml: every
+# Meta-World v3 task x 20 demos, sim tracks; bin-picking's expert fell short, so 49 tasks). The
+# forward model trains on the videos of all 49; the inverse models (AMPLIFY, and BC beside it) on
+# the actions of the first 5 / 10 / 20 / all 39 of the training tasks below, and every one is
+# evaluated on the same 10 held-out tasks.
 # - Held out: 10 tasks, each with a training task on the same object whose motion is its reverse or
 #   a variant (door-open, faucet-close, button-press, drawer-close, window-open, handle-press,
 #   plate-slide, coffee-push, push, peg-insert-side), as the zero-shot split of 11 tasks had.
 # - Training tasks: the other 40 in a fixed random order (numpy default_rng(0).permutation of their
 #   sorted names), so the 5-, 10- and 20-task subsets are nested and not hand-picked; bin-picking
 #   (6th in that order) then left the list, as the dataset has no demos of it.
-# - Training as zero_shot_cpu.yaml at every point (AMPLIFY 1500 steps on true codes + 500 on plans;
-#   BC 2000 steps): fixed compute, so a larger subset is more tasks, not more updates.
-# - The experiments tokenizer (trained on the 11 AVDC tasks' tracks) encodes every task's motion.
+# - Training as zero_shot_cpu.yaml at every point: fixed compute, so a larger subset is more
+#   tasks, not more updates. The experiments tokenizer (trained on the 11 AVDC tasks' tracks)
+#   encodes every task's motion.
 # - Evaluation: the 10 held-out tasks x AVDC's 3 cameras x the first 3 of its 25 seeds (90 rollouts
 #   per policy), the same seeds for every row, beside the scripted expert.
 #   amplify-wm data metaworld --config configs/data/metaworld_all.yaml
 #   amplify-wm tracks --config configs/tracks/sim_all.yaml
 #   amplify-wm experiment policy --config configs/experiments/zero_shot_many_cpu.yaml
+base: zero_shot_cpu.yaml
 name: zero_shot_many_cpu
 description: "Zero-shot over the number of training tasks: forward model on the videos of 49 v3 tasks; inverse models on the actions of 5 / 10 / 20 / 39 tasks; evaluated on 10 held-out tasks (3 cameras x 3 seeds)."
-tokenizer: runs/tokenizer/experiments
 data: {data: data/metaworld_all, tracks: data/tracks/sim_all}
 split:
   train_tasks: [door-lock, plate-slide-back-side, button-press, pick-place, pick-out-of-hole, box-close,
@@ -33,24 +33,15 @@ split:
 forwards:
   - {name: all_tasks, config: configs/forward/experiments.yaml, overrides: {train.steps: 3000, train.progress: false}}
 runs:
-  - {name: amplify_5, method: AMPLIFY, x: "5", train_tasks: 5, forward: all_tasks, inverse: configs/inverse/experiments.yaml,
-     overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
-  - {name: bc_5, method: BC, x: "5", train_tasks: 5, inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {train.steps: 2000, train.progress: false}}
-  - {name: amplify_10, method: AMPLIFY, x: "10", train_tasks: 10, forward: all_tasks, inverse: configs/inverse/experiments.yaml,
-     overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
-  - {name: bc_10, method: BC, x: "10", train_tasks: 10, inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {train.steps: 2000, train.progress: false}}
-  - {name: amplify_20, method: AMPLIFY, x: "20", train_tasks: 20, forward: all_tasks, inverse: configs/inverse/experiments.yaml,
-     overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
-  - {name: bc_20, method: BC, x: "20", train_tasks: 20, inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {train.steps: 2000, train.progress: false}}
-  - {name: amplify_39, method: AMPLIFY, x: "39", forward: all_tasks, inverse: configs/inverse/experiments.yaml,
-     overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
-  - {name: bc_39, method: BC, x: "39", inverse: configs/inverse/experiments_bc.yaml,
-     overrides: {train.steps: 2000, train.progress: false}}
-eval: configs/eval/avdc.yaml
-eval_overrides: {seeds: 3, progress: false}
+  - {name: amplify_5, method: AMPLIFY, x: "5", train_tasks: 5, forward: all_tasks, inverse: configs/inverse/experiments.yaml, overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
+  - {name: bc_5, method: BC, x: "5", train_tasks: 5, inverse: configs/inverse/experiments_bc.yaml, overrides: {train.steps: 2000, train.progress: false}}
+  - {name: amplify_10, method: AMPLIFY, x: "10", train_tasks: 10, forward: all_tasks, inverse: configs/inverse/experiments.yaml, overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
+  - {name: bc_10, method: BC, x: "10", train_tasks: 10, inverse: configs/inverse/experiments_bc.yaml, overrides: {train.steps: 2000, train.progress: false}}
+  - {name: amplify_20, method: AMPLIFY, x: "20", train_tasks: 20, forward: all_tasks, inverse: configs/inverse/experiments.yaml, overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
+  - {name: bc_20, method: BC, x: "20", train_tasks: 20, inverse: configs/inverse/experiments_bc.yaml, overrides: {train.steps: 2000, train.progress: false}}
+  - {name: amplify_39, method: AMPLIFY, x: "39", forward: all_tasks, inverse: configs/inverse/experiments.yaml, overrides: {train.steps: 1500, finetune_steps: 500, train.progress: false}}
+  - {name: bc_39, method: BC, x: "39", inverse: configs/inverse/experiments_bc.yaml, overrides: {train.steps: 2000, train.progress: false}}
+eval_overrides: {seeds: 3}
 x_label: inverse-training tasks
 stages_dir: runs/experiments/stages_many
 out_dir: runs/experiments/zero_shot_many_cpu
