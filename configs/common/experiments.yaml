@@ -1,7 +1,5 @@
-# What the experiments' stage presets share: the experiments dataset
-# (configs/data/metaworld_experiments.yaml), each camera's episode its own single-view sample
-# (view_samples: one model serves corner, corner2 and corner3 and sees three times the data; every
-# camera of a held-out episode is held out with it), width 128, and a CPU schedule.
+# What the experiments' stage presets share: the experiments dataset (one camera per sample, so one
+# model serves all three and sees three times the data), width 128, and a CPU schedule.
 base: experiments_data.yaml
 model: {hidden: 128, heads: 4, dropout: 0.0}
 train:

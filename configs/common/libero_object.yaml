@@ -1,9 +1,7 @@
-# What the libero_object stage presets share: the generated libero_object dataset
+# What the libero_object stage presets share: the generated libero_object dataset, both views in
+# every sample (agentview, eye_in_hand, as the paper's LIBERO models), a shorter CPU schedule.
 #   amplify-wm data libero --suite libero_object --out_dir data/libero_object --episodes 10
 #   amplify-wm tracks --source libero --data data/libero_object --tracker sim --out_dir data/tracks/libero_object_sim
-# with both of LIBERO's views in every sample (agentview and eye_in_hand, as the paper's LIBERO
-# models take them), frames and tracks in the true view (flip_vertical, recorded in the track
-# files); otherwise the experiments' width and a shorter CPU schedule.
 base: experiments.yaml
 data:
   source: libero

@@ -1,7 +1,6 @@
 # What the paper presets share: LIBERO-90's two views (point data.data / data.tracks at your files)
-# and the paper's and the reference's optimisation: total batch 256 = 64 per process x 4
-# accumulation on one GPU (on N GPUs keep batch_size x grad_accum x N = 256, e.g. 8 GPUs: 32 x 1),
-# AdamW lr 1e-4, betas (0.9, 0.95), no weight decay, constant lr after warm-up.
+# and the paper's optimisation: total batch 256 = 64 per process x 4 accumulation on one GPU (on N
+# GPUs keep batch_size x grad_accum x N = 256), AdamW lr 1e-4, betas (0.9, 0.95), no weight decay.
 data:
   source: libero
   data: data/libero/libero_90

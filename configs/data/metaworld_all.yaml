@@ -1,8 +1,6 @@
-# The many-task dataset: every Meta-World v3 task (50) x 20 successful scripted-expert demos;
-# otherwise as the experiments dataset. A task whose expert cannot reach 20 successes in 60 tries
-# gets no file (expert_failures: skip; its tally is in expert_failed/<task>.json), and
-# generation_report.json lists every task's expert success, the skipped ones under "expert_failed".
-# Seed 2 (attempts 2 * 100000 + j * 1000 + k): no other dataset's seeds, and no evaluation seed.
+# The many-task dataset: every Meta-World v3 task x 20 demos, otherwise as the experiments dataset.
+# A task whose expert cannot reach 20 successes in 60 tries is skipped (expert_failed/<task>.json;
+# generation_report.json lists every task's expert success). Seed base 2.
 #   amplify-wm data metaworld --config configs/data/metaworld_all.yaml
 #   amplify-wm tracks --config configs/tracks/sim_all.yaml
 base: metaworld_experiments.yaml

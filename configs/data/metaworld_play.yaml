@@ -1,9 +1,6 @@
-# "Play" data: the video testbed's perturbed-expert rollouts (metaworld_play_avdc.yaml: noise 0.5,
-# every rollout kept, interactions rather than demonstrations, 200 simulator steps = 50 frames) of
-# the 39 training tasks of configs/experiments/zero_shot_many_cpu.yaml, 10 per task, from the
-# many-task dataset's three cameras. Ten rollouts of at most 50 frames per task is the frame budget
-# of the 20 demos of about 25 frames that the demo-trained runs see, so play and demos are compared
-# at about equal data. Seeds: base 3 (no other dataset's, no evaluation seed).
+# "Play" data: metaworld_play_avdc.yaml's perturbed-expert rollouts (interactions, not demos) of
+# the 39 training tasks of configs/experiments/zero_shot_many_cpu.yaml, 10 per task, 3 cameras:
+# about the frame budget of the 20 demos per task the demo-trained runs see. Seed base 3.
 #   amplify-wm data metaworld --config configs/data/metaworld_play.yaml
 #   amplify-wm tracks --config configs/tracks/sim_play.yaml
 base: metaworld_play_avdc.yaml

@@ -1,7 +1,6 @@
 # Few-shot (paper "Few-shot" table; target: AMPLIFY >= 1.5x BC at 2 and 5 demos): the inverse
-# model (AMPLIFY and BC) on the first k in {2, 5, 10} training demos of each task
-# (data.episodes_per_task; nested subsets, the validation demos unchanged), the forward model on
-# all videos (runs/forward/experiments). Evaluated on AVDC's protocol, beside the expert.
+# model (AMPLIFY, BC) on the first k in {2, 5, 10} training demos of each task (nested subsets;
+# data.episodes_per_task), the forward model on all videos; AVDC's protocol.
 #   amplify-wm experiment policy --config configs/experiments/few_shot.yaml
 base: in_distribution.yaml
 name: few_shot

@@ -1,9 +1,6 @@
-# Few-shot at the scale of a 2-core CPU: few_shot.yaml's models at k in {2, 5, 10} demos per task
-# ("all" is in_distribution_cpu.yaml), shorter training because the data are 2-10x smaller than
-# in-distribution's (AMPLIFY 1000 steps on the tokenizer's codes + 300 on the forward model's
-# plans; BC the same 1300 steps), evaluated like in_distribution_cpu.yaml (99 rollouts per policy).
-# k = 2 runs again with training seed 1 (the same data, schedule and rollouts): how much one
-# training run's luck moves a row; the table adds the mean of the two runs.
+# Few-shot at the scale of a 2-core CPU: few_shot.yaml with shorter training (AMPLIFY 1000 steps on
+# codes + 300 on plans; BC the same 1300), evaluated like in_distribution_cpu.yaml (99 rollouts per
+# policy). k = 2 runs again with training seed 1: how much one run's luck moves a row.
 #   amplify-wm experiment policy --config configs/experiments/few_shot_cpu.yaml
 base: few_shot.yaml
 name: few_shot_cpu

@@ -1,7 +1,5 @@
-# few_shot_cpu.yaml's k = 2 over training seeds 0, 1 and 2 for AMPLIFY and BC (seeds 0 and 1 are
-# few_shot_cpu.yaml's runs, the same stages), the same evaluation. The table adds the mean and
-# standard deviation over each method's three runs, and their difference and ratio against that
-# spread. k = 5 is few_shot_k5_cpu_seeds.yaml (its own out_dir, so each table is whole).
+# few_shot_cpu.yaml's k = 2 over training seeds 0, 1 and 2 (0 and 1 are few_shot_cpu.yaml's runs,
+# the same stages); the table adds each method's mean and spread. k = 5: few_shot_k5_cpu_seeds.yaml.
 #   amplify-wm experiment policy --config configs/experiments/few_shot_cpu_seeds.yaml
 base: few_shot_cpu.yaml
 name: few_shot_cpu_seeds

@@ -1,8 +1,6 @@
-# In-distribution (targets: AMPLIFY >= 43.1% (AVDC) and >= BC on AVDC's protocol): AMPLIFY and
-# behaviour cloning, both on every demo of all 11 tasks of the experiments dataset (20 training
-# demos per task after the 0.2 validation split), the forward model on all videos; the scripted
-# expert on the same 825 seeds (11 tasks x corner, corner2, corner3 x 25) as the reference row.
-# The base of the other Meta-World experiments.
+# In-distribution (targets: AMPLIFY >= 43.1% (AVDC) and >= BC): AMPLIFY and behaviour cloning on
+# every demo of the experiments dataset's 11 tasks (20 per task after the validation split), the
+# forward model on all videos, beside the scripted expert, on AVDC's protocol (configs/eval/avdc.yaml).
 #   amplify-wm experiment policy --config configs/experiments/in_distribution.yaml
 name: in_distribution
 description: "In-distribution: AMPLIFY vs behaviour cloning on every demo of the 11 AVDC tasks (AVDC protocol)."

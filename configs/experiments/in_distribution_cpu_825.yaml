@@ -1,9 +1,7 @@
-# In-distribution at the scale of a 2-core CPU under AVDC's full protocol: in_distribution.yaml's
-# models and data, shorter training (AMPLIFY 1500 steps on the tokenizer's codes + 500 on the
-# forward model's plans; BC the same 2000 steps), evaluated beside the scripted expert on AVDC's
-# 11 tasks x 3 cameras x all 25 of its seeds = 825 rollouts per policy. AVDC's 43.1 % over the same
-# protocol is an action-free policy on Meta-World v2; these are trained on 20 action-labelled
-# demos per task, in v3. About an hour of one thread per policy here.
+# In-distribution at the scale of a 2-core CPU under AVDC's full protocol (825 rollouts per
+# policy, about an hour of one thread each): in_distribution.yaml with shorter training (AMPLIFY
+# 1500 steps on the tokenizer's codes + 500 on the forward model's plans; BC the same 2000 steps).
+# AVDC's 43.1 % is an action-free policy on Meta-World v2; these learn from 20 demos per task, in v3.
 #   amplify-wm experiment policy --config configs/experiments/in_distribution_cpu_825.yaml
 base: in_distribution.yaml
 name: in_distribution_cpu_825

@@ -1,6 +1,5 @@
-# in_distribution_cpu.yaml over training seeds 0, 1 and 2 for AMPLIFY and BC (seed 0 is that
-# preset's run, the same stage, reused where it was trained). The table adds the mean and standard
-# deviation over each method's three runs, and their difference against that spread.
+# in_distribution_cpu.yaml over training seeds 0, 1 and 2 (seed 0 is that preset's run, the same
+# stage); the table adds each method's mean and spread.
 #   amplify-wm experiment policy --config configs/experiments/in_distribution_cpu_seeds.yaml
 base: in_distribution_cpu.yaml
 name: in_distribution_cpu_seeds

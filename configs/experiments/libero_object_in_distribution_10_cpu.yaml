@@ -1,7 +1,6 @@
-# libero_object_in_distribution_cpu.yaml's runs (the same stages) on the paper's evaluation
-# protocol: the first 10 init states of every task (100 rollouts per policy). On two cores the
-# three rows take hours: split them over two processes into one out_dir (each task's result is
-# kept as it lands, so a stopped run resumes at its next task):
+# libero_object_in_distribution_cpu.yaml's runs (the same stages) on the paper's protocol: init
+# states 0-9 of every task (100 rollouts per policy). Hours on two cores: split the rows over two
+# processes into one out_dir (each task's result is kept as it lands, so a stopped run resumes):
 #   amplify-wm experiment policy --config configs/experiments/libero_object_in_distribution_10_cpu.yaml --only '["bc", "expert"]'
 #   amplify-wm experiment policy --config configs/experiments/libero_object_in_distribution_10_cpu.yaml --only '["amplify"]'
 base: libero_object_in_distribution_cpu.yaml

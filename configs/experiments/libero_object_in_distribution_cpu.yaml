@@ -1,11 +1,8 @@
-# LIBERO-Object in-distribution at the scale of a 2-core CPU, on the generated dataset
-# (`amplify-wm data libero --suite libero_object --episodes 10`: 10 tasks x 10 scripted-expert
-# demos, 8 for training and 2 held out per task), both views. AMPLIFY (the libero_object tokenizer
-# and forward model, trained beforehand; inverse 1200 steps on true codes + 400 on plans) against
-# BC (the same inverse model without codes, 1600 steps) and the scripted expert, all on the same
-# init states. Evaluation: the paper's LIBERO protocol (500 control steps, LIBERO's 5 settling
-# steps, success = the task predicate) on all 10 tasks, but from init states 0-1 only (20 rollouts
-# per policy). Our demos start from init states >= 10, so no evaluation start was seen in training.
+# LIBERO-Object in-distribution at the scale of a 2-core CPU, on the generated dataset (10 tasks x
+# 10 scripted-expert demos, 8 for training; configs/common/libero_object.yaml), both views: AMPLIFY
+# (inverse 1200 steps on true codes + 400 on plans) against BC (1600 steps) and the scripted expert,
+# on the paper's LIBERO protocol (configs/eval/libero.yaml) from init states 0-1 (20 rollouts per
+# policy). Our demos start from init states >= 10, so no evaluation start was seen in training.
 #   amplify-wm experiment policy --config configs/experiments/libero_object_in_distribution_cpu.yaml
 name: libero_object_in_distribution_cpu
 description: "LIBERO-Object in-distribution at CPU scale: 10 tasks x init states 0-1, both views; AMPLIFY vs BC vs the scripted expert."

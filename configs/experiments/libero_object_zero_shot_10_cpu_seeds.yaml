@@ -1,8 +1,5 @@
-# libero_object_zero_shot_10_cpu.yaml over training seeds 0 and 1 for AMPLIFY's inverse model and
-# for BC (seed 0 is that preset's run, the same stage in the same stages_dir, reused where it was
-# trained). The table adds each method's mean and standard deviation over its runs, and their
-# difference against that spread. Its rows can run as separate processes into one out_dir
-# (`--only '["amplify_s1"]'` beside `--only '["bc_s1"]'`).
+# libero_object_zero_shot_10_cpu.yaml over training seeds 0 and 1 (seed 0 is that preset's run,
+# the same stage); the table adds each method's mean and spread. Rows can run as separate processes.
 #   amplify-wm experiment policy --config configs/experiments/libero_object_zero_shot_10_cpu_seeds.yaml
 base: libero_object_zero_shot_10_cpu.yaml
 name: libero_object_zero_shot_10_cpu_seeds

@@ -1,10 +1,7 @@
-# LIBERO-Object zero-shot at the scale of a 2-core CPU (the paper's LIBERO claim on its own
-# benchmark): the forward model saw the videos of all 10 tasks; the inverse models (AMPLIFY and
-# BC) see the actions of 7 tasks only and are evaluated on the other 3. Each held-out object has a
-# training object of the same shape: ketchup (bbq sauce, tomato sauce), butter (cream cheese,
-# chocolate pudding), orange juice (milk). Training as libero_object_in_distribution_cpu.yaml.
-# Evaluation: the paper's LIBERO protocol on the 3 held-out tasks from init states 0-2 (9 rollouts
-# per policy; the paper's 10 per task would take 3x the CPU time here).
+# LIBERO-Object zero-shot at CPU scale: the forward model saw the videos of all 10 tasks, the
+# inverse models (AMPLIFY, BC) the actions of 7; evaluated on the other 3 from init states 0-2 (9
+# rollouts per policy). Each held-out object has a training object of the same shape: ketchup (bbq
+# sauce, tomato sauce), butter (cream cheese, chocolate pudding), orange juice (milk).
 #   amplify-wm experiment policy --config configs/experiments/libero_object_zero_shot_cpu.yaml
 base: libero_object_in_distribution_cpu.yaml
 name: libero_object_zero_shot_cpu

@@ -1,9 +1,7 @@
-# The policy part of the main job (`amplify-wm run`, configs/main.yaml): AMPLIFY vs behaviour
-# cloning on the main job's 2 training demos per task (its tokenizer, forward model and data are
-# filled in by the main job), evaluated in closed loop beside the scripted expert. Tiny models and
-# a CI-sized evaluation: a check that the branch works end to end, not a result (see
-# in_distribution_cpu.yaml and docs/RESULTS.md for those). After `amplify-wm run` it also runs on
-# its own, with the paths below (the main job's defaults):
+# The policy part of the main job (`amplify-wm run`, which fills in its tokenizer, forward model
+# and data): AMPLIFY vs BC on 2 demos per task beside the scripted expert, tiny models and a
+# CI-sized evaluation - a check that the branch works end to end, not a result. After
+# `amplify-wm run` it also runs on its own:
 #   amplify-wm experiment policy --config configs/experiments/main.yaml
 name: main
 description: "The main job: AMPLIFY vs BC (tiny inverse models, 2 demos per task) beside the scripted expert."
@@ -15,10 +13,8 @@ cache_dir: runs/main/cache
 stages_dir: runs/main/policy/stages
 out_dir: runs/main/policy
 runs:
-  - {name: amplify, method: AMPLIFY, x: "2 demos", forward: main, inverse: configs/inverse/tiny.yaml,
-     overrides: {train.steps: 300, finetune_steps: 100}}
-  - {name: bc, method: BC, x: "2 demos", inverse: configs/inverse/tiny.yaml,
-     overrides: {model.use_codes: false, tokenizer: null, forward: null, finetune_steps: 0, train.steps: 400}}
+  - {name: amplify, method: AMPLIFY, x: "2 demos", forward: main, inverse: configs/inverse/tiny.yaml, overrides: {train.steps: 300, finetune_steps: 100}}
+  - {name: bc, method: BC, x: "2 demos", inverse: configs/inverse/tiny.yaml, overrides: {model.use_codes: false, tokenizer: null, forward: null, finetune_steps: 0, train.steps: 400}}
 eval: configs/eval/fast.yaml
 eval_overrides: {tasks: [button-press, door-close, handle-press, door-open], seeds: 3, progress: true}
 x_label: training data

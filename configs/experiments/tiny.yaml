@@ -1,6 +1,5 @@
 # A CPU-sized experiment of the same machinery (the tests run it on their fixture data): few-shot
-# on the main job's data (`amplify-wm run`) with the tiny tokenizer, a tiny forward model trained
-# here on 1 video per task and the tiny inverse presets, 2 tasks x 4 seeds, 200 simulator steps.
+# on the main job's data with the tiny presets, a forward model trained here on 1 video per task.
 #   amplify-wm experiment policy --config configs/experiments/tiny.yaml
 name: tiny
 description: "Tiny: AMPLIFY vs BC on 1 demo per task (main job data), CI-sized evaluation."

@@ -1,13 +1,7 @@
-# Video scaling: the forward model on 0 / 2 / 5 / 10 / all (20) videos per task, the inverse model
-# on 2 demos per task in every row. The video subsets are the first k training episodes of each
-# task (data.episodes_per_task k on the forward model: nested, 2 = exactly the inverse model's
-# own 2 demos, so "2 videos" adds no action-free video); the forward models train with the
-# experiments preset's optimisation, "all" is runs/forward/experiments.
-#
-# "0 videos" is behaviour cloning on the 2 demos: with no video there is no forward model to plan
-# with, and the policy that remains is the inverse model without motion codes. It is not AMPLIFY
-# with an untrained forward model. Caveat: the motion tokenizer (runs/tokenizer/experiments) is
-# the same in every row, trained on the tracks of all videos; only the forward model's videos vary.
+# Video scaling: the forward model on the first 0 / 2 / 5 / 10 / all (20) training videos of each
+# task (nested; 2 = the inverse model's own demos), the inverse model on 2 demos per task in every
+# row. "0 videos" is behaviour cloning: without video there is no forward model to plan with.
+# The motion tokenizer is the same in every row, trained on the tracks of all videos.
 #   amplify-wm experiment policy --config configs/experiments/video_scaling.yaml
 base: in_distribution.yaml
 name: video_scaling

@@ -1,8 +1,6 @@
-# Video scaling at the scale of a 2-core CPU: video_scaling.yaml's rows with few_shot_cpu.yaml's
-# k = 2 inverse training and its evaluation (99 rollouts per policy). The forward models train
-# with the experiments preset (1500 steps x 32). The rows "0" and "all" resolve to the same stages
-# as few_shot_cpu.yaml's bc_k2 and amplify_k2 (trained stages are shared by content key) and are
-# evaluated again here on the same seeds, so they must reproduce those numbers.
+# Video scaling at the scale of a 2-core CPU: video_scaling.yaml with few_shot_cpu.yaml's k = 2
+# training and evaluation. Its rows "0" and "all" are few_shot_cpu.yaml's bc_k2 and amplify_k2
+# (the same stages, shared by content key, on the same seeds): they must reproduce those numbers.
 #   amplify-wm experiment policy --config configs/experiments/video_scaling_cpu.yaml
 base: video_scaling.yaml
 name: video_scaling_cpu

@@ -1,14 +1,9 @@
 # Zero-shot task generalisation (paper "Zero-shot" table; target: AMPLIFY >= 30% where BC ~ 0):
-# the forward model on the videos of all 11 tasks (runs/forward/experiments), the inverse model
-# on the actions of 8 tasks only, evaluated on the other 3 (AVDC's cameras x 25 seeds each).
-#
-# Our split: each held-out task has a training task on the same object whose motion is its
-# reverse or its mirror - door-close (door-open trains), faucet-open (faucet-close trains),
-# button-press-topdown (button-press trains). The inverse model so has seen actions that produce
-# such motions (translating motion into action is what it learns), but never these tasks; what
-# to do in them is only in the videos the forward model saw. Holding out a task with no related
-# training motion (e.g. assembly) would test something else: whether an inverse model
-# extrapolates to motions it never saw, which neither the paper's claim nor BC addresses.
+# the forward model on the videos of all 11 tasks, the inverse model on the actions of 8, evaluated
+# on the other 3. Each held-out task has a training task on the same object whose motion is its
+# reverse or mirror (door-close / door-open, faucet-open / faucet-close, button-press-topdown /
+# button-press): the inverse model has seen actions that produce such motions, never these tasks;
+# what to do in them is only in the videos the forward model saw.
 #   amplify-wm experiment policy --config configs/experiments/zero_shot.yaml
 base: in_distribution.yaml
 name: zero_shot

@@ -1,6 +1,5 @@
-# Zero-shot at the scale of a 2-core CPU: zero_shot.yaml's split and models with
-# in_distribution_cpu.yaml's training, evaluated on the 3 held-out tasks x AVDC's 3 cameras x the
-# first 5 of its 25 seeds (45 rollouts per policy).
+# Zero-shot at the scale of a 2-core CPU: zero_shot.yaml with in_distribution_cpu.yaml's training,
+# on the 3 held-out tasks x 3 cameras x the first 5 of AVDC's 25 seeds (45 rollouts per policy).
 #   amplify-wm experiment policy --config configs/experiments/zero_shot_cpu.yaml
 base: zero_shot.yaml
 name: zero_shot_cpu

@@ -1,21 +1,10 @@
-# Zero-shot at many-task scale, on the many-task dataset (configs/data/metaworld_all.yaml: every
-# Meta-World v3 task x 20 demos, sim tracks; bin-picking's expert fell short, so 49 tasks). The
-# forward model trains on the videos of all 49; the inverse models (AMPLIFY, and BC beside it) on
-# the actions of the first 5 / 10 / 20 / all 39 of the training tasks below, and every one is
-# evaluated on the same 10 held-out tasks.
-# - Held out: 10 tasks, each with a training task on the same object whose motion is its reverse or
-#   a variant (door-open, faucet-close, button-press, drawer-close, window-open, handle-press,
-#   plate-slide, coffee-push, push, peg-insert-side), as the zero-shot split of 11 tasks had.
-# - Training tasks: the other 40 in a fixed random order (numpy default_rng(0).permutation of their
-#   sorted names), so the 5-, 10- and 20-task subsets are nested and not hand-picked; bin-picking
-#   (6th in that order) then left the list, as the dataset has no demos of it.
-# - Training as zero_shot_cpu.yaml at every point: fixed compute, so a larger subset is more
-#   tasks, not more updates. The experiments tokenizer (trained on the 11 AVDC tasks' tracks)
-#   encodes every task's motion.
-# - Evaluation: the 10 held-out tasks x AVDC's 3 cameras x the first 3 of its 25 seeds (90 rollouts
-#   per policy), the same seeds for every row, beside the scripted expert.
-#   amplify-wm data metaworld --config configs/data/metaworld_all.yaml
-#   amplify-wm tracks --config configs/tracks/sim_all.yaml
+# Zero-shot over the number of training tasks, on the many-task dataset (49 tasks with demos;
+# configs/data/metaworld_all.yaml): the forward model on the videos of all 49, the inverse models on
+# the actions of the first 5 / 10 / 20 / all 39 training tasks, all evaluated on the same 10 held-out
+# tasks (90 rollouts per policy), each with a training task on the same object whose motion is its
+# reverse or a variant. Training tasks in a fixed random order (numpy default_rng(0).permutation of
+# their sorted names, bin-picking removed): nested subsets, not hand-picked; zero_shot_cpu.yaml's
+# training at every point, so a larger subset is more tasks, not more updates.
 #   amplify-wm experiment policy --config configs/experiments/zero_shot_many_cpu.yaml
 base: zero_shot_cpu.yaml
 name: zero_shot_many_cpu

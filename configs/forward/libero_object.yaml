@@ -1,7 +1,5 @@
-# The forward model on the generated libero_object dataset: both views per sample, the
-# libero_object tokenizer's codes, and the experiments preset's compact CNN. It sees the videos of
-# all 10 tasks: in the zero-shot split only the inverse models lose the held-out tasks' actions.
-#   amplify-wm train forward --config configs/forward/libero_object.yaml
+# The forward model on the generated libero_object dataset and tokenizer, both views per sample,
+# the compact CNN. It sees the videos of all 10 tasks (zero-shot hides only actions).
 base: ../common/libero_object.yaml
 tokenizer: runs/tokenizer/libero_object
 model:

@@ -1,9 +1,7 @@
-# AMPLIFY's inverse dynamics model of the experiments, on the experiments dataset: phase 1 on the
-# experiments tokenizer's codes, phase 2 on the experiments forward model's greedy plans. Like that
-# forward model, the image encoder is the compact CNN trained end to end with random-shift
-# augmentation (+-4 px): no pretrained weights can be fetched here. Meta-World's actions are
-# already in [-1, 1], so they are used as stored (action_norm none): a min/max of a few-shot
-# subset would otherwise shrink the range the policy can act in.
+# AMPLIFY's inverse dynamics model of the experiments: phase 1 on the experiments tokenizer's codes,
+# phase 2 on the experiments forward model's greedy plans; the forward model's compact CNN.
+# Meta-World's actions are already in [-1, 1], so they are used as stored (action_norm none): a
+# min/max of a few-shot subset would otherwise shrink the range the policy can act in.
 base: ../common/experiments.yaml
 tokenizer: runs/tokenizer/experiments
 forward: runs/forward/experiments

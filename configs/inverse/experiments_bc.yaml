@@ -1,6 +1,5 @@
-# Behaviour cloning baseline of the experiments: the inverse model of experiments.yaml without
-# motion codes (the paper's "inverse only"), so no tokenizer and no forward model; everything
-# else, data and optimisation included, is the same.
+# Behaviour cloning baseline of the experiments: experiments.yaml without motion codes (the paper's
+# "inverse only"), so no tokenizer and no forward model; data and optimisation the same.
 base: experiments.yaml
 tokenizer: null
 forward: null

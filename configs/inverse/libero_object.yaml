@@ -1,7 +1,5 @@
 # AMPLIFY's inverse model on the generated libero_object dataset: both views and LIBERO's 9-d
-# proprio (7 joints + 2 gripper) -> chunks of 16 of its 7-d OSC actions (already in [-1, 1]:
-# action_norm none). Phase 1 on the libero_object tokenizer's codes of the true (sim) tracks,
-# phase 2 on the forward model's greedy plans; the experiments preset's compact CNN.
+# proprio -> chunks of 16 of its 7-d OSC actions (already in [-1, 1]: action_norm none).
 base: ../common/libero_object.yaml
 tokenizer: runs/tokenizer/libero_object
 forward: runs/forward/libero_object

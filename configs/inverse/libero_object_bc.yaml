@@ -1,6 +1,5 @@
-# Behaviour cloning on the generated libero_object dataset: the inverse model of libero_object.yaml
-# without motion codes (the paper's "inverse only"), so no tokenizer and no forward model; the
-# same data, views, encoder and optimisation, and as many steps as AMPLIFY's two phases (1200 + 400).
+# Behaviour cloning on libero_object: libero_object.yaml without motion codes (the paper's "inverse
+# only"), as many steps as AMPLIFY's two phases (1200 + 400).
 base: libero_object.yaml
 tokenizer: null
 forward: null

@@ -1,8 +1,5 @@
-# Tiny inverse dynamics model for CPU, on the main job's Meta-World data, the tiny tokenizer and
-# the tiny forward model (train those first: configs/tokenizer/tiny.yaml, configs/forward/tiny.yaml).
-# Phase 1 on the tokenizer's codes of the true tracks, phase 2 on the forward model's greedy
-# plans. The image encoder is the compact CNN trained end to end (no pretrained weights offline).
-# Actions are Meta-World's, already in [-1, 1]: used as stored (model.action_norm none).
+# Tiny inverse dynamics model for CPU, on the main job's data, the tiny tokenizer and forward model
+# (train those first): phase 1 on the codes of the true tracks, phase 2 on the forward model's plans.
 base: ../common/tiny.yaml
 tokenizer: runs/tokenizer/tiny
 forward: runs/forward/tiny

@@ -1,8 +1,6 @@
 # The tokenizer of the experiments, on the experiments dataset: the paper's architecture at hidden
-# 128 (CPU), plain cross-entropy as the paper, and the tiny preset's three switches (64 decoded
-# points per training window, half of them moving, position point embeddings; docs/RESULTS.md,
-# "Leaving the zero-motion plateau"): at equal CPU time they leave the zero-motion plateau where
-# the paper's recipe stays, and a step costs ~1/5 as much.
+# 128 with the tiny preset's three switches, which at equal CPU time leave the zero-motion plateau
+# where the paper's recipe stays (docs/RESULTS.md, "Leaving the zero-motion plateau").
 base: ../common/experiments.yaml
 model:
   point_embedding: position   # paper: learned

@@ -1,6 +1,5 @@
 # The motion tokenizer on the generated libero_object dataset, both views tokenized together (one
-# code sequence per window); the experiments preset's architecture and switches, 1500 steps (1.1 s
-# a step on one thread: two views).
+# code sequence per window), the experiments preset's switches; 1.1 s a step on one thread.
 base: ../common/libero_object.yaml
 model:
   num_views: 2

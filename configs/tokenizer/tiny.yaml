@@ -1,9 +1,6 @@
-# Tiny tokenizer for CPU (minutes on 2 cores): the paper's architecture with hidden 128, trained on
-# the main job's Meta-World `sim` tracks (`amplify-wm run` writes them).
-# Three switches deviate from the paper (docs/RESULTS.md, "Leaving the zero-motion plateau"): with
-# the paper's recipe a CPU budget ends on zero motion (every point predicted static); decoding 64
-# points per training window, half of them drawn from the points that move, and embedding each
-# point by its position reach the moving points within minutes (and a step costs ~1/6 as much).
+# Tiny tokenizer for CPU (minutes on 2 cores): the paper's architecture at hidden 128, on the main
+# job's `sim` tracks. Three switches leave the zero-motion plateau where the paper's recipe ends a
+# CPU budget (docs/RESULTS.md, "Leaving the zero-motion plateau"), and a step costs ~1/6 as much;
 # `scripts/experiments/tokenizer_ablation.sh` turns them back off for its base.
 base: ../common/tiny.yaml
 model:

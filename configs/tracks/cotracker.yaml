@@ -1,5 +1,4 @@
 # CoTracker, as in the paper: needs the cotracker package and a local checkpoint.
-base: sim.yaml
 out_dir: data/tracks/cotracker
 tracker: cotracker
 cotracker: {checkpoint: checkpoints/scaled_offline.pth, device: cuda}

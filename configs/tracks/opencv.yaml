@@ -1,4 +1,3 @@
 # Offline optical-flow tracks (any video). DIS flow (the default): measured more accurate and faster than LK.
-base: sim.yaml
 out_dir: data/tracks/opencv
 tracker: opencv
