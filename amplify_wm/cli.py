@@ -76,31 +76,44 @@ COMMANDS = {  # command words -> its config class
 }
 
 
+def preset_command(path: str, overrides: list[str] | None = None, commands: dict | None = None) -> tuple[str, ...]:
+    """The command a preset is for: the one whose config accepts it, or where several do (a
+    regressor preset also fits `train forward`), the one named by the preset's folder."""
+    commands = commands if commands is not None else _commands()[0]
+    read_preset_chain(path)  # a missing file, bad YAML or a cycle of bases: its own error, not "fits nothing"
+    fits = []
+    for words, cls in commands.items():
+        if cls is ShowConfig:
+            continue
+        try:
+            load_config(cls, path, overrides)
+            fits.append(words)
+        except UserError:
+            pass
+    if len(fits) == 1:
+        return fits[0]
+    # Several fit (a preset that sets only a few keys): the one whose words name its folders most
+    # (configs/tracks/ -> tracks, configs/experiments/ -> experiment policy), then the shortest.
+    folders = set(os.path.normpath(path).split(os.sep)[:-1])
+    score = {c: sum(w in folders or w + "s" in folders for w in c) for c in fits}
+    best = sorted((c for c in fits if score[c] == max(score.values()) > 0), key=len)
+    if len(best) == 1 or (len(best) > 1 and len(best[0]) < len(best[1])):
+        return best[0]
+    which = f"fits the configs of several commands ({', '.join(' '.join(c) for c in fits)})" if fits else \
+        "fits no command's config"  # fmt: skip
+    raise ConfigError(f"{path} {which}; name the command: amplify-wm config show train forward --config {path}")
+
+
 def _show(rest: list[str], commands: dict) -> str:
     """``config show``'s text: the command named (the words before the first ``--``) or inferred."""
     n = next((i for i, a in enumerate(rest) if a.startswith("--")), len(rest))
     words, (path, overrides) = tuple(rest[:n]), _split_config(rest[n:])
     if path is None:
         raise ConfigError("config show needs --config FILE")
-    read_preset_chain(path)  # a missing file, bad YAML or a cycle of bases: its own error, not "fits nothing"
-    if words:
-        if words not in commands or words == ("config", "show"):
-            raise ConfigError(f"config show: unknown command {' '.join(words)!r}")
-    else:
-        fits = []
-        for c, cls in commands.items():
-            try:
-                load_config(cls, path, overrides)
-                fits.append(c)
-            except UserError:
-                pass
-        folders = set(os.path.normpath(path).split(os.sep)[:-1])
-        named = [c for c in fits if c[-1] in folders]
-        if len(fits) != 1 and len(named) != 1:
-            which = f"fits several commands' configs ({', '.join(' '.join(c) for c in fits)})" if fits else \
-                "fits no command's config"  # fmt: skip
-            raise ConfigError(f"{path} {which}; name the command: amplify-wm config show train forward --config {path}")
-        words = fits[0] if len(fits) == 1 else named[0]
+    if not words:
+        words = preset_command(path, overrides, commands)
+    elif words not in commands or words == ("config", "show"):
+        raise ConfigError(f"config show: unknown command {' '.join(words)!r}")
     return f"# amplify-wm {' '.join(words)}\n" + show_config(commands[words], path, overrides)
 
 
