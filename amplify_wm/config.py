@@ -5,6 +5,15 @@ Every stage's config is a dataclass whose fields are documented and validated. A
 dots (``--tracks.tracker opencv``, ``--episodes 5``). An unknown key or a value of the wrong type
 is an error that names the key; nothing is ignored silently. The fully resolved config is written
 next to every output (``save_config``).
+
+A preset may name one base preset, ``base: ../common/experiments.yaml``, relative to the file
+that names it, and set only what differs: defaults <- the root base <- ... <- the preset <-
+overrides. Between presets, mappings merge key by key at every depth (free ``dict`` fields too)
+and lists and scalars replace the base's value whole; ``null`` replaces a mapping. Each file of
+the chain is checked against the command's config on its own, so a typo, or a base whose keys
+the command does not have (another command's preset), is an error naming that file; so are a
+missing base and a cycle. ``show_config`` (``amplify-wm config show``) prints the resolved config
+with the file, ``override`` or ``default`` that set each key.
 """
 
 from __future__ import annotations
