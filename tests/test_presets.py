@@ -10,7 +10,8 @@ import pytest
 import yaml
 
 from amplify_wm.cli import _commands, main, preset_command
-from amplify_wm.config import ConfigError, load_config, load_config_with_sources, read_preset_chain, to_dict
+from amplify_wm.config import (ConfigError, load_config, load_config_with_sources, read_preset_chain, show_config,
+                               to_dict)  # fmt: skip
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.stages.common import dotted
 from amplify_wm.stages.forward import TrainForwardConfig
@@ -39,10 +40,12 @@ def _expected_command(path: str) -> tuple[str, ...]:
 
 
 @pytest.mark.parametrize("path", [p for p in PRESETS if p not in COMMON])
-def test_every_preset_resolves_for_its_command(path):
+def test_every_preset_resolves_for_its_command(path, tmp_path):
     words = preset_command(path, commands=COMMANDS)
     assert words == _expected_command(path)
     cfg = load_config(COMMANDS[words], path)  # what `amplify-wm <words> --config <path>` loads
+    shown = _write(tmp_path, "shown.yaml", show_config(COMMANDS[words], path))
+    assert load_config(COMMANDS[words], shown) == cfg  # `config show` prints this very config
     if words == ("experiment", "policy"):  # and every preset the experiment loads, with its overrides
         for fwd in cfg.forwards:
             if fwd.config:
