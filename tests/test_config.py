@@ -9,7 +9,8 @@ import pytest
 import yaml
 
 from amplify_wm.cli import MainConfig, main
-from amplify_wm.config import ConfigError, load_config, merge_preset_chain, parse_overrides, read_preset_chain, save_config
+from amplify_wm.config import (ConfigError, load_config, merge_preset_chain, parse_overrides, read_preset_chain,
+                               save_config)  # fmt: skip
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.tracks.preprocess import CoTrackerConfig, OpenCVConfig, TracksConfig
 

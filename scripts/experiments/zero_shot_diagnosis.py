@@ -48,7 +48,6 @@ from pathlib import Path
 
 import numpy as np
 import torch
-import yaml
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
@@ -61,6 +60,7 @@ from amplify_wm.forward import CODES, IMAGE_FEATURES  # noqa: E402
 from amplify_wm.stages.forward import load_tokenizer  # noqa: E402
 from amplify_wm.tokenizer import MotionTokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
+from policy.experiments import ExperimentConfig  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
 from policy.stages import TrainInverseConfig, forward_plans, load_forward, make_inverse_inputs, \
     tokenizer_codes  # noqa: E402  # fmt: skip
@@ -232,13 +232,14 @@ def main() -> None:
     if to_dict(cfg.data) != to_dict(bc_cfg.data):
         raise ValueError(f"AMPLIFY and BC were trained on different data: {to_dict(cfg.data)} vs "
                          f"{to_dict(bc_cfg.data)}")  # fmt: skip
-    experiment = yaml.safe_load(Path(args.experiment).read_text())
-    split = experiment["split"]
-    trained, listed = list(cfg.data.tasks), list(split["train_tasks"])
+    split = load_config(ExperimentConfig, args.experiment).split  # the preset after its bases
+    if split is None:
+        raise ValueError(f"{args.experiment} has no split: a zero-shot experiment preset is needed")
+    trained, listed = list(cfg.data.tasks), list(split.train_tasks)
     if not trained or trained != listed[: len(trained)]:  # all of them, or the first n (a run's train_tasks: n)
         raise ValueError(f"{args.inverse} trained on {trained}, not the experiment's train_tasks {listed} "
                          f"or their first n")  # fmt: skip
-    leaked = sorted(set(trained) & set(split["held_out_tasks"]))
+    leaked = sorted(set(trained) & set(split.held_out_tasks))
     if leaked:
         raise ValueError(f"{args.inverse} trained on held-out task(s) {leaked}")
     amplify = InverseDynamics.from_pretrained(Path(args.inverse) / "model").eval()
