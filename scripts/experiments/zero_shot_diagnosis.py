@@ -232,14 +232,15 @@ def main() -> None:
     if to_dict(cfg.data) != to_dict(bc_cfg.data):
         raise ValueError(f"AMPLIFY and BC were trained on different data: {to_dict(cfg.data)} vs "
                          f"{to_dict(bc_cfg.data)}")  # fmt: skip
-    split = load_config(ExperimentConfig, args.experiment).split  # the preset after its bases
+    experiment = to_dict(load_config(ExperimentConfig, args.experiment))  # the preset after its bases
+    split = experiment["split"]
     if split is None:
         raise ValueError(f"{args.experiment} has no split: a zero-shot experiment preset is needed")
-    trained, listed = list(cfg.data.tasks), list(split.train_tasks)
+    trained, listed = list(cfg.data.tasks), list(split["train_tasks"])
     if not trained or trained != listed[: len(trained)]:  # all of them, or the first n (a run's train_tasks: n)
         raise ValueError(f"{args.inverse} trained on {trained}, not the experiment's train_tasks {listed} "
                          f"or their first n")  # fmt: skip
-    leaked = sorted(set(trained) & set(split.held_out_tasks))
+    leaked = sorted(set(trained) & set(split["held_out_tasks"]))
     if leaked:
         raise ValueError(f"{args.inverse} trained on held-out task(s) {leaked}")
     amplify = InverseDynamics.from_pretrained(Path(args.inverse) / "model").eval()
