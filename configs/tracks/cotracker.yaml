@@ -1,8 +1,4 @@
 # CoTracker, as in the paper: needs the cotracker package and a local checkpoint.
-source: metaworld
-data: data/metaworld
 out_dir: data/tracks/cotracker
 tracker: cotracker
-cotracker:
-  checkpoint: checkpoints/scaled_offline.pth
-  device: cuda
+cotracker: {checkpoint: checkpoints/scaled_offline.pth, device: cuda}
