@@ -13,8 +13,8 @@ from amplify_wm.cli import _commands, main, preset_command
 from amplify_wm.config import (ConfigError, load_config, load_config_with_sources, read_preset_chain, show_config,
                                to_dict)  # fmt: skip
 from amplify_wm.sim.record import MetaWorldDataConfig
-from amplify_wm.stages.common import dotted
-from amplify_wm.stages.forward import TrainForwardConfig
+from amplify_wm.training.runs import dotted
+from amplify_wm.commands.forward import TrainForwardConfig
 from amplify_wm.tracks.preprocess import TracksConfig
 
 ROOT = Path(__file__).resolve().parents[1]
