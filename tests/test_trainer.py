@@ -6,6 +6,7 @@ import json
 import os
 import subprocess
 import sys
+import time
 from pathlib import Path
 
 import h5py
@@ -106,6 +107,43 @@ def test_training_time_is_logged_and_carried_through_a_resume(tmp_path):
     times = [r["time_s"] for r in lines if r["split"] == "train"]
     assert len(times) == 8 and times == sorted(times)  # cumulative, never reset by the resume
     assert resumed.time_s > saved["time_s"] and resumed.cpu_s > saved["cpu_s"]
+
+
+class OneSecondSteps:
+    """The trainer module's clock, on which every optimizer step takes exactly one second of ``time_s``:
+    the trainer reads ``perf_counter`` once before and once after a step, and each read is one second on."""
+
+    def __init__(self):
+        self.now = 0.0
+        self.process_time = time.process_time
+
+    def perf_counter(self) -> float:
+        self.now += 1.0
+        return self.now
+
+
+def test_a_time_limit_stops_early_saves_and_a_resume_goes_on(tmp_path, monkeypatch, caplog):
+    import amplify_wm.training.trainer as trainer_module
+
+    monkeypatch.setattr(trainer_module, "time", OneSecondSteps())
+    with caplog.at_level("INFO", logger="amplify_wm.training.trainer"):
+        out = _trainer(tmp_path, _cfg(steps=8, time_limit_s=2.5)).fit()
+    # 1. Step 3 is the one during which the limit is reached: the last, logged, evaluated and saved.
+    assert out["step"] == 3 and "val/loss" in out
+    assert sorted(_train_losses(tmp_path)) == [1, 2, 3]
+    lines = [json.loads(x) for x in (tmp_path / "train_log.jsonl").read_text().splitlines()]
+    assert [r["step"] for r in lines if r["split"] == "val"] == [3]
+    assert sorted(p.name for p in (tmp_path / "checkpoints").iterdir()) == ["step_000003"]
+    assert json.loads((tmp_path / "model/config.json").read_text())["step"] == 3
+    assert "time_limit_s 2.5 reached after 3.0 s of training: stopping at step 3 of 8" in caplog.text
+    # 2. The training time is carried through a resume: a limit of 5 s stops two steps later,
+    # and without a limit the run goes on to its last step.
+    assert _trainer(tmp_path, _cfg(steps=8, time_limit_s=5, resume=True)).fit()["step"] == 5
+    assert _trainer(tmp_path, _cfg(steps=8, time_limit_s=5, resume=True)).fit()["step"] == 5  # nothing left
+    assert _trainer(tmp_path, _cfg(steps=8, resume=True)).fit()["step"] == 8
+    assert sorted(_train_losses(tmp_path)) == list(range(1, 9))
+    with pytest.raises(ValueError, match="time_limit_s must be > 0"):
+        _cfg(time_limit_s=0)
 
 
 def test_validation_weights_a_metric_by_what_the_model_says_it_averages(tmp_path):

@@ -29,6 +29,9 @@ STAGE_JSON = "stage.json"  # a stage folder's marker: {"key", "kind", "complete"
 # Fields that change where or how visibly a stage runs, not what it learns: left out of its key.
 BOOKKEEPING = ("out_dir", "cache_dir", "tokenizer", "forward", "train.resume", "train.progress", "train.tracker",
                "train.num_workers")  # fmt: skip
+# Fields that change nothing at these values (a stage trains as it did without them): left out of its
+# key at that value, so the stages trained before such a field existed keep their keys.
+NEUTRAL_VALUES = {"train.time_limit_s": None}
 
 
 def train_stage(model, train_set, val_set, cfg, model_extra: dict) -> dict:
@@ -75,11 +78,13 @@ def stable_hash(what: Any) -> str:
 
 
 def stable_config(cfg: Any, leave_out: tuple[str, ...] = BOOKKEEPING) -> dict[str, Any]:
-    """A config's dotted values without the bookkeeping fields (and everything under them)."""
+    """A config's dotted values without the bookkeeping fields (and everything under them) and without
+    the fields at their neutral value (``NEUTRAL_VALUES``)."""
     from amplify_wm.config import to_dict
 
     return {k: v for k, v in dotted(to_dict(cfg)).items()
-            if not any(k == f or k.startswith(f + ".") for f in leave_out)}  # fmt: skip
+            if not any(k == f or k.startswith(f + ".") for f in leave_out)
+            and not (k in NEUTRAL_VALUES and v == NEUTRAL_VALUES[k])}  # fmt: skip
 
 
 def fingerprint(model_dir: str | Path) -> str:

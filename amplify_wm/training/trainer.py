@@ -72,6 +72,11 @@ class TrainConfig:
     """Optimisation and bookkeeping shared by every stage (paper Table "Hyperparameters")."""
 
     steps: int = 50_000  # optimizer steps (paper: ~50k for the LIBERO tokenizer)
+    # Training seconds after which the run stops early (None = no limit): the step during which
+    # ``time_s`` (optimizer steps only, evaluation and checkpoints excluded, carried through resumes)
+    # reaches it is the last, logged, evaluated and saved as step ``steps`` would be. The learning-rate
+    # schedule still spans ``steps``; a later resume without the limit goes on to ``steps``.
+    time_limit_s: float | None = None
     batch_size: int = 256  # samples per micro-batch per process (paper: 256)
     grad_accum: int = 4  # micro-batches per optimizer step (paper: 4)
     lr: float = 1e-4  # paper: 1e-4
@@ -105,6 +110,8 @@ class TrainConfig:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.time_limit_s is not None and not self.time_limit_s > 0:
+            raise ValueError(f"time_limit_s must be > 0 or null, got {self.time_limit_s}")
         if not 0.0 <= self.min_lr_ratio <= 1.0:
             raise ValueError(f"min_lr_ratio must be in [0, 1], got {self.min_lr_ratio}")
         if not 0.0 < self.ema_decay < 1.0:
@@ -420,9 +427,12 @@ class Trainer:
         return {"step": self.step, **{f"val/{k}": v for k, v in last_eval.items()}}
 
     def _train_loop(self, batches: Iterator[dict], bar: tqdm) -> dict[str, float]:
-        """Optimizer steps up to ``cfg.steps`` with logging, evaluation and checkpoints; the last evaluation."""
+        """Optimizer steps up to ``cfg.steps`` (or ``cfg.time_limit_s``) with logging, evaluation and checkpoints;
+        the last evaluation."""
         cfg, acc = self.cfg, self.accelerator
         last_eval: dict[str, float] = {}
+        if self._out_of_time():  # a resumed run that had already used its time trains nothing more
+            return last_eval
         # 2. Optimizer steps, each over `grad_accum` micro-batches.
         while self.step < cfg.steps:
             t0, c0 = time.perf_counter(), time.process_time()
@@ -450,21 +460,42 @@ class Trainer:
             self.time_s += time.perf_counter() - t0
             self.cpu_s += time.process_time() - c0
             bar.update(1)
+            last = self.step == cfg.steps or self._out_of_time()
             # 3. Logging, evaluation, checkpoints.
-            if self.step % cfg.log_every == 0 or self.step == cfg.steps:
+            if self.step % cfg.log_every == 0 or last:
                 record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **self._mean_over_ranks(sums),
                           "time_s": round(self.time_s, 3), "cpu_s": round(self.cpu_s, 3)}  # fmt: skip
                 self._log(record, "train")
                 bar.set_postfix(loss=f"{sums['loss']:.4f}", refresh=False)
-            if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0)
-                                             or self.step == cfg.steps):  # fmt: skip
+            if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0) or last):
                 last_eval = self.evaluate()
                 self._log({"step": self.step, **last_eval, "time_s": round(self.time_s, 3),
                            "cpu_s": round(self.cpu_s, 3)}, "val")  # fmt: skip
                 self._plot()
-            if (cfg.save_every and self.step % cfg.save_every == 0) or self.step == cfg.steps:
+            if (cfg.save_every and self.step % cfg.save_every == 0) or last:
                 self.save_checkpoint()
+            if last:
+                break
         return last_eval
+
+    def _out_of_time(self) -> bool:
+        """Whether ``train.time_limit_s`` is reached (logged once when it is); every rank must call this at
+        the same steps, and all of them then agree (the main process's clock decides)."""
+        limit = self.cfg.time_limit_s
+        if limit is None:
+            return False
+        acc = self.accelerator
+        out = self.time_s >= limit
+        if acc.num_processes > 1:  # every rank must stop at the same step, or DDP hangs
+            from accelerate.utils import broadcast
+
+            out = bool(broadcast(torch.tensor(float(out), device=acc.device), from_process=0))
+        if not out:
+            return False
+        if self.step < self.cfg.steps:
+            log.info("train.time_limit_s %.1f reached after %.1f s of training: stopping at step %d of %d "
+                     "(saved; train.resume goes on from here)", limit, self.time_s, self.step, self.cfg.steps)  # fmt: skip
+        return True
 
     def _record_world(self) -> dict[str, Any]:
         """``world.json`` (written by the main process; every rank must call this): the process count,
