@@ -7,26 +7,31 @@
 Shape legend: b - batch, v - views, t - track frames, n - points, k - chunk steps, a - action dim,
 f - video frames, l - codes.
 
+Models: the ``paper`` presets (``--smoke``: the ``tiny`` ones) with seeded random weights, built
+as the commands build them - tokenizer, forward and inverse by ``bench_policy.build_stages``
+(configs derived from the tokenizer, text encoder and data with the commands' ``derive_field``,
+saved as the trainer saves them) and loaded with ``from_pretrained``; the video model by
+``video_diffusion.stages.resolve_model_config`` on its preset's tokenizer.
+
 Sections, in the order they run (the two cheap measurements first, so a slow training section
 cannot starve them); each is timed and guarded - a failure is recorded as an error string and
 the other sections still run - and the JSON is rewritten atomically when a section (or a stage
 of section ``train_presets``) starts and ends, so a timeout leaves everything finished so far:
 
 1. ``policy_latency``: the control step (``select_action`` at batch 1, the action copied to the
-   host) of a policy bundle of the ``paper`` presets with seeded random weights, built, saved and
-   loaded by ``benchmarks/bench_policy.py``'s own functions; ms per step and Hz against 100 Hz.
-2. ``kv_sampling``: one 15-code greedy plan at batch 32 of the ``paper`` forward model with the KV
-   cache and with full recomputation (the reference), interleaved, built by
-   ``benchmarks/bench_forward.py``'s functions; both times, the speed-up, identical plans.
-3. ``train_presets``: the ``paper`` model of each stage - tokenizer, forward, inverse
+   host) of a policy bundle of those tokenizer, forward and inverse models (``save_bundle``,
+   ``AmplifyPolicy.from_pretrained``); ms per step and Hz against 100 Hz.
+2. ``kv_sampling``: one 15-code greedy plan at batch 32 of that forward model with the KV cache
+   and with full recomputation (the reference), interleaved; both times, the speed-up, identical plans.
+3. ``train_presets``: the model of each stage - tokenizer, forward, inverse
    (configs/{tokenizer,forward,inverse}/paper.yaml) and the AVDC-size video model
    (configs/video/avdc.yaml; the video branch has no ``paper`` preset) - trained by the project's
    ``Trainer`` (bf16 autocast where the GPU supports it, the preset's batch, accumulation,
    optimiser and clipping; warm-up shortened) on a small fixed set of learnable synthetic
-   batches, for up to ``--max_steps`` optimizer steps or the stage's time budget: samples/s,
-   peak GPU memory, parameters, the loss at the start, the end and points between. A micro-batch
-   that does not fit the GPU is halved, its accumulation doubled (the same total batch), and the
-   stage records it under ``out_of_memory_at``.
+   batches, for up to ``--max_steps`` optimizer steps or the stage's time budget (the trainer's
+   ``time_limit_s``): samples/s, peak GPU memory, parameters, the loss at the start, the end and
+   points between. A micro-batch that does not fit the GPU is halved, its accumulation doubled
+   (the same total batch), and the stage records it under ``out_of_memory_at``.
 4. ``tokenizer_auc``: the paper tokenizer at the paper's batch (64 x 4 = 256) for as many steps
    as fit in ``--tokenizer_budget_s`` on blob track windows (a disc of points moving coherently
    over a static background), then ``amplify_wm.metrics`` scores (``TrackScores``: all and
@@ -58,22 +63,22 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(1, str(ROOT / "benchmarks"))  # bench_policy, bench_forward, param_counts: reused, not copied
+sys.path.insert(1, str(ROOT / "benchmarks"))  # bench_policy, bench_forward: reused, not copied
 
 log = logging.getLogger("device_check")
 
 SECTION_ORDER = ("policy_latency", "kv_sampling", "train_presets", "tokenizer_auc")
 STAGES = ("tokenizer", "forward", "inverse", "video")
-TARGET_HZ = 100.0  # issue 17: the control step should allow >= 100 Hz on a GPU
-SMOKE_MODEL = {  # tiny sizes for --smoke, overriding the paper presets' fields
-    "tokenizer": {"hidden": 32, "heads": 2, "layers": 1, "head_hidden": 32},
-    "forward": {"hidden": 32, "heads": 2, "layers": 1},
-    "inverse": {"hidden": 32, "heads": 2, "layers": 1},
-    "video": {"image_size": (16, 16), "future_frames": 2, "channels": 8, "channel_mults": [1, 2], "norm_groups": 4,
-              "attention_factors": [2], "attention_head_dim": 4, "cond_dim": 16, "resampler_latents": 4, "resampler_depth": 1,
-              "resampler_heads": 2},  # fmt: skip
-}
-SMOKE_VISION_INPUT = 64  # ResNet-18 at 64 px: 2 x 2 tokens per view instead of 7 x 7
+TARGET_HZ = 100.0  # the control step should allow >= 100 Hz on a GPU (5x the paper's 20 Hz control rate)
+# Each stage's preset: (the full check's, --smoke's). The video branch has no paper preset: AVDC's size.
+PRESETS = {"tokenizer": ("configs/tokenizer/paper.yaml", "configs/tokenizer/tiny.yaml"),
+           "forward": ("configs/forward/paper.yaml", "configs/forward/tiny.yaml"),
+           "inverse": ("configs/inverse/paper.yaml", "configs/inverse/tiny.yaml"),
+           "video": ("configs/video/avdc.yaml", "configs/video/tiny.yaml"),
+           "video_tokenizer": ("configs/tokenizer/experiments.yaml", "configs/tokenizer/experiments.yaml")}  # fmt: skip
+# --smoke's overrides of a tiny preset, through the commands' override path (the tiny video model's
+# 32 x 32 x 5 frames take seconds a step on a CPU; 16 x 16 x 3 keeps the smoke run under a minute).
+SMOKE_OVERRIDES = {"video": {"model.image_size": [16, 16], "model.future_frames": 2}}
 
 
 # ---------------------------------------------------------------------- the JSON record
@@ -96,6 +101,9 @@ class Check:
         self.t0 = t0  # main() started (torch's import included in wall_s)
         self.deadline = self.t0 + args.budget_s
         self.device = torch.device(args.device)
+        self.size = "tiny" if args.smoke else "paper"  # the tokenizer / forward / inverse presets' size
+        self.tmp = tempfile.TemporaryDirectory(prefix="device_check_")  # removed when the check ends
+        self._stage_dirs: dict[str, Path] | None = None
         cuda = self.device.type == "cuda"
         self.bf16 = cuda and torch.cuda.is_bf16_supported()
         self.record: dict = {
@@ -122,6 +130,28 @@ class Check:
             "sections": {},
             "finished": False,
         }
+
+    def stage_dirs(self) -> dict[str, Path]:
+        """Model dirs of the ``size`` presets with seeded random weights, built once and shared by the
+        sections (each loads its own copy with ``from_pretrained``): tokenizer, forward and inverse by
+        ``bench_policy.build_stages`` (configs derived from the tokenizer, text encoder and data as the
+        commands derive them, saved as the trainer saves them); the video preset's tokenizer as
+        ``train tokenizer`` builds and saves it."""
+        if self._stage_dirs is None:
+            import bench_policy as bp
+
+            from amplify_wm.config import to_dict
+            from amplify_wm.tokenizer import MotionTokenizer
+            from amplify_wm.training.trainer import seed_everything
+
+            root = Path(self.tmp.name) / "stages"
+            dirs, _ = bp.build_stages(self.size, root, use_codes=True)
+            cfg = preset(self, "video_tokenizer")
+            seed_everything(cfg.train.seed)
+            dirs["video_tokenizer"] = MotionTokenizer(cfg.model).save_pretrained(root / "video_tokenizer",
+                                                                                 extra={"data": to_dict(cfg.data)})  # fmt: skip
+            self._stage_dirs = dirs
+        return self._stage_dirs
 
     def write(self) -> None:
         from amplify_wm.config import atomic_write_text
@@ -203,13 +233,13 @@ def policy_latency(check: Check) -> dict:
     from policy.policy import AmplifyPolicy, save_bundle
 
     torch, args = check.torch, check.args
-    size = "tiny" if args.smoke else "paper"
+    size = check.size
     steps, warmup = (5, 2) if args.smoke else (args.policy_steps, 5)
     reset_peak(check)
     # 1. Stages with seeded random weights, bundled and loaded as bench_policy does.
     with tempfile.TemporaryDirectory(prefix="device_check_policy_") as tmp:
         t0 = time.perf_counter()
-        dirs, _ = bp.build_stages(size, Path(tmp) / "stages", use_codes=True)
+        dirs = check.stage_dirs()
         bundle = save_bundle(Path(tmp) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"])
         text_name = json.loads((bundle / "bundle.json").read_text())["text"]["name"]
         text = bp.StandInTextEncoder(bp.TEXT_DIMS[text_name])  # no text weights needed
@@ -256,12 +286,12 @@ def kv_sampling(check: Check) -> dict:
     import bench_forward as bf
 
     from amplify_wm.data import keys
-    from amplify_wm.forward import IMAGE_FEATURES
+    from amplify_wm.forward import IMAGE_FEATURES, ForwardModel
 
     torch, args = check.torch, check.args
-    preset, b, repeats = ("tiny", 2, 1) if args.smoke else ("paper", args.sampling_batch, args.sampling_repeats)
+    b, repeats = (2, 1) if args.smoke else (args.sampling_batch, args.sampling_repeats)
     reset_peak(check)
-    model = bf.build(preset).eval().to(check.device)
+    model = ForwardModel.from_pretrained(check.stage_dirs()["forward"]).eval().to(check.device)
     batch = {k: v.to(check.device) for k, v in bf.inputs(model, b).items()}
     with torch.no_grad():
         batch[IMAGE_FEATURES] = model.cond.image_tokens(batch.pop(keys.IMAGES))  # the loop alone: tokens given
@@ -278,8 +308,8 @@ def kv_sampling(check: Check) -> dict:
     c = model.config
     prefix = model.cond.length + 1
     return {
-        "preset": f"configs/forward/{preset}.yaml", "batch": b, "repeats": repeats, "codes": c.code_length,
-        "weights": "seeded random (bench_forward.build), vision_weights none; image tokens given",
+        "preset": preset_file(check, "forward"), "batch": b, "repeats": repeats, "codes": c.code_length,
+        "weights": "seeded random (bench_policy.build_stages), vision_weights none; image tokens given",
         "decoder_parameters": bf.decoder_parameters(model),
         "plan_ms_kv_cache": round(1000 * kv, 3), "plan_ms_full_recompute": round(1000 * full, 3),
         "speedup_kv_over_full": round(full / kv, 2),
@@ -354,107 +384,79 @@ class Stage:
     data_note: str
 
 
-def _image_features(check: Check, encode, images, chunk: int = 64):
-    """Frozen-encoder tokens of all frames, once, stored as float16 (what the stages' caches hold)."""
+def frames(check: Check, frozen: bool, encode, images, key_images: str, chunk: int = 64) -> dict:
+    """The frames as the stages feed them: a frozen encoder's tokens of all frames, computed once and
+    stored as float16 (what the stages' caches hold), or the frames themselves for an encoder that learns."""
+    from amplify_wm.forward import IMAGE_FEATURES
+
     torch = check.torch
+    if not frozen:
+        return {key_images: images}
     out = []
     with torch.no_grad():
         for i in range(0, len(images), chunk):
             out.append(encode(images[i : i + chunk].to(check.device)).to(torch.float16).cpu())
-    return torch.cat(out)
+    return {IMAGE_FEATURES: torch.cat(out)}
 
 
-def _replace(cfg, smoke: bool, overrides: dict):
-    return dataclasses.replace(cfg, **overrides) if smoke else cfg
+def preset(check: Check, name: str):
+    """The stage's preset, loaded as its command loads it (the tokenizer with its camera names)."""
+    from amplify_wm.config import load_config
+    from amplify_wm.stages.forward import TrainForwardConfig
+    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, with_view_names
+    from policy.stages import TrainInverseConfig
+    from video_diffusion.stages import TrainVideoConfig
+
+    classes = {"tokenizer": TrainTokenizerConfig, "forward": TrainForwardConfig, "inverse": TrainInverseConfig,
+               "video": TrainVideoConfig, "video_tokenizer": TrainTokenizerConfig}  # fmt: skip
+    cfg = load_config(classes[name], ROOT / preset_file(check, name), SMOKE_OVERRIDES.get(name) if check.args.smoke else None)
+    return with_view_names(cfg) if classes[name] is TrainTokenizerConfig else cfg
 
 
 def build_tokenizer(check: Check, n: int) -> Stage:
-    from amplify_wm.config import load_config
     from amplify_wm.data import keys
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, with_view_names
     from amplify_wm.tokenizer import MotionTokenizer
 
-    cfg = with_view_names(load_config(TrainTokenizerConfig, ROOT / "configs/tokenizer/paper.yaml"))
-    m = _replace(cfg.model, check.args.smoke, SMOKE_MODEL["tokenizer"])
-    check.torch.manual_seed(0)
-    model = MotionTokenizer(m)
+    model = MotionTokenizer.from_pretrained(check.stage_dirs()["tokenizer"])
+    m = model.config
     tracks = blob_tracks(check.torch, n, m.num_views, m.horizon, int(round(m.num_points**0.5)), m.image_size, seed=1)
-    return Stage(model, DictDataset({keys.TRACKS: tracks}), cfg.train,
+    return Stage(model, DictDataset({keys.TRACKS: tracks}), preset(check, "tokenizer").train,
                  f"{n} fixed blob-track windows (a disc of points moving coherently over a static background, "
                  f"{m.num_views} views x {m.horizon} steps x {m.num_points} points), reshuffled every epoch")  # fmt: skip
 
 
-def _tokenizer_vocab(check: Check) -> dict:
-    """The paper tokenizer's vocabulary (FSQ levels -> codebook, one code per velocity step, its width)."""
-    from amplify_wm.config import load_config
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig
-
-    m = load_config(TrainTokenizerConfig, ROOT / "configs/tokenizer/paper.yaml").model
-    m = _replace(m, check.args.smoke, SMOKE_MODEL["tokenizer"])
-    return {"codebook_size": math.prod(m.fsq_levels), "code_length": m.codes, "code_dim": m.hidden}
-
-
-def _no_weights(vision, smoke: bool):
-    over = {"vision_weights": "none"}
-    if smoke:
-        over["vision_input_size"] = SMOKE_VISION_INPUT
-    return dataclasses.replace(vision, **over)
-
-
 def build_forward(check: Check, n: int, k_tasks: int = 16) -> Stage:
-    from param_counts import T5_SMALL_DIM
-
-    from amplify_wm.config import load_config
-    from amplify_wm.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ForwardModel
-    from amplify_wm.stages.forward import TrainForwardConfig
+    from amplify_wm.data import keys
+    from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
 
     torch = check.torch
-    cfg = load_config(TrainForwardConfig, ROOT / "configs/forward/paper.yaml")
-    m = _replace(cfg.model, check.args.smoke, SMOKE_MODEL["forward"])
-    vocab = _tokenizer_vocab(check)
-    m = dataclasses.replace(m, cond=dataclasses.replace(_no_weights(m.cond, check.args.smoke), text_dim=T5_SMALL_DIM),
-                            **vocab)  # fmt: skip
-    torch.manual_seed(0)
-    model = ForwardModel(m)
+    model = ForwardModel.from_pretrained(check.stage_dirs()["forward"]).to(check.device)
+    m = model.config
     task, g = _tasks(torch, n, k_tasks, seed=2)
-    if m.code_inputs == "tokenizer":
-        model.set_code_table(torch.randn(m.codebook_size, m.code_dim, generator=g))
-    model.to(check.device)
     images = _images(torch, task, m.cond.num_views, m.cond.image_size, g)
-    data = {IMAGE_FEATURES: _image_features(check, model.cond.image_tokens, images),
+    data = {**frames(check, m.cond.vision_frozen, model.cond.image_tokens, images, keys.IMAGES),
             TEXT_EMB: torch.randn(k_tasks, m.cond.text_dim, generator=g)[task]
             + 0.05 * torch.randn(n, m.cond.text_dim, generator=g),
             CODES: torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]}  # fmt: skip
-    return Stage(model, DictDataset(data), cfg.train,
-                 f"{n} samples of {k_tasks} tasks: per task fixed frames (+ noise; frozen-encoder tokens cached), "
+    return Stage(model, DictDataset(data), preset(check, "forward").train,
+                 f"{n} samples of {k_tasks} tasks: per task fixed frames (+ noise; a frozen encoder's tokens cached), "
                  "a text embedding (+ noise) and a fixed code sequence to predict")  # fmt: skip
 
 
 def build_inverse(check: Check, n: int, k_tasks: int = 16) -> Stage:
-    from param_counts import LIBERO_ACTION_DIM, LIBERO_PROPRIO_DIM
-
-    from amplify_wm.config import load_config
     from amplify_wm.data import keys
-    from amplify_wm.forward import CODES, IMAGE_FEATURES
+    from amplify_wm.forward import CODES
     from policy.inverse import InverseDynamics
-    from policy.stages import TrainInverseConfig
 
     torch = check.torch
-    cfg = load_config(TrainInverseConfig, ROOT / "configs/inverse/paper.yaml")
-    m = _replace(cfg.model, check.args.smoke, SMOKE_MODEL["inverse"])
-    m = dataclasses.replace(m, vision=_no_weights(m.vision, check.args.smoke), proprio_dim=LIBERO_PROPRIO_DIM,
-                            action_dim=LIBERO_ACTION_DIM, **_tokenizer_vocab(check))  # fmt: skip
-    torch.manual_seed(0)
-    model = InverseDynamics(m)
+    model = InverseDynamics.from_pretrained(check.stage_dirs()["inverse"]).to(check.device)
+    m = model.config
     d, a, k = m.proprio_dim, m.action_dim, m.chunk_size
-    model.set_normalization(torch.zeros(d), torch.ones(d), -torch.ones(a), torch.ones(a))  # actions in [-1, 1]
     task, g = _tasks(torch, n, k_tasks, seed=3)
-    if m.use_codes:
-        model.set_code_table(torch.randn(m.codebook_size, m.code_dim, generator=g))
-    model.to(check.device)
     images = _images(torch, task, m.vision.num_views, m.vision.image_size, g)
     proprio = torch.randn(n, d, generator=g)
-    # Actions: a smooth per-task chunk plus a term that depends on the proprio (both must be read).
+    # Actions (the bundle's normalisation takes them in [-1, 1]): a smooth per-task chunk plus a term
+    # that depends on the proprio (both must be read).
     phase = torch.rand(k_tasks, 1, a, generator=g) * 2 * math.pi
     freq = 0.5 + torch.rand(k_tasks, 1, a, generator=g)
     steps = torch.arange(k, dtype=torch.float32)[None, :, None] / k  # (1 k 1)
@@ -463,39 +465,37 @@ def build_inverse(check: Check, n: int, k_tasks: int = 16) -> Stage:
     actions = (chunk[task] + 0.3 * torch.tanh(proprio @ mix)[:, None]).clamp(-0.95, 0.95)  # (n k a)
     mask = torch.ones(n, k, dtype=torch.bool)
     mask[::8, k // 2 :] = False  # every 8th window ends mid-chunk (an episode's end)
-    data = {IMAGE_FEATURES: _image_features(check, model.image_tokens, images), keys.PROPRIO: proprio,
+    data = {**frames(check, m.vision.vision_frozen, model.image_tokens, images, keys.IMAGES), keys.PROPRIO: proprio,
             keys.ACTIONS: actions, keys.ACTION_MASK: mask}  # fmt: skip
     if m.use_codes:
         data[CODES] = torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]
-    return Stage(model, DictDataset(data), cfg.train,
-                 f"{n} windows of {k_tasks} tasks: fixed frames (+ noise; frozen-encoder tokens cached) and codes per "
-                 f"task, random proprio ({d}-d); actions ({k} x {a}) = a smooth per-task chunk + tanh(proprio @ W); "
-                 "every 8th chunk masked after its middle")  # fmt: skip
+    return Stage(model, DictDataset(data), preset(check, "inverse").train,
+                 f"{n} windows of {k_tasks} tasks: fixed frames (+ noise; a frozen encoder's tokens cached) and codes "
+                 f"per task, random proprio ({d}-d); actions ({k} x {a}) = a smooth per-task chunk + "
+                 "tanh(proprio @ W); every 8th chunk masked after its middle")  # fmt: skip
 
 
 def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
     from bench_policy import TEXT_DIMS
-    from param_counts import EXPERIMENTS_CODE_DIM
 
-    from amplify_wm.config import load_config
     from amplify_wm.encoders import resolve_text_config  # text.name auto: T5 where its weights are, else MiniLM
     from amplify_wm.forward import CODES
+    from amplify_wm.stages.forward import load_tokenizer
+    from amplify_wm.training.trainer import seed_everything
     from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, frame_steps
-    from video_diffusion.stages import TrainVideoConfig
+    from video_diffusion.stages import resolve_model_config
 
     torch = check.torch
-    cfg = load_config(TrainVideoConfig, ROOT / "configs/video/avdc.yaml")
-    m = _replace(cfg.model, check.args.smoke, SMOKE_MODEL["video"])
-    # The experiments tokenizer's codes (128-d, FSQ [8, 8, 6, 5], 15 codes), as param_counts builds it.
-    vocab = _tokenizer_vocab(check)
-    code_dim = vocab["code_dim"] if check.args.smoke else EXPERIMENTS_CODE_DIM
-    m = dataclasses.replace(m, codebook_size=vocab["codebook_size"], code_length=vocab["code_length"],
-                            code_dim=code_dim, text_dim=TEXT_DIMS[resolve_text_config(cfg.text).name],
-                            max_text_tokens=cfg.text.max_length)  # fmt: skip
-    torch.manual_seed(0)
+    # As build_video_model (train video's steps 1-2), with the text encoder's width instead of its cache
+    # (no text weights here) and the preset's tokenizer, with random weights, from check.stage_dirs().
+    cfg = preset(check, "video")
+    cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text), tokenizer=str(check.stage_dirs()["video_tokenizer"]))
+    tokenizer = load_tokenizer(cfg.tokenizer)
+    m = resolve_model_config(cfg, TEXT_DIMS[cfg.text.name], tokenizer)
+    seed_everything(cfg.train.seed)
     model = VideoDiffusion(m)
+    model.set_code_table(tokenizer[0].code_table())
     task, g = _tasks(torch, n, k_tasks, seed=4)
-    model.set_code_table(torch.randn(m.codebook_size, m.code_dim, generator=g))
     # Clips: a coloured square moving with its task's velocity over a fixed gradient background.
     h, w = m.image_size
     f = m.future_frames + 1
@@ -524,45 +524,18 @@ BUILDERS = {"tokenizer": build_tokenizer, "forward": build_forward, "inverse": b
 
 
 # ---------------------------------------------------------------------- training through the project's Trainer
-def budget_trainer_class():
-    from amplify_wm.training.trainer import Trainer
-
-    class BudgetTrainer(Trainer):
-        """The project's trainer, stopped after the optimizer step during which ``budget_s`` of training
-        ran out (at least ``min_steps``); checkpoints are skipped (this check measures training, not the
-        disk; the final model is still saved)."""
-
-        def __init__(self, *a, budget_s: float, min_steps: int = 2, **kw):
-            super().__init__(*a, **kw)
-            self.budget_s, self.min_steps = budget_s, min_steps
-            self._t_start: float | None = None
-
-        def _batches(self):
-            for batch in super()._batches():
-                now = time.perf_counter()
-                if self._t_start is None:
-                    self._t_start = now
-                elif self.step >= self.min_steps and now - self._t_start > self.budget_s:
-                    self.cfg.steps = min(self.cfg.steps, self.step + 1)  # the step this batch belongs to is the last
-                yield batch
-
-        def save_checkpoint(self):
-            return None
-
-    return BudgetTrainer
-
-
-def train_config(check: Check, preset, max_steps: int, micro: tuple[int, int] | None = None):
-    """The preset's optimisation with the check's bookkeeping: in-memory data, no trackers, short warm-up;
-    ``micro`` = (batch_size, grad_accum) instead of the preset's (smoke: (2, 2))."""
-    over = dict(steps=max_steps, warmup_steps=min(preset.warmup_steps, check.args.warmup_steps), log_every=1,
-                eval_every=0, save_every=0, tracker="none", progress=False, num_workers=0, resume=False,
+def train_config(check: Check, train, max_steps: int, budget_s: float, micro: tuple[int, int] | None = None):
+    """The preset's optimisation with the check's bookkeeping: in-memory data, no trackers, short warm-up,
+    at most ``max_steps`` steps or ``budget_s`` seconds of training (``time_limit_s``: the step that
+    reaches it is the last); ``micro`` = (batch_size, grad_accum) instead of the preset's (smoke: (2, 2))."""
+    over = dict(steps=max_steps, time_limit_s=budget_s, warmup_steps=min(train.warmup_steps, check.args.warmup_steps),
+                log_every=1, eval_every=0, save_every=0, tracker="none", progress=False, num_workers=0, resume=False,
                 mixed_precision="bf16" if check.bf16 else "no")  # fmt: skip
     if check.args.smoke:
         micro = (2, 2)
     if micro is not None:
         over.update(batch_size=micro[0], grad_accum=micro[1])
-    return dataclasses.replace(preset, **over)
+    return dataclasses.replace(train, **over)
 
 
 def summarize_log(log_file: Path, total_batch: int) -> dict:
@@ -596,9 +569,10 @@ def summarize_log(log_file: Path, total_batch: int) -> dict:
 def fit_budgeted(check: Check, stage: Stage, max_steps: int, budget_s: float, out_dir: Path,
                  micro: tuple[int, int] | None = None) -> dict:  # fmt: skip
     """Train ``stage`` with the project's Trainer for up to ``max_steps`` steps or ``budget_s`` seconds."""
-    cfg = train_config(check, stage.train, max_steps, micro)
-    trainer = budget_trainer_class()(stage.model, stage.data, None, cfg, out_dir, budget_s=budget_s,
-                                     min_steps=min(2, max_steps), run_config={"check": "device_check"})  # fmt: skip
+    from amplify_wm.training.trainer import Trainer
+
+    cfg = train_config(check, stage.train, max_steps, budget_s, micro)
+    trainer = Trainer(stage.model, stage.data, None, cfg, out_dir, run_config={"check": "device_check"})
     t0 = time.perf_counter()
     trainer.fit()
     sync(check)
@@ -663,7 +637,7 @@ def train_presets(check: Check) -> dict:
     for name in STAGES:
         if name not in args.stages:
             continue
-        srec = stages.setdefault(name, {"name": f"train_presets.{name}", "preset": PRESET_FILES[name]})
+        srec = stages.setdefault(name, {"name": f"train_presets.{name}", "preset": preset_file(check, name)})
         check.guarded(srec, train_stage, check, name, budgets[name], reserve_after[name])
     failed = [n for n, s in stages.items() if s.get("status") != "ok"]
     if failed:
@@ -671,9 +645,8 @@ def train_presets(check: Check) -> dict:
     return {"max_steps": args.max_steps, "stage_budget_s": budgets}
 
 
-PRESET_FILES = {"tokenizer": "configs/tokenizer/paper.yaml", "forward": "configs/forward/paper.yaml",
-                "inverse": "configs/inverse/paper.yaml",
-                "video": "configs/video/avdc.yaml (AVDC's Meta-World size; the video branch has no paper preset)"}  # fmt: skip
+def preset_file(check: Check, name: str) -> str:
+    return PRESETS[name][check.args.smoke]
 
 
 # ---------------------------------------------------------------------- section 4: tokenizer Δ_AUC
@@ -710,7 +683,7 @@ def tokenizer_auc(check: Check) -> dict:
     perplexity = float(torch.exp(-(p[p > 0] * p[p > 0].log()).sum()))
     moving = res["moving_points"]
     return {
-        "preset": "configs/tokenizer/paper.yaml",
+        "preset": preset_file(check, "tokenizer"),
         "train_data": stage.data_note,
         "held_out": f"{held_out} blob-track windows of another seed (12345)",
         "parameters": parameter_count(model),
@@ -744,7 +717,7 @@ def parse_args(argv: list[str] | None):
     p.add_argument("--budget_s", type=float, default=None,
                    help="the whole run's deadline; later training budgets shrink to meet it (default 450; smoke 120)")
     p.add_argument("--stage_budget_s", type=float, nargs=4, default=None, metavar=("TOK", "FWD", "INV", "VIDEO"),
-                   help="training seconds per stage in train_presets (default 25 30 25 45; smoke 2 each)")
+                   help="training seconds per stage in train_presets (default 25 30 25 45; smoke 10 each)")
     p.add_argument("--max_steps", type=int, default=None, help="optimizer steps per stage at most (default 300; smoke 3)")
     p.add_argument("--warmup_steps", type=int, default=10, help="learning-rate warm-up, shortened from the presets' 1000")
     p.add_argument("--tokenizer_budget_s", type=float, default=None, help="training seconds of tokenizer_auc (default 150)")
@@ -758,7 +731,7 @@ def parse_args(argv: list[str] | None):
     if args.budget_s is None:
         args.budget_s = 120.0 if smoke else 450.0
     if args.stage_budget_s is None:
-        args.stage_budget_s = [2.0] * 4 if smoke else [25.0, 30.0, 25.0, 45.0]
+        args.stage_budget_s = [10.0] * 4 if smoke else [25.0, 30.0, 25.0, 45.0]  # smoke: 3 steps on a busy CPU
     if args.max_steps is None:
         args.max_steps = 3 if smoke else 300
     if args.tokenizer_budget_s is None:

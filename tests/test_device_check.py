@@ -134,7 +134,7 @@ def test_a_stage_out_of_gpu_memory_starts_again_with_half_the_micro_batch(tmp_pa
     assert module.main(["--smoke", "--device", "cpu", "--out", str(out), "--sections", "train_presets",
                         "--stages", "tokenizer"]) == 0  # fmt: skip
     stage = json.loads(out.read_text())["sections"]["train_presets"]["stages"]["tokenizer"]
-    assert calls == [None, (32, 8)]  # the paper preset's 64 x 4, then the same total batch in halves
+    assert calls == [None, (8, 2)]  # the tiny preset's 16 x 1 (--smoke), then the same total batch in halves
     assert stage["status"] == "ok" and stage["steps"] == 3
-    assert stage["out_of_memory_at"] == [{"batch_size": 64, "grad_accum": 4,
+    assert stage["out_of_memory_at"] == [{"batch_size": 16, "grad_accum": 1,
                                           "error": "CUDA out of memory. Tried to allocate 2.00 GiB"}]  # fmt: skip
