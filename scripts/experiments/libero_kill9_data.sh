@@ -1,7 +1,7 @@
 #!/bin/bash
-# Reliability check (issue 19): run it from the repository root; it works in /tmp and leaves the repository alone.
+# Reliability check of a resumed `data libero`: it works in /tmp and leaves the repository alone.
 # kill -9 in the middle of `data libero`, rerun; compare with an uninterrupted run.
-cd /work/main; export OMP_NUM_THREADS=1 MUJOCO_GL=egl
+cd "$(dirname "$0")/../.."; export OMP_NUM_THREADS=1 MUJOCO_GL=egl
 A="--suite libero_object --tasks [1,2] --episodes 1 --image_size [32,32] --workers 1"
 rm -rf /tmp/k9_full /tmp/k9_kill
 nice .venv/bin/amplify-wm data libero $A --out_dir /tmp/k9_full > /tmp/k9_full.log 2>&1

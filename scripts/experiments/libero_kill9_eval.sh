@@ -1,14 +1,18 @@
 #!/bin/bash
-# Reliability check (issue 19): run it from the repository root; it works in /tmp and leaves the repository alone.
+# Reliability check of a resumed LIBERO evaluation: it works in /tmp and leaves the repository alone.
 # kill -9 in the middle of a LIBERO evaluation (real env, an untrained bundle), rerun; compare with an uninterrupted run.
-cd /work/main; export OMP_NUM_THREADS=1 MUJOCO_GL=egl
+cd "$(dirname "$0")/../.."; export OMP_NUM_THREADS=1 MUJOCO_GL=egl
 rm -rf /tmp/k9e; mkdir -p /tmp/k9e
+# The untrained bundle: the libero_object behaviour-cloning inverse model (LIBERO's cameras, proprio and
+# actions) with seeded random weights, built as the stages build it, at LIBERO's 20 Hz with every frame.
 .venv/bin/python -c "
-import sys; sys.path.insert(0, 'tests')
+import sys; sys.path.insert(0, 'benchmarks')
 from pathlib import Path
-from test_rollouts import _libero_bundle
-print(_libero_bundle(Path('/tmp/k9e')))"
-B=$(ls -d /tmp/k9e/bundle_*)
+from bench_policy import build_stages
+from policy.policy import save_bundle
+dirs, _ = build_stages('libero_object', Path('/tmp/k9e/stages'), use_codes=False)
+print(save_bundle('/tmp/k9e/bundle', None, None, dirs['inverse'], frame_stride=1, sim_hz=20.0))"
+B=/tmp/k9e/bundle
 A="--config configs/eval/libero.yaml --policy $B --libero.suite libero_object --libero.tasks [0,1] --libero.episodes 2 --libero.max_env_steps 30 --video false --num_workers 0 --progress false"
 nice .venv/bin/amplify-wm eval policy $A --out_dir /tmp/k9e/full > /tmp/k9e/full.log 2>&1
 nice .venv/bin/amplify-wm eval policy $A --out_dir /tmp/k9e/kill > /tmp/k9e/kill1.log 2>&1 &

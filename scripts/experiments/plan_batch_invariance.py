@@ -29,7 +29,9 @@ from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import DataConfig  # noqa: E402
 from amplify_wm.encoders import TextEncoderConfig  # noqa: E402
 from amplify_wm.forward import TEXT_EMB, ForwardModel  # noqa: E402
-from amplify_wm.stages.forward import _load, load_tokenizer, make_inputs  # noqa: E402
+from amplify_wm.stages.forward import load_tokenizer, make_inputs  # noqa: E402
+from amplify_wm.stages.tokenizer import resolve_model_dir  # noqa: E402
+from amplify_wm.training.checkpoint import read_model_config  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 
 MARGINS = (1e-5, 1e-4, 1e-3, 1e-2)
@@ -86,7 +88,8 @@ def main() -> None:
     args = ap.parse_args()
     if not args.sizes or min(args.sizes) < 1:
         raise SystemExit(f"--sizes must be positive batch sizes, got {args.sizes}")
-    model, meta, model_dir = _load(args.forward, ForwardModel)
+    model_dir = resolve_model_dir(args.forward)
+    model, meta = ForwardModel.from_pretrained(model_dir), read_model_config(model_dir)  # checks the model type
     tokenizer, _ = load_tokenizer(model.config.tokenizer_path, model.config.tokenizer_fingerprint)
     data, text_cfg = build_config(DataConfig, meta["data"]), build_config(TextEncoderConfig, meta["text"])
     inputs = make_inputs(model, data, args.split, text_cfg, args.cache_dir, tokenizer)
