@@ -1,7 +1,8 @@
 """Results over training seeds: the mean, the spread, and whether a difference exceeds it.
 
 A model's number from one training run carries that run's training noise, which on these small
-runs can dwarf the evaluation's standard error (RESULTS, issue 20). So a comparison repeated over
+runs can dwarf the evaluation's standard error (docs/RESULTS.md, the policy experiments repeated
+over training seeds). So a comparison repeated over
 training seeds is summarised by the mean over seeds and their spread (the sample standard
 deviation, ddof = 1), and a difference counts as shown only when its mean exceeds that spread.
 """

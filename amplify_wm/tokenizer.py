@@ -61,7 +61,7 @@ def check_tracks(tracks: torch.Tensor, num_views: int, horizon: int, num_points:
 
 @dataclasses.dataclass
 class TokenizerConfig:
-    """Motion tokenizer; defaults are the paper's (Table "Hyperparameters", DESIGN.md §2)."""
+    """Motion tokenizer; defaults are the paper's (Table "Hyperparameters")."""
 
     num_views: int = 1  # views tokenized together into one code sequence
     num_points: int = 400  # 20 x 20 grid

@@ -2,7 +2,7 @@
 earlier one, in the same run on the same episodes; prints JSON.
 
 - baseline: one task per batch (``pack_tasks false``, so worker processes and environments are
-  made per task) and every episode rendered, the layout before issue 20;
+  made per task) and every episode rendered: the evaluator without ``pack_tasks``;
 - packed (the default): whole tasks packed into batches of up to ``batch_size`` episodes, one
   batched policy call per control step across tasks, and the scripted expert renders only the
   episodes its video draws.

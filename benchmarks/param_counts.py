@@ -33,7 +33,7 @@ T5_SMALL_DIM = 512  # the paper's text embedding (T5-small's width; the preset's
 LIBERO_PROPRIO_DIM, LIBERO_ACTION_DIM = 9, 7  # amplify_wm.data.libero: 7 joints + 2 gripper; 7-d actions
 EXPERIMENTS_CODE_DIM = 128  # the experiments tokenizer's width (configs/tokenizer/experiments.yaml)
 PAPER = {"tokenizer": 31e6, "forward": 70e6, "inverse": 57e6}  # paper Table "Hyperparameters"
-AVDC_METAWORLD = 201_087_649  # AVDC's UnetMW (flow-diffusion/AVDC 176fbe1), counted by instantiating it (issue 18)
+AVDC_METAWORLD = 201_087_649  # AVDC's UnetMW (flow-diffusion/AVDC 176fbe1), counted by instantiating it
 
 
 def _no_weights(vision):

@@ -17,7 +17,7 @@ _EXPORTS = {
     "ExecutionConfig": "policy.policy",
     "save_bundle": "policy.policy",
     "read_bundle": "policy.policy",
-    # ACT's temporal ensembling of overlapping action chunks (policy.ensemble; issue 10 names it here)
+    # ACT's temporal ensembling of overlapping action chunks (policy.ensemble)
     "TemporalEnsembler": "policy.ensemble",
     # the inverse dynamics model (policy.inverse)
     "InverseDynamics": "policy.inverse",

@@ -4,8 +4,8 @@ Shape legend: b - environments, c - chunk steps, a - action dim.
 
 Two ways, both with the same two calls (``needs_chunk`` then ``update``):
 
-- ``TemporalEnsembler`` (ACT, Zhao et al. 2023; the AMPLIFY reference; DESIGN.md §2 "Inverse
-  dynamics"): a new chunk is predicted at every step; the action for step t is the weighted mean
+- ``TemporalEnsembler`` (ACT, Zhao et al. 2023; as the AMPLIFY reference's inverse
+  dynamics): a new chunk is predicted at every step; the action for step t is the weighted mean
   of every stored chunk's prediction for step t, with weight ``exp(-decay * i)`` where i = 0 is
   the OLDEST prediction (so older predictions weigh slightly more, as in ACT).
 - ``ChunkExecutor``: predict a chunk, execute its first k actions open-loop, then predict again.

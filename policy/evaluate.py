@@ -1,6 +1,6 @@
 """``amplify-wm eval policy``: closed-loop success in simulation, per task, batched and resumable.
 
-Protocol (Meta-World, AVDC's; DESIGN.md §2 "Paper results"): each task is rolled out from
+Protocol (Meta-World, AVDC's, as the paper's Meta-World results): each task is rolled out from
 ``seeds`` seeds per camera, at most ``max_env_steps`` = 500 simulator steps (= 125 policy steps
 at ``frame_stride`` 4: the policy acts at 20 Hz and each action is held 4 simulator steps, as in
 the data), success = the simulator's ``info['success']`` at any step (the episode ends there).
@@ -79,10 +79,10 @@ class EvalPolicyConfig:
     num_workers: int = 2  # rollout processes (0 = in the main process)
     # Episodes stepped together, one batched policy call per control step (1 = one at a time).
     # With pack_tasks several tasks' episodes share a batch (whole tasks, up to batch_size episodes;
-    # a larger task is split); without it each task is its own batch (our earlier layout, kept as
-    # the throughput benchmark's baseline). null = the simulator's: Meta-World 64 environments
+    # a larger task is split); without it each task is its own batch (kept as the throughput
+    # benchmark's baseline, benchmarks/bench_eval.py). null = the simulator's: Meta-World 64 environments
     # (~35 MB each, plus one ~50 MB render context per task and worker), LIBERO 8 (~0.75 GB each;
-    # measured: docs/RESULTS.md, issue 20).
+    # measured by benchmarks/bench_eval_memory.py).
     batch_size: int | None = None
     pack_tasks: bool = True
     video: bool = True

@@ -306,7 +306,7 @@ def test_the_presets_mirror_the_papers_splits():
 
 
 def test_the_replication_and_many_task_presets_are_what_they_say():
-    """Issue 20's presets: 3 training seeds per method and condition, seed 0 the single-run preset's
+    """The replication presets: 3 training seeds per method and condition, seed 0 the single-run preset's
     own run; the many-task split covers the 50 v3 tasks with nested subsets; the full protocol."""
     from amplify_wm.sim.metaworld_env import available_tasks
 

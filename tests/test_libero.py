@@ -163,8 +163,8 @@ def _pinhole(world, cam_pos, cam_mat, fovy, size):
 
 
 def test_eval_policy_expert_solves_a_real_libero_spatial_task_by_the_bowls_rim(tmp_path):
-    """libero_spatial's black bowl is hollow: the expert pinches its wall (closing at its middle grasped
-    nothing, RESULTS issue 19) and sets it on the plate, from the suite's first init state."""
+    """libero_spatial's black bowl is hollow: the expert pinches its wall (closing at its middle grasps
+    nothing) and sets it on the plate, from the suite's first init state."""
     from policy.evaluate import EvalPolicyConfig, evaluate_policy
     from policy.libero_eval import LiberoEvalConfig
 

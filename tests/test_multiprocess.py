@@ -1,8 +1,8 @@
 """Every `train` command runs unchanged under two processes, and both processes really train.
 
 Each test launches `python -m amplify_wm.cli train <stage>` on the tiny Meta-World fixtures with two
-CPU processes - `accelerate launch` with DESIGN.md §3's flags, or `torchrun` - one stage per
-launch, 2-4 optimizer steps. An exit status of 0 proves little (a process that trained alone
+CPU processes - `accelerate launch` with the flags that really start two (``accelerate_launch``), or
+`torchrun` - one stage per launch, 2-4 optimizer steps. An exit status of 0 proves little (a process that trained alone
 also exits 0), so every test reads the run's `world.json`, which the trainer writes from values
 gathered from each rank: two processes, each rank read its own `batch_size x grad_accum` samples
 per step, and both hold the same weights at the end (the gradients were synchronised). The saved
@@ -31,7 +31,7 @@ sys.path.insert(0, str(TESTS))
 from policy_stages import make_forward, make_tokenizer  # noqa: E402
 
 BIN = Path(sys.executable).parent
-# Each process gets one OpenMP thread: two processes x two threads on two cores ran ~5x slower (DESIGN.md §3).
+# Each process gets one OpenMP thread: two processes x two threads on two cores ran ~5x slower.
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
 QUIET = ["--train.num_workers", "0", "--train.tracker", "none", "--train.progress", "false"]
 
@@ -44,7 +44,7 @@ def _port() -> int:
 
 
 def accelerate_launch(*args: str) -> list[str]:
-    """`accelerate launch` that really starts two CPU processes (`--cpu` starts one; DESIGN.md §3)."""
+    """`accelerate launch` that really starts two CPU processes (`--cpu` starts one)."""
     return [str(BIN / "accelerate"), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",
             "--mixed_precision", "no", "--dynamo_backend", "no", "--main_process_port", str(_port()),
             "-m", "amplify_wm.cli", *args]  # fmt: skip

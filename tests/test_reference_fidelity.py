@@ -193,8 +193,8 @@ def test_authors_libero_tracks_line_up_with_their_frames_and_our_grid(tmp_path):
 
 def test_other_orientations_do_not_line_up_and_are_refused(tmp_path):
     folder, tracks, _, _ = _authors_libero(tmp_path)
-    # A 180 degree rotation (our default before issue 19) mirrors the frame left to right against the
-    # authors' tracks; the default now is theirs, the true view.
+    # A 180 degree rotation mirrors the frame left to right against the authors' tracks; the
+    # default is theirs, the true view.
     upright = LiberoReader(folder / "pick_up_the_dot_demo.hdf5", views=("agentview",))
     rotated = LiberoReader(folder / "pick_up_the_dot_demo.hdf5", views=("agentview",), orientation="rotate180")
     ref = upright.refs()[0]

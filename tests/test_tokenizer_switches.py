@@ -1,4 +1,4 @@
-"""The tokenizer's switches beside the paper's recipe (issue 17): each does what it says.
+"""The tokenizer's switches beside the paper's recipe: each does what it says.
 
 - ``focal_gamma``: the loss is (1 - p)^gamma * CE, checked against a hand computation;
 - ``train_points`` / ``moving_point_fraction``: the sampler draws the stated share of moving

@@ -251,7 +251,7 @@ def test_bf16_autocast_on_cpu_between_fp32_stages_of_one_process(tmp_path, monke
 
 
 def test_bf16_native_is_bf16_only_where_the_cpu_has_it_and_auto_keeps_the_cpu_in_fp32(monkeypatch, caplog):
-    """Emulated bf16 autocast is far slower than fp32 (RESULTS, issue 18): ``bf16_native`` asks for it
+    """Emulated bf16 autocast is far slower than fp32 (benchmarks/bench_video_precision.py): ``bf16_native`` asks for it
     only on a CPU with native bf16; an explicit ``bf16`` there is kept, with a warning."""
     import logging
 
@@ -306,7 +306,7 @@ def test_a_split_smaller_than_one_batch_is_a_clear_error(tmp_path):
 
 
 def test_two_processes_end_with_identical_weights(tmp_path):
-    """DESIGN.md §3: `accelerate launch --cpu --num_processes 2` starts ONE process; these flags start two."""
+    """`accelerate launch --cpu --num_processes 2` starts ONE process; these flags start two."""
     env = {**os.environ, "PYTHONPATH": f"{TESTS.parent}{os.pathsep}{TESTS}", "OMP_NUM_THREADS": "1"}
     accelerate = Path(sys.executable).with_name("accelerate")
     cmd = [str(accelerate), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",

@@ -1,4 +1,4 @@
-"""Video metrics: PSNR, SSIM and LPIPS per clip (DESIGN.md §2 "Metrics", paper Table "Video Prediction").
+"""Video metrics: PSNR, SSIM and LPIPS per clip (paper Table "Video Prediction").
 
 Shape legend: b - clips, t - frames, c - channels (3), h w - frame size.
 

@@ -13,8 +13,8 @@ width, m - resampler latents.
    factors ``attention_factors`` and in the middle, no temporal attention, space-only
    resampling. The first frame is repeated over time and concatenated on channels to every noisy
    frame (in 6 -> out 3). ``unet: diffusers_3d`` is diffusers' ``UNet3DConditionModel`` (temporal
-   attention, cross-attention at the ``attention_levels`` lowest resolutions): the model of
-   issues 11-17, kept to load their checkpoints and as an ablation.
+   attention, cross-attention at the ``attention_levels`` lowest resolutions): the branch's first
+   model, kept to load its checkpoints and as an ablation.
 3. Conditioning: the instruction's token states, zero-padded to ``max_text_tokens``, and the
    motion codes' embeddings (the frozen tokenizer's code vectors, as the forward model uses them),
    each projected to ``cond_dim`` and concatenated into one fixed-length sequence (paper, appendix
@@ -159,7 +159,8 @@ class VideoDiffusionConfig:
     channels: int = 128  # base width (AVDC Meta-World: 128)
     channel_mults: list[int] = dataclasses.field(default_factory=lambda: [1, 2, 3, 4, 5])  # AVDC: 1-5
     # ResNet blocks per level going down (up: one more). AVDC: 2. At AVDC's size the avdc UNet has
-    # 193.4M parameters with the conditioning Linear, exactly AVDC's (RESULTS, issue 18).
+    # 193.4M parameters with the conditioning Linear, exactly AVDC's (docs/RESULTS.md, "The `avdc` preset
+    # against AVDC's own model").
     layers_per_block: int = 2
     attention_factors: list[int] = dataclasses.field(default_factory=lambda: [8, 16])  # avdc: self-attention
     # at these downsampling factors (AVDC: 8 and 16 = the 16 x 16 and 8 x 8 maps at 128 px) and in the middle
@@ -390,7 +391,8 @@ class VideoDiffusion(PretrainedModel):
 
     @classmethod
     def upgrade_config(cls, config: dict) -> dict:
-        """Checkpoints from before the avdc UNet (issues 11-17) were diffusers' UNet3D without mean-pooled latents."""
+        """A checkpoint whose config has no ``unet`` field is diffusers' UNet3D without mean-pooled latents
+        (the only video model before the avdc UNet)."""
         if "unet" not in config:
             config = {**config, "unet": "diffusers_3d", "resampler_mean_latents": 0}
         return config

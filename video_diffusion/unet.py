@@ -43,7 +43,7 @@ def as_3d(x: torch.Tensor) -> bool:
     They are the same convolutions either way (the same weights; outputs equal to float rounding).
     Folding frames or pixels into the batch costs two copies of the activations per convolution.
     On a CPU that is 1.07-1.19x of a training step on one thread and 1.66x on two, and 1.32x / 1.49x
-    of a forward pass (64 px preset, ``benchmarks/bench_video_conv_layout.py``, RESULTS issue 18). So a CPU skips the copies. On a GPU the copies
+    of a forward pass (64 px preset, ``benchmarks/bench_video_conv_layout.py``). So a CPU skips the copies. On a GPU the copies
     are cheap and per-frame 2-D kernels are the tuned ones, so the folded form stays there; it was
     not timed there.
     """

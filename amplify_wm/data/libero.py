@@ -20,7 +20,7 @@ reader's ``orientation`` says how frames are turned upright:
   ``libero_object`` task 0: the milk carton's text reads correctly) and what the authors'
   preprocessing does before tracking;
 - ``rotate180``: ``img[:, ::-1, ::-1]``, the mirror image of the true view left to right, our
-  default before issue 19 and the convention of some LIBERO policy code; kept for data
+  the convention of some LIBERO policy code; kept for data
   preprocessed that way;
 - ``none``: as stored.
 

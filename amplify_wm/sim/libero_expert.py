@@ -1,4 +1,4 @@
-"""A scripted pick-and-place expert for LIBERO, from privileged object poses (issue 19 item 4).
+"""A scripted pick-and-place expert for LIBERO, from privileged object poses.
 
 It drives the arm by LIBERO's 7-D OSC action (position deltas in [-1, 1], no rotation, gripper
 -1 open / +1 close) through phases toward targets computed from the simulator's state: the

@@ -7,7 +7,7 @@ Shape legend: H, W - image size; b - bodies.
   times (Meta-World steps at 80 Hz: timestep 2.5 ms x frame_skip 5), so observations, proprio
   and actions stay aligned frame by frame, in recording and in closed-loop rollouts alike.
 - Images are rendered with ``mujoco.Renderer`` at H x W with shadows, reflections and
-  multisampling off (DESIGN.md §3: ~7x faster) and sites hidden; the environments of one task in
+  multisampling off (~7x faster to render) and sites hidden; the environments of one task in
   a process share its render context (``amplify_wm.sim.render.shared_context_renderer``). Cameras
   whose up axis points down in the world (``corner``, ``corner2``, ...) are rotated by 180° so
   images are upright; the projection maths below applies the same rotation.
@@ -186,7 +186,7 @@ class MetaWorldEnv:
         self.cameras = tuple(cameras)
         self.cam_ids = {c: cam_names.index(c) for c in cameras}
 
-        # Fast rendering settings (DESIGN.md §3). No light casts a shadow, so the 4096 px shadow
+        # Fast rendering settings: multisampling off. No light casts a shadow, so the 4096 px shadow
         # map (65 MB per render context) is never drawn: shadowsize 0 leaves every pixel as it was.
         self.model.vis.quality.offsamples = 0
         self.model.vis.quality.shadowsize = 0

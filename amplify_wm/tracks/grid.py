@@ -2,7 +2,7 @@
 
 Shape legend: t - frames, h - track horizon, n - points, s - grid side.
 
-Conventions (DESIGN.md §2):
+Conventions:
 - Pixel coordinates are continuous, the image spans [0, W] x [0, H]; pixel (i, j) covers
   [j, j+1) x [i, i+1).
 - Internally tracks are normalised (row, col) in [-1, 1]: ``norm = (p - H/2) / (H/2)``.

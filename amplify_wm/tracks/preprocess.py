@@ -76,7 +76,7 @@ class TracksConfig:
     limit: int | None = None  # track only the first N demos (quick looks)
     # LIBERO only: how its upside-down frames are turned upright before tracking (recorded in the
     # files). flip_vertical is the true view and what the authors' preprocessing does; rotate180
-    # (its mirror image, our default before issue 19) stays for data preprocessed that way.
+    # (its mirror image, the convention of some LIBERO policy code) stays for data preprocessed that way.
     orientation: Literal["rotate180", "flip_vertical", "none"] = "flip_vertical"
     # How points are stored: amplify_wm (row-major grid, our pixel convention) or reference (the
     # authors' column-major grid and CoTracker pixel convention, for their code to read).

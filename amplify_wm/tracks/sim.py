@@ -1,5 +1,5 @@
 """Exact ground-truth tracks from the simulator (the reference every other tracker is scored
-against; DESIGN.md §3).
+against).
 
 Each grid pixel of frame t is unprojected with the rendered depth, attached to the body the
 segmentation shows there, moved rigidly with that body's recorded pose through t..t+h-1 and

@@ -231,7 +231,8 @@ def resolve_mixed_precision(choice: str) -> str:
 
     bf16 on a CPU is autocast (convolutions and matmuls in bf16, weights and optimiser in fp32): 1.76x
     faster per step for the 64 px video preset on a CPU with AVX-512 BF16, but emulated without it,
-    and then far slower than fp32 (the 64 px preset's step 24x slower on an AVX2-only CPU; RESULTS, issue 18).
+    and then far slower than fp32 (the 64 px preset's step 24x slower on an AVX2-only CPU;
+    ``benchmarks/bench_video_precision.py``).
     So presets that want it on the CPU ask for ``bf16_native``, and an explicit ``bf16`` on such a
     CPU is kept (numerics tests want it) but warned about. ``auto``, every stage's default, keeps the
     CPU in fp32 whatever its instructions, so CPU-scale results do not depend on the CPU's model.

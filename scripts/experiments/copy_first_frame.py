@@ -1,4 +1,4 @@
-"""The copy-the-first-frame row for a video model evaluated before `eval video` had it (issue 18).
+"""The copy-the-first-frame row for an `eval video` JSON that lacks it.
 
 Scores the first frame, repeated, against the real frames of the very clips `eval video` chose for
 that model (same data, split, starts and max_clips), and prints it beside the recorded text-only

@@ -1,4 +1,4 @@
-# Encoder comparison (issue 9 item 2) at equal training CPU time (~600 CPU-s each, from a 30-step pilot).
+# Encoder comparison at equal training CPU time (~600 CPU-s each, from a 30-step pilot).
 set -e
 cd "$(dirname "$0")/../.."
 B="--config configs/forward/experiments.yaml --train.progress false --train.resume true"

@@ -1,4 +1,4 @@
-# Issue 10, execution ablation at CPU scale: the in-distribution AMPLIFY and BC policies
+# Execution ablation at CPU scale: the in-distribution AMPLIFY and BC policies
 # (configs/experiments/in_distribution_cpu.yaml, run first) executing the first 8 actions of each
 # chunk open-loop instead of ACT temporal ensembling, on the same 99 rollouts (11 tasks x 3
 # cameras x the first 3 AVDC seeds). Results: runs/experiments/ablations_cpu/<policy>_chunk8/.

@@ -1,4 +1,4 @@
-# Issue 10, few-shot at CPU scale with the k = 2 rows trained again from seed 1
+# Few-shot at CPU scale with the k = 2 rows trained again from seed 1
 # (configs/experiments/few_shot_cpu.yaml): the earlier rows and the expert are reused as recorded.
 set -e
 cd "$(dirname "$0")/../.."

@@ -1,4 +1,4 @@
-"""The scripted LIBERO expert's success per task from the suite's init states (issue 19 item 4).
+"""The scripted LIBERO expert's success per task from the suite's init states.
 
     MUJOCO_GL=egl OMP_NUM_THREADS=1 .venv/bin/python scripts/experiments/libero_expert_success.py \
         --suite libero_object --inits 0-9 --out docs/benchmarks/libero_expert_success.json

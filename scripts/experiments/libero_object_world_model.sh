@@ -1,9 +1,9 @@
-# Issue 19 item 6, the world model of the libero_object experiments from nothing, resumable: the
+# The world model of the libero_object experiments from nothing, resumable: the
 # scripted-expert demos, their `sim` tracks, the tokenizer, and the forward model, each skipped when
 # its output exists (a stopped step continues: `data libero` and `tracks` keep finished files, the trainers
 # resume from their newest checkpoint). FORWARD_STEPS > 1200 trains the longer forward model beside
-# the 1200-step one the experiment configs use (RESULTS issue 19 "Not built yet": the plans, not the
-# inverse model, limited AMPLIFY there), into runs/forward/libero_object_$FORWARD_STEPS, with the same
+# the 1200-step one the experiment configs use (docs/RESULTS.md, the libero_object experiments: the
+# plans, not the inverse model, limited AMPLIFY there), into runs/forward/libero_object_$FORWARD_STEPS, with the same
 # held-out token accuracy every 400 steps: the learning curve.
 #   FORWARD_STEPS=4800 bash scripts/experiments/libero_object_world_model.sh
 # WORKERS (default 1) sets the processes of `data libero` and `tracks`; 2 when nothing else runs on two cores.

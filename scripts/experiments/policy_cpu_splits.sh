@@ -1,4 +1,4 @@
-# Issue 10, zero-shot and few-shot at CPU scale (configs/experiments/{zero_shot,few_shot}_cpu.yaml),
+# Zero-shot and few-shot at CPU scale (configs/experiments/{zero_shot,few_shot}_cpu.yaml),
 # one after the other, one thread per process (other jobs share the two cores).
 set -e
 cd "$(dirname "$0")/../.."

@@ -1,4 +1,4 @@
-# Issue 10, in-distribution at CPU scale (configs/experiments/in_distribution_cpu.yaml).
+# In-distribution at CPU scale (configs/experiments/in_distribution_cpu.yaml).
 set -e
 cd "$(dirname "$0")/../.."
 /usr/bin/time -v .venv/bin/amplify-wm experiment policy --config configs/experiments/in_distribution_cpu.yaml \

@@ -1,4 +1,4 @@
-# Tokenizer ablation at equal CPU time (issue 17 item 1): what holds the tiny tokenizer at zero
+# Tokenizer ablation at equal CPU time: what holds the tiny tokenizer at zero
 # motion. Every run is the main job's tokenizer on the main job's 22 training demos with the
 # paper's recipe (`base`: configs/tokenizer/tiny.yaml with its own switches turned back off) and
 # one change, trained for about 300 CPU-seconds on one thread (the main job's old tokenizer

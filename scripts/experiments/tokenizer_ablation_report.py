@@ -1,4 +1,4 @@
-"""The tokenizer ablation at equal CPU time (issue 17 item 1) as one table and one plot.
+"""The tokenizer ablation at equal CPU time as one table and one plot.
 
     .venv/bin/python scripts/experiments/tokenizer_ablation_report.py runs/tokenizer/ablation \
         --plot docs/figures/tokenizer_ablation_cpu.png --json docs/benchmarks/tokenizer_ablation.json

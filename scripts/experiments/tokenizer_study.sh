@@ -1,4 +1,4 @@
-# Tokenizer study (issue 9 item 5): what limits the moving points - class imbalance, capacity,
+# Tokenizer study: what limits the moving points - class imbalance, capacity,
 # learning rate, data. Each run: the experiments preset for 200 steps x 32 (cosine, warm-up 20),
 # validated on the same 1280 held-out windows (all points and moving points) at steps 100 and 200.
 # One run at a time on 2 cores; each is resumable and skipped once finished.

@@ -1,4 +1,4 @@
-# Issue 18 at 64 px (configs/video/experiments64.yaml): for each training seed in $SEEDS the AMPLIFY
+# The video comparison at 64 px (configs/video/experiments64.yaml): for each training seed in $SEEDS the AMPLIFY
 # model and the text-only AVDC baseline (the same preset, steps and seed), resumable; then, per seed,
 # on held-out episodes of the experiments dataset, the same episodes and noise for every condition:
 #   - whole episodes by chained segments (copy / text / + predicted / + true / + another's), DDIM-10

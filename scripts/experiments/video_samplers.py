@@ -1,4 +1,4 @@
-"""Issue 18's sampler target: one model's `eval video` JSONs on the same episodes under several samplers
+"""The sampler comparison: one model's `eval video` JSONs on the same episodes under several samplers
 -> per sampler its wall time, PSNR / SSIM / sharpness, its gain over copying the first frame, and its
 difference to the reference sampler (DDPM-100, AVDC's), paired by episode where both JSONs have
 per-episode PSNRs.

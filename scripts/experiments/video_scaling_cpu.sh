@@ -1,4 +1,4 @@
-# Issue 10, video scaling at CPU scale (configs/experiments/video_scaling_cpu.yaml): three new
+# Video scaling at CPU scale (configs/experiments/video_scaling_cpu.yaml): three new
 # forward models (2 / 5 / 10 videos per task), three AMPLIFY inverse models, five evaluations.
 # Resumable: run it again after an interruption and finished stages are skipped.
 set -e

@@ -1,4 +1,4 @@
-"""Issue 18's table over training seeds: each seed's `eval video` JSON (a motion model against the
+"""The video comparison over training seeds: each seed's `eval video` JSON (a motion model against the
 text-only model of the same seed, the same clips or episodes and noise) -> every condition's mean
 and spread over seeds, the paired differences per seed, and the targets' verdicts.
 
@@ -56,7 +56,7 @@ def per_segment(evals: list[dict]) -> dict:
 def per_task(evals: list[dict]) -> dict:
     """Per task in every seed's JSON, + predicted and + true tokens minus text only, paired per seed.
 
-    Issue 18 asks where a missed gain goes. A task whose difference keeps its sign in every seed
+    Where does a missed gain go? A task whose difference keeps its sign in every seed
     points at the tokens; one whose sign follows the seed points at the training run. With few
     seeds and episodes per task this is a pointer, not a test.
     """

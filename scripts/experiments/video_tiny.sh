@@ -1,4 +1,4 @@
-# Issue 11 at the tiny preset: AMPLIFY (text + motion codes) and the text-only AVDC baseline, the
+# The video comparison at the tiny preset: AMPLIFY (text + motion codes) and the text-only AVDC baseline, the
 # same steps and seed, then `eval video` on 110 of the held-out episodes' first windows (spread evenly), 1 seed.
 set -e
 cd "$(dirname "$0")/../.."

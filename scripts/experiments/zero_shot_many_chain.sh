@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 20's many-task zero-shot curve (configs/experiments/zero_shot_many_cpu.yaml) from the
+# The many-task zero-shot curve (configs/experiments/zero_shot_many_cpu.yaml) from the
 # repository alone, on two cores: the experiments tokenizer if it is missing, the many-task data and
 # its sim tracks, then the experiment split over two one-thread processes into one out_dir (AMPLIFY
 # with its forward model on all 49 tasks' videos; BC and the expert), the whole table, and the offline
