@@ -63,7 +63,7 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
-sys.path.insert(1, str(ROOT / "benchmarks"))  # bench_policy, bench_forward: reused, not copied
+sys.path.insert(1, str(ROOT / "benchmarks"))  # bench_policy, bench_forward, param_counts: reused, not copied
 
 log = logging.getLogger("device_check")
 
@@ -219,9 +219,9 @@ def peak_memory(check: Check) -> dict:
 
 
 def parameter_count(model) -> dict:
-    total = sum(p.numel() for p in model.parameters())
-    trainable = sum(p.numel() for p in model.parameters() if p.requires_grad)
-    return {"total": total, "trainable": trainable, "frozen": total - trainable}
+    from param_counts import counts  # {total, frozen, trainable}, as benchmarks/param_counts.py counts them
+
+    return counts(model)
 
 
 # ---------------------------------------------------------------------- section 1: policy latency
@@ -321,20 +321,11 @@ def kv_sampling(check: Check) -> dict:
 
 
 # ---------------------------------------------------------------------- synthetic data
-class DictDataset:
-    """Samples ``{key: tensor[i]}`` of equally long tensors held in memory (a torch map-style dataset)."""
+def dict_dataset(tensors: dict):
+    """Samples ``{key: tensor[i]}`` of equally long tensors held in memory (torch's ``StackDataset``)."""
+    from torch.utils.data import StackDataset
 
-    def __init__(self, tensors: dict):
-        lengths = {k: len(v) for k, v in tensors.items()}
-        if len(set(lengths.values())) != 1:
-            raise ValueError(f"the tensors must be equally long, got {lengths}")
-        self.tensors = tensors
-
-    def __len__(self) -> int:
-        return len(next(iter(self.tensors.values())))
-
-    def __getitem__(self, i: int) -> dict:
-        return {k: v[i] for k, v in self.tensors.items()}
+    return StackDataset(**tensors)
 
 
 def blob_tracks(torch, n: int, views: int, horizon: int = 16, grid: int = 20, image_size=(128, 128),
@@ -379,7 +370,7 @@ def _images(torch, task, views: int, size, g):
 @dataclasses.dataclass
 class Stage:
     model: object
-    data: DictDataset
+    data: object  # a map-style dataset of {key: tensor} samples (dict_dataset)
     train: object  # TrainConfig of the preset
     data_note: str
 
@@ -420,7 +411,7 @@ def build_tokenizer(check: Check, n: int) -> Stage:
     model = MotionTokenizer.from_pretrained(check.stage_dirs()["tokenizer"])
     m = model.config
     tracks = blob_tracks(check.torch, n, m.num_views, m.horizon, int(round(m.num_points**0.5)), m.image_size, seed=1)
-    return Stage(model, DictDataset({keys.TRACKS: tracks}), preset(check, "tokenizer").train,
+    return Stage(model, dict_dataset({keys.TRACKS: tracks}), preset(check, "tokenizer").train,
                  f"{n} fixed blob-track windows (a disc of points moving coherently over a static background, "
                  f"{m.num_views} views x {m.horizon} steps x {m.num_points} points), reshuffled every epoch")  # fmt: skip
 
@@ -438,7 +429,7 @@ def build_forward(check: Check, n: int, k_tasks: int = 16) -> Stage:
             TEXT_EMB: torch.randn(k_tasks, m.cond.text_dim, generator=g)[task]
             + 0.05 * torch.randn(n, m.cond.text_dim, generator=g),
             CODES: torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]}  # fmt: skip
-    return Stage(model, DictDataset(data), preset(check, "forward").train,
+    return Stage(model, dict_dataset(data), preset(check, "forward").train,
                  f"{n} samples of {k_tasks} tasks: per task fixed frames (+ noise; a frozen encoder's tokens cached), "
                  "a text embedding (+ noise) and a fixed code sequence to predict")  # fmt: skip
 
@@ -469,7 +460,7 @@ def build_inverse(check: Check, n: int, k_tasks: int = 16) -> Stage:
             keys.ACTIONS: actions, keys.ACTION_MASK: mask}  # fmt: skip
     if m.use_codes:
         data[CODES] = torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]
-    return Stage(model, DictDataset(data), preset(check, "inverse").train,
+    return Stage(model, dict_dataset(data), preset(check, "inverse").train,
                  f"{n} windows of {k_tasks} tasks: fixed frames (+ noise; a frozen encoder's tokens cached) and codes "
                  f"per task, random proprio ({d}-d); actions ({k} x {a}) = a smooth per-task chunk + "
                  "tanh(proprio @ W); every 8th chunk masked after its middle")  # fmt: skip
@@ -515,7 +506,7 @@ def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
             TEXT_MASK: torch.ones(n, tokens, dtype=torch.bool),
             CODES: torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]}  # fmt: skip
     assert data[VIDEO].shape[1] == f
-    return Stage(model, DictDataset(data), cfg.train,
+    return Stage(model, dict_dataset(data), cfg.train,
                  f"{n} clips (1 + {m.future_frames} frames, {h} x {w}) of {k_tasks} tasks: a coloured square moving "
                  f"with its task's velocity over a fixed gradient; per task {tokens} text tokens and a code sequence")  # fmt: skip
 
