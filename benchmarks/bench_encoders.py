@@ -2,7 +2,7 @@
 
     .venv/bin/python benchmarks/bench_encoders.py [--repeats 5]
 
-The three encoders of the world-model issue's comparison, on the `experiments` forward preset
+The three encoders of the encoder comparison (scripts/experiments/encoders.sh), on the `experiments` forward preset
 (batch 32, hidden 128, 4 layers): the compact CNN trained end to end (the preset), ResNet-18
 trained end to end at 128 px (lr scale 0.1 does not change the cost), and the frozen random
 ResNet-18 at 224 px, whose tokens are read from the cache (49 x 512 fp16 per sample), so its

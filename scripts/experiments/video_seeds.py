@@ -16,7 +16,7 @@ from amplify_wm.config import atomic_write_text
 from amplify_wm.seeds import exceeds_spread, over_seeds, paired_over_seeds
 
 CONDITIONS = ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
-# (name, a, b, target in dB or None): the difference a - b per seed, and what the issue asks of it.
+# (name, a, b, target in dB or None): the difference a - b per seed, and the target it must reach (None: reported only).
 DIFFERENCES = (("text only - copy", "text_only", "copy_first_frame", 1.0),
                ("+ predicted - text only", "predicted_tokens", "text_only", 0.5),
                ("+ true - text only", "true_tokens", "text_only", None),
