@@ -1,4 +1,4 @@
-"""Issue 18's table over training seeds: each seed's `eval video` JSON (a motion model against the
+"""The video comparison over training seeds: each seed's `eval video` JSON (a motion model against the
 text-only model of the same seed, the same clips or episodes and noise) -> every condition's mean
 and spread over seeds, the paired differences per seed, and the targets' verdicts.
 
@@ -16,7 +16,7 @@ from amplify_wm.config import atomic_write_text
 from amplify_wm.seeds import exceeds_spread, over_seeds, paired_over_seeds
 
 CONDITIONS = ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
-# (name, a, b, target in dB or None): the difference a - b per seed, and what the issue asks of it.
+# (name, a, b, target in dB or None): the difference a - b per seed, and the target it must reach (None: reported only).
 DIFFERENCES = (("text only - copy", "text_only", "copy_first_frame", 1.0),
                ("+ predicted - text only", "predicted_tokens", "text_only", 0.5),
                ("+ true - text only", "true_tokens", "text_only", None),
@@ -56,7 +56,7 @@ def per_segment(evals: list[dict]) -> dict:
 def per_task(evals: list[dict]) -> dict:
     """Per task in every seed's JSON, + predicted and + true tokens minus text only, paired per seed.
 
-    Issue 18 asks where a missed gain goes. A task whose difference keeps its sign in every seed
+    Where does a missed gain go? A task whose difference keeps its sign in every seed
     points at the tokens; one whose sign follows the seed points at the training run. With few
     seeds and episodes per task this is a pointer, not a test.
     """
