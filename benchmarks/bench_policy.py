@@ -55,7 +55,7 @@ from amplify_wm.config import derive_field, load_config, to_dict  # noqa: E402
 from amplify_wm.models.encoders import WeightsUnavailable, make_text_encoder  # noqa: E402
 from amplify_wm.models.forward import ForwardModel  # noqa: E402
 from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
-from amplify_wm.pretrained import fingerprint  # noqa: E402
+from amplify_wm.pretrained import bind_tokenizer, fingerprint  # noqa: E402
 from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
 from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
@@ -136,10 +136,7 @@ def build_stages(size: str, root: Path, use_codes: bool,
             text_here, text_dim = False, TEXT_DIMS[fwd_cfg.text.name]
         m = fwd_cfg.model
         m = dataclasses.replace(m, cond=derive_field(no_pretrained(m.cond), "text_dim", text_dim, "model.cond"))
-        m = derive_field(m, "codebook_size", tok.codebook_size, "model")
-        m = derive_field(m, "code_length", tok.config.codes, "model")
-        m = derive_field(m, "code_dim", tok.config.hidden, "model")
-        m = dataclasses.replace(m, tokenizer_path=str(dirs["tokenizer"]), tokenizer_fingerprint=tok_fp)
+        m = bind_tokenizer(m, tok, tok_fp, dirs["tokenizer"], fwd_cfg.data.sample_views, fwd_cfg.data.horizon)
         fwd = ForwardModel(m)
         if m.code_inputs == "tokenizer":
             fwd.set_code_table(tok.code_table())
@@ -153,11 +150,8 @@ def build_stages(size: str, root: Path, use_codes: bool,
     m = derive_field(m, "proprio_dim", proprio_dim, "model")
     m = derive_field(m, "action_dim", action_dim, "model")
     if use_codes:
-        m = derive_field(m, "codebook_size", tok.codebook_size, "model")
-        m = derive_field(m, "code_length", tok.config.codes, "model")
-        m = derive_field(m, "code_dim", tok.config.hidden, "model")
-        m = dataclasses.replace(m, tokenizer_path=str(dirs["tokenizer"]), tokenizer_fingerprint=tok_fp,
-                                forward_path=str(dirs["forward"]), forward_fingerprint=fingerprint(dirs["forward"]))  # fmt: skip
+        m = bind_tokenizer(m, tok, tok_fp, dirs["tokenizer"], inv_cfg.data.sample_views, inv_cfg.data.horizon)
+        m = dataclasses.replace(m, forward_path=str(dirs["forward"]), forward_fingerprint=fingerprint(dirs["forward"]))
     inv = InverseDynamics(m)
     inv.set_normalization(torch.zeros(proprio_dim), torch.ones(proprio_dim), -torch.ones(action_dim),
                           torch.ones(action_dim))  # fmt: skip
