@@ -12,12 +12,12 @@ from __future__ import annotations
 from amplify_wm.lazy import lazy_exports
 
 _EXPORTS = {
-    # the policy and its bundle (policy.policy)
-    "AmplifyPolicy": "policy.policy",
-    "ExecutionConfig": "policy.policy",
-    "save_bundle": "policy.policy",
-    "read_bundle": "policy.policy",
-    # ACT's temporal ensembling of overlapping action chunks (policy.ensemble; issue 10 names it here)
+    # the policy at run time (policy.runtime) and its bundle directory (policy.bundle)
+    "AmplifyPolicy": "policy.runtime",
+    "save_bundle": "policy.bundle",
+    "read_bundle": "policy.bundle",
+    # how chunks become actions: ACT's temporal ensembling or open-loop chunks (policy.ensemble)
+    "ExecutionConfig": "policy.ensemble",
     "TemporalEnsembler": "policy.ensemble",
     # the inverse dynamics model (policy.inverse)
     "InverseDynamics": "policy.inverse",

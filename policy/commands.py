@@ -12,11 +12,44 @@ heavy modules happen inside ``dispatch``, so ``amplify-wm --help`` stays fast.
 
 from __future__ import annotations
 
+import dataclasses
+import json
+
+from amplify_wm.errors import InputError
+from policy.bundle import BUNDLE_JSON, SIM_HZ, save_bundle
+from policy.ensemble import ExecutionConfig
 from policy.evaluate import EvalPolicyConfig
-from policy.libero_data import LiberoDataConfig
 from policy.experiments import ExperimentConfig
-from policy.policy import BundlePolicyConfig
-from policy.stages import TrainInverseConfig
+from policy.libero_data import LiberoDataConfig
+from policy.train import TrainInverseConfig
+
+
+@dataclasses.dataclass
+class BundlePolicyConfig:
+    """``amplify-wm bundle policy``: assemble one policy directory from trained stages (checked)."""
+
+    inverse: str = ""  # inverse model (run folder or model dir)
+    tokenizer: str | None = None  # the tokenizer both were trained with (AMPLIFY; none for BC)
+    forward: str | None = None  # forward model (AMPLIFY; none for BC)
+    out: str = "runs/policy/bundle"
+    frame_stride: int = 4  # simulator steps per action: the data's frame_stride (Meta-World 4 = 20 Hz)
+    sim_hz: float = SIM_HZ  # the data's simulator rate (Meta-World 80; LIBERO 20 with frame_stride 1)
+    execution: ExecutionConfig = dataclasses.field(default_factory=ExecutionConfig)  # defaults stored in the bundle
+
+    def __post_init__(self):
+        if self.frame_stride < 1:
+            raise ValueError(f"frame_stride must be >= 1, got {self.frame_stride}")
+        if not self.sim_hz > 0:
+            raise ValueError(f"sim_hz must be > 0, got {self.sim_hz}")
+
+
+def bundle_policy(cfg: BundlePolicyConfig) -> dict:
+    """``amplify-wm bundle policy``: ``save_bundle`` of the given stages; what it wrote."""
+    if not cfg.inverse:  # checked here, not in __post_init__: `--help` builds the default config
+        raise InputError("--inverse is required (the inverse model's run folder or model dir)")
+    out = save_bundle(cfg.out, cfg.tokenizer, cfg.forward, cfg.inverse, cfg.frame_stride, cfg.execution, cfg.sim_hz)
+    desc = json.loads((out / BUNDLE_JSON).read_text())
+    return {"out": str(out), "kind": desc["kind"], "cameras": desc["cameras"], "chunk_size": desc["chunk_size"]}
 
 COMMANDS: dict[tuple[str, ...], type] = {
     ("train", "inverse"): TrainInverseConfig,
@@ -29,12 +62,10 @@ COMMANDS: dict[tuple[str, ...], type] = {
 
 def dispatch(cmd: tuple[str, ...], cfg):
     if cmd == ("train", "inverse"):
-        from policy.stages import train_inverse
+        from policy.train import train_inverse
 
         return train_inverse(cfg)
     if cmd == ("bundle", "policy"):
-        from policy.policy import bundle_policy
-
         return bundle_policy(cfg)
     if cmd == ("eval", "policy"):
         from policy.evaluate import evaluate_policy

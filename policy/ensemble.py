@@ -11,13 +11,41 @@ Two ways, both with the same two calls (``needs_chunk`` then ``update``):
 - ``ChunkExecutor``: predict a chunk, execute its first k actions open-loop, then predict again.
 
 Both keep per-environment state, so ``reset(mask)`` restarts only the environments in ``mask``.
+``ExecutionConfig`` picks one (and how the forward model samples its plans); a bundle stores its
+defaults (``policy.bundle``), the runtime reads them (``policy.runtime``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Literal
 
 import torch
+
+
+@dataclasses.dataclass
+class ExecutionConfig:
+    """How predicted chunks become actions, and how the forward model plans."""
+
+    # ensemble = ACT temporal ensembling, a new chunk every step (the paper's and the reference's);
+    # chunk = execute the first `k` actions of each chunk open-loop.
+    mode: Literal["ensemble", "chunk"] = "ensemble"
+    decay: float = 0.01  # ensembling weight exp(-decay * i), i = 0 the oldest prediction (ACT)
+    k: int = 8  # actions executed per chunk in `chunk` mode
+    temperature: float = 0.0  # forward model plan: 0 = greedy (the paper's setting)
+    top_k: int | None = None
+    seed: int = 0  # generator for sampled plans and sampling heads
+
+    def __post_init__(self):
+        if self.mode not in ("ensemble", "chunk"):
+            raise ValueError(f"execution mode must be 'ensemble' or 'chunk', got {self.mode!r}")
+        if not self.decay >= 0:
+            raise ValueError(f"decay must be >= 0, got {self.decay}")
+        if self.k < 1:
+            raise ValueError(f"k must be >= 1, got {self.k}")
+        if self.temperature < 0:
+            raise ValueError(f"temperature must be >= 0, got {self.temperature}")
 
 
 def _check_chunk(chunk: torch.Tensor, chunk_size: int | None, batch: int | None, where: str) -> None:

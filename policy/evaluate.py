@@ -43,8 +43,9 @@ from amplify_wm.data.libero import LIBERO_FPS
 from amplify_wm.data.reader import DataError
 from amplify_wm.errors import InputNotFound
 from amplify_wm.sim.metaworld_env import AVDC_TASKS
+from policy.bundle import SIM_HZ
+from policy.ensemble import ExecutionConfig
 from policy.libero_eval import LiberoEvalConfig
-from policy.policy import SIM_HZ, ExecutionConfig
 from policy.rollouts import EpisodeRecord, EpisodeSpec, ExpertPolicy, rollout
 
 log = logging.getLogger(__name__)
@@ -229,7 +230,8 @@ def load_policy(cfg: EvalPolicyConfig):
 
         return ExpertPolicy(), {"policy": "expert", "simulator": simulator_versions()}
     from amplify_wm.stages.common import resolve_device
-    from policy.policy import AmplifyPolicy, read_bundle
+    from policy.bundle import read_bundle
+    from policy.runtime import AmplifyPolicy
 
     path = Path(cfg.policy)
     if not path.exists():

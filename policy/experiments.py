@@ -54,8 +54,8 @@ from amplify_wm.stages.forward import TrainForwardConfig, fingerprint, train_for
 from amplify_wm.stages.tokenizer import resolve_model_dir
 from amplify_wm.training.checkpoint import CheckpointError, read_model_config
 from policy.evaluate import EvalPolicyConfig, evaluate_policy
-from policy.policy import save_bundle
-from policy.stages import TrainInverseConfig, train_inverse
+from policy.bundle import save_bundle
+from policy.train import TrainInverseConfig, train_inverse
 
 log = logging.getLogger(__name__)
 

@@ -237,11 +237,11 @@ def _preset_class(path: Path):
 
         return TrainTokenizerConfig
     if rel.parts[0] == "inverse":
-        from policy.stages import TrainInverseConfig
+        from policy.train import TrainInverseConfig
 
         return TrainInverseConfig
     if rel.parts[0] == "inverse":
-        from policy.stages import TrainInverseConfig
+        from policy.train import TrainInverseConfig
 
         return TrainInverseConfig
     if rel.parts[0] == "video":

@@ -57,7 +57,7 @@ class Calls:
         self.inverse, self.forward, self.evals = [], [], []
         from amplify_wm.stages.forward import train_forward as real_fwd
         from policy.evaluate import evaluate_policy as real_eval
-        from policy.stages import train_inverse as real_inv
+        from policy.train import train_inverse as real_inv
 
         def inverse(cfg):
             self.inverse.append((cfg.model.use_codes, cfg.train.resume))
@@ -239,7 +239,7 @@ def test_a_split_never_gives_the_inverse_models_a_held_out_tasks_actions(mw_data
     training task's windows, and no action of a held-out demo; the forward model keeps every video."""
     from amplify_wm.data.metaworld import MetaWorldReader
     from policy.inverse import InverseConfig, InverseDynamics
-    from policy.stages import make_inverse_inputs
+    from policy.train import make_inverse_inputs
 
     runs = [{"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
             {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip

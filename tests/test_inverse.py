@@ -333,7 +333,7 @@ def test_behaviour_cloning_command_and_stage_mismatches(mw_data, mw_tracks, tmp_
     # A forward checkpoint where the tokenizer should be.
     with pytest.raises(CheckpointError, match="not a tokenizer"):
         from amplify_wm.config import load_config
-        from policy.stages import TrainInverseConfig, train_inverse
+        from policy.train import TrainInverseConfig, train_inverse
 
         train_inverse(load_config(TrainInverseConfig, CONFIGS / "inverse/tiny.yaml",
                                   [*common, "--tokenizer", str(fwd), "--forward", str(fwd),

@@ -505,7 +505,7 @@ def test_the_zero_shot_seeds_preset_replicates_the_ten_init_state_run_over_train
     from amplify_wm.config import load_config
     from amplify_wm.stages.common import stable_config
     from policy.experiments import ExperimentConfig, _load, _stage_overrides
-    from policy.stages import TrainInverseConfig
+    from policy.train import TrainInverseConfig
 
     one = load_config(ExperimentConfig, "configs/experiments/libero_object_zero_shot_10_cpu.yaml")
     seeds = load_config(ExperimentConfig, "configs/experiments/libero_object_zero_shot_10_cpu_seeds.yaml")

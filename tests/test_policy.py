@@ -16,8 +16,9 @@ sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside 
 
 from amplify_wm.errors import InputError  # noqa: E402
 from amplify_wm.training.checkpoint import CheckpointError
-from policy.ensemble import ChunkExecutor, TemporalEnsembler
-from policy.policy import AmplifyPolicy, ExecutionConfig, read_bundle, save_bundle
+from policy.bundle import read_bundle, save_bundle
+from policy.ensemble import ChunkExecutor, ExecutionConfig, TemporalEnsembler
+from policy.runtime import AmplifyPolicy
 from policy_stages import HashTextEncoder, make_forward, make_inverse, make_stages, make_tokenizer
 
 

@@ -170,7 +170,7 @@ def test_eval_policy_bundle_end_to_end(tmp_path):
     per-camera conditions, the predicted tracks in the video and the bundle's training data checked."""
     from policy_stages import make_stages
 
-    from policy.policy import save_bundle
+    from policy.bundle import save_bundle
 
     st = make_stages(tmp_path / "stages")
     bundle = save_bundle(tmp_path / "bundle", st["tokenizer"], st["forward"], st["inverse"])
@@ -339,7 +339,7 @@ def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> 
 def _libero_bundle(tmp_path, sim_hz=20.0) -> Path:
     from policy_stages import make_inverse
 
-    from policy.policy import save_bundle
+    from policy.bundle import save_bundle
 
     inv = make_inverse(tmp_path / f"inverse_{sim_hz}", None, views=("agentview",), proprio_dim=9, action_dim=7)
     return save_bundle(tmp_path / f"bundle_{sim_hz}", None, None, inv, frame_stride=1, sim_hz=sim_hz)
@@ -420,7 +420,8 @@ def test_libero_frames_are_turned_as_the_policy_was_trained(monkeypatch, tmp_pat
     from policy_stages import make_inverse
 
     from policy.libero_eval import LiberoEvalConfig
-    from policy.policy import AmplifyPolicy, save_bundle
+    from policy.bundle import save_bundle
+    from policy.runtime import AmplifyPolicy
 
     import types
 

@@ -111,6 +111,8 @@ def cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
     return h.hexdigest()[:16]
 
 
+# Same as video_diffusion.evaluate._to and amplify_wm.stages.forward._to: the branches share no
+# module but amplify_wm, where the one public helper belongs (the trainer has it privately, _to_device).
 def _to(batch: dict, device) -> dict:
     return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
@@ -228,10 +230,8 @@ def normalization_stats(windows: WindowDataset, action_norm: str) -> dict[str, t
 def load_forward(path: str, tokenizer_fp: str) -> tuple[ForwardModel, str, dict, Path]:
     """The frozen forward model, its fingerprint and saved metadata; it must read this tokenizer's codes."""
     model_dir = resolve_model_dir(path)
+    model = ForwardModel.from_pretrained(model_dir)  # another model type: a CheckpointError from the loader
     meta = read_model_config(model_dir)
-    if meta["model_type"] != ForwardModel.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a forward model")
-    model = ForwardModel.from_pretrained(model_dir).eval()
     if model.config.tokenizer_fingerprint != tokenizer_fp:
         raise CheckpointError(
             f"the forward model at {model_dir} was trained on the codes of another tokenizer (fingerprint "
