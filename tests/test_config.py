@@ -245,7 +245,7 @@ def _preset_class(path: Path):
 
         return TrainInverseConfig
     if rel.parts[0] == "video":
-        from video_diffusion.stages import TrainVideoConfig
+        from video_diffusion.train import TrainVideoConfig
 
         return TrainVideoConfig
     if rel.parts[0] == "eval":

@@ -161,7 +161,8 @@ def test_ddim_eta_adds_seeded_noise_and_is_ddims_alone():
         run(0.5, sampler="ddpm")
     with pytest.raises(ValueError, match=r"eta must be in \[0, 1\], got 1.5"):
         run(1.5)
-    from video_diffusion.stages import EvalVideoConfig, GenerateConfig
+    from video_diffusion.evaluate import EvalVideoConfig
+    from video_diffusion.generate import GenerateConfig
 
     with pytest.raises(ValueError, match="eta is DDIM's"):
         EvalVideoConfig(sampler="ddpm", eta=0.3)
@@ -320,7 +321,7 @@ def test_the_avdc_preset_has_avdcs_parameter_count():
     """AVDC's UnetMW (flow-diffusion/AVDC 176fbe1) counted by instantiating it: 201,087,649, of which
     the UNet without its text resampler 193,175,969 and the resampler's Linear 262,656."""
     from amplify_wm.config import load_config
-    from video_diffusion.stages import TrainVideoConfig
+    from video_diffusion.train import TrainVideoConfig
 
     cfg = load_config(TrainVideoConfig, ROOT / "configs/video/avdc.yaml").model
     assert cfg.image_size == (128, 128) and cfg.future_frames == 7 and cfg.widths == [128, 256, 384, 512, 640]
@@ -537,7 +538,7 @@ def _read_video(path: Path) -> np.ndarray:
 
 @pytest.mark.parametrize("suffix,segments,tracks", [(".gif", 2, True), (".mp4", 1, False)])
 def test_generate_writes_a_playable_video_of_the_right_size_and_length(stack, tmp_path, suffix, segments, tracks):
-    from video_diffusion.stages import GenerateConfig, generate
+    from video_diffusion.generate import GenerateConfig, generate
 
     out = tmp_path / f"clip{suffix}"
     result = generate(GenerateConfig(checkpoint=str(stack["video"]), forward=str(stack["forward"]),
@@ -554,7 +555,7 @@ def test_generate_writes_a_playable_video_of_the_right_size_and_length(stack, tm
 def test_generate_refuses_bad_inputs_with_clear_errors(stack, tmp_path):
     from amplify_wm.errors import InputError, InputNotFound
     from amplify_wm.training.checkpoint import CheckpointError
-    from video_diffusion.stages import GenerateConfig, generate
+    from video_diffusion.generate import GenerateConfig, generate
 
     base = dict(checkpoint=str(stack["video"]), forward=str(stack["forward"]), image=str(stack["root"] / "first.png"),
                 prompt="open the door", out=str(tmp_path / "x.gif"), steps=1, cache_dir=str(tmp_path))  # fmt: skip
@@ -564,10 +565,10 @@ def test_generate_refuses_bad_inputs_with_clear_errors(stack, tmp_path):
         (dict(image=str(tmp_path / "none.png")), InputNotFound, "not found"),
         (dict(prompt="  "), InputError, "prompt is empty"),
         (dict(out=str(tmp_path / "x.avi")), InputError, ".gif"),
-        (dict(checkpoint=str(stack["forward"])), CheckpointError, "not a video model"),
+        (dict(checkpoint=str(stack["forward"])), CheckpointError, "holds a 'forward' model, not a 'video_diffusion' model"),
         (dict(checkpoint=str(tmp_path)), CheckpointError, "no config.json"),
         (dict(forward=str(stack["other_forward"])), CheckpointError, "codes of tokenizer"),
-        (dict(forward=str(stack["tokenizer"])), CheckpointError, "not a forward model"),
+        (dict(forward=str(stack["tokenizer"])), CheckpointError, "holds a 'tokenizer' model, not a 'forward' model"),
     ]
     for change, error, message in cases:
         with pytest.raises(error, match=message):
@@ -579,7 +580,7 @@ def test_train_config_derives_and_refuses_conflicts(stack):
     from amplify_wm.config import ConfigError
     from amplify_wm.data.dataset import DataConfig
     from amplify_wm.stages.forward import load_tokenizer
-    from video_diffusion.stages import TrainVideoConfig, resolve_model_config
+    from video_diffusion.train import TrainVideoConfig, resolve_model_config
 
     data = DataConfig(views=["corner", "corner2"], view_samples=True)
     tok = load_tokenizer(stack["tokenizer"])
@@ -666,7 +667,7 @@ def eval_stack(stack, tmp_path_factory):
 def _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="video", **kw) -> dict:
     """`eval video` on the fixture's 2 episodes x 2 cameras (first windows: 4 clips), DDIM-2, batches of 3 and 1."""
     from amplify_wm.data.dataset import DataConfig
-    from video_diffusion.stages import EvalVideoConfig, eval_video
+    from video_diffusion.evaluate import EvalVideoConfig, eval_video
 
     data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
                       val_fraction=0.0)  # fmt: skip
@@ -724,7 +725,7 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     import skimage.metrics
 
     from amplify_wm.data.dataset import DataConfig
-    from video_diffusion.stages import select_clips
+    from video_diffusion.evaluate import select_clips
 
     copy = on["copy_first_frame"]
     data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
@@ -776,12 +777,12 @@ def test_eval_video_scores_a_text_only_model_alone_as_beside_the_motion_model(ev
 def test_eval_video_controls_with_one_clip_are_skipped_and_said(eval_stack, mw_data, mw_tracks, tmp_path, caplog):
     import logging
 
-    from video_diffusion.stages import shuffled_donors
+    from video_diffusion.evaluate import shuffled_donors
 
     for n in (2, 3, 4, 7, 110):  # a derangement whatever n
         donors = shuffled_donors(n)
         assert sorted(donors.tolist()) == list(range(n)) and (donors != np.arange(n)).all()
-    with caplog.at_level(logging.WARNING, logger="video_diffusion.stages"):
+    with caplog.at_level(logging.WARNING, logger="video_diffusion.evaluate"):
         result = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=True, max_clips=1)
     assert "shuffled_tokens" not in result and "at least 2 clips" in result["controls"]["skipped"]
     assert "the condition is skipped" in caplog.text
@@ -839,7 +840,7 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
     frames = iio_frames(result["gif"])
     assert frames.shape[0] == 1 + 6 and frames.shape[2] == (1 + len(conditions)) * 16
     with pytest.raises(ValueError, match="segments"):
-        from video_diffusion.stages import GenerateConfig
+        from video_diffusion.generate import GenerateConfig
 
         GenerateConfig(segments=0)
 

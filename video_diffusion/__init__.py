@@ -19,14 +19,14 @@ _EXPORTS = {
     # motion adherence (video_diffusion.adherence)
     "clip_tracks": "video_diffusion.adherence",
     "adherence": "video_diffusion.adherence",
-    # commands as library functions (video_diffusion.stages)
-    "GenerateConfig": "video_diffusion.stages",
-    "generate": "video_diffusion.stages",
-    "EvalVideoConfig": "video_diffusion.stages",
-    "eval_video": "video_diffusion.stages",
-    "TrainVideoConfig": "video_diffusion.stages",
-    "train_video": "video_diffusion.stages",
     "load_video_model": "video_diffusion.pipeline",
+    # the commands as library functions, one module each
+    "TrainVideoConfig": "video_diffusion.train",
+    "train_video": "video_diffusion.train",
+    "GenerateConfig": "video_diffusion.generate",
+    "generate": "video_diffusion.generate",
+    "EvalVideoConfig": "video_diffusion.evaluate",
+    "eval_video": "video_diffusion.evaluate",
     # metrics (video_diffusion.metrics)
     "psnr": "video_diffusion.metrics",
     "ssim": "video_diffusion.metrics",

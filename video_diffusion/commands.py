@@ -11,7 +11,9 @@
 
 from __future__ import annotations
 
-from video_diffusion.stages import EvalVideoConfig, GenerateConfig, TrainVideoConfig
+from video_diffusion.evaluate import EvalVideoConfig
+from video_diffusion.generate import GenerateConfig
+from video_diffusion.train import TrainVideoConfig
 
 COMMANDS: dict[tuple[str, ...], type] = {
     ("train", "video"): TrainVideoConfig,
@@ -21,12 +23,19 @@ COMMANDS: dict[tuple[str, ...], type] = {
 
 
 def dispatch(cmd: tuple[str, ...], cfg):
-    from video_diffusion import stages
+    if cmd == ("train", "video"):
+        from video_diffusion.train import train_video
 
-    run = {("train", "video"): stages.train_video, ("generate",): stages.generate, ("eval", "video"): stages.eval_video}
-    if cmd not in run:
-        raise KeyError(f"video_diffusion has no command {' '.join(cmd)!r}")
-    return run[cmd](cfg)
+        return train_video(cfg)
+    if cmd == ("generate",):
+        from video_diffusion.generate import generate
+
+        return generate(cfg)
+    if cmd == ("eval", "video"):
+        from video_diffusion.evaluate import eval_video
+
+        return eval_video(cfg)
+    raise KeyError(f"video_diffusion has no command {' '.join(cmd)!r}")
 
 
 # The main job (`amplify-wm run`) runs this branch's part when its config names it (branches.video).

@@ -34,7 +34,7 @@ def _train_one(job) -> str:
     """One video model in its own process, on one thread (``train_side_by_side``'s worker)."""
     import torch
 
-    from video_diffusion.stages import train_video
+    from video_diffusion.train import train_video
 
     torch.set_num_threads(1)
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
@@ -45,7 +45,7 @@ def _train_one(job) -> str:
 def train_side_by_side(jobs: list, parallel: bool = True) -> list[str]:
     """Train every (config, key) job, each in its own process at once (``parallel``), else one after another."""
     if not parallel or len(jobs) < 2:
-        from video_diffusion.stages import train_video
+        from video_diffusion.train import train_video
 
         return [str(train_once("video", t, k, train_video)[0]) for t, k in jobs]
     import multiprocessing
@@ -60,7 +60,8 @@ _OWN_EVAL = ("checkpoint", "baseline", "forward", "cache_dir", "out")
 
 
 def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
-    from video_diffusion.stages import EvalVideoConfig, TrainVideoConfig, eval_video
+    from video_diffusion.evaluate import EvalVideoConfig, eval_video
+    from video_diffusion.train import TrainVideoConfig
 
     over = dotted(cfg.overrides)
     reject_owned(over, _OWN_TRAIN, "branches.video.overrides")

@@ -51,23 +51,19 @@ Codes = Callable[[int, list[int]], torch.Tensor] | None  # (segment, live clips)
 def load_video_model(path: str) -> tuple[VideoDiffusion, dict, Path]:
     """A video model from a run folder or model dir; another model type is a ``CheckpointError``."""
     model_dir = resolve_model_dir(path)
+    model = VideoDiffusion.from_pretrained(model_dir)  # another model type: a CheckpointError from the loader
     meta = read_model_config(model_dir)
-    if meta["model_type"] != VideoDiffusion.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a video model "
-                              f"({VideoDiffusion.model_type!r})")  # fmt: skip
     for key in ("data", "text"):
         if key not in meta:
             raise CheckpointError(f"{model_dir}/config.json has no {key!r}: not written by `amplify-wm train video`")
-    return VideoDiffusion.from_pretrained(model_dir).eval(), meta, model_dir
+    return model, meta, model_dir
 
 
 def load_forward_for(video: VideoDiffusion, path: str) -> tuple[ForwardModel, dict]:
     """The forward model that plans codes for ``video``: it must predict the same tokenizer's codes."""
     model_dir = resolve_model_dir(path)
+    forward = ForwardModel.from_pretrained(model_dir)  # another model type: a CheckpointError from the loader
     meta = read_model_config(model_dir)
-    if meta["model_type"] != ForwardModel.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a forward model")
-    forward = ForwardModel.from_pretrained(model_dir).eval()
     want, got = video.config.tokenizer_fingerprint, forward.config.tokenizer_fingerprint
     if want != got:
         raise CheckpointError(f"the forward model {model_dir} predicts the codes of tokenizer {got} "
