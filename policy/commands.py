@@ -19,7 +19,7 @@ from amplify_wm.errors import InputError
 from policy.bundle import BUNDLE_JSON, SIM_HZ, save_bundle
 from policy.ensemble import ExecutionConfig
 from policy.evaluate import EvalPolicyConfig
-from policy.experiments import ExperimentConfig
+from policy.experiments.config import ExperimentConfig
 from policy.libero_data import LiberoDataConfig
 from policy.train import TrainInverseConfig
 
@@ -76,7 +76,7 @@ def dispatch(cmd: tuple[str, ...], cfg):
 
         return generate_libero_dataset(cfg)
     if cmd == ("experiment", "policy"):
-        from policy.experiments import run_experiment
+        from policy.experiments.run import run_experiment
 
         return run_experiment(cfg)
     raise KeyError(f"policy has no command {' '.join(cmd)!r}")

@@ -35,7 +35,7 @@ _OWN = ("tokenizer", "forwards", "data", "stages_dir", "out_dir", "cache_dir")
 
 
 def experiment_config(cfg: MainPolicyConfig, ctx):
-    from policy.experiments import ExperimentConfig
+    from policy.experiments.config import ExperimentConfig
 
     over = dotted(cfg.overrides)
     reject_owned(over, _OWN, "branches.policy.overrides")
@@ -47,7 +47,7 @@ def experiment_config(cfg: MainPolicyConfig, ctx):
 
 
 def main_job(cfg: MainPolicyConfig, ctx) -> list[Section]:
-    from policy.experiments import run_experiment
+    from policy.experiments.run import run_experiment
 
     exp = experiment_config(cfg, ctx)
     results_json = Path(exp.out_dir) / "results.json"

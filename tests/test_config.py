@@ -253,7 +253,7 @@ def _preset_class(path: Path):
 
         return EvalPolicyConfig
     if rel.parts[0] == "experiments":
-        from policy.experiments import ExperimentConfig
+        from policy.experiments.config import ExperimentConfig
 
         return ExperimentConfig
     raise AssertionError(f"preset {rel} has no known config class; add it to this test")

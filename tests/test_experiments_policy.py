@@ -18,8 +18,10 @@ from amplify_wm.cli import main  # noqa: E402
 from amplify_wm.config import ConfigError, load_config  # noqa: E402
 from amplify_wm.data.reader import DataError  # noqa: E402
 from amplify_wm.training.checkpoint import CheckpointError  # noqa: E402
-from policy import experiments  # noqa: E402
-from policy.experiments import ExperimentConfig, plan_experiment, run_experiment  # noqa: E402
+from policy.experiments import run as experiment_run  # noqa: E402
+from policy.experiments.config import ExperimentConfig  # noqa: E402
+from policy.experiments.plan import plan_experiment  # noqa: E402
+from policy.experiments.run import run_experiment  # noqa: E402
 from policy_stages import make_tokenizer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -74,9 +76,9 @@ class Calls:
             self.evals.append(Path(cfg.out_dir).name)
             return real_eval(cfg)
 
-        monkeypatch.setattr(experiments, "train_inverse", inverse)
-        monkeypatch.setattr(experiments, "train_forward", forward)
-        monkeypatch.setattr(experiments, "evaluate_policy", evaluate)
+        monkeypatch.setattr(experiment_run, "train_inverse", inverse)
+        monkeypatch.setattr(experiment_run, "train_forward", forward)
+        monkeypatch.setattr(experiment_run, "evaluate_policy", evaluate)
 
 
 def test_tiny_experiment_end_to_end_skips_when_complete_and_resumes(mw_data, mw_tracks, tmp_path, monkeypatch):
@@ -359,7 +361,7 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
 
 
 def test_task_columns_drop_what_every_task_name_shares():
-    from policy.experiments import short_task_names
+    from policy.experiments.table import short_task_names
 
     lo = [f"libero_object/pick_up_the_{o}_and_place_it_in_the_basket" for o in ("milk", "bbq_sauce", "butter")]
     assert short_task_names(lo) == ["milk", "bbq_sauce", "butter"]
@@ -370,7 +372,8 @@ def test_task_columns_drop_what_every_task_name_shares():
 def test_a_table_with_only_the_expert_recorded_yet_is_written(tmp_path):
     """`--only '["expert"]'` run before any policy's record exists: its table and plot hold the
     expert alone (this once stopped the process after the expert's evaluation was recorded)."""
-    from policy.experiments import plot_results, results_table
+    from policy.experiments.plot import plot_results
+    from policy.experiments.table import results_table
 
     expert = {"name": "expert", "method": "scripted expert", "x": "", "kind": "expert", "mean_success": 1.0,
               "mean_stderr": 0.0, "episodes": 6, "tasks": {t: {"success_rate": 1.0} for t in ("a", "b")}}  # fmt: skip
@@ -385,7 +388,8 @@ def test_a_table_with_only_the_expert_recorded_yet_is_written(tmp_path):
 def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path):
     """Training-seed replicates (several runs with the same method and x): each keeps its row, a
     'mean of n runs' row gives their mean and standard deviation, and the plot draws one bar."""
-    from policy.experiments import plot_results, results_table
+    from policy.experiments.plot import plot_results
+    from policy.experiments.table import method_differences, results_table
 
     def run(name, method, x, rates):
         tasks = {t: {"success_rate": p} for t, p in zip(("a", "b"), rates)}
@@ -420,7 +424,7 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     assert list(lines[0].get_ydata()) == pytest.approx([100 * 5 / 80, 50.0])  # AMPLIFY's means, in %
     # A second BC seed: AMPLIFY 0.625 (s.d. 0.177) against BC 0.25 and 0.50 = 0.375 (s.d. 0.177).
     results["runs"].append(run("bc_s1", "BC", "2", [0.5, 0.5]))
-    (d,) = experiments.method_differences(results["runs"])
+    (d,) = method_differences(results["runs"])
     assert d["a"] == "AMPLIFY" and d["b"] == "BC" and d["runs_a"] == d["runs_b"] == 2
     assert d["difference"] == pytest.approx(0.25) and d["ratio"] == pytest.approx(0.625 / 0.375)
     assert d["sd_a"] == pytest.approx(0.125 * 2**0.5) and d["sd_b"] == pytest.approx(0.125 * 2**0.5)
@@ -428,5 +432,5 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     assert "| 2 | AMPLIFY − BC | +25.0 | 1.67× | 17.7 / 17.7 | 2 / 2 | yes |" in results_table(results)
     # The same means with a larger BC spread (0.0 and 0.75): 0.25 < 0.53, not beyond it.
     results["runs"][-2:] = [run("bc_s0", "BC", "2", [0.0, 0.0]), run("bc_s1", "BC", "2", [0.75, 0.75])]
-    (d,) = experiments.method_differences(results["runs"])
+    (d,) = method_differences(results["runs"])
     assert d["difference"] == pytest.approx(0.25) and not d["beyond_spread"]

@@ -456,7 +456,9 @@ def test_a_libero_split_is_checked_against_the_suite_and_evaluates_its_held_out_
     from amplify_wm.config import ConfigError, load_config
     from amplify_wm.stages.common import dotted
     from policy.evaluate import EvalPolicyConfig
-    from policy.experiments import ExperimentConfig, SplitConfig, _split_eval_overrides, eval_task_keys, results_table
+    from policy.experiments.config import ExperimentConfig, SplitConfig
+    from policy.experiments.plan import _split_eval_overrides, eval_task_keys
+    from policy.experiments.table import results_table
 
     cfg = load_config(ExperimentConfig, "configs/experiments/libero_object_zero_shot_cpu.yaml")
     over = _split_eval_overrides(cfg, dotted(cfg.eval_overrides))
@@ -484,7 +486,7 @@ def test_the_ten_init_state_presets_are_the_cpu_scale_ones_on_the_papers_protoco
     from amplify_wm.config import load_config
     from amplify_wm.stages.common import dotted
     from policy.evaluate import EvalPolicyConfig
-    from policy.experiments import ExperimentConfig
+    from policy.experiments.config import ExperimentConfig
 
     for experiment, before in (("in_distribution", 2), ("zero_shot", 3)):  # the CPU-scale preset, its init states
         two = load_config(ExperimentConfig, f"configs/experiments/libero_object_{experiment}_cpu.yaml")
@@ -504,7 +506,8 @@ def test_the_zero_shot_seeds_preset_replicates_the_ten_init_state_run_over_train
     single-seed preset's own inverse stage (so it is reused, not retrained), seed 1 to another."""
     from amplify_wm.config import load_config
     from amplify_wm.stages.common import stable_config
-    from policy.experiments import ExperimentConfig, _load, _stage_overrides
+    from policy.experiments.config import ExperimentConfig
+    from policy.experiments.plan import _load, _stage_overrides
     from policy.train import TrainInverseConfig
 
     one = load_config(ExperimentConfig, "configs/experiments/libero_object_zero_shot_10_cpu.yaml")

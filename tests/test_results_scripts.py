@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from policy.experiments import results_table
+from policy.experiments.table import results_table
 
 SCRIPTS = Path(__file__).parents[1] / "scripts" / "experiments"
 
