@@ -1,7 +1,9 @@
 """The policy branch's ``amplify-wm`` commands (found through the ``amplify_wm.commands`` entry point).
 
 ``COMMANDS`` maps command words to their config class; ``dispatch`` runs one. Imports of the
-heavy modules happen inside ``dispatch``, so ``amplify-wm --help`` stays fast.
+heavy modules happen inside ``dispatch``, so ``amplify-wm --help`` stays fast. ``bundle policy``,
+a few lines over ``policy.bundle.save_bundle``, is written here; the others' modules are named
+in ``dispatch``.
 
     amplify-wm train inverse --config configs/inverse/tiny.yaml [--resume] [--key value ...]
     amplify-wm bundle policy --tokenizer T --forward F --inverse I --out DIR   (BC: --inverse only)
