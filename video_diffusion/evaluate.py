@@ -316,7 +316,8 @@ class _Batch:
 
 def _load_batch(cfg: EvalVideoConfig, models: _Models, clips, idx: list[int], start: int, donors, pipes: dict,
                 tally: _Tally) -> _Batch:  # fmt: skip
-    """The clips on the device with every condition's codes: planned by the forward model, true, another clip's."""
+    """The clips on the device with every condition's codes: planned by the forward model, true, another
+    clip's. The plans' hits on the true codes are counted in ``tally`` (the predicted-token accuracy)."""
     batch = _to(default_collate([clips[i] for i in idx]), models.device)
     video = batch[VIDEO]  # (b 1+f 3 h w)
     codes = {"text_only": None}
