@@ -59,7 +59,7 @@ def main() -> None:
     if a.policy in ("random", "trained-world"):
         from bench_policy import build_stages
 
-        from policy.policy import save_bundle
+        from policy.bundle import save_bundle
 
         world = (Path("runs/tokenizer/experiments/model"), Path("runs/forward/experiments/model"))
         dirs, _ = build_stages("experiments", Path(keep.name), use_codes=True,

@@ -61,7 +61,7 @@ def main() -> None:
     if a.policy == "random":
         from bench_policy import build_stages
 
-        from policy.policy import save_bundle
+        from policy.bundle import save_bundle
 
         dirs, _ = build_stages("experiments", Path(keep.name), use_codes=True)
         a.policy = str(save_bundle(Path(keep.name) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"]))

@@ -59,8 +59,9 @@ from amplify_wm.pretrained import bind_tokenizer, fingerprint  # noqa: E402
 from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
 from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
-from policy.policy import AmplifyPolicy, save_bundle  # noqa: E402
-from policy.stages import TrainInverseConfig  # noqa: E402
+from policy.runtime import AmplifyPolicy  # noqa: E402
+from policy.bundle import save_bundle  # noqa: E402
+from policy.train import TrainInverseConfig  # noqa: E402
 
 CASES = ("tiny", "tiny_bc", "paper")
 PAPER_HZ = 20.0  # the paper's (and the data's) control rate: 80 Hz simulator / frame_stride 4

@@ -36,7 +36,8 @@ from amplify_wm.training.trainer import default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
 from video_diffusion.metrics import psnr  # noqa: E402
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion  # noqa: E402
-from video_diffusion.stages import TrainVideoConfig, load_video_model, resolve_model_config  # noqa: E402
+from video_diffusion.train import TrainVideoConfig, resolve_model_config  # noqa: E402
+from video_diffusion.pipeline import load_video_model  # noqa: E402
 from video_diffusion.text import TextTokenCache  # noqa: E402
 
 

@@ -38,7 +38,7 @@ sys.path.insert(0, str(ROOT / "benchmarks"))
 import video_diffusion.unet as unet  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from bench_video_precision import median, synthetic_batches  # noqa: E402
-from video_diffusion.stages import TrainVideoConfig, build_video_model  # noqa: E402
+from video_diffusion.train import TrainVideoConfig, build_video_model  # noqa: E402
 
 LAYOUTS = {"folded": lambda x: False, "3d": lambda x: x.device.type == "cpu"}
 

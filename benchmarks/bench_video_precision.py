@@ -48,7 +48,7 @@ from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.training.trainer import cpu_has_native_bf16, default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO  # noqa: E402
-from video_diffusion.stages import TrainVideoConfig, build_video_model  # noqa: E402
+from video_diffusion.train import TrainVideoConfig, build_video_model  # noqa: E402
 
 
 def median(xs):

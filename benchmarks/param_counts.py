@@ -48,9 +48,9 @@ def paper_models() -> dict[str, torch.nn.Module]:
     from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names
     from amplify_wm.models.tokenizer import MotionTokenizer
     from policy.inverse import InverseDynamics
-    from policy.stages import TrainInverseConfig
+    from policy.train import TrainInverseConfig
     from video_diffusion.model import VideoDiffusion
-    from video_diffusion.stages import TrainVideoConfig
+    from video_diffusion.train import TrainVideoConfig
 
     def preset(cls, path):
         return load_config(cls, ROOT / path, [])

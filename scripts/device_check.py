@@ -11,7 +11,7 @@ Models: the ``paper`` presets (``--smoke``: the ``tiny`` ones) with seeded rando
 as the commands build them - tokenizer, forward and inverse by ``bench_policy.build_stages``
 (configs derived from the tokenizer, text encoder and data with the commands' ``derive_field``,
 saved as the trainer saves them) and loaded with ``from_pretrained``; the video model by
-``video_diffusion.stages.resolve_model_config`` on its preset's tokenizer.
+``video_diffusion.train.resolve_model_config`` on its preset's tokenizer.
 
 Sections, in the order they run (the two cheap measurements first, so a slow training section
 cannot starve them); each is timed and guarded - a failure is recorded as an error string and
@@ -230,7 +230,8 @@ def policy_latency(check: Check) -> dict:
     import bench_policy as bp
     import numpy as np
 
-    from policy.policy import AmplifyPolicy, save_bundle
+    from policy.runtime import AmplifyPolicy
+    from policy.bundle import save_bundle
 
     torch, args = check.torch, check.args
     size = check.size
@@ -395,8 +396,8 @@ def preset(check: Check, name: str):
     from amplify_wm.config import load_config
     from amplify_wm.commands.forward import TrainForwardConfig
     from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names
-    from policy.stages import TrainInverseConfig
-    from video_diffusion.stages import TrainVideoConfig
+    from policy.train import TrainInverseConfig
+    from video_diffusion.train import TrainVideoConfig
 
     classes = {"tokenizer": TrainTokenizerConfig, "forward": TrainForwardConfig, "inverse": TrainInverseConfig,
                "video": TrainVideoConfig, "video_tokenizer": TrainTokenizerConfig}  # fmt: skip
@@ -474,7 +475,7 @@ def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
     from amplify_wm.models.tokenizer import load_tokenizer
     from amplify_wm.training.trainer import seed_everything
     from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, frame_steps
-    from video_diffusion.stages import resolve_model_config
+    from video_diffusion.train import resolve_model_config
 
     torch = check.torch
     # As build_video_model (train video's steps 1-2), with the text encoder's width instead of its cache

@@ -238,15 +238,15 @@ def _preset_class(path: Path):
 
         return TrainTokenizerConfig
     if rel.parts[0] == "inverse":
-        from policy.stages import TrainInverseConfig
+        from policy.train import TrainInverseConfig
 
         return TrainInverseConfig
     if rel.parts[0] == "inverse":
-        from policy.stages import TrainInverseConfig
+        from policy.train import TrainInverseConfig
 
         return TrainInverseConfig
     if rel.parts[0] == "video":
-        from video_diffusion.stages import TrainVideoConfig
+        from video_diffusion.train import TrainVideoConfig
 
         return TrainVideoConfig
     if rel.parts[0] == "eval":
@@ -254,7 +254,7 @@ def _preset_class(path: Path):
 
         return EvalPolicyConfig
     if rel.parts[0] == "experiments":
-        from policy.experiments import ExperimentConfig
+        from policy.experiments.config import ExperimentConfig
 
         return ExperimentConfig
     raise AssertionError(f"preset {rel} has no known config class; add it to this test")

@@ -19,8 +19,9 @@ BRANCHES = ("policy", "video_diffusion")
 MAY_REACH_BRANCHES = {"amplify_wm.cli"}  # the one place that wires the branches' commands in
 # The commands: they parse a config and call the library; the library never imports them. A command
 # may call another (the main job runs the stage commands).
-COMMANDS = ("amplify_wm.cli", "amplify_wm.commands", "policy.commands", "policy.stages", "policy.main_job",
-            "policy.experiments", "video_diffusion.commands", "video_diffusion.stages", "video_diffusion.main_job")
+COMMANDS = ("amplify_wm.cli", "amplify_wm.commands", "policy.commands", "policy.train", "policy.main_job",
+            "policy.experiments", "video_diffusion.commands", "video_diffusion.train", "video_diffusion.generate",
+            "video_diffusion.evaluate", "video_diffusion.main_job")
 
 
 def is_command(module: str, commands: tuple[str, ...] = COMMANDS) -> bool:

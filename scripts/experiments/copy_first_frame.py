@@ -23,7 +23,7 @@ from amplify_wm.pretrained import read_model_config
 from video_diffusion.data import VideoClips
 from video_diffusion.metrics import psnr, ssim
 from video_diffusion.model import VIDEO
-from video_diffusion.stages import select_clips
+from video_diffusion.evaluate import select_clips
 
 
 def main() -> None:

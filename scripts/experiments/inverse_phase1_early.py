@@ -21,7 +21,7 @@ import time
 
 from amplify_wm.config import load_config
 from policy.experiments import ExperimentConfig, plan_experiment
-from policy.stages import train_inverse
+from policy.train import train_inverse
 
 
 def main() -> None:

@@ -9,7 +9,7 @@ rm -rf /tmp/k9e; mkdir -p /tmp/k9e
 import sys; sys.path.insert(0, 'benchmarks')
 from pathlib import Path
 from bench_policy import build_stages
-from policy.policy import save_bundle
+from policy.runtime import save_bundle
 dirs, _ = build_stages('libero_object', Path('/tmp/k9e/stages'), use_codes=False)
 print(save_bundle('/tmp/k9e/bundle', None, None, dirs['inverse'], frame_stride=1, sim_hz=20.0))"
 B=/tmp/k9e/bundle

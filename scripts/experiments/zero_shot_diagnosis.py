@@ -62,8 +62,7 @@ from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from policy.experiments import ExperimentConfig  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
-from policy.stages import TrainInverseConfig, forward_plans, load_forward, make_inverse_inputs, \
-    tokenizer_codes  # noqa: E402  # fmt: skip
+from policy.train import TrainInverseConfig, forward_plans, load_forward, make_inverse_inputs, tokenizer_codes  # noqa: E402
 
 log = logging.getLogger("zero_shot_diagnosis")
 CONDITIONS = ("true_codes", "plans", "zero_motion", "bc", "zero_action")

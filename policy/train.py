@@ -51,12 +51,12 @@ from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES, ForwardModel
 from amplify_wm.training.runs import frame_orientation
 from amplify_wm.data.inputs import check_data_fits, make_inputs
-from amplify_wm.pretrained import fingerprint
+from amplify_wm.pretrained import bind_tokenizer, fingerprint
 from amplify_wm.models.tokenizer import load_tokenizer
 from amplify_wm.pretrained import resolve_model_dir
 from amplify_wm.models.tokenizer import MotionTokenizer
 from amplify_wm.pretrained import CheckpointError, commit_dir, read_model_config
-from amplify_wm.training.trainer import Trainer, TrainConfig, seed_everything
+from amplify_wm.training.trainer import Trainer, TrainConfig, seed_everything, to_device
 from policy.inverse import ACTION_RANGE_TOL, InverseConfig, InverseDynamics
 
 log = logging.getLogger(__name__)
@@ -113,10 +113,6 @@ def cache_key(what: dict, state: dict[str, torch.Tensor] | None = None) -> str:
     return h.hexdigest()[:16]
 
 
-def _to(batch: dict, device) -> dict:
-    return {k: v.to(device) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
-
-
 def _read_codes(path: Path, n: int, what: str) -> torch.Tensor:
     with open_h5(path) as f:
         codes = torch.from_numpy(f[CODES][:])  # (windows l) int64, kept in memory
@@ -156,7 +152,7 @@ def forward_plans(forward: ForwardModel, forward_fp: str, text: TextEncoderConfi
 
     @torch.no_grad()
     def plan(batch: dict) -> torch.Tensor:
-        return forward.generate(_to(batch, device), temperature=0.0)
+        return forward.generate(to_device(batch, device), temperature=0.0)
 
     key = cache_key({"data": to_dict(data), "split": split, "forward": forward_fp, "plan": "greedy"})
     path = build_sharded_cache(Path(cache_dir) / f"inverse_plans_{key}.h5", CODES, inputs, plan, np.int64,
@@ -230,10 +226,8 @@ def normalization_stats(windows: WindowDataset, action_norm: str) -> dict[str, t
 def load_forward(path: str, tokenizer_fp: str) -> tuple[ForwardModel, str, dict, Path]:
     """The frozen forward model, its fingerprint and saved metadata; it must read this tokenizer's codes."""
     model_dir = resolve_model_dir(path)
+    model = ForwardModel.from_pretrained(model_dir)  # another model type: a CheckpointError from the loader
     meta = read_model_config(model_dir)
-    if meta["model_type"] != ForwardModel.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a forward model")
-    model = ForwardModel.from_pretrained(model_dir).eval()
     if model.config.tokenizer_fingerprint != tokenizer_fp:
         raise CheckpointError(
             f"the forward model at {model_dir} was trained on the codes of another tokenizer (fingerprint "
@@ -254,14 +248,7 @@ def _model_config(cfg: TrainInverseConfig, train_windows: WindowDataset, tokeniz
     m = derive_field(m, "proprio_dim", int(train_windows.proprio[0].shape[1]), "model")
     m = derive_field(m, "action_dim", int(train_windows.actions[0].shape[1]), "model")
     if tokenizer is not None:
-        tcfg = tokenizer.config
-        if cfg.data.sample_views != tcfg.num_views or cfg.data.horizon != tcfg.horizon:
-            raise CheckpointError(f"the tokenizer at {cfg.tokenizer} takes {tcfg.num_views} views x {tcfg.horizon} "
-                                  f"frames; data has {cfg.data.sample_views} x {cfg.data.horizon}")  # fmt: skip
-        m = derive_field(m, "codebook_size", tokenizer.codebook_size, "model")
-        m = derive_field(m, "code_length", tcfg.codes, "model")
-        m = derive_field(m, "code_dim", tcfg.hidden, "model")
-        m = dataclasses.replace(m, tokenizer_path=str(resolve_model_dir(cfg.tokenizer)), tokenizer_fingerprint=tokenizer_fp)
+        m = bind_tokenizer(m, tokenizer, tokenizer_fp, cfg.tokenizer, cfg.data.sample_views, cfg.data.horizon)
     return m
 
 
