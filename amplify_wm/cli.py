@@ -26,15 +26,15 @@ import logging
 import os
 import sys
 
+from amplify_wm.commands.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, TrainRegressorConfig
+from amplify_wm.commands.main_job import MainConfig
+from amplify_wm.commands.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
+from amplify_wm.commands.viz_tracks import VizTracksConfig
 from amplify_wm.config import ConfigError, load_config, read_preset_chain, show_config
 from amplify_wm.errors import UserError, one_line
 from amplify_wm.extensions import branch_commands
-from amplify_wm.commands.main_job import MainConfig
 from amplify_wm.sim.record import MetaWorldDataConfig
-from amplify_wm.commands.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, TrainRegressorConfig
-from amplify_wm.commands.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
 from amplify_wm.tracks.preprocess import TracksConfig
-from amplify_wm.commands.viz_tracks import VizTracksConfig
 
 log = logging.getLogger("amplify_wm")
 
@@ -98,8 +98,11 @@ def preset_command(path: str, overrides: list[str] | None = None, commands: dict
     best = sorted((c for c in fits if score[c] == max(score.values()) > 0), key=len)
     if len(best) == 1 or (len(best) > 1 and len(best[0]) < len(best[1])):
         return best[0]
-    which = f"fits the configs of several commands ({', '.join(' '.join(c) for c in fits)})" if fits else \
-        "fits no command's config"  # fmt: skip
+    which = (
+        f"fits the configs of several commands ({', '.join(' '.join(c) for c in fits)})"
+        if fits
+        else "fits no command's config"
+    )
     raise ConfigError(f"{path} {which}; name the command: amplify-wm config show train forward --config {path}")
 
 
@@ -153,8 +156,12 @@ def _dispatch(cmd: tuple[str, ...], cfg, ext: dict | None = None):
     if cmd in (("train", "forward"), ("train", "regressor"), ("eval", "forward"), ("predict-tracks",)):
         from amplify_wm.commands import forward
 
-        run = {("train", "forward"): forward.train_forward, ("train", "regressor"): forward.train_regressor,
-               ("eval", "forward"): forward.eval_forward, ("predict-tracks",): forward.predict_tracks}[cmd]  # fmt: skip
+        run = {
+            ("train", "forward"): forward.train_forward,
+            ("train", "regressor"): forward.train_regressor,
+            ("eval", "forward"): forward.eval_forward,
+            ("predict-tracks",): forward.predict_tracks,
+        }[cmd]
         return run(cfg)
     from amplify_wm.commands.viz_tracks import visualize_tracks
 
@@ -164,8 +171,9 @@ def _dispatch(cmd: tuple[str, ...], cfg, ext: dict | None = None):
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     rank = int(os.environ.get("RANK", "0"))  # set by accelerate launch / torchrun
-    logging.basicConfig(level=logging.INFO if rank == 0 else logging.WARNING,
-                        format="%(asctime)s %(levelname)s %(name)s: %(message)s")  # fmt: skip
+    logging.basicConfig(
+        level=logging.INFO if rank == 0 else logging.WARNING, format="%(asctime)s %(levelname)s %(name)s: %(message)s"
+    )
     logging.getLogger("OpenGL").setLevel(logging.WARNING)  # "No OpenGL_accelerate module" is noise
     commands, ext = _commands()  # the branches' commands too (policy, video_diffusion)
     usage = "usage: amplify-wm {" + " | ".join(" ".join(c) for c in commands) + "} [--config FILE] [--key value ...]"

@@ -26,8 +26,8 @@ import os
 import tempfile
 import types
 import typing
-from pathlib import Path
 from collections.abc import Iterator
+from pathlib import Path
 from typing import Any, TypeVar
 
 import yaml
@@ -306,8 +306,10 @@ def load_config_with_sources(
             except ConfigError as err:
                 if i == len(chain) - 1:
                     raise
-                raise ConfigError(f"config file {chain[-1][0]}: its base {where} does not fit {cls.__name__} "
-                                  f"(a preset of another command?): {err}") from err  # fmt: skip
+                raise ConfigError(
+                    f"config file {chain[-1][0]}: its base {where} does not fit {cls.__name__} "
+                    f"(a preset of another command?): {err}"
+                ) from err
         merged, sources = merge_preset_chain(chain)
         _merge(tree, merged, prefix="", cls=cls)
     if overrides:
@@ -348,8 +350,10 @@ def read_preset_chain(path: str | os.PathLike) -> list[tuple[str, dict[str, Any]
         if not current.is_file():
             if not chain:
                 raise ConfigError(f"config file not found: {current}")
-            raise ConfigError(f"config file {chain[-1][0]}: its base {current} is not found (a base is "
-                              "relative to the file that names it)")  # fmt: skip
+            raise ConfigError(
+                f"config file {chain[-1][0]}: its base {current} is not found (a base is "
+                "relative to the file that names it)"
+            )
         if current.resolve() in seen:
             names = " -> ".join([str(f) for f, _ in chain] + [str(current)])
             raise ConfigError(f"config file {chain[0][0]}: its bases form a cycle: {names}")
@@ -411,8 +415,9 @@ def source_of(sources: dict[tuple[str, ...], str], path: tuple[str, ...]) -> str
     return "default"
 
 
-def show_config(cls: type, path: str | os.PathLike | None = None,
-                overrides: list[str] | dict[str, Any] | None = None) -> str:  # fmt: skip
+def show_config(
+    cls: type, path: str | os.PathLike | None = None, overrides: list[str] | dict[str, Any] | None = None
+) -> str:
     """The resolved config as YAML (it loads back to the same config), each key commented with the
     preset file, ``override`` or ``default`` that set it."""
     cfg, sources = load_config_with_sources(cls, path, overrides)

@@ -53,13 +53,9 @@ def track_metrics(
     pred_np = _to_numpy("pred", pred)
     gt_np = _to_numpy("gt", gt)
     if pred_np.shape != gt_np.shape:
-        raise ValueError(
-            f"pred and gt must have the same shape, got pred {pred_np.shape} and gt {gt_np.shape}"
-        )
+        raise ValueError(f"pred and gt must have the same shape, got pred {pred_np.shape} and gt {gt_np.shape}")
     if pred_np.ndim < 3 or pred_np.shape[-1] != 2:
-        raise ValueError(
-            f"pred and gt must have shape (..., t, n, 2) (row, col), got {pred_np.shape}"
-        )
+        raise ValueError(f"pred and gt must have shape (..., t, n, 2) (row, col), got {pred_np.shape}")
     if len(image_size) != 2 or min(image_size) <= 0:
         raise ValueError(f"image_size must be (H, W) with positive sizes, got {image_size}")
     for name, arr in (("pred", pred_np), ("gt", gt_np)):
@@ -73,14 +69,11 @@ def track_metrics(
         valid_np = _valid_to_numpy(valid)
         if valid_np.shape != pred_np.shape[:-1]:
             raise ValueError(
-                f"valid must have shape {pred_np.shape[:-1]} (pred without its last dim), "
-                f"got {valid_np.shape}"
+                f"valid must have shape {pred_np.shape[:-1]} (pred without its last dim), got {valid_np.shape}"
             )
     if not include_first:
         if pred_np.shape[-3] < 2:
-            raise ValueError(
-                f"include_first=False needs at least 2 time steps, got t={pred_np.shape[-3]}"
-            )
+            raise ValueError(f"include_first=False needs at least 2 time steps, got t={pred_np.shape[-3]}")
         pred_np, gt_np = pred_np[..., 1:, :, :], gt_np[..., 1:, :, :]
         valid_np = valid_np[..., 1:, :]
     if not valid_np.any():
@@ -177,8 +170,11 @@ class TrackScores:
         self.weights[key] = self.weights.get(key, 0.0) + weight
 
     def _means(self, scope: str, task: str) -> dict[str, dict[str, float]]:
-        return {name: {k: v / self.weights[(s, t, name)] for k, v in sums.items()}
-                for (s, t, name), sums in self.sums.items() if s == scope and t == task}  # fmt: skip
+        return {
+            name: {k: v / self.weights[(s, t, name)] for k, v in sums.items()}
+            for (s, t, name), sums in self.sums.items()
+            if s == scope and t == task
+        }
 
     def result(self) -> dict:
         """``{name: metrics}`` over all points, ``moving_points`` {share, name: metrics}, and ``per_task``."""
@@ -186,10 +182,17 @@ class TrackScores:
             raise ValueError("no windows were scored")
 
         def block(task: str) -> dict:
-            return {**self._means("all", task),
-                    "moving_points": {"share": self.moving_steps[task] / self.point_steps[task],
-                                      **self._means("moving", task)}}  # fmt: skip
+            return {
+                **self._means("all", task),
+                "moving_points": {
+                    "share": self.moving_steps[task] / self.point_steps[task],
+                    **self._means("moving", task),
+                },
+            }
 
         tasks = sorted(t for t in self.windows if t != self.ALL)
-        return {"windows": self.windows[self.ALL], **block(self.ALL),
-                "per_task": {t: {"windows": self.windows[t], **block(t)} for t in tasks}}
+        return {
+            "windows": self.windows[self.ALL],
+            **block(self.ALL),
+            "per_task": {t: {"windows": self.windows[t], **block(t)} for t in tasks},
+        }

@@ -30,19 +30,28 @@ def load_rgb(path: str, image_size: tuple[int, int]) -> np.ndarray:
         raise InputNotFound(f"image not found: {p}")
     with Image.open(p) as im:
         if im.mode != "RGB":
-            raise InputError(f"{p} is a {im.mode} image; expected 3-channel RGB (convert it first, "
-                             "e.g. PIL's .convert('RGB'))")  # fmt: skip
+            raise InputError(
+                f"{p} is a {im.mode} image; expected 3-channel RGB (convert it first, e.g. PIL's .convert('RGB'))"
+            )
         arr = np.array(im)  # a writable copy
     if tuple(arr.shape[:2]) != tuple(image_size):
-        raise InputError(f"{p} is {arr.shape[0]}x{arr.shape[1]} (H x W); the model takes {image_size[0]}x"
-                         f"{image_size[1]}: resize it the way the training frames were made")  # fmt: skip
+        raise InputError(
+            f"{p} is {arr.shape[0]}x{arr.shape[1]} (H x W); the model takes {image_size[0]}x"
+            f"{image_size[1]}: resize it the way the training frames were made"
+        )
     return arr
 
 
 @torch.no_grad()
-def plan_tracks(model: ForwardModel, tokenizer: MotionTokenizer, image: np.ndarray, text: torch.Tensor,
-                temperature: float = 0.0, top_k: int | None = None,
-                generator: torch.Generator | None = None) -> tuple[torch.Tensor, np.ndarray]:  # fmt: skip
+def plan_tracks(
+    model: ForwardModel,
+    tokenizer: MotionTokenizer,
+    image: np.ndarray,
+    text: torch.Tensor,
+    temperature: float = 0.0,
+    top_k: int | None = None,
+    generator: torch.Generator | None = None,
+) -> tuple[torch.Tensor, np.ndarray]:
     """One view's motion plan: the forward model's codes (l) for ``image`` (H W 3) uint8 and the
     instruction embedding ``text`` (e), and the tokenizer's decoding of them from the query grid,
     tracks (t n 2) normalised (row, col). Greedy at temperature 0 (the paper's setting)."""

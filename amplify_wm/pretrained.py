@@ -51,7 +51,9 @@ def read_model_config(directory: str | os.PathLike) -> dict[str, Any]:
     directory = Path(directory)
     path = directory / CONFIG_NAME
     if not path.is_file():
-        hint = " (a training checkpoint? pass its model/ folder)" if (directory / "model" / CONFIG_NAME).is_file() else ""
+        hint = (
+            " (a training checkpoint? pass its model/ folder)" if (directory / "model" / CONFIG_NAME).is_file() else ""
+        )
         raise CheckpointError(f"{directory} is not a model directory: no {CONFIG_NAME}{hint}")
     try:
         meta = json.loads(path.read_text())
@@ -113,8 +115,12 @@ class PretrainedModel(nn.Module):
             raise TypeError(f"{type(self).__name__} needs a {self.config_class.__name__}, got {type(config).__name__}")
         self.config = config
 
-    def save_pretrained(self, directory: str | os.PathLike, state_dict: dict[str, torch.Tensor] | None = None,
-                        extra: dict[str, Any] | None = None) -> Path:  # fmt: skip
+    def save_pretrained(
+        self,
+        directory: str | os.PathLike,
+        state_dict: dict[str, torch.Tensor] | None = None,
+        extra: dict[str, Any] | None = None,
+    ) -> Path:
         """Write ``config.json`` + ``model.safetensors`` atomically (a temporary folder, then rename)."""
         directory = Path(directory)
         state_dict = self.state_dict() if state_dict is None else state_dict
@@ -124,8 +130,12 @@ class PretrainedModel(nn.Module):
             # One metadata key: safetensors writes its metadata map in a random order per process, so with
             # two keys the same weights could give two different files (and two fingerprints).
             save_file(tensors, tmp / WEIGHTS_NAME, metadata={"format": "pt"})
-            meta = {"model_type": self.model_type, "format_version": MODEL_FORMAT_VERSION,
-                    "config": to_dict(self.config), **(extra or {})}  # fmt: skip
+            meta = {
+                "model_type": self.model_type,
+                "format_version": MODEL_FORMAT_VERSION,
+                "config": to_dict(self.config),
+                **(extra or {}),
+            }
             (tmp / CONFIG_NAME).write_text(json.dumps(meta, indent=2))
             for p in tmp.iterdir():
                 os.chmod(p, 0o644)
@@ -145,9 +155,7 @@ class PretrainedModel(nn.Module):
         directory = Path(directory)
         meta = read_model_config(directory)
         if meta["model_type"] != cls.model_type:
-            raise CheckpointError(
-                f"{directory} holds a {meta['model_type']!r} model, not a {cls.model_type!r} model"
-            )
+            raise CheckpointError(f"{directory} holds a {meta['model_type']!r} model, not a {cls.model_type!r} model")
         try:
             config = build_config(cls.config_class, cls.upgrade_config(dict(meta["config"])))
         except (ConfigError, ValueError, TypeError) as err:
@@ -172,8 +180,11 @@ def load_state(model: nn.Module, state: dict[str, torch.Tensor], where: str) -> 
     own = model.state_dict()
     missing = sorted(set(own) - set(state))
     extra = sorted(set(state) - set(own))
-    shapes = [f"{k}: {tuple(state[k].shape)} vs {tuple(own[k].shape)}" for k in own if k in state
-              and state[k].shape != own[k].shape]  # fmt: skip
+    shapes = [
+        f"{k}: {tuple(state[k].shape)} vs {tuple(own[k].shape)}"
+        for k in own
+        if k in state and state[k].shape != own[k].shape
+    ]
     if missing or extra or shapes:
         raise CheckpointError(
             f"{where} does not fit {type(model).__name__}: "
@@ -236,8 +247,13 @@ def load_model(path: str | Path, cls: type[M]) -> tuple[M, dict[str, Any], Path]
     return cls.from_pretrained(model_dir).eval(), read_model_config(model_dir), model_dir
 
 
-def load_checked(path: str | Path, cls: type[M], expect_fingerprint: str | None = None, what: str | None = None,
-                 why: str = "what it gives would mean something else") -> tuple[M, str]:  # fmt: skip
+def load_checked(
+    path: str | Path,
+    cls: type[M],
+    expect_fingerprint: str | None = None,
+    what: str | None = None,
+    why: str = "what it gives would mean something else",
+) -> tuple[M, str]:
     """The ``cls`` model at ``path`` and its fingerprint. With ``expect_fingerprint`` (what a model built
     on this one recorded), another model is an error, saying ``why``. ``what`` names the model in
     errors (default its type)."""
@@ -262,8 +278,10 @@ def bind_tokenizer(model_cfg, tokenizer, fp: str, path: str | Path, views: int, 
     tokenizer's."""
     tcfg = tokenizer.config
     if views != tcfg.num_views or horizon != tcfg.horizon:
-        raise CheckpointError(f"the tokenizer at {path} takes {tcfg.num_views} views x {tcfg.horizon} "
-                              f"steps; the data gives {views} x {horizon}")  # fmt: skip
+        raise CheckpointError(
+            f"the tokenizer at {path} takes {tcfg.num_views} views x {tcfg.horizon} "
+            f"steps; the data gives {views} x {horizon}"
+        )
     m = derive_field(model_cfg, "codebook_size", tokenizer.codebook_size, "model")
     m = derive_field(m, "code_length", tcfg.codes, "model")
     m = derive_field(m, "code_dim", tcfg.hidden, "model")

@@ -202,8 +202,9 @@ def _git_state(source_root: Path) -> tuple[str | None, bool | None]:
     must not report that checkout's commit."""
 
     def git(*args: str) -> str:
-        return subprocess.run(["git", "-C", str(source_root), *args], capture_output=True, text=True,
-                              check=True, timeout=10).stdout.strip()  # fmt: skip
+        return subprocess.run(
+            ["git", "-C", str(source_root), *args], capture_output=True, text=True, check=True, timeout=10
+        ).stdout.strip()
 
     try:
         if Path(git("rev-parse", "--show-toplevel")).resolve() != source_root:
@@ -223,8 +224,9 @@ def versions_section() -> Section:
 # Writing
 
 
-def write_report(out_dir: str | os.PathLike, title: str, sections: list[Section], intro: list[str] | None = None
-                 ) -> dict[str, Any]:  # fmt: skip
+def write_report(
+    out_dir: str | os.PathLike, title: str, sections: list[Section], intro: list[str] | None = None
+) -> dict[str, Any]:
     """Write ``out_dir/report.html`` (self-contained) and ``out_dir/report.md`` (figures copied into
     ``out_dir/report_files/``), each atomically. A "Versions" section is appended.
 
@@ -245,8 +247,12 @@ def write_report(out_dir: str | os.PathLike, title: str, sections: list[Section]
                 raise FileNotFoundError(f"section {section.title!r}: figure file {figure.path} does not exist")
             figure_bytes[id(figure)] = figure.path.read_bytes()
             if figure.path.suffix.lower() == ".mp4" and _mp4_video_codec(figure_bytes[id(figure)]) == "mp4v":
-                logger.warning("section %r: %s is MPEG-4 Part 2 (mp4v), which browsers do not play; "
-                               "write a .gif or a VP8 .webm for the report", section.title, figure.path)  # fmt: skip
+                logger.warning(
+                    "section %r: %s is MPEG-4 Part 2 (mp4v), which browsers do not play; "
+                    "write a .gif or a VP8 .webm for the report",
+                    section.title,
+                    figure.path,
+                )
 
     # 2. Name the Markdown copies of the figures (unique: numbered in order of appearance).
     out_dir = Path(out_dir)
@@ -313,8 +319,10 @@ def _figure_html(figure: Figure, data: bytes) -> str:
     uri = f"data:{figure.mime};base64,{base64.b64encode(data).decode('ascii')}"
     name = html.escape(figure.path.name)
     if figure.is_video:
-        media = (f'<video controls muted loop autoplay playsinline data-name="{name}">'
-                 f'<source src="{uri}" type="{figure.mime}"></video>')  # fmt: skip
+        media = (
+            f'<video controls muted loop autoplay playsinline data-name="{name}">'
+            f'<source src="{uri}" type="{figure.mime}"></video>'
+        )
     else:
         media = f'<img src="{uri}" alt="{html.escape(figure.caption or figure.path.name)}" data-name="{name}">'
     caption = f"<figcaption>{html.escape(figure.caption)}</figcaption>" if figure.caption else ""
@@ -325,8 +333,9 @@ def _code_html(name: str, text: str) -> str:
     return f"<details><summary>{html.escape(name)}</summary><pre><code>{html.escape(text)}</code></pre></details>"
 
 
-def _render_html(title: str, intro: list[str], sections: list[Section], figure_bytes: dict[int, bytes], written: str
-                 ) -> str:  # fmt: skip
+def _render_html(
+    title: str, intro: list[str], sections: list[Section], figure_bytes: dict[int, bytes], written: str
+) -> str:
     toc = "".join(f'<li><a href="#{_anchor(i)}">{html.escape(s.title)}</a></li>' for i, s in enumerate(sections))
     body = []
     for i, section in enumerate(sections):
@@ -371,8 +380,9 @@ def _md_slug(title: str) -> str:
     return re.sub(r"[^\w\- ]", "", title.strip().lower()).replace(" ", "-")
 
 
-def _render_markdown(title: str, intro: list[str], sections: list[Section], copies: dict[int, str], written: str
-                     ) -> str:  # fmt: skip
+def _render_markdown(
+    title: str, intro: list[str], sections: list[Section], copies: dict[int, str], written: str
+) -> str:
     lines = [f"# {_md_text(title)}", "", f"written {written}", ""]
     for text in intro:
         lines += [_md_text(text), ""]
@@ -405,8 +415,7 @@ def _render_markdown(title: str, intro: list[str], sections: list[Section], copi
 
 
 # Only data: URIs and the inline style and script: the report can make no request.
-_CSP = ("default-src 'none'; img-src data:; media-src data:; style-src 'unsafe-inline'; "
-        "script-src 'unsafe-inline'")  # fmt: skip
+_CSP = "default-src 'none'; img-src data:; media-src data:; style-src 'unsafe-inline'; script-src 'unsafe-inline'"
 
 _CSS = """
 body { font: 15px/1.5 system-ui, -apple-system, "Segoe UI", sans-serif; color: #222; margin: 0; }
@@ -429,7 +438,8 @@ details { margin: 0.5em 0; } summary { cursor: pointer; font-family: monospace; 
 # the timeout passed. Listeners are attached at once (the script runs after every element exists):
 # a <source> that cannot be decoded fires "error" on itself, not on the <video>, and may do so
 # before window "load".
-_LOAD_CHECK_JS = """
+_LOAD_CHECK_JS = (
+    """
 (function () {
   const TIMEOUT_MS = %d;
   const videos = Array.from(document.querySelectorAll('video'));
@@ -466,7 +476,9 @@ _LOAD_CHECK_JS = """
     Promise.race([Promise.all(settled), timeout]).then(report);
   });
 })();
-""" % LOAD_CHECK_TIMEOUT_MS
+"""
+    % LOAD_CHECK_TIMEOUT_MS
+)
 
 
 # ------------------------------------------------------------------------------------------------
@@ -496,8 +508,9 @@ def find_browser(chromium: str | os.PathLike | None = None) -> str:
     )
 
 
-def check_report_in_browser(html_path: str | os.PathLike, chromium: str | os.PathLike | None = None,
-                            timeout_s: float = 60) -> dict[str, Any]:  # fmt: skip
+def check_report_in_browser(
+    html_path: str | os.PathLike, chromium: str | os.PathLike | None = None, timeout_s: float = 60
+) -> dict[str, Any]:
     """Open the report in headless Chromium and return what its load-check script measured:
     {"images", "images_ok", "videos", "videos_ok", "failures": [text, ...], "browser": version}.
 
@@ -511,15 +524,20 @@ def check_report_in_browser(html_path: str | os.PathLike, chromium: str | os.Pat
     version = subprocess.run([binary, "--version"], capture_output=True, text=True, timeout=timeout_s).stdout.strip()
     with tempfile.TemporaryDirectory(prefix="amplify-report-check-") as profile:
         command = [
-            binary, "--headless", "--disable-gpu", "--disable-dev-shm-usage",
+            binary,
+            "--headless",
+            "--disable-gpu",
+            "--disable-dev-shm-usage",
             "--no-sandbox",  # containers (and root) have no user namespaces for the sandbox; a local file only
             f"--user-data-dir={profile}",  # a fresh profile: no lock shared with a running browser
-            "--no-first-run", "--mute-audio",
+            "--no-first-run",
+            "--mute-audio",
             # Virtual time runs timers (the page's own timeout) as fast as the page allows, and the DOM
             # is dumped once the budget is spent.
             f"--virtual-time-budget={LOAD_CHECK_TIMEOUT_MS + 5000}",
-            "--dump-dom", html_path.as_uri(),
-        ]  # fmt: skip
+            "--dump-dom",
+            html_path.as_uri(),
+        ]
         try:
             run = subprocess.run(command, capture_output=True, text=True, timeout=timeout_s)
         except subprocess.TimeoutExpired as err:
@@ -535,6 +553,13 @@ def check_report_in_browser(html_path: str | os.PathLike, chromium: str | os.Pat
 
 
 __all__ = [
-    "BrowserUnavailable", "Figure", "Section", "Table", "check_report_in_browser", "environment_versions",
-    "find_browser", "format_cell", "write_report",
-]  # fmt: skip
+    "BrowserUnavailable",
+    "Figure",
+    "Section",
+    "Table",
+    "check_report_in_browser",
+    "environment_versions",
+    "find_browser",
+    "format_cell",
+    "write_report",
+]

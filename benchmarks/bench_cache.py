@@ -43,20 +43,40 @@ def worker(args) -> None:
     data = DataConfig(data=args.data, tracks=args.tracks, views=["corner"], tasks=args.tasks, val_fraction=0.0)
     windows = WindowDataset(data, "all", fields=(keys.IMAGES,))
     t0 = time.perf_counter()
-    build_sharded_cache(Path(args.out) / "cache.h5", IMAGE_FEATURES, windows,
-                        lambda batch: cond.image_tokens(batch[keys.IMAGES]), np.float16)  # fmt: skip
+    build_sharded_cache(
+        Path(args.out) / "cache.h5",
+        IMAGE_FEATURES,
+        windows,
+        lambda batch: cond.image_tokens(batch[keys.IMAGES]),
+        np.float16,
+    )
     seconds = time.perf_counter() - t0
     rank = int(os.environ.get("RANK", "0"))
     peak_mb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024
-    Path(args.out, f"rank{rank}.json").write_text(json.dumps({"build_s": seconds, "windows": len(windows),
-                                                              "peak_rss_mb": peak_mb}))  # fmt: skip
+    Path(args.out, f"rank{rank}.json").write_text(
+        json.dumps({"build_s": seconds, "windows": len(windows), "peak_rss_mb": peak_mb})
+    )
 
 
 def arm(args, processes: int, threads: int) -> dict:
     out = Path(tempfile.mkdtemp(prefix=f"bench_cache_{processes}x{threads}_"))
     torchrun = Path(sys.executable).with_name("torchrun")
-    cmd = [str(torchrun), "--standalone", "--nproc_per_node", str(processes), __file__, "--worker", "--out", str(out),
-           "--data", args.data, "--tracks", args.tracks, "--tasks", *args.tasks]  # fmt: skip
+    cmd = [
+        str(torchrun),
+        "--standalone",
+        "--nproc_per_node",
+        str(processes),
+        __file__,
+        "--worker",
+        "--out",
+        str(out),
+        "--data",
+        args.data,
+        "--tracks",
+        args.tracks,
+        "--tasks",
+        *args.tasks,
+    ]
     env = {**os.environ, "OMP_NUM_THREADS": str(threads)}
     t0 = time.perf_counter()
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True)
@@ -64,9 +84,15 @@ def arm(args, processes: int, threads: int) -> dict:
     if proc.returncode:
         raise SystemExit(f"{processes} process(es) failed:\n{proc.stderr[-3000:]}")
     ranks = [json.loads(Path(out, f"rank{r}.json").read_text()) for r in range(processes)]
-    return {"processes": processes, "threads_per_process": threads, "launch_wall_s": round(wall, 2),
-            "build_s": round(max(r["build_s"] for r in ranks), 2), "windows": ranks[0]["windows"],
-            "peak_rss_mb_per_process": [round(r["peak_rss_mb"]) for r in ranks], "cache": str(out / "cache.h5")}  # fmt: skip
+    return {
+        "processes": processes,
+        "threads_per_process": threads,
+        "launch_wall_s": round(wall, 2),
+        "build_s": round(max(r["build_s"] for r in ranks), 2),
+        "windows": ranks[0]["windows"],
+        "peak_rss_mb_per_process": [round(r["peak_rss_mb"]) for r in ranks],
+        "cache": str(out / "cache.h5"),
+    }
 
 
 def main() -> None:
@@ -87,14 +113,19 @@ def main() -> None:
     one_two_threads = arm(args, 1, 2)
     with h5py.File(one["cache"], "r") as a, h5py.File(two["cache"], "r") as b:
         identical = bool(np.array_equal(a["image_features"][:], b["image_features"][:]))
-    print(json.dumps({
-        "what": "frozen ResNet-18 (224 px) image-token cache of the main job's windows, torchrun on CPU",
-        "tasks": args.tasks,
-        "arms": [one, two, one_two_threads],
-        "speedup_2_processes_over_1": round(one["build_s"] / two["build_s"], 2),
-        "speedup_2_processes_over_1_process_2_threads": round(one_two_threads["build_s"] / two["build_s"], 2),
-        "caches_identical": identical,
-    }, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "what": "frozen ResNet-18 (224 px) image-token cache of the main job's windows, torchrun on CPU",
+                "tasks": args.tasks,
+                "arms": [one, two, one_two_threads],
+                "speedup_2_processes_over_1": round(one["build_s"] / two["build_s"], 2),
+                "speedup_2_processes_over_1_process_2_threads": round(one_two_threads["build_s"] / two["build_s"], 2),
+                "caches_identical": identical,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

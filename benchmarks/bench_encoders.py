@@ -26,10 +26,10 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ForwardModel  # noqa: E402
-from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
 
 ENCODERS = {  # name -> overrides of model.cond (the comparison's three runs)
     "cnn": {},
@@ -50,8 +50,10 @@ def build(overrides: dict) -> ForwardModel:
 
 def batch(model: ForwardModel, b: int) -> dict:
     c, g = model.config, torch.Generator().manual_seed(0)
-    out = {TEXT_EMB: torch.randn(b, c.cond.text_dim, generator=g),
-           CODES: torch.randint(0, c.codebook_size, (b, c.code_length), generator=g)}  # fmt: skip
+    out = {
+        TEXT_EMB: torch.randn(b, c.cond.text_dim, generator=g),
+        CODES: torch.randint(0, c.codebook_size, (b, c.code_length), generator=g),
+    }
     images = torch.randint(0, 256, (b, 1, *c.cond.image_size, 3), dtype=torch.uint8, generator=g)
     if c.cond.vision_frozen:  # training reads the cached tokens, stored as float16
         out[IMAGE_FEATURES] = model.cond.image_tokens(images).to(torch.float16)
@@ -93,16 +95,24 @@ def main() -> None:
             frozen.cond.image_tokens(images)
             fill.append(time.perf_counter() - t0)
     base = med(wall["cnn"])
-    print(json.dumps({
-        "batch": args.batch, "repeats": args.repeats, "threads": torch.get_num_threads(),
-        "step_wall_s": {n: round(med(v), 4) for n, v in wall.items()},
-        "step_cpu_s": {n: round(med(v), 4) for n, v in cpu.items()},
-        "step_wall_ratio_to_cnn": {n: round(med(v) / base, 2) for n, v in wall.items()},
-        "trainable_parameters": {n: sum(p.numel() for p in m.parameters() if p.requires_grad)
-                                 for n, (m, _, _) in setups.items()},
-        "frozen_cache_fill_s_per_batch": round(med(fill), 4),
-        "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
-    }, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "batch": args.batch,
+                "repeats": args.repeats,
+                "threads": torch.get_num_threads(),
+                "step_wall_s": {n: round(med(v), 4) for n, v in wall.items()},
+                "step_cpu_s": {n: round(med(v), 4) for n, v in cpu.items()},
+                "step_wall_ratio_to_cnn": {n: round(med(v) / base, 2) for n, v in wall.items()},
+                "trainable_parameters": {
+                    n: sum(p.numel() for p in m.parameters() if p.requires_grad) for n, (m, _, _) in setups.items()
+                },
+                "frozen_cache_fill_s_per_batch": round(med(fill), 4),
+                "peak_rss_mb": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

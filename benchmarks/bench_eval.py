@@ -37,11 +37,14 @@ def main() -> None:
     from amplify_wm.sim.metaworld_env import AVDC_TASKS
 
     p = argparse.ArgumentParser()
-    p.add_argument("--policy", default="expert",
-                   help="expert, a bundle, random: the experiments presets' AMPLIFY with seeded random weights "
-                        "(benchmarks/bench_policy.py), which fails every episode, so each runs its 500 steps; or "
-                        "trained-world: the trained experiments tokenizer and forward model with a random inverse "
-                        "model (realistic plans; random weights plan the same codes at every step)")
+    p.add_argument(
+        "--policy",
+        default="expert",
+        help="expert, a bundle, random: the experiments presets' AMPLIFY with seeded random weights "
+        "(benchmarks/bench_policy.py), which fails every episode, so each runs its 500 steps; or "
+        "trained-world: the trained experiments tokenizer and forward model with a random inverse "
+        "model (realistic plans; random weights plan the same codes at every step)",
+    )
     p.add_argument("--tasks", nargs="+", default=list(AVDC_TASKS))
     p.add_argument("--cameras", nargs="+", default=["corner", "corner2", "corner3"])
     p.add_argument("--seeds", type=int, default=1)
@@ -62,18 +65,30 @@ def main() -> None:
         from policy.bundle import save_bundle
 
         world = (Path("runs/tokenizer/experiments/model"), Path("runs/forward/experiments/model"))
-        dirs, _ = build_stages("experiments", Path(keep.name), use_codes=True,
-                               world=world if a.policy == "trained-world" else None)  # fmt: skip
-        label = {"random": "random AMPLIFY (experiments presets)",
-                 "trained-world": "trained tokenizer and forward model (runs/*/experiments), random inverse model"}[a.policy]  # fmt: skip
+        dirs, _ = build_stages(
+            "experiments", Path(keep.name), use_codes=True, world=world if a.policy == "trained-world" else None
+        )
+        label = {
+            "random": "random AMPLIFY (experiments presets)",
+            "trained-world": "trained tokenizer and forward model (runs/*/experiments), random inverse model",
+        }[a.policy]
         a.policy = str(save_bundle(Path(keep.name) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"]))
     else:
         label = a.policy
 
     def run(packed: bool, out: Path) -> tuple[dict, float]:
-        cfg = ev.EvalPolicyConfig(policy=a.policy, tasks=a.tasks, cameras=a.cameras, seeds=a.seeds,
-                                  num_workers=a.num_workers, video=True, video_episodes=a.video_episodes,
-                                  pack_tasks=packed, out_dir=str(out), progress=False)  # fmt: skip
+        cfg = ev.EvalPolicyConfig(
+            policy=a.policy,
+            tasks=a.tasks,
+            cameras=a.cameras,
+            seeds=a.seeds,
+            num_workers=a.num_workers,
+            video=True,
+            video_episodes=a.video_episodes,
+            pack_tasks=packed,
+            out_dir=str(out),
+            progress=False,
+        )
         real = ev.task_specs
         if not packed:  # the earlier layout rendered every episode, the expert's too
             ev.task_specs = lambda *args, **kw: [dataclasses.replace(s, render=True) for s in real(*args, **kw)]
@@ -85,13 +100,37 @@ def main() -> None:
             ev.task_specs = real
 
     def before(out: Path) -> float:
-        cmd = [sys.executable, "-m", "amplify_wm.cli", "eval", "policy", "--policy", a.policy,
-               "--tasks", json.dumps(a.tasks), "--cameras", json.dumps(a.cameras), "--seeds", str(a.seeds),
-               "--num_workers", str(a.num_workers), "--video_episodes", str(a.video_episodes), "--progress", "false",
-               "--out_dir", str(out)]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-m",
+            "amplify_wm.cli",
+            "eval",
+            "policy",
+            "--policy",
+            a.policy,
+            "--tasks",
+            json.dumps(a.tasks),
+            "--cameras",
+            json.dumps(a.cameras),
+            "--seeds",
+            str(a.seeds),
+            "--num_workers",
+            str(a.num_workers),
+            "--video_episodes",
+            str(a.video_episodes),
+            "--progress",
+            "false",
+            "--out_dir",
+            str(out),
+        ]
         t0 = time.perf_counter()
-        subprocess.run(cmd, cwd=a.before, check=True, stdout=subprocess.DEVNULL,
-                       env={**os.environ, "PYTHONPATH": str(Path(a.before).resolve())})  # fmt: skip
+        subprocess.run(
+            cmd,
+            cwd=a.before,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            env={**os.environ, "PYTHONPATH": str(Path(a.before).resolve())},
+        )
         return time.perf_counter() - t0
 
     extra = {}
@@ -107,18 +146,37 @@ def main() -> None:
         same = episodes("baseline") == episodes("packed")
         if a.before:
             n = base["episodes"]
-            extra = {"before_checkout": a.before, "before_seconds": t_before, "before_rollouts_per_min": 60 * n / t_before,
-                     "speedup_vs_before": t_before / t_packed, "same_episodes_as_before": episodes("before") == episodes("packed")}  # fmt: skip
+            extra = {
+                "before_checkout": a.before,
+                "before_seconds": t_before,
+                "before_rollouts_per_min": 60 * n / t_before,
+                "speedup_vs_before": t_before / t_packed,
+                "same_episodes_as_before": episodes("before") == episodes("packed"),
+            }
     n = base["episodes"]
-    print(json.dumps({**extra,
-        "policy": label, "tasks": len(a.tasks), "cameras": a.cameras, "seeds": a.seeds, "rollouts": n,
-        "num_workers": a.num_workers, "batch_size": ev.DEFAULT_BATCH["metaworld"],
-        "baseline_seconds": t_base, "packed_seconds": t_packed,
-        "baseline_rollouts_per_min": 60 * n / t_base, "packed_rollouts_per_min": 60 * n / t_packed,
-        "speedup": t_base / t_packed, "same_episodes": same,
-        "success_rate": {"baseline": base["mean_success"], "packed": packed["mean_success"]},
-        **peak_rss_mib(),
-    }, indent=2))
+    print(
+        json.dumps(
+            {
+                **extra,
+                "policy": label,
+                "tasks": len(a.tasks),
+                "cameras": a.cameras,
+                "seeds": a.seeds,
+                "rollouts": n,
+                "num_workers": a.num_workers,
+                "batch_size": ev.DEFAULT_BATCH["metaworld"],
+                "baseline_seconds": t_base,
+                "packed_seconds": t_packed,
+                "baseline_rollouts_per_min": 60 * n / t_base,
+                "packed_rollouts_per_min": 60 * n / t_packed,
+                "speedup": t_base / t_packed,
+                "same_episodes": same,
+                "success_rate": {"baseline": base["mean_success"], "packed": packed["mean_success"]},
+                **peak_rss_mib(),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

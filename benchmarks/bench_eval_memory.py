@@ -68,27 +68,65 @@ def main() -> None:
 
     def arm(checkout: Path, out: Path) -> dict:
         report = out.with_suffix(".json")
-        cmd = [sys.executable, "-c", _WRAPPER, str(report), "eval", "policy", "--policy", str(Path(a.policy).resolve()),
-               "--tasks", json.dumps(a.tasks), "--cameras", json.dumps(a.cameras), "--seeds", str(a.seeds),
-               "--max_env_steps", str(a.max_env_steps), "--num_workers", str(a.num_workers), "--video", "false",
-               "--progress", "false", "--out_dir", str(out)]  # fmt: skip
+        cmd = [
+            sys.executable,
+            "-c",
+            _WRAPPER,
+            str(report),
+            "eval",
+            "policy",
+            "--policy",
+            str(Path(a.policy).resolve()),
+            "--tasks",
+            json.dumps(a.tasks),
+            "--cameras",
+            json.dumps(a.cameras),
+            "--seeds",
+            str(a.seeds),
+            "--max_env_steps",
+            str(a.max_env_steps),
+            "--num_workers",
+            str(a.num_workers),
+            "--video",
+            "false",
+            "--progress",
+            "false",
+            "--out_dir",
+            str(out),
+        ]
         t0 = time.perf_counter()
-        subprocess.run(cmd, cwd=checkout, check=True, stdout=subprocess.DEVNULL,
-                       env={**os.environ, "PYTHONPATH": str(checkout.resolve())})  # fmt: skip
+        subprocess.run(
+            cmd,
+            cwd=checkout,
+            check=True,
+            stdout=subprocess.DEVNULL,
+            env={**os.environ, "PYTHONPATH": str(checkout.resolve())},
+        )
         result = {**json.loads(report.read_text()), "seconds": time.perf_counter() - t0}
         episodes = {t: json.loads((out / "tasks" / f"{t}.json").read_text())["episodes"] for t in a.tasks}
         return result, episodes
 
     with tempfile.TemporaryDirectory() as tmp:
         today, eps_today = arm(Path.cwd(), Path(tmp) / "today")
-        out = {"policy": a.policy if "bundle" not in a.policy else "random AMPLIFY (experiments presets)",
-               "tasks": len(a.tasks), "cameras": a.cameras, "seeds": a.seeds,
-               "episodes": len(a.tasks) * len(a.cameras) * a.seeds, "max_env_steps": a.max_env_steps,
-               "num_workers": a.num_workers, "batch_size": ev.DEFAULT_BATCH["metaworld"], "today": today}  # fmt: skip
+        out = {
+            "policy": a.policy if "bundle" not in a.policy else "random AMPLIFY (experiments presets)",
+            "tasks": len(a.tasks),
+            "cameras": a.cameras,
+            "seeds": a.seeds,
+            "episodes": len(a.tasks) * len(a.cameras) * a.seeds,
+            "max_env_steps": a.max_env_steps,
+            "num_workers": a.num_workers,
+            "batch_size": ev.DEFAULT_BATCH["metaworld"],
+            "today": today,
+        }
         if a.before:
             before, eps_before = arm(Path(a.before), Path(tmp) / "before")
-            out.update(before_checkout=a.before, before=before, same_episodes=eps_before == eps_today,
-                       worker_memory_ratio=before["peak_rss_largest_worker_mib"] / today["peak_rss_largest_worker_mib"])  # fmt: skip
+            out.update(
+                before_checkout=a.before,
+                before=before,
+                same_episodes=eps_before == eps_today,
+                worker_memory_ratio=before["peak_rss_largest_worker_mib"] / today["peak_rss_largest_worker_mib"],
+            )
     print(json.dumps(out, indent=2))
 
 

@@ -32,10 +32,10 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES, TEXT_EMB, ForwardModel  # noqa: E402
-from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
 
 
 def median(xs):
@@ -54,7 +54,9 @@ def inputs(model: ForwardModel, b: int) -> dict:
     c = model.config
     g = torch.Generator().manual_seed(0)
     return {
-        keys.IMAGES: torch.randint(0, 256, (b, c.cond.num_views, *c.cond.image_size, 3), dtype=torch.uint8, generator=g),
+        keys.IMAGES: torch.randint(
+            0, 256, (b, c.cond.num_views, *c.cond.image_size, 3), dtype=torch.uint8, generator=g
+        ),
         TEXT_EMB: torch.randn(b, c.cond.text_dim, generator=g),
         CODES: torch.randint(0, c.codebook_size, (b, c.code_length), generator=g),
     }
@@ -102,10 +104,16 @@ def roofline(model: ForwardModel, repeats: int = 5) -> dict:
     prefix_flops = 2 * n * prefix
     weight_bytes = 4 * n
     t = prefix_flops / flops_per_s + (c.code_length - 1) * weight_bytes / gemv_bytes_per_s
-    return {"decoder_parameters": n, "prefix_positions": prefix, "prefix_gflop": prefix_flops / 1e9,
-            "matmul_gflops_per_s": flops_per_s / 1e9, "gemv_gb_per_s": gemv_bytes_per_s / 1e9,
-            "sum_gb_per_s": sum_bytes_per_s / 1e9, "weights_mb_per_code": weight_bytes / 1e6,
-            "roofline_plan_ms_batch1": 1000 * t}  # fmt: skip
+    return {
+        "decoder_parameters": n,
+        "prefix_positions": prefix,
+        "prefix_gflop": prefix_flops / 1e9,
+        "matmul_gflops_per_s": flops_per_s / 1e9,
+        "gemv_gb_per_s": gemv_bytes_per_s / 1e9,
+        "sum_gb_per_s": sum_bytes_per_s / 1e9,
+        "weights_mb_per_code": weight_bytes / 1e6,
+        "roofline_plan_ms_batch1": 1000 * t,
+    }
 
 
 @torch.no_grad()
@@ -113,8 +121,12 @@ def bench_sampling(preset: str, b: int, repeats: int) -> dict:
     model = build(preset).eval()
     batch = inputs(model, b)
     batch[IMAGE_FEATURES] = model.cond.image_tokens(batch.pop(keys.IMAGES))  # the loop alone: tokens given
-    out = {"preset": preset, "batch": b, "decoder_parameters": decoder_parameters(model),
-           "codes": model.config.code_length}  # fmt: skip
+    out = {
+        "preset": preset,
+        "batch": b,
+        "decoder_parameters": decoder_parameters(model),
+        "codes": model.config.code_length,
+    }
     plans = {}
     times = {True: [], False: []}
     for _ in range(repeats + 1):  # interleaved repeats: both see the same machine load; the first is warm-up
@@ -127,15 +139,17 @@ def bench_sampling(preset: str, b: int, repeats: int) -> dict:
     prefix = model.cond.length + 1
     positions_full = sum(prefix + i for i in range(c.code_length))  # what recomputation runs
     positions_kv = prefix + c.code_length - 1
-    out.update({
-        "plan_ms_kv_cache": 1000 * kv,
-        "plan_ms_full_recompute": 1000 * full,
-        "full_over_kv": full / kv,
-        "position_count_ratio": positions_full / positions_kv,
-        "codes_per_s_kv_cache": b * c.code_length / kv,
-        "codes_per_s_full_recompute": b * c.code_length / full,
-        "same_plans": bool(torch.equal(plans[True], plans[False])),
-    })
+    out.update(
+        {
+            "plan_ms_kv_cache": 1000 * kv,
+            "plan_ms_full_recompute": 1000 * full,
+            "full_over_kv": full / kv,
+            "position_count_ratio": positions_full / positions_kv,
+            "codes_per_s_kv_cache": b * c.code_length / kv,
+            "codes_per_s_full_recompute": b * c.code_length / full,
+            "same_plans": bool(torch.equal(plans[True], plans[False])),
+        }
+    )
     if b == 1:
         r = roofline(model)
         out["roofline"] = r
@@ -160,17 +174,29 @@ def bench_training(preset: str, b: int, steps: int, from_frames: bool) -> dict:
         if i:
             times.append(time.perf_counter() - t0)
     s = median(times)
-    return {"preset": preset, "batch": b, "input": "raw frames" if from_frames else "cached image tokens",
-            "step_s_median": s, "train_samples_per_s": b / s}  # fmt: skip
+    return {
+        "preset": preset,
+        "batch": b,
+        "input": "raw frames" if from_frames else "cached image tokens",
+        "step_s_median": s,
+        "train_samples_per_s": b / s,
+    }
 
 
 def main() -> None:
     result = {
         "machine": {"threads": torch.get_num_threads(), "cuda": torch.cuda.is_available()},
-        "sampling": [bench_sampling("paper", 1, 5), bench_sampling("paper", 32, 1), bench_sampling("tiny", 1, 5),
-                     bench_sampling("tiny", 32, 3)],  # fmt: skip
-        "training": [bench_training("tiny", 32, 5, from_frames=False), bench_training("tiny", 32, 3, from_frames=True),
-                     bench_training("paper", 8, 3, from_frames=False)],  # fmt: skip
+        "sampling": [
+            bench_sampling("paper", 1, 5),
+            bench_sampling("paper", 32, 1),
+            bench_sampling("tiny", 1, 5),
+            bench_sampling("tiny", 32, 3),
+        ],
+        "training": [
+            bench_training("tiny", 32, 5, from_frames=False),
+            bench_training("tiny", 32, 3, from_frames=True),
+            bench_training("paper", 8, 3, from_frames=False),
+        ],
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }
     print(json.dumps(result, indent=2))

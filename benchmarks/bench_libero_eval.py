@@ -38,11 +38,23 @@ def main() -> None:
     from policy.evaluate import DEFAULT_BATCH, EvalPolicyConfig, evaluate_policy
 
     def run(batched: bool, out: Path) -> tuple[dict, float]:
-        layout = {"num_workers": a.num_workers, "pack_tasks": True} if batched else \
-            {"num_workers": 0, "batch_size": 1, "pack_tasks": False}  # fmt: skip
-        cfg = load_config(EvalPolicyConfig, "configs/eval/libero.yaml", {
-            "policy": a.policy, "libero": {"suite": a.suite, "tasks": a.tasks, "episodes": a.episodes},
-            "video": False, "progress": False, "out_dir": str(out), **layout})  # fmt: skip
+        layout = (
+            {"num_workers": a.num_workers, "pack_tasks": True}
+            if batched
+            else {"num_workers": 0, "batch_size": 1, "pack_tasks": False}
+        )
+        cfg = load_config(
+            EvalPolicyConfig,
+            "configs/eval/libero.yaml",
+            {
+                "policy": a.policy,
+                "libero": {"suite": a.suite, "tasks": a.tasks, "episodes": a.episodes},
+                "video": False,
+                "progress": False,
+                "out_dir": str(out),
+                **layout,
+            },
+        )
         t0 = time.perf_counter()
         result = evaluate_policy(cfg)
         return result, time.perf_counter() - t0
@@ -52,19 +64,35 @@ def main() -> None:
         batched, t_batched = run(True, Path(tmp) / "batched")
 
         def episodes(root: str) -> dict:
-            return {p.name: json.loads(p.read_text())["episodes"] for p in sorted((Path(tmp) / root / "tasks").glob("*.json"))}
+            return {
+                p.name: json.loads(p.read_text())["episodes"]
+                for p in sorted((Path(tmp) / root / "tasks").glob("*.json"))
+            }
 
         same = episodes("single") == episodes("batched")
     n = single["episodes"]
-    print(json.dumps({
-        "policy": a.policy, "suite": a.suite, "tasks": a.tasks, "init_states_per_task": a.episodes, "episodes": n,
-        "num_workers": a.num_workers, "batch_size": DEFAULT_BATCH["libero"],
-        "one_at_a_time_seconds": t_single, "batched_seconds": t_batched,
-        "one_at_a_time_episodes_per_min": 60 * n / t_single, "batched_episodes_per_min": 60 * n / t_batched,
-        "speedup": t_single / t_batched, "same_episodes": same,
-        "success_rate": {"one_at_a_time": single["mean_success"], "batched": batched["mean_success"]},
-        **peak_rss_mib(),
-    }, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "policy": a.policy,
+                "suite": a.suite,
+                "tasks": a.tasks,
+                "init_states_per_task": a.episodes,
+                "episodes": n,
+                "num_workers": a.num_workers,
+                "batch_size": DEFAULT_BATCH["libero"],
+                "one_at_a_time_seconds": t_single,
+                "batched_seconds": t_batched,
+                "one_at_a_time_episodes_per_min": 60 * n / t_single,
+                "batched_episodes_per_min": 60 * n / t_batched,
+                "speedup": t_single / t_batched,
+                "same_episodes": same,
+                "success_rate": {"one_at_a_time": single["mean_success"], "batched": batched["mean_success"]},
+                **peak_rss_mib(),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

@@ -25,11 +25,17 @@ def summarise(out_dir: Path) -> dict:
     stages = {}
     for name, rec in record.items():
         rss = rec.get("peak_rss_mb") or {}
-        stages[name] = {"seconds": rec["seconds"], "skipped_last_run": rec.get("skipped", False),
-                        "peak_rss_mb": round(max(rss.get("self", 0), rss.get("children", 0)))}  # fmt: skip
-    return {"out_dir": str(out_dir), "stages": stages,
-            "stage_seconds_total": round(sum(s["seconds"] for s in stages.values()), 1),
-            "peak_rss_mb": max((s["peak_rss_mb"] for s in stages.values()), default=None)}  # fmt: skip
+        stages[name] = {
+            "seconds": rec["seconds"],
+            "skipped_last_run": rec.get("skipped", False),
+            "peak_rss_mb": round(max(rss.get("self", 0), rss.get("children", 0))),
+        }
+    return {
+        "out_dir": str(out_dir),
+        "stages": stages,
+        "stage_seconds_total": round(sum(s["seconds"] for s in stages.values()), 1),
+        "peak_rss_mb": max((s["peak_rss_mb"] for s in stages.values()), default=None),
+    }
 
 
 def main() -> None:
@@ -48,13 +54,31 @@ def main() -> None:
         p.error(f"{out} exists: the benchmark times a main job from scratch; name a new folder")
     cli = Path(sys.executable).with_name("amplify-wm")
     # The data and tracks paths follow out_dir, so nothing of another run is reused.
-    cmd = [str(cli), "run", "--config", a.config, "--out_dir", str(out), "--data.out_dir", str(out / "data/metaworld"),
-           "--tracks.data", str(out / "data/metaworld"), "--tracks.out_dir", str(out / "tracks")]  # fmt: skip
+    cmd = [
+        str(cli),
+        "run",
+        "--config",
+        a.config,
+        "--out_dir",
+        str(out),
+        "--data.out_dir",
+        str(out / "data/metaworld"),
+        "--tracks.data",
+        str(out / "data/metaworld"),
+        "--tracks.out_dir",
+        str(out / "tracks"),
+    ]
     t0 = time.perf_counter()
     subprocess.run(cmd, check=True, env=os.environ.copy())
     result = summarise(out)
-    result.update({"wall_s": round(time.perf_counter() - t0, 1), "command": " ".join(cmd),
-                   "omp_num_threads": os.environ.get("OMP_NUM_THREADS"), "cpus": os.cpu_count()})  # fmt: skip
+    result.update(
+        {
+            "wall_s": round(time.perf_counter() - t0, 1),
+            "command": " ".join(cmd),
+            "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+            "cpus": os.cpu_count(),
+        }
+    )
     print(json.dumps(result, indent=2))
 
 

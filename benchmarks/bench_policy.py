@@ -51,16 +51,16 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
+from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
 from amplify_wm.config import derive_field, load_config, to_dict  # noqa: E402
 from amplify_wm.models.encoders import WeightsUnavailable, make_text_encoder  # noqa: E402
 from amplify_wm.models.forward import ForwardModel  # noqa: E402
-from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
-from amplify_wm.pretrained import bind_tokenizer, fingerprint  # noqa: E402
-from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
 from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
+from amplify_wm.pretrained import bind_tokenizer, fingerprint  # noqa: E402
+from policy.bundle import save_bundle  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
 from policy.runtime import AmplifyPolicy  # noqa: E402
-from policy.bundle import save_bundle  # noqa: E402
 from policy.train import TrainInverseConfig  # noqa: E402
 
 CASES = ("tiny", "tiny_bc", "paper")
@@ -108,8 +108,9 @@ def no_pretrained(vision_cfg):
     return dataclasses.replace(vision_cfg, vision_weights="none")  # ImageNet weights are not on this machine
 
 
-def build_stages(size: str, root: Path, use_codes: bool,
-                 world: tuple[Path, Path] | None = None) -> tuple[dict[str, Path | None], bool]:  # fmt: skip
+def build_stages(
+    size: str, root: Path, use_codes: bool, world: tuple[Path, Path] | None = None
+) -> tuple[dict[str, Path | None], bool]:
     """Seeded random tokenizer / forward / inverse model dirs under ``root`` (tokenizer and forward
     only when ``use_codes``); also whether the text encoder's weights are here. ``world`` =
     (tokenizer, forward) model dirs of trained models to use instead of random ones (the inverse
@@ -141,8 +142,9 @@ def build_stages(size: str, root: Path, use_codes: bool,
         fwd = ForwardModel(m)
         if m.code_inputs == "tokenizer":
             fwd.set_code_table(tok.code_table())
-        dirs["forward"] = fwd.save_pretrained(root / "forward", extra={"data": to_dict(fwd_cfg.data),
-                                                                       "text": to_dict(fwd_cfg.text)})  # fmt: skip
+        dirs["forward"] = fwd.save_pretrained(
+            root / "forward", extra={"data": to_dict(fwd_cfg.data), "text": to_dict(fwd_cfg.text)}
+        )
         del fwd
     # 3. Inverse model: the stage's _model_config (dims from the data, codes from the tokenizer),
     #    phase 2's forward fingerprint, and the normalisation statistics of `action_norm none`.
@@ -154,8 +156,9 @@ def build_stages(size: str, root: Path, use_codes: bool,
         m = bind_tokenizer(m, tok, tok_fp, dirs["tokenizer"], inv_cfg.data.sample_views, inv_cfg.data.horizon)
         m = dataclasses.replace(m, forward_path=str(dirs["forward"]), forward_fingerprint=fingerprint(dirs["forward"]))
     inv = InverseDynamics(m)
-    inv.set_normalization(torch.zeros(proprio_dim), torch.ones(proprio_dim), -torch.ones(action_dim),
-                          torch.ones(action_dim))  # fmt: skip
+    inv.set_normalization(
+        torch.zeros(proprio_dim), torch.ones(proprio_dim), -torch.ones(action_dim), torch.ones(action_dim)
+    )
     if use_codes:
         inv.set_code_table(tok.code_table())
     dirs["inverse"] = inv.save_pretrained(root / "inverse", extra={"data": to_dict(inv_cfg.data), "phase": 2})
@@ -187,9 +190,14 @@ class PartTimer:
 def observations(policy: AmplifyPolicy, n: int) -> list[dict]:
     g = np.random.default_rng(0)
     h, w = policy.image_size
-    return [{"images": {c: g.integers(0, 256, (1, h, w, 3), dtype=np.uint8) for c in policy.cameras},
-             "proprio": g.standard_normal((1, policy.proprio_dim)).astype(np.float32),
-             "instruction": [INSTRUCTION]} for _ in range(n)]  # fmt: skip
+    return [
+        {
+            "images": {c: g.integers(0, 256, (1, h, w, 3), dtype=np.uint8) for c in policy.cameras},
+            "proprio": g.standard_normal((1, policy.proprio_dim)).astype(np.float32),
+            "instruction": [INSTRUCTION],
+        }
+        for _ in range(n)
+    ]
 
 
 def parameters(module: torch.nn.Module, vision_prefix: str | None = None) -> dict:
@@ -203,9 +211,12 @@ def parameters(module: torch.nn.Module, vision_prefix: str | None = None) -> dic
 
 def bench_case(case: str, steps: int, warmup: int) -> dict:
     size, use_codes = case.removesuffix("_bc"), not case.endswith("_bc")
-    out: dict = {"case": case, "kind": "amplify" if use_codes else "bc",
-                 "configs": [f"configs/{s}/{size}.yaml" for s in (("tokenizer", "forward") if use_codes else ())]
-                 + [f"configs/inverse/{size}.yaml"]}  # fmt: skip
+    out: dict = {
+        "case": case,
+        "kind": "amplify" if use_codes else "bc",
+        "configs": [f"configs/{s}/{size}.yaml" for s in (("tokenizer", "forward") if use_codes else ())]
+        + [f"configs/inverse/{size}.yaml"],
+    }
     with tempfile.TemporaryDirectory(prefix=f"bench_policy_{case}_") as tmp:
         # 1. Stages, bundle, policy.
         t0 = time.perf_counter()
@@ -224,8 +235,11 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         out["build_and_save_s"] = t1 - t0
         out["load_s"] = time.perf_counter() - t1
     # The weights are in memory now; the temporary directory (bundle included) is gone.
-    out["text_encoder"] = (None if not use_codes else
-                           f"{policy.desc['text']['name']} ({'real' if text_here else 'stand-in: weights not here'})")  # fmt: skip
+    out["text_encoder"] = (
+        None
+        if not use_codes
+        else f"{policy.desc['text']['name']} ({'real' if text_here else 'stand-in: weights not here'})"
+    )
     out["text_embedding_cached"] = use_codes  # TextEmbeddingCache in the policy: one encode per instruction
     out["cameras"], out["image_size"] = policy.cameras, list(policy.image_size)
     out["chunk_size"], out["proprio_dim"], out["action_dim"] = policy.chunk_size, policy.proprio_dim, policy.action_dim
@@ -262,8 +276,12 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
     ms = 1000.0
     out["first_step_ms"] = ms * totals[0]  # the instruction's embedding is encoded here, once
     out["steps_timed"], out["warmup_steps"] = steps, warmup
-    out["select_action_ms"] = {"median": ms * median(run_total), "p90": ms * p90(run_total),
-                               "min": ms * min(run_total), "max": ms * max(run_total)}  # fmt: skip
+    out["select_action_ms"] = {
+        "median": ms * median(run_total),
+        "p90": ms * p90(run_total),
+        "min": ms * min(run_total),
+        "max": ms * max(run_total),
+    }
     # CPU seconds of this process per step (all its threads): less moved by other jobs than wall time.
     out["select_action_cpu_ms_median"] = ms * median(cpu[warmup:])
     split = {}
@@ -274,20 +292,28 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
     other = [t - sum(p.get(k, 0.0) for k in top) for t, p in zip(run_total, run_parts)]
     split["other"] = {"median": ms * median(other), "p90": ms * p90(other)}
     out["split_ms"] = split
-    out["split_note"] = ("plan_image_encoder is inside plan_forward_generate; inverse_image_encoder inside "
-                         "inverse_predict; plan_decode_tracks only fills policy.last_tracks (videos), the "
-                         "inverse model does not read it")  # fmt: skip
+    out["split_note"] = (
+        "plan_image_encoder is inside plan_forward_generate; inverse_image_encoder inside "
+        "inverse_predict; plan_decode_tracks only fills policy.last_tracks (videos), the "
+        "inverse model does not read it"
+    )
     hz = 1.0 / median(run_total)
-    out["control_hz"] = {"median": hz, "p90_step": 1.0 / p90(run_total), "paper_hz": PAPER_HZ,
-                         "over_paper": hz / PAPER_HZ, "meets_paper_at_p90": 1.0 / p90(run_total) >= PAPER_HZ}  # fmt: skip
+    out["control_hz"] = {
+        "median": hz,
+        "p90_step": 1.0 / p90(run_total),
+        "paper_hz": PAPER_HZ,
+        "over_paper": hz / PAPER_HZ,
+        "meets_paper_at_p90": 1.0 / p90(run_total) >= PAPER_HZ,
+    }
     out["rss_mb_after_run"] = rss_mb()
     out["peak_rss_mb"] = peak_rss_mb()  # this process: building, saving, loading and running
     return out
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="what to time (default: all)")
     parser.add_argument("--steps", type=int, default=20, help="timed control steps per case (default 20)")
     parser.add_argument("--warmup", type=int, default=3, help="untimed control steps first (default 3)")
@@ -308,18 +334,25 @@ def main() -> None:
             raise SystemExit(f"bench_policy: case {case} failed (exit {proc.returncode})")
         cases.append(json.loads(proc.stdout.strip().splitlines()[-1]))
     result = {
-        "command": "OMP_NUM_THREADS=" + os.environ.get("OMP_NUM_THREADS", "<unset>") + " " + " ".join(
-            [".venv/bin/python", "benchmarks/bench_policy.py", *sys.argv[1:]]),
-        "machine": {"torch_threads": torch.get_num_threads(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
-                    "cpus": os.cpu_count(), "cuda": torch.cuda.is_available(), "torch": torch.__version__,
-                    "loadavg_before": [round(x, 2) for x in load_before],
-                    "loadavg_after": [round(x, 2) for x in os.getloadavg()],
-                    "note": "shared machine, other jobs running: latencies are upper bounds of an idle one"},
+        "command": "OMP_NUM_THREADS="
+        + os.environ.get("OMP_NUM_THREADS", "<unset>")
+        + " "
+        + " ".join([".venv/bin/python", "benchmarks/bench_policy.py", *sys.argv[1:]]),
+        "machine": {
+            "torch_threads": torch.get_num_threads(),
+            "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+            "cpus": os.cpu_count(),
+            "cuda": torch.cuda.is_available(),
+            "torch": torch.__version__,
+            "loadavg_before": [round(x, 2) for x in load_before],
+            "loadavg_after": [round(x, 2) for x in os.getloadavg()],
+            "note": "shared machine, other jobs running: latencies are upper bounds of an idle one",
+        },
         "device": "cpu",
         "batch": 1,
         "execution": "temporal ensembling (a new chunk every step, decay 0.01), greedy KV-cached plan",
         "cases": cases,
-    }  # fmt: skip
+    }
     print(json.dumps(result, indent=2))
 
 

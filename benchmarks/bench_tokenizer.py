@@ -24,10 +24,10 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from amplify_wm.commands.tokenizer import TrainTokenizerConfig  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import dataset as dataset_module  # noqa: E402
 from amplify_wm.data.dataset import DataConfig, WindowDataset  # noqa: E402
-from amplify_wm.commands.tokenizer import TrainTokenizerConfig  # noqa: E402
 from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 
@@ -88,9 +88,15 @@ def bench_loader(data: str, tracks: str, workers: int, batches: int, batch: int)
     dataset_module.open_h5 = counting_open  # counts opens in this process (workers: see below)
     ds = WindowDataset(DataConfig(data=data, tracks=tracks), "train")
     index_opens = opens["n"]  # one metadata open per file while indexing
-    loader = torch.utils.data.DataLoader(ds, batch_size=batch, shuffle=True, num_workers=workers,
-                                         collate_fn=default_collate, drop_last=True,
-                                         persistent_workers=workers > 0)  # fmt: skip
+    loader = torch.utils.data.DataLoader(
+        ds,
+        batch_size=batch,
+        shuffle=True,
+        num_workers=workers,
+        collate_fn=default_collate,
+        drop_last=True,
+        persistent_workers=workers > 0,
+    )
     n = 0
     it = iter(loader)
     next(it)  # start-up (worker spawn) is not counted
@@ -105,7 +111,13 @@ def bench_loader(data: str, tracks: str, workers: int, batches: int, batch: int)
     dt = time.perf_counter() - t0
     item_opens = opens["n"] - index_opens
     dataset_module.open_h5 = real_open
-    out = {"workers": workers, "batch": batch, "samples_per_s": n / dt, "windows": len(ds), "files": len(ds.track_files)}
+    out = {
+        "workers": workers,
+        "batch": batch,
+        "samples_per_s": n / dt,
+        "windows": len(ds),
+        "files": len(ds.track_files),
+    }
     if workers == 0:  # in-process: every open is visible
         out["hdf5_opens_while_loading"] = item_opens
         out["items_loaded"] = n + batch

@@ -44,22 +44,36 @@ def main() -> None:
 
     tmp = Path(tempfile.mkdtemp(prefix="bench_tracks_"))
     data_dir = tmp / "data"
-    cfg = MetaWorldDataConfig(out_dir=str(data_dir), tasks=args.tasks.split(","), episodes=args.episodes,
-                              cameras=args.cameras.split(","), seed=7, workers=args.workers)  # fmt: skip
+    cfg = MetaWorldDataConfig(
+        out_dir=str(data_dir),
+        tasks=args.tasks.split(","),
+        episodes=args.episodes,
+        cameras=args.cameras.split(","),
+        seed=7,
+        workers=args.workers,
+    )
     # 1. Generation with rendering (RGB + depth + segmentation per camera and frame).
     gen = generate_dataset(cfg)
-    result = {"generation": {"episodes": gen["episodes_recorded"], "seconds": round(gen["seconds"], 2),
-                             "episodes_per_second": round(gen["episodes_per_second"], 3),
-                             "expert_success_rate": gen["expert_success_rate"], "workers": args.workers,
-                             "cameras": cfg.cameras}}  # fmt: skip
+    result = {
+        "generation": {
+            "episodes": gen["episodes_recorded"],
+            "seconds": round(gen["seconds"], 2),
+            "episodes_per_second": round(gen["episodes_per_second"], 3),
+            "expert_success_rate": gen["expert_success_rate"],
+            "workers": args.workers,
+            "cameras": cfg.cameras,
+        }
+    }
 
     # 2. Tracker speed: one process, the whole dataset, frames/s of the 400-point 16-step grid.
     reader = MetaWorldReader(data_dir)
     episodes = [reader.load(ref, with_sim=True) for ref in reader.refs()]
     queries = unnormalise(grid_points(20), cfg.image_size)
-    variants = {"sim": {"tracker": "sim"},
-                "opencv_dis": {"tracker": "opencv", "opencv.method": "dis"},
-                "opencv_lk": {"tracker": "opencv", "opencv.method": "lk"}}  # fmt: skip
+    variants = {
+        "sim": {"tracker": "sim"},
+        "opencv_dis": {"tracker": "opencv", "opencv.method": "dis"},
+        "opencv_lk": {"tracker": "opencv", "opencv.method": "lk"},
+    }
     if args.cotracker_checkpoint:
         variants["cotracker"] = {"tracker": "cotracker", "cotracker.checkpoint": args.cotracker_checkpoint}
     speed = {}
@@ -84,8 +98,11 @@ def main() -> None:
         if name == "cotracker" and "unavailable" in speed[name]:
             continue
         out = str(tmp / name)
-        run_tracks(load_config(TracksConfig, overrides={**overrides, "data": str(data_dir), "out_dir": out,
-                                                        "workers": args.workers}))  # fmt: skip
+        run_tracks(
+            load_config(
+                TracksConfig, overrides={**overrides, "data": str(data_dir), "out_dir": out, "workers": args.workers}
+            )
+        )
         roots[name] = out
     report = tracker_report(reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"}, cfg.image_size)
     result["accuracy_vs_sim"] = report

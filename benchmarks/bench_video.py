@@ -36,9 +36,9 @@ from amplify_wm.training.trainer import default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
 from video_diffusion.metrics import psnr  # noqa: E402
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion  # noqa: E402
-from video_diffusion.train import TrainVideoConfig, resolve_model_config  # noqa: E402
 from video_diffusion.pipeline import load_video_model  # noqa: E402
 from video_diffusion.text import TextTokenCache  # noqa: E402
+from video_diffusion.train import TrainVideoConfig, resolve_model_config  # noqa: E402
 
 
 def median(xs):
@@ -51,7 +51,13 @@ def build(checkpoint: str | None):
     if checkpoint:
         model, meta, _ = load_video_model(checkpoint)
         tok, _ = load_tokenizer(model.config.tokenizer_path, model.config.tokenizer_fingerprint)
-        return model, build_config(DataConfig, meta["data"]), build_config(TextEncoderConfig, meta["text"]), tok, "trained"
+        return (
+            model,
+            build_config(DataConfig, meta["data"]),
+            build_config(TextEncoderConfig, meta["text"]),
+            tok,
+            "trained",
+        )
     tok = load_tokenizer(cfg.tokenizer)
     text = TextTokenCache(cfg.text, cfg.cache_dir)
     torch.manual_seed(0)
@@ -90,7 +96,9 @@ def main() -> None:
         target = (batch[VIDEO][:, 1:] + 1) / 2
         for sampler, k, eta in samplers:
             t0 = time.perf_counter()
-            out = model.sample(cond, batch[VIDEO][:, 0], sampler, k, args.guidance, torch.Generator().manual_seed(n), eta=eta)
+            out = model.sample(
+                cond, batch[VIDEO][:, 0], sampler, k, args.guidance, torch.Generator().manual_seed(n), eta=eta
+            )
             seconds[key[sampler, k, eta]].append(time.perf_counter() - t0)
             scores[key[sampler, k, eta]].append(float(psnr((out + 1) / 2, target)[0]))
     ddpm = f"ddpm_{c.train_timesteps}"
@@ -118,14 +126,24 @@ def main() -> None:
         times.append(time.perf_counter() - t0)
     step_s = median(times[1:] if len(times) > 1 else times)  # the first step pays for allocation
 
-    print(json.dumps({
-        "weights": weights, "checkpoint": args.checkpoint, "threads": torch.get_num_threads(),
-        "image_size": list(c.image_size), "frames_generated": c.future_frames,
-        "parameters": sum(p.numel() for p in model.parameters()), "clips": len(picks), "guidance": args.guidance,
-        "sampling_batch1": sampling,
-        "training": {"batch": args.batch, "seconds_per_step": step_s, "samples_per_s": args.batch / step_s},
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    }, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "weights": weights,
+                "checkpoint": args.checkpoint,
+                "threads": torch.get_num_threads(),
+                "image_size": list(c.image_size),
+                "frames_generated": c.future_frames,
+                "parameters": sum(p.numel() for p in model.parameters()),
+                "clips": len(picks),
+                "guidance": args.guidance,
+                "sampling_batch1": sampling,
+                "training": {"batch": args.batch, "seconds_per_step": step_s, "samples_per_s": args.batch / step_s},
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

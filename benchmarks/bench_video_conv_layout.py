@@ -35,9 +35,10 @@ sys.path.insert(0, str(ROOT))
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
+from bench_video_precision import median, synthetic_batches  # noqa: E402
+
 import video_diffusion.unet as unet  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
-from bench_video_precision import median, synthetic_batches  # noqa: E402
 from video_diffusion.train import TrainVideoConfig, build_video_model  # noqa: E402
 
 LAYOUTS = {"folded": lambda x: False, "3d": lambda x: x.device.type == "cpu"}
@@ -79,8 +80,12 @@ def main() -> None:
     # 3. The same computation (first, on the untrained weights).
     loss_f, grad_f = loss_and_gradient(model, batches[0], "folded")
     loss_3, grad_3 = loss_and_gradient(model, batches[0], "3d")
-    numerics = {"loss_folded": loss_f, "loss_3d": loss_3, "loss_abs_difference": abs(loss_3 - loss_f),
-                "gradient_relative_difference": float((grad_3 - grad_f).norm() / grad_f.norm())}  # fmt: skip
+    numerics = {
+        "loss_folded": loss_f,
+        "loss_3d": loss_3,
+        "loss_abs_difference": abs(loss_3 - loss_f),
+        "gradient_relative_difference": float((grad_3 - grad_f).norm() / grad_f.norm()),
+    }
 
     # 1. Training steps, interleaved, from the same initial weights.
     models = {k: model if i == 0 else copy.deepcopy(model) for i, k in enumerate(LAYOUTS)}
@@ -88,12 +93,14 @@ def main() -> None:
     train_s = {k: [] for k in LAYOUTS}
     for i, batch in enumerate(batches):
         for k in LAYOUTS:
+
             def step(m=models[k], opt=opts[k], batch=batch, seed=100 + i):
                 torch.manual_seed(seed)
                 loss, _ = m(batch)
                 loss.backward()
                 opt.step()
                 opt.zero_grad(set_to_none=True)
+
             dt = timed(k, step)
             if i:  # the first of each pays for allocation
                 train_s[k].append(dt)
@@ -110,15 +117,29 @@ def main() -> None:
 
     train = {k: median(v) for k, v in train_s.items()}
     fwd = {k: median(v) for k, v in forward_s.items()}
-    print(json.dumps({
-        "config": args.config, "threads": torch.get_num_threads(), "batch": args.batch, "timed_steps": args.steps,
-        "image_size": list(mc.image_size), "frames_generated": mc.future_frames, "parameters": sum(p.numel() for p in model.parameters()),
-        "batches": "synthetic (random clips, text-only model)",
-        "train_step_seconds": train, "train_step_all_seconds": train_s, "train_speedup_3d": train["folded"] / train["3d"],
-        "forward_seconds": fwd, "forward_all_seconds": forward_s, "forward_speedup_3d": fwd["folded"] / fwd["3d"],
-        "numerics_one_batch": numerics,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    }, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "config": args.config,
+                "threads": torch.get_num_threads(),
+                "batch": args.batch,
+                "timed_steps": args.steps,
+                "image_size": list(mc.image_size),
+                "frames_generated": mc.future_frames,
+                "parameters": sum(p.numel() for p in model.parameters()),
+                "batches": "synthetic (random clips, text-only model)",
+                "train_step_seconds": train,
+                "train_step_all_seconds": train_s,
+                "train_speedup_3d": train["folded"] / train["3d"],
+                "forward_seconds": fwd,
+                "forward_all_seconds": forward_s,
+                "forward_speedup_3d": fwd["folded"] / fwd["3d"],
+                "numerics_one_batch": numerics,
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

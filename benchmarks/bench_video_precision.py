@@ -59,9 +59,14 @@ def synthetic_batches(model_cfg, batch: int, count: int) -> list[dict]:
     """``count`` batches of random clips and text token states of the preset's shapes (seeded)."""
     g = torch.Generator().manual_seed(0)
     b, f, (h, w), n = batch, model_cfg.future_frames, model_cfg.image_size, model_cfg.max_text_tokens
-    return [{VIDEO: torch.rand(b, 1 + f, 3, h, w, generator=g) * 2 - 1,
-             TEXT_TOKENS: torch.randn(b, n, model_cfg.text_dim, generator=g),
-             TEXT_MASK: torch.ones(b, n, dtype=torch.bool)} for _ in range(count)]  # fmt: skip
+    return [
+        {
+            VIDEO: torch.rand(b, 1 + f, 3, h, w, generator=g) * 2 - 1,
+            TEXT_TOKENS: torch.randn(b, n, model_cfg.text_dim, generator=g),
+            TEXT_MASK: torch.ones(b, n, dtype=torch.bool),
+        }
+        for _ in range(count)
+    ]
 
 
 def precision(name: str):
@@ -113,8 +118,10 @@ def main() -> None:
     else:
         g = torch.Generator().manual_seed(0)
         train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
-        batches = [default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
-                   for _ in range(args.steps + 1)]  # fmt: skip
+        batches = [
+            default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
+            for _ in range(args.steps + 1)
+        ]
 
     # 3. (first, on the untrained weights) what bf16 changes in the loss and the gradient.
     fp32.train()
@@ -124,10 +131,12 @@ def main() -> None:
         loss32, grad32 = gradient(fp32, batches[0], "fp32", seed=1)
         loss16, grad16 = gradient(fp32, batches[0], "bf16", seed=1)
         numerics = {
-            "loss_fp32": loss32, "loss_bf16": loss16, "loss_relative_difference": abs(loss16 - loss32) / abs(loss32),
+            "loss_fp32": loss32,
+            "loss_bf16": loss16,
+            "loss_relative_difference": abs(loss16 - loss32) / abs(loss32),
             "gradient_relative_difference": float((grad16 - grad32).norm() / grad32.norm()),
             "gradient_cosine": float(torch.nn.functional.cosine_similarity(grad16, grad32, dim=0)),
-        }  # fmt: skip
+        }
 
     # 2. Interleaved steps from the same initial weights.
     models = {name: fp32 if i == 0 else copy.deepcopy(fp32) for i, name in enumerate(dict.fromkeys(args.precisions))}
@@ -140,18 +149,30 @@ def main() -> None:
                 seconds[name].append(dt)
     step = {k: median(v) for k, v in seconds.items()}
 
-    print(json.dumps({
-        "config": args.config, "threads": torch.get_num_threads(), "batch": args.batch, "timed_steps": args.steps,
-        "image_size": list(model_cfg.image_size), "frames_generated": model_cfg.future_frames,
-        "parameters": sum(p.numel() for p in fp32.parameters()),
-        "batches": "synthetic (random clips, text-only model)" if args.synthetic else "real training clips",
-        "cpu_has_avx512_bf16": "avx512_bf16" in Path("/proc/cpuinfo").read_text() if Path("/proc/cpuinfo").exists() else None,
-        "cpu_native_bf16": cpu_has_native_bf16(),
-        "seconds_per_step": step, "all_seconds": seconds,
-        "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"] if both else None,
-        "numerics_one_batch": numerics,
-        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    }, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "config": args.config,
+                "threads": torch.get_num_threads(),
+                "batch": args.batch,
+                "timed_steps": args.steps,
+                "image_size": list(model_cfg.image_size),
+                "frames_generated": model_cfg.future_frames,
+                "parameters": sum(p.numel() for p in fp32.parameters()),
+                "batches": "synthetic (random clips, text-only model)" if args.synthetic else "real training clips",
+                "cpu_has_avx512_bf16": "avx512_bf16" in Path("/proc/cpuinfo").read_text()
+                if Path("/proc/cpuinfo").exists()
+                else None,
+                "cpu_native_bf16": cpu_has_native_bf16(),
+                "seconds_per_step": step,
+                "all_seconds": seconds,
+                "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"] if both else None,
+                "numerics_one_batch": numerics,
+                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

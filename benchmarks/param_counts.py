@@ -42,10 +42,10 @@ def _no_weights(vision):
 
 def paper_models() -> dict[str, torch.nn.Module]:
     """The paper presets' models (and the AVDC-size video model), built on the meta device."""
-    from amplify_wm.config import load_config
-    from amplify_wm.models.forward import ForwardModel, TrackRegressor
     from amplify_wm.commands.forward import TrainForwardConfig, TrainRegressorConfig
     from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names
+    from amplify_wm.config import load_config
+    from amplify_wm.models.forward import ForwardModel, TrackRegressor
     from amplify_wm.models.tokenizer import MotionTokenizer
     from policy.inverse import InverseDynamics
     from policy.train import TrainInverseConfig
@@ -63,12 +63,17 @@ def paper_models() -> dict[str, torch.nn.Module]:
         reg = preset(TrainRegressorConfig, "configs/regressor/paper.yaml").model
         reg = dataclasses.replace(reg, cond=dataclasses.replace(_no_weights(reg.cond), text_dim=T5_SMALL_DIM))
         inv = preset(TrainInverseConfig, "configs/inverse/paper.yaml").model
-        inv = dataclasses.replace(inv, vision=_no_weights(inv.vision), proprio_dim=LIBERO_PROPRIO_DIM,
-                                  action_dim=LIBERO_ACTION_DIM, **vocab)  # fmt: skip
+        inv = dataclasses.replace(
+            inv, vision=_no_weights(inv.vision), proprio_dim=LIBERO_PROPRIO_DIM, action_dim=LIBERO_ACTION_DIM, **vocab
+        )
         video = preset(TrainVideoConfig, "configs/video/avdc.yaml").model
-        return {"tokenizer": tok, "forward": ForwardModel(fwd), "regressor": TrackRegressor(reg),
-                "inverse": InverseDynamics(inv),
-                "video_avdc": VideoDiffusion(dataclasses.replace(video, code_dim=EXPERIMENTS_CODE_DIM))}  # fmt: skip
+        return {
+            "tokenizer": tok,
+            "forward": ForwardModel(fwd),
+            "regressor": TrackRegressor(reg),
+            "inverse": InverseDynamics(inv),
+            "video_avdc": VideoDiffusion(dataclasses.replace(video, code_dim=EXPERIMENTS_CODE_DIM)),
+        }
 
 
 def counts(model: torch.nn.Module) -> dict[str, int]:

@@ -27,8 +27,12 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--policy", required=True, help="policy bundle directory (amplify-wm bundle policy)")
     parser.add_argument("--suite", default="libero_10", choices=LIBERO_SUITES)
     parser.add_argument("--tasks", type=int, nargs="*", default=None, help="task indices in the suite (default: all)")
-    parser.add_argument("--episodes", type=int, default=None,
-                        help="init states per task (LIBERO ships 50; default the paper's 10, libero_90: 1)")
+    parser.add_argument(
+        "--episodes",
+        type=int,
+        default=None,
+        help="init states per task (LIBERO ships 50; default the paper's 10, libero_90: 1)",
+    )
     parser.add_argument("--first_init", type=int, default=0)
     parser.add_argument("--init_states_dir", default=None, help="default: LIBERO's get_libero_path('init_states')")
     parser.add_argument("--workers", type=int, default=2, help="rollout processes (0 = in this process)")
@@ -36,14 +40,33 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args(argv)
 
-    libero = LiberoEvalConfig(suite=args.suite, tasks=args.tasks, episodes=args.episodes, first_init=args.first_init,
-                              init_states_dir=args.init_states_dir)  # fmt: skip
-    cfg = EvalPolicyConfig(policy=str(args.policy), simulator="libero", libero=libero, cameras=None, frame_stride=1,
-                           num_workers=args.workers, out_dir=args.out, device=args.device, progress=False)  # fmt: skip
+    libero = LiberoEvalConfig(
+        suite=args.suite,
+        tasks=args.tasks,
+        episodes=args.episodes,
+        first_init=args.first_init,
+        init_states_dir=args.init_states_dir,
+    )
+    cfg = EvalPolicyConfig(
+        policy=str(args.policy),
+        simulator="libero",
+        libero=libero,
+        cameras=None,
+        frame_stride=1,
+        num_workers=args.workers,
+        out_dir=args.out,
+        device=args.device,
+        progress=False,
+    )
     out = evaluate_policy(cfg)  # LIBERO is checked first, then the policy, then every task's init states
-    result = {"suite": args.suite, "episodes_per_task": libero.episodes, "max_env_steps": out["max_env_steps"],
-              "success": {t: r["success_rate"] for t, r in out["tasks"].items()}, "mean_success": out["mean_success"],
-              "results": out["out"]}  # fmt: skip
+    result = {
+        "suite": args.suite,
+        "episodes_per_task": libero.episodes,
+        "max_env_steps": out["max_env_steps"],
+        "success": {t: r["success_rate"] for t, r in out["tasks"].items()},
+        "mean_success": out["mean_success"],
+        "results": out["out"],
+    }
     print(json.dumps(result))
     return result
 

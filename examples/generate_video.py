@@ -43,8 +43,13 @@ def main(argv: list[str] | None = None) -> dict:
     # 1. The pipeline, then one call: frames and plans in memory.
     pipe = VideoPipeline.from_pretrained(args.video, forward=args.forward, cache_dir=args.cache_dir, device=args.device)
     image = np.asarray(Image.open(args.image).convert("RGB"))
-    out = pipe(image, args.prompt, num_inference_steps=args.steps, segments=args.segments,
-               generator=torch.Generator().manual_seed(args.seed))  # fmt: skip
+    out = pipe(
+        image,
+        args.prompt,
+        num_inference_steps=args.steps,
+        segments=args.segments,
+        generator=torch.Generator().manual_seed(args.seed),
+    )
 
     # 2. Write (atomically), then read the file back: the given first frame, then every segment's frames.
     h, w = (args.scale * n for n in out.frames.shape[1:3])

@@ -20,12 +20,11 @@ from PIL import Image
 
 from amplify_wm import ForwardModel, draw_tracks, plan_tracks
 from amplify_wm.config import build_config
-from amplify_wm.models.encoders import TextEncoderConfig
-from amplify_wm.planning import load_rgb
-from amplify_wm.models.tokenizer import load_tokenizer
 from amplify_wm.data.inputs import text_embeddings
-from amplify_wm.pretrained import resolve_model_dir
-from amplify_wm.pretrained import read_model_config
+from amplify_wm.models.encoders import TextEncoderConfig
+from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.planning import load_rgb
+from amplify_wm.pretrained import read_model_config, resolve_model_dir
 
 
 def main(argv: list[str] | None = None) -> dict:

@@ -27,7 +27,9 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--task", default="button-press", help="Meta-World task (without -v3)")
     parser.add_argument("--camera", default=None, help="simulator camera to render (default: the bundle's camera)")
     parser.add_argument("--steps", type=int, default=20, help="control steps at most (Meta-World's limit: 125)")
-    parser.add_argument("--seed", type=int, default=None, help="episode seed (default: the evaluation protocol's first)")
+    parser.add_argument(
+        "--seed", type=int, default=None, help="episode seed (default: the evaluation protocol's first)"
+    )
     parser.add_argument("--device", default="cpu")
     args = parser.parse_args(argv)
 
@@ -40,8 +42,9 @@ def main(argv: list[str] | None = None) -> dict:
     # 2. The environment, at the bundle's image size and action rate. Evaluation seeds come from
     #    base 9, disjoint from the recorded datasets' (policy.evaluate.episode_seeds).
     seed = episode_seeds(9, args.task, 1)[0] if args.seed is None else args.seed
-    env = MetaWorldEnv(args.task, cameras=cameras, image_size=policy.image_size, frame_stride=policy.frame_stride,
-                       seed=seed)  # fmt: skip
+    env = MetaWorldEnv(
+        args.task, cameras=cameras, image_size=policy.image_size, frame_stride=policy.frame_stride, seed=seed
+    )
     try:
         raw = env.reset(seed)
         policy.reset(n_envs=1)

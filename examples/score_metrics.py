@@ -36,8 +36,13 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--tracks", required=True, help="a track file (<root>/<suite>/<task>_demo/demo_<i>.hdf5)")
     parser.add_argument("--view", default=None, help="camera in the track file (default: its first)")
-    parser.add_argument("--image_size", type=int, nargs=2, default=None,
-                        help="H W the tracks were made at (needed only for the authors' files: 128 128)")  # fmt: skip
+    parser.add_argument(
+        "--image_size",
+        type=int,
+        nargs=2,
+        default=None,
+        help="H W the tracks were made at (needed only for the authors' files: 128 128)",
+    )
     parser.add_argument("--video", required=True, help="real frames: a .gif/.mp4/.webm/.avi video")
     parser.add_argument("--pred", default=None, help="a generated video to score against --video")
     parser.add_argument("--lpips_weights", default=None, help="alexnet-owt-7be5be79.pth (default: the torch hub cache)")
@@ -73,8 +78,11 @@ def main(argv: list[str] | None = None) -> dict:
     video = {"frames": int(frames.shape[0]), "size": list(frames.shape[1:3]), "lpips_unavailable": reason}
     for name, clip in candidates.items():
         target = real_n if name == "pred" else real
-        video[name] = {"psnr": float(psnr(clip, target)[0]), "ssim": float(ssim(clip, target)[0]),
-                       "lpips": None if lpips is None else float(lpips(clip, target)[0])}  # fmt: skip
+        video[name] = {
+            "psnr": float(psnr(clip, target)[0]),
+            "ssim": float(ssim(clip, target)[0]),
+            "lpips": None if lpips is None else float(lpips(clip, target)[0]),
+        }
 
     result = {"tracks": tracks, "video": video}
     print(json.dumps(result))

@@ -40,6 +40,7 @@ BUNDLE_JSON = "bundle.json"
 STAGES = ("tokenizer", "forward", "inverse")
 SIM_HZ = 80.0  # Meta-World's simulator rate (amplify_wm.sim.metaworld_env.CONTROL_HZ_SIM)
 
+
 # ---------------------------------------------------------------------- what each stage records
 def _versions() -> dict[str, str]:
     out = {}
@@ -68,16 +69,20 @@ def inverse_requirements(meta: dict[str, Any]) -> dict[str, Any]:
     the tokenizer whose codes it read and the forward model whose plans it was fine-tuned on."""
     cfg = meta["config"]
     vision = cfg["vision"]
-    need = {"cameras": _cameras(meta.get("data") or {}, int(vision["num_views"]), "inverse"),
-            "trained_cameras": list((meta.get("data") or {}).get("views") or []),
-            "image_size": [int(x) for x in vision["image_size"]]}  # fmt: skip
+    need = {
+        "cameras": _cameras(meta.get("data") or {}, int(vision["num_views"]), "inverse"),
+        "trained_cameras": list((meta.get("data") or {}).get("views") or []),
+        "image_size": [int(x) for x in vision["image_size"]],
+    }
     for key in ("chunk_size", "action_dim", "proprio_dim", "use_codes", "code_length", "codebook_size"):
         need[key] = cfg[key]
     need["tokenizer_fingerprint"] = cfg.get("tokenizer_fingerprint") or None
     need["forward_fingerprint"] = cfg.get("forward_fingerprint") or None
     if need["use_codes"] and not need["tokenizer_fingerprint"]:
-        raise CheckpointError("the inverse model takes motion codes but records no tokenizer_fingerprint: "
-                              "it cannot be checked against a tokenizer")  # fmt: skip
+        raise CheckpointError(
+            "the inverse model takes motion codes but records no tokenizer_fingerprint: "
+            "it cannot be checked against a tokenizer"
+        )
     return need
 
 
@@ -86,10 +91,15 @@ def forward_requirements(meta: dict[str, Any]) -> dict[str, Any]:
     data = meta.get("data") or {}
     if "text" not in meta:
         raise CheckpointError("the forward model's config.json records no text encoder ('text')")
-    return {"cameras": _cameras(data, int(cfg["cond"]["num_views"]), "forward"),
-            "num_views": int(cfg["cond"]["num_views"]), "image_size": [int(x) for x in cfg["cond"]["image_size"]],
-            "code_length": int(cfg["code_length"]), "codebook_size": int(cfg["codebook_size"]),
-            "tokenizer_fingerprint": cfg.get("tokenizer_fingerprint") or None, "text": meta["text"]}  # fmt: skip
+    return {
+        "cameras": _cameras(data, int(cfg["cond"]["num_views"]), "forward"),
+        "num_views": int(cfg["cond"]["num_views"]),
+        "image_size": [int(x) for x in cfg["cond"]["image_size"]],
+        "code_length": int(cfg["code_length"]),
+        "codebook_size": int(cfg["codebook_size"]),
+        "tokenizer_fingerprint": cfg.get("tokenizer_fingerprint") or None,
+        "text": meta["text"],
+    }
 
 
 def _stage_dir(path: str | os.PathLike, name: str) -> Path:
@@ -106,8 +116,13 @@ def _check_type(meta: dict, expected: str, where: Path) -> None:
         raise CheckpointError(f"{where} holds a {meta['model_type']!r} model, expected a {expected!r} model")
 
 
-def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, inverse_dir: Path,
-                    frame_stride: int = 4, sim_hz: float = SIM_HZ) -> dict[str, Any]:  # fmt: skip
+def describe_bundle(
+    tokenizer_dir: Path | None,
+    forward_dir: Path | None,
+    inverse_dir: Path,
+    frame_stride: int = 4,
+    sim_hz: float = SIM_HZ,
+) -> dict[str, Any]:
     """``bundle.json`` for these stage directories; a ``CheckpointError`` when they do not belong together."""
     from amplify_wm.pretrained import fingerprint
 
@@ -125,16 +140,22 @@ def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, invers
         fwd = forward_requirements(fwd_meta)
         tok_fp = fingerprint(tokenizer_dir)
         stages["tokenizer"] = {"fingerprint": tok_fp}
-        stages["forward"] = {"fingerprint": fingerprint(forward_dir), "tokenizer_fingerprint": fwd["tokenizer_fingerprint"]}
+        stages["forward"] = {
+            "fingerprint": fingerprint(forward_dir),
+            "tokenizer_fingerprint": fwd["tokenizer_fingerprint"],
+        }
         stages["inverse"]["tokenizer_fingerprint"] = inv["tokenizer_fingerprint"]
         problems += _planning_problems(inv, fwd, tok_meta["config"], tok_fp, stages["forward"]["fingerprint"])
         if fwd_meta.get("frame_orientation") != orientation:
-            problems.append(f"forward model frames turned {fwd_meta.get('frame_orientation')!r}, inverse model frames "
-                            f"{orientation!r} (data.orientation)")  # fmt: skip
+            problems.append(
+                f"forward model frames turned {fwd_meta.get('frame_orientation')!r}, inverse model frames "
+                f"{orientation!r} (data.orientation)"
+            )
         text = fwd["text"]
     elif tokenizer_dir is not None or forward_dir is not None:
-        problems.append("the inverse model takes no motion codes (behaviour cloning): bundle it without "
-                        "--tokenizer and --forward")  # fmt: skip
+        problems.append(
+            "the inverse model takes no motion codes (behaviour cloning): bundle it without --tokenizer and --forward"
+        )
     if problems:
         raise CheckpointError("these stages do not belong together: " + "; ".join(problems))
     if frame_stride < 1 or not sim_hz > 0:
@@ -165,9 +186,11 @@ def describe_bundle(tokenizer_dir: Path | None, forward_dir: Path | None, invers
 def _planning_stages(tokenizer_dir: Path | None, forward_dir: Path | None, inverse_dir: Path) -> tuple[dict, dict]:
     """The tokenizer's and the forward model's ``config.json``, both required by an inverse model that reads codes."""
     if tokenizer_dir is None or forward_dir is None:
-        raise CheckpointError(f"the inverse model at {inverse_dir} takes motion codes: the bundle needs a "
-                              "tokenizer and a forward model (missing: "
-                              f"{[n for n, d in (('tokenizer', tokenizer_dir), ('forward', forward_dir)) if d is None]})")  # fmt: skip
+        raise CheckpointError(
+            f"the inverse model at {inverse_dir} takes motion codes: the bundle needs a "
+            "tokenizer and a forward model (missing: "
+            f"{[n for n, d in (('tokenizer', tokenizer_dir), ('forward', forward_dir)) if d is None]})"
+        )
     tok_meta, fwd_meta = read_model_config(tokenizer_dir), read_model_config(forward_dir)
     _check_type(tok_meta, "tokenizer", tokenizer_dir)
     _check_type(fwd_meta, "forward", forward_dir)
@@ -175,23 +198,32 @@ def _planning_stages(tokenizer_dir: Path | None, forward_dir: Path | None, inver
 
 
 def _planning_problems(inv: dict, fwd: dict, tcfg: dict, tok_fp: str, fwd_fp: str) -> list[str]:
-    """Where the tokenizer (config ``tcfg``, fingerprint ``tok_fp``), the forward model and the inverse model disagree."""
+    """Where the tokenizer (config ``tcfg``, fingerprint ``tok_fp``), the forward model and the inverse
+    model disagree."""
     problems = []
     if fwd["tokenizer_fingerprint"] != tok_fp:
-        problems.append(f"the forward model was trained on the codes of tokenizer {fwd['tokenizer_fingerprint']}, "
-                        f"the bundled tokenizer is {tok_fp}")  # fmt: skip
+        problems.append(
+            f"the forward model was trained on the codes of tokenizer {fwd['tokenizer_fingerprint']}, "
+            f"the bundled tokenizer is {tok_fp}"
+        )
     if inv["tokenizer_fingerprint"] != tok_fp:
-        problems.append(f"the inverse model was trained with tokenizer {inv['tokenizer_fingerprint']}, "
-                        f"the bundled tokenizer is {tok_fp}")  # fmt: skip
+        problems.append(
+            f"the inverse model was trained with tokenizer {inv['tokenizer_fingerprint']}, "
+            f"the bundled tokenizer is {tok_fp}"
+        )
     tok_codes = tcfg.get("code_length") or (int(tcfg["horizon"]) - 1)
     if fwd["code_length"] != tok_codes:
         problems.append(f"forward model code_length {fwd['code_length']} vs tokenizer {tok_codes}")
     if inv["forward_fingerprint"] and inv["forward_fingerprint"] != fwd_fp:
-        problems.append(f"the inverse model was fine-tuned on the plans of forward model {inv['forward_fingerprint']}, "
-                        f"the bundled forward model is {fwd_fp}")  # fmt: skip
+        problems.append(
+            f"the inverse model was fine-tuned on the plans of forward model {inv['forward_fingerprint']}, "
+            f"the bundled forward model is {fwd_fp}"
+        )
     if int(inv["code_length"]) != fwd["code_length"] or int(inv["codebook_size"]) != fwd["codebook_size"]:
-        problems.append(f"inverse model codes ({inv['code_length']} of {inv['codebook_size']}) vs forward model "
-                        f"({fwd['code_length']} of {fwd['codebook_size']})")  # fmt: skip
+        problems.append(
+            f"inverse model codes ({inv['code_length']} of {inv['codebook_size']}) vs forward model "
+            f"({fwd['code_length']} of {fwd['codebook_size']})"
+        )
     if fwd["image_size"] != inv["image_size"]:
         problems.append(f"forward image_size {fwd['image_size']} vs inverse image_size {inv['image_size']}")
     if fwd["num_views"] != len(inv["cameras"]):
@@ -203,9 +235,15 @@ def _planning_problems(inv: dict, fwd: dict, tcfg: dict, tok_fp: str, fwd_fp: st
     return problems
 
 
-def save_bundle(out_dir: str | os.PathLike, tokenizer_dir: str | os.PathLike | None,
-                forward_dir: str | os.PathLike | None, inverse_dir: str | os.PathLike,
-                frame_stride: int = 4, execution: ExecutionConfig | None = None, sim_hz: float = SIM_HZ) -> Path:  # fmt: skip
+def save_bundle(
+    out_dir: str | os.PathLike,
+    tokenizer_dir: str | os.PathLike | None,
+    forward_dir: str | os.PathLike | None,
+    inverse_dir: str | os.PathLike,
+    frame_stride: int = 4,
+    execution: ExecutionConfig | None = None,
+    sim_hz: float = SIM_HZ,
+) -> Path:
     """Assemble a policy bundle atomically: check the stages belong together, copy them, write
     ``bundle.json``; ``out_dir`` appears complete or not at all. Run folders or model dirs."""
     out = Path(out_dir)
@@ -237,7 +275,11 @@ def read_bundle(directory: str | os.PathLike) -> dict[str, Any]:
     directory = Path(directory)
     path = directory / BUNDLE_JSON
     if not path.is_file():
-        hint = " (a single model? assemble a bundle with `amplify-wm bundle policy`)" if (directory / "config.json").is_file() else ""
+        hint = (
+            " (a single model? assemble a bundle with `amplify-wm bundle policy`)"
+            if (directory / "config.json").is_file()
+            else ""
+        )
         raise CheckpointError(f"{directory} is not a policy bundle: no {BUNDLE_JSON}{hint}")
     try:
         desc = json.loads(path.read_text())
@@ -246,8 +288,10 @@ def read_bundle(directory: str | os.PathLike) -> dict[str, Any]:
     if desc.get("format") != BUNDLE_FORMAT:
         raise CheckpointError(f"{path} is not a policy bundle (format {desc.get('format')!r})")
     if int(desc.get("bundle_version", 0)) > BUNDLE_VERSION:
-        raise CheckpointError(f"{path} has bundle version {desc['bundle_version']}, newer than this amplify-wm "
-                              f"({BUNDLE_VERSION}); upgrade amplify-wm")  # fmt: skip
+        raise CheckpointError(
+            f"{path} has bundle version {desc['bundle_version']}, newer than this amplify-wm "
+            f"({BUNDLE_VERSION}); upgrade amplify-wm"
+        )
     needed = ("inverse",) if desc.get("kind") == "bc" else STAGES
     missing = [s for s in needed if not (directory / s / "config.json").is_file()]
     if missing:
@@ -256,16 +300,19 @@ def read_bundle(directory: str | os.PathLike) -> dict[str, Any]:
         recorded = desc["stages"].get(name, {}).get("fingerprint")
         actual = fingerprint(directory / name)
         if recorded != actual:
-            raise CheckpointError(f"policy bundle {directory}: stage {name!r} was replaced after the bundle was "
-                                  f"assembled (fingerprint {actual}, bundle.json says {recorded}); re-run "
-                                  "`amplify-wm bundle policy`")  # fmt: skip
+            raise CheckpointError(
+                f"policy bundle {directory}: stage {name!r} was replaced after the bundle was "
+                f"assembled (fingerprint {actual}, bundle.json says {recorded}); re-run "
+                "`amplify-wm bundle policy`"
+            )
     # The stages in the folder must still belong together (the same checks as at assembly).
-    again = describe_bundle(directory / "tokenizer" if "tokenizer" in needed else None,
-                            directory / "forward" if "forward" in needed else None, directory / "inverse",
-                            int(desc["frame_stride"]))  # fmt: skip
+    again = describe_bundle(
+        directory / "tokenizer" if "tokenizer" in needed else None,
+        directory / "forward" if "forward" in needed else None,
+        directory / "inverse",
+        int(desc["frame_stride"]),
+    )
     for key in ("cameras", "image_size", "chunk_size", "action_dim", "proprio_dim", "kind", "tokenizer_fingerprint"):
         if again[key] != desc.get(key):
             raise CheckpointError(f"{path}: {key} is {desc.get(key)!r} but the stages say {again[key]!r}")
     return desc
-
-

@@ -9,7 +9,8 @@ in ``dispatch``.
     amplify-wm bundle policy --tokenizer T --forward F --inverse I --out DIR   (BC: --inverse only)
     amplify-wm eval policy   --config configs/eval/fast.yaml --policy <bundle dir | expert>
     amplify-wm data libero   --suite libero_object --episodes 20 --out_dir data/libero_object
-    amplify-wm experiment policy --config configs/experiments/few_shot.yaml   (in_distribution, zero_shot, video_scaling)
+    amplify-wm experiment policy --config configs/experiments/few_shot.yaml
+        (likewise in_distribution, zero_shot, video_scaling)
 """
 
 from __future__ import annotations
@@ -52,6 +53,7 @@ def bundle_policy(cfg: BundlePolicyConfig) -> dict:
     out = save_bundle(cfg.out, cfg.tokenizer, cfg.forward, cfg.inverse, cfg.frame_stride, cfg.execution, cfg.sim_hz)
     desc = json.loads((out / BUNDLE_JSON).read_text())
     return {"out": str(out), "kind": desc["kind"], "cameras": desc["cameras"], "chunk_size": desc["chunk_size"]}
+
 
 COMMANDS: dict[tuple[str, ...], type] = {
     ("train", "inverse"): TrainInverseConfig,

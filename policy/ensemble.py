@@ -55,8 +55,10 @@ def _check_chunk(chunk: torch.Tensor, chunk_size: int | None, batch: int | None,
     if chunk_size is not None and chunk.shape[1] < chunk_size:
         raise ValueError(f"{where}: chunk has {chunk.shape[1]} steps, expected at least {chunk_size}")
     if batch is not None and chunk.shape[0] != batch:
-        raise ValueError(f"{where}: chunk is for {chunk.shape[0]} environments, the state holds {batch}; "
-                         "call reset() when the number of environments changes")  # fmt: skip
+        raise ValueError(
+            f"{where}: chunk is for {chunk.shape[0]} environments, the state holds {batch}; "
+            "call reset() when the number of environments changes"
+        )
     if not torch.isfinite(chunk).all():
         raise ValueError(f"{where}: the action chunk holds NaN/inf values")
 
@@ -154,8 +156,10 @@ class ChunkExecutor:
         if self.step is None:
             return torch.ones(batch, dtype=torch.bool)
         if self.step.shape[0] != batch:
-            raise ValueError(f"ChunkExecutor holds {self.step.shape[0]} environments, asked for {batch}; "
-                             "call reset() when the number of environments changes")  # fmt: skip
+            raise ValueError(
+                f"ChunkExecutor holds {self.step.shape[0]} environments, asked for {batch}; "
+                "call reset() when the number of environments changes"
+            )
         return (self.step >= self.k).cpu()
 
     def update(self, chunk: torch.Tensor | None) -> torch.Tensor:
@@ -171,7 +175,9 @@ class ChunkExecutor:
             need = self.step >= self.k
             if need.any():
                 if chunk is None:
-                    raise ValueError(f"ChunkExecutor: environments {need.nonzero().flatten().tolist()} need a new chunk")
+                    raise ValueError(
+                        f"ChunkExecutor: environments {need.nonzero().flatten().tolist()} need a new chunk"
+                    )
                 _check_chunk(chunk, self.k, self.chunks.shape[0], "ChunkExecutor")
                 self.chunks[need] = chunk[need, : self.k].to(self.chunks.dtype)
                 self.step[need] = 0

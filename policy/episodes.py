@@ -26,4 +26,3 @@ class EpisodeSpec:
     # Render the cameras each step. The scripted expert reads no images: its episodes outside the
     # video skip rendering and carry black frames (Meta-World; LIBERO's env renders regardless).
     render: bool = True
-

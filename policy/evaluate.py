@@ -104,8 +104,9 @@ class EvalPolicyConfig:
             if self.cameras is not None:
                 raise ValueError("LIBERO policies are evaluated on their own cameras: set cameras to null")
             if self.frame_stride != 1:
-                raise ValueError(f"LIBERO data holds one frame per control step: frame_stride must be 1, got "
-                                 f"{self.frame_stride}")  # fmt: skip
+                raise ValueError(
+                    f"LIBERO data holds one frame per control step: frame_stride must be 1, got {self.frame_stride}"
+                )
             self.max_env_steps = self.libero.max_env_steps
         elif self.libero is not None:
             raise ValueError("the libero section is for simulator libero (this config evaluates in metaworld)")
@@ -118,11 +119,15 @@ class EvalPolicyConfig:
         if not 1 <= self.seeds <= SEED_STRIDE_TASK:
             raise ValueError(f"seeds must be in [1, {SEED_STRIDE_TASK}], got {self.seeds}")
         if self.seed_base < MIN_EVAL_SEED_BASE:
-            raise ValueError(f"seed_base {self.seed_base} is reserved for training data (bases 0-8, configs/data/); "
-                             f"evaluation seeds use bases >= {MIN_EVAL_SEED_BASE}")  # fmt: skip
+            raise ValueError(
+                f"seed_base {self.seed_base} is reserved for training data (bases 0-8, configs/data/); "
+                f"evaluation seeds use bases >= {MIN_EVAL_SEED_BASE}"
+            )
         if self.frame_stride < 1 or self.max_env_steps < self.frame_stride:
-            raise ValueError(f"need frame_stride >= 1 and max_env_steps >= frame_stride, got {self.frame_stride}, "
-                             f"{self.max_env_steps}")  # fmt: skip
+            raise ValueError(
+                f"need frame_stride >= 1 and max_env_steps >= frame_stride, got {self.frame_stride}, "
+                f"{self.max_env_steps}"
+            )
         if self.num_workers < 0:
             raise ValueError(f"num_workers must be >= 0, got {self.num_workers}")
         if self.batch_size is not None and self.batch_size < 1:
@@ -180,8 +185,10 @@ def check_seed_overlap(seeds: dict[str, list[int]], datasets: list[str]) -> None
         clash = sorted((s, task) for task, ss in seeds.items() for s in ss if s in used)
         if clash:
             s, task = clash[0]
-            raise ConfigError(f"{len(clash)} evaluation seed(s) were training seeds of {data}, e.g. seed {s} "
-                              f"({task}) = {used[s]}; pick another seed_base (>= {MIN_EVAL_SEED_BASE})")  # fmt: skip
+            raise ConfigError(
+                f"{len(clash)} evaluation seed(s) were training seeds of {data}, e.g. seed {s} "
+                f"({task}) = {used[s]}; pick another seed_base (>= {MIN_EVAL_SEED_BASE})"
+            )
 
 
 def bundle_datasets(bundle: Path) -> list[str]:
@@ -195,8 +202,9 @@ def bundle_datasets(bundle: Path) -> list[str]:
                 if Path(data).exists():
                     out.append(data)
                 else:
-                    log.warning("the %s model was trained on %s, which is not here: its seeds are not checked",
-                                stage, data)  # fmt: skip
+                    log.warning(
+                        "the %s model was trained on %s, which is not here: its seeds are not checked", stage, data
+                    )
     return out
 
 
@@ -217,9 +225,12 @@ def summarise(per_task: dict[str, dict]) -> dict:
     for r in per_task.values():
         for ep in r["episodes"]:
             cams.setdefault(ep["camera"], []).append(ep["success"])
-    return {"mean_success": sum(rates) / t, "mean_stderr": math.sqrt(sum(s * s for s in ses)) / t,
-            "episodes": sum(r["episodes_total"] for r in per_task.values()),
-            "per_camera": {c: success_stats(v) for c, v in cams.items()}}  # fmt: skip
+    return {
+        "mean_success": sum(rates) / t,
+        "mean_stderr": math.sqrt(sum(s * s for s in ses)) / t,
+        "episodes": sum(r["episodes_total"] for r in per_task.values()),
+        "per_camera": {c: success_stats(v) for c, v in cams.items()},
+    }
 
 
 # ---------------------------------------------------------------------- the policy
@@ -238,19 +249,26 @@ def load_policy(cfg: EvalPolicyConfig):
         raise InputNotFound(f"policy bundle not found: {path} (or pass --policy expert)")
     desc = read_bundle(path)
     if desc["frame_stride"] != cfg.frame_stride:
-        raise ConfigError(f"the bundle acts every {desc['frame_stride']} simulator steps (its data's frame_stride), "
-                          f"the evaluation every {cfg.frame_stride}: set --frame_stride {desc['frame_stride']}")  # fmt: skip
+        raise ConfigError(
+            f"the bundle acts every {desc['frame_stride']} simulator steps (its data's frame_stride), "
+            f"the evaluation every {cfg.frame_stride}: set --frame_stride {desc['frame_stride']}"
+        )
     if cfg.image_size is not None and list(cfg.image_size) != list(desc["image_size"]):
         raise ConfigError(f"image_size {list(cfg.image_size)} differs from the bundle's {desc['image_size']}")
     sim_hz = float(desc.get("sim_hz", SIMULATORS["metaworld"]))  # bundles before sim_hz were Meta-World's
     if sim_hz != SIMULATORS[cfg.simulator]:
-        raise ConfigError(f"the bundle's data ran at {sim_hz:g} simulator steps/s, {cfg.simulator} runs at "
-                          f"{SIMULATORS[cfg.simulator]:g}: re-bundle with --sim_hz {SIMULATORS[cfg.simulator]:g} "
-                          "if its data came from this simulator")  # fmt: skip
+        raise ConfigError(
+            f"the bundle's data ran at {sim_hz:g} simulator steps/s, {cfg.simulator} runs at "
+            f"{SIMULATORS[cfg.simulator]:g}: re-bundle with --sim_hz {SIMULATORS[cfg.simulator]:g} "
+            "if its data came from this simulator"
+        )
     pol = AmplifyPolicy.from_pretrained(path, execution=cfg.execution, device=resolve_device(cfg.device))
-    ident = {"policy": str(path.resolve()), "kind": desc["kind"],
-             "stages": {k: v["fingerprint"] for k, v in desc["stages"].items()},
-             "execution": to_dict(pol.execution)}  # fmt: skip
+    ident = {
+        "policy": str(path.resolve()),
+        "kind": desc["kind"],
+        "stages": {k: v["fingerprint"] for k, v in desc["stages"].items()},
+        "execution": to_dict(pol.execution),
+    }
     return pol, ident
 
 
@@ -266,8 +284,10 @@ def conditions(cfg: EvalPolicyConfig, policy) -> list[tuple[str, tuple[str, ...]
     if cfg.cameras is None:
         return [("+".join(own), tuple(own), tuple(own))]
     if len(own) != 1:
-        raise ConfigError(f"the policy takes {len(own)} views {own}: set cameras to null to evaluate it on its own "
-                          "cameras (per-camera conditions need a one-view policy)")  # fmt: skip
+        raise ConfigError(
+            f"the policy takes {len(own)} views {own}: set cameras to null to evaluate it on its own "
+            "cameras (per-camera conditions need a one-view policy)"
+        )
     return [(c, (c,), (own[0],)) for c in cfg.cameras]
 
 
@@ -278,9 +298,10 @@ def check_inputs(cfg: EvalPolicyConfig, conds) -> None:
     from amplify_wm.sim.metaworld_env import check_tasks
 
     check_tasks(cfg.tasks)
+    import warnings
+
     import gymnasium as gym
     import metaworld  # noqa: F401
-    import warnings
 
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
@@ -298,10 +319,15 @@ def check_inputs(cfg: EvalPolicyConfig, conds) -> None:
 # ---------------------------------------------------------------------- one task
 def task_key(ident: dict, cfg: EvalPolicyConfig, task: str, specs: list[EpisodeSpec]) -> str:
     """Names everything a task's result depends on: reused only when all of it is unchanged."""
-    what = {"version": RESULTS_VERSION, "ident": ident, "task": task,
-            "episodes": [(s.cameras, s.obs_names, s.seed) + ((s.extra,) if s.extra else ()) for s in specs],
-            "max_env_steps": cfg.max_env_steps, "frame_stride": cfg.frame_stride,
-            "image_size": list(specs[0].image_size)}  # fmt: skip
+    what = {
+        "version": RESULTS_VERSION,
+        "ident": ident,
+        "task": task,
+        "episodes": [(s.cameras, s.obs_names, s.seed) + ((s.extra,) if s.extra else ()) for s in specs],
+        "max_env_steps": cfg.max_env_steps,
+        "frame_stride": cfg.frame_stride,
+        "image_size": list(specs[0].image_size),
+    }
     return hashlib.sha256(json.dumps(what, sort_keys=True, default=str).encode()).hexdigest()[:16]
 
 
@@ -310,8 +336,21 @@ def task_specs(cfg: EvalPolicyConfig, task: str, conds, image_size, expert: bool
     seeds = episode_seeds(cfg.seed_base, task, cfg.seeds)
     drawn = cfg.video_episodes if cfg.video else 0
     pairs = [(cams, names, s) for _, cams, names in conds for s in seeds]
-    return [EpisodeSpec("metaworld", task, cams, names, s, tuple(image_size), cfg.frame_stride, cfg.max_env_steps,
-                        expert, render=not expert or k < drawn) for k, (cams, names, s) in enumerate(pairs)]  # fmt: skip
+    return [
+        EpisodeSpec(
+            "metaworld",
+            task,
+            cams,
+            names,
+            s,
+            tuple(image_size),
+            cfg.frame_stride,
+            cfg.max_env_steps,
+            expert,
+            render=not expert or k < drawn,
+        )
+        for k, (cams, names, s) in enumerate(pairs)
+    ]
 
 
 @dataclasses.dataclass
@@ -352,8 +391,9 @@ def run_batch(policy, group: list[TaskEpisodes], cfg: EvalPolicyConfig) -> dict[
     for start in range(0, len(order), size):
         part = order[start : start + size]
         recorded = sum(i < keep for _, i in part)
-        out = rollout(policy, [group[g].specs[i] for g, i in part], cfg.num_workers, record=recorded,
-                      progress=cfg.progress)  # fmt: skip
+        out = rollout(
+            policy, [group[g].specs[i] for g, i in part], cfg.num_workers, record=recorded, progress=cfg.progress
+        )
         records.update(zip(part, out))
     return {t.task: [records[(g, i)] for i in range(len(t.specs))] for g, t in enumerate(group)}
 
@@ -384,8 +424,16 @@ def episode_video(records: list[EpisodeRecord], path: Path, image_size, fps: flo
             if t >= len(r.frames) - 1:  # the episode is over
                 colour = (0, 200, 0) if r.success else (220, 0, 0)
                 cv2.rectangle(panel, (0, 0), (w - 1, h - 1), colour, max(2, scale))
-            cv2.putText(panel, str(r.spec.seed), (3, 12 * scale // 2 + 4), cv2.FONT_HERSHEY_SIMPLEX, 0.3 * scale,
-                        (255, 255, 255), 1, cv2.LINE_AA)  # fmt: skip
+            cv2.putText(
+                panel,
+                str(r.spec.seed),
+                (3, 12 * scale // 2 + 4),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.3 * scale,
+                (255, 255, 255),
+                1,
+                cv2.LINE_AA,
+            )
             video[t, y : y + h, x : x + w] = panel
     return write_video(video, path, fps)
 
@@ -404,21 +452,43 @@ def reusable_result(t: TaskEpisodes, cfg: EvalPolicyConfig) -> dict | None:
     return {**old, "reused": True}
 
 
-def task_result(t: TaskEpisodes, records: list[EpisodeRecord], cfg: EvalPolicyConfig, image_size, out: Path,
-                seconds: float, batch: list[str]) -> dict:  # fmt: skip
+def task_result(
+    t: TaskEpisodes,
+    records: list[EpisodeRecord],
+    cfg: EvalPolicyConfig,
+    image_size,
+    out: Path,
+    seconds: float,
+    batch: list[str],
+) -> dict:
     """One task's result (``batch``: the tasks rolled out with it in ``seconds``), written atomically."""
-    episodes = [{"camera": label, "seed": r.spec.seed, "success": r.success,
-                 "success_step": r.success_step, "env_steps": r.env_steps} for label, r in zip(t.labels, records)]  # fmt: skip
-    result = {"task": t.task, "key": t.key, **success_stats([e["success"] for e in episodes]),
-              "episodes_total": len(episodes),
-              "per_camera": {c: success_stats([e["success"] for e in episodes if e["camera"] == c])
-                             for c in dict.fromkeys(t.labels)},
-              "seconds": seconds, "batched_with": [b for b in batch if b != t.task],
-              "episodes": episodes}  # fmt: skip
+    episodes = [
+        {
+            "camera": label,
+            "seed": r.spec.seed,
+            "success": r.success,
+            "success_step": r.success_step,
+            "env_steps": r.env_steps,
+        }
+        for label, r in zip(t.labels, records)
+    ]
+    result = {
+        "task": t.task,
+        "key": t.key,
+        **success_stats([e["success"] for e in episodes]),
+        "episodes_total": len(episodes),
+        "per_camera": {
+            c: success_stats([e["success"] for e in episodes if e["camera"] == c]) for c in dict.fromkeys(t.labels)
+        },
+        "seconds": seconds,
+        "batched_with": [b for b in batch if b != t.task],
+        "episodes": episodes,
+    }
     if cfg.video and cfg.video_episodes:
         vpath = out / "videos" / f"{t.task.replace('/', '_')}.{cfg.video_format}"
-        result["video"] = str(episode_video(records[: cfg.video_episodes], vpath, image_size, cfg.video_fps,
-                                            cfg.video_scale))  # fmt: skip
+        result["video"] = str(
+            episode_video(records[: cfg.video_episodes], vpath, image_size, cfg.video_fps, cfg.video_scale)
+        )
     atomic_write_text(t.path, json.dumps(result, indent=2))
     return {**result, "reused": False}
 
@@ -426,9 +496,12 @@ def task_result(t: TaskEpisodes, records: list[EpisodeRecord], cfg: EvalPolicyCo
 def evaluate_tasks(policy, ident: dict, cfg: EvalPolicyConfig, plan: EvalPlan, image_size, out: Path) -> dict:
     """Every task of ``plan``: earlier results reused, the rest rolled out in packed batches, each
     task's result written as soon as its batch is done (so a stopped evaluation resumes there)."""
-    tasks = [TaskEpisodes(task, specs, labels, task_key(ident, cfg, task, specs),
-                          out / "tasks" / f"{task.replace('/', '_')}.json")
-             for task, (specs, labels) in plan.tasks.items()]  # fmt: skip
+    tasks = [
+        TaskEpisodes(
+            task, specs, labels, task_key(ident, cfg, task, specs), out / "tasks" / f"{task.replace('/', '_')}.json"
+        )
+        for task, (specs, labels) in plan.tasks.items()
+    ]
     per_task = {t.task: r for t in tasks if (r := reusable_result(t, cfg)) is not None}
     for group in pack_tasks([t for t in tasks if t.task not in per_task], cfg):
         t0 = time.perf_counter()
@@ -437,8 +510,9 @@ def evaluate_tasks(policy, ident: dict, cfg: EvalPolicyConfig, plan: EvalPlan, i
         names = [t.task for t in group]
         for t in group:
             per_task[t.task] = r = task_result(t, records[t.task], cfg, image_size, out, seconds, names)
-            log.info("%s: success %.3f +- %.3f over %d episodes", t.task, r["success_rate"], r["stderr"],
-                     r["episodes_total"])  # fmt: skip
+            log.info(
+                "%s: success %.3f +- %.3f over %d episodes", t.task, r["success_rate"], r["stderr"], r["episodes_total"]
+            )
     return {t.task: per_task[t.task] for t in tasks}
 
 
@@ -457,15 +531,21 @@ def metaworld_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
     conds = conditions(cfg, policy)
     check_inputs(cfg, conds)
     seeds = {t: episode_seeds(cfg.seed_base, t, cfg.seeds) for t in cfg.tasks}
-    datasets = list(dict.fromkeys(cfg.training_data + (bundle_datasets(Path(cfg.policy)) if cfg.policy != "expert"
-                                                        else [])))  # fmt: skip
+    datasets = list(
+        dict.fromkeys(cfg.training_data + (bundle_datasets(Path(cfg.policy)) if cfg.policy != "expert" else []))
+    )
     check_seed_overlap(seeds, datasets)
     expert = isinstance(policy, ExpertPolicy)
     # task_specs runs conditions x seeds, so the labels repeat each condition seeds times
-    tasks = {t: (task_specs(cfg, t, conds, image_size, expert), [c for c, _, _ in conds for _ in range(cfg.seeds)])
-             for t in cfg.tasks}  # fmt: skip
-    return EvalPlan([c for c, _, _ in conds], tasks,
-                    {"seeds_per_camera": cfg.seeds, "seed_base": cfg.seed_base, "checked_training_data": datasets})
+    tasks = {
+        t: (task_specs(cfg, t, conds, image_size, expert), [c for c, _, _ in conds for _ in range(cfg.seeds)])
+        for t in cfg.tasks
+    }
+    return EvalPlan(
+        [c for c, _, _ in conds],
+        tasks,
+        {"seeds_per_camera": cfg.seeds, "seed_base": cfg.seed_base, "checked_training_data": datasets},
+    )
 
 
 def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
@@ -475,6 +555,7 @@ def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
 
     libero = require_libero()
     from libero.libero import benchmark
+
     expert = isinstance(policy, ExpertPolicy)  # the scripted pick-and-place expert, on the config's cameras
     cameras = list(cfg.libero.cameras) if expert else list(policy.cameras)
     try:
@@ -497,10 +578,18 @@ def libero_plan(cfg: EvalPolicyConfig, policy, image_size) -> EvalPlan:
         inits = pick_init_states(load_init_states(where), lc, str(where))
         specs = episode_specs(lc, i, inits, cameras, orientation, expert=expert)
         tasks[f"{lc.suite}/{task.name}"] = (specs, ["+".join(cameras)] * len(specs))
-    return EvalPlan(["+".join(cameras)], tasks,
-                    {"suite": lc.suite, "task_indices": indices, "episodes_per_task": lc.episodes,
-                     "first_init": lc.first_init, "settle_steps": lc.settle_steps,
-                     "frame_orientation": orientation})  # fmt: skip
+    return EvalPlan(
+        ["+".join(cameras)],
+        tasks,
+        {
+            "suite": lc.suite,
+            "task_indices": indices,
+            "episodes_per_task": lc.episodes,
+            "first_init": lc.first_init,
+            "settle_steps": lc.settle_steps,
+            "frame_orientation": orientation,
+        },
+    )
 
 
 # ---------------------------------------------------------------------- the command
@@ -520,14 +609,24 @@ def evaluate_policy(cfg: EvalPolicyConfig) -> dict:
     # 2. Task by task (each resumable), then the summary.
     t0 = time.perf_counter()
     per_task = evaluate_tasks(policy, ident, cfg, plan, image_size, out)
-    summary = {"version": RESULTS_VERSION, **ident, "simulator": cfg.simulator,
-               "tasks": {t: {k: r[k] for k in ("success_rate", "stderr", "episodes", "per_camera", "seconds",
-                                               "reused") if k in r} | ({"video": r["video"]} if "video" in r else {})
-                         for t, r in per_task.items()},
-               **summarise(per_task), "cameras": plan.conditions, **plan.summary,
-               "max_env_steps": cfg.max_env_steps, "frame_stride": cfg.frame_stride,
-               "policy_steps": cfg.policy_steps, "control_hz": SIMULATORS[cfg.simulator] / cfg.frame_stride,
-               "seconds": time.perf_counter() - t0}  # fmt: skip
+    summary = {
+        "version": RESULTS_VERSION,
+        **ident,
+        "simulator": cfg.simulator,
+        "tasks": {
+            t: {k: r[k] for k in ("success_rate", "stderr", "episodes", "per_camera", "seconds", "reused") if k in r}
+            | ({"video": r["video"]} if "video" in r else {})
+            for t, r in per_task.items()
+        },
+        **summarise(per_task),
+        "cameras": plan.conditions,
+        **plan.summary,
+        "max_env_steps": cfg.max_env_steps,
+        "frame_stride": cfg.frame_stride,
+        "policy_steps": cfg.policy_steps,
+        "control_hz": SIMULATORS[cfg.simulator] / cfg.frame_stride,
+        "seconds": time.perf_counter() - t0,
+    }
     atomic_write_text(out / "results.json", json.dumps(summary, indent=2))
     summary["out"] = str(out / "results.json")
     return summary

@@ -129,15 +129,32 @@ class InverseConfig:
     flow_steps: int = 10  # midpoint-ODE steps (paper: 10)
 
     def __post_init__(self):
-        for name in ("proprio_dim", "action_dim", "chunk_size", "hidden", "layers", "heads", "codebook_size",
-                     "code_length", "code_dim", "denoiser_width", "denoiser_blocks", "diffusion_train_steps",
-                     "diffusion_sample_steps", "flow_steps"):  # fmt: skip
+        for name in (
+            "proprio_dim",
+            "action_dim",
+            "chunk_size",
+            "hidden",
+            "layers",
+            "heads",
+            "codebook_size",
+            "code_length",
+            "code_dim",
+            "denoiser_width",
+            "denoiser_blocks",
+            "diffusion_train_steps",
+            "diffusion_sample_steps",
+            "flow_steps",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         if self.hidden % self.heads:
             raise ValueError(f"hidden ({self.hidden}) must be divisible by heads ({self.heads})")
-        for name, allowed in (("head", HEADS), ("pad_mode", ("mask", "zero")), ("action_norm", ("none", "minmax")),
-                              ("diffusion_sampler", ("ddpm", "ddim"))):  # fmt: skip
+        for name, allowed in (
+            ("head", HEADS),
+            ("pad_mode", ("mask", "zero")),
+            ("action_norm", ("none", "minmax")),
+            ("diffusion_sampler", ("ddpm", "ddim")),
+        ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")
         if not 0.0 < self.gamma <= 1.0:
@@ -148,13 +165,16 @@ class InverseConfig:
         if not lo <= self.std <= hi:
             raise ValueError(f"std must be in [{lo:g}, {hi:g}], got {self.std}")
         if self.diffusion_sample_steps > self.diffusion_train_steps:
-            raise ValueError(f"diffusion_sample_steps ({self.diffusion_sample_steps}) cannot exceed "
-                             f"diffusion_train_steps ({self.diffusion_train_steps})")  # fmt: skip
+            raise ValueError(
+                f"diffusion_sample_steps ({self.diffusion_sample_steps}) cannot exceed "
+                f"diffusion_train_steps ({self.diffusion_train_steps})"
+            )
 
 
 # ---------------------------------------------------------------------- the truncated normal
-def truncated_normal_log_prob(x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, low: float = -1.0,
-                              high: float = 1.0) -> torch.Tensor:  # fmt: skip
+def truncated_normal_log_prob(
+    x: torch.Tensor, mean: torch.Tensor, std: torch.Tensor, low: float = -1.0, high: float = 1.0
+) -> torch.Tensor:
     """log density of N(mean, std^2) truncated to [low, high], at x in [low, high] (elementwise).
 
     log p(x) = log phi((x - mean) / std) - log std - log(Phi(beta) - Phi(alpha)), with
@@ -233,10 +253,16 @@ class ChunkDenoiser(nn.Module):
         self.cond_proj = nn.Linear(cond_dim, width)
         self.inp = nn.Conv1d(action_dim + 2 * width, width, 3, padding=1)
         self.blocks = nn.ModuleList(
-            nn.Sequential(nn.GroupNorm(8, width), nn.Mish(), nn.Conv1d(width, width, 3, padding=1),
-                          nn.GroupNorm(8, width), nn.Mish(), nn.Conv1d(width, width, 3, padding=1))
+            nn.Sequential(
+                nn.GroupNorm(8, width),
+                nn.Mish(),
+                nn.Conv1d(width, width, 3, padding=1),
+                nn.GroupNorm(8, width),
+                nn.Mish(),
+                nn.Conv1d(width, width, 3, padding=1),
+            )
             for _ in range(blocks)
-        )  # fmt: skip
+        )
         self.out = nn.Sequential(nn.GroupNorm(8, width), nn.Mish(), nn.Conv1d(width, action_dim, 3, padding=1))
         nn.init.zeros_(self.out[-1].weight)  # starts by predicting 0
         nn.init.zeros_(self.out[-1].bias)
@@ -263,11 +289,15 @@ class DiffusionHead(nn.Module):
 
         self.cfg = cfg
         self.denoiser = ChunkDenoiser(cfg.action_dim, cfg.hidden, cfg.denoiser_width, cfg.denoiser_blocks)
-        sched = {"num_train_timesteps": cfg.diffusion_train_steps, "beta_schedule": "squaredcos_cap_v2",
-                 "prediction_type": "epsilon", "clip_sample": True, "clip_sample_range": 1.0}  # fmt: skip
+        sched = {
+            "num_train_timesteps": cfg.diffusion_train_steps,
+            "beta_schedule": "squaredcos_cap_v2",
+            "prediction_type": "epsilon",
+            "clip_sample": True,
+            "clip_sample_range": 1.0,
+        }
         self.train_scheduler = DDPMScheduler(**sched)
-        self.sampler = (DDIMScheduler(**sched) if cfg.diffusion_sampler == "ddim"
-                        else DDPMScheduler(**sched))  # fmt: skip
+        self.sampler = DDIMScheduler(**sched) if cfg.diffusion_sampler == "ddim" else DDPMScheduler(**sched)
 
     def step_loss(self, features: torch.Tensor, target: torch.Tensor, generator=None) -> tuple[torch.Tensor, dict]:
         """(b k) MSE of the predicted noise per step (mean over action dims)."""
@@ -336,9 +366,14 @@ def make_vision(cfg: VisionConfig) -> nn.Module:
     """The forward model's image encoders, by the same switches."""
     if cfg.vision_arch == "cnn":
         return ConvTokens(cfg.image_size, cfg.vision_width, pooled=cfg.vision_tokens == "pooled")
-    return ResNet18Tokens(cfg.vision_weights, frozen=cfg.vision_frozen, input_size=cfg.vision_input_size,
-                          pooled=cfg.vision_tokens == "pooled", input_convention=cfg.vision_input,
-                          weights_path=cfg.vision_weights_path)  # fmt: skip
+    return ResNet18Tokens(
+        cfg.vision_weights,
+        frozen=cfg.vision_frozen,
+        input_size=cfg.vision_input_size,
+        pooled=cfg.vision_tokens == "pooled",
+        input_convention=cfg.vision_input,
+        weights_path=cfg.vision_weights_path,
+    )
 
 
 class InverseDynamics(PretrainedModel):
@@ -412,13 +447,17 @@ class InverseDynamics(PretrainedModel):
             raise ValueError(f"code table has shape {tuple(table.shape)}, expected ({c.codebook_size}, {c.code_dim})")
         self.code_table.copy_(table.detach())
 
-    def set_normalization(self, proprio_mean: torch.Tensor, proprio_std: torch.Tensor, action_low: torch.Tensor,
-                          action_high: torch.Tensor) -> None:  # fmt: skip
+    def set_normalization(
+        self, proprio_mean: torch.Tensor, proprio_std: torch.Tensor, action_low: torch.Tensor, action_high: torch.Tensor
+    ) -> None:
         """Statistics of the training split: (d) proprio mean / std, (a) action min / max."""
         c = self.config
-        for name, value, dim in (("proprio_mean", proprio_mean, c.proprio_dim), ("proprio_std", proprio_std,
-                                 c.proprio_dim), ("action_low", action_low, c.action_dim),
-                                 ("action_high", action_high, c.action_dim)):  # fmt: skip
+        for name, value, dim in (
+            ("proprio_mean", proprio_mean, c.proprio_dim),
+            ("proprio_std", proprio_std, c.proprio_dim),
+            ("action_low", action_low, c.action_dim),
+            ("action_high", action_high, c.action_dim),
+        ):
             value = torch.as_tensor(value, dtype=torch.float32)
             if tuple(value.shape) != (dim,) or not torch.isfinite(value).all():
                 raise ValueError(f"{name} must be ({dim},) finite values, got {tuple(value.shape)}")
@@ -455,10 +494,14 @@ class InverseDynamics(PretrainedModel):
     def check_codes(self, codes: torch.Tensor, b: int) -> None:
         c = self.config
         if codes.ndim != 2 or tuple(codes.shape) != (b, c.code_length) or codes.dtype != torch.int64:
-            raise ValueError(f"'{CODES}' have {codes.dtype} {tuple(codes.shape)}, expected int64 ({b}, {c.code_length})")
+            raise ValueError(
+                f"'{CODES}' have {codes.dtype} {tuple(codes.shape)}, expected int64 ({b}, {c.code_length})"
+            )
         if codes.min() < 0 or codes.max() >= c.codebook_size:
-            raise ValueError(f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
-                             " - from another tokenizer?")  # fmt: skip
+            raise ValueError(
+                f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
+                " - from another tokenizer?"
+            )
 
     def _memory(self, batch: dict) -> torch.Tensor:
         """Image, proprio and code tokens of a batch: (b m h)."""
@@ -474,8 +517,10 @@ class InverseDynamics(PretrainedModel):
                 images = random_shift(images, c.vision.augment_shift)
             feats = self.image_tokens(images)
         elif tuple(feats.shape[1:]) != (self.num_image_tokens, self.vision.out_dim):
-            raise ValueError(f"{IMAGE_FEATURES} have shape {tuple(feats.shape)}, expected "
-                             f"(b, {self.num_image_tokens}, {self.vision.out_dim})")  # fmt: skip
+            raise ValueError(
+                f"{IMAGE_FEATURES} have shape {tuple(feats.shape)}, expected "
+                f"(b, {self.num_image_tokens}, {self.vision.out_dim})"
+            )
         b = feats.shape[0]
         parts = [self.img_in(feats.to(self.img_in.weight.dtype)) + self.img_pos]  # (b p h)
         # 2. One proprio token.
@@ -494,7 +539,9 @@ class InverseDynamics(PretrainedModel):
             self.check_codes(codes, b)
             parts.append(self.code_proj(F.embedding(codes, self.code_table)) + self.code_pos)  # (b l h)
         elif codes is not None:
-            raise ValueError(f"a behaviour-cloning model (use_codes false) takes no '{CODES}'; drop them from the batch")
+            raise ValueError(
+                f"a behaviour-cloning model (use_codes false) takes no '{CODES}'; drop them from the batch"
+            )
         return self.memory_norm(torch.cat(parts, dim=1))
 
     def features(self, batch: dict) -> torch.Tensor:

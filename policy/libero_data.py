@@ -49,8 +49,15 @@ import numpy as np
 from tqdm import tqdm
 
 from amplify_wm.config import ConfigError, atomic_write_text, save_config
-from amplify_wm.data.hdf5 import (DEMO_FORMAT_VERSION, GZIP, atomic_h5, open_h5, remove_stale_partials, write_frames,
-                                  write_sim_group)
+from amplify_wm.data.hdf5 import (
+    DEMO_FORMAT_VERSION,
+    GZIP,
+    atomic_h5,
+    open_h5,
+    remove_stale_partials,
+    write_frames,
+    write_sim_group,
+)
 from amplify_wm.data.reader import DataError
 from policy.libero_eval import LIBERO_CAMERAS, MUJOCO_CAMERAS, check_suite_and_cameras
 
@@ -89,9 +96,16 @@ class LiberoDataConfig:
 
 def _settings(cfg: LiberoDataConfig) -> dict:
     """What a task file must have been made with to be reused."""
-    return {"suite": cfg.suite, "cameras": list(cfg.cameras), "image_size": list(cfg.image_size),
-            "first_init": cfg.first_init, "perturb_std": cfg.perturb_std, "seed": cfg.seed,
-            "settle_steps": cfg.settle_steps, "record_sim": cfg.record_sim}  # fmt: skip
+    return {
+        "suite": cfg.suite,
+        "cameras": list(cfg.cameras),
+        "image_size": list(cfg.image_size),
+        "first_init": cfg.first_init,
+        "perturb_std": cfg.perturb_std,
+        "seed": cfg.seed,
+        "settle_steps": cfg.settle_steps,
+        "record_sim": cfg.record_sim,
+    }
 
 
 def _suite_tasks(cfg: LiberoDataConfig) -> list[tuple[int, str]]:
@@ -167,9 +181,11 @@ class SimStateRecorder:
 
     def result(self) -> dict:
         """``write_sim_group``'s input; ``flipped`` is False: LIBERO's cameras are mounted upright."""
-        cams = {c: {k: np.stack(v) for k, v in rec.items()} | {"fovy": float(self.model.cam_fovy[self.ids[c]]),
-                                                                "flipped": False}
-                for c, rec in self.frames.items()}  # fmt: skip
+        cams = {
+            c: {k: np.stack(v) for k, v in rec.items()}
+            | {"fovy": float(self.model.cam_fovy[self.ids[c]]), "flipped": False}
+            for c, rec in self.frames.items()
+        }
         return {"body_xpos": np.stack(self.xpos), "body_xmat": np.stack(self.xmat), "cameras": cams}
 
     def close(self) -> None:
@@ -216,10 +232,16 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
         obs, _, done, _ = env.step(action)
         if done and success_at is None:
             success_at = t + 1
-    out = {"success": success_at is not None, "frames": {c: np.stack(v) for c, v in frames.items()},
-           "joint_states": np.stack(joints).astype(np.float64), "gripper_states": np.stack(gripper).astype(np.float64),
-           "ee_pos": np.stack(ee).astype(np.float64), "actions": np.stack(actions).astype(np.float64),
-           "states": np.stack(states), "model_file": model_file}  # fmt: skip
+    out = {
+        "success": success_at is not None,
+        "frames": {c: np.stack(v) for c, v in frames.items()},
+        "joint_states": np.stack(joints).astype(np.float64),
+        "gripper_states": np.stack(gripper).astype(np.float64),
+        "ee_pos": np.stack(ee).astype(np.float64),
+        "actions": np.stack(actions).astype(np.float64),
+        "states": np.stack(states),
+        "model_file": model_file,
+    }
     if recorder is not None:
         out["sim"] = recorder.result()
         recorder.close()
@@ -243,7 +265,9 @@ def _task_file_matches(path: Path, cfg: LiberoDataConfig) -> bool:
         if "data" not in f:
             return False
         a = f["data"].attrs
-        return int(a.get("num_demos", -1)) >= cfg.episodes and json.loads(str(a.get("settings", "{}"))) == _settings(cfg)
+        return int(a.get("num_demos", -1)) >= cfg.episodes and json.loads(str(a.get("settings", "{}"))) == _settings(
+            cfg
+        )
 
 
 def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progress=None) -> dict:
@@ -260,8 +284,9 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
     states = load_init_states(Path(get_libero_path("init_states")) / task.problem_folder / task.init_states_file)
     bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
     h, w = cfg.image_size
-    env = OffScreenRenderEnv(bddl_file_name=bddl, camera_heights=h, camera_widths=w,
-                             camera_names=[MUJOCO_CAMERAS[c] for c in cfg.cameras])  # fmt: skip
+    env = OffScreenRenderEnv(
+        bddl_file_name=bddl, camera_heights=h, camera_widths=w, camera_names=[MUJOCO_CAMERAS[c] for c in cfg.cameras]
+    )
     env.seed(0)
     path = Path(cfg.out_dir) / f"{task_name}_demo.hdf5"
     attempts, kept, t0 = 0, 0, time.perf_counter()
@@ -279,24 +304,42 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
                 ep = record_episode(env, states[init], rng, cfg)
                 attempts += 1
                 if ep["success"]:
-                    _write_demo(data.create_group(f"demo_{kept}"), ep,
-                                {"init_state": init, "perturbation_seed": seed if perturbed else -1})  # fmt: skip
+                    _write_demo(
+                        data.create_group(f"demo_{kept}"),
+                        ep,
+                        {"init_state": init, "perturbation_seed": seed if perturbed else -1},
+                    )
                     kept += 1
                     if progress is not None:
                         progress.put(1)
             if kept < cfg.episodes:
-                raise DataError(f"{task_name}: the scripted expert succeeded in only {kept} of {attempts} attempts; "
-                                f"raise max_attempts (now {cfg.max_attempts})")  # fmt: skip
+                raise DataError(
+                    f"{task_name}: the scripted expert succeeded in only {kept} of {attempts} attempts; "
+                    f"raise max_attempts (now {cfg.max_attempts})"
+                )
             problem = {"problem_name": task.problem, "language_instruction": task.language, "bddl_file": task.bddl_file}
-            data.attrs.update(problem_info=json.dumps(problem), env_args=json.dumps({"env_name": "OffScreenRenderEnv",
-                              "camera_heights": h, "camera_widths": w, "control_freq": 20}),
-                              num_demos=kept, settings=json.dumps(_settings(cfg)), format_version=DEMO_FORMAT_VERSION,
-                              expert_attempts=attempts, expert_successes=kept,
-                              simulator_versions=json.dumps(_versions()))  # fmt: skip
+            data.attrs.update(
+                problem_info=json.dumps(problem),
+                env_args=json.dumps(
+                    {"env_name": "OffScreenRenderEnv", "camera_heights": h, "camera_widths": w, "control_freq": 20}
+                ),
+                num_demos=kept,
+                settings=json.dumps(_settings(cfg)),
+                format_version=DEMO_FORMAT_VERSION,
+                expert_attempts=attempts,
+                expert_successes=kept,
+                simulator_versions=json.dumps(_versions()),
+            )
     finally:
         env.close()
-    return {"task": task_name, "attempts": attempts, "successes": kept, "success_rate": kept / max(attempts, 1),
-            "kept": kept, "seconds": time.perf_counter() - t0}  # fmt: skip
+    return {
+        "task": task_name,
+        "attempts": attempts,
+        "successes": kept,
+        "success_rate": kept / max(attempts, 1),
+        "kept": kept,
+        "seconds": time.perf_counter() - t0,
+    }
 
 
 def _versions() -> dict[str, str]:
@@ -329,8 +372,13 @@ def generate_libero_dataset(cfg: LiberoDataConfig) -> dict:
     out = Path(cfg.out_dir)
     out.mkdir(parents=True, exist_ok=True)
     remove_stale_partials(out)
-    todo, skipped = split_finished(tasks, lambda item: item[1], lambda item: out / f"{item[1]}_demo.hdf5",
-                                   lambda path: _task_file_matches(path, cfg), cfg.overwrite)  # fmt: skip
+    todo, skipped = split_finished(
+        tasks,
+        lambda item: item[1],
+        lambda item: out / f"{item[1]}_demo.hdf5",
+        lambda path: _task_file_matches(path, cfg),
+        cfg.overwrite,
+    )
     save_config(cfg, out / "data_config.yaml")
     t0 = time.perf_counter()
     bar = tqdm(total=len(todo) * cfg.episodes, desc="episodes", unit="ep", dynamic_ncols=True)
@@ -338,7 +386,8 @@ def generate_libero_dataset(cfg: LiberoDataConfig) -> dict:
         results = _generate(todo, cfg, bar, run_one=_run_one, worker=_worker)
     finally:
         bar.close()
-    report = generation_report(results, {name: out / f"{name}_demo.hdf5" for name in skipped},
-                               time.perf_counter() - t0, suite=cfg.suite)  # fmt: skip
+    report = generation_report(
+        results, {name: out / f"{name}_demo.hdf5" for name in skipped}, time.perf_counter() - t0, suite=cfg.suite
+    )
     atomic_write_text(out / "generation_report.json", json.dumps(report, indent=2))
     return report

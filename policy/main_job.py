@@ -14,11 +14,11 @@ import json
 from pathlib import Path
 from typing import Any
 
-from amplify_wm.config import load_config, to_dict
 from amplify_wm.commands.main_job import reject_owned
+from amplify_wm.config import load_config, to_dict
+from amplify_wm.pretrained import fingerprint
 from amplify_wm.report import Figure, Section, Table
 from amplify_wm.training.runs import dotted, stable_hash
-from amplify_wm.pretrained import fingerprint
 
 
 @dataclasses.dataclass
@@ -40,9 +40,14 @@ def experiment_config(cfg: MainPolicyConfig, ctx):
     over = dotted(cfg.overrides)
     reject_owned(over, _OWN, "branches.policy.overrides")
     out = ctx.out_dir / "policy"
-    forced = {"tokenizer": ctx.tokenizer, "forwards": [{"name": "main", "path": ctx.forward}],
-              "data": {"data": ctx.data_dir, "tracks": ctx.tracks_dir, "views": list(ctx.views)},
-              "stages_dir": str(out / "stages"), "out_dir": str(out), "cache_dir": ctx.cache_dir}  # fmt: skip
+    forced = {
+        "tokenizer": ctx.tokenizer,
+        "forwards": [{"name": "main", "path": ctx.forward}],
+        "data": {"data": ctx.data_dir, "tracks": ctx.tracks_dir, "views": list(ctx.views)},
+        "stages_dir": str(out / "stages"),
+        "out_dir": str(out),
+        "cache_dir": ctx.cache_dir,
+    }
     return load_config(ExperimentConfig, cfg.experiment, {**over, **forced})
 
 
@@ -51,8 +56,9 @@ def main_job(cfg: MainPolicyConfig, ctx) -> list[Section]:
 
     exp = experiment_config(cfg, ctx)
     results_json = Path(exp.out_dir) / "results.json"
-    key = stable_hash({"experiment": to_dict(exp), "tokenizer": fingerprint(ctx.tokenizer),
-                       "forward": fingerprint(ctx.forward)})  # fmt: skip
+    key = stable_hash(
+        {"experiment": to_dict(exp), "tokenizer": fingerprint(ctx.tokenizer), "forward": fingerprint(ctx.forward)}
+    )
     ctx.run_stage("policy", key, lambda: run_experiment(exp), (results_json,))
     return sections(json.loads(results_json.read_text()), Path(exp.out_dir), cfg.videos)
 
@@ -64,11 +70,18 @@ def sections(results: dict, out: Path, videos: int) -> list[Section]:
     tasks = results["tasks"]
     table = Table(
         ["policy", *tasks, "mean ± s.e. (%)", "rollouts"],
-        [[r["method"], *[100 * r["tasks"][t]["success_rate"] if t in r["tasks"] else None for t in tasks],
-          f"{100 * r['mean_success']:.1f} ± {100 * r['mean_stderr']:.1f}", r["episodes"]] for r in rows],
+        [
+            [
+                r["method"],
+                *[100 * r["tasks"][t]["success_rate"] if t in r["tasks"] else None for t in tasks],
+                f"{100 * r['mean_success']:.1f} ± {100 * r['mean_stderr']:.1f}",
+                r["episodes"],
+            ]
+            for r in rows
+        ],
         f"success (%) over {ev['seeds']} seeds × camera(s) {', '.join(ev.get('cameras') or [])} per task, at most "
         f"{ev['max_env_steps']} simulator steps; every row on the same seeds, disjoint from the training seeds",
-    )  # fmt: skip
+    )
     figures = [Figure(out / "results.png", "mean success: AMPLIFY vs BC, the scripted expert dashed")]
     by_kind = {r["kind"]: r for r in results["runs"]}
     for kind in ("amplify", "bc"):
@@ -79,12 +92,14 @@ def sections(results: dict, out: Path, videos: int) -> list[Section]:
         for task in tasks[:videos]:
             path = folder / f"{task}.gif"
             if path.is_file():
-                figures.append(Figure(path, f"{run['method']}, {task}: rollouts (predicted tracks drawn; green "
-                                            "border = success)"))  # fmt: skip
+                figures.append(
+                    Figure(path, f"{run['method']}, {task}: rollouts (predicted tracks drawn; green border = success)")
+                )
         for curve in sorted(Path(run["inverse"]).glob("*/learning_curves.png")):
             figures.append(Figure(curve, f"{run['method']} inverse model, {curve.parent.name}: learning curves"))
-    text = [f"Closed loop in MuJoCo: {len(tasks)} Meta-World tasks, {ev['seeds']} held-out seeds each. AMPLIFY is "
-            "the inverse model acting on the forward model's motion tokens; BC is the same model without them; "
-            "the scripted expert is the reference on the same seeds. Success = the task's success flag at any step."]
-    return [Section("Policy: AMPLIFY vs behaviour cloning in closed loop", text=text, tables=[table],
-                    figures=figures)]  # fmt: skip
+    text = [
+        f"Closed loop in MuJoCo: {len(tasks)} Meta-World tasks, {ev['seeds']} held-out seeds each. AMPLIFY is "
+        "the inverse model acting on the forward model's motion tokens; BC is the same model without them; "
+        "the scripted expert is the reference on the same seeds. Success = the task's success flag at any step."
+    ]
+    return [Section("Policy: AMPLIFY vs behaviour cloning in closed loop", text=text, tables=[table], figures=figures)]

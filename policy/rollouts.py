@@ -38,8 +38,13 @@ class MetaWorldEpisode:
         from amplify_wm.sim.metaworld_env import MetaWorldEnv
 
         self.spec = spec
-        self.env = MetaWorldEnv(spec.task, cameras=tuple(dict.fromkeys(spec.cameras)), image_size=spec.image_size,
-                                frame_stride=spec.frame_stride, seed=spec.seed)  # fmt: skip
+        self.env = MetaWorldEnv(
+            spec.task,
+            cameras=tuple(dict.fromkeys(spec.cameras)),
+            image_size=spec.image_size,
+            frame_stride=spec.frame_stride,
+            seed=spec.seed,
+        )
         self.instruction = self.env.instruction
 
     def _obs(self, raw: np.ndarray) -> dict:
@@ -48,8 +53,10 @@ class MetaWorldEpisode:
         else:  # nothing reads the images (the expert outside the video): one black frame, not rendered
             black = np.zeros((*self.spec.image_size, 3), dtype=np.uint8)
             rendered = dict.fromkeys(self.spec.cameras, black)
-        obs = {"images": {name: rendered[c] for c, name in zip(self.spec.cameras, self.spec.obs_names)},
-               "proprio": self.env.proprio(raw)}  # fmt: skip
+        obs = {
+            "images": {name: rendered[c] for c, name in zip(self.spec.cameras, self.spec.obs_names)},
+            "proprio": self.env.proprio(raw),
+        }
         if self.spec.expert:
             obs["expert_action"] = self.env.expert_action()
         return obs
@@ -148,8 +155,10 @@ def _worker(conn, specs: list[EpisodeSpec]) -> None:
 
 
 def _stack(obs: list[dict]) -> dict:
-    out = {"images": {k: np.stack([o["images"][k] for o in obs]) for k in obs[0]["images"]},
-           "proprio": np.stack([o["proprio"] for o in obs]).astype(np.float32)}  # fmt: skip
+    out = {
+        "images": {k: np.stack([o["images"][k] for o in obs]) for k in obs[0]["images"]},
+        "proprio": np.stack([o["proprio"] for o in obs]).astype(np.float32),
+    }
     if "expert_action" in obs[0]:
         out["expert_action"] = np.stack([o["expert_action"] for o in obs])
     return out
@@ -276,8 +285,14 @@ class EpisodeRecord:
     tracks: list | None = None  # (t n 2) predicted tracks of the first view, one per control step (or None)
 
 
-def rollout(policy, specs: list[EpisodeSpec], num_workers: int = 2, record: int = 0,
-            progress: bool = False, timing: dict | None = None) -> list[EpisodeRecord]:  # fmt: skip
+def rollout(
+    policy,
+    specs: list[EpisodeSpec],
+    num_workers: int = 2,
+    record: int = 0,
+    progress: bool = False,
+    timing: dict | None = None,
+) -> list[EpisodeRecord]:
     """Roll out ``specs`` together with one batched ``policy.select_action`` per control step.
 
     ``record`` = how many of the first episodes keep frames (and predicted tracks) for a video;
@@ -305,8 +320,9 @@ def rollout(policy, specs: list[EpisodeSpec], num_workers: int = 2, record: int 
         env_steps = np.zeros(b, dtype=np.int64)
         frames = [[] for _ in range(min(record, b))]
         tracks = [[] for _ in range(min(record, b))]
-        bar = tqdm(total=max_steps, desc=f"{specs[0].task} ({b} episodes)", unit="step", disable=not progress,
-                   leave=False)  # fmt: skip
+        bar = tqdm(
+            total=max_steps, desc=f"{specs[0].task} ({b} episodes)", unit="step", disable=not progress, leave=False
+        )
         try:
             for t in range(max_steps):
                 # 2. One policy call for all environments.
@@ -332,7 +348,14 @@ def rollout(policy, specs: list[EpisodeSpec], num_workers: int = 2, record: int 
         if timing is not None:
             timing["setup_s"] = timing.get("setup_s", 0.0) + t1 - t0
             timing["loop_s"] = timing.get("loop_s", 0.0) + time.perf_counter() - t1
-    return [EpisodeRecord(spec=s, success=bool(success_step[i] >= 0),
-                          success_step=int(success_step[i]) if success_step[i] >= 0 else None,
-                          env_steps=int(env_steps[i]), frames=frames[i] if i < len(frames) else None,
-                          tracks=tracks[i] if i < len(tracks) else None) for i, s in enumerate(specs)]  # fmt: skip
+    return [
+        EpisodeRecord(
+            spec=s,
+            success=bool(success_step[i] >= 0),
+            success_step=int(success_step[i]) if success_step[i] >= 0 else None,
+            env_steps=int(env_steps[i]),
+            frames=frames[i] if i < len(frames) else None,
+            tracks=tracks[i] if i < len(tracks) else None,
+        )
+        for i, s in enumerate(specs)
+    ]

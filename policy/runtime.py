@@ -52,8 +52,16 @@ class AmplifyPolicy:
     ``(b, v, t, n, 2)`` normalised (row, col), or None for behaviour cloning.
     """
 
-    def __init__(self, inverse, desc: dict[str, Any], tokenizer=None, forward=None, text_encoder=None,
-                 execution: ExecutionConfig | None = None, device: str | torch.device = "cpu"):  # fmt: skip
+    def __init__(
+        self,
+        inverse,
+        desc: dict[str, Any],
+        tokenizer=None,
+        forward=None,
+        text_encoder=None,
+        execution: ExecutionConfig | None = None,
+        device: str | torch.device = "cpu",
+    ):
         self.desc = desc
         self.inverse = inverse.eval().to(device)
         self.tokenizer = tokenizer.eval().to(device) if tokenizer is not None else None
@@ -93,8 +101,13 @@ class AmplifyPolicy:
         return ChunkExecutor(self.execution.k, self.chunk_size)
 
     @classmethod
-    def from_pretrained(cls, directory: str | os.PathLike, execution: ExecutionConfig | None = None,
-                        device: str | torch.device = "cpu", text_encoder=None) -> AmplifyPolicy:  # fmt: skip
+    def from_pretrained(
+        cls,
+        directory: str | os.PathLike,
+        execution: ExecutionConfig | None = None,
+        device: str | torch.device = "cpu",
+        text_encoder=None,
+    ) -> AmplifyPolicy:
         """Load a bundle (``save_bundle``), refusing one whose stages do not belong together."""
         from amplify_wm.models.encoders import TextEncoderConfig, make_text_encoder
         from amplify_wm.models.forward import ForwardModel
@@ -128,21 +141,27 @@ class AmplifyPolicy:
         """Assert the observation layout (module docstring); returns the batch size."""
         for key in (OBS_IMAGES, OBS_PROPRIO):
             if key not in obs:
-                raise InputError(f"the observation has no {key!r}; it needs {[OBS_IMAGES, OBS_PROPRIO, OBS_INSTRUCTION]}")
+                raise InputError(
+                    f"the observation has no {key!r}; it needs {[OBS_IMAGES, OBS_PROPRIO, OBS_INSTRUCTION]}"
+                )
         images = obs[OBS_IMAGES]
         if not isinstance(images, dict):
             raise InputError(f"obs['images'] must be a dict camera -> (b, H, W, 3) uint8, got {type(images).__name__}")
         missing = [c for c in self.cameras if c not in images]
         if missing:
-            raise InputError(f"the observation has no image from camera(s) {missing}; the policy takes {self.cameras}, "
-                             f"got {sorted(images)}")  # fmt: skip
+            raise InputError(
+                f"the observation has no image from camera(s) {missing}; the policy takes {self.cameras}, "
+                f"got {sorted(images)}"
+            )
         b = None
         for c in self.cameras:
             img = images[c]
             shape = tuple(img.shape)
             if len(shape) != 4 or shape[1:] != (*self.image_size, 3) or str(img.dtype).split(".")[-1] != "uint8":
-                raise InputError(f"obs['images'][{c!r}] must be (b, {self.image_size[0]}, {self.image_size[1]}, 3) "
-                                 f"uint8, got {shape} {img.dtype}")  # fmt: skip
+                raise InputError(
+                    f"obs['images'][{c!r}] must be (b, {self.image_size[0]}, {self.image_size[1]}, 3) "
+                    f"uint8, got {shape} {img.dtype}"
+                )
             if b is not None and shape[0] != b:
                 raise InputError(f"obs['images'] cameras disagree on the batch size ({b} vs {shape[0]} for {c!r})")
             b = shape[0]
@@ -175,8 +194,9 @@ class AmplifyPolicy:
         images = self._images(obs) if images is None else images  # (b v H W 3)
         text = self._text.get(list(obs[OBS_INSTRUCTION])).to(self.device)  # (b e)
         e = self.execution
-        codes = self.forward.generate({keys.IMAGES: images, TEXT_EMB: text}, temperature=e.temperature,
-                                      top_k=e.top_k, generator=self.generator)  # fmt: skip
+        codes = self.forward.generate(
+            {keys.IMAGES: images, TEXT_EMB: text}, temperature=e.temperature, top_k=e.top_k, generator=self.generator
+        )
         # Tracks only for the rows someone draws (the inverse model reads codes, never tracks):
         # decoding is ~17 % of a paper-size control step (benchmarks/bench_policy.py).
         rows = codes.shape[0] if self.track_rows is None else min(self.track_rows, codes.shape[0])
@@ -215,14 +235,18 @@ class AmplifyPolicy:
         """(b, chunk, action_dim) raw-unit actions for every environment of ``obs``."""
         self.check_obs(obs)
         images = self._images(obs)  # (b v H W 3)
-        batch = {"images": images,
-                 "proprio": torch.as_tensor(np.asarray(obs[OBS_PROPRIO], dtype=np.float32), device=self.device)}  # fmt: skip
+        batch = {
+            "images": images,
+            "proprio": torch.as_tensor(np.asarray(obs[OBS_PROPRIO], dtype=np.float32), device=self.device),
+        }
         if self.use_codes:
             batch["codes"] = self.plan(obs, images)
         chunk = self.inverse.predict(batch, generator=self.generator)
         if tuple(chunk.shape) != (images.shape[0], self.chunk_size, self.action_dim):
-            raise RuntimeError(f"the inverse model returned {tuple(chunk.shape)}, expected "
-                               f"({images.shape[0]}, {self.chunk_size}, {self.action_dim})")  # fmt: skip
+            raise RuntimeError(
+                f"the inverse model returned {tuple(chunk.shape)}, expected "
+                f"({images.shape[0]}, {self.chunk_size}, {self.action_dim})"
+            )
         return chunk
 
     @torch.no_grad()
@@ -234,4 +258,3 @@ class AmplifyPolicy:
         need = self.executor.needs_chunk(b)
         chunk = self.predict_action_chunk(obs) if bool(need.any()) else None
         return self.executor.update(chunk)
-

@@ -46,17 +46,21 @@ from amplify_wm.data import keys
 from amplify_wm.data.cache import CachedRows, build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
+from amplify_wm.data.inputs import check_data_fits, make_inputs
 from amplify_wm.data.reader import DataError
 from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES, ForwardModel
+from amplify_wm.models.tokenizer import MotionTokenizer, load_tokenizer
+from amplify_wm.pretrained import (
+    CheckpointError,
+    bind_tokenizer,
+    commit_dir,
+    fingerprint,
+    read_model_config,
+    resolve_model_dir,
+)
 from amplify_wm.training.runs import frame_orientation
-from amplify_wm.data.inputs import check_data_fits, make_inputs
-from amplify_wm.pretrained import bind_tokenizer, fingerprint
-from amplify_wm.models.tokenizer import load_tokenizer
-from amplify_wm.pretrained import resolve_model_dir
-from amplify_wm.models.tokenizer import MotionTokenizer
-from amplify_wm.pretrained import CheckpointError, commit_dir, read_model_config
-from amplify_wm.training.trainer import Trainer, TrainConfig, seed_everything, to_device
+from amplify_wm.training.trainer import TrainConfig, Trainer, seed_everything, to_device
 from policy.inverse import ACTION_RANGE_TOL, InverseConfig, InverseDynamics
 
 log = logging.getLogger(__name__)
@@ -93,15 +97,18 @@ def check_stages(cfg: TrainInverseConfig) -> None:
     if not cfg.model.use_codes:
         given = [name for name in ("tokenizer", "forward") if getattr(cfg, name)]
         if given or cfg.finetune_steps:
-            raise ConfigError("behaviour cloning (model.use_codes false) reads no motion codes: set "
-                              + ", ".join([f"{n} null" for n in given] + (["finetune_steps 0"] if cfg.finetune_steps
-                                                                          else [])))  # fmt: skip
+            raise ConfigError(
+                "behaviour cloning (model.use_codes false) reads no motion codes: set "
+                + ", ".join([f"{n} null" for n in given] + (["finetune_steps 0"] if cfg.finetune_steps else []))
+            )
         return
     if not cfg.tokenizer:
         raise ConfigError("model.use_codes is true: set tokenizer to the frozen motion tokenizer's folder")
     if cfg.finetune_steps and not cfg.forward:
-        raise ConfigError(f"finetune_steps is {cfg.finetune_steps}: set forward to the frozen forward model's "
-                          "folder (or finetune_steps 0 to train on tokenizer codes only)")  # fmt: skip
+        raise ConfigError(
+            f"finetune_steps is {cfg.finetune_steps}: set forward to the frozen forward model's "
+            "folder (or finetune_steps 0 to train on tokenizer codes only)"
+        )
 
 
 # ---------------------------------------------------------------------- caches
@@ -121,8 +128,9 @@ def _read_codes(path: Path, n: int, what: str) -> torch.Tensor:
     return codes
 
 
-def tokenizer_codes(tokenizer: MotionTokenizer, tokenizer_fp: str, data: DataConfig, split: str,
-                    cache_dir: str) -> torch.Tensor:  # fmt: skip
+def tokenizer_codes(
+    tokenizer: MotionTokenizer, tokenizer_fp: str, data: DataConfig, split: str, cache_dir: str
+) -> torch.Tensor:
     """(windows l) int64: the frozen tokenizer's codes of every window's true tracks (cached)."""
     device = next(tokenizer.parameters()).device
     image_conditioned = tokenizer.config.image_conditioned
@@ -135,13 +143,15 @@ def tokenizer_codes(tokenizer: MotionTokenizer, tokenizer_fp: str, data: DataCon
         return tokenizer.encode(batch[keys.TRACKS].to(device), images)
 
     key = cache_key({"data": to_dict(data), "split": split, "tokenizer": tokenizer_fp})
-    path = build_sharded_cache(Path(cache_dir) / f"inverse_codes_{key}.h5", CODES, windows, encode, np.int64,
-                               batch_size=64)  # fmt: skip
+    path = build_sharded_cache(
+        Path(cache_dir) / f"inverse_codes_{key}.h5", CODES, windows, encode, np.int64, batch_size=64
+    )
     return _read_codes(path, len(windows), "codes")
 
 
-def forward_plans(forward: ForwardModel, forward_fp: str, text: TextEncoderConfig, data: DataConfig, split: str,
-                  cache_dir: str) -> torch.Tensor:  # fmt: skip
+def forward_plans(
+    forward: ForwardModel, forward_fp: str, text: TextEncoderConfig, data: DataConfig, split: str, cache_dir: str
+) -> torch.Tensor:
     """(windows l) int64: the frozen forward model's greedy plan for every window (cached).
 
     The forward model's own input pipeline (``make_inputs``: frames or its frozen-encoder cache,
@@ -155,19 +165,25 @@ def forward_plans(forward: ForwardModel, forward_fp: str, text: TextEncoderConfi
         return forward.generate(to_device(batch, device), temperature=0.0)
 
     key = cache_key({"data": to_dict(data), "split": split, "forward": forward_fp, "plan": "greedy"})
-    path = build_sharded_cache(Path(cache_dir) / f"inverse_plans_{key}.h5", CODES, inputs, plan, np.int64,
-                               batch_size=64)  # fmt: skip
+    path = build_sharded_cache(
+        Path(cache_dir) / f"inverse_plans_{key}.h5", CODES, inputs, plan, np.int64, batch_size=64
+    )
     return _read_codes(path, len(inputs), "plans")
 
 
 def vision_features(model: InverseDynamics, data: DataConfig, split: str, cache_dir: str) -> Path:
     """A frozen image encoder's tokens of every window's frames, cached once: (windows p c) float16."""
     device = next(model.parameters()).device
-    key = cache_key({"data": to_dict(data), "split": split, "vision": to_dict(model.config.vision)},
-                    model.vision.state_dict())  # fmt: skip
-    return build_sharded_cache(Path(cache_dir) / f"inverse_vision_{key}.h5", IMAGE_FEATURES,
-                               WindowDataset(data, split, fields=(keys.IMAGES,)),
-                               lambda batch: model.image_tokens(batch[keys.IMAGES].to(device)), np.float16)  # fmt: skip
+    key = cache_key(
+        {"data": to_dict(data), "split": split, "vision": to_dict(model.config.vision)}, model.vision.state_dict()
+    )
+    return build_sharded_cache(
+        Path(cache_dir) / f"inverse_vision_{key}.h5",
+        IMAGE_FEATURES,
+        WindowDataset(data, split, fields=(keys.IMAGES,)),
+        lambda batch: model.image_tokens(batch[keys.IMAGES].to(device)),
+        np.float16,
+    )
 
 
 class InverseDataset(torch.utils.data.Dataset):
@@ -191,8 +207,9 @@ class InverseDataset(torch.utils.data.Dataset):
         return item
 
 
-def make_inverse_inputs(model: InverseDynamics, data: DataConfig, split: str, codes: torch.Tensor | None,
-                        cache_dir: str) -> InverseDataset:  # fmt: skip
+def make_inverse_inputs(
+    model: InverseDynamics, data: DataConfig, split: str, codes: torch.Tensor | None, cache_dir: str
+) -> InverseDataset:
     """The one input pipeline of the inverse model, for both phases and both splits."""
     frozen = model.config.vision.vision_frozen
     fields = (keys.PROPRIO, keys.ACTIONS) + (() if frozen else (keys.IMAGES,))
@@ -213,13 +230,19 @@ def normalization_stats(windows: WindowDataset, action_norm: str) -> dict[str, t
     if action_norm == "none":
         peak = float(np.abs(actions).max())
         if peak > 1 + ACTION_RANGE_TOL:
-            raise DataError(f"{windows.cfg.data}: training actions reach |a| = {peak:.3f}, outside [-1, 1]; set "
-                            "model.action_norm minmax to map their range to [-1, 1]")  # fmt: skip
+            raise DataError(
+                f"{windows.cfg.data}: training actions reach |a| = {peak:.3f}, outside [-1, 1]; set "
+                "model.action_norm minmax to map their range to [-1, 1]"
+            )
         low, high = -np.ones(actions.shape[1], np.float32), np.ones(actions.shape[1], np.float32)
     else:
         low, high = actions.min(0), actions.max(0)
-    return {"proprio_mean": torch.from_numpy(proprio.mean(0)), "proprio_std": torch.from_numpy(proprio.std(0)),
-            "action_low": torch.from_numpy(low), "action_high": torch.from_numpy(high)}  # fmt: skip
+    return {
+        "proprio_mean": torch.from_numpy(proprio.mean(0)),
+        "proprio_std": torch.from_numpy(proprio.std(0)),
+        "action_low": torch.from_numpy(low),
+        "action_high": torch.from_numpy(high),
+    }
 
 
 # ---------------------------------------------------------------------- model config
@@ -237,14 +260,17 @@ def load_forward(path: str, tokenizer_fp: str) -> tuple[ForwardModel, str, dict,
     return model, fingerprint(model_dir), meta, model_dir
 
 
-def _model_config(cfg: TrainInverseConfig, train_windows: WindowDataset, tokenizer: MotionTokenizer | None,
-                  tokenizer_fp: str) -> InverseConfig:  # fmt: skip
+def _model_config(
+    cfg: TrainInverseConfig, train_windows: WindowDataset, tokenizer: MotionTokenizer | None, tokenizer_fp: str
+) -> InverseConfig:
     m = cfg.model
     v = m.vision
     if v.num_views != cfg.data.sample_views or tuple(v.image_size) != tuple(cfg.data.image_size):
-        raise ConfigError(f"model.vision takes {v.num_views} view(s) of {tuple(v.image_size)}; the data gives "
-                          f"{cfg.data.sample_views} of {tuple(cfg.data.image_size)} (set model.vision.num_views / "
-                          "image_size)")  # fmt: skip
+        raise ConfigError(
+            f"model.vision takes {v.num_views} view(s) of {tuple(v.image_size)}; the data gives "
+            f"{cfg.data.sample_views} of {tuple(cfg.data.image_size)} (set model.vision.num_views / "
+            "image_size)"
+        )
     m = derive_field(m, "proprio_dim", int(train_windows.proprio[0].shape[1]), "model")
     m = derive_field(m, "action_dim", int(train_windows.actions[0].shape[1]), "model")
     if tokenizer is not None:
@@ -265,12 +291,18 @@ def _finished(phase_dir: Path, steps: int) -> bool:
     return cfg_file.is_file() and json.loads(cfg_file.read_text()).get("step") == steps
 
 
-def _run_phase(model: InverseDynamics, cfg: TrainInverseConfig, train_cfg: TrainConfig, phase: int,
-               codes: dict[str, torch.Tensor | None]) -> dict:  # fmt: skip
+def _run_phase(
+    model: InverseDynamics,
+    cfg: TrainInverseConfig,
+    train_cfg: TrainConfig,
+    phase: int,
+    codes: dict[str, torch.Tensor | None],
+) -> dict:
     """One phase through the generic trainer, in ``<out_dir>/phase<phase>``."""
     train_set = make_inverse_inputs(model, cfg.data, "train", codes["train"], cfg.cache_dir)
-    val_set = (make_inverse_inputs(model, cfg.data, "val", codes["val"], cfg.cache_dir)
-               if cfg.data.val_fraction else None)  # fmt: skip
+    val_set = (
+        make_inverse_inputs(model, cfg.data, "val", codes["val"], cfg.cache_dir) if cfg.data.val_fraction else None
+    )
     run_cfg = dataclasses.replace(cfg, model=model.config, train=train_cfg)
     extra = {"data": to_dict(cfg.data), "phase": phase, **frame_orientation(train_set)}
     out = Path(cfg.out_dir) / f"phase{phase}"
@@ -306,15 +338,21 @@ def train_inverse(cfg: TrainInverseConfig) -> dict:
     model.to(device)
     n_params = sum(p.numel() for p in model.parameters())
     n_vision = sum(p.numel() for p in model.vision.parameters())
-    log.info("inverse dynamics (%s head, %s): %.2fM parameters, %.2fM without the image encoder (paper: 57M "
-             "without it)", model_cfg.head, "AMPLIFY" if model_cfg.use_codes else "behaviour cloning",
-             n_params / 1e6, (n_params - n_vision) / 1e6)  # fmt: skip
+    log.info(
+        "inverse dynamics (%s head, %s): %.2fM parameters, %.2fM without the image encoder (paper: 57M without it)",
+        model_cfg.head,
+        "AMPLIFY" if model_cfg.use_codes else "behaviour cloning",
+        n_params / 1e6,
+        (n_params - n_vision) / 1e6,
+    )
     result = {"out_dir": str(out), "parameters": n_params}
     if cfg.train.resume and _finished(out / "phase1", cfg.train.steps):
         log.info("phase 1 finished before (%s): not retrained", out / "phase1" / "model")
     else:
-        codes = {s: tokenizer_codes(tokenizer, tokenizer_fp, cfg.data, s, cfg.cache_dir) if tokenizer else None
-                 for s in splits}  # fmt: skip
+        codes = {
+            s: tokenizer_codes(tokenizer, tokenizer_fp, cfg.data, s, cfg.cache_dir) if tokenizer else None
+            for s in splits
+        }
         result["phase1"] = _run_phase(model, cfg, cfg.train, 1, {**{"val": None}, **codes})
     final = out / "phase1" / "model"
     # 4. Phase 2 on the frozen forward model's greedy plans, from phase 1's weights.
@@ -324,11 +362,14 @@ def train_inverse(cfg: TrainInverseConfig) -> dict:
         plans = {s: forward_plans(forward, forward_fp, text, cfg.data, s, cfg.cache_dir) for s in splits}
         del forward
         model = InverseDynamics.from_pretrained(final).to(device)
-        model.config = dataclasses.replace(model.config, forward_fingerprint=forward_fp,
-                                           forward_path=str(forward_dir))  # fmt: skip
+        model.config = dataclasses.replace(model.config, forward_fingerprint=forward_fp, forward_path=str(forward_dir))
         steps = cfg.finetune_steps
-        finetune = dataclasses.replace(cfg.train, steps=steps, lr=cfg.finetune_lr or cfg.train.lr,
-                                       warmup_steps=min(cfg.train.warmup_steps, steps // 10))  # fmt: skip
+        finetune = dataclasses.replace(
+            cfg.train,
+            steps=steps,
+            lr=cfg.finetune_lr or cfg.train.lr,
+            warmup_steps=min(cfg.train.warmup_steps, steps // 10),
+        )
         result["phase2"] = _run_phase(model.train(), cfg, finetune, 2, {**{"val": None}, **plans})
         final = out / "phase2" / "model"
     # 5. The final model where every consumer looks for it.

@@ -71,11 +71,13 @@ SECTION_ORDER = ("policy_latency", "kv_sampling", "train_presets", "tokenizer_au
 STAGES = ("tokenizer", "forward", "inverse", "video")
 TARGET_HZ = 100.0  # the control step should allow >= 100 Hz on a GPU (5x the paper's 20 Hz control rate)
 # Each stage's preset: (the full check's, --smoke's). The video branch has no paper preset: AVDC's size.
-PRESETS = {"tokenizer": ("configs/tokenizer/paper.yaml", "configs/tokenizer/tiny.yaml"),
-           "forward": ("configs/forward/paper.yaml", "configs/forward/tiny.yaml"),
-           "inverse": ("configs/inverse/paper.yaml", "configs/inverse/tiny.yaml"),
-           "video": ("configs/video/avdc.yaml", "configs/video/tiny.yaml"),
-           "video_tokenizer": ("configs/tokenizer/experiments.yaml", "configs/tokenizer/experiments.yaml")}  # fmt: skip
+PRESETS = {
+    "tokenizer": ("configs/tokenizer/paper.yaml", "configs/tokenizer/tiny.yaml"),
+    "forward": ("configs/forward/paper.yaml", "configs/forward/tiny.yaml"),
+    "inverse": ("configs/inverse/paper.yaml", "configs/inverse/tiny.yaml"),
+    "video": ("configs/video/avdc.yaml", "configs/video/tiny.yaml"),
+    "video_tokenizer": ("configs/tokenizer/experiments.yaml", "configs/tokenizer/experiments.yaml"),
+}
 # --smoke's overrides of a tiny preset, through the commands' override path (the tiny video model's
 # 32 x 32 x 5 frames take seconds a step on a CPU; 16 x 16 x 3 keeps the smoke run under a minute).
 SMOKE_OVERRIDES = {"video": {"model.image_size": [16, 16], "model.future_frames": 2}}
@@ -113,19 +115,26 @@ class Check:
             "started": datetime.datetime.now(datetime.timezone.utc).isoformat(timespec="seconds"),
             "torch": torch.__version__,
             "cuda_runtime": torch.version.cuda,
-            "device": {"type": self.device.type, "name": torch.cuda.get_device_name(self.device) if cuda else "cpu",
-                       "capability": list(torch.cuda.get_device_capability(self.device)) if cuda else None,
-                       "total_memory_gb": round(torch.cuda.get_device_properties(self.device).total_memory / 2**30, 1)
-                       if cuda else None, "cpu_threads": torch.get_num_threads()},  # fmt: skip
+            "device": {
+                "type": self.device.type,
+                "name": torch.cuda.get_device_name(self.device) if cuda else "cpu",
+                "capability": list(torch.cuda.get_device_capability(self.device)) if cuda else None,
+                "total_memory_gb": round(torch.cuda.get_device_properties(self.device).total_memory / 2**30, 1)
+                if cuda
+                else None,
+                "cpu_threads": torch.get_num_threads(),
+            },
             "training_dtype": "bf16 autocast" if self.bf16 else "fp32",
             "inference_dtype": "fp32 (as the policy runs)",
             "float32_matmul_precision": torch.get_float32_matmul_precision(),
             "budget_s": args.budget_s,
-            "weights": {"vision_weights": "none: ResNet-18 random init, frozen where the preset freezes it "
-                                          "(its tokens cached once, as the stages cache them); nothing downloaded",
-                        "text_encoder": "none: synthetic embeddings of the presets' widths (T5-small 512 for the "
-                                        "forward model, MiniLM 384 tokens for the video model); the policy uses "
-                                        "bench_policy.StandInTextEncoder"},  # fmt: skip
+            "weights": {
+                "vision_weights": "none: ResNet-18 random init, frozen where the preset freezes it "
+                "(its tokens cached once, as the stages cache them); nothing downloaded",
+                "text_encoder": "none: synthetic embeddings of the presets' widths (T5-small 512 for the "
+                "forward model, MiniLM 384 tokens for the video model); the policy uses "
+                "bench_policy.StandInTextEncoder",
+            },
             "order": [s for s in SECTION_ORDER if s in args.sections],
             "sections": {},
             "finished": False,
@@ -148,8 +157,9 @@ class Check:
             dirs, _ = bp.build_stages(self.size, root, use_codes=True)
             cfg = preset(self, "video_tokenizer")
             seed_everything(cfg.train.seed)
-            dirs["video_tokenizer"] = MotionTokenizer(cfg.model).save_pretrained(root / "video_tokenizer",
-                                                                                 extra={"data": to_dict(cfg.data)})  # fmt: skip
+            dirs["video_tokenizer"] = MotionTokenizer(cfg.model).save_pretrained(
+                root / "video_tokenizer", extra={"data": to_dict(cfg.data)}
+            )
             self._stage_dirs = dirs
         return self._stage_dirs
 
@@ -175,8 +185,9 @@ class Check:
             record.update(fn(*args))
             record["status"] = "ok"
         except Exception as err:  # noqa: BLE001 - one failure must not stop the other sections
-            record.update(status="error", error=f"{type(err).__name__}: {err}",
-                          traceback=traceback.format_exc(limit=8)[-4000:])  # fmt: skip
+            record.update(
+                status="error", error=f"{type(err).__name__}: {err}", traceback=traceback.format_exc(limit=8)[-4000:]
+            )
             log.error("%s failed: %s", record.get("name", "?"), err)
         finally:
             record["seconds"] = round(time.perf_counter() - t0, 2)
@@ -212,8 +223,10 @@ def peak_memory(check: Check) -> dict:
     mb = 2**20
     if check.device.type == "cuda":
         t = check.torch.cuda
-        return {"peak_gpu_allocated_mb": round(t.max_memory_allocated(check.device) / mb, 1),
-                "peak_gpu_reserved_mb": round(t.max_memory_reserved(check.device) / mb, 1)}  # fmt: skip
+        return {
+            "peak_gpu_allocated_mb": round(t.max_memory_allocated(check.device) / mb, 1),
+            "peak_gpu_reserved_mb": round(t.max_memory_reserved(check.device) / mb, 1),
+        }
     # No per-section peak on the CPU: the process's peak resident memory so far.
     return {"peak_rss_mb_process_so_far": round(resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024, 1)}
 
@@ -230,8 +243,8 @@ def policy_latency(check: Check) -> dict:
     import bench_policy as bp
     import numpy as np
 
-    from policy.runtime import AmplifyPolicy
     from policy.bundle import save_bundle
+    from policy.runtime import AmplifyPolicy
 
     torch, args = check.torch, check.args
     size = check.size
@@ -265,20 +278,33 @@ def policy_latency(check: Check) -> dict:
         "presets": [f"configs/{s}/{size}.yaml" for s in ("tokenizer", "forward", "inverse")],
         "weights": "seeded random (bench_policy.build_stages), vision_weights none",
         "text_encoder": f"stand-in for {text_name} (cached per instruction: not in the control step)",
-        "cameras": policy.cameras, "image_size": list(policy.image_size), "batch": 1,
+        "cameras": policy.cameras,
+        "image_size": list(policy.image_size),
+        "batch": 1,
         "execution": "temporal ensembling, a new KV-cached greedy plan and chunk every step",
-        "parameters": {"tokenizer": parameter_count(policy.tokenizer)["total"],
-                       "forward": parameter_count(policy.forward)["total"],
-                       "inverse": parameter_count(policy.inverse)["total"]},
-        "build_save_load_s": round(build_s, 2), "warmup_steps": warmup, "steps_timed": steps,
+        "parameters": {
+            "tokenizer": parameter_count(policy.tokenizer)["total"],
+            "forward": parameter_count(policy.forward)["total"],
+            "inverse": parameter_count(policy.inverse)["total"],
+        },
+        "build_save_load_s": round(build_s, 2),
+        "warmup_steps": warmup,
+        "steps_timed": steps,
         "first_step_ms": round(1000 * times[0], 2),
-        "step_ms": {"median": round(ms, 3), "p90": round(1000 * bp.p90(run), 3), "min": round(1000 * min(run), 3),
-                    "max": round(1000 * max(run), 3)},
-        "hz_median": round(hz, 1), "hz_p90_step": round(1 / bp.p90(run), 1), "target_hz": TARGET_HZ,
-        "meets_target_median": bool(hz >= TARGET_HZ), "paper_hz": bp.PAPER_HZ,
+        "step_ms": {
+            "median": round(ms, 3),
+            "p90": round(1000 * bp.p90(run), 3),
+            "min": round(1000 * min(run), 3),
+            "max": round(1000 * max(run), 3),
+        },
+        "hz_median": round(hz, 1),
+        "hz_p90_step": round(1 / bp.p90(run), 1),
+        "target_hz": TARGET_HZ,
+        "meets_target_median": bool(hz >= TARGET_HZ),
+        "paper_hz": bp.PAPER_HZ,
         "actions_finite": bool(np.isfinite(action.numpy()).all()),
         **peak_memory(check),
-    }  # fmt: skip
+    }
 
 
 # ---------------------------------------------------------------------- section 2: KV-cached sampling
@@ -309,16 +335,20 @@ def kv_sampling(check: Check) -> dict:
     c = model.config
     prefix = model.cond.length + 1
     return {
-        "preset": preset_file(check, "forward"), "batch": b, "repeats": repeats, "codes": c.code_length,
+        "preset": preset_file(check, "forward"),
+        "batch": b,
+        "repeats": repeats,
+        "codes": c.code_length,
         "weights": "seeded random (bench_policy.build_stages), vision_weights none; image tokens given",
         "decoder_parameters": bf.decoder_parameters(model),
-        "plan_ms_kv_cache": round(1000 * kv, 3), "plan_ms_full_recompute": round(1000 * full, 3),
+        "plan_ms_kv_cache": round(1000 * kv, 3),
+        "plan_ms_full_recompute": round(1000 * full, 3),
         "speedup_kv_over_full": round(full / kv, 2),
         "position_count_ratio": round(sum(prefix + i for i in range(c.code_length)) / (prefix + c.code_length - 1), 2),
         "codes_per_s_kv_cache": round(b * c.code_length / kv, 1),
         "same_plans": bool(torch.equal(plans[True], plans[False])),
         **peak_memory(check),
-    }  # fmt: skip
+    }
 
 
 # ---------------------------------------------------------------------- synthetic data
@@ -329,8 +359,16 @@ def dict_dataset(tensors: dict):
     return StackDataset(**tensors)
 
 
-def blob_tracks(torch, n: int, views: int, horizon: int = 16, grid: int = 20, image_size=(128, 128),
-                max_speed_px: float = 3.0, seed: int = 0):  # fmt: skip
+def blob_tracks(
+    torch,
+    n: int,
+    views: int,
+    horizon: int = 16,
+    grid: int = 20,
+    image_size=(128, 128),
+    max_speed_px: float = 3.0,
+    seed: int = 0,
+):
     """(n v t p 2) normalised (row, col) tracks of the 20 x 20 grid: in each view the points inside one
     disc (centre in [-0.6, 0.6], radius 0.25-0.5: ~12 % of the points, as much as moves in Meta-World)
     move together with a constant velocity (up to ``max_speed_px`` pixels per step per axis) plus a
@@ -362,8 +400,9 @@ def _images(torch, task, views: int, size, g):
     """(n v H W 3) uint8: per task and view a smooth random pattern, per sample a little noise."""
     k = int(task.max()) + 1
     base = torch.rand(k, views, 3, 8, 8, generator=g)
-    base = torch.nn.functional.interpolate(base.flatten(0, 1), size=tuple(size), mode="bilinear",
-                                           align_corners=False).view(k, views, 3, *size)  # fmt: skip
+    base = torch.nn.functional.interpolate(
+        base.flatten(0, 1), size=tuple(size), mode="bilinear", align_corners=False
+    ).view(k, views, 3, *size)
     noisy = base[task] + 0.05 * torch.randn(len(task), views, 3, *size, generator=g)
     return (noisy.clamp(0, 1) * 255).round().to(torch.uint8).permute(0, 1, 3, 4, 2).contiguous()
 
@@ -393,15 +432,22 @@ def frames(check: Check, frozen: bool, encode, images, key_images: str, chunk: i
 
 def preset(check: Check, name: str):
     """The stage's preset, loaded as its command loads it (the tokenizer with its camera names)."""
-    from amplify_wm.config import load_config
     from amplify_wm.commands.forward import TrainForwardConfig
     from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names
+    from amplify_wm.config import load_config
     from policy.train import TrainInverseConfig
     from video_diffusion.train import TrainVideoConfig
 
-    classes = {"tokenizer": TrainTokenizerConfig, "forward": TrainForwardConfig, "inverse": TrainInverseConfig,
-               "video": TrainVideoConfig, "video_tokenizer": TrainTokenizerConfig}  # fmt: skip
-    cfg = load_config(classes[name], ROOT / preset_file(check, name), SMOKE_OVERRIDES.get(name) if check.args.smoke else None)
+    classes = {
+        "tokenizer": TrainTokenizerConfig,
+        "forward": TrainForwardConfig,
+        "inverse": TrainInverseConfig,
+        "video": TrainVideoConfig,
+        "video_tokenizer": TrainTokenizerConfig,
+    }
+    cfg = load_config(
+        classes[name], ROOT / preset_file(check, name), SMOKE_OVERRIDES.get(name) if check.args.smoke else None
+    )
     return with_view_names(cfg) if classes[name] is TrainTokenizerConfig else cfg
 
 
@@ -412,9 +458,13 @@ def build_tokenizer(check: Check, n: int) -> Stage:
     model = MotionTokenizer.from_pretrained(check.stage_dirs()["tokenizer"])
     m = model.config
     tracks = blob_tracks(check.torch, n, m.num_views, m.horizon, int(round(m.num_points**0.5)), m.image_size, seed=1)
-    return Stage(model, dict_dataset({keys.TRACKS: tracks}), preset(check, "tokenizer").train,
-                 f"{n} fixed blob-track windows (a disc of points moving coherently over a static background, "
-                 f"{m.num_views} views x {m.horizon} steps x {m.num_points} points), reshuffled every epoch")  # fmt: skip
+    return Stage(
+        model,
+        dict_dataset({keys.TRACKS: tracks}),
+        preset(check, "tokenizer").train,
+        f"{n} fixed blob-track windows (a disc of points moving coherently over a static background, "
+        f"{m.num_views} views x {m.horizon} steps x {m.num_points} points), reshuffled every epoch",
+    )
 
 
 def build_forward(check: Check, n: int, k_tasks: int = 16) -> Stage:
@@ -426,13 +476,19 @@ def build_forward(check: Check, n: int, k_tasks: int = 16) -> Stage:
     m = model.config
     task, g = _tasks(torch, n, k_tasks, seed=2)
     images = _images(torch, task, m.cond.num_views, m.cond.image_size, g)
-    data = {**frames(check, m.cond.vision_frozen, model.cond.image_tokens, images, keys.IMAGES),
-            TEXT_EMB: torch.randn(k_tasks, m.cond.text_dim, generator=g)[task]
-            + 0.05 * torch.randn(n, m.cond.text_dim, generator=g),
-            CODES: torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]}  # fmt: skip
-    return Stage(model, dict_dataset(data), preset(check, "forward").train,
-                 f"{n} samples of {k_tasks} tasks: per task fixed frames (+ noise; a frozen encoder's tokens cached), "
-                 "a text embedding (+ noise) and a fixed code sequence to predict")  # fmt: skip
+    data = {
+        **frames(check, m.cond.vision_frozen, model.cond.image_tokens, images, keys.IMAGES),
+        TEXT_EMB: torch.randn(k_tasks, m.cond.text_dim, generator=g)[task]
+        + 0.05 * torch.randn(n, m.cond.text_dim, generator=g),
+        CODES: torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task],
+    }
+    return Stage(
+        model,
+        dict_dataset(data),
+        preset(check, "forward").train,
+        f"{n} samples of {k_tasks} tasks: per task fixed frames (+ noise; a frozen encoder's tokens cached), "
+        "a text embedding (+ noise) and a fixed code sequence to predict",
+    )
 
 
 def build_inverse(check: Check, n: int, k_tasks: int = 16) -> Stage:
@@ -457,14 +513,22 @@ def build_inverse(check: Check, n: int, k_tasks: int = 16) -> Stage:
     actions = (chunk[task] + 0.3 * torch.tanh(proprio @ mix)[:, None]).clamp(-0.95, 0.95)  # (n k a)
     mask = torch.ones(n, k, dtype=torch.bool)
     mask[::8, k // 2 :] = False  # every 8th window ends mid-chunk (an episode's end)
-    data = {**frames(check, m.vision.vision_frozen, model.image_tokens, images, keys.IMAGES), keys.PROPRIO: proprio,
-            keys.ACTIONS: actions, keys.ACTION_MASK: mask}  # fmt: skip
+    data = {
+        **frames(check, m.vision.vision_frozen, model.image_tokens, images, keys.IMAGES),
+        keys.PROPRIO: proprio,
+        keys.ACTIONS: actions,
+        keys.ACTION_MASK: mask,
+    }
     if m.use_codes:
         data[CODES] = torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]
-    return Stage(model, dict_dataset(data), preset(check, "inverse").train,
-                 f"{n} windows of {k_tasks} tasks: fixed frames (+ noise; a frozen encoder's tokens cached) and codes "
-                 f"per task, random proprio ({d}-d); actions ({k} x {a}) = a smooth per-task chunk + "
-                 "tanh(proprio @ W); every 8th chunk masked after its middle")  # fmt: skip
+    return Stage(
+        model,
+        dict_dataset(data),
+        preset(check, "inverse").train,
+        f"{n} windows of {k_tasks} tasks: fixed frames (+ noise; a frozen encoder's tokens cached) and codes "
+        f"per task, random proprio ({d}-d); actions ({k} x {a}) = a smooth per-task chunk + "
+        "tanh(proprio @ W); every 8th chunk masked after its middle",
+    )
 
 
 def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
@@ -481,7 +545,9 @@ def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
     # As build_video_model (train video's steps 1-2), with the text encoder's width instead of its cache
     # (no text weights here) and the preset's tokenizer, with random weights, from check.stage_dirs().
     cfg = preset(check, "video")
-    cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text), tokenizer=str(check.stage_dirs()["video_tokenizer"]))
+    cfg = dataclasses.replace(
+        cfg, text=resolve_text_config(cfg.text), tokenizer=str(check.stage_dirs()["video_tokenizer"])
+    )
     tokenizer = load_tokenizer(cfg.tokenizer)
     m = resolve_model_config(cfg, TEXT_DIMS[cfg.text.name], tokenizer)
     seed_everything(cfg.train.seed)
@@ -503,13 +569,20 @@ def build_video(check: Check, n: int, k_tasks: int = 8) -> Stage:
     video = torch.where(inside[:, :, None], colour[task][:, None], background[None, None])  # (n f 3 h w)
     tokens = 8
     text = torch.randn(k_tasks, tokens, m.text_dim, generator=g)[task]
-    data = {VIDEO: video.clamp(-1, 1).contiguous(), TEXT_TOKENS: text,
-            TEXT_MASK: torch.ones(n, tokens, dtype=torch.bool),
-            CODES: torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task]}  # fmt: skip
+    data = {
+        VIDEO: video.clamp(-1, 1).contiguous(),
+        TEXT_TOKENS: text,
+        TEXT_MASK: torch.ones(n, tokens, dtype=torch.bool),
+        CODES: torch.randint(0, m.codebook_size, (k_tasks, m.code_length), generator=g)[task],
+    }
     assert data[VIDEO].shape[1] == f
-    return Stage(model, dict_dataset(data), cfg.train,
-                 f"{n} clips (1 + {m.future_frames} frames, {h} x {w}) of {k_tasks} tasks: a coloured square moving "
-                 f"with its task's velocity over a fixed gradient; per task {tokens} text tokens and a code sequence")  # fmt: skip
+    return Stage(
+        model,
+        dict_dataset(data),
+        cfg.train,
+        f"{n} clips (1 + {m.future_frames} frames, {h} x {w}) of {k_tasks} tasks: a coloured square moving "
+        f"with its task's velocity over a fixed gradient; per task {tokens} text tokens and a code sequence",
+    )
 
 
 BUILDERS = {"tokenizer": build_tokenizer, "forward": build_forward, "inverse": build_inverse, "video": build_video}
@@ -520,9 +593,19 @@ def train_config(check: Check, train, max_steps: int, budget_s: float, micro: tu
     """The preset's optimisation with the check's bookkeeping: in-memory data, no trackers, short warm-up,
     at most ``max_steps`` steps or ``budget_s`` seconds of training (``time_limit_s``: the step that
     reaches it is the last); ``micro`` = (batch_size, grad_accum) instead of the preset's (smoke: (2, 2))."""
-    over = dict(steps=max_steps, time_limit_s=budget_s, warmup_steps=min(train.warmup_steps, check.args.warmup_steps),
-                log_every=1, eval_every=0, save_every=0, tracker="none", progress=False, num_workers=0, resume=False,
-                mixed_precision="bf16" if check.bf16 else "no")  # fmt: skip
+    over = dict(
+        steps=max_steps,
+        time_limit_s=budget_s,
+        warmup_steps=min(train.warmup_steps, check.args.warmup_steps),
+        log_every=1,
+        eval_every=0,
+        save_every=0,
+        tracker="none",
+        progress=False,
+        num_workers=0,
+        resume=False,
+        mixed_precision="bf16" if check.bf16 else "no",
+    )
     if check.args.smoke:
         micro = (2, 2)
     if micro is not None:
@@ -550,16 +633,20 @@ def summarize_log(log_file: Path, total_batch: int) -> dict:
         "samples_per_s": round(total_batch * (n - skip) / span, 2) if span > 0 else None,
         "step_s": round(span / (n - skip), 4) if span > 0 else None,
         "train_time_s": round(rows[-1]["time_s"], 2),
-        "loss_start": losses[0], "loss_end": losses[-1],
-        "loss_start_mean_first_10pct": sum(losses[:k]) / k, "loss_end_mean_last_10pct": sum(losses[-k:]) / k,
+        "loss_start": losses[0],
+        "loss_end": losses[-1],
+        "loss_start_mean_first_10pct": sum(losses[:k]) / k,
+        "loss_end_mean_last_10pct": sum(losses[-k:]) / k,
         "loss_fell": bool(sum(losses[-k:]) / k < sum(losses[:k]) / k),
         "loss_curve": [[rows[i]["step"], losses[i]] for i in picks],
-        "metrics_start": extra(rows[0]), "metrics_end": extra(rows[-1]),
-    }  # fmt: skip
+        "metrics_start": extra(rows[0]),
+        "metrics_end": extra(rows[-1]),
+    }
 
 
-def fit_budgeted(check: Check, stage: Stage, max_steps: int, budget_s: float, out_dir: Path,
-                 micro: tuple[int, int] | None = None) -> dict:  # fmt: skip
+def fit_budgeted(
+    check: Check, stage: Stage, max_steps: int, budget_s: float, out_dir: Path, micro: tuple[int, int] | None = None
+) -> dict:
     """Train ``stage`` with the project's Trainer for up to ``max_steps`` steps or ``budget_s`` seconds."""
     from amplify_wm.training.trainer import Trainer
 
@@ -571,16 +658,28 @@ def fit_budgeted(check: Check, stage: Stage, max_steps: int, budget_s: float, ou
     fit_s = time.perf_counter() - t0
     world = json.loads((out_dir / "world.json").read_text())
     return {
-        "preset_train": {"batch_size": stage.train.batch_size, "grad_accum": stage.train.grad_accum,
-                         "lr": stage.train.lr, "betas": list(stage.train.betas),
-                         "weight_decay": stage.train.weight_decay, "clip_grad": stage.train.clip_grad,
-                         "ema": stage.train.ema, "warmup_steps": stage.train.warmup_steps},
-        "ran_with": {"batch_size": cfg.batch_size, "grad_accum": cfg.grad_accum, "total_batch": world["total_batch"],
-                     "warmup_steps": cfg.warmup_steps, "max_steps": max_steps, "budget_s": round(budget_s, 1),
-                     "mixed_precision": world["mixed_precision"]},
+        "preset_train": {
+            "batch_size": stage.train.batch_size,
+            "grad_accum": stage.train.grad_accum,
+            "lr": stage.train.lr,
+            "betas": list(stage.train.betas),
+            "weight_decay": stage.train.weight_decay,
+            "clip_grad": stage.train.clip_grad,
+            "ema": stage.train.ema,
+            "warmup_steps": stage.train.warmup_steps,
+        },
+        "ran_with": {
+            "batch_size": cfg.batch_size,
+            "grad_accum": cfg.grad_accum,
+            "total_batch": world["total_batch"],
+            "warmup_steps": cfg.warmup_steps,
+            "max_steps": max_steps,
+            "budget_s": round(budget_s, 1),
+            "mixed_precision": world["mixed_precision"],
+        },
         "fit_s": round(fit_s, 2),
         **summarize_log(out_dir / "train_log.jsonl", world["total_batch"]),
-    }  # fmt: skip
+    }
 
 
 def train_stage(check: Check, name: str, budget_s: float, reserve_s: float) -> dict:
@@ -604,12 +703,19 @@ def train_stage(check: Check, name: str, budget_s: float, reserve_s: float) -> d
             if batch == 1:
                 raise
             ooms.append({"batch_size": batch, "grad_accum": accum, "error": str(err).splitlines()[0][:300]})
-            log.warning("%s: out of GPU memory at micro-batch %d; again with %d x %d", name, batch, batch // 2,
-                        accum * 2)  # fmt: skip
+            log.warning(
+                "%s: out of GPU memory at micro-batch %d; again with %d x %d", name, batch, batch // 2, accum * 2
+            )
             micro = (batch // 2, accum * 2)
         del stage  # the failed attempt's model, optimizer and activations go before the next one is built
-    result = {"data": stage.data_note, "samples": len(stage.data), "parameters": params,
-              "build_and_data_s": round(build_s, 2), **out, **peak_memory(check)}  # fmt: skip
+    result = {
+        "data": stage.data_note,
+        "samples": len(stage.data),
+        "parameters": params,
+        "build_and_data_s": round(build_s, 2),
+        **out,
+        **peak_memory(check),
+    }
     if ooms:
         result["out_of_memory_at"] = ooms  # the preset's micro-batch did not fit this GPU
     return result
@@ -621,8 +727,9 @@ def train_presets(check: Check) -> dict:
     rec = check.record["sections"]["train_presets"]
     stages = rec.setdefault("stages", {})
     budgets = dict(zip(STAGES, args.stage_budget_s))
-    reserve_after = {s: sum(budgets[t] for t in STAGES[i + 1 :]) + 10 * (len(STAGES) - i - 1)
-                     for i, s in enumerate(STAGES)}  # fmt: skip
+    reserve_after = {
+        s: sum(budgets[t] for t in STAGES[i + 1 :]) + 10 * (len(STAGES) - i - 1) for i, s in enumerate(STAGES)
+    }
     if "tokenizer_auc" in args.sections:
         reserve = args.tokenizer_budget_s + 30  # section 4 runs after: training + data + scoring
         reserve_after = {s: r + reserve for s, r in reserve_after.items()}
@@ -652,8 +759,9 @@ def tokenizer_auc(check: Check) -> dict:
     pool, held_out = (16, 8) if args.smoke else (args.tokenizer_windows, args.tokenizer_eval_windows)
     stage = build_tokenizer(check, pool)
     m = stage.model.config
-    eval_tracks = blob_tracks(torch, held_out, m.num_views, m.horizon, int(round(m.num_points**0.5)),
-                              m.image_size, seed=12345)  # fmt: skip
+    eval_tracks = blob_tracks(
+        torch, held_out, m.num_views, m.horizon, int(round(m.num_points**0.5)), m.image_size, seed=12345
+    )
     data_s = time.perf_counter() - t0
     budget = check.budget(args.tokenizer_budget_s, reserve=20)
     with tempfile.TemporaryDirectory(prefix="device_check_tokenizer_auc_") as tmp:
@@ -683,36 +791,64 @@ def tokenizer_auc(check: Check) -> dict:
         "train": train,
         "eval_s": round(time.perf_counter() - t1, 2),
         "all_points": {"tokenizer": res["tokenizer"], "zero_motion": res["zero_motion"]},
-        "moving_points": {"share": moving["share"], "tokenizer": moving["tokenizer"],
-                          "zero_motion": moving["zero_motion"]},
+        "moving_points": {
+            "share": moving["share"],
+            "tokenizer": moving["tokenizer"],
+            "zero_motion": moving["zero_motion"],
+        },
         "moving_delta_auc_gain": moving["tokenizer"]["delta_auc"] - moving["zero_motion"]["delta_auc"],
-        "codes_used": int((used > 0).sum()), "codebook_size": model.codebook_size, "code_perplexity": perplexity,
+        "codes_used": int((used > 0).sum()),
+        "codebook_size": model.codebook_size,
+        "code_perplexity": perplexity,
         "metric_note": "amplify_wm.metrics.TrackScores (track_metrics per coordinate incl. t = 0; moving_points "
-                       "= true track leaves its start by > 1 px)",
+        "= true track leaves its start by > 1 px)",
         **peak_memory(check),
-    }  # fmt: skip
+    }
 
 
-SECTIONS = {"policy_latency": policy_latency, "kv_sampling": kv_sampling, "train_presets": train_presets,
-            "tokenizer_auc": tokenizer_auc}  # fmt: skip
+SECTIONS = {
+    "policy_latency": policy_latency,
+    "kv_sampling": kv_sampling,
+    "train_presets": train_presets,
+    "tokenizer_auc": tokenizer_auc,
+}
 
 
 # ---------------------------------------------------------------------- main
 def parse_args(argv: list[str] | None):
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter,
-                                epilog=__doc__.split("\n\n", 2)[2])  # fmt: skip
+    p = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0],
+        formatter_class=argparse.RawDescriptionHelpFormatter,
+        epilog=__doc__.split("\n\n", 2)[2],
+    )
     p.add_argument("--out", default="device_check.json", help="the JSON file (default: device_check.json)")
     p.add_argument("--device", choices=("auto", "cuda", "cpu"), default="auto", help="auto: cuda when present")
     p.add_argument("--smoke", action="store_true", help="every section at tiny size (CPU: well under a minute)")
     p.add_argument("--sections", nargs="+", choices=SECTION_ORDER, default=list(SECTION_ORDER))
     p.add_argument("--stages", nargs="+", choices=STAGES, default=list(STAGES), help="of section train_presets")
-    p.add_argument("--budget_s", type=float, default=None,
-                   help="the whole run's deadline; later training budgets shrink to meet it (default 450; smoke 120)")
-    p.add_argument("--stage_budget_s", type=float, nargs=4, default=None, metavar=("TOK", "FWD", "INV", "VIDEO"),
-                   help="training seconds per stage in train_presets (default 25 30 25 45; smoke 10 each)")
-    p.add_argument("--max_steps", type=int, default=None, help="optimizer steps per stage at most (default 300; smoke 3)")
-    p.add_argument("--warmup_steps", type=int, default=10, help="learning-rate warm-up, shortened from the presets' 1000")
-    p.add_argument("--tokenizer_budget_s", type=float, default=None, help="training seconds of tokenizer_auc (default 150)")
+    p.add_argument(
+        "--budget_s",
+        type=float,
+        default=None,
+        help="the whole run's deadline; later training budgets shrink to meet it (default 450; smoke 120)",
+    )
+    p.add_argument(
+        "--stage_budget_s",
+        type=float,
+        nargs=4,
+        default=None,
+        metavar=("TOK", "FWD", "INV", "VIDEO"),
+        help="training seconds per stage in train_presets (default 25 30 25 45; smoke 10 each)",
+    )
+    p.add_argument(
+        "--max_steps", type=int, default=None, help="optimizer steps per stage at most (default 300; smoke 3)"
+    )
+    p.add_argument(
+        "--warmup_steps", type=int, default=10, help="learning-rate warm-up, shortened from the presets' 1000"
+    )
+    p.add_argument(
+        "--tokenizer_budget_s", type=float, default=None, help="training seconds of tokenizer_auc (default 150)"
+    )
     p.add_argument("--tokenizer_windows", type=int, default=16384, help="training windows of tokenizer_auc")
     p.add_argument("--tokenizer_eval_windows", type=int, default=1024, help="held-out windows of tokenizer_auc")
     p.add_argument("--policy_steps", type=int, default=50, help="timed control steps")

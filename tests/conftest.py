@@ -8,9 +8,8 @@ os.environ.setdefault("MUJOCO_GL", "egl")
 
 # Mesa's EGL (rendering the fixtures) loads libLLVM; torch importing triton afterwards (at the
 # first optimizer) then segfaults. Importing torch's compiler stack first avoids it.
-import torch._dynamo  # noqa: E402, F401
-
 import pytest
+import torch._dynamo  # noqa: E402, F401
 
 from amplify_wm.sim.record import MetaWorldDataConfig, generate_dataset
 

@@ -42,8 +42,9 @@ def mw_copy(mw_data, tmp_path):
 def no_sim_data(tmp_path_factory):
     """One task x 1 episode recorded without simulator state."""
     out = tmp_path_factory.mktemp("nosim") / "metaworld"
-    generate_dataset(MetaWorldDataConfig(out_dir=str(out), tasks=["button-press"], episodes=1, record_sim=False,
-                                         workers=1))  # fmt: skip
+    generate_dataset(
+        MetaWorldDataConfig(out_dir=str(out), tasks=["button-press"], episodes=1, record_sim=False, workers=1)
+    )
     return out
 
 
@@ -106,8 +107,20 @@ def test_unknown_task_exits_2_naming_it(tmp_path, capsys):
 
 def test_unknown_camera_exits_2_and_writes_no_task_file(tmp_path, capsys):
     out = tmp_path / "data"
-    argv = ["data", "metaworld", "--tasks", "[button-press]", "--cameras", "[cornr]", "--episodes", "1",
-            "--workers", "1", "--out_dir", str(out)]  # fmt: skip
+    argv = [
+        "data",
+        "metaworld",
+        "--tasks",
+        "[button-press]",
+        "--cameras",
+        "[cornr]",
+        "--episodes",
+        "1",
+        "--workers",
+        "1",
+        "--out_dir",
+        str(out),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "cornr" in err and "corner" in err
@@ -227,8 +240,20 @@ def test_existing_task_file_made_with_other_settings(mw_copy, tmp_path, capsys):
     # Only the file check runs: the settings differ, so nothing is recorded.
     before = {p.name: os.stat(p).st_mtime_ns for p in mw_copy.glob("*.hdf5")}
     saved = load_config(MetaWorldDataConfig, mw_copy / "data_config.yaml")
-    argv = ["data", "metaworld", "--tasks", "[button-press]", "--episodes", "1", "--cameras", "[corner]",
-            "--workers", "1", "--out_dir", str(mw_copy)]  # fmt: skip
+    argv = [
+        "data",
+        "metaworld",
+        "--tasks",
+        "[button-press]",
+        "--episodes",
+        "1",
+        "--cameras",
+        "[corner]",
+        "--workers",
+        "1",
+        "--out_dir",
+        str(mw_copy),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "button-press.hdf5" in err and "--overwrite" in err

@@ -19,25 +19,67 @@ STEPS = {"train.steps": 2, "train.batch_size": 8, "train.eval_every": 2, "train.
 def _main_args(root: Path, data: Path, tracks: Path) -> list[str]:
     """The main job on 2 button-press demos (1 trains, 1 is held out), every stage trained 2 steps,
     a closed-loop check of 1 task x 2 seeds x 40 simulator steps."""
-    policy = {"experiment": "configs/experiments/main.yaml", "overrides": {
-        "runs": [{"name": "amplify", "method": "AMPLIFY", "x": "1 demo", "forward": "main",
-                  "inverse": "configs/inverse/tiny.yaml", "overrides": {**STEPS, "finetune_steps": 1}},
-                 {"name": "bc", "method": "BC", "x": "1 demo", "inverse": "configs/inverse/tiny.yaml",
-                  "overrides": {**STEPS, "model.use_codes": False, "tokenizer": None, "forward": None,
-                                "finetune_steps": 0}}],
-        "eval_overrides": {"tasks": ["button-press"], "seeds": 2, "max_env_steps": 40, "progress": False}}}
-    video = {"overrides": {**STEPS, "train.batch_size": 2, "train.eval_batches": 1, "train.num_workers": 0},
-             "eval": {"seeds": 1, "max_clips": 2}}  # fmt: skip
+    policy = {
+        "experiment": "configs/experiments/main.yaml",
+        "overrides": {
+            "runs": [
+                {
+                    "name": "amplify",
+                    "method": "AMPLIFY",
+                    "x": "1 demo",
+                    "forward": "main",
+                    "inverse": "configs/inverse/tiny.yaml",
+                    "overrides": {**STEPS, "finetune_steps": 1},
+                },
+                {
+                    "name": "bc",
+                    "method": "BC",
+                    "x": "1 demo",
+                    "inverse": "configs/inverse/tiny.yaml",
+                    "overrides": {
+                        **STEPS,
+                        "model.use_codes": False,
+                        "tokenizer": None,
+                        "forward": None,
+                        "finetune_steps": 0,
+                    },
+                },
+            ],
+            "eval_overrides": {"tasks": ["button-press"], "seeds": 2, "max_env_steps": 40, "progress": False},
+        },
+    }
+    video = {
+        "overrides": {**STEPS, "train.batch_size": 2, "train.eval_batches": 1, "train.num_workers": 0},
+        "eval": {"seeds": 1, "max_clips": 2},
+    }
     stage = json.dumps({"config": "{}", "overrides": STEPS})
     return [
-        "run", "--out_dir", str(root), "--data.out_dir", str(data), "--data.tasks", "[button-press]",
-        "--data.episodes", "2", "--data.workers", "1", "--tracks.data", str(data), "--tracks.out_dir", str(tracks),
-        "--tracks.workers", "1",
-        "--tokenizer", stage.replace("{}", "configs/tokenizer/tiny.yaml"),
-        "--forward", stage.replace("{}", "configs/forward/tiny.yaml"),
-        "--regressor", stage.replace("{}", "configs/regressor/tiny.yaml"),
-        "--branches", json.dumps({"policy": policy, "video": video}),
-    ]  # fmt: skip
+        "run",
+        "--out_dir",
+        str(root),
+        "--data.out_dir",
+        str(data),
+        "--data.tasks",
+        "[button-press]",
+        "--data.episodes",
+        "2",
+        "--data.workers",
+        "1",
+        "--tracks.data",
+        str(data),
+        "--tracks.out_dir",
+        str(tracks),
+        "--tracks.workers",
+        "1",
+        "--tokenizer",
+        stage.replace("{}", "configs/tokenizer/tiny.yaml"),
+        "--forward",
+        stage.replace("{}", "configs/forward/tiny.yaml"),
+        "--regressor",
+        stage.replace("{}", "configs/regressor/tiny.yaml"),
+        "--branches",
+        json.dumps({"policy": policy, "video": video}),
+    ]
 
 
 def test_main_job_end_to_end(tmp_path, capsys):
@@ -48,14 +90,28 @@ def test_main_job_end_to_end(tmp_path, capsys):
 
     # 1. Every stage ran and left its output.
     stages = json.loads((root / "main_job.json").read_text())["stages"]
-    assert list(stages) == ["data", "tracks_sim", "tracks_opencv", "tracker_report", "train_tokenizer",
-                            "eval_tokenizer", "train_forward", "train_regressor", "eval_forward", "policy",
-                            "train_video", "eval_video"]  # fmt: skip
+    assert list(stages) == [
+        "data",
+        "tracks_sim",
+        "tracks_opencv",
+        "tracker_report",
+        "train_tokenizer",
+        "eval_tokenizer",
+        "train_forward",
+        "train_regressor",
+        "eval_forward",
+        "policy",
+        "train_video",
+        "eval_video",
+    ]
     assert all(not s["skipped"] and s["seconds"] >= 0 and s["peak_rss_mb"]["self"] > 0 for s in stages.values())
     report = json.loads((root / "tracker_report.json").read_text())
     assert set(report["metrics"]) == {"opencv", "zero_motion"} == set(report["metrics_moving_points"])
     # Zero motion is right on the static background, not on the points that move.
-    assert report["metrics_moving_points"]["zero_motion"]["pixel_accuracy"] < report["metrics"]["zero_motion"]["pixel_accuracy"]
+    assert (
+        report["metrics_moving_points"]["zero_motion"]["pixel_accuracy"]
+        < report["metrics"]["zero_motion"]["pixel_accuracy"]
+    )
     assert 0 < report["moving_fraction"] < 1
     for m in report["metrics"].values():
         assert 0 <= m["pixel_accuracy"] <= 1 and 0 <= m["delta_auc"] <= 1 and m["mse"] >= 0
@@ -66,14 +122,24 @@ def test_main_job_end_to_end(tmp_path, capsys):
     policy = json.loads((root / "policy" / "results.json").read_text())
     assert [r["kind"] for r in policy["runs"]] == ["amplify", "bc"] and policy["expert"]["episodes"] == 2
     video = json.loads((root / "video" / "eval_video_val.json").read_text())
-    assert {"text_only", "predicted_tokens", "true_tokens"} <= set(video) and video["clips"] == 1  # 1 held-out episode x 1 camera
+    assert {"text_only", "predicted_tokens", "true_tokens"} <= set(video) and video[
+        "clips"
+    ] == 1  # 1 held-out episode x 1 camera
     assert {"real", "copy_first_frame", "text_only", "true_tokens"} <= set(video["adherence"])
 
     # 2. The report: one self-contained page with every section, and its Markdown twin.
     html = (root / "report" / "report.html").read_text()
-    for title in ("What ran", "Demonstrations and keypoint tracks", "Motion tokenizer", "Forward model",
-                  "Policy: AMPLIFY vs behaviour cloning", "Video: motion-conditioned vs text-only", "Configs",
-                  "Versions", "tiny models trained for minutes"):  # fmt: skip
+    for title in (
+        "What ran",
+        "Demonstrations and keypoint tracks",
+        "Motion tokenizer",
+        "Forward model",
+        "Policy: AMPLIFY vs behaviour cloning",
+        "Video: motion-conditioned vs text-only",
+        "Configs",
+        "Versions",
+        "tiny models trained for minutes",
+    ):
         assert title in html, title
     assert html.count("data:image/gif;base64,") >= 4 and 'src="http' not in html
     md = (root / "report" / "report.md").read_text()
@@ -84,18 +150,38 @@ def test_main_job_end_to_end(tmp_path, capsys):
     assert main(args) == 0
     stages = json.loads((root / "main_job.json").read_text())["stages"]
     assert all(s["skipped"] for s in stages.values())
-    changed = [a if a != args[args.index("--forward") + 1] else a.replace('"train.progress"', '"train.seed": 7, '
-                                                                           '"train.progress"') for a in args]
+    changed = [
+        a
+        if a != args[args.index("--forward") + 1]
+        else a.replace('"train.progress"', '"train.seed": 7, "train.progress"')
+        for a in args
+    ]
     assert main(changed) == 0
     stages = json.loads((root / "main_job.json").read_text())["stages"]
-    assert sorted(k for k, s in stages.items() if not s["skipped"]) == ["eval_forward", "eval_video", "policy",
-                                                                        "train_forward"]  # fmt: skip
+    assert sorted(k for k, s in stages.items() if not s["skipped"]) == [
+        "eval_forward",
+        "eval_video",
+        "policy",
+        "train_forward",
+    ]
     assert (root / "forward.previous" / STAGE_JSON).is_file()  # the old run moved aside, not deleted
 
     # 4. The viz command on the same data, static points hidden, as MP4.
     out = root / "one.mp4"
-    code = main(["viz", "tracks", "--data", str(data), "--tracks", f"[{root / 'tracks' / 'sim'}]",
-                 "--out", str(out), "--hide_static", "true"])  # fmt: skip
+    code = main(
+        [
+            "viz",
+            "tracks",
+            "--data",
+            str(data),
+            "--tracks",
+            f"[{root / 'tracks' / 'sim'}]",
+            "--out",
+            str(out),
+            "--hide_static",
+            "true",
+        ]
+    )
     assert code == 0 and out.stat().st_size > 0
 
     # 5. Every image of the report loads in a real browser (skipped where there is none).
@@ -114,17 +200,37 @@ def _md_links(md: str) -> list[str]:
     return re.findall(r"\]\((report_files/[^)]+)\)", md)
 
 
-@pytest.mark.parametrize("extra, message", [
-    (["--branches", '{"robots": {}}'], r"no installed branch is called \['robots'\]"),
-    (["--tokenizer.overrides", '{"out_dir": "elsewhere"}'], r"tokenizer.overrides sets \['out_dir'\], which the main job sets"),
-    (["--branches", '{"policy": {"experimnt": "x.yaml"}}'], r"branches.policy.experimnt"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    "extra, message",
+    [
+        (["--branches", '{"robots": {}}'], r"no installed branch is called \['robots'\]"),
+        (
+            ["--tokenizer.overrides", '{"out_dir": "elsewhere"}'],
+            r"tokenizer.overrides sets \['out_dir'\], which the main job sets",
+        ),
+        (["--branches", '{"policy": {"experimnt": "x.yaml"}}'], r"branches.policy.experimnt"),
+    ],
+)
 def test_main_job_refuses_bad_config_before_writing(tmp_path, capsys, extra, message):
     import re
 
     root = tmp_path / "run"
-    code = main(["run", "--out_dir", str(root), "--data.out_dir", str(root / "data"), "--data.tasks",
-                 "[button-press]", "--data.episodes", "1", "--tracks.out_dir", str(root / "tracks"), *extra])  # fmt: skip
+    code = main(
+        [
+            "run",
+            "--out_dir",
+            str(root),
+            "--data.out_dir",
+            str(root / "data"),
+            "--data.tasks",
+            "[button-press]",
+            "--data.episodes",
+            "1",
+            "--tracks.out_dir",
+            str(root / "tracks"),
+            *extra,
+        ]
+    )
     err = capsys.readouterr().err
     assert code == 2 and re.search(message, err), err
     assert not (root / "data").exists() and not (root / "main_job.json").exists()

@@ -9,8 +9,14 @@ import pytest
 import yaml
 
 from amplify_wm.cli import MainConfig, main
-from amplify_wm.config import (ConfigError, load_config, merge_preset_chain, parse_overrides, read_preset_chain,
-                               save_config)  # fmt: skip
+from amplify_wm.config import (
+    ConfigError,
+    load_config,
+    merge_preset_chain,
+    parse_overrides,
+    read_preset_chain,
+    save_config,
+)
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.tracks.preprocess import CoTrackerConfig, OpenCVConfig, TracksConfig
 
@@ -198,14 +204,27 @@ def test_bare_flag_on_a_non_bool_field_is_an_error():
             branches={"policy": {"experiment": "e.yaml", "overrides": {"eval_overrides": {"seeds": 2}}}},
         ),
         TracksConfig(
-            tracker="cotracker", views=["corner2"], image_size=(64, 96), grid_size=8, source_horizon=4,
-            limit=3, opencv=OpenCVConfig(method="lk", fb_threshold=0.5),
+            tracker="cotracker",
+            views=["corner2"],
+            image_size=(64, 96),
+            grid_size=8,
+            source_horizon=4,
+            limit=3,
+            opencv=OpenCVConfig(method="lk", fb_threshold=0.5),
             cotracker=CoTrackerConfig(checkpoint="ck/s.pth", device="cuda"),
-        ),  # fmt: skip
+        ),
         MetaWorldDataConfig(
-            out_dir="d", tasks=["door-open", "hammer"], episodes=3, seed=4, cameras=["corner2", "corner"],
-            image_size=(64, 80), frame_stride=2, keep_failed=True, record_sim=False, workers=1,
-        ),  # fmt: skip
+            out_dir="d",
+            tasks=["door-open", "hammer"],
+            episodes=3,
+            seed=4,
+            cameras=["corner2", "corner"],
+            image_size=(64, 80),
+            frame_stride=2,
+            keep_failed=True,
+            record_sim=False,
+            workers=1,
+        ),
     ],
     ids=["main", "tracks", "data"],
 )
@@ -265,10 +284,18 @@ PRESETS = sorted(p for p in CONFIGS.glob("**/*.yaml") if p.parent.name != "commo
 
 def test_presets_exist():
     assert {p.relative_to(CONFIGS).as_posix() for p in PRESETS} >= {
-        "main.yaml", "data/metaworld.yaml", "tracks/sim.yaml", "tracks/opencv.yaml", "tracks/cotracker.yaml",
-        "tokenizer/tiny.yaml", "tokenizer/paper.yaml", "forward/tiny.yaml", "forward/paper.yaml",
-        "regressor/tiny.yaml", "regressor/paper.yaml",
-    }  # fmt: skip
+        "main.yaml",
+        "data/metaworld.yaml",
+        "tracks/sim.yaml",
+        "tracks/opencv.yaml",
+        "tracks/cotracker.yaml",
+        "tokenizer/tiny.yaml",
+        "tokenizer/paper.yaml",
+        "forward/tiny.yaml",
+        "forward/paper.yaml",
+        "regressor/tiny.yaml",
+        "regressor/paper.yaml",
+    }
 
 
 @pytest.mark.parametrize("path", PRESETS, ids=[p.relative_to(CONFIGS).as_posix() for p in PRESETS])
@@ -298,8 +325,13 @@ def test_a_free_mapping_field_is_replaced_whole_and_takes_new_keys(tmp_path):
     """`dict[str, Any]` fields (the main job's branches, a stage's overrides) are not config
     classes: YAML replaces them as a whole, dotted overrides may add keys inside them; a typo in a
     config class next to them is still an error."""
-    cfg = load_config(MainConfig, _yaml(tmp_path, "branches:\n  policy: {experiment: e.yaml}\n"
-                                                  "tokenizer:\n  config: t.yaml\n  overrides: {train.steps: 3}\n"))
+    cfg = load_config(
+        MainConfig,
+        _yaml(
+            tmp_path,
+            "branches:\n  policy: {experiment: e.yaml}\ntokenizer:\n  config: t.yaml\n  overrides: {train.steps: 3}\n",
+        ),
+    )
     assert cfg.branches == {"policy": {"experiment": "e.yaml"}}  # "video" (a default) is gone: replaced whole
     assert cfg.tokenizer.config == "t.yaml" and cfg.tokenizer.overrides == {"train.steps": 3}
     cfg = load_config(MainConfig, overrides=["--branches.video.eval.seeds", "2", "--tokenizer.overrides.lr", "0.1"])
@@ -334,7 +366,18 @@ def test_a_preset_section_over_a_null_default_keeps_the_sections_defaults(tmp_pa
     preset = tmp_path / "p.yaml"
     preset.write_text("simulator: libero\ncameras: null\nframe_stride: 1\nlibero:\n  suite: libero_90\n")
     assert load_config(EvalPolicyConfig, preset, ["--policy", "x"]).libero.episodes == 1
-    bare = ["--policy", "x", "--simulator", "libero", "--cameras", "null", "--frame_stride", "1", "--libero.suite", "libero_90"]
+    bare = [
+        "--policy",
+        "x",
+        "--simulator",
+        "libero",
+        "--cameras",
+        "null",
+        "--frame_stride",
+        "1",
+        "--libero.suite",
+        "libero_90",
+    ]
     assert load_config(EvalPolicyConfig, None, bare).libero.episodes == 1  # no preset: the section from its defaults
     with pytest.raises(ConfigError, match="libero.episdoes"):
         load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", "x", "--libero.episdoes", "2"])

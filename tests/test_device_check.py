@@ -36,8 +36,11 @@ def leaves(tree, path="$"):
 
 def non_finite(tree) -> list:
     """Numbers that are not finite, and the strings the check writes for them ("nan", "inf", "-inf")."""
-    return [(p, v) for p, v in leaves(tree) if v in ("nan", "inf", "-inf")
-            or (isinstance(v, float) and not math.isfinite(v))]  # fmt: skip
+    return [
+        (p, v)
+        for p, v in leaves(tree)
+        if v in ("nan", "inf", "-inf") or (isinstance(v, float) and not math.isfinite(v))
+    ]
 
 
 @pytest.fixture
@@ -62,8 +65,13 @@ def load_module(monkeypatch):
 def test_smoke_run_records_every_section_with_finite_numbers(tmp_path):
     out = tmp_path / "check.json"
     env = {**os.environ, "OMP_NUM_THREADS": "1", "PYTHON": sys.executable}
-    proc = subprocess.run(["bash", str(ROOT / "scripts" / "device_check.sh"), "--smoke", "--device", "cpu",
-                           "--out", str(out)], env=env, capture_output=True, text=True, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        ["bash", str(ROOT / "scripts" / "device_check.sh"), "--smoke", "--device", "cpu", "--out", str(out)],
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
     rec = json.loads(out.read_text())
     # 1. The run: finished, every section in order, no error, the machine and dtypes named.
@@ -92,7 +100,8 @@ def test_smoke_run_records_every_section_with_finite_numbers(tmp_path):
         assert set(auc["all_points"][who]) == {"mse", "pixel_accuracy", "delta_auc"}
     assert 0 < auc["moving_points"]["share"] < 1  # the blobs move, the background does not
     assert auc["moving_delta_auc_gain"] == pytest.approx(
-        auc["moving_points"]["tokenizer"]["delta_auc"] - auc["moving_points"]["zero_motion"]["delta_auc"])
+        auc["moving_points"]["tokenizer"]["delta_auc"] - auc["moving_points"]["zero_motion"]["delta_auc"]
+    )
 
 
 def test_a_section_that_raises_is_recorded_and_the_others_still_run(tmp_path, monkeypatch, restore_loggers):
@@ -105,8 +114,9 @@ def test_a_section_that_raises_is_recorded_and_the_others_still_run(tmp_path, mo
     out = tmp_path / "check.json"
     for var, value in (("CUDA_VISIBLE_DEVICES", ""), ("HF_HUB_OFFLINE", "1"), ("TRANSFORMERS_OFFLINE", "1")):
         monkeypatch.setenv(var, value)  # main() sets them for --device cpu; monkeypatch restores them after
-    status = module.main(["--smoke", "--device", "cpu", "--out", str(out),
-                          "--sections", "policy_latency", "kv_sampling"])  # fmt: skip
+    status = module.main(
+        ["--smoke", "--device", "cpu", "--out", str(out), "--sections", "policy_latency", "kv_sampling"]
+    )
     rec = json.loads(out.read_text())
     assert status == 1 and rec["finished"] and rec["errors"] == ["policy_latency"]
     failed = rec["sections"]["policy_latency"]
@@ -131,10 +141,15 @@ def test_a_stage_out_of_gpu_memory_starts_again_with_half_the_micro_batch(tmp_pa
     for var, value in (("CUDA_VISIBLE_DEVICES", ""), ("HF_HUB_OFFLINE", "1"), ("TRANSFORMERS_OFFLINE", "1")):
         monkeypatch.setenv(var, value)
     out = tmp_path / "check.json"
-    assert module.main(["--smoke", "--device", "cpu", "--out", str(out), "--sections", "train_presets",
-                        "--stages", "tokenizer"]) == 0  # fmt: skip
+    assert (
+        module.main(
+            ["--smoke", "--device", "cpu", "--out", str(out), "--sections", "train_presets", "--stages", "tokenizer"]
+        )
+        == 0
+    )
     stage = json.loads(out.read_text())["sections"]["train_presets"]["stages"]["tokenizer"]
     assert calls == [None, (8, 2)]  # the tiny preset's 16 x 1 (--smoke), then the same total batch in halves
     assert stage["status"] == "ok" and stage["steps"] == 3
-    assert stage["out_of_memory_at"] == [{"batch_size": 16, "grad_accum": 1,
-                                          "error": "CUDA out of memory. Tried to allocate 2.00 GiB"}]  # fmt: skip
+    assert stage["out_of_memory_at"] == [
+        {"batch_size": 16, "grad_accum": 1, "error": "CUDA out of memory. Tried to allocate 2.00 GiB"}
+    ]

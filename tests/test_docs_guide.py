@@ -33,9 +33,24 @@ GUIDE = ROOT / "docs" / "GUIDE.md"
 
 # Appended after the guide's own arguments (the last value of a key wins): tiny sizes only, nothing
 # that changes what a command does.
-STEPS = ["--train.steps", "2", "--train.batch_size", "4", "--train.eval_every", "2", "--train.save_every", "2",
-         "--train.eval_batches", "1", "--train.num_workers", "0", "--train.tracker", "none",
-         "--train.progress", "false"]  # fmt: skip
+STEPS = [
+    "--train.steps",
+    "2",
+    "--train.batch_size",
+    "4",
+    "--train.eval_every",
+    "2",
+    "--train.save_every",
+    "2",
+    "--train.eval_batches",
+    "1",
+    "--train.num_workers",
+    "0",
+    "--train.tracker",
+    "none",
+    "--train.progress",
+    "false",
+]
 TINY = {
     ("data", "metaworld"): ["--tasks", "[button-press]", "--episodes", "2", "--workers", "1"],
     ("tracks",): ["--workers", "1"],
@@ -45,10 +60,34 @@ TINY = {
     ("eval", "video"): ["--max_clips", "2", "--steps", "2", "--gif", "false"],
     ("generate",): ["--steps", "2"],
 }
-EVAL_METAWORLD = ["--tasks", "[button-press]", "--seeds", "1", "--max_env_steps", "12", "--num_workers", "0",
-                  "--video", "false", "--progress", "false"]  # fmt: skip
-EVAL_LIBERO = ["--libero.tasks", "[0]", "--libero.episodes", "1", "--libero.max_env_steps", "4",
-               "--num_workers", "0", "--video", "false", "--progress", "false"]  # fmt: skip
+EVAL_METAWORLD = [
+    "--tasks",
+    "[button-press]",
+    "--seeds",
+    "1",
+    "--max_env_steps",
+    "12",
+    "--num_workers",
+    "0",
+    "--video",
+    "false",
+    "--progress",
+    "false",
+]
+EVAL_LIBERO = [
+    "--libero.tasks",
+    "[0]",
+    "--libero.episodes",
+    "1",
+    "--libero.max_env_steps",
+    "4",
+    "--num_workers",
+    "0",
+    "--video",
+    "false",
+    "--progress",
+    "false",
+]
 
 
 def guide_blocks(kind: str = "run") -> dict[str, list[list[str]]]:
@@ -118,8 +157,13 @@ def test_own_videos_to_tracks_and_a_world_model(workspace, mw_data, capsys):
     Image.fromarray(_frames(mw_data, "door-open")[0]).save(workspace / "frame.png")
 
     ran = run_block("videos", capsys)
-    assert [a[:2] for a in ran] == [["tracks", "--source"], ["viz", "tracks"], ["train", "tokenizer"],
-                                    ["train", "forward"], ["predict-tracks", "--checkpoint"]]  # fmt: skip
+    assert [a[:2] for a in ran] == [
+        ["tracks", "--source"],
+        ["viz", "tracks"],
+        ["train", "tokenizer"],
+        ["train", "forward"],
+        ["predict-tracks", "--checkpoint"],
+    ]
     assert len(list((workspace / "data" / "tracks" / "my_videos").rglob("demo_*.hdf5"))) == 4
     assert (workspace / "drawer.gif").is_file() and (workspace / "plan.png").is_file()
     assert (workspace / "runs" / "forward" / "my_videos" / "model" / "model.safetensors").is_file()
@@ -176,12 +220,17 @@ def test_policy_on_own_libero_format_data(workspace, mw_data, capsys, monkeypatc
 
         _fake_libero(monkeypatch, workspace / "fake_libero")
         suites = sys.modules["libero.libero"].benchmark.get_benchmark_dict()
-        monkeypatch.setattr(sys.modules["libero.libero"].benchmark, "get_benchmark_dict",
-                            lambda: {**suites, "libero_object": suites["libero_10"]})  # fmt: skip
+        monkeypatch.setattr(
+            sys.modules["libero.libero"].benchmark,
+            "get_benchmark_dict",
+            lambda: {**suites, "libero_object": suites["libero_10"]},
+        )
     folder = workspace / "data" / "my_libero"
     folder.mkdir(parents=True)
-    for task, source in (("pick_up_the_alphabet_soup_and_place_it_in_the_basket", "button-press"),
-                         ("pick_up_the_cream_cheese_and_place_it_in_the_basket", "door-open")):  # fmt: skip
+    for task, source in (
+        ("pick_up_the_alphabet_soup_and_place_it_in_the_basket", "button-press"),
+        ("pick_up_the_cream_cheese_and_place_it_in_the_basket", "door-open"),
+    ):
         _write_libero_file(folder / f"{task}_demo.hdf5", _frames(mw_data, source), task.replace("_", " "))
 
     ran = run_block("policy_libero", capsys)

@@ -94,8 +94,22 @@ def test_predict_tracks_plans_and_draws_like_the_command(bundle, mw_data, tmp_pa
     st = bundle[1]
     image = tmp_path / "frame.png"
     Image.fromarray(first_frame(mw_data)[0]).save(image)
-    out = run_example("predict_tracks", ["--forward", st["forward"], "--image", image, "--prompt", "press the button",
-                                         "--out", tmp_path / "plan.png", "--cache_dir", tmp_path], capsys)  # fmt: skip
+    out = run_example(
+        "predict_tracks",
+        [
+            "--forward",
+            st["forward"],
+            "--image",
+            image,
+            "--prompt",
+            "press the button",
+            "--out",
+            tmp_path / "plan.png",
+            "--cache_dir",
+            tmp_path,
+        ],
+        capsys,
+    )
     assert len(out["codes"]) == 15 and all(0 <= c < 1920 for c in out["codes"])  # FSQ [8, 8, 6, 5]
     assert out["tracks_shape"] == [16, 400, 2]
     # Decoding starts at the grid (±0.95) and moves each point at most 7 px per step (the 15 x 15
@@ -104,18 +118,45 @@ def test_predict_tracks_plans_and_draws_like_the_command(bundle, mw_data, tmp_pa
     assert -bound <= out["tracks_min"] < out["tracks_max"] <= bound
     with Image.open(out["out"]) as drawn:
         assert drawn.size == (384, 384) and drawn.mode == "RGB"  # 128 px x scale 3
-    command = predict_tracks(PredictTracksConfig(checkpoint=str(st["forward"]), image=str(image),
-                                                 prompt="press the button", out=str(tmp_path / "cmd.png"),
-                                                 cache_dir=str(tmp_path), device="cpu"))  # fmt: skip
+    command = predict_tracks(
+        PredictTracksConfig(
+            checkpoint=str(st["forward"]),
+            image=str(image),
+            prompt="press the button",
+            out=str(tmp_path / "cmd.png"),
+            cache_dir=str(tmp_path),
+            device="cpu",
+        )
+    )
     assert command["codes"] == out["codes"]  # greedy: the command and the example plan alike
 
 
 # ---------------------------------------------------------------------- c. video from a first frame
 def test_generate_video_writes_the_frames_it_reports(stack, tmp_path, capsys):  # noqa: F811
-    out = run_example("generate_video", ["--video", stack["video"], "--forward", stack["forward"],
-                                         "--image", stack["root"] / "first.png", "--prompt", "open the door",
-                                         "--out", tmp_path / "clip.gif", "--segments", 2, "--steps", 2,
-                                         "--cache_dir", tmp_path, "--device", "cpu"], capsys)  # fmt: skip
+    out = run_example(
+        "generate_video",
+        [
+            "--video",
+            stack["video"],
+            "--forward",
+            stack["forward"],
+            "--image",
+            stack["root"] / "first.png",
+            "--prompt",
+            "open the door",
+            "--out",
+            tmp_path / "clip.gif",
+            "--segments",
+            2,
+            "--steps",
+            2,
+            "--cache_dir",
+            tmp_path,
+            "--device",
+            "cpu",
+        ],
+        capsys,
+    )
     assert Path(out["out"]).is_file()
     assert out["frames"] == 1 + 2 * 3  # the first frame, then 3 generated frames per segment (TINY)
     assert out["size"] == [32, 32]  # 16 px frames x scale 2
@@ -131,10 +172,27 @@ def test_score_metrics_runs_as_a_script(mw_data, mw_tracks, tmp_path):
     track_file = mw_tracks / "metaworld" / "button-press_demo" / "demo_0.hdf5"
     missing = tmp_path / ALEXNET_FILE  # absent whatever this machine's torch cache holds
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    proc = subprocess.run([sys.executable, str(EXAMPLES / "score_metrics.py"), "--tracks", str(track_file),
-                           "--view", "corner", "--video", str(real), "--pred", str(real),
-                           "--lpips_weights", str(missing)],
-                          capture_output=True, text=True, env=env, cwd=tmp_path, timeout=300)  # fmt: skip
+    proc = subprocess.run(
+        [
+            sys.executable,
+            str(EXAMPLES / "score_metrics.py"),
+            "--tracks",
+            str(track_file),
+            "--view",
+            "corner",
+            "--video",
+            str(real),
+            "--pred",
+            str(real),
+            "--lpips_weights",
+            str(missing),
+        ],
+        capture_output=True,
+        text=True,
+        env=env,
+        cwd=tmp_path,
+        timeout=300,
+    )
     assert proc.returncode == 0, proc.stderr
     out = json.loads(proc.stdout.strip().splitlines()[-1])
     tracks, video = out["tracks"], out["video"]

@@ -69,14 +69,29 @@ def _cnn_model(**cond) -> ForwardModel:
 
 def _batch(b: int = 2) -> dict:
     g = torch.Generator().manual_seed(0)
-    return {keys.IMAGES: torch.randint(0, 256, (b, 1, 128, 128, 3), dtype=torch.uint8, generator=g),
-            TEXT_EMB: torch.randn(b, 384, generator=g), "codes": torch.randint(0, 1920, (b, 15), generator=g)}  # fmt: skip
+    return {
+        keys.IMAGES: torch.randint(0, 256, (b, 1, 128, 128, 3), dtype=torch.uint8, generator=g),
+        TEXT_EMB: torch.randn(b, 384, generator=g),
+        "codes": torch.randint(0, 1920, (b, 15), generator=g),
+    }
 
 
 def test_a_trained_encoder_learns_and_a_frozen_one_does_not():
-    for model, trained in ((_cnn_model(), True),
-                           (ForwardModel(ForwardConfig(cond=ConditioningConfig(vision_weights="none", vision_input_size=64),
-                                                       hidden=32, layers=1, heads=2, code_dim=32)), False)):  # fmt: skip
+    for model, trained in (
+        (_cnn_model(), True),
+        (
+            ForwardModel(
+                ForwardConfig(
+                    cond=ConditioningConfig(vision_weights="none", vision_input_size=64),
+                    hidden=32,
+                    layers=1,
+                    heads=2,
+                    code_dim=32,
+                )
+            ),
+            False,
+        ),
+    ):
         model.train()
         before = {k: v.clone() for k, v in model.cond.vision.state_dict().items()}
         opt = torch.optim.AdamW(param_groups(model, TrainConfig(lr=1e-2)), lr=1e-2)
@@ -109,9 +124,17 @@ def test_random_shift_moves_the_frame_and_is_off_at_evaluation():
 
 
 def test_the_encoder_learning_rate_scale_makes_its_own_groups():
-    model = ForwardModel(ForwardConfig(cond=ConditioningConfig(vision_weights="none", vision_frozen=False,
-                                                               vision_lr_scale=0.1, vision_input_size=64),
-                                       hidden=32, layers=1, heads=2, code_dim=32))  # fmt: skip
+    model = ForwardModel(
+        ForwardConfig(
+            cond=ConditioningConfig(
+                vision_weights="none", vision_frozen=False, vision_lr_scale=0.1, vision_input_size=64
+            ),
+            hidden=32,
+            layers=1,
+            heads=2,
+            code_dim=32,
+        )
+    )
     groups = param_groups(model, TrainConfig(lr=1e-3, weight_decay=0.01))
     vision = {id(p) for p in model.cond.vision.parameters()}
     for g in groups:
@@ -123,15 +146,22 @@ def test_the_encoder_learning_rate_scale_makes_its_own_groups():
         ConditioningConfig(vision_arch="cnn")  # no pretrained weights exist for it
 
 
-@pytest.mark.parametrize("override, named", [(["--cameras", "[corner, cornr]"], "cornr"),
-                                             (["--tasks", "[door-open, hamer]"], "hamer")])
-def test_the_experiments_config_with_an_unknown_camera_or_task_stops_before_any_work(tmp_path, capsys,
-                                                                                     override, named):
+@pytest.mark.parametrize(
+    "override, named", [(["--cameras", "[corner, cornr]"], "cornr"), (["--tasks", "[door-open, hamer]"], "hamer")]
+)
+def test_the_experiments_config_with_an_unknown_camera_or_task_stops_before_any_work(tmp_path, capsys, override, named):
     from amplify_wm.cli import main
 
     out = tmp_path / "data"
-    argv = ["data", "metaworld", "--config", "configs/data/metaworld_experiments.yaml", *override,
-            "--out_dir", str(out)]  # fmt: skip
+    argv = [
+        "data",
+        "metaworld",
+        "--config",
+        "configs/data/metaworld_experiments.yaml",
+        *override,
+        "--out_dir",
+        str(out),
+    ]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert named in err and err.strip().count("\n") == 0  # one line naming it

@@ -14,6 +14,8 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside this file
 
+from policy_stages import make_tokenizer  # noqa: E402
+
 from amplify_wm.cli import main  # noqa: E402
 from amplify_wm.config import ConfigError, load_config  # noqa: E402
 from amplify_wm.data.reader import DataError  # noqa: E402
@@ -22,12 +24,19 @@ from policy.experiments import run as experiment_run  # noqa: E402
 from policy.experiments.config import ExperimentConfig  # noqa: E402
 from policy.experiments.plan import plan_experiment  # noqa: E402
 from policy.experiments.run import run_experiment  # noqa: E402
-from policy_stages import make_tokenizer  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "configs/experiments/tiny.yaml"
-TRAIN = {"train.batch_size": 8, "train.num_workers": 0, "train.tracker": "none", "train.progress": False,
-         "train.warmup_steps": 1, "train.save_every": 1, "train.log_every": 1, "train.steps": 2}  # fmt: skip
+TRAIN = {
+    "train.batch_size": 8,
+    "train.num_workers": 0,
+    "train.tracker": "none",
+    "train.progress": False,
+    "train.warmup_steps": 1,
+    "train.save_every": 1,
+    "train.log_every": 1,
+    "train.steps": 2,
+}
 SMALL = {"model.hidden": 16, "model.layers": 1, "model.heads": 2}
 
 
@@ -36,16 +45,36 @@ def _overrides(mw_data, mw_tracks, tmp_path, **kw) -> dict:
     tok = tmp_path / "tok"
     if not tok.exists():
         make_tokenizer(tok)
-    return {"tokenizer": str(tok),
-            "data": {"data": str(mw_data), "tracks": str(mw_tracks), "views": ["corner"], "val_fraction": 0.0},
-            "forward_overrides": {**TRAIN, **SMALL, "model.cond.vision_arch": "cnn", "model.cond.vision_frozen": False,
-                                  "model.cond.vision_width": 16},
-            "inverse_overrides": {**TRAIN, **SMALL, "data.episodes_per_task": 1, "model.vision.vision_width": 16,
-                                  "model.chunk_size": 4},
-            "eval_overrides": {"tasks": ["button-press"], "seeds": 1, "max_env_steps": 8, "num_workers": 0,
-                               "video": False, "progress": False},
-            "stages_dir": str(tmp_path / "stages"), "cache_dir": str(tmp_path / "cache"),
-            "out_dir": str(tmp_path / "exp"), **kw}  # fmt: skip
+    return {
+        "tokenizer": str(tok),
+        "data": {"data": str(mw_data), "tracks": str(mw_tracks), "views": ["corner"], "val_fraction": 0.0},
+        "forward_overrides": {
+            **TRAIN,
+            **SMALL,
+            "model.cond.vision_arch": "cnn",
+            "model.cond.vision_frozen": False,
+            "model.cond.vision_width": 16,
+        },
+        "inverse_overrides": {
+            **TRAIN,
+            **SMALL,
+            "data.episodes_per_task": 1,
+            "model.vision.vision_width": 16,
+            "model.chunk_size": 4,
+        },
+        "eval_overrides": {
+            "tasks": ["button-press"],
+            "seeds": 1,
+            "max_env_steps": 8,
+            "num_workers": 0,
+            "video": False,
+            "progress": False,
+        },
+        "stages_dir": str(tmp_path / "stages"),
+        "cache_dir": str(tmp_path / "cache"),
+        "out_dir": str(tmp_path / "exp"),
+        **kw,
+    }
 
 
 class Killed(Exception):
@@ -124,8 +153,16 @@ def test_tiny_experiment_end_to_end_skips_when_complete_and_resumes(mw_data, mw_
     assert again["runs"] == {k: {**v, "reused": True} for k, v in first["runs"].items()}
     # 4. Another evaluation config (long enough for the expert to press the button): every row
     #    evaluated again, no stage retrained; the table shows what the evaluation measured.
-    cfg2 = load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, eval_overrides={
-        **_overrides(mw_data, mw_tracks, tmp_path)["eval_overrides"], "max_env_steps": 160}))  # fmt: skip
+    cfg2 = load_config(
+        ExperimentConfig,
+        TINY,
+        _overrides(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            eval_overrides={**_overrides(mw_data, mw_tracks, tmp_path)["eval_overrides"], "max_env_steps": 160},
+        ),
+    )
     calls = Calls(monkeypatch)
     run_experiment(cfg2)
     assert calls.inverse == calls.forward == [] and calls.evals == ["amplify_k1", "bc_k1", "expert"]
@@ -140,6 +177,7 @@ def test_an_experiment_split_over_processes_by_only_gives_the_whole_table(mw_dat
     evaluates its own runs, tabulates the others' records where they exist, and the last run
     without ``only`` reuses everything. A name that is neither a run, a method nor the expert is
     refused before anything trains."""
+
     def cfg(**kw):
         return load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, **kw))
 
@@ -169,8 +207,10 @@ def test_only_the_other_runs_start_while_an_existing_forward_model_is_not_there_
     with its AMPLIFY run selected, or without ``only``, is refused with the path in the error.
     The BC run's key is the one the whole experiment gives it, so its record is the same."""
     later = tmp_path / "forward_later"
-    runs = [{"name": "amplify", "method": "AMPLIFY", "forward": "later", "inverse": "configs/inverse/tiny.yaml"},
-            {"name": "bc", "method": "BC", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
+    runs = [
+        {"name": "amplify", "method": "AMPLIFY", "forward": "later", "inverse": "configs/inverse/tiny.yaml"},
+        {"name": "bc", "method": "BC", "inverse": "configs/inverse/experiments_bc.yaml"},
+    ]
     forwards = [{"name": "later", "path": str(later)}]
     plans, _, eval_key = _plan(mw_data, mw_tracks, tmp_path, runs=runs, forwards=forwards, only=["BC", "expert"])
     assert [p.spec.name for p in plans] == ["bc"]
@@ -189,11 +229,19 @@ def _plan(mw_data, mw_tracks, tmp_path, **kw):
 
 
 def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_tracks, tmp_path, capsys):
-    runs = [{"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
-            {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
+    runs = [
+        {"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
+        {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"},
+    ]
     # The split reaches the inverse models' data and the evaluation.
-    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None,
-                         split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    plans, ev, _ = _plan(
+        mw_data,
+        mw_tracks,
+        tmp_path,
+        runs=runs,
+        eval_overrides=None,
+        split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]},
+    )
     assert [p.inverse.data.tasks for p in plans] == [["button-press"], ["button-press"]]
     assert ev.tasks == ["door-open"] and str(mw_data) in ev.training_data
     assert plans[1].kind == "bc" and plans[1].forward is None
@@ -208,19 +256,39 @@ def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_t
         _plan(mw_data, mw_tracks, tmp_path, runs=typo)
     # Unknown tasks in the split, or tasks the data does not hold.
     with pytest.raises(DataError, match=r"unknown Meta-World task\(s\) \['open-the-fridge'\]"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": ["button-press"], "held_out_tasks": ["open-the-fridge"]})  # fmt: skip
+        _plan(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            eval_overrides=None,
+            split={"train_tasks": ["button-press"], "held_out_tasks": ["open-the-fridge"]},
+        )
     with pytest.raises(DataError, match=r"holds no demos of task\(s\) \['drawer-open'\]"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": ["button-press", "drawer-open"], "held_out_tasks": ["door-open"]})  # fmt: skip
+        _plan(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            eval_overrides=None,
+            split={"train_tasks": ["button-press", "drawer-open"], "held_out_tasks": ["door-open"]},
+        )
     # A zero-shot split whose held-out tasks are training tasks.
     with pytest.raises(ConfigError, match=r"held-out task\(s\) \['door-open'\] are also training tasks"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["door-open"]})  # fmt: skip
+        _plan(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            eval_overrides=None,
+            split={"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["door-open"]},
+        )
     # A split that holds out every task: nothing for the inverse models to learn from.
     with pytest.raises(ConfigError, match=r"split holds out every task \(\['button-press', 'door-open'\]\)"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": [], "held_out_tasks": ["button-press", "door-open"]})  # fmt: skip
+        _plan(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            eval_overrides=None,
+            split={"train_tasks": [], "held_out_tasks": ["button-press", "door-open"]},
+        )
     # The split decides the evaluated tasks: a second say in eval_overrides is refused.
     with pytest.raises(ConfigError, match="eval_overrides.tasks conflicts with split"):
         _plan(mw_data, mw_tracks, tmp_path, split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})
@@ -243,16 +311,29 @@ def test_a_split_never_gives_the_inverse_models_a_held_out_tasks_actions(mw_data
     from policy.inverse import InverseConfig, InverseDynamics
     from policy.train import make_inverse_inputs
 
-    runs = [{"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
-            {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
-    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None,
-                         split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    runs = [
+        {"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
+        {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"},
+    ]
+    plans, ev, _ = _plan(
+        mw_data,
+        mw_tracks,
+        tmp_path,
+        runs=runs,
+        eval_overrides=None,
+        split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]},
+    )
     reader = MetaWorldReader(mw_data)
     held_out = [reader.low_dim(r)["actions"] for r in reader.refs() if r.task == "door-open"]
     assert held_out and ev.tasks == ["door-open"]
     for plan in plans:
-        model = InverseDynamics(InverseConfig(use_codes=False, vision=dataclasses.replace(
-            plan.inverse.model.vision, vision_frozen=False), chunk_size=4))  # fmt: skip
+        model = InverseDynamics(
+            InverseConfig(
+                use_codes=False,
+                vision=dataclasses.replace(plan.inverse.model.vision, vision_frozen=False),
+                chunk_size=4,
+            )
+        )
         for split in ("train", "all"):  # "all": every episode the stage's reader gives
             inputs = make_inverse_inputs(model, plan.inverse.data, split, None, str(tmp_path / "cache"))
             windows = inputs.windows
@@ -267,29 +348,49 @@ def test_runs_of_a_curve_train_on_nested_subsets_of_the_splits_training_tasks(mw
     training tasks); a count the split cannot give is refused in one line before anything trains."""
     bc = {"inverse": "configs/inverse/experiments_bc.yaml"}
     split = {"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["drawer-open"]}
-    runs = [{"name": "bc_1", "x": "1", "train_tasks": 1, **bc}, {"name": "bc_2", "x": "2", "train_tasks": 2, **bc},
-            {"name": "bc_all", **bc}]  # fmt: skip
+    runs = [
+        {"name": "bc_1", "x": "1", "train_tasks": 1, **bc},
+        {"name": "bc_2", "x": "2", "train_tasks": 2, **bc},
+        {"name": "bc_all", **bc},
+    ]
     plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None, split=split)
-    assert [p.inverse.data.tasks for p in plans] == [["button-press"], ["button-press", "door-open"],
-                                                      ["button-press", "door-open"]]  # fmt: skip
+    assert [p.inverse.data.tasks for p in plans] == [
+        ["button-press"],
+        ["button-press", "door-open"],
+        ["button-press", "door-open"],
+    ]
     assert plans[1].inverse_key == plans[2].inverse_key  # all of them = the split's list: the same stage
     assert plans[0].inverse_key != plans[1].inverse_key and ev.tasks == ["drawer-open"]
-    for bad, match in ((3, r"run 'bc_1': train_tasks \(3\) exceeds the split's 2 training tasks"),
-                       (0, r"run 'bc_1': train_tasks must be >= 1")):  # fmt: skip
+    for bad, match in (
+        (3, r"run 'bc_1': train_tasks \(3\) exceeds the split's 2 training tasks"),
+        (0, r"run 'bc_1': train_tasks must be >= 1"),
+    ):
         with pytest.raises(ConfigError, match=match):
-            _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "train_tasks": bad}], eval_overrides=None, split=split)
-    with pytest.raises(ConfigError, match=r"train_tasks \(1\) counts split.train_tasks, but the experiment has no split"):
+            _plan(
+                mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "train_tasks": bad}], eval_overrides=None, split=split
+            )
+    with pytest.raises(
+        ConfigError, match=r"train_tasks \(1\) counts split.train_tasks, but the experiment has no split"
+    ):
         _plan(mw_data, mw_tracks, tmp_path, runs=runs[:1])
     # A run's own data.tasks must be the tasks its count gives.
     with pytest.raises(ConfigError, match=r"conflicts with the split's training tasks \['button-press'\]"):
-        _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "overrides": {"data.tasks": ["door-open"]}}],
-              eval_overrides=None, split=split)  # fmt: skip
+        _plan(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            runs=[{**runs[0], "overrides": {"data.tasks": ["door-open"]}}],
+            eval_overrides=None,
+            split=split,
+        )
     assert not (tmp_path / "exp").exists() and not (tmp_path / "stages").exists()  # nothing written
 
 
 def test_the_presets_mirror_the_papers_splits():
-    cfgs = {n: load_config(ExperimentConfig, ROOT / f"configs/experiments/{n}.yaml")
-            for n in ("in_distribution", "few_shot", "zero_shot", "video_scaling")}  # fmt: skip
+    cfgs = {
+        n: load_config(ExperimentConfig, ROOT / f"configs/experiments/{n}.yaml")
+        for n in ("in_distribution", "few_shot", "zero_shot", "video_scaling")
+    }
     for name, cfg in cfgs.items():
         assert cfg.eval == "configs/eval/avdc.yaml" and cfg.expert, name
         assert cfg.tokenizer == "runs/tokenizer/experiments", name
@@ -316,8 +417,11 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
         return load_config(ExperimentConfig, ROOT / f"configs/experiments/{name}.yaml")
 
     single = {r.name: r for r in load("in_distribution_cpu").runs}
-    for name, conditions in (("in_distribution_cpu_seeds", ["all demos"]), ("few_shot_cpu_seeds", ["2"]),
-                             ("few_shot_k5_cpu_seeds", ["5"])):  # fmt: skip
+    for name, conditions in (
+        ("in_distribution_cpu_seeds", ["all demos"]),
+        ("few_shot_cpu_seeds", ["2"]),
+        ("few_shot_k5_cpu_seeds", ["5"]),
+    ):
         cfg = load(name)
         for method in ("AMPLIFY", "BC"):
             for x in conditions:
@@ -353,8 +457,12 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
     by_name = {r.name: r for r in many.runs}
     for r in play.runs:
         if r.x == "demos":
-            assert (r.inverse, r.forward, r.overrides, r.train_tasks) == \
-                (by_name[r.name].inverse, by_name[r.name].forward, by_name[r.name].overrides, by_name[r.name].train_tasks)
+            assert (r.inverse, r.forward, r.overrides, r.train_tasks) == (
+                by_name[r.name].inverse,
+                by_name[r.name].forward,
+                by_name[r.name].overrides,
+                by_name[r.name].train_tasks,
+            )
     full = load("in_distribution_cpu_825")
     assert "seeds" not in (full.eval_overrides or {}) and full.eval == "configs/eval/avdc.yaml"
     assert [r.overrides for r in full.runs] == [single["amplify"].overrides, single["bc"].overrides]
@@ -375,12 +483,26 @@ def test_a_table_with_only_the_expert_recorded_yet_is_written(tmp_path):
     from policy.experiments.plot import plot_results
     from policy.experiments.table import results_table
 
-    expert = {"name": "expert", "method": "scripted expert", "x": "", "kind": "expert", "mean_success": 1.0,
-              "mean_stderr": 0.0, "episodes": 6, "tasks": {t: {"success_rate": 1.0} for t in ("a", "b")}}  # fmt: skip
-    results = {"name": "zs", "description": "", "x_label": "inverse-training tasks", "tasks": ["a", "b"],
-               "split": {"train_tasks": ["c"], "held_out_tasks": ["a", "b"]},
-               "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
-               "runs": [], "expert": expert}  # fmt: skip
+    expert = {
+        "name": "expert",
+        "method": "scripted expert",
+        "x": "",
+        "kind": "expert",
+        "mean_success": 1.0,
+        "mean_stderr": 0.0,
+        "episodes": 6,
+        "tasks": {t: {"success_rate": 1.0} for t in ("a", "b")},
+    }
+    results = {
+        "name": "zs",
+        "description": "",
+        "x_label": "inverse-training tasks",
+        "tasks": ["a", "b"],
+        "split": {"train_tasks": ["c"], "held_out_tasks": ["a", "b"]},
+        "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
+        "runs": [],
+        "expert": expert,
+    }
     assert plot_results(results, tmp_path / "r.png").stat().st_size > 0
     assert "| expert | scripted expert |  | 100.0 | 100.0 | 100.0 ± 0.0 | 6 |" in results_table(results)
 
@@ -393,14 +515,30 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
 
     def run(name, method, x, rates):
         tasks = {t: {"success_rate": p} for t, p in zip(("a", "b"), rates)}
-        return {"name": name, "method": method, "x": x, "tasks": tasks, "mean_success": sum(rates) / 2,
-                "mean_stderr": 0.05, "episodes": 6}  # fmt: skip
+        return {
+            "name": name,
+            "method": method,
+            "x": x,
+            "tasks": tasks,
+            "mean_success": sum(rates) / 2,
+            "mean_stderr": 0.05,
+            "episodes": 6,
+        }
 
-    results = {"name": "seeds", "description": "", "x_label": "demos", "tasks": ["a", "b"], "split": None,
-               "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
-               "runs": [run("amp_s0", "AMPLIFY", "2", [1.0, 0.0]), run("amp_s1", "AMPLIFY", "2", [1.0, 0.5]),
-                        run("bc_s0", "BC", "2", [0.0, 0.5])],
-               "expert": None}  # fmt: skip
+    results = {
+        "name": "seeds",
+        "description": "",
+        "x_label": "demos",
+        "tasks": ["a", "b"],
+        "split": None,
+        "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
+        "runs": [
+            run("amp_s0", "AMPLIFY", "2", [1.0, 0.0]),
+            run("amp_s1", "AMPLIFY", "2", [1.0, 0.5]),
+            run("bc_s0", "BC", "2", [0.0, 0.5]),
+        ],
+        "expert": None,
+    }
     table = results_table(results)
     assert "| amp_s0 | AMPLIFY | 2 | 100.0 | 0.0 | 50.0 ± 5.0 | 6 |" in table
     # mean of 0.50 and 0.75 = 62.5, sample s.d. 17.7; per task 100.0 and 25.0; 12 episodes

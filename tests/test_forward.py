@@ -12,12 +12,19 @@ from PIL import Image
 
 from amplify_wm.cli import main
 from amplify_wm.data import keys
-from amplify_wm.models.forward import CODES, TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel, RegressorConfig, TrackRegressor, prefix_lm_mask
-from amplify_wm.pretrained import fingerprint
-from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.models.forward import (
+    CODES,
+    TEXT_EMB,
+    ConditioningConfig,
+    ForwardConfig,
+    ForwardModel,
+    RegressorConfig,
+    TrackRegressor,
+    prefix_lm_mask,
+)
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig, load_tokenizer
 from amplify_wm.planning import load_rgb
-from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
-from amplify_wm.pretrained import CheckpointError
+from amplify_wm.pretrained import CheckpointError, fingerprint
 
 CONFIGS = Path(__file__).parents[1] / "configs"
 COND = ConditioningConfig(vision_weights="none", vision_input_size=64)  # 2 x 2 tokens: fast
@@ -26,8 +33,9 @@ COND = ConditioningConfig(vision_weights="none", vision_input_size=64)  # 2 x 2 
 def tiny_forward(**kw) -> ForwardModel:
     """Code inputs default to the reference's: a (random here) table of the tokenizer's code vectors."""
     torch.manual_seed(0)
-    cfg = ForwardConfig(cond=COND, codebook_size=1920, code_length=15, hidden=32, layers=2, heads=2, dropout=0.0,
-                        code_dim=24)  # fmt: skip
+    cfg = ForwardConfig(
+        cond=COND, codebook_size=1920, code_length=15, hidden=32, layers=2, heads=2, dropout=0.0, code_dim=24
+    )
     model = ForwardModel(ForwardConfig(**{**cfg.__dict__, **kw}))
     if model.config.code_inputs == "tokenizer":
         model.set_code_table(torch.randn(1920, model.config.code_dim))
@@ -80,8 +88,14 @@ def test_model_is_causal_over_codes_and_conditioned_on_everything(code_inputs):
 
     def logits(bt):
         codes = bt[CODES]
-        x = torch.cat([model.cond(bt), model.sos.expand(len(codes), -1, -1) + model.code_pos[:1],
-                       model._code_inputs(codes[:, :-1], 0)], 1)  # fmt: skip
+        x = torch.cat(
+            [
+                model.cond(bt),
+                model.sos.expand(len(codes), -1, -1) + model.code_pos[:1],
+                model._code_inputs(codes[:, :-1], 0),
+            ],
+            1,
+        )
         return model._run(x, model.mask)[:, cond_len:]
 
     base = logits(b)
@@ -130,7 +144,9 @@ def test_greedy_decoding_follows_the_training_logits():
     b = batch()
     plan = model.generate(b)
     codes = plan
-    x = torch.cat([model.cond(b), model.sos.expand(3, -1, -1) + model.code_pos[:1], model._code_inputs(codes[:, :-1], 0)], 1)
+    x = torch.cat(
+        [model.cond(b), model.sos.expand(3, -1, -1) + model.code_pos[:1], model._code_inputs(codes[:, :-1], 0)], 1
+    )
     assert torch.equal(model._run(x, model.mask)[:, model.cond.length :].argmax(-1), plan)
 
 
@@ -195,14 +211,15 @@ def test_a_tokenizer_that_does_not_match_is_refused(tmp_path):
 def test_overfits_a_few_episodes(mw_data, mw_tracks, code_inputs, lr, steps):
     """A tiny forward model memorises the (frozen, random) tokenizer's codes of two episodes."""
     from amplify_wm.data.dataset import DataConfig
-    from amplify_wm.models.encoders import TextEncoderConfig
     from amplify_wm.data.inputs import make_inputs
+    from amplify_wm.models.encoders import TextEncoderConfig
     from amplify_wm.training.trainer import default_collate
 
     torch.manual_seed(0)
     tokenizer = MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).eval()
-    model = ForwardModel(ForwardConfig(cond=COND, hidden=64, layers=2, heads=4, dropout=0.0, code_dim=32,
-                                       code_inputs=code_inputs))  # fmt: skip
+    model = ForwardModel(
+        ForwardConfig(cond=COND, hidden=64, layers=2, heads=4, dropout=0.0, code_dim=32, code_inputs=code_inputs)
+    )
     if code_inputs == "tokenizer":
         model.set_code_table(tokenizer.code_table())  # the reference's code inputs (32 wide, projected to 64)
     data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0)
@@ -223,19 +240,93 @@ def test_overfits_a_few_episodes(mw_data, mw_tracks, code_inputs, lr, steps):
 def test_commands_end_to_end(mw_data, mw_tracks, tmp_path):
     torch.manual_seed(0)
     MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).save_pretrained(tmp_path / "tok")
-    common = ["--data.data", str(mw_data), "--data.tracks", str(mw_tracks), "--data.val_fraction", "0",
-              "--model.cond.vision_input_size", "64", "--model.hidden", "32", "--model.layers", "1",
-              "--model.heads", "2", "--train.steps", "2", "--train.batch_size", "4", "--train.num_workers", "0",
-              "--train.tracker", "none", "--train.progress", "false", "--cache_dir", str(tmp_path / "cache")]  # fmt: skip
-    assert main(["train", "forward", "--config", str(CONFIGS / "forward/tiny.yaml"), "--tokenizer",
-                 str(tmp_path / "tok"), "--out_dir", str(tmp_path / "fwd"), *common]) == 0  # fmt: skip
-    assert main(["train", "regressor", "--config", str(CONFIGS / "regressor/tiny.yaml"),
-                 "--out_dir", str(tmp_path / "reg"), *common]) == 0  # fmt: skip
+    common = [
+        "--data.data",
+        str(mw_data),
+        "--data.tracks",
+        str(mw_tracks),
+        "--data.val_fraction",
+        "0",
+        "--model.cond.vision_input_size",
+        "64",
+        "--model.hidden",
+        "32",
+        "--model.layers",
+        "1",
+        "--model.heads",
+        "2",
+        "--train.steps",
+        "2",
+        "--train.batch_size",
+        "4",
+        "--train.num_workers",
+        "0",
+        "--train.tracker",
+        "none",
+        "--train.progress",
+        "false",
+        "--cache_dir",
+        str(tmp_path / "cache"),
+    ]
+    assert (
+        main(
+            [
+                "train",
+                "forward",
+                "--config",
+                str(CONFIGS / "forward/tiny.yaml"),
+                "--tokenizer",
+                str(tmp_path / "tok"),
+                "--out_dir",
+                str(tmp_path / "fwd"),
+                *common,
+            ]
+        )
+        == 0
+    )
+    assert (
+        main(
+            [
+                "train",
+                "regressor",
+                "--config",
+                str(CONFIGS / "regressor/tiny.yaml"),
+                "--out_dir",
+                str(tmp_path / "reg"),
+                *common,
+            ]
+        )
+        == 0
+    )
     out = tmp_path / "eval.json"
-    assert main(["eval", "forward", "--checkpoint", str(tmp_path / "fwd"), "--baseline", str(tmp_path / "reg"),
-                 "--split", "all", "--out", str(out), "--cache_dir", str(tmp_path / "cache")]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                "eval",
+                "forward",
+                "--checkpoint",
+                str(tmp_path / "fwd"),
+                "--baseline",
+                str(tmp_path / "reg"),
+                "--split",
+                "all",
+                "--out",
+                str(out),
+                "--cache_dir",
+                str(tmp_path / "cache"),
+            ]
+        )
+        == 0
+    )
     result = json.loads(out.read_text())
-    assert {"amplify", "amplify_sampled", "zero_motion", "regression", "token_accuracy", "token_accuracy_sampled"} <= set(result)
+    assert {
+        "amplify",
+        "amplify_sampled",
+        "zero_motion",
+        "regression",
+        "token_accuracy",
+        "token_accuracy_sampled",
+    } <= set(result)
     assert sorted(result["per_task"]) == ["button-press", "door-open"]  # scored per task too
     assert {"amplify", "regression", "zero_motion"} <= set(result["per_task"]["door-open"]["moving_points"])
     assert out.with_suffix(".gif").is_file()
@@ -244,8 +335,17 @@ def test_commands_end_to_end(mw_data, mw_tracks, tmp_path):
     frame = np.ascontiguousarray(frame[:128, :128])
     Image.fromarray(frame).save(tmp_path / "frame.png")
     pic = tmp_path / "pred.png"
-    args = ["predict-tracks", "--checkpoint", str(tmp_path / "fwd"), "--image", str(tmp_path / "frame.png"),
-            "--cache_dir", str(tmp_path / "cache"), "--out", str(pic)]  # fmt: skip
+    args = [
+        "predict-tracks",
+        "--checkpoint",
+        str(tmp_path / "fwd"),
+        "--image",
+        str(tmp_path / "frame.png"),
+        "--cache_dir",
+        str(tmp_path / "cache"),
+        "--out",
+        str(pic),
+    ]
     assert main([*args, "--prompt", "open the door"]) == 0
     assert Image.open(pic).size == (384, 384)
     assert main([*args, "--prompt", "  "]) == 2

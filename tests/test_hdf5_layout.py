@@ -77,16 +77,23 @@ def test_a_rerun_reports_every_task_file_not_only_its_own(tmp_path):
     earlier run measured is lost from generation_report.json."""
     from amplify_wm.sim.record import MetaWorldDataConfig, generate_dataset
 
-    cfg = MetaWorldDataConfig(out_dir=str(tmp_path / "mw"), tasks=["button-press"], episodes=1, record_sim=False,
-                              image_size=(32, 32), workers=1)  # fmt: skip
+    cfg = MetaWorldDataConfig(
+        out_dir=str(tmp_path / "mw"),
+        tasks=["button-press"],
+        episodes=1,
+        record_sim=False,
+        image_size=(32, 32),
+        workers=1,
+    )
     first = generate_dataset(cfg)
     cfg.tasks = ["button-press", "door-close"]
     again = generate_dataset(cfg)
     assert again["skipped"] == ["button-press"] and again["episodes_recorded"] == 1 and again["episodes"] == 2
     old, new = again["tasks"]["button-press"], again["tasks"]["door-close"]
     assert (old["recorded"], new["recorded"]) == ("earlier", "now")
-    assert {k: old[k] for k in ("attempts", "successes", "kept")} == \
-        {k: first["tasks"]["button-press"][k] for k in ("attempts", "successes", "kept")}
+    assert {k: old[k] for k in ("attempts", "successes", "kept")} == {
+        k: first["tasks"]["button-press"][k] for k in ("attempts", "successes", "kept")
+    }
     on_disk = json.loads((tmp_path / "mw" / "generation_report.json").read_text())
     assert set(on_disk["tasks"]) == {"button-press", "door-close"}
     attempts = old["attempts"] + new["attempts"]
@@ -101,8 +108,17 @@ def test_a_task_out_of_the_experts_reach_is_skipped_and_listed_with_expert_failu
 
     out = tmp_path / "mw"
     # 8 simulator steps: the expert cannot press the button in time.
-    cfg = MetaWorldDataConfig(out_dir=str(out), tasks=["button-press"], episodes=2, max_attempts=2, max_env_steps=8,
-                              record_sim=False, image_size=(32, 32), workers=1, expert_failures="skip")  # fmt: skip
+    cfg = MetaWorldDataConfig(
+        out_dir=str(out),
+        tasks=["button-press"],
+        episodes=2,
+        max_attempts=2,
+        max_env_steps=8,
+        record_sim=False,
+        image_size=(32, 32),
+        workers=1,
+        expert_failures="skip",
+    )
     first = generate_dataset(cfg)
     assert not (out / "button-press.hdf5").exists() and not list(out.glob("*.partial*"))
     rec = first["tasks"]["button-press"]
@@ -133,12 +149,25 @@ def test_play_data_perturbs_the_experts_actions_reproducibly(tmp_path):
     from amplify_wm.sim.record import MetaWorldDataConfig, generate_dataset
 
     def make(name, noise):
-        cfg = MetaWorldDataConfig(out_dir=str(tmp_path / name), tasks=["button-press"], episodes=1, keep_failed=True,
-                                  max_env_steps=80, record_sim=False, image_size=(32, 32), workers=1,
-                                  action_noise=noise)  # fmt: skip
+        cfg = MetaWorldDataConfig(
+            out_dir=str(tmp_path / name),
+            tasks=["button-press"],
+            episodes=1,
+            keep_failed=True,
+            max_env_steps=80,
+            record_sim=False,
+            image_size=(32, 32),
+            workers=1,
+            action_noise=noise,
+        )
         generate_dataset(cfg)
         with h5py.File(tmp_path / name / "button-press.hdf5", "r") as f:
-            return cfg, f["data/demo_0/actions"][()], f["data/demo_0/obs/proprio"][()], float(f["data"].attrs["action_noise"])
+            return (
+                cfg,
+                f["data/demo_0/actions"][()],
+                f["data/demo_0/obs/proprio"][()],
+                float(f["data"].attrs["action_noise"]),
+            )
 
     _, clean, clean_proprio, attr0 = make("expert", 0.0)
     cfg, play, play_proprio, attr = make("play", 0.3)
@@ -220,8 +249,9 @@ def test_reader_sim_state_shapes(mw_data):
         assert b > 1
         assert xpos.shape == (t, b, 3) and xmat.shape == (t, b, 3, 3)
         # Body rotations are rotations.
-        np.testing.assert_allclose(np.einsum("tbij,tbkj->tbik", xmat, xmat), np.broadcast_to(np.eye(3), xmat.shape),
-                                   atol=1e-6)  # fmt: skip
+        np.testing.assert_allclose(
+            np.einsum("tbij,tbkj->tbik", xmat, xmat), np.broadcast_to(np.eye(3), xmat.shape), atol=1e-6
+        )
         assert set(sim["cameras"]) == set(CAMERAS)
         for cam, c in sim["cameras"].items():
             assert c["depth"].shape == (t, 128, 128) and c["depth"].dtype == np.float32, cam
@@ -233,8 +263,11 @@ def test_reader_sim_state_shapes(mw_data):
             ids = c["body_id"]
             assert ids.min() >= -1 and ids.max() < b
             assert len(np.unique(ids)) > 2  # several bodies are in view
-            np.testing.assert_allclose(c["cam_mat"] @ c["cam_mat"].transpose(0, 2, 1),
-                                       np.broadcast_to(np.eye(3), c["cam_mat"].shape), atol=1e-6)  # fmt: skip
+            np.testing.assert_allclose(
+                c["cam_mat"] @ c["cam_mat"].transpose(0, 2, 1),
+                np.broadcast_to(np.eye(3), c["cam_mat"].shape),
+                atol=1e-6,
+            )
     reader.close()
 
 
@@ -251,8 +284,11 @@ def test_write_read_tracks_round_trip(tmp_path):
     rc[0, 0, 2] = (96.0, 32.0)  # bottom, left quarter -> (1, -0.5)
     vis = rng.random((t, h, n)) > 0.5
     path = tmp_path / "metaworld" / "door-open_demo" / "demo_0.hdf5"
-    write_tracks(path, {"corner": (rc, vis), "corner2": (rc[..., :] * 0.5, ~vis)},
-                 {"tracker": "opencv", "image_size": list(size), "sig": {"a": 1}})  # fmt: skip
+    write_tracks(
+        path,
+        {"corner": (rc, vis), "corner2": (rc[..., :] * 0.5, ~vis)},
+        {"tracker": "opencv", "image_size": list(size), "sig": {"a": 1}},
+    )
     assert not list(tmp_path.rglob("*.partial"))
 
     # On disk: the reference layout, (x, y) pixels.

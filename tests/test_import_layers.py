@@ -19,9 +19,19 @@ BRANCHES = ("policy", "video_diffusion")
 MAY_REACH_BRANCHES = {"amplify_wm.cli"}  # the one place that wires the branches' commands in
 # The commands: they parse a config and call the library; the library never imports them. A command
 # may call another (the main job runs the stage commands).
-COMMANDS = ("amplify_wm.cli", "amplify_wm.commands", "policy.commands", "policy.train", "policy.main_job",
-            "policy.experiments", "video_diffusion.commands", "video_diffusion.train", "video_diffusion.generate",
-            "video_diffusion.evaluate", "video_diffusion.main_job")
+COMMANDS = (
+    "amplify_wm.cli",
+    "amplify_wm.commands",
+    "policy.commands",
+    "policy.train",
+    "policy.main_job",
+    "policy.experiments",
+    "video_diffusion.commands",
+    "video_diffusion.train",
+    "video_diffusion.generate",
+    "video_diffusion.evaluate",
+    "video_diffusion.main_job",
+)
 
 
 def is_command(module: str, commands: tuple[str, ...] = COMMANDS) -> bool:
@@ -30,8 +40,13 @@ def is_command(module: str, commands: tuple[str, ...] = COMMANDS) -> bool:
 
 def command_imports(graph: dict[str, set[str]], commands: tuple[str, ...] = COMMANDS) -> list[str]:
     """``module -> command`` for each library module that imports a command module."""
-    return sorted(f"{m} -> {t}" for m, targets in graph.items() if not is_command(m, commands)
-                  for t in targets if is_command(t, commands))  # fmt: skip
+    return sorted(
+        f"{m} -> {t}"
+        for m, targets in graph.items()
+        if not is_command(m, commands)
+        for t in targets
+        if is_command(t, commands)
+    )
 
 
 def _module_name(root: Path, path: Path) -> str:
@@ -90,15 +105,22 @@ def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def upward_imports(graph: dict[str, set[str]], lower: str, upper: tuple[str, ...], allowed=()) -> list[str]:
     """``module -> target`` for each import from the ``lower`` package into one of ``upper``."""
-    return sorted(f"{m} -> {t}" for m, targets in graph.items() if m.split(".")[0] == lower and m not in allowed
-                  for t in targets if t.split(".")[0] in upper)  # fmt: skip
+    return sorted(
+        f"{m} -> {t}"
+        for m, targets in graph.items()
+        if m.split(".")[0] == lower and m not in allowed
+        for t in targets
+        if t.split(".")[0] in upper
+    )
 
 
 # ---------------------------------------------------------------------- the project
 def test_no_import_circles():
     circles = import_circles(import_graph(ROOT, PACKAGES))
-    assert not circles, "import circles (a shared helper belongs in the lower module, or a small new one " \
-        "both import; or hand a callback down): " + "; ".join(" <-> ".join(c) for c in circles)  # fmt: skip
+    assert not circles, (
+        "import circles (a shared helper belongs in the lower module, or a small new one "
+        "both import; or hand a callback down): " + "; ".join(" <-> ".join(c) for c in circles)
+    )
 
 
 def test_amplify_wm_imports_no_branch_except_the_cli():
@@ -123,17 +145,20 @@ def _write(root: Path, files: dict[str, str]) -> None:
 
 
 def test_the_checks_find_a_circle_and_an_upward_import(tmp_path):
-    _write(tmp_path, {
-        "low/__init__.py": "",
-        "low/a.py": "from low import b\n",  # a -> b at import time
-        "low/b.py": "def f():\n    from . import a  # b -> a, lazily and relative\n",
-        "low/c.py": "import low.a\nfrom .sub.d import x\n",  # c -> a, c -> sub.d: no circle
-        "low/sub/__init__.py": "",
-        "low/sub/d.py": "x = 1\ndef g():\n    from ..c import y  # d -> c: closes c -> d -> c\n",
-        "low/e.py": "import top.mod\n",  # an upward import
-        "top/__init__.py": "",
-        "top/mod.py": "from low.a import *\n",
-    })  # fmt: skip
+    _write(
+        tmp_path,
+        {
+            "low/__init__.py": "",
+            "low/a.py": "from low import b\n",  # a -> b at import time
+            "low/b.py": "def f():\n    from . import a  # b -> a, lazily and relative\n",
+            "low/c.py": "import low.a\nfrom .sub.d import x\n",  # c -> a, c -> sub.d: no circle
+            "low/sub/__init__.py": "",
+            "low/sub/d.py": "x = 1\ndef g():\n    from ..c import y  # d -> c: closes c -> d -> c\n",
+            "low/e.py": "import top.mod\n",  # an upward import
+            "top/__init__.py": "",
+            "top/mod.py": "from low.a import *\n",
+        },
+    )
     graph = import_graph(tmp_path, ("low", "top"))
     assert graph["low.b"] == {"low.a"} and graph["low.sub.d"] == {"low.c"}
     assert import_circles(graph) == [["low.a", "low.b"], ["low.c", "low.sub.d"]]

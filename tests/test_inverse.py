@@ -18,22 +18,43 @@ from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.reader import DataError
 from amplify_wm.models.forward import CODES, ConditioningConfig, ForwardConfig, ForwardModel
-from amplify_wm.pretrained import fingerprint
 from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
-from amplify_wm.pretrained import CheckpointError, load_pretrained
-from policy.inverse import InverseConfig, InverseDynamics, VisionConfig, discount_weights, \
-    truncated_normal_log_prob, weighted_step_mean  # fmt: skip
+from amplify_wm.pretrained import CheckpointError, fingerprint, load_pretrained
+from policy.inverse import (
+    InverseConfig,
+    InverseDynamics,
+    VisionConfig,
+    discount_weights,
+    truncated_normal_log_prob,
+    weighted_step_mean,
+)
 
 CONFIGS = Path(__file__).parents[1] / "configs"
-VISION = VisionConfig(image_size=(32, 32), vision_weights="none", vision_frozen=False, vision_arch="cnn",
-                      vision_width=16)  # fmt: skip
+VISION = VisionConfig(
+    image_size=(32, 32), vision_weights="none", vision_frozen=False, vision_arch="cnn", vision_width=16
+)
 
 
 def tiny_inverse(**kw) -> InverseDynamics:
     torch.manual_seed(0)
-    cfg = InverseConfig(vision=VISION, proprio_dim=3, action_dim=2, chunk_size=6, hidden=32, layers=2, heads=2,
-                        dropout=0.0, codebook_size=40, code_length=5, code_dim=8, denoiser_width=32,
-                        denoiser_blocks=1, diffusion_train_steps=20, diffusion_sample_steps=5, flow_steps=4)  # fmt: skip
+    cfg = InverseConfig(
+        vision=VISION,
+        proprio_dim=3,
+        action_dim=2,
+        chunk_size=6,
+        hidden=32,
+        layers=2,
+        heads=2,
+        dropout=0.0,
+        codebook_size=40,
+        code_length=5,
+        code_dim=8,
+        denoiser_width=32,
+        denoiser_blocks=1,
+        diffusion_train_steps=20,
+        diffusion_sample_steps=5,
+        flow_steps=4,
+    )
     model = InverseDynamics(dataclasses.replace(cfg, **kw))
     if model.use_codes:
         model.set_code_table(torch.randn(40, 8))
@@ -57,7 +78,9 @@ def toy_batch(b=4, seed=0, codes=True, valid=None):
 @pytest.mark.parametrize("mean,std", [(0.3, 0.1), (0.99, 0.5), (-0.9, 0.05), (0.0, 2.0), (3.0, 0.5), (-4.0, 0.7)])
 def test_truncated_normal_density_integrates_to_one_on_its_support(mean, std):
     x = torch.linspace(-1, 1, 400_001, dtype=torch.float64)
-    p = truncated_normal_log_prob(x, torch.tensor(mean, dtype=torch.float64), torch.tensor(std, dtype=torch.float64)).exp()
+    p = truncated_normal_log_prob(
+        x, torch.tensor(mean, dtype=torch.float64), torch.tensor(std, dtype=torch.float64)
+    ).exp()
     assert torch.trapezoid(p, x).item() == pytest.approx(1.0, abs=1e-6)
 
 
@@ -67,8 +90,12 @@ def test_truncated_normal_log_prob_is_the_normal_renormalised():
     normal = torch.distributions.Normal(0.0, 1.0)
     for mean, std, x in [(0.2, 0.1, 0.35), (-0.7, 0.4, 1.0), (0.9, 0.1, -1.0), (3.0, 0.3, 0.9)]:
         m, s, xx = (torch.tensor(v, dtype=torch.float64) for v in (mean, std, x))
-        want = (-0.5 * ((xx - m) / s) ** 2 - 0.5 * math.log(2 * math.pi) - torch.log(s)
-                - torch.log(normal.cdf((1 - m) / s) - normal.cdf((-1 - m) / s)))  # fmt: skip
+        want = (
+            -0.5 * ((xx - m) / s) ** 2
+            - 0.5 * math.log(2 * math.pi)
+            - torch.log(s)
+            - torch.log(normal.cdf((1 - m) / s) - normal.cdf((-1 - m) / s))
+        )
         got32 = truncated_normal_log_prob(xx.float(), m.float(), s.float())
         assert torch.isfinite(got32)
         assert float(got32) == pytest.approx(float(want), rel=1e-4, abs=1e-3)
@@ -123,8 +150,12 @@ def test_masked_steps_change_neither_loss_nor_gradient_while_zero_padding_uses_t
 # ---------------------------------------------------------------------- normalisation, save / load
 def test_normalisation_statistics_survive_save_and_load_and_map_raw_units(tmp_path):
     model = tiny_inverse(action_norm="minmax").eval()
-    stats = {"proprio_mean": torch.tensor([2.0, -1.0, 0.5]), "proprio_std": torch.tensor([5.0, 0.1, 1e-9]),
-             "action_low": torch.tensor([-3.0, 10.0]), "action_high": torch.tensor([1.0, 10.0])}  # fmt: skip
+    stats = {
+        "proprio_mean": torch.tensor([2.0, -1.0, 0.5]),
+        "proprio_std": torch.tensor([5.0, 0.1, 1e-9]),
+        "action_low": torch.tensor([-3.0, 10.0]),
+        "action_high": torch.tensor([1.0, 10.0]),
+    }
     model.set_normalization(**stats)
     raw = torch.tensor([[[-3.0, 10.0], [1.0, 10.0], [-1.0, 10.0]]])
     assert torch.allclose(model.normalize_actions(raw)[..., 0], torch.tensor([[-1.0, 1.0, 0.0]]))
@@ -197,8 +228,9 @@ def test_paper_size_parameter_count():
     """Ours at the paper preset (2 views, frozen ResNet-18): 69.0M = 11.2M ResNet-18 + 56.7M decoder
     (4 blocks of self-attention, MLP, cross-attention, MLP) + the rest; the paper's 57M is the model
     without the frozen encoder (57.8M here; tests/test_reference_fidelity.py)."""
-    model = InverseDynamics(InverseConfig(vision=VisionConfig(vision_weights="none", num_views=2), proprio_dim=9,
-                                          action_dim=7))  # fmt: skip
+    model = InverseDynamics(
+        InverseConfig(vision=VisionConfig(vision_weights="none", num_views=2), proprio_dim=9, action_dim=7)
+    )
     total = sum(p.numel() for p in model.parameters())
     assert sum(p.numel() for p in model.vision.parameters()) == 11_176_512
     assert sum(p.numel() for p in model.blocks.parameters()) == 56_702_976
@@ -252,8 +284,7 @@ def test_missing_or_nan_actions_and_unknown_tasks_are_clear_errors(mw_data, mw_t
 
 
 def test_episodes_per_task_keeps_the_first_k_training_episodes(mw_data, mw_tracks):
-    cfg = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0,
-                     episodes_per_task=1)  # fmt: skip
+    cfg = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0, episodes_per_task=1)
     assert len(WindowDataset(cfg, "train").refs) == 2  # one per task
     with pytest.raises(DataError, match="fewer training episodes"):
         WindowDataset(dataclasses.replace(cfg, episodes_per_task=2), "train")
@@ -270,27 +301,73 @@ def _frozen_stages(tmp_path) -> tuple[Path, Path]:
     torch.manual_seed(0)
     tok = MotionTokenizer(TokenizerConfig(hidden=32, heads=2))
     tok.save_pretrained(tmp_path / "tok")
-    fwd = ForwardModel(ForwardConfig(cond=ConditioningConfig(vision_weights="none", vision_input_size=64), hidden=32,
-                                     layers=1, heads=2, dropout=0.0, code_dim=32,
-                                     tokenizer_fingerprint=fingerprint(tmp_path / "tok")))  # fmt: skip
+    fwd = ForwardModel(
+        ForwardConfig(
+            cond=ConditioningConfig(vision_weights="none", vision_input_size=64),
+            hidden=32,
+            layers=1,
+            heads=2,
+            dropout=0.0,
+            code_dim=32,
+            tokenizer_fingerprint=fingerprint(tmp_path / "tok"),
+        )
+    )
     fwd.set_code_table(tok.code_table())
     fwd.save_pretrained(tmp_path / "fwd", extra={"text": to_dict(TextEncoderConfig())})
     return tmp_path / "tok", tmp_path / "fwd"
 
 
 def _common(mw_data, mw_tracks, tmp_path) -> list[str]:
-    return ["--data.data", str(mw_data), "--data.tracks", str(mw_tracks), "--data.val_fraction", "0",
-            "--model.hidden", "32", "--model.heads", "2", "--model.layers", "1", "--model.vision.vision_width", "16",
-            "--train.batch_size", "8", "--train.num_workers", "0", "--train.tracker", "none", "--train.progress",
-            "false", "--train.warmup_steps", "1", "--train.save_every", "2", "--train.log_every", "1",
-            "--cache_dir", str(tmp_path / "cache")]  # fmt: skip
+    return [
+        "--data.data",
+        str(mw_data),
+        "--data.tracks",
+        str(mw_tracks),
+        "--data.val_fraction",
+        "0",
+        "--model.hidden",
+        "32",
+        "--model.heads",
+        "2",
+        "--model.layers",
+        "1",
+        "--model.vision.vision_width",
+        "16",
+        "--train.batch_size",
+        "8",
+        "--train.num_workers",
+        "0",
+        "--train.tracker",
+        "none",
+        "--train.progress",
+        "false",
+        "--train.warmup_steps",
+        "1",
+        "--train.save_every",
+        "2",
+        "--train.log_every",
+        "1",
+        "--cache_dir",
+        str(tmp_path / "cache"),
+    ]
 
 
 def test_train_inverse_end_to_end_two_phases_and_resume(mw_data, mw_tracks, tmp_path):
     tok, fwd = _frozen_stages(tmp_path)
     out = tmp_path / "inv"
-    args = ["train", "inverse", "--config", str(CONFIGS / "inverse/tiny.yaml"), "--tokenizer", str(tok),
-            "--forward", str(fwd), "--out_dir", str(out), *_common(mw_data, mw_tracks, tmp_path)]  # fmt: skip
+    args = [
+        "train",
+        "inverse",
+        "--config",
+        str(CONFIGS / "inverse/tiny.yaml"),
+        "--tokenizer",
+        str(tok),
+        "--forward",
+        str(fwd),
+        "--out_dir",
+        str(out),
+        *_common(mw_data, mw_tracks, tmp_path),
+    ]
     assert main([*args, "--train.steps", "2", "--finetune_steps", "2"]) == 0
     for folder in ("phase1/model", "phase2/model", "model"):
         assert (out / folder / "model.safetensors").is_file(), folder
@@ -322,27 +399,77 @@ def test_behaviour_cloning_command_and_stage_mismatches(mw_data, mw_tracks, tmp_
     common = [*_common(mw_data, mw_tracks, tmp_path), "--train.steps", "2"]
     tiny = ["train", "inverse", "--config", str(CONFIGS / "inverse/tiny.yaml")]
     bc = tmp_path / "bc"
-    assert main([*tiny, "--model.use_codes", "false", "--tokenizer", "null", "--forward", "null",
-                 "--finetune_steps", "0", "--out_dir", str(bc), *common]) == 0  # fmt: skip
+    assert (
+        main(
+            [
+                *tiny,
+                "--model.use_codes",
+                "false",
+                "--tokenizer",
+                "null",
+                "--forward",
+                "null",
+                "--finetune_steps",
+                "0",
+                "--out_dir",
+                str(bc),
+                *common,
+            ]
+        )
+        == 0
+    )
     assert (bc / "model").is_dir() and not (bc / "phase2").exists()
     assert not InverseDynamics.from_pretrained(bc / "model").use_codes
     # BC with a tokenizer named: refused, not ignored.
-    assert main([*tiny, "--model.use_codes", "false", "--tokenizer", str(tok), "--forward", "null",
-                 "--finetune_steps", "0", "--out_dir", str(tmp_path / "x"), *common]) == 2  # fmt: skip
+    assert (
+        main(
+            [
+                *tiny,
+                "--model.use_codes",
+                "false",
+                "--tokenizer",
+                str(tok),
+                "--forward",
+                "null",
+                "--finetune_steps",
+                "0",
+                "--out_dir",
+                str(tmp_path / "x"),
+                *common,
+            ]
+        )
+        == 2
+    )
     assert "set tokenizer null" in capsys.readouterr().err
     # A forward checkpoint where the tokenizer should be.
     with pytest.raises(CheckpointError, match="not a tokenizer"):
         from amplify_wm.config import load_config
         from policy.train import TrainInverseConfig, train_inverse
 
-        train_inverse(load_config(TrainInverseConfig, CONFIGS / "inverse/tiny.yaml",
-                                  [*common, "--tokenizer", str(fwd), "--forward", str(fwd),
-                                   "--out_dir", str(tmp_path / "y")]))  # fmt: skip
+        train_inverse(
+            load_config(
+                TrainInverseConfig,
+                CONFIGS / "inverse/tiny.yaml",
+                [*common, "--tokenizer", str(fwd), "--forward", str(fwd), "--out_dir", str(tmp_path / "y")],
+            )
+        )
     # A tokenizer the forward model was not trained on.
     torch.manual_seed(7)
     MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).save_pretrained(tmp_path / "tok2")
     with pytest.raises(CheckpointError, match="another tokenizer"):
-        train_inverse(load_config(TrainInverseConfig, CONFIGS / "inverse/tiny.yaml",
-                                  [*common, "--tokenizer", str(tmp_path / "tok2"), "--forward", str(fwd),
-                                   "--out_dir", str(tmp_path / "z")]))  # fmt: skip
+        train_inverse(
+            load_config(
+                TrainInverseConfig,
+                CONFIGS / "inverse/tiny.yaml",
+                [
+                    *common,
+                    "--tokenizer",
+                    str(tmp_path / "tok2"),
+                    "--forward",
+                    str(fwd),
+                    "--out_dir",
+                    str(tmp_path / "z"),
+                ],
+            )
+        )
     assert not (tmp_path / "z" / "model").exists()

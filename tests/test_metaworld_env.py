@@ -86,8 +86,10 @@ def test_environments_of_a_task_share_a_render_context_and_render_as_their_own()
 
     cams = ("corner", "corner2", "topview")
     before = len(render._CONTEXTS)
-    envs = [MetaWorldEnv(task, cameras=cams, image_size=(48, 64), seed=s)
-            for task, s in (("button-press", 1), ("button-press", 2), ("door-open", 1))]  # fmt: skip
+    envs = [
+        MetaWorldEnv(task, cameras=cams, image_size=(48, 64), seed=s)
+        for task, s in (("button-press", 1), ("button-press", 2), ("door-open", 1))
+    ]
     own = [_own_renderer(e) for e in envs]
     try:
         assert len(render._CONTEXTS) == before + 2  # one per task

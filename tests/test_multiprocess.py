@@ -45,14 +45,41 @@ def _port() -> int:
 
 def accelerate_launch(*args: str) -> list[str]:
     """`accelerate launch` that really starts two CPU processes (`--cpu` starts one)."""
-    return [str(BIN / "accelerate"), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",
-            "--mixed_precision", "no", "--dynamo_backend", "no", "--main_process_port", str(_port()),
-            "-m", "amplify_wm.cli", *args]  # fmt: skip
+    return [
+        str(BIN / "accelerate"),
+        "launch",
+        "--multi_gpu",
+        "--num_processes",
+        "2",
+        "--num_machines",
+        "1",
+        "--mixed_precision",
+        "no",
+        "--dynamo_backend",
+        "no",
+        "--main_process_port",
+        str(_port()),
+        "-m",
+        "amplify_wm.cli",
+        *args,
+    ]
 
 
 def torchrun(*args: str) -> list[str]:
-    return [sys.executable, "-m", "torch.distributed.run", "--nnodes", "1", "--nproc_per_node", "2",
-            "--master_port", str(_port()), "-m", "amplify_wm.cli", *args]  # fmt: skip
+    return [
+        sys.executable,
+        "-m",
+        "torch.distributed.run",
+        "--nnodes",
+        "1",
+        "--nproc_per_node",
+        "2",
+        "--master_port",
+        str(_port()),
+        "-m",
+        "amplify_wm.cli",
+        *args,
+    ]
 
 
 def run(cmd: list[str]) -> None:
@@ -86,25 +113,73 @@ def _data(mw_data, mw_tracks) -> list[str]:
 
 
 def test_tokenizer_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
-    run(accelerate_launch("train", "tokenizer", "--config", "configs/tokenizer/tiny.yaml", *_data(mw_data, mw_tracks),
-                          "--model.hidden", "32", "--model.heads", "2", "--train.steps", "2",
-                          "--train.batch_size", "2", "--train.grad_accum", "2", "--train.save_every", "2",
-                          *QUIET, "--out_dir", str(tmp_path / "run")))  # fmt: skip
+    run(
+        accelerate_launch(
+            "train",
+            "tokenizer",
+            "--config",
+            "configs/tokenizer/tiny.yaml",
+            *_data(mw_data, mw_tracks),
+            "--model.hidden",
+            "32",
+            "--model.heads",
+            "2",
+            "--train.steps",
+            "2",
+            "--train.batch_size",
+            "2",
+            "--train.grad_accum",
+            "2",
+            "--train.save_every",
+            "2",
+            *QUIET,
+            "--out_dir",
+            str(tmp_path / "run"),
+        )
+    )
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=2, grad_accum=2)
     assert model.model_type == "tokenizer"
 
 
 # Forward model and regression baseline: a frozen (random) ResNet-18 at 64 px, so the image-token
 # cache is built too - each rank encodes its half (amplify_wm.data.cache.build_sharded_cache).
-FORWARD = ["--model.cond.vision_input_size", "64", "--model.hidden", "32", "--model.layers", "1", "--model.heads", "2",
-           "--train.steps", "2", "--train.batch_size", "4", "--train.save_every", "2", *QUIET]  # fmt: skip
+FORWARD = [
+    "--model.cond.vision_input_size",
+    "64",
+    "--model.hidden",
+    "32",
+    "--model.layers",
+    "1",
+    "--model.heads",
+    "2",
+    "--train.steps",
+    "2",
+    "--train.batch_size",
+    "4",
+    "--train.save_every",
+    "2",
+    *QUIET,
+]
 
 
 @pytest.mark.slow
 def test_forward_model_under_accelerate_launch(mw_data, mw_tracks, stages, tmp_path):
-    run(accelerate_launch("train", "forward", "--config", "configs/forward/tiny.yaml", *_data(mw_data, mw_tracks),
-                          "--tokenizer", str(stages["tokenizer"]), *FORWARD, "--cache_dir", str(tmp_path / "cache"),
-                          "--out_dir", str(tmp_path / "run")))  # fmt: skip
+    run(
+        accelerate_launch(
+            "train",
+            "forward",
+            "--config",
+            "configs/forward/tiny.yaml",
+            *_data(mw_data, mw_tracks),
+            "--tokenizer",
+            str(stages["tokenizer"]),
+            *FORWARD,
+            "--cache_dir",
+            str(tmp_path / "cache"),
+            "--out_dir",
+            str(tmp_path / "run"),
+        )
+    )
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=4)
     assert model.model_type == "forward"
     assert list((tmp_path / "cache").glob("vision_*.h5")) and not list((tmp_path / "cache").glob(".*shard*"))
@@ -112,8 +187,20 @@ def test_forward_model_under_accelerate_launch(mw_data, mw_tracks, stages, tmp_p
 
 @pytest.mark.slow
 def test_regressor_under_torchrun(mw_data, mw_tracks, tmp_path):
-    run(torchrun("train", "regressor", "--config", "configs/regressor/tiny.yaml", *_data(mw_data, mw_tracks),
-                 *FORWARD, "--cache_dir", str(tmp_path / "cache"), "--out_dir", str(tmp_path / "run")))  # fmt: skip
+    run(
+        torchrun(
+            "train",
+            "regressor",
+            "--config",
+            "configs/regressor/tiny.yaml",
+            *_data(mw_data, mw_tracks),
+            *FORWARD,
+            "--cache_dir",
+            str(tmp_path / "cache"),
+            "--out_dir",
+            str(tmp_path / "run"),
+        )
+    )
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=4)
     assert model.model_type == "track_regressor"
 
@@ -121,12 +208,40 @@ def test_regressor_under_torchrun(mw_data, mw_tracks, tmp_path):
 def test_inverse_with_codes_both_phases_under_torchrun(mw_data, mw_tracks, stages, tmp_path):
     """Phase 1 on the tokenizer's codes, phase 2 on the forward model's plans; both caches rank-sharded."""
     out = tmp_path / "run"
-    run(torchrun("train", "inverse", "--config", "configs/inverse/tiny.yaml", *_data(mw_data, mw_tracks),
-                 "--tokenizer", str(stages["tokenizer"]), "--forward", str(stages["forward"]),
-                 "--model.hidden", "32", "--model.heads", "2", "--model.layers", "1",
-                 "--model.vision.vision_width", "16",
-                 "--train.steps", "2", "--finetune_steps", "2", "--train.batch_size", "4", "--train.save_every", "2",
-                 *QUIET, "--cache_dir", str(tmp_path / "cache"), "--out_dir", str(out)))  # fmt: skip
+    run(
+        torchrun(
+            "train",
+            "inverse",
+            "--config",
+            "configs/inverse/tiny.yaml",
+            *_data(mw_data, mw_tracks),
+            "--tokenizer",
+            str(stages["tokenizer"]),
+            "--forward",
+            str(stages["forward"]),
+            "--model.hidden",
+            "32",
+            "--model.heads",
+            "2",
+            "--model.layers",
+            "1",
+            "--model.vision.vision_width",
+            "16",
+            "--train.steps",
+            "2",
+            "--finetune_steps",
+            "2",
+            "--train.batch_size",
+            "4",
+            "--train.save_every",
+            "2",
+            *QUIET,
+            "--cache_dir",
+            str(tmp_path / "cache"),
+            "--out_dir",
+            str(out),
+        )
+    )
     for phase in ("phase1", "phase2"):
         check_both_ranks_trained(out / phase, steps=2, batch_size=4)
     model = load_pretrained(out / "model")
@@ -138,10 +253,31 @@ def test_video_model_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
 
     torch.manual_seed(0)
     tok = MotionTokenizer(TokenizerConfig(hidden=16, heads=2, fsq_levels=[4, 4])).save_pretrained(tmp_path / "tok")
-    run(accelerate_launch("train", "video", "--config", "configs/video/tiny.yaml", *_data(mw_data, mw_tracks),
-                          "--data.views", "[corner, corner2]", "--tokenizer", str(tok),
-                          "--model.image_size", "[16, 16]",
-                          "--train.steps", "2", "--train.batch_size", "2", "--train.save_every", "2", *QUIET,
-                          "--cache_dir", str(tmp_path / "cache"), "--out_dir", str(tmp_path / "run")))  # fmt: skip
+    run(
+        accelerate_launch(
+            "train",
+            "video",
+            "--config",
+            "configs/video/tiny.yaml",
+            *_data(mw_data, mw_tracks),
+            "--data.views",
+            "[corner, corner2]",
+            "--tokenizer",
+            str(tok),
+            "--model.image_size",
+            "[16, 16]",
+            "--train.steps",
+            "2",
+            "--train.batch_size",
+            "2",
+            "--train.save_every",
+            "2",
+            *QUIET,
+            "--cache_dir",
+            str(tmp_path / "cache"),
+            "--out_dir",
+            str(tmp_path / "run"),
+        )
+    )
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=2)
     assert model.model_type == "video_diffusion" and model.config.use_motion and model.config.codebook_size == 16

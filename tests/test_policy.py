@@ -14,12 +14,13 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside this file
 
+from policy_stages import HashTextEncoder, make_forward, make_inverse, make_stages, make_tokenizer
+
 from amplify_wm.errors import InputError  # noqa: E402
 from amplify_wm.pretrained import CheckpointError
 from policy.bundle import read_bundle, save_bundle
 from policy.ensemble import ChunkExecutor, ExecutionConfig, TemporalEnsembler
 from policy.runtime import AmplifyPolicy
-from policy_stages import HashTextEncoder, make_forward, make_inverse, make_stages, make_tokenizer
 
 
 # ---------------------------------------------------------------------- ensembling
@@ -84,8 +85,11 @@ def stages(tmp_path_factory):
 
 def _obs(b: int = 2, cams=("corner",), d: int = 4, seed: int = 0) -> dict:
     rng = np.random.default_rng(seed)
-    return {"images": {c: rng.integers(0, 255, (b, 128, 128, 3), dtype=np.uint8) for c in cams},
-            "proprio": rng.normal(size=(b, d)).astype(np.float32), "instruction": ["press the button"] * b}  # fmt: skip
+    return {
+        "images": {c: rng.integers(0, 255, (b, 128, 128, 3), dtype=np.uint8) for c in cams},
+        "proprio": rng.normal(size=(b, d)).astype(np.float32),
+        "instruction": ["press the button"] * b,
+    }
 
 
 def test_a_repeated_plan_is_decoded_once_into_the_same_tracks(stages, tmp_path, monkeypatch):
@@ -140,7 +144,9 @@ def test_bundle_round_trip_gives_identical_actions(stages, tmp_path):
     chunk = pol.predict_action_chunk(obs)
     assert chunk.shape == (2, 4, 4)
     # Chunk execution: the first k actions of the chunk, verbatim.
-    pol = AmplifyPolicy.from_pretrained(out, text_encoder=HashTextEncoder(), execution=ExecutionConfig(mode="chunk", k=2))
+    pol = AmplifyPolicy.from_pretrained(
+        out, text_encoder=HashTextEncoder(), execution=ExecutionConfig(mode="chunk", k=2)
+    )
     pol.reset(2)
     first = pol.predict_action_chunk(obs)
     pol.reset(2)

@@ -10,21 +10,33 @@ import pytest
 import yaml
 
 from amplify_wm.cli import _commands, main, preset_command
-from amplify_wm.config import (ConfigError, load_config, load_config_with_sources, read_preset_chain, show_config,
-                               to_dict)  # fmt: skip
-from amplify_wm.sim.record import MetaWorldDataConfig
-from amplify_wm.training.runs import dotted
 from amplify_wm.commands.forward import TrainForwardConfig
+from amplify_wm.config import (
+    ConfigError,
+    load_config,
+    load_config_with_sources,
+    read_preset_chain,
+    show_config,
+    to_dict,
+)
+from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.tracks.preprocess import TracksConfig
+from amplify_wm.training.runs import dotted
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMANDS = _commands()[0]
 # Each preset folder's command: what `config show` infers must be what the folder says.
 FOLDER_COMMAND = {
-    "data": ("data", "metaworld"), "tracks": ("tracks",), "tokenizer": ("train", "tokenizer"),
-    "forward": ("train", "forward"), "regressor": ("train", "regressor"), "inverse": ("train", "inverse"),
-    "video": ("train", "video"), "eval": ("eval", "policy"), "experiments": ("experiment", "policy"),
-}  # fmt: skip
+    "data": ("data", "metaworld"),
+    "tracks": ("tracks",),
+    "tokenizer": ("train", "tokenizer"),
+    "forward": ("train", "forward"),
+    "regressor": ("train", "regressor"),
+    "inverse": ("train", "inverse"),
+    "video": ("train", "video"),
+    "eval": ("eval", "policy"),
+    "experiments": ("experiment", "policy"),
+}
 PRESETS = sorted(p.relative_to(ROOT).as_posix() for p in (ROOT / "configs").glob("**/*.yaml"))
 COMMON = [p for p in PRESETS if p.startswith("configs/common/")]  # partial presets: bases only
 
@@ -49,11 +61,17 @@ def test_every_preset_resolves_for_its_command(path, tmp_path):
     if words == ("experiment", "policy"):  # and every preset the experiment loads, with its overrides
         for fwd in cfg.forwards:
             if fwd.config:
-                load_config(COMMANDS[("train", "forward")], fwd.config,
-                            {**dotted(cfg.forward_overrides or {}), **dotted(fwd.overrides)})  # fmt: skip
+                load_config(
+                    COMMANDS[("train", "forward")],
+                    fwd.config,
+                    {**dotted(cfg.forward_overrides or {}), **dotted(fwd.overrides)},
+                )
         for run in cfg.runs:
-            load_config(COMMANDS[("train", "inverse")], run.inverse,
-                        {**dotted(cfg.inverse_overrides or {}), **dotted(run.overrides)})  # fmt: skip
+            load_config(
+                COMMANDS[("train", "inverse")],
+                run.inverse,
+                {**dotted(cfg.inverse_overrides or {}), **dotted(run.overrides)},
+            )
         load_config(COMMANDS[("eval", "policy")], cfg.eval, {**dotted(cfg.eval_overrides or {}), "policy": "x"})
     if words == ("run",):
         for stage in ("tokenizer", "forward", "regressor"):
@@ -80,8 +98,12 @@ def _write(tmp_path: Path, name: str, text: str) -> Path:
 
 
 def test_a_chain_of_bases_merges_mappings_key_by_key_and_replaces_lists_and_scalars(tmp_path):
-    _write(tmp_path, "shared/root.yaml", "data: {data: d0, views: [a, b], view_samples: true}\n"
-                                         "train: {steps: 10, lr: 0.5, betas: [0.1, 0.2]}\nout_dir: o0\n")  # fmt: skip
+    _write(
+        tmp_path,
+        "shared/root.yaml",
+        "data: {data: d0, views: [a, b], view_samples: true}\n"
+        "train: {steps: 10, lr: 0.5, betas: [0.1, 0.2]}\nout_dir: o0\n",
+    )
     _write(tmp_path, "mid.yaml", "base: shared/root.yaml\ntrain: {steps: 20}\ndata: {views: [c]}\n")
     child = _write(tmp_path, "stage/child.yaml", "base: ../mid.yaml\ntrain: {lr: 0.25}\nout_dir: o2\n")
     cfg, sources = load_config_with_sources(TrainForwardConfig, child, ["--train.seed", "3"])
@@ -118,14 +140,20 @@ def test_the_10_init_state_preset_differs_from_its_base_only_in_episodes():
     "files, pattern",
     [
         ({"a.yaml": "base: a.yaml\n"}, r"a\.yaml: its bases form a cycle: .*a\.yaml -> .*a\.yaml"),
-        ({"a.yaml": "base: b.yaml\n", "b.yaml": "base: a.yaml\nepisodes: 2\n"},
-         r"its bases form a cycle: .*a\.yaml -> .*b\.yaml -> .*a\.yaml"),
+        (
+            {"a.yaml": "base: b.yaml\n", "b.yaml": "base: a.yaml\nepisodes: 2\n"},
+            r"its bases form a cycle: .*a\.yaml -> .*b\.yaml -> .*a\.yaml",
+        ),
         ({"a.yaml": "base: nope.yaml\nepisodes: 2\n"}, r"a\.yaml: its base .*nope\.yaml is not found"),
         ({"a.yaml": "base: [b.yaml, c.yaml]\n"}, r"base must name one YAML preset"),
-        ({"a.yaml": "base: b.yaml\nepisodes: 2\n", "b.yaml": "episdoes: 3\n"},
-         r"a\.yaml: its base .*b\.yaml does not fit MetaWorldDataConfig .*'episdoes' \(did you mean 'episodes'\?\)"),
-        ({"a.yaml": "base: b.yaml\nepisdoes: 2\n", "b.yaml": "episodes: 3\n"},
-         r"unknown config key 'episdoes' \(did you mean 'episodes'\?\)"),
+        (
+            {"a.yaml": "base: b.yaml\nepisodes: 2\n", "b.yaml": "episdoes: 3\n"},
+            r"a\.yaml: its base .*b\.yaml does not fit MetaWorldDataConfig .*'episdoes' \(did you mean 'episodes'\?\)",
+        ),
+        (
+            {"a.yaml": "base: b.yaml\nepisdoes: 2\n", "b.yaml": "episodes: 3\n"},
+            r"unknown config key 'episdoes' \(did you mean 'episodes'\?\)",
+        ),
     ],
     ids=["self_cycle", "cycle", "missing_base", "two_bases", "unknown_key_in_base", "unknown_key_in_child"],
 )
@@ -139,8 +167,11 @@ def test_bad_bases_are_one_line_errors_naming_the_files(tmp_path, files, pattern
 
 def test_a_base_of_another_commands_preset_is_refused(tmp_path, capsys):
     child = _write(tmp_path, "forward.yaml", f"base: {ROOT / 'configs/tokenizer/tiny.yaml'}\nout_dir: x\n")
-    with pytest.raises(ConfigError, match=r"tokenizer/tiny\.yaml does not fit TrainForwardConfig \(a preset of "
-                                          r"another command\?\).*'model\.point_embedding'"):  # fmt: skip
+    with pytest.raises(
+        ConfigError,
+        match=r"tokenizer/tiny\.yaml does not fit TrainForwardConfig \(a preset of "
+        r"another command\?\).*'model\.point_embedding'",
+    ):
         load_config(TrainForwardConfig, child)
     assert main(["train", "forward", "--config", str(child)]) == 2
     assert "does not fit TrainForwardConfig" in capsys.readouterr().err
@@ -161,8 +192,9 @@ def test_config_show_names_the_level_that_set_each_key_and_loads_back(tmp_path, 
     assert lines["name: minilm"] == "default"
     # The printed YAML is the resolved config itself.
     shown = _write(tmp_path, "shown.yaml", out)
-    assert load_config(TrainForwardConfig, shown) == load_config(TrainForwardConfig, "configs/forward/tiny.yaml",
-                                                                 ["--train.steps", "7"])  # fmt: skip
+    assert load_config(TrainForwardConfig, shown) == load_config(
+        TrainForwardConfig, "configs/forward/tiny.yaml", ["--train.steps", "7"]
+    )
     assert "base" not in yaml.safe_load(out)
 
 

@@ -84,8 +84,11 @@ def test_libero_tasks_select_files_and_a_missing_one_is_named(libero_dir):
 
     reader = open_reader("libero", str(libero_dir), tasks=["pick_up_the_bowl"])
     assert {r.task for r in reader.refs()} == {"pick_up_the_bowl"} and len(reader.refs()) == 1
-    with pytest.raises(DataError, match=r"no demo file for LIBERO task\(s\) \['open_the_fridge'\] .*found "
-                                         r"\['open_the_top_drawer', 'pick_up_the_bowl'\]"):
+    with pytest.raises(
+        DataError,
+        match=r"no demo file for LIBERO task\(s\) \['open_the_fridge'\] .*found "
+        r"\['open_the_top_drawer', 'pick_up_the_bowl'\]",
+    ):
         LiberoReader(libero_dir, tasks=["pick_up_the_bowl", "open_the_fridge"])
     with pytest.raises(ValueError, match="selecting tasks is supported for source metaworld and libero"):
         open_reader("video", str(libero_dir), tasks=["pick_up_the_bowl"])
@@ -94,8 +97,7 @@ def test_libero_tasks_select_files_and_a_missing_one_is_named(libero_dir):
 def test_libero_episode_keys_shapes_and_flip(libero_dir):
     with LiberoReader(libero_dir) as reader:
         ep = reader.load(reader.refs()[1])  # demo_10
-    assert set(ep) == {keys.IMAGES, keys.PROPRIO, keys.ACTIONS, keys.INSTRUCTION,
-                       keys.EPISODE_ID, keys.FPS}
+    assert set(ep) == {keys.IMAGES, keys.PROPRIO, keys.ACTIONS, keys.INSTRUCTION, keys.EPISODE_ID, keys.FPS}
     assert set(ep[keys.IMAGES]) == {"agentview", "eye_in_hand"}
     for view, offset in (("agentview", 0), ("eye_in_hand", 100)):
         img = ep[keys.IMAGES][view]
@@ -321,11 +323,29 @@ def test_video_folder_named_after_a_camera_tracks_and_loads_under_that_name(tmp_
     rng = np.random.default_rng(0)
     for i in range(2):  # textured frames drifting right, so optical flow has something to follow
         base = rng.integers(0, 255, (32, 64, 3), dtype=np.uint8)
-        _write_mp4(root / "open_drawer" / f"clip_{i}.mp4", np.stack([np.roll(base, t, axis=1)[:, :48] for t in range(20)]))
-    run_tracks(TracksConfig(source="video", data=str(root), out_dir=str(tmp_path / "tracks"), tracker="opencv",
-                            views=["agentview"], image_size=(32, 48), grid_size=4, workers=0))  # fmt: skip
-    cfg = DataConfig(source="video", data=str(root), tracks=str(tmp_path / "tracks"), views=["agentview"],
-                     image_size=(32, 48), val_fraction=0.0)  # fmt: skip
+        _write_mp4(
+            root / "open_drawer" / f"clip_{i}.mp4", np.stack([np.roll(base, t, axis=1)[:, :48] for t in range(20)])
+        )
+    run_tracks(
+        TracksConfig(
+            source="video",
+            data=str(root),
+            out_dir=str(tmp_path / "tracks"),
+            tracker="opencv",
+            views=["agentview"],
+            image_size=(32, 48),
+            grid_size=4,
+            workers=0,
+        )
+    )
+    cfg = DataConfig(
+        source="video",
+        data=str(root),
+        tracks=str(tmp_path / "tracks"),
+        views=["agentview"],
+        image_size=(32, 48),
+        val_fraction=0.0,
+    )
     item = WindowDataset(cfg, fields=(keys.TRACKS, keys.IMAGES))[0]
     assert item[keys.TRACKS].shape[0] == 1 and tuple(item[keys.IMAGES].shape) == (1, 32, 48, 3)
     with pytest.raises(DataError, match=r"view.*video"):  # the default name does not find views made as agentview

@@ -95,8 +95,14 @@ def test_point_head_equals_x_plus_mlp_of_the_concatenation():
     b, s, d = x.shape
     v, n = model.config.num_views, model.config.num_points
     xs = x[:, None, :, None].expand(b, v, s, n, d)
-    cat = torch.cat([xs, model.point_emb[None, None, None].expand(b, v, s, n, d),
-                     model.view_emb[None, :, None, None].expand(b, v, s, n, d)], dim=-1)  # fmt: skip
+    cat = torch.cat(
+        [
+            xs,
+            model.point_emb[None, None, None].expand(b, v, s, n, d),
+            model.view_emb[None, :, None, None].expand(b, v, s, n, d),
+        ],
+        dim=-1,
+    )
     want = model.head_out(xs + model.head_mid(torch.relu(model.head_in(cat))))
     torch.testing.assert_close(model.decode_logits(codes), want, atol=1e-5, rtol=1e-5)
 
@@ -199,8 +205,14 @@ def test_other_orientations_do_not_line_up_and_are_refused(tmp_path):
     rotated = LiberoReader(folder / "pick_up_the_dot_demo.hdf5", views=("agentview",), orientation="rotate180")
     ref = upright.refs()[0]
     np.testing.assert_array_equal(rotated.frames(ref, "agentview", 0), upright.frames(ref, "agentview", 0)[:, ::-1])
-    cfg = DataConfig(source="libero", data=str(folder), tracks=str(tracks), views=["agentview"], val_fraction=0.0,
-                     orientation="rotate180")  # fmt: skip
+    cfg = DataConfig(
+        source="libero",
+        data=str(folder),
+        tracks=str(tracks),
+        views=["agentview"],
+        val_fraction=0.0,
+        orientation="rotate180",
+    )
     with pytest.raises(DataError, match="flip_vertical"):
         WindowDataset(cfg, "all", fields=(keys.TRACKS, keys.IMAGES))
 
@@ -210,8 +222,9 @@ def test_reference_layout_round_trips_exactly(tmp_path):
     # The authors' file -> ours -> written back in their layout: the same values.
     tracks, vis = read_tracks(file, image_size=(128, 128))["agentview"]
     back = tmp_path / "back.hdf5"
-    write_tracks(back, {"agentview": (unnormalise(tracks, (128, 128)), vis)}, {"image_size": [128, 128]},
-                 layout="reference")  # fmt: skip
+    write_tracks(
+        back, {"agentview": (unnormalise(tracks, (128, 128)), vis)}, {"image_size": [128, 128]}, layout="reference"
+    )
     with h5py.File(back, "r") as f:
         np.testing.assert_allclose(f["root/agentview/tracks"][()], xy, atol=1e-4)
     # Ours -> their layout -> read: the same internal tracks.
@@ -240,8 +253,9 @@ def test_encoder_input_convention_follows_the_weights():
     assert ResNet18Tokens("none").convention == "unit"
     images = torch.randint(0, 256, (2, 1, 128, 128, 3), dtype=torch.uint8)
     unit = preprocess_images(images, 224, "unit")
-    plain = torch.nn.functional.interpolate(images[:, 0].permute(0, 3, 1, 2).float() / 255, size=(224, 224),
-                                            mode="bilinear", align_corners=False)  # no antialiasing  # fmt: skip
+    plain = torch.nn.functional.interpolate(
+        images[:, 0].permute(0, 3, 1, 2).float() / 255, size=(224, 224), mode="bilinear", align_corners=False
+    )  # no antialiasing
     torch.testing.assert_close(unit, plain)
     assert 0 <= float(unit.min()) and float(unit.max()) <= 1
     net = preprocess_images(images, 224, "imagenet")
@@ -290,8 +304,10 @@ def test_a_bug_keeps_its_traceback_while_a_data_error_is_one_line(monkeypatch, c
 def test_a_data_loader_workers_error_is_unwrapped_to_its_message():
     from amplify_wm.errors import one_line
 
-    wrapped = DataError("Caught DataError in DataLoader worker process 0.\nOriginal Traceback (most recent call last):\n"
-                        '  File "x.py", line 1, in f\namplify_wm.data.reader.DataError: demo_0.hdf5: NaN values')  # fmt: skip
+    wrapped = DataError(
+        "Caught DataError in DataLoader worker process 0.\nOriginal Traceback (most recent call last):\n"
+        '  File "x.py", line 1, in f\namplify_wm.data.reader.DataError: demo_0.hdf5: NaN values'
+    )
     assert one_line(wrapped) == "demo_0.hdf5: NaN values"
 
 
@@ -309,9 +325,28 @@ def test_the_error_is_the_last_thing_printed_after_the_progress_bar(mw_data, mw_
             bad = data[()]
             bad[:, 3] = np.nan  # step 3 of every window
             data[...] = bad
-    args = ["train", "tokenizer", "--config", "configs/tokenizer/tiny.yaml", "--data.data", str(mw_data),
-            "--data.tracks", str(tracks), "--data.val_fraction", "0", "--train.steps", "3", "--train.batch_size", "2",
-            "--train.num_workers", "0", "--train.tracker", "none", "--out_dir", str(tmp_path / "run")]  # fmt: skip
+    args = [
+        "train",
+        "tokenizer",
+        "--config",
+        "configs/tokenizer/tiny.yaml",
+        "--data.data",
+        str(mw_data),
+        "--data.tracks",
+        str(tracks),
+        "--data.val_fraction",
+        "0",
+        "--train.steps",
+        "3",
+        "--train.batch_size",
+        "2",
+        "--train.num_workers",
+        "0",
+        "--train.tracker",
+        "none",
+        "--out_dir",
+        str(tmp_path / "run"),
+    ]
     assert main(args) == 2
     err = capsys.readouterr().err
     last = err.rstrip().splitlines()[-1]
@@ -339,8 +374,14 @@ def test_paper_presets_follow_the_reference_optimisation():
 
 
 def test_json_of_the_view_weights_round_trips_through_a_checkpoint(tmp_path):
-    cfg = TokenizerConfig(num_views=2, num_points=6, hidden=16, heads=2, views=["corner", "corner2"],
-                          view_weights={"corner": 3.0, "corner2": 1.0})  # fmt: skip
+    cfg = TokenizerConfig(
+        num_views=2,
+        num_points=6,
+        hidden=16,
+        heads=2,
+        views=["corner", "corner2"],
+        view_weights={"corner": 3.0, "corner2": 1.0},
+    )
     MotionTokenizer(cfg).save_pretrained(tmp_path / "m")
     saved = json.loads((tmp_path / "m" / "config.json").read_text())["config"]
     assert saved["view_weights"] == {"corner": 3.0, "corner2": 1.0}
@@ -356,8 +397,18 @@ def test_tracking_libero_records_its_orientation_and_writes_either_layout(tmp_pa
     read = {}
     for layout in ("amplify_wm", "reference"):
         out = tmp_path / f"ours_{layout}"
-        run_tracks(TracksConfig(source="libero", data=str(folder), out_dir=str(out), tracker="opencv",
-                                views=["agentview"], orientation="flip_vertical", layout=layout, workers=1))  # fmt: skip
+        run_tracks(
+            TracksConfig(
+                source="libero",
+                data=str(folder),
+                out_dir=str(out),
+                tracker="opencv",
+                views=["agentview"],
+                orientation="flip_vertical",
+                layout=layout,
+                workers=1,
+            )
+        )
         file = next(out.rglob("demo_0.hdf5"))
         attrs = read_track_attrs(file)
         assert attrs["orientation"] == "flip_vertical" and attrs["layout"] == layout

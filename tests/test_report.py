@@ -17,14 +17,24 @@ from PIL import Image
 
 from amplify_wm import report
 from amplify_wm.report import (
-    BrowserUnavailable, Figure, Section, Table, check_report_in_browser, environment_versions, find_browser,
-    format_cell, write_report,
-)  # fmt: skip
+    BrowserUnavailable,
+    Figure,
+    Section,
+    Table,
+    check_report_in_browser,
+    environment_versions,
+    find_browser,
+    format_cell,
+    write_report,
+)
 
 SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "check_report.py"
-BROKEN_MEDIA = ('<img src="data:image/png;base64,' + base64.b64encode(b"not a png at all").decode() + '">'
-                '<video muted><source src="data:video/webm;base64,' + base64.b64encode(b"garbage").decode()
-                + '" type="video/webm"></video>')  # fmt: skip
+BROKEN_MEDIA = (
+    '<img src="data:image/png;base64,' + base64.b64encode(b"not a png at all").decode() + '">'
+    '<video muted><source src="data:video/webm;base64,'
+    + base64.b64encode(b"garbage").decode()
+    + '" type="video/webm"></video>'
+)
 
 
 def _frames(n: int, height: int = 24, width: int = 32, seed: int = 0) -> np.ndarray:  # (n H W 3) uint8
@@ -56,11 +66,19 @@ def _sections(media: dict[str, Path], videos: bool = False) -> list[Section]:
     figures = [Figure(media["png"], "learning curve"), Figure(media["gif"], "predicted tracks")]
     if videos:
         figures.append(Figure(media["webm"], "rollout"))
-    table = Table(["task", "success", "loss"], [["door-open", 0.8333333, 1.23456e-5], ["button-press", 1, None]],
-                  caption="evaluation")  # fmt: skip
+    table = Table(
+        ["task", "success", "loss"],
+        [["door-open", 0.8333333, 1.23456e-5], ["button-press", 1, None]],
+        caption="evaluation",
+    )
     return [
-        Section("Forward model", text=["Trained with `lr=1e-4` <b>not bold</b> & more."], tables=[table],
-                figures=figures, code={"forward.yaml": "model:\n  layers: 2\n"}),  # fmt: skip
+        Section(
+            "Forward model",
+            text=["Trained with `lr=1e-4` <b>not bold</b> & more."],
+            tables=[table],
+            figures=figures,
+            code={"forward.yaml": "model:\n  layers: 2\n"},
+        ),
         Section("Notes", text=["Nothing else."]),
     ]
 
@@ -135,7 +153,14 @@ def test_bad_content_is_rejected():
 
 def test_cell_format():
     assert [format_cell(v) for v in (None, 3, True, 0.1234567, 1234567.0, np.float32(0.5), "x")] == [
-        "–", "3", "True", "0.1235", "1.235e+06", "0.5", "x"]  # fmt: skip
+        "–",
+        "3",
+        "True",
+        "0.1235",
+        "1.235e+06",
+        "0.5",
+        "x",
+    ]
 
 
 def test_environment_versions(monkeypatch):

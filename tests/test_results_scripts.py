@@ -24,22 +24,38 @@ def _load(name):
 def _row(name, method, x, rates, n=4):
     tasks = {t: {"success_rate": p, "stderr": math.sqrt(p * (1 - p) / n), "episodes": n} for t, p in rates.items()}
     err = math.sqrt(sum(v["stderr"] ** 2 for v in tasks.values())) / len(rates)
-    return {"name": name, "method": method, "x": x, "tasks": tasks, "mean_success": sum(rates.values()) / len(rates),
-            "mean_stderr": err, "episodes": n * len(rates)}  # fmt: skip
+    return {
+        "name": name,
+        "method": method,
+        "x": x,
+        "tasks": tasks,
+        "mean_success": sum(rates.values()) / len(rates),
+        "mean_stderr": err,
+        "episodes": n * len(rates),
+    }
 
 
 def _results(runs, expert=None, seeds=2):
     tasks = ["door-close", "faucet-open"]
-    return {"version": 1, "name": "curve", "description": "A curve.", "x_label": "inverse-training tasks",
-            "tasks": tasks, "split": {"train_tasks": ["reach", "push", "hammer"], "held_out_tasks": tasks},
-            "eval": {"seeds": seeds, "seed_base": 9, "cameras": ["corner", "corner2"], "max_env_steps": 500},
-            "runs": runs, "expert": expert}  # fmt: skip
+    return {
+        "version": 1,
+        "name": "curve",
+        "description": "A curve.",
+        "x_label": "inverse-training tasks",
+        "tasks": tasks,
+        "split": {"train_tasks": ["reach", "push", "hammer"], "held_out_tasks": tasks},
+        "eval": {"seeds": seeds, "seed_base": 9, "cameras": ["corner", "corner2"], "max_env_steps": 500},
+        "runs": runs,
+        "expert": expert,
+    }
 
 
 def test_a_results_table_reads_back_into_the_numbers_it_was_written_from(tmp_path):
     mod = _load("results_from_table")
-    runs = [_row("amplify_2", "AMPLIFY", "2", {"door-close": 0.5, "faucet-open": 0.25}),
-            _row("bc_2", "BC", "2", {"door-close": 0.0, "faucet-open": 0.25})]  # fmt: skip
+    runs = [
+        _row("amplify_2", "AMPLIFY", "2", {"door-close": 0.5, "faucet-open": 0.25}),
+        _row("bc_2", "BC", "2", {"door-close": 0.0, "faucet-open": 0.25}),
+    ]
     for r in runs:
         r["train_tasks"] = ["reach", "push"]
     expert = {**_row("expert", "scripted expert", "", {"door-close": 1.0, "faucet-open": 0.75}), "kind": "expert"}
@@ -66,10 +82,18 @@ def test_a_results_table_reads_back_into_the_numbers_it_was_written_from(tmp_pat
 
 def test_points_of_one_experiment_join_and_others_are_refused(tmp_path):
     mod = _load("zero_shot_curve_figure")
-    first = _results([_row("amplify_2", "AMPLIFY", "2", {"door-close": 0.5, "faucet-open": 0.0}),
-                      _row("bc_3", "BC", "3", {"door-close": 0.0, "faucet-open": 0.0})])  # fmt: skip
-    second = _results([_row("amplify_3", "AMPLIFY", "3", {"door-close": 0.75, "faucet-open": 0.5}),
-                       _row("bc_3", "BC", "3", {"door-close": 0.25, "faucet-open": 0.0})])  # fmt: skip
+    first = _results(
+        [
+            _row("amplify_2", "AMPLIFY", "2", {"door-close": 0.5, "faucet-open": 0.0}),
+            _row("bc_3", "BC", "3", {"door-close": 0.0, "faucet-open": 0.0}),
+        ]
+    )
+    second = _results(
+        [
+            _row("amplify_3", "AMPLIFY", "3", {"door-close": 0.75, "faucet-open": 0.5}),
+            _row("bc_3", "BC", "3", {"door-close": 0.25, "faucet-open": 0.0}),
+        ]
+    )
     files = []
     for i, r in enumerate((first, second)):
         files.append(tmp_path / f"points_{i}.json")
@@ -110,9 +134,13 @@ def _eval_dir(root, name, tasks):
     """An `eval policy` output folder: tasks/<task>.json with one record per start."""
     (root / name / "tasks").mkdir(parents=True)
     for task, outcomes in tasks.items():
-        episodes = [{"camera": "agentview+eye_in_hand", "seed": s, "success": ok, "env_steps": 500}
-                    for s, ok in enumerate(outcomes)]  # fmt: skip
-        (root / name / "tasks" / f"{task.replace('/', '_')}.json").write_text(json.dumps({"task": task, "episodes": episodes}))
+        episodes = [
+            {"camera": "agentview+eye_in_hand", "seed": s, "success": ok, "env_steps": 500}
+            for s, ok in enumerate(outcomes)
+        ]
+        (root / name / "tasks" / f"{task.replace('/', '_')}.json").write_text(
+            json.dumps({"task": task, "episodes": episodes})
+        )
     return root / name
 
 
@@ -122,8 +150,16 @@ def test_paired_rollouts_count_the_starts_only_one_policy_solves_and_test_them_e
     b = _eval_dir(tmp_path, "b", {"s/milk": [True, False, False, False], "s/butter": [False, False, False]})
     mod.main([str(a), str(b)])
     out = json.loads(capsys.readouterr().out)
-    assert out["tasks"]["s/milk"] == {"starts": 4, "both": 1, "only_first": 1, "only_second": 0, "neither": 2,
-                                      "first": 2, "second": 1, "sign_test_p": 1.0}  # fmt: skip
+    assert out["tasks"]["s/milk"] == {
+        "starts": 4,
+        "both": 1,
+        "only_first": 1,
+        "only_second": 0,
+        "neither": 2,
+        "first": 2,
+        "second": 1,
+        "sign_test_p": 1.0,
+    }
     assert out["all"]["only_first"] == 3 and out["all"]["only_second"] == 0 and out["all"]["both"] == 1
     assert out["all"]["sign_test_p"] == pytest.approx(0.25)  # 3 of 3 discordant one way: 2 * (1/2)^3
     assert mod.sign_test(0, 5) == pytest.approx(2 / 32) and mod.sign_test(2, 4) == 1.0 and mod.sign_test(0, 0) == 1.0

@@ -21,14 +21,25 @@ from policy.rollouts import EpisodeSpec, ExpertPolicy, rollout  # noqa: E402
 
 
 def _cfg(tmp_path, **kw) -> EvalPolicyConfig:
-    base = dict(policy="expert", tasks=["button-press"], cameras=["corner"], seeds=2, max_env_steps=40,
-                num_workers=0, video=False, out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    base = dict(
+        policy="expert",
+        tasks=["button-press"],
+        cameras=["corner"],
+        seeds=2,
+        max_env_steps=40,
+        num_workers=0,
+        video=False,
+        out_dir=str(tmp_path / "eval"),
+        progress=False,
+    )
     return EvalPolicyConfig(**{**base, **kw})
 
 
 def test_batched_rollout_equals_sequential_for_the_expert():
-    specs = [EpisodeSpec("metaworld", "button-press", ("corner",), ("corner",), s, (64, 64), 4, 160, True)
-             for s in episode_seeds(9, "button-press", 3)]  # fmt: skip
+    specs = [
+        EpisodeSpec("metaworld", "button-press", ("corner",), ("corner",), s, (64, 64), 4, 160, True)
+        for s in episode_seeds(9, "button-press", 3)
+    ]
     batched = rollout(ExpertPolicy(), specs, num_workers=2, record=3)
     sequential = [rollout(ExpertPolicy(), [s], num_workers=0, record=1)[0] for s in specs]
     for b, s in zip(batched, sequential):
@@ -41,8 +52,17 @@ def test_batched_rollout_equals_sequential_for_the_expert():
 
 
 def test_success_is_any_step_and_the_step_budget_holds():
-    spec = EpisodeSpec("metaworld", "button-press", ("corner",), ("corner",), episode_seeds(9, "button-press", 1)[0],
-                       (64, 64), 4, 500, True)  # fmt: skip
+    spec = EpisodeSpec(
+        "metaworld",
+        "button-press",
+        ("corner",),
+        ("corner",),
+        episode_seeds(9, "button-press", 1)[0],
+        (64, 64),
+        4,
+        500,
+        True,
+    )
     rec = rollout(ExpertPolicy(), [spec], num_workers=0)[0]
     assert rec.success and rec.env_steps == rec.success_step * 4 < 500  # ended at its first success
     short = rollout(ExpertPolicy(), [EpisodeSpec(**{**spec.__dict__, "max_env_steps": 12})], num_workers=0)[0]
@@ -90,8 +110,10 @@ def test_packed_tasks_give_the_results_of_one_task_at_a_time(tmp_path, monkeypat
     batches.clear()
     packed = evaluate_policy(_cfg(tmp_path, out_dir=str(tmp_path / "packed"), batch_size=4, **kw))
     # Two tasks (4 episodes) fill the first batch; each task's video episode comes first in its batch.
-    assert [b[0] for b in batches] == [["button-press", "door-open", "button-press", "door-open"],
-                                       ["handle-press", "handle-press"]]  # fmt: skip
+    assert [b[0] for b in batches] == [
+        ["button-press", "door-open", "button-press", "door-open"],
+        ["handle-press", "handle-press"],
+    ]
     assert [b[1] for b in batches] == [2, 1] and [b[2] for b in batches] == [[True, True, False, False], [True, False]]
     for t in tasks:
         a, b = (json.loads((tmp_path / d / "tasks" / f"{t}.json").read_text()) for d in ("apart", "packed"))
@@ -104,8 +126,10 @@ def test_packed_tasks_give_the_results_of_one_task_at_a_time(tmp_path, monkeypat
     assert [b[0] for b in batches] == [["button-press"], ["button-press"]]  # larger than batch_size: split
     with pytest.raises(ValueError, match="batch_size must be >= 1"):
         _cfg(tmp_path, batch_size=0)
-    assert (_cfg(tmp_path).batch_limit, EvalPolicyConfig(simulator="libero", cameras=None, frame_stride=1).batch_limit) \
-        == (64, 8)  # the simulators' defaults (memory per environment)
+    assert (
+        _cfg(tmp_path).batch_limit,
+        EvalPolicyConfig(simulator="libero", cameras=None, frame_stride=1).batch_limit,
+    ) == (64, 8)  # the simulators' defaults (memory per environment)
     # ... also through a preset, whose simulator is set after the defaults (LIBERO's eight, not 64).
     assert load_config(EvalPolicyConfig, "configs/eval/libero.yaml").batch_limit == 8
 
@@ -127,8 +151,9 @@ def test_an_episode_that_is_not_drawn_is_not_rendered_for_the_expert():
 def test_the_expert_steps_several_cameras_in_one_batch(tmp_path):
     """AVDC's protocol evaluates each task from three cameras at once; the expert's frames must
     stack across them (they go by one name), with one video row per camera."""
-    out = evaluate_policy(_cfg(tmp_path, cameras=["corner", "corner2"], seeds=1, max_env_steps=8, video=True,
-                               video_episodes=2))  # fmt: skip
+    out = evaluate_policy(
+        _cfg(tmp_path, cameras=["corner", "corner2"], seeds=1, max_env_steps=8, video=True, video_episodes=2)
+    )
     task = out["tasks"]["button-press"]
     assert [e["camera"] for e in task["episodes"]] == ["corner", "corner2"]
     assert (tmp_path / "eval/videos/button-press.gif").is_file()
@@ -174,8 +199,15 @@ def test_eval_policy_bundle_end_to_end(tmp_path):
 
     st = make_stages(tmp_path / "stages")
     bundle = save_bundle(tmp_path / "bundle", st["tokenizer"], st["forward"], st["inverse"])
-    cfg = _cfg(tmp_path, policy=str(bundle), cameras=["corner", "corner2"], seeds=1, max_env_steps=12, video=True,
-               video_episodes=2)  # fmt: skip
+    cfg = _cfg(
+        tmp_path,
+        policy=str(bundle),
+        cameras=["corner", "corner2"],
+        seeds=1,
+        max_env_steps=12,
+        video=True,
+        video_episodes=2,
+    )
     out = evaluate_policy(cfg)
     assert out["kind"] == "amplify" and out["episodes"] == 2
     assert set(out["per_camera"]) == {"corner", "corner2"}
@@ -190,7 +222,7 @@ class ArbitraryObject:  # unpickling an arbitrary class could run code: init-sta
 
 
 def test_libero_evaluator_without_libero_names_what_to_install(monkeypatch, tmp_path):
-    from policy.libero_eval import LiberoEpisode, LiberoUnavailable, episode_specs, LiberoEvalConfig
+    from policy.libero_eval import LiberoEpisode, LiberoEvalConfig, LiberoUnavailable, episode_specs
 
     cfg = LiberoEvalConfig(suite="libero_goal", episodes=2)
     specs = episode_specs(cfg, 3, [0, 1], ["agentview", "eye_in_hand"])
@@ -238,8 +270,12 @@ def test_libero_init_states_and_observations(tmp_path):
     with pytest.raises(InputNotFound):
         load_init_states(tmp_path / "missing.pruned_init")
     img = np.arange(4 * 4 * 3, dtype=np.uint8).reshape(4, 4, 3)
-    raw = {"agentview_image": img, "robot0_eye_in_hand_image": img, "robot0_joint_pos": np.zeros(7),
-           "robot0_gripper_qpos": np.ones(2)}  # fmt: skip
+    raw = {
+        "agentview_image": img,
+        "robot0_eye_in_hand_image": img,
+        "robot0_joint_pos": np.zeros(7),
+        "robot0_gripper_qpos": np.ones(2),
+    }
     obs = libero_obs(raw, ["agentview"])
     assert np.array_equal(obs["images"]["agentview"], img[::-1])  # the true view by default, as the demos are read
     mirrored = libero_obs(raw, ["agentview"], orientation="rotate180")  # data preprocessed the old way
@@ -255,8 +291,9 @@ def test_task_specs_cover_every_camera_and_seed(tmp_path):
     cfg = _cfg(tmp_path, cameras=["corner", "corner3"], seeds=3)
     conds = [(c, (c,), ("corner",)) for c in cfg.cameras]
     specs = task_specs(cfg, "button-press", conds, (128, 128), expert=False)
-    assert [(s.cameras[0], s.seed) for s in specs] == [(c, s) for c in ("corner", "corner3")
-                                                       for s in episode_seeds(9, "button-press", 3)]  # fmt: skip
+    assert [(s.cameras[0], s.seed) for s in specs] == [
+        (c, s) for c in ("corner", "corner3") for s in episode_seeds(9, "button-press", 3)
+    ]
     assert all(s.obs_names == ("corner",) for s in specs)
 
 
@@ -275,19 +312,26 @@ def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> 
     for i in range(n_tasks):  # the bowl onto a fixture's region (as libero_goal's stove): not the expert's
         (root / "bddl_files" / "libero_10" / f"task{i}.bddl").write_text(
             f"(define (problem t{i})\n  (:objects\n    bowl_{i} - bowl\n  )\n  (:obj_of_interest\n    bowl_{i}\n"
-            f"    flat_stove_1_cook_region\n  )\n  (:goal\n    (And (On bowl_{i} flat_stove_1_cook_region))\n  )\n)\n")
+            f"    flat_stove_1_cook_region\n  )\n  (:goal\n    (And (On bowl_{i} flat_stove_1_cook_region))\n  )\n)\n"
+        )
         (root / "init_states" / "libero_10").mkdir(parents=True, exist_ok=True)
-        torch.save(np.arange(states * 5, dtype=np.float64).reshape(states, 5) + i,
-                   root / "init_states" / "libero_10" / f"task{i}.pruned_init")  # fmt: skip
+        torch.save(
+            np.arange(states * 5, dtype=np.float64).reshape(states, 5) + i,
+            root / "init_states" / "libero_10" / f"task{i}.pruned_init",
+        )
 
     class Suite:
         def __init__(self):
             self.n_tasks = n_tasks
 
         def get_task(self, i):
-            return types.SimpleNamespace(name=f"TASK_{i}", language=f"put the bowl {i} on the plate",
-                                         problem_folder="libero_10", init_states_file=f"task{i}.pruned_init",
-                                         bddl_file=f"task{i}.bddl")  # fmt: skip
+            return types.SimpleNamespace(
+                name=f"TASK_{i}",
+                language=f"put the bowl {i} on the plate",
+                problem_folder="libero_10",
+                init_states_file=f"task{i}.pruned_init",
+                bddl_file=f"task{i}.bddl",
+            )
 
     class Env:
         def __init__(self, bddl_file_name, camera_heights, camera_widths):
@@ -304,8 +348,12 @@ def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> 
             h, w = self.size  # row index, column index and time in the three channels
             img = np.stack(np.broadcast_arrays(np.arange(h)[:, None], np.arange(w)[None, :], (self.t * 7) % 255), -1)
             img = img.astype(np.uint8)
-            return {"agentview_image": img, "robot0_eye_in_hand_image": img,
-                    "robot0_joint_pos": np.full(7, self.start[0] + self.t), "robot0_gripper_qpos": np.zeros(2)}  # fmt: skip
+            return {
+                "agentview_image": img,
+                "robot0_eye_in_hand_image": img,
+                "robot0_joint_pos": np.full(7, self.start[0] + self.t),
+                "robot0_gripper_qpos": np.zeros(2),
+            }
 
         def reset(self):
             self.t = 0
@@ -329,8 +377,12 @@ def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> 
     lib.benchmark = types.SimpleNamespace(get_benchmark_dict=lambda: {"libero_10": Suite})
     lib.envs = types.SimpleNamespace(OffScreenRenderEnv=Env)
     pkg.libero = lib
-    for name, mod in (("libero", pkg), ("libero.libero", lib), ("libero.libero.benchmark", lib.benchmark),
-                      ("libero.libero.envs", lib.envs)):  # fmt: skip
+    for name, mod in (
+        ("libero", pkg),
+        ("libero.libero", lib),
+        ("libero.libero.benchmark", lib.benchmark),
+        ("libero.libero.envs", lib.envs),
+    ):
         monkeypatch.setitem(sys.modules, name, mod)
     monkeypatch.setenv("LIBERO_CONFIG_PATH", str(root))
     return made
@@ -355,9 +407,18 @@ def test_eval_policy_in_libero_from_init_states(monkeypatch, tmp_path):
     preset = load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", str(bundle)])
     assert (preset.simulator, preset.frame_stride, preset.max_env_steps) == ("libero", 1, 500)
     assert preset.libero.episodes == 10  # the paper's protocol
-    cfg = EvalPolicyConfig(policy=str(bundle), simulator="libero", cameras=None, frame_stride=1, num_workers=0,
-                           libero=LiberoEvalConfig(episodes=2, max_env_steps=12), video=True, video_episodes=2,
-                           out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    cfg = EvalPolicyConfig(
+        policy=str(bundle),
+        simulator="libero",
+        cameras=None,
+        frame_stride=1,
+        num_workers=0,
+        libero=LiberoEvalConfig(episodes=2, max_env_steps=12),
+        video=True,
+        video_episodes=2,
+        out_dir=str(tmp_path / "eval"),
+        progress=False,
+    )
     out = evaluate_policy(cfg)
     assert list(out["tasks"]) == ["libero_10/TASK_0", "libero_10/TASK_1"]
     assert out["tasks"]["libero_10/TASK_0"]["success_rate"] == 0.5  # init 0 succeeds, init 1 does not
@@ -381,8 +442,16 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
     from policy.libero_eval import LiberoEvalConfig, LiberoUnavailable
 
     def cfg(**kw):
-        base = dict(policy=str(tmp_path / "no_bundle"), simulator="libero", cameras=None, frame_stride=1,
-                    num_workers=0, video=False, out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+        base = dict(
+            policy=str(tmp_path / "no_bundle"),
+            simulator="libero",
+            cameras=None,
+            frame_stride=1,
+            num_workers=0,
+            video=False,
+            out_dir=str(tmp_path / "eval"),
+            progress=False,
+        )
         return EvalPolicyConfig(**{**base, **kw})
 
     # LIBERO is checked before the policy is read (the bundle here does not exist).
@@ -390,14 +459,20 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
     with pytest.raises(LiberoUnavailable, match="LIBERO is not installed"):
         evaluate_policy(cfg())
     monkeypatch.delitem(sys.modules, "libero")
-    for kw, match in ((dict(cameras=["agentview"]), "own cameras"), (dict(frame_stride=4), "frame_stride must be 1"),
-                      (dict(simulator="isaac"), "simulator must be"),
-                      (dict(simulator="metaworld", libero=LiberoEvalConfig()), "for simulator libero")):  # fmt: skip
+    for kw, match in (
+        (dict(cameras=["agentview"]), "own cameras"),
+        (dict(frame_stride=4), "frame_stride must be 1"),
+        (dict(simulator="isaac"), "simulator must be"),
+        (dict(simulator="metaworld", libero=LiberoEvalConfig()), "for simulator libero"),
+    ):
         with pytest.raises(ValueError, match=match):
             cfg(**kw)
     _fake_libero(monkeypatch, tmp_path / "libero", states=3)
-    with pytest.raises(UserError, match=r"pick-and-place tasks only; 'TASK_0' \('put the bowl 0 on the plate'\): "
-                                        r"its objects of interest \['bowl_0', 'flat_stove_1_cook_region'\] are not two"):
+    with pytest.raises(
+        UserError,
+        match=r"pick-and-place tasks only; 'TASK_0' \('put the bowl 0 on the plate'\): "
+        r"its objects of interest \['bowl_0', 'flat_stove_1_cook_region'\] are not two",
+    ):
         evaluate_policy(cfg(policy="expert"))  # the scripted expert picks and places, nothing else
     bundle = _libero_bundle(tmp_path)
     with pytest.raises(ConfigError, match=r"libero_10 has tasks 0-1; asked for \[5\]"):
@@ -415,15 +490,15 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
 def test_libero_frames_are_turned_as_the_policy_was_trained(monkeypatch, tmp_path):
     """A bundle whose stages recorded flip_vertical (trained on the authors' tracks) sees the
     simulator's frames flipped that way, not rotated."""
-    from amplify_wm.training.runs import frame_orientation
-    from amplify_wm.data.dataset import DataConfig
+    import types
+
     from policy_stages import make_inverse
 
-    from policy.libero_eval import LiberoEvalConfig
+    from amplify_wm.data.dataset import DataConfig
+    from amplify_wm.training.runs import frame_orientation
     from policy.bundle import save_bundle
+    from policy.libero_eval import LiberoEvalConfig
     from policy.runtime import AmplifyPolicy
-
-    import types
 
     windows = types.SimpleNamespace(cfg=DataConfig(source="libero", views=["agentview"]), orientation="flip_vertical")
     assert frame_orientation(types.SimpleNamespace(windows=windows)) == {"frame_orientation": "flip_vertical"}
@@ -442,9 +517,17 @@ def test_libero_frames_are_turned_as_the_policy_was_trained(monkeypatch, tmp_pat
         return real(self, obs)
 
     monkeypatch.setattr(AmplifyPolicy, "predict_action_chunk", spy)
-    cfg = EvalPolicyConfig(policy=str(bundle), simulator="libero", cameras=None, frame_stride=1, num_workers=0,
-                           libero=LiberoEvalConfig(episodes=1, max_env_steps=2), video=False,
-                           out_dir=str(tmp_path / "eval"), progress=False)  # fmt: skip
+    cfg = EvalPolicyConfig(
+        policy=str(bundle),
+        simulator="libero",
+        cameras=None,
+        frame_stride=1,
+        num_workers=0,
+        libero=LiberoEvalConfig(episodes=1, max_env_steps=2),
+        video=False,
+        out_dir=str(tmp_path / "eval"),
+        progress=False,
+    )
     out = evaluate_policy(cfg)
     assert out["frame_orientation"] == "flip_vertical" and seen
     first = seen[0][0]  # (H W 3) of the first control step: rows reversed, columns not

@@ -32,7 +32,9 @@ def _script(name: str):
     import importlib.util
     from pathlib import Path
 
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).parents[1] / "scripts" / "experiments" / f"{name}.py")
+    spec = importlib.util.spec_from_file_location(
+        name, Path(__file__).parents[1] / "scripts" / "experiments" / f"{name}.py"
+    )
     mod = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(mod)
     return mod
@@ -47,8 +49,16 @@ def test_the_video_seed_table_pairs_each_seeds_conditions():
 
     def run(copy, text, pred, true):
         row = lambda p: {"psnr": p, "ssim": 0.5, "lpips": None}  # noqa: E731
-        return {"checkpoint": "x", "clips": 4, "sampler": "ddim", "steps": 10, "copy_first_frame": row(copy),
-                "text_only": row(text), "predicted_tokens": row(pred), "true_tokens": row(true)}  # fmt: skip
+        return {
+            "checkpoint": "x",
+            "clips": 4,
+            "sampler": "ddim",
+            "steps": 10,
+            "copy_first_frame": row(copy),
+            "text_only": row(text),
+            "predicted_tokens": row(pred),
+            "true_tokens": row(true),
+        }
 
     agg = mod.aggregate([run(20.0, 21.5, 22.1, 22.4), run(20.0, 21.0, 21.8, 21.9)])
     assert agg["conditions"]["text_only"]["psnr"]["mean"] == pytest.approx(21.25)
@@ -66,11 +76,22 @@ def test_the_video_seed_table_breaks_the_gain_down_per_task_and_says_where_its_s
 
     def run(per_task):  # per_task: task -> (text, predicted, true) PSNR
         def row(i):
-            return {"psnr": 0.0, "ssim": 0.5, "lpips": None,
-                    "per_task": {t: {"psnr": v[i], "n": 3} for t, v in per_task.items()}}  # fmt: skip
+            return {
+                "psnr": 0.0,
+                "ssim": 0.5,
+                "lpips": None,
+                "per_task": {t: {"psnr": v[i], "n": 3} for t, v in per_task.items()},
+            }
 
-        return {"checkpoint": "x", "sampler": "ddim", "steps": 10, "copy_first_frame": {"psnr": 0.0, "ssim": 0.5},
-                "text_only": row(0), "predicted_tokens": row(1), "true_tokens": row(2)}  # fmt: skip
+        return {
+            "checkpoint": "x",
+            "sampler": "ddim",
+            "steps": 10,
+            "copy_first_frame": {"psnr": 0.0, "ssim": 0.5},
+            "text_only": row(0),
+            "predicted_tokens": row(1),
+            "true_tokens": row(2),
+        }
 
     seed0 = run({"door-open": (20.0, 20.5, 20.7), "hammer": (22.0, 22.2, 21.9), "reach": (21.0, 21.0, 21.0)})
     seed1 = run({"door-open": (21.0, 21.3, 21.1), "hammer": (22.0, 21.6, 21.8)})  # "reach" is not in seed 1
@@ -102,9 +123,17 @@ def test_the_sampler_table_pairs_episodes_with_the_reference_and_reads_the_speed
         if per_sample:
             row["psnr_per_sample"] = text
         gain = [t - c for t, c in zip(text, copy)]
-        return {"checkpoint": "m", "episodes": 3, "sampler": sampler, "steps": steps, "eta": eta, "wall_s": wall,
-                "copy_first_frame": {"psnr": 21.0, "n": 3, **({"psnr_per_sample": copy} if per_sample else {})},
-                "text_only": row, "text_only_minus_copy_first_frame": {"psnr": sum(gain) / 3, "psnr_sem": 0.2}}  # fmt: skip
+        return {
+            "checkpoint": "m",
+            "episodes": 3,
+            "sampler": sampler,
+            "steps": steps,
+            "eta": eta,
+            "wall_s": wall,
+            "copy_first_frame": {"psnr": 21.0, "n": 3, **({"psnr_per_sample": copy} if per_sample else {})},
+            "text_only": row,
+            "text_only_minus_copy_first_frame": {"psnr": sum(gain) / 3, "psnr_sem": 0.2},
+        }
 
     ref = run("ddpm", 100, 0.0, 1000.0, [21.0, 22.0, 23.0])
     fast = run("ddim", 10, 0.0, 100.0, [20.5, 21.5, 22.8])  # -0.5, -0.5, -0.2 by episode: -0.4 paired
@@ -121,25 +150,44 @@ def test_the_sampler_table_pairs_episodes_with_the_reference_and_reads_the_speed
     assert "| ddim-10 η=0 | 100 | 21.60 ± 0.10 | 0.700 | 0.80 |" in mod.table(out)
     # An older reference without per-episode scores: the difference of the means, said to be unpaired.
     old = mod.compare(run("ddpm", 100, 0.0, 1000.0, [21.0, 22.0, 23.0], per_sample=False), [fast])
-    assert old["samplers"]["ddim-10 η=0"]["minus_reference"] == {"psnr": pytest.approx(-0.4), "psnr_sem": None,
-                                                                 "paired": False}  # fmt: skip
+    assert old["samplers"]["ddim-10 η=0"]["minus_reference"] == {
+        "psnr": pytest.approx(-0.4),
+        "psnr_sem": None,
+        "paired": False,
+    }
     mod._check_same_episodes(ref, fast, "fast")
     with pytest.raises(ValueError, match="episodes"):
-        mod._check_same_episodes(ref, {**fast, "copy_first_frame": {"psnr": 21.0, "n": 3, "psnr_per_sample": [20, 21, 23]}}, "x")
+        mod._check_same_episodes(
+            ref, {**fast, "copy_first_frame": {"psnr": 21.0, "n": 3, "psnr_per_sample": [20, 21, 23]}}, "x"
+        )
     with pytest.raises(ValueError, match="one model"):
         mod._check_same_episodes(ref, {**fast, "checkpoint": "other"}, "x")
 
 
 def _testbed_eval(copy: list[float], text: list[float], true: list[float], auc_text: list, auc_true: list) -> dict:
     """The parts of an `eval video` JSON the testbed table reads: per-clip PSNR (SSIM alike) and ΔAUC."""
-    def row(psnr):
-        return {"psnr": sum(psnr) / len(psnr), "ssim": sum(psnr) / len(psnr) / 100, "psnr_per_sample": psnr,
-                "ssim_per_sample": [p / 100 for p in psnr]}  # fmt: skip
 
-    adh = {name: {"vs_true": {"delta_auc": sum(a for a in auc if a is not None) / 2, "delta_auc_per_clip": auc}}
-           for name, auc in (("text_only", auc_text), ("true_tokens", auc_true))}  # fmt: skip
-    return {"clips": len(copy), "sampler": "ddim", "steps": 10, "copy_first_frame": row(copy), "text_only": row(text),
-            "true_tokens": row(true), "adherence": adh}  # fmt: skip
+    def row(psnr):
+        return {
+            "psnr": sum(psnr) / len(psnr),
+            "ssim": sum(psnr) / len(psnr) / 100,
+            "psnr_per_sample": psnr,
+            "ssim_per_sample": [p / 100 for p in psnr],
+        }
+
+    adh = {
+        name: {"vs_true": {"delta_auc": sum(a for a in auc if a is not None) / 2, "delta_auc_per_clip": auc}}
+        for name, auc in (("text_only", auc_text), ("true_tokens", auc_true))
+    }
+    return {
+        "clips": len(copy),
+        "sampler": "ddim",
+        "steps": 10,
+        "copy_first_frame": row(copy),
+        "text_only": row(text),
+        "true_tokens": row(true),
+        "adherence": adh,
+    }
 
 
 def test_the_video_testbed_table_pairs_rows_by_clip_and_pools_seeds():
@@ -154,8 +202,10 @@ def test_the_video_testbed_table_pairs_rows_by_clip_and_pools_seeds():
     # ΔAUC pairs skip the clip without moving points (None): 0.2, 0.05, 0.1
     assert diff["delta_auc_vs_true"]["mean"] == pytest.approx(0.35 / 3) and diff["delta_auc_vs_true"]["n"] == 3
     # Against other evaluations on the same clips: (23 - 22, 25 - 22) and (23 - 21, 25 - 23) of true tokens.
-    others = [_testbed_eval([20, 21], [22, 22], [22, 22], [0, 0], [0.1, 0.1]),
-              _testbed_eval([20, 21], [21, 23], [21, 23], [0, 0], [0.2, 0.2])]  # fmt: skip
+    others = [
+        _testbed_eval([20, 21], [22, 22], [22, 22], [0, 0], [0.1, 0.1]),
+        _testbed_eval([20, 21], [21, 23], [21, 23], [0, 0], [0.2, 0.2]),
+    ]
     vs = mod.versus([s0, s1], others)["true_tokens"]
     assert vs["psnr"]["mean"] == pytest.approx(2.0) and vs["psnr"]["per_seed"] == pytest.approx([2.0, 2.0])
     assert vs["delta_auc_vs_true"]["mean"] == pytest.approx((0.2 + 0.1 + 0.05 + 0.1) / 4)

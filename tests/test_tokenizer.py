@@ -20,11 +20,11 @@ import torch._dynamo  # noqa: F401  (see below)
 from einops import rearrange
 
 from amplify_wm.cli import main
+from amplify_wm.commands.tokenizer import EvalTokenizerConfig, eval_tokenizer
 from amplify_wm.config import to_dict
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.reader import DataError
 from amplify_wm.metrics import moving_points, track_metrics
-from amplify_wm.commands.tokenizer import EvalTokenizerConfig, eval_tokenizer
 from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.pretrained import CheckpointError
 
@@ -106,8 +106,9 @@ def test_one_changed_velocity_step_reaches_the_positions_the_mask_allows(mask, e
     moved = tracks.clone()
     moved[:, :, j + 1 :] += torch.tensor([32 / 1024, -16 / 1024])
     vel = lambda x: x[:, :, 1:] - x[:, :, :-1]  # noqa: E731
-    assert changed_positions(rearrange(vel(tracks), "b v s n two -> b s (v n two)"),
-                             rearrange(vel(moved), "b v s n two -> b s (v n two)")) == [j]  # fmt: skip
+    assert changed_positions(
+        rearrange(vel(tracks), "b v s n two -> b s (v n two)"), rearrange(vel(moved), "b v s n two -> b s (v n two)")
+    ) == [j]
     diff = changed_positions(model.encode_latent(tracks), model.encode_latent(moved))
     want = {"only_j": [j], "from_j": list(range(j, cfg.steps)), "all": list(range(cfg.steps))}[expected]
     assert diff == want, f"{mask} mask: positions {diff} changed, expected {want}"
@@ -215,13 +216,15 @@ def test_model_refuses_nan_out_of_range_and_misshapen_tracks():
         model.encode(far)
     model.encode(good.clamp(-1, 1) * (1 + 1e-5))  # float noise at the border is fine
     want = r"expected \(b, 1, 16, 12, 2\)"
-    for bad in (random_tracks(2, tiny_config(num_views=2)),  # views
-                random_tracks(2, tiny_config(horizon=8)),  # horizon
-                random_tracks(2, tiny_config(num_points=9)),  # points
-                good[:, 0],  # no view axis
-                good.transpose(2, 3)):  # (b v n t 2)
+    for bad in (
+        random_tracks(2, tiny_config(num_views=2)),  # views
+        random_tracks(2, tiny_config(horizon=8)),  # horizon
+        random_tracks(2, tiny_config(num_points=9)),  # points
+        good[:, 0],  # no view axis
+        good.transpose(2, 3),
+    ):  # (b v n t 2)
         with pytest.raises(ValueError, match=want):
-            model.encode(bad)  # fmt: skip
+            model.encode(bad)
 
 
 @pytest.fixture
@@ -270,13 +273,26 @@ def test_eval_refuses_data_that_does_not_fit_the_checkpoint(mw_data, mw_tracks, 
     with pytest.raises(CheckpointError, match=r"2 views, model.num_views is 1"):
         eval_tokenizer(EvalTokenizerConfig(checkpoint=str(tmp_path / "run"), split="all", gif=False))
     with pytest.raises(CheckpointError, match=r"data.horizon 8 != model.horizon 16"):
-        eval_tokenizer(EvalTokenizerConfig(checkpoint=str(model_dir), split="all", gif=False,
-                                           data=DataConfig(data=str(mw_data), tracks=str(mw_tracks),
-                                                           horizon=8, val_fraction=0.0)))  # fmt: skip
+        eval_tokenizer(
+            EvalTokenizerConfig(
+                checkpoint=str(model_dir),
+                split="all",
+                gif=False,
+                data=DataConfig(data=str(mw_data), tracks=str(mw_tracks), horizon=8, val_fraction=0.0),
+            )
+        )
     # The same checkpoint with data that fits evaluates (so the refusals above are about the fit).
     one_view = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0)
-    result = eval_tokenizer(EvalTokenizerConfig(checkpoint=str(model_dir), split="all", gif=False, data=one_view,
-                                                batch_size=16, out=str(tmp_path / "eval.json")))  # fmt: skip
+    result = eval_tokenizer(
+        EvalTokenizerConfig(
+            checkpoint=str(model_dir),
+            split="all",
+            gif=False,
+            data=one_view,
+            batch_size=16,
+            out=str(tmp_path / "eval.json"),
+        )
+    )
     assert result["windows"] == len(WindowDataset(one_view, "all"))
     assert not list(tmp_path.glob("run/eval_tokenizer*")), "a refused evaluation must write nothing"
 
@@ -348,11 +364,34 @@ def test_tiny_tokenizer_overfits_real_tracks_beyond_zero_motion(mw_data, mw_trac
 
 def test_cli_trains_and_evaluates_a_tokenizer(mw_data, mw_tracks, tmp_path, capsys):
     run = tmp_path / "run"
-    argv = ["train", "tokenizer", "--config", str(TINY_PRESET), "--data.data", str(mw_data),
-            "--data.tracks", str(mw_tracks), "--data.val_fraction", "0", "--train.steps", "4",
-            "--train.batch_size", "4", "--train.num_workers", "0", "--train.tracker", "none",
-            "--train.progress", "false", "--train.save_every", "2", "--train.warmup_steps", "1",
-            "--out_dir", str(run)]  # fmt: skip
+    argv = [
+        "train",
+        "tokenizer",
+        "--config",
+        str(TINY_PRESET),
+        "--data.data",
+        str(mw_data),
+        "--data.tracks",
+        str(mw_tracks),
+        "--data.val_fraction",
+        "0",
+        "--train.steps",
+        "4",
+        "--train.batch_size",
+        "4",
+        "--train.num_workers",
+        "0",
+        "--train.tracker",
+        "none",
+        "--train.progress",
+        "false",
+        "--train.save_every",
+        "2",
+        "--train.warmup_steps",
+        "1",
+        "--out_dir",
+        str(run),
+    ]
     assert main(argv) == 0
     capsys.readouterr()
     meta = json.loads((run / "model" / "config.json").read_text())
@@ -365,14 +404,15 @@ def test_cli_trains_and_evaluates_a_tokenizer(mw_data, mw_tracks, tmp_path, caps
     lines = [json.loads(ln) for ln in (run / "train_log.jsonl").read_text().splitlines()]
     assert lines and lines[-1]["step"] == 4 and np.isfinite(lines[-1]["loss"])
 
-    assert main(["eval", "tokenizer", "--checkpoint", str(run), "--split", "all", "--gif", "false",
-                 "--batch_size", "16"]) == 0
+    assert (
+        main(["eval", "tokenizer", "--checkpoint", str(run), "--split", "all", "--gif", "false", "--batch_size", "16"])
+        == 0
+    )
     printed = json.loads(capsys.readouterr().out)
     result = json.loads((run / "eval_tokenizer_all.json").read_text())
     assert printed["out"] == str(run / "eval_tokenizer_all.json")
     assert {"reconstruction", "zero_motion", "codebook"} <= set(result)
-    ds = WindowDataset(DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0),
-                       "all")  # fmt: skip
+    ds = WindowDataset(DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner"], val_fraction=0.0), "all")
     assert result["windows"] == len(ds) and result["episodes"] == 2
     tracks = torch.stack([ds[i]["tracks"] for i in range(len(ds))])
     ds.close()
@@ -443,8 +483,9 @@ def test_ablation_switches_train_and_decode(overrides):
         assert {"mse", "pixel_accuracy", "delta_auc"} <= set(metrics)
 
 
-@pytest.mark.parametrize(("field", "typo"), [("decoder", "clasification"), ("encoder_mask", "casual"),
-                                             ("vision_weights", "ImageNet")])
+@pytest.mark.parametrize(
+    ("field", "typo"), [("decoder", "clasification"), ("encoder_mask", "casual"), ("vision_weights", "ImageNet")]
+)
 def test_config_refuses_unknown_switch_values(field, typo):
     with pytest.raises(ValueError, match=rf"{field} must be one of .*{typo!r}"):
         tiny_config(**{field: typo})
@@ -460,8 +501,10 @@ def test_view_weights_weight_the_per_view_losses():
     cfg = tiny_config(num_views=2, views=["agentview", "eye_in_hand"])
     model = MotionTokenizer(cfg).eval()
     assert torch.allclose(model.view_weights, torch.tensor([0.9, 0.1]))  # paper: agent 0.9, wrist 0.1
-    assert torch.allclose(MotionTokenizer(tiny_config(num_views=2, views=["a", "b"], view_weights={"a": 2, "b": 2}))
-                          .view_weights, torch.tensor([0.5, 0.5]))  # fmt: skip
+    assert torch.allclose(
+        MotionTokenizer(tiny_config(num_views=2, views=["a", "b"], view_weights={"a": 2, "b": 2})).view_weights,
+        torch.tensor([0.5, 0.5]),
+    )
     assert torch.allclose(MotionTokenizer(tiny_config(num_views=3)).view_weights, torch.full((3,), 1 / 3))
     with pytest.raises(ValueError, match="view_weights"):
         tiny_config(num_views=2, views=["a", "b"], view_weights={"a": 1.0})
@@ -497,12 +540,13 @@ def test_view_weights_follow_camera_names_whatever_the_order(views):
 
 
 def test_the_train_command_names_the_views_from_the_data_and_refuses_other_cameras():
-    from amplify_wm.data.dataset import DataConfig
     from amplify_wm.commands.tokenizer import TrainTokenizerConfig, check_data_fits_model, with_view_names
+    from amplify_wm.data.dataset import DataConfig
     from amplify_wm.pretrained import CheckpointError
 
-    cfg = with_view_names(TrainTokenizerConfig(data=DataConfig(views=["eye_in_hand", "agentview"]),
-                                               model=tiny_config(num_views=2)))  # fmt: skip
+    cfg = with_view_names(
+        TrainTokenizerConfig(data=DataConfig(views=["eye_in_hand", "agentview"]), model=tiny_config(num_views=2))
+    )
     assert cfg.model.views == ["eye_in_hand", "agentview"]
     assert cfg.model.weights == pytest.approx([0.1, 0.9])
     with pytest.raises(CheckpointError, match="not the model's views"):

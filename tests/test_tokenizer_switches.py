@@ -89,8 +89,11 @@ def test_the_sampler_takes_every_moving_point_when_a_window_has_too_few():
     # 3 moving: all three plus 17 static; none moving: 20 static; 90 moving, 10 static: 10 + 10.
     assert drawn_moving.tolist() == [3, 0, 10]
     many = MotionTokenizer(tiny(train_points=20, moving_point_fraction=0.25))
-    drawn = moving_mask(block_tracks(1, moving=95)).gather(1, many.sample_points(
-        displacement_classes(block_tracks(1, moving=95), (128, 128), 15))).sum()  # fmt: skip
+    drawn = (
+        moving_mask(block_tracks(1, moving=95))
+        .gather(1, many.sample_points(displacement_classes(block_tracks(1, moving=95), (128, 128), 15)))
+        .sum()
+    )
     assert int(drawn) == 15  # only 5 static points: the other 15 must be moving
 
 
@@ -171,19 +174,22 @@ def test_velocity_and_fsq_scales_rescale_exactly():
 # ---------------------------------------------------------------------- bad values
 
 
-@pytest.mark.parametrize(("overrides", "message"), [
-    ({"train_points": 0}, "train_points must be in"),
-    ({"train_points": 101}, "train_points must be in"),
-    ({"moving_point_fraction": 0.5}, "set train_points too"),
-    ({"train_points": 20, "moving_point_fraction": 0.0}, "moving_point_fraction must be in"),
-    ({"train_points": 20, "moving_point_fraction": 1.5}, "moving_point_fraction must be in"),
-    ({"train_points": 4, "moving_point_fraction": 0.1}, "draws no moving point"),
-    ({"focal_gamma": -1.0}, "focal_gamma"),
-    ({"velocity_scale": 0.0}, "velocity_scale"),
-    ({"fsq_scale": -2.0}, "fsq_scale"),
-    ({"point_embedding": "positional"}, "point_embedding must be one of"),
-    ({"position_frequencies": 0}, "position_frequencies"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"train_points": 0}, "train_points must be in"),
+        ({"train_points": 101}, "train_points must be in"),
+        ({"moving_point_fraction": 0.5}, "set train_points too"),
+        ({"train_points": 20, "moving_point_fraction": 0.0}, "moving_point_fraction must be in"),
+        ({"train_points": 20, "moving_point_fraction": 1.5}, "moving_point_fraction must be in"),
+        ({"train_points": 4, "moving_point_fraction": 0.1}, "draws no moving point"),
+        ({"focal_gamma": -1.0}, "focal_gamma"),
+        ({"velocity_scale": 0.0}, "velocity_scale"),
+        ({"fsq_scale": -2.0}, "fsq_scale"),
+        ({"point_embedding": "positional"}, "point_embedding must be one of"),
+        ({"position_frequencies": 0}, "position_frequencies"),
+    ],
+)
 def test_out_of_range_switches_are_refused(overrides, message):
     with pytest.raises(ValueError, match=message):
         tiny(**overrides)
@@ -191,8 +197,20 @@ def test_out_of_range_switches_are_refused(overrides, message):
 
 def test_the_cli_refuses_a_bad_switch_in_one_line_before_training(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["train", "tokenizer", "--config", "configs/tokenizer/tiny.yaml", "--out_dir", str(out),
-                 "--model.train_points", "64", "--model.moving_point_fraction", "0.001"])  # fmt: skip
+    code = main(
+        [
+            "train",
+            "tokenizer",
+            "--config",
+            "configs/tokenizer/tiny.yaml",
+            "--out_dir",
+            str(out),
+            "--model.train_points",
+            "64",
+            "--model.moving_point_fraction",
+            "0.001",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "draws no moving point" in err[0]

@@ -94,10 +94,21 @@ def test_sim_points_off_image_or_behind_a_moving_camera_stay_on_the_border():
     cam_mat = np.broadcast_to(np.eye(3), (t_len, 3, 3))  # looking along -z
     xpos = np.zeros((t_len, 2, 3))
     xpos[:, 1, 2] = [0.0, 0.6, 0.9, 1.4]  # body 1 (a plane at z = -1 at frame 0) moves +z, past the camera
-    sim = {"body_xpos": xpos, "body_xmat": np.broadcast_to(np.eye(3), (t_len, 2, 3, 3)).copy(),
-           "cameras": {"cam": {"depth": np.ones((t_len, *SIZE), np.float32), "body_id": np.ones((t_len, *SIZE), np.int32),
-                               "fovy": 45.0, "flip_rows": False, "flip_cols": False,
-                               "cam_pos": np.zeros((t_len, 3)), "cam_mat": cam_mat}}}  # fmt: skip
+    sim = {
+        "body_xpos": xpos,
+        "body_xmat": np.broadcast_to(np.eye(3), (t_len, 2, 3, 3)).copy(),
+        "cameras": {
+            "cam": {
+                "depth": np.ones((t_len, *SIZE), np.float32),
+                "body_id": np.ones((t_len, *SIZE), np.int32),
+                "fovy": 45.0,
+                "flip_rows": False,
+                "flip_cols": False,
+                "cam_pos": np.zeros((t_len, 3)),
+                "cam_mat": cam_mat,
+            }
+        },
+    }
     rc, vis = SimTracker().track({"sim": sim}, "cam", QUERIES, horizon)
     first = rc[0]  # the window seeded at frame 0: depth 1 -> 0.4 -> 0.1 -> behind (-0.4)
     assert np.isfinite(rc).all() and rc.min() >= 0 and rc[..., 0].max() <= SIZE[0] and rc[..., 1].max() <= SIZE[1]
@@ -191,10 +202,24 @@ def test_sharded_tracking_two_processes_give_the_files_of_one(mw_data, mw_tracks
 
     out = tmp_path / "sharded"
     env = {**os.environ, "OMP_NUM_THREADS": "1"}
-    cli = [sys.executable, "-m", "amplify_wm.cli", "tracks", "--data", str(mw_data), "--out_dir", str(out),
-           "--tracker", "sim", "--workers", "1"]  # fmt: skip
-    procs = [subprocess.Popen(cli + ["--shard", "0/2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE),
-             subprocess.Popen(cli, env={**env, "RANK": "1", "WORLD_SIZE": "2"}, stderr=subprocess.PIPE)]  # torchrun's rank 1
+    cli = [
+        sys.executable,
+        "-m",
+        "amplify_wm.cli",
+        "tracks",
+        "--data",
+        str(mw_data),
+        "--out_dir",
+        str(out),
+        "--tracker",
+        "sim",
+        "--workers",
+        "1",
+    ]
+    procs = [
+        subprocess.Popen(cli + ["--shard", "0/2"], env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE),
+        subprocess.Popen(cli, env={**env, "RANK": "1", "WORLD_SIZE": "2"}, stderr=subprocess.PIPE),
+    ]  # torchrun's rank 1
     for p in procs:
         assert p.wait(timeout=300) == 0, p.stderr.read().decode()[-2000:]
     import json

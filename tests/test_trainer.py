@@ -16,7 +16,14 @@ import torch
 from safetensors.torch import load_file
 
 from amplify_wm.pretrained import CheckpointError, load_pretrained
-from amplify_wm.training.trainer import EpochSampler, Trainer, TrainConfig, latest_checkpoint, lr_factor, seed_everything
+from amplify_wm.training.trainer import (
+    EpochSampler,
+    TrainConfig,
+    Trainer,
+    latest_checkpoint,
+    lr_factor,
+    seed_everything,
+)
 
 sys.path.insert(0, str(Path(__file__).parent))
 from tiny_model import CACHE_SIZE, VAL_SIZE, TinyConfig, TinyRegressor, ToyData  # noqa: E402
@@ -25,15 +32,33 @@ TESTS = Path(__file__).parent
 
 
 def _cfg(**kw) -> TrainConfig:
-    base = dict(steps=8, batch_size=4, grad_accum=2, lr=1e-2, warmup_steps=2, eval_every=4, save_every=4,
-                log_every=1, num_workers=0, tracker="none", progress=False)  # fmt: skip
+    base = dict(
+        steps=8,
+        batch_size=4,
+        grad_accum=2,
+        lr=1e-2,
+        warmup_steps=2,
+        eval_every=4,
+        save_every=4,
+        log_every=1,
+        num_workers=0,
+        tracker="none",
+        progress=False,
+    )
     return TrainConfig(**{**base, **kw})
 
 
 def _trainer(out, cfg, model_cfg=TinyConfig(), data=None):
     seed_everything(cfg.seed)
     model = TinyRegressor(model_cfg)
-    return Trainer(model, data or ToyData(), ToyData(16, seed=1), cfg, out, run_config={"model": {"width": model_cfg.width, "dropout": model_cfg.dropout}})
+    return Trainer(
+        model,
+        data or ToyData(),
+        ToyData(16, seed=1),
+        cfg,
+        out,
+        run_config={"model": {"width": model_cfg.width, "dropout": model_cfg.dropout}},
+    )
 
 
 def _train_losses(out) -> dict[int, float]:
@@ -245,7 +270,9 @@ def test_bf16_autocast_on_cpu_between_fp32_stages_of_one_process(tmp_path, monke
     assert runs["fp32"][0] == runs["fp32_again"][0] == {torch.float32} and runs["bf16"][0] == {torch.bfloat16}
     assert {v.dtype for v in load_file(tmp_path / "bf16/model/model.safetensors").values()} == {torch.float32}
     # the same run twice in fp32, bit for bit, around a bf16 one: nothing of bf16 stayed behind
-    assert (tmp_path / "fp32/model/model.safetensors").read_bytes() == (tmp_path / "fp32_again/model/model.safetensors").read_bytes()
+    assert (tmp_path / "fp32/model/model.safetensors").read_bytes() == (
+        tmp_path / "fp32_again/model/model.safetensors"
+    ).read_bytes()
     first = json.loads((tmp_path / "bf16/train_log.jsonl").read_text().splitlines()[0])["loss"]
     assert runs["bf16"][1] < 0.1 * first and abs(runs["bf16"][1] - runs["fp32"][1]) < 0.05 * runs["fp32"][1]
 
@@ -274,8 +301,10 @@ def test_bf16_native_is_bf16_only_where_the_cpu_has_it_and_auto_keeps_the_cpu_in
 def test_the_same_weights_save_to_the_same_bytes_in_every_process(tmp_path):
     """safetensors orders its metadata map at random per process; one key leaves nothing to order.
     With two keys, five processes agree by chance with probability 1/16."""
-    code = ("import sys, torch; sys.path.insert(0, sys.argv[2]); from tiny_model import TinyConfig, TinyRegressor; "
-            "torch.manual_seed(0); TinyRegressor(TinyConfig()).save_pretrained(sys.argv[1])")  # fmt: skip
+    code = (
+        "import sys, torch; sys.path.insert(0, sys.argv[2]); from tiny_model import TinyConfig, TinyRegressor; "
+        "torch.manual_seed(0); TinyRegressor(TinyConfig()).save_pretrained(sys.argv[1])"
+    )
     for i in range(5):
         subprocess.run([sys.executable, "-c", code, str(tmp_path / f"m{i}"), str(TESTS)], check=True)
     files = {(tmp_path / f"m{i}/model.safetensors").read_bytes() for i in range(5)}
@@ -309,8 +338,21 @@ def test_two_processes_end_with_identical_weights(tmp_path):
     """`accelerate launch --cpu --num_processes 2` starts ONE process; these flags start two."""
     env = {**os.environ, "PYTHONPATH": f"{TESTS.parent}{os.pathsep}{TESTS}", "OMP_NUM_THREADS": "1"}
     accelerate = Path(sys.executable).with_name("accelerate")
-    cmd = [str(accelerate), "launch", "--multi_gpu", "--num_processes", "2", "--num_machines", "1",
-           "--mixed_precision", "no", "--dynamo_backend", "no", str(TESTS / "tiny_model.py"), str(tmp_path)]  # fmt: skip
+    cmd = [
+        str(accelerate),
+        "launch",
+        "--multi_gpu",
+        "--num_processes",
+        "2",
+        "--num_machines",
+        "1",
+        "--mixed_precision",
+        "no",
+        "--dynamo_backend",
+        "no",
+        str(TESTS / "tiny_model.py"),
+        str(tmp_path),
+    ]
     proc = subprocess.run(cmd, env=env, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     ranks = [load_file(tmp_path / f"rank{r}.safetensors") for r in range(2)]

@@ -12,14 +12,43 @@ import torch
 import torch.nn.functional as F
 
 from amplify_wm.models.forward import CODES
-from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, PerceiverResampler, VideoDiffusion, \
-    VideoDiffusionConfig, frame_steps, make_scheduler, prepare_frames, to_uint8, x0_from_v  # fmt: skip
+from video_diffusion.model import (
+    TEXT_MASK,
+    TEXT_TOKENS,
+    VIDEO,
+    PerceiverResampler,
+    VideoDiffusion,
+    VideoDiffusionConfig,
+    frame_steps,
+    make_scheduler,
+    prepare_frames,
+    to_uint8,
+    x0_from_v,
+)
 
 ROOT = Path(__file__).parent.parent
-TINY = dict(image_size=(16, 16), future_frames=3, channels=8, channel_mults=[1, 2], layers_per_block=1,
-            attention_factors=[2], attention_head_dim=4, attention_levels=1, attention_heads=2, norm_groups=4,
-            cond_dim=16, resampler_latents=4, resampler_mean_latents=2, resampler_depth=1, resampler_heads=2,
-            text_dim=12, max_text_tokens=6, codebook_size=20, code_length=5, code_dim=10)  # fmt: skip
+TINY = dict(
+    image_size=(16, 16),
+    future_frames=3,
+    channels=8,
+    channel_mults=[1, 2],
+    layers_per_block=1,
+    attention_factors=[2],
+    attention_head_dim=4,
+    attention_levels=1,
+    attention_heads=2,
+    norm_groups=4,
+    cond_dim=16,
+    resampler_latents=4,
+    resampler_mean_latents=2,
+    resampler_depth=1,
+    resampler_heads=2,
+    text_dim=12,
+    max_text_tokens=6,
+    codebook_size=20,
+    code_length=5,
+    code_dim=10,
+)
 
 
 def tiny_model(seed: int = 0, **kw) -> VideoDiffusion:
@@ -34,8 +63,12 @@ def tiny_batch(b: int = 2, tokens: int = 4, seed: int = 0) -> dict:
     g = torch.Generator().manual_seed(seed)
     mask = torch.ones(b, 6, dtype=torch.bool)
     mask[:, tokens:] = False
-    return {VIDEO: torch.rand(b, 4, 3, 16, 16, generator=g) * 2 - 1, TEXT_TOKENS: torch.randn(b, 6, 12, generator=g) * mask[..., None],
-            TEXT_MASK: mask, CODES: torch.randint(0, 20, (b, 5), generator=g)}  # fmt: skip
+    return {
+        VIDEO: torch.rand(b, 4, 3, 16, 16, generator=g) * 2 - 1,
+        TEXT_TOKENS: torch.randn(b, 6, 12, generator=g) * mask[..., None],
+        TEXT_MASK: mask,
+        CODES: torch.randint(0, 20, (b, 5), generator=g),
+    }
 
 
 # ---------------------------------------------------------------------- diffusion
@@ -113,8 +146,9 @@ def test_classifier_free_guidance_weights_one_and_zero():
         assert torch.equal(model.guided(x_t, t, first, ctx, 1.0), cond)
         assert torch.equal(model.guided(x_t, t, first, ctx, 0.0), uncond)
         # Any other weight runs both in one batch and mixes them.
-        torch.testing.assert_close(model.guided(x_t, t, first, ctx, 2.5), uncond + 2.5 * (cond - uncond),
-                                   atol=1e-5, rtol=1e-5)  # fmt: skip
+        torch.testing.assert_close(
+            model.guided(x_t, t, first, ctx, 2.5), uncond + 2.5 * (cond - uncond), atol=1e-5, rtol=1e-5
+        )
 
 
 def test_conditioning_is_dropped_for_cfg_only_while_training():
@@ -138,7 +172,10 @@ def test_conditioning_is_dropped_for_cfg_only_while_training():
 def test_sampling_is_seeded_and_in_range(sampler, steps):
     model = tiny_model()
     batch = tiny_batch()
-    run = [model.sample(batch, batch[VIDEO][:, 0], sampler, steps, 2.0, torch.Generator().manual_seed(s)) for s in (0, 0, 1)]
+    run = [
+        model.sample(batch, batch[VIDEO][:, 0], sampler, steps, 2.0, torch.Generator().manual_seed(s))
+        for s in (0, 0, 1)
+    ]
     assert run[0].shape == (2, 3, 3, 16, 16) and run[0].abs().max() <= 1
     assert torch.equal(run[0], run[1]) and not torch.equal(run[0], run[2])
 
@@ -254,7 +291,8 @@ def test_pooled_conditioning_adds_the_resamplers_mean_to_the_timestep_embedding(
 
 
 def test_the_cpu_3d_convolutions_compute_the_per_frame_ones(monkeypatch):
-    """On a CPU the (2+1)-D convolutions run as Conv3d calls on (b c f h w); folded per frame they are the same maths."""
+    """On a CPU the (2+1)-D convolutions run as Conv3d calls on (b c f h w); folded per frame they are the
+    same maths."""
     import video_diffusion.unet as unet_module
 
     unet = tiny_model(seed=5).unet
@@ -276,13 +314,16 @@ def test_the_cpu_3d_convolutions_compute_the_per_frame_ones(monkeypatch):
     # are diffusers' 2-D modules and stay per frame).
     folded = []
     for cls in (unet_module.Temporal, unet_module.PerFrame):
+
         def spy(self, xs, _orig=cls.folded):
             folded.append(self)
             return _orig(self, xs)
+
         monkeypatch.setattr(cls, "folded", spy)
     y3, gx3, gp3 = output_and_grads()
-    assert folded and all(isinstance(m, unet_module.PerFrame) and not isinstance(m.spatial, torch.nn.Conv2d)
-                          for m in folded)  # fmt: skip
+    assert folded and all(
+        isinstance(m, unet_module.PerFrame) and not isinstance(m.spatial, torch.nn.Conv2d) for m in folded
+    )
     # 2. Folded everywhere (the GPU's form), the same outputs and gradients.
     monkeypatch.setattr(unet_module, "as_3d", lambda xs: False)
     yf, gxf, gpf = output_and_grads()
@@ -313,8 +354,12 @@ def test_text_only_equals_the_motion_model_with_its_motion_tokens_masked():
         torch.testing.assert_close(text_only.context(batch), masked, atol=1e-6, rtol=0)
         x, t = torch.randn(2, 3, 3, 16, 16), torch.tensor([5, 50])
         first = batch[VIDEO][:, 0]
-        torch.testing.assert_close(text_only.denoise(x, t, first, text_only.context(batch)),
-                                   motion.denoise(x, t, first, masked), atol=1e-5, rtol=0)  # float rounding of the UNet  # fmt: skip
+        torch.testing.assert_close(
+            text_only.denoise(x, t, first, text_only.context(batch)),
+            motion.denoise(x, t, first, masked),
+            atol=1e-5,
+            rtol=0,
+        )  # float rounding of the UNet
 
 
 def test_the_avdc_preset_has_avdcs_parameter_count():
@@ -353,7 +398,9 @@ def test_checkpoints_of_the_diffusers_unet_still_load(tmp_path):
     loaded = VideoDiffusion.from_pretrained(tmp_path / "old")
     assert loaded.config.unet == "diffusers_3d"
     batch = tiny_batch()
-    outs = [m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.0, torch.Generator().manual_seed(0)) for m in (old, loaded)]
+    outs = [
+        m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.0, torch.Generator().manual_seed(0)) for m in (old, loaded)
+    ]
     assert torch.equal(outs[0], outs[1])
 
 
@@ -385,7 +432,9 @@ def test_save_then_load_is_exact(tmp_path):
     a, b = model.state_dict(), loaded.state_dict()
     assert a.keys() == b.keys() and all(torch.equal(a[k], b[k]) for k in a)
     batch = tiny_batch()
-    outs = [m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.5, torch.Generator().manual_seed(0)) for m in (model, loaded)]
+    outs = [
+        m.sample(batch, batch[VIDEO][:, 0], "ddim", 2, 1.5, torch.Generator().manual_seed(0)) for m in (model, loaded)
+    ]
     assert torch.equal(outs[0], outs[1])
     with pytest.raises(CheckpointError, match="not a 'forward'"):
         from amplify_wm.models.forward import ForwardModel
@@ -396,6 +445,7 @@ def test_save_then_load_is_exact(tmp_path):
 # ---------------------------------------------------------------------- metrics
 def test_psnr_and_ssim_equal_scikit_image_per_frame():
     import skimage.metrics as metrics
+
     peak_signal_noise_ratio, structural_similarity = metrics.peak_signal_noise_ratio, metrics.structural_similarity
 
     from video_diffusion.metrics import psnr, ssim
@@ -409,8 +459,12 @@ def test_psnr_and_ssim_equal_scikit_image_per_frame():
         for t in range(4):
             x, y = pred[b, t].permute(1, 2, 0).numpy(), target[b, t].permute(1, 2, 0).numpy()
             want_p[b] += peak_signal_noise_ratio(y, x, data_range=1) / 4
-            want_s[b] += structural_similarity(y, x, channel_axis=-1, data_range=1, gaussian_weights=True, sigma=1.5,
-                                               use_sample_covariance=False) / 4  # fmt: skip
+            want_s[b] += (
+                structural_similarity(
+                    y, x, channel_axis=-1, data_range=1, gaussian_weights=True, sigma=1.5, use_sample_covariance=False
+                )
+                / 4
+            )
     np.testing.assert_allclose(psnr(pred, target).numpy(), want_p, rtol=0, atol=1e-10)
     np.testing.assert_allclose(ssim(pred, target).numpy(), want_s, rtol=0, atol=1e-10)
     # float32 inputs give the same values (computed in float64).
@@ -435,7 +489,9 @@ def test_sharpness_is_the_laplacian_energy_of_scikit_image_relative_to_the_real_
     want = [energy(pred[b]) / energy(target[b]) for b in range(2)]
     np.testing.assert_allclose(sharpness(pred, target).numpy(), want, rtol=1e-12)
     assert torch.allclose(sharpness(target, target), torch.ones(2, dtype=torch.float64))
-    blurred = torch.from_numpy(np.stack([[gaussian(ch.numpy(), sigma=1.0) for ch in frame] for frame in target[0]]))[None]
+    blurred = torch.from_numpy(np.stack([[gaussian(ch.numpy(), sigma=1.0) for ch in frame] for frame in target[0]]))[
+        None
+    ]
     assert sharpness(blurred, target[:1])[0] < 0.5 < 1 < sharpness(pred, target)[0]
     assert torch.isnan(sharpness(pred, torch.full_like(target, 0.5))).all()
 
@@ -483,8 +539,8 @@ def test_lpips_is_unavailable_without_the_local_weights(tmp_path):
 def stack(tmp_path_factory):
     """A tokenizer, a forward model on it and a motion video model (random weights), saved as the commands save them."""
     from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
-    from amplify_wm.pretrained import fingerprint
     from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
+    from amplify_wm.pretrained import fingerprint
 
     root = tmp_path_factory.mktemp("stack")
     text = {"name": "minilm", "path": None, "max_length": 32}
@@ -496,16 +552,37 @@ def stack(tmp_path_factory):
         dirs[name] = tok.save_pretrained(root / name)
     fp = fingerprint(dirs["tokenizer"])
     for name, tok_dir in (("forward", "tokenizer"), ("other_forward", "other_tokenizer")):
-        cond = ConditioningConfig(image_size=(32, 32), vision_arch="cnn", vision_weights="none", vision_frozen=False,
-                                  vision_width=8)  # fmt: skip
-        fwd = ForwardModel(ForwardConfig(cond=cond, codebook_size=16, code_length=15, hidden=16, layers=1, heads=2,
-                                         code_dim=16, tokenizer_path=str(dirs[tok_dir]),
-                                         tokenizer_fingerprint=fingerprint(dirs[tok_dir])))  # fmt: skip
+        cond = ConditioningConfig(
+            image_size=(32, 32), vision_arch="cnn", vision_weights="none", vision_frozen=False, vision_width=8
+        )
+        fwd = ForwardModel(
+            ForwardConfig(
+                cond=cond,
+                codebook_size=16,
+                code_length=15,
+                hidden=16,
+                layers=1,
+                heads=2,
+                code_dim=16,
+                tokenizer_path=str(dirs[tok_dir]),
+                tokenizer_fingerprint=fingerprint(dirs[tok_dir]),
+            )
+        )
         fwd.set_code_table(MotionTokenizer.from_pretrained(dirs[tok_dir]).code_table())
         dirs[name] = fwd.save_pretrained(root / name, extra={"data": data, "text": text})
-    cfg = VideoDiffusionConfig(**{**TINY, "text_dim": 384, "max_text_tokens": 32, "codebook_size": 16,
-                                  "code_length": 15, "code_dim": 16, "image_size": (16, 16)},
-                               tokenizer_path=str(dirs["tokenizer"]), tokenizer_fingerprint=fp)  # fmt: skip
+    cfg = VideoDiffusionConfig(
+        **{
+            **TINY,
+            "text_dim": 384,
+            "max_text_tokens": 32,
+            "codebook_size": 16,
+            "code_length": 15,
+            "code_dim": 16,
+            "image_size": (16, 16),
+        },
+        tokenizer_path=str(dirs["tokenizer"]),
+        tokenizer_fingerprint=fp,
+    )
     video = VideoDiffusion(cfg)
     video.set_code_table(MotionTokenizer.from_pretrained(dirs["tokenizer"]).code_table())
     dirs["video"] = video.save_pretrained(root / "video", extra={"data": data, "text": text})
@@ -541,9 +618,20 @@ def test_generate_writes_a_playable_video_of_the_right_size_and_length(stack, tm
     from video_diffusion.generate import GenerateConfig, generate
 
     out = tmp_path / f"clip{suffix}"
-    result = generate(GenerateConfig(checkpoint=str(stack["video"]), forward=str(stack["forward"]),
-                                     image=str(stack["root"] / "first.png"), prompt="open the door", out=str(out),
-                                     segments=segments, steps=2, tracks=tracks, scale=2, cache_dir=str(tmp_path)))  # fmt: skip
+    result = generate(
+        GenerateConfig(
+            checkpoint=str(stack["video"]),
+            forward=str(stack["forward"]),
+            image=str(stack["root"] / "first.png"),
+            prompt="open the door",
+            out=str(out),
+            segments=segments,
+            steps=2,
+            tracks=tracks,
+            scale=2,
+            cache_dir=str(tmp_path),
+        )
+    )
     frames = _read_video(out)
     assert len(frames) == result["frames"] == 1 + segments * 3  # the first frame, then 3 per segment
     assert frames.shape[1:3] == (32, 64 if tracks else 32)  # 16 px x scale 2, tracks panel beside it
@@ -557,15 +645,26 @@ def test_generate_refuses_bad_inputs_with_clear_errors(stack, tmp_path):
     from amplify_wm.pretrained import CheckpointError
     from video_diffusion.generate import GenerateConfig, generate
 
-    base = dict(checkpoint=str(stack["video"]), forward=str(stack["forward"]), image=str(stack["root"] / "first.png"),
-                prompt="open the door", out=str(tmp_path / "x.gif"), steps=1, cache_dir=str(tmp_path))  # fmt: skip
+    base = dict(
+        checkpoint=str(stack["video"]),
+        forward=str(stack["forward"]),
+        image=str(stack["root"] / "first.png"),
+        prompt="open the door",
+        out=str(tmp_path / "x.gif"),
+        steps=1,
+        cache_dir=str(tmp_path),
+    )
     cases = [
         (dict(image=str(stack["root"] / "wrong_size.png")), InputError, "48x32"),
         (dict(image=str(stack["root"] / "rgba.png")), InputError, "RGBA"),
         (dict(image=str(tmp_path / "none.png")), InputNotFound, "not found"),
         (dict(prompt="  "), InputError, "prompt is empty"),
         (dict(out=str(tmp_path / "x.avi")), InputError, ".gif"),
-        (dict(checkpoint=str(stack["forward"])), CheckpointError, "holds a 'forward' model, not a 'video_diffusion' model"),
+        (
+            dict(checkpoint=str(stack["forward"])),
+            CheckpointError,
+            "holds a 'forward' model, not a 'video_diffusion' model",
+        ),
         (dict(checkpoint=str(tmp_path)), CheckpointError, "no config.json"),
         (dict(forward=str(stack["other_forward"])), CheckpointError, "codes of tokenizer"),
         (dict(forward=str(stack["tokenizer"])), CheckpointError, "holds a 'tokenizer' model, not a 'forward' model"),
@@ -600,8 +699,9 @@ def test_clips_are_aligned_with_the_motion_window(mw_data, mw_tracks, tmp_path):
     from amplify_wm.data.metaworld import MetaWorldReader
     from video_diffusion.data import VideoClips
 
-    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
-                      val_fraction=0.0)  # fmt: skip
+    data = DataConfig(
+        data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True, val_fraction=0.0
+    )
     from amplify_wm.data import keys
     from amplify_wm.data.dataset import WindowDataset
 
@@ -630,26 +730,35 @@ def test_clips_are_aligned_with_the_motion_window(mw_data, mw_tracks, tmp_path):
         VideoDiffusionConfig(clip="all")
 
 
-
 @pytest.fixture(scope="module")
 def eval_stack(stack, tmp_path_factory):
     """For `eval video` on the 128 px fixture data: a forward model at 128 px on the stack's tokenizer,
     the stack's random motion model, a copy whose motion path is zeroed (it reads codes and ignores
     them), and a text-only baseline."""
     from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
-    from amplify_wm.pretrained import fingerprint
     from amplify_wm.models.tokenizer import MotionTokenizer
-    from amplify_wm.pretrained import read_model_config
+    from amplify_wm.pretrained import fingerprint, read_model_config
 
     root = tmp_path_factory.mktemp("eval_stack")
     meta = read_model_config(stack["video"])
     extra = {"data": meta["data"], "text": meta["text"]}
     torch.manual_seed(1)
-    cond = ConditioningConfig(image_size=(128, 128), vision_arch="cnn", vision_weights="none", vision_frozen=False,
-                              vision_width=8)  # fmt: skip
-    fwd = ForwardModel(ForwardConfig(cond=cond, codebook_size=16, code_length=15, hidden=16, layers=1, heads=2,
-                                     code_dim=16, tokenizer_path=str(stack["tokenizer"]),
-                                     tokenizer_fingerprint=fingerprint(stack["tokenizer"])))  # fmt: skip
+    cond = ConditioningConfig(
+        image_size=(128, 128), vision_arch="cnn", vision_weights="none", vision_frozen=False, vision_width=8
+    )
+    fwd = ForwardModel(
+        ForwardConfig(
+            cond=cond,
+            codebook_size=16,
+            code_length=15,
+            hidden=16,
+            layers=1,
+            heads=2,
+            code_dim=16,
+            tokenizer_path=str(stack["tokenizer"]),
+            tokenizer_fingerprint=fingerprint(stack["tokenizer"]),
+        )
+    )
     fwd.set_code_table(MotionTokenizer.from_pretrained(stack["tokenizer"]).code_table())
     dirs = {"forward": fwd.save_pretrained(root / "forward", extra=extra), "video": stack["video"]}
     ignores = VideoDiffusion.from_pretrained(stack["video"])
@@ -657,8 +766,9 @@ def eval_stack(stack, tmp_path_factory):
         ignores.motion_in.weight.zero_()
         ignores.motion_in.bias.zero_()
     dirs["video_ignores_codes"] = ignores.save_pretrained(root / "video_ignores_codes", extra=extra)
-    text_only = VideoDiffusion(dataclasses.replace(ignores.config, use_motion=False, tokenizer_path="",
-                                                   tokenizer_fingerprint=""))  # fmt: skip
+    text_only = VideoDiffusion(
+        dataclasses.replace(ignores.config, use_motion=False, tokenizer_path="", tokenizer_fingerprint="")
+    )
     dirs["text_only"] = text_only.save_pretrained(root / "text_only", extra=extra)
     dirs["cache"] = root / "cache"  # one codes / text cache for every evaluation here
     return dirs
@@ -669,11 +779,21 @@ def _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="video", **
     from amplify_wm.data.dataset import DataConfig
     from video_diffusion.evaluate import EvalVideoConfig, eval_video
 
-    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
-                      val_fraction=0.0)  # fmt: skip
-    cfg = dict(checkpoint=str(eval_stack[checkpoint]), baseline=str(eval_stack["text_only"]),
-               forward=str(eval_stack["forward"]), data=data, split="train", steps=2, batch_size=3, gif=False,
-               cache_dir=str(eval_stack["cache"]), out=str(tmp_path / f"{checkpoint}.json"))  # fmt: skip
+    data = DataConfig(
+        data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True, val_fraction=0.0
+    )
+    cfg = dict(
+        checkpoint=str(eval_stack[checkpoint]),
+        baseline=str(eval_stack["text_only"]),
+        forward=str(eval_stack["forward"]),
+        data=data,
+        split="train",
+        steps=2,
+        batch_size=3,
+        gif=False,
+        cache_dir=str(eval_stack["cache"]),
+        out=str(tmp_path / f"{checkpoint}.json"),
+    )
     return eval_video(EvalVideoConfig(**{**cfg, **kw}))
 
 
@@ -684,8 +804,14 @@ def _clips_like_eval(data, cfg):
     from video_diffusion.data import VideoClips
 
     instructions = set(WindowDataset(data, "train", fields=(keys.INSTRUCTION,)).instructions)
-    return VideoClips(data, "train", cfg.image_size, cfg.future_frames, {t: torch.zeros(1, cfg.text_dim) for t in
-                      instructions}, cfg.max_text_tokens)  # fmt: skip
+    return VideoClips(
+        data,
+        "train",
+        cfg.image_size,
+        cfg.future_frames,
+        {t: torch.zeros(1, cfg.text_dim) for t in instructions},
+        cfg.max_text_tokens,
+    )
 
 
 def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_stack, mw_data, mw_tracks, tmp_path):
@@ -696,7 +822,9 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     conditions = ("text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
     assert all(on[c]["n"] == 4 for c in conditions) and on["clips"] == 4
     assert on["text_encoder"] == {"name": "minilm", "path": None, "max_length": 32}
-    assert on["shuffled_tokens_minus_text_only"]["psnr"] == pytest.approx(on["shuffled_tokens"]["psnr"] - on["text_only"]["psnr"])
+    assert on["shuffled_tokens_minus_text_only"]["psnr"] == pytest.approx(
+        on["shuffled_tokens"]["psnr"] - on["text_only"]["psnr"]
+    )
     assert on["shuffled_tokens_minus_text_only"]["n"] == 4  # paired by clip
     controls, vs = on["controls"], on["vs_true_tokens"]
     assert controls["shuffled_same_task_fraction"] == 0  # half the clips away: the other task's episode
@@ -719,7 +847,9 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
         got = adh[row]["vs_true"]
         assert 0 <= got["delta_auc"] <= 1 and got["n"] == adh["real"]["vs_true"]["n"] > 0
     paired = adh["true_tokens"]["minus_text_only"]["vs_true"]["delta_auc"]
-    assert paired == pytest.approx(adh["true_tokens"]["vs_true"]["delta_auc"] - adh["text_only"]["vs_true"]["delta_auc"])
+    assert paired == pytest.approx(
+        adh["true_tokens"]["vs_true"]["delta_auc"] - adh["text_only"]["vs_true"]["delta_auc"]
+    )
 
     # The copy-first-frame row: scikit-image's PSNR of each clip's first frame, repeated, against its real frames.
     import skimage.metrics
@@ -728,17 +858,20 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     from video_diffusion.evaluate import select_clips
 
     copy = on["copy_first_frame"]
-    data = DataConfig(data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True,
-                      val_fraction=0.0)  # fmt: skip
+    data = DataConfig(
+        data=str(mw_data), tracks=str(mw_tracks), views=["corner", "corner2"], view_samples=True, val_fraction=0.0
+    )
     cfg = VideoDiffusion.from_pretrained(eval_stack["video"]).config
     clips, want = _clips_like_eval(data, cfg), []
     for i in select_clips(clips, [0], None):
         real = ((clips[i][VIDEO].double() + 1) / 2).permute(0, 2, 3, 1).numpy()  # (1+f h w 3) in [0, 1]
-        want.append(np.mean([skimage.metrics.peak_signal_noise_ratio(frame, real[0], data_range=1.0)
-                             for frame in real[1:]]))  # fmt: skip
+        want.append(
+            np.mean([skimage.metrics.peak_signal_noise_ratio(frame, real[0], data_range=1.0) for frame in real[1:]])
+        )
     assert copy["n"] == 4 and copy["psnr"] == pytest.approx(np.mean(want), abs=1e-4)  # float32 frames in eval
-    assert on["text_only_minus_copy_first_frame"]["psnr"] == pytest.approx(on["text_only"]["psnr"] - copy["psnr"],
-                                                                           abs=1e-9)  # fmt: skip
+    assert on["text_only_minus_copy_first_frame"]["psnr"] == pytest.approx(
+        on["text_only"]["psnr"] - copy["psnr"], abs=1e-9
+    )
 
     # 2. Without controls: no new condition, and the others are unchanged (the same noise).
     off = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, controls=False)
@@ -750,11 +883,12 @@ def test_eval_video_controls_measure_whether_the_codes_change_the_samples(eval_s
     ignores = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="video_ignores_codes", controls=True)
     for name in ("predicted_tokens", "shuffled_tokens"):
         assert ignores["vs_true_tokens"][name]["pixel_abs_diff"] == 0.0
-        assert ignores["vs_true_tokens"][name]["psnr"] == 0.0 and ignores[name]["psnr"] == ignores["true_tokens"]["psnr"]
+        assert (
+            ignores["vs_true_tokens"][name]["psnr"] == 0.0 and ignores[name]["psnr"] == ignores["true_tokens"]["psnr"]
+        )
 
 
-def test_eval_video_scores_a_text_only_model_alone_as_beside_the_motion_model(eval_stack, mw_data, mw_tracks,
-                                                                               tmp_path):  # fmt: skip
+def test_eval_video_scores_a_text_only_model_alone_as_beside_the_motion_model(eval_stack, mw_data, mw_tracks, tmp_path):
     """AVDC alone (a text-only --checkpoint, --baseline null): the copy and text-only rows, with the
     same noise and so the same scores as beside the motion model, without a forward model or tokenizer."""
     from amplify_wm.errors import InputError
@@ -762,8 +896,16 @@ def test_eval_video_scores_a_text_only_model_alone_as_beside_the_motion_model(ev
 
     for episodes in (False, True):
         both = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, episodes=episodes)
-        alone = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, checkpoint="text_only", baseline=None,
-                            forward="/nonexistent/forward", episodes=episodes)  # fmt: skip
+        alone = _eval_video(
+            eval_stack,
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            checkpoint="text_only",
+            baseline=None,
+            forward="/nonexistent/forward",
+            episodes=episodes,
+        )
         for name in ("copy_first_frame", "text_only", "text_only_minus_copy_first_frame"):
             assert alone[name]["psnr"] == both[name]["psnr"] and alone[name]["ssim"] == both[name]["ssim"]
         assert not any(k.startswith(("predicted_tokens", "true_tokens", "shuffled_tokens")) for k in alone)
@@ -788,8 +930,9 @@ def test_eval_video_controls_with_one_clip_are_skipped_and_said(eval_stack, mw_d
     assert "the condition is skipped" in caplog.text
 
 
-def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame(eval_stack, mw_data, mw_tracks,
-                                                                                tmp_path, monkeypatch):  # fmt: skip
+def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame(
+    eval_stack, mw_data, mw_tracks, tmp_path, monkeypatch
+):
     """Each segment after the first starts from the previous segment's last generated frame: in float at
     the model's size for the video model, as uint8 at the data's size for the forward model's plan; every
     condition is scored over the whole episode."""
@@ -814,8 +957,9 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
         return real_generate(self, batch, *args, **kw)
 
     monkeypatch.setattr(ForwardModel, "generate", planning)
-    result = _eval_video(eval_stack, mw_data, mw_tracks, tmp_path, episodes=True, controls=True, gif=True,
-                         gif_scale=1, batch_size=4)  # fmt: skip
+    result = _eval_video(
+        eval_stack, mw_data, mw_tracks, tmp_path, episodes=True, controls=True, gif=True, gif_scale=1, batch_size=4
+    )
     conditions = ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
     assert result["mode"] == "episodes" and result["episodes"] == 4 and result["segments_per_episode"] == 2
     assert result["text_encoder"]["name"] == "minilm"  # the encoder the models were trained with, named
@@ -831,7 +975,8 @@ def test_eval_video_whole_episodes_chains_segments_from_the_last_generated_frame
     last = np.stack([resize_uint8(to_uint8(o[-1]), (128, 128)) for o in out0])
     assert torch.equal(plans[-1][:, 0].cpu(), torch.from_numpy(last))
     assert result["predicted_tokens_minus_copy_first_frame"]["psnr"] == pytest.approx(
-        result["predicted_tokens"]["psnr"] - result["copy_first_frame"]["psnr"], abs=1e-9)
+        result["predicted_tokens"]["psnr"] - result["copy_first_frame"]["psnr"], abs=1e-9
+    )
     # Per-episode PSNRs pair runs on the same episodes; sharpness is scored for every condition.
     for c in conditions:
         assert len(result[c]["psnr_per_sample"]) == 4
@@ -855,19 +1000,36 @@ def test_the_report_says_when_the_video_model_is_no_better_than_copying_the_firs
     from video_diffusion.main_job import sections
 
     row = {"psnr": 16.5, "psnr_sem": 0.3, "ssim": 0.2, "ssim_sem": 0.01, "lpips": None, "n": 11}
-    result = {"clips": 11, "seeds": 1, "image_size": [32, 32], "frames_scored_per_clip": 4, "sampler": "ddim",
-              "steps": 10, "guidance": 1.0, "predicted_token_accuracy": 0.1, "lpips_available": True,
-              "copy_first_frame": {**row, "psnr": 24.25}, "text_only": row, "predicted_tokens": row}  # fmt: skip
+    result = {
+        "clips": 11,
+        "seeds": 1,
+        "image_size": [32, 32],
+        "frames_scored_per_clip": 4,
+        "sampler": "ddim",
+        "steps": 10,
+        "guidance": 1.0,
+        "predicted_token_accuracy": 0.1,
+        "lpips_available": True,
+        "copy_first_frame": {**row, "psnr": 24.25},
+        "text_only": row,
+        "predicted_tokens": row,
+    }
     (section,) = sections(result, tmp_path)
     assert section.tables[0].rows[0][0].startswith("copy the first frame")
     assert any("7.75 dB below copying the first frame" in t for t in section.text)
     better = dict(result, text_only={**row, "psnr": 25.0})
     assert not any("below copying" in t for t in sections(better, tmp_path)[0].text)
     # The report names the text encoder the evaluation's models read (recorded, resolved, in the checkpoint).
-    assert any("all-MiniLM-L6-v2" in t for t in sections(dict(result, text_encoder={"name": "minilm", "path": None,
-                                                                                    "max_length": 32}), tmp_path)[0].text)  # fmt: skip
-    assert any("T5 token states (/w/t5, the paper" in t for t in sections(dict(result, text_encoder={"name": "t5", "path": "/w/t5"}),
-                                                                  tmp_path)[0].text)  # fmt: skip
+    assert any(
+        "all-MiniLM-L6-v2" in t
+        for t in sections(dict(result, text_encoder={"name": "minilm", "path": None, "max_length": 32}), tmp_path)[
+            0
+        ].text
+    )
+    assert any(
+        "T5 token states (/w/t5, the paper" in t
+        for t in sections(dict(result, text_encoder={"name": "t5", "path": "/w/t5"}), tmp_path)[0].text
+    )
     # The learning curves are this run's two models', not a replaced run's kept beside them.
     for name in ("motion", "text_only", "motion.previous"):
         (tmp_path / name).mkdir()
@@ -922,10 +1084,12 @@ def test_the_pipeline_refuses_bad_inputs_in_one_line(stack, tmp_path):
     with pytest.raises(InputError, match="needs its forward model"):
         VideoPipeline(pipe.video, pipe.text, pipe.frame_size)
     image = np.zeros((32, 32, 3), np.uint8)
-    cases = [((np.zeros((48, 32, 3), np.uint8), "open"), {}, "48x32 .* the models take 32x32"),
-             ((image.astype(np.float32), "open"), {}, "uint8 RGB"),
-             ((image, "  "), {}, "prompt is empty"),
-             ((image, "open"), {"segments": 0}, "segments must be an integer >= 1")]  # fmt: skip
+    cases = [
+        ((np.zeros((48, 32, 3), np.uint8), "open"), {}, "48x32 .* the models take 32x32"),
+        ((image.astype(np.float32), "open"), {}, "uint8 RGB"),
+        ((image, "  "), {}, "prompt is empty"),
+        ((image, "open"), {"segments": 0}, "segments must be an integer >= 1"),
+    ]
     for args, kw, match in cases:
         with pytest.raises(InputError, match=match) as err:
             pipe(*args, **kw)
@@ -948,8 +1112,11 @@ def test_the_warp_moves_the_first_frame_along_the_tracks():
     from video_diffusion.model import warp_first
 
     first = torch.rand(2, 3, 16, 16) * 2 - 1
-    np.testing.assert_allclose(warp_first(first, _shifted_grid(2, 3, 0, 0, 16)).numpy(),
-                               first[:, :, None].expand(-1, -1, 3, -1, -1).numpy(), atol=1e-5)  # fmt: skip
+    np.testing.assert_allclose(
+        warp_first(first, _shifted_grid(2, 3, 0, 0, 16)).numpy(),
+        first[:, :, None].expand(-1, -1, 3, -1, -1).numpy(),
+        atol=1e-5,
+    )
     moved = warp_first(first, _shifted_grid(2, 3, 2, 3, 16))  # content moves 2 px down, 3 px right
     np.testing.assert_allclose(moved[:, :, 1, 2:, 3:].numpy(), first[:, :, :-2, :-3].numpy(), atol=1e-5)
     tracks = _shifted_grid(1, 1, 0, 0, 16)

@@ -48,8 +48,9 @@ def test_a_clip_shifting_by_a_known_amount_scores_the_known_adherence():
     assert wrong["pixel_accuracy"][0] == pytest.approx(0.5, abs=0.02)
     # A clip that does not move scores what zero motion scores against the true motion.
     still = clip_tracks(shifted_clip(shift=0), SIZE)
-    assert adherence(still[:, :, inner], true[:, :, inner], true[:, :, inner], SIZE)["delta_auc"][0] == \
-        pytest.approx(0.6, abs=0.02)  # fmt: skip
+    assert adherence(still[:, :, inner], true[:, :, inner], true[:, :, inner], SIZE)["delta_auc"][0] == pytest.approx(
+        0.6, abs=0.02
+    )
 
 
 def test_adherence_scores_only_moving_points_and_skips_clips_where_nothing_moves():

@@ -116,9 +116,7 @@ def test_mp4_side_by_side(tmp_path):
     assert int(cap.get(cv2.CAP_PROP_FRAME_COUNT)) == 3
     assert int(cap.get(cv2.CAP_PROP_FRAME_WIDTH)) == 64 * 2 + 4
     cap.release()
-    frames = render_track_frames(
-        images, None, side_by_side={"sim": tracks, "opencv": (shifted, None)}, scale=2
-    )
+    frames = render_track_frames(images, None, side_by_side={"sim": tracks, "opencv": (shifted, None)}, scale=2)
     assert frames.shape == (3, 64, 132, 3)
     # The second panel shows the shifted tracks: its static point is 4 px (x2) lower.
     left, right = frames[0, :, :64], frames[0, :, 68:]

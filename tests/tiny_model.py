@@ -26,8 +26,9 @@ class TinyRegressor(PretrainedModel):
 
     def __init__(self, config: TinyConfig):
         super().__init__(config)
-        self.net = nn.Sequential(nn.Linear(4, config.width), nn.GELU(), nn.Dropout(config.dropout),
-                                 nn.Linear(config.width, 1))  # fmt: skip
+        self.net = nn.Sequential(
+            nn.Linear(4, config.width), nn.GELU(), nn.Dropout(config.dropout), nn.Linear(config.width, 1)
+        )
 
     def forward(self, batch):
         pred = self.net(batch["x"]).squeeze(-1)
@@ -62,13 +63,24 @@ if __name__ == "__main__":  # multi-process check: python tiny_model.py OUT_DIR,
     from safetensors.torch import save_file
 
     from amplify_wm.data.cache import build_sharded_cache
-    from amplify_wm.training.trainer import Trainer, TrainConfig, seed_everything
+    from amplify_wm.training.trainer import TrainConfig, Trainer, seed_everything
 
     out = sys.argv[1]
     seed_everything(0)
     model = TinyRegressor(TinyConfig())
-    cfg = TrainConfig(steps=6, batch_size=4, grad_accum=2, lr=1e-2, warmup_steps=2, eval_every=3, save_every=3,
-                      log_every=1, num_workers=0, tracker="none", progress=False)  # fmt: skip
+    cfg = TrainConfig(
+        steps=6,
+        batch_size=4,
+        grad_accum=2,
+        lr=1e-2,
+        warmup_steps=2,
+        eval_every=3,
+        save_every=3,
+        log_every=1,
+        num_workers=0,
+        tracker="none",
+        progress=False,
+    )
     trainer = Trainer(model, ToyData(), ToyData(VAL_SIZE, seed=1), cfg, out)
     rank = trainer.accelerator.process_index
     seen, dropout_noise = [], []
@@ -99,7 +111,19 @@ if __name__ == "__main__":  # multi-process check: python tiny_model.py OUT_DIR,
         times.append((t0, time.perf_counter()))
         return batch["x"]
 
-    cache = build_sharded_cache(Path(out) / "cache.h5", "x", ToyData(CACHE_SIZE, seed=2), encode, "float32", batch_size=4)
-    Path(f"{out}/rank{rank}.json").write_text(json.dumps({
-        "val_seen": seen, "val_result": result, "encoded": encoded, "encode_start": times[0][0],
-        "encode_end": times[-1][1], "dropout": dropout_noise[0], "cache": str(cache)}))  # fmt: skip
+    cache = build_sharded_cache(
+        Path(out) / "cache.h5", "x", ToyData(CACHE_SIZE, seed=2), encode, "float32", batch_size=4
+    )
+    Path(f"{out}/rank{rank}.json").write_text(
+        json.dumps(
+            {
+                "val_seen": seen,
+                "val_result": result,
+                "encoded": encoded,
+                "encode_start": times[0][0],
+                "encode_end": times[-1][1],
+                "dropout": dropout_noise[0],
+                "cache": str(cache),
+            }
+        )
+    )

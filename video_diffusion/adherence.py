@@ -62,8 +62,9 @@ def clip_tracks(frames: torch.Tensor, image_size: tuple[int, int], tracker=None)
     uint8 = (frames.detach().float().clamp(0, 1) * 255).round().to(torch.uint8).permute(0, 1, 3, 4, 2).cpu().numpy()
     out = []
     for clip in uint8:  # (f h w 3)
-        big = np.stack([cv2.resize(f, (w, h), interpolation=cv2.INTER_CUBIC) if f.shape[:2] != (h, w) else f
-                        for f in clip])  # fmt: skip
+        big = np.stack(
+            [cv2.resize(f, (w, h), interpolation=cv2.INTER_CUBIC) if f.shape[:2] != (h, w) else f for f in clip]
+        )
         rc, _ = tracker.track({keys.IMAGES: {"clip": big}}, "clip", queries, horizon=len(big))
         out.append(normalise(rc[0], image_size))  # window 0: seeded on the first frame, (f n 2)
     return np.stack(out)
@@ -75,8 +76,10 @@ def adherence(tracks: np.ndarray, reference: np.ndarray, true: np.ndarray, image
     All three (b f n 2) normalised; returns {metric: [score per clip]}, NaN for a clip with no moving point.
     """
     if not tracks.shape == reference.shape == true.shape:
-        raise ValueError(f"tracks, reference and true tracks must share one (b f n 2) shape, got "
-                         f"{tracks.shape}, {reference.shape} and {true.shape}")  # fmt: skip
+        raise ValueError(
+            f"tracks, reference and true tracks must share one (b f n 2) shape, got "
+            f"{tracks.shape}, {reference.shape} and {true.shape}"
+        )
     moving = moving_points(np.asarray(true, np.float64), image_size)  # (b f n)
     scores = {m: [] for m in ADHERENCE_METRICS}
     for j in range(len(tracks)):
@@ -121,8 +124,14 @@ class AdherenceScores:
         """(b f 3 h w) clips in [0, 1] -> (b f n 2) their tracks from the grid on the first frame."""
         return clip_tracks(clips, self.image_size, self.tracker)
 
-    def add(self, row: str, clips: torch.Tensor, true: np.ndarray, real: np.ndarray | None = None,
-            decoded: np.ndarray | None = None) -> np.ndarray:  # fmt: skip
+    def add(
+        self,
+        row: str,
+        clips: torch.Tensor,
+        true: np.ndarray,
+        real: np.ndarray | None = None,
+        decoded: np.ndarray | None = None,
+    ) -> np.ndarray:
         """Score one row's clips; returns their tracks."""
         tracks = self.track(clips)
         refs = {"vs_true": true, "vs_real": real, "vs_codes": decoded}
@@ -140,9 +149,13 @@ class AdherenceScores:
         per reference, paired by clip."""
         out = {}
         for row, refs in self.scores.items():
-            out[row] = {ref: {**adherence_summary(vals),  # per clip, None where nothing moves (pairs runs)
-                              "delta_auc_per_clip": [v if np.isfinite(v) else None for v in vals["delta_auc"]]}
-                        for ref, vals in refs.items()}  # fmt: skip
+            out[row] = {
+                ref: {
+                    **adherence_summary(vals),  # per clip, None where nothing moves (pairs runs)
+                    "delta_auc_per_clip": [v if np.isfinite(v) else None for v in vals["delta_auc"]],
+                }
+                for ref, vals in refs.items()
+            }
         base = self.scores.get(baseline, {})
         for row, refs in self.scores.items():
             if row == baseline or not base:
@@ -152,5 +165,6 @@ class AdherenceScores:
                 if theirs is None or len(mine["delta_auc"]) != len(theirs["delta_auc"]):
                     continue
                 out[row].setdefault(f"minus_{baseline}", {})[ref] = adherence_summary(
-                    {m: (np.asarray(mine[m]) - np.asarray(theirs[m])).tolist() for m in ADHERENCE_METRICS})
+                    {m: (np.asarray(mine[m]) - np.asarray(theirs[m])).tolist() for m in ADHERENCE_METRICS}
+                )
         return out

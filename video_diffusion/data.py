@@ -37,12 +37,12 @@ from amplify_wm.data import keys
 from amplify_wm.data.cache import build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
+from amplify_wm.data.inputs import encode_codes  # the forward stage's cache keys: one file for both
 from amplify_wm.data.reader import DataError
 from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.models.forward import CODES, TEXT_EMB
-from amplify_wm.pretrained import cache_key  # the forward stage's cache keys: one file for both
-from amplify_wm.data.inputs import encode_codes  # the forward stage's cache keys: one file for both
 from amplify_wm.models.tokenizer import MotionTokenizer
+from amplify_wm.pretrained import cache_key  # the forward stage's cache keys: one file for both
 from amplify_wm.tracks.grid import grid_points
 from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VIDEO, clip_frames, frame_steps, prepare_frames
 from video_diffusion.text import TextTokenCache
@@ -55,8 +55,14 @@ def true_track_codes(data: DataConfig, split: str, tokenizer: MotionTokenizer, c
     where = {"data": to_dict(data), "split": split}
     key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
     fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
-    path = build_sharded_cache(Path(cache_dir) / f"codes_{key}.h5", CODES, WindowDataset(data, split, fields),
-                               lambda batch: encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
+    path = build_sharded_cache(
+        Path(cache_dir) / f"codes_{key}.h5",
+        CODES,
+        WindowDataset(data, split, fields),
+        lambda batch: encode_codes(tokenizer, batch),
+        np.int64,
+        batch_size=64,
+    )
     with open_h5(path) as f:
         return torch.from_numpy(f[CODES][:])
 
@@ -74,15 +80,20 @@ def plan_tracks(tokenizer: MotionTokenizer, codes: torch.Tensor, horizon: int, f
     return decode_codes(tokenizer, codes)[:, torch.from_numpy(frame_steps(horizon, future_frames)[1:])]
 
 
-def plan_tracks_cache(data: DataConfig, split: str, tokenizer: MotionTokenizer, codes: torch.Tensor, cache_dir: str,
-                      future_frames: int) -> Path:  # fmt: skip
+def plan_tracks_cache(
+    data: DataConfig, split: str, tokenizer: MotionTokenizer, codes: torch.Tensor, cache_dir: str, future_frames: int
+) -> Path:
     """HDF5 of (windows f n 2) float16: the split's true codes (``true_track_codes``) decoded by ``plan_tracks``."""
     where = {"data": to_dict(data), "split": split, "future_frames": future_frames, "decoded": "plan_tracks"}
     key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
-    return build_sharded_cache(Path(cache_dir) / f"plantracks_{key}.h5", PLAN_TRACKS,
-                               torch.utils.data.StackDataset(codes=codes),
-                               lambda batch: plan_tracks(tokenizer, batch["codes"], data.horizon, future_frames),
-                               np.float16, batch_size=64)  # fmt: skip
+    return build_sharded_cache(
+        Path(cache_dir) / f"plantracks_{key}.h5",
+        PLAN_TRACKS,
+        torch.utils.data.StackDataset(codes=codes),
+        lambda batch: plan_tracks(tokenizer, batch["codes"], data.horizon, future_frames),
+        np.float16,
+        batch_size=64,
+    )
 
 
 class PlanTracks:
@@ -117,10 +128,20 @@ def pad_tokens(states: torch.Tensor, length: int) -> tuple[torch.Tensor, torch.T
 class VideoClips(torch.utils.data.Dataset):
     """Clips of a split (see the module docstring); ``codes`` / ``text_emb`` add those keys."""
 
-    def __init__(self, data: DataConfig, split: str, image_size: tuple[int, int], future_frames: int,
-                 text: dict[str, torch.Tensor], max_text_tokens: int, codes: torch.Tensor | None = None,
-                 text_emb: dict[str, torch.Tensor] | None = None, with_images: bool = False,
-                 clip: str = "window", plan_tracks: PlanTracks | None = None):  # fmt: skip
+    def __init__(
+        self,
+        data: DataConfig,
+        split: str,
+        image_size: tuple[int, int],
+        future_frames: int,
+        text: dict[str, torch.Tensor],
+        max_text_tokens: int,
+        codes: torch.Tensor | None = None,
+        text_emb: dict[str, torch.Tensor] | None = None,
+        with_images: bool = False,
+        clip: str = "window",
+        plan_tracks: PlanTracks | None = None,
+    ):
         self.windows = WindowDataset(data, split, fields=(keys.INSTRUCTION,))
         self.data, self.split, self._tracks = data, split, None
         self.image_size, self.max_text_tokens = tuple(image_size), max_text_tokens
@@ -129,8 +150,10 @@ class VideoClips(torch.utils.data.Dataset):
         self.plan_tracks = plan_tracks
         for name, cache in (("codes", codes), ("plan tracks", plan_tracks)):
             if cache is not None and len(cache) != len(self.windows):
-                raise DataError(f"the {name} cache holds {len(cache)} windows, the {split} split {len(self.windows)}: "
-                                "a stale cache? delete it")  # fmt: skip
+                raise DataError(
+                    f"the {name} cache holds {len(cache)} windows, the {split} split {len(self.windows)}: "
+                    "a stale cache? delete it"
+                )
         index = self.windows.index
         self.lengths = np.bincount(index[index[:, 1] == 0, 0])  # frames per episode (one window per frame)
 
@@ -143,8 +166,10 @@ class VideoClips(torch.utils.data.Dataset):
     def true_tracks(self, i: int) -> np.ndarray:
         """(f n 2) normalised true tracks of window clip ``i`` at its frames' track steps (``frame_steps``)."""
         if self.clip != "window":
-            raise ValueError("true tracks at a clip's frames exist for window clips only (clip: episode spans the "
-                             "whole episode, longer than one track window)")  # fmt: skip
+            raise ValueError(
+                "true tracks at a clip's frames exist for window clips only (clip: episode spans the "
+                "whole episode, longer than one track window)"
+            )
         if self._tracks is None:
             self._tracks = WindowDataset(self.data, self.split, fields=(keys.TRACKS,))
         tracks = self._tracks[i][keys.TRACKS][0].numpy()  # (h n 2) of its one camera
@@ -175,9 +200,16 @@ class VideoClips(torch.utils.data.Dataset):
         return item
 
 
-def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, cache_dir: str,
-               tokenizer: MotionTokenizer | None, forward_text: TextEncoderConfig | None = None,
-               with_images: bool = False) -> VideoClips:  # fmt: skip
+def make_clips(
+    data: DataConfig,
+    split: str,
+    model_cfg,
+    text: TextTokenCache,
+    cache_dir: str,
+    tokenizer: MotionTokenizer | None,
+    forward_text: TextEncoderConfig | None = None,
+    with_images: bool = False,
+) -> VideoClips:
     """The one input pipeline of training and evaluation: text tokens and codes from their caches.
 
     ``forward_text``: also the forward model's instruction embeddings (``TEXT_EMB``), for its plans.
@@ -198,8 +230,19 @@ def make_clips(data: DataConfig, split: str, model_cfg, text: TextTokenCache, ca
         if tokenizer is None:
             raise ValueError("geometry warp decodes the codes to tracks: it needs the tokenizer")
         plans = PlanTracks(plan_tracks_cache(data, split, tokenizer, codes, cache_dir, model_cfg.future_frames))
-    return VideoClips(data, split, model_cfg.image_size, model_cfg.future_frames, states, model_cfg.max_text_tokens,
-                      codes, text_emb, with_images, model_cfg.clip, plans)  # fmt: skip
+    return VideoClips(
+        data,
+        split,
+        model_cfg.image_size,
+        model_cfg.future_frames,
+        states,
+        model_cfg.max_text_tokens,
+        codes,
+        text_emb,
+        with_images,
+        model_cfg.clip,
+        plans,
+    )
 
 
 def resize_uint8(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
@@ -210,4 +253,3 @@ def resize_uint8(frame: np.ndarray, size: tuple[int, int]) -> np.ndarray:
         return frame
     interp = cv2.INTER_CUBIC if size[0] > frame.shape[0] else cv2.INTER_AREA
     return cv2.resize(frame, (size[1], size[0]), interpolation=interp)
-

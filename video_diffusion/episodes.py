@@ -88,8 +88,20 @@ class _Plans:
         return self.true(samples, k)
 
 
-def _chain(pipe, cond: str, plans: _Plans, items: list, idx: list[int], starts: list[list[int]], text: dict,
-           text_emb, cfg, s: int, b0: int, device) -> list:  # fmt: skip
+def _chain(
+    pipe,
+    cond: str,
+    plans: _Plans,
+    items: list,
+    idx: list[int],
+    starts: list[list[int]],
+    text: dict,
+    text_emb,
+    cfg,
+    s: int,
+    b0: int,
+    device,
+) -> list:
     """One condition's chained segments for a batch of episodes (``VideoPipeline.rollout``).
 
     Returns per episode its list of (f 3 h w) segments in [0, 1]; for ``predicted_tokens`` one more
@@ -99,14 +111,25 @@ def _chain(pipe, cond: str, plans: _Plans, items: list, idx: list[int], starts: 
     plan_frames = np.stack([it[keys.IMAGES][0].numpy() for it in items])  # (b H W 3) uint8
     codes = None
     if cond in ("true_tokens", "shuffled_tokens"):
+
         def codes(k, live):
             return plans.codes(cond, k, [idx[j] for j in live], None, None)
-    segs, log_ = pipe.rollout(first, plan_frames if cond == "predicted_tokens" else None, text, text_emb,
-                              [len(st) for st in starts], codes=codes, sampler=cfg.sampler, steps=cfg.steps,
-                              guidance=cfg.guidance, eta=cfg.eta,
-                              generator=lambda k: torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + b0 * 1009 + k),
-                              plan_generator=lambda k: torch.Generator(device=device).manual_seed(cfg.seed + 7919 * k),
-                              temperature=cfg.temperature)  # same noise for all conditions  # fmt: skip
+
+    segs, log_ = pipe.rollout(
+        first,
+        plan_frames if cond == "predicted_tokens" else None,
+        text,
+        text_emb,
+        [len(st) for st in starts],
+        codes=codes,
+        sampler=cfg.sampler,
+        steps=cfg.steps,
+        guidance=cfg.guidance,
+        eta=cfg.eta,
+        generator=lambda k: torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + b0 * 1009 + k),
+        plan_generator=lambda k: torch.Generator(device=device).manual_seed(cfg.seed + 7919 * k),
+        temperature=cfg.temperature,
+    )  # same noise for all conditions
     out = [[(seg.cpu() + 1) / 2 for seg in per] for per in segs]
     if cond == "predicted_tokens":
         hits = count = 0.0
@@ -123,8 +146,9 @@ def _as_gif_frames(first: torch.Tensor, segments: list[torch.Tensor]) -> np.ndar
 
 
 @torch.no_grad()
-def chain_episodes(clips, chosen: list[int], pipes: dict, cfg, device, donor_of: dict[int, int],
-                   lpips_metric=None) -> dict:  # fmt: skip
+def chain_episodes(
+    clips, chosen: list[int], pipes: dict, cfg, device, donor_of: dict[int, int], lpips_metric=None
+) -> dict:
     """Every chosen episode under every condition and seed: per-sample and per-segment scores, GIF frames.
 
     ``pipes``: condition -> the ``VideoPipeline`` that renders it (absent = not evaluated);
@@ -142,8 +166,10 @@ def chain_episodes(clips, chosen: list[int], pipes: dict, cfg, device, donor_of:
         items = [clips[i] for i in idx]
         starts = [plans.starts(i) for i in idx]
         reals = [[_real_segment(clips, i, t) for t in st] for i, st in zip(idx, starts)]  # per episode, per segment
-        text = {TEXT_TOKENS: torch.stack([it[TEXT_TOKENS] for it in items]).to(device),
-                TEXT_MASK: torch.stack([it[TEXT_MASK] for it in items]).to(device)}  # fmt: skip
+        text = {
+            TEXT_TOKENS: torch.stack([it[TEXT_TOKENS] for it in items]).to(device),
+            TEXT_MASK: torch.stack([it[TEXT_MASK] for it in items]).to(device),
+        }
         text_emb = torch.stack([it[TEXT_EMB] for it in items]).to(device) if TEXT_EMB in items[0] else None
         tasks += [clips.task(i) for i in idx] * cfg.seeds
         frames_scored += [sum(r.shape[0] for r in rs) for rs in reals]
@@ -170,30 +196,50 @@ def chain_episodes(clips, chosen: list[int], pipes: dict, cfg, device, donor_of:
                     gif[cond] = _as_gif_frames(items[0][VIDEO][0], generated[0])
                     gif.setdefault("real", _as_gif_frames(items[0][VIDEO][0], reals[0]))
         log.info("eval video (episodes): %d / %d episodes", min(b0 + cfg.batch_size, len(chosen)), len(chosen))
-    return {"scores": scores, "per_segment": per_segment, "tasks": tasks, "active": active,
-            "frames_scored": frames_scored, "segments": segments_run,
-            "token_accuracy": hits / count if count else None, "gif": gif}  # fmt: skip
+    return {
+        "scores": scores,
+        "per_segment": per_segment,
+        "tasks": tasks,
+        "active": active,
+        "frames_scored": frames_scored,
+        "segments": segments_run,
+        "token_accuracy": hits / count if count else None,
+        "gif": gif,
+    }
 
 
 def episode_result(chained: dict, chosen: list[int], cfg, started: float) -> dict:
     """Means with standard errors, per task and per segment, and every condition paired against copy and text only."""
     scores, tasks = chained["scores"], chained["tasks"]
     copy = scores["copy_first_frame"]
-    result = {"episodes": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
-              "segments_per_episode": float(np.mean(chained["segments"])),
-              "frames_scored_per_episode": float(np.mean(chained["frames_scored"])),
-              "predicted_token_accuracy": chained["token_accuracy"]}  # fmt: skip
+    result = {
+        "episodes": len(chosen),
+        "seeds": cfg.seeds,
+        "samples_per_condition": len(chosen) * cfg.seeds,
+        "segments_per_episode": float(np.mean(chained["segments"])),
+        "frames_scored_per_episode": float(np.mean(chained["frames_scored"])),
+        "predicted_token_accuracy": chained["token_accuracy"],
+    }
     for cond in chained["active"]:
         r = result[cond] = summary(scores[cond])
-        r["per_task"] = {t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in scores[cond].items()})
-                         for t in sorted(set(tasks))}  # fmt: skip
+        r["per_task"] = {
+            t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in scores[cond].items()})
+            for t in sorted(set(tasks))
+        }
         r["per_segment_psnr"] = {str(k): float(np.mean(v)) for k, v in sorted(chained["per_segment"][cond].items())}
-        r["psnr_per_sample"] = scores[cond]["psnr"]  # per batch, seed, episode (as tasks): pairs runs on the same episodes
+        r["psnr_per_sample"] = scores[cond][
+            "psnr"
+        ]  # per batch, seed, episode (as tasks): pairs runs on the same episodes
         if cond != "copy_first_frame":
-            result[f"{cond}_minus_copy_first_frame"] = summary({k: (np.asarray(scores[cond][k]) - np.asarray(copy[k])).tolist()
-                                                                 for k in ("psnr", "ssim")})  # fmt: skip
+            result[f"{cond}_minus_copy_first_frame"] = summary(
+                {k: (np.asarray(scores[cond][k]) - np.asarray(copy[k])).tolist() for k in ("psnr", "ssim")}
+            )
         if cond not in ("copy_first_frame", "text_only") and "text_only" in scores:
-            result[f"{cond}_minus_text_only"] = summary({k: (np.asarray(scores[cond][k]) - np.asarray(scores["text_only"][k])).tolist()
-                                                          for k in ("psnr", "ssim")})  # fmt: skip
+            result[f"{cond}_minus_text_only"] = summary(
+                {
+                    k: (np.asarray(scores[cond][k]) - np.asarray(scores["text_only"][k])).tolist()
+                    for k in ("psnr", "ssim")
+                }
+            )
     result["wall_s"] = round(time.perf_counter() - started, 1)
     return result

@@ -29,25 +29,36 @@ import torch
 from amplify_wm.config import atomic_write_text, build_config
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.errors import InputError
+from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.models.forward import CODES, TEXT_EMB
-from amplify_wm.training.runs import resolve_device
 from amplify_wm.models.tokenizer import load_tokenizer
 from amplify_wm.pretrained import CheckpointError
+from amplify_wm.training.runs import resolve_device
 from amplify_wm.training.trainer import default_collate, to_device
 from video_diffusion.adherence import AdherenceScores
 from video_diffusion.data import make_clips
 from video_diffusion.metrics import METRICS, clip_scores, lpips_or_reason, summary
-from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion, VideoDiffusionConfig, check_eta, \
-    frame_steps, to_uint8  # fmt: skip
+from video_diffusion.model import (
+    TEXT_MASK,
+    TEXT_TOKENS,
+    VIDEO,
+    VideoDiffusion,
+    VideoDiffusionConfig,
+    check_eta,
+    frame_steps,
+    to_uint8,
+)
 from video_diffusion.pipeline import VideoPipeline, load_forward_for, load_video_model
 from video_diffusion.text import TextTokenCache
 
 log = logging.getLogger(__name__)
 
 # Paper Table "Video Prediction" (Bridge): AVDC vs AVDC + AMPLIFY (LPIPS: lower is better).
-PAPER_BRIDGE = {"avdc": {"psnr": 15.93, "ssim": 0.56, "lpips": 0.16}, "amplify": {"psnr": 16.40, "ssim": 0.59, "lpips": 0.19}}
+PAPER_BRIDGE = {
+    "avdc": {"psnr": 15.93, "ssim": 0.56, "lpips": 0.16},
+    "amplify": {"psnr": 16.40, "ssim": 0.59, "lpips": 0.19},
+}
 
 
 CONDITIONS = ("text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
@@ -142,9 +153,11 @@ def _eval_models(cfg: EvalVideoConfig) -> _Models:
     model, meta, model_dir = load_video_model(cfg.checkpoint)
     if not model.config.use_motion:
         if cfg.baseline:
-            raise CheckpointError(f"{model_dir} is a text-only model; --checkpoint must be the motion-conditioned "
-                                  "one (pass the text-only model as --baseline), or pass --baseline null to "
-                                  "score the text-only model alone")  # fmt: skip
+            raise CheckpointError(
+                f"{model_dir} is a text-only model; --checkpoint must be the motion-conditioned "
+                "one (pass the text-only model as --baseline), or pass --baseline null to "
+                "score the text-only model alone"
+            )
         if cfg.controls:
             raise InputError(f"--controls true needs a motion-conditioned --checkpoint; {model_dir} is text only")
         return _Models(None, meta, model_dir, baseline=model)
@@ -157,27 +170,35 @@ def _eval_models(cfg: EvalVideoConfig) -> _Models:
             raise CheckpointError(f"the baseline {bdir} reads motion codes; it must be a text-only model")
         for name in ("image_size", "future_frames", "horizon"):
             if getattr(baseline.config, name) != getattr(model.config, name):
-                raise CheckpointError(f"the baseline {bdir} has {name} {getattr(baseline.config, name)}, "
-                                      f"{model_dir} has {getattr(model.config, name)}")  # fmt: skip
+                raise CheckpointError(
+                    f"the baseline {bdir} has {name} {getattr(baseline.config, name)}, "
+                    f"{model_dir} has {getattr(model.config, name)}"
+                )
         if bmeta["text"] != meta["text"]:
             raise CheckpointError(f"the baseline {bdir} uses another text encoder than {model_dir}")
     return _Models(model, meta, model_dir, forward, fmeta, tokenizer, baseline)
 
 
-ADHERENCE_ABOUT = ("each clip (first frame + generated frames) tracked with OpenCV DIS flow from the 20 x 20 grid at "
-                   "the tracks' frame size, scored (delta_auc, pixel_accuracy, first step left out) on the points the "
-                   "real clip moves: vs_true against its true tracks, vs_real against the real clip tracked alike, "
-                   "vs_codes against the tracks its conditioning codes decode to; real = the real clip tracked alike "
-                   "(the tracker's ceiling), copy_first_frame = zero motion; n = clips with moving points")  # fmt: skip
+ADHERENCE_ABOUT = (
+    "each clip (first frame + generated frames) tracked with OpenCV DIS flow from the 20 x 20 grid at "
+    "the tracks' frame size, scored (delta_auc, pixel_accuracy, first step left out) on the points the "
+    "real clip moves: vs_true against its true tracks, vs_real against the real clip tracked alike, "
+    "vs_codes against the tracks its conditioning codes decode to; real = the real clip tracked alike "
+    "(the tracker's ceiling), copy_first_frame = zero motion; n = clips with moving points"
+)
 
 
-def _pipelines(models: _Models, text: TextTokenCache, frame_size: tuple[int, int], forward_text, cache_dir: str) -> dict:
+def _pipelines(
+    models: _Models, text: TextTokenCache, frame_size: tuple[int, int], forward_text, cache_dir: str
+) -> dict:
     """condition -> the pipeline that renders it (the text-only model alone, the motion model for the token rows)."""
     pipes = {}
     if models.baseline is not None:
         pipes["text_only"] = VideoPipeline(models.baseline, text, frame_size, cache_dir=cache_dir)
     if models.model is not None:
-        motion = VideoPipeline(models.model, text, frame_size, models.forward, forward_text, models.tokenizer, cache_dir)
+        motion = VideoPipeline(
+            models.model, text, frame_size, models.forward, forward_text, models.tokenizer, cache_dir
+        )
         pipes.update({k: motion for k in TOKEN_CONDITIONS})
     return pipes
 
@@ -208,9 +229,11 @@ def _controls(clips, chosen: list[int]) -> tuple[dict, np.ndarray | None]:
     donors = np.asarray(chosen)[shuffled_donors(len(chosen))]
     true_codes, donor_codes = clips.codes[chosen], clips.codes[donors]  # (n q)
     same_task = [clips.task(i) == clips.task(j) for i, j in zip(chosen, donors)]
-    return {"shuffled_donor": "clip k of the n evaluated takes the true codes of clip (k + n // 2) mod n",
-            "shuffled_token_agreement": float((donor_codes == true_codes).float().mean()),  # cf. predicted accuracy
-            "shuffled_same_task_fraction": float(np.mean(same_task))}, donors  # fmt: skip
+    return {
+        "shuffled_donor": "clip k of the n evaluated takes the true codes of clip (k + n // 2) mod n",
+        "shuffled_token_agreement": float((donor_codes == true_codes).float().mean()),  # cf. predicted accuracy
+        "shuffled_same_task_fraction": float(np.mean(same_task)),
+    }, donors
 
 
 @torch.no_grad()
@@ -225,8 +248,16 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     # 2. Held-out clips through the training pipeline, with the forward model's inputs and the true codes.
     text = TextTokenCache(build_config(TextEncoderConfig, models.meta["text"]), cfg.cache_dir)
     forward_text = build_config(TextEncoderConfig, models.forward_meta["text"]) if models.forward_meta else None
-    clips = make_clips(data, cfg.split, models.video_cfg, text, cfg.cache_dir, models.tokenizer,
-                       forward_text=forward_text, with_images=True)  # fmt: skip
+    clips = make_clips(
+        data,
+        cfg.split,
+        models.video_cfg,
+        text,
+        cfg.cache_dir,
+        models.tokenizer,
+        forward_text=forward_text,
+        with_images=True,
+    )
     chosen = select_clips(clips, [0] if cfg.episodes else cfg.clip_starts, cfg.max_clips)
     # 3. The controls' donors: clip k is given the true codes of clip donors[k] (another clip).
     controls, donors = _controls(clips, chosen) if cfg.controls else ({}, None)
@@ -257,7 +288,9 @@ def eval_video(cfg: EvalVideoConfig) -> dict:
     # 6. The GIF grid and the JSON, written atomically.
     out = Path(cfg.out) if cfg.out else models.model_dir.parent / f"eval_video_{cfg.split}.json"
     if cfg.gif:
-        result["gif"] = str(_grid_gif(clips, tally.gif_pick, active, out.with_suffix(".gif"), cfg.gif_tasks, cfg.gif_scale))
+        result["gif"] = str(
+            _grid_gif(clips, tally.gif_pick, active, out.with_suffix(".gif"), cfg.gif_tasks, cfg.gif_scale)
+        )
     return _write_result(result, out, start_time)
 
 
@@ -286,10 +319,17 @@ class _Tally:
 
     @classmethod
     def empty(cls, active: list[str]) -> _Tally:
-        return cls(scores={k: {m: [] for m in METRICS} for k in active},
-                   pixel_diff={k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"}, true_error=[],
-                   copy_scores={m: [] for m in METRICS}, copy_tasks=[], copy_paired={"psnr": [], "ssim": []},
-                   tasks=[], token_hits=0.0, gif_pick={})  # fmt: skip
+        return cls(
+            scores={k: {m: [] for m in METRICS} for k in active},
+            pixel_diff={k: [] for k in active if k in TOKEN_CONDITIONS and k != "true_tokens"},
+            true_error=[],
+            copy_scores={m: [] for m in METRICS},
+            copy_tasks=[],
+            copy_paired={"psnr": [], "ssim": []},
+            tasks=[],
+            token_hits=0.0,
+            gif_pick={},
+        )
 
 
 @dataclasses.dataclass
@@ -308,22 +348,34 @@ class _Batch:
     decoded: dict[str, np.ndarray] | None = None  # condition -> (b f n 2) tracks its codes decode to
 
 
-def _load_batch(cfg: EvalVideoConfig, models: _Models, clips, idx: list[int], start: int, donors, pipes: dict,
-                tally: _Tally) -> _Batch:  # fmt: skip
+def _load_batch(
+    cfg: EvalVideoConfig, models: _Models, clips, idx: list[int], start: int, donors, pipes: dict, tally: _Tally
+) -> _Batch:
     """The clips on the device with every condition's codes: planned by the forward model, true, another
     clip's. The plans' hits on the true codes are counted in ``tally`` (the predicted-token accuracy)."""
     batch = to_device(default_collate([clips[i] for i in idx]), models.device)
     video = batch[VIDEO]  # (b 1+f 3 h w)
     codes = {"text_only": None}
     if models.forward is not None:
-        predicted = pipes["predicted_tokens"].plan(batch[keys.IMAGES][:, 0].cpu().numpy(), batch[TEXT_EMB],
-                                                   cfg.temperature, generator=torch.Generator(device=models.device).manual_seed(cfg.seed))  # fmt: skip
+        predicted = pipes["predicted_tokens"].plan(
+            batch[keys.IMAGES][:, 0].cpu().numpy(),
+            batch[TEXT_EMB],
+            cfg.temperature,
+            generator=torch.Generator(device=models.device).manual_seed(cfg.seed),
+        )
         tally.token_hits += float((predicted == batch[CODES]).float().mean(1).sum())
         codes.update(predicted_tokens=predicted, true_tokens=batch[CODES])
     if donors is not None:
         codes["shuffled_tokens"] = clips.codes[donors[start : start + len(idx)]].to(models.device)  # (b q)
-    return _Batch(idx, start, video, {TEXT_TOKENS: batch[TEXT_TOKENS], TEXT_MASK: batch[TEXT_MASK]}, codes,
-                  first01=(video[:, :1].float().cpu() + 1) / 2, target=(video[:, 1:].float().cpu() + 1) / 2)  # fmt: skip
+    return _Batch(
+        idx,
+        start,
+        video,
+        {TEXT_TOKENS: batch[TEXT_TOKENS], TEXT_MASK: batch[TEXT_MASK]},
+        codes,
+        first01=(video[:, :1].float().cpu() + 1) / 2,
+        target=(video[:, 1:].float().cpu() + 1) / 2,
+    )
 
 
 def _score_copy(cfg: EvalVideoConfig, batch: _Batch, clips, lpips_metric, tally: _Tally) -> torch.Tensor:
@@ -340,36 +392,58 @@ def _score_copy(cfg: EvalVideoConfig, batch: _Batch, clips, lpips_metric, tally:
     return copied
 
 
-def _adherence_references(adh: AdherenceScores, batch: _Batch, copied: torch.Tensor, clips, pipes: dict,
-                          video_cfg: VideoDiffusionConfig) -> None:  # fmt: skip
+def _adherence_references(
+    adh: AdherenceScores, batch: _Batch, copied: torch.Tensor, clips, pipes: dict, video_cfg: VideoDiffusionConfig
+) -> None:
     """The tracks every row is scored against: the true ones, the real clip's and each condition's codes'
     (decoded); the real clip and the copy (zero motion) scored as rows of their own."""
     batch.true_tracks = np.stack([clips.true_tracks(i) for i in batch.idx])  # (b f n 2)
     steps = frame_steps(video_cfg.horizon, video_cfg.future_frames)
-    batch.decoded = {k: pipes["true_tokens"].decode_tracks(v)[:, steps] for k, v in batch.codes.items() if v is not None}
+    batch.decoded = {
+        k: pipes["true_tokens"].decode_tracks(v)[:, steps] for k, v in batch.codes.items() if v is not None
+    }
     both = torch.cat([batch.first01, batch.target], 1)
     batch.real_tracks = adh.add("real", both, batch.true_tracks)  # the tracker's ceiling
     adh.add("copy_first_frame", torch.cat([batch.first01, copied], 1), batch.true_tracks, batch.real_tracks)
 
 
-def _score_seed(cfg: EvalVideoConfig, s: int, batch: _Batch, pipes: dict, active: list[str], lpips_metric, clips,
-                tally: _Tally, adh: AdherenceScores | None) -> None:  # fmt: skip
+def _score_seed(
+    cfg: EvalVideoConfig,
+    s: int,
+    batch: _Batch,
+    pipes: dict,
+    active: list[str],
+    lpips_metric,
+    clips,
+    tally: _Tally,
+    adh: AdherenceScores | None,
+) -> None:
     """Every condition of the batch sampled with seed ``s`` (the same noise for each) and scored."""
     preds = {}
     for name in active:
         given = batch.codes[name]
         gen = torch.Generator().manual_seed((cfg.seed + s) * 1_000_003 + batch.start)  # same noise for every condition
-        segs, _ = pipes[name].rollout(batch.video[:, 0], None, batch.text, None, 1,
-                                      codes=None if given is None else (lambda k, live, c=given: c[live]),
-                                      sampler=cfg.sampler, steps=cfg.steps, guidance=cfg.guidance, eta=cfg.eta,
-                                      generator=gen)  # fmt: skip
+        segs, _ = pipes[name].rollout(
+            batch.video[:, 0],
+            None,
+            batch.text,
+            None,
+            1,
+            codes=None if given is None else (lambda k, live, c=given: c[live]),
+            sampler=cfg.sampler,
+            steps=cfg.steps,
+            guidance=cfg.guidance,
+            eta=cfg.eta,
+            generator=gen,
+        )
         out = torch.stack([seg[0] for seg in segs]).cpu()  # (b f 3 h w) in [-1, 1]
         pred = preds[name] = (out + 1) / 2
         for m, v in clip_scores(pred, batch.target, lpips_metric).items():
             tally.scores[name][m] += v
         if adh is not None:
-            adh.add(name, torch.cat([batch.first01, pred], 1), batch.true_tracks, batch.real_tracks,
-                    batch.decoded.get(name))  # fmt: skip
+            adh.add(
+                name, torch.cat([batch.first01, pred], 1), batch.true_tracks, batch.real_tracks, batch.decoded.get(name)
+            )
         if s == 0:
             _pick_for_gif(tally.gif_pick, clips, batch.idx, name, out)
     for name in tally.pixel_diff:  # same noise: only the codes differ
@@ -388,8 +462,10 @@ def _pick_for_gif(picks: dict, clips, idx: list[int], name: str, out: torch.Tens
 
 def _per_task(values: dict[str, list[float]], tasks: list[str]) -> dict[str, dict]:
     """task -> the summary of the values (metric -> per sample) of that task's samples."""
-    return {t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in values.items()})
-            for t in sorted(set(tasks))}  # fmt: skip
+    return {
+        t: summary({k: [v for v, tt in zip(vals, tasks) if tt == t] for k, vals in values.items()})
+        for t in sorted(set(tasks))
+    }
 
 
 def _paired(a: dict[str, list[float]], b: dict[str, list[float]]) -> dict:
@@ -397,21 +473,33 @@ def _paired(a: dict[str, list[float]], b: dict[str, list[float]]) -> dict:
     return summary({k: (np.asarray(a[k]) - np.asarray(b[k])).tolist() for k in ("psnr", "ssim")})
 
 
-def _clip_result(cfg: EvalVideoConfig, models: _Models, clips, chosen: list[int], active: list[str],
-                 tally: _Tally) -> dict:  # fmt: skip
+def _clip_result(
+    cfg: EvalVideoConfig, models: _Models, clips, chosen: list[int], active: list[str], tally: _Tally
+) -> dict:
     """Each condition's means (overall, per task, per sample), its gains over copying the first frame
     and over text only, and the paired differences to the true codes."""
     video_cfg, scores = models.video_cfg, tally.scores
-    result = {"checkpoint": str(models.model_dir), "baseline": cfg.baseline, "split": cfg.split,
-              "forward": cfg.forward if models.forward is not None else None,  # unused by a text-only model alone
-              "clips": len(chosen), "seeds": cfg.seeds, "samples_per_condition": len(chosen) * cfg.seeds,
-              "episodes": len(clips.windows.refs), "sampler": cfg.sampler,
-              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10), "eta": cfg.eta,
-              "guidance": cfg.guidance, "frames_scored_per_clip": video_cfg.future_frames,
-              "image_size": list(video_cfg.image_size),
-              "predicted_token_accuracy": tally.token_hits / len(chosen) if models.forward is not None else None,
-              "text_encoder": models.meta["text"],
-              "lpips_available": models.lpips is not None, "lower_is_better": ["lpips"], "best_at_one": ["sharpness"]}  # fmt: skip
+    result = {
+        "checkpoint": str(models.model_dir),
+        "baseline": cfg.baseline,
+        "split": cfg.split,
+        "forward": cfg.forward if models.forward is not None else None,  # unused by a text-only model alone
+        "clips": len(chosen),
+        "seeds": cfg.seeds,
+        "samples_per_condition": len(chosen) * cfg.seeds,
+        "episodes": len(clips.windows.refs),
+        "sampler": cfg.sampler,
+        "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
+        "eta": cfg.eta,
+        "guidance": cfg.guidance,
+        "frames_scored_per_clip": video_cfg.future_frames,
+        "image_size": list(video_cfg.image_size),
+        "predicted_token_accuracy": tally.token_hits / len(chosen) if models.forward is not None else None,
+        "text_encoder": models.meta["text"],
+        "lpips_available": models.lpips is not None,
+        "lower_is_better": ["lpips"],
+        "best_at_one": ["sharpness"],
+    }
     if models.lpips_reason:
         result["lpips_unavailable"] = models.lpips_reason
     result["copy_first_frame"] = summary(tally.copy_scores)  # deterministic: one score per clip (n = clips)
@@ -430,8 +518,16 @@ def _clip_result(cfg: EvalVideoConfig, models: _Models, clips, chosen: list[int]
     return result
 
 
-def _eval_episodes(cfg: EvalVideoConfig, models: _Models, clips, chosen: list[int], donors, controls: dict,
-                   pipes: dict, start_time: float) -> dict:  # fmt: skip
+def _eval_episodes(
+    cfg: EvalVideoConfig,
+    models: _Models,
+    clips,
+    chosen: list[int],
+    donors,
+    controls: dict,
+    pipes: dict,
+    start_time: float,
+) -> dict:
     """``eval video --episodes true``: whole held-out episodes by chained segments (video_diffusion/episodes.py)."""
     from video_diffusion.episodes import chain_episodes, episode_result
 
@@ -440,13 +536,24 @@ def _eval_episodes(cfg: EvalVideoConfig, models: _Models, clips, chosen: list[in
     donor_of = {} if donors is None else {int(i): int(d) for i, d in zip(chosen, donors)}
     chained = chain_episodes(clips, chosen, pipes, cfg, models.device, donor_of, models.lpips)
     video_cfg = models.video_cfg
-    result = {"checkpoint": str(models.model_dir), "baseline": cfg.baseline, "split": cfg.split,
-              "forward": cfg.forward if models.forward is not None else None,  # unused by a text-only model alone
-              "mode": "episodes", "clip": video_cfg.clip, "sampler": cfg.sampler,
-              "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10), "eta": cfg.eta,
-              "guidance": cfg.guidance, "image_size": list(video_cfg.image_size), "text_encoder": models.meta["text"],
-              "lpips_available": models.lpips is not None, "lower_is_better": ["lpips"], "best_at_one": ["sharpness"],
-              **episode_result(chained, chosen, cfg, start_time)}  # fmt: skip
+    result = {
+        "checkpoint": str(models.model_dir),
+        "baseline": cfg.baseline,
+        "split": cfg.split,
+        "forward": cfg.forward if models.forward is not None else None,  # unused by a text-only model alone
+        "mode": "episodes",
+        "clip": video_cfg.clip,
+        "sampler": cfg.sampler,
+        "steps": cfg.steps or (video_cfg.train_timesteps if cfg.sampler == "ddpm" else 10),
+        "eta": cfg.eta,
+        "guidance": cfg.guidance,
+        "image_size": list(video_cfg.image_size),
+        "text_encoder": models.meta["text"],
+        "lpips_available": models.lpips is not None,
+        "lower_is_better": ["lpips"],
+        "best_at_one": ["sharpness"],
+        **episode_result(chained, chosen, cfg, start_time),
+    }
     if cfg.controls:
         result["controls"] = controls
     result["paper_bridge"] = PAPER_BRIDGE
@@ -470,8 +577,15 @@ def _episode_gif(chained: dict, path: Path, scale: int) -> Path:
     width = grid.shape[2] // len(columns)
     for frame in grid:
         for j, name in enumerate(columns):
-            cv2.putText(frame, name.replace("_tokens", "").replace("_first_frame", ""), (j * width + 2, 10),
-                        cv2.FONT_HERSHEY_SIMPLEX, 0.3, (255, 255, 255), 1)  # fmt: skip
+            cv2.putText(
+                frame,
+                name.replace("_tokens", "").replace("_first_frame", ""),
+                (j * width + 2, 10),
+                cv2.FONT_HERSHEY_SIMPLEX,
+                0.3,
+                (255, 255, 255),
+                1,
+            )
     return write_video(grid, path, fps=4.0)
 
 

@@ -22,8 +22,8 @@ import numpy as np
 import torch
 
 from amplify_wm.errors import InputError
-from amplify_wm.training.runs import resolve_device
 from amplify_wm.planning import load_rgb
+from amplify_wm.training.runs import resolve_device
 from video_diffusion.data import resize_uint8
 from video_diffusion.model import SAMPLERS, check_eta
 from video_diffusion.pipeline import VideoPipeline
@@ -76,13 +76,24 @@ def generate(cfg: GenerateConfig) -> dict:
     if Path(cfg.out).suffix.lower() not in VIDEO_SUFFIXES:
         raise InputError(f"--out {cfg.out}: the video is written as one of {VIDEO_SUFFIXES}")
     # 2. The pipeline: the video model, and for motion conditioning the forward model of the same tokenizer.
-    pipe = VideoPipeline.from_pretrained(cfg.checkpoint, forward=cfg.forward, cache_dir=cfg.cache_dir,
-                                         device=resolve_device(cfg.device))  # fmt: skip
+    pipe = VideoPipeline.from_pretrained(
+        cfg.checkpoint, forward=cfg.forward, cache_dir=cfg.cache_dir, device=resolve_device(cfg.device)
+    )
     c = pipe.video.config
     image = load_rgb(cfg.image, pipe.frame_size)  # (H W 3) uint8: wrong size or channel layout -> InputError
     # 3. Plan, sample, go on from the last generated frame (one generator for plans and noise).
-    out = pipe(image, cfg.prompt, cfg.steps, cfg.guidance, cfg.segments, torch.Generator().manual_seed(cfg.seed),
-               cfg.sampler, cfg.eta, cfg.temperature, cfg.top_k)  # fmt: skip
+    out = pipe(
+        image,
+        cfg.prompt,
+        cfg.steps,
+        cfg.guidance,
+        cfg.segments,
+        torch.Generator().manual_seed(cfg.seed),
+        cfg.sampler,
+        cfg.eta,
+        cfg.temperature,
+        cfg.top_k,
+    )
     # 4. Compose (each segment's planned tracks on its first frame, beside the video) and write atomically.
     panels = []
     if cfg.tracks:
@@ -100,7 +111,14 @@ def generate(cfg: GenerateConfig) -> dict:
             row.append(resize_uint8(panels[segment], (h, w)))
         out_frames.append(np.concatenate(row, axis=1))
     path = write_video(np.stack(out_frames), cfg.out, fps=cfg.fps)
-    return {"out": str(path), "frames": len(out_frames), "size": list(out_frames[0].shape[:2]), "prompt": cfg.prompt,
-            "segments": cfg.segments, "codes": [p.tolist() for p in out.plans], "sampler": cfg.sampler, "eta": cfg.eta,
-            "guidance": cfg.guidance}  # fmt: skip
-
+    return {
+        "out": str(path),
+        "frames": len(out_frames),
+        "size": list(out_frames[0].shape[:2]),
+        "prompt": cfg.prompt,
+        "segments": cfg.segments,
+        "codes": [p.tolist() for p in out.plans],
+        "sampler": cfg.sampler,
+        "eta": cfg.eta,
+        "guidance": cfg.guidance,
+    }

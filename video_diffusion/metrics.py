@@ -41,8 +41,9 @@ SSIM_SIGMA, SSIM_TRUNCATE, SSIM_K1, SSIM_K2 = 1.5, 3.5, 0.01, 0.03
 
 def _check(pred: torch.Tensor, target: torch.Tensor) -> None:
     if pred.shape != target.shape or pred.ndim != 5 or pred.shape[2] != 3:
-        raise ValueError(f"pred and target must be (b t 3 h w) of one shape, got {tuple(pred.shape)} and "
-                         f"{tuple(target.shape)}")  # fmt: skip
+        raise ValueError(
+            f"pred and target must be (b t 3 h w) of one shape, got {tuple(pred.shape)} and {tuple(target.shape)}"
+        )
     if not (pred.is_floating_point() and target.is_floating_point()):
         raise ValueError(f"pred and target must be float in [0, 1], got {pred.dtype} and {target.dtype}")
 
@@ -58,7 +59,8 @@ LAPLACIAN = ((0.0, 1.0, 0.0), (1.0, -4.0, 1.0), (0.0, 1.0, 0.0))  # skimage.filt
 
 
 def sharpness(pred: torch.Tensor, target: torch.Tensor) -> torch.Tensor:
-    """(b t 3 h w) in [0, 1] -> (b) float64: Laplacian energy of pred over that of target, per clip (nan if target is flat)."""
+    """(b t 3 h w) in [0, 1] -> (b) float64: Laplacian energy of pred over that of target, per clip (nan if
+    target is flat)."""
     _check(pred, target)
     kernel = torch.tensor(LAPLACIAN, dtype=torch.float64, device=pred.device).view(1, 1, 3, 3)
 
@@ -104,8 +106,11 @@ METRICS = ("psnr", "ssim", "sharpness", "lpips")  # every per-clip score an eval
 
 def clip_scores(pred: torch.Tensor, target: torch.Tensor, lpips_metric=None) -> dict[str, list[float]]:
     """(b t 3 h w) x2 in [0, 1] -> every metric of ``METRICS`` per clip (LPIPS only with a metric given)."""
-    out = {"psnr": psnr(pred, target).tolist(), "ssim": ssim(pred, target).tolist(),
-           "sharpness": sharpness(pred, target).tolist()}  # fmt: skip
+    out = {
+        "psnr": psnr(pred, target).tolist(),
+        "ssim": ssim(pred, target).tolist(),
+        "sharpness": sharpness(pred, target).tolist(),
+    }
     if lpips_metric is not None:
         out["lpips"] = lpips_metric(pred, target).tolist()
     return out
@@ -128,7 +133,9 @@ class LPIPS(torch.nn.Module):
         try:
             import lpips
         except ImportError as err:
-            raise WeightsUnavailable("LPIPS needs the lpips package: pip install lpips (a dependency of amplify-wm: reinstall it)") from err
+            raise WeightsUnavailable(
+                "LPIPS needs the lpips package: pip install lpips (a dependency of amplify-wm: reinstall it)"
+            ) from err
         path = Path(weights_path) if weights_path is not None else alexnet_weights_path()
         if not random_backbone and not path.is_file():
             raise WeightsUnavailable(
@@ -153,7 +160,9 @@ class LPIPS(torch.nn.Module):
             raise WeightsUnavailable(f"{where} is not torchvision's AlexNet: it lacks {missing[:3]}")
         for key, (slice_name, name, tensor) in targets.items():
             if state[key].shape != tensor.shape:
-                raise WeightsUnavailable(f"{where}: {key} has shape {tuple(state[key].shape)}, expected {tuple(tensor.shape)}")
+                raise WeightsUnavailable(
+                    f"{where}: {key} has shape {tuple(state[key].shape)}, expected {tuple(tensor.shape)}"
+                )
             module = getattr(self.net.net, slice_name)
             module.state_dict()[name].copy_(state[key])
 
@@ -186,4 +195,3 @@ def summary(values: dict[str, list[float]]) -> dict:
         out[f"{k}_sem"] = float(arr.std(ddof=1) / np.sqrt(len(arr))) if len(arr) > 1 else None
     out["n"] = len(next(iter(values.values())))
     return out
-

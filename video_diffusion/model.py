@@ -56,8 +56,8 @@ from einops import rearrange, repeat
 from torch import nn
 
 from amplify_wm.models.forward import CODES
-from amplify_wm.tracks.grid import grid_points
 from amplify_wm.pretrained import PretrainedModel
+from amplify_wm.tracks.grid import grid_points
 from video_diffusion.unet import AVDCUNet
 
 VIDEO = "video"  # batch key: (b 1+f 3 h w) float32 in [-1, 1], the first frame then the future frames
@@ -189,9 +189,23 @@ class VideoDiffusionConfig:
     cond_drop_prob: float = 0.1
 
     def __post_init__(self):
-        for name in ("future_frames", "channels", "layers_per_block", "attention_heads", "norm_groups", "cond_dim",
-                     "resampler_latents", "resampler_depth", "resampler_heads", "text_dim", "max_text_tokens",
-                     "codebook_size", "code_length", "code_dim", "train_timesteps"):  # fmt: skip
+        for name in (
+            "future_frames",
+            "channels",
+            "layers_per_block",
+            "attention_heads",
+            "norm_groups",
+            "cond_dim",
+            "resampler_latents",
+            "resampler_depth",
+            "resampler_heads",
+            "text_dim",
+            "max_text_tokens",
+            "codebook_size",
+            "code_length",
+            "code_dim",
+            "train_timesteps",
+        ):
             if getattr(self, name) < 1:
                 raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
         frame_steps(self.horizon, self.future_frames)  # validates future_frames against horizon
@@ -201,8 +215,10 @@ class VideoDiffusionConfig:
             raise ValueError(f"channel_mults must be a non-empty list of positive integers, got {self.channel_mults}")
         down = 2 ** (len(self.channel_mults) - 1)
         if self.image_size[0] % down or self.image_size[1] % down:
-            raise ValueError(f"image_size {tuple(self.image_size)} must be divisible by {down} "
-                             f"({len(self.channel_mults)} levels halve it {len(self.channel_mults) - 1} times)")  # fmt: skip
+            raise ValueError(
+                f"image_size {tuple(self.image_size)} must be divisible by {down} "
+                f"({len(self.channel_mults)} levels halve it {len(self.channel_mults) - 1} times)"
+            )
         bad = [self.channels * m for m in self.channel_mults if (self.channels * m) % self.norm_groups]
         if bad:
             raise ValueError(f"norm_groups {self.norm_groups} must divide every UNet width; it does not divide {bad}")
@@ -213,28 +229,35 @@ class VideoDiffusionConfig:
         if self.geometry not in GEOMETRIES:
             raise ValueError(f"geometry must be one of {GEOMETRIES}, got {self.geometry!r}")
         if self.geometry == "warp" and not self.use_motion:
-            raise ValueError("geometry warp warps the first frame along the tracks the motion codes decode to: "
-                             "it needs use_motion true")  # fmt: skip
+            raise ValueError(
+                "geometry warp warps the first frame along the tracks the motion codes decode to: "
+                "it needs use_motion true"
+            )
         if self.geometry == "warp" and self.clip != "window":
-            raise ValueError("geometry warp needs clip window: the decoded tracks cover one motion window, "
-                             "not an episode-long clip")  # fmt: skip
+            raise ValueError(
+                "geometry warp needs clip window: the decoded tracks cover one motion window, not an episode-long clip"
+            )
         if self.unet not in ("avdc", "diffusers_3d"):
             raise ValueError(f"unet must be 'avdc' or 'diffusers_3d', got {self.unet!r}")
         if self.resampler_mean_latents < 0:
             raise ValueError(f"resampler_mean_latents must be >= 0, got {self.resampler_mean_latents}")
         factors = [2**i for i in range(len(self.channel_mults))]
         if self.unet == "avdc" and any(f not in factors for f in self.attention_factors):
-            raise ValueError(f"attention_factors must be downsampling factors of this UNet {factors}, "
-                             f"got {self.attention_factors}")  # fmt: skip
-        if self.unet == "avdc" and (self.attention_head_dim < 1
-                                    or any(w % self.attention_head_dim for w in self.widths)):  # fmt: skip
+            raise ValueError(
+                f"attention_factors must be downsampling factors of this UNet {factors}, got {self.attention_factors}"
+            )
+        if self.unet == "avdc" and (
+            self.attention_head_dim < 1 or any(w % self.attention_head_dim for w in self.widths)
+        ):
             raise ValueError(f"attention_head_dim {self.attention_head_dim} must divide every UNet width {self.widths}")
         if not 0 <= self.attention_levels <= len(self.channel_mults):
             raise ValueError(f"attention_levels must be in [0, {len(self.channel_mults)}], got {self.attention_levels}")
         if self.cond_mode not in ("cross_attention", "pooled"):
             raise ValueError(f"cond_mode must be 'cross_attention' or 'pooled', got {self.cond_mode!r}")
         if self.cond_dim % self.resampler_heads:
-            raise ValueError(f"cond_dim ({self.cond_dim}) must be divisible by resampler_heads ({self.resampler_heads})")
+            raise ValueError(
+                f"cond_dim ({self.cond_dim}) must be divisible by resampler_heads ({self.resampler_heads})"
+            )
         if not 0.0 <= self.cond_drop_prob < 1.0:
             raise ValueError(f"cond_drop_prob must be in [0, 1), got {self.cond_drop_prob}")
         if self.min_snr_gamma is not None and not self.min_snr_gamma > 0:
@@ -257,23 +280,27 @@ class PerceiverResampler(nn.Module):
     Any number of input tokens; padded ones (``mask`` False) are never attended to.
     """
 
-    def __init__(self, dim: int, latents: int = 64, depth: int = 2, heads: int = 8, ff_mult: int = 4,
-                 mean_latents: int = 0):  # fmt: skip
+    def __init__(
+        self, dim: int, latents: int = 64, depth: int = 2, heads: int = 8, ff_mult: int = 4, mean_latents: int = 0
+    ):
         super().__init__()
         self.latents = nn.Parameter(torch.randn(latents, dim) * 0.02)
         # AVDC (imagen-pytorch's resampler): ``mean_latents`` more latents made from the tokens' mean.
         self.mean_latents = mean_latents
-        self.from_mean = (nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, mean_latents * dim))
-                          if mean_latents else None)  # fmt: skip
+        self.from_mean = nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, mean_latents * dim)) if mean_latents else None
         self.layers = nn.ModuleList(
-            nn.ModuleDict({
-                "norm_tokens": nn.LayerNorm(dim), "norm_latents": nn.LayerNorm(dim),
-                "attn": nn.MultiheadAttention(dim, heads, batch_first=True),
-                "ff": nn.Sequential(nn.LayerNorm(dim), nn.Linear(dim, ff_mult * dim), nn.GELU(),
-                                    nn.Linear(ff_mult * dim, dim)),
-            })
+            nn.ModuleDict(
+                {
+                    "norm_tokens": nn.LayerNorm(dim),
+                    "norm_latents": nn.LayerNorm(dim),
+                    "attn": nn.MultiheadAttention(dim, heads, batch_first=True),
+                    "ff": nn.Sequential(
+                        nn.LayerNorm(dim), nn.Linear(dim, ff_mult * dim), nn.GELU(), nn.Linear(ff_mult * dim, dim)
+                    ),
+                }
+            )
             for _ in range(depth)
-        )  # fmt: skip
+        )
         self.norm = nn.LayerNorm(dim)
 
     def forward(self, tokens: torch.Tensor, mask: torch.Tensor | None = None) -> torch.Tensor:
@@ -283,7 +310,9 @@ class PerceiverResampler(nn.Module):
         b, m = tokens.shape[0], self.latents.shape[0]
         mask = torch.ones(tokens.shape[:2], dtype=torch.bool, device=tokens.device) if mask is None else mask
         if mask.shape != tokens.shape[:2] or not mask.any(1).all():
-            raise ValueError(f"resampler mask must be (b n) bool with a real token in every row, got {tuple(mask.shape)}")
+            raise ValueError(
+                f"resampler mask must be (b n) bool with a real token in every row, got {tuple(mask.shape)}"
+            )
         x = self.latents.expand(b, -1, -1)
         if self.from_mean is not None:  # the mean over real tokens only
             keep = mask[..., None].to(tokens.dtype)
@@ -307,8 +336,13 @@ def make_scheduler(cfg: VideoDiffusionConfig, sampler: str = "ddpm"):
 
     if sampler not in SAMPLERS:
         raise ValueError(f"sampler must be one of {SAMPLERS}, got {sampler!r}")
-    common = dict(num_train_timesteps=cfg.train_timesteps, beta_schedule="squaredcos_cap_v2",
-                  prediction_type="v_prediction", clip_sample=True, clip_sample_range=1.0)  # fmt: skip
+    common = dict(
+        num_train_timesteps=cfg.train_timesteps,
+        beta_schedule="squaredcos_cap_v2",
+        prediction_type="v_prediction",
+        clip_sample=True,
+        clip_sample_range=1.0,
+    )
     if sampler == "ddpm":
         return DDPMScheduler(**common)
     # "trailing": few-step DDIM starts at the last training step (pure noise), not at T - T/k.
@@ -356,14 +390,25 @@ class VideoDiffusion(PretrainedModel):
             self.register_buffer("code_table", torch.zeros(c.codebook_size, c.code_dim))
             self.motion_in = nn.Linear(c.code_dim, c.cond_dim)
             self.motion_pos = nn.Parameter(torch.randn(c.code_length, c.cond_dim) * 0.02)
-        self.resampler = PerceiverResampler(c.cond_dim, c.resampler_latents, c.resampler_depth, c.resampler_heads,
-                                            mean_latents=c.resampler_mean_latents)  # fmt: skip
+        self.resampler = PerceiverResampler(
+            c.cond_dim, c.resampler_latents, c.resampler_depth, c.resampler_heads, mean_latents=c.resampler_mean_latents
+        )
         latents = c.resampler_latents + c.resampler_mean_latents
         self.null_context = nn.Parameter(torch.randn(latents, c.cond_dim) * 0.02)
         # 2. The (2+1)-D UNet.
         if c.unet == "avdc":
-            self.unet = AVDCUNet(c.in_channels, 3, c.channels, c.channel_mults, c.layers_per_block, c.attention_factors,
-                                 c.attention_head_dim, c.norm_groups, c.cond_dim, c.cond_mode)  # fmt: skip
+            self.unet = AVDCUNet(
+                c.in_channels,
+                3,
+                c.channels,
+                c.channel_mults,
+                c.layers_per_block,
+                c.attention_factors,
+                c.attention_head_dim,
+                c.norm_groups,
+                c.cond_dim,
+                c.cond_mode,
+            )
         else:
             self.unet = self._diffusers_unet()
         if c.target == "residual":  # the UNet's x0 starts at 0: the untrained model copies the first frame
@@ -381,13 +426,18 @@ class VideoDiffusion(PretrainedModel):
         levels = len(c.channel_mults)
         attn = [i >= levels - c.attention_levels for i in range(levels)]
         return UNet3DConditionModel(
-            sample_size=c.image_size[0], in_channels=c.in_channels, out_channels=3,
+            sample_size=c.image_size[0],
+            in_channels=c.in_channels,
+            out_channels=3,
             down_block_types=tuple("CrossAttnDownBlock3D" if a else "DownBlock3D" for a in attn),
             up_block_types=tuple("CrossAttnUpBlock3D" if a else "UpBlock3D" for a in reversed(attn)),
-            block_out_channels=tuple(c.widths), layers_per_block=c.layers_per_block, norm_num_groups=c.norm_groups,
-            cross_attention_dim=c.cond_dim, attention_head_dim=c.attention_heads,  # diffusers: this is the head count
+            block_out_channels=tuple(c.widths),
+            layers_per_block=c.layers_per_block,
+            norm_num_groups=c.norm_groups,
+            cross_attention_dim=c.cond_dim,
+            attention_head_dim=c.attention_heads,  # diffusers: this is the head count
             time_cond_proj_dim=c.cond_dim if c.cond_mode == "pooled" else None,
-        )  # fmt: skip
+        )
 
     @classmethod
     def upgrade_config(cls, config: dict) -> dict:
@@ -411,8 +461,10 @@ class VideoDiffusion(PretrainedModel):
         c = self.config
         want = (c.future_frames + 1, 3, *c.image_size)
         if video.ndim != 5 or tuple(video.shape[1:]) != want:
-            raise ValueError(f"'{VIDEO}' has shape {tuple(video.shape)}, expected (b, {', '.join(map(str, want))}) = "
-                             "(b 1+f 3 h w) in [-1, 1]")  # fmt: skip
+            raise ValueError(
+                f"'{VIDEO}' has shape {tuple(video.shape)}, expected (b, {', '.join(map(str, want))}) = "
+                "(b 1+f 3 h w) in [-1, 1]"
+            )
 
     def check_first(self, first: torch.Tensor) -> None:
         want = (3, *self.config.image_size)
@@ -425,8 +477,10 @@ class VideoDiffusion(PretrainedModel):
         c = self.config
         text, mask = batch[TEXT_TOKENS], batch[TEXT_MASK]  # (b l e), (b l)
         if text.ndim != 3 or text.shape[-1] != c.text_dim or text.shape[1] > c.max_text_tokens:
-            raise ValueError(f"'{TEXT_TOKENS}' must be (b, <= {c.max_text_tokens}, {c.text_dim}), got {tuple(text.shape)}"
-                             " - from another text encoder?")  # fmt: skip
+            raise ValueError(
+                f"'{TEXT_TOKENS}' must be (b, <= {c.max_text_tokens}, {c.text_dim}), got {tuple(text.shape)}"
+                " - from another text encoder?"
+            )
         pad = c.max_text_tokens - text.shape[1]  # one fixed-length sequence (paper, appendix "Video Prediction")
         text, mask = F.pad(text, (0, 0, 0, pad)), F.pad(mask.bool(), (0, pad), value=False)
         tokens = [self.text_in(text.to(self.text_in.weight.dtype)) + self.text_pos]
@@ -437,8 +491,10 @@ class VideoDiffusion(PretrainedModel):
                 got = None if codes is None else f"{codes.dtype} {tuple(codes.shape)}"
                 raise ValueError(f"'{CODES}' must be int64 (b, {c.code_length}) motion codes, got {got}")
             if codes.min() < 0 or codes.max() >= c.codebook_size:
-                raise ValueError(f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
-                                 " - from another tokenizer?")  # fmt: skip
+                raise ValueError(
+                    f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
+                    " - from another tokenizer?"
+                )
             tokens.append(self.motion_in(F.embedding(codes, self.code_table)) + self.motion_pos)  # (b q d)
             masks.append(torch.ones_like(codes, dtype=torch.bool))
         return self.resampler(torch.cat(tokens, dim=1), torch.cat(masks, dim=1))
@@ -451,14 +507,22 @@ class VideoDiffusion(PretrainedModel):
         tracks = batch.get(PLAN_TRACKS)
         if tracks is None or tracks.ndim != 4 or tracks.shape[:2] != (first.shape[0], c.future_frames):
             got = None if tracks is None else tuple(tracks.shape)
-            raise ValueError(f"geometry warp needs '{PLAN_TRACKS}': (b, {c.future_frames}, n, 2) tracks the codes "
-                             f"decode to at the generated frames' steps, got {got}")  # fmt: skip
+            raise ValueError(
+                f"geometry warp needs '{PLAN_TRACKS}': (b, {c.future_frames}, n, 2) tracks the codes "
+                f"decode to at the generated frames' steps, got {got}"
+            )
         if not torch.isfinite(tracks).all():
             raise ValueError(f"'{PLAN_TRACKS}' holds NaN or inf")
         return warp_first(first, tracks.to(first.device))
 
-    def denoise(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor,
-                warped: torch.Tensor | None = None) -> torch.Tensor:  # fmt: skip
+    def denoise(
+        self,
+        x_t: torch.Tensor,
+        t: torch.Tensor,
+        first: torch.Tensor,
+        context: torch.Tensor,
+        warped: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """(b 3 f h w) noisy target, (b) steps, (b 3 h w) first frame, (b m d) context -> (b 3 f h w) v.
 
         ``warped``: (b 3 f h w) the warped first frame (``geometry: warp``; None there: the unwarped
@@ -532,8 +596,15 @@ class VideoDiffusion(PretrainedModel):
         return loss, metrics
 
     # ------------------------------------------------------------------ sampling
-    def guided(self, x_t: torch.Tensor, t: torch.Tensor, first: torch.Tensor, context: torch.Tensor,
-               guidance: float, warped: torch.Tensor | None = None) -> torch.Tensor:  # fmt: skip
+    def guided(
+        self,
+        x_t: torch.Tensor,
+        t: torch.Tensor,
+        first: torch.Tensor,
+        context: torch.Tensor,
+        guidance: float,
+        warped: torch.Tensor | None = None,
+    ) -> torch.Tensor:
         """Classifier-free guidance: uncond + w (cond - uncond); w = 1 is the conditional pass, w = 0 the unconditional.
 
         The unconditional pass has the null context and, with the warp, the unwarped first frame.
@@ -545,14 +616,23 @@ class VideoDiffusion(PretrainedModel):
             return self.denoise(x_t, t, first, null)
         if warped is not None:
             warped = torch.cat([warped, repeat(first, "b c h w -> b c f h w", f=warped.shape[2])])
-        both = self.denoise(torch.cat([x_t, x_t]), torch.cat([t, t]), torch.cat([first, first]),
-                            torch.cat([context, null]), warped)  # fmt: skip
+        both = self.denoise(
+            torch.cat([x_t, x_t]), torch.cat([t, t]), torch.cat([first, first]), torch.cat([context, null]), warped
+        )
         cond, uncond = both.chunk(2)
         return uncond + guidance * (cond - uncond)
 
     @torch.no_grad()
-    def sample(self, batch: dict, first: torch.Tensor, sampler: str = "ddpm", steps: int | None = None,
-               guidance: float = 1.0, generator: torch.Generator | None = None, eta: float = 0.0) -> torch.Tensor:  # fmt: skip
+    def sample(
+        self,
+        batch: dict,
+        first: torch.Tensor,
+        sampler: str = "ddpm",
+        steps: int | None = None,
+        guidance: float = 1.0,
+        generator: torch.Generator | None = None,
+        eta: float = 0.0,
+    ) -> torch.Tensor:
         """(b 3 h w) first frames in [-1, 1] + conditioning -> (b f 3 h w) generated frames in [-1, 1].
 
         The scheduler denoises what the model diffuses (``target``); frames are made from it at the end.

@@ -34,15 +34,22 @@ import torch
 from amplify_wm.config import build_config
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.models.encoders import TextEncoderConfig
+from amplify_wm.data.inputs import text_embeddings
 from amplify_wm.errors import InputError
+from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.models.forward import CODES, TEXT_EMB, ForwardModel
 from amplify_wm.models.tokenizer import load_tokenizer
-from amplify_wm.data.inputs import text_embeddings
-from amplify_wm.pretrained import resolve_model_dir
-from amplify_wm.pretrained import CheckpointError, read_model_config
+from amplify_wm.pretrained import CheckpointError, read_model_config, resolve_model_dir
 from video_diffusion.data import decode_codes, pad_tokens, plan_tracks, resize_uint8
-from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VideoDiffusion, check_eta, prepare_frames, to_uint8
+from video_diffusion.model import (
+    PLAN_TRACKS,
+    TEXT_MASK,
+    TEXT_TOKENS,
+    VideoDiffusion,
+    check_eta,
+    prepare_frames,
+    to_uint8,
+)
 from video_diffusion.text import TextTokenCache
 
 Generators = torch.Generator | Callable[[int], torch.Generator] | None  # one for every segment, or one per segment
@@ -67,11 +74,15 @@ def load_forward_for(video: VideoDiffusion, path: str) -> tuple[ForwardModel, di
     meta = read_model_config(model_dir)
     want, got = video.config.tokenizer_fingerprint, forward.config.tokenizer_fingerprint
     if want != got:
-        raise CheckpointError(f"the forward model {model_dir} predicts the codes of tokenizer {got} "
-                              f"({forward.config.tokenizer_path}), the video model was trained on tokenizer {want} "
-                              f"({video.config.tokenizer_path}): the codes would mean something else")  # fmt: skip
+        raise CheckpointError(
+            f"the forward model {model_dir} predicts the codes of tokenizer {got} "
+            f"({forward.config.tokenizer_path}), the video model was trained on tokenizer {want} "
+            f"({video.config.tokenizer_path}): the codes would mean something else"
+        )
     if forward.config.cond.num_views != 1:
-        raise CheckpointError(f"{model_dir} takes {forward.config.cond.num_views} views; the video model plans from one")
+        raise CheckpointError(
+            f"{model_dir} takes {forward.config.cond.num_views} views; the video model plans from one"
+        )
     return forward, meta
 
 
@@ -102,18 +113,33 @@ class VideoPipeline:
     to its own ``image_size`` with the training clips' preprocessing (``prepare_frames``).
     """
 
-    def __init__(self, video: VideoDiffusion, text: TextTokenCache, frame_size: tuple[int, int],
-                 forward: ForwardModel | None = None, forward_text: TextEncoderConfig | None = None,
-                 tokenizer=None, cache_dir: str = "runs/cache"):  # fmt: skip
+    def __init__(
+        self,
+        video: VideoDiffusion,
+        text: TextTokenCache,
+        frame_size: tuple[int, int],
+        forward: ForwardModel | None = None,
+        forward_text: TextEncoderConfig | None = None,
+        tokenizer=None,
+        cache_dir: str = "runs/cache",
+    ):
         if video.config.use_motion and (forward is None or forward_text is None or tokenizer is None):
-            raise InputError("this video model is conditioned on motion codes: it needs its forward model (which "
-                             "plans them) and its tokenizer (which decodes them); pass forward=... and tokenizer=...")  # fmt: skip
+            raise InputError(
+                "this video model is conditioned on motion codes: it needs its forward model (which "
+                "plans them) and its tokenizer (which decodes them); pass forward=... and tokenizer=..."
+            )
         self.video, self.text, self.frame_size = video, text, tuple(frame_size)
         self.forward, self.forward_text, self.tokenizer, self.cache_dir = forward, forward_text, tokenizer, cache_dir
 
     @classmethod
-    def from_pretrained(cls, video: str, forward: str | None = None, tokenizer: str | None = None,
-                        cache_dir: str = "runs/cache", device: str | torch.device = "cpu") -> VideoPipeline:  # fmt: skip
+    def from_pretrained(
+        cls,
+        video: str,
+        forward: str | None = None,
+        tokenizer: str | None = None,
+        cache_dir: str = "runs/cache",
+        device: str | torch.device = "cpu",
+    ) -> VideoPipeline:
         """Load a trained video model (run folder or model dir), and for a motion model its forward model.
 
         ``tokenizer`` defaults to the one the video model was trained on (its recorded path); either
@@ -126,12 +152,16 @@ class VideoPipeline:
         fwd = ftext = tok = None
         if c.use_motion:
             if not forward:
-                raise InputError(f"{model_dir} is conditioned on motion codes: pass forward= (the forward model that "
-                                 "plans them, trained on the same tokenizer)")  # fmt: skip
+                raise InputError(
+                    f"{model_dir} is conditioned on motion codes: pass forward= (the forward model that "
+                    "plans them, trained on the same tokenizer)"
+                )
             fwd, fmeta = load_forward_for(model, forward)
             if tuple(fwd.config.cond.image_size) != frame_size:
-                raise CheckpointError(f"the forward model takes {fwd.config.cond.image_size} frames, the video model "
-                                      f"was trained on {frame_size} frames")  # fmt: skip
+                raise CheckpointError(
+                    f"the forward model takes {fwd.config.cond.image_size} frames, the video model "
+                    f"was trained on {frame_size} frames"
+                )
             ftext = build_config(TextEncoderConfig, fmeta["text"])
             tok, _ = load_tokenizer(tokenizer or c.tokenizer_path, c.tokenizer_fingerprint)
         return cls(model, text, frame_size, fwd, ftext, tok, cache_dir).to(device)
@@ -151,19 +181,30 @@ class VideoPipeline:
         """The video model's text keys for ``b`` clips, and the forward model's (b e) embedding (None: text only)."""
         if not isinstance(prompt, str) or not prompt.strip():
             raise InputError("the prompt is empty: the video model is conditioned on an instruction")
-        text = {k: v.to(self.device) for k, v in text_batch(self.text.get([prompt])[prompt],
-                                                            self.video.config.max_text_tokens, b).items()}  # fmt: skip
+        text = {
+            k: v.to(self.device)
+            for k, v in text_batch(self.text.get([prompt])[prompt], self.video.config.max_text_tokens, b).items()
+        }
         emb = None
         if self.forward is not None:
-            emb = text_embeddings(self.forward_text, [prompt], self.cache_dir)[prompt][None].expand(b, -1).to(self.device)
+            emb = (
+                text_embeddings(self.forward_text, [prompt], self.cache_dir)[prompt][None].expand(b, -1).to(self.device)
+            )
         return text, emb
 
-    def plan(self, frames: np.ndarray, text_emb: torch.Tensor, temperature: float = 0.0, top_k: int | None = None,
-             generator: torch.Generator | None = None) -> torch.Tensor:  # fmt: skip
+    def plan(
+        self,
+        frames: np.ndarray,
+        text_emb: torch.Tensor,
+        temperature: float = 0.0,
+        top_k: int | None = None,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
         """(b H W 3) uint8 frames + (b e) instruction embeddings -> (b q) the forward model's codes."""
         images = torch.from_numpy(np.ascontiguousarray(frames))[:, None].to(self.device)  # (b 1 H W 3)
-        return self.forward.generate({keys.IMAGES: images, TEXT_EMB: text_emb}, temperature=temperature, top_k=top_k,
-                                     generator=generator)  # fmt: skip
+        return self.forward.generate(
+            {keys.IMAGES: images, TEXT_EMB: text_emb}, temperature=temperature, top_k=top_k, generator=generator
+        )
 
     def decode_tracks(self, codes: torch.Tensor) -> np.ndarray:
         """(b q) codes -> (b t n 2) normalised tracks from the 20 x 20 grid (the tokenizer's decoding)."""
@@ -171,10 +212,23 @@ class VideoPipeline:
 
     # ------------------------------------------------------------------ the loop
     @torch.no_grad()
-    def rollout(self, first: torch.Tensor, plan_frames: np.ndarray | None, text: dict, text_emb: torch.Tensor | None,
-                segments: int | list[int] = 1, codes: Codes = None, sampler: str = "ddim", steps: int | None = None,
-                guidance: float = 1.0, eta: float = 0.0, generator: Generators = None, plan_generator: Generators = None,
-                temperature: float = 0.0, top_k: int | None = None) -> tuple[list[list[torch.Tensor]], list[dict]]:  # fmt: skip
+    def rollout(
+        self,
+        first: torch.Tensor,
+        plan_frames: np.ndarray | None,
+        text: dict,
+        text_emb: torch.Tensor | None,
+        segments: int | list[int] = 1,
+        codes: Codes = None,
+        sampler: str = "ddim",
+        steps: int | None = None,
+        guidance: float = 1.0,
+        eta: float = 0.0,
+        generator: Generators = None,
+        plan_generator: Generators = None,
+        temperature: float = 0.0,
+        top_k: int | None = None,
+    ) -> tuple[list[list[torch.Tensor]], list[dict]]:
         """Chained segments for a batch of clips; the loop every caller shares.
 
         ``first``: (b 3 h w) first frames in [-1, 1] at the model's size; ``plan_frames``: the same
@@ -197,7 +251,9 @@ class VideoPipeline:
         check_eta(sampler, eta)
         motion = video.config.use_motion
         if motion and codes is None and (self.forward is None or plan_frames is None or text_emb is None):
-            raise InputError("planning codes needs the forward model, the uint8 first frames and the instruction embedding")
+            raise InputError(
+                "planning codes needs the forward model, the uint8 first frames and the instruction embedding"
+            )
         current = first
         frames = None if plan_frames is None else [np.asarray(f) for f in plan_frames]  # (H W 3) uint8 per clip
         out: list[list[torch.Tensor]] = [[] for _ in range(b)]
@@ -216,7 +272,9 @@ class VideoPipeline:
                 cond[CODES] = seg_codes
                 if video.config.geometry == "warp":  # the tracks the codes decode to, at the frames' steps
                     c = video.config
-                    cond[PLAN_TRACKS] = plan_tracks(self.tokenizer, seg_codes, c.horizon, c.future_frames).to(self.device)
+                    cond[PLAN_TRACKS] = plan_tracks(self.tokenizer, seg_codes, c.horizon, c.future_frames).to(
+                        self.device
+                    )
             # 2. Sample the segment's frames from its first frame.
             clip = video.sample(cond, current[live], sampler, steps, guidance, _generator(generator, k), eta=eta)
             steps_log.append({"live": live, "codes": seg_codes})
@@ -231,10 +289,19 @@ class VideoPipeline:
         return out, steps_log
 
     @torch.no_grad()
-    def __call__(self, image: np.ndarray, prompt: str, num_inference_steps: int | None = None,
-                 guidance_scale: float = 1.0, segments: int = 1, generator: torch.Generator | None = None,
-                 sampler: str = "ddim", eta: float = 0.0, temperature: float = 0.0,
-                 top_k: int | None = None) -> VideoPipelineOutput:  # fmt: skip
+    def __call__(
+        self,
+        image: np.ndarray,
+        prompt: str,
+        num_inference_steps: int | None = None,
+        guidance_scale: float = 1.0,
+        segments: int = 1,
+        generator: torch.Generator | None = None,
+        sampler: str = "ddim",
+        eta: float = 0.0,
+        temperature: float = 0.0,
+        top_k: int | None = None,
+    ) -> VideoPipelineOutput:
         """One clip of ``segments`` motion windows from ``image`` ((H W 3) uint8 RGB at the data's frame size).
 
         ``num_inference_steps``: denoising steps (default 100 for DDPM, 10 for DDIM);
@@ -245,17 +312,30 @@ class VideoPipeline:
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[-1] != 3:
             raise InputError(f"image must be (H W 3) uint8 RGB, got {image.dtype} {image.shape}")
         if tuple(image.shape[:2]) != self.frame_size:
-            raise InputError(f"image is {image.shape[0]}x{image.shape[1]} (H x W); the models take "
-                             f"{self.frame_size[0]}x{self.frame_size[1]}: resize it the way the training frames were made")  # fmt: skip
+            raise InputError(
+                f"image is {image.shape[0]}x{image.shape[1]} (H x W); the models take "
+                f"{self.frame_size[0]}x{self.frame_size[1]}: resize it the way the training frames were made"
+            )
         if not isinstance(segments, int) or segments < 1:
             raise InputError(f"segments must be an integer >= 1, got {segments!r}")
         # 2. Conditioning.
         text, emb = self.encode_prompt(prompt)
         first = prepare_frames(torch.from_numpy(image).to(self.device), self.video.config.image_size)[None]
         # 3. The chained segments.
-        clips, log = self.rollout(first, image[None], text, emb, segments, sampler=sampler, steps=num_inference_steps,
-                                  guidance=guidance_scale, eta=eta, generator=generator, temperature=temperature,
-                                  top_k=top_k)  # fmt: skip
+        clips, log = self.rollout(
+            first,
+            image[None],
+            text,
+            emb,
+            segments,
+            sampler=sampler,
+            steps=num_inference_steps,
+            guidance=guidance_scale,
+            eta=eta,
+            generator=generator,
+            temperature=temperature,
+            top_k=top_k,
+        )
         # 4. Frames, plans and their tracks.
         frames = np.concatenate([to_uint8(first)] + [to_uint8(seg) for seg in clips[0]])
         plans = [step["codes"][0].cpu() for step in log if step["codes"] is not None]

@@ -40,8 +40,9 @@ class TextTokenEncoder(TextEncoder):
         for text in texts:  # one at a time: no padding enters any state
             batch = self.tokenizer([text], truncation=True, max_length=self.cfg.max_length, return_tensors="pt")
             with torch.no_grad():
-                hidden = self.model(input_ids=batch["input_ids"].to(self.device),
-                                    attention_mask=batch["attention_mask"].to(self.device)).last_hidden_state  # fmt: skip
+                hidden = self.model(
+                    input_ids=batch["input_ids"].to(self.device), attention_mask=batch["attention_mask"].to(self.device)
+                ).last_hidden_state
             out.append(hidden[0].float().cpu().clone())  # (l e)
         return out
 
@@ -88,10 +89,14 @@ class TextTokenCache:
         with safe_open(str(self.path), framework="pt", device="cpu") as f:
             meta = f.metadata() or {}
             if meta.get("format") != TOKEN_CACHE_FORMAT or meta.get("version") != TOKEN_CACHE_VERSION:
-                raise ValueError(f"{self.path} is not a version-{TOKEN_CACHE_VERSION} text-token cache (metadata {meta})")
+                raise ValueError(
+                    f"{self.path} is not a version-{TOKEN_CACHE_VERSION} text-token cache (metadata {meta})"
+                )
             if meta.get("signature") != self.encoder.signature:
-                raise ValueError(f"text-token cache {self.path} was written by {meta.get('signature')!r}, not "
-                                 f"{self.encoder.signature!r}; delete it or use another cache_dir")  # fmt: skip
+                raise ValueError(
+                    f"text-token cache {self.path} was written by {meta.get('signature')!r}, not "
+                    f"{self.encoder.signature!r}; delete it or use another cache_dir"
+                )
             return {k: f.get_tensor(k) for k in f.keys()}  # noqa: SIM118
 
     def _write(self) -> None:

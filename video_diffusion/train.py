@@ -16,9 +16,9 @@ import torch
 from amplify_wm.config import ConfigError, derive_field, to_dict
 from amplify_wm.data.dataset import DataConfig
 from amplify_wm.models.encoders import TextEncoderConfig, resolve_text_config
-from amplify_wm.training.runs import train_stage
 from amplify_wm.models.tokenizer import load_tokenizer
 from amplify_wm.pretrained import bind_tokenizer
+from amplify_wm.training.runs import train_stage
 from amplify_wm.training.trainer import TrainConfig, seed_everything
 from video_diffusion.data import make_clips
 from video_diffusion.model import VideoDiffusion, VideoDiffusionConfig
@@ -29,9 +29,7 @@ log = logging.getLogger(__name__)
 
 def _avdc_train() -> TrainConfig:
     """AVDC's optimisation: Adam 1e-4, no weight decay, gradient clipping 1.0, EMA 0.999."""
-    return TrainConfig(lr=1e-4, weight_decay=0.0, clip_grad=1.0, ema=True, ema_decay=0.999, batch_size=16,
-                       grad_accum=1)  # fmt: skip
-
+    return TrainConfig(lr=1e-4, weight_decay=0.0, clip_grad=1.0, ema=True, ema_decay=0.999, batch_size=16, grad_accum=1)
 
 
 @dataclasses.dataclass
@@ -56,11 +54,15 @@ def resolve_model_config(cfg: TrainVideoConfig, text_dim: int, tokenizer) -> Vid
     """The model config with everything the data, text encoder and tokenizer fix filled in (checked)."""
     m = cfg.model
     if cfg.data.sample_views != 1:
-        raise ConfigError(f"the video model renders one camera: data needs one view per sample (views "
-                          f"{cfg.data.views}: set data.view_samples true or name one view)")  # fmt: skip
+        raise ConfigError(
+            f"the video model renders one camera: data needs one view per sample (views "
+            f"{cfg.data.views}: set data.view_samples true or name one view)"
+        )
     if m.use_motion and not cfg.tokenizer:
-        raise ConfigError("model.use_motion is true: set tokenizer to the frozen motion tokenizer's folder "
-                          "(or model.use_motion false for the text-only baseline)")  # fmt: skip
+        raise ConfigError(
+            "model.use_motion is true: set tokenizer to the frozen motion tokenizer's folder "
+            "(or model.use_motion false for the text-only baseline)"
+        )
     if not m.use_motion and cfg.tokenizer:
         raise ConfigError("model.use_motion is false (text only): set tokenizer null, this model reads no codes")
     m = derive_field(m, "horizon", cfg.data.horizon, "model")
@@ -101,7 +103,10 @@ def train_video(cfg: TrainVideoConfig) -> dict:
     train_set = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
     val_set = make_clips(cfg.data, "val", model_cfg, text, cfg.cache_dir, tok) if cfg.data.val_fraction else None
     n_params = sum(p.numel() for p in model.parameters())
-    log.info("video model (%s): %.2fM parameters, %d training clips",
-             "text + motion" if model_cfg.use_motion else "text only", n_params / 1e6, len(train_set))  # fmt: skip
+    log.info(
+        "video model (%s): %.2fM parameters, %d training clips",
+        "text + motion" if model_cfg.use_motion else "text only",
+        n_params / 1e6,
+        len(train_set),
+    )
     return train_stage(model, train_set, val_set, cfg, {"data": to_dict(cfg.data), "text": to_dict(cfg.text)})
-

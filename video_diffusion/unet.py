@@ -43,8 +43,8 @@ def as_3d(x: torch.Tensor) -> bool:
     They are the same convolutions either way (the same weights; outputs equal to float rounding).
     Folding frames or pixels into the batch costs two copies of the activations per convolution.
     On a CPU that is 1.07-1.19x of a training step on one thread and 1.66x on two, and 1.32x / 1.49x
-    of a forward pass (64 px preset, ``benchmarks/bench_video_conv_layout.py``). So a CPU skips the copies. On a GPU the copies
-    are cheap and per-frame 2-D kernels are the tuned ones, so the folded form stays there; it was
+    of a forward pass (64 px preset, ``benchmarks/bench_video_conv_layout.py``). So a CPU skips the copies.
+    On a GPU the copies are cheap and per-frame 2-D kernels are the tuned ones, so the folded form stays there; it was
     not timed there.
     """
     return x.device.type == "cpu"
@@ -81,8 +81,9 @@ class PerFrame(nn.Module):
         self.spatial = spatial
         self.temporal = Temporal(temporal_channels) if temporal_channels else None
         # A plain zero-padded Conv2d can run as a 1 x k x k Conv3d; diffusers' resampling modules cannot.
-        self.unfoldable = isinstance(spatial, nn.Conv2d) and spatial.padding_mode == "zeros" \
-            and not isinstance(spatial.padding, str)  # fmt: skip
+        self.unfoldable = (
+            isinstance(spatial, nn.Conv2d) and spatial.padding_mode == "zeros" and not isinstance(spatial.padding, str)
+        )
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (b c f h w) -> (b c' f h' w')
         y = self.as_conv3d(x) if self.unfoldable and as_3d(x) else self.folded(x)
@@ -97,8 +98,15 @@ class PerFrame(nn.Module):
     def as_conv3d(self, x: torch.Tensor) -> torch.Tensor:
         """A spatial Conv2d as a 1 x k x k Conv3d over (f h w), with no copy of ``x``."""
         c = self.spatial
-        return F.conv3d(x, c.weight[:, :, None], c.bias, stride=(1, *c.stride), padding=(0, *c.padding),
-                        dilation=(1, *c.dilation), groups=c.groups)  # fmt: skip
+        return F.conv3d(
+            x,
+            c.weight[:, :, None],
+            c.bias,
+            stride=(1, *c.stride),
+            padding=(0, *c.padding),
+            dilation=(1, *c.dilation),
+            groups=c.groups,
+        )
 
 
 def conv3x3(cin: int, cout: int) -> PerFrame:
@@ -133,8 +141,9 @@ class SpatialAttention(nn.Module):
 
         super().__init__()
         heads = max(1, channels // head_dim)
-        common = dict(heads=heads, dim_head=channels // heads, bias=True, norm_num_groups=groups,
-                      residual_connection=True)  # fmt: skip
+        common = dict(
+            heads=heads, dim_head=channels // heads, bias=True, norm_num_groups=groups, residual_connection=True
+        )
         self.self_attn = Attention(channels, **common)
         self.cross_attn = Attention(channels, cross_attention_dim=context_dim, **common) if context_dim else None
 
@@ -163,9 +172,20 @@ class AVDCUNet(nn.Module):
     ``h`` and ``w`` must be divisible by 2 ** (levels - 1); any number of frames.
     """
 
-    def __init__(self, in_channels: int, out_channels: int, channels: int, channel_mults: list[int],
-                 res_blocks: int, attention_factors: list[int], head_dim: int, groups: int, cond_dim: int,
-                 cond_mode: str = "pooled", dropout: float = 0.0):  # fmt: skip
+    def __init__(
+        self,
+        in_channels: int,
+        out_channels: int,
+        channels: int,
+        channel_mults: list[int],
+        res_blocks: int,
+        attention_factors: list[int],
+        head_dim: int,
+        groups: int,
+        cond_dim: int,
+        cond_mode: str = "pooled",
+        dropout: float = 0.0,
+    ):
         from diffusers.models.downsampling import Downsample2D
         from diffusers.models.embeddings import TimestepEmbedding, Timesteps
         from diffusers.models.upsampling import Upsample2D
@@ -194,14 +214,19 @@ class AVDCUNet(nn.Module):
                     attns.append(SpatialAttention(ch, head_dim, groups, context_dim))
                 skips.append(ch)
             last = i == len(widths) - 1
-            down = None if last else PerFrame(Downsample2D(ch, use_conv=True, padding=1, name="op"), ch)  # space only; "op": one name per weight
+            down = (
+                None if last else PerFrame(Downsample2D(ch, use_conv=True, padding=1, name="op"), ch)
+            )  # space only; "op": one name per weight
             self.down.append(Level(blocks, attns, down))
             if not last:
                 skips.append(ch)
                 ds *= 2
         # 3. Middle: ResNet, attention, ResNet.
-        self.mid = Level([ResBlock(ch, ch, emb_dim, groups, dropout), ResBlock(ch, ch, emb_dim, groups, dropout)],
-                         [SpatialAttention(ch, head_dim, groups, context_dim)], None)  # fmt: skip
+        self.mid = Level(
+            [ResBlock(ch, ch, emb_dim, groups, dropout), ResBlock(ch, ch, emb_dim, groups, dropout)],
+            [SpatialAttention(ch, head_dim, groups, context_dim)],
+            None,
+        )
         # 4. Up: res_blocks + 1 ResNet blocks per level, each reading one skip connection.
         self.up = nn.ModuleList()
         for i, width in reversed(list(enumerate(widths))):
@@ -234,8 +259,9 @@ class AVDCUNet(nn.Module):
         """The UNet body on a given embedding (b e): ``forward`` is ``run(sample, embed(t, context), context)``."""
         down = 2 ** (self.levels - 1)
         if sample.ndim != 5 or sample.shape[-1] % down or sample.shape[-2] % down:
-            raise ValueError(f"UNet input must be (b c f h w) with h and w divisible by {down}, "
-                             f"got {tuple(sample.shape)}")  # fmt: skip
+            raise ValueError(
+                f"UNet input must be (b c f h w) with h and w divisible by {down}, got {tuple(sample.shape)}"
+            )
         ctx = context if self.cond_mode == "cross_attention" else None
         x = self.conv_in(sample)
         skips = [x]

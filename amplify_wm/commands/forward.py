@@ -20,17 +20,16 @@ import torch
 from amplify_wm.config import atomic_write_text, build_config, derive_field, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.models.encoders import TextEncoderConfig, make_text_encoder, resolve_text_config
-from amplify_wm.errors import InputError
-from amplify_wm.models.forward import CODES, ForwardConfig, ForwardModel, RegressorConfig, TrackRegressor
 from amplify_wm.data.inputs import check_data_fits, make_inputs, text_embeddings
+from amplify_wm.errors import InputError
 from amplify_wm.metrics import TrackScores
+from amplify_wm.models.encoders import TextEncoderConfig, make_text_encoder, resolve_text_config
+from amplify_wm.models.forward import CODES, ForwardConfig, ForwardModel, RegressorConfig, TrackRegressor
+from amplify_wm.models.tokenizer import MotionTokenizer, load_tokenizer
 from amplify_wm.planning import load_rgb, plan_tracks
-from amplify_wm.training.runs import resolve_device, train_stage
-from amplify_wm.tracks.viz import tracks_gif
-from amplify_wm.models.tokenizer import MotionTokenizer
 from amplify_wm.pretrained import CheckpointError, bind_tokenizer, load_model
-from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.tracks.viz import tracks_gif
+from amplify_wm.training.runs import resolve_device, train_stage
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything, to_device
 
 log = logging.getLogger(__name__)
@@ -39,6 +38,7 @@ log = logging.getLogger(__name__)
 # ---------------------------------------------------------------------- tokenizer identity
 
 # ---------------------------------------------------------------------- data
+
 
 # ---------------------------------------------------------------------- training
 @dataclasses.dataclass
@@ -77,8 +77,9 @@ def train_forward(cfg: TrainForwardConfig) -> dict:
     cfg = dataclasses.replace(cfg, text=resolve_text_config(cfg.text))  # auto -> t5 or minilm, as stored
     tokenizer, fp = load_tokenizer(cfg.tokenizer)
     cond = derive_field(cfg.model.cond, "text_dim", _text_dim(cfg.text), "model.cond")
-    model_cfg = bind_tokenizer(dataclasses.replace(cfg.model, cond=cond), tokenizer, fp, cfg.tokenizer,
-                               cfg.data.sample_views, cfg.data.horizon)  # fmt: skip
+    model_cfg = bind_tokenizer(
+        dataclasses.replace(cfg.model, cond=cond), tokenizer, fp, cfg.tokenizer, cfg.data.sample_views, cfg.data.horizon
+    )
     check_data_fits(cfg.data, model_cfg.cond, "train forward")
     cfg = dataclasses.replace(cfg, model=model_cfg)
     # 2. Model (seeded), then its inputs (the frozen-encoder cache needs the model's encoder).
@@ -142,7 +143,9 @@ class EvalForwardConfig:
         if self.split not in ("val", "train", "all"):
             raise ValueError(f"split must be val, train or all, got {self.split!r}")
         if self.sample_temperature is not None and not self.sample_temperature > 0:
-            raise ValueError(f"sample_temperature must be > 0 (or null to skip sampled plans), got {self.sample_temperature}")
+            raise ValueError(
+                f"sample_temperature must be > 0 (or null to skip sampled plans), got {self.sample_temperature}"
+            )
 
 
 @torch.no_grad()
@@ -190,20 +193,27 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     if not scores.windows:
         raise InputError(f"split {cfg.split!r} has no windows")
     n = scores.windows[TrackScores.ALL]
-    result = {"checkpoint": str(model_dir), "split": cfg.split, "episodes": len(inputs.windows.refs),
-              "plans": {name: {"temperature": t, "top_k": k} for name, (t, k) in plans.items()},
-              "token_accuracy": token_hits["amplify"] / n,
-              **({"token_accuracy_sampled": token_hits["amplify_sampled"] / n} if "amplify_sampled" in plans else {}),
-              **scores.result(),
-              "paper_libero": {"amplify": {"mse": 0.006, "pixel_accuracy": 0.629, "delta_auc": 0.913},
-                               "atm": {"mse": 0.022, "pixel_accuracy": 0.250, "delta_auc": 0.767}}}  # fmt: skip
+    result = {
+        "checkpoint": str(model_dir),
+        "split": cfg.split,
+        "episodes": len(inputs.windows.refs),
+        "plans": {name: {"temperature": t, "top_k": k} for name, (t, k) in plans.items()},
+        "token_accuracy": token_hits["amplify"] / n,
+        **({"token_accuracy_sampled": token_hits["amplify_sampled"] / n} if "amplify_sampled" in plans else {}),
+        **scores.result(),
+        "paper_libero": {
+            "amplify": {"mse": 0.006, "pixel_accuracy": 0.629, "delta_auc": 0.913},
+            "atm": {"mse": 0.022, "pixel_accuracy": 0.250, "delta_auc": 0.767},
+        },
+    }
     if baseline:
         result["regression_mse_over_amplify_mse"] = result["regression"]["mse"] / max(result["amplify"]["mse"], 1e-12)
     out = Path(cfg.out) if cfg.out else model_dir.parent / f"eval_forward_{cfg.split}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     if cfg.gif:
-        result["gif"] = str(_prediction_gif(model, tokenizer, baseline, inputs, base_inputs, out.with_suffix(".gif"),
-                                            device))  # fmt: skip
+        result["gif"] = str(
+            _prediction_gif(model, tokenizer, baseline, inputs, base_inputs, out.with_suffix(".gif"), device)
+        )
     atomic_write_text(out, json.dumps(result, indent=2))
     result["out"] = str(out)
     return result
@@ -242,7 +252,6 @@ class PredictTracksConfig:
     device: str = "auto"
 
 
-
 @torch.no_grad()
 def predict_tracks(cfg: PredictTracksConfig) -> dict:
     from PIL import Image
@@ -269,5 +278,3 @@ def predict_tracks(cfg: PredictTracksConfig) -> dict:
     out.parent.mkdir(parents=True, exist_ok=True)
     Image.fromarray(drawn).save(out)
     return {"out": str(out), "codes": codes.tolist(), "prompt": cfg.prompt}
-
-

@@ -28,13 +28,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+from amplify_wm.commands import main_report
 from amplify_wm.config import ConfigError, atomic_write_text, load_config, save_config
 from amplify_wm.extensions import branch_commands
 from amplify_wm.pretrained import fingerprint
-from amplify_wm.commands import main_report
 from amplify_wm.sim.record import MetaWorldDataConfig
-from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once
 from amplify_wm.tracks.preprocess import TracksConfig
+from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once
 
 log = logging.getLogger(__name__)
 
@@ -113,8 +113,10 @@ class MainContext:
 # ---------------------------------------------------------------------- stage bookkeeping
 def _peak_rss_mb() -> dict[str, float]:
     """Peak resident memory so far (Linux reports KiB): this process, and its largest finished child."""
-    return {"self": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            "children": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024}  # fmt: skip
+    return {
+        "self": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+        "children": resource.getrusage(resource.RUSAGE_CHILDREN).ru_maxrss / 1024,
+    }
 
 
 class StageLog:
@@ -139,8 +141,14 @@ class StageLog:
         log.info("main job: %s ...", name)
         t0 = time.perf_counter()
         result = fn()
-        self.records[name] = {"key": key, "outputs": [str(p) for p in outputs], "result": result, "skipped": False,
-                              "seconds": round(time.perf_counter() - t0, 1), "peak_rss_mb": _peak_rss_mb()}  # fmt: skip
+        self.records[name] = {
+            "key": key,
+            "outputs": [str(p) for p in outputs],
+            "result": result,
+            "skipped": False,
+            "seconds": round(time.perf_counter() - t0, 1),
+            "peak_rss_mb": _peak_rss_mb(),
+        }
         self.ran.append(name)
         self.save()
         log.info("main job: %s done in %.0f s", name, self.records[name]["seconds"])
@@ -148,8 +156,9 @@ class StageLog:
 
     def save(self) -> None:
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(self.path, json.dumps({"version": MAIN_JOB_VERSION, "stages": self.records}, indent=2,
-                                                default=str))  # fmt: skip
+        atomic_write_text(
+            self.path, json.dumps({"version": MAIN_JOB_VERSION, "stages": self.records}, indent=2, default=str)
+        )
 
 
 def reject_owned(overrides: dict[str, Any], owned, where: str, values: dict[str, Any] | None = None) -> None:
@@ -157,8 +166,12 @@ def reject_owned(overrides: dict[str, Any], owned, where: str, values: dict[str,
     equal to an ``owned`` one or under it (``data`` owns ``data.tasks``). With ``values``, setting
     a key to exactly the main job's value is allowed."""
     owned = list(owned)
-    clash = sorted(k for k in overrides if any(k == o or k.startswith(o + ".") for o in owned)
-                   and not (values is not None and k in values and overrides[k] == values[k]))  # fmt: skip
+    clash = sorted(
+        k
+        for k in overrides
+        if any(k == o or k.startswith(o + ".") for o in owned)
+        and not (values is not None and k in values and overrides[k] == values[k])
+    )
     if clash:
         raise ConfigError(f"{where} sets {clash}, which the main job sets itself (it sets {sorted(owned)})")
 
@@ -199,16 +212,23 @@ def _stage_configs(cfg: MainConfig, out: Path) -> _StageConfigs:
     branches = _branches()
     unknown = sorted(set(cfg.branches) - set(branches))
     if unknown:
-        raise ConfigError(f"branches: no installed branch is called {unknown} (installed: {sorted(branches)}); "
-                          "is the package installed (pip install -e .)?")  # fmt: skip
+        raise ConfigError(
+            f"branches: no installed branch is called {unknown} (installed: {sorted(branches)}); "
+            "is the package installed (pip install -e .)?"
+        )
     branch_cfgs = {name: branches[name].main_job_config(spec) for name, spec in cfg.branches.items()}
     cache = str(out / "cache")
     views = list(cfg.tracks.views or cfg.data.cameras)
     data_over = {"data.data": cfg.data.out_dir, "data.tracks": str(cfg.tracks_dir), "data.views": views}
-    tok_cfg = _load_stage(TrainTokenizerConfig, cfg.tokenizer, {**data_over, "out_dir": str(out / "tokenizer")},
-                          "tokenizer")  # fmt: skip
-    fwd_over = {**data_over, "out_dir": str(out / "forward"), "tokenizer": str(out / "tokenizer" / "model"),
-                "cache_dir": cache}  # fmt: skip
+    tok_cfg = _load_stage(
+        TrainTokenizerConfig, cfg.tokenizer, {**data_over, "out_dir": str(out / "tokenizer")}, "tokenizer"
+    )
+    fwd_over = {
+        **data_over,
+        "out_dir": str(out / "forward"),
+        "tokenizer": str(out / "tokenizer" / "model"),
+        "cache_dir": cache,
+    }
     fwd_cfg = _load_stage(TrainForwardConfig, cfg.forward, fwd_over, "forward")
     reg_over = {**data_over, "out_dir": str(out / "regressor"), "cache_dir": cache}
     reg_cfg = _load_stage(TrainRegressorConfig, cfg.regressor, reg_over, "regressor")
@@ -230,26 +250,43 @@ def _data_and_tracks(cfg: MainConfig, stages: StageLog, out: Path) -> tuple[dict
     # 2. Tracks from every tracker.
     roots = {}
     for name in cfg.trackers:
-        tcfg = dataclasses.replace(cfg.tracks, tracker=name, data=cfg.data.out_dir,
-                                   out_dir=str(Path(cfg.tracks.out_dir) / name))  # fmt: skip
-        stages.run(f"tracks_{name}", stable_hash([data_key, stable_config(tcfg, ("workers",))]),
-                   lambda t=tcfg: (run_tracks(t), str(t.out_dir))[1], (tcfg.out_dir,))  # fmt: skip
+        tcfg = dataclasses.replace(
+            cfg.tracks, tracker=name, data=cfg.data.out_dir, out_dir=str(Path(cfg.tracks.out_dir) / name)
+        )
+        stages.run(
+            f"tracks_{name}",
+            stable_hash([data_key, stable_config(tcfg, ("workers",))]),
+            lambda t=tcfg: (run_tracks(t), str(t.out_dir))[1],
+            (tcfg.out_dir,),
+        )
         roots[name] = tcfg.out_dir
     tracks_key = stable_hash([data_key, stable_config(cfg.tracks, ("workers", "tracker", "out_dir"))])
 
     # 3. Tracker report against the sim ground truth, and a GIF.
     def tracker_stage() -> dict:
         reader = MetaWorldReader(cfg.data.out_dir, views=cfg.tracks.views)
-        rep = tracker_report(reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"},
-                             image_size=tuple(cfg.data.image_size))  # fmt: skip
+        rep = tracker_report(
+            reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"}, image_size=tuple(cfg.data.image_size)
+        )
         rep["generation"] = {k: gen[k] for k in ("expert_success_rate", "episodes_recorded", "seconds")}
         atomic_write_text(out / "tracker_report.json", json.dumps(rep, indent=2))
-        gif = visualize_tracks(VizTracksConfig(data=cfg.data.out_dir, tracks=list(roots.values()), labels=list(roots),
-                                               out=str(out / "tracks.gif"), hide_static=cfg.hide_static))  # fmt: skip
+        gif = visualize_tracks(
+            VizTracksConfig(
+                data=cfg.data.out_dir,
+                tracks=list(roots.values()),
+                labels=list(roots),
+                out=str(out / "tracks.gif"),
+                hide_static=cfg.hide_static,
+            )
+        )
         return {**rep, "gif": str(gif)}
 
-    trackers = stages.run("tracker_report", stable_hash([tracks_key, cfg.trackers, cfg.hide_static]), tracker_stage,
-                          (out / "tracker_report.json", out / "tracks.gif"))  # fmt: skip
+    trackers = stages.run(
+        "tracker_report",
+        stable_hash([tracks_key, cfg.trackers, cfg.hide_static]),
+        tracker_stage,
+        (out / "tracker_report.json", out / "tracks.gif"),
+    )
     return gen, trackers, tracks_key
 
 
@@ -270,19 +307,28 @@ def _world_model(stages: StageLog, sc: _StageConfigs, tracks_key: str, out: Path
     tok_dir = _train_stage(stages, "tokenizer", "tokenizer", sc.tokenizer, tok_key, train_tokenizer)
     tok_fp = fingerprint(tok_dir)
     tok_json = out / "tokenizer" / "eval_tokenizer_val.json"
-    tok_eval = stages.run("eval_tokenizer", tok_fp, lambda: eval_tokenizer(EvalTokenizerConfig(
-        checkpoint=tok_dir, out=str(tok_json))), (tok_json,))  # fmt: skip
+    tok_eval = stages.run(
+        "eval_tokenizer",
+        tok_fp,
+        lambda: eval_tokenizer(EvalTokenizerConfig(checkpoint=tok_dir, out=str(tok_json))),
+        (tok_json,),
+    )
 
-    fwd_key = stable_hash({"stage": "forward", "config": stable_config(sc.forward), "tokenizer": tok_fp,
-                           "tracks": tracks_key})  # fmt: skip
+    fwd_key = stable_hash(
+        {"stage": "forward", "config": stable_config(sc.forward), "tokenizer": tok_fp, "tracks": tracks_key}
+    )
     fwd_dir = _train_stage(stages, "forward", "forward", sc.forward, fwd_key, train_forward)
     reg_key = stable_hash({"stage": "regressor", "config": stable_config(sc.regressor), "tracks": tracks_key})
     reg_dir = _train_stage(stages, "regressor", "regressor", sc.regressor, reg_key, train_regressor)
     fwd_json = out / "forward" / "eval_forward_val.json"
-    fwd_eval = stages.run("eval_forward", stable_hash([fingerprint(fwd_dir), fingerprint(reg_dir)]),
-                          lambda: eval_forward(EvalForwardConfig(checkpoint=fwd_dir, baseline=reg_dir,
-                                                                 cache_dir=sc.cache, out=str(fwd_json))),
-                          (fwd_json,))  # fmt: skip
+    fwd_eval = stages.run(
+        "eval_forward",
+        stable_hash([fingerprint(fwd_dir), fingerprint(reg_dir)]),
+        lambda: eval_forward(
+            EvalForwardConfig(checkpoint=fwd_dir, baseline=reg_dir, cache_dir=sc.cache, out=str(fwd_json))
+        ),
+        (fwd_json,),
+    )
     return tok_eval, fwd_eval, {"tokenizer": tok_dir, "forward": fwd_dir, "regressor": reg_dir}
 
 
@@ -301,9 +347,18 @@ def run_main(cfg: MainConfig) -> dict:
     tok_eval, fwd_eval, dirs = _world_model(stages, sc, tracks_key, out)  # 4-5
 
     # 6. The branches, each on the same data and world model.
-    ctx = MainContext(out_dir=out, data_dir=cfg.data.out_dir, tracks_dir=str(cfg.tracks_dir), views=sc.views,
-                      tokenizer=dirs["tokenizer"], forward=dirs["forward"], regressor=dirs["regressor"],
-                      cache_dir=sc.cache, data_key=tracks_key, run_stage=stages.run)  # fmt: skip
+    ctx = MainContext(
+        out_dir=out,
+        data_dir=cfg.data.out_dir,
+        tracks_dir=str(cfg.tracks_dir),
+        views=sc.views,
+        tokenizer=dirs["tokenizer"],
+        forward=dirs["forward"],
+        regressor=dirs["regressor"],
+        cache_dir=sc.cache,
+        data_key=tracks_key,
+        run_stage=stages.run,
+    )
     branch_sections = []
     for name, branch_cfg in sc.branch_cfgs.items():
         log.info("main job: the %s branch", name)
@@ -314,5 +369,10 @@ def run_main(cfg: MainConfig) -> dict:
     sections = main_report.world_model_sections(gen, trackers, tok_eval, fwd_eval, out)
     report = main_report.write(cfg, out, sections + branch_sections, stages, time.perf_counter() - t_start)
     print(f"\nreport: {report['html']}\n(Markdown twin: {report['markdown']})", flush=True)
-    return {"report": report["html"], "markdown": report["markdown"], "stages": str(stages.path),
-            "ran": stages.ran, "seconds": round(time.perf_counter() - t_start, 1)}  # fmt: skip
+    return {
+        "report": report["html"],
+        "markdown": report["markdown"],
+        "stages": str(stages.path),
+        "ran": stages.ran,
+        "seconds": round(time.perf_counter() - t_start, 1),
+    }

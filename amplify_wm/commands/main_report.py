@@ -13,9 +13,11 @@ from amplify_wm.report import Figure, Section, Table, write_report
 
 TRACK_METRICS = ("mse", "pixel_accuracy", "delta_auc")
 TRACK_COLUMNS = ["MSE ↓", "pixel acc ↑", "ΔAUC ↑"]
-TINY_NOTE = ("These are tiny models trained for minutes on 2 demos per task: their numbers show that every "
-             "part of the pipeline works, not what AMPLIFY can do. The experiments presets (configs/experiments/, "
-             "docs/RESULTS.md) train the same code at a scale where the comparisons mean something.")  # fmt: skip
+TINY_NOTE = (
+    "These are tiny models trained for minutes on 2 demos per task: their numbers show that every "
+    "part of the pipeline works, not what AMPLIFY can do. The experiments presets (configs/experiments/, "
+    "docs/RESULTS.md) train the same code at a scale where the comparisons mean something."
+)
 
 
 def metric_rows(named: dict[str, dict | None], metrics: tuple[str, ...] = TRACK_METRICS) -> list[list]:
@@ -29,8 +31,14 @@ def stage_summary(stages) -> list[list]:
     rows = []
     for name, rec in stages.records.items():
         rss = rec.get("peak_rss_mb") or {}
-        rows.append([name, "skipped (complete)" if rec.get("skipped") else "ran", rec.get("seconds"),
-                     round(max(rss.get("self", 0), rss.get("children", 0))) if rss else None])  # fmt: skip
+        rows.append(
+            [
+                name,
+                "skipped (complete)" if rec.get("skipped") else "ran",
+                rec.get("seconds"),
+                round(max(rss.get("self", 0), rss.get("children", 0))) if rss else None,
+            ]
+        )
     return rows
 
 
@@ -42,44 +50,77 @@ def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: P
     """Data and tracks, the tokenizer, the forward model: each with its baselines from the same run."""
     data = Section(
         "Demonstrations and keypoint tracks",
-        text=[f"{gen['episodes_recorded']} successful scripted-expert episodes in MuJoCo (Meta-World), "
-              f"{len(gen.get('tasks', {})) or 'all'} tasks; the expert succeeded in "
-              f"{100 * gen['expert_success_rate']:.1f}% of its attempts (only successes are kept). "
-              "Tracks: a 20×20 grid re-seeded every frame and followed 16 steps; `sim` is the simulator's "
-              "ground truth, `opencv` the optical-flow tracker any video can use, zero motion the trivial "
-              "baseline. Scored against `sim` on all points (most of the view is static background)."],
-        tables=[Table(["tracker", *TRACK_COLUMNS], metric_rows(trackers["metrics"]),
-                      f"{trackers['windows']} windows of {trackers['demos']} demos, against the sim tracks")],
+        text=[
+            f"{gen['episodes_recorded']} successful scripted-expert episodes in MuJoCo (Meta-World), "
+            f"{len(gen.get('tasks', {})) or 'all'} tasks; the expert succeeded in "
+            f"{100 * gen['expert_success_rate']:.1f}% of its attempts (only successes are kept). "
+            "Tracks: a 20×20 grid re-seeded every frame and followed 16 steps; `sim` is the simulator's "
+            "ground truth, `opencv` the optical-flow tracker any video can use, zero motion the trivial "
+            "baseline. Scored against `sim` on all points (most of the view is static background)."
+        ],
+        tables=[
+            Table(
+                ["tracker", *TRACK_COLUMNS],
+                metric_rows(trackers["metrics"]),
+                f"{trackers['windows']} windows of {trackers['demos']} demos, against the sim tracks",
+            )
+        ],
         figures=_figure(trackers.get("gif"), "the first demo: sim and opencv tracks side by side"),
     )
     mv = tok["moving_points"]
     tokenizer = Section(
         "Motion tokenizer (FSQ, held-out reconstruction)",
-        text=[f"Track velocities → discrete FSQ codes → tracks again, on {tok['windows']} held-out windows "
-              f"({tok['episodes']} held-out episodes). Moving points ({100 * mv['share']:.1f}% of point-steps) "
-              "are where a model differs from zero motion. Codebook: "
-              f"{tok['codebook']['codes_used']} of {tok['codebook']['codebook_size']} codes used, perplexity "
-              f"{tok['codebook']['perplexity']:.0f}. {tok['parameters'] / 1e6:.2f}M parameters."],
-        tables=[Table(["", *TRACK_COLUMNS], metric_rows({
-            "tokenizer, all points": tok["reconstruction"], "zero motion, all points": tok["zero_motion"],
-            "tokenizer, moving points": mv["reconstruction"], "zero motion, moving points": mv["zero_motion"]}),
-            "reconstruction of the true tracks")],  # fmt: skip
+        text=[
+            f"Track velocities → discrete FSQ codes → tracks again, on {tok['windows']} held-out windows "
+            f"({tok['episodes']} held-out episodes). Moving points ({100 * mv['share']:.1f}% of point-steps) "
+            "are where a model differs from zero motion. Codebook: "
+            f"{tok['codebook']['codes_used']} of {tok['codebook']['codebook_size']} codes used, perplexity "
+            f"{tok['codebook']['perplexity']:.0f}. {tok['parameters'] / 1e6:.2f}M parameters."
+        ],
+        tables=[
+            Table(
+                ["", *TRACK_COLUMNS],
+                metric_rows(
+                    {
+                        "tokenizer, all points": tok["reconstruction"],
+                        "zero motion, all points": tok["zero_motion"],
+                        "tokenizer, moving points": mv["reconstruction"],
+                        "zero motion, moving points": mv["zero_motion"],
+                    }
+                ),
+                "reconstruction of the true tracks",
+            )
+        ],
         figures=_figure(tok.get("gif"), "held-out tracks: true vs reconstructed"),
     )
     fmv = fwd["moving_points"]
-    plans = {"AMPLIFY (greedy plan)": "amplify", "AMPLIFY (sampled plan)": "amplify_sampled",
-             "regression baseline": "regression", "zero motion": "zero_motion"}  # fmt: skip
+    plans = {
+        "AMPLIFY (greedy plan)": "amplify",
+        "AMPLIFY (sampled plan)": "amplify_sampled",
+        "regression baseline": "regression",
+        "zero motion": "zero_motion",
+    }
     forward = Section(
         "Forward model: tracks predicted from an image and an instruction",
-        text=[f"The forward model predicts the motion tokens autoregressively; the tokenizer decodes them into "
-              f"tracks. Beside it, in the same run on the same {fwd['windows']} held-out windows: the "
-              f"regression baseline (tracks regressed directly) and zero motion. Token accuracy (greedy) "
-              f"{100 * fwd['token_accuracy']:.1f}%."],
-        tables=[Table(["plan", *TRACK_COLUMNS], metric_rows({k: fwd.get(v) for k, v in plans.items()}), "all points"),
-                Table(["plan", *TRACK_COLUMNS], metric_rows({k: fmv.get(v) for k, v in plans.items()}),
-                      f"moving points ({100 * fmv['share']:.1f}% of point-steps)"),
-                Table(["paper (LIBERO, their protocol)", *TRACK_COLUMNS], metric_rows(fwd.get("paper_libero", {})),
-                      "for orientation only: another benchmark, models 50-100x larger")],  # fmt: skip
+        text=[
+            f"The forward model predicts the motion tokens autoregressively; the tokenizer decodes them into "
+            f"tracks. Beside it, in the same run on the same {fwd['windows']} held-out windows: the "
+            f"regression baseline (tracks regressed directly) and zero motion. Token accuracy (greedy) "
+            f"{100 * fwd['token_accuracy']:.1f}%."
+        ],
+        tables=[
+            Table(["plan", *TRACK_COLUMNS], metric_rows({k: fwd.get(v) for k, v in plans.items()}), "all points"),
+            Table(
+                ["plan", *TRACK_COLUMNS],
+                metric_rows({k: fmv.get(v) for k, v in plans.items()}),
+                f"moving points ({100 * fmv['share']:.1f}% of point-steps)",
+            ),
+            Table(
+                ["paper (LIBERO, their protocol)", *TRACK_COLUMNS],
+                metric_rows(fwd.get("paper_libero", {})),
+                "for orientation only: another benchmark, models 50-100x larger",
+            ),
+        ],
         figures=_figure(fwd.get("gif"), "held-out tracks: true, AMPLIFY, regression")
         + _figure(out / "forward" / "learning_curves.png", "forward model: learning curves")
         + _figure(out / "tokenizer" / "learning_curves.png", "tokenizer: learning curves"),
@@ -88,21 +129,29 @@ def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: P
 
 
 def write(cfg, out: Path, sections: list[Section], stages, seconds: float) -> dict:
-    from amplify_wm.config import to_dict
-
     import yaml
+
+    from amplify_wm.config import to_dict
 
     overview = Section(
         "What ran",
-        text=[TINY_NOTE, f"Total wall time of this invocation: {seconds / 60:.1f} min. A stage whose inputs and "
-              "config are unchanged is skipped (its time is from the run that made it). Peak memory is the "
-              "largest resident set of the main process or of any worker it started."],
+        text=[
+            TINY_NOTE,
+            f"Total wall time of this invocation: {seconds / 60:.1f} min. A stage whose inputs and "
+            "config are unchanged is skipped (its time is from the run that made it). Peak memory is the "
+            "largest resident set of the main process or of any worker it started.",
+        ],
         tables=[Table(["stage", "this run", "seconds", "peak RSS (MB)"], stage_summary(stages))],
     )
     configs = {"main job (resolved)": yaml.safe_dump(to_dict(cfg), sort_keys=False)}
     for path in sorted(out.glob("*/config.yaml")):
         configs[f"{path.parent.name} (resolved)"] = path.read_text()
-    settings = Section("Configs", text=["Every stage's fully resolved config, as written next to its outputs."],
-                       code=configs)  # fmt: skip
-    return write_report(out / "report", cfg.title, [overview, *sections, settings],
-                        intro=[f"Outputs under `{out}`; the per-stage record is `{stages.path}`."])
+    settings = Section(
+        "Configs", text=["Every stage's fully resolved config, as written next to its outputs."], code=configs
+    )
+    return write_report(
+        out / "report",
+        cfg.title,
+        [overview, *sections, settings],
+        intro=[f"Outputs under `{out}`; the per-stage record is `{stages.path}`."],
+    )

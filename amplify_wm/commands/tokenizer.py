@@ -14,16 +14,15 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from amplify_wm.config import build_config, atomic_write_text, to_dict
+from amplify_wm.config import atomic_write_text, build_config, to_dict
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.errors import InputError
 from amplify_wm.metrics import TrackScores
-from amplify_wm.training.runs import resolve_device, train_stage
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig, load_tokenizer
+from amplify_wm.pretrained import CheckpointError, read_model_config, resolve_model_dir
 from amplify_wm.tracks.viz import tracks_gif
-from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
-from amplify_wm.pretrained import CheckpointError, resolve_model_dir, read_model_config
-from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.training.runs import resolve_device, train_stage
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
 
 log = logging.getLogger(__name__)
@@ -34,8 +33,9 @@ def data_model_mismatches(data: DataConfig, model: TokenizerConfig) -> list[str]
     problems = []
     if data.sample_views != model.num_views:
         per = " per sample (view_samples)" if data.view_samples else ""
-        problems.append(f"data.views {data.views} has {data.sample_views} views{per}, model.num_views is "
-                        f"{model.num_views}")  # fmt: skip
+        problems.append(
+            f"data.views {data.views} has {data.sample_views} views{per}, model.num_views is {model.num_views}"
+        )
     elif model.views is not None and not data.view_samples and list(data.views) != list(model.views):
         problems.append(f"data.views {list(data.views)} are not the model's views {list(model.views)} (in order)")
     if data.horizon != model.horizon:
@@ -84,15 +84,26 @@ def train_tokenizer(cfg: TrainTokenizerConfig) -> dict:
     # 1. Data: episodes split into train / validation; windows read lazily from the track files.
     train_set = WindowDataset(cfg.data, "train", fields=_fields(cfg.model))
     val_set = WindowDataset(cfg.data, "val", fields=_fields(cfg.model)) if cfg.data.val_fraction > 0 else None
-    log.info("tokenizer: %d train windows (%d episodes), %s val windows", len(train_set), len(train_set.refs),
-             len(val_set) if val_set else 0)  # fmt: skip
+    log.info(
+        "tokenizer: %d train windows (%d episodes), %s val windows",
+        len(train_set),
+        len(train_set.refs),
+        len(val_set) if val_set else 0,
+    )
     # 2. Model, seeded before its weights are drawn.
     seed_everything(cfg.train.seed)
     model = MotionTokenizer(cfg.model)
     n_params = sum(p.numel() for p in model.parameters())
-    log.info("tokenizer: %.2fM parameters (paper: 31M); view loss weights %s", n_params / 1e6,
-             dict(zip(cfg.model.views or [f"view {i}" for i in range(cfg.model.num_views)],
-                      (round(w, 4) for w in cfg.model.weights))))  # fmt: skip
+    log.info(
+        "tokenizer: %.2fM parameters (paper: 31M); view loss weights %s",
+        n_params / 1e6,
+        dict(
+            zip(
+                cfg.model.views or [f"view {i}" for i in range(cfg.model.num_views)],
+                (round(w, 4) for w in cfg.model.weights),
+            )
+        ),
+    )
     # 3. Train.
     return train_stage(model, train_set, val_set, cfg, {"data": to_dict(cfg.data)})
 
@@ -117,13 +128,16 @@ class EvalTokenizerConfig:
             raise ValueError(f"batch_size must be >= 1, got {self.batch_size}")
 
 
-
 def codebook_stats(counts: np.ndarray) -> dict[str, float]:
     """Usage (share of codes ever used) and perplexity (exp of the code entropy) from counts."""
     total = counts.sum()
     p = counts[counts > 0] / total
-    return {"codes_used": int((counts > 0).sum()), "codebook_size": int(len(counts)),
-            "codebook_usage": float((counts > 0).mean()), "perplexity": float(math.exp(-(p * np.log(p)).sum()))}  # fmt: skip
+    return {
+        "codes_used": int((counts > 0).sum()),
+        "codebook_size": int(len(counts)),
+        "codebook_usage": float((counts > 0).mean()),
+        "perplexity": float(math.exp(-(p * np.log(p)).sum())),
+    }
 
 
 @torch.no_grad()
@@ -142,8 +156,9 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
     device = resolve_device(cfg.device)
     model.to(device).eval()
     dataset = WindowDataset(data_cfg, cfg.split, fields=(*_fields(model.config), keys.VIS))
-    loader = torch.utils.data.DataLoader(dataset, batch_size=cfg.batch_size, shuffle=False,
-                                         collate_fn=default_collate, num_workers=0)  # fmt: skip
+    loader = torch.utils.data.DataLoader(
+        dataset, batch_size=cfg.batch_size, shuffle=False, collate_fn=default_collate, num_workers=0
+    )
     # 2. Reconstruct every window; scores over all and moving points, overall and per task.
     scores = TrackScores(tuple(model.config.image_size))
     counts = np.zeros(model.codebook_size, dtype=np.int64)
@@ -156,8 +171,11 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         recon, indices = model.reconstruct_with_indices(tracks, images)  # (b v t n 2), (b l)
         zero = tracks[:, :, :1].expand_as(tracks)  # every point stays where it was seeded
         first = i * cfg.batch_size  # the loader keeps dataset order
-        scores.add(tracks, {"reconstruction": recon, "zero_motion": zero},
-                   [dataset.task(j) for j in range(first, first + len(tracks))])  # fmt: skip
+        scores.add(
+            tracks,
+            {"reconstruction": recon, "zero_motion": zero},
+            [dataset.task(j) for j in range(first, first + len(tracks))],
+        )
         counts += np.bincount(indices.flatten().cpu().numpy(), minlength=model.codebook_size)
     if not scores.windows:
         raise InputError(f"split {cfg.split!r} gave no windows to evaluate")

@@ -7,8 +7,8 @@ from pathlib import Path
 
 from amplify_wm.data import keys
 from amplify_wm.data.reader import DataError
-from amplify_wm.tracks.io import read_tracks, track_path
 from amplify_wm.data.sources import SOURCES, open_reader
+from amplify_wm.tracks.io import read_tracks, track_path
 from amplify_wm.tracks.viz import VIDEO_SUFFIXES, render_track_video
 
 
@@ -60,7 +60,14 @@ def visualize_tracks(cfg: VizTracksConfig) -> Path:
     first_label = labels[0]
     first_tracks, first_vis = panels.pop(first_label)
     return render_track_video(
-        images, first_tracks, cfg.out, vis=first_vis, fps=cfg.fps, hide_static=cfg.hide_static,
-        scale=cfg.scale, side_by_side=panels or None, label=first_label,
+        images,
+        first_tracks,
+        cfg.out,
+        vis=first_vis,
+        fps=cfg.fps,
+        hide_static=cfg.hide_static,
+        scale=cfg.scale,
+        side_by_side=panels or None,
+        label=first_label,
         static_threshold_px=cfg.static_threshold_px,
-    )  # fmt: skip
+    )

@@ -35,8 +35,14 @@ def _shard_path(path: Path, rank: int, world: int) -> Path:
 
 
 @torch.no_grad()
-def build_sharded_cache(path: Path, name: str, dataset: torch.utils.data.Dataset,
-                        encode: Callable[[dict], torch.Tensor], dtype, batch_size: int = 32) -> Path:  # fmt: skip
+def build_sharded_cache(
+    path: Path,
+    name: str,
+    dataset: torch.utils.data.Dataset,
+    encode: Callable[[dict], torch.Tensor],
+    dtype,
+    batch_size: int = 32,
+) -> Path:
     """``encode`` of every item of ``dataset``, stacked into ``path`` (HDF5 dataset ``name``), written atomically.
 
     Under several processes each rank encodes its own contiguous share on its own device and
@@ -54,16 +60,21 @@ def build_sharded_cache(path: Path, name: str, dataset: torch.utils.data.Dataset
     rank, world = state.process_index, state.num_processes
     part = _shard_path(path, rank, world)
     share = _shard(len(dataset), rank, world)
-    loader = torch.utils.data.DataLoader(torch.utils.data.Subset(dataset, share), batch_size=batch_size,
-                                         shuffle=False, collate_fn=torch.utils.data.default_collate)  # fmt: skip
+    loader = torch.utils.data.DataLoader(
+        torch.utils.data.Subset(dataset, share),
+        batch_size=batch_size,
+        shuffle=False,
+        collate_fn=torch.utils.data.default_collate,
+    )
     # 1. This rank's share.
     with atomic_h5(part) as f:
         dset, i = None, 0
         for batch in loader:
             out = encode(batch).cpu().numpy().astype(dtype)
             if dset is None:
-                dset = f.create_dataset(name, shape=(len(share), *out.shape[1:]), dtype=dtype,
-                                        chunks=(1, *out.shape[1:]))  # fmt: skip
+                dset = f.create_dataset(
+                    name, shape=(len(share), *out.shape[1:]), dtype=dtype, chunks=(1, *out.shape[1:])
+                )
             dset[i : i + len(out)] = out
             i += len(out)
         if dset is None:  # an empty share (more ranks than items)
@@ -80,8 +91,9 @@ def build_sharded_cache(path: Path, name: str, dataset: torch.utils.data.Dataset
                     if block.shape[0] == 0:
                         continue
                     if dset is None:
-                        dset = f.create_dataset(name, shape=(len(dataset), *block.shape[1:]), dtype=dtype,
-                                                chunks=(1, *block.shape[1:]))  # fmt: skip
+                        dset = f.create_dataset(
+                            name, shape=(len(dataset), *block.shape[1:]), dtype=dtype, chunks=(1, *block.shape[1:])
+                        )
                     for j in range(0, block.shape[0], JOIN_ROWS):
                         chunk = block[j : j + JOIN_ROWS]
                         dset[i : i + len(chunk)] = chunk

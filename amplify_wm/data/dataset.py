@@ -63,7 +63,9 @@ class DataConfig:
     tracks: str = "runs/main/tracks/sim"  # track root, <tracks>/<suite>/<task>_demo/demo_<i>.hdf5
     suite: str | None = None  # suite folder of the track files (default: the reader's)
     views: list[str] = dataclasses.field(default_factory=lambda: ["corner"])
-    tasks: list[str] | None = None  # tasks to use (Meta-World's or LIBERO's names; default: all files); a missing one is an error
+    tasks: list[str] | None = (
+        None  # tasks to use (Meta-World's or LIBERO's names; default: all files); a missing one is an error
+    )
     image_size: tuple[int, int] = (128, 128)  # (H, W) the tracks and frames must have
     horizon: int = 16  # track steps per window (<= the stored horizon; paper: 16)
     val_fraction: float = 0.2  # share of each task's episodes held out (at least one if > 0)
@@ -137,8 +139,7 @@ class WindowDataset(torch.utils.data.Dataset):
     ``action_chunk``: actions per sample when ``ACTIONS`` is asked for (the inverse model's chunk).
     """
 
-    def __init__(self, cfg: DataConfig, split: str = "train", fields=(keys.TRACKS, keys.VIS),
-                 action_chunk: int = 16):  # fmt: skip
+    def __init__(self, cfg: DataConfig, split: str = "train", fields=(keys.TRACKS, keys.VIS), action_chunk: int = 16):
         unknown = set(fields) - {keys.TRACKS, keys.VIS, keys.IMAGES, keys.INSTRUCTION, keys.PROPRIO, keys.ACTIONS}
         if unknown:
             raise ValueError(f"unknown dataset fields {sorted(unknown)}")
@@ -149,8 +150,9 @@ class WindowDataset(torch.utils.data.Dataset):
         self.fields = tuple(fields)
         self.views = tuple(cfg.views)
         self.action_chunk = action_chunk
-        with open_reader(cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite,
-                         tasks=cfg.tasks) as reader:  # fmt: skip
+        with open_reader(
+            cfg.source, cfg.data, views=cfg.views, image_size=cfg.image_size, suite=cfg.suite, tasks=cfg.tasks
+        ) as reader:
             self.refs = split_episodes(reader.refs(), split, cfg.val_fraction)
         if cfg.episodes_per_task is not None and split == "train":
             self.refs = first_per_task(self.refs, cfg.episodes_per_task)
@@ -180,7 +182,11 @@ class WindowDataset(torch.utils.data.Dataset):
             reader.close()
         slots = range(len(self.views)) if cfg.view_samples else [0]
         self.index = np.concatenate(
-            [np.stack([np.full(n, e), np.full(n, s), np.arange(n)], axis=1) for e, n in enumerate(lengths) for s in slots]
+            [
+                np.stack([np.full(n, e), np.full(n, s), np.arange(n)], axis=1)
+                for e, n in enumerate(lengths)
+                for s in slots
+            ]
         ).astype(np.int64)  # (windows 3): episode, camera slot (0 = all views unless view_samples), start frame
         self._handles: dict[int, h5py.File] = {}
         self._pid = os.getpid()
@@ -194,16 +200,21 @@ class WindowDataset(torch.utils.data.Dataset):
             where = f"{ref.path or self.cfg.data}: {ref.name}"
             for k in wanted:
                 if k not in arrays:
-                    raise DataError(f"{where} has no {k}: training on {k} needs robot data, not action-free "
-                                    f"video (source {self.cfg.source!r})")  # fmt: skip
+                    raise DataError(
+                        f"{where} has no {k}: training on {k} needs robot data, not action-free "
+                        f"video (source {self.cfg.source!r})"
+                    )
                 arr = np.asarray(arrays[k], dtype=np.float32)
                 if arr.ndim != 2 or arr.shape[0] != n:
-                    raise DataError(f"{where}: {k} have shape {arr.shape}, expected ({n}, dim): one row per "
-                                    "tracked frame")  # fmt: skip
+                    raise DataError(
+                        f"{where}: {k} have shape {arr.shape}, expected ({n}, dim): one row per tracked frame"
+                    )
                 if not np.isfinite(arr).all():
                     bad = np.argwhere(~np.isfinite(arr))[0].tolist()
-                    raise DataError(f"{where}: {k} hold {int((~np.isfinite(arr)).sum())} NaN/inf values "
-                                    f"(first at frame {bad[0]}, dim {bad[1]})")  # fmt: skip
+                    raise DataError(
+                        f"{where}: {k} hold {int((~np.isfinite(arr)).sum())} NaN/inf values "
+                        f"(first at frame {bad[0]}, dim {bad[1]})"
+                    )
                 if out[k] and arr.shape[1] != out[k][0].shape[1]:
                     raise DataError(f"{where}: {k} have {arr.shape[1]} dims, other episodes {out[k][0].shape[1]}")
                 out[k].append(arr)
@@ -227,8 +238,9 @@ class WindowDataset(torch.utils.data.Dataset):
         """The episode reader, with LIBERO frames in the orientation the tracks were made on."""
         c = self.cfg
         extra = {"orientation": self.orientation} if c.source == "libero" else {}
-        return open_reader(c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite, tasks=c.tasks,
-                           **extra)  # fmt: skip
+        return open_reader(
+            c.source, c.data, views=c.views, image_size=c.image_size, suite=c.suite, tasks=c.tasks, **extra
+        )
 
     def _suite_ref(self, ref: EpisodeRef) -> EpisodeRef:
         return dataclasses.replace(ref, suite=self.cfg.suite) if self.cfg.suite else ref
@@ -239,14 +251,18 @@ class WindowDataset(torch.utils.data.Dataset):
             return "none"
         kinds = sorted(set(made_on))
         if len(kinds) > 1:
-            raise DataError(f"the track files under {self.cfg.tracks} were made on frames of different "
-                            f"orientations {kinds}; retrack them with one")  # fmt: skip
+            raise DataError(
+                f"the track files under {self.cfg.tracks} were made on frames of different "
+                f"orientations {kinds}; retrack them with one"
+            )
         if self.cfg.orientation == "auto":
             return kinds[0]
         if self.cfg.orientation != kinds[0]:
-            raise DataError(f"the tracks under {self.cfg.tracks} were made on {kinds[0]} frames, but "
-                            f"data.orientation is {self.cfg.orientation}: frames and tracks would not line up "
-                            "(use orientation auto)")  # fmt: skip
+            raise DataError(
+                f"the tracks under {self.cfg.tracks} were made on {kinds[0]} frames, but "
+                f"data.orientation is {self.cfg.orientation}: frames and tracks would not line up "
+                "(use orientation auto)"
+            )
         return kinds[0]
 
     def _check_file(self, path: Path) -> tuple[int, str, str]:
@@ -262,8 +278,10 @@ class WindowDataset(torch.utils.data.Dataset):
                 made_on = "rotate180"
             size = root.attrs.get("image_size")
             if size is not None and tuple(int(x) for x in size) != tuple(self.cfg.image_size):
-                raise DataError(f"{path}: tracks were made at image size {tuple(size)}, "
-                                f"the config expects {tuple(self.cfg.image_size)}")  # fmt: skip
+                raise DataError(
+                    f"{path}: tracks were made at image size {tuple(size)}, "
+                    f"the config expects {tuple(self.cfg.image_size)}"
+                )
             n = None
             for view in self.views:
                 g = require(root, view, f"tracked view (config views: {list(self.views)})")
@@ -332,7 +350,9 @@ class WindowDataset(torch.utils.data.Dataset):
     def _normalise(self, rc_px: np.ndarray, path: Path, view: str, t: int) -> np.ndarray:
         """(h n 2) (row, col) pixels -> normalised and clamped, refusing NaNs and impossible values."""
         if not np.isfinite(rc_px).all():
-            raise DataError(f"{path}: {view} tracks of window {t} hold {int((~np.isfinite(rc_px)).sum())} NaN/inf values")
+            raise DataError(
+                f"{path}: {view} tracks of window {t} hold {int((~np.isfinite(rc_px)).sum())} NaN/inf values"
+            )
         size = np.asarray(self.cfg.image_size, dtype=np.float32)
         off = (rc_px < -RANGE_MARGIN * size) | (rc_px > (1 + RANGE_MARGIN) * size)
         if off.any():

@@ -47,8 +47,9 @@ def check_data_fits(data: DataConfig, cond: ConditioningConfig, where: str) -> N
 class ForwardDataset(torch.utils.data.Dataset):
     """A ``WindowDataset`` plus codes, instruction embeddings and (optionally) cached image tokens."""
 
-    def __init__(self, windows: WindowDataset, codes: torch.Tensor | None, text: dict[str, torch.Tensor],
-                 features: Path | None):  # fmt: skip
+    def __init__(
+        self, windows: WindowDataset, codes: torch.Tensor | None, text: dict[str, torch.Tensor], features: Path | None
+    ):
         self.windows, self.codes, self.text = windows, codes, text
         self.features = CachedRows(features, IMAGE_FEATURES) if features is not None else None
 
@@ -83,8 +84,9 @@ def encode_codes(tokenizer: MotionTokenizer, batch: dict) -> torch.Tensor:
     return tokenizer.encode(batch[keys.TRACKS].to(device), None if images is None else images.to(device))
 
 
-def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig, cache_dir: str,
-                tokenizer: MotionTokenizer | None) -> ForwardDataset:  # fmt: skip
+def make_inputs(
+    model, data: DataConfig, split: str, text_cfg: TextEncoderConfig, cache_dir: str, tokenizer: MotionTokenizer | None
+) -> ForwardDataset:
     """The one input pipeline of both models, for training and evaluation alike.
 
     Caches under ``cache_dir``, each keyed by what produced it: instruction embeddings; the
@@ -104,8 +106,14 @@ def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig
     if tokenizer is not None:
         key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
         tok_fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
-        path = build_sharded_cache(Path(cache_dir) / f"codes_{key}.h5", CODES, WindowDataset(data, split, tok_fields),
-                                   lambda batch: encode_codes(tokenizer, batch), np.int64, batch_size=64)  # fmt: skip
+        path = build_sharded_cache(
+            Path(cache_dir) / f"codes_{key}.h5",
+            CODES,
+            WindowDataset(data, split, tok_fields),
+            lambda batch: encode_codes(tokenizer, batch),
+            np.int64,
+            batch_size=64,
+        )
         with open_h5(path) as f:
             codes = torch.from_numpy(f[CODES][:])  # (windows l) int64: 8 bytes per code, kept in memory
     features = None
@@ -113,8 +121,11 @@ def make_inputs(model, data: DataConfig, split: str, text_cfg: TextEncoderConfig
         key = cache_key({**where, "cond": to_dict(cond)}, model.cond.vision.state_dict())
         device = next(model.parameters()).device
         # Frames are read only to fill the cache; training then reads the tokens.
-        features = build_sharded_cache(Path(cache_dir) / f"vision_{key}.h5", IMAGE_FEATURES,
-                                       WindowDataset(data, split, fields=(keys.IMAGES,)),
-                                       lambda batch: model.cond.image_tokens(batch[keys.IMAGES].to(device)),
-                                       np.float16)  # fmt: skip
+        features = build_sharded_cache(
+            Path(cache_dir) / f"vision_{key}.h5",
+            IMAGE_FEATURES,
+            WindowDataset(data, split, fields=(keys.IMAGES,)),
+            lambda batch: model.cond.image_tokens(batch[keys.IMAGES].to(device)),
+            np.float16,
+        )
     return ForwardDataset(windows, codes, text, features)

@@ -68,6 +68,8 @@ def upright(frames: np.ndarray, orientation: str) -> np.ndarray:
     elif orientation != "none":
         raise ValueError(f"orientation must be one of {ORIENTATIONS}, got {orientation!r}")
     return np.ascontiguousarray(frames)
+
+
 LIBERO_FPS = 20.0  # LIBERO records one frame per control step, robosuite control_freq=20
 HDF5_SUFFIXES = (".hdf5", ".h5")
 _DEMO_RE = re.compile(r"^demo_(\d+)$")
@@ -189,9 +191,7 @@ class LiberoReader(EpisodeReader):
                     index = int(_DEMO_RE.match(name).group(1))
                     ref = EpisodeRef(self.suite, task, index, str(path))
                     if ref in ref_paths:
-                        raise DataError(
-                            f"episode {ref.name} is in both {ref_paths[ref]} and {path}"
-                        )
+                        raise DataError(f"episode {ref.name} is in both {ref_paths[ref]} and {path}")
                     refs.append(ref)
                     ref_paths[ref] = path
             self._refs, self._ref_paths = refs, ref_paths
@@ -269,8 +269,9 @@ class LiberoReader(EpisodeReader):
         obs = require(demo, "obs")
         out = {}
         if "joint_states" in obs and "gripper_states" in obs:
-            out[keys.PROPRIO] = np.concatenate([self._read_2d(path, obs, "joint_states"),
-                                                self._read_2d(path, obs, "gripper_states")], axis=-1)  # fmt: skip
+            out[keys.PROPRIO] = np.concatenate(
+                [self._read_2d(path, obs, "joint_states"), self._read_2d(path, obs, "gripper_states")], axis=-1
+            )
         if "actions" in demo:
             out[keys.ACTIONS] = self._read_2d(path, demo, "actions")
         return out
@@ -282,21 +283,14 @@ class LiberoReader(EpisodeReader):
         key = f"{view}_rgb"
         if key not in obs:
             available = sorted(k[: -len("_rgb")] for k in obs.keys() if k.endswith("_rgb"))
-            raise DataError(
-                f"{path}: unknown view '{view}' in '{obs.name}' (no '{key}'); "
-                f"available views: {available}"
-            )
+            raise DataError(f"{path}: unknown view '{view}' in '{obs.name}' (no '{key}'); available views: {available}")
         dset = require(obs, key)
         if dset.dtype != np.uint8 or dset.ndim != 4 or dset.shape[-1] != 3:
             raise DataError(
-                f"{path}: '{obs.name}/{key}' must be (t H W 3) uint8, "
-                f"got shape {dset.shape} dtype {dset.dtype}"
+                f"{path}: '{obs.name}/{key}' must be (t H W 3) uint8, got shape {dset.shape} dtype {dset.dtype}"
             )
         if self.image_size is not None and dset.shape[1:3] != self.image_size:
-            raise DataError(
-                f"{path}: '{obs.name}/{key}' has image size {dset.shape[1:3]}, "
-                f"expected {self.image_size}"
-            )
+            raise DataError(f"{path}: '{obs.name}/{key}' has image size {dset.shape[1:3]}, expected {self.image_size}")
         if index is None:
             img = read_array(obs, key)
         else:
@@ -311,8 +305,7 @@ class LiberoReader(EpisodeReader):
         arr = read_array(group, key)  # (t d)
         if arr.ndim != 2 or not np.issubdtype(arr.dtype, np.number):
             raise DataError(
-                f"{path}: '{group.name}/{key}' must be a (t d) numeric array, "
-                f"got shape {arr.shape} dtype {arr.dtype}"
+                f"{path}: '{group.name}/{key}' must be a (t d) numeric array, got shape {arr.shape} dtype {arr.dtype}"
             )
         arr = arr.astype(np.float32)
         if not np.isfinite(arr).all():

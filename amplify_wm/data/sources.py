@@ -42,8 +42,10 @@ def open_reader(
         from amplify_wm.data.video import VideoFolderReader
 
         if views is not None and len(views) != 1:
-            raise ValueError(f"a video folder has one view: views takes one name, the camera the videos were filmed "
-                             f"with (e.g. [agentview], to match a robot dataset's inverse model), got {list(views)}")  # fmt: skip
+            raise ValueError(
+                f"a video folder has one view: views takes one name, the camera the videos were filmed "
+                f"with (e.g. [agentview], to match a robot dataset's inverse model), got {list(views)}"
+            )
         kw = {"view": views[0]} if views else {}
         return VideoFolderReader(data, suite=suite, image_size=image_size, **kw)
     raise ValueError(f"source must be one of {SOURCES}, got {source!r}")

@@ -109,8 +109,9 @@ def preprocess_images(images: torch.Tensor, input_size: int, convention: str = "
         raise ValueError(f"input convention must be 'imagenet' or 'unit', got {convention!r}")
     x = rearrange(images, "b v h w c -> (b v) c h w").float() / 255.0
     if x.shape[-2:] != (input_size, input_size):
-        x = F.interpolate(x, size=(input_size, input_size), mode="bilinear", align_corners=False,
-                          antialias=convention == "imagenet")  # fmt: skip
+        x = F.interpolate(
+            x, size=(input_size, input_size), mode="bilinear", align_corners=False, antialias=convention == "imagenet"
+        )
     if convention == "unit":
         return x
     mean = x.new_tensor(IMAGENET_MEAN)[:, None, None]
@@ -132,17 +133,23 @@ def _load_resnet18_state(weights: str, path: str | None) -> dict[str, torch.Tens
     """State dict of the pretrained weights asked for, from a local file; a clear error if absent."""
     if weights == "imagenet":
         file = Path(path) if path else resnet18_weights_path()
-        hint = (f"Put {RESNET18_FILE} there (from {RESNET18_URL}, e.g. on a machine with internet: python -c "
-                "\"import torchvision; torchvision.models.resnet18(weights='IMAGENET1K_V1')\" and copy the file)")  # fmt: skip
+        hint = (
+            f"Put {RESNET18_FILE} there (from {RESNET18_URL}, e.g. on a machine with internet: python -c "
+            "\"import torchvision; torchvision.models.resnet18(weights='IMAGENET1K_V1')\" and copy the file)"
+        )
     else:
         file = Path(path) if path else timm_resnet18_path()
-        hint = (f"Put timm's {TIMM_RESNET18_REPO} model.safetensors in the Hugging Face cache (on a machine with "
-                "internet: python -c \"import timm; timm.create_model('resnet18', pretrained=True)\" and copy "
-                "~/.cache/huggingface), or pass its path as vision_weights_path")  # fmt: skip
+        hint = (
+            f"Put timm's {TIMM_RESNET18_REPO} model.safetensors in the Hugging Face cache (on a machine with "
+            "internet: python -c \"import timm; timm.create_model('resnet18', pretrained=True)\" and copy "
+            "~/.cache/huggingface), or pass its path as vision_weights_path"
+        )
     if file is None or not file.is_file():
         where = file if file is not None else f"the Hugging Face cache ({TIMM_RESNET18_REPO})"
-        raise WeightsUnavailable(f"ResNet-18 {weights} weights not found at {where}. {hint}, or set the vision "
-                                 "weights to 'none' to train the encoder from scratch")  # fmt: skip
+        raise WeightsUnavailable(
+            f"ResNet-18 {weights} weights not found at {where}. {hint}, or set the vision "
+            "weights to 'none' to train the encoder from scratch"
+        )
     if file.suffix == ".safetensors":
         from safetensors.torch import load_file
 
@@ -155,9 +162,15 @@ class ResNet18Tokens(nn.Module):
 
     out_dim = 512
 
-    def __init__(self, weights: Literal["imagenet", "timm", "none"] = "imagenet", frozen: bool = True,
-                 input_size: int = 224, pooled: bool = False, input_convention: str = "auto",
-                 weights_path: str | None = None):  # fmt: skip
+    def __init__(
+        self,
+        weights: Literal["imagenet", "timm", "none"] = "imagenet",
+        frozen: bool = True,
+        input_size: int = 224,
+        pooled: bool = False,
+        input_convention: str = "auto",
+        weights_path: str | None = None,
+    ):
         super().__init__()
         from torchvision.models import resnet18  # torchvision is the `vision` extra
 
@@ -336,14 +349,16 @@ def _resolve_text_source(cfg: TextEncoderConfig) -> str:
     try:  # a Hub id: its snapshot in the local HF cache, never the network
         return snapshot_download(path, local_files_only=True)
     except HFValidationError as err:
-        raise WeightsUnavailable(f"text encoder path {path!r} is neither an existing folder nor a valid model id") from err
+        raise WeightsUnavailable(
+            f"text encoder path {path!r} is neither an existing folder nor a valid model id"
+        ) from err
     except OSError as err:  # LocalEntryNotFoundError: not cached
         model_class = "T5EncoderModel" if cfg.name == "t5" else "AutoModel"
         raise WeightsUnavailable(
             f"{cfg.name} text encoder {path!r} is neither a local folder nor in the local Hugging Face cache, "
             f"and nothing is downloaded. Either set the text encoder path to a folder holding "
             f"{_text_files_hint(cfg.name)} (e.g. path=/local/{Path(path).name}), or pre-populate the HF cache on "
-            f"a machine with internet: python -c \"from transformers import AutoTokenizer, {model_class}; "
+            f'a machine with internet: python -c "from transformers import AutoTokenizer, {model_class}; '
             f"AutoTokenizer.from_pretrained('{path}'); {model_class}.from_pretrained('{path}')\" and copy "
             f"~/.cache/huggingface here"
         ) from err
@@ -362,14 +377,21 @@ def _check_text_folder(name: str, folder: Path) -> None:
         missing = "has no config.json"
     elif not any((folder / f).is_file() for f in TOKENIZER_FILES):
         missing = f"has no tokenizer file (one of {', '.join(TOKENIZER_FILES)})"
-    elif (not (folder / "tokenizer.json").is_file() and (folder / "spiece.model").is_file()
-          and importlib.util.find_spec("sentencepiece") is None):  # fmt: skip
-        missing = ("has only spiece.model, which needs the sentencepiece package (pip install sentencepiece; "
-                   "or add the tokenizer.json that AutoTokenizer's save_pretrained writes)")  # fmt: skip
+    elif (
+        not (folder / "tokenizer.json").is_file()
+        and (folder / "spiece.model").is_file()
+        and importlib.util.find_spec("sentencepiece") is None
+    ):
+        missing = (
+            "has only spiece.model, which needs the sentencepiece package (pip install sentencepiece; "
+            "or add the tokenizer.json that AutoTokenizer's save_pretrained writes)"
+        )
     else:
         return
-    example = (", e.g. path=/local/t5-small written on a machine with internet by AutoTokenizer and "
-               "T5EncoderModel .from_pretrained('t5-small').save_pretrained('/local/t5-small')")  # fmt: skip
+    example = (
+        ", e.g. path=/local/t5-small written on a machine with internet by AutoTokenizer and "
+        "T5EncoderModel .from_pretrained('t5-small').save_pretrained('/local/t5-small')"
+    )
     raise WeightsUnavailable(
         f"{name} text encoder folder {folder} {missing}. Point the text encoder path at a folder holding "
         f"{_text_files_hint(name)}{example if name == 't5' else ''}"
@@ -407,8 +429,13 @@ class TextEncoder:
         self.model = self.model.float().eval().requires_grad_(False).to(self.device)
         self.tokenizer.padding_side = "right"  # T5's first token must sit at index 0 of every row
         self.dim = int(self.model.config.d_model if cfg.name == "t5" else self.model.config.hidden_size)
-        logger.info("loaded %s text encoder from %s (%d-d) in %.2fs", cfg.name, self.source, self.dim,
-                    time.perf_counter() - start)  # fmt: skip
+        logger.info(
+            "loaded %s text encoder from %s (%d-d) in %.2fs",
+            cfg.name,
+            self.source,
+            self.dim,
+            time.perf_counter() - start,
+        )
 
     @property
     def signature(self) -> str:
@@ -421,8 +448,9 @@ class TextEncoder:
         if not texts:
             return torch.empty(0, self.dim, device=self.device)
         unique = list(dict.fromkeys(texts))  # repeats are encoded once, so their rows are bitwise equal
-        batch = self.tokenizer(unique, padding=True, truncation=True, max_length=self.cfg.max_length,
-                               return_tensors="pt")  # fmt: skip
+        batch = self.tokenizer(
+            unique, padding=True, truncation=True, max_length=self.cfg.max_length, return_tensors="pt"
+        )
         ids = batch["input_ids"].to(self.device)  # (b n)
         mask = batch["attention_mask"].to(self.device)  # (b n), 1 = real token
         with torch.no_grad():
@@ -471,8 +499,10 @@ class TextEmbeddingCache:
         if missing:
             emb = self.encoder.encode(list(missing.values())).detach().cpu()  # (m d)
             if emb.shape != (len(missing), self.encoder.dim) or emb.dtype != torch.float32:
-                raise ValueError(f"encoder returned {emb.dtype} {tuple(emb.shape)}, expected float32 "
-                                 f"({len(missing)}, {self.encoder.dim})")  # fmt: skip
+                raise ValueError(
+                    f"encoder returned {emb.dtype} {tuple(emb.shape)}, expected float32 "
+                    f"({len(missing)}, {self.encoder.dim})"
+                )
             for key, row in zip(missing, emb):
                 self._rows[key] = row.clone()  # own storage: safetensors refuses shared tensors
             if self.path is not None:
@@ -503,8 +533,10 @@ class TextEmbeddingCache:
             raise ValueError(f"text-embedding cache {path} is not a readable safetensors file: {err}") from err
         for key, row in rows.items():
             if len(key) != 64 or row.dtype != torch.float32 or tuple(row.shape) != (self.encoder.dim,):
-                raise ValueError(f"text-embedding cache {path}: entry {key!r} is {row.dtype} {tuple(row.shape)}, "
-                                 f"expected a sha256 key and float32 ({self.encoder.dim},)")  # fmt: skip
+                raise ValueError(
+                    f"text-embedding cache {path}: entry {key!r} is {row.dtype} {tuple(row.shape)}, "
+                    f"expected a sha256 key and float32 ({self.encoder.dim},)"
+                )
         return rows
 
     def _write(self, path: Path) -> None:

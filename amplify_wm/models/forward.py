@@ -76,13 +76,16 @@ class ConditioningConfig:
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")
         if self.vision_arch == "cnn" and (self.vision_frozen or self.vision_weights != "none"):
-            raise ValueError("the compact CNN has no pretrained weights: set vision_weights none and "
-                             "vision_frozen false to train it")  # fmt: skip
+            raise ValueError(
+                "the compact CNN has no pretrained weights: set vision_weights none and vision_frozen false to train it"
+            )
         if self.augment_shift < 0:
             raise ValueError(f"augment_shift must be >= 0, got {self.augment_shift}")
         if self.augment_shift and self.vision_frozen:
-            raise ValueError("augment_shift needs a trained encoder (vision_frozen false): a frozen encoder's "
-                             "tokens are cached once, so there are no frames to shift")  # fmt: skip
+            raise ValueError(
+                "augment_shift needs a trained encoder (vision_frozen false): a frozen encoder's "
+                "tokens are cached once, so there are no frames to shift"
+            )
         if not self.vision_lr_scale > 0:
             raise ValueError(f"vision_lr_scale must be > 0, got {self.vision_lr_scale}")
         if self.vision_width < 8:
@@ -141,9 +144,14 @@ class Conditioning(nn.Module):
         if cfg.vision_arch == "cnn":
             self.vision = ConvTokens(cfg.image_size, cfg.vision_width, pooled=cfg.vision_tokens == "pooled")
         else:
-            self.vision = ResNet18Tokens(cfg.vision_weights, frozen=cfg.vision_frozen,
-                                         input_size=cfg.vision_input_size, pooled=cfg.vision_tokens == "pooled",
-                                         input_convention=cfg.vision_input, weights_path=cfg.vision_weights_path)  # fmt: skip
+            self.vision = ResNet18Tokens(
+                cfg.vision_weights,
+                frozen=cfg.vision_frozen,
+                input_size=cfg.vision_input_size,
+                pooled=cfg.vision_tokens == "pooled",
+                input_convention=cfg.vision_input,
+                weights_path=cfg.vision_weights_path,
+            )
         self.num_image_tokens = cfg.num_views * self.vision.num_tokens
         self.img_in = nn.Linear(self.vision.out_dim, hidden)
         self.img_pos = nn.Parameter(torch.randn(self.num_image_tokens, hidden) * 0.02)
@@ -174,8 +182,10 @@ class Conditioning(nn.Module):
                 images = random_shift(images, self.cfg.augment_shift)
             feats = self.image_tokens(images)
         elif tuple(feats.shape[1:]) != (self.num_image_tokens, self.vision.out_dim):
-            raise ValueError(f"{IMAGE_FEATURES} have shape {tuple(feats.shape)}, expected "
-                             f"(b, {self.num_image_tokens}, {self.vision.out_dim})")  # fmt: skip
+            raise ValueError(
+                f"{IMAGE_FEATURES} have shape {tuple(feats.shape)}, expected "
+                f"(b, {self.num_image_tokens}, {self.vision.out_dim})"
+            )
         text = batch.get(TEXT_EMB)
         if text is None or text.ndim != 2 or text.shape[1] != self.cfg.text_dim:
             got = None if text is None else tuple(text.shape)
@@ -215,8 +225,9 @@ class ForwardModel(PretrainedModel):
         self.head = nn.Linear(c.hidden, c.codebook_size)
         self.register_buffer("mask", prefix_lm_mask(self.cond.length, c.code_length), persistent=False)
 
-    def _run(self, x: torch.Tensor, mask: torch.Tensor | None, cache: KVCache | None = None,
-             last: bool = False) -> torch.Tensor:  # fmt: skip
+    def _run(
+        self, x: torch.Tensor, mask: torch.Tensor | None, cache: KVCache | None = None, last: bool = False
+    ) -> torch.Tensor:
         """(b s d) inputs -> (b s k) logits, or (b 1 k) of the last position only when sampling."""
         for i, block in enumerate(self.blocks):
             x = block(x, mask=mask, cache=cache, layer=i)
@@ -247,8 +258,10 @@ class ForwardModel(PretrainedModel):
         if codes.ndim != 2 or codes.shape[1] != c.code_length or codes.dtype != torch.int64:
             raise ValueError(f"'{CODES}' have {codes.dtype} {tuple(codes.shape)}, expected int64 (b, {c.code_length})")
         if codes.min() < 0 or codes.max() >= c.codebook_size:
-            raise ValueError(f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
-                             " - from another tokenizer?")  # fmt: skip
+            raise ValueError(
+                f"codes must be in [0, {c.codebook_size}), got [{int(codes.min())}, {int(codes.max())}]"
+                " - from another tokenizer?"
+            )
 
     def code_logits(self, batch: dict, codes: torch.Tensor) -> torch.Tensor:
         """(b l k) logits of every code position, teacher-forced on ``codes`` (b l): position i
@@ -277,8 +290,14 @@ class ForwardModel(PretrainedModel):
         return torch.multinomial(logits.softmax(-1), 1, generator=generator)[:, 0]
 
     @torch.no_grad()
-    def generate(self, batch: dict, temperature: float = 0.0, top_k: int | None = None, use_cache: bool = True,
-                 generator: torch.Generator | None = None) -> torch.Tensor:  # fmt: skip
+    def generate(
+        self,
+        batch: dict,
+        temperature: float = 0.0,
+        top_k: int | None = None,
+        use_cache: bool = True,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
         """A motion plan: (b l) int64 code indices, given images (or features) and instruction embeddings."""
         if temperature < 0:
             raise ValueError(f"temperature must be >= 0, got {temperature}")
@@ -330,8 +349,9 @@ class TrackRegressor(PretrainedModel):
         x = torch.cat([cond, self.queries.expand(cond.shape[0], -1, -1)], dim=1)
         for block in self.blocks:
             x = block(x)
-        offsets = rearrange(self.head(self.norm(x[:, cond.shape[1] :])), "b s (v n two) -> b v s n two",
-                            v=c.cond.num_views, two=2)  # fmt: skip
+        offsets = rearrange(
+            self.head(self.norm(x[:, cond.shape[1] :])), "b s (v n two) -> b v s n two", v=c.cond.num_views, two=2
+        )
         return torch.cat([start[:, :, None], start[:, :, None] + offsets.float()], dim=2)
 
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:

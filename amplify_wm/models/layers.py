@@ -73,7 +73,9 @@ class Attention(nn.Module):
         layer: int = 0,
     ) -> torch.Tensor:
         q = rearrange(self.q(x), "b s (h k) -> b h s k", h=self.heads)
-        k, v = rearrange(self.kv(x if context is None else context), "b m (two h k) -> two b h m k", two=2, h=self.heads)
+        k, v = rearrange(
+            self.kv(x if context is None else context), "b m (two h k) -> two b h m k", two=2, h=self.heads
+        )
         if cache is not None:
             k, v = cache.append(layer, k, v)
         if mask is not None and mask.ndim == 3:

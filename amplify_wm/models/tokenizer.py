@@ -52,8 +52,10 @@ def check_tracks(tracks: torch.Tensor, num_views: int, horizon: int, num_points:
     """Assert the one track layout models take: (b v t n 2) finite, normalised (row, col) in [-1, 1]."""
     want = (num_views, horizon, num_points, 2)
     if tracks.ndim != 5 or tuple(tracks.shape[1:]) != want:
-        raise ValueError(f"tracks have shape {tuple(tracks.shape)}, expected (b, {', '.join(map(str, want))})"
-                         " = (b v t n 2) normalised (row, col)")  # fmt: skip
+        raise ValueError(
+            f"tracks have shape {tuple(tracks.shape)}, expected (b, {', '.join(map(str, want))})"
+            " = (b v t n 2) normalised (row, col)"
+        )
     if not torch.isfinite(tracks).all():
         raise ValueError(f"tracks hold {int((~torch.isfinite(tracks)).sum())} NaN/inf values")
     if tracks.abs().max() > 1 + RANGE_EPS:
@@ -123,15 +125,19 @@ class TokenizerConfig:
         if self.position_frequencies < 1:
             raise ValueError(f"position_frequencies must be >= 1, got {self.position_frequencies}")
         if self.train_points is not None and not 1 <= self.train_points <= self.num_points:
-            raise ValueError(f"train_points must be in [1, num_points = {self.num_points}] or null, got {self.train_points}")
+            raise ValueError(
+                f"train_points must be in [1, num_points = {self.num_points}] or null, got {self.train_points}"
+            )
         if self.moving_point_fraction is not None:
             if self.train_points is None:
                 raise ValueError("moving_point_fraction draws from the train_points sample: set train_points too")
             if not 0.0 < self.moving_point_fraction <= 1.0:
                 raise ValueError(f"moving_point_fraction must be in (0, 1] or null, got {self.moving_point_fraction}")
             if round(self.moving_point_fraction * self.train_points) < 1:
-                raise ValueError(f"moving_point_fraction {self.moving_point_fraction} of train_points "
-                                 f"{self.train_points} draws no moving point: raise either")  # fmt: skip
+                raise ValueError(
+                    f"moving_point_fraction {self.moving_point_fraction} of train_points "
+                    f"{self.train_points} draws no moving point: raise either"
+                )
         if not 0.0 <= self.focal_gamma <= 10.0:
             raise ValueError(f"focal_gamma must be in [0, 10], got {self.focal_gamma}")
         for name in ("velocity_scale", "fsq_scale"):
@@ -144,11 +150,14 @@ class TokenizerConfig:
                 raise ValueError(f"views must name {self.num_views} distinct cameras (num_views), got {self.views}")
         if self.view_weights is not None:
             if self.views is None:
-                raise ValueError("view_weights are given by camera name: set views too (the train command "
-                                 "takes them from data.views)")  # fmt: skip
+                raise ValueError(
+                    "view_weights are given by camera name: set views too (the train command "
+                    "takes them from data.views)"
+                )
             if set(self.view_weights) != set(self.views):
-                raise ValueError(f"view_weights must name exactly the views {self.views}, got "
-                                 f"{sorted(self.view_weights)}")  # fmt: skip
+                raise ValueError(
+                    f"view_weights must name exactly the views {self.views}, got {sorted(self.view_weights)}"
+                )
             w = list(self.view_weights.values())
             if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w) or min(w) < 0 or sum(w) <= 0:
                 raise ValueError(f"view_weights must be non-negative numbers, not all zero, got {self.view_weights}")
@@ -156,11 +165,14 @@ class TokenizerConfig:
             raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
         # The YAML loader checks these Literals; a config built in Python must not silently
         # fall through to the regression decoder on a typo.
-        for name, allowed in (("encoder_mask", ("causal", "full", "per_step")),
-                              ("decoder", ("classification", "regression")), ("vision_weights", ("imagenet", "timm", "none")),
-                              ("point_embedding", ("learned", "position"))):
+        for name, allowed in (
+            ("encoder_mask", ("causal", "full", "per_step")),
+            ("decoder", ("classification", "regression")),
+            ("vision_weights", ("imagenet", "timm", "none")),
+            ("point_embedding", ("learned", "position")),
+        ):
             if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")  # fmt: skip
+                raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")
 
     @property
     def steps(self) -> int:
@@ -232,8 +244,11 @@ class MotionTokenizer(PretrainedModel):
         c = self.config
         s = c.steps
         p = c.num_views * self.vision.num_tokens if self.vision is not None else 0
-        steps = {"causal": causal_mask(s), "full": torch.ones(s, s, dtype=torch.bool),
-                 "per_step": torch.eye(s, dtype=torch.bool)}[c.encoder_mask]  # fmt: skip
+        steps = {
+            "causal": causal_mask(s),
+            "full": torch.ones(s, s, dtype=torch.bool),
+            "per_step": torch.eye(s, dtype=torch.bool),
+        }[c.encoder_mask]
         mask = torch.zeros(p + s, p + s, dtype=torch.bool)
         mask[:p, :p] = True
         mask[p:, :p] = True
@@ -265,8 +280,10 @@ class MotionTokenizer(PretrainedModel):
             x = block(x, mask=self.enc_mask)
         x = self.enc_norm(x[:, p:])  # (b s d)
         if c.codes != c.steps:  # code-length ablation: resample the step sequence to l positions
-            x = rearrange(F.interpolate(rearrange(x, "b s d -> b d s"), size=c.codes, mode="linear",
-                                        align_corners=True), "b d l -> b l d")  # fmt: skip
+            x = rearrange(
+                F.interpolate(rearrange(x, "b s d -> b d s"), size=c.codes, mode="linear", align_corners=True),
+                "b d l -> b l d",
+            )
         return self.to_fsq(x) * c.fsq_scale  # (b l q)
 
     def quantize(self, tracks: torch.Tensor, images: torch.Tensor | None = None):
@@ -323,9 +340,11 @@ class MotionTokenizer(PretrainedModel):
         # broadcast-added, instead of on a (b v s k 3d) concatenated copy.
         d = c.hidden
         w_x, w_p, w_v = self.head_in.weight.split(d, dim=1)  # each (head_hidden d)
-        h = (F.linear(x, w_x, self.head_in.bias)[:, None, :, None]  # (b 1 s 1 f)
-             + F.linear(self.point_features(start, points), w_p)[:, :, None]  # (b|1 v|1 1 k f)
-             + F.linear(self.view_emb, w_v)[None, :, None, None])  # (1 v 1 1 f)  # fmt: skip
+        h = (
+            F.linear(x, w_x, self.head_in.bias)[:, None, :, None]  # (b 1 s 1 f)
+            + F.linear(self.point_features(start, points), w_p)[:, :, None]  # (b|1 v|1 1 k f)
+            + F.linear(self.view_emb, w_v)[None, :, None, None]
+        )  # (1 v 1 1 f)
         y = x[:, None, :, None] + self.head_mid(F.relu(h))  # (b v s k d)
         return self.head_out(y)
 
@@ -353,12 +372,19 @@ class MotionTokenizer(PretrainedModel):
         order_moving = torch.where(moving, noise, noise + 2).argsort(dim=1)  # moving points lead
         order_static = torch.where(moving, noise + 2, noise).argsort(dim=1)  # static points lead
         slot = torch.arange(k, device=target.device)[None]  # (1 k)
-        return torch.where(slot < take_moving, order_moving[:, :k],
-                           order_static.gather(1, (slot - take_moving).clamp(min=0)))  # fmt: skip
+        return torch.where(
+            slot < take_moving, order_moving[:, :k], order_static.gather(1, (slot - take_moving).clamp(min=0))
+        )
 
     def indices_to_codes(self, indices: torch.Tensor) -> torch.Tensor:
-        if indices.dtype not in (torch.int32, torch.int64) or indices.ndim != 2 or indices.shape[1] != self.config.codes:
-            raise ValueError(f"indices have {indices.dtype} {tuple(indices.shape)}, expected int64 (b, {self.config.codes})")
+        if (
+            indices.dtype not in (torch.int32, torch.int64)
+            or indices.ndim != 2
+            or indices.shape[1] != self.config.codes
+        ):
+            raise ValueError(
+                f"indices have {indices.dtype} {tuple(indices.shape)}, expected int64 (b, {self.config.codes})"
+            )
         return self.fsq.indices_to_codes(indices).to(self.from_fsq.weight.dtype)
 
     @torch.no_grad()
@@ -417,7 +443,9 @@ class MotionTokenizer(PretrainedModel):
             correct = (out.argmax(-1) == target).float()
         else:
             if self.training and c.train_points is not None:
-                points = torch.rand(tracks.shape[0], c.num_points, device=tracks.device).argsort(dim=1)[:, :c.train_points]
+                points = torch.rand(tracks.shape[0], c.num_points, device=tracks.device).argsort(dim=1)[
+                    :, : c.train_points
+                ]
             out = self.decode_logits(codes, start, points)  # (b v s k 2)
             target = (tracks[:, :, 1:] - tracks[:, :, :-1]) * self.px_per_unit  # (b v s n 2) px
             if points is not None:
@@ -435,8 +463,11 @@ class MotionTokenizer(PretrainedModel):
             # weighted by their point-steps when the trainer averages over batches.
             moving = moving_points(tracks, c.image_size)
             m = int(moving.sum())
-            scores = track_metrics(recon, tracks, c.image_size, valid=moving) if m else \
-                {"mse": float("nan"), "pixel_accuracy": float("nan"), "delta_auc": float("nan")}  # fmt: skip
+            scores = (
+                track_metrics(recon, tracks, c.image_size, valid=moving)
+                if m
+                else {"mse": float("nan"), "pixel_accuracy": float("nan"), "delta_auc": float("nan")}
+            )
             metrics.update({f"moving_{k}": v for k, v in scores.items()})
             metrics["_weights"] = {f"moving_{k}": m for k in scores}
             metrics["codes_used_in_batch"] = float(indices.unique().numel())
@@ -446,5 +477,10 @@ class MotionTokenizer(PretrainedModel):
 def load_tokenizer(path: str | Path, expect_fingerprint: str | None = None) -> tuple[MotionTokenizer, str]:
     """The motion tokenizer at ``path`` and its fingerprint. With ``expect_fingerprint`` (what a model
     built on a tokenizer recorded), another tokenizer is an error: its codes would mean something else."""
-    return load_checked(path, MotionTokenizer, expect_fingerprint, what="tokenizer",
-                        why="its codes would mean something else; pass --tokenizer with the right one")
+    return load_checked(
+        path,
+        MotionTokenizer,
+        expect_fingerprint,
+        what="tokenizer",
+        why="its codes would mean something else; pass --tokenizer with the right one",
+    )

@@ -36,6 +36,7 @@ import re
 
 import numpy as np
 
+
 def _section(bddl: str, name: str) -> str:
     """The text of a BDDL section ``(:name ...)``, its parentheses balanced ('' when absent)."""
     start = bddl.find(f"(:{name}")
@@ -95,7 +96,9 @@ class LiberoExpertConfig:
     side_tolerance: float = 0.003  # m: without a free side, sides this close to the most clearance count as equal
     stall_steps: int = 10  # a hollow object's carry or lowering ends once the hand moved
     stall_distance: float = 0.002  # less than this (m) in this many steps: it stopped short of the target
-    hollow_drop_height: float = 0.03  # m from the container's top up to a hollow object's bottom, lowered to before release
+    hollow_drop_height: float = (
+        0.03  # m from the container's top up to a hollow object's bottom, lowered to before release
+    )
 
 
 def body_extent(sim, body_name: str) -> tuple[float, float]:
@@ -120,8 +123,11 @@ def body_extent(sim, body_name: str) -> tuple[float, float]:
 
 
 def _collision_geoms(model, body: int) -> list[int]:
-    return [g for g in range(model.ngeom)
-            if model.geom_bodyid[g] == body and not (model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0)]  # fmt: skip
+    return [
+        g
+        for g in range(model.ngeom)
+        if model.geom_bodyid[g] == body and not (model.geom_contype[g] == 0 and model.geom_conaffinity[g] == 0)
+    ]
 
 
 def half_extents(sim, body_name: str) -> tuple[np.ndarray, np.ndarray]:
@@ -132,7 +138,9 @@ def half_extents(sim, body_name: str) -> tuple[np.ndarray, np.ndarray]:
     ext = np.zeros(3)
     for g in _collision_geoms(model, b):
         local = rb.T @ data.geom_xmat[g].reshape(3, 3)  # the geom's axes in the body frame
-        ext = np.maximum(ext, np.abs(local) @ model.geom_aabb[g][3:] + np.abs(rb.T @ (data.geom_xpos[g] - data.body_xpos[b])))
+        ext = np.maximum(
+            ext, np.abs(local) @ model.geom_aabb[g][3:] + np.abs(rb.T @ (data.geom_xpos[g] - data.body_xpos[b]))
+        )
     return ext, rb
 
 
@@ -152,7 +160,9 @@ def _ray_down(sim, point: np.ndarray, exclude_body: int = -1) -> tuple[float, in
     import mujoco
 
     geom = np.zeros(1, np.int32)
-    dist = mujoco.mj_ray(sim.model._model, sim.data._data, point, np.array([0.0, 0.0, -1.0]), None, 1, exclude_body, geom)
+    dist = mujoco.mj_ray(
+        sim.model._model, sim.data._data, point, np.array([0.0, 0.0, -1.0]), None, 1, exclude_body, geom
+    )
     return (point[2] - dist, int(sim.model.geom_bodyid[geom[0]])) if dist >= 0 else (-np.inf, -1)
 
 
@@ -178,8 +188,9 @@ def hollow_depth(sim, body_name: str) -> float:
     return float(top - max(_own_surface(sim, b, sim.data.body_xpos[b][:2], top, low), low))
 
 
-def pinch_point(sim, body_name: str, centre: np.ndarray, side: np.ndarray, depth: float,
-                step: float = 0.001) -> tuple[float, float]:
+def pinch_point(
+    sim, body_name: str, centre: np.ndarray, side: np.ndarray, depth: float, step: float = 0.001
+) -> tuple[float, float]:
     """(radius, z): where the fingertips pinch a hollow body's wall on the xy direction ``side`` from
     ``centre``: ``depth`` below the wall's top on that side (a bowl tipped on a ramekin has its rim
     higher on one side than the other), the hand's centre midway between where its inner surface
@@ -242,8 +253,10 @@ class LiberoPickPlaceExpert:
         self.obj, self.container = names
         missing = [n for n in names if n not in inner.objects_dict]
         if missing:  # e.g. libero_goal's "put the bowl on the stove": a region of a fixture, not an object
-            raise ValueError(f"the pick-and-place expert carries an object into an object; {missing} of {names} "
-                             "are not objects of the scene (regions or fixtures)")  # fmt: skip
+            raise ValueError(
+                f"the pick-and-place expert carries an object into an object; {missing} of {names} "
+                "are not objects of the scene (regions or fixtures)"
+            )
         self.obj_body = inner.objects_dict[self.obj].root_body
         self.container_body = inner.objects_dict[self.container].root_body
         self.phase, self.t = "above", 0
@@ -284,11 +297,16 @@ class LiberoPickPlaceExpert:
             return np.asarray(obs["robot0_eef_pos"], dtype=np.float64), -1.0
         if self.phase in ("lower", "release") and self.hollow:  # over where the carry ended: lowered, then let go
             return self.carry_target, 1.0 if self.phase == "lower" else -1.0
-        carry_z = max(self.hold[2] + c.lift, box_top + c.drop_height + (self.grasp_z - body_extent(self.sim, self.obj_body)[0]))
+        carry_z = max(
+            self.hold[2] + c.lift, box_top + c.drop_height + (self.grasp_z - body_extent(self.sim, self.obj_body)[0])
+        )
         if self.hollow:  # the object's middle as it hangs, not as it was gripped (it turns and slides in the grasp)
             box = box - self.offset + np.asarray(obs["robot0_eef_pos"], dtype=np.float64) - obj
         self.carry_target = np.array([box[0], box[1], carry_z])
-        return self.carry_target, 1.0 if self.phase == "carry" else -1.0  # a solid object is released over the container
+        return (
+            self.carry_target,
+            1.0 if self.phase == "carry" else -1.0,
+        )  # a solid object is released over the container
 
     def act(self, obs: dict) -> np.ndarray:
         c = self.cfg
@@ -313,19 +331,28 @@ class LiberoPickPlaceExpert:
             self._next("descend")
             if self.hollow:  # the wall measured again where the object has settled (it may still fall at the start)
                 self._pinch(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64))
-        elif self.phase == "descend" and (reached or timed_out):  # a wall is pinched where measured, not a tolerance above
+        elif self.phase == "descend" and (
+            reached or timed_out
+        ):  # a wall is pinched where measured, not a tolerance above
             self.hold = target.copy() if self.hollow else eef.copy()
             self._next("close")
         elif self.phase == "close" and self.t >= c.close_steps:
             self._next("lift")
-        elif (self.phase == "lift" and self.hollow and self.t > c.close_steps and len(self.tried) <= c.regrasps
-              and obs["robot0_gripper_qpos"][0] - obs["robot0_gripper_qpos"][1] < c.empty_grip):
+        elif (
+            self.phase == "lift"
+            and self.hollow
+            and self.t > c.close_steps
+            and len(self.tried) <= c.regrasps
+            and obs["robot0_gripper_qpos"][0] - obs["robot0_gripper_qpos"][1] < c.empty_grip
+        ):
             self._next("reopen")  # the wall slipped out of the fingers: open, then another side
         elif self.phase == "reopen" and self.t >= c.open_steps:
             self._next("above")
         elif self.phase == "lift" and (reached or timed_out):
             self._next("carry")
-        elif self.phase == "carry" and (reached or timed_out) and self.hollow:  # its bottom hollow_drop_height over the top
+        elif (
+            self.phase == "carry" and (reached or timed_out) and self.hollow
+        ):  # its bottom hollow_drop_height over the top
             lo, _ = body_extent(self.sim, self.obj_body)
             _, box_top = body_extent(self.sim, self.container_body)
             self.carry_target = np.array([*self.carry_target[:2], box_top + c.hollow_drop_height + float(eef[2]) - lo])
@@ -374,10 +401,16 @@ class LiberoPickPlaceExpert:
             hand = centre[:2] + radius * side
 
             def highest(along, lateral):
-                return max(_obstacle_z(self.sim, hand + a * side + w * across, start, skip) for a in along for w in lateral)
+                return max(
+                    _obstacle_z(self.sim, hand + a * side + w * across, start, skip) for a in along for w in lateral
+                )
 
-            finger = highest(np.linspace(0.5, 1.25, 4) * c.finger_reach, (-c.finger_half_width, 0.0, c.finger_half_width))
-            housing = highest(np.arange(-c.hand_reach, c.hand_reach + 1e-9, 0.01), (-c.hand_half_width, 0.0, c.hand_half_width))
+            finger = highest(
+                np.linspace(0.5, 1.25, 4) * c.finger_reach, (-c.finger_half_width, 0.0, c.finger_half_width)
+            )
+            housing = highest(
+                np.arange(-c.hand_reach, c.hand_reach + 1e-9, 0.01), (-c.hand_half_width, 0.0, c.hand_half_width)
+            )
             room = min(pinch_z - finger, pinch_z + self.finger_drop + c.hand_bottom - housing)
             turn = abs((k * np.pi / 6 + np.pi / 2) % np.pi - np.pi / 2)  # the fingers are symmetric
             if all(side @ t < np.cos(np.pi / 12) for t in self.tried):  # not a side that slipped already

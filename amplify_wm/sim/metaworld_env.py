@@ -18,9 +18,9 @@ from __future__ import annotations
 import logging
 import warnings
 
-import amplify_wm.sim  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 import numpy as np
 
+import amplify_wm.sim  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.render import depth_and_bodies, shared_context_renderer
 
@@ -28,9 +28,18 @@ log = logging.getLogger(__name__)
 
 #: AVDC's eleven Meta-World tasks (Ko et al. 2023), the default task list.
 AVDC_TASKS = (
-    "door-open", "door-close", "basketball", "shelf-place", "button-press",
-    "button-press-topdown", "faucet-close", "faucet-open", "handle-press", "hammer", "assembly",
-)  # fmt: skip
+    "door-open",
+    "door-close",
+    "basketball",
+    "shelf-place",
+    "button-press",
+    "button-press-topdown",
+    "faucet-close",
+    "faucet-open",
+    "handle-press",
+    "hammer",
+    "assembly",
+)
 
 #: Language instructions, one per v3 task; a name not listed falls back to itself with dashes as spaces.
 INSTRUCTIONS = {

@@ -21,12 +21,18 @@ import numpy as np
 from tqdm import tqdm
 
 from amplify_wm.config import atomic_write_text, save_config
-from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_frames, write_sim_group
+from amplify_wm.data.hdf5 import (
+    DEMO_FORMAT_VERSION,
+    atomic_h5,
+    open_h5,
+    remove_stale_partials,
+    write_frames,
+    write_sim_group,
+)
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.metaworld_env import AVDC_TASKS  # no mujoco import at module level
 
 log = logging.getLogger(__name__)
-
 
 
 @dataclasses.dataclass
@@ -204,8 +210,15 @@ def _failure_path(cfg: MetaWorldDataConfig, task: str) -> Path:
 
 def _failure_settings(cfg: MetaWorldDataConfig, task_index: int) -> dict:
     """What decides whether the expert reaches ``episodes`` successes: its seeds and episode rules."""
-    return {"task_index": task_index, "seed": cfg.seed, "episodes": cfg.episodes, "max_attempts": cfg.max_attempts,
-            "frame_stride": cfg.frame_stride, "max_env_steps": cfg.max_env_steps, "action_noise": cfg.action_noise}  # fmt: skip
+    return {
+        "task_index": task_index,
+        "seed": cfg.seed,
+        "episodes": cfg.episodes,
+        "max_attempts": cfg.max_attempts,
+        "frame_stride": cfg.frame_stride,
+        "max_env_steps": cfg.max_env_steps,
+        "action_noise": cfg.action_noise,
+    }
 
 
 def read_expert_failure(cfg: MetaWorldDataConfig, task: str, task_index: int) -> dict | None:
@@ -242,9 +255,11 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
                     if progress is not None:
                         progress.put(1)
             if kept < cfg.episodes:
-                msg = (f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts, "
-                       f"short of {cfg.episodes} demos; raise max_attempts (now {cfg.max_attempts}), set "
-                       "keep_failed, or set expert_failures: skip")  # fmt: skip
+                msg = (
+                    f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts, "
+                    f"short of {cfg.episodes} demos; raise max_attempts (now {cfg.max_attempts}), set "
+                    "keep_failed, or set expert_failures: skip"
+                )
                 raise (_ExpertFailed if cfg.expert_failures == "skip" else DataError)(msg)
             data.attrs.update(
                 suite="metaworld",
@@ -266,7 +281,12 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
     except _ExpertFailed as err:  # the partial file is gone (atomic_h5); its tally is kept
         log.warning("%s: skipped (expert_failures: skip)", err)
         kept = 0
-        rec = {"task": task, "attempts": attempts, "successes": successes, "settings": _failure_settings(cfg, task_index)}
+        rec = {
+            "task": task,
+            "attempts": attempts,
+            "successes": successes,
+            "settings": _failure_settings(cfg, task_index),
+        }
         _failure_path(cfg, task).parent.mkdir(parents=True, exist_ok=True)
         atomic_write_text(_failure_path(cfg, task), json.dumps(rec, indent=2))
     finally:
@@ -308,31 +328,49 @@ def split_finished(items: list, name_of, path_of, matches, overwrite: bool) -> t
     return todo, skipped
 
 
-def generation_report(results: list[dict], skipped: dict[str, Path], seconds: float, failed: dict | None = None,
-                      **head) -> dict:  # fmt: skip
+def generation_report(
+    results: list[dict], skipped: dict[str, Path], seconds: float, failed: dict | None = None, **head
+) -> dict:
     """The report of a generation run over every task file, not only this run's: a task skipped
     as finished is reported from its file's own record (``expert_attempts``, ``expert_successes``,
     ``num_demos``), so a rerun never loses what an earlier run measured; ``failed`` holds the
     records of tasks an earlier run skipped because their expert fell short."""
     tasks = {r["task"]: {**r, "recorded": "now"} for r in results}
     for name, rec in (failed or {}).items():
-        tasks[name] = {"task": name, "attempts": rec["attempts"], "successes": rec["successes"],
-                       "success_rate": rec["successes"] / max(rec["attempts"], 1), "kept": 0, "expert_failed": True,
-                       "recorded": "earlier"}  # fmt: skip
+        tasks[name] = {
+            "task": name,
+            "attempts": rec["attempts"],
+            "successes": rec["successes"],
+            "success_rate": rec["successes"] / max(rec["attempts"], 1),
+            "kept": 0,
+            "expert_failed": True,
+            "recorded": "earlier",
+        }
     for name, path in skipped.items():
         with open_h5(path) as f:
             attrs = f["data"].attrs
             attempts, succ = int(attrs["expert_attempts"]), int(attrs["expert_successes"])
-            tasks[name] = {"task": name, "attempts": attempts, "successes": succ,
-                           "success_rate": succ / max(attempts, 1), "kept": int(attrs["num_demos"]),
-                           "recorded": "earlier"}  # fmt: skip
+            tasks[name] = {
+                "task": name,
+                "attempts": attempts,
+                "successes": succ,
+                "success_rate": succ / max(attempts, 1),
+                "kept": int(attrs["num_demos"]),
+                "recorded": "earlier",
+            }
     attempts = sum(t["attempts"] for t in tasks.values())
     kept_now = sum(r["kept"] for r in results)
-    return {**head, "tasks": tasks, "skipped": list(skipped),
-            "expert_failed": sorted(t["task"] for t in tasks.values() if t.get("expert_failed")),
-            "expert_success_rate": sum(t["successes"] for t in tasks.values()) / attempts if attempts else None,
-            "episodes": sum(t["kept"] for t in tasks.values()), "episodes_recorded": kept_now, "seconds": seconds,
-            "episodes_per_second": kept_now / seconds if results and seconds > 0 else None}  # fmt: skip
+    return {
+        **head,
+        "tasks": tasks,
+        "skipped": list(skipped),
+        "expert_failed": sorted(t["task"] for t in tasks.values() if t.get("expert_failed")),
+        "expert_success_rate": sum(t["successes"] for t in tasks.values()) / attempts if attempts else None,
+        "episodes": sum(t["kept"] for t in tasks.values()),
+        "episodes_recorded": kept_now,
+        "seconds": seconds,
+        "episodes_per_second": kept_now / seconds if results and seconds > 0 else None,
+    }
 
 
 def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
@@ -350,8 +388,13 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
         items = [(t, j) for t, j in items if t not in failed]
         if failed:
             log.info("skipping %d task(s) whose expert fell short before: %s", len(failed), ", ".join(failed))
-    todo, skipped = split_finished(items, lambda item: item[0], lambda item: out / f"{item[0]}.hdf5",
-                                   lambda path: _task_file_matches(path, cfg), cfg.overwrite)  # fmt: skip
+    todo, skipped = split_finished(
+        items,
+        lambda item: item[0],
+        lambda item: out / f"{item[0]}.hdf5",
+        lambda path: _task_file_matches(path, cfg),
+        cfg.overwrite,
+    )
     save_config(cfg, out / "data_config.yaml")  # after the check: a refused run keeps the old one
 
     t0 = time.perf_counter()
@@ -360,8 +403,9 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
         results = _generate(todo, cfg, bar)
     finally:
         bar.close()
-    report = generation_report(results, {name: out / f"{name}.hdf5" for name in skipped},
-                               time.perf_counter() - t0, failed)  # fmt: skip
+    report = generation_report(
+        results, {name: out / f"{name}.hdf5" for name in skipped}, time.perf_counter() - t0, failed
+    )
     atomic_write_text(out / "generation_report.json", json.dumps(report, indent=2))
     return report
 

@@ -19,9 +19,25 @@ import numpy as np
 # What a model's render context (``mujoco.MjrContext``) is made from: the assets it uploads
 # once. Everything else a frame shows (poses, colours, sizes, lights, cameras) reaches the
 # renderer through the scene, which each ``SharedContextRenderer`` builds from its own model.
-_CONTEXT_ASSETS = ("mesh_vert", "mesh_normal", "mesh_face", "mesh_texcoord", "mesh_facetexcoord", "tex_data",
-                   "tex_height", "tex_width", "tex_nchannel", "hfield_data", "hfield_nrow", "hfield_ncol",
-                   "mat_texid", "mat_texuniform", "mat_texrepeat", "skin_vert", "skin_face")  # fmt: skip
+_CONTEXT_ASSETS = (
+    "mesh_vert",
+    "mesh_normal",
+    "mesh_face",
+    "mesh_texcoord",
+    "mesh_facetexcoord",
+    "tex_data",
+    "tex_height",
+    "tex_width",
+    "tex_nchannel",
+    "hfield_data",
+    "hfield_nrow",
+    "hfield_ncol",
+    "mat_texid",
+    "mat_texuniform",
+    "mat_texrepeat",
+    "skin_vert",
+    "skin_face",
+)
 _CONTEXTS: dict[str, list] = {}  # fingerprint -> [the renderer owning the contexts, renderers using them]
 
 

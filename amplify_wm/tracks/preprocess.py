@@ -148,8 +148,12 @@ def make_tracker(cfg: TracksConfig) -> Tracker:
 
 def tracker_signature(cfg: TracksConfig) -> dict:
     """What a track file must have been made with to be reused."""
-    sig = {"tracker": cfg.tracker, "grid_size": cfg.grid_size, "horizon": cfg.horizon,
-           "source_horizon": cfg.source_horizon or cfg.horizon}  # fmt: skip
+    sig = {
+        "tracker": cfg.tracker,
+        "grid_size": cfg.grid_size,
+        "horizon": cfg.horizon,
+        "source_horizon": cfg.source_horizon or cfg.horizon,
+    }
     if cfg.tracker == "opencv":
         sig["opencv_method"] = cfg.opencv.method
     if cfg.source == "libero":
@@ -204,8 +208,16 @@ def _run_one(ref) -> str:
     write_tracks(
         track_path(cfg.out_dir, _suite_ref(ref, cfg)),
         result,
-        {**tracker_signature(cfg), "signature": json.dumps(tracker_signature(cfg)), "image_size": list(size), "views": views, "fps": float(episode[keys.FPS]),
-         "instruction": episode[keys.INSTRUCTION], "source": str(ref.path), **extra},  # fmt: skip
+        {
+            **tracker_signature(cfg),
+            "signature": json.dumps(tracker_signature(cfg)),
+            "image_size": list(size),
+            "views": views,
+            "fps": float(episode[keys.FPS]),
+            "instruction": episode[keys.INSTRUCTION],
+            "source": str(ref.path),
+            **extra,
+        },
         layout=cfg.layout,
     )
     return ref.name
@@ -267,5 +279,10 @@ def run_tracks(cfg: TracksConfig) -> dict:
                 for name in pool.imap_unordered(_run_one, todo):
                     done.append(name)
                     bar.update()
-    return {"tracked": len(done), "skipped": skipped, "seconds": time.perf_counter() - t0, "out_dir": str(out),
-            "shard": f"{shard}/{shards}"}  # fmt: skip
+    return {
+        "tracked": len(done),
+        "skipped": skipped,
+        "seconds": time.perf_counter() - t0,
+        "out_dir": str(out),
+        "shard": f"{shard}/{shards}",
+    }

@@ -31,7 +31,9 @@ def tracker_report(
             cand = read_tracks(track_path(root, ref), views=reader.views, image_size=image_size)
             for view in reader.views:
                 if cand[view][0].shape != gt[view][0].shape:
-                    raise DataError(f"{ref.name} {view}: {name} tracks {cand[view][0].shape} vs sim {gt[view][0].shape}")
+                    raise DataError(
+                        f"{ref.name} {view}: {name} tracks {cand[view][0].shape} vs sim {gt[view][0].shape}"
+                    )
                 preds[name].append(cand[view][0])
         for view in reader.views:
             tracks = gt[view][0]  # (t h n 2)
@@ -41,9 +43,15 @@ def tracker_report(
     pred_all = {name: np.concatenate(p) for name, p in preds.items()}
     out = {name: track_metrics(p, gt_all, image_size=image_size) for name, p in pred_all.items()}
     moving = moving_points(gt_all, image_size)  # (t h n)
-    report = {"reference": "sim", "demos": len(refs), "windows": int(gt_all.shape[0]), "metrics": out,
-              "moving_fraction": float(moving[:, 0].mean())}  # fmt: skip
+    report = {
+        "reference": "sim",
+        "demos": len(refs),
+        "windows": int(gt_all.shape[0]),
+        "metrics": out,
+        "moving_fraction": float(moving[:, 0].mean()),
+    }
     if moving.any():
-        report["metrics_moving_points"] = {name: track_metrics(p, gt_all, image_size=image_size, valid=moving)
-                                           for name, p in pred_all.items()}  # fmt: skip
+        report["metrics_moving_points"] = {
+            name: track_metrics(p, gt_all, image_size=image_size, valid=moving) for name, p in pred_all.items()
+        }
     return report

@@ -55,18 +55,14 @@ def _check_tracks(tracks: np.ndarray, vis: np.ndarray | None, lead: str) -> None
         raise ValueError(f"tracks hold NaN/inf values (shape {tracks.shape})")
     if vis is not None and (vis.shape != tracks.shape[:-1] or vis.dtype != np.bool_):
         raise ValueError(
-            f"vis must be bool of shape {tracks.shape[:-1]} (tracks without the last dim), "
-            f"got {vis.dtype} {vis.shape}"
+            f"vis must be bool of shape {tracks.shape[:-1]} (tracks without the last dim), got {vis.dtype} {vis.shape}"
         )
 
 
 def _check_frames(images: np.ndarray, name: str, lead: str) -> None:
     ndim = len(lead.split()) + 3
     if images.ndim != ndim or images.shape[-1] != 3 or images.dtype != np.uint8:
-        raise ValueError(
-            f"{name} must be ({lead} H W 3) uint8 RGB, "
-            f"got shape {images.shape} dtype {images.dtype}"
-        )
+        raise ValueError(f"{name} must be ({lead} H W 3) uint8 RGB, got shape {images.shape} dtype {images.dtype}")
 
 
 def _to_cv(points_px: np.ndarray) -> np.ndarray:
@@ -203,8 +199,7 @@ def render_track_frames(
             raise ValueError(f"panel {name or 'tracks'}: {err}") from err
         if panel_tracks.shape[0] != images.shape[0]:
             raise ValueError(
-                f"panel {name or 'tracks'}: tracks cover {panel_tracks.shape[0]} frames, "
-                f"images have {images.shape[0]}"
+                f"panel {name or 'tracks'}: tracks cover {panel_tracks.shape[0]} frames, images have {images.shape[0]}"
             )
 
     # 2. Draw every frame of every panel and place the panels side by side.
@@ -257,9 +252,7 @@ def write_video(frames: np.ndarray, path: str | os.PathLike, fps: float = 10.0) 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
-        raise ValueError(
-            f"unsupported video suffix {path.suffix!r} for {path}; use one of {VIDEO_SUFFIXES}"
-        )
+        raise ValueError(f"unsupported video suffix {path.suffix!r} for {path}; use one of {VIDEO_SUFFIXES}")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
     os.close(fd)
@@ -318,6 +311,8 @@ def render_track_video(
         static_threshold_px=static_threshold_px,
     )
     return write_video(frames, path, fps)
+
+
 def episodes_per_task(windows: WindowDataset, max_tasks: int) -> list[int]:
     """The first episode of each of the first ``max_tasks`` tasks of the split (dataset episode indices)."""
     seen, out = set(), []
@@ -328,8 +323,9 @@ def episodes_per_task(windows: WindowDataset, max_tasks: int) -> list[int]:
     return out
 
 
-def tracks_gif(windows: WindowDataset, predict: Callable[[list[int]], dict[str, np.ndarray]], path: str | Path,
-               max_tasks: int = 4) -> Path:  # fmt: skip
+def tracks_gif(
+    windows: WindowDataset, predict: Callable[[list[int]], dict[str, np.ndarray]], path: str | Path, max_tasks: int = 4
+) -> Path:
     """True tracks next to each prediction, over every frame of one held-out episode per task.
 
     ``predict(sample_indices)`` returns ``{label: (t h n 2)}`` predicted tracks of the first view
@@ -343,6 +339,11 @@ def tracks_gif(windows: WindowDataset, predict: Callable[[list[int]], dict[str, 
         true.append(np.stack([windows[i][keys.TRACKS][0].numpy() for i in idx]))  # (t h n 2)
         for label, tracks in predict(idx).items():
             panels.setdefault(label, []).append(tracks)
-    return render_track_video(np.concatenate(frames), np.concatenate(true), path, label="true",
-                              side_by_side={k: np.concatenate(v) for k, v in panels.items()},
-                              image_size=tuple(windows.cfg.image_size))  # fmt: skip
+    return render_track_video(
+        np.concatenate(frames),
+        np.concatenate(true),
+        path,
+        label="true",
+        side_by_side={k: np.concatenate(v) for k, v in panels.items()},
+        image_size=tuple(windows.cfg.image_size),
+    )

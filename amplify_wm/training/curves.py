@@ -83,9 +83,14 @@ def plot_learning_curves(log_path: str | Path, out: str | Path, title: str | Non
     return Path(out)
 
 
-def compare_runs(logs: dict[str, str | Path], out: str | Path, metrics: list[str], x: str = "cpu_s",
-                 title: str | None = None, references: dict[str, dict[str, float]] | None = None,
-                 ) -> dict[str, dict[str, list[tuple[float, float]]]]:  # fmt: skip
+def compare_runs(
+    logs: dict[str, str | Path],
+    out: str | Path,
+    metrics: list[str],
+    x: str = "cpu_s",
+    title: str | None = None,
+    references: dict[str, dict[str, float]] | None = None,
+) -> dict[str, dict[str, list[tuple[float, float]]]]:
     """Validation ``metrics`` of several runs against their training time (``x``: ``cpu_s`` or
     ``time_s``, logged by the trainer, evaluation excluded), one panel per metric, to ``out`` (PNG).
     ``references``: metric -> {label: value}, drawn as dashed horizontal lines (e.g. zero motion).

@@ -24,8 +24,16 @@ log = logging.getLogger(__name__)
 
 STAGE_JSON = "stage.json"  # a stage folder's marker: {"key", "kind", "complete", "fingerprint", "config"}
 # Fields that change where or how visibly a stage runs, not what it learns: left out of its key.
-BOOKKEEPING = ("out_dir", "cache_dir", "tokenizer", "forward", "train.resume", "train.progress", "train.tracker",
-               "train.num_workers")  # fmt: skip
+BOOKKEEPING = (
+    "out_dir",
+    "cache_dir",
+    "tokenizer",
+    "forward",
+    "train.resume",
+    "train.progress",
+    "train.tracker",
+    "train.num_workers",
+)
 # Fields that change nothing at these values (a stage trains as it did without them): left out of its
 # key at that value, so the stages trained before such a field existed keep their keys.
 NEUTRAL_VALUES = {"train.time_limit_s": None}
@@ -79,10 +87,12 @@ def stable_config(cfg: Any, leave_out: tuple[str, ...] = BOOKKEEPING) -> dict[st
     the fields at their neutral value (``NEUTRAL_VALUES``)."""
     from amplify_wm.config import to_dict
 
-    return {k: v for k, v in dotted(to_dict(cfg)).items()
-            if not any(k == f or k.startswith(f + ".") for f in leave_out)
-            and not (k in NEUTRAL_VALUES and v == NEUTRAL_VALUES[k])}  # fmt: skip
-
+    return {
+        k: v
+        for k, v in dotted(to_dict(cfg)).items()
+        if not any(k == f or k.startswith(f + ".") for f in leave_out)
+        and not (k in NEUTRAL_VALUES and v == NEUTRAL_VALUES[k])
+    }
 
 
 def _read_marker(out: Path) -> dict | None:
@@ -96,8 +106,12 @@ def stage_complete(out: str | Path, key: str) -> bool:
     """Whether ``out`` holds a finished training of the stage keyed ``key``."""
     out = Path(out)
     marker = _read_marker(out)
-    return (marker is not None and marker.get("key") == key and marker.get("complete", True)
-            and (out / "model" / "config.json").is_file())  # fmt: skip
+    return (
+        marker is not None
+        and marker.get("key") == key
+        and marker.get("complete", True)
+        and (out / "model" / "config.json").is_file()
+    )
 
 
 def train_once(kind: str, train_cfg, key: str, train_fn: Callable) -> tuple[Path, bool]:
@@ -120,16 +134,18 @@ def train_once(kind: str, train_cfg, key: str, train_fn: Callable) -> tuple[Path
         previous = out.with_name(out.name + ".previous")
         shutil.rmtree(previous, ignore_errors=True)
         out.rename(previous)
-        log.warning("%s %s: its config or inputs changed; the old run is moved to %s, training anew", kind, out,
-                    previous)  # fmt: skip
+        log.warning(
+            "%s %s: its config or inputs changed; the old run is moved to %s, training anew", kind, out, previous
+        )
     resume = out.exists()  # an interrupted training continues from its newest checkpoint (the trainer finds it)
     log.info("%s %s: %s", kind, out, "resuming" if resume else "training")
     record = {"key": key, "kind": kind, "config": to_dict(train_cfg)}
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / STAGE_JSON, json.dumps({**record, "complete": False}, indent=2))
     train_fn(dataclasses.replace(train_cfg, train=dataclasses.replace(train_cfg.train, resume=resume)))
-    atomic_write_text(out / STAGE_JSON, json.dumps({**record, "complete": True,
-                                                    "fingerprint": fingerprint(out / "model")}, indent=2))  # fmt: skip
+    atomic_write_text(
+        out / STAGE_JSON, json.dumps({**record, "complete": True, "fingerprint": fingerprint(out / "model")}, indent=2)
+    )
     return out / "model", True
 
 
@@ -138,6 +154,3 @@ def resolve_device(choice: str) -> torch.device:
     if choice == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(choice)
-
-
-

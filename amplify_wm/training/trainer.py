@@ -174,8 +174,10 @@ def param_groups(model: torch.nn.Module, cfg: TrainConfig) -> list[dict]:
             continue
         scale = next((f for prefix, f in scales.items() if name.startswith(prefix)), 1.0)
         groups.setdefault((p.ndim >= 2, scale), []).append(p)
-    return [{"params": ps, "weight_decay": cfg.weight_decay if decay else 0.0, "lr": cfg.lr * scale}
-            for (decay, scale), ps in sorted(groups.items(), key=lambda kv: (not kv[0][0], kv[0][1]))]  # fmt: skip
+    return [
+        {"params": ps, "weight_decay": cfg.weight_decay if decay else 0.0, "lr": cfg.lr * scale}
+        for (decay, scale), ps in sorted(groups.items(), key=lambda kv: (not kv[0][0], kv[0][1]))
+    ]
 
 
 def _batch_len(batch: dict) -> int:
@@ -246,8 +248,10 @@ def resolve_mixed_precision(choice: str) -> str:
     if choice == "fp16" and not on_gpu:
         raise ValueError("mixed_precision=fp16 needs a GPU; use 'no' (or 'bf16') on CPU")
     if choice == "bf16" and not on_gpu and not cpu_has_native_bf16():
-        log.warning("mixed_precision bf16 on a CPU without native bf16 (no AVX-512 BF16 or AMX): autocast is "
-                    "emulated and far slower than fp32 here; use mixed_precision bf16_native or no")  # fmt: skip
+        log.warning(
+            "mixed_precision bf16 on a CPU without native bf16 (no AVX-512 BF16 or AMX): autocast is "
+            "emulated and far slower than fp32 here; use mixed_precision bf16_native or no"
+        )
     return choice
 
 
@@ -329,10 +333,17 @@ class Trainer:
         self.loader = self._loader(train_set, self.sampler)
         self.batches_per_epoch = len(self.sampler) // cfg.batch_size
         if val_set is not None and len(val_set) < acc.num_processes:
-            raise ConfigError(f"the validation split has {len(val_set)} samples, fewer than the {acc.num_processes} "
-                              "processes; every process scores a share of it")  # fmt: skip
-        log.info("training: %d samples per optimizer step = batch_size %d x grad_accum %d x %d process(es)",
-                 self.total_batch, cfg.batch_size, cfg.grad_accum, acc.num_processes)  # fmt: skip
+            raise ConfigError(
+                f"the validation split has {len(val_set)} samples, fewer than the {acc.num_processes} "
+                "processes; every process scores a share of it"
+            )
+        log.info(
+            "training: %d samples per optimizer step = batch_size %d x grad_accum %d x %d process(es)",
+            self.total_batch,
+            cfg.batch_size,
+            cfg.grad_accum,
+            acc.num_processes,
+        )
 
         # 1. Optimizer: no weight decay on biases, norms and embeddings (1-D parameters); a model
         # may scale the learning rate of some parameters (``lr_scales()``: name prefix -> factor).
@@ -384,7 +395,8 @@ class Trainer:
             # (seed, rank, epoch), so ranks differ and runs repeat. (Mid-epoch, a resumed worker
             # starts from its epoch seed, not from where the killed one stopped.)
             self.loader.generator.manual_seed(
-                (self.cfg.seed * 1_000_003 + epoch) * 1_009 + self.accelerator.process_index)
+                (self.cfg.seed * 1_000_003 + epoch) * 1_009 + self.accelerator.process_index
+            )
             for batch in self.loader:
                 yield to_device(batch, self.accelerator.device)
             epoch, offset = epoch + 1, 0
@@ -408,8 +420,13 @@ class Trainer:
             acc.init_trackers("train", config=_flat(self.run_config))
         self.model.train()
         batches = self._batches()
-        bar = tqdm(total=cfg.steps, initial=self.step, disable=not (cfg.progress and acc.is_main_process),
-                   desc="train", dynamic_ncols=True)  # fmt: skip
+        bar = tqdm(
+            total=cfg.steps,
+            initial=self.step,
+            disable=not (cfg.progress and acc.is_main_process),
+            desc="train",
+            dynamic_ncols=True,
+        )
         try:  # the bar is closed before any error is printed, so the error is the last line
             last_eval = self._train_loop(batches, bar)
         finally:
@@ -454,7 +471,9 @@ class Trainer:
                 for k, v in {"loss": loss, **metrics}.items():
                     if k.startswith("_"):  # bookkeeping (e.g. "_weights"), not a logged value
                         continue
-                    sums[k] = sums.get(k, 0.0) + float(v.detach() if isinstance(v, torch.Tensor) else v) / cfg.grad_accum
+                    sums[k] = (
+                        sums.get(k, 0.0) + float(v.detach() if isinstance(v, torch.Tensor) else v) / cfg.grad_accum
+                    )
             self.scheduler.step()
             if self.ema is not None:
                 self.ema.step(self.raw_model.parameters())
@@ -465,14 +484,21 @@ class Trainer:
             last = self.step == cfg.steps or self._out_of_time()
             # 3. Logging, evaluation, checkpoints.
             if self.step % cfg.log_every == 0 or last:
-                record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **self._mean_over_ranks(sums),
-                          "time_s": round(self.time_s, 3), "cpu_s": round(self.cpu_s, 3)}  # fmt: skip
+                record = {
+                    "step": self.step,
+                    "lr": self.scheduler.get_last_lr()[0],
+                    **self._mean_over_ranks(sums),
+                    "time_s": round(self.time_s, 3),
+                    "cpu_s": round(self.cpu_s, 3),
+                }
                 self._log(record, "train")
                 bar.set_postfix(loss=f"{sums['loss']:.4f}", refresh=False)
             if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0) or last):
                 last_eval = self.evaluate()
-                self._log({"step": self.step, **last_eval, "time_s": round(self.time_s, 3),
-                           "cpu_s": round(self.cpu_s, 3)}, "val")  # fmt: skip
+                self._log(
+                    {"step": self.step, **last_eval, "time_s": round(self.time_s, 3), "cpu_s": round(self.cpu_s, 3)},
+                    "val",
+                )
                 self._plot()
             if (cfg.save_every and self.step % cfg.save_every == 0) or last:
                 self.save_checkpoint()
@@ -495,8 +521,14 @@ class Trainer:
         if not out:
             return False
         if self.step < self.cfg.steps:
-            log.info("train.time_limit_s %.1f reached after %.1f s of training: stopping at step %d of %d "
-                     "(saved; train.resume goes on from here)", limit, self.time_s, self.step, self.cfg.steps)  # fmt: skip
+            log.info(
+                "train.time_limit_s %.1f reached after %.1f s of training: stopping at step %d of %d "
+                "(saved; train.resume goes on from here)",
+                limit,
+                self.time_s,
+                self.step,
+                self.cfg.steps,
+            )
         return True
 
     def _record_world(self) -> dict[str, Any]:
@@ -508,13 +540,21 @@ class Trainer:
             checksum = sum(float(p.detach().double().sum()) for p in self.raw_model.parameters())
         mine = torch.tensor([[float(self.samples_read), checksum]], dtype=torch.float64, device=acc.device)
         rows = acc.gather(mine).cpu().tolist() if acc.num_processes > 1 else mine.cpu().tolist()  # (world, 2)
-        record = {"world_size": acc.num_processes, "distributed_type": str(acc.distributed_type.value),
-                  "backend": acc.state.backend, "mixed_precision": acc.mixed_precision, "step": self.step,
-                  "total_batch": self.total_batch, "samples_per_rank": [int(r[0]) for r in rows],
-                  "weights_checksum_per_rank": [r[1] for r in rows]}  # fmt: skip
+        record = {
+            "world_size": acc.num_processes,
+            "distributed_type": str(acc.distributed_type.value),
+            "backend": acc.state.backend,
+            "mixed_precision": acc.mixed_precision,
+            "step": self.step,
+            "total_batch": self.total_batch,
+            "samples_per_rank": [int(r[0]) for r in rows],
+            "weights_checksum_per_rank": [r[1] for r in rows],
+        }
         if len(set(record["weights_checksum_per_rank"])) > 1:
-            log.warning("the ranks end with different weights (checksums %s): were the gradients synchronised?",
-                        record["weights_checksum_per_rank"])  # fmt: skip
+            log.warning(
+                "the ranks end with different weights (checksums %s): were the gradients synchronised?",
+                record["weights_checksum_per_rank"],
+            )
         if acc.is_main_process:
             atomic_write_text(self.out_dir / "world.json", json.dumps(record, indent=2))
         return record
@@ -536,8 +576,11 @@ class Trainer:
         from amplify_wm.training.curves import plot_learning_curves
 
         try:
-            plot_learning_curves(log_file, self.out_dir / "learning_curves.png",
-                                 title=f"{self.raw_model.model_type} - {self.out_dir.name}")  # fmt: skip
+            plot_learning_curves(
+                log_file,
+                self.out_dir / "learning_curves.png",
+                title=f"{self.raw_model.model_type} - {self.out_dir.name}",
+            )
         except (ImportError, OSError, ValueError) as err:  # e.g. matplotlib missing: the run matters more
             log.warning("learning curves not drawn: %s", err)
 
@@ -582,8 +625,14 @@ class Trainer:
         was_training = model.training
         model.eval()
         total = len(self.val_set)
-        loader = torch.utils.data.DataLoader(self.val_set, batch_size=cfg.batch_size, sampler=self._validation_samples(),
-                                             drop_last=False, num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
+        loader = torch.utils.data.DataLoader(
+            self.val_set,
+            batch_size=cfg.batch_size,
+            sampler=self._validation_samples(),
+            drop_last=False,
+            num_workers=0,
+            collate_fn=self.collate_fn,
+        )
         with _rng_untouched(acc.device):
             torch.manual_seed(VALIDATION_SEED + acc.process_index)  # the same draws for every model, every time
             sums, weights, n = self._metric_sums(model, loader)
@@ -592,14 +641,27 @@ class Trainer:
             self.ema.restore(model.parameters())
         names = sorted(sums)
         # One collective for all metrics, their weights and the count: the sums over every rank's samples.
-        totals = acc.reduce(torch.stack([sums[k] for k in names] + [weights[k] for k in names]
-                                        + [torch.tensor(float(n), dtype=torch.float64, device=acc.device)]), "sum")  # fmt: skip
+        totals = acc.reduce(
+            torch.stack(
+                [sums[k] for k in names]
+                + [weights[k] for k in names]
+                + [torch.tensor(float(n), dtype=torch.float64, device=acc.device)]
+            ),
+            "sum",
+        )
         scored = int(totals[-1])
-        log.info("validation at step %d: scored %d of %d samples%s", self.step, scored, total,
-                 "" if scored == total else f" (eval_batches={cfg.eval_batches} per process)")  # fmt: skip
+        log.info(
+            "validation at step %d: scored %d of %d samples%s",
+            self.step,
+            scored,
+            total,
+            "" if scored == total else f" (eval_batches={cfg.eval_batches} per process)",
+        )
         k = len(names)
-        means = {name: (float(totals[i]) / float(totals[k + i]) if float(totals[k + i]) > 0 else float("nan"))
-                 for i, name in enumerate(names)}  # fmt: skip
+        means = {
+            name: (float(totals[i]) / float(totals[k + i]) if float(totals[k + i]) > 0 else float("nan"))
+            for i, name in enumerate(names)
+        }
         return {**means, "samples": scored}
 
     def _validation_samples(self) -> list[int]:
@@ -609,7 +671,9 @@ class Trainer:
         total = len(self.val_set)
         chosen = np.arange(total)
         if cfg.eval_batches is not None and cfg.eval_batches * cfg.batch_size * acc.num_processes < total:
-            chosen = np.unique(np.round(np.linspace(0, total - 1, cfg.eval_batches * cfg.batch_size * acc.num_processes)))
+            chosen = np.unique(
+                np.round(np.linspace(0, total - 1, cfg.eval_batches * cfg.batch_size * acc.num_processes))
+            )
         return chosen[acc.process_index :: acc.num_processes].astype(int).tolist()
 
     def _metric_sums(self, model, loader) -> tuple[dict, dict, int]:
@@ -652,9 +716,11 @@ class Trainer:
 
     def _save_model(self, directory: Path) -> None:
         if self.accelerator.is_main_process:
-            self.raw_model.save_pretrained(directory, state_dict=self._ema_weights(),
-                                           extra={**self.model_extra, "ema": self.ema is not None,
-                                                  "step": self.step})  # fmt: skip
+            self.raw_model.save_pretrained(
+                directory,
+                state_dict=self._ema_weights(),
+                extra={**self.model_extra, "ema": self.ema is not None, "step": self.step},
+            )
 
     def save_checkpoint(self) -> Path:
         """``checkpoints/step_N`` written atomically; the oldest beyond ``keep_checkpoints`` removed."""
@@ -670,11 +736,19 @@ class Trainer:
         acc.wait_for_everyone()  # every rank has written its RNG state before the folder is renamed
         if acc.is_main_process:
             self._save_model(tmp / "model")
-            state = {"step": self.step, "scheduler": self.scheduler.state_dict(), "run_config": self.run_config,
-                     "model_type": self.raw_model.model_type, "time_s": self.time_s, "cpu_s": self.cpu_s}  # fmt: skip
+            state = {
+                "step": self.step,
+                "scheduler": self.scheduler.state_dict(),
+                "run_config": self.run_config,
+                "model_type": self.raw_model.model_type,
+                "time_s": self.time_s,
+                "cpu_s": self.cpu_s,
+            }
             if self.ema is not None:
-                save_file({f"{i}": p.detach().contiguous().cpu() for i, p in enumerate(self.ema.shadow_params)},
-                          tmp / "ema.safetensors")  # fmt: skip
+                save_file(
+                    {f"{i}": p.detach().contiguous().cpu() for i, p in enumerate(self.ema.shadow_params)},
+                    tmp / "ema.safetensors",
+                )
                 state["ema"] = {"optimization_step": self.ema.optimization_step, "decay": self.ema.decay}
             (tmp / "trainer_state.json").write_text(json.dumps(state, indent=2, default=str))
             commit_dir(tmp, final)
@@ -695,8 +769,10 @@ class Trainer:
             raise CheckpointError(f"{ckpt}: no trainer_state.json; not a training checkpoint")
         state = json.loads(state_file.read_text())
         if state.get("model_type") != self.raw_model.model_type:
-            raise CheckpointError(f"{ckpt} is a checkpoint of a {state.get('model_type')!r} model, "
-                                  f"this run trains a {self.raw_model.model_type!r} model")  # fmt: skip
+            raise CheckpointError(
+                f"{ckpt} is a checkpoint of a {state.get('model_type')!r} model, "
+                f"this run trains a {self.raw_model.model_type!r} model"
+            )
         saved_model_cfg = state.get("run_config", {}).get("model")
         if saved_model_cfg is not None and "model" in self.run_config:
             diff = config_diff(saved_model_cfg, self.run_config["model"])

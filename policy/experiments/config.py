@@ -1,6 +1,6 @@
 """The experiment config: its runs, the forward models they plan with, and the task split.
 
-    amplify-wm experiment policy --config configs/experiments/few_shot.yaml   (policy.experiments)
+amplify-wm experiment policy --config configs/experiments/few_shot.yaml   (policy.experiments)
 """
 
 from __future__ import annotations
@@ -29,11 +29,15 @@ class ForwardSpec:
         if not _NAME.match(self.name or ""):
             raise ValueError(f"forwards: name must be letters, digits, '_', '-', '.', got {self.name!r}")
         if (self.path is None) == (self.config is None):
-            raise ValueError(f"forward {self.name!r}: set exactly one of path (an existing model) and config "
-                             "(a train-forward preset to train from)")  # fmt: skip
+            raise ValueError(
+                f"forward {self.name!r}: set exactly one of path (an existing model) and config "
+                "(a train-forward preset to train from)"
+            )
         if self.path is not None and self.overrides:
-            raise ValueError(f"forward {self.name!r}: overrides apply to a model trained here (config), not to "
-                             f"the existing model at {self.path}")  # fmt: skip
+            raise ValueError(
+                f"forward {self.name!r}: overrides apply to a model trained here (config), not to "
+                f"the existing model at {self.path}"
+            )
 
 
 @dataclasses.dataclass
@@ -52,8 +56,10 @@ class RunSpec:
 
     def __post_init__(self):
         if self.train_tasks is not None and self.train_tasks < 1:
-            raise ValueError(f"run {self.name!r}: train_tasks must be >= 1 (the first n of split.train_tasks), "
-                             f"got {self.train_tasks}")  # fmt: skip
+            raise ValueError(
+                f"run {self.name!r}: train_tasks must be >= 1 (the first n of split.train_tasks), "
+                f"got {self.train_tasks}"
+            )
         if not _NAME.match(self.name or "") or self.name == EXPERT:
             raise ValueError(f"runs: name must be letters, digits, '_', '-', '.' and not {EXPERT!r}, got {self.name!r}")
         if not self.inverse:
@@ -71,16 +77,20 @@ class SplitConfig:
 
     def __post_init__(self):
         if not self.train_tasks and self.held_out_tasks:
-            raise ValueError(f"split holds out every task ({self.held_out_tasks}): the inverse models would have no "
-                             "actions to train on; list the training tasks in split.train_tasks")  # fmt: skip
+            raise ValueError(
+                f"split holds out every task ({self.held_out_tasks}): the inverse models would have no "
+                "actions to train on; list the training tasks in split.train_tasks"
+            )
         for name in ("train_tasks", "held_out_tasks"):
             tasks = getattr(self, name)
             if not tasks or len(set(tasks)) != len(tasks):
                 raise ValueError(f"split.{name} must be a non-empty list without duplicates, got {tasks}")
         both = sorted(set(self.train_tasks) & set(self.held_out_tasks))
         if both:
-            raise ValueError(f"split: held-out task(s) {both} are also training tasks; a zero-shot split needs "
-                             "disjoint train_tasks and held_out_tasks")  # fmt: skip
+            raise ValueError(
+                f"split: held-out task(s) {both} are also training tasks; a zero-shot split needs "
+                "disjoint train_tasks and held_out_tasks"
+            )
 
 
 @dataclasses.dataclass
@@ -126,21 +136,26 @@ class ExperimentConfig:
                 raise ValueError(f"eval_overrides.{key}: set by the experiment for each run")
         for run in self.runs:
             if run.train_tasks is not None and self.split is None:
-                raise ValueError(f"run {run.name!r}: train_tasks ({run.train_tasks}) counts split.train_tasks, but "
-                                 "the experiment has no split")  # fmt: skip
+                raise ValueError(
+                    f"run {run.name!r}: train_tasks ({run.train_tasks}) counts split.train_tasks, but "
+                    "the experiment has no split"
+                )
             if run.train_tasks is not None and run.train_tasks > len(self.split.train_tasks):
-                raise ValueError(f"run {run.name!r}: train_tasks ({run.train_tasks}) exceeds the split's "
-                                 f"{len(self.split.train_tasks)} training tasks")  # fmt: skip
+                raise ValueError(
+                    f"run {run.name!r}: train_tasks ({run.train_tasks}) exceeds the split's "
+                    f"{len(self.split.train_tasks)} training tasks"
+                )
         if self.split is not None and {"tasks", "libero.tasks"} & set(dotted(self.eval_overrides or {})):
             raise ValueError("eval_overrides.tasks conflicts with split: the held-out tasks are evaluated")
         if self.only is not None:
             known = {r.name for r in self.runs} | {r.method for r in self.runs} | {EXPERT}
             unknown = [o for o in self.only if o not in known]
             if unknown or not self.only:
-                raise ValueError(f"only: {unknown or 'empty'}; each must be a run's name or method, or "
-                                 f"{EXPERT!r} (known: {sorted(known)})")  # fmt: skip
+                raise ValueError(
+                    f"only: {unknown or 'empty'}; each must be a run's name or method, or "
+                    f"{EXPERT!r} (known: {sorted(known)})"
+                )
 
     def selected(self, name: str, method: str | None = None) -> bool:
         """Whether this process trains and evaluates the run (``only``)."""
         return self.only is None or name in self.only or method in self.only
-

@@ -12,13 +12,11 @@ import logging
 from pathlib import Path
 from typing import Any
 
+from amplify_wm.commands.forward import TrainForwardConfig
 from amplify_wm.config import ConfigError, load_config
 from amplify_wm.data.reader import DataError
+from amplify_wm.pretrained import CheckpointError, fingerprint, read_model_config, resolve_model_dir
 from amplify_wm.training.runs import dotted, stable_config, stable_hash
-from amplify_wm.commands.forward import TrainForwardConfig
-from amplify_wm.pretrained import fingerprint
-from amplify_wm.pretrained import resolve_model_dir
-from amplify_wm.pretrained import CheckpointError, read_model_config
 from policy.evaluate import EvalPolicyConfig
 from policy.experiments.config import EXPERIMENT_VERSION, ExperimentConfig, ForwardSpec, RunSpec
 from policy.train import TrainInverseConfig
@@ -26,8 +24,21 @@ from policy.train import TrainInverseConfig
 log = logging.getLogger(__name__)
 
 # Evaluation fields that do not change an episode's outcome.
-_EVAL_BOOKKEEPING = ("policy", "out_dir", "overwrite", "progress", "num_workers", "batch_size", "pack_tasks", "video",
-                     "video_episodes", "video_format", "video_fps", "video_scale", "device")  # fmt: skip
+_EVAL_BOOKKEEPING = (
+    "policy",
+    "out_dir",
+    "overwrite",
+    "progress",
+    "num_workers",
+    "batch_size",
+    "pack_tasks",
+    "video",
+    "video_episodes",
+    "video_format",
+    "video_fps",
+    "video_scale",
+    "device",
+)
 
 
 @dataclasses.dataclass
@@ -61,8 +72,12 @@ def _load(cls: type, preset: str, overrides: dict[str, Any], where: str):
 
 def _stage_overrides(cfg: ExperimentConfig, own: dict[str, Any], shared: dict[str, Any]) -> dict[str, Any]:
     """preset <- the experiment's data <- its shared stage overrides <- the run's own."""
-    return {**{f"data.{k}": v for k, v in dotted(cfg.data or {}).items()}, **dotted(shared or {}), **dotted(own),
-            "cache_dir": cfg.cache_dir}  # fmt: skip
+    return {
+        **{f"data.{k}": v for k, v in dotted(cfg.data or {}).items()},
+        **dotted(shared or {}),
+        **dotted(own),
+        "cache_dir": cfg.cache_dir,
+    }
 
 
 def _tokenizer_fp(path: str) -> str:
@@ -88,8 +103,9 @@ def _check_tasks_in(tasks: list[str], data_dir: str, what: str, source: str = "m
     if held is not None:
         missing = [t for t in tasks if t not in held]
         if missing:
-            raise DataError(f"{what}: the data at {data_dir} holds no demos of task(s) {missing} (it has "
-                            f"{sorted(held)})")  # fmt: skip
+            raise DataError(
+                f"{what}: the data at {data_dir} holds no demos of task(s) {missing} (it has {sorted(held)})"
+            )
 
 
 def _has_model(path: str) -> bool:
@@ -106,21 +122,26 @@ def _plan_forward(cfg: ExperimentConfig, spec: ForwardSpec, tok_fps: dict[str, s
         model_dir = resolve_model_dir(spec.path)
         meta = read_model_config(model_dir)
         if meta["model_type"] != "forward":
-            raise CheckpointError(f"forward {spec.name!r}: {model_dir} holds a {meta['model_type']!r} model, not a "
-                                  "forward model")  # fmt: skip
+            raise CheckpointError(
+                f"forward {spec.name!r}: {model_dir} holds a {meta['model_type']!r} model, not a forward model"
+            )
         if cfg.tokenizer is not None:
             want = tok_fps[cfg.tokenizer]
             have = meta["config"].get("tokenizer_fingerprint")
             if have != want:
-                raise CheckpointError(f"forward {spec.name!r} at {model_dir} was trained on the codes of tokenizer "
-                                      f"{have}, the experiment's tokenizer {cfg.tokenizer} is {want}")  # fmt: skip
+                raise CheckpointError(
+                    f"forward {spec.name!r} at {model_dir} was trained on the codes of tokenizer "
+                    f"{have}, the experiment's tokenizer {cfg.tokenizer} is {want}"
+                )
         if cfg.split is not None:
-            data = (meta.get("data") or {})
+            data = meta.get("data") or {}
             if data.get("tasks") is not None:
                 missing = [t for t in cfg.split.held_out_tasks if t not in data["tasks"]]
                 if missing:
-                    raise ConfigError(f"forward {spec.name!r} was trained without the videos of held-out task(s) "
-                                      f"{missing}: zero-shot needs them in the forward model's data")  # fmt: skip
+                    raise ConfigError(
+                        f"forward {spec.name!r} was trained without the videos of held-out task(s) "
+                        f"{missing}: zero-shot needs them in the forward model's data"
+                    )
         return ForwardPlan(spec.name, fingerprint(model_dir), model_dir)
     overrides = _stage_overrides(cfg, spec.overrides, cfg.forward_overrides)
     if cfg.tokenizer is not None:
@@ -131,8 +152,10 @@ def _plan_forward(cfg: ExperimentConfig, spec: ForwardSpec, tok_fps: dict[str, s
     if cfg.split is not None and train.data.tasks is not None:
         missing = [t for t in cfg.split.held_out_tasks if t not in train.data.tasks]
         if missing:
-            raise ConfigError(f"forward {spec.name!r}: data.tasks leaves out held-out task(s) {missing}: "
-                              "zero-shot needs their videos in the forward model's data")  # fmt: skip
+            raise ConfigError(
+                f"forward {spec.name!r}: data.tasks leaves out held-out task(s) {missing}: "
+                "zero-shot needs their videos in the forward model's data"
+            )
     key = stable_hash({"stage": "forward", "config": stable_config(train), "tokenizer": tok_fps[train.tokenizer]})
     out = Path(cfg.stages_dir) / "forward" / key
     return ForwardPlan(spec.name, key, out / "model", dataclasses.replace(train, out_dir=str(out)))
@@ -147,8 +170,9 @@ def run_train_tasks(cfg: ExperimentConfig, spec: RunSpec) -> list[str] | None:
     return tasks if spec.train_tasks is None else tasks[: spec.train_tasks]
 
 
-def _plan_run(cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardPlan], tok_fps: dict[str, str],
-              eval_key: str) -> RunPlan:  # fmt: skip
+def _plan_run(
+    cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardPlan], tok_fps: dict[str, str], eval_key: str
+) -> RunPlan:
     where = f"run {spec.name!r}"
     overrides = _stage_overrides(cfg, spec.overrides, cfg.inverse_overrides)
     if cfg.split is not None:
@@ -161,14 +185,17 @@ def _plan_run(cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardP
     forward = forwards[spec.forward] if spec.forward is not None else None
     if preset.model.use_codes:
         if forward is None:
-            raise ConfigError(f"{where}: its inverse model reads motion codes (model.use_codes true): name a forward "
-                              "model (forward: <a forwards entry>)")  # fmt: skip
+            raise ConfigError(
+                f"{where}: its inverse model reads motion codes (model.use_codes true): name a forward "
+                "model (forward: <a forwards entry>)"
+            )
         if cfg.tokenizer is not None:
             overrides["tokenizer"] = cfg.tokenizer
         overrides["forward"] = str(forward.model_dir)
     elif forward is not None:
-        raise ConfigError(f"{where}: behaviour cloning (model.use_codes false) plans with no forward model: set "
-                          "forward null")  # fmt: skip
+        raise ConfigError(
+            f"{where}: behaviour cloning (model.use_codes false) plans with no forward model: set forward null"
+        )
     inverse = _load(TrainInverseConfig, spec.inverse, overrides, where)
     if inverse.model.use_codes and not inverse.tokenizer:
         raise ConfigError(f"{where}: no tokenizer (set the experiment's tokenizer)")
@@ -178,15 +205,24 @@ def _plan_run(cfg: ExperimentConfig, spec: RunSpec, forwards: dict[str, ForwardP
             tok_fps[inverse.tokenizer] = _tokenizer_fp(inverse.tokenizer)
         tok_fp = tok_fps[inverse.tokenizer]
         if forward is not None and forward.train is not None and tok_fps.get(forward.train.tokenizer) != tok_fp:
-            raise ConfigError(f"{where}: the forward model {forward.name!r} is trained with tokenizer "
-                              f"{forward.train.tokenizer}, the inverse model with {inverse.tokenizer}")  # fmt: skip
+            raise ConfigError(
+                f"{where}: the forward model {forward.name!r} is trained with tokenizer "
+                f"{forward.train.tokenizer}, the inverse model with {inverse.tokenizer}"
+            )
     if inverse.data.tasks is not None and inverse.data.source in ("metaworld", "libero"):
         _check_tasks_in(list(inverse.data.tasks), inverse.data.data, where, inverse.data.source)
-    inverse_key = stable_hash({"stage": "inverse", "config": stable_config(inverse), "tokenizer": tok_fp,
-                         "forward": forward.key if forward and inverse.finetune_steps else None})  # fmt: skip
+    inverse_key = stable_hash(
+        {
+            "stage": "inverse",
+            "config": stable_config(inverse),
+            "tokenizer": tok_fp,
+            "forward": forward.key if forward and inverse.finetune_steps else None,
+        }
+    )
     inverse = dataclasses.replace(inverse, out_dir=str(Path(cfg.stages_dir) / "inverse" / inverse_key))
-    bundle_key = stable_hash({"stage": "bundle", "inverse": inverse_key, "tokenizer": tok_fp,
-                        "forward": forward.key if forward else None})  # fmt: skip
+    bundle_key = stable_hash(
+        {"stage": "bundle", "inverse": inverse_key, "tokenizer": tok_fp, "forward": forward.key if forward else None}
+    )
     key = stable_hash({"version": EXPERIMENT_VERSION, "bundle": bundle_key, "eval": eval_key})
     return RunPlan(spec, inverse, inverse_key, forward, bundle_key, key)
 
@@ -243,15 +279,21 @@ def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyCon
     wanted = {r.forward for r in cfg.runs if cfg.selected(r.name, r.method)}
     # An existing forward model (path) that is not there yet only matters to the runs that use it:
     # with `only`, a process of the other runs (BC beside AMPLIFY) starts while it still trains.
-    absent = {f.name for f in cfg.forwards if f.name in used and f.name not in wanted and f.path is not None
-              and not _has_model(f.path)}  # fmt: skip
+    absent = {
+        f.name
+        for f in cfg.forwards
+        if f.name in used and f.name not in wanted and f.path is not None and not _has_model(f.path)
+    }
     forwards = {f.name: _plan_forward(cfg, f, tok_fps) for f in cfg.forwards if f.name in used - absent}
     unused = [f.name for f in cfg.forwards if f.name not in used]
     if unused:
         log.warning("forwards %s are used by no run: not trained", unused)
     if absent:
-        log.info("forwards %s are not there yet: their runs, not in only %s, are left out of this table",
-                 sorted(absent), cfg.only)  # fmt: skip
+        log.info(
+            "forwards %s are not there yet: their runs, not in only %s, are left out of this table",
+            sorted(absent),
+            cfg.only,
+        )
     runs = [_plan_run(cfg, spec, forwards, tok_fps, eval_key) for spec in cfg.runs if spec.forward not in absent]
     if cfg.split is not None:
         for f in forwards.values():
@@ -261,4 +303,3 @@ def plan_experiment(cfg: ExperimentConfig) -> tuple[list[RunPlan], EvalPolicyCon
     data = [r.inverse.data.data for r in runs] + [f.train.data.data for f in forwards.values() if f.train]
     ev = dataclasses.replace(ev, training_data=list(dict.fromkeys(ev.training_data + data)))
     return runs, ev, eval_key
-

@@ -14,10 +14,10 @@ import logging
 import time
 from pathlib import Path
 
+from amplify_wm.commands.forward import train_forward
 from amplify_wm.config import atomic_write_text, save_config, to_dict
 from amplify_wm.data.libero import LIBERO_FPS
 from amplify_wm.training.runs import stable_hash, train_once
-from amplify_wm.commands.forward import train_forward
 from policy.bundle import save_bundle
 from policy.evaluate import EvalPolicyConfig, evaluate_policy
 from policy.experiments.config import EXPERIMENT_VERSION, EXPERT, ExperimentConfig
@@ -74,8 +74,13 @@ def _read_record(cfg: ExperimentConfig, name: str, key: str) -> dict | None:
 
 def _summary(result: dict) -> dict:
     tasks = {t: {k: r[k] for k in ("success_rate", "stderr", "episodes")} for t, r in result["tasks"].items()}
-    return {"tasks": tasks, "mean_success": result["mean_success"], "mean_stderr": result["mean_stderr"],
-            "episodes": result["episodes"], "per_camera": result.get("per_camera", {})}  # fmt: skip
+    return {
+        "tasks": tasks,
+        "mean_success": result["mean_success"],
+        "mean_stderr": result["mean_stderr"],
+        "episodes": result["episodes"],
+        "per_camera": result.get("per_camera", {}),
+    }
 
 
 def _evaluate(cfg: ExperimentConfig, ev: EvalPolicyConfig, name: str, policy: str, key: str, extra: dict) -> dict:
@@ -87,11 +92,17 @@ def _evaluate(cfg: ExperimentConfig, ev: EvalPolicyConfig, name: str, policy: st
     t0 = time.perf_counter()
     out = Path(cfg.out_dir) / "eval" / name
     result = evaluate_policy(dataclasses.replace(ev, policy=policy, out_dir=str(out)))
-    rec = {"key": key, "name": name, **extra, "policy": policy, "eval_results": str(out / "results.json"),
-           "eval_seconds": time.perf_counter() - t0, **_summary(result)}  # fmt: skip
+    rec = {
+        "key": key,
+        "name": name,
+        **extra,
+        "policy": policy,
+        "eval_results": str(out / "results.json"),
+        "eval_seconds": time.perf_counter() - t0,
+        **_summary(result),
+    }
     atomic_write_text(_record_path(cfg, name), json.dumps(rec, indent=2))
     return {**rec, "reused": False}
-
 
 
 def run_experiment(cfg: ExperimentConfig) -> dict:
@@ -104,8 +115,14 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
     trained: dict[str, Path] = {}
     rows = []
     for run in runs:
-        extra = {"method": run.spec.method, "x": run.spec.x, "kind": run.kind, "train_tasks": run.inverse.data.tasks,
-                 "inverse": run.inverse.out_dir, "forward": str(run.forward.model_dir) if run.forward else None}  # fmt: skip
+        extra = {
+            "method": run.spec.method,
+            "x": run.spec.x,
+            "kind": run.kind,
+            "train_tasks": run.inverse.data.tasks,
+            "inverse": run.inverse.out_dir,
+            "forward": str(run.forward.model_dir) if run.forward else None,
+        }
         rec = _read_record(cfg, run.spec.name, run.key)
         if rec is not None:
             log.info("%s: complete (%s), skipped", run.spec.name, _record_path(cfg, run.spec.name))
@@ -124,19 +141,32 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
     expert = None
     expert_key = stable_hash({"version": EXPERIMENT_VERSION, "expert": eval_key})
     if cfg.expert and cfg.selected(EXPERT):
-        expert = _evaluate(cfg, ev, EXPERT, EXPERT, expert_key, {"method": "scripted expert", "x": "", "kind": "expert"})
+        expert = _evaluate(
+            cfg, ev, EXPERT, EXPERT, expert_key, {"method": "scripted expert", "x": "", "kind": "expert"}
+        )
     elif cfg.expert and (rec := _read_record(cfg, EXPERT, expert_key)) is not None:
         expert = {**rec, "reused": True}
     # 4. The table, its JSON and the plot.
-    results = {"version": EXPERIMENT_VERSION, "name": cfg.name, "description": cfg.description,
-               "x_label": cfg.x_label, "tasks": eval_task_keys(ev),
-               "split": to_dict(cfg.split) if cfg.split else None,
-               "eval": {k: v for k, v in to_dict(ev).items() if k not in ("policy", "out_dir")},
-               "runs": rows, "expert": expert, "seconds": time.perf_counter() - t0}  # fmt: skip
+    results = {
+        "version": EXPERIMENT_VERSION,
+        "name": cfg.name,
+        "description": cfg.description,
+        "x_label": cfg.x_label,
+        "tasks": eval_task_keys(ev),
+        "split": to_dict(cfg.split) if cfg.split else None,
+        "eval": {k: v for k, v in to_dict(ev).items() if k not in ("policy", "out_dir")},
+        "runs": rows,
+        "expert": expert,
+        "seconds": time.perf_counter() - t0,
+    }
     atomic_write_text(out / "results.json", json.dumps(results, indent=2))
     atomic_write_text(out / "results.md", results_table(results))
     plot_results(results, out / "results.png")
-    return {"out_dir": str(out), "results": str(out / "results.json"),
-            "runs": {r["name"]: {"mean_success": r["mean_success"], "mean_stderr": r["mean_stderr"],
-                                 "reused": r["reused"]} for r in rows + ([expert] if expert else [])}}  # fmt: skip
-
+    return {
+        "out_dir": str(out),
+        "results": str(out / "results.json"),
+        "runs": {
+            r["name"]: {"mean_success": r["mean_success"], "mean_stderr": r["mean_stderr"], "reused": r["reused"]}
+            for r in rows + ([expert] if expert else [])
+        },
+    }

@@ -38,51 +38,83 @@ def results_table(results: dict) -> str:
     if ev.get("simulator") == "libero":
         lib = ev["libero"]
         first, n = lib["first_init"], lib["episodes"]
-        lines += [f"Success (%) per {lib['suite']} task from its init states {first}-{first + n - 1} ({n} per task), "
-                  f"{lib['settle_steps']} settling steps, at most {lib['max_env_steps']} control steps; mean over tasks "
-                  "+- its standard error (the task rates' binomial errors combined). Every row from the same init "
-                  "states.", ""]  # fmt: skip
+        lines += [
+            f"Success (%) per {lib['suite']} task from its init states {first}-{first + n - 1} ({n} per task), "
+            f"{lib['settle_steps']} settling steps, at most {lib['max_env_steps']} control steps; mean over tasks "
+            "+- its standard error (the task rates' binomial errors combined). Every row from the same init "
+            "states.",
+            "",
+        ]
     else:
-        lines += [f"Success (%) over {ev['seeds']} seeds x {len(cams)} camera(s) ({', '.join(cams)}) per task, seed "
-                  f"base {ev['seed_base']}, at most {ev['max_env_steps']} simulator steps; mean over tasks +- its "
-                  "standard error (the task rates' binomial errors combined). Every row on the same seeds.", ""]  # fmt: skip
+        lines += [
+            f"Success (%) over {ev['seeds']} seeds x {len(cams)} camera(s) ({', '.join(cams)}) per task, seed "
+            f"base {ev['seed_base']}, at most {ev['max_env_steps']} simulator steps; mean over tasks +- its "
+            "standard error (the task rates' binomial errors combined). Every row on the same seeds.",
+            "",
+        ]
     if results.get("split"):
         s = results["split"]
         counts = sorted({len(r["train_tasks"]) for r in results["runs"] if r.get("train_tasks")})
-        which = (f"the actions of the first {' / '.join(map(str, counts))} (per run) of"
-                 if counts and counts != [len(s["train_tasks"])] else "the actions of")  # fmt: skip
-        lines += [f"Inverse models trained on {which} {', '.join(s['train_tasks'])}; evaluated on the "
-                  f"held-out {', '.join(s['held_out_tasks'])} (forward models on the videos of all tasks).", ""]  # fmt: skip
+        which = (
+            f"the actions of the first {' / '.join(map(str, counts))} (per run) of"
+            if counts and counts != [len(s["train_tasks"])]
+            else "the actions of"
+        )
+        lines += [
+            f"Inverse models trained on {which} {', '.join(s['train_tasks'])}; evaluated on the "
+            f"held-out {', '.join(s['held_out_tasks'])} (forward models on the videos of all tasks).",
+            "",
+        ]
     head = ["run", "method", results["x_label"], *short_task_names(tasks), "mean ± s.e.", "episodes"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     rows = list(results["runs"]) + ([results["expert"]] if results.get("expert") else [])
     for r in rows:
-        cells = [r["name"], r["method"], str(r.get("x", "")),
-                 *[_pct(r["tasks"][t]["success_rate"]) if t in r["tasks"] else "-" for t in tasks],
-                 f"{_pct(r['mean_success'])} ± {_pct(r['mean_stderr'])}", str(r["episodes"])]  # fmt: skip
+        cells = [
+            r["name"],
+            r["method"],
+            str(r.get("x", "")),
+            *[_pct(r["tasks"][t]["success_rate"]) if t in r["tasks"] else "-" for t in tasks],
+            f"{_pct(r['mean_success'])} ± {_pct(r['mean_stderr'])}",
+            str(r["episodes"]),
+        ]
         lines.append("| " + " | ".join(cells) + " |")
     # Several runs of one method and condition (training seeds): their mean, and their spread.
     groups = group_runs(results["runs"])
     for (method, x), same in groups.items():
         if len(same) > 1:
-            per_task = [statistics.mean(r["tasks"][t]["success_rate"] for r in same) if all(t in r["tasks"] for r in same)
-                        else None for t in tasks]  # fmt: skip
+            per_task = [
+                statistics.mean(r["tasks"][t]["success_rate"] for r in same)
+                if all(t in r["tasks"] for r in same)
+                else None
+                for t in tasks
+            ]
             means = [r["mean_success"] for r in same]
-            cells = [f"*mean of {len(same)} runs*", method, x, *[_pct(v) for v in per_task],
-                     f"{_pct(statistics.mean(means))} ± {_pct(statistics.stdev(means))} (s.d. over runs)",
-                     str(sum(r["episodes"] for r in same))]  # fmt: skip
+            cells = [
+                f"*mean of {len(same)} runs*",
+                method,
+                x,
+                *[_pct(v) for v in per_task],
+                f"{_pct(statistics.mean(means))} ± {_pct(statistics.stdev(means))} (s.d. over runs)",
+                str(sum(r["episodes"] for r in same)),
+            ]
             lines.append("| " + " | ".join(cells) + " |")
     diffs = method_differences(results["runs"])
     if diffs:
-        lines += ["", "Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
-                  "exceeds the larger of the two methods' standard deviations over their runs):", "",
-                  f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | beyond the spread |",
-                  "|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "",
+            "Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
+            "exceeds the larger of the two methods' standard deviations over their runs):",
+            "",
+            f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | beyond the spread |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for d in diffs:
             ratio = "-" if d["ratio"] is None else f"{d['ratio']:.2f}×"
-            lines.append(f"| {d['x']} | {d['a']} − {d['b']} | {100 * d['difference']:+.1f} | {ratio} | "
-                         f"{_pct(d['sd_a'])} / {_pct(d['sd_b'])} | {d['runs_a']} / {d['runs_b']} | "
-                         f"{'yes' if d['beyond_spread'] else 'no'} |")  # fmt: skip
+            lines.append(
+                f"| {d['x']} | {d['a']} − {d['b']} | {100 * d['difference']:+.1f} | {ratio} | "
+                f"{_pct(d['sd_a'])} / {_pct(d['sd_b'])} | {d['runs_a']} / {d['runs_b']} | "
+                f"{'yes' if d['beyond_spread'] else 'no'} |"
+            )
     return "\n".join(lines) + "\n"
 
 
@@ -108,8 +140,18 @@ def method_differences(rows: list[dict]) -> list[dict]:
                 continue
             ma, mb = (statistics.mean(r["mean_success"] for r in g) for g in (ra, rb))
             sa, sb = (statistics.stdev(r["mean_success"] for r in g) for g in (ra, rb))
-            out.append({"x": x, "a": methods[0], "b": b, "difference": ma - mb, "ratio": ma / mb if mb > 0 else None,
-                        "sd_a": sa, "sd_b": sb, "runs_a": len(ra), "runs_b": len(rb),
-                        "beyond_spread": abs(ma - mb) > max(sa, sb)})  # fmt: skip
+            out.append(
+                {
+                    "x": x,
+                    "a": methods[0],
+                    "b": b,
+                    "difference": ma - mb,
+                    "ratio": ma / mb if mb > 0 else None,
+                    "sd_a": sa,
+                    "sd_b": sb,
+                    "runs_a": len(ra),
+                    "runs_b": len(rb),
+                    "beyond_spread": abs(ma - mb) > max(sa, sb),
+                }
+            )
     return out
-

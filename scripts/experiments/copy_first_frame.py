@@ -21,9 +21,9 @@ from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.pretrained import read_model_config
 from video_diffusion.data import VideoClips
+from video_diffusion.evaluate import select_clips
 from video_diffusion.metrics import psnr, ssim
 from video_diffusion.model import VIDEO
-from video_diffusion.evaluate import select_clips
 
 
 def main() -> None:
@@ -36,8 +36,9 @@ def main() -> None:
     data, cfg = build_config(DataConfig, meta["data"]), meta["config"]
     instructions = set(WindowDataset(data, args.split, fields=(keys.INSTRUCTION,)).instructions)
     text = {t: torch.zeros(1, 1) for t in instructions}  # frames only: any text states will do
-    clips = VideoClips(data, args.split, tuple(cfg["image_size"]), cfg["future_frames"], text, 1,
-                       clip=cfg.get("clip", "window"))  # fmt: skip
+    clips = VideoClips(
+        data, args.split, tuple(cfg["image_size"]), cfg["future_frames"], text, 1, clip=cfg.get("clip", "window")
+    )
     scores = {"psnr": [], "ssim": []}
     for i in select_clips(clips, [0], args.max_clips):
         frames = (clips[i][VIDEO] + 1) / 2  # (1+f 3 h w) in [0, 1]
@@ -50,8 +51,11 @@ def main() -> None:
     recorded = Path(args.checkpoint) / f"eval_video_{args.split}.json"
     if recorded.is_file():
         ev = json.loads(recorded.read_text())
-        out.update(recorded_clips=ev["clips"], text_only_psnr=ev.get("text_only", {}).get("psnr"),
-                   text_only_ssim=ev.get("text_only", {}).get("ssim"))  # fmt: skip
+        out.update(
+            recorded_clips=ev["clips"],
+            text_only_psnr=ev.get("text_only", {}).get("psnr"),
+            text_only_ssim=ev.get("text_only", {}).get("ssim"),
+        )
     print(json.dumps(out, indent=2))
 
 

@@ -1,6 +1,6 @@
 """Phase 1 of an experiment's AMPLIFY runs while its forward model trains in another process.
 
-AMPLIFY's inverse model trains in two phases (policy/stages.py): phase 1 on the tokenizer's codes of
+AMPLIFY's inverse model trains in two phases (policy/train.py): phase 1 on the tokenizer's codes of
 the true tracks, which needs no forward model, then phase 2 on the forward model's plans. This
 script trains phase 1 of the named runs into the very stage folders the experiment will use
 (``<stages_dir>/inverse/<key>/phase1``). When ``amplify-wm experiment policy`` later reaches such a

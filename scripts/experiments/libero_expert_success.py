@@ -24,7 +24,7 @@ from pathlib import Path
 
 
 def parse_inits(text: str) -> list[int]:
-    """"0-4" -> [0, 1, 2, 3, 4]; "1,3,5-6" -> [1, 3, 5, 6]."""
+    """ "0-4" -> [0, 1, 2, 3, 4]; "1,3,5-6" -> [1, 3, 5, 6]."""
     out = []
     for part in text.split(","):
         lo, _, hi = part.partition("-")
@@ -37,7 +37,9 @@ def main() -> None:
     p.add_argument("--suite", default="libero_object")
     p.add_argument("--tasks", default=None, help="comma-separated task indices (default: all)")
     p.add_argument("--inits", default="0-9", help="init states: a range and/or a list, e.g. 0-9 or 1,2,5-7")
-    p.add_argument("--expert", default="{}", help='expert settings as JSON, e.g. \'{"regrasps": 0}\' (LiberoExpertConfig)')
+    p.add_argument(
+        "--expert", default="{}", help="expert settings as JSON, e.g. '{\"regrasps\": 0}' (LiberoExpertConfig)"
+    )
     p.add_argument("--out", default=None)
     args = p.parse_args()
     from libero.libero import benchmark, get_libero_path
@@ -45,8 +47,14 @@ def main() -> None:
 
     from amplify_wm.config import atomic_write_text
     from amplify_wm.sim.libero_expert import LiberoExpertConfig, LiberoPickPlaceExpert
-    from policy.libero_eval import (PAPER_MAX_STEPS, LiberoEvalConfig, check_expert_task, load_init_states, require_libero,
-                                    start_episode)
+    from policy.libero_eval import (
+        PAPER_MAX_STEPS,
+        LiberoEvalConfig,
+        check_expert_task,
+        load_init_states,
+        require_libero,
+        start_episode,
+    )
 
     require_libero()
     suite = benchmark.get_benchmark_dict()[args.suite]()
@@ -75,8 +83,10 @@ def main() -> None:
             regrasps = max(len(expert.tried) - 1, 0)  # a hollow object's wall taken again after it slipped
             episodes.append({"init": s, "success": bool(done), "steps": step, "regrasps": regrasps})
             print(i, task.name, "init", s, "success", done, "steps", step, "regrasps", regrasps, flush=True)
-            result["tasks"][task.name] = {"success_rate": sum(e["success"] for e in episodes) / len(episodes),
-                                          "episodes": episodes}  # fmt: skip
+            result["tasks"][task.name] = {
+                "success_rate": sum(e["success"] for e in episodes) / len(episodes),
+                "episodes": episodes,
+            }
             result["wall_s"] = round(time.perf_counter() - t0, 1)
             if args.out:
                 atomic_write_text(Path(args.out), json.dumps(result, indent=2))

@@ -47,21 +47,33 @@ def counts(pairs: list[tuple[bool, bool]]) -> dict:
     both = sum(a and b for a, b in pairs)
     only_a = sum(a and not b for a, b in pairs)
     only_b = sum(b and not a for a, b in pairs)
-    return {"starts": len(pairs), "both": both, "only_first": only_a, "only_second": only_b,
-            "neither": len(pairs) - both - only_a - only_b, "first": both + only_a, "second": both + only_b,
-            "sign_test_p": sign_test(only_a, only_a + only_b)}  # fmt: skip
+    return {
+        "starts": len(pairs),
+        "both": both,
+        "only_first": only_a,
+        "only_second": only_b,
+        "neither": len(pairs) - both - only_a - only_b,
+        "first": both + only_a,
+        "second": both + only_b,
+        "sign_test_p": sign_test(only_a, only_a + only_b),
+    }
 
 
 def compare(first: dict, second: dict) -> dict:
     """The paired counts per task and in all; the two evaluations must hold the same starts."""
     if set(first) != set(second):
         missing = sorted(set(first) ^ set(second))[:3]
-        raise SystemExit(f"the two evaluations are not from the same starts (e.g. {missing}); "
-                         "pair only rows of one experiment, after both have finished the same tasks")  # fmt: skip
+        raise SystemExit(
+            f"the two evaluations are not from the same starts (e.g. {missing}); "
+            "pair only rows of one experiment, after both have finished the same tasks"
+        )
     by_task: dict[str, list[tuple[bool, bool]]] = {}
     for k in sorted(first):
         by_task.setdefault(k[0], []).append((first[k], second[k]))
-    return {"tasks": {t: counts(p) for t, p in by_task.items()}, "all": counts([p for ps in by_task.values() for p in ps])}
+    return {
+        "tasks": {t: counts(p) for t, p in by_task.items()},
+        "all": counts([p for ps in by_task.values() for p in ps]),
+    }
 
 
 def main(argv: list[str] | None = None) -> None:

@@ -4,7 +4,8 @@ batch together), with each plan's smallest logit margin between its greedy code 
 and the largest change of a margin when the same plans are scored in batches of another size.
 
     OMP_NUM_THREADS=1 .venv/bin/python scripts/experiments/plan_batch_invariance.py \
-        --forward runs/forward/libero_object --sizes 1 8 32 --out docs/benchmarks/plan_batch_invariance_libero_object.json
+        --forward runs/forward/libero_object --sizes 1 8 32 \
+        --out docs/benchmarks/plan_batch_invariance_libero_object.json
 
 A row's float result can depend on how many rows share its matrix products (the CPU kernels block
 them differently). Where a greedy step's margin is below that difference, the argmax, and with
@@ -27,12 +28,14 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from amplify_wm.config import atomic_write_text, build_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import DataConfig  # noqa: E402
+from amplify_wm.data.inputs import make_inputs  # noqa: E402
 from amplify_wm.models.encoders import TextEncoderConfig  # noqa: E402
 from amplify_wm.models.forward import TEXT_EMB, ForwardModel  # noqa: E402
 from amplify_wm.models.tokenizer import load_tokenizer  # noqa: E402
-from amplify_wm.data.inputs import make_inputs  # noqa: E402
-from amplify_wm.pretrained import resolve_model_dir  # noqa: E402
-from amplify_wm.pretrained import read_model_config  # noqa: E402
+from amplify_wm.pretrained import (
+    read_model_config,  # noqa: E402
+    resolve_model_dir,  # noqa: E402
+)
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 
 MARGINS = (1e-5, 1e-4, 1e-3, 1e-2)
@@ -100,12 +103,19 @@ def main() -> None:
     plans = {s: plans_in_batches(model, whole, s) for s in args.sizes}
     ref = plans[args.sizes[0]]
     # The reference plans' margins computed in chunks of every size: how far the batch moves them.
-    margins = {size: torch.cat([greedy_margins(model, part, ref[s : s + size]) for s, part in chunks(whole, size)])
-               for size in args.sizes}  # fmt: skip
+    margins = {
+        size: torch.cat([greedy_margins(model, part, ref[s : s + size]) for s, part in chunks(whole, size)])
+        for size in args.sizes
+    }
     shift = {str(size): float((m - margins[args.sizes[0]]).abs().max()) for size, m in margins.items()}
-    result = {"forward": str(model_dir), "split": args.split, "torch": torch.__version__,
-              "threads": torch.get_num_threads(), **compare(plans, margins[args.sizes[0]]),
-              "largest_margin_shift": {k: v for k, v in shift.items() if k != str(args.sizes[0])}}  # fmt: skip
+    result = {
+        "forward": str(model_dir),
+        "split": args.split,
+        "torch": torch.__version__,
+        "threads": torch.get_num_threads(),
+        **compare(plans, margins[args.sizes[0]]),
+        "largest_margin_shift": {k: v for k, v in shift.items() if k != str(args.sizes[0])},
+    }
     text = json.dumps(result, indent=2)
     print(text)
     if args.out:

@@ -67,12 +67,20 @@ def transcribe(markdown: str, heading: str, template: dict, source: str) -> dict
         own_mean = sum(r["success_rate"] for r in per.values()) / len(tasks)
         own_err = math.sqrt(sum(r["stderr"] ** 2 for r in per.values())) / len(tasks)
         if abs(own_mean - mean) > 0.0006 or abs(own_err - stderr) > 0.0006:
-            raise SystemExit(f"{cells[0]}: the mean {cells[i_mean]} disagrees with its cells "
-                             f"({100 * own_mean:.1f} ± {100 * own_err:.1f})")  # fmt: skip
-        row = {"name": cells[0], "method": cells[1], "x": cells[2],
-               "tasks": per,
-               "mean_success": mean, "mean_stderr": stderr, "episodes": episodes,
-               "transcribed_from": source}  # fmt: skip
+            raise SystemExit(
+                f"{cells[0]}: the mean {cells[i_mean]} disagrees with its cells "
+                f"({100 * own_mean:.1f} ± {100 * own_err:.1f})"
+            )
+        row = {
+            "name": cells[0],
+            "method": cells[1],
+            "x": cells[2],
+            "tasks": per,
+            "mean_success": mean,
+            "mean_stderr": stderr,
+            "episodes": episodes,
+            "transcribed_from": source,
+        }
         if cells[1] == "scripted expert":
             expert = {**row, "kind": "expert"}
             continue
@@ -80,8 +88,12 @@ def transcribe(markdown: str, heading: str, template: dict, source: str) -> dict
             row["train_tasks"] = train[: int(cells[2])]
         runs.append(row)
     keep = {k: template[k] for k in ("version", "name", "x_label", "tasks", "split", "eval") if k in template}
-    return {**keep, "description": f"{template['description']} Transcribed from {source}, not a run's own file.",
-            "runs": runs, "expert": expert}  # fmt: skip
+    return {
+        **keep,
+        "description": f"{template['description']} Transcribed from {source}, not a run's own file.",
+        "runs": runs,
+        "expert": expert,
+    }
 
 
 def main() -> None:

@@ -52,32 +52,61 @@ def main() -> None:
         ev = json.loads((run / "eval_tokenizer_val.json").read_text())
         val = [json.loads(ln) for ln in (run / "train_log.jsonl").read_text().splitlines() if '"val"' in ln]
         mov = ev["moving_points"]
-        zero = zero or {"moving_delta_auc": mov["zero_motion"]["delta_auc"],
-                        "moving_pixel_accuracy": mov["zero_motion"]["pixel_accuracy"],
-                        "delta_auc": ev["zero_motion"]["delta_auc"]}  # fmt: skip
-        rows.append({"run": run.name, "switch": switch, "steps": cfg["train.steps"],
-                     "cpu_min": val[-1]["cpu_s"] / 60, "moving_delta_auc": mov["reconstruction"]["delta_auc"],
-                     "moving_pixel_accuracy": mov["reconstruction"]["pixel_accuracy"],
-                     "moving_mse": mov["reconstruction"]["mse"], "delta_auc": ev["reconstruction"]["delta_auc"],
-                     "codes_used": ev["codebook"]["codes_used"], "perplexity": ev["codebook"]["perplexity"],
-                     "curve": [(r["cpu_s"], r["moving_delta_auc"]) for r in val]})  # fmt: skip
+        zero = zero or {
+            "moving_delta_auc": mov["zero_motion"]["delta_auc"],
+            "moving_pixel_accuracy": mov["zero_motion"]["pixel_accuracy"],
+            "delta_auc": ev["zero_motion"]["delta_auc"],
+        }
+        rows.append(
+            {
+                "run": run.name,
+                "switch": switch,
+                "steps": cfg["train.steps"],
+                "cpu_min": val[-1]["cpu_s"] / 60,
+                "moving_delta_auc": mov["reconstruction"]["delta_auc"],
+                "moving_pixel_accuracy": mov["reconstruction"]["pixel_accuracy"],
+                "moving_mse": mov["reconstruction"]["mse"],
+                "delta_auc": ev["reconstruction"]["delta_auc"],
+                "codes_used": ev["codebook"]["codes_used"],
+                "perplexity": ev["codebook"]["perplexity"],
+                "curve": [(r["cpu_s"], r["moving_delta_auc"]) for r in val],
+            }
+        )
     rows.sort(key=lambda r: -r["moving_delta_auc"])
-    head = ["run", "switch", "steps", "train CPU min", "moving ΔAUC", "moving pixel acc.", "moving MSE",
-            "all-point ΔAUC", "codes used", "perplexity"]  # fmt: skip
+    head = [
+        "run",
+        "switch",
+        "steps",
+        "train CPU min",
+        "moving ΔAUC",
+        "moving pixel acc.",
+        "moving MSE",
+        "all-point ΔAUC",
+        "codes used",
+        "perplexity",
+    ]
     print("| " + " | ".join(head) + " |\n|" + "---|" * len(head))
     for r in rows:
         switch = ", ".join(f"{k.split('.', 1)[1]} {v}" for k, v in r["switch"].items()) or "–"
-        print(f"| {r['run']} | {switch} | {r['steps']} | {r['cpu_min']:.1f} | {r['moving_delta_auc']:.3f} | "
-              f"{r['moving_pixel_accuracy']:.3f} | {r['moving_mse']:.5f} | {r['delta_auc']:.4f} | "
-              f"{r['codes_used']} | {r['perplexity']:.1f} |")  # fmt: skip
-    print(f"| zero motion | – | – | – | {zero['moving_delta_auc']:.3f} | {zero['moving_pixel_accuracy']:.3f} | – | "
-          f"{zero['delta_auc']:.4f} | – | – |")  # fmt: skip
+        print(
+            f"| {r['run']} | {switch} | {r['steps']} | {r['cpu_min']:.1f} | {r['moving_delta_auc']:.3f} | "
+            f"{r['moving_pixel_accuracy']:.3f} | {r['moving_mse']:.5f} | {r['delta_auc']:.4f} | "
+            f"{r['codes_used']} | {r['perplexity']:.1f} |"
+        )
+    print(
+        f"| zero motion | – | – | – | {zero['moving_delta_auc']:.3f} | {zero['moving_pixel_accuracy']:.3f} | – | "
+        f"{zero['delta_auc']:.4f} | – | – |"
+    )
     if args.plot:
         from amplify_wm.training.curves import compare_runs
 
-        compare_runs({r["run"]: root / r["run"] / "train_log.jsonl" for r in rows}, args.plot,
-                     ["moving_delta_auc"], title="tokenizer ablation, held-out moving points",
-                     references={"moving_delta_auc": {"zero motion": zero["moving_delta_auc"]}})  # fmt: skip
+        compare_runs(
+            {r["run"]: root / r["run"] / "train_log.jsonl" for r in rows},
+            args.plot,
+            ["moving_delta_auc"],
+            title="tokenizer ablation, held-out moving points",
+            references={"moving_delta_auc": {"zero motion": zero["moving_delta_auc"]}},
+        )
         print(f"\nwrote {args.plot}")
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

@@ -34,16 +34,27 @@ def main() -> None:
     from amplify_wm.tracks.scoring import tracker_report
 
     candidates = dict(c.split("=", 1) for c in args.candidate)
-    cfg = TracksConfig(source=args.source, data=args.data, views=args.views.split(",") if args.views else None,
-                       orientation=args.orientation, tracker="opencv")  # fmt: skip
+    cfg = TracksConfig(
+        source=args.source,
+        data=args.data,
+        views=args.views.split(",") if args.views else None,
+        orientation=args.orientation,
+        tracker="opencv",
+    )
     extra = {"orientation": cfg.orientation} if cfg.source == "libero" else {}
-    reader = open_reader(cfg.source, cfg.data, views=cfg.views, tasks=args.tasks.split(",") if args.tasks else None,
-                         **extra)  # fmt: skip
+    reader = open_reader(
+        cfg.source, cfg.data, views=cfg.views, tasks=args.tasks.split(",") if args.tasks else None, **extra
+    )
     t0 = time.perf_counter()
     size = reader.frames(reader.refs()[0], reader.views[0], 0).shape[:2]  # one frame, not a whole episode
     report = tracker_report(reader, args.sim, candidates, size)
-    report |= {"source": args.source, "data": args.data, "views": list(reader.views), "image_size": list(size),
-               "seconds": round(time.perf_counter() - t0, 1)}  # fmt: skip
+    report |= {
+        "source": args.source,
+        "data": args.data,
+        "views": list(reader.views),
+        "image_size": list(size),
+        "seconds": round(time.perf_counter() - t0, 1),
+    }
     text = json.dumps(report, indent=2)
     if args.out:
         Path(args.out).parent.mkdir(parents=True, exist_ok=True)

@@ -33,8 +33,12 @@ def main() -> None:
         if not val:
             continue
         last = val[-1]
-        cells = [run.name, str(last["step"]), f"{last.get('cpu_s', float('nan')) / 60:.1f}",
-                 f"{last.get('time_s', float('nan')) / 60:.1f}"]  # fmt: skip
+        cells = [
+            run.name,
+            str(last["step"]),
+            f"{last.get('cpu_s', float('nan')) / 60:.1f}",
+            f"{last.get('time_s', float('nan')) / 60:.1f}",
+        ]
         cells += [f"{last[m]:.4g}" if m in last else "-" for m in args.metrics]
         print("| " + " | ".join(cells) + " |")
     if args.plot:

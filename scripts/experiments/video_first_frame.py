@@ -46,24 +46,78 @@ def one_target(args, target: str) -> None:
     """Train one target (resumable), then score each of its checkpoints."""
     run_dir = Path(args.out) / (f"{target}_text" if args.text_only else target)
     run_dir.mkdir(parents=True, exist_ok=True)
-    model = ["--model.use_motion", "false", "--tokenizer", "null"] if args.text_only else ["--tokenizer", args.tokenizer]
+    model = (
+        ["--model.use_motion", "false", "--tokenizer", "null"] if args.text_only else ["--tokenizer", args.tokenizer]
+    )
     if not (run_dir / "model" / "model.safetensors").is_file():
-        run(CLI + ["train", "video", "--config", args.config, "--data.data", args.data, "--data.tracks", args.tracks,
-                   "--data.views", f"[{args.view}]", *model, "--model.target", target, "--train.steps", str(args.steps),
-                   "--train.save_every", str(args.every), "--train.eval_every", str(args.every),
-                   "--train.keep_checkpoints", "1000", "--train.seed", str(args.seed), "--train.resume", "true",
-                   "--train.progress", "false", "--cache_dir", args.cache_dir, "--out_dir", str(run_dir)],
-            run_dir.parent / f"{run_dir.name}_train.log")  # fmt: skip
+        run(
+            CLI
+            + [
+                "train",
+                "video",
+                "--config",
+                args.config,
+                "--data.data",
+                args.data,
+                "--data.tracks",
+                args.tracks,
+                "--data.views",
+                f"[{args.view}]",
+                *model,
+                "--model.target",
+                target,
+                "--train.steps",
+                str(args.steps),
+                "--train.save_every",
+                str(args.every),
+                "--train.eval_every",
+                str(args.every),
+                "--train.keep_checkpoints",
+                "1000",
+                "--train.seed",
+                str(args.seed),
+                "--train.resume",
+                "true",
+                "--train.progress",
+                "false",
+                "--cache_dir",
+                args.cache_dir,
+                "--out_dir",
+                str(run_dir),
+            ],
+            run_dir.parent / f"{run_dir.name}_train.log",
+        )
     for ckpt in checkpoints(run_dir):
         out = run_dir / "eval" / f"{ckpt.name}_{args.sampler}{args.sample_steps}.json"
         if out.is_file():
             continue
         out.parent.mkdir(exist_ok=True)
         base = ["--baseline", "null"] if args.text_only else ["--baseline", "null", "--forward", args.forward]
-        run(CLI + ["eval", "video", "--checkpoint", str(ckpt / "model"), *base, "--clip_starts", args.clip_starts,
-                   "--sampler", args.sampler, "--steps", str(args.sample_steps), "--gif", str(ckpt == checkpoints(run_dir)[-1]).lower(),
-                   "--cache_dir", args.cache_dir, "--device", "cpu", "--out", str(out)],
-            out.with_suffix(".log"))  # fmt: skip
+        run(
+            CLI
+            + [
+                "eval",
+                "video",
+                "--checkpoint",
+                str(ckpt / "model"),
+                *base,
+                "--clip_starts",
+                args.clip_starts,
+                "--sampler",
+                args.sampler,
+                "--steps",
+                str(args.sample_steps),
+                "--gif",
+                str(ckpt == checkpoints(run_dir)[-1]).lower(),
+                "--cache_dir",
+                args.cache_dir,
+                "--device",
+                "cpu",
+                "--out",
+                str(out),
+            ],
+            out.with_suffix(".log"),
+        )
 
 
 def summary(out_dir: Path, tag: str) -> dict:
@@ -75,14 +129,22 @@ def summary(out_dir: Path, tag: str) -> dict:
             if not scored.is_file():
                 continue
             result, state = json.loads(scored.read_text()), json.loads((ckpt / "trainer_state.json").read_text())
-            row = {"run": run_dir.name, "step": state["step"], "cpu_min": round(state["cpu_s"] / 60, 2),
-                   "wall_min": round(state["time_s"] / 60, 2), "clips": result["clips"], "sampler": f"{result['sampler']}-{result['steps']}"}  # fmt: skip
+            row = {
+                "run": run_dir.name,
+                "step": state["step"],
+                "cpu_min": round(state["cpu_s"] / 60, 2),
+                "wall_min": round(state["time_s"] / 60, 2),
+                "clips": result["clips"],
+                "sampler": f"{result['sampler']}-{result['steps']}",
+            }
             for name in ROWS:
                 if name in result:
                     row[name] = {k: result[name][k] for k in ("psnr", "psnr_sem", "ssim", "ssim_sem")}
                     if name != "copy_first_frame":
-                        row[name]["minus_copy"] = {k: result[f"{name}_minus_copy_first_frame"][k]
-                                                   for k in ("psnr", "psnr_sem", "ssim", "ssim_sem")}  # fmt: skip
+                        row[name]["minus_copy"] = {
+                            k: result[f"{name}_minus_copy_first_frame"][k]
+                            for k in ("psnr", "psnr_sem", "ssim", "ssim_sem")
+                        }
                     if "adherence" in result and name in result["adherence"]:
                         row[name]["adherence_delta_auc"] = result["adherence"][name]["vs_true"]["delta_auc"]
             rows.append(row)

@@ -3,8 +3,9 @@
 difference to the reference sampler (DDPM-100, AVDC's), paired by episode where both JSONs have
 per-episode PSNRs.
 
-    .venv/bin/python scripts/experiments/video_samplers.py --reference runs/video/experiments64_fp32_text/eval/episodes_ddpm100_33.json \
-        --evals runs/video/experiments64_fp32_text/eval/episodes_ddim10_eta{0,1}_33.json --out docs/benchmarks/samplers.json
+    E=runs/video/experiments64_fp32_text/eval
+    .venv/bin/python scripts/experiments/video_samplers.py --reference $E/episodes_ddpm100_33.json \
+        --evals $E/episodes_ddim10_eta{0,1}_33.json --out docs/benchmarks/samplers.json
 
 The target is "the fast sampler >= 8x faster at <= 0.5 dB below the reference": the speed-up is only
 read from runs timed alike (the same threads, nothing else running), which ``--same_conditions`` vouches for.
@@ -48,9 +49,17 @@ def compare(ref: dict, evals: list[dict], condition: str = "text_only", same_con
         if condition not in e:
             raise ValueError(f"{_name(e)} has no {condition!r} row")
         r, gain = e[condition], e[f"{condition}_minus_copy_first_frame"]
-        row = {"sampler": e["sampler"], "steps": e["steps"], "eta": e.get("eta", 0.0), "wall_s": e["wall_s"],
-               "psnr": r["psnr"], "psnr_sem": r["psnr_sem"], "ssim": r["ssim"], "sharpness": r.get("sharpness"),
-               "minus_copy_first_frame": {"psnr": gain["psnr"], "psnr_sem": gain["psnr_sem"]}}  # fmt: skip
+        row = {
+            "sampler": e["sampler"],
+            "steps": e["steps"],
+            "eta": e.get("eta", 0.0),
+            "wall_s": e["wall_s"],
+            "psnr": r["psnr"],
+            "psnr_sem": r["psnr_sem"],
+            "ssim": r["ssim"],
+            "sharpness": r.get("sharpness"),
+            "minus_copy_first_frame": {"psnr": gain["psnr"], "psnr_sem": gain["psnr_sem"]},
+        }
         if e is not ref:
             mine, theirs = r.get("psnr_per_sample"), ref[condition].get("psnr_per_sample")
             if mine is not None and theirs is not None:
@@ -62,21 +71,32 @@ def compare(ref: dict, evals: list[dict], condition: str = "text_only", same_con
             row["within_loss"] = row["minus_reference"]["psnr"] >= -MAX_LOSS_DB
             row["met"] = (row["within_loss"] and row["speedup"] >= MIN_SPEEDUP) if same_conditions else None
         rows[_name(e)] = row
-    return {"checkpoint": ref["checkpoint"], "condition": condition, "episodes": ref["episodes"],
-            "reference": _name(ref), "same_conditions": same_conditions, "samplers": rows}  # fmt: skip
+    return {
+        "checkpoint": ref["checkpoint"],
+        "condition": condition,
+        "episodes": ref["episodes"],
+        "reference": _name(ref),
+        "same_conditions": same_conditions,
+        "samplers": rows,
+    }
 
 
 def table(out: dict) -> str:
     f = lambda v, d: "–" if v is None else f"{v:.{d}f}"  # noqa: E731
-    lines = [f"| {out['condition']}, {out['episodes']} episodes | wall (s) | PSNR | SSIM | sharpness | − copy (dB) | "
-             f"− {out['reference']} (dB) | speed-up | target met |", "|---|---|---|---|---|---|---|---|---|"]  # fmt: skip
+    lines = [
+        f"| {out['condition']}, {out['episodes']} episodes | wall (s) | PSNR | SSIM | sharpness | − copy (dB) | "
+        f"− {out['reference']} (dB) | speed-up | target met |",
+        "|---|---|---|---|---|---|---|---|---|",
+    ]
     for name, r in out["samplers"].items():
         g, d = r["minus_copy_first_frame"], r.get("minus_reference")
         diff = "–" if d is None else f"{d['psnr']:+.2f}" + (f" ± {d['psnr_sem']:.2f}" if d["paired"] else " (unpaired)")
         speed = f"{r['speedup']:.1f}×" if "speedup" in r and out["same_conditions"] else "–"  # only when timed alike
         met = "–" if r.get("met") is None else ("yes" if r["met"] else "no")
-        lines.append(f"| {name} | {r['wall_s']:.0f} | {f(r['psnr'], 2)} ± {f(r['psnr_sem'], 2)} | {f(r['ssim'], 3)} | "
-                     f"{f(r['sharpness'], 2)} | {g['psnr']:+.2f} ± {f(g['psnr_sem'], 2)} | {diff} | {speed} | {met} |")  # fmt: skip
+        lines.append(
+            f"| {name} | {r['wall_s']:.0f} | {f(r['psnr'], 2)} ± {f(r['psnr_sem'], 2)} | {f(r['ssim'], 3)} | "
+            f"{f(r['sharpness'], 2)} | {g['psnr']:+.2f} ± {f(g['psnr_sem'], 2)} | {diff} | {speed} | {met} |"
+        )
     return "\n".join(lines)
 
 

@@ -29,14 +29,24 @@ def last_val(log: Path) -> dict | None:
 
 
 def row_summary(run: dict) -> dict:
-    out = {"name": run["name"], "method": run["method"], "videos_per_task": run.get("x"),
-           "success": run["mean_success"], "stderr": run["mean_stderr"], "episodes": run["episodes"]}  # fmt: skip
+    out = {
+        "name": run["name"],
+        "method": run["method"],
+        "videos_per_task": run.get("x"),
+        "success": run["mean_success"],
+        "stderr": run["mean_stderr"],
+        "episodes": run["episodes"],
+    }
     if run.get("forward"):
         fwd = last_val(Path(run["forward"]).parent / "train_log.jsonl")
         if fwd is None:
             raise SystemExit(f"{run['name']}: no validation record beside {run['forward']}")
-        out["forward_val"] = {"step": fwd["step"], "loss": fwd["loss"], "token_accuracy": fwd["token_accuracy"],
-                              "samples": fwd["samples"]}  # fmt: skip
+        out["forward_val"] = {
+            "step": fwd["step"],
+            "loss": fwd["loss"],
+            "token_accuracy": fwd["token_accuracy"],
+            "samples": fwd["samples"],
+        }
     for phase in ("phase1", "phase2"):
         inv = last_val(Path(run["inverse"]) / phase / "train_log.jsonl")
         if inv is not None:
@@ -63,8 +73,14 @@ def plot(rows: list[dict], expert: dict | None, path: Path) -> None:
     left.set_xlabel("videos per task (forward model)")
     left.set_title("forward model (1500 steps)")
     colours = ["C1" if "forward_val" not in r else "C0" for r in rows]
-    right.bar(range(len(rows)), [100 * r["success"] for r in rows], 0.7, yerr=[100 * r["stderr"] for r in rows],
-              capsize=3, color=colours)  # fmt: skip
+    right.bar(
+        range(len(rows)),
+        [100 * r["success"] for r in rows],
+        0.7,
+        yerr=[100 * r["stderr"] for r in rows],
+        capsize=3,
+        color=colours,
+    )
     if expert:
         right.axhline(100 * expert["mean_success"], color="0.3", ls="--", lw=1, label="scripted expert")
         right.legend(fontsize=8, loc="lower right")
@@ -87,8 +103,11 @@ def main(argv: list[str] | None = None) -> dict:
     results = json.loads(Path(args.results).read_text())
     rows = [row_summary(r) for r in results["runs"]]
     expert = results.get("expert")
-    summary = {"results": args.results, "rows": rows,
-               "expert": {"success": expert["mean_success"], "stderr": expert["mean_stderr"]} if expert else None}  # fmt: skip
+    summary = {
+        "results": args.results,
+        "rows": rows,
+        "expert": {"success": expert["mean_success"], "stderr": expert["mean_stderr"]} if expert else None,
+    }
     plot(rows, expert, Path(args.out))
     if args.json:
         Path(args.json).parent.mkdir(parents=True, exist_ok=True)

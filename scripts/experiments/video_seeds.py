@@ -17,22 +17,32 @@ from amplify_wm.seeds import exceeds_spread, over_seeds, paired_over_seeds
 
 CONDITIONS = ("copy_first_frame", "text_only", "predicted_tokens", "true_tokens", "shuffled_tokens")
 # (name, a, b, target in dB or None): the difference a - b per seed, and the target it must reach (None: reported only).
-DIFFERENCES = (("text only - copy", "text_only", "copy_first_frame", 1.0),
-               ("+ predicted - text only", "predicted_tokens", "text_only", 0.5),
-               ("+ true - text only", "true_tokens", "text_only", None),
-               ("+ true - + predicted", "true_tokens", "predicted_tokens", 0.0),
-               ("+ other clip's - + true", "shuffled_tokens", "true_tokens", None))  # fmt: skip
+DIFFERENCES = (
+    ("text only - copy", "text_only", "copy_first_frame", 1.0),
+    ("+ predicted - text only", "predicted_tokens", "text_only", 0.5),
+    ("+ true - text only", "true_tokens", "text_only", None),
+    ("+ true - + predicted", "true_tokens", "predicted_tokens", 0.0),
+    ("+ other clip's - + true", "shuffled_tokens", "true_tokens", None),
+)
 
 
 def aggregate(evals: list[dict]) -> dict:
     """Per condition and metric the summary over seeds; per difference the paired one and its verdict."""
     shared = [c for c in CONDITIONS if all(c in e for e in evals)]
-    out = {"seeds": len(evals), "checkpoints": [e["checkpoint"] for e in evals],
-           "samples_per_seed": [e.get("samples_per_condition", e.get("clips")) for e in evals],
-           "sampler": sorted({f"{e['sampler']}-{e['steps']}" for e in evals}), "conditions": {}, "differences": {}}  # fmt: skip
+    out = {
+        "seeds": len(evals),
+        "checkpoints": [e["checkpoint"] for e in evals],
+        "samples_per_seed": [e.get("samples_per_condition", e.get("clips")) for e in evals],
+        "sampler": sorted({f"{e['sampler']}-{e['steps']}" for e in evals}),
+        "conditions": {},
+        "differences": {},
+    }
     for c in shared:
-        out["conditions"][c] = {m: over_seeds([e[c][m] for e in evals]) for m in ("psnr", "ssim", "lpips")
-                                if all(e[c].get(m) is not None for e in evals)}  # fmt: skip
+        out["conditions"][c] = {
+            m: over_seeds([e[c][m] for e in evals])
+            for m in ("psnr", "ssim", "lpips")
+            if all(e[c].get(m) is not None for e in evals)
+        }
     for name, a, b, target in DIFFERENCES:
         if a in shared and b in shared:
             d = paired_over_seeds([e[a]["psnr"] for e in evals], [e[b]["psnr"] for e in evals])
@@ -49,8 +59,13 @@ def per_segment(evals: list[dict]) -> dict:
     if not all("per_segment_psnr" in e.get(c, {}) for e in evals for c in ("text_only", "predicted_tokens")):
         return {}
     segments = sorted(set.intersection(*(set(e["text_only"]["per_segment_psnr"]) for e in evals)), key=int)
-    return {k: paired_over_seeds([e["predicted_tokens"]["per_segment_psnr"][k] for e in evals],
-                                 [e["text_only"]["per_segment_psnr"][k] for e in evals]) for k in segments}  # fmt: skip
+    return {
+        k: paired_over_seeds(
+            [e["predicted_tokens"]["per_segment_psnr"][k] for e in evals],
+            [e["text_only"]["per_segment_psnr"][k] for e in evals],
+        )
+        for k in segments
+    }
 
 
 def per_task(evals: list[dict]) -> dict:
@@ -81,26 +96,47 @@ def _pm(s: dict, digits: int) -> str:
 
 def table(agg: dict) -> str:
     seeds = agg["seeds"]
-    lines = ["| condition | " + " | ".join(f"PSNR seed {s}" for s in range(seeds)) + " | PSNR mean ± s.d. | SSIM mean ± s.d. |",
-             "|---|" + "---|" * (seeds + 2)]  # fmt: skip
+    lines = [
+        "| condition | "
+        + " | ".join(f"PSNR seed {s}" for s in range(seeds))
+        + " | PSNR mean ± s.d. | SSIM mean ± s.d. |",
+        "|---|" + "---|" * (seeds + 2),
+    ]
     for c, m in agg["conditions"].items():
-        lines.append(f"| {c} | " + " | ".join(f"{v:.2f}" for v in m["psnr"]["values"])
-                     + f" | {_pm(m['psnr'], 2)} | {_pm(m['ssim'], 3)} |")  # fmt: skip
-    lines += ["", "| paired difference (dB) | " + " | ".join(f"seed {s}" for s in range(seeds)) + " | mean ± s.d. | target | met |",
-              "|---|" + "---|" * (seeds + 3)]  # fmt: skip
+        lines.append(
+            f"| {c} | "
+            + " | ".join(f"{v:.2f}" for v in m["psnr"]["values"])
+            + f" | {_pm(m['psnr'], 2)} | {_pm(m['ssim'], 3)} |"
+        )
+    lines += [
+        "",
+        "| paired difference (dB) | "
+        + " | ".join(f"seed {s}" for s in range(seeds))
+        + " | mean ± s.d. | target | met |",
+        "|---|" + "---|" * (seeds + 3),
+    ]
     for name, d in agg["differences"].items():
         target = "–" if d["target_db"] is None else f"≥ {d['target_db']:+.1f}, above the spread"
         met = "–" if d["met"] is None else ("yes" if d["met"] else "no")
-        lines.append(f"| {name} | " + " | ".join(f"{v:+.2f}" for v in d["values"]) + f" | {_pm(d, 2)} | {target} | {met} |")
+        lines.append(
+            f"| {name} | " + " | ".join(f"{v:+.2f}" for v in d["values"]) + f" | {_pm(d, 2)} | {target} | {met} |"
+        )
     if agg.get("per_task"):
-        lines += ["", "| task (samples per seed) | + predicted − text only, per seed (dB) | mean | same sign | "
-                  "+ true − text only, per seed | mean | same sign |", "|---|---|---|---|---|---|---|"]  # fmt: skip
+        lines += [
+            "",
+            "| task (samples per seed) | + predicted − text only, per seed (dB) | mean | same sign | "
+            "+ true − text only, per seed | mean | same sign |",
+            "|---|---|---|---|---|---|---|",
+        ]
         for task, r in agg["per_task"].items():
             cells = [f"{task} ({'/'.join(map(str, r['n_per_seed']))})"]
             for name in ("predicted - text only", "true - text only"):
                 d = r[name]
-                cells += [" / ".join(f"{v:+.2f}" for v in d["values"]), f"{d['mean']:+.2f}",
-                          "yes" if d["same_sign_every_seed"] else "no"]  # fmt: skip
+                cells += [
+                    " / ".join(f"{v:+.2f}" for v in d["values"]),
+                    f"{d['mean']:+.2f}",
+                    "yes" if d["same_sign_every_seed"] else "no",
+                ]
             lines.append("| " + " | ".join(cells) + " |")
     if agg.get("per_segment"):
         lines += ["", "| segment | + predicted − text only, per seed (dB) | mean ± s.d. |", "|---|---|---|"]

@@ -35,13 +35,21 @@ TOKEN_ROWS = ("predicted_tokens", "true_tokens", "shuffled_tokens")
 
 def _mean_sem(values: list[float]) -> dict:
     v = np.asarray([x for x in values if x is not None and np.isfinite(x)], np.float64)
-    return {"mean": float(v.mean()) if len(v) else None,
-            "sem": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None, "n": int(len(v))}  # fmt: skip
+    return {
+        "mean": float(v.mean()) if len(v) else None,
+        "sem": float(v.std(ddof=1) / np.sqrt(len(v))) if len(v) > 1 else None,
+        "n": int(len(v)),
+    }
 
 
 def table(evals: list[dict]) -> dict:
-    out = {"seeds": len(evals), "clips": [e["clips"] for e in evals], "sampler": sorted({f"{e['sampler']}-{e['steps']}" for e in evals}),
-           "rows": {}, "minus_text_only": {}}  # fmt: skip
+    out = {
+        "seeds": len(evals),
+        "clips": [e["clips"] for e in evals],
+        "sampler": sorted({f"{e['sampler']}-{e['steps']}" for e in evals}),
+        "rows": {},
+        "minus_text_only": {},
+    }
     if len(out["sampler"]) != 1:
         raise SystemExit(f"the evaluations use different samplers {out['sampler']}: one sampler per table")
     for row in ROWS + ("real",):
@@ -54,17 +62,27 @@ def table(evals: list[dict]) -> dict:
             if all(v is not None for v in vals):
                 per_seed[f"delta_auc_{ref}"] = vals
         if per_seed:
-            out["rows"][row] = {k: {"mean": float(np.mean(v)), "per_seed": v,
-                                    "sd": float(np.std(v, ddof=1)) if len(v) > 1 else None} for k, v in per_seed.items()}  # fmt: skip
+            out["rows"][row] = {
+                k: {"mean": float(np.mean(v)), "per_seed": v, "sd": float(np.std(v, ddof=1)) if len(v) > 1 else None}
+                for k, v in per_seed.items()
+            }
     for row in TOKEN_ROWS:
         if not all(row in e and "text_only" in e for e in evals):
             continue
         diff = {}
         for metric in ("psnr", "ssim"):
-            pooled = [d for e in evals for d in np.subtract(e[row][f"{metric}_per_sample"], e["text_only"][f"{metric}_per_sample"])]
-            diff[metric] = {**_mean_sem(pooled), "per_seed": [float(np.mean(np.subtract(e[row][f"{metric}_per_sample"],
-                                                                                         e["text_only"][f"{metric}_per_sample"])))
-                                                              for e in evals]}  # fmt: skip
+            pooled = [
+                d
+                for e in evals
+                for d in np.subtract(e[row][f"{metric}_per_sample"], e["text_only"][f"{metric}_per_sample"])
+            ]
+            diff[metric] = {
+                **_mean_sem(pooled),
+                "per_seed": [
+                    float(np.mean(np.subtract(e[row][f"{metric}_per_sample"], e["text_only"][f"{metric}_per_sample"])))
+                    for e in evals
+                ],
+            }
         pooled = []
         for e in evals:
             mine = e["adherence"][row]["vs_true"]["delta_auc_per_clip"]
@@ -85,8 +103,9 @@ def versus(evals: list[dict], others: list[dict]) -> dict:
         raise SystemExit(f"--versus needs one evaluation per seed: {len(evals)} against {len(others)}")
     for e, o in zip(evals, others):
         if e["text_only"]["psnr_per_sample"] != o["text_only"]["psnr_per_sample"]:
-            raise SystemExit("the text-only rows differ clip for clip: the evaluations are not on the same clips, "
-                             "baseline and noise")  # fmt: skip
+            raise SystemExit(
+                "the text-only rows differ clip for clip: the evaluations are not on the same clips, baseline and noise"
+            )
     out = {}
     for row in TOKEN_ROWS:
         if not all(row in e and row in o for e, o in zip(evals, others)):
@@ -95,12 +114,21 @@ def versus(evals: list[dict], others: list[dict]) -> dict:
         for metric in ("psnr", "ssim"):
             key = f"{metric}_per_sample"
             per_seed = [_paired(e[row][key], o[row][key]) for e, o in zip(evals, others)]
-            diff[metric] = {**_mean_sem([d for s in per_seed for d in s]),
-                            "per_seed": [float(np.mean(s)) for s in per_seed]}  # fmt: skip
-        per_seed = [_paired(e["adherence"][row]["vs_true"]["delta_auc_per_clip"],
-                            o["adherence"][row]["vs_true"]["delta_auc_per_clip"]) for e, o in zip(evals, others)]  # fmt: skip
-        diff["delta_auc_vs_true"] = {**_mean_sem([d for s in per_seed for d in s]),
-                                     "per_seed": [float(np.mean(s)) for s in per_seed]}  # fmt: skip
+            diff[metric] = {
+                **_mean_sem([d for s in per_seed for d in s]),
+                "per_seed": [float(np.mean(s)) for s in per_seed],
+            }
+        per_seed = [
+            _paired(
+                e["adherence"][row]["vs_true"]["delta_auc_per_clip"],
+                o["adherence"][row]["vs_true"]["delta_auc_per_clip"],
+            )
+            for e, o in zip(evals, others)
+        ]
+        diff["delta_auc_vs_true"] = {
+            **_mean_sem([d for s in per_seed for d in s]),
+            "per_seed": [float(np.mean(s)) for s in per_seed],
+        }
         out[row] = diff
     return out
 

@@ -18,11 +18,11 @@ import torch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 
+from amplify_wm.commands.tokenizer import TrainTokenizerConfig  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import WindowDataset  # noqa: E402
 from amplify_wm.metrics import moving_points, track_metrics  # noqa: E402
-from amplify_wm.commands.tokenizer import TrainTokenizerConfig  # noqa: E402
 
 
 def main() -> None:
@@ -37,9 +37,18 @@ def main() -> None:
     ds.close()
     zero = true[:, :, :1].expand_as(true)
     moving = moving_points(true, cfg.data.image_size)
-    print(json.dumps({"windows": n, "of": len(ds), "moving_share": float(moving.float().mean()),
-                      "all": track_metrics(zero, true, cfg.data.image_size),
-                      "moving": track_metrics(zero, true, cfg.data.image_size, valid=moving)}, indent=2))  # fmt: skip
+    print(
+        json.dumps(
+            {
+                "windows": n,
+                "of": len(ds),
+                "moving_share": float(moving.float().mean()),
+                "all": track_metrics(zero, true, cfg.data.image_size),
+                "moving": track_metrics(zero, true, cfg.data.image_size, valid=moving),
+            },
+            indent=2,
+        )
+    )
 
 
 if __name__ == "__main__":

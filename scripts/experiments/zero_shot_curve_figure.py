@@ -33,8 +33,12 @@ def join(files: list[Path]) -> dict:
         expert = p.get("expert") or expert
     order = {"AMPLIFY": 0, "BC": 1}
     rows = sorted(runs.values(), key=lambda r: (order.get(r["method"], 2), float(r["x"])))
-    return {**parts[0], "runs": rows, "expert": expert, "description": parts[0]["description"]
-            + f" Joined from {', '.join(f.name for f in files)}."}  # fmt: skip
+    return {
+        **parts[0],
+        "runs": rows,
+        "expert": expert,
+        "description": parts[0]["description"] + f" Joined from {', '.join(f.name for f in files)}.",
+    }
 
 
 def main() -> None:

@@ -57,8 +57,10 @@ from amplify_wm.data.dataset import DataConfig, WindowDataset, split_episodes  #
 from amplify_wm.data.sources import open_reader  # noqa: E402
 from amplify_wm.models.encoders import TextEncoderConfig  # noqa: E402
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES  # noqa: E402
-from amplify_wm.models.tokenizer import load_tokenizer  # noqa: E402
-from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
+from amplify_wm.models.tokenizer import (
+    MotionTokenizer,  # noqa: E402
+    load_tokenizer,  # noqa: E402
+)
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from policy.experiments import ExperimentConfig  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
@@ -82,8 +84,9 @@ def even_subsample(windows: WindowDataset, max_per_task: int | None) -> np.ndarr
 
 
 @torch.no_grad()
-def zero_motion_codes(tokenizer: MotionTokenizer, data: DataConfig, split: str, index: np.ndarray,
-                      batch_size: int = 64) -> torch.Tensor:  # fmt: skip
+def zero_motion_codes(
+    tokenizer: MotionTokenizer, data: DataConfig, split: str, index: np.ndarray, batch_size: int = 64
+) -> torch.Tensor:
     """(len(index) l) int64: the tokenizer's codes of every window's first-frame points held still."""
     if tokenizer.config.image_conditioned:
         raise ValueError("zero_motion_codes: an image-conditioned tokenizer needs the frames too (not supported)")
@@ -98,8 +101,14 @@ def zero_motion_codes(tokenizer: MotionTokenizer, data: DataConfig, split: str, 
 
 # ---------------------------------------------------------------------- 2. inverse passes
 @torch.no_grad()
-def action_errors(amplify: InverseDynamics, bc: InverseDynamics, inputs, index: np.ndarray,
-                  codes: dict[str, torch.Tensor], batch_size: int = 64) -> tuple[dict, np.ndarray]:  # fmt: skip
+def action_errors(
+    amplify: InverseDynamics,
+    bc: InverseDynamics,
+    inputs,
+    index: np.ndarray,
+    codes: dict[str, torch.Tensor],
+    batch_size: int = 64,
+) -> tuple[dict, np.ndarray]:
     """Per window and action dim, the summed squared error over valid steps, per condition and space.
 
     ``codes``: condition -> (len(index) l) codes of the windows ``index``. Returns
@@ -115,8 +124,10 @@ def action_errors(amplify: InverseDynamics, bc: InverseDynamics, inputs, index: 
         target_n = amplify.normalize_actions(actions)  # (b k a) clamped to [-1, 1]
         # The image tokens once per batch for all code conditions (eval mode: no random shift).
         shared = {keys.PROPRIO: batch[keys.PROPRIO], IMAGE_FEATURES: amplify.image_tokens(batch[keys.IMAGES])}
-        preds = {c: amplify.predict({**shared, CODES: codes[c][start : start + len(rows)]})
-                 for c in ("true_codes", "plans", "zero_motion")}  # fmt: skip
+        preds = {
+            c: amplify.predict({**shared, CODES: codes[c][start : start + len(rows)]})
+            for c in ("true_codes", "plans", "zero_motion")
+        }
         preds["bc"] = bc.predict({keys.IMAGES: batch[keys.IMAGES], keys.PROPRIO: batch[keys.PROPRIO]})
         preds["zero_action"] = torch.zeros_like(actions)
         for c, raw in preds.items():  # raw (b k a)
@@ -136,8 +147,11 @@ def summarise(errors: dict, valid: np.ndarray, rows: np.ndarray) -> dict:
     for c in CONDITIONS:
         per_dim = errors[c]["sq_norm"][rows].sum(0) / max(steps, 1.0)  # (a)
         raw = errors[c]["sq_raw"][rows].sum(0) / max(steps, 1.0)  # (a)
-        out[c] = {"mse": float(per_dim.mean()), "mse_raw": float(raw.mean()),
-                  "mse_per_dim": [round(float(x), 5) for x in per_dim]}  # fmt: skip
+        out[c] = {
+            "mse": float(per_dim.mean()),
+            "mse_raw": float(raw.mean()),
+            "mse_per_dim": [round(float(x), 5) for x in per_dim],
+        }
     return out
 
 
@@ -160,14 +174,18 @@ def diagnose_group(name: str, data: DataConfig, split: str, models: dict, args, 
     log.info("%s: codes and plans of %d windows ready (%.0f s)", name, len(windows), time.time() - t0)
     # 2. The evaluated windows, and zero-motion codes for them.
     index = even_subsample(windows, args.max_windows)
-    codes = {"true_codes": true[index], "plans": plans[index],
-             "zero_motion": zero_motion_codes(tokenizer, data, split, index)}  # fmt: skip
+    codes = {
+        "true_codes": true[index],
+        "plans": plans[index],
+        "zero_motion": zero_motion_codes(tokenizer, data, split, index),
+    }
     # 3. The inverse passes.
     errors, valid = action_errors(amplify, bc, inputs, index, codes)
     log.info("%s: %d windows through the inverse models (%.0f s)", name, len(index), time.time() - t0)
     # 4. Per task (and, on the held-out tasks, by the forward model's own split of the episodes).
-    with open_reader(data.source, data.data, views=data.views, image_size=data.image_size, suite=data.suite,
-                     tasks=data.tasks) as reader:  # every episode of the group's tasks, as the forward model split them
+    with open_reader(
+        data.source, data.data, views=data.views, image_size=data.image_size, suite=data.suite, tasks=data.tasks
+    ) as reader:  # every episode of the group's tasks, as the forward model split them
         val_refs = {(r.task, r.index) for r in split_episodes(reader.refs(), "val", forward_val)}
     fwd_seen = np.array([(windows.refs[e].task, windows.refs[e].index) not in val_refs for e in windows.index[:, 0]])
     tasks_all = np.array([windows.task(i) for i in range(len(windows))])
@@ -193,7 +211,9 @@ def diagnose_group(name: str, data: DataConfig, split: str, models: dict, args, 
     return out
 
 
-def diagnosis_groups(trained: DataConfig, split: dict, experiment_data: dict | None) -> dict[str, tuple[DataConfig, str]]:
+def diagnosis_groups(
+    trained: DataConfig, split: dict, experiment_data: dict | None
+) -> dict[str, tuple[DataConfig, str]]:
     """The window groups: name -> (data, split).
 
     ``held_out``: every episode of the held-out tasks, from the experiment's own data (its ``data``
@@ -205,8 +225,10 @@ def diagnosis_groups(trained: DataConfig, split: dict, experiment_data: dict | N
     """
     own = {"data": trained.data, "tracks": trained.tracks}
     shared = {**own, **{k: v for k, v in (experiment_data or {}).items() if k in own}}
-    groups = {"held_out": (dataclasses.replace(trained, **shared, tasks=list(split["held_out_tasks"])), "all"),
-              "training": (trained, "val")}  # fmt: skip
+    groups = {
+        "held_out": (dataclasses.replace(trained, **shared, tasks=list(split["held_out_tasks"])), "all"),
+        "training": (trained, "val"),
+    }
     if shared != own:
         groups["training_demos"] = (dataclasses.replace(trained, **shared), "val")
     return groups
@@ -229,16 +251,18 @@ def main() -> None:
     cfg = load_config(TrainInverseConfig, Path(args.inverse) / "config.yaml", [])
     bc_cfg = load_config(TrainInverseConfig, Path(args.bc) / "config.yaml", [])
     if to_dict(cfg.data) != to_dict(bc_cfg.data):
-        raise ValueError(f"AMPLIFY and BC were trained on different data: {to_dict(cfg.data)} vs "
-                         f"{to_dict(bc_cfg.data)}")  # fmt: skip
+        raise ValueError(
+            f"AMPLIFY and BC were trained on different data: {to_dict(cfg.data)} vs {to_dict(bc_cfg.data)}"
+        )
     experiment = to_dict(load_config(ExperimentConfig, args.experiment))  # the preset after its bases
     split = experiment["split"]
     if split is None:
         raise ValueError(f"{args.experiment} has no split: a zero-shot experiment preset is needed")
     trained, listed = list(cfg.data.tasks), list(split["train_tasks"])
     if not trained or trained != listed[: len(trained)]:  # all of them, or the first n (a run's train_tasks: n)
-        raise ValueError(f"{args.inverse} trained on {trained}, not the experiment's train_tasks {listed} "
-                         f"or their first n")  # fmt: skip
+        raise ValueError(
+            f"{args.inverse} trained on {trained}, not the experiment's train_tasks {listed} or their first n"
+        )
     leaked = sorted(set(trained) & set(split["held_out_tasks"]))
     if leaked:
         raise ValueError(f"{args.inverse} trained on held-out task(s) {leaked}")
@@ -251,31 +275,49 @@ def main() -> None:
     tokenizer, tok_fp = load_tokenizer(cfg.tokenizer, expect_fingerprint=amplify.tokenizer_fingerprint)
     forward, forward_fp, forward_meta, _ = load_forward(cfg.forward, tok_fp)
     if amplify.config.forward_fingerprint and amplify.config.forward_fingerprint != forward_fp:
-        raise ValueError(f"{args.inverse} was fine-tuned on plans of forward {amplify.config.forward_fingerprint}, "
-                         f"{cfg.forward} is {forward_fp}")  # fmt: skip
-    models = {"amplify": amplify, "bc": bc, "tokenizer": tokenizer, "tokenizer_fp": tok_fp, "forward": forward,
-              "forward_fp": forward_fp, "text": build_config(TextEncoderConfig, forward_meta["text"])}  # fmt: skip
+        raise ValueError(
+            f"{args.inverse} was fine-tuned on plans of forward {amplify.config.forward_fingerprint}, "
+            f"{cfg.forward} is {forward_fp}"
+        )
+    models = {
+        "amplify": amplify,
+        "bc": bc,
+        "tokenizer": tokenizer,
+        "tokenizer_fp": tok_fp,
+        "forward": forward,
+        "forward_fp": forward_fp,
+        "text": build_config(TextEncoderConfig, forward_meta["text"]),
+    }
     forward_val = float(forward_meta["data"]["val_fraction"])
     # 2. The groups: held-out tasks (every episode, the experiment's data), training tasks (their
     #    validation episodes; on the experiment's data too where the inverse models' is other).
     groups = diagnosis_groups(cfg.data, split, experiment.get("data"))
     result = {
         "command": " ".join(sys.argv),
-        "inverse": args.inverse, "bc": args.bc, "tokenizer": cfg.tokenizer, "forward": cfg.forward,
-        "train_tasks": trained, "held_out_tasks": list(split["held_out_tasks"]),
-        "views": list(cfg.data.views), "view_samples": cfg.data.view_samples,
+        "inverse": args.inverse,
+        "bc": args.bc,
+        "tokenizer": cfg.tokenizer,
+        "forward": cfg.forward,
+        "train_tasks": trained,
+        "held_out_tasks": list(split["held_out_tasks"]),
+        "views": list(cfg.data.views),
+        "view_samples": cfg.data.view_samples,
         "max_windows_per_task": args.max_windows,
         "action_norm": amplify.config.action_norm,  # none: raw actions lie in [-1, 1], so mse_raw == mse
         "metric": "action MSE over valid chunk steps (pad_mode mask) x action dims, pooled per step; 'mse' in the "
-                  "model's normalised space (targets clamped to [-1, 1]), 'mse_raw' in raw units; windows evenly "
-                  "subsampled per task to max_windows_per_task; token accuracy on every window",
-        "conditions": {"true_codes": "AMPLIFY + tokenizer codes of the true tracks",
-                       "plans": "AMPLIFY + forward model greedy plans",
-                       "zero_motion": "AMPLIFY + tokenizer codes of zero motion",
-                       "bc": "BC (no codes)", "zero_action": "predict 0 (scale reference)"},
-        "groups": {name: diagnose_group(name, data, s, models, args, forward_val)
-                   for name, (data, s) in groups.items()},
-    }  # fmt: skip
+        "model's normalised space (targets clamped to [-1, 1]), 'mse_raw' in raw units; windows evenly "
+        "subsampled per task to max_windows_per_task; token accuracy on every window",
+        "conditions": {
+            "true_codes": "AMPLIFY + tokenizer codes of the true tracks",
+            "plans": "AMPLIFY + forward model greedy plans",
+            "zero_motion": "AMPLIFY + tokenizer codes of zero motion",
+            "bc": "BC (no codes)",
+            "zero_action": "predict 0 (scale reference)",
+        },
+        "groups": {
+            name: diagnose_group(name, data, s, models, args, forward_val) for name, (data, s) in groups.items()
+        },
+    }
     result["wall_s"] = round(time.time() - t0, 1)
     text = json.dumps(result, indent=1)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
