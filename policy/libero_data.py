@@ -59,6 +59,7 @@ from amplify_wm.data.hdf5 import (
     write_sim_group,
 )
 from amplify_wm.data.reader import DataError
+from amplify_wm.sim.record import record_demos
 from policy.libero_eval import LIBERO_CAMERAS, MUJOCO_CAMERAS, check_suite_and_cameras
 
 
@@ -293,25 +294,18 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
     try:
         with atomic_h5(path) as f:
             data = f.create_group("data")
-            for k in range(cfg.episodes * cfg.max_attempts):
-                if kept >= cfg.episodes:
-                    break
+
+            def attempt(k: int) -> tuple[dict, dict]:
                 start = cfg.first_init + k
-                init = start % len(states)
-                perturbed = start >= len(states)
+                init, perturbed = start % len(states), start >= len(states)
                 seed = cfg.seed * 100000 + task_index * 1000 + k
                 rng = np.random.default_rng(seed) if perturbed else None
-                ep = record_episode(env, states[init], rng, cfg)
-                attempts += 1
-                if ep["success"]:
-                    _write_demo(
-                        data.create_group(f"demo_{kept}"),
-                        ep,
-                        {"init_state": init, "perturbation_seed": seed if perturbed else -1},
-                    )
-                    kept += 1
-                    if progress is not None:
-                        progress.put(1)
+                meta = {"init_state": init, "perturbation_seed": seed if perturbed else -1}
+                return record_episode(env, states[init], rng, cfg), meta
+
+            attempts, _, kept = record_demos(
+                data, cfg.episodes, cfg.episodes * cfg.max_attempts, attempt, _write_demo, progress=progress
+            )
             if kept < cfg.episodes:
                 raise DataError(
                     f"{task_name}: the scripted expert succeeded in only {kept} of {attempts} attempts; "

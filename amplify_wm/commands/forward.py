@@ -148,9 +148,9 @@ class EvalForwardConfig:
             )
 
 
-@torch.no_grad()
-def eval_forward(cfg: EvalForwardConfig) -> dict:
-    # 1. Models: the forward model, the tokenizer it was trained on, the baseline.
+def _eval_models(cfg: EvalForwardConfig):
+    """The forward model, the tokenizer it was trained on and the baseline, on the device; the data and
+    text encoder they are scored with."""
     model, meta, model_dir = load_model(cfg.checkpoint, ForwardModel)
     tokenizer, _ = load_tokenizer(cfg.tokenizer or model.config.tokenizer_path, model.config.tokenizer_fingerprint)
     data = cfg.data or build_config(DataConfig, meta["data"])
@@ -166,14 +166,13 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     for m in (model, tokenizer, baseline):
         if m is not None:
             m.to(device)
-    # 2. Inputs through the same pipeline as training (forward model's cache; baseline's own).
-    inputs = make_inputs(model, data, cfg.split, text_cfg, cfg.cache_dir, tokenizer)
-    base_inputs = make_inputs(baseline, data, cfg.split, text_cfg, cfg.cache_dir, None) if baseline else None
+    return model, tokenizer, baseline, model_dir, data, text_cfg, device
+
+
+def _score_plans(cfg: EvalForwardConfig, model, tokenizer, baseline, inputs, base_inputs, plans, scores, device):
+    """Every plan of every batch decoded and scored beside zero motion and the baseline; the summed
+    per-window token accuracy of each plan."""
     gen = torch.Generator(device=device).manual_seed(cfg.seed)
-    scores = TrackScores(tuple(data.image_size))
-    plans = {"amplify": (cfg.temperature, cfg.top_k)}
-    if cfg.sample_temperature is not None:
-        plans["amplify_sampled"] = (cfg.sample_temperature, cfg.sample_top_k)
     token_hits = {name: 0.0 for name in plans}
     for i, start in enumerate(range(0, len(inputs), cfg.batch_size)):
         if cfg.max_batches is not None and i >= cfg.max_batches:
@@ -190,6 +189,22 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
             bbatch = to_device(default_collate([base_inputs[j] for j in idx]), device)
             preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])
         scores.add(tracks, preds, [inputs.windows.task(j) for j in idx])
+    return token_hits
+
+
+@torch.no_grad()
+def eval_forward(cfg: EvalForwardConfig) -> dict:
+    # 1. Models: the forward model, the tokenizer it was trained on, the baseline.
+    model, tokenizer, baseline, model_dir, data, text_cfg, device = _eval_models(cfg)
+    # 2. Inputs through the same pipeline as training (forward model's cache; baseline's own).
+    inputs = make_inputs(model, data, cfg.split, text_cfg, cfg.cache_dir, tokenizer)
+    base_inputs = make_inputs(baseline, data, cfg.split, text_cfg, cfg.cache_dir, None) if baseline else None
+    # 3. The plans (greedy, and sampled unless switched off), scored beside zero motion and the baseline.
+    plans = {"amplify": (cfg.temperature, cfg.top_k)}
+    if cfg.sample_temperature is not None:
+        plans["amplify_sampled"] = (cfg.sample_temperature, cfg.sample_top_k)
+    scores = TrackScores(tuple(data.image_size))
+    token_hits = _score_plans(cfg, model, tokenizer, baseline, inputs, base_inputs, plans, scores, device)
     if not scores.windows:
         raise InputError(f"split {cfg.split!r} has no windows")
     n = scores.windows[TrackScores.ALL]
@@ -208,6 +223,7 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     }
     if baseline:
         result["regression_mse_over_amplify_mse"] = result["regression"]["mse"] / max(result["amplify"]["mse"], 1e-12)
+    # 4. The JSON (and a GIF of the plans).
     out = Path(cfg.out) if cfg.out else model_dir.parent / f"eval_forward_{cfg.split}.json"
     out.parent.mkdir(parents=True, exist_ok=True)
     if cfg.gif:

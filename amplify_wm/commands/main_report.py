@@ -48,7 +48,11 @@ def _figure(path: str | Path | None, caption: str) -> list[Figure]:
 
 def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: Path) -> list[Section]:
     """Data and tracks, the tokenizer, the forward model: each with its baselines from the same run."""
-    data = Section(
+    return [_data_section(gen, trackers), _tokenizer_section(tok), _forward_section(fwd, out)]
+
+
+def _data_section(gen: dict, trackers: dict) -> Section:
+    return Section(
         "Demonstrations and keypoint tracks",
         text=[
             f"{gen['episodes_recorded']} successful scripted-expert episodes in MuJoCo (Meta-World), "
@@ -67,8 +71,11 @@ def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: P
         ],
         figures=_figure(trackers.get("gif"), "the first demo: sim and opencv tracks side by side"),
     )
+
+
+def _tokenizer_section(tok: dict) -> Section:
     mv = tok["moving_points"]
-    tokenizer = Section(
+    return Section(
         "Motion tokenizer (FSQ, held-out reconstruction)",
         text=[
             f"Track velocities → discrete FSQ codes → tracks again, on {tok['windows']} held-out windows "
@@ -93,6 +100,9 @@ def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: P
         ],
         figures=_figure(tok.get("gif"), "held-out tracks: true vs reconstructed"),
     )
+
+
+def _forward_section(fwd: dict, out: Path) -> Section:
     fmv = fwd["moving_points"]
     plans = {
         "AMPLIFY (greedy plan)": "amplify",
@@ -100,7 +110,7 @@ def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: P
         "regression baseline": "regression",
         "zero motion": "zero_motion",
     }
-    forward = Section(
+    return Section(
         "Forward model: tracks predicted from an image and an instruction",
         text=[
             f"The forward model predicts the motion tokens autoregressively; the tokenizer decodes them into "
@@ -125,7 +135,6 @@ def world_model_sections(gen: dict, trackers: dict, tok: dict, fwd: dict, out: P
         + _figure(out / "forward" / "learning_curves.png", "forward model: learning curves")
         + _figure(out / "tokenizer" / "learning_curves.png", "tokenizer: learning curves"),
     )
-    return [data, tokenizer, forward]
 
 
 def write(cfg, out: Path, sections: list[Section], stages, seconds: float) -> dict:

@@ -231,6 +231,25 @@ def read_expert_failure(cfg: MetaWorldDataConfig, task: str, task_index: int) ->
     return rec if rec.get("settings") == _failure_settings(cfg, task_index) else None
 
 
+def record_demos(data, episodes: int, tries: int, attempt, write, keep_failed: bool = False, progress=None):
+    """Episodes ``attempt(k) -> (episode, meta)`` for k = 0, 1, ... until ``episodes`` are kept or can no
+    longer be within ``tries``; each kept one (a success, or any with ``keep_failed``) written as
+    ``data/demo_<i>`` by ``write(group, episode, meta)``. Returns (attempts, successes, kept)."""
+    attempts = successes = kept = 0
+    for k in range(tries):
+        if kept >= episodes or kept + (tries - k) < episodes:  # done, or out of reach
+            break
+        ep, meta = attempt(k)
+        attempts += 1
+        successes += bool(ep["success"])
+        if ep["success"] or keep_failed:
+            write(data.create_group(f"demo_{kept}"), ep, meta)
+            kept += 1
+            if progress is not None:
+                progress.put(1)
+    return attempts, successes, kept
+
+
 def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress=None) -> dict:
     """Record ``cfg.episodes`` episodes of one task into ``<out_dir>/<task>.hdf5`` atomically."""
     from amplify_wm.sim.metaworld_env import CONTROL_HZ_SIM, MetaWorldEnv
@@ -242,18 +261,15 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
     try:
         with atomic_h5(path) as f:
             data = f.create_group("data")
-            for k in range(tries):
-                if kept >= cfg.episodes or kept + (tries - k) < cfg.episodes:  # done, or out of reach
-                    break
-                seed = cfg.seed * 100000 + task_index * 1000 + k
-                ep = record_episode(env, seed, cfg)
-                attempts += 1
-                successes += ep["success"]
-                if ep["success"] or cfg.keep_failed:
-                    _write_demo(data.create_group(f"demo_{kept}"), ep, cfg)
-                    kept += 1
-                    if progress is not None:
-                        progress.put(1)
+            attempts, successes, kept = record_demos(
+                data,
+                cfg.episodes,
+                tries,
+                lambda k: (record_episode(env, cfg.seed * 100000 + task_index * 1000 + k, cfg), cfg),
+                _write_demo,
+                keep_failed=cfg.keep_failed,
+                progress=progress,
+            )
             if kept < cfg.episodes:
                 msg = (
                     f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts, "

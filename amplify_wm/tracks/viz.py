@@ -128,29 +128,37 @@ def draw_tracks(
 
     # 3. Upsample (nearest) and paint trajectories, far future first so near segments are on top.
     canvas = np.repeat(np.repeat(frame, scale, axis=0), scale, axis=1).astype(np.float32)
-    thickness = max(1, round(scale * 2 / 3))  # 2 px lines at the default scale 3
-    for k in range(horizon - 2, -1, -1):  # segment k joins step k and k + 1
+    _paint_segments(canvas, pts, vis, keep, max(1, round(scale * 2 / 3)))  # 2 px lines at the default scale 3
+    # 4. Current points on top.
+    _paint_points(canvas, pts[0], vis[0], keep, max(1, scale - 1) << _SHIFT)
+    return np.clip(np.round(canvas), 0, 255).astype(np.uint8)
+
+
+def _paint_segments(canvas: np.ndarray, pts: np.ndarray, vis: np.ndarray, keep: np.ndarray, thickness: int) -> None:
+    """Each kept point's trajectory (``pts`` (h n 2) canvas pixels, fixed point) on ``canvas``, segment k
+    joining steps k and k + 1, fading with k; occluded segments at reduced opacity."""
+    horizon = pts.shape[0]
+    for k in range(horizon - 2, -1, -1):  # far future first, so near segments are on top
         alpha = 1.0 - (1.0 - FADE_MIN_ALPHA) * k / max(1, horizon - 2)
         seg_vis = vis[k] & vis[k + 1]
-        groups = ((keep & seg_vis, alpha), (keep & ~seg_vis, alpha * HIDDEN_ALPHA))
-        for group, group_alpha in groups:
+        for group, group_alpha in ((keep & seg_vis, alpha), (keep & ~seg_vis, alpha * HIDDEN_ALPHA)):
             if not group.any():
                 continue
-            mask = np.zeros((out_h, out_w), dtype=np.uint8)
-            lines = np.ascontiguousarray(np.stack([pts[k, group], pts[k + 1, group]], axis=1))  # (m 2 2): one per point
+            mask = np.zeros(canvas.shape[:2], dtype=np.uint8)
+            lines = np.ascontiguousarray(np.stack([pts[k, group], pts[k + 1, group]], axis=1))  # (m 2 2)
             cv2.polylines(mask, lines, False, 255, thickness, cv2.LINE_8, _SHIFT)
             _blend(canvas, mask, TRACK_RGB, group_alpha)
 
-    # 4. Current points on top.
-    radius = max(1, scale - 1) << _SHIFT
-    for group, group_alpha in ((keep & vis[0], 1.0), (keep & ~vis[0], HIDDEN_ALPHA)):
+
+def _paint_points(canvas: np.ndarray, pts: np.ndarray, vis: np.ndarray, keep: np.ndarray, radius: int) -> None:
+    """The kept points' current positions (``pts`` (n 2)) as dots; occluded ones dim."""
+    for group, group_alpha in ((keep & vis, 1.0), (keep & ~vis, HIDDEN_ALPHA)):
         if not group.any():
             continue
-        mask = np.zeros((out_h, out_w), dtype=np.uint8)
+        mask = np.zeros(canvas.shape[:2], dtype=np.uint8)
         for i in np.flatnonzero(group):
-            cv2.circle(mask, tuple(int(v) for v in pts[0, i]), radius, 255, -1, cv2.LINE_8, _SHIFT)
+            cv2.circle(mask, tuple(int(v) for v in pts[i]), radius, 255, -1, cv2.LINE_8, _SHIFT)
         _blend(canvas, mask, POINT_RGB, group_alpha)
-    return np.clip(np.round(canvas), 0, 255).astype(np.uint8)
 
 
 def _label(panel: np.ndarray, text: str, scale: int) -> None:

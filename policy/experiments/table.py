@@ -29,42 +29,11 @@ def short_task_names(tasks: list[str]) -> list[str]:
 
 def results_table(results: dict) -> str:
     """The paper's layout: one row per policy, success (%) per task, mean +- standard error, episodes."""
-    tasks = results["tasks"]
-    ev = results["eval"]
-    cams = ev.get("cameras") or ["the bundle's cameras"]
     lines = [f"# {results['name']}", ""]
     if results["description"]:
         lines += [results["description"], ""]
-    if ev.get("simulator") == "libero":
-        lib = ev["libero"]
-        first, n = lib["first_init"], lib["episodes"]
-        lines += [
-            f"Success (%) per {lib['suite']} task from its init states {first}-{first + n - 1} ({n} per task), "
-            f"{lib['settle_steps']} settling steps, at most {lib['max_env_steps']} control steps; mean over tasks "
-            "+- its standard error (the task rates' binomial errors combined). Every row from the same init "
-            "states.",
-            "",
-        ]
-    else:
-        lines += [
-            f"Success (%) over {ev['seeds']} seeds x {len(cams)} camera(s) ({', '.join(cams)}) per task, seed "
-            f"base {ev['seed_base']}, at most {ev['max_env_steps']} simulator steps; mean over tasks +- its "
-            "standard error (the task rates' binomial errors combined). Every row on the same seeds.",
-            "",
-        ]
-    if results.get("split"):
-        s = results["split"]
-        counts = sorted({len(r["train_tasks"]) for r in results["runs"] if r.get("train_tasks")})
-        which = (
-            f"the actions of the first {' / '.join(map(str, counts))} (per run) of"
-            if counts and counts != [len(s["train_tasks"])]
-            else "the actions of"
-        )
-        lines += [
-            f"Inverse models trained on {which} {', '.join(s['train_tasks'])}; evaluated on the "
-            f"held-out {', '.join(s['held_out_tasks'])} (forward models on the videos of all tasks).",
-            "",
-        ]
+    lines += _protocol_lines(results) + _split_lines(results)
+    tasks = results["tasks"]
     head = ["run", "method", results["x_label"], *short_task_names(tasks), "mean ± s.e.", "episodes"]
     lines += ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
     rows = list(results["runs"]) + ([results["expert"]] if results.get("expert") else [])
@@ -78,9 +47,54 @@ def results_table(results: dict) -> str:
             str(r["episodes"]),
         ]
         lines.append("| " + " | ".join(cells) + " |")
-    # Several runs of one method and condition (training seeds): their mean, and their spread.
-    groups = group_runs(results["runs"])
-    for (method, x), same in groups.items():
+    lines += _group_rows(results["runs"], tasks) + _difference_lines(results)
+    return "\n".join(lines) + "\n"
+
+
+def _protocol_lines(results: dict) -> list[str]:
+    """How every row was evaluated: the init states (LIBERO) or the seeds and cameras (Meta-World)."""
+    ev = results["eval"]
+    if ev.get("simulator") == "libero":
+        lib = ev["libero"]
+        first, n = lib["first_init"], lib["episodes"]
+        return [
+            f"Success (%) per {lib['suite']} task from its init states {first}-{first + n - 1} ({n} per task), "
+            f"{lib['settle_steps']} settling steps, at most {lib['max_env_steps']} control steps; mean over tasks "
+            "+- its standard error (the task rates' binomial errors combined). Every row from the same init "
+            "states.",
+            "",
+        ]
+    cams = ev.get("cameras") or ["the bundle's cameras"]
+    return [
+        f"Success (%) over {ev['seeds']} seeds x {len(cams)} camera(s) ({', '.join(cams)}) per task, seed "
+        f"base {ev['seed_base']}, at most {ev['max_env_steps']} simulator steps; mean over tasks +- its "
+        "standard error (the task rates' binomial errors combined). Every row on the same seeds.",
+        "",
+    ]
+
+
+def _split_lines(results: dict) -> list[str]:
+    """Which tasks' actions the inverse models saw, and which are held out (zero-shot), if split."""
+    if not results.get("split"):
+        return []
+    s = results["split"]
+    counts = sorted({len(r["train_tasks"]) for r in results["runs"] if r.get("train_tasks")})
+    which = (
+        f"the actions of the first {' / '.join(map(str, counts))} (per run) of"
+        if counts and counts != [len(s["train_tasks"])]
+        else "the actions of"
+    )
+    return [
+        f"Inverse models trained on {which} {', '.join(s['train_tasks'])}; evaluated on the "
+        f"held-out {', '.join(s['held_out_tasks'])} (forward models on the videos of all tasks).",
+        "",
+    ]
+
+
+def _group_rows(runs: list[dict], tasks: list[str]) -> list[str]:
+    """Several runs of one method and condition (training seeds): their mean, and their spread."""
+    lines = []
+    for (method, x), same in group_runs(runs).items():
         if len(same) > 1:
             per_task = [
                 statistics.mean(r["tasks"][t]["success_rate"] for r in same)
@@ -98,24 +112,30 @@ def results_table(results: dict) -> str:
                 str(sum(r["episodes"] for r in same)),
             ]
             lines.append("| " + " | ".join(cells) + " |")
+    return lines
+
+
+def _difference_lines(results: dict) -> list[str]:
+    """The methods' differences over training seeds, and whether each exceeds the runs' spread."""
     diffs = method_differences(results["runs"])
-    if diffs:
-        lines += [
-            "",
-            "Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
-            "exceeds the larger of the two methods' standard deviations over their runs):",
-            "",
-            f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | beyond the spread |",
-            "|---|---|---|---|---|---|---|",
-        ]
-        for d in diffs:
-            ratio = "-" if d["ratio"] is None else f"{d['ratio']:.2f}×"
-            lines.append(
-                f"| {d['x']} | {d['a']} − {d['b']} | {100 * d['difference']:+.1f} | {ratio} | "
-                f"{_pct(d['sd_a'])} / {_pct(d['sd_b'])} | {d['runs_a']} / {d['runs_b']} | "
-                f"{'yes' if d['beyond_spread'] else 'no'} |"
-            )
-    return "\n".join(lines) + "\n"
+    if not diffs:
+        return []
+    lines = [
+        "",
+        "Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
+        "exceeds the larger of the two methods' standard deviations over their runs):",
+        "",
+        f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | beyond the spread |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for d in diffs:
+        ratio = "-" if d["ratio"] is None else f"{d['ratio']:.2f}×"
+        lines.append(
+            f"| {d['x']} | {d['a']} − {d['b']} | {100 * d['difference']:+.1f} | {ratio} | "
+            f"{_pct(d['sd_a'])} / {_pct(d['sd_b'])} | {d['runs_a']} / {d['runs_b']} | "
+            f"{'yes' if d['beyond_spread'] else 'no'} |"
+        )
+    return lines
 
 
 def group_runs(rows: list[dict]) -> dict[tuple[str, str], list[dict]]:
