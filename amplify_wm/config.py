@@ -123,6 +123,13 @@ def _unknown_key(key: str, known: list[str]) -> ConfigError:
     return ConfigError(f"unknown config key '{key}'{hint}; known keys here: {', '.join(sorted(known))}")
 
 
+def require_positive(cfg_obj, *names: str) -> None:
+    """Each named field of ``cfg_obj`` (a size or a count) must be >= 1."""
+    for name in names:
+        if getattr(cfg_obj, name) < 1:
+            raise ValueError(f"{name} must be >= 1, got {getattr(cfg_obj, name)}")
+
+
 def derive_field(cfg_obj, field: str, value, where: str):
     """Set a field derived from the data, a tokenizer or a text encoder; a hand-set value that
     disagrees (not the field's default) is an error, not silently replaced."""

@@ -52,6 +52,7 @@ import torch.nn.functional as F
 from einops import rearrange, repeat
 from torch import nn
 
+from amplify_wm.config import require_positive
 from amplify_wm.data import keys
 from amplify_wm.models.encoders import ConvTokens, ResNet18Tokens, check_images, random_shift
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES, ConditioningConfig
@@ -129,7 +130,8 @@ class InverseConfig:
     flow_steps: int = 10  # midpoint-ODE steps (paper: 10)
 
     def __post_init__(self):
-        for name in (
+        require_positive(
+            self,
             "proprio_dim",
             "action_dim",
             "chunk_size",
@@ -144,9 +146,7 @@ class InverseConfig:
             "diffusion_train_steps",
             "diffusion_sample_steps",
             "flow_steps",
-        ):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        )
         if self.hidden % self.heads:
             raise ValueError(f"hidden ({self.hidden}) must be divisible by heads ({self.heads})")
         for name, allowed in (

@@ -48,7 +48,7 @@ from pathlib import Path
 import numpy as np
 from tqdm import tqdm
 
-from amplify_wm.config import ConfigError, atomic_write_text, save_config
+from amplify_wm.config import ConfigError, atomic_write_text, require_positive, save_config
 from amplify_wm.data.hdf5 import (
     DEMO_FORMAT_VERSION,
     GZIP,
@@ -86,9 +86,7 @@ class LiberoDataConfig:
 
     def __post_init__(self):
         check_suite_and_cameras(self.suite, self.cameras)
-        for name in ("episodes", "max_attempts", "max_env_steps", "workers"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_positive(self, "episodes", "max_attempts", "max_env_steps", "workers")
         if self.first_init < 0 or self.perturb_std < 0 or self.settle_steps < 0 or min(self.image_size) < 16:
             raise ValueError("first_init, perturb_std and settle_steps must be >= 0, image_size at least 16 x 16")
         if self.tasks is not None and (not self.tasks or len(set(self.tasks)) != len(self.tasks)):

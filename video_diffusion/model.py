@@ -55,6 +55,7 @@ import torch.nn.functional as F
 from einops import rearrange, repeat
 from torch import nn
 
+from amplify_wm.config import require_positive
 from amplify_wm.models.forward import CODES
 from amplify_wm.pretrained import PretrainedModel
 from amplify_wm.tracks.grid import grid_points
@@ -189,7 +190,8 @@ class VideoDiffusionConfig:
     cond_drop_prob: float = 0.1
 
     def __post_init__(self):
-        for name in (
+        require_positive(
+            self,
             "future_frames",
             "channels",
             "layers_per_block",
@@ -205,23 +207,10 @@ class VideoDiffusionConfig:
             "code_length",
             "code_dim",
             "train_timesteps",
-        ):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        )
         frame_steps(self.horizon, self.future_frames)  # validates future_frames against horizon
-        if len(self.image_size) != 2 or min(self.image_size) < 8:
-            raise ValueError(f"image_size must be (h, w) of at least 8 px, got {self.image_size}")
-        if not self.channel_mults or min(self.channel_mults) < 1:
-            raise ValueError(f"channel_mults must be a non-empty list of positive integers, got {self.channel_mults}")
-        down = 2 ** (len(self.channel_mults) - 1)
-        if self.image_size[0] % down or self.image_size[1] % down:
-            raise ValueError(
-                f"image_size {tuple(self.image_size)} must be divisible by {down} "
-                f"({len(self.channel_mults)} levels halve it {len(self.channel_mults) - 1} times)"
-            )
-        bad = [self.channels * m for m in self.channel_mults if (self.channels * m) % self.norm_groups]
-        if bad:
-            raise ValueError(f"norm_groups {self.norm_groups} must divide every UNet width; it does not divide {bad}")
+        self._check_unet()
+        self._check_conditioning()
         if self.clip not in ("window", "episode"):
             raise ValueError(f"clip must be 'window' or 'episode', got {self.clip!r}")
         if self.target not in TARGETS:
@@ -237,10 +226,24 @@ class VideoDiffusionConfig:
             raise ValueError(
                 "geometry warp needs clip window: the decoded tracks cover one motion window, not an episode-long clip"
             )
+
+    def _check_unet(self) -> None:
+        """The image size, the UNet's widths and levels, its attention."""
+        if len(self.image_size) != 2 or min(self.image_size) < 8:
+            raise ValueError(f"image_size must be (h, w) of at least 8 px, got {self.image_size}")
+        if not self.channel_mults or min(self.channel_mults) < 1:
+            raise ValueError(f"channel_mults must be a non-empty list of positive integers, got {self.channel_mults}")
+        down = 2 ** (len(self.channel_mults) - 1)
+        if self.image_size[0] % down or self.image_size[1] % down:
+            raise ValueError(
+                f"image_size {tuple(self.image_size)} must be divisible by {down} "
+                f"({len(self.channel_mults)} levels halve it {len(self.channel_mults) - 1} times)"
+            )
+        bad = [self.channels * m for m in self.channel_mults if (self.channels * m) % self.norm_groups]
+        if bad:
+            raise ValueError(f"norm_groups {self.norm_groups} must divide every UNet width; it does not divide {bad}")
         if self.unet not in ("avdc", "diffusers_3d"):
             raise ValueError(f"unet must be 'avdc' or 'diffusers_3d', got {self.unet!r}")
-        if self.resampler_mean_latents < 0:
-            raise ValueError(f"resampler_mean_latents must be >= 0, got {self.resampler_mean_latents}")
         factors = [2**i for i in range(len(self.channel_mults))]
         if self.unet == "avdc" and any(f not in factors for f in self.attention_factors):
             raise ValueError(
@@ -252,6 +255,11 @@ class VideoDiffusionConfig:
             raise ValueError(f"attention_head_dim {self.attention_head_dim} must divide every UNet width {self.widths}")
         if not 0 <= self.attention_levels <= len(self.channel_mults):
             raise ValueError(f"attention_levels must be in [0, {len(self.channel_mults)}], got {self.attention_levels}")
+
+    def _check_conditioning(self) -> None:
+        """The resampler, the conditioning mode, classifier-free guidance's drop and the loss weight."""
+        if self.resampler_mean_latents < 0:
+            raise ValueError(f"resampler_mean_latents must be >= 0, got {self.resampler_mean_latents}")
         if self.cond_mode not in ("cross_attention", "pooled"):
             raise ValueError(f"cond_mode must be 'cross_attention' or 'pooled', got {self.cond_mode!r}")
         if self.cond_dim % self.resampler_heads:

@@ -67,42 +67,50 @@ def build_sharded_cache(
         collate_fn=torch.utils.data.default_collate,
     )
     # 1. This rank's share.
-    with atomic_h5(part) as f:
-        dset, i = None, 0
-        for batch in loader:
-            out = encode(batch).cpu().numpy().astype(dtype)
-            if dset is None:
-                dset = f.create_dataset(
-                    name, shape=(len(share), *out.shape[1:]), dtype=dtype, chunks=(1, *out.shape[1:])
-                )
-            dset[i : i + len(out)] = out
-            i += len(out)
-        if dset is None:  # an empty share (more ranks than items)
-            f.create_dataset(name, shape=(0,), dtype=dtype)
+    _write_share(part, name, loader, encode, len(share), dtype)
     state.wait_for_everyone()
     # 2. The main process joins the shards in rank order.
     if state.is_main_process:
         parts = [_shard_path(path, r, world) for r in range(world)]
-        with atomic_h5(path) as f:
-            dset, i = None, 0
-            for p in parts:
-                with open_h5(p) as src:
-                    block = src[name]
-                    if block.shape[0] == 0:
-                        continue
-                    if dset is None:
-                        dset = f.create_dataset(
-                            name, shape=(len(dataset), *block.shape[1:]), dtype=dtype, chunks=(1, *block.shape[1:])
-                        )
-                    for j in range(0, block.shape[0], JOIN_ROWS):
-                        chunk = block[j : j + JOIN_ROWS]
-                        dset[i : i + len(chunk)] = chunk
-                        i += len(chunk)
+        _join_shards(path, name, parts, len(dataset), dtype)
         for p in parts:
             p.unlink(missing_ok=True)
         log.info("cached %s of %d samples in %s (%d process(es))", name, len(dataset), path, world)
     state.wait_for_everyone()
     return path
+
+
+def _write_share(part: Path, name: str, loader, encode, rows: int, dtype) -> None:
+    """``encode`` of each batch of ``loader`` into ``part`` (``rows`` rows), written atomically."""
+    with atomic_h5(part) as f:
+        dset, i = None, 0
+        for batch in loader:
+            out = encode(batch).cpu().numpy().astype(dtype)
+            if dset is None:
+                dset = f.create_dataset(name, shape=(rows, *out.shape[1:]), dtype=dtype, chunks=(1, *out.shape[1:]))
+            dset[i : i + len(out)] = out
+            i += len(out)
+        if dset is None:  # an empty share (more ranks than items)
+            f.create_dataset(name, shape=(0,), dtype=dtype)
+
+
+def _join_shards(path: Path, name: str, parts: list[Path], rows: int, dtype) -> None:
+    """The shards' rows, in order, into ``path`` (``rows`` in all), written atomically, ``JOIN_ROWS`` at a time."""
+    with atomic_h5(path) as f:
+        dset, i = None, 0
+        for p in parts:
+            with open_h5(p) as src:
+                block = src[name]
+                if block.shape[0] == 0:
+                    continue
+                if dset is None:
+                    dset = f.create_dataset(
+                        name, shape=(rows, *block.shape[1:]), dtype=dtype, chunks=(1, *block.shape[1:])
+                    )
+                for j in range(0, block.shape[0], JOIN_ROWS):
+                    chunk = block[j : j + JOIN_ROWS]
+                    dset[i : i + len(chunk)] = chunk
+                    i += len(chunk)
 
 
 class CachedRows:

@@ -32,6 +32,7 @@ import torch.nn.functional as F
 from einops import rearrange
 from torch import nn
 
+from amplify_wm.config import require_positive
 from amplify_wm.data import keys
 from amplify_wm.models.encoders import ConvTokens, ResNet18Tokens, check_images, random_shift
 from amplify_wm.models.layers import Block, KVCache, causal_mask
@@ -113,9 +114,7 @@ class ForwardConfig:
     tokenizer_fingerprint: str = ""
 
     def __post_init__(self):
-        for name in ("codebook_size", "code_length", "hidden", "layers", "heads", "code_dim"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_positive(self, "codebook_size", "code_length", "hidden", "layers", "heads", "code_dim")
         if self.hidden % self.heads:
             raise ValueError(f"hidden ({self.hidden}) must be divisible by heads ({self.heads})")
         if self.code_inputs not in ("tokenizer", "learned"):

@@ -37,6 +37,7 @@ import torch.nn.functional as F
 from einops import rearrange
 from torch import nn
 
+from amplify_wm.config import require_positive
 from amplify_wm.data import keys
 from amplify_wm.models.fsq import FSQ
 from amplify_wm.models.layers import Block, causal_mask
@@ -109,9 +110,7 @@ class TokenizerConfig:
     vision_weights: Literal["imagenet", "timm", "none"] = "imagenet"  # only with image_conditioned
 
     def __post_init__(self):
-        for name in ("num_views", "num_points", "hidden", "layers", "decoder_layers", "heads"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_positive(self, "num_views", "num_points", "hidden", "layers", "decoder_layers", "heads")
         if self.horizon < 2:
             raise ValueError(f"horizon must be >= 2, got {self.horizon}")
         if self.hidden % self.heads:

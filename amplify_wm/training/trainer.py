@@ -58,7 +58,7 @@ from accelerate.utils import set_seed
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
-from amplify_wm.config import ConfigError, atomic_write_text
+from amplify_wm.config import ConfigError, atomic_write_text, require_positive
 from amplify_wm.errors import NonFiniteLoss
 from amplify_wm.pretrained import CheckpointError, PretrainedModel, commit_dir, config_diff
 
@@ -102,9 +102,7 @@ class TrainConfig:
     resume: bool = False  # continue from the newest checkpoint in out_dir
 
     def __post_init__(self):
-        for name in ("steps", "batch_size", "grad_accum", "log_every", "keep_checkpoints"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_positive(self, "steps", "batch_size", "grad_accum", "log_every", "keep_checkpoints")
         for name in ("warmup_steps", "eval_every", "save_every", "num_workers"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
