@@ -99,33 +99,20 @@ def simulator_versions() -> dict[str, str]:
     return out
 
 
+CAMERA_SIM_KEYS = ("depth", "body_id", "cam_pos", "cam_mat")
+
+
 def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
     """Run the scripted expert for one seeded episode; returns arrays in memory."""
     obs = env.reset(seed)
     noise = np.random.default_rng([seed, 1]) if cfg.action_noise else None  # its own stream per episode
-    frames = {c: [] for c in cfg.cameras}
-    depth = {c: [] for c in cfg.cameras}
-    body_id = {c: [] for c in cfg.cameras}
-    cam_pos = {c: [] for c in cfg.cameras}
-    cam_mat = {c: [] for c in cfg.cameras}
-    xpos, xmat, proprio, actions = [], [], [], []
+    rec = {key: {c: [] for c in cfg.cameras} for key in ("frames", *CAMERA_SIM_KEYS)} | {"xpos": [], "xmat": []}
+    proprio, actions = [], []
     success_at = None
     steps = 0
     while True:
         # 1. Observe frame t.
-        for c in cfg.cameras:
-            frames[c].append(env.render_rgb(c))
-            if cfg.record_sim:
-                d, b = env.render_depth_segmentation(c)
-                depth[c].append(d)
-                body_id[c].append(b)
-                p, m = env.camera_pose(c)
-                cam_pos[c].append(p)
-                cam_mat[c].append(m)
-        if cfg.record_sim:
-            bp, bm = env.body_poses()
-            xpos.append(bp)
-            xmat.append(bm)
+        _observe(env, cfg, rec)
         proprio.append(env.proprio(obs))
         # 2. The expert's action at frame t (recorded for the last frame too, not executed).
         action = env.expert_action()
@@ -148,27 +135,39 @@ def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
         "seed": seed,
         "success": success_at is not None,
         "env_steps": steps,
-        "frames": {c: np.stack(v) for c, v in frames.items()},
+        "frames": {c: np.stack(v) for c, v in rec["frames"].items()},
         "proprio": np.stack(proprio).astype(np.float32),
         "actions": np.stack(actions).astype(np.float32),
     }
     if cfg.record_sim:
-        out["sim"] = {
-            "body_xpos": np.stack(xpos),
-            "body_xmat": np.stack(xmat),
-            "cameras": {
-                c: {
-                    "depth": np.stack(depth[c]),
-                    "body_id": np.stack(body_id[c]),
-                    "cam_pos": np.stack(cam_pos[c]),
-                    "cam_mat": np.stack(cam_mat[c]),
-                    "fovy": env.camera_fovy(c),
-                    "flipped": env.camera_flipped(c),
-                }
-                for c in cfg.cameras
-            },
-        }
+        out["sim"] = _sim_arrays(env, cfg, rec)
     return out
+
+
+def _observe(env, cfg: MetaWorldDataConfig, rec: dict) -> None:
+    """Frame t of every camera into ``rec``; with ``record_sim`` also its depth, segmentation and pose,
+    and every body's pose."""
+    for c in cfg.cameras:
+        rec["frames"][c].append(env.render_rgb(c))
+        if cfg.record_sim:
+            d, b = env.render_depth_segmentation(c)
+            p, m = env.camera_pose(c)
+            for key, value in zip(CAMERA_SIM_KEYS, (d, b, p, m)):
+                rec[key][c].append(value)
+    if cfg.record_sim:
+        bp, bm = env.body_poses()
+        rec["xpos"].append(bp)
+        rec["xmat"].append(bm)
+
+
+def _sim_arrays(env, cfg: MetaWorldDataConfig, rec: dict) -> dict:
+    """The recorded simulator state as the ``sim`` group's arrays."""
+    cameras = {
+        c: {key: np.stack(rec[key][c]) for key in CAMERA_SIM_KEYS}
+        | {"fovy": env.camera_fovy(c), "flipped": env.camera_flipped(c)}
+        for c in cfg.cameras
+    }
+    return {"body_xpos": np.stack(rec["xpos"]), "body_xmat": np.stack(rec["xmat"]), "cameras": cameras}
 
 
 def _write_demo(group, ep: dict, cfg: MetaWorldDataConfig) -> None:
