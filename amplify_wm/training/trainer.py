@@ -321,20 +321,11 @@ class Trainer:
             project_dir=str(self.out_dir / "logs"),
         )
         acc = self.accelerator
-        if len(train_set) < cfg.batch_size * acc.num_processes:
-            raise ConfigError(
-                f"the training split has {len(train_set)} samples, fewer than one batch "
-                f"({cfg.batch_size} x {acc.num_processes} processes); lower train.batch_size"
-            )
+        self._check_split_sizes(train_set, val_set)
         self.train_set, self.val_set = train_set, val_set
         self.sampler = EpochSampler(len(train_set), cfg.seed, acc.process_index, acc.num_processes)
         self.loader = self._loader(train_set, self.sampler)
         self.batches_per_epoch = len(self.sampler) // cfg.batch_size
-        if val_set is not None and len(val_set) < acc.num_processes:
-            raise ConfigError(
-                f"the validation split has {len(val_set)} samples, fewer than the {acc.num_processes} "
-                "processes; every process scores a share of it"
-            )
         log.info(
             "training: %d samples per optimizer step = batch_size %d x grad_accum %d x %d process(es)",
             self.total_batch,
@@ -342,7 +333,30 @@ class Trainer:
             cfg.grad_accum,
             acc.num_processes,
         )
+        self._build_optimizer(model)
+        self.step = 0
+        self.samples_read = 0  # training samples this process consumed in this run (not carried through resumes)
+        # Training time so far, evaluation excluded (wall and this process's CPU, all threads), carried
+        # through resumes: runs of different models compare at equal time (`time_s`, `cpu_s` in the log).
+        self.time_s = self.cpu_s = 0.0
 
+    def _check_split_sizes(self, train_set, val_set) -> None:
+        """At least one batch to train on, and a share of the validation split for every process."""
+        cfg, acc = self.cfg, self.accelerator
+        if len(train_set) < cfg.batch_size * acc.num_processes:
+            raise ConfigError(
+                f"the training split has {len(train_set)} samples, fewer than one batch "
+                f"({cfg.batch_size} x {acc.num_processes} processes); lower train.batch_size"
+            )
+        if val_set is not None and len(val_set) < acc.num_processes:
+            raise ConfigError(
+                f"the validation split has {len(val_set)} samples, fewer than the {acc.num_processes} "
+                "processes; every process scores a share of it"
+            )
+
+    def _build_optimizer(self, model: PretrainedModel) -> None:
+        """The optimizer, its schedule and (with ``ema``) the weights' moving average; the model prepared."""
+        cfg, acc = self.cfg, self.accelerator
         # 1. Optimizer: no weight decay on biases, norms and embeddings (1-D parameters); a model
         # may scale the learning rate of some parameters (``lr_scales()``: name prefix -> factor).
         optimizer = torch.optim.AdamW(param_groups(model, cfg), lr=cfg.lr, betas=tuple(cfg.betas))
@@ -357,11 +371,6 @@ class Trainer:
 
             self.ema = EMAModel(self.raw_model.parameters(), decay=cfg.ema_decay)
             self.ema.to(acc.device)
-        self.step = 0
-        self.samples_read = 0  # training samples this process consumed in this run (not carried through resumes)
-        # Training time so far, evaluation excluded (wall and this process's CPU, all threads), carried
-        # through resumes: runs of different models compare at equal time (`time_s`, `cpu_s` in the log).
-        self.time_s = self.cpu_s = 0.0
 
     @property
     def total_batch(self) -> int:
