@@ -123,6 +123,30 @@ class TokenizerConfig:
             raise ValueError(f"zero_class_weight must be in (0, 1], got {self.zero_class_weight}")
         if self.position_frequencies < 1:
             raise ValueError(f"position_frequencies must be >= 1, got {self.position_frequencies}")
+        self._check_point_sampling()
+        if not 0.0 <= self.focal_gamma <= 10.0:
+            raise ValueError(f"focal_gamma must be in [0, 10], got {self.focal_gamma}")
+        for name in ("velocity_scale", "fsq_scale"):
+            if not 0.0 < getattr(self, name) <= 100.0:
+                raise ValueError(f"{name} must be in (0, 100], got {getattr(self, name)}")
+        if self.head_hidden < 1:
+            raise ValueError(f"head_hidden must be >= 1, got {self.head_hidden}")
+        self._check_views()
+        if not 0.0 <= self.dropout < 1.0:
+            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
+        # The YAML loader checks these Literals; a config built in Python must not silently
+        # fall through to the regression decoder on a typo.
+        for name, allowed in (
+            ("encoder_mask", ("causal", "full", "per_step")),
+            ("decoder", ("classification", "regression")),
+            ("vision_weights", ("imagenet", "timm", "none")),
+            ("point_embedding", ("learned", "position")),
+        ):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")
+
+    def _check_point_sampling(self) -> None:
+        """The training points drawn per window, and the share of them that must move."""
         if self.train_points is not None and not 1 <= self.train_points <= self.num_points:
             raise ValueError(
                 f"train_points must be in [1, num_points = {self.num_points}] or null, got {self.train_points}"
@@ -137,13 +161,9 @@ class TokenizerConfig:
                     f"moving_point_fraction {self.moving_point_fraction} of train_points "
                     f"{self.train_points} draws no moving point: raise either"
                 )
-        if not 0.0 <= self.focal_gamma <= 10.0:
-            raise ValueError(f"focal_gamma must be in [0, 10], got {self.focal_gamma}")
-        for name in ("velocity_scale", "fsq_scale"):
-            if not 0.0 < getattr(self, name) <= 100.0:
-                raise ValueError(f"{name} must be in (0, 100], got {getattr(self, name)}")
-        if self.head_hidden < 1:
-            raise ValueError(f"head_hidden must be >= 1, got {self.head_hidden}")
+
+    def _check_views(self) -> None:
+        """The cameras by name, and the loss weight of each."""
         if self.views is not None:
             if len(self.views) != self.num_views or len(set(self.views)) != len(self.views):
                 raise ValueError(f"views must name {self.num_views} distinct cameras (num_views), got {self.views}")
@@ -160,18 +180,6 @@ class TokenizerConfig:
             w = list(self.view_weights.values())
             if not all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in w) or min(w) < 0 or sum(w) <= 0:
                 raise ValueError(f"view_weights must be non-negative numbers, not all zero, got {self.view_weights}")
-        if not 0.0 <= self.dropout < 1.0:
-            raise ValueError(f"dropout must be in [0, 1), got {self.dropout}")
-        # The YAML loader checks these Literals; a config built in Python must not silently
-        # fall through to the regression decoder on a typo.
-        for name, allowed in (
-            ("encoder_mask", ("causal", "full", "per_step")),
-            ("decoder", ("classification", "regression")),
-            ("vision_weights", ("imagenet", "timm", "none")),
-            ("point_embedding", ("learned", "position")),
-        ):
-            if getattr(self, name) not in allowed:
-                raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")
 
     @property
     def steps(self) -> int:
