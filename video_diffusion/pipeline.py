@@ -249,8 +249,11 @@ class VideoPipeline:
         if len(counts) != b or min(counts) < 1:
             raise InputError(f"segments must be >= 1 for each of the {b} clips, got {segments}")
         check_eta(sampler, eta)
-        motion = video.config.use_motion
-        if motion and codes is None and (self.forward is None or plan_frames is None or text_emb is None):
+        if (
+            video.config.use_motion
+            and codes is None
+            and (self.forward is None or plan_frames is None or text_emb is None)
+        ):
             raise InputError(
                 "planning codes needs the forward model, the uint8 first frames and the instruction embedding"
             )
@@ -261,24 +264,16 @@ class VideoPipeline:
         for k in range(max(counts)):
             live = [j for j in range(b) if k < counts[j]]
             cond = {name: v[live] for name, v in text.items()}
+            # 2. Plan (or take the caller's codes).
             seg_codes = None
-            # 1. Plan (or take the caller's codes).
-            if motion:
-                if codes is not None:
-                    seg_codes = codes(k, live)
-                else:
-                    gen = _generator(plan_generator if plan_generator is not None else generator, k)
-                    seg_codes = self.plan(np.stack([frames[j] for j in live]), text_emb[live], temperature, top_k, gen)
-                cond[CODES] = seg_codes
-                if video.config.geometry == "warp":  # the tracks the codes decode to, at the frames' steps
-                    c = video.config
-                    cond[PLAN_TRACKS] = plan_tracks(self.tokenizer, seg_codes, c.horizon, c.future_frames).to(
-                        self.device
-                    )
-            # 2. Sample the segment's frames from its first frame.
+            if video.config.use_motion:
+                plan_gens = plan_generator if plan_generator is not None else generator
+                seg_codes = self._segment_codes(k, live, codes, frames, text_emb, temperature, top_k, plan_gens)
+                cond.update(self._motion_condition(seg_codes))
+            # 3. Sample the segment's frames from its first frame.
             clip = video.sample(cond, current[live], sampler, steps, guidance, _generator(generator, k), eta=eta)
             steps_log.append({"live": live, "codes": seg_codes})
-            # 3. Go on from the last generated frame: float at the model's size, uint8 at the data's for planning.
+            # 4. Go on from the last generated frame: float at the model's size, uint8 at the data's for planning.
             nxt = current.clone()
             for n, j in enumerate(live):
                 out[j].append(clip[n])
@@ -287,6 +282,21 @@ class VideoPipeline:
                     frames[j] = resize_uint8(to_uint8(clip[n, -1]), self.frame_size)
             current = nxt
         return out, steps_log
+
+    def _segment_codes(self, k, live, codes, frames, text_emb, temperature, top_k, generators) -> torch.Tensor:
+        """Segment ``k``'s codes for the clips ``live``: the caller's, or planned from their current frames."""
+        if codes is not None:
+            return codes(k, live)
+        gen = _generator(generators, k)
+        return self.plan(np.stack([frames[j] for j in live]), text_emb[live], temperature, top_k, gen)
+
+    def _motion_condition(self, seg_codes: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The codes, and with the warp the tracks they decode to at the frames' steps."""
+        cond = {CODES: seg_codes}
+        c = self.video.config
+        if c.geometry == "warp":
+            cond[PLAN_TRACKS] = plan_tracks(self.tokenizer, seg_codes, c.horizon, c.future_frames).to(self.device)
+        return cond
 
     @torch.no_grad()
     def __call__(
