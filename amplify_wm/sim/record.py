@@ -249,9 +249,38 @@ def record_demos(data, episodes: int, tries: int, attempt, write, keep_failed: b
     return attempts, successes, kept
 
 
+def _task_attrs(env, cfg: MetaWorldDataConfig, task: str, kept: int, attempts: int, successes: int) -> dict:
+    """A task file's ``data`` attributes: what it holds, how it was made, and the expert's tally."""
+    from amplify_wm.sim.metaworld_env import CONTROL_HZ_SIM
+
+    return dict(
+        suite="metaworld",
+        task=task,
+        instruction=env.instruction,
+        fps=CONTROL_HZ_SIM / cfg.frame_stride,
+        frame_stride=cfg.frame_stride,
+        cameras=list(cfg.cameras),
+        image_size=list(cfg.image_size),
+        num_demos=kept,
+        has_sim=cfg.record_sim,
+        format_version=DEMO_FORMAT_VERSION,
+        simulator_versions=json.dumps(simulator_versions()),
+        expert_attempts=attempts,
+        expert_successes=successes,
+        action_noise=cfg.action_noise,
+    )
+
+
+def _record_shortfall(cfg: MetaWorldDataConfig, task: str, task_index: int, attempts: int, successes: int) -> None:
+    """The tally of a task whose expert fell short, so a rerun with the same settings skips it."""
+    rec = {"task": task, "attempts": attempts, "successes": successes, "settings": _failure_settings(cfg, task_index)}
+    _failure_path(cfg, task).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(_failure_path(cfg, task), json.dumps(rec, indent=2))
+
+
 def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress=None) -> dict:
     """Record ``cfg.episodes`` episodes of one task into ``<out_dir>/<task>.hdf5`` atomically."""
-    from amplify_wm.sim.metaworld_env import CONTROL_HZ_SIM, MetaWorldEnv
+    from amplify_wm.sim.metaworld_env import MetaWorldEnv
 
     path = Path(cfg.out_dir) / f"{task}.hdf5"
     env = MetaWorldEnv(task, cameras=cfg.cameras, image_size=cfg.image_size, frame_stride=cfg.frame_stride)
@@ -276,34 +305,12 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
                     "keep_failed, or set expert_failures: skip"
                 )
                 raise (_ExpertFailed if cfg.expert_failures == "skip" else DataError)(msg)
-            data.attrs.update(
-                suite="metaworld",
-                task=task,
-                instruction=env.instruction,
-                fps=CONTROL_HZ_SIM / cfg.frame_stride,
-                frame_stride=cfg.frame_stride,
-                cameras=list(cfg.cameras),
-                image_size=list(cfg.image_size),
-                num_demos=kept,
-                has_sim=cfg.record_sim,
-                format_version=DEMO_FORMAT_VERSION,
-                simulator_versions=json.dumps(simulator_versions()),
-                expert_attempts=attempts,
-                expert_successes=successes,
-                action_noise=cfg.action_noise,
-            )
+            data.attrs.update(_task_attrs(env, cfg, task, kept, attempts, successes))
         _failure_path(cfg, task).unlink(missing_ok=True)  # an earlier shortfall's record, now out of date
     except _ExpertFailed as err:  # the partial file is gone (atomic_h5); its tally is kept
         log.warning("%s: skipped (expert_failures: skip)", err)
         kept = 0
-        rec = {
-            "task": task,
-            "attempts": attempts,
-            "successes": successes,
-            "settings": _failure_settings(cfg, task_index),
-        }
-        _failure_path(cfg, task).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(_failure_path(cfg, task), json.dumps(rec, indent=2))
+        _record_shortfall(cfg, task, task_index, attempts, successes)
     finally:
         env.close()
     return {
