@@ -269,6 +269,24 @@ def _task_file_matches(path: Path, cfg: LiberoDataConfig) -> bool:
         )
 
 
+def _task_attrs(task, cfg: LiberoDataConfig, kept: int, attempts: int) -> dict:
+    """A task file's ``data`` attributes as LIBERO writes them (``problem_info``, ``env_args``), with
+    how it was made and the expert's tally."""
+    h, w = cfg.image_size
+    problem = {"problem_name": task.problem, "language_instruction": task.language, "bddl_file": task.bddl_file}
+    env_args = {"env_name": "OffScreenRenderEnv", "camera_heights": h, "camera_widths": w, "control_freq": 20}
+    return dict(
+        problem_info=json.dumps(problem),
+        env_args=json.dumps(env_args),
+        num_demos=kept,
+        settings=json.dumps(_settings(cfg)),
+        format_version=DEMO_FORMAT_VERSION,
+        expert_attempts=attempts,
+        expert_successes=kept,
+        simulator_versions=json.dumps(_versions()),
+    )
+
+
 def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progress=None) -> dict:
     """Record ``cfg.episodes`` successful demos of one task into ``<out_dir>/<task name>_demo.hdf5`` atomically."""
     import os
@@ -309,19 +327,7 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
                     f"{task_name}: the scripted expert succeeded in only {kept} of {attempts} attempts; "
                     f"raise max_attempts (now {cfg.max_attempts})"
                 )
-            problem = {"problem_name": task.problem, "language_instruction": task.language, "bddl_file": task.bddl_file}
-            data.attrs.update(
-                problem_info=json.dumps(problem),
-                env_args=json.dumps(
-                    {"env_name": "OffScreenRenderEnv", "camera_heights": h, "camera_widths": w, "control_freq": 20}
-                ),
-                num_demos=kept,
-                settings=json.dumps(_settings(cfg)),
-                format_version=DEMO_FORMAT_VERSION,
-                expert_attempts=attempts,
-                expert_successes=kept,
-                simulator_versions=json.dumps(_versions()),
-            )
+            data.attrs.update(_task_attrs(task, cfg, kept, attempts))
     finally:
         env.close()
     return {
