@@ -116,6 +116,26 @@ def _check_type(meta: dict, expected: str, where: Path) -> None:
         raise CheckpointError(f"{where} holds a {meta['model_type']!r} model, expected a {expected!r} model")
 
 
+def _planning_entries(tokenizer_dir, forward_dir, inverse_dir, inv: dict, orientation, stages: dict, problems: list):
+    """The tokenizer's and the forward model's entries of an AMPLIFY bundle, into ``stages``; what does not
+    match the inverse model, into ``problems``. Returns the text encoder and the tokenizer's fingerprint."""
+    from amplify_wm.pretrained import fingerprint
+
+    tok_meta, fwd_meta = _planning_stages(tokenizer_dir, forward_dir, inverse_dir)
+    fwd = forward_requirements(fwd_meta)
+    tok_fp = fingerprint(tokenizer_dir)
+    stages["tokenizer"] = {"fingerprint": tok_fp}
+    stages["forward"] = {"fingerprint": fingerprint(forward_dir), "tokenizer_fingerprint": fwd["tokenizer_fingerprint"]}
+    stages["inverse"]["tokenizer_fingerprint"] = inv["tokenizer_fingerprint"]
+    problems += _planning_problems(inv, fwd, tok_meta["config"], tok_fp, stages["forward"]["fingerprint"])
+    if fwd_meta.get("frame_orientation") != orientation:
+        problems.append(
+            f"forward model frames turned {fwd_meta.get('frame_orientation')!r}, inverse model frames "
+            f"{orientation!r} (data.orientation)"
+        )
+    return fwd["text"], tok_fp
+
+
 def describe_bundle(
     tokenizer_dir: Path | None,
     forward_dir: Path | None,
@@ -136,22 +156,7 @@ def describe_bundle(
     text = tok_fp = None
     if inv["use_codes"]:
         # 2. AMPLIFY: the tokenizer and the forward model must be there and match the inverse model.
-        tok_meta, fwd_meta = _planning_stages(tokenizer_dir, forward_dir, inverse_dir)
-        fwd = forward_requirements(fwd_meta)
-        tok_fp = fingerprint(tokenizer_dir)
-        stages["tokenizer"] = {"fingerprint": tok_fp}
-        stages["forward"] = {
-            "fingerprint": fingerprint(forward_dir),
-            "tokenizer_fingerprint": fwd["tokenizer_fingerprint"],
-        }
-        stages["inverse"]["tokenizer_fingerprint"] = inv["tokenizer_fingerprint"]
-        problems += _planning_problems(inv, fwd, tok_meta["config"], tok_fp, stages["forward"]["fingerprint"])
-        if fwd_meta.get("frame_orientation") != orientation:
-            problems.append(
-                f"forward model frames turned {fwd_meta.get('frame_orientation')!r}, inverse model frames "
-                f"{orientation!r} (data.orientation)"
-            )
-        text = fwd["text"]
+        text, tok_fp = _planning_entries(tokenizer_dir, forward_dir, inverse_dir, inv, orientation, stages, problems)
     elif tokenizer_dir is not None or forward_dir is not None:
         problems.append(
             "the inverse model takes no motion codes (behaviour cloning): bundle it without --tokenizer and --forward"
