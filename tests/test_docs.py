@@ -68,7 +68,7 @@ def test_the_readme_video_example_names_the_main_jobs_own_runs():
 
     text = (ROOT / "README.md").read_text()
     code = re.search(r"```python\n(.*?VideoPipeline\.from_pretrained.*?)```", text, flags=re.DOTALL).group(1)
-    assert len(code.strip().splitlines()) <= 5
+    assert len([line for line in code.splitlines() if line.strip()]) <= 5  # the formatter adds a blank line
     main = yaml.safe_load((ROOT / "configs" / "main.yaml").read_text())
     out = main.get("out_dir", "runs/main")
     for path in re.findall(r'"(runs/[^"]+)"', code):
