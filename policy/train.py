@@ -310,6 +310,20 @@ def _run_phase(
     return trainer.fit()
 
 
+def _finetune_on_plans(cfg, phase1: Path, plans: dict, forward_fp: str, forward_dir, device) -> dict:
+    """Phase 2: the phase-1 model fine-tuned on the frozen forward model's greedy ``plans`` of every split."""
+    model = InverseDynamics.from_pretrained(phase1).to(device)
+    model.config = dataclasses.replace(model.config, forward_fingerprint=forward_fp, forward_path=str(forward_dir))
+    steps = cfg.finetune_steps
+    finetune = dataclasses.replace(
+        cfg.train,
+        steps=steps,
+        lr=cfg.finetune_lr or cfg.train.lr,
+        warmup_steps=min(cfg.train.warmup_steps, steps // 10),
+    )
+    return _run_phase(model.train(), cfg, finetune, 2, {**{"val": None}, **plans})
+
+
 def train_inverse(cfg: TrainInverseConfig) -> dict:
     check_stages(cfg)
     out = Path(cfg.out_dir)
@@ -360,17 +374,8 @@ def train_inverse(cfg: TrainInverseConfig) -> dict:
         text = build_config(TextEncoderConfig, forward_meta["text"])
         forward.to(device)
         plans = {s: forward_plans(forward, forward_fp, text, cfg.data, s, cfg.cache_dir) for s in splits}
-        del forward
-        model = InverseDynamics.from_pretrained(final).to(device)
-        model.config = dataclasses.replace(model.config, forward_fingerprint=forward_fp, forward_path=str(forward_dir))
-        steps = cfg.finetune_steps
-        finetune = dataclasses.replace(
-            cfg.train,
-            steps=steps,
-            lr=cfg.finetune_lr or cfg.train.lr,
-            warmup_steps=min(cfg.train.warmup_steps, steps // 10),
-        )
-        result["phase2"] = _run_phase(model.train(), cfg, finetune, 2, {**{"val": None}, **plans})
+        del forward  # its plans are cached; phase 2 needs the memory
+        result["phase2"] = _finetune_on_plans(cfg, final, plans, forward_fp, forward_dir, device)
         final = out / "phase2" / "model"
     # 5. The final model where every consumer looks for it.
     _publish(final, out / "model")
