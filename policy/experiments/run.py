@@ -105,6 +105,16 @@ def _evaluate(cfg: ExperimentConfig, ev: EvalPolicyConfig, name: str, policy: st
     return {**rec, "reused": False}
 
 
+def _expert_row(cfg: ExperimentConfig, ev, eval_key: str) -> dict | None:
+    """The scripted expert's row: evaluated on the experiment's seeds, or its recorded one (None without it)."""
+    expert_key = stable_hash({"version": EXPERIMENT_VERSION, "expert": eval_key})
+    if cfg.expert and cfg.selected(EXPERT):
+        return _evaluate(cfg, ev, EXPERT, EXPERT, expert_key, {"method": "scripted expert", "x": "", "kind": "expert"})
+    if cfg.expert and (rec := _read_record(cfg, EXPERT, expert_key)) is not None:
+        return {**rec, "reused": True}
+    return None
+
+
 def run_experiment(cfg: ExperimentConfig) -> dict:
     t0 = time.perf_counter()
     # 1. Everything resolved and checked before anything trains.
@@ -138,14 +148,7 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
         bundle = _bundle(cfg, run, trained)
         rows.append(_evaluate(cfg, ev, run.spec.name, str(bundle), run.key, {**extra, "bundle": str(bundle)}))
     # 3. The scripted expert on the same seeds.
-    expert = None
-    expert_key = stable_hash({"version": EXPERIMENT_VERSION, "expert": eval_key})
-    if cfg.expert and cfg.selected(EXPERT):
-        expert = _evaluate(
-            cfg, ev, EXPERT, EXPERT, expert_key, {"method": "scripted expert", "x": "", "kind": "expert"}
-        )
-    elif cfg.expert and (rec := _read_record(cfg, EXPERT, expert_key)) is not None:
-        expert = {**rec, "reused": True}
+    expert = _expert_row(cfg, ev, eval_key)
     # 4. The table, its JSON and the plot.
     results = {
         "version": EXPERIMENT_VERSION,
