@@ -186,12 +186,7 @@ def chain_episodes(
                         h, c = generated.pop()
                         hits, count = hits + h, count + c
                 # 3. Scores: the whole episode, and each segment.
-                for j in range(len(idx)):
-                    pred, real = torch.cat(generated[j])[None], torch.cat(reals[j])[None]  # (1 F 3 h w)
-                    for m, v in clip_scores(pred, real, lpips_metric).items():
-                        scores[cond][m] += v
-                    for k, (p, r) in enumerate(zip(generated[j], reals[j])):
-                        per_segment[cond].setdefault(k, []).append(float(psnr(p[None], r[None])[0]))
+                _score_chains(generated, reals, scores[cond], per_segment[cond], lpips_metric)
                 if s == 0 and b0 == 0:
                     gif[cond] = _as_gif_frames(items[0][VIDEO][0], generated[0])
                     gif.setdefault("real", _as_gif_frames(items[0][VIDEO][0], reals[0]))
@@ -206,6 +201,17 @@ def chain_episodes(
         "token_accuracy": hits / count if count else None,
         "gif": gif,
     }
+
+
+def _score_chains(generated: list, reals: list, scores: dict, per_segment: dict, lpips_metric) -> None:
+    """Each episode's chained segments against the real ones: whole-episode scores into ``scores``,
+    each segment's PSNR into ``per_segment[k]``."""
+    for gen, real_segments in zip(generated, reals):
+        pred, real = torch.cat(gen)[None], torch.cat(real_segments)[None]  # (1 F 3 h w)
+        for m, v in clip_scores(pred, real, lpips_metric).items():
+            scores[m] += v
+        for k, (p, r) in enumerate(zip(gen, real_segments)):
+            per_segment.setdefault(k, []).append(float(psnr(p[None], r[None])[0]))
 
 
 def episode_result(chained: dict, chosen: list[int], cfg, started: float) -> dict:
