@@ -60,18 +60,7 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
     if tp is Any:
         return value
     if origin in (typing.Union, types.UnionType):
-        if value is None and type(None) in args:
-            return None
-        errors = []
-        options = [arg for arg in args if arg is not type(None)]
-        if len(options) == 1:  # Optional[X]: X's own message (e.g. its __post_init__'s) says more
-            return _coerce(value, options[0], key)
-        for arg in options:
-            try:
-                return _coerce(value, arg, key)
-            except ConfigError as err:
-                errors.append(str(err))
-        raise ConfigError(f"config key '{key}': {value!r} is not a {_type_name(tp)}")
+        return _coerce_union(value, tp, args, key)
     if origin is typing.Literal:
         if value not in args:
             raise ConfigError(f"config key '{key}': {value!r} is not one of {list(args)}")
@@ -83,38 +72,58 @@ def _coerce(value: Any, tp: Any, key: str) -> Any:
             raise ConfigError(f"config key '{key}': expected a mapping for {tp.__name__}, got {value!r}")
         return build_config(tp, value, prefix=key + ".")
     if origin in (list, tuple):
-        if not isinstance(value, (list, tuple)):
-            raise ConfigError(f"config key '{key}': expected a list, got {value!r}")
-        if origin is tuple and args and args[-1] is not Ellipsis:
-            if len(value) != len(args):
-                raise ConfigError(f"config key '{key}': expected {len(args)} values, got {value!r}")
-            return tuple(_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
-        item_tp = args[0] if args else Any
-        items = [_coerce(v, item_tp, f"{key}[{i}]") for i, v in enumerate(value)]
-        return tuple(items) if origin is tuple else items
+        return _coerce_sequence(value, origin, args, key)
     if origin is dict:
         if not isinstance(value, dict):
             raise ConfigError(f"config key '{key}': expected a mapping, got {value!r}")
         return dict(value)
-    if tp is bool:
-        if not isinstance(value, bool):
-            raise ConfigError(f"config key '{key}': expected true/false, got {value!r}")
-        return value
-    if tp is int:
-        if isinstance(value, bool) or not isinstance(value, int):
-            raise ConfigError(f"config key '{key}': expected an integer, got {value!r}")
-        return value
-    if tp is float:
-        if isinstance(value, bool) or not isinstance(value, (int, float)):
-            raise ConfigError(f"config key '{key}': expected a number, got {value!r}")
-        return float(value)
-    if tp is str:
-        if not isinstance(value, str):
-            raise ConfigError(f"config key '{key}': expected a string, got {value!r}")
-        return value
+    if tp in _SCALARS:
+        return _coerce_scalar(value, tp, key)
     if isinstance(tp, type) and isinstance(value, tp):
         return value
     raise ConfigError(f"config key '{key}': {value!r} is not a {_type_name(tp)}")
+
+
+def _coerce_union(value: Any, tp: Any, args: tuple, key: str) -> Any:
+    if value is None and type(None) in args:
+        return None
+    options = [arg for arg in args if arg is not type(None)]
+    if len(options) == 1:  # Optional[X]: X's own message (e.g. its __post_init__'s) says more
+        return _coerce(value, options[0], key)
+    for arg in options:
+        try:
+            return _coerce(value, arg, key)
+        except ConfigError:
+            pass
+    raise ConfigError(f"config key '{key}': {value!r} is not a {_type_name(tp)}")
+
+
+def _coerce_sequence(value: Any, origin: type, args: tuple, key: str) -> list | tuple:
+    if not isinstance(value, (list, tuple)):
+        raise ConfigError(f"config key '{key}': expected a list, got {value!r}")
+    if origin is tuple and args and args[-1] is not Ellipsis:
+        if len(value) != len(args):
+            raise ConfigError(f"config key '{key}': expected {len(args)} values, got {value!r}")
+        return tuple(_coerce(v, a, f"{key}[{i}]") for i, (v, a) in enumerate(zip(value, args)))
+    item_tp = args[0] if args else Any
+    items = [_coerce(v, item_tp, f"{key}[{i}]") for i, v in enumerate(value)]
+    return tuple(items) if origin is tuple else items
+
+
+# Scalar types: the types a value may have (bool is no int, nor a float), what each is called in errors.
+_SCALARS = {
+    bool: ((bool,), "true/false"),
+    int: ((int,), "an integer"),
+    float: ((int, float), "a number"),
+    str: ((str,), "a string"),
+}
+
+
+def _coerce_scalar(value: Any, tp: type, key: str) -> Any:
+    accepted, name = _SCALARS[tp]
+    if not isinstance(value, accepted) or (tp is not bool and isinstance(value, bool)):
+        raise ConfigError(f"config key '{key}': expected {name}, got {value!r}")
+    return float(value) if tp is float else value
 
 
 def _unknown_key(key: str, known: list[str]) -> ConfigError:
