@@ -25,17 +25,19 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import json
-import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 
+sys.path.insert(0, str(Path(__file__).parent))  # the other benchmarks, beside this file
 
-def main() -> None:
-    from amplify_wm.sim.metaworld_env import AVDC_TASKS
+from _common import add_metaworld_eval_arguments, random_bundle, run_eval_policy, task_episodes, throughput, timed
+from bench_rollouts import peak_rss_mib  # noqa: E402
 
+import policy.evaluate as ev  # noqa: E402
+
+
+def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser()
     p.add_argument(
         "--policy",
@@ -45,138 +47,94 @@ def main() -> None:
         "trained-world: the trained experiments tokenizer and forward model with a random inverse "
         "model (realistic plans; random weights plan the same codes at every step)",
     )
-    p.add_argument("--tasks", nargs="+", default=list(AVDC_TASKS))
-    p.add_argument("--cameras", nargs="+", default=["corner", "corner2", "corner3"])
-    p.add_argument("--seeds", type=int, default=1)
-    p.add_argument("--num-workers", type=int, default=2)
+    add_metaworld_eval_arguments(p, seeds=1)
     p.add_argument("--video-episodes", type=int, default=4)
     p.add_argument("--before", default=None, help="another checkout whose `eval policy` is timed too")
-    a = p.parse_args()
+    return p.parse_args()
 
-    import policy.evaluate as ev
 
-    sys.path.insert(0, str(Path(__file__).parent))  # the other benchmarks, beside this file
-    from bench_rollouts import peak_rss_mib
+def resolve_policy(a: argparse.Namespace, keep: Path) -> str:
+    """The label of ``--policy`` in the JSON; ``random`` and ``trained-world`` are built as a bundle
+    under ``keep`` and ``a.policy`` set to it."""
+    if a.policy not in ("random", "trained-world"):
+        return a.policy
+    world = (Path("runs/tokenizer/experiments/model"), Path("runs/forward/experiments/model"))
+    label = {
+        "random": "random AMPLIFY (experiments presets)",
+        "trained-world": "trained tokenizer and forward model (runs/*/experiments), random inverse model",
+    }[a.policy]
+    a.policy = random_bundle(keep, world=world if a.policy == "trained-world" else None)
+    return label
 
+
+def run_here(a: argparse.Namespace, packed: bool, out: Path) -> tuple[dict, float]:
+    """``evaluate_policy`` in this process, packed or in the earlier layout; its result and seconds."""
+    cfg = ev.EvalPolicyConfig(
+        policy=a.policy,
+        tasks=a.tasks,
+        cameras=a.cameras,
+        seeds=a.seeds,
+        num_workers=a.num_workers,
+        video=True,
+        video_episodes=a.video_episodes,
+        pack_tasks=packed,
+        out_dir=str(out),
+        progress=False,
+    )
+    real = ev.task_specs
+    if not packed:  # the earlier layout rendered every episode, the expert's too
+        ev.task_specs = lambda *args, **kw: [dataclasses.replace(s, render=True) for s in real(*args, **kw)]
+    try:
+        return timed(lambda: ev.evaluate_policy(cfg))
+    finally:
+        ev.task_specs = real
+
+
+def run_before(a: argparse.Namespace, out: Path) -> float:
+    """``amplify-wm eval policy`` run from the ``--before`` checkout; its seconds."""
+    return run_eval_policy(a.before, ["-m", "amplify_wm.cli"], a, a.policy, out, video_episodes=a.video_episodes)
+
+
+def main() -> None:
+    # 1. Arguments and the policy.
+    a = parse_args()
     keep = tempfile.TemporaryDirectory()
-    if a.policy in ("random", "trained-world"):
-        from bench_policy import build_stages
-
-        from policy.bundle import save_bundle
-
-        world = (Path("runs/tokenizer/experiments/model"), Path("runs/forward/experiments/model"))
-        dirs, _ = build_stages(
-            "experiments", Path(keep.name), use_codes=True, world=world if a.policy == "trained-world" else None
-        )
-        label = {
-            "random": "random AMPLIFY (experiments presets)",
-            "trained-world": "trained tokenizer and forward model (runs/*/experiments), random inverse model",
-        }[a.policy]
-        a.policy = str(save_bundle(Path(keep.name) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"]))
-    else:
-        label = a.policy
-
-    def run(packed: bool, out: Path) -> tuple[dict, float]:
-        cfg = ev.EvalPolicyConfig(
-            policy=a.policy,
-            tasks=a.tasks,
-            cameras=a.cameras,
-            seeds=a.seeds,
-            num_workers=a.num_workers,
-            video=True,
-            video_episodes=a.video_episodes,
-            pack_tasks=packed,
-            out_dir=str(out),
-            progress=False,
-        )
-        real = ev.task_specs
-        if not packed:  # the earlier layout rendered every episode, the expert's too
-            ev.task_specs = lambda *args, **kw: [dataclasses.replace(s, render=True) for s in real(*args, **kw)]
-        try:
-            t0 = time.perf_counter()
-            result = ev.evaluate_policy(cfg)
-            return result, time.perf_counter() - t0
-        finally:
-            ev.task_specs = real
-
-    def before(out: Path) -> float:
-        cmd = [
-            sys.executable,
-            "-m",
-            "amplify_wm.cli",
-            "eval",
-            "policy",
-            "--policy",
-            a.policy,
-            "--tasks",
-            json.dumps(a.tasks),
-            "--cameras",
-            json.dumps(a.cameras),
-            "--seeds",
-            str(a.seeds),
-            "--num_workers",
-            str(a.num_workers),
-            "--video_episodes",
-            str(a.video_episodes),
-            "--progress",
-            "false",
-            "--out_dir",
-            str(out),
-        ]
-        t0 = time.perf_counter()
-        subprocess.run(
-            cmd,
-            cwd=a.before,
-            check=True,
-            stdout=subprocess.DEVNULL,
-            env={**os.environ, "PYTHONPATH": str(Path(a.before).resolve())},
-        )
-        return time.perf_counter() - t0
-
+    label = resolve_policy(a, Path(keep.name))
+    # 2. The arms, on the same episodes; the episodes they wrote compared.
     extra = {}
     with tempfile.TemporaryDirectory() as tmp:
+        tmp = Path(tmp)
         if a.before:
-            t_before = before(Path(tmp) / "before")
-        base, t_base = run(False, Path(tmp) / "baseline")
-        packed, t_packed = run(True, Path(tmp) / "packed")
-
-        def episodes(root: str) -> dict:
-            return {t: json.loads((Path(tmp) / root / "tasks" / f"{t}.json").read_text())["episodes"] for t in a.tasks}
-
-        same = episodes("baseline") == episodes("packed")
+            t_before = run_before(a, tmp / "before")
+        base, t_base = run_here(a, False, tmp / "baseline")
+        packed, t_packed = run_here(a, True, tmp / "packed")
+        same = task_episodes(tmp / "baseline", a.tasks) == task_episodes(tmp / "packed", a.tasks)
+        n = base["episodes"]
         if a.before:
-            n = base["episodes"]
             extra = {
                 "before_checkout": a.before,
                 "before_seconds": t_before,
                 "before_rollouts_per_min": 60 * n / t_before,
                 "speedup_vs_before": t_before / t_packed,
-                "same_episodes_as_before": episodes("before") == episodes("packed"),
+                "same_episodes_as_before": task_episodes(tmp / "before", a.tasks)
+                == task_episodes(tmp / "packed", a.tasks),
             }
-    n = base["episodes"]
-    print(
-        json.dumps(
-            {
-                **extra,
-                "policy": label,
-                "tasks": len(a.tasks),
-                "cameras": a.cameras,
-                "seeds": a.seeds,
-                "rollouts": n,
-                "num_workers": a.num_workers,
-                "batch_size": ev.DEFAULT_BATCH["metaworld"],
-                "baseline_seconds": t_base,
-                "packed_seconds": t_packed,
-                "baseline_rollouts_per_min": 60 * n / t_base,
-                "packed_rollouts_per_min": 60 * n / t_packed,
-                "speedup": t_base / t_packed,
-                "same_episodes": same,
-                "success_rate": {"baseline": base["mean_success"], "packed": packed["mean_success"]},
-                **peak_rss_mib(),
-            },
-            indent=2,
-        )
-    )
+    # 3. The JSON.
+    result = {
+        **extra,
+        "policy": label,
+        "tasks": len(a.tasks),
+        "cameras": a.cameras,
+        "seeds": a.seeds,
+        "rollouts": n,
+        "num_workers": a.num_workers,
+        "batch_size": ev.DEFAULT_BATCH["metaworld"],
+        **throughput(n, {"baseline": t_base, "packed": t_packed}, "rollouts"),
+        "same_episodes": same,
+        "success_rate": {"baseline": base["mean_success"], "packed": packed["mean_success"]},
+        **peak_rss_mib(),
+    }
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":

@@ -23,12 +23,15 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))  # the other benchmarks, beside this file
+
+from _common import add_metaworld_eval_arguments, random_bundle, run_eval_policy, task_episodes
+
+import policy.evaluate as ev  # noqa: E402
 
 # Runs the CLI in this process and writes its peak RSS and its largest child's (the rollout workers).
 _WRAPPER = """
@@ -41,73 +44,34 @@ json.dump({"exit_code": code, "peak_rss_main_mib": usage(resource.RUSAGE_SELF),
 """
 
 
-def main() -> None:
-    from amplify_wm.sim.metaworld_env import AVDC_TASKS
-
+def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser()
     p.add_argument("--policy", default="random", help="a bundle, or random (the experiments presets' AMPLIFY)")
-    p.add_argument("--tasks", nargs="+", default=list(AVDC_TASKS))
-    p.add_argument("--cameras", nargs="+", default=["corner", "corner2", "corner3"])
-    p.add_argument("--seeds", type=int, default=3)
+    add_metaworld_eval_arguments(p, seeds=3)
     p.add_argument("--max-env-steps", type=int, default=40)
-    p.add_argument("--num-workers", type=int, default=2)
     p.add_argument("--before", default=None, help="another checkout whose `eval policy` is measured too")
-    a = p.parse_args()
+    return p.parse_args()
 
-    sys.path.insert(0, str(Path(__file__).parent))  # the other benchmarks, beside this file
-    import policy.evaluate as ev
 
+def arm(a: argparse.Namespace, checkout: Path, out: Path) -> tuple[dict, dict]:
+    """``eval policy`` of ``checkout`` in its own process: its peak RSS and seconds, and its episodes."""
+    report = out.with_suffix(".json")
+    policy = str(Path(a.policy).resolve())
+    seconds = run_eval_policy(
+        checkout, ["-c", _WRAPPER, str(report)], a, policy, out, max_env_steps=a.max_env_steps, video=False
+    )
+    return {**json.loads(report.read_text()), "seconds": seconds}, task_episodes(out, a.tasks)
+
+
+def main() -> None:
+    # 1. Arguments and the policy.
+    a = parse_args()
     keep = tempfile.TemporaryDirectory()
     if a.policy == "random":
-        from bench_policy import build_stages
-
-        from policy.bundle import save_bundle
-
-        dirs, _ = build_stages("experiments", Path(keep.name), use_codes=True)
-        a.policy = str(save_bundle(Path(keep.name) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"]))
-
-    def arm(checkout: Path, out: Path) -> dict:
-        report = out.with_suffix(".json")
-        cmd = [
-            sys.executable,
-            "-c",
-            _WRAPPER,
-            str(report),
-            "eval",
-            "policy",
-            "--policy",
-            str(Path(a.policy).resolve()),
-            "--tasks",
-            json.dumps(a.tasks),
-            "--cameras",
-            json.dumps(a.cameras),
-            "--seeds",
-            str(a.seeds),
-            "--max_env_steps",
-            str(a.max_env_steps),
-            "--num_workers",
-            str(a.num_workers),
-            "--video",
-            "false",
-            "--progress",
-            "false",
-            "--out_dir",
-            str(out),
-        ]
-        t0 = time.perf_counter()
-        subprocess.run(
-            cmd,
-            cwd=checkout,
-            check=True,
-            stdout=subprocess.DEVNULL,
-            env={**os.environ, "PYTHONPATH": str(checkout.resolve())},
-        )
-        result = {**json.loads(report.read_text()), "seconds": time.perf_counter() - t0}
-        episodes = {t: json.loads((out / "tasks" / f"{t}.json").read_text())["episodes"] for t in a.tasks}
-        return result, episodes
-
+        a.policy = random_bundle(Path(keep.name))
+    # 2. Today's arm, then the other checkout's on the same episodes.
     with tempfile.TemporaryDirectory() as tmp:
-        today, eps_today = arm(Path.cwd(), Path(tmp) / "today")
+        today, eps_today = arm(a, Path.cwd(), Path(tmp) / "today")
         out = {
             "policy": a.policy if "bundle" not in a.policy else "random AMPLIFY (experiments presets)",
             "tasks": len(a.tasks),
@@ -120,13 +84,14 @@ def main() -> None:
             "today": today,
         }
         if a.before:
-            before, eps_before = arm(Path(a.before), Path(tmp) / "before")
+            before, eps_before = arm(a, Path(a.before), Path(tmp) / "before")
             out.update(
                 before_checkout=a.before,
                 before=before,
                 same_episodes=eps_before == eps_today,
                 worker_memory_ratio=before["peak_rss_largest_worker_mib"] / today["peak_rss_largest_worker_mib"],
             )
+    # 3. The JSON.
     print(json.dumps(out, indent=2))
 
 

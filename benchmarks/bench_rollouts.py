@@ -12,7 +12,8 @@ from __future__ import annotations
 import argparse
 import json
 import resource
-import time
+
+from _common import timed  # beside this file
 
 
 def peak_rss_mib() -> dict[str, float]:
@@ -24,7 +25,7 @@ def peak_rss_mib() -> dict[str, float]:
     }
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser()
     p.add_argument("--policy", default="expert")
     p.add_argument("--task", default="button-press")
@@ -32,10 +33,13 @@ def main() -> None:
     p.add_argument("--episodes", type=int, default=8)
     p.add_argument("--max-env-steps", type=int, default=200)
     p.add_argument("--num-workers", type=int, default=2)
-    a = p.parse_args()
+    return p.parse_args()
 
+
+def build(a: argparse.Namespace):
+    """(policy, its identity, the task's episode specs), as ``eval policy`` makes them."""
     from policy.evaluate import EvalPolicyConfig, conditions, load_policy, task_specs
-    from policy.rollouts import ExpertPolicy, rollout
+    from policy.rollouts import ExpertPolicy
 
     cfg = EvalPolicyConfig(
         policy=a.policy,
@@ -50,12 +54,16 @@ def main() -> None:
     policy, ident = load_policy(cfg)
     size = tuple(getattr(policy, "image_size", None) or (128, 128))
     specs = task_specs(cfg, a.task, conditions(cfg, policy), size, isinstance(policy, ExpertPolicy))
+    return policy, ident, specs
 
-    def timed(fn):
-        t0 = time.perf_counter()
-        recs = fn()
-        return recs, time.perf_counter() - t0
 
+def main() -> None:
+    from policy.rollouts import rollout
+
+    # 1. The policy and the episodes.
+    a = parse_args()
+    policy, ident, specs = build(a)
+    # 2. Batched over workers, then one environment at a time.
     tb, to = {}, {}
     batched, t_batched = timed(lambda: rollout(policy, specs, num_workers=a.num_workers, timing=tb))
     one, t_one = timed(lambda: [rollout(policy, [s], num_workers=0, timing=to)[0] for s in specs])
@@ -64,33 +72,30 @@ def main() -> None:
         (x.success, x.success_step, x.env_steps) == (y.success, y.success_step, y.env_steps)
         for x, y in zip(batched, one)
     )
-    print(
-        json.dumps(
-            {
-                "policy": ident.get("kind", "expert"),
-                "task": a.task,
-                "camera": a.camera,
-                "episodes": a.episodes,
-                "max_env_steps": a.max_env_steps,
-                "num_workers": a.num_workers,
-                "simulator_steps": steps,
-                "batched_seconds": t_batched,
-                "one_at_a_time_seconds": t_one,
-                "batched_env_steps_per_s": steps / t_batched,
-                "one_at_a_time_env_steps_per_s": sum(r.env_steps for r in one) / t_one,
-                "speedup": t_one / t_batched,
-                "same_episodes": same,
-                # Stepping only (environments made, episodes reset and run), without process start and env creation:
-                "batched_loop_env_steps_per_s": steps / tb["loop_s"],
-                "one_at_a_time_loop_env_steps_per_s": steps / to["loop_s"],
-                "loop_speedup": to["loop_s"] / tb["loop_s"],
-                "setup_seconds": {"batched": tb["setup_s"], "one_at_a_time": to["setup_s"]},
-                "success_rate": sum(r.success for r in batched) / len(batched),
-                **peak_rss_mib(),
-            },
-            indent=2,
-        )
-    )
+    # 3. The JSON.
+    result = {
+        "policy": ident.get("kind", "expert"),
+        "task": a.task,
+        "camera": a.camera,
+        "episodes": a.episodes,
+        "max_env_steps": a.max_env_steps,
+        "num_workers": a.num_workers,
+        "simulator_steps": steps,
+        "batched_seconds": t_batched,
+        "one_at_a_time_seconds": t_one,
+        "batched_env_steps_per_s": steps / t_batched,
+        "one_at_a_time_env_steps_per_s": sum(r.env_steps for r in one) / t_one,
+        "speedup": t_one / t_batched,
+        "same_episodes": same,
+        # Stepping only (environments made, episodes reset and run), without process start and env creation:
+        "batched_loop_env_steps_per_s": steps / tb["loop_s"],
+        "one_at_a_time_loop_env_steps_per_s": steps / to["loop_s"],
+        "loop_speedup": to["loop_s"] / tb["loop_s"],
+        "setup_seconds": {"batched": tb["setup_s"], "one_at_a_time": to["setup_s"]},
+        "success_rate": sum(r.success for r in batched) / len(batched),
+        **peak_rss_mib(),
+    }
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":
