@@ -32,6 +32,8 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _common import train_step_seconds  # noqa: E402
+
 from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
@@ -164,16 +166,7 @@ def bench_training(preset: str, b: int, steps: int, from_frames: bool) -> dict:
         with torch.no_grad():
             batch[IMAGE_FEATURES] = model.cond.image_tokens(batch.pop(keys.IMAGES))
     opt = torch.optim.AdamW([p for p in model.parameters() if p.requires_grad], lr=1e-4)
-    times = []
-    for i in range(steps + 1):
-        t0 = time.perf_counter()
-        loss, _ = model(batch)
-        loss.backward()
-        opt.step()
-        opt.zero_grad(set_to_none=True)
-        if i:
-            times.append(time.perf_counter() - t0)
-    s = median(times)
+    s = median(train_step_seconds(model, opt, batch, steps))
     return {
         "preset": preset,
         "batch": b,

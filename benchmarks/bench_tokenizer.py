@@ -24,6 +24,8 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from _common import train_step_seconds  # noqa: E402
+
 from amplify_wm.commands.tokenizer import TrainTokenizerConfig  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from amplify_wm.data import dataset as dataset_module  # noqa: E402
@@ -47,15 +49,7 @@ def bench_model(preset: str, batch: int, steps: int) -> dict:
     opt = torch.optim.AdamW(model.parameters(), lr=1e-4)
     data = {"tracks": random_walk_tracks(batch, cfg)}
     model.train()
-    times = []
-    for i in range(steps + 1):  # the first step warms up allocators and is not counted
-        t0 = time.perf_counter()
-        loss, _ = model(data)
-        loss.backward()
-        opt.step()
-        opt.zero_grad(set_to_none=True)
-        if i:
-            times.append(time.perf_counter() - t0)
+    times = train_step_seconds(model, opt, data, steps)  # after one untimed warm-up step
     model.eval()
     enc = []
     with torch.no_grad():
