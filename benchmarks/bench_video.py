@@ -66,7 +66,7 @@ def build(checkpoint: str | None):
     return model.eval(), cfg.data, cfg.text, tok[0], "random"
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--clips", type=int, default=4)
@@ -76,16 +76,12 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--train_steps", type=int, default=6)
     parser.add_argument("--cache_dir", default="runs/cache")
-    args = parser.parse_args()
-    torch.set_num_threads(1)
+    return parser.parse_args()
 
-    model, data, text_cfg, tokenizer, weights = build(args.checkpoint)
+
+def sampling(args: argparse.Namespace, model, val, picks: list[int]) -> dict:
+    """DDPM-100 vs DDIM-k, interleaved per clip, the same seed per clip: seconds per clip and PSNR."""
     c = model.config
-    text = TextTokenCache(text_cfg, args.cache_dir)
-    val = make_clips(data, "val", c, text, args.cache_dir, tokenizer)
-    picks = torch.linspace(0, len(val) - 1, args.clips).round().long().tolist()
-
-    # 1. Sampling: DDPM-100 vs DDIM-k, interleaved per clip, the same seed per clip.
     samplers = [("ddpm", c.train_timesteps, 0.0)] + [("ddim", k, eta) for k in args.ddim_steps for eta in args.ddim_eta]
     key = {(s, k, eta): f"{s}_{k}" + (f"_eta{eta:g}" if eta else "") for s, k, eta in samplers}
     seconds = {name: [] for name in key.values()}
@@ -102,15 +98,17 @@ def main() -> None:
             seconds[key[sampler, k, eta]].append(time.perf_counter() - t0)
             scores[key[sampler, k, eta]].append(float(psnr((out + 1) / 2, target)[0]))
     ddpm = f"ddpm_{c.train_timesteps}"
-    sampling = {}
+    result = {}
     for name in seconds:
-        sampling[name] = {"seconds_per_clip": median(seconds[name]), "psnr": sum(scores[name]) / len(scores[name])}
+        result[name] = {"seconds_per_clip": median(seconds[name]), "psnr": sum(scores[name]) / len(scores[name])}
         if name != ddpm:
-            sampling[name]["speedup_vs_ddpm"] = median(seconds[ddpm]) / median(seconds[name])
-            sampling[name]["psnr_change_vs_ddpm_db"] = sampling[name]["psnr"] - sampling[ddpm]["psnr"]
+            result[name]["speedup_vs_ddpm"] = median(seconds[ddpm]) / median(seconds[name])
+            result[name]["psnr_change_vs_ddpm_db"] = result[name]["psnr"] - result[ddpm]["psnr"]
+    return result
 
-    # 2. Training throughput on real clips (items read and preprocessed in the loop).
-    train = make_clips(data, "train", c, text, args.cache_dir, tokenizer)
+
+def training(args: argparse.Namespace, model, train) -> dict:
+    """Training throughput on real clips (items read and preprocessed in the loop)."""
     model.train()
     opt = torch.optim.Adam(model.parameters(), lr=1e-4)
     times = []
@@ -125,25 +123,36 @@ def main() -> None:
         opt.zero_grad(set_to_none=True)
         times.append(time.perf_counter() - t0)
     step_s = median(times[1:] if len(times) > 1 else times)  # the first step pays for allocation
+    return {"batch": args.batch, "seconds_per_step": step_s, "samples_per_s": args.batch / step_s}
 
-    print(
-        json.dumps(
-            {
-                "weights": weights,
-                "checkpoint": args.checkpoint,
-                "threads": torch.get_num_threads(),
-                "image_size": list(c.image_size),
-                "frames_generated": c.future_frames,
-                "parameters": sum(p.numel() for p in model.parameters()),
-                "clips": len(picks),
-                "guidance": args.guidance,
-                "sampling_batch1": sampling,
-                "training": {"batch": args.batch, "seconds_per_step": step_s, "samples_per_s": args.batch / step_s},
-                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            },
-            indent=2,
-        )
-    )
+
+def main() -> None:
+    args = parse_args()
+    torch.set_num_threads(1)
+    model, data, text_cfg, tokenizer, weights = build(args.checkpoint)
+    c = model.config
+    text = TextTokenCache(text_cfg, args.cache_dir)
+    val = make_clips(data, "val", c, text, args.cache_dir, tokenizer)
+    picks = torch.linspace(0, len(val) - 1, args.clips).round().long().tolist()
+    # 1. Sampling: DDPM-100 vs DDIM-k.
+    sampled = sampling(args, model, val, picks)
+    # 2. Training throughput on real clips.
+    trained = training(args, model, make_clips(data, "train", c, text, args.cache_dir, tokenizer))
+    # 3. The JSON, with peak memory.
+    result = {
+        "weights": weights,
+        "checkpoint": args.checkpoint,
+        "threads": torch.get_num_threads(),
+        "image_size": list(c.image_size),
+        "frames_generated": c.future_frames,
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "clips": len(picks),
+        "guidance": args.guidance,
+        "sampling_batch1": sampled,
+        "training": trained,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":

@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import copy
-import dataclasses
 import json
 import resource
 import sys
@@ -35,7 +34,7 @@ sys.path.insert(0, str(ROOT))
 
 sys.path.insert(0, str(ROOT / "benchmarks"))
 
-from bench_video_precision import median, synthetic_batches  # noqa: E402
+from bench_video_precision import gradient, median, run_header, synthetic_batches, text_only  # noqa: E402
 
 import video_diffusion.unet as unet  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
@@ -53,43 +52,33 @@ def timed(layout: str, fn) -> float:
 
 def loss_and_gradient(model, batch, layout: str) -> tuple[float, torch.Tensor]:
     unet.as_3d = LAYOUTS[layout]
-    model.zero_grad(set_to_none=True)
-    torch.manual_seed(1)
-    loss, _ = model(batch)
-    loss.backward()
-    grad = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]).double()
-    model.zero_grad(set_to_none=True)
-    return float(loss.detach()), grad
+    return gradient(model, batch, seed=1)
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     parser.add_argument("--config", default="configs/video/experiments64.yaml")
     parser.add_argument("--steps", type=int, default=3)  # timed steps per layout (after one warm-up each)
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--threads", type=int, default=1)
-    args = parser.parse_args()
-    torch.set_num_threads(args.threads)
-    cfg = load_config(TrainVideoConfig, ROOT / args.config)
-    cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_motion=False), tokenizer=None)
-    cfg, model, _, _ = build_video_model(cfg)
-    mc = cfg.model
-    batches = synthetic_batches(mc, args.batch, args.steps + 1)
-    model.train()
+    return parser.parse_args()
 
-    # 3. The same computation (first, on the untrained weights).
-    loss_f, grad_f = loss_and_gradient(model, batches[0], "folded")
-    loss_3, grad_3 = loss_and_gradient(model, batches[0], "3d")
-    numerics = {
+
+def numerics(model, batch) -> dict:
+    """The loss and the gradient of both layouts on one batch, the same noise."""
+    loss_f, grad_f = loss_and_gradient(model, batch, "folded")
+    loss_3, grad_3 = loss_and_gradient(model, batch, "3d")
+    return {
         "loss_folded": loss_f,
         "loss_3d": loss_3,
         "loss_abs_difference": abs(loss_3 - loss_f),
         "gradient_relative_difference": float((grad_3 - grad_f).norm() / grad_f.norm()),
     }
 
-    # 1. Training steps, interleaved, from the same initial weights.
-    models = {k: model if i == 0 else copy.deepcopy(model) for i, k in enumerate(LAYOUTS)}
-    opts = {k: torch.optim.AdamW(m.parameters(), lr=cfg.train.lr) for k, m in models.items()}
+
+def interleaved_steps(models: dict, batches: list[dict], lr: float) -> dict[str, list[float]]:
+    """Seconds per training step of each layout, A B A B (the first of each not counted)."""
+    opts = {k: torch.optim.AdamW(m.parameters(), lr=lr) for k, m in models.items()}
     train_s = {k: [] for k in LAYOUTS}
     for i, batch in enumerate(batches):
         for k in LAYOUTS:
@@ -104,8 +93,11 @@ def main() -> None:
             dt = timed(k, step)
             if i:  # the first of each pays for allocation
                 train_s[k].append(dt)
+    return train_s
 
-    # 2. Forward passes without gradients, interleaved.
+
+def interleaved_forwards(models: dict, batches: list[dict]) -> dict[str, list[float]]:
+    """Seconds per forward pass without gradients of each layout, interleaved the same way."""
     forward_s = {k: [] for k in LAYOUTS}
     with torch.no_grad():
         for i, batch in enumerate(batches):
@@ -114,32 +106,38 @@ def main() -> None:
                 dt = timed(k, lambda m=models[k], batch=batch: m(batch))
                 if i:
                     forward_s[k].append(dt)
+    return forward_s
 
+
+def main() -> None:
+    args = parse_args()
+    torch.set_num_threads(args.threads)
+    cfg = text_only(load_config(TrainVideoConfig, ROOT / args.config))
+    cfg, model, _, _ = build_video_model(cfg)
+    batches = synthetic_batches(cfg.model, args.batch, args.steps + 1)
+    model.train()
+    # 3. The same computation (first, on the untrained weights).
+    same = numerics(model, batches[0])
+    # 1. Training steps, interleaved, from the same initial weights.
+    models = {k: model if i == 0 else copy.deepcopy(model) for i, k in enumerate(LAYOUTS)}
+    train_s = interleaved_steps(models, batches, cfg.train.lr)
+    # 2. Forward passes without gradients, interleaved.
+    forward_s = interleaved_forwards(models, batches)
+    # 4. The JSON.
     train = {k: median(v) for k, v in train_s.items()}
     fwd = {k: median(v) for k, v in forward_s.items()}
-    print(
-        json.dumps(
-            {
-                "config": args.config,
-                "threads": torch.get_num_threads(),
-                "batch": args.batch,
-                "timed_steps": args.steps,
-                "image_size": list(mc.image_size),
-                "frames_generated": mc.future_frames,
-                "parameters": sum(p.numel() for p in model.parameters()),
-                "batches": "synthetic (random clips, text-only model)",
-                "train_step_seconds": train,
-                "train_step_all_seconds": train_s,
-                "train_speedup_3d": train["folded"] / train["3d"],
-                "forward_seconds": fwd,
-                "forward_all_seconds": forward_s,
-                "forward_speedup_3d": fwd["folded"] / fwd["3d"],
-                "numerics_one_batch": numerics,
-                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            },
-            indent=2,
-        )
-    )
+    result = {
+        **run_header(args, cfg.model, model, "synthetic (random clips, text-only model)"),
+        "train_step_seconds": train,
+        "train_step_all_seconds": train_s,
+        "train_speedup_3d": train["folded"] / train["3d"],
+        "forward_seconds": fwd,
+        "forward_all_seconds": forward_s,
+        "forward_speedup_3d": fwd["folded"] / fwd["3d"],
+        "numerics_one_batch": same,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":

@@ -85,10 +85,12 @@ def train_step(model, opt, batch, name: str, seed: int) -> tuple[float, float]:
     return time.perf_counter() - t0, float(loss.detach())
 
 
-def gradient(model, batch, name: str, seed: int) -> tuple[float, torch.Tensor]:
+def gradient(model, batch, seed: int, context=None) -> tuple[float, torch.Tensor]:
+    """The loss and the flattened gradient of one pass on ``batch`` inside ``context`` (a precision,
+    say), with the noise and timesteps of ``seed``."""
     model.zero_grad(set_to_none=True)
     torch.manual_seed(seed)
-    with precision(name):
+    with context or contextlib.nullcontext():
         loss, _ = model(batch)
     loss.backward()
     flat = torch.cat([p.grad.flatten() for p in model.parameters() if p.grad is not None]).double()
@@ -96,7 +98,26 @@ def gradient(model, batch, name: str, seed: int) -> tuple[float, torch.Tensor]:
     return float(loss.detach()), flat
 
 
-def main() -> None:
+def text_only(cfg: TrainVideoConfig) -> TrainVideoConfig:
+    """The preset's model without motion codes (the text-only baseline, the same UNet): no tokenizer."""
+    return dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_motion=False), tokenizer=None)
+
+
+def run_header(args: argparse.Namespace, model_cfg, model, batches: str) -> dict:
+    """What a step benchmark of the video model ran: the preset, threads, batch and the model's shapes."""
+    return {
+        "config": args.config,
+        "threads": torch.get_num_threads(),
+        "batch": args.batch,
+        "timed_steps": args.steps,
+        "image_size": list(model_cfg.image_size),
+        "frames_generated": model_cfg.future_frames,
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "batches": batches,
+    }
+
+
+def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     parser.add_argument("--config", default="configs/video/experiments64.yaml")
     parser.add_argument("--steps", type=int, default=4)  # timed steps per precision (after one warm-up each)
@@ -104,75 +125,83 @@ def main() -> None:
     parser.add_argument("--synthetic", action="store_true", help="random clips, text-only model (see above)")
     parser.add_argument("--precisions", nargs="+", default=["fp32", "bf16"], choices=["fp32", "bf16"])
     parser.add_argument("--threads", type=int, default=1)
-    args = parser.parse_args()
-    torch.set_num_threads(args.threads)
+    return parser.parse_args()
 
-    # 1. The preset's model and real clips (or, --synthetic, random clips of their shapes).
+
+def model_and_batches(args: argparse.Namespace):
+    """(config, model, batches): the preset's model and real clips (``--synthetic``: random clips of
+    their shapes)."""
     cfg = load_config(TrainVideoConfig, ROOT / args.config)
     if args.synthetic:
-        cfg = dataclasses.replace(cfg, model=dataclasses.replace(cfg.model, use_motion=False), tokenizer=None)
+        cfg = text_only(cfg)
     cfg, fp32, text, tok = build_video_model(cfg)
-    model_cfg = cfg.model
     if args.synthetic:
-        batches = synthetic_batches(model_cfg, args.batch, args.steps + 1)
-    else:
-        g = torch.Generator().manual_seed(0)
-        train = make_clips(cfg.data, "train", model_cfg, text, cfg.cache_dir, tok)
-        batches = [
-            default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
-            for _ in range(args.steps + 1)
-        ]
+        return cfg, fp32, synthetic_batches(cfg.model, args.batch, args.steps + 1)
+    g = torch.Generator().manual_seed(0)
+    train = make_clips(cfg.data, "train", cfg.model, text, cfg.cache_dir, tok)
+    batches = [
+        default_collate([train[j] for j in torch.randint(0, len(train), (args.batch,), generator=g).tolist()])
+        for _ in range(args.steps + 1)
+    ]
+    return cfg, fp32, batches
 
-    # 3. (first, on the untrained weights) what bf16 changes in the loss and the gradient.
-    fp32.train()
-    both = set(args.precisions) == {"fp32", "bf16"}
-    numerics = None
-    if both:
-        loss32, grad32 = gradient(fp32, batches[0], "fp32", seed=1)
-        loss16, grad16 = gradient(fp32, batches[0], "bf16", seed=1)
-        numerics = {
-            "loss_fp32": loss32,
-            "loss_bf16": loss16,
-            "loss_relative_difference": abs(loss16 - loss32) / abs(loss32),
-            "gradient_relative_difference": float((grad16 - grad32).norm() / grad32.norm()),
-            "gradient_cosine": float(torch.nn.functional.cosine_similarity(grad16, grad32, dim=0)),
-        }
 
-    # 2. Interleaved steps from the same initial weights.
-    models = {name: fp32 if i == 0 else copy.deepcopy(fp32) for i, name in enumerate(dict.fromkeys(args.precisions))}
-    opts = {k: torch.optim.AdamW(m.parameters(), lr=cfg.train.lr) for k, m in models.items()}
+def numerics(model, batch) -> dict:
+    """What bf16 changes in the loss and the gradient of one batch, the same noise and timesteps."""
+    loss32, grad32 = gradient(model, batch, seed=1, context=precision("fp32"))
+    loss16, grad16 = gradient(model, batch, seed=1, context=precision("bf16"))
+    return {
+        "loss_fp32": loss32,
+        "loss_bf16": loss16,
+        "loss_relative_difference": abs(loss16 - loss32) / abs(loss32),
+        "gradient_relative_difference": float((grad16 - grad32).norm() / grad32.norm()),
+        "gradient_cosine": float(torch.nn.functional.cosine_similarity(grad16, grad32, dim=0)),
+    }
+
+
+def interleaved_steps(fp32, batches: list[dict], names: list[str], lr: float) -> dict[str, list[float]]:
+    """Seconds per training step of each precision, A B A B from copies of the same initial weights."""
+    models = {name: fp32 if i == 0 else copy.deepcopy(fp32) for i, name in enumerate(dict.fromkeys(names))}
+    opts = {k: torch.optim.AdamW(m.parameters(), lr=lr) for k, m in models.items()}
     seconds = {k: [] for k in models}
     for i, batch in enumerate(batches):
         for name in models:
             dt, _ = train_step(models[name], opts[name], batch, name, seed=100 + i)
             if i:  # the first step of each pays for allocation
                 seconds[name].append(dt)
-    step = {k: median(v) for k, v in seconds.items()}
+    return seconds
 
-    print(
-        json.dumps(
-            {
-                "config": args.config,
-                "threads": torch.get_num_threads(),
-                "batch": args.batch,
-                "timed_steps": args.steps,
-                "image_size": list(model_cfg.image_size),
-                "frames_generated": model_cfg.future_frames,
-                "parameters": sum(p.numel() for p in fp32.parameters()),
-                "batches": "synthetic (random clips, text-only model)" if args.synthetic else "real training clips",
-                "cpu_has_avx512_bf16": "avx512_bf16" in Path("/proc/cpuinfo").read_text()
-                if Path("/proc/cpuinfo").exists()
-                else None,
-                "cpu_native_bf16": cpu_has_native_bf16(),
-                "seconds_per_step": step,
-                "all_seconds": seconds,
-                "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"] if both else None,
-                "numerics_one_batch": numerics,
-                "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-            },
-            indent=2,
-        )
-    )
+
+def main() -> None:
+    args = parse_args()
+    torch.set_num_threads(args.threads)
+    # 1. The preset's model and real clips (or, --synthetic, random clips of their shapes).
+    cfg, fp32, batches = model_and_batches(args)
+    # 3. (first, on the untrained weights) what bf16 changes in the loss and the gradient.
+    fp32.train()
+    both = set(args.precisions) == {"fp32", "bf16"}
+    changes = numerics(fp32, batches[0]) if both else None
+    # 2. Interleaved steps from the same initial weights.
+    seconds = interleaved_steps(fp32, batches, args.precisions, cfg.train.lr)
+    step = {k: median(v) for k, v in seconds.items()}
+    # 4. The JSON.
+    cpuinfo = Path("/proc/cpuinfo")
+    result = {
+        **run_header(
+            args,
+            cfg.model,
+            fp32,
+            "synthetic (random clips, text-only model)" if args.synthetic else "real training clips",
+        ),
+        "cpu_has_avx512_bf16": "avx512_bf16" in cpuinfo.read_text() if cpuinfo.exists() else None,
+        "cpu_native_bf16": cpu_has_native_bf16(),
+        "seconds_per_step": step,
+        "all_seconds": seconds,
+        "speedup_bf16_vs_fp32": step["fp32"] / step["bf16"] if both else None,
+        "numerics_one_batch": changes,
+        "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
+    }
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":
