@@ -209,16 +209,10 @@ def parameters(module: torch.nn.Module, vision_prefix: str | None = None) -> dic
     return out
 
 
-def bench_case(case: str, steps: int, warmup: int) -> dict:
-    size, use_codes = case.removesuffix("_bc"), not case.endswith("_bc")
-    out: dict = {
-        "case": case,
-        "kind": "amplify" if use_codes else "bc",
-        "configs": [f"configs/{s}/{size}.yaml" for s in (("tokenizer", "forward") if use_codes else ())]
-        + [f"configs/inverse/{size}.yaml"],
-    }
+def build_policy(case: str, size: str, use_codes: bool, out: dict) -> tuple[AmplifyPolicy, bool]:
+    """Stages, bundle, policy (``out`` gets the bundle's size and the build and load seconds); also
+    whether the text encoder's weights are here."""
     with tempfile.TemporaryDirectory(prefix=f"bench_policy_{case}_") as tmp:
-        # 1. Stages, bundle, policy.
         t0 = time.perf_counter()
         dirs, text_here = build_stages(size, Path(tmp) / "stages", use_codes)
         bundle = save_bundle(Path(tmp) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"])
@@ -235,6 +229,12 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         out["build_and_save_s"] = t1 - t0
         out["load_s"] = time.perf_counter() - t1
     # The weights are in memory now; the temporary directory (bundle included) is gone.
+    return policy, text_here
+
+
+def describe(policy: AmplifyPolicy, use_codes: bool, text_here: bool) -> dict:
+    """The policy's text encoder, inputs, outputs and parameters per stage."""
+    out: dict = {}
     out["text_encoder"] = (
         None
         if not use_codes
@@ -249,7 +249,11 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         out["parameters"]["tokenizer"] = parameters(policy.tokenizer)
         out["codes_per_plan"] = policy.forward.config.code_length
     out["parameters"]["all_stages"] = sum(v["total"] for v in out["parameters"].values())
-    # 2. The parts, timed inside the real select_action.
+    return out
+
+
+def time_steps(policy: AmplifyPolicy, use_codes: bool, n: int) -> tuple[list, list, list]:
+    """``n`` control steps: the wall and CPU seconds of each ``select_action`` and of its parts."""
     timer = PartTimer()
     if use_codes:
         timer.wrap(policy._text, "get", "text_embedding")
@@ -259,7 +263,7 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
     timer.wrap(policy.inverse, "predict", "inverse_predict")
     timer.wrap(policy.inverse, "image_tokens", "inverse_image_encoder")
     timer.wrap(policy.executor, "update", "ensembler_update")
-    obs = observations(policy, warmup + steps)
+    obs = observations(policy, n)
     policy.reset(n_envs=1)
     totals, cpu, parts, actions = [], [], [], []
     for o in obs:
@@ -271,10 +275,14 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         parts.append(timer.now)
         actions.append(action)
     assert tuple(actions[-1].shape) == (1, policy.action_dim) and torch.isfinite(torch.cat(actions)).all()
+    return totals, cpu, parts
+
+
+def summarise(totals: list, cpu: list, parts: list, steps: int, warmup: int) -> dict:
+    """Milliseconds per step and per part, and the control rate against the paper's."""
     run_total, run_parts = totals[warmup:], parts[warmup:]
-    # 3. Summaries (ms).
     ms = 1000.0
-    out["first_step_ms"] = ms * totals[0]  # the instruction's embedding is encoded here, once
+    out: dict = {"first_step_ms": ms * totals[0]}  # the instruction's embedding is encoded here, once
     out["steps_timed"], out["warmup_steps"] = steps, warmup
     out["select_action_ms"] = {
         "median": ms * median(run_total),
@@ -305,6 +313,24 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         "over_paper": hz / PAPER_HZ,
         "meets_paper_at_p90": 1.0 / p90(run_total) >= PAPER_HZ,
     }
+    return out
+
+
+def bench_case(case: str, steps: int, warmup: int) -> dict:
+    size, use_codes = case.removesuffix("_bc"), not case.endswith("_bc")
+    out: dict = {
+        "case": case,
+        "kind": "amplify" if use_codes else "bc",
+        "configs": [f"configs/{s}/{size}.yaml" for s in (("tokenizer", "forward") if use_codes else ())]
+        + [f"configs/inverse/{size}.yaml"],
+    }
+    # 1. Stages, bundle, policy.
+    policy, text_here = build_policy(case, size, use_codes, out)
+    out.update(describe(policy, use_codes, text_here))
+    # 2. The parts, timed inside the real select_action.
+    totals, cpu, parts = time_steps(policy, use_codes, warmup + steps)
+    # 3. Summaries (ms).
+    out.update(summarise(totals, cpu, parts, steps, warmup))
     out["rss_mb_after_run"] = rss_mb()
     out["peak_rss_mb"] = peak_rss_mb()  # this process: building, saving, loading and running
     return out

@@ -26,56 +26,38 @@ def _peak_rss_mb() -> dict:
     return {"self": round(own, 1), "largest_worker": round(children, 1)}
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
     p.add_argument("--episodes", type=int, default=2)
     p.add_argument("--tasks", default="door-open,button-press,hammer,assembly,faucet-open,shelf-place")
     p.add_argument("--cameras", default="corner")
     p.add_argument("--workers", type=int, default=2)
     p.add_argument("--cotracker-checkpoint", default=None)
-    args = p.parse_args()
+    return p.parse_args()
 
+
+def generation(args: argparse.Namespace, cfg: MetaWorldDataConfig) -> dict:
+    """Generation with rendering (RGB + depth + segmentation per camera and frame)."""
+    gen = generate_dataset(cfg)
+    return {
+        "episodes": gen["episodes_recorded"],
+        "seconds": round(gen["seconds"], 2),
+        "episodes_per_second": round(gen["episodes_per_second"], 3),
+        "expert_success_rate": gen["expert_success_rate"],
+        "workers": args.workers,
+        "cameras": cfg.cameras,
+    }
+
+
+def tracker_speed(reader, variants: dict, image_size) -> dict:
+    """One process, the whole dataset: frames/s of each tracker on the 400-point 16-step grid."""
     from amplify_wm.config import load_config
-    from amplify_wm.data.metaworld import MetaWorldReader
     from amplify_wm.tracks.base import TrackerUnavailable
     from amplify_wm.tracks.grid import grid_points, unnormalise
-    from amplify_wm.tracks.preprocess import TracksConfig, make_tracker, run_tracks
-    from amplify_wm.tracks.scoring import tracker_report
+    from amplify_wm.tracks.preprocess import TracksConfig, make_tracker
 
-    tmp = Path(tempfile.mkdtemp(prefix="bench_tracks_"))
-    data_dir = tmp / "data"
-    cfg = MetaWorldDataConfig(
-        out_dir=str(data_dir),
-        tasks=args.tasks.split(","),
-        episodes=args.episodes,
-        cameras=args.cameras.split(","),
-        seed=7,
-        workers=args.workers,
-    )
-    # 1. Generation with rendering (RGB + depth + segmentation per camera and frame).
-    gen = generate_dataset(cfg)
-    result = {
-        "generation": {
-            "episodes": gen["episodes_recorded"],
-            "seconds": round(gen["seconds"], 2),
-            "episodes_per_second": round(gen["episodes_per_second"], 3),
-            "expert_success_rate": gen["expert_success_rate"],
-            "workers": args.workers,
-            "cameras": cfg.cameras,
-        }
-    }
-
-    # 2. Tracker speed: one process, the whole dataset, frames/s of the 400-point 16-step grid.
-    reader = MetaWorldReader(data_dir)
     episodes = [reader.load(ref, with_sim=True) for ref in reader.refs()]
-    queries = unnormalise(grid_points(20), cfg.image_size)
-    variants = {
-        "sim": {"tracker": "sim"},
-        "opencv_dis": {"tracker": "opencv", "opencv.method": "dis"},
-        "opencv_lk": {"tracker": "opencv", "opencv.method": "lk"},
-    }
-    if args.cotracker_checkpoint:
-        variants["cotracker"] = {"tracker": "cotracker", "cotracker.checkpoint": args.cotracker_checkpoint}
+    queries = unnormalise(grid_points(20), image_size)
     speed = {}
     for name, overrides in variants.items():
         try:
@@ -90,22 +72,53 @@ def main() -> None:
                 frames += len(ep["images"][view])
         dt = time.perf_counter() - t0
         speed[name] = {"frames": frames, "seconds": round(dt, 3), "frames_per_second": round(frames / dt, 1)}
-    result["tracker_speed_single_process"] = speed
+    return speed
 
-    # 3. Accuracy against sim, through the real preprocessing path (files on disk, both workers).
+
+def accuracy(args, reader, variants: dict, speed: dict, tmp: Path, cfg: MetaWorldDataConfig) -> dict:
+    """Each tracker against sim, through the real preprocessing path (files on disk, all workers)."""
+    from amplify_wm.config import load_config
+    from amplify_wm.tracks.preprocess import TracksConfig, run_tracks
+    from amplify_wm.tracks.scoring import tracker_report
+
     roots = {}
     for name, overrides in variants.items():
         if name == "cotracker" and "unavailable" in speed[name]:
             continue
         out = str(tmp / name)
-        run_tracks(
-            load_config(
-                TracksConfig, overrides={**overrides, "data": str(data_dir), "out_dir": out, "workers": args.workers}
-            )
-        )
+        overrides = {**overrides, "data": cfg.out_dir, "out_dir": out, "workers": args.workers}
+        run_tracks(load_config(TracksConfig, overrides=overrides))
         roots[name] = out
-    report = tracker_report(reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"}, cfg.image_size)
-    result["accuracy_vs_sim"] = report
+    return tracker_report(reader, roots["sim"], {k: v for k, v in roots.items() if k != "sim"}, cfg.image_size)
+
+
+def main() -> None:
+    from amplify_wm.data.metaworld import MetaWorldReader
+
+    args = parse_args()
+    tmp = Path(tempfile.mkdtemp(prefix="bench_tracks_"))
+    cfg = MetaWorldDataConfig(
+        out_dir=str(tmp / "data"),
+        tasks=args.tasks.split(","),
+        episodes=args.episodes,
+        cameras=args.cameras.split(","),
+        seed=7,
+        workers=args.workers,
+    )
+    # 1. Generation with rendering.
+    result = {"generation": generation(args, cfg)}
+    # 2. Tracker speed.
+    reader = MetaWorldReader(tmp / "data")
+    variants = {
+        "sim": {"tracker": "sim"},
+        "opencv_dis": {"tracker": "opencv", "opencv.method": "dis"},
+        "opencv_lk": {"tracker": "opencv", "opencv.method": "lk"},
+    }
+    if args.cotracker_checkpoint:
+        variants["cotracker"] = {"tracker": "cotracker", "cotracker.checkpoint": args.cotracker_checkpoint}
+    result["tracker_speed_single_process"] = tracker_speed(reader, variants, cfg.image_size)
+    # 3. Accuracy against sim.
+    result["accuracy_vs_sim"] = accuracy(args, reader, variants, result["tracker_speed_single_process"], tmp, cfg)
     result["peak_rss_mb"] = _peak_rss_mb()
     result["scratch_dir"] = str(tmp)
     print(json.dumps(result, indent=2))
