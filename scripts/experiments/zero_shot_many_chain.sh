@@ -8,13 +8,7 @@
 # so run it again after a stop. Logs in runs/logs/.
 #   bash scripts/experiments/zero_shot_many_chain.sh
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-export MUJOCO_GL=egl OMP_NUM_THREADS=1
-amp=.venv/bin/amplify-wm
-exp=configs/experiments/zero_shot_many_cpu.yaml
-logs=runs/logs
-mkdir -p "$logs"
-step() { echo "$(date +%H:%M:%S) $1"; }
+source "$(dirname "$0")/zero_shot_many_env.sh"  # cd to the repository; amp, exp, logs, step
 
 if [ ! -f runs/tokenizer/experiments/model/config.json ]; then
   step "the experiments dataset, its tracks and tokenizer"

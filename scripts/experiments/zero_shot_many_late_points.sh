@@ -12,13 +12,7 @@
 # Every step resumes where it stopped. Logs in runs/logs/.
 #   bash scripts/experiments/zero_shot_many_late_points.sh
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-export MUJOCO_GL=egl OMP_NUM_THREADS=1
-amp=.venv/bin/amplify-wm
-exp=configs/experiments/zero_shot_many_cpu.yaml
-logs=runs/logs
-mkdir -p "$logs"
-step() { echo "$(date +%H:%M:%S) $1"; }
+source "$(dirname "$0")/zero_shot_many_env.sh"  # cd to the repository; amp, exp, logs, step
 step "A: experiments data, tracks, tokenizer  ||  B: many-task data and tracks"
 (
   if [ ! -f runs/tokenizer/experiments/model/config.json ]; then
