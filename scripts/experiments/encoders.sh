@@ -2,9 +2,8 @@
 set -e
 cd "$(dirname "$0")/../.."
 B="--config configs/forward/experiments.yaml --train.progress false --train.resume true"
-run() { name=$1; shift; [ -f runs/forward/encoders/$name/model/model.safetensors ] && return 0
-  /usr/bin/time -v .venv/bin/amplify-wm train forward $B --out_dir runs/forward/encoders/$name "$@" > runs/forward/encoders/$name.log 2>&1; }
-mkdir -p runs/forward/encoders
+stage=forward root=runs/forward/encoders
+source scripts/experiments/train_runs.sh  # run NAME OPTION...
 run cnn --train.steps 1000 --train.eval_every 250 --train.save_every 250
 run resnet18_trained --model.cond.vision_arch resnet18 --model.cond.vision_input_size 128 --model.cond.vision_lr_scale 0.1 \
   --train.steps 330 --train.eval_every 110 --train.save_every 110

@@ -5,9 +5,8 @@
 set -e
 cd "$(dirname "$0")/../.."
 B="--config configs/tokenizer/experiments.yaml --train.steps 200 --train.warmup_steps 20 --train.eval_every 100 --train.save_every 100 --train.progress false --train.resume true"
-run() { name=$1; shift; [ -f runs/tokenizer/study/$name/model/model.safetensors ] && return 0
-  /usr/bin/time -v .venv/bin/amplify-wm train tokenizer $B --out_dir runs/tokenizer/study/$name "$@" > runs/tokenizer/study/$name.log 2>&1; }
-mkdir -p runs/tokenizer/study
+stage=tokenizer root=runs/tokenizer/study
+source scripts/experiments/train_runs.sh  # run NAME OPTION...
 run base
 run zero_w0.05 --model.zero_class_weight 0.05       # the reference's unused weight for the zero-motion class
 run lr3e-3 --train.lr 3.0e-3
