@@ -34,13 +34,9 @@ def flat(d: dict, prefix: str = "") -> dict:
     return out
 
 
-def main() -> None:
-    ap = argparse.ArgumentParser()
-    ap.add_argument("root")
-    ap.add_argument("--plot", default=None)
-    ap.add_argument("--json", default=None)
-    args = ap.parse_args()
-    root = Path(args.root)
+def read_runs(root: Path) -> tuple[list[dict], dict]:
+    """One row per finished run (its switch against ``base``, its validation and evaluation), best
+    moving-point ΔAUC first; and the zero-motion reference of the evaluation."""
     runs = sorted(r for r in root.iterdir() if (r / "eval_tokenizer_val.json").is_file())
     if not any(r.name == "base" for r in runs):
         raise SystemExit(f"{root}/base has not finished: it is the reference every switch is read against")
@@ -73,6 +69,11 @@ def main() -> None:
             }
         )
     rows.sort(key=lambda r: -r["moving_delta_auc"])
+    return rows, zero
+
+
+def print_table(rows: list[dict], zero: dict) -> None:
+    """The Markdown table, the zero-motion reference as its last row."""
     head = [
         "run",
         "switch",
@@ -97,6 +98,17 @@ def main() -> None:
         f"| zero motion | – | – | – | {zero['moving_delta_auc']:.3f} | {zero['moving_pixel_accuracy']:.3f} | – | "
         f"{zero['delta_auc']:.4f} | – | – |"
     )
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser()
+    ap.add_argument("root")
+    ap.add_argument("--plot", default=None)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args()
+    root = Path(args.root)
+    rows, zero = read_runs(root)
+    print_table(rows, zero)
     if args.plot:
         from amplify_wm.training.curves import compare_runs
 

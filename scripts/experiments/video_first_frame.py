@@ -42,82 +42,84 @@ def checkpoints(run_dir: Path) -> list[Path]:
     return sorted((run_dir / "checkpoints").glob("step_*"), key=lambda p: int(p.name.split("_")[1]))
 
 
+def train_command(args, target: str, run_dir: Path) -> list[str]:
+    """``train video`` of one target, keeping every ``--every``-th checkpoint; resumes where it stopped."""
+    model = (
+        ["--model.use_motion", "false", "--tokenizer", "null"] if args.text_only else ["--tokenizer", args.tokenizer]
+    )
+    return CLI + [
+        "train",
+        "video",
+        "--config",
+        args.config,
+        "--data.data",
+        args.data,
+        "--data.tracks",
+        args.tracks,
+        "--data.views",
+        f"[{args.view}]",
+        *model,
+        "--model.target",
+        target,
+        "--train.steps",
+        str(args.steps),
+        "--train.save_every",
+        str(args.every),
+        "--train.eval_every",
+        str(args.every),
+        "--train.keep_checkpoints",
+        "1000",
+        "--train.seed",
+        str(args.seed),
+        "--train.resume",
+        "true",
+        "--train.progress",
+        "false",
+        "--cache_dir",
+        args.cache_dir,
+        "--out_dir",
+        str(run_dir),
+    ]
+
+
+def eval_command(args, ckpt: Path, out: Path, gif: bool) -> list[str]:
+    """``eval video`` of one checkpoint on the held-out clips, written to ``out``."""
+    base = ["--baseline", "null"] if args.text_only else ["--baseline", "null", "--forward", args.forward]
+    return CLI + [
+        "eval",
+        "video",
+        "--checkpoint",
+        str(ckpt / "model"),
+        *base,
+        "--clip_starts",
+        args.clip_starts,
+        "--sampler",
+        args.sampler,
+        "--steps",
+        str(args.sample_steps),
+        "--gif",
+        str(gif).lower(),
+        "--cache_dir",
+        args.cache_dir,
+        "--device",
+        "cpu",
+        "--out",
+        str(out),
+    ]
+
+
 def one_target(args, target: str) -> None:
     """Train one target (resumable), then score each of its checkpoints."""
     run_dir = Path(args.out) / (f"{target}_text" if args.text_only else target)
     run_dir.mkdir(parents=True, exist_ok=True)
-    model = (
-        ["--model.use_motion", "false", "--tokenizer", "null"] if args.text_only else ["--tokenizer", args.tokenizer]
-    )
     if not (run_dir / "model" / "model.safetensors").is_file():
-        run(
-            CLI
-            + [
-                "train",
-                "video",
-                "--config",
-                args.config,
-                "--data.data",
-                args.data,
-                "--data.tracks",
-                args.tracks,
-                "--data.views",
-                f"[{args.view}]",
-                *model,
-                "--model.target",
-                target,
-                "--train.steps",
-                str(args.steps),
-                "--train.save_every",
-                str(args.every),
-                "--train.eval_every",
-                str(args.every),
-                "--train.keep_checkpoints",
-                "1000",
-                "--train.seed",
-                str(args.seed),
-                "--train.resume",
-                "true",
-                "--train.progress",
-                "false",
-                "--cache_dir",
-                args.cache_dir,
-                "--out_dir",
-                str(run_dir),
-            ],
-            run_dir.parent / f"{run_dir.name}_train.log",
-        )
+        run(train_command(args, target, run_dir), run_dir.parent / f"{run_dir.name}_train.log")
     for ckpt in checkpoints(run_dir):
         out = run_dir / "eval" / f"{ckpt.name}_{args.sampler}{args.sample_steps}.json"
         if out.is_file():
             continue
         out.parent.mkdir(exist_ok=True)
-        base = ["--baseline", "null"] if args.text_only else ["--baseline", "null", "--forward", args.forward]
-        run(
-            CLI
-            + [
-                "eval",
-                "video",
-                "--checkpoint",
-                str(ckpt / "model"),
-                *base,
-                "--clip_starts",
-                args.clip_starts,
-                "--sampler",
-                args.sampler,
-                "--steps",
-                str(args.sample_steps),
-                "--gif",
-                str(ckpt == checkpoints(run_dir)[-1]).lower(),
-                "--cache_dir",
-                args.cache_dir,
-                "--device",
-                "cpu",
-                "--out",
-                str(out),
-            ],
-            out.with_suffix(".log"),
-        )
+        run(eval_command(args, ckpt, out, gif=ckpt == checkpoints(run_dir)[-1]), out.with_suffix(".log"))
 
 
 def summary(out_dir: Path, tag: str) -> dict:
