@@ -293,8 +293,8 @@ def summarise(totals: list, cpu: list, parts: list, steps: int, warmup: int) -> 
     # CPU seconds of this process per step (all its threads): less moved by other jobs than wall time.
     out["select_action_cpu_ms_median"] = ms * median(cpu[warmup:])
     split = {}
-    for name in run_parts[0]:
-        xs = [p[name] for p in run_parts]
+    for name in dict.fromkeys(k for p in run_parts for k in p):  # a step may skip a part: the policy
+        xs = [p.get(name, 0.0) for p in run_parts]  # decodes only plans it has not decoded before
         split[name] = {"median": ms * median(xs), "p90": ms * p90(xs)}
     top = ("text_embedding", "plan_forward_generate", "plan_decode_tracks", "inverse_predict", "ensembler_update")
     other = [t - sum(p.get(k, 0.0) for k in top) for t, p in zip(run_total, run_parts)]
