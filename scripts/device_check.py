@@ -243,39 +243,19 @@ def policy_latency(check: Check) -> dict:
     import bench_policy as bp
     import numpy as np
 
-    from policy.bundle import save_bundle
-    from policy.runtime import AmplifyPolicy
-
-    torch, args = check.torch, check.args
-    size = check.size
+    args = check.args
     steps, warmup = (5, 2) if args.smoke else (args.policy_steps, 5)
     reset_peak(check)
     # 1. Stages with seeded random weights, bundled and loaded as bench_policy does.
-    with tempfile.TemporaryDirectory(prefix="device_check_policy_") as tmp:
-        t0 = time.perf_counter()
-        dirs = check.stage_dirs()
-        bundle = save_bundle(Path(tmp) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"])
-        text_name = json.loads((bundle / "bundle.json").read_text())["text"]["name"]
-        text = bp.StandInTextEncoder(bp.TEXT_DIMS[text_name])  # no text weights needed
-        policy = AmplifyPolicy.from_pretrained(bundle, device=check.device, text_encoder=text)
-        build_s = time.perf_counter() - t0
+    policy, text_name, build_s = latency_policy(check)
     # 2. Control steps; the action goes to the host, as an environment needs it.
-    obs = bp.observations(policy, warmup + steps)
-    policy.reset(n_envs=1)
-    times = []
-    with torch.no_grad():
-        for o in obs:
-            sync(check)
-            t0 = time.perf_counter()
-            action = policy.select_action(o).cpu()
-            times.append(time.perf_counter() - t0)
-    if tuple(action.shape) != (1, policy.action_dim) or not torch.isfinite(action).all():
-        raise RuntimeError(f"select_action gave {tuple(action.shape)} (finite: {bool(torch.isfinite(action).all())})")
+    times, action = control_steps(check, policy, bp.observations(policy, warmup + steps))
+    # 3. The summary.
     run = times[warmup:]
     ms = 1000 * bp.median(run)
     hz = 1000 / ms
     return {
-        "presets": [f"configs/{s}/{size}.yaml" for s in ("tokenizer", "forward", "inverse")],
+        "presets": [f"configs/{s}/{check.size}.yaml" for s in ("tokenizer", "forward", "inverse")],
         "weights": "seeded random (bench_policy.build_stages), vision_weights none",
         "text_encoder": f"stand-in for {text_name} (cached per instruction: not in the control step)",
         "cameras": policy.cameras,
@@ -305,6 +285,39 @@ def policy_latency(check: Check) -> dict:
         "actions_finite": bool(np.isfinite(action.numpy()).all()),
         **peak_memory(check),
     }
+
+
+def latency_policy(check: Check):
+    """(policy, its text encoder's name, seconds to bundle and load it) on ``check.device``: the
+    check's stages bundled, with a stand-in text encoder (no text weights needed)."""
+    import bench_policy as bp
+
+    from policy.bundle import save_bundle
+    from policy.runtime import AmplifyPolicy
+
+    with tempfile.TemporaryDirectory(prefix="device_check_policy_") as tmp:
+        t0 = time.perf_counter()
+        dirs = check.stage_dirs()
+        bundle = save_bundle(Path(tmp) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"])
+        text_name = json.loads((bundle / "bundle.json").read_text())["text"]["name"]
+        text = bp.StandInTextEncoder(bp.TEXT_DIMS[text_name])
+        policy = AmplifyPolicy.from_pretrained(bundle, device=check.device, text_encoder=text)
+        return policy, text_name, time.perf_counter() - t0
+
+
+def control_steps(check: Check, policy, obs: list[dict]):
+    """Seconds of each ``select_action`` (the action copied to the host), and the last action."""
+    torch = check.torch
+    times = []
+    with torch.no_grad():
+        for o in obs:
+            sync(check)
+            t0 = time.perf_counter()
+            action = policy.select_action(o).cpu()
+            times.append(time.perf_counter() - t0)
+    if tuple(action.shape) != (1, policy.action_dim) or not torch.isfinite(action).all():
+        raise RuntimeError(f"select_action gave {tuple(action.shape)} (finite: {bool(torch.isfinite(action).all())})")
+    return times, action
 
 
 # ---------------------------------------------------------------------- section 2: KV-cached sampling
