@@ -234,7 +234,7 @@ def diagnosis_groups(
     return groups
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--experiment", default="configs/experiments/zero_shot_cpu.yaml")
     ap.add_argument("--inverse", default="runs/experiments/stages/inverse/ac246de20654985e")
@@ -244,12 +244,14 @@ def main() -> None:
     ap.add_argument("--out", default="runs/experiments/zero_shot_cpu/diagnosis.json")
     args = ap.parse_args()
     args.max_windows = args.max_windows or None
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
-    t0 = time.time()
-    torch.set_grad_enabled(False)
-    # 1. The stages, checked against each other (as the policy bundle would).
-    cfg = load_config(TrainInverseConfig, Path(args.inverse) / "config.yaml", [])
-    bc_cfg = load_config(TrainInverseConfig, Path(args.bc) / "config.yaml", [])
+    return args
+
+
+def experiment_split(
+    args: argparse.Namespace, cfg: TrainInverseConfig, bc_cfg: TrainInverseConfig
+) -> tuple[dict, dict]:
+    """The experiment preset (after its bases) and its split, checked against the stages' data: the
+    same for both models, trained on the split's train tasks (or their first n), none held out."""
     if to_dict(cfg.data) != to_dict(bc_cfg.data):
         raise ValueError(
             f"AMPLIFY and BC were trained on different data: {to_dict(cfg.data)} vs {to_dict(bc_cfg.data)}"
@@ -266,6 +268,12 @@ def main() -> None:
     leaked = sorted(set(trained) & set(split["held_out_tasks"]))
     if leaked:
         raise ValueError(f"{args.inverse} trained on held-out task(s) {leaked}")
+    return experiment, split
+
+
+def load_models(args: argparse.Namespace, cfg: TrainInverseConfig) -> tuple[dict, dict]:
+    """The AMPLIFY and BC inverse models, the tokenizer and the forward model, checked against each
+    other (as the policy bundle would); also the forward model's saved metadata."""
     amplify = InverseDynamics.from_pretrained(Path(args.inverse) / "model").eval()
     bc = InverseDynamics.from_pretrained(Path(args.bc) / "model").eval()
     if not amplify.use_codes or bc.use_codes:
@@ -288,17 +296,18 @@ def main() -> None:
         "forward_fp": forward_fp,
         "text": build_config(TextEncoderConfig, forward_meta["text"]),
     }
-    forward_val = float(forward_meta["data"]["val_fraction"])
-    # 2. The groups: held-out tasks (every episode, the experiment's data), training tasks (their
-    #    validation episodes; on the experiment's data too where the inverse models' is other).
-    groups = diagnosis_groups(cfg.data, split, experiment.get("data"))
-    result = {
+    return models, forward_meta
+
+
+def describe_run(args: argparse.Namespace, cfg: TrainInverseConfig, split: dict, amplify: InverseDynamics) -> dict:
+    """What the diagnosis read and how it scores: the head of the JSON."""
+    return {
         "command": " ".join(sys.argv),
         "inverse": args.inverse,
         "bc": args.bc,
         "tokenizer": cfg.tokenizer,
         "forward": cfg.forward,
-        "train_tasks": trained,
+        "train_tasks": list(cfg.data.tasks),
         "held_out_tasks": list(split["held_out_tasks"]),
         "views": list(cfg.data.views),
         "view_samples": cfg.data.view_samples,
@@ -314,10 +323,28 @@ def main() -> None:
             "bc": "BC (no codes)",
             "zero_action": "predict 0 (scale reference)",
         },
-        "groups": {
-            name: diagnose_group(name, data, s, models, args, forward_val) for name, (data, s) in groups.items()
-        },
     }
+
+
+def main() -> None:
+    args = parse_args()
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(name)s: %(message)s")
+    t0 = time.time()
+    torch.set_grad_enabled(False)
+    # 1. The stages, checked against each other (as the policy bundle would).
+    cfg = load_config(TrainInverseConfig, Path(args.inverse) / "config.yaml", [])
+    bc_cfg = load_config(TrainInverseConfig, Path(args.bc) / "config.yaml", [])
+    experiment, split = experiment_split(args, cfg, bc_cfg)
+    models, forward_meta = load_models(args, cfg)
+    forward_val = float(forward_meta["data"]["val_fraction"])
+    # 2. The groups: held-out tasks (every episode, the experiment's data), training tasks (their
+    #    validation episodes; on the experiment's data too where the inverse models' is other).
+    groups = diagnosis_groups(cfg.data, split, experiment.get("data"))
+    result = describe_run(args, cfg, split, models["amplify"])
+    result["groups"] = {
+        name: diagnose_group(name, data, s, models, args, forward_val) for name, (data, s) in groups.items()
+    }
+    # 3. The JSON, written whole.
     result["wall_s"] = round(time.time() - t0, 1)
     text = json.dumps(result, indent=1)
     Path(args.out).parent.mkdir(parents=True, exist_ok=True)
