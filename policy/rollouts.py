@@ -285,6 +285,33 @@ class EpisodeRecord:
     tracks: list | None = None  # (t n 2) predicted tracks of the first view, one per control step (or None)
 
 
+def _control_loop(policy, envs, specs, obs, max_steps, done, success_step, env_steps, frames, tracks, bar) -> None:
+    """Control steps until every episode is done or ``max_steps``: one batched policy call, the recorded
+    episodes' frames and drawn tracks kept, the unfinished environments stepped; the arrays in place."""
+    import torch
+
+    strides = np.array([s.frame_stride for s in specs])
+    for t in range(max_steps):
+        # 2. One policy call for all environments.
+        action = policy.select_action(obs)
+        action = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action)
+        for i in range(len(frames)):
+            if not done[i]:
+                frames[i].append(obs["images"][specs[i].obs_names[0]][i])
+                lt = policy.last_tracks
+                tracks[i].append(None if lt is None else lt[i, 0])
+        # 3. Step the unfinished environments (finished ones are left alone by the workers).
+        obs, success, finished = envs.step(action)
+        obs["instruction"] = list(envs.instructions)
+        newly = success & (success_step < 0)
+        success_step[newly] = t + 1
+        env_steps[~done] += strides[~done]
+        done |= finished
+        bar.update(1)
+        if done.all():
+            break
+
+
 def rollout(
     policy,
     specs: list[EpisodeSpec],
@@ -300,7 +327,6 @@ def rollout(
     """
     import time
 
-    import torch
     from tqdm import tqdm
 
     t0 = time.perf_counter()
@@ -324,25 +350,7 @@ def rollout(
             total=max_steps, desc=f"{specs[0].task} ({b} episodes)", unit="step", disable=not progress, leave=False
         )
         try:
-            for t in range(max_steps):
-                # 2. One policy call for all environments.
-                action = policy.select_action(obs)
-                action = action.detach().cpu().numpy() if isinstance(action, torch.Tensor) else np.asarray(action)
-                for i in range(len(frames)):
-                    if not done[i]:
-                        frames[i].append(obs["images"][specs[i].obs_names[0]][i])
-                        lt = policy.last_tracks
-                        tracks[i].append(None if lt is None else lt[i, 0])
-                # 3. Step the unfinished environments (finished ones are left alone by the workers).
-                obs, success, finished = envs.step(action)
-                obs["instruction"] = list(envs.instructions)
-                newly = success & (success_step < 0)
-                success_step[newly] = t + 1
-                env_steps[~done] += np.array([s.frame_stride for s in specs])[~done]
-                done |= finished
-                bar.update(1)
-                if done.all():
-                    break
+            _control_loop(policy, envs, specs, obs, max_steps, done, success_step, env_steps, frames, tracks, bar)
         finally:
             bar.close()
         if timing is not None:
