@@ -166,6 +166,52 @@ class Level(nn.Module):
         self.resample = resample
 
 
+def _down_levels(
+    channels, widths, res_blocks, attention_factors, downsample, emb_dim, groups, dropout, head_dim, context_dim
+):
+    """The UNet's down path: ``res_blocks`` ResNet blocks per level, attention where the downsampling factor
+    is listed, a spatial downsampling between levels. Returns the levels, the skip widths, the last width
+    and the last factor."""
+    skips, ch, ds = [channels], channels, 1
+    levels = nn.ModuleList()
+    for i, width in enumerate(widths):
+        blocks, attns = [], []
+        for _ in range(res_blocks):
+            blocks.append(ResBlock(ch, width, emb_dim, groups, dropout))
+            ch = width
+            if ds in attention_factors:
+                attns.append(SpatialAttention(ch, head_dim, groups, context_dim))
+            skips.append(ch)
+        last = i == len(widths) - 1
+        # space only; "op": one name per weight
+        down = None if last else PerFrame(downsample(ch, use_conv=True, padding=1, name="op"), ch)
+        levels.append(Level(blocks, attns, down))
+        if not last:
+            skips.append(ch)
+            ds *= 2
+    return levels, skips, ch, ds
+
+
+def _up_levels(
+    ch, widths, res_blocks, attention_factors, skips, ds, upsample, emb_dim, groups, dropout, head_dim, context_dim
+):
+    """The UNet's up path: ``res_blocks`` + 1 ResNet blocks per level, each reading one skip connection,
+    attention where the factor is listed, a spatial upsampling between levels. Returns the levels and
+    the last width."""
+    levels = nn.ModuleList()
+    for i, width in reversed(list(enumerate(widths))):
+        blocks, attns = [], []
+        for _ in range(res_blocks + 1):
+            blocks.append(ResBlock(ch + skips.pop(), width, emb_dim, groups, dropout))
+            ch = width
+            if ds in attention_factors:
+                attns.append(SpatialAttention(ch, head_dim, groups, context_dim))
+        up = PerFrame(upsample(ch, use_conv=True), ch) if i > 0 else None
+        levels.append(Level(blocks, attns, up))
+        ds //= 2
+    return levels, ch
+
+
 class AVDCUNet(nn.Module):
     """(b in f h w) frames, (b) steps, (b m d) conditioning latents -> (b out f h w).
 
@@ -203,24 +249,8 @@ class AVDCUNet(nn.Module):
         # 2. Down: res_blocks ResNet blocks per level, attention where the downsampling factor is listed.
         self.conv_in = conv3x3(in_channels, channels)
         widths = [channels * m for m in channel_mults]
-        skips, ch, ds = [channels], channels, 1
-        self.down = nn.ModuleList()
-        for i, width in enumerate(widths):
-            blocks, attns = [], []
-            for _ in range(res_blocks):
-                blocks.append(ResBlock(ch, width, emb_dim, groups, dropout))
-                ch = width
-                if ds in attention_factors:
-                    attns.append(SpatialAttention(ch, head_dim, groups, context_dim))
-                skips.append(ch)
-            last = i == len(widths) - 1
-            down = (
-                None if last else PerFrame(Downsample2D(ch, use_conv=True, padding=1, name="op"), ch)
-            )  # space only; "op": one name per weight
-            self.down.append(Level(blocks, attns, down))
-            if not last:
-                skips.append(ch)
-                ds *= 2
+        blocks = dict(emb_dim=emb_dim, groups=groups, dropout=dropout, head_dim=head_dim, context_dim=context_dim)
+        self.down, skips, ch, ds = _down_levels(channels, widths, res_blocks, attention_factors, Downsample2D, **blocks)
         # 3. Middle: ResNet, attention, ResNet.
         self.mid = Level(
             [ResBlock(ch, ch, emb_dim, groups, dropout), ResBlock(ch, ch, emb_dim, groups, dropout)],
@@ -228,17 +258,7 @@ class AVDCUNet(nn.Module):
             None,
         )
         # 4. Up: res_blocks + 1 ResNet blocks per level, each reading one skip connection.
-        self.up = nn.ModuleList()
-        for i, width in reversed(list(enumerate(widths))):
-            blocks, attns = [], []
-            for _ in range(res_blocks + 1):
-                blocks.append(ResBlock(ch + skips.pop(), width, emb_dim, groups, dropout))
-                ch = width
-                if ds in attention_factors:
-                    attns.append(SpatialAttention(ch, head_dim, groups, context_dim))
-            up = PerFrame(Upsample2D(ch, use_conv=True), ch) if i > 0 else None
-            self.up.append(Level(blocks, attns, up))
-            ds //= 2
+        self.up, ch = _up_levels(ch, widths, res_blocks, attention_factors, skips, ds, Upsample2D, **blocks)
         # 5. Out.
         self.norm_out = nn.GroupNorm(groups, ch)
         self.conv_out = conv3x3(ch, out_channels)
