@@ -244,19 +244,7 @@ class VideoPipeline:
         """
         # 1. Check inputs.
         video, b = self.video, first.shape[0]
-        video.check_first(first)
-        counts = [segments] * b if isinstance(segments, int) else list(segments)
-        if len(counts) != b or min(counts) < 1:
-            raise InputError(f"segments must be >= 1 for each of the {b} clips, got {segments}")
-        check_eta(sampler, eta)
-        if (
-            video.config.use_motion
-            and codes is None
-            and (self.forward is None or plan_frames is None or text_emb is None)
-        ):
-            raise InputError(
-                "planning codes needs the forward model, the uint8 first frames and the instruction embedding"
-            )
+        counts = self._segment_counts(first, plan_frames, text_emb, segments, codes, sampler, eta)
         current = first
         frames = None if plan_frames is None else [np.asarray(f) for f in plan_frames]  # (H W 3) uint8 per clip
         out: list[list[torch.Tensor]] = [[] for _ in range(b)]
@@ -282,6 +270,21 @@ class VideoPipeline:
                     frames[j] = resize_uint8(to_uint8(clip[n, -1]), self.frame_size)
             current = nxt
         return out, steps_log
+
+    def _segment_counts(self, first, plan_frames, text_emb, segments, codes, sampler: str, eta: float) -> list[int]:
+        """Each clip's number of segments, once the inputs are checked."""
+        b = first.shape[0]
+        self.video.check_first(first)
+        counts = [segments] * b if isinstance(segments, int) else list(segments)
+        if len(counts) != b or min(counts) < 1:
+            raise InputError(f"segments must be >= 1 for each of the {b} clips, got {segments}")
+        check_eta(sampler, eta)
+        planned = self.video.config.use_motion and codes is None
+        if planned and (self.forward is None or plan_frames is None or text_emb is None):
+            raise InputError(
+                "planning codes needs the forward model, the uint8 first frames and the instruction embedding"
+            )
+        return counts
 
     def _segment_codes(self, k, live, codes, frames, text_emb, temperature, top_k, generators) -> torch.Tensor:
         """Segment ``k``'s codes for the clips ``live``: the caller's, or planned from their current frames."""
