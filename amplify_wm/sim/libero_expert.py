@@ -327,40 +327,7 @@ class LiberoPickPlaceExpert:
         self.trace = [*self.trace[-c.stall_steps + 1 :], eef]
         if self.hollow and self.phase in ("carry", "lower") and self.t >= c.stall_steps:  # the arm stopped short
             timed_out |= bool(np.linalg.norm(eef - self.trace[0]) < c.stall_distance)
-        if self.phase == "above" and (reached or timed_out):
-            self._next("descend")
-            if self.hollow:  # the wall measured again where the object has settled (it may still fall at the start)
-                self._pinch(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64))
-        elif self.phase == "descend" and (
-            reached or timed_out
-        ):  # a wall is pinched where measured, not a tolerance above
-            self.hold = target.copy() if self.hollow else eef.copy()
-            self._next("close")
-        elif self.phase == "close" and self.t >= c.close_steps:
-            self._next("lift")
-        elif (
-            self.phase == "lift"
-            and self.hollow
-            and self.t > c.close_steps
-            and len(self.tried) <= c.regrasps
-            and obs["robot0_gripper_qpos"][0] - obs["robot0_gripper_qpos"][1] < c.empty_grip
-        ):
-            self._next("reopen")  # the wall slipped out of the fingers: open, then another side
-        elif self.phase == "reopen" and self.t >= c.open_steps:
-            self._next("above")
-        elif self.phase == "lift" and (reached or timed_out):
-            self._next("carry")
-        elif (
-            self.phase == "carry" and (reached or timed_out) and self.hollow
-        ):  # its bottom hollow_drop_height over the top
-            lo, _ = body_extent(self.sim, self.obj_body)
-            _, box_top = body_extent(self.sim, self.container_body)
-            self.carry_target = np.array([*self.carry_target[:2], box_top + c.hollow_drop_height + float(eef[2]) - lo])
-            self._next("lower")
-        elif (self.phase == "carry" and (reached or timed_out)) or (
-            self.phase == "lower" and (abs(target[2] - eef[2]) < c.tolerance or timed_out)
-        ):
-            self._next("release")
+        self._advance(obs, eef, target, reached or timed_out, timed_out)
         target, grip = self._targets(obs)
         action = np.zeros(7)
         action[:3] = np.clip(c.gain * (target - eef), -1.0, 1.0)
@@ -371,6 +338,42 @@ class LiberoPickPlaceExpert:
             action[5] = np.clip(c.yaw_gain * err, -1.0, 1.0)
         action[6] = grip
         return action
+
+    def _advance(self, obs: dict, eef: np.ndarray, target: np.ndarray, done: bool, timed_out: bool) -> None:
+        """The next phase, once this one is ``done`` (its target reached, or out of time)."""
+        c = self.cfg
+        if self.phase == "above" and done:
+            self._next("descend")
+            if self.hollow:  # the wall measured again where the object has settled (it may still fall at the start)
+                self._pinch(np.asarray(obs[f"{self.obj}_pos"], dtype=np.float64))
+        elif self.phase == "descend" and done:
+            # A wall is pinched where measured, not a tolerance above.
+            self.hold = target.copy() if self.hollow else eef.copy()
+            self._next("close")
+        elif self.phase == "close" and self.t >= c.close_steps:
+            self._next("lift")
+        elif (
+            self.phase == "lift"
+            and self.hollow
+            and self.t > c.close_steps
+            and len(self.tried) <= c.regrasps
+            and (obs["robot0_gripper_qpos"][0] - obs["robot0_gripper_qpos"][1] < c.empty_grip)
+        ):
+            self._next("reopen")  # the wall slipped out of the fingers: open, then another side
+        elif self.phase == "reopen" and self.t >= c.open_steps:
+            self._next("above")
+        elif self.phase == "lift" and done:
+            self._next("carry")
+        elif self.phase == "carry" and done and self.hollow:
+            # Its bottom hollow_drop_height over the container's top.
+            lo, _ = body_extent(self.sim, self.obj_body)
+            _, box_top = body_extent(self.sim, self.container_body)
+            self.carry_target = np.array([*self.carry_target[:2], box_top + c.hollow_drop_height + float(eef[2]) - lo])
+            self._next("lower")
+        elif (self.phase == "carry" and done) or (
+            self.phase == "lower" and (abs(target[2] - eef[2]) < c.tolerance or timed_out)
+        ):
+            self._next("release")
 
     def _pinch(self, centre: np.ndarray) -> None:
         """The grasp point's offset from a hollow object's middle and the fingertips' height, along ``axis``."""
