@@ -224,24 +224,21 @@ def test_only_the_other_runs_start_while_an_existing_forward_model_is_not_there_
     assert whole[1].key == plans[0].key and whole[1].inverse_key == plans[0].inverse_key
 
 
+SPLIT_RUNS = [  # an AMPLIFY run and a BC run, for the split tests
+    {"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
+    {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"},
+]
+SPLIT = {"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]}  # zero-shot: door-open held out
+
+
 def _plan(mw_data, mw_tracks, tmp_path, **kw):
     return plan_experiment(load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, **kw)))
 
 
 def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_tracks, tmp_path, capsys):
-    runs = [
-        {"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
-        {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"},
-    ]
+    runs = SPLIT_RUNS
     # The split reaches the inverse models' data and the evaluation.
-    plans, ev, _ = _plan(
-        mw_data,
-        mw_tracks,
-        tmp_path,
-        runs=runs,
-        eval_overrides=None,
-        split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]},
-    )
+    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None, split=SPLIT)
     assert [p.inverse.data.tasks for p in plans] == [["button-press"], ["button-press"]]
     assert ev.tasks == ["door-open"] and str(mw_data) in ev.training_data
     assert plans[1].kind == "bc" and plans[1].forward is None
@@ -254,44 +251,31 @@ def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_t
     typo = [{**runs[0], "overrides": {"data.episodes_per_tsk": 1}}]
     with pytest.raises(ConfigError, match=r"run 'amplify': unknown config key 'data.episodes_per_tsk'"):
         _plan(mw_data, mw_tracks, tmp_path, runs=typo)
-    # Unknown tasks in the split, or tasks the data does not hold.
-    with pytest.raises(DataError, match=r"unknown Meta-World task\(s\) \['open-the-fridge'\]"):
-        _plan(
-            mw_data,
-            mw_tracks,
-            tmp_path,
-            eval_overrides=None,
-            split={"train_tasks": ["button-press"], "held_out_tasks": ["open-the-fridge"]},
-        )
-    with pytest.raises(DataError, match=r"holds no demos of task\(s\) \['drawer-open'\]"):
-        _plan(
-            mw_data,
-            mw_tracks,
-            tmp_path,
-            eval_overrides=None,
-            split={"train_tasks": ["button-press", "drawer-open"], "held_out_tasks": ["door-open"]},
-        )
-    # A zero-shot split whose held-out tasks are training tasks.
-    with pytest.raises(ConfigError, match=r"held-out task\(s\) \['door-open'\] are also training tasks"):
-        _plan(
-            mw_data,
-            mw_tracks,
-            tmp_path,
-            eval_overrides=None,
-            split={"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["door-open"]},
-        )
-    # A split that holds out every task: nothing for the inverse models to learn from.
-    with pytest.raises(ConfigError, match=r"split holds out every task \(\['button-press', 'door-open'\]\)"):
-        _plan(
-            mw_data,
-            mw_tracks,
-            tmp_path,
-            eval_overrides=None,
-            split={"train_tasks": [], "held_out_tasks": ["button-press", "door-open"]},
-        )
+    # Unknown tasks in the split, or tasks the data does not hold; a zero-shot split whose held-out
+    # tasks are training tasks; a split that holds out every task (nothing for the inverse models).
+    bad_splits = [
+        (DataError, r"unknown Meta-World task\(s\) \['open-the-fridge'\]", ["button-press"], ["open-the-fridge"]),
+        (DataError, r"holds no demos of task\(s\) \['drawer-open'\]", ["button-press", "drawer-open"], ["door-open"]),
+        (
+            ConfigError,
+            r"held-out task\(s\) \['door-open'\] are also training tasks",
+            ["button-press", "door-open"],
+            ["door-open"],
+        ),
+        (
+            ConfigError,
+            r"split holds out every task \(\['button-press', 'door-open'\]\)",
+            [],
+            ["button-press", "door-open"],
+        ),
+    ]
+    for error, match, train_tasks, held_out_tasks in bad_splits:
+        with pytest.raises(error, match=match):
+            split = {"train_tasks": train_tasks, "held_out_tasks": held_out_tasks}
+            _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None, split=split)
     # The split decides the evaluated tasks: a second say in eval_overrides is refused.
     with pytest.raises(ConfigError, match="eval_overrides.tasks conflicts with split"):
-        _plan(mw_data, mw_tracks, tmp_path, split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})
+        _plan(mw_data, mw_tracks, tmp_path, split=SPLIT)
     # BC with a forward model, AMPLIFY without one, a forward model nobody defined.
     with pytest.raises(ConfigError, match="behaviour cloning .* set forward null"):
         _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[1], "forward": "videos_1"}])
@@ -311,18 +295,7 @@ def test_a_split_never_gives_the_inverse_models_a_held_out_tasks_actions(mw_data
     from policy.inverse import InverseConfig, InverseDynamics
     from policy.train import make_inverse_inputs
 
-    runs = [
-        {"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
-        {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"},
-    ]
-    plans, ev, _ = _plan(
-        mw_data,
-        mw_tracks,
-        tmp_path,
-        runs=runs,
-        eval_overrides=None,
-        split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]},
-    )
+    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=SPLIT_RUNS, eval_overrides=None, split=SPLIT)
     reader = MetaWorldReader(mw_data)
     held_out = [reader.low_dim(r)["actions"] for r in reader.refs() if r.task == "door-open"]
     assert held_out and ev.tasks == ["door-open"]
