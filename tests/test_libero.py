@@ -49,49 +49,35 @@ def test_a_real_libero_object_episode_from_its_first_init_state():
 
 
 def test_eval_policy_runs_a_bundle_in_real_libero(tmp_path):
-    from test_rollouts import _libero_bundle
+    from test_rollouts import _libero_bundle, _libero_cfg
 
-    from policy.evaluate import EvalPolicyConfig, evaluate_policy
+    from policy.evaluate import evaluate_policy
     from policy.libero_eval import LiberoEvalConfig
 
     bundle = _libero_bundle(tmp_path)  # an untrained inverse model on agentview, 128 px, 20 Hz
-    cfg = EvalPolicyConfig(
-        policy=str(bundle),
-        simulator="libero",
-        cameras=None,
-        frame_stride=1,
-        num_workers=0,
-        libero=LiberoEvalConfig(suite="libero_object", tasks=[0], episodes=1, max_env_steps=4),
-        video=False,
-        out_dir=str(tmp_path / "eval"),
-        progress=False,
-    )
-    out = evaluate_policy(cfg)
+    libero = LiberoEvalConfig(suite="libero_object", tasks=[0], episodes=1, max_env_steps=4)
+    out = evaluate_policy(_libero_cfg(tmp_path, policy=str(bundle), libero=libero))
     (task,) = out["tasks"]
     assert task == "libero_object/pick_up_the_alphabet_soup_and_place_it_in_the_basket"
     assert out["episodes"] == 1 and out["mean_success"] == 0.0 and out["frame_orientation"] == "flip_vertical"
     assert out["max_env_steps"] == 4 and out["suite"] == "libero_object"
 
 
+def _expert_in_libero(tmp_path, suite: str, task: int) -> dict:
+    """`eval policy --policy expert` on one task of a LIBERO suite, one episode from its first init state, 32 px."""
+    from test_rollouts import _libero_cfg
+
+    from policy.evaluate import evaluate_policy
+    from policy.libero_eval import LiberoEvalConfig
+
+    libero = LiberoEvalConfig(suite=suite, tasks=[task], episodes=1, image_size=(32, 32))
+    return evaluate_policy(_libero_cfg(tmp_path, policy="expert", libero=libero, image_size=(32, 32)))
+
+
 def test_eval_policy_expert_solves_a_real_libero_object_task(tmp_path):
     """`eval policy --policy expert` in LIBERO: the scripted pick-and-place expert through the same
     rollout loop, from the suite's first init state."""
-    from policy.evaluate import EvalPolicyConfig, evaluate_policy
-    from policy.libero_eval import LiberoEvalConfig
-
-    cfg = EvalPolicyConfig(
-        policy="expert",
-        simulator="libero",
-        cameras=None,
-        frame_stride=1,
-        num_workers=0,
-        libero=LiberoEvalConfig(suite="libero_object", tasks=[1], episodes=1, image_size=(32, 32)),
-        image_size=(32, 32),
-        video=False,
-        out_dir=str(tmp_path / "eval"),
-        progress=False,
-    )
-    out = evaluate_policy(cfg)
+    out = _expert_in_libero(tmp_path, "libero_object", 1)
     (task,) = out["tasks"]
     assert task == "libero_object/pick_up_the_cream_cheese_and_place_it_in_the_basket"
     assert out["mean_success"] == 1.0 and out["episodes"] == 1 and out["cameras"] == ["agentview+eye_in_hand"]
@@ -189,22 +175,7 @@ def _pinhole(world, cam_pos, cam_mat, fovy, size):
 def test_eval_policy_expert_solves_a_real_libero_spatial_task_by_the_bowls_rim(tmp_path):
     """libero_spatial's black bowl is hollow: the expert pinches its wall (closing at its middle grasps
     nothing) and sets it on the plate, from the suite's first init state."""
-    from policy.evaluate import EvalPolicyConfig, evaluate_policy
-    from policy.libero_eval import LiberoEvalConfig
-
-    cfg = EvalPolicyConfig(
-        policy="expert",
-        simulator="libero",
-        cameras=None,
-        frame_stride=1,
-        num_workers=0,
-        libero=LiberoEvalConfig(suite="libero_spatial", tasks=[0], episodes=1, image_size=(32, 32)),
-        image_size=(32, 32),
-        video=False,
-        out_dir=str(tmp_path / "eval"),
-        progress=False,
-    )
-    out = evaluate_policy(cfg)
+    out = _expert_in_libero(tmp_path, "libero_spatial", 0)
     (task,) = out["tasks"]
     assert task.startswith("libero_spatial/pick_up_the_black_bowl_between_the_plate_and_the_ramekin")
     assert out["mean_success"] == 1.0 and out["episodes"] == 1

@@ -35,6 +35,20 @@ def _cfg(tmp_path, **kw) -> EvalPolicyConfig:
     return EvalPolicyConfig(**{**base, **kw})
 
 
+def _libero_cfg(tmp_path, **kw) -> EvalPolicyConfig:
+    """A LIBERO evaluation on the suite's own cameras, one frame per control step, no video unless asked."""
+    base = dict(
+        simulator="libero",
+        cameras=None,
+        frame_stride=1,
+        num_workers=0,
+        video=False,
+        out_dir=str(tmp_path / "eval"),
+        progress=False,
+    )
+    return EvalPolicyConfig(**{**base, **kw})
+
+
 def test_batched_rollout_equals_sequential_for_the_expert():
     specs = [
         EpisodeSpec("metaworld", "button-press", ("corner",), ("corner",), s, (64, 64), 4, 160, True)
@@ -407,18 +421,8 @@ def test_eval_policy_in_libero_from_init_states(monkeypatch, tmp_path):
     preset = load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", str(bundle)])
     assert (preset.simulator, preset.frame_stride, preset.max_env_steps) == ("libero", 1, 500)
     assert preset.libero.episodes == 10  # the paper's protocol
-    cfg = EvalPolicyConfig(
-        policy=str(bundle),
-        simulator="libero",
-        cameras=None,
-        frame_stride=1,
-        num_workers=0,
-        libero=LiberoEvalConfig(episodes=2, max_env_steps=12),
-        video=True,
-        video_episodes=2,
-        out_dir=str(tmp_path / "eval"),
-        progress=False,
-    )
+    libero = LiberoEvalConfig(episodes=2, max_env_steps=12)
+    cfg = _libero_cfg(tmp_path, policy=str(bundle), libero=libero, video=True, video_episodes=2)
     out = evaluate_policy(cfg)
     assert list(out["tasks"]) == ["libero_10/TASK_0", "libero_10/TASK_1"]
     assert out["tasks"]["libero_10/TASK_0"]["success_rate"] == 0.5  # init 0 succeeds, init 1 does not
@@ -442,17 +446,7 @@ def test_eval_policy_in_libero_refuses_bad_input(monkeypatch, tmp_path):
     from policy.libero_eval import LiberoEvalConfig, LiberoUnavailable
 
     def cfg(**kw):
-        base = dict(
-            policy=str(tmp_path / "no_bundle"),
-            simulator="libero",
-            cameras=None,
-            frame_stride=1,
-            num_workers=0,
-            video=False,
-            out_dir=str(tmp_path / "eval"),
-            progress=False,
-        )
-        return EvalPolicyConfig(**{**base, **kw})
+        return _libero_cfg(tmp_path, **{"policy": str(tmp_path / "no_bundle"), **kw})
 
     # LIBERO is checked before the policy is read (the bundle here does not exist).
     monkeypatch.setitem(sys.modules, "libero", None)  # absent, whatever is installed
@@ -517,17 +511,7 @@ def test_libero_frames_are_turned_as_the_policy_was_trained(monkeypatch, tmp_pat
         return real(self, obs)
 
     monkeypatch.setattr(AmplifyPolicy, "predict_action_chunk", spy)
-    cfg = EvalPolicyConfig(
-        policy=str(bundle),
-        simulator="libero",
-        cameras=None,
-        frame_stride=1,
-        num_workers=0,
-        libero=LiberoEvalConfig(episodes=1, max_env_steps=2),
-        video=False,
-        out_dir=str(tmp_path / "eval"),
-        progress=False,
-    )
+    cfg = _libero_cfg(tmp_path, policy=str(bundle), libero=LiberoEvalConfig(episodes=1, max_env_steps=2))
     out = evaluate_policy(cfg)
     assert out["frame_orientation"] == "flip_vertical" and seen
     first = seen[0][0]  # (H W 3) of the first control step: rows reversed, columns not
