@@ -61,10 +61,15 @@ def test_each_camera_of_an_episode_is_its_own_single_view_sample(mw_data, mw_tra
         check_data_fits(apart, ConditioningConfig(num_views=2), "test")
 
 
+def _model(cond: ConditioningConfig, **kw) -> ForwardModel:
+    """A one-layer, 32-wide forward model on the image encoder ``cond``."""
+    return ForwardModel(ForwardConfig(cond=cond, hidden=32, layers=1, heads=2, code_dim=32, **kw))
+
+
 def _cnn_model(**cond) -> ForwardModel:
     torch.manual_seed(0)
     c = ConditioningConfig(vision_weights="none", vision_frozen=False, vision_arch="cnn", vision_width=32, **cond)
-    return ForwardModel(ForwardConfig(cond=c, hidden=32, layers=1, heads=2, code_dim=32, dropout=0.0))
+    return _model(c, dropout=0.0)
 
 
 def _batch(b: int = 2) -> dict:
@@ -79,18 +84,7 @@ def _batch(b: int = 2) -> dict:
 def test_a_trained_encoder_learns_and_a_frozen_one_does_not():
     for model, trained in (
         (_cnn_model(), True),
-        (
-            ForwardModel(
-                ForwardConfig(
-                    cond=ConditioningConfig(vision_weights="none", vision_input_size=64),
-                    hidden=32,
-                    layers=1,
-                    heads=2,
-                    code_dim=32,
-                )
-            ),
-            False,
-        ),
+        (_model(ConditioningConfig(vision_weights="none", vision_input_size=64)), False),
     ):
         model.train()
         before = {k: v.clone() for k, v in model.cond.vision.state_dict().items()}
@@ -124,16 +118,8 @@ def test_random_shift_moves_the_frame_and_is_off_at_evaluation():
 
 
 def test_the_encoder_learning_rate_scale_makes_its_own_groups():
-    model = ForwardModel(
-        ForwardConfig(
-            cond=ConditioningConfig(
-                vision_weights="none", vision_frozen=False, vision_lr_scale=0.1, vision_input_size=64
-            ),
-            hidden=32,
-            layers=1,
-            heads=2,
-            code_dim=32,
-        )
+    model = _model(
+        ConditioningConfig(vision_weights="none", vision_frozen=False, vision_lr_scale=0.1, vision_input_size=64)
     )
     groups = param_groups(model, TrainConfig(lr=1e-3, weight_decay=0.01))
     vision = {id(p) for p in model.cond.vision.parameters()}
