@@ -3,6 +3,7 @@ ignored silently, and a saved config loads back equal."""
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 
 import pytest
@@ -240,6 +241,18 @@ def test_save_load_round_trip(tmp_path, cfg):
 # ---------------------------------------------------------------------- presets
 
 
+# The config class of each folder of presets beside main.yaml, as "module:Class" (imported when asked).
+PRESET_CLASSES = {
+    "forward": "amplify_wm.commands.forward:TrainForwardConfig",
+    "regressor": "amplify_wm.commands.forward:TrainRegressorConfig",
+    "tokenizer": "amplify_wm.commands.tokenizer:TrainTokenizerConfig",
+    "inverse": "policy.train:TrainInverseConfig",
+    "video": "video_diffusion.train:TrainVideoConfig",
+    "eval": "policy.evaluate:EvalPolicyConfig",
+    "experiments": "policy.experiments.config:ExperimentConfig",
+}
+
+
 def _preset_class(path: Path):
     rel = path.relative_to(CONFIGS)
     if rel == Path("main.yaml"):
@@ -248,35 +261,10 @@ def _preset_class(path: Path):
         return MetaWorldDataConfig
     if rel.parts[0] == "tracks":
         return TracksConfig
-    if rel.parts[0] in ("forward", "regressor"):
-        from amplify_wm.commands.forward import TrainForwardConfig, TrainRegressorConfig
-
-        return TrainForwardConfig if rel.parts[0] == "forward" else TrainRegressorConfig
-    if rel.parts[0] == "tokenizer":
-        from amplify_wm.commands.tokenizer import TrainTokenizerConfig
-
-        return TrainTokenizerConfig
-    if rel.parts[0] == "inverse":
-        from policy.train import TrainInverseConfig
-
-        return TrainInverseConfig
-    if rel.parts[0] == "inverse":
-        from policy.train import TrainInverseConfig
-
-        return TrainInverseConfig
-    if rel.parts[0] == "video":
-        from video_diffusion.train import TrainVideoConfig
-
-        return TrainVideoConfig
-    if rel.parts[0] == "eval":
-        from policy.evaluate import EvalPolicyConfig
-
-        return EvalPolicyConfig
-    if rel.parts[0] == "experiments":
-        from policy.experiments.config import ExperimentConfig
-
-        return ExperimentConfig
-    raise AssertionError(f"preset {rel} has no known config class; add it to this test")
+    if rel.parts[0] not in PRESET_CLASSES:
+        raise AssertionError(f"preset {rel} has no known config class; add it to this test")
+    module, name = PRESET_CLASSES[rel.parts[0]].split(":")
+    return getattr(importlib.import_module(module), name)
 
 
 PRESETS = sorted(p for p in CONFIGS.glob("**/*.yaml") if p.parent.name != "common")  # common/: partial bases
