@@ -27,12 +27,14 @@ import h5py
 import numpy as np
 import pytest
 from PIL import Image
+from tiny_model import QUIET
 
 ROOT = Path(__file__).parent.parent
 GUIDE = ROOT / "docs" / "GUIDE.md"
 
 # Appended after the guide's own arguments (the last value of a key wins): tiny sizes only, nothing
 # that changes what a command does.
+EVAL_QUIET = ["--num_workers", "0", "--video", "false", "--progress", "false"]  # an evaluation's own workers and bars
 STEPS = [
     "--train.steps",
     "2",
@@ -44,12 +46,7 @@ STEPS = [
     "2",
     "--train.eval_batches",
     "1",
-    "--train.num_workers",
-    "0",
-    "--train.tracker",
-    "none",
-    "--train.progress",
-    "false",
+    *QUIET,
 ]
 TINY = {
     ("data", "metaworld"): ["--tasks", "[button-press]", "--episodes", "2", "--workers", "1"],
@@ -67,12 +64,7 @@ EVAL_METAWORLD = [
     "1",
     "--max_env_steps",
     "12",
-    "--num_workers",
-    "0",
-    "--video",
-    "false",
-    "--progress",
-    "false",
+    *EVAL_QUIET,
 ]
 EVAL_LIBERO = [
     "--libero.tasks",
@@ -81,12 +73,7 @@ EVAL_LIBERO = [
     "1",
     "--libero.max_env_steps",
     "4",
-    "--num_workers",
-    "0",
-    "--video",
-    "false",
-    "--progress",
-    "false",
+    *EVAL_QUIET,
 ]
 
 

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 import torch
 from PIL import Image
+from tiny_model import QUIET, TINY_FORWARD, data_args
 
 from amplify_wm.cli import main
 from amplify_wm.data import keys
@@ -240,34 +241,7 @@ def test_overfits_a_few_episodes(mw_data, mw_tracks, code_inputs, lr, steps):
 def test_commands_end_to_end(mw_data, mw_tracks, tmp_path):
     torch.manual_seed(0)
     MotionTokenizer(TokenizerConfig(hidden=32, heads=2)).save_pretrained(tmp_path / "tok")
-    common = [
-        "--data.data",
-        str(mw_data),
-        "--data.tracks",
-        str(mw_tracks),
-        "--data.val_fraction",
-        "0",
-        "--model.cond.vision_input_size",
-        "64",
-        "--model.hidden",
-        "32",
-        "--model.layers",
-        "1",
-        "--model.heads",
-        "2",
-        "--train.steps",
-        "2",
-        "--train.batch_size",
-        "4",
-        "--train.num_workers",
-        "0",
-        "--train.tracker",
-        "none",
-        "--train.progress",
-        "false",
-        "--cache_dir",
-        str(tmp_path / "cache"),
-    ]
+    common = [*data_args(mw_data, mw_tracks), *TINY_FORWARD, *QUIET, "--cache_dir", str(tmp_path / "cache")]
     assert (
         main(
             [

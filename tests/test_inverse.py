@@ -12,6 +12,7 @@ import h5py
 import numpy as np
 import pytest
 import torch
+from tiny_model import QUIET, TINY_INVERSE, data_args
 
 from amplify_wm.cli import main
 from amplify_wm.data import keys
@@ -319,28 +320,11 @@ def _frozen_stages(tmp_path) -> tuple[Path, Path]:
 
 def _common(mw_data, mw_tracks, tmp_path) -> list[str]:
     return [
-        "--data.data",
-        str(mw_data),
-        "--data.tracks",
-        str(mw_tracks),
-        "--data.val_fraction",
-        "0",
-        "--model.hidden",
-        "32",
-        "--model.heads",
-        "2",
-        "--model.layers",
-        "1",
-        "--model.vision.vision_width",
-        "16",
+        *data_args(mw_data, mw_tracks),
+        *TINY_INVERSE,
         "--train.batch_size",
         "8",
-        "--train.num_workers",
-        "0",
-        "--train.tracker",
-        "none",
-        "--train.progress",
-        "false",
+        *QUIET,
         "--train.warmup_steps",
         "1",
         "--train.save_every",

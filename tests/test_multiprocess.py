@@ -29,11 +29,11 @@ TESTS = Path(__file__).parent
 ROOT = TESTS.parent
 sys.path.insert(0, str(TESTS))
 from policy_stages import make_forward, make_tokenizer  # noqa: E402
+from tiny_model import QUIET, TINY_FORWARD, TINY_INVERSE, TWO_PROCESSES, data_args  # noqa: E402
 
 BIN = Path(sys.executable).parent
 # Each process gets one OpenMP thread: two processes x two threads on two cores ran ~5x slower.
 ENV = {**os.environ, "OMP_NUM_THREADS": "1"}
-QUIET = ["--train.num_workers", "0", "--train.tracker", "none", "--train.progress", "false"]
 
 
 def _port() -> int:
@@ -48,15 +48,7 @@ def accelerate_launch(*args: str) -> list[str]:
     return [
         str(BIN / "accelerate"),
         "launch",
-        "--multi_gpu",
-        "--num_processes",
-        "2",
-        "--num_machines",
-        "1",
-        "--mixed_precision",
-        "no",
-        "--dynamo_backend",
-        "no",
+        *TWO_PROCESSES,
         "--main_process_port",
         str(_port()),
         "-m",
@@ -108,10 +100,6 @@ def stages(tmp_path_factory) -> dict[str, Path]:
     return {"tokenizer": tok, "forward": make_forward(root / "forward", tok)}
 
 
-def _data(mw_data, mw_tracks) -> list[str]:
-    return ["--data.data", str(mw_data), "--data.tracks", str(mw_tracks), "--data.val_fraction", "0"]
-
-
 def test_tokenizer_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
     run(
         accelerate_launch(
@@ -119,7 +107,7 @@ def test_tokenizer_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
             "tokenizer",
             "--config",
             "configs/tokenizer/tiny.yaml",
-            *_data(mw_data, mw_tracks),
+            *data_args(mw_data, mw_tracks),
             "--model.hidden",
             "32",
             "--model.heads",
@@ -141,45 +129,32 @@ def test_tokenizer_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
     assert model.model_type == "tokenizer"
 
 
+def _train(stage: str, mw_data, mw_tracks, tmp_path, *args: str) -> list[str]:
+    """`train <stage>` on its tiny preset and the fixtures with ``args``, saved at step 2, caching under
+    ``tmp_path/cache`` and writing ``tmp_path/run``."""
+    return [
+        "train",
+        stage,
+        "--config",
+        f"configs/{stage}/tiny.yaml",
+        *data_args(mw_data, mw_tracks),
+        *args,
+        "--train.save_every",
+        "2",
+        *QUIET,
+        "--cache_dir",
+        str(tmp_path / "cache"),
+        "--out_dir",
+        str(tmp_path / "run"),
+    ]
+
+
 # Forward model and regression baseline: a frozen (random) ResNet-18 at 64 px, so the image-token
 # cache is built too - each rank encodes its half (amplify_wm.data.cache.build_sharded_cache).
-FORWARD = [
-    "--model.cond.vision_input_size",
-    "64",
-    "--model.hidden",
-    "32",
-    "--model.layers",
-    "1",
-    "--model.heads",
-    "2",
-    "--train.steps",
-    "2",
-    "--train.batch_size",
-    "4",
-    "--train.save_every",
-    "2",
-    *QUIET,
-]
-
-
 @pytest.mark.slow
 def test_forward_model_under_accelerate_launch(mw_data, mw_tracks, stages, tmp_path):
-    run(
-        accelerate_launch(
-            "train",
-            "forward",
-            "--config",
-            "configs/forward/tiny.yaml",
-            *_data(mw_data, mw_tracks),
-            "--tokenizer",
-            str(stages["tokenizer"]),
-            *FORWARD,
-            "--cache_dir",
-            str(tmp_path / "cache"),
-            "--out_dir",
-            str(tmp_path / "run"),
-        )
-    )
+    tokenizer = ["--tokenizer", str(stages["tokenizer"])]
+    run(accelerate_launch(*_train("forward", mw_data, mw_tracks, tmp_path, *tokenizer, *TINY_FORWARD)))
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=4)
     assert model.model_type == "forward"
     assert list((tmp_path / "cache").glob("vision_*.h5")) and not list((tmp_path / "cache").glob(".*shard*"))
@@ -187,20 +162,7 @@ def test_forward_model_under_accelerate_launch(mw_data, mw_tracks, stages, tmp_p
 
 @pytest.mark.slow
 def test_regressor_under_torchrun(mw_data, mw_tracks, tmp_path):
-    run(
-        torchrun(
-            "train",
-            "regressor",
-            "--config",
-            "configs/regressor/tiny.yaml",
-            *_data(mw_data, mw_tracks),
-            *FORWARD,
-            "--cache_dir",
-            str(tmp_path / "cache"),
-            "--out_dir",
-            str(tmp_path / "run"),
-        )
-    )
+    run(torchrun(*_train("regressor", mw_data, mw_tracks, tmp_path, *TINY_FORWARD)))
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=4)
     assert model.model_type == "track_regressor"
 
@@ -208,40 +170,9 @@ def test_regressor_under_torchrun(mw_data, mw_tracks, tmp_path):
 def test_inverse_with_codes_both_phases_under_torchrun(mw_data, mw_tracks, stages, tmp_path):
     """Phase 1 on the tokenizer's codes, phase 2 on the forward model's plans; both caches rank-sharded."""
     out = tmp_path / "run"
-    run(
-        torchrun(
-            "train",
-            "inverse",
-            "--config",
-            "configs/inverse/tiny.yaml",
-            *_data(mw_data, mw_tracks),
-            "--tokenizer",
-            str(stages["tokenizer"]),
-            "--forward",
-            str(stages["forward"]),
-            "--model.hidden",
-            "32",
-            "--model.heads",
-            "2",
-            "--model.layers",
-            "1",
-            "--model.vision.vision_width",
-            "16",
-            "--train.steps",
-            "2",
-            "--finetune_steps",
-            "2",
-            "--train.batch_size",
-            "4",
-            "--train.save_every",
-            "2",
-            *QUIET,
-            "--cache_dir",
-            str(tmp_path / "cache"),
-            "--out_dir",
-            str(out),
-        )
-    )
+    stage_args = ["--tokenizer", str(stages["tokenizer"]), "--forward", str(stages["forward"]), *TINY_INVERSE]
+    steps = ["--train.steps", "2", "--finetune_steps", "2", "--train.batch_size", "4"]
+    run(torchrun(*_train("inverse", mw_data, mw_tracks, tmp_path, *stage_args, *steps)))
     for phase in ("phase1", "phase2"):
         check_both_ranks_trained(out / phase, steps=2, batch_size=4)
     model = load_pretrained(out / "model")
@@ -253,31 +184,8 @@ def test_video_model_under_accelerate_launch(mw_data, mw_tracks, tmp_path):
 
     torch.manual_seed(0)
     tok = MotionTokenizer(TokenizerConfig(hidden=16, heads=2, fsq_levels=[4, 4])).save_pretrained(tmp_path / "tok")
-    run(
-        accelerate_launch(
-            "train",
-            "video",
-            "--config",
-            "configs/video/tiny.yaml",
-            *_data(mw_data, mw_tracks),
-            "--data.views",
-            "[corner, corner2]",
-            "--tokenizer",
-            str(tok),
-            "--model.image_size",
-            "[16, 16]",
-            "--train.steps",
-            "2",
-            "--train.batch_size",
-            "2",
-            "--train.save_every",
-            "2",
-            *QUIET,
-            "--cache_dir",
-            str(tmp_path / "cache"),
-            "--out_dir",
-            str(tmp_path / "run"),
-        )
-    )
+    args = ["--data.views", "[corner, corner2]", "--tokenizer", str(tok), "--model.image_size", "[16, 16]"]
+    steps = ["--train.steps", "2", "--train.batch_size", "2"]
+    run(accelerate_launch(*_train("video", mw_data, mw_tracks, tmp_path, *args, *steps)))
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=2)
     assert model.model_type == "video_diffusion" and model.config.use_motion and model.config.codebook_size == 16

@@ -18,6 +18,7 @@ import pytest
 import torch
 import torch._dynamo  # noqa: F401  (see below)
 from einops import rearrange
+from tiny_model import QUIET, data_args
 
 from amplify_wm.cli import main
 from amplify_wm.commands.tokenizer import EvalTokenizerConfig, eval_tokenizer
@@ -369,22 +370,12 @@ def test_cli_trains_and_evaluates_a_tokenizer(mw_data, mw_tracks, tmp_path, caps
         "tokenizer",
         "--config",
         str(TINY_PRESET),
-        "--data.data",
-        str(mw_data),
-        "--data.tracks",
-        str(mw_tracks),
-        "--data.val_fraction",
-        "0",
+        *data_args(mw_data, mw_tracks),
         "--train.steps",
         "4",
         "--train.batch_size",
         "4",
-        "--train.num_workers",
-        "0",
-        "--train.tracker",
-        "none",
-        "--train.progress",
-        "false",
+        *QUIET,
         "--train.save_every",
         "2",
         "--train.warmup_steps",

@@ -26,26 +26,17 @@ from amplify_wm.training.trainer import (
 )
 
 sys.path.insert(0, str(Path(__file__).parent))
-from tiny_model import CACHE_SIZE, VAL_SIZE, TinyConfig, TinyRegressor, ToyData  # noqa: E402
+from tiny_model import (  # noqa: E402
+    CACHE_SIZE,
+    TWO_PROCESSES,
+    VAL_SIZE,
+    TinyConfig,
+    TinyRegressor,
+    ToyData,
+    train_config,
+)
 
 TESTS = Path(__file__).parent
-
-
-def _cfg(**kw) -> TrainConfig:
-    base = dict(
-        steps=8,
-        batch_size=4,
-        grad_accum=2,
-        lr=1e-2,
-        warmup_steps=2,
-        eval_every=4,
-        save_every=4,
-        log_every=1,
-        num_workers=0,
-        tracker="none",
-        progress=False,
-    )
-    return TrainConfig(**{**base, **kw})
 
 
 def _trainer(out, cfg, model_cfg=TinyConfig(), data=None):
@@ -90,7 +81,7 @@ def test_sampler_shards_are_disjoint_and_epochs_differ():
 @pytest.mark.parametrize("ema", [False, True])
 def test_resume_reproduces_the_uninterrupted_run(tmp_path, ema, monkeypatch):
     # 1. The uninterrupted run.
-    full = _trainer(tmp_path / "full", _cfg(ema=ema))
+    full = _trainer(tmp_path / "full", train_config(ema=ema))
     full.fit()
     want = _train_losses(tmp_path / "full")
     assert sorted(want) == list(range(1, 9))
@@ -105,13 +96,13 @@ def test_resume_reproduces_the_uninterrupted_run(tmp_path, ema, monkeypatch):
 
     monkeypatch.setattr(Trainer, "save_checkpoint", save_then_die)
     with pytest.raises(KeyboardInterrupt):
-        _trainer(tmp_path / "cut", _cfg(ema=ema)).fit()
+        _trainer(tmp_path / "cut", train_config(ema=ema)).fit()
     monkeypatch.setattr(Trainer, "save_checkpoint", real_save)
     assert latest_checkpoint(tmp_path / "cut").name == "step_000004"
     # ... and a half-written checkpoint left behind by a crash mid-save.
     (tmp_path / "cut/checkpoints/.step_000006.partial/state").mkdir(parents=True)
     # 3. Resumed: the same losses, bit for bit, and the same final weights.
-    resumed = _trainer(tmp_path / "cut", _cfg(ema=ema, resume=True))
+    resumed = _trainer(tmp_path / "cut", train_config(ema=ema, resume=True))
     resumed.fit()
     got = _train_losses(tmp_path / "cut")
     assert got == want
@@ -122,10 +113,10 @@ def test_resume_reproduces_the_uninterrupted_run(tmp_path, ema, monkeypatch):
 
 
 def test_training_time_is_logged_and_carried_through_a_resume(tmp_path):
-    _trainer(tmp_path, _cfg(steps=4)).fit()
+    _trainer(tmp_path, train_config(steps=4)).fit()
     saved = json.loads((tmp_path / "checkpoints/step_000004/trainer_state.json").read_text())
     assert saved["time_s"] > 0 and saved["cpu_s"] > 0
-    resumed = _trainer(tmp_path, _cfg(steps=8, resume=True))
+    resumed = _trainer(tmp_path, train_config(steps=8, resume=True))
     assert resumed.time_s == 0.0
     resumed.fit()
     lines = [json.loads(x) for x in (tmp_path / "train_log.jsonl").read_text().splitlines()]
@@ -152,7 +143,7 @@ def test_a_time_limit_stops_early_saves_and_a_resume_goes_on(tmp_path, monkeypat
 
     monkeypatch.setattr(trainer_module, "time", OneSecondSteps())
     with caplog.at_level("INFO", logger="amplify_wm.training.trainer"):
-        out = _trainer(tmp_path, _cfg(steps=8, time_limit_s=2.5)).fit()
+        out = _trainer(tmp_path, train_config(steps=8, time_limit_s=2.5)).fit()
     # 1. Step 3 is the one during which the limit is reached: the last, logged, evaluated and saved.
     assert out["step"] == 3 and "val/loss" in out
     assert sorted(_train_losses(tmp_path)) == [1, 2, 3]
@@ -163,18 +154,18 @@ def test_a_time_limit_stops_early_saves_and_a_resume_goes_on(tmp_path, monkeypat
     assert "time_limit_s 2.5 reached after 3.0 s of training: stopping at step 3 of 8" in caplog.text
     # 2. The training time is carried through a resume: a limit of 5 s stops two steps later,
     # and without a limit the run goes on to its last step.
-    assert _trainer(tmp_path, _cfg(steps=8, time_limit_s=5, resume=True)).fit()["step"] == 5
-    assert _trainer(tmp_path, _cfg(steps=8, time_limit_s=5, resume=True)).fit()["step"] == 5  # nothing left
-    assert _trainer(tmp_path, _cfg(steps=8, resume=True)).fit()["step"] == 8
+    assert _trainer(tmp_path, train_config(steps=8, time_limit_s=5, resume=True)).fit()["step"] == 5
+    assert _trainer(tmp_path, train_config(steps=8, time_limit_s=5, resume=True)).fit()["step"] == 5  # nothing left
+    assert _trainer(tmp_path, train_config(steps=8, resume=True)).fit()["step"] == 8
     assert sorted(_train_losses(tmp_path)) == list(range(1, 9))
     with pytest.raises(ValueError, match="time_limit_s must be > 0"):
-        _cfg(time_limit_s=0)
+        train_config(time_limit_s=0)
 
 
 def test_validation_weights_a_metric_by_what_the_model_says_it_averages(tmp_path):
     """A metric with its own weight (e.g. moving point-steps) is the weighted mean over batches;
     a batch that gives it weight 0 (and a NaN) counts nothing."""
-    t = _trainer(tmp_path, _cfg(steps=1, batch_size=4))
+    t = _trainer(tmp_path, train_config(steps=1, batch_size=4))
     seen = []
 
     def weighted(batch):
@@ -196,7 +187,7 @@ def test_runs_compare_against_training_time(tmp_path):
     from amplify_wm.training.curves import compare_runs
 
     for name in ("a", "b"):
-        _trainer(tmp_path / name, _cfg()).fit()
+        _trainer(tmp_path / name, train_config()).fit()
     out = compare_runs({n: tmp_path / n / "train_log.jsonl" for n in "ab"}, tmp_path / "cmp.png", ["loss", "mae"])
     assert (tmp_path / "cmp.png").stat().st_size > 1000
     times = [t for t, _ in out["a"]["loss"]]
@@ -208,7 +199,7 @@ def test_runs_compare_against_training_time(tmp_path):
 
 
 def test_ema_weights_are_saved_and_differ_from_raw(tmp_path):
-    t = _trainer(tmp_path, _cfg(ema=True, ema_decay=0.9))
+    t = _trainer(tmp_path, train_config(ema=True, ema_decay=0.9))
     t.fit()
     shipped = load_pretrained(tmp_path / "model")
     raw = t.raw_model.state_dict()
@@ -219,17 +210,17 @@ def test_ema_weights_are_saved_and_differ_from_raw(tmp_path):
 
 
 def test_resume_refuses_another_model_config(tmp_path):
-    _trainer(tmp_path, _cfg(steps=4)).fit()
+    _trainer(tmp_path, train_config(steps=4)).fit()
     with pytest.raises(CheckpointError, match="width"):
-        _trainer(tmp_path, _cfg(steps=8, resume=True), model_cfg=TinyConfig(width=32)).fit()
+        _trainer(tmp_path, train_config(steps=8, resume=True), model_cfg=TinyConfig(width=32)).fit()
 
 
 def test_how_often_a_run_evaluates_does_not_change_its_training(tmp_path):
     """Each validation pass's DataLoader draws a seed from the global RNG; the trainer must give the
     stream back, or dropout (and a tokenizer's point sampler) would draw differently."""
-    rare = _trainer(tmp_path / "rare", _cfg(eval_every=8))
+    rare = _trainer(tmp_path / "rare", train_config(eval_every=8))
     rare.fit()
-    often = _trainer(tmp_path / "often", _cfg(eval_every=1))
+    often = _trainer(tmp_path / "often", train_config(eval_every=1))
     often.fit()
     assert _train_losses(tmp_path / "rare") == _train_losses(tmp_path / "often")
     a = load_file(tmp_path / "rare/model/model.safetensors")
@@ -241,10 +232,10 @@ def test_resuming_a_finished_run_keeps_its_model_byte_for_byte(tmp_path):
     """Later stages record a model's fingerprint; resuming a finished run must not change it."""
     from amplify_wm.pretrained import fingerprint
 
-    _trainer(tmp_path, _cfg(ema=True)).fit()
+    _trainer(tmp_path, train_config(ema=True)).fit()
     before = (tmp_path / "model/model.safetensors").read_bytes(), fingerprint(tmp_path / "model")
     world = (tmp_path / "world.json").read_text()
-    _trainer(tmp_path, _cfg(ema=True, resume=True)).fit()
+    _trainer(tmp_path, train_config(ema=True, resume=True)).fit()
     assert ((tmp_path / "model/model.safetensors").read_bytes(), fingerprint(tmp_path / "model")) == before
     assert (tmp_path / "world.json").read_text() == world  # it still describes the run that trained
 
@@ -263,7 +254,9 @@ def test_bf16_autocast_on_cpu_between_fp32_stages_of_one_process(tmp_path, monke
     runs = {}
     for name, precision in [("fp32", "no"), ("bf16", "bf16"), ("fp32_again", "no")]:
         seen.clear()
-        t = _trainer(tmp_path / name, _cfg(steps=64, eval_every=64, save_every=64, lr=3e-2, mixed_precision=precision))
+        t = _trainer(
+            tmp_path / name, train_config(steps=64, eval_every=64, save_every=64, lr=3e-2, mixed_precision=precision)
+        )
         t.fit()
         assert t.accelerator.mixed_precision == precision
         runs[name] = (set(seen), t.evaluate()["loss"])
@@ -312,7 +305,7 @@ def test_the_same_weights_save_to_the_same_bytes_in_every_process(tmp_path):
 
 
 def test_checkpoints_are_complete_and_pruned(tmp_path):
-    _trainer(tmp_path, _cfg(steps=8, save_every=2, keep_checkpoints=2)).fit()
+    _trainer(tmp_path, train_config(steps=8, save_every=2, keep_checkpoints=2)).fit()
     kept = sorted(p.name for p in (tmp_path / "checkpoints").iterdir())
     assert kept == ["step_000006", "step_000008"]
     ckpt = tmp_path / "checkpoints/step_000008"
@@ -322,7 +315,7 @@ def test_checkpoints_are_complete_and_pruned(tmp_path):
 
 
 def test_nan_loss_stops_with_a_clear_error_and_saves_nothing(tmp_path):
-    cfg = _cfg(steps=4, batch_size=64, grad_accum=1)  # one batch holds every sample, so the NaN one too
+    cfg = train_config(steps=4, batch_size=64, grad_accum=1)  # one batch holds every sample, so the NaN one too
     t = _trainer(tmp_path, cfg, data=ToyData(nan_at=5))
     with pytest.raises(FloatingPointError, match="non-finite loss at step 1"):
         t.fit()
@@ -331,7 +324,7 @@ def test_nan_loss_stops_with_a_clear_error_and_saves_nothing(tmp_path):
 
 def test_a_split_smaller_than_one_batch_is_a_clear_error(tmp_path):
     with pytest.raises(ValueError, match="fewer than one batch"):
-        _trainer(tmp_path, _cfg(batch_size=128))
+        _trainer(tmp_path, train_config(batch_size=128))
 
 
 def test_two_processes_end_with_identical_weights(tmp_path):
@@ -341,15 +334,7 @@ def test_two_processes_end_with_identical_weights(tmp_path):
     cmd = [
         str(accelerate),
         "launch",
-        "--multi_gpu",
-        "--num_processes",
-        "2",
-        "--num_machines",
-        "1",
-        "--mixed_precision",
-        "no",
-        "--dynamo_backend",
-        "no",
+        *TWO_PROCESSES,
         str(TESTS / "tiny_model.py"),
         str(tmp_path),
     ]
@@ -395,7 +380,7 @@ def test_learning_curves_are_drawn_next_to_the_run(tmp_path):
 
     from amplify_wm.training.curves import read_log
 
-    _trainer(tmp_path, _cfg()).fit()
+    _trainer(tmp_path, train_config()).fit()
     png = tmp_path / "learning_curves.png"
     with Image.open(png) as im:
         assert im.format == "PNG" and im.size[0] > 300
@@ -423,7 +408,7 @@ def test_cached_rows_read_on_demand_and_travel_to_workers(tmp_path):
 def test_validation_scores_two_models_on_the_same_spread_samples_with_the_same_draws(tmp_path):
     """eval_batches picks samples spread over the whole split, and a model's own random draws in
     validation (a diffusion model's timesteps and noise) are the same for every model and every evaluation."""
-    cfg = _cfg(eval_batches=2, batch_size=3)  # 6 of 40 samples
+    cfg = train_config(eval_batches=2, batch_size=3)  # 6 of 40 samples
     records = []
     for seed in (0, 1):
         seed_everything(seed)

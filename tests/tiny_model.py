@@ -1,4 +1,5 @@
-"""A tiny model and dataset for trainer tests (imported by tests and by the multi-process script).
+"""A tiny model, dataset and trainer config for trainer tests (imported by tests and by the
+multi-process script), and the command-line pieces the command tests share.
 
 The model has dropout, so an exact resume must restore the RNG state too.
 """
@@ -12,6 +13,7 @@ import torch
 from torch import nn
 
 from amplify_wm.pretrained import PretrainedModel
+from amplify_wm.training.trainer import TrainConfig
 
 
 @dataclasses.dataclass
@@ -51,8 +53,45 @@ class ToyData(torch.utils.data.Dataset):
         return {"x": self.x[i], "y": self.y[i], "index": torch.tensor(i)}
 
 
+def train_config(**kw) -> TrainConfig:
+    """8 steps of 4 x 2 samples, evaluated and saved every 4; no loader workers, tracker or progress bar."""
+    base = dict(
+        steps=8,
+        batch_size=4,
+        grad_accum=2,
+        lr=1e-2,
+        warmup_steps=2,
+        eval_every=4,
+        save_every=4,
+        log_every=1,
+        num_workers=0,
+        tracker="none",
+        progress=False,
+    )
+    return TrainConfig(**{**base, **kw})
+
+
 VAL_SIZE = 17  # odd, and not a multiple of the batch: a silent drop_last would show
 CACHE_SIZE = 23
+
+
+# ---------------------------------------------------------------------- the command tests' pieces
+# The command line's trainer settings for a test: no loader workers, no tracker, no progress bar.
+QUIET = ["--train.num_workers", "0", "--train.tracker", "none", "--train.progress", "false"]
+# `accelerate launch` flags that really start two CPU processes (`--cpu --num_processes 2` starts one).
+TWO_PROCESSES = ["--multi_gpu", "--num_processes", "2", "--num_machines", "1"]
+TWO_PROCESSES += ["--mixed_precision", "no", "--dynamo_backend", "no"]
+# A one-layer, 32-wide forward model reading its images at 64 px; 2 steps of 4 windows.
+TINY_FORWARD = ["--model.cond.vision_input_size", "64", "--model.hidden", "32", "--model.layers", "1"]
+TINY_FORWARD += ["--model.heads", "2", "--train.steps", "2", "--train.batch_size", "4"]
+# A one-layer, 32-wide inverse model on a 16-wide CNN.
+TINY_INVERSE = ["--model.hidden", "32", "--model.heads", "2", "--model.layers", "1"]
+TINY_INVERSE += ["--model.vision.vision_width", "16"]
+
+
+def data_args(data, tracks) -> list[str]:
+    """A command's data flags: the demos in ``data``, their tracks in ``tracks``, no validation split."""
+    return ["--data.data", str(data), "--data.tracks", str(tracks), "--data.val_fraction", "0"]
 
 
 if __name__ == "__main__":  # multi-process check: python tiny_model.py OUT_DIR, under accelerate / torchrun
@@ -63,24 +102,12 @@ if __name__ == "__main__":  # multi-process check: python tiny_model.py OUT_DIR,
     from safetensors.torch import save_file
 
     from amplify_wm.data.cache import build_sharded_cache
-    from amplify_wm.training.trainer import TrainConfig, Trainer, seed_everything
+    from amplify_wm.training.trainer import Trainer, seed_everything
 
     out = sys.argv[1]
     seed_everything(0)
     model = TinyRegressor(TinyConfig())
-    cfg = TrainConfig(
-        steps=6,
-        batch_size=4,
-        grad_accum=2,
-        lr=1e-2,
-        warmup_steps=2,
-        eval_every=3,
-        save_every=3,
-        log_every=1,
-        num_workers=0,
-        tracker="none",
-        progress=False,
-    )
+    cfg = train_config(steps=6, eval_every=3, save_every=3)
     trainer = Trainer(model, ToyData(), ToyData(VAL_SIZE, seed=1), cfg, out)
     rank = trainer.accelerator.process_index
     seen, dropout_noise = [], []
