@@ -27,6 +27,12 @@ def _outputs(folder) -> list[str]:
     return sorted(str(p.relative_to(folder)) for pat in ("*.hdf5", "*.partial") for p in folder.rglob(pat))
 
 
+def _record_one_demo(out, cameras: str) -> int:
+    """`amplify-wm data metaworld`: one button-press demo on ``cameras``, one worker, into ``out``."""
+    args = ["--tasks", "[button-press]", "--cameras", cameras, "--episodes", "1", "--workers", "1"]
+    return main(["data", "metaworld", *args, "--out_dir", str(out)])
+
+
 def _tracks(data, out, *extra) -> list[str]:
     return ["tracks", "--data", str(data), "--out_dir", str(out), "--workers", "1", *extra]
 
@@ -107,21 +113,7 @@ def test_unknown_task_exits_2_naming_it(tmp_path, capsys):
 
 def test_unknown_camera_exits_2_and_writes_no_task_file(tmp_path, capsys):
     out = tmp_path / "data"
-    argv = [
-        "data",
-        "metaworld",
-        "--tasks",
-        "[button-press]",
-        "--cameras",
-        "[cornr]",
-        "--episodes",
-        "1",
-        "--workers",
-        "1",
-        "--out_dir",
-        str(out),
-    ]
-    assert main(argv) == 2
+    assert _record_one_demo(out, "[cornr]") == 2
     err = capsys.readouterr().err
     assert "cornr" in err and "corner" in err
     assert _outputs(out) == []
@@ -240,21 +232,7 @@ def test_existing_task_file_made_with_other_settings(mw_copy, tmp_path, capsys):
     # Only the file check runs: the settings differ, so nothing is recorded.
     before = {p.name: os.stat(p).st_mtime_ns for p in mw_copy.glob("*.hdf5")}
     saved = load_config(MetaWorldDataConfig, mw_copy / "data_config.yaml")
-    argv = [
-        "data",
-        "metaworld",
-        "--tasks",
-        "[button-press]",
-        "--episodes",
-        "1",
-        "--cameras",
-        "[corner]",
-        "--workers",
-        "1",
-        "--out_dir",
-        str(mw_copy),
-    ]
-    assert main(argv) == 2
+    assert _record_one_demo(mw_copy, "[corner]") == 2
     err = capsys.readouterr().err
     assert "button-press.hdf5" in err and "--overwrite" in err
     assert {p.name: os.stat(p).st_mtime_ns for p in mw_copy.glob("*.hdf5")} == before

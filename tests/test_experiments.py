@@ -139,15 +139,8 @@ def test_the_experiments_config_with_an_unknown_camera_or_task_stops_before_any_
     from amplify_wm.cli import main
 
     out = tmp_path / "data"
-    argv = [
-        "data",
-        "metaworld",
-        "--config",
-        "configs/data/metaworld_experiments.yaml",
-        *override,
-        "--out_dir",
-        str(out),
-    ]
+    preset = "configs/data/metaworld_experiments.yaml"
+    argv = ["data", "metaworld", "--config", preset, *override, "--out_dir", str(out)]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert named in err and err.strip().count("\n") == 0  # one line naming it

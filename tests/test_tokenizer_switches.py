@@ -33,6 +33,15 @@ def tiny(**overrides) -> TokenizerConfig:
     return TokenizerConfig(**{**kwargs, **overrides})
 
 
+def same_weights(**changes) -> tuple[MotionTokenizer, MotionTokenizer]:
+    """The tiny tokenizer (seed 0) and one with ``changes`` that holds the same weights, both in eval mode."""
+    torch.manual_seed(0)
+    base = MotionTokenizer(tiny()).eval()
+    changed = MotionTokenizer(tiny(**changes)).eval()
+    changed.load_state_dict(base.state_dict())
+    return base, changed
+
+
 def block_tracks(b: int, moving: int, n: int = 100, horizon: int = 16, seed: int = 0) -> torch.Tensor:
     """(b 1 t n 2) a 10 x 10 grid whose first ``moving`` points slide 2 px per step; the rest stay."""
     g = torch.Generator().manual_seed(seed)
@@ -52,10 +61,7 @@ def moving_mask(tracks: torch.Tensor) -> torch.Tensor:  # (b n) bool
 
 
 def test_focal_loss_equals_the_hand_computation():
-    torch.manual_seed(0)
-    plain = MotionTokenizer(tiny()).eval()
-    focal = MotionTokenizer(tiny(focal_gamma=2.0)).eval()
-    focal.load_state_dict(plain.state_dict())
+    plain, focal = same_weights(focal_gamma=2.0)
     tracks = block_tracks(2, moving=30)
     with torch.no_grad():
         logits = plain.decode_logits(plain.quantize(tracks)[0], tracks[:, :, 0])  # (b v s n c)
@@ -126,10 +132,7 @@ def test_training_loss_is_the_cross_entropy_of_the_points_drawn():
 
 
 def test_validation_decodes_every_point_whatever_the_training_sample():
-    torch.manual_seed(0)
-    full = MotionTokenizer(tiny()).eval()
-    sampled = MotionTokenizer(tiny(train_points=8, moving_point_fraction=0.5)).eval()
-    sampled.load_state_dict(full.state_dict())
+    full, sampled = same_weights(train_points=8, moving_point_fraction=0.5)
     tracks = block_tracks(2, moving=30)
     with torch.no_grad():
         a, ma = full({keys.TRACKS: tracks})
@@ -161,10 +164,7 @@ def test_position_embeddings_depend_on_position_alone(tmp_path):
 
 
 def test_velocity_and_fsq_scales_rescale_exactly():
-    torch.manual_seed(0)
-    base = MotionTokenizer(tiny()).eval()
-    scaled = MotionTokenizer(tiny(velocity_scale=0.5, fsq_scale=3.0)).eval()
-    scaled.load_state_dict(base.state_dict())
+    base, scaled = same_weights(velocity_scale=0.5, fsq_scale=3.0)
     tracks = block_tracks(2, moving=30)
     with torch.no_grad():
         base.vel_in.weight.mul_(0.5)  # the same as reading velocities at half scale
