@@ -535,10 +535,36 @@ def test_lpips_is_unavailable_without_the_local_weights(tmp_path):
 
 
 # ---------------------------------------------------------------------- commands
+def _forward_on(tok_dir: Path, image_size: tuple[int, int]):
+    """A tiny forward model (random weights, a trainable 8-wide CNN at ``image_size``) on the 4 x 4-level
+    tokenizer in ``tok_dir``: its code table and fingerprint."""
+    from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
+    from amplify_wm.models.tokenizer import MotionTokenizer
+    from amplify_wm.pretrained import fingerprint
+
+    cond = ConditioningConfig(
+        image_size=image_size, vision_arch="cnn", vision_weights="none", vision_frozen=False, vision_width=8
+    )
+    fwd = ForwardModel(
+        ForwardConfig(
+            cond=cond,
+            codebook_size=16,
+            code_length=15,
+            hidden=16,
+            layers=1,
+            heads=2,
+            code_dim=16,
+            tokenizer_path=str(tok_dir),
+            tokenizer_fingerprint=fingerprint(tok_dir),
+        )
+    )
+    fwd.set_code_table(MotionTokenizer.from_pretrained(tok_dir).code_table())
+    return fwd
+
+
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     """A tokenizer, a forward model on it and a motion video model (random weights), saved as the commands save them."""
-    from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
     from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
     from amplify_wm.pretrained import fingerprint
 
@@ -552,23 +578,7 @@ def stack(tmp_path_factory):
         dirs[name] = tok.save_pretrained(root / name)
     fp = fingerprint(dirs["tokenizer"])
     for name, tok_dir in (("forward", "tokenizer"), ("other_forward", "other_tokenizer")):
-        cond = ConditioningConfig(
-            image_size=(32, 32), vision_arch="cnn", vision_weights="none", vision_frozen=False, vision_width=8
-        )
-        fwd = ForwardModel(
-            ForwardConfig(
-                cond=cond,
-                codebook_size=16,
-                code_length=15,
-                hidden=16,
-                layers=1,
-                heads=2,
-                code_dim=16,
-                tokenizer_path=str(dirs[tok_dir]),
-                tokenizer_fingerprint=fingerprint(dirs[tok_dir]),
-            )
-        )
-        fwd.set_code_table(MotionTokenizer.from_pretrained(dirs[tok_dir]).code_table())
+        fwd = _forward_on(dirs[tok_dir], image_size=(32, 32))
         dirs[name] = fwd.save_pretrained(root / name, extra={"data": data, "text": text})
     cfg = VideoDiffusionConfig(
         **{
@@ -735,31 +745,13 @@ def eval_stack(stack, tmp_path_factory):
     """For `eval video` on the 128 px fixture data: a forward model at 128 px on the stack's tokenizer,
     the stack's random motion model, a copy whose motion path is zeroed (it reads codes and ignores
     them), and a text-only baseline."""
-    from amplify_wm.models.forward import ConditioningConfig, ForwardConfig, ForwardModel
-    from amplify_wm.models.tokenizer import MotionTokenizer
-    from amplify_wm.pretrained import fingerprint, read_model_config
+    from amplify_wm.pretrained import read_model_config
 
     root = tmp_path_factory.mktemp("eval_stack")
     meta = read_model_config(stack["video"])
     extra = {"data": meta["data"], "text": meta["text"]}
     torch.manual_seed(1)
-    cond = ConditioningConfig(
-        image_size=(128, 128), vision_arch="cnn", vision_weights="none", vision_frozen=False, vision_width=8
-    )
-    fwd = ForwardModel(
-        ForwardConfig(
-            cond=cond,
-            codebook_size=16,
-            code_length=15,
-            hidden=16,
-            layers=1,
-            heads=2,
-            code_dim=16,
-            tokenizer_path=str(stack["tokenizer"]),
-            tokenizer_fingerprint=fingerprint(stack["tokenizer"]),
-        )
-    )
-    fwd.set_code_table(MotionTokenizer.from_pretrained(stack["tokenizer"]).code_table())
+    fwd = _forward_on(stack["tokenizer"], image_size=(128, 128))
     dirs = {"forward": fwd.save_pretrained(root / "forward", extra=extra), "video": stack["video"]}
     ignores = VideoDiffusion.from_pretrained(stack["video"])
     with torch.no_grad():  # every code embeds to 0: the context no longer depends on the codes
