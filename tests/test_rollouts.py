@@ -19,34 +19,19 @@ from amplify_wm.errors import InputNotFound, UserError  # noqa: E402
 from policy.evaluate import EvalPolicyConfig, episode_seeds, evaluate_policy, task_specs  # noqa: E402
 from policy.rollouts import EpisodeSpec, ExpertPolicy, rollout  # noqa: E402
 
+QUIET = dict(num_workers=0, video=False, progress=False)  # no worker processes, videos or progress bars
+
 
 def _cfg(tmp_path, **kw) -> EvalPolicyConfig:
-    base = dict(
-        policy="expert",
-        tasks=["button-press"],
-        cameras=["corner"],
-        seeds=2,
-        max_env_steps=40,
-        num_workers=0,
-        video=False,
-        out_dir=str(tmp_path / "eval"),
-        progress=False,
-    )
-    return EvalPolicyConfig(**{**base, **kw})
+    """The expert on button-press in Meta-World: 2 seeds of at most 40 steps on the corner camera."""
+    base = dict(policy="expert", tasks=["button-press"], cameras=["corner"], seeds=2, max_env_steps=40)
+    return EvalPolicyConfig(**{**base, **QUIET, "out_dir": str(tmp_path / "eval"), **kw})
 
 
 def _libero_cfg(tmp_path, **kw) -> EvalPolicyConfig:
     """A LIBERO evaluation on the suite's own cameras, one frame per control step, no video unless asked."""
-    base = dict(
-        simulator="libero",
-        cameras=None,
-        frame_stride=1,
-        num_workers=0,
-        video=False,
-        out_dir=str(tmp_path / "eval"),
-        progress=False,
-    )
-    return EvalPolicyConfig(**{**base, **kw})
+    base = dict(simulator="libero", cameras=None, frame_stride=1)
+    return EvalPolicyConfig(**{**base, **QUIET, "out_dir": str(tmp_path / "eval"), **kw})
 
 
 def test_batched_rollout_equals_sequential_for_the_expert():
