@@ -11,24 +11,14 @@ from amplify_wm.lazy import lazy_exports
 
 __version__ = "0.1.0"
 
-_EXPORTS = {
-    # models (one file each)
-    "MotionTokenizer": "amplify_wm.models.tokenizer",
-    "TokenizerConfig": "amplify_wm.models.tokenizer",
-    "ForwardModel": "amplify_wm.models.forward",
-    "ForwardConfig": "amplify_wm.models.forward",
-    "TrackRegressor": "amplify_wm.models.forward",
-    # data and tracks
-    "open_reader": "amplify_wm.data.sources",
-    "read_tracks": "amplify_wm.tracks.io",
-    "draw_tracks": "amplify_wm.tracks.viz",
-    "plan_tracks": "amplify_wm.planning",
-    # metrics (paper Table 1)
-    "track_metrics": "amplify_wm.metrics",
-    "moving_points": "amplify_wm.metrics",
+_EXPORTS = {  # module -> the public names it defines
+    "amplify_wm.models.tokenizer": ("MotionTokenizer", "TokenizerConfig"),
+    "amplify_wm.models.forward": ("ForwardModel", "ForwardConfig", "TrackRegressor"),
+    "amplify_wm.data.sources": ("open_reader",),
+    "amplify_wm.tracks.io": ("read_tracks",),
+    "amplify_wm.tracks.viz": ("draw_tracks",),
+    "amplify_wm.planning": ("plan_tracks",),
+    "amplify_wm.metrics": ("track_metrics", "moving_points"),
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS, globals())

@@ -7,8 +7,12 @@ import importlib
 from collections.abc import Callable
 
 
-def lazy_exports(package: str, exports: dict[str, str], namespace: dict) -> tuple[Callable, Callable]:
-    """``exports`` maps a public name to the module defining it; returns ``(__getattr__, __dir__)``."""
+def lazy_exports(package: str, modules: dict[str, tuple[str, ...]], namespace: dict) -> tuple[Callable, Callable, list]:
+    """``modules`` maps each module to the public names it defines; returns ``(__getattr__, __dir__,
+    __all__)`` for the package."""
+    exports = {name: module for module, names in modules.items() for name in names}
+    if len(exports) != sum(len(names) for names in modules.values()):
+        raise ValueError(f"{package}: a public name is listed under two modules")
 
     def __getattr__(name: str):
         if name in exports:
@@ -18,4 +22,4 @@ def lazy_exports(package: str, exports: dict[str, str], namespace: dict) -> tupl
     def __dir__() -> list[str]:
         return sorted(set(namespace) | set(exports))
 
-    return __getattr__, __dir__
+    return __getattr__, __dir__, sorted(exports)

@@ -11,28 +11,15 @@ from __future__ import annotations
 
 from amplify_wm.lazy import lazy_exports
 
-_EXPORTS = {
-    # the policy at run time (policy.runtime) and its bundle directory (policy.bundle)
-    "AmplifyPolicy": "policy.runtime",
-    "save_bundle": "policy.bundle",
-    "read_bundle": "policy.bundle",
-    # how chunks become actions: ACT's temporal ensembling or open-loop chunks (policy.ensemble)
-    "ExecutionConfig": "policy.ensemble",
-    "TemporalEnsembler": "policy.ensemble",
-    # the inverse dynamics model (policy.inverse)
-    "InverseDynamics": "policy.inverse",
-    "InverseConfig": "policy.inverse",
-    # closed-loop evaluation (policy.episodes, policy.rollouts, policy.evaluate, policy.libero_eval)
-    "EpisodeSpec": "policy.episodes",
-    "ExpertPolicy": "policy.rollouts",
-    "rollout": "policy.rollouts",
-    "EvalPolicyConfig": "policy.evaluate",
-    "evaluate_policy": "policy.evaluate",
-    "episode_seeds": "policy.evaluate",
-    "LiberoEvalConfig": "policy.libero_eval",
+_EXPORTS = {  # module -> the public names it defines
+    "policy.runtime": ("AmplifyPolicy",),
+    "policy.bundle": ("save_bundle", "read_bundle"),
+    "policy.ensemble": ("ExecutionConfig", "TemporalEnsembler"),
+    "policy.inverse": ("InverseDynamics", "InverseConfig"),
+    "policy.episodes": ("EpisodeSpec",),
+    "policy.rollouts": ("ExpertPolicy", "rollout"),
+    "policy.evaluate": ("EvalPolicyConfig", "evaluate_policy", "episode_seeds"),
+    "policy.libero_eval": ("LiberoEvalConfig",),
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS, globals())

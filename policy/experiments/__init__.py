@@ -41,22 +41,12 @@ from __future__ import annotations
 
 from amplify_wm.lazy import lazy_exports
 
-_EXPORTS = {
-    "ExperimentConfig": "policy.experiments.config",
-    "ForwardSpec": "policy.experiments.config",
-    "RunSpec": "policy.experiments.config",
-    "SplitConfig": "policy.experiments.config",
-    "plan_experiment": "policy.experiments.plan",
-    "eval_task_keys": "policy.experiments.plan",
-    "run_train_tasks": "policy.experiments.plan",
-    "run_experiment": "policy.experiments.run",
-    "results_table": "policy.experiments.table",
-    "short_task_names": "policy.experiments.table",
-    "method_differences": "policy.experiments.table",
-    "plot_results": "policy.experiments.plot",
+_EXPORTS = {  # module -> the public names it defines
+    "policy.experiments.config": ("ExperimentConfig", "ForwardSpec", "RunSpec", "SplitConfig"),
+    "policy.experiments.plan": ("plan_experiment", "eval_task_keys", "run_train_tasks"),
+    "policy.experiments.run": ("run_experiment",),
+    "policy.experiments.table": ("results_table", "short_task_names", "method_differences"),
+    "policy.experiments.plot": ("plot_results",),
 }
 
-__all__ = sorted(_EXPORTS)
-
-
-__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS, globals())
+__getattr__, __dir__, __all__ = lazy_exports(__name__, _EXPORTS, globals())
