@@ -46,7 +46,7 @@ from amplify_wm.data import keys
 from amplify_wm.data.cache import CachedRows, build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
-from amplify_wm.data.inputs import check_data_fits, make_inputs
+from amplify_wm.data.inputs import check_data_fits, make_inputs, true_codes
 from amplify_wm.data.reader import DataError
 from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES, ForwardModel
@@ -126,27 +126,6 @@ def _read_codes(path: Path, n: int, what: str) -> torch.Tensor:
     if len(codes) != n:
         raise DataError(f"{path}: {len(codes)} {what} for {n} windows; delete the stale cache file")
     return codes
-
-
-def tokenizer_codes(
-    tokenizer: MotionTokenizer, tokenizer_fp: str, data: DataConfig, split: str, cache_dir: str
-) -> torch.Tensor:
-    """(windows l) int64: the frozen tokenizer's codes of every window's true tracks (cached)."""
-    device = next(tokenizer.parameters()).device
-    image_conditioned = tokenizer.config.image_conditioned
-    fields = (keys.TRACKS, keys.IMAGES) if image_conditioned else (keys.TRACKS,)
-    windows = WindowDataset(data, split, fields)
-
-    @torch.no_grad()
-    def encode(batch: dict) -> torch.Tensor:
-        images = batch[keys.IMAGES].to(device) if image_conditioned else None
-        return tokenizer.encode(batch[keys.TRACKS].to(device), images)
-
-    key = cache_key({"data": to_dict(data), "split": split, "tokenizer": tokenizer_fp})
-    path = build_sharded_cache(
-        Path(cache_dir) / f"inverse_codes_{key}.h5", CODES, windows, encode, np.int64, batch_size=64
-    )
-    return _read_codes(path, len(windows), "codes")
 
 
 def forward_plans(
@@ -363,10 +342,7 @@ def train_inverse(cfg: TrainInverseConfig) -> dict:
     if cfg.train.resume and _finished(out / "phase1", cfg.train.steps):
         log.info("phase 1 finished before (%s): not retrained", out / "phase1" / "model")
     else:
-        codes = {
-            s: tokenizer_codes(tokenizer, tokenizer_fp, cfg.data, s, cfg.cache_dir) if tokenizer else None
-            for s in splits
-        }
+        codes = {s: true_codes(tokenizer, cfg.data, s, cfg.cache_dir) if tokenizer else None for s in splits}
         result["phase1"] = _run_phase(model, cfg, cfg.train, 1, {**{"val": None}, **codes})
     final = out / "phase1" / "model"
     # 4. Phase 2 on the frozen forward model's greedy plans, from phase 1's weights.

@@ -37,7 +37,7 @@ from amplify_wm.data import keys
 from amplify_wm.data.cache import build_sharded_cache
 from amplify_wm.data.dataset import DataConfig, WindowDataset
 from amplify_wm.data.hdf5 import open_h5
-from amplify_wm.data.inputs import encode_codes  # the forward stage's cache keys: one file for both
+from amplify_wm.data.inputs import true_codes  # the forward stage's caches: one file for both
 from amplify_wm.data.reader import DataError
 from amplify_wm.models.encoders import TextEncoderConfig
 from amplify_wm.models.forward import CODES, TEXT_EMB
@@ -48,23 +48,6 @@ from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VIDEO, cl
 from video_diffusion.text import TextTokenCache
 
 log = logging.getLogger(__name__)
-
-
-def true_track_codes(data: DataConfig, split: str, tokenizer: MotionTokenizer, cache_dir: str) -> torch.Tensor:
-    """(windows q) int64: the frozen tokenizer's codes of every window's true tracks, cached."""
-    where = {"data": to_dict(data), "split": split}
-    key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
-    fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
-    path = build_sharded_cache(
-        Path(cache_dir) / f"codes_{key}.h5",
-        CODES,
-        WindowDataset(data, split, fields),
-        lambda batch: encode_codes(tokenizer, batch),
-        np.int64,
-        batch_size=64,
-    )
-    with open_h5(path) as f:
-        return torch.from_numpy(f[CODES][:])
 
 
 def decode_codes(tokenizer: MotionTokenizer, codes: torch.Tensor) -> torch.Tensor:
@@ -83,7 +66,8 @@ def plan_tracks(tokenizer: MotionTokenizer, codes: torch.Tensor, horizon: int, f
 def plan_tracks_cache(
     data: DataConfig, split: str, tokenizer: MotionTokenizer, codes: torch.Tensor, cache_dir: str, future_frames: int
 ) -> Path:
-    """HDF5 of (windows f n 2) float16: the split's true codes (``true_track_codes``) decoded by ``plan_tracks``."""
+    """HDF5 of (windows f n 2) float16: the split's true codes (``amplify_wm.data.inputs.true_codes``)
+    decoded by ``plan_tracks``."""
     where = {"data": to_dict(data), "split": split, "future_frames": future_frames, "decoded": "plan_tracks"}
     key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
     return build_sharded_cache(
@@ -224,7 +208,7 @@ def make_clips(
         states = text.get(windows.instructions)
         if forward_text is not None:
             text_emb = text_embeddings(forward_text, windows.instructions, cache_dir)
-    codes = true_track_codes(data, split, tokenizer, cache_dir) if tokenizer is not None else None
+    codes = true_codes(tokenizer, data, split, cache_dir) if tokenizer is not None else None
     plans = None
     if model_cfg.geometry == "warp":
         if tokenizer is None:

@@ -84,6 +84,25 @@ def encode_codes(tokenizer: MotionTokenizer, batch: dict) -> torch.Tensor:
     return tokenizer.encode(batch[keys.TRACKS].to(device), None if images is None else images.to(device))
 
 
+def true_codes(tokenizer: MotionTokenizer, data: DataConfig, split: str, cache_dir: str) -> torch.Tensor:
+    """(windows l) int64: the frozen tokenizer's codes of every window's true tracks, kept in memory (8
+    bytes a code). Cached once per (tokenizer weights, data, split), one file for every model that reads them."""
+    key = cache_key(
+        {"data": to_dict(data), "split": split, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict()
+    )
+    fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
+    path = build_sharded_cache(
+        Path(cache_dir) / f"codes_{key}.h5",
+        CODES,
+        WindowDataset(data, split, fields),
+        lambda batch: encode_codes(tokenizer, batch),
+        np.int64,
+        batch_size=64,
+    )
+    with open_h5(path) as f:
+        return torch.from_numpy(f[CODES][:])
+
+
 def make_inputs(
     model, data: DataConfig, split: str, text_cfg: TextEncoderConfig, cache_dir: str, tokenizer: MotionTokenizer | None
 ) -> ForwardDataset:
@@ -102,20 +121,7 @@ def make_inputs(
     with PartialState(cpu=not torch.cuda.is_available()).main_process_first():  # a few texts: one process
         text = text_embeddings(text_cfg, windows.instructions, cache_dir)
     where = {"data": to_dict(data), "split": split}
-    codes = None
-    if tokenizer is not None:
-        key = cache_key({**where, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict())
-        tok_fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
-        path = build_sharded_cache(
-            Path(cache_dir) / f"codes_{key}.h5",
-            CODES,
-            WindowDataset(data, split, tok_fields),
-            lambda batch: encode_codes(tokenizer, batch),
-            np.int64,
-            batch_size=64,
-        )
-        with open_h5(path) as f:
-            codes = torch.from_numpy(f[CODES][:])  # (windows l) int64: 8 bytes per code, kept in memory
+    codes = true_codes(tokenizer, data, split, cache_dir) if tokenizer is not None else None
     features = None
     if cond.vision_frozen:  # a frozen encoder gives the same tokens every epoch: compute them once
         key = cache_key({**where, "cond": to_dict(cond)}, model.cond.vision.state_dict())

@@ -11,7 +11,7 @@ a - action dim, p - image tokens, c - token width.
 
 Offline, on demonstration windows (frame, proprio, the expert's next ``chunk_size`` actions),
 through the inverse stage's own input pipeline (``make_inverse_inputs``) and caches
-(``tokenizer_codes``, ``forward_plans``):
+(``amplify_wm.data.inputs.true_codes``, ``forward_plans``):
 
 1. groups: the held-out tasks of the experiment, every episode (split ``all``: the inverse
    models saw none of them), from the experiment's data; the training tasks' validation episodes
@@ -54,6 +54,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parents[2]))
 from amplify_wm.config import atomic_write_text, build_config, load_config, to_dict  # noqa: E402
 from amplify_wm.data import keys  # noqa: E402
 from amplify_wm.data.dataset import DataConfig, WindowDataset, split_episodes  # noqa: E402
+from amplify_wm.data.inputs import true_codes  # noqa: E402
 from amplify_wm.data.sources import open_reader  # noqa: E402
 from amplify_wm.models.encoders import TextEncoderConfig  # noqa: E402
 from amplify_wm.models.forward import CODES, IMAGE_FEATURES  # noqa: E402
@@ -64,7 +65,7 @@ from amplify_wm.models.tokenizer import (
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from policy.experiments import ExperimentConfig  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
-from policy.train import TrainInverseConfig, forward_plans, load_forward, make_inverse_inputs, tokenizer_codes  # noqa: E402
+from policy.train import TrainInverseConfig, forward_plans, load_forward, make_inverse_inputs  # noqa: E402
 
 log = logging.getLogger("zero_shot_diagnosis")
 CONDITIONS = ("true_codes", "plans", "zero_motion", "bc", "zero_action")
@@ -163,9 +164,9 @@ def token_accuracy(plans: torch.Tensor, true: torch.Tensor, rows: np.ndarray) ->
 # ---------------------------------------------------------------------- 3. the groups
 def diagnose_group(name: str, data: DataConfig, split: str, models: dict, args, forward_val: float) -> dict:
     t0 = time.time()
-    amplify, bc, tokenizer, tok_fp = models["amplify"], models["bc"], models["tokenizer"], models["tokenizer_fp"]
+    amplify, bc, tokenizer = models["amplify"], models["bc"], models["tokenizer"]
     # 1. Codes of every window: the tokenizer's of the true tracks, the forward model's greedy plans.
-    true = tokenizer_codes(tokenizer, tok_fp, data, split, args.cache_dir)
+    true = true_codes(tokenizer, data, split, args.cache_dir)
     plans = forward_plans(models["forward"], models["forward_fp"], models["text"], data, split, args.cache_dir)
     inputs = make_inverse_inputs(amplify, data, split, None, args.cache_dir)
     windows = inputs.windows
