@@ -61,7 +61,7 @@ def shape(root: Path) -> dict:
         "preset_files": len(presets),
         "preset_lines": text_lines(presets),
         "document_lines": {name: text_lines([p]) for name, p in docs.items() if p.is_file()},
-        "fmt_skip_markers": sum("# fmt: skip" in line for line in lines),
+        "fmt_skip_markers": sum(line.rstrip().endswith("# fmt: skip") for line in lines),
         "python_lines_over_120": sum(len(line) > 120 for line in lines),
         "duplicates": duplicate_pairs(root),
     }
