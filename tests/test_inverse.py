@@ -360,8 +360,10 @@ def test_train_inverse_end_to_end_two_phases_and_resume(mw_data, mw_tracks, tmp_
     assert meta["config"]["forward_fingerprint"] == fingerprint(fwd)
     assert meta["config"]["tokenizer_fingerprint"] == fingerprint(tok)
     assert meta["config"]["proprio_dim"] == 4 and meta["config"]["action_dim"] == 4
-    caches = sorted(p.name.split("_")[1] for p in (tmp_path / "cache").glob("inverse_*.h5"))
-    assert caches == ["codes", "plans"]  # one per kind: no validation split here
+    # One cache per kind, no validation split here: the plans, and the true tracks' codes in the file
+    # every model of this tokenizer and data shares.
+    assert len(list((tmp_path / "cache").glob("inverse_plans_*.h5"))) == 1
+    assert len(list((tmp_path / "cache").glob("codes_*.h5"))) == 1
     model = InverseDynamics.from_pretrained(out / "model")
     assert model.tokenizer_fingerprint == fingerprint(tok) and model.use_codes and model.chunk_size == 16
     # The plans are the forward model's greedy codes of those windows.
