@@ -51,15 +51,17 @@ import torch
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from amplify_wm.commands.forward import TrainForwardConfig  # noqa: E402
+from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
 from amplify_wm.config import derive_field, load_config, to_dict  # noqa: E402
-from amplify_wm.encoders import WeightsUnavailable, make_text_encoder  # noqa: E402
-from amplify_wm.forward import ForwardModel  # noqa: E402
-from amplify_wm.stages.forward import TrainForwardConfig, fingerprint  # noqa: E402
-from amplify_wm.stages.tokenizer import TrainTokenizerConfig, with_view_names  # noqa: E402
-from amplify_wm.tokenizer import MotionTokenizer  # noqa: E402
+from amplify_wm.models.encoders import WeightsUnavailable, make_text_encoder  # noqa: E402
+from amplify_wm.models.forward import ForwardModel  # noqa: E402
+from amplify_wm.models.tokenizer import MotionTokenizer  # noqa: E402
+from amplify_wm.pretrained import bind_tokenizer, fingerprint  # noqa: E402
+from policy.bundle import save_bundle  # noqa: E402
 from policy.inverse import InverseDynamics  # noqa: E402
-from policy.policy import AmplifyPolicy, save_bundle  # noqa: E402
-from policy.stages import TrainInverseConfig  # noqa: E402
+from policy.runtime import AmplifyPolicy  # noqa: E402
+from policy.train import TrainInverseConfig  # noqa: E402
 
 CASES = ("tiny", "tiny_bc", "paper")
 PAPER_HZ = 20.0  # the paper's (and the data's) control rate: 80 Hz simulator / frame_stride 4
@@ -106,8 +108,9 @@ def no_pretrained(vision_cfg):
     return dataclasses.replace(vision_cfg, vision_weights="none")  # ImageNet weights are not on this machine
 
 
-def build_stages(size: str, root: Path, use_codes: bool,
-                 world: tuple[Path, Path] | None = None) -> tuple[dict[str, Path | None], bool]:  # fmt: skip
+def build_stages(
+    size: str, root: Path, use_codes: bool, world: tuple[Path, Path] | None = None
+) -> tuple[dict[str, Path | None], bool]:
     """Seeded random tokenizer / forward / inverse model dirs under ``root`` (tokenizer and forward
     only when ``use_codes``); also whether the text encoder's weights are here. ``world`` =
     (tokenizer, forward) model dirs of trained models to use instead of random ones (the inverse
@@ -135,15 +138,13 @@ def build_stages(size: str, root: Path, use_codes: bool,
             text_here, text_dim = False, TEXT_DIMS[fwd_cfg.text.name]
         m = fwd_cfg.model
         m = dataclasses.replace(m, cond=derive_field(no_pretrained(m.cond), "text_dim", text_dim, "model.cond"))
-        m = derive_field(m, "codebook_size", tok.codebook_size, "model")
-        m = derive_field(m, "code_length", tok.config.codes, "model")
-        m = derive_field(m, "code_dim", tok.config.hidden, "model")
-        m = dataclasses.replace(m, tokenizer_path=str(dirs["tokenizer"]), tokenizer_fingerprint=tok_fp)
+        m = bind_tokenizer(m, tok, tok_fp, dirs["tokenizer"], fwd_cfg.data.sample_views, fwd_cfg.data.horizon)
         fwd = ForwardModel(m)
         if m.code_inputs == "tokenizer":
             fwd.set_code_table(tok.code_table())
-        dirs["forward"] = fwd.save_pretrained(root / "forward", extra={"data": to_dict(fwd_cfg.data),
-                                                                       "text": to_dict(fwd_cfg.text)})  # fmt: skip
+        dirs["forward"] = fwd.save_pretrained(
+            root / "forward", extra={"data": to_dict(fwd_cfg.data), "text": to_dict(fwd_cfg.text)}
+        )
         del fwd
     # 3. Inverse model: the stage's _model_config (dims from the data, codes from the tokenizer),
     #    phase 2's forward fingerprint, and the normalisation statistics of `action_norm none`.
@@ -152,14 +153,12 @@ def build_stages(size: str, root: Path, use_codes: bool,
     m = derive_field(m, "proprio_dim", proprio_dim, "model")
     m = derive_field(m, "action_dim", action_dim, "model")
     if use_codes:
-        m = derive_field(m, "codebook_size", tok.codebook_size, "model")
-        m = derive_field(m, "code_length", tok.config.codes, "model")
-        m = derive_field(m, "code_dim", tok.config.hidden, "model")
-        m = dataclasses.replace(m, tokenizer_path=str(dirs["tokenizer"]), tokenizer_fingerprint=tok_fp,
-                                forward_path=str(dirs["forward"]), forward_fingerprint=fingerprint(dirs["forward"]))  # fmt: skip
+        m = bind_tokenizer(m, tok, tok_fp, dirs["tokenizer"], inv_cfg.data.sample_views, inv_cfg.data.horizon)
+        m = dataclasses.replace(m, forward_path=str(dirs["forward"]), forward_fingerprint=fingerprint(dirs["forward"]))
     inv = InverseDynamics(m)
-    inv.set_normalization(torch.zeros(proprio_dim), torch.ones(proprio_dim), -torch.ones(action_dim),
-                          torch.ones(action_dim))  # fmt: skip
+    inv.set_normalization(
+        torch.zeros(proprio_dim), torch.ones(proprio_dim), -torch.ones(action_dim), torch.ones(action_dim)
+    )
     if use_codes:
         inv.set_code_table(tok.code_table())
     dirs["inverse"] = inv.save_pretrained(root / "inverse", extra={"data": to_dict(inv_cfg.data), "phase": 2})
@@ -191,9 +190,14 @@ class PartTimer:
 def observations(policy: AmplifyPolicy, n: int) -> list[dict]:
     g = np.random.default_rng(0)
     h, w = policy.image_size
-    return [{"images": {c: g.integers(0, 256, (1, h, w, 3), dtype=np.uint8) for c in policy.cameras},
-             "proprio": g.standard_normal((1, policy.proprio_dim)).astype(np.float32),
-             "instruction": [INSTRUCTION]} for _ in range(n)]  # fmt: skip
+    return [
+        {
+            "images": {c: g.integers(0, 256, (1, h, w, 3), dtype=np.uint8) for c in policy.cameras},
+            "proprio": g.standard_normal((1, policy.proprio_dim)).astype(np.float32),
+            "instruction": [INSTRUCTION],
+        }
+        for _ in range(n)
+    ]
 
 
 def parameters(module: torch.nn.Module, vision_prefix: str | None = None) -> dict:
@@ -205,13 +209,10 @@ def parameters(module: torch.nn.Module, vision_prefix: str | None = None) -> dic
     return out
 
 
-def bench_case(case: str, steps: int, warmup: int) -> dict:
-    size, use_codes = case.removesuffix("_bc"), not case.endswith("_bc")
-    out: dict = {"case": case, "kind": "amplify" if use_codes else "bc",
-                 "configs": [f"configs/{s}/{size}.yaml" for s in (("tokenizer", "forward") if use_codes else ())]
-                 + [f"configs/inverse/{size}.yaml"]}  # fmt: skip
+def build_policy(case: str, size: str, use_codes: bool, out: dict) -> tuple[AmplifyPolicy, bool]:
+    """Stages, bundle, policy (``out`` gets the bundle's size and the build and load seconds); also
+    whether the text encoder's weights are here."""
     with tempfile.TemporaryDirectory(prefix=f"bench_policy_{case}_") as tmp:
-        # 1. Stages, bundle, policy.
         t0 = time.perf_counter()
         dirs, text_here = build_stages(size, Path(tmp) / "stages", use_codes)
         bundle = save_bundle(Path(tmp) / "bundle", dirs["tokenizer"], dirs["forward"], dirs["inverse"])
@@ -228,8 +229,17 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         out["build_and_save_s"] = t1 - t0
         out["load_s"] = time.perf_counter() - t1
     # The weights are in memory now; the temporary directory (bundle included) is gone.
-    out["text_encoder"] = (None if not use_codes else
-                           f"{policy.desc['text']['name']} ({'real' if text_here else 'stand-in: weights not here'})")  # fmt: skip
+    return policy, text_here
+
+
+def describe(policy: AmplifyPolicy, use_codes: bool, text_here: bool) -> dict:
+    """The policy's text encoder, inputs, outputs and parameters per stage."""
+    out: dict = {}
+    out["text_encoder"] = (
+        None
+        if not use_codes
+        else f"{policy.desc['text']['name']} ({'real' if text_here else 'stand-in: weights not here'})"
+    )
     out["text_embedding_cached"] = use_codes  # TextEmbeddingCache in the policy: one encode per instruction
     out["cameras"], out["image_size"] = policy.cameras, list(policy.image_size)
     out["chunk_size"], out["proprio_dim"], out["action_dim"] = policy.chunk_size, policy.proprio_dim, policy.action_dim
@@ -239,7 +249,11 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         out["parameters"]["tokenizer"] = parameters(policy.tokenizer)
         out["codes_per_plan"] = policy.forward.config.code_length
     out["parameters"]["all_stages"] = sum(v["total"] for v in out["parameters"].values())
-    # 2. The parts, timed inside the real select_action.
+    return out
+
+
+def time_steps(policy: AmplifyPolicy, use_codes: bool, n: int) -> tuple[list, list, list]:
+    """``n`` control steps: the wall and CPU seconds of each ``select_action`` and of its parts."""
     timer = PartTimer()
     if use_codes:
         timer.wrap(policy._text, "get", "text_embedding")
@@ -249,7 +263,7 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
     timer.wrap(policy.inverse, "predict", "inverse_predict")
     timer.wrap(policy.inverse, "image_tokens", "inverse_image_encoder")
     timer.wrap(policy.executor, "update", "ensembler_update")
-    obs = observations(policy, warmup + steps)
+    obs = observations(policy, n)
     policy.reset(n_envs=1)
     totals, cpu, parts, actions = [], [], [], []
     for o in obs:
@@ -261,37 +275,71 @@ def bench_case(case: str, steps: int, warmup: int) -> dict:
         parts.append(timer.now)
         actions.append(action)
     assert tuple(actions[-1].shape) == (1, policy.action_dim) and torch.isfinite(torch.cat(actions)).all()
+    return totals, cpu, parts
+
+
+def summarise(totals: list, cpu: list, parts: list, steps: int, warmup: int) -> dict:
+    """Milliseconds per step and per part, and the control rate against the paper's."""
     run_total, run_parts = totals[warmup:], parts[warmup:]
-    # 3. Summaries (ms).
     ms = 1000.0
-    out["first_step_ms"] = ms * totals[0]  # the instruction's embedding is encoded here, once
+    out: dict = {"first_step_ms": ms * totals[0]}  # the instruction's embedding is encoded here, once
     out["steps_timed"], out["warmup_steps"] = steps, warmup
-    out["select_action_ms"] = {"median": ms * median(run_total), "p90": ms * p90(run_total),
-                               "min": ms * min(run_total), "max": ms * max(run_total)}  # fmt: skip
+    out["select_action_ms"] = {
+        "median": ms * median(run_total),
+        "p90": ms * p90(run_total),
+        "min": ms * min(run_total),
+        "max": ms * max(run_total),
+    }
     # CPU seconds of this process per step (all its threads): less moved by other jobs than wall time.
     out["select_action_cpu_ms_median"] = ms * median(cpu[warmup:])
     split = {}
-    for name in run_parts[0]:
-        xs = [p[name] for p in run_parts]
+    for name in dict.fromkeys(k for p in run_parts for k in p):  # a step may skip a part: the policy
+        xs = [p.get(name, 0.0) for p in run_parts]  # decodes only plans it has not decoded before
         split[name] = {"median": ms * median(xs), "p90": ms * p90(xs)}
     top = ("text_embedding", "plan_forward_generate", "plan_decode_tracks", "inverse_predict", "ensembler_update")
     other = [t - sum(p.get(k, 0.0) for k in top) for t, p in zip(run_total, run_parts)]
     split["other"] = {"median": ms * median(other), "p90": ms * p90(other)}
     out["split_ms"] = split
-    out["split_note"] = ("plan_image_encoder is inside plan_forward_generate; inverse_image_encoder inside "
-                         "inverse_predict; plan_decode_tracks only fills policy.last_tracks (videos), the "
-                         "inverse model does not read it")  # fmt: skip
+    out["split_note"] = (
+        "plan_image_encoder is inside plan_forward_generate; inverse_image_encoder inside "
+        "inverse_predict; plan_decode_tracks only fills policy.last_tracks (videos), the "
+        "inverse model does not read it"
+    )
     hz = 1.0 / median(run_total)
-    out["control_hz"] = {"median": hz, "p90_step": 1.0 / p90(run_total), "paper_hz": PAPER_HZ,
-                         "over_paper": hz / PAPER_HZ, "meets_paper_at_p90": 1.0 / p90(run_total) >= PAPER_HZ}  # fmt: skip
+    out["control_hz"] = {
+        "median": hz,
+        "p90_step": 1.0 / p90(run_total),
+        "paper_hz": PAPER_HZ,
+        "over_paper": hz / PAPER_HZ,
+        "meets_paper_at_p90": 1.0 / p90(run_total) >= PAPER_HZ,
+    }
+    return out
+
+
+def bench_case(case: str, steps: int, warmup: int) -> dict:
+    size, use_codes = case.removesuffix("_bc"), not case.endswith("_bc")
+    out: dict = {
+        "case": case,
+        "kind": "amplify" if use_codes else "bc",
+        "configs": [f"configs/{s}/{size}.yaml" for s in (("tokenizer", "forward") if use_codes else ())]
+        + [f"configs/inverse/{size}.yaml"],
+    }
+    # 1. Stages, bundle, policy.
+    policy, text_here = build_policy(case, size, use_codes, out)
+    out.update(describe(policy, use_codes, text_here))
+    # 2. The parts, timed inside the real select_action.
+    totals, cpu, parts = time_steps(policy, use_codes, warmup + steps)
+    # 3. Summaries (ms).
+    out.update(summarise(totals, cpu, parts, steps, warmup))
     out["rss_mb_after_run"] = rss_mb()
     out["peak_rss_mb"] = peak_rss_mb()  # this process: building, saving, loading and running
     return out
 
 
 def main() -> None:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)  # fmt: skip
+    parser = argparse.ArgumentParser(
+        description=__doc__.split("\n\n")[0], formatter_class=argparse.RawDescriptionHelpFormatter
+    )
     parser.add_argument("--cases", nargs="+", choices=CASES, default=list(CASES), help="what to time (default: all)")
     parser.add_argument("--steps", type=int, default=20, help="timed control steps per case (default 20)")
     parser.add_argument("--warmup", type=int, default=3, help="untimed control steps first (default 3)")
@@ -312,18 +360,25 @@ def main() -> None:
             raise SystemExit(f"bench_policy: case {case} failed (exit {proc.returncode})")
         cases.append(json.loads(proc.stdout.strip().splitlines()[-1]))
     result = {
-        "command": "OMP_NUM_THREADS=" + os.environ.get("OMP_NUM_THREADS", "<unset>") + " " + " ".join(
-            [".venv/bin/python", "benchmarks/bench_policy.py", *sys.argv[1:]]),
-        "machine": {"torch_threads": torch.get_num_threads(), "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
-                    "cpus": os.cpu_count(), "cuda": torch.cuda.is_available(), "torch": torch.__version__,
-                    "loadavg_before": [round(x, 2) for x in load_before],
-                    "loadavg_after": [round(x, 2) for x in os.getloadavg()],
-                    "note": "shared machine, other jobs running: latencies are upper bounds of an idle one"},
+        "command": "OMP_NUM_THREADS="
+        + os.environ.get("OMP_NUM_THREADS", "<unset>")
+        + " "
+        + " ".join([".venv/bin/python", "benchmarks/bench_policy.py", *sys.argv[1:]]),
+        "machine": {
+            "torch_threads": torch.get_num_threads(),
+            "omp_num_threads": os.environ.get("OMP_NUM_THREADS"),
+            "cpus": os.cpu_count(),
+            "cuda": torch.cuda.is_available(),
+            "torch": torch.__version__,
+            "loadavg_before": [round(x, 2) for x in load_before],
+            "loadavg_after": [round(x, 2) for x in os.getloadavg()],
+            "note": "shared machine, other jobs running: latencies are upper bounds of an idle one",
+        },
         "device": "cpu",
         "batch": 1,
         "execution": "temporal ensembling (a new chunk every step, decay 0.01), greedy KV-cached plan",
         "cases": cases,
-    }  # fmt: skip
+    }
     print(json.dumps(result, indent=2))
 
 

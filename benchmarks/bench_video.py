@@ -29,15 +29,16 @@ sys.path.insert(0, str(ROOT))
 
 from amplify_wm.config import build_config, load_config  # noqa: E402
 from amplify_wm.data.dataset import DataConfig  # noqa: E402
-from amplify_wm.encoders import TextEncoderConfig  # noqa: E402
-from amplify_wm.forward import CODES  # noqa: E402
-from amplify_wm.stages.forward import load_tokenizer  # noqa: E402
+from amplify_wm.models.encoders import TextEncoderConfig  # noqa: E402
+from amplify_wm.models.forward import CODES  # noqa: E402
+from amplify_wm.models.tokenizer import load_tokenizer  # noqa: E402
 from amplify_wm.training.trainer import default_collate  # noqa: E402
 from video_diffusion.data import make_clips  # noqa: E402
 from video_diffusion.metrics import psnr  # noqa: E402
 from video_diffusion.model import TEXT_MASK, TEXT_TOKENS, VIDEO, VideoDiffusion  # noqa: E402
-from video_diffusion.stages import TrainVideoConfig, load_video_model, resolve_model_config  # noqa: E402
+from video_diffusion.pipeline import load_video_model  # noqa: E402
 from video_diffusion.text import TextTokenCache  # noqa: E402
+from video_diffusion.train import TrainVideoConfig, resolve_model_config  # noqa: E402
 
 
 def median(xs):
@@ -50,7 +51,13 @@ def build(checkpoint: str | None):
     if checkpoint:
         model, meta, _ = load_video_model(checkpoint)
         tok, _ = load_tokenizer(model.config.tokenizer_path, model.config.tokenizer_fingerprint)
-        return model, build_config(DataConfig, meta["data"]), build_config(TextEncoderConfig, meta["text"]), tok, "trained"
+        return (
+            model,
+            build_config(DataConfig, meta["data"]),
+            build_config(TextEncoderConfig, meta["text"]),
+            tok,
+            "trained",
+        )
     tok = load_tokenizer(cfg.tokenizer)
     text = TextTokenCache(cfg.text, cfg.cache_dir)
     torch.manual_seed(0)
@@ -59,7 +66,7 @@ def build(checkpoint: str | None):
     return model.eval(), cfg.data, cfg.text, tok[0], "random"
 
 
-def main() -> None:
+def parse_args() -> argparse.Namespace:
     parser = argparse.ArgumentParser()
     parser.add_argument("--checkpoint", default=None)
     parser.add_argument("--clips", type=int, default=4)
@@ -69,16 +76,12 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=8)
     parser.add_argument("--train_steps", type=int, default=6)
     parser.add_argument("--cache_dir", default="runs/cache")
-    args = parser.parse_args()
-    torch.set_num_threads(1)
+    return parser.parse_args()
 
-    model, data, text_cfg, tokenizer, weights = build(args.checkpoint)
+
+def sampling(args: argparse.Namespace, model, val, picks: list[int]) -> dict:
+    """DDPM-100 vs DDIM-k, interleaved per clip, the same seed per clip: seconds per clip and PSNR."""
     c = model.config
-    text = TextTokenCache(text_cfg, args.cache_dir)
-    val = make_clips(data, "val", c, text, args.cache_dir, tokenizer)
-    picks = torch.linspace(0, len(val) - 1, args.clips).round().long().tolist()
-
-    # 1. Sampling: DDPM-100 vs DDIM-k, interleaved per clip, the same seed per clip.
     samplers = [("ddpm", c.train_timesteps, 0.0)] + [("ddim", k, eta) for k in args.ddim_steps for eta in args.ddim_eta]
     key = {(s, k, eta): f"{s}_{k}" + (f"_eta{eta:g}" if eta else "") for s, k, eta in samplers}
     seconds = {name: [] for name in key.values()}
@@ -89,19 +92,23 @@ def main() -> None:
         target = (batch[VIDEO][:, 1:] + 1) / 2
         for sampler, k, eta in samplers:
             t0 = time.perf_counter()
-            out = model.sample(cond, batch[VIDEO][:, 0], sampler, k, args.guidance, torch.Generator().manual_seed(n), eta=eta)
+            out = model.sample(
+                cond, batch[VIDEO][:, 0], sampler, k, args.guidance, torch.Generator().manual_seed(n), eta=eta
+            )
             seconds[key[sampler, k, eta]].append(time.perf_counter() - t0)
             scores[key[sampler, k, eta]].append(float(psnr((out + 1) / 2, target)[0]))
     ddpm = f"ddpm_{c.train_timesteps}"
-    sampling = {}
+    result = {}
     for name in seconds:
-        sampling[name] = {"seconds_per_clip": median(seconds[name]), "psnr": sum(scores[name]) / len(scores[name])}
+        result[name] = {"seconds_per_clip": median(seconds[name]), "psnr": sum(scores[name]) / len(scores[name])}
         if name != ddpm:
-            sampling[name]["speedup_vs_ddpm"] = median(seconds[ddpm]) / median(seconds[name])
-            sampling[name]["psnr_change_vs_ddpm_db"] = sampling[name]["psnr"] - sampling[ddpm]["psnr"]
+            result[name]["speedup_vs_ddpm"] = median(seconds[ddpm]) / median(seconds[name])
+            result[name]["psnr_change_vs_ddpm_db"] = result[name]["psnr"] - result[ddpm]["psnr"]
+    return result
 
-    # 2. Training throughput on real clips (items read and preprocessed in the loop).
-    train = make_clips(data, "train", c, text, args.cache_dir, tokenizer)
+
+def training(args: argparse.Namespace, model, train) -> dict:
+    """Training throughput on real clips (items read and preprocessed in the loop)."""
     model.train()
     opt = torch.optim.Adam(model.parameters(), lr=1e-4)
     times = []
@@ -116,15 +123,36 @@ def main() -> None:
         opt.zero_grad(set_to_none=True)
         times.append(time.perf_counter() - t0)
     step_s = median(times[1:] if len(times) > 1 else times)  # the first step pays for allocation
+    return {"batch": args.batch, "seconds_per_step": step_s, "samples_per_s": args.batch / step_s}
 
-    print(json.dumps({
-        "weights": weights, "checkpoint": args.checkpoint, "threads": torch.get_num_threads(),
-        "image_size": list(c.image_size), "frames_generated": c.future_frames,
-        "parameters": sum(p.numel() for p in model.parameters()), "clips": len(picks), "guidance": args.guidance,
-        "sampling_batch1": sampling,
-        "training": {"batch": args.batch, "seconds_per_step": step_s, "samples_per_s": args.batch / step_s},
+
+def main() -> None:
+    args = parse_args()
+    torch.set_num_threads(1)
+    model, data, text_cfg, tokenizer, weights = build(args.checkpoint)
+    c = model.config
+    text = TextTokenCache(text_cfg, args.cache_dir)
+    val = make_clips(data, "val", c, text, args.cache_dir, tokenizer)
+    picks = torch.linspace(0, len(val) - 1, args.clips).round().long().tolist()
+    # 1. Sampling: DDPM-100 vs DDIM-k.
+    sampled = sampling(args, model, val, picks)
+    # 2. Training throughput on real clips.
+    trained = training(args, model, make_clips(data, "train", c, text, args.cache_dir, tokenizer))
+    # 3. The JSON, with peak memory.
+    result = {
+        "weights": weights,
+        "checkpoint": args.checkpoint,
+        "threads": torch.get_num_threads(),
+        "image_size": list(c.image_size),
+        "frames_generated": c.future_frames,
+        "parameters": sum(p.numel() for p in model.parameters()),
+        "clips": len(picks),
+        "guidance": args.guidance,
+        "sampling_batch1": sampled,
+        "training": trained,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
-    }, indent=2))  # fmt: skip
+    }
+    print(json.dumps(result, indent=2))
 
 
 if __name__ == "__main__":

@@ -33,7 +33,7 @@ T5_SMALL_DIM = 512  # the paper's text embedding (T5-small's width; the preset's
 LIBERO_PROPRIO_DIM, LIBERO_ACTION_DIM = 9, 7  # amplify_wm.data.libero: 7 joints + 2 gripper; 7-d actions
 EXPERIMENTS_CODE_DIM = 128  # the experiments tokenizer's width (configs/tokenizer/experiments.yaml)
 PAPER = {"tokenizer": 31e6, "forward": 70e6, "inverse": 57e6}  # paper Table "Hyperparameters"
-AVDC_METAWORLD = 201_087_649  # AVDC's UnetMW (flow-diffusion/AVDC 176fbe1), counted by instantiating it (issue 18)
+AVDC_METAWORLD = 201_087_649  # AVDC's UnetMW (flow-diffusion/AVDC 176fbe1), counted by instantiating it
 
 
 def _no_weights(vision):
@@ -42,15 +42,15 @@ def _no_weights(vision):
 
 def paper_models() -> dict[str, torch.nn.Module]:
     """The paper presets' models (and the AVDC-size video model), built on the meta device."""
+    from amplify_wm.commands.forward import TrainForwardConfig, TrainRegressorConfig
+    from amplify_wm.commands.tokenizer import TrainTokenizerConfig, with_view_names
     from amplify_wm.config import load_config
-    from amplify_wm.forward import ForwardModel, TrackRegressor
-    from amplify_wm.stages.forward import TrainForwardConfig, TrainRegressorConfig
-    from amplify_wm.stages.tokenizer import TrainTokenizerConfig, with_view_names
-    from amplify_wm.tokenizer import MotionTokenizer
+    from amplify_wm.models.forward import ForwardModel, TrackRegressor
+    from amplify_wm.models.tokenizer import MotionTokenizer
     from policy.inverse import InverseDynamics
-    from policy.stages import TrainInverseConfig
+    from policy.train import TrainInverseConfig
     from video_diffusion.model import VideoDiffusion
-    from video_diffusion.stages import TrainVideoConfig
+    from video_diffusion.train import TrainVideoConfig
 
     def preset(cls, path):
         return load_config(cls, ROOT / path, [])
@@ -63,12 +63,17 @@ def paper_models() -> dict[str, torch.nn.Module]:
         reg = preset(TrainRegressorConfig, "configs/regressor/paper.yaml").model
         reg = dataclasses.replace(reg, cond=dataclasses.replace(_no_weights(reg.cond), text_dim=T5_SMALL_DIM))
         inv = preset(TrainInverseConfig, "configs/inverse/paper.yaml").model
-        inv = dataclasses.replace(inv, vision=_no_weights(inv.vision), proprio_dim=LIBERO_PROPRIO_DIM,
-                                  action_dim=LIBERO_ACTION_DIM, **vocab)  # fmt: skip
+        inv = dataclasses.replace(
+            inv, vision=_no_weights(inv.vision), proprio_dim=LIBERO_PROPRIO_DIM, action_dim=LIBERO_ACTION_DIM, **vocab
+        )
         video = preset(TrainVideoConfig, "configs/video/avdc.yaml").model
-        return {"tokenizer": tok, "forward": ForwardModel(fwd), "regressor": TrackRegressor(reg),
-                "inverse": InverseDynamics(inv),
-                "video_avdc": VideoDiffusion(dataclasses.replace(video, code_dim=EXPERIMENTS_CODE_DIM))}  # fmt: skip
+        return {
+            "tokenizer": tok,
+            "forward": ForwardModel(fwd),
+            "regressor": TrackRegressor(reg),
+            "inverse": InverseDynamics(inv),
+            "video_avdc": VideoDiffusion(dataclasses.replace(video, code_dim=EXPERIMENTS_CODE_DIM)),
+        }
 
 
 def counts(model: torch.nn.Module) -> dict[str, int]:

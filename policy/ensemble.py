@@ -4,20 +4,48 @@ Shape legend: b - environments, c - chunk steps, a - action dim.
 
 Two ways, both with the same two calls (``needs_chunk`` then ``update``):
 
-- ``TemporalEnsembler`` (ACT, Zhao et al. 2023; the AMPLIFY reference; DESIGN.md §2 "Inverse
-  dynamics"): a new chunk is predicted at every step; the action for step t is the weighted mean
+- ``TemporalEnsembler`` (ACT, Zhao et al. 2023; as the AMPLIFY reference's inverse
+  dynamics): a new chunk is predicted at every step; the action for step t is the weighted mean
   of every stored chunk's prediction for step t, with weight ``exp(-decay * i)`` where i = 0 is
   the OLDEST prediction (so older predictions weigh slightly more, as in ACT).
 - ``ChunkExecutor``: predict a chunk, execute its first k actions open-loop, then predict again.
 
 Both keep per-environment state, so ``reset(mask)`` restarts only the environments in ``mask``.
+``ExecutionConfig`` picks one (and how the forward model samples its plans); a bundle stores its
+defaults (``policy.bundle``), the runtime reads them (``policy.runtime``).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import math
+from typing import Literal
 
 import torch
+
+
+@dataclasses.dataclass
+class ExecutionConfig:
+    """How predicted chunks become actions, and how the forward model plans."""
+
+    # ensemble = ACT temporal ensembling, a new chunk every step (the paper's and the reference's);
+    # chunk = execute the first `k` actions of each chunk open-loop.
+    mode: Literal["ensemble", "chunk"] = "ensemble"
+    decay: float = 0.01  # ensembling weight exp(-decay * i), i = 0 the oldest prediction (ACT)
+    k: int = 8  # actions executed per chunk in `chunk` mode
+    temperature: float = 0.0  # forward model plan: 0 = greedy (the paper's setting)
+    top_k: int | None = None
+    seed: int = 0  # generator for sampled plans and sampling heads
+
+    def __post_init__(self):
+        if self.mode not in ("ensemble", "chunk"):
+            raise ValueError(f"execution mode must be 'ensemble' or 'chunk', got {self.mode!r}")
+        if not self.decay >= 0:
+            raise ValueError(f"decay must be >= 0, got {self.decay}")
+        if self.k < 1:
+            raise ValueError(f"k must be >= 1, got {self.k}")
+        if self.temperature < 0:
+            raise ValueError(f"temperature must be >= 0, got {self.temperature}")
 
 
 def _check_chunk(chunk: torch.Tensor, chunk_size: int | None, batch: int | None, where: str) -> None:
@@ -27,8 +55,10 @@ def _check_chunk(chunk: torch.Tensor, chunk_size: int | None, batch: int | None,
     if chunk_size is not None and chunk.shape[1] < chunk_size:
         raise ValueError(f"{where}: chunk has {chunk.shape[1]} steps, expected at least {chunk_size}")
     if batch is not None and chunk.shape[0] != batch:
-        raise ValueError(f"{where}: chunk is for {chunk.shape[0]} environments, the state holds {batch}; "
-                         "call reset() when the number of environments changes")  # fmt: skip
+        raise ValueError(
+            f"{where}: chunk is for {chunk.shape[0]} environments, the state holds {batch}; "
+            "call reset() when the number of environments changes"
+        )
     if not torch.isfinite(chunk).all():
         raise ValueError(f"{where}: the action chunk holds NaN/inf values")
 
@@ -126,8 +156,10 @@ class ChunkExecutor:
         if self.step is None:
             return torch.ones(batch, dtype=torch.bool)
         if self.step.shape[0] != batch:
-            raise ValueError(f"ChunkExecutor holds {self.step.shape[0]} environments, asked for {batch}; "
-                             "call reset() when the number of environments changes")  # fmt: skip
+            raise ValueError(
+                f"ChunkExecutor holds {self.step.shape[0]} environments, asked for {batch}; "
+                "call reset() when the number of environments changes"
+            )
         return (self.step >= self.k).cpu()
 
     def update(self, chunk: torch.Tensor | None) -> torch.Tensor:
@@ -143,7 +175,9 @@ class ChunkExecutor:
             need = self.step >= self.k
             if need.any():
                 if chunk is None:
-                    raise ValueError(f"ChunkExecutor: environments {need.nonzero().flatten().tolist()} need a new chunk")
+                    raise ValueError(
+                        f"ChunkExecutor: environments {need.nonzero().flatten().tolist()} need a new chunk"
+                    )
                 _check_chunk(chunk, self.k, self.chunks.shape[0], "ChunkExecutor")
                 self.chunks[need] = chunk[need, : self.k].to(self.chunks.dtype)
                 self.step[need] = 0

@@ -3,13 +3,21 @@ ignored silently, and a saved config loads back equal."""
 
 from __future__ import annotations
 
+import importlib
 from pathlib import Path
 
 import pytest
 import yaml
 
 from amplify_wm.cli import MainConfig, main
-from amplify_wm.config import ConfigError, load_config, parse_overrides, save_config
+from amplify_wm.config import (
+    ConfigError,
+    load_config,
+    merge_preset_chain,
+    parse_overrides,
+    read_preset_chain,
+    save_config,
+)
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.tracks.preprocess import CoTrackerConfig, OpenCVConfig, TracksConfig
 
@@ -197,14 +205,27 @@ def test_bare_flag_on_a_non_bool_field_is_an_error():
             branches={"policy": {"experiment": "e.yaml", "overrides": {"eval_overrides": {"seeds": 2}}}},
         ),
         TracksConfig(
-            tracker="cotracker", views=["corner2"], image_size=(64, 96), grid_size=8, source_horizon=4,
-            limit=3, opencv=OpenCVConfig(method="lk", fb_threshold=0.5),
+            tracker="cotracker",
+            views=["corner2"],
+            image_size=(64, 96),
+            grid_size=8,
+            source_horizon=4,
+            limit=3,
+            opencv=OpenCVConfig(method="lk", fb_threshold=0.5),
             cotracker=CoTrackerConfig(checkpoint="ck/s.pth", device="cuda"),
-        ),  # fmt: skip
+        ),
         MetaWorldDataConfig(
-            out_dir="d", tasks=["door-open", "hammer"], episodes=3, seed=4, cameras=["corner2", "corner"],
-            image_size=(64, 80), frame_stride=2, keep_failed=True, record_sim=False, workers=1,
-        ),  # fmt: skip
+            out_dir="d",
+            tasks=["door-open", "hammer"],
+            episodes=3,
+            seed=4,
+            cameras=["corner2", "corner"],
+            image_size=(64, 80),
+            frame_stride=2,
+            keep_failed=True,
+            record_sim=False,
+            workers=1,
+        ),
     ],
     ids=["main", "tracks", "data"],
 )
@@ -220,6 +241,18 @@ def test_save_load_round_trip(tmp_path, cfg):
 # ---------------------------------------------------------------------- presets
 
 
+# The config class of each folder of presets beside main.yaml, as "module:Class" (imported when asked).
+PRESET_CLASSES = {
+    "forward": "amplify_wm.commands.forward:TrainForwardConfig",
+    "regressor": "amplify_wm.commands.forward:TrainRegressorConfig",
+    "tokenizer": "amplify_wm.commands.tokenizer:TrainTokenizerConfig",
+    "inverse": "policy.train:TrainInverseConfig",
+    "video": "video_diffusion.train:TrainVideoConfig",
+    "eval": "policy.evaluate:EvalPolicyConfig",
+    "experiments": "policy.experiments.config:ExperimentConfig",
+}
+
+
 def _preset_class(path: Path):
     rel = path.relative_to(CONFIGS)
     if rel == Path("main.yaml"):
@@ -228,46 +261,29 @@ def _preset_class(path: Path):
         return MetaWorldDataConfig
     if rel.parts[0] == "tracks":
         return TracksConfig
-    if rel.parts[0] in ("forward", "regressor"):
-        from amplify_wm.stages.forward import TrainForwardConfig, TrainRegressorConfig
-
-        return TrainForwardConfig if rel.parts[0] == "forward" else TrainRegressorConfig
-    if rel.parts[0] == "tokenizer":
-        from amplify_wm.stages.tokenizer import TrainTokenizerConfig
-
-        return TrainTokenizerConfig
-    if rel.parts[0] == "inverse":
-        from policy.stages import TrainInverseConfig
-
-        return TrainInverseConfig
-    if rel.parts[0] == "inverse":
-        from policy.stages import TrainInverseConfig
-
-        return TrainInverseConfig
-    if rel.parts[0] == "video":
-        from video_diffusion.stages import TrainVideoConfig
-
-        return TrainVideoConfig
-    if rel.parts[0] == "eval":
-        from policy.evaluate import EvalPolicyConfig
-
-        return EvalPolicyConfig
-    if rel.parts[0] == "experiments":
-        from policy.experiments import ExperimentConfig
-
-        return ExperimentConfig
-    raise AssertionError(f"preset {rel} has no known config class; add it to this test")
+    if rel.parts[0] not in PRESET_CLASSES:
+        raise AssertionError(f"preset {rel} has no known config class; add it to this test")
+    module, name = PRESET_CLASSES[rel.parts[0]].split(":")
+    return getattr(importlib.import_module(module), name)
 
 
-PRESETS = sorted(CONFIGS.glob("**/*.yaml"))
+PRESETS = sorted(p for p in CONFIGS.glob("**/*.yaml") if p.parent.name != "common")  # common/: partial bases
 
 
 def test_presets_exist():
     assert {p.relative_to(CONFIGS).as_posix() for p in PRESETS} >= {
-        "main.yaml", "data/metaworld.yaml", "tracks/sim.yaml", "tracks/opencv.yaml", "tracks/cotracker.yaml",
-        "tokenizer/tiny.yaml", "tokenizer/paper.yaml", "forward/tiny.yaml", "forward/paper.yaml",
-        "regressor/tiny.yaml", "regressor/paper.yaml",
-    }  # fmt: skip
+        "main.yaml",
+        "data/metaworld.yaml",
+        "tracks/sim.yaml",
+        "tracks/opencv.yaml",
+        "tracks/cotracker.yaml",
+        "tokenizer/tiny.yaml",
+        "tokenizer/paper.yaml",
+        "forward/tiny.yaml",
+        "forward/paper.yaml",
+        "regressor/tiny.yaml",
+        "regressor/paper.yaml",
+    }
 
 
 @pytest.mark.parametrize("path", PRESETS, ids=[p.relative_to(CONFIGS).as_posix() for p in PRESETS])
@@ -275,8 +291,8 @@ def test_every_preset_loads_into_its_class(path):
     cls = _preset_class(path)
     cfg = load_config(cls, path)
     assert type(cfg) is cls
-    # Every value the preset sets is the value the config holds.
-    _holds(cfg, yaml.safe_load(path.read_text()), path.name)
+    # Every value the preset (after its bases) sets is the value the config holds.
+    _holds(cfg, merge_preset_chain(read_preset_chain(path))[0], path.name)
 
 
 def _holds(got, value, where: str) -> None:
@@ -297,8 +313,13 @@ def test_a_free_mapping_field_is_replaced_whole_and_takes_new_keys(tmp_path):
     """`dict[str, Any]` fields (the main job's branches, a stage's overrides) are not config
     classes: YAML replaces them as a whole, dotted overrides may add keys inside them; a typo in a
     config class next to them is still an error."""
-    cfg = load_config(MainConfig, _yaml(tmp_path, "branches:\n  policy: {experiment: e.yaml}\n"
-                                                  "tokenizer:\n  config: t.yaml\n  overrides: {train.steps: 3}\n"))
+    cfg = load_config(
+        MainConfig,
+        _yaml(
+            tmp_path,
+            "branches:\n  policy: {experiment: e.yaml}\ntokenizer:\n  config: t.yaml\n  overrides: {train.steps: 3}\n",
+        ),
+    )
     assert cfg.branches == {"policy": {"experiment": "e.yaml"}}  # "video" (a default) is gone: replaced whole
     assert cfg.tokenizer.config == "t.yaml" and cfg.tokenizer.overrides == {"train.steps": 3}
     cfg = load_config(MainConfig, overrides=["--branches.video.eval.seeds", "2", "--tokenizer.overrides.lr", "0.1"])
@@ -333,7 +354,18 @@ def test_a_preset_section_over_a_null_default_keeps_the_sections_defaults(tmp_pa
     preset = tmp_path / "p.yaml"
     preset.write_text("simulator: libero\ncameras: null\nframe_stride: 1\nlibero:\n  suite: libero_90\n")
     assert load_config(EvalPolicyConfig, preset, ["--policy", "x"]).libero.episodes == 1
-    bare = ["--policy", "x", "--simulator", "libero", "--cameras", "null", "--frame_stride", "1", "--libero.suite", "libero_90"]
+    bare = [
+        "--policy",
+        "x",
+        "--simulator",
+        "libero",
+        "--cameras",
+        "null",
+        "--frame_stride",
+        "1",
+        "--libero.suite",
+        "libero_90",
+    ]
     assert load_config(EvalPolicyConfig, None, bare).libero.episodes == 1  # no preset: the section from its defaults
     with pytest.raises(ConfigError, match="libero.episdoes"):
         load_config(EvalPolicyConfig, "configs/eval/libero.yaml", ["--policy", "x", "--libero.episdoes", "2"])

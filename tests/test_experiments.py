@@ -10,8 +10,8 @@ from amplify_wm.config import load_config
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig, WindowDataset, split_episodes
 from amplify_wm.data.reader import EpisodeRef
-from amplify_wm.encoders import random_shift
-from amplify_wm.forward import TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel
+from amplify_wm.models.encoders import random_shift
+from amplify_wm.models.forward import TEXT_EMB, ConditioningConfig, ForwardConfig, ForwardModel
 from amplify_wm.sim.metaworld_env import AVDC_TASKS
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.training.trainer import TrainConfig, param_groups
@@ -53,30 +53,39 @@ def test_each_camera_of_an_episode_is_its_own_single_view_sample(mw_data, mw_tra
         torch.testing.assert_close(item[keys.TRACKS][0], joint[j][keys.TRACKS][slot])  # camera `slot`'s own view
         assert torch.equal(item[keys.IMAGES][0], joint[j][keys.IMAGES][slot])
     # Models built for one view accept the samples; a two-view model does not.
-    from amplify_wm.stages.forward import check_data_fits
-    from amplify_wm.training.checkpoint import CheckpointError
+    from amplify_wm.data.inputs import check_data_fits
+    from amplify_wm.pretrained import CheckpointError
 
     check_data_fits(apart, ConditioningConfig(num_views=1), "test")
     with pytest.raises(CheckpointError, match="per sample"):
         check_data_fits(apart, ConditioningConfig(num_views=2), "test")
 
 
+def _model(cond: ConditioningConfig, **kw) -> ForwardModel:
+    """A one-layer, 32-wide forward model on the image encoder ``cond``."""
+    return ForwardModel(ForwardConfig(cond=cond, hidden=32, layers=1, heads=2, code_dim=32, **kw))
+
+
 def _cnn_model(**cond) -> ForwardModel:
     torch.manual_seed(0)
     c = ConditioningConfig(vision_weights="none", vision_frozen=False, vision_arch="cnn", vision_width=32, **cond)
-    return ForwardModel(ForwardConfig(cond=c, hidden=32, layers=1, heads=2, code_dim=32, dropout=0.0))
+    return _model(c, dropout=0.0)
 
 
 def _batch(b: int = 2) -> dict:
     g = torch.Generator().manual_seed(0)
-    return {keys.IMAGES: torch.randint(0, 256, (b, 1, 128, 128, 3), dtype=torch.uint8, generator=g),
-            TEXT_EMB: torch.randn(b, 384, generator=g), "codes": torch.randint(0, 1920, (b, 15), generator=g)}  # fmt: skip
+    return {
+        keys.IMAGES: torch.randint(0, 256, (b, 1, 128, 128, 3), dtype=torch.uint8, generator=g),
+        TEXT_EMB: torch.randn(b, 384, generator=g),
+        "codes": torch.randint(0, 1920, (b, 15), generator=g),
+    }
 
 
 def test_a_trained_encoder_learns_and_a_frozen_one_does_not():
-    for model, trained in ((_cnn_model(), True),
-                           (ForwardModel(ForwardConfig(cond=ConditioningConfig(vision_weights="none", vision_input_size=64),
-                                                       hidden=32, layers=1, heads=2, code_dim=32)), False)):  # fmt: skip
+    for model, trained in (
+        (_cnn_model(), True),
+        (_model(ConditioningConfig(vision_weights="none", vision_input_size=64)), False),
+    ):
         model.train()
         before = {k: v.clone() for k, v in model.cond.vision.state_dict().items()}
         opt = torch.optim.AdamW(param_groups(model, TrainConfig(lr=1e-2)), lr=1e-2)
@@ -109,9 +118,9 @@ def test_random_shift_moves_the_frame_and_is_off_at_evaluation():
 
 
 def test_the_encoder_learning_rate_scale_makes_its_own_groups():
-    model = ForwardModel(ForwardConfig(cond=ConditioningConfig(vision_weights="none", vision_frozen=False,
-                                                               vision_lr_scale=0.1, vision_input_size=64),
-                                       hidden=32, layers=1, heads=2, code_dim=32))  # fmt: skip
+    model = _model(
+        ConditioningConfig(vision_weights="none", vision_frozen=False, vision_lr_scale=0.1, vision_input_size=64)
+    )
     groups = param_groups(model, TrainConfig(lr=1e-3, weight_decay=0.01))
     vision = {id(p) for p in model.cond.vision.parameters()}
     for g in groups:
@@ -123,15 +132,15 @@ def test_the_encoder_learning_rate_scale_makes_its_own_groups():
         ConditioningConfig(vision_arch="cnn")  # no pretrained weights exist for it
 
 
-@pytest.mark.parametrize("override, named", [(["--cameras", "[corner, cornr]"], "cornr"),
-                                             (["--tasks", "[door-open, hamer]"], "hamer")])
-def test_the_experiments_config_with_an_unknown_camera_or_task_stops_before_any_work(tmp_path, capsys,
-                                                                                     override, named):
+@pytest.mark.parametrize(
+    "override, named", [(["--cameras", "[corner, cornr]"], "cornr"), (["--tasks", "[door-open, hamer]"], "hamer")]
+)
+def test_the_experiments_config_with_an_unknown_camera_or_task_stops_before_any_work(tmp_path, capsys, override, named):
     from amplify_wm.cli import main
 
     out = tmp_path / "data"
-    argv = ["data", "metaworld", "--config", "configs/data/metaworld_experiments.yaml", *override,
-            "--out_dir", str(out)]  # fmt: skip
+    preset = "configs/data/metaworld_experiments.yaml"
+    argv = ["data", "metaworld", "--config", preset, *override, "--out_dir", str(out)]
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert named in err and err.strip().count("\n") == 0  # one line naming it

@@ -14,18 +14,29 @@ import yaml
 
 sys.path.insert(0, str(Path(__file__).parent))  # the tiny stages helper beside this file
 
+from policy_stages import make_tokenizer  # noqa: E402
+
 from amplify_wm.cli import main  # noqa: E402
 from amplify_wm.config import ConfigError, load_config  # noqa: E402
 from amplify_wm.data.reader import DataError  # noqa: E402
-from amplify_wm.training.checkpoint import CheckpointError  # noqa: E402
-from policy import experiments  # noqa: E402
-from policy.experiments import ExperimentConfig, plan_experiment, run_experiment  # noqa: E402
-from policy_stages import make_tokenizer  # noqa: E402
+from amplify_wm.pretrained import CheckpointError  # noqa: E402
+from policy.experiments import run as experiment_run  # noqa: E402
+from policy.experiments.config import ExperimentConfig  # noqa: E402
+from policy.experiments.plan import plan_experiment  # noqa: E402
+from policy.experiments.run import run_experiment  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 TINY = ROOT / "configs/experiments/tiny.yaml"
-TRAIN = {"train.batch_size": 8, "train.num_workers": 0, "train.tracker": "none", "train.progress": False,
-         "train.warmup_steps": 1, "train.save_every": 1, "train.log_every": 1, "train.steps": 2}  # fmt: skip
+TRAIN = {
+    "train.batch_size": 8,
+    "train.num_workers": 0,
+    "train.tracker": "none",
+    "train.progress": False,
+    "train.warmup_steps": 1,
+    "train.save_every": 1,
+    "train.log_every": 1,
+    "train.steps": 2,
+}
 SMALL = {"model.hidden": 16, "model.layers": 1, "model.heads": 2}
 
 
@@ -34,16 +45,36 @@ def _overrides(mw_data, mw_tracks, tmp_path, **kw) -> dict:
     tok = tmp_path / "tok"
     if not tok.exists():
         make_tokenizer(tok)
-    return {"tokenizer": str(tok),
-            "data": {"data": str(mw_data), "tracks": str(mw_tracks), "views": ["corner"], "val_fraction": 0.0},
-            "forward_overrides": {**TRAIN, **SMALL, "model.cond.vision_arch": "cnn", "model.cond.vision_frozen": False,
-                                  "model.cond.vision_width": 16},
-            "inverse_overrides": {**TRAIN, **SMALL, "data.episodes_per_task": 1, "model.vision.vision_width": 16,
-                                  "model.chunk_size": 4},
-            "eval_overrides": {"tasks": ["button-press"], "seeds": 1, "max_env_steps": 8, "num_workers": 0,
-                               "video": False, "progress": False},
-            "stages_dir": str(tmp_path / "stages"), "cache_dir": str(tmp_path / "cache"),
-            "out_dir": str(tmp_path / "exp"), **kw}  # fmt: skip
+    return {
+        "tokenizer": str(tok),
+        "data": {"data": str(mw_data), "tracks": str(mw_tracks), "views": ["corner"], "val_fraction": 0.0},
+        "forward_overrides": {
+            **TRAIN,
+            **SMALL,
+            "model.cond.vision_arch": "cnn",
+            "model.cond.vision_frozen": False,
+            "model.cond.vision_width": 16,
+        },
+        "inverse_overrides": {
+            **TRAIN,
+            **SMALL,
+            "data.episodes_per_task": 1,
+            "model.vision.vision_width": 16,
+            "model.chunk_size": 4,
+        },
+        "eval_overrides": {
+            "tasks": ["button-press"],
+            "seeds": 1,
+            "max_env_steps": 8,
+            "num_workers": 0,
+            "video": False,
+            "progress": False,
+        },
+        "stages_dir": str(tmp_path / "stages"),
+        "cache_dir": str(tmp_path / "cache"),
+        "out_dir": str(tmp_path / "exp"),
+        **kw,
+    }
 
 
 class Killed(Exception):
@@ -55,9 +86,9 @@ class Calls:
 
     def __init__(self, monkeypatch, interrupt_bc_training: bool = False):
         self.inverse, self.forward, self.evals = [], [], []
-        from amplify_wm.stages.forward import train_forward as real_fwd
+        from amplify_wm.commands.forward import train_forward as real_fwd
         from policy.evaluate import evaluate_policy as real_eval
-        from policy.stages import train_inverse as real_inv
+        from policy.train import train_inverse as real_inv
 
         def inverse(cfg):
             self.inverse.append((cfg.model.use_codes, cfg.train.resume))
@@ -74,9 +105,9 @@ class Calls:
             self.evals.append(Path(cfg.out_dir).name)
             return real_eval(cfg)
 
-        monkeypatch.setattr(experiments, "train_inverse", inverse)
-        monkeypatch.setattr(experiments, "train_forward", forward)
-        monkeypatch.setattr(experiments, "evaluate_policy", evaluate)
+        monkeypatch.setattr(experiment_run, "train_inverse", inverse)
+        monkeypatch.setattr(experiment_run, "train_forward", forward)
+        monkeypatch.setattr(experiment_run, "evaluate_policy", evaluate)
 
 
 def test_tiny_experiment_end_to_end_skips_when_complete_and_resumes(mw_data, mw_tracks, tmp_path, monkeypatch):
@@ -122,8 +153,16 @@ def test_tiny_experiment_end_to_end_skips_when_complete_and_resumes(mw_data, mw_
     assert again["runs"] == {k: {**v, "reused": True} for k, v in first["runs"].items()}
     # 4. Another evaluation config (long enough for the expert to press the button): every row
     #    evaluated again, no stage retrained; the table shows what the evaluation measured.
-    cfg2 = load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, eval_overrides={
-        **_overrides(mw_data, mw_tracks, tmp_path)["eval_overrides"], "max_env_steps": 160}))  # fmt: skip
+    cfg2 = load_config(
+        ExperimentConfig,
+        TINY,
+        _overrides(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            eval_overrides={**_overrides(mw_data, mw_tracks, tmp_path)["eval_overrides"], "max_env_steps": 160},
+        ),
+    )
     calls = Calls(monkeypatch)
     run_experiment(cfg2)
     assert calls.inverse == calls.forward == [] and calls.evals == ["amplify_k1", "bc_k1", "expert"]
@@ -138,6 +177,7 @@ def test_an_experiment_split_over_processes_by_only_gives_the_whole_table(mw_dat
     evaluates its own runs, tabulates the others' records where they exist, and the last run
     without ``only`` reuses everything. A name that is neither a run, a method nor the expert is
     refused before anything trains."""
+
     def cfg(**kw):
         return load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, **kw))
 
@@ -167,8 +207,10 @@ def test_only_the_other_runs_start_while_an_existing_forward_model_is_not_there_
     with its AMPLIFY run selected, or without ``only``, is refused with the path in the error.
     The BC run's key is the one the whole experiment gives it, so its record is the same."""
     later = tmp_path / "forward_later"
-    runs = [{"name": "amplify", "method": "AMPLIFY", "forward": "later", "inverse": "configs/inverse/tiny.yaml"},
-            {"name": "bc", "method": "BC", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
+    runs = [
+        {"name": "amplify", "method": "AMPLIFY", "forward": "later", "inverse": "configs/inverse/tiny.yaml"},
+        {"name": "bc", "method": "BC", "inverse": "configs/inverse/experiments_bc.yaml"},
+    ]
     forwards = [{"name": "later", "path": str(later)}]
     plans, _, eval_key = _plan(mw_data, mw_tracks, tmp_path, runs=runs, forwards=forwards, only=["BC", "expert"])
     assert [p.spec.name for p in plans] == ["bc"]
@@ -182,16 +224,21 @@ def test_only_the_other_runs_start_while_an_existing_forward_model_is_not_there_
     assert whole[1].key == plans[0].key and whole[1].inverse_key == plans[0].inverse_key
 
 
+SPLIT_RUNS = [  # an AMPLIFY run and a BC run, for the split tests
+    {"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
+    {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"},
+]
+SPLIT = {"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]}  # zero-shot: door-open held out
+
+
 def _plan(mw_data, mw_tracks, tmp_path, **kw):
     return plan_experiment(load_config(ExperimentConfig, TINY, _overrides(mw_data, mw_tracks, tmp_path, **kw)))
 
 
 def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_tracks, tmp_path, capsys):
-    runs = [{"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
-            {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
+    runs = SPLIT_RUNS
     # The split reaches the inverse models' data and the evaluation.
-    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None,
-                         split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None, split=SPLIT)
     assert [p.inverse.data.tasks for p in plans] == [["button-press"], ["button-press"]]
     assert ev.tasks == ["door-open"] and str(mw_data) in ev.training_data
     assert plans[1].kind == "bc" and plans[1].forward is None
@@ -204,24 +251,31 @@ def test_bad_experiment_configs_are_refused_before_anything_trains(mw_data, mw_t
     typo = [{**runs[0], "overrides": {"data.episodes_per_tsk": 1}}]
     with pytest.raises(ConfigError, match=r"run 'amplify': unknown config key 'data.episodes_per_tsk'"):
         _plan(mw_data, mw_tracks, tmp_path, runs=typo)
-    # Unknown tasks in the split, or tasks the data does not hold.
-    with pytest.raises(DataError, match=r"unknown Meta-World task\(s\) \['open-the-fridge'\]"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": ["button-press"], "held_out_tasks": ["open-the-fridge"]})  # fmt: skip
-    with pytest.raises(DataError, match=r"holds no demos of task\(s\) \['drawer-open'\]"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": ["button-press", "drawer-open"], "held_out_tasks": ["door-open"]})  # fmt: skip
-    # A zero-shot split whose held-out tasks are training tasks.
-    with pytest.raises(ConfigError, match=r"held-out task\(s\) \['door-open'\] are also training tasks"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["door-open"]})  # fmt: skip
-    # A split that holds out every task: nothing for the inverse models to learn from.
-    with pytest.raises(ConfigError, match=r"split holds out every task \(\['button-press', 'door-open'\]\)"):
-        _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None,
-              split={"train_tasks": [], "held_out_tasks": ["button-press", "door-open"]})  # fmt: skip
+    # Unknown tasks in the split, or tasks the data does not hold; a zero-shot split whose held-out
+    # tasks are training tasks; a split that holds out every task (nothing for the inverse models).
+    bad_splits = [
+        (DataError, r"unknown Meta-World task\(s\) \['open-the-fridge'\]", ["button-press"], ["open-the-fridge"]),
+        (DataError, r"holds no demos of task\(s\) \['drawer-open'\]", ["button-press", "drawer-open"], ["door-open"]),
+        (
+            ConfigError,
+            r"held-out task\(s\) \['door-open'\] are also training tasks",
+            ["button-press", "door-open"],
+            ["door-open"],
+        ),
+        (
+            ConfigError,
+            r"split holds out every task \(\['button-press', 'door-open'\]\)",
+            [],
+            ["button-press", "door-open"],
+        ),
+    ]
+    for error, match, train_tasks, held_out_tasks in bad_splits:
+        with pytest.raises(error, match=match):
+            split = {"train_tasks": train_tasks, "held_out_tasks": held_out_tasks}
+            _plan(mw_data, mw_tracks, tmp_path, eval_overrides=None, split=split)
     # The split decides the evaluated tasks: a second say in eval_overrides is refused.
     with pytest.raises(ConfigError, match="eval_overrides.tasks conflicts with split"):
-        _plan(mw_data, mw_tracks, tmp_path, split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})
+        _plan(mw_data, mw_tracks, tmp_path, split=SPLIT)
     # BC with a forward model, AMPLIFY without one, a forward model nobody defined.
     with pytest.raises(ConfigError, match="behaviour cloning .* set forward null"):
         _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[1], "forward": "videos_1"}])
@@ -239,18 +293,20 @@ def test_a_split_never_gives_the_inverse_models_a_held_out_tasks_actions(mw_data
     training task's windows, and no action of a held-out demo; the forward model keeps every video."""
     from amplify_wm.data.metaworld import MetaWorldReader
     from policy.inverse import InverseConfig, InverseDynamics
-    from policy.stages import make_inverse_inputs
+    from policy.train import make_inverse_inputs
 
-    runs = [{"name": "amplify", "forward": "videos_1", "inverse": "configs/inverse/tiny.yaml"},
-            {"name": "bc", "inverse": "configs/inverse/experiments_bc.yaml"}]  # fmt: skip
-    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None,
-                         split={"train_tasks": ["button-press"], "held_out_tasks": ["door-open"]})  # fmt: skip
+    plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=SPLIT_RUNS, eval_overrides=None, split=SPLIT)
     reader = MetaWorldReader(mw_data)
     held_out = [reader.low_dim(r)["actions"] for r in reader.refs() if r.task == "door-open"]
     assert held_out and ev.tasks == ["door-open"]
     for plan in plans:
-        model = InverseDynamics(InverseConfig(use_codes=False, vision=dataclasses.replace(
-            plan.inverse.model.vision, vision_frozen=False), chunk_size=4))  # fmt: skip
+        model = InverseDynamics(
+            InverseConfig(
+                use_codes=False,
+                vision=dataclasses.replace(plan.inverse.model.vision, vision_frozen=False),
+                chunk_size=4,
+            )
+        )
         for split in ("train", "all"):  # "all": every episode the stage's reader gives
             inputs = make_inverse_inputs(model, plan.inverse.data, split, None, str(tmp_path / "cache"))
             windows = inputs.windows
@@ -265,29 +321,49 @@ def test_runs_of_a_curve_train_on_nested_subsets_of_the_splits_training_tasks(mw
     training tasks); a count the split cannot give is refused in one line before anything trains."""
     bc = {"inverse": "configs/inverse/experiments_bc.yaml"}
     split = {"train_tasks": ["button-press", "door-open"], "held_out_tasks": ["drawer-open"]}
-    runs = [{"name": "bc_1", "x": "1", "train_tasks": 1, **bc}, {"name": "bc_2", "x": "2", "train_tasks": 2, **bc},
-            {"name": "bc_all", **bc}]  # fmt: skip
+    runs = [
+        {"name": "bc_1", "x": "1", "train_tasks": 1, **bc},
+        {"name": "bc_2", "x": "2", "train_tasks": 2, **bc},
+        {"name": "bc_all", **bc},
+    ]
     plans, ev, _ = _plan(mw_data, mw_tracks, tmp_path, runs=runs, eval_overrides=None, split=split)
-    assert [p.inverse.data.tasks for p in plans] == [["button-press"], ["button-press", "door-open"],
-                                                      ["button-press", "door-open"]]  # fmt: skip
+    assert [p.inverse.data.tasks for p in plans] == [
+        ["button-press"],
+        ["button-press", "door-open"],
+        ["button-press", "door-open"],
+    ]
     assert plans[1].inverse_key == plans[2].inverse_key  # all of them = the split's list: the same stage
     assert plans[0].inverse_key != plans[1].inverse_key and ev.tasks == ["drawer-open"]
-    for bad, match in ((3, r"run 'bc_1': train_tasks \(3\) exceeds the split's 2 training tasks"),
-                       (0, r"run 'bc_1': train_tasks must be >= 1")):  # fmt: skip
+    for bad, match in (
+        (3, r"run 'bc_1': train_tasks \(3\) exceeds the split's 2 training tasks"),
+        (0, r"run 'bc_1': train_tasks must be >= 1"),
+    ):
         with pytest.raises(ConfigError, match=match):
-            _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "train_tasks": bad}], eval_overrides=None, split=split)
-    with pytest.raises(ConfigError, match=r"train_tasks \(1\) counts split.train_tasks, but the experiment has no split"):
+            _plan(
+                mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "train_tasks": bad}], eval_overrides=None, split=split
+            )
+    with pytest.raises(
+        ConfigError, match=r"train_tasks \(1\) counts split.train_tasks, but the experiment has no split"
+    ):
         _plan(mw_data, mw_tracks, tmp_path, runs=runs[:1])
     # A run's own data.tasks must be the tasks its count gives.
     with pytest.raises(ConfigError, match=r"conflicts with the split's training tasks \['button-press'\]"):
-        _plan(mw_data, mw_tracks, tmp_path, runs=[{**runs[0], "overrides": {"data.tasks": ["door-open"]}}],
-              eval_overrides=None, split=split)  # fmt: skip
+        _plan(
+            mw_data,
+            mw_tracks,
+            tmp_path,
+            runs=[{**runs[0], "overrides": {"data.tasks": ["door-open"]}}],
+            eval_overrides=None,
+            split=split,
+        )
     assert not (tmp_path / "exp").exists() and not (tmp_path / "stages").exists()  # nothing written
 
 
 def test_the_presets_mirror_the_papers_splits():
-    cfgs = {n: load_config(ExperimentConfig, ROOT / f"configs/experiments/{n}.yaml")
-            for n in ("in_distribution", "few_shot", "zero_shot", "video_scaling")}  # fmt: skip
+    cfgs = {
+        n: load_config(ExperimentConfig, ROOT / f"configs/experiments/{n}.yaml")
+        for n in ("in_distribution", "few_shot", "zero_shot", "video_scaling")
+    }
     for name, cfg in cfgs.items():
         assert cfg.eval == "configs/eval/avdc.yaml" and cfg.expert, name
         assert cfg.tokenizer == "runs/tokenizer/experiments", name
@@ -306,7 +382,7 @@ def test_the_presets_mirror_the_papers_splits():
 
 
 def test_the_replication_and_many_task_presets_are_what_they_say():
-    """Issue 20's presets: 3 training seeds per method and condition, seed 0 the single-run preset's
+    """The replication presets: 3 training seeds per method and condition, seed 0 the single-run preset's
     own run; the many-task split covers the 50 v3 tasks with nested subsets; the full protocol."""
     from amplify_wm.sim.metaworld_env import available_tasks
 
@@ -314,8 +390,11 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
         return load_config(ExperimentConfig, ROOT / f"configs/experiments/{name}.yaml")
 
     single = {r.name: r for r in load("in_distribution_cpu").runs}
-    for name, conditions in (("in_distribution_cpu_seeds", ["all demos"]), ("few_shot_cpu_seeds", ["2"]),
-                             ("few_shot_k5_cpu_seeds", ["5"])):  # fmt: skip
+    for name, conditions in (
+        ("in_distribution_cpu_seeds", ["all demos"]),
+        ("few_shot_cpu_seeds", ["2"]),
+        ("few_shot_k5_cpu_seeds", ["5"]),
+    ):
         cfg = load(name)
         for method in ("AMPLIFY", "BC"):
             for x in conditions:
@@ -351,15 +430,19 @@ def test_the_replication_and_many_task_presets_are_what_they_say():
     by_name = {r.name: r for r in many.runs}
     for r in play.runs:
         if r.x == "demos":
-            assert (r.inverse, r.forward, r.overrides, r.train_tasks) == \
-                (by_name[r.name].inverse, by_name[r.name].forward, by_name[r.name].overrides, by_name[r.name].train_tasks)
+            assert (r.inverse, r.forward, r.overrides, r.train_tasks) == (
+                by_name[r.name].inverse,
+                by_name[r.name].forward,
+                by_name[r.name].overrides,
+                by_name[r.name].train_tasks,
+            )
     full = load("in_distribution_cpu_825")
     assert "seeds" not in (full.eval_overrides or {}) and full.eval == "configs/eval/avdc.yaml"
     assert [r.overrides for r in full.runs] == [single["amplify"].overrides, single["bc"].overrides]
 
 
 def test_task_columns_drop_what_every_task_name_shares():
-    from policy.experiments import short_task_names
+    from policy.experiments.table import short_task_names
 
     lo = [f"libero_object/pick_up_the_{o}_and_place_it_in_the_basket" for o in ("milk", "bbq_sauce", "butter")]
     assert short_task_names(lo) == ["milk", "bbq_sauce", "butter"]
@@ -370,14 +453,29 @@ def test_task_columns_drop_what_every_task_name_shares():
 def test_a_table_with_only_the_expert_recorded_yet_is_written(tmp_path):
     """`--only '["expert"]'` run before any policy's record exists: its table and plot hold the
     expert alone (this once stopped the process after the expert's evaluation was recorded)."""
-    from policy.experiments import plot_results, results_table
+    from policy.experiments.plot import plot_results
+    from policy.experiments.table import results_table
 
-    expert = {"name": "expert", "method": "scripted expert", "x": "", "kind": "expert", "mean_success": 1.0,
-              "mean_stderr": 0.0, "episodes": 6, "tasks": {t: {"success_rate": 1.0} for t in ("a", "b")}}  # fmt: skip
-    results = {"name": "zs", "description": "", "x_label": "inverse-training tasks", "tasks": ["a", "b"],
-               "split": {"train_tasks": ["c"], "held_out_tasks": ["a", "b"]},
-               "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
-               "runs": [], "expert": expert}  # fmt: skip
+    expert = {
+        "name": "expert",
+        "method": "scripted expert",
+        "x": "",
+        "kind": "expert",
+        "mean_success": 1.0,
+        "mean_stderr": 0.0,
+        "episodes": 6,
+        "tasks": {t: {"success_rate": 1.0} for t in ("a", "b")},
+    }
+    results = {
+        "name": "zs",
+        "description": "",
+        "x_label": "inverse-training tasks",
+        "tasks": ["a", "b"],
+        "split": {"train_tasks": ["c"], "held_out_tasks": ["a", "b"]},
+        "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
+        "runs": [],
+        "expert": expert,
+    }
     assert plot_results(results, tmp_path / "r.png").stat().st_size > 0
     assert "| expert | scripted expert |  | 100.0 | 100.0 | 100.0 ± 0.0 | 6 |" in results_table(results)
 
@@ -385,18 +483,35 @@ def test_a_table_with_only_the_expert_recorded_yet_is_written(tmp_path):
 def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path):
     """Training-seed replicates (several runs with the same method and x): each keeps its row, a
     'mean of n runs' row gives their mean and standard deviation, and the plot draws one bar."""
-    from policy.experiments import plot_results, results_table
+    from policy.experiments.plot import plot_results
+    from policy.experiments.table import method_differences, results_table
 
     def run(name, method, x, rates):
         tasks = {t: {"success_rate": p} for t, p in zip(("a", "b"), rates)}
-        return {"name": name, "method": method, "x": x, "tasks": tasks, "mean_success": sum(rates) / 2,
-                "mean_stderr": 0.05, "episodes": 6}  # fmt: skip
+        return {
+            "name": name,
+            "method": method,
+            "x": x,
+            "tasks": tasks,
+            "mean_success": sum(rates) / 2,
+            "mean_stderr": 0.05,
+            "episodes": 6,
+        }
 
-    results = {"name": "seeds", "description": "", "x_label": "demos", "tasks": ["a", "b"], "split": None,
-               "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
-               "runs": [run("amp_s0", "AMPLIFY", "2", [1.0, 0.0]), run("amp_s1", "AMPLIFY", "2", [1.0, 0.5]),
-                        run("bc_s0", "BC", "2", [0.0, 0.5])],
-               "expert": None}  # fmt: skip
+    results = {
+        "name": "seeds",
+        "description": "",
+        "x_label": "demos",
+        "tasks": ["a", "b"],
+        "split": None,
+        "eval": {"cameras": ["corner"], "seeds": 3, "seed_base": 9, "max_env_steps": 500},
+        "runs": [
+            run("amp_s0", "AMPLIFY", "2", [1.0, 0.0]),
+            run("amp_s1", "AMPLIFY", "2", [1.0, 0.5]),
+            run("bc_s0", "BC", "2", [0.0, 0.5]),
+        ],
+        "expert": None,
+    }
     table = results_table(results)
     assert "| amp_s0 | AMPLIFY | 2 | 100.0 | 0.0 | 50.0 ± 5.0 | 6 |" in table
     # mean of 0.50 and 0.75 = 62.5, sample s.d. 17.7; per task 100.0 and 25.0; 12 episodes
@@ -420,7 +535,7 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     assert list(lines[0].get_ydata()) == pytest.approx([100 * 5 / 80, 50.0])  # AMPLIFY's means, in %
     # A second BC seed: AMPLIFY 0.625 (s.d. 0.177) against BC 0.25 and 0.50 = 0.375 (s.d. 0.177).
     results["runs"].append(run("bc_s1", "BC", "2", [0.5, 0.5]))
-    (d,) = experiments.method_differences(results["runs"])
+    (d,) = method_differences(results["runs"])
     assert d["a"] == "AMPLIFY" and d["b"] == "BC" and d["runs_a"] == d["runs_b"] == 2
     assert d["difference"] == pytest.approx(0.25) and d["ratio"] == pytest.approx(0.625 / 0.375)
     assert d["sd_a"] == pytest.approx(0.125 * 2**0.5) and d["sd_b"] == pytest.approx(0.125 * 2**0.5)
@@ -428,5 +543,5 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     assert "| 2 | AMPLIFY − BC | +25.0 | 1.67× | 17.7 / 17.7 | 2 / 2 | yes |" in results_table(results)
     # The same means with a larger BC spread (0.0 and 0.75): 0.25 < 0.53, not beyond it.
     results["runs"][-2:] = [run("bc_s0", "BC", "2", [0.0, 0.0]), run("bc_s1", "BC", "2", [0.75, 0.75])]
-    (d,) = experiments.method_differences(results["runs"])
+    (d,) = method_differences(results["runs"])
     assert d["difference"] == pytest.approx(0.25) and not d["beyond_spread"]

@@ -1,5 +1,6 @@
 """The layers import downward: ``amplify_wm`` below the branches (``policy``, ``video_diffusion``),
-and no two modules importing each other, directly or round a longer circle.
+the library below its commands, and no two modules importing each other, directly or round a
+longer circle.
 
 Every ``import`` / ``from ... import`` counts, also those inside functions (a lazy import is still a
 dependency) and under ``TYPE_CHECKING``; relative imports are resolved against the importing module.
@@ -16,6 +17,36 @@ ROOT = Path(__file__).resolve().parents[1]
 PACKAGES = ("amplify_wm", "policy", "video_diffusion")
 BRANCHES = ("policy", "video_diffusion")
 MAY_REACH_BRANCHES = {"amplify_wm.cli"}  # the one place that wires the branches' commands in
+# The commands: they parse a config and call the library; the library never imports them. A command
+# may call another (the main job runs the stage commands).
+COMMANDS = (
+    "amplify_wm.cli",
+    "amplify_wm.commands",
+    "policy.commands",
+    "policy.train",
+    "policy.main_job",
+    "policy.experiments",
+    "video_diffusion.commands",
+    "video_diffusion.train",
+    "video_diffusion.generate",
+    "video_diffusion.evaluate",
+    "video_diffusion.main_job",
+)
+
+
+def is_command(module: str, commands: tuple[str, ...] = COMMANDS) -> bool:
+    return any(module == c or module.startswith(c + ".") for c in commands)
+
+
+def command_imports(graph: dict[str, set[str]], commands: tuple[str, ...] = COMMANDS) -> list[str]:
+    """``module -> command`` for each library module that imports a command module."""
+    return sorted(
+        f"{m} -> {t}"
+        for m, targets in graph.items()
+        if not is_command(m, commands)
+        for t in targets
+        if is_command(t, commands)
+    )
 
 
 def _module_name(root: Path, path: Path) -> str:
@@ -74,15 +105,22 @@ def import_circles(graph: dict[str, set[str]]) -> list[list[str]]:
 
 def upward_imports(graph: dict[str, set[str]], lower: str, upper: tuple[str, ...], allowed=()) -> list[str]:
     """``module -> target`` for each import from the ``lower`` package into one of ``upper``."""
-    return sorted(f"{m} -> {t}" for m, targets in graph.items() if m.split(".")[0] == lower and m not in allowed
-                  for t in targets if t.split(".")[0] in upper)  # fmt: skip
+    return sorted(
+        f"{m} -> {t}"
+        for m, targets in graph.items()
+        if m.split(".")[0] == lower and m not in allowed
+        for t in targets
+        if t.split(".")[0] in upper
+    )
 
 
 # ---------------------------------------------------------------------- the project
 def test_no_import_circles():
     circles = import_circles(import_graph(ROOT, PACKAGES))
-    assert not circles, "import circles (a shared helper belongs in the lower module, or a small new one " \
-        "both import; or hand a callback down): " + "; ".join(" <-> ".join(c) for c in circles)  # fmt: skip
+    assert not circles, (
+        "import circles (a shared helper belongs in the lower module, or a small new one "
+        "both import; or hand a callback down): " + "; ".join(" <-> ".join(c) for c in circles)
+    )
 
 
 def test_amplify_wm_imports_no_branch_except_the_cli():
@@ -90,6 +128,13 @@ def test_amplify_wm_imports_no_branch_except_the_cli():
     assert len([m for m in graph if m.startswith("amplify_wm.")]) > 20  # the walk really found the package
     upward = upward_imports(graph, "amplify_wm", BRANCHES, allowed=MAY_REACH_BRANCHES)
     assert not upward, f"amplify_wm sits below the branches, yet: {upward}"
+
+
+def test_the_library_imports_no_command():
+    graph = import_graph(ROOT, PACKAGES)
+    assert sum(is_command(m) for m in graph) >= 8  # the command modules are there to be found
+    found = command_imports(graph)
+    assert not found, f"library modules import commands (move what they need into the library): {found}"
 
 
 # ---------------------------------------------------------------------- the checks can fail
@@ -100,19 +145,24 @@ def _write(root: Path, files: dict[str, str]) -> None:
 
 
 def test_the_checks_find_a_circle_and_an_upward_import(tmp_path):
-    _write(tmp_path, {
-        "low/__init__.py": "",
-        "low/a.py": "from low import b\n",  # a -> b at import time
-        "low/b.py": "def f():\n    from . import a  # b -> a, lazily and relative\n",
-        "low/c.py": "import low.a\nfrom .sub.d import x\n",  # c -> a, c -> sub.d: no circle
-        "low/sub/__init__.py": "",
-        "low/sub/d.py": "x = 1\ndef g():\n    from ..c import y  # d -> c: closes c -> d -> c\n",
-        "low/e.py": "import top.mod\n",  # an upward import
-        "top/__init__.py": "",
-        "top/mod.py": "from low.a import *\n",
-    })  # fmt: skip
+    _write(
+        tmp_path,
+        {
+            "low/__init__.py": "",
+            "low/a.py": "from low import b\n",  # a -> b at import time
+            "low/b.py": "def f():\n    from . import a  # b -> a, lazily and relative\n",
+            "low/c.py": "import low.a\nfrom .sub.d import x\n",  # c -> a, c -> sub.d: no circle
+            "low/sub/__init__.py": "",
+            "low/sub/d.py": "x = 1\ndef g():\n    from ..c import y  # d -> c: closes c -> d -> c\n",
+            "low/e.py": "import top.mod\n",  # an upward import
+            "top/__init__.py": "",
+            "top/mod.py": "from low.a import *\n",
+        },
+    )
     graph = import_graph(tmp_path, ("low", "top"))
     assert graph["low.b"] == {"low.a"} and graph["low.sub.d"] == {"low.c"}
     assert import_circles(graph) == [["low.a", "low.b"], ["low.c", "low.sub.d"]]
     assert upward_imports(graph, "low", ("top",)) == ["low.e -> top.mod"]
     assert upward_imports(graph, "low", ("top",), allowed={"low.e"}) == []
+    assert command_imports(graph, commands=("low.sub",)) == ["low.c -> low.sub.d"]
+    assert command_imports(graph, commands=("low.a",)) == ["low.b -> low.a", "low.c -> low.a", "top.mod -> low.a"]

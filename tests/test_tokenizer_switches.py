@@ -1,4 +1,4 @@
-"""The tokenizer's switches beside the paper's recipe (issue 17): each does what it says.
+"""The tokenizer's switches beside the paper's recipe: each does what it says.
 
 - ``focal_gamma``: the loss is (1 - p)^gamma * CE, checked against a hand computation;
 - ``train_points`` / ``moving_point_fraction``: the sampler draws the stated share of moving
@@ -21,7 +21,7 @@ import torch.nn.functional as F
 
 from amplify_wm.cli import main
 from amplify_wm.data import keys
-from amplify_wm.tokenizer import MotionTokenizer, TokenizerConfig
+from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig
 from amplify_wm.tracks.classes import displacement_classes
 from amplify_wm.tracks.grid import grid_points
 
@@ -31,6 +31,15 @@ CENTRE = 15 * 15 // 2
 def tiny(**overrides) -> TokenizerConfig:
     kwargs = dict(num_points=100, hidden=32, heads=2, layers=1, dropout=0.0)
     return TokenizerConfig(**{**kwargs, **overrides})
+
+
+def same_weights(**changes) -> tuple[MotionTokenizer, MotionTokenizer]:
+    """The tiny tokenizer (seed 0) and one with ``changes`` that holds the same weights, both in eval mode."""
+    torch.manual_seed(0)
+    base = MotionTokenizer(tiny()).eval()
+    changed = MotionTokenizer(tiny(**changes)).eval()
+    changed.load_state_dict(base.state_dict())
+    return base, changed
 
 
 def block_tracks(b: int, moving: int, n: int = 100, horizon: int = 16, seed: int = 0) -> torch.Tensor:
@@ -52,10 +61,7 @@ def moving_mask(tracks: torch.Tensor) -> torch.Tensor:  # (b n) bool
 
 
 def test_focal_loss_equals_the_hand_computation():
-    torch.manual_seed(0)
-    plain = MotionTokenizer(tiny()).eval()
-    focal = MotionTokenizer(tiny(focal_gamma=2.0)).eval()
-    focal.load_state_dict(plain.state_dict())
+    plain, focal = same_weights(focal_gamma=2.0)
     tracks = block_tracks(2, moving=30)
     with torch.no_grad():
         logits = plain.decode_logits(plain.quantize(tracks)[0], tracks[:, :, 0])  # (b v s n c)
@@ -89,8 +95,11 @@ def test_the_sampler_takes_every_moving_point_when_a_window_has_too_few():
     # 3 moving: all three plus 17 static; none moving: 20 static; 90 moving, 10 static: 10 + 10.
     assert drawn_moving.tolist() == [3, 0, 10]
     many = MotionTokenizer(tiny(train_points=20, moving_point_fraction=0.25))
-    drawn = moving_mask(block_tracks(1, moving=95)).gather(1, many.sample_points(
-        displacement_classes(block_tracks(1, moving=95), (128, 128), 15))).sum()  # fmt: skip
+    drawn = (
+        moving_mask(block_tracks(1, moving=95))
+        .gather(1, many.sample_points(displacement_classes(block_tracks(1, moving=95), (128, 128), 15)))
+        .sum()
+    )
     assert int(drawn) == 15  # only 5 static points: the other 15 must be moving
 
 
@@ -123,10 +132,7 @@ def test_training_loss_is_the_cross_entropy_of_the_points_drawn():
 
 
 def test_validation_decodes_every_point_whatever_the_training_sample():
-    torch.manual_seed(0)
-    full = MotionTokenizer(tiny()).eval()
-    sampled = MotionTokenizer(tiny(train_points=8, moving_point_fraction=0.5)).eval()
-    sampled.load_state_dict(full.state_dict())
+    full, sampled = same_weights(train_points=8, moving_point_fraction=0.5)
     tracks = block_tracks(2, moving=30)
     with torch.no_grad():
         a, ma = full({keys.TRACKS: tracks})
@@ -158,10 +164,7 @@ def test_position_embeddings_depend_on_position_alone(tmp_path):
 
 
 def test_velocity_and_fsq_scales_rescale_exactly():
-    torch.manual_seed(0)
-    base = MotionTokenizer(tiny()).eval()
-    scaled = MotionTokenizer(tiny(velocity_scale=0.5, fsq_scale=3.0)).eval()
-    scaled.load_state_dict(base.state_dict())
+    base, scaled = same_weights(velocity_scale=0.5, fsq_scale=3.0)
     tracks = block_tracks(2, moving=30)
     with torch.no_grad():
         base.vel_in.weight.mul_(0.5)  # the same as reading velocities at half scale
@@ -171,19 +174,22 @@ def test_velocity_and_fsq_scales_rescale_exactly():
 # ---------------------------------------------------------------------- bad values
 
 
-@pytest.mark.parametrize(("overrides", "message"), [
-    ({"train_points": 0}, "train_points must be in"),
-    ({"train_points": 101}, "train_points must be in"),
-    ({"moving_point_fraction": 0.5}, "set train_points too"),
-    ({"train_points": 20, "moving_point_fraction": 0.0}, "moving_point_fraction must be in"),
-    ({"train_points": 20, "moving_point_fraction": 1.5}, "moving_point_fraction must be in"),
-    ({"train_points": 4, "moving_point_fraction": 0.1}, "draws no moving point"),
-    ({"focal_gamma": -1.0}, "focal_gamma"),
-    ({"velocity_scale": 0.0}, "velocity_scale"),
-    ({"fsq_scale": -2.0}, "fsq_scale"),
-    ({"point_embedding": "positional"}, "point_embedding must be one of"),
-    ({"position_frequencies": 0}, "position_frequencies"),
-])  # fmt: skip
+@pytest.mark.parametrize(
+    ("overrides", "message"),
+    [
+        ({"train_points": 0}, "train_points must be in"),
+        ({"train_points": 101}, "train_points must be in"),
+        ({"moving_point_fraction": 0.5}, "set train_points too"),
+        ({"train_points": 20, "moving_point_fraction": 0.0}, "moving_point_fraction must be in"),
+        ({"train_points": 20, "moving_point_fraction": 1.5}, "moving_point_fraction must be in"),
+        ({"train_points": 4, "moving_point_fraction": 0.1}, "draws no moving point"),
+        ({"focal_gamma": -1.0}, "focal_gamma"),
+        ({"velocity_scale": 0.0}, "velocity_scale"),
+        ({"fsq_scale": -2.0}, "fsq_scale"),
+        ({"point_embedding": "positional"}, "point_embedding must be one of"),
+        ({"position_frequencies": 0}, "position_frequencies"),
+    ],
+)
 def test_out_of_range_switches_are_refused(overrides, message):
     with pytest.raises(ValueError, match=message):
         tiny(**overrides)
@@ -191,8 +197,20 @@ def test_out_of_range_switches_are_refused(overrides, message):
 
 def test_the_cli_refuses_a_bad_switch_in_one_line_before_training(tmp_path, capsys):
     out = tmp_path / "run"
-    code = main(["train", "tokenizer", "--config", "configs/tokenizer/tiny.yaml", "--out_dir", str(out),
-                 "--model.train_points", "64", "--model.moving_point_fraction", "0.001"])  # fmt: skip
+    code = main(
+        [
+            "train",
+            "tokenizer",
+            "--config",
+            "configs/tokenizer/tiny.yaml",
+            "--out_dir",
+            str(out),
+            "--model.train_points",
+            "64",
+            "--model.moving_point_fraction",
+            "0.001",
+        ]
+    )
     assert code == 2
     err = capsys.readouterr().err.strip().splitlines()
     assert len(err) == 1 and "draws no moving point" in err[0]

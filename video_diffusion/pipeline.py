@@ -34,14 +34,22 @@ import torch
 from amplify_wm.config import build_config
 from amplify_wm.data import keys
 from amplify_wm.data.dataset import DataConfig
-from amplify_wm.encoders import TextEncoderConfig
+from amplify_wm.data.inputs import text_embeddings
 from amplify_wm.errors import InputError
-from amplify_wm.forward import CODES, TEXT_EMB, ForwardModel
-from amplify_wm.stages.forward import load_tokenizer, text_embeddings
-from amplify_wm.stages.tokenizer import resolve_model_dir
-from amplify_wm.training.checkpoint import CheckpointError, read_model_config
+from amplify_wm.models.encoders import TextEncoderConfig
+from amplify_wm.models.forward import CODES, TEXT_EMB, ForwardModel
+from amplify_wm.models.tokenizer import load_tokenizer
+from amplify_wm.pretrained import CheckpointError, read_model_config, resolve_model_dir
 from video_diffusion.data import decode_codes, pad_tokens, plan_tracks, resize_uint8
-from video_diffusion.model import PLAN_TRACKS, TEXT_MASK, TEXT_TOKENS, VideoDiffusion, check_eta, prepare_frames, to_uint8
+from video_diffusion.model import (
+    PLAN_TRACKS,
+    TEXT_MASK,
+    TEXT_TOKENS,
+    VideoDiffusion,
+    check_eta,
+    prepare_frames,
+    to_uint8,
+)
 from video_diffusion.text import TextTokenCache
 
 Generators = torch.Generator | Callable[[int], torch.Generator] | None  # one for every segment, or one per segment
@@ -51,30 +59,30 @@ Codes = Callable[[int, list[int]], torch.Tensor] | None  # (segment, live clips)
 def load_video_model(path: str) -> tuple[VideoDiffusion, dict, Path]:
     """A video model from a run folder or model dir; another model type is a ``CheckpointError``."""
     model_dir = resolve_model_dir(path)
+    model = VideoDiffusion.from_pretrained(model_dir)  # another model type: a CheckpointError from the loader
     meta = read_model_config(model_dir)
-    if meta["model_type"] != VideoDiffusion.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a video model "
-                              f"({VideoDiffusion.model_type!r})")  # fmt: skip
     for key in ("data", "text"):
         if key not in meta:
             raise CheckpointError(f"{model_dir}/config.json has no {key!r}: not written by `amplify-wm train video`")
-    return VideoDiffusion.from_pretrained(model_dir).eval(), meta, model_dir
+    return model, meta, model_dir
 
 
 def load_forward_for(video: VideoDiffusion, path: str) -> tuple[ForwardModel, dict]:
     """The forward model that plans codes for ``video``: it must predict the same tokenizer's codes."""
     model_dir = resolve_model_dir(path)
+    forward = ForwardModel.from_pretrained(model_dir)  # another model type: a CheckpointError from the loader
     meta = read_model_config(model_dir)
-    if meta["model_type"] != ForwardModel.model_type:
-        raise CheckpointError(f"{model_dir} holds a {meta['model_type']!r} model, not a forward model")
-    forward = ForwardModel.from_pretrained(model_dir).eval()
     want, got = video.config.tokenizer_fingerprint, forward.config.tokenizer_fingerprint
     if want != got:
-        raise CheckpointError(f"the forward model {model_dir} predicts the codes of tokenizer {got} "
-                              f"({forward.config.tokenizer_path}), the video model was trained on tokenizer {want} "
-                              f"({video.config.tokenizer_path}): the codes would mean something else")  # fmt: skip
+        raise CheckpointError(
+            f"the forward model {model_dir} predicts the codes of tokenizer {got} "
+            f"({forward.config.tokenizer_path}), the video model was trained on tokenizer {want} "
+            f"({video.config.tokenizer_path}): the codes would mean something else"
+        )
     if forward.config.cond.num_views != 1:
-        raise CheckpointError(f"{model_dir} takes {forward.config.cond.num_views} views; the video model plans from one")
+        raise CheckpointError(
+            f"{model_dir} takes {forward.config.cond.num_views} views; the video model plans from one"
+        )
     return forward, meta
 
 
@@ -105,18 +113,33 @@ class VideoPipeline:
     to its own ``image_size`` with the training clips' preprocessing (``prepare_frames``).
     """
 
-    def __init__(self, video: VideoDiffusion, text: TextTokenCache, frame_size: tuple[int, int],
-                 forward: ForwardModel | None = None, forward_text: TextEncoderConfig | None = None,
-                 tokenizer=None, cache_dir: str = "runs/cache"):  # fmt: skip
+    def __init__(
+        self,
+        video: VideoDiffusion,
+        text: TextTokenCache,
+        frame_size: tuple[int, int],
+        forward: ForwardModel | None = None,
+        forward_text: TextEncoderConfig | None = None,
+        tokenizer=None,
+        cache_dir: str = "runs/cache",
+    ):
         if video.config.use_motion and (forward is None or forward_text is None or tokenizer is None):
-            raise InputError("this video model is conditioned on motion codes: it needs its forward model (which "
-                             "plans them) and its tokenizer (which decodes them); pass forward=... and tokenizer=...")  # fmt: skip
+            raise InputError(
+                "this video model is conditioned on motion codes: it needs its forward model (which "
+                "plans them) and its tokenizer (which decodes them); pass forward=... and tokenizer=..."
+            )
         self.video, self.text, self.frame_size = video, text, tuple(frame_size)
         self.forward, self.forward_text, self.tokenizer, self.cache_dir = forward, forward_text, tokenizer, cache_dir
 
     @classmethod
-    def from_pretrained(cls, video: str, forward: str | None = None, tokenizer: str | None = None,
-                        cache_dir: str = "runs/cache", device: str | torch.device = "cpu") -> VideoPipeline:  # fmt: skip
+    def from_pretrained(
+        cls,
+        video: str,
+        forward: str | None = None,
+        tokenizer: str | None = None,
+        cache_dir: str = "runs/cache",
+        device: str | torch.device = "cpu",
+    ) -> VideoPipeline:
         """Load a trained video model (run folder or model dir), and for a motion model its forward model.
 
         ``tokenizer`` defaults to the one the video model was trained on (its recorded path); either
@@ -129,12 +152,16 @@ class VideoPipeline:
         fwd = ftext = tok = None
         if c.use_motion:
             if not forward:
-                raise InputError(f"{model_dir} is conditioned on motion codes: pass forward= (the forward model that "
-                                 "plans them, trained on the same tokenizer)")  # fmt: skip
+                raise InputError(
+                    f"{model_dir} is conditioned on motion codes: pass forward= (the forward model that "
+                    "plans them, trained on the same tokenizer)"
+                )
             fwd, fmeta = load_forward_for(model, forward)
             if tuple(fwd.config.cond.image_size) != frame_size:
-                raise CheckpointError(f"the forward model takes {fwd.config.cond.image_size} frames, the video model "
-                                      f"was trained on {frame_size} frames")  # fmt: skip
+                raise CheckpointError(
+                    f"the forward model takes {fwd.config.cond.image_size} frames, the video model "
+                    f"was trained on {frame_size} frames"
+                )
             ftext = build_config(TextEncoderConfig, fmeta["text"])
             tok, _ = load_tokenizer(tokenizer or c.tokenizer_path, c.tokenizer_fingerprint)
         return cls(model, text, frame_size, fwd, ftext, tok, cache_dir).to(device)
@@ -154,19 +181,30 @@ class VideoPipeline:
         """The video model's text keys for ``b`` clips, and the forward model's (b e) embedding (None: text only)."""
         if not isinstance(prompt, str) or not prompt.strip():
             raise InputError("the prompt is empty: the video model is conditioned on an instruction")
-        text = {k: v.to(self.device) for k, v in text_batch(self.text.get([prompt])[prompt],
-                                                            self.video.config.max_text_tokens, b).items()}  # fmt: skip
+        text = {
+            k: v.to(self.device)
+            for k, v in text_batch(self.text.get([prompt])[prompt], self.video.config.max_text_tokens, b).items()
+        }
         emb = None
         if self.forward is not None:
-            emb = text_embeddings(self.forward_text, [prompt], self.cache_dir)[prompt][None].expand(b, -1).to(self.device)
+            emb = (
+                text_embeddings(self.forward_text, [prompt], self.cache_dir)[prompt][None].expand(b, -1).to(self.device)
+            )
         return text, emb
 
-    def plan(self, frames: np.ndarray, text_emb: torch.Tensor, temperature: float = 0.0, top_k: int | None = None,
-             generator: torch.Generator | None = None) -> torch.Tensor:  # fmt: skip
+    def plan(
+        self,
+        frames: np.ndarray,
+        text_emb: torch.Tensor,
+        temperature: float = 0.0,
+        top_k: int | None = None,
+        generator: torch.Generator | None = None,
+    ) -> torch.Tensor:
         """(b H W 3) uint8 frames + (b e) instruction embeddings -> (b q) the forward model's codes."""
         images = torch.from_numpy(np.ascontiguousarray(frames))[:, None].to(self.device)  # (b 1 H W 3)
-        return self.forward.generate({keys.IMAGES: images, TEXT_EMB: text_emb}, temperature=temperature, top_k=top_k,
-                                     generator=generator)  # fmt: skip
+        return self.forward.generate(
+            {keys.IMAGES: images, TEXT_EMB: text_emb}, temperature=temperature, top_k=top_k, generator=generator
+        )
 
     def decode_tracks(self, codes: torch.Tensor) -> np.ndarray:
         """(b q) codes -> (b t n 2) normalised tracks from the 20 x 20 grid (the tokenizer's decoding)."""
@@ -174,10 +212,23 @@ class VideoPipeline:
 
     # ------------------------------------------------------------------ the loop
     @torch.no_grad()
-    def rollout(self, first: torch.Tensor, plan_frames: np.ndarray | None, text: dict, text_emb: torch.Tensor | None,
-                segments: int | list[int] = 1, codes: Codes = None, sampler: str = "ddim", steps: int | None = None,
-                guidance: float = 1.0, eta: float = 0.0, generator: Generators = None, plan_generator: Generators = None,
-                temperature: float = 0.0, top_k: int | None = None) -> tuple[list[list[torch.Tensor]], list[dict]]:  # fmt: skip
+    def rollout(
+        self,
+        first: torch.Tensor,
+        plan_frames: np.ndarray | None,
+        text: dict,
+        text_emb: torch.Tensor | None,
+        segments: int | list[int] = 1,
+        codes: Codes = None,
+        sampler: str = "ddim",
+        steps: int | None = None,
+        guidance: float = 1.0,
+        eta: float = 0.0,
+        generator: Generators = None,
+        plan_generator: Generators = None,
+        temperature: float = 0.0,
+        top_k: int | None = None,
+    ) -> tuple[list[list[torch.Tensor]], list[dict]]:
         """Chained segments for a batch of clips; the loop every caller shares.
 
         ``first``: (b 3 h w) first frames in [-1, 1] at the model's size; ``plan_frames``: the same
@@ -193,14 +244,7 @@ class VideoPipeline:
         """
         # 1. Check inputs.
         video, b = self.video, first.shape[0]
-        video.check_first(first)
-        counts = [segments] * b if isinstance(segments, int) else list(segments)
-        if len(counts) != b or min(counts) < 1:
-            raise InputError(f"segments must be >= 1 for each of the {b} clips, got {segments}")
-        check_eta(sampler, eta)
-        motion = video.config.use_motion
-        if motion and codes is None and (self.forward is None or plan_frames is None or text_emb is None):
-            raise InputError("planning codes needs the forward model, the uint8 first frames and the instruction embedding")
+        counts = self._segment_counts(first, plan_frames, text_emb, segments, codes, sampler, eta)
         current = first
         frames = None if plan_frames is None else [np.asarray(f) for f in plan_frames]  # (H W 3) uint8 per clip
         out: list[list[torch.Tensor]] = [[] for _ in range(b)]
@@ -208,22 +252,16 @@ class VideoPipeline:
         for k in range(max(counts)):
             live = [j for j in range(b) if k < counts[j]]
             cond = {name: v[live] for name, v in text.items()}
+            # 2. Plan (or take the caller's codes).
             seg_codes = None
-            # 1. Plan (or take the caller's codes).
-            if motion:
-                if codes is not None:
-                    seg_codes = codes(k, live)
-                else:
-                    gen = _generator(plan_generator if plan_generator is not None else generator, k)
-                    seg_codes = self.plan(np.stack([frames[j] for j in live]), text_emb[live], temperature, top_k, gen)
-                cond[CODES] = seg_codes
-                if video.config.geometry == "warp":  # the tracks the codes decode to, at the frames' steps
-                    c = video.config
-                    cond[PLAN_TRACKS] = plan_tracks(self.tokenizer, seg_codes, c.horizon, c.future_frames).to(self.device)
-            # 2. Sample the segment's frames from its first frame.
+            if video.config.use_motion:
+                plan_gens = plan_generator if plan_generator is not None else generator
+                seg_codes = self._segment_codes(k, live, codes, frames, text_emb, temperature, top_k, plan_gens)
+                cond.update(self._motion_condition(seg_codes))
+            # 3. Sample the segment's frames from its first frame.
             clip = video.sample(cond, current[live], sampler, steps, guidance, _generator(generator, k), eta=eta)
             steps_log.append({"live": live, "codes": seg_codes})
-            # 3. Go on from the last generated frame: float at the model's size, uint8 at the data's for planning.
+            # 4. Go on from the last generated frame: float at the model's size, uint8 at the data's for planning.
             nxt = current.clone()
             for n, j in enumerate(live):
                 out[j].append(clip[n])
@@ -233,11 +271,50 @@ class VideoPipeline:
             current = nxt
         return out, steps_log
 
+    def _segment_counts(self, first, plan_frames, text_emb, segments, codes, sampler: str, eta: float) -> list[int]:
+        """Each clip's number of segments, once the inputs are checked."""
+        b = first.shape[0]
+        self.video.check_first(first)
+        counts = [segments] * b if isinstance(segments, int) else list(segments)
+        if len(counts) != b or min(counts) < 1:
+            raise InputError(f"segments must be >= 1 for each of the {b} clips, got {segments}")
+        check_eta(sampler, eta)
+        planned = self.video.config.use_motion and codes is None
+        if planned and (self.forward is None or plan_frames is None or text_emb is None):
+            raise InputError(
+                "planning codes needs the forward model, the uint8 first frames and the instruction embedding"
+            )
+        return counts
+
+    def _segment_codes(self, k, live, codes, frames, text_emb, temperature, top_k, generators) -> torch.Tensor:
+        """Segment ``k``'s codes for the clips ``live``: the caller's, or planned from their current frames."""
+        if codes is not None:
+            return codes(k, live)
+        gen = _generator(generators, k)
+        return self.plan(np.stack([frames[j] for j in live]), text_emb[live], temperature, top_k, gen)
+
+    def _motion_condition(self, seg_codes: torch.Tensor) -> dict[str, torch.Tensor]:
+        """The codes, and with the warp the tracks they decode to at the frames' steps."""
+        cond = {CODES: seg_codes}
+        c = self.video.config
+        if c.geometry == "warp":
+            cond[PLAN_TRACKS] = plan_tracks(self.tokenizer, seg_codes, c.horizon, c.future_frames).to(self.device)
+        return cond
+
     @torch.no_grad()
-    def __call__(self, image: np.ndarray, prompt: str, num_inference_steps: int | None = None,
-                 guidance_scale: float = 1.0, segments: int = 1, generator: torch.Generator | None = None,
-                 sampler: str = "ddim", eta: float = 0.0, temperature: float = 0.0,
-                 top_k: int | None = None) -> VideoPipelineOutput:  # fmt: skip
+    def __call__(
+        self,
+        image: np.ndarray,
+        prompt: str,
+        num_inference_steps: int | None = None,
+        guidance_scale: float = 1.0,
+        segments: int = 1,
+        generator: torch.Generator | None = None,
+        sampler: str = "ddim",
+        eta: float = 0.0,
+        temperature: float = 0.0,
+        top_k: int | None = None,
+    ) -> VideoPipelineOutput:
         """One clip of ``segments`` motion windows from ``image`` ((H W 3) uint8 RGB at the data's frame size).
 
         ``num_inference_steps``: denoising steps (default 100 for DDPM, 10 for DDIM);
@@ -248,17 +325,30 @@ class VideoPipeline:
         if image.dtype != np.uint8 or image.ndim != 3 or image.shape[-1] != 3:
             raise InputError(f"image must be (H W 3) uint8 RGB, got {image.dtype} {image.shape}")
         if tuple(image.shape[:2]) != self.frame_size:
-            raise InputError(f"image is {image.shape[0]}x{image.shape[1]} (H x W); the models take "
-                             f"{self.frame_size[0]}x{self.frame_size[1]}: resize it the way the training frames were made")  # fmt: skip
+            raise InputError(
+                f"image is {image.shape[0]}x{image.shape[1]} (H x W); the models take "
+                f"{self.frame_size[0]}x{self.frame_size[1]}: resize it the way the training frames were made"
+            )
         if not isinstance(segments, int) or segments < 1:
             raise InputError(f"segments must be an integer >= 1, got {segments!r}")
         # 2. Conditioning.
         text, emb = self.encode_prompt(prompt)
         first = prepare_frames(torch.from_numpy(image).to(self.device), self.video.config.image_size)[None]
         # 3. The chained segments.
-        clips, log = self.rollout(first, image[None], text, emb, segments, sampler=sampler, steps=num_inference_steps,
-                                  guidance=guidance_scale, eta=eta, generator=generator, temperature=temperature,
-                                  top_k=top_k)  # fmt: skip
+        clips, log = self.rollout(
+            first,
+            image[None],
+            text,
+            emb,
+            segments,
+            sampler=sampler,
+            steps=num_inference_steps,
+            guidance=guidance_scale,
+            eta=eta,
+            generator=generator,
+            temperature=temperature,
+            top_k=top_k,
+        )
         # 4. Frames, plans and their tracks.
         frames = np.concatenate([to_uint8(first)] + [to_uint8(seg) for seg in clips[0]])
         plans = [step["codes"][0].cpu() for step in log if step["codes"] is not None]

@@ -7,7 +7,7 @@ Shape legend: H, W - image size; b - bodies.
   times (Meta-World steps at 80 Hz: timestep 2.5 ms x frame_skip 5), so observations, proprio
   and actions stay aligned frame by frame, in recording and in closed-loop rollouts alike.
 - Images are rendered with ``mujoco.Renderer`` at H x W with shadows, reflections and
-  multisampling off (DESIGN.md §3: ~7x faster) and sites hidden; the environments of one task in
+  multisampling off (~7x faster to render) and sites hidden; the environments of one task in
   a process share its render context (``amplify_wm.sim.render.shared_context_renderer``). Cameras
   whose up axis points down in the world (``corner``, ``corner2``, ...) are rotated by 180° so
   images are upright; the projection maths below applies the same rotation.
@@ -18,9 +18,9 @@ from __future__ import annotations
 import logging
 import warnings
 
-import amplify_wm.sim  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 import numpy as np
 
+import amplify_wm.sim  # noqa: F401  (sets MUJOCO_GL before mujoco loads)
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.render import depth_and_bodies, shared_context_renderer
 
@@ -28,9 +28,18 @@ log = logging.getLogger(__name__)
 
 #: AVDC's eleven Meta-World tasks (Ko et al. 2023), the default task list.
 AVDC_TASKS = (
-    "door-open", "door-close", "basketball", "shelf-place", "button-press",
-    "button-press-topdown", "faucet-close", "faucet-open", "handle-press", "hammer", "assembly",
-)  # fmt: skip
+    "door-open",
+    "door-close",
+    "basketball",
+    "shelf-place",
+    "button-press",
+    "button-press-topdown",
+    "faucet-close",
+    "faucet-open",
+    "handle-press",
+    "hammer",
+    "assembly",
+)
 
 #: Language instructions, one per v3 task; a name not listed falls back to itself with dashes as spaces.
 INSTRUCTIONS = {
@@ -186,7 +195,7 @@ class MetaWorldEnv:
         self.cameras = tuple(cameras)
         self.cam_ids = {c: cam_names.index(c) for c in cameras}
 
-        # Fast rendering settings (DESIGN.md §3). No light casts a shadow, so the 4096 px shadow
+        # Fast rendering settings: multisampling off. No light casts a shadow, so the 4096 px shadow
         # map (65 MB per render context) is never drawn: shadowsize 0 leaves every pixel as it was.
         self.model.vis.quality.offsamples = 0
         self.model.vis.quality.shadowsize = 0

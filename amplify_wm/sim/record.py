@@ -21,12 +21,18 @@ import numpy as np
 from tqdm import tqdm
 
 from amplify_wm.config import atomic_write_text, save_config
-from amplify_wm.data.hdf5 import DEMO_FORMAT_VERSION, atomic_h5, open_h5, remove_stale_partials, write_frames, write_sim_group
+from amplify_wm.data.hdf5 import (
+    DEMO_FORMAT_VERSION,
+    atomic_h5,
+    open_h5,
+    remove_stale_partials,
+    write_frames,
+    write_sim_group,
+)
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.metaworld_env import AVDC_TASKS  # no mujoco import at module level
 
 log = logging.getLogger(__name__)
-
 
 
 @dataclasses.dataclass
@@ -93,33 +99,20 @@ def simulator_versions() -> dict[str, str]:
     return out
 
 
+CAMERA_SIM_KEYS = ("depth", "body_id", "cam_pos", "cam_mat")
+
+
 def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
     """Run the scripted expert for one seeded episode; returns arrays in memory."""
     obs = env.reset(seed)
     noise = np.random.default_rng([seed, 1]) if cfg.action_noise else None  # its own stream per episode
-    frames = {c: [] for c in cfg.cameras}
-    depth = {c: [] for c in cfg.cameras}
-    body_id = {c: [] for c in cfg.cameras}
-    cam_pos = {c: [] for c in cfg.cameras}
-    cam_mat = {c: [] for c in cfg.cameras}
-    xpos, xmat, proprio, actions = [], [], [], []
+    rec = {key: {c: [] for c in cfg.cameras} for key in ("frames", *CAMERA_SIM_KEYS)} | {"xpos": [], "xmat": []}
+    proprio, actions = [], []
     success_at = None
     steps = 0
     while True:
         # 1. Observe frame t.
-        for c in cfg.cameras:
-            frames[c].append(env.render_rgb(c))
-            if cfg.record_sim:
-                d, b = env.render_depth_segmentation(c)
-                depth[c].append(d)
-                body_id[c].append(b)
-                p, m = env.camera_pose(c)
-                cam_pos[c].append(p)
-                cam_mat[c].append(m)
-        if cfg.record_sim:
-            bp, bm = env.body_poses()
-            xpos.append(bp)
-            xmat.append(bm)
+        _observe(env, cfg, rec)
         proprio.append(env.proprio(obs))
         # 2. The expert's action at frame t (recorded for the last frame too, not executed).
         action = env.expert_action()
@@ -142,27 +135,39 @@ def record_episode(env, seed: int, cfg: MetaWorldDataConfig) -> dict:
         "seed": seed,
         "success": success_at is not None,
         "env_steps": steps,
-        "frames": {c: np.stack(v) for c, v in frames.items()},
+        "frames": {c: np.stack(v) for c, v in rec["frames"].items()},
         "proprio": np.stack(proprio).astype(np.float32),
         "actions": np.stack(actions).astype(np.float32),
     }
     if cfg.record_sim:
-        out["sim"] = {
-            "body_xpos": np.stack(xpos),
-            "body_xmat": np.stack(xmat),
-            "cameras": {
-                c: {
-                    "depth": np.stack(depth[c]),
-                    "body_id": np.stack(body_id[c]),
-                    "cam_pos": np.stack(cam_pos[c]),
-                    "cam_mat": np.stack(cam_mat[c]),
-                    "fovy": env.camera_fovy(c),
-                    "flipped": env.camera_flipped(c),
-                }
-                for c in cfg.cameras
-            },
-        }
+        out["sim"] = _sim_arrays(env, cfg, rec)
     return out
+
+
+def _observe(env, cfg: MetaWorldDataConfig, rec: dict) -> None:
+    """Frame t of every camera into ``rec``; with ``record_sim`` also its depth, segmentation and pose,
+    and every body's pose."""
+    for c in cfg.cameras:
+        rec["frames"][c].append(env.render_rgb(c))
+        if cfg.record_sim:
+            d, b = env.render_depth_segmentation(c)
+            p, m = env.camera_pose(c)
+            for key, value in zip(CAMERA_SIM_KEYS, (d, b, p, m)):
+                rec[key][c].append(value)
+    if cfg.record_sim:
+        bp, bm = env.body_poses()
+        rec["xpos"].append(bp)
+        rec["xmat"].append(bm)
+
+
+def _sim_arrays(env, cfg: MetaWorldDataConfig, rec: dict) -> dict:
+    """The recorded simulator state as the ``sim`` group's arrays."""
+    cameras = {
+        c: {key: np.stack(rec[key][c]) for key in CAMERA_SIM_KEYS}
+        | {"fovy": env.camera_fovy(c), "flipped": env.camera_flipped(c)}
+        for c in cfg.cameras
+    }
+    return {"body_xpos": np.stack(rec["xpos"]), "body_xmat": np.stack(rec["xmat"]), "cameras": cameras}
 
 
 def _write_demo(group, ep: dict, cfg: MetaWorldDataConfig) -> None:
@@ -204,8 +209,15 @@ def _failure_path(cfg: MetaWorldDataConfig, task: str) -> Path:
 
 def _failure_settings(cfg: MetaWorldDataConfig, task_index: int) -> dict:
     """What decides whether the expert reaches ``episodes`` successes: its seeds and episode rules."""
-    return {"task_index": task_index, "seed": cfg.seed, "episodes": cfg.episodes, "max_attempts": cfg.max_attempts,
-            "frame_stride": cfg.frame_stride, "max_env_steps": cfg.max_env_steps, "action_noise": cfg.action_noise}  # fmt: skip
+    return {
+        "task_index": task_index,
+        "seed": cfg.seed,
+        "episodes": cfg.episodes,
+        "max_attempts": cfg.max_attempts,
+        "frame_stride": cfg.frame_stride,
+        "max_env_steps": cfg.max_env_steps,
+        "action_noise": cfg.action_noise,
+    }
 
 
 def read_expert_failure(cfg: MetaWorldDataConfig, task: str, task_index: int) -> dict | None:
@@ -218,9 +230,57 @@ def read_expert_failure(cfg: MetaWorldDataConfig, task: str, task_index: int) ->
     return rec if rec.get("settings") == _failure_settings(cfg, task_index) else None
 
 
+def record_demos(data, episodes: int, tries: int, attempt, write, keep_failed: bool = False, progress=None):
+    """Episodes ``attempt(k) -> (episode, meta)`` for k = 0, 1, ... until ``episodes`` are kept or can no
+    longer be within ``tries``; each kept one (a success, or any with ``keep_failed``) written as
+    ``data/demo_<i>`` by ``write(group, episode, meta)``. Returns (attempts, successes, kept)."""
+    attempts = successes = kept = 0
+    for k in range(tries):
+        if kept >= episodes or kept + (tries - k) < episodes:  # done, or out of reach
+            break
+        ep, meta = attempt(k)
+        attempts += 1
+        successes += bool(ep["success"])
+        if ep["success"] or keep_failed:
+            write(data.create_group(f"demo_{kept}"), ep, meta)
+            kept += 1
+            if progress is not None:
+                progress.put(1)
+    return attempts, successes, kept
+
+
+def _task_attrs(env, cfg: MetaWorldDataConfig, task: str, kept: int, attempts: int, successes: int) -> dict:
+    """A task file's ``data`` attributes: what it holds, how it was made, and the expert's tally."""
+    from amplify_wm.sim.metaworld_env import CONTROL_HZ_SIM
+
+    return dict(
+        suite="metaworld",
+        task=task,
+        instruction=env.instruction,
+        fps=CONTROL_HZ_SIM / cfg.frame_stride,
+        frame_stride=cfg.frame_stride,
+        cameras=list(cfg.cameras),
+        image_size=list(cfg.image_size),
+        num_demos=kept,
+        has_sim=cfg.record_sim,
+        format_version=DEMO_FORMAT_VERSION,
+        simulator_versions=json.dumps(simulator_versions()),
+        expert_attempts=attempts,
+        expert_successes=successes,
+        action_noise=cfg.action_noise,
+    )
+
+
+def _record_shortfall(cfg: MetaWorldDataConfig, task: str, task_index: int, attempts: int, successes: int) -> None:
+    """The tally of a task whose expert fell short, so a rerun with the same settings skips it."""
+    rec = {"task": task, "attempts": attempts, "successes": successes, "settings": _failure_settings(cfg, task_index)}
+    _failure_path(cfg, task).parent.mkdir(parents=True, exist_ok=True)
+    atomic_write_text(_failure_path(cfg, task), json.dumps(rec, indent=2))
+
+
 def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress=None) -> dict:
     """Record ``cfg.episodes`` episodes of one task into ``<out_dir>/<task>.hdf5`` atomically."""
-    from amplify_wm.sim.metaworld_env import CONTROL_HZ_SIM, MetaWorldEnv
+    from amplify_wm.sim.metaworld_env import MetaWorldEnv
 
     path = Path(cfg.out_dir) / f"{task}.hdf5"
     env = MetaWorldEnv(task, cameras=cfg.cameras, image_size=cfg.image_size, frame_stride=cfg.frame_stride)
@@ -229,46 +289,28 @@ def generate_task(task: str, task_index: int, cfg: MetaWorldDataConfig, progress
     try:
         with atomic_h5(path) as f:
             data = f.create_group("data")
-            for k in range(tries):
-                if kept >= cfg.episodes or kept + (tries - k) < cfg.episodes:  # done, or out of reach
-                    break
-                seed = cfg.seed * 100000 + task_index * 1000 + k
-                ep = record_episode(env, seed, cfg)
-                attempts += 1
-                successes += ep["success"]
-                if ep["success"] or cfg.keep_failed:
-                    _write_demo(data.create_group(f"demo_{kept}"), ep, cfg)
-                    kept += 1
-                    if progress is not None:
-                        progress.put(1)
-            if kept < cfg.episodes:
-                msg = (f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts, "
-                       f"short of {cfg.episodes} demos; raise max_attempts (now {cfg.max_attempts}), set "
-                       "keep_failed, or set expert_failures: skip")  # fmt: skip
-                raise (_ExpertFailed if cfg.expert_failures == "skip" else DataError)(msg)
-            data.attrs.update(
-                suite="metaworld",
-                task=task,
-                instruction=env.instruction,
-                fps=CONTROL_HZ_SIM / cfg.frame_stride,
-                frame_stride=cfg.frame_stride,
-                cameras=list(cfg.cameras),
-                image_size=list(cfg.image_size),
-                num_demos=kept,
-                has_sim=cfg.record_sim,
-                format_version=DEMO_FORMAT_VERSION,
-                simulator_versions=json.dumps(simulator_versions()),
-                expert_attempts=attempts,
-                expert_successes=successes,
-                action_noise=cfg.action_noise,
+            attempts, successes, kept = record_demos(
+                data,
+                cfg.episodes,
+                tries,
+                lambda k: (record_episode(env, cfg.seed * 100000 + task_index * 1000 + k, cfg), cfg),
+                _write_demo,
+                keep_failed=cfg.keep_failed,
+                progress=progress,
             )
+            if kept < cfg.episodes:
+                msg = (
+                    f"{task}: the scripted expert succeeded in only {successes} of {attempts} attempts, "
+                    f"short of {cfg.episodes} demos; raise max_attempts (now {cfg.max_attempts}), set "
+                    "keep_failed, or set expert_failures: skip"
+                )
+                raise (_ExpertFailed if cfg.expert_failures == "skip" else DataError)(msg)
+            data.attrs.update(_task_attrs(env, cfg, task, kept, attempts, successes))
         _failure_path(cfg, task).unlink(missing_ok=True)  # an earlier shortfall's record, now out of date
     except _ExpertFailed as err:  # the partial file is gone (atomic_h5); its tally is kept
         log.warning("%s: skipped (expert_failures: skip)", err)
         kept = 0
-        rec = {"task": task, "attempts": attempts, "successes": successes, "settings": _failure_settings(cfg, task_index)}
-        _failure_path(cfg, task).parent.mkdir(parents=True, exist_ok=True)
-        atomic_write_text(_failure_path(cfg, task), json.dumps(rec, indent=2))
+        _record_shortfall(cfg, task, task_index, attempts, successes)
     finally:
         env.close()
     return {
@@ -308,31 +350,49 @@ def split_finished(items: list, name_of, path_of, matches, overwrite: bool) -> t
     return todo, skipped
 
 
-def generation_report(results: list[dict], skipped: dict[str, Path], seconds: float, failed: dict | None = None,
-                      **head) -> dict:  # fmt: skip
+def generation_report(
+    results: list[dict], skipped: dict[str, Path], seconds: float, failed: dict | None = None, **head
+) -> dict:
     """The report of a generation run over every task file, not only this run's: a task skipped
     as finished is reported from its file's own record (``expert_attempts``, ``expert_successes``,
     ``num_demos``), so a rerun never loses what an earlier run measured; ``failed`` holds the
     records of tasks an earlier run skipped because their expert fell short."""
     tasks = {r["task"]: {**r, "recorded": "now"} for r in results}
     for name, rec in (failed or {}).items():
-        tasks[name] = {"task": name, "attempts": rec["attempts"], "successes": rec["successes"],
-                       "success_rate": rec["successes"] / max(rec["attempts"], 1), "kept": 0, "expert_failed": True,
-                       "recorded": "earlier"}  # fmt: skip
+        tasks[name] = {
+            "task": name,
+            "attempts": rec["attempts"],
+            "successes": rec["successes"],
+            "success_rate": rec["successes"] / max(rec["attempts"], 1),
+            "kept": 0,
+            "expert_failed": True,
+            "recorded": "earlier",
+        }
     for name, path in skipped.items():
         with open_h5(path) as f:
             attrs = f["data"].attrs
             attempts, succ = int(attrs["expert_attempts"]), int(attrs["expert_successes"])
-            tasks[name] = {"task": name, "attempts": attempts, "successes": succ,
-                           "success_rate": succ / max(attempts, 1), "kept": int(attrs["num_demos"]),
-                           "recorded": "earlier"}  # fmt: skip
+            tasks[name] = {
+                "task": name,
+                "attempts": attempts,
+                "successes": succ,
+                "success_rate": succ / max(attempts, 1),
+                "kept": int(attrs["num_demos"]),
+                "recorded": "earlier",
+            }
     attempts = sum(t["attempts"] for t in tasks.values())
     kept_now = sum(r["kept"] for r in results)
-    return {**head, "tasks": tasks, "skipped": list(skipped),
-            "expert_failed": sorted(t["task"] for t in tasks.values() if t.get("expert_failed")),
-            "expert_success_rate": sum(t["successes"] for t in tasks.values()) / attempts if attempts else None,
-            "episodes": sum(t["kept"] for t in tasks.values()), "episodes_recorded": kept_now, "seconds": seconds,
-            "episodes_per_second": kept_now / seconds if results and seconds > 0 else None}  # fmt: skip
+    return {
+        **head,
+        "tasks": tasks,
+        "skipped": list(skipped),
+        "expert_failed": sorted(t["task"] for t in tasks.values() if t.get("expert_failed")),
+        "expert_success_rate": sum(t["successes"] for t in tasks.values()) / attempts if attempts else None,
+        "episodes": sum(t["kept"] for t in tasks.values()),
+        "episodes_recorded": kept_now,
+        "seconds": seconds,
+        "episodes_per_second": kept_now / seconds if results and seconds > 0 else None,
+    }
 
 
 def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
@@ -350,8 +410,13 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
         items = [(t, j) for t, j in items if t not in failed]
         if failed:
             log.info("skipping %d task(s) whose expert fell short before: %s", len(failed), ", ".join(failed))
-    todo, skipped = split_finished(items, lambda item: item[0], lambda item: out / f"{item[0]}.hdf5",
-                                   lambda path: _task_file_matches(path, cfg), cfg.overwrite)  # fmt: skip
+    todo, skipped = split_finished(
+        items,
+        lambda item: item[0],
+        lambda item: out / f"{item[0]}.hdf5",
+        lambda path: _task_file_matches(path, cfg),
+        cfg.overwrite,
+    )
     save_config(cfg, out / "data_config.yaml")  # after the check: a refused run keeps the old one
 
     t0 = time.perf_counter()
@@ -360,8 +425,9 @@ def generate_dataset(cfg: MetaWorldDataConfig) -> dict:
         results = _generate(todo, cfg, bar)
     finally:
         bar.close()
-    report = generation_report(results, {name: out / f"{name}.hdf5" for name in skipped},
-                               time.perf_counter() - t0, failed)  # fmt: skip
+    report = generation_report(
+        results, {name: out / f"{name}.hdf5" for name in skipped}, time.perf_counter() - t0, failed
+    )
     atomic_write_text(out / "generation_report.json", json.dumps(report, indent=2))
     return report
 

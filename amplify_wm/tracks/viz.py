@@ -16,13 +16,18 @@ import logging
 import os
 import sys
 import tempfile
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 import cv2
 import numpy as np
 
+from amplify_wm.data import keys
 from amplify_wm.tracks.grid import unnormalise
+
+if TYPE_CHECKING:
+    from amplify_wm.data.dataset import WindowDataset
 
 logger = logging.getLogger(__name__)
 
@@ -50,18 +55,14 @@ def _check_tracks(tracks: np.ndarray, vis: np.ndarray | None, lead: str) -> None
         raise ValueError(f"tracks hold NaN/inf values (shape {tracks.shape})")
     if vis is not None and (vis.shape != tracks.shape[:-1] or vis.dtype != np.bool_):
         raise ValueError(
-            f"vis must be bool of shape {tracks.shape[:-1]} (tracks without the last dim), "
-            f"got {vis.dtype} {vis.shape}"
+            f"vis must be bool of shape {tracks.shape[:-1]} (tracks without the last dim), got {vis.dtype} {vis.shape}"
         )
 
 
 def _check_frames(images: np.ndarray, name: str, lead: str) -> None:
     ndim = len(lead.split()) + 3
     if images.ndim != ndim or images.shape[-1] != 3 or images.dtype != np.uint8:
-        raise ValueError(
-            f"{name} must be ({lead} H W 3) uint8 RGB, "
-            f"got shape {images.shape} dtype {images.dtype}"
-        )
+        raise ValueError(f"{name} must be ({lead} H W 3) uint8 RGB, got shape {images.shape} dtype {images.dtype}")
 
 
 def _to_cv(points_px: np.ndarray) -> np.ndarray:
@@ -127,29 +128,37 @@ def draw_tracks(
 
     # 3. Upsample (nearest) and paint trajectories, far future first so near segments are on top.
     canvas = np.repeat(np.repeat(frame, scale, axis=0), scale, axis=1).astype(np.float32)
-    thickness = max(1, round(scale * 2 / 3))  # 2 px lines at the default scale 3
-    for k in range(horizon - 2, -1, -1):  # segment k joins step k and k + 1
+    _paint_segments(canvas, pts, vis, keep, max(1, round(scale * 2 / 3)))  # 2 px lines at the default scale 3
+    # 4. Current points on top.
+    _paint_points(canvas, pts[0], vis[0], keep, max(1, scale - 1) << _SHIFT)
+    return np.clip(np.round(canvas), 0, 255).astype(np.uint8)
+
+
+def _paint_segments(canvas: np.ndarray, pts: np.ndarray, vis: np.ndarray, keep: np.ndarray, thickness: int) -> None:
+    """Each kept point's trajectory (``pts`` (h n 2) canvas pixels, fixed point) on ``canvas``, segment k
+    joining steps k and k + 1, fading with k; occluded segments at reduced opacity."""
+    horizon = pts.shape[0]
+    for k in range(horizon - 2, -1, -1):  # far future first, so near segments are on top
         alpha = 1.0 - (1.0 - FADE_MIN_ALPHA) * k / max(1, horizon - 2)
         seg_vis = vis[k] & vis[k + 1]
-        groups = ((keep & seg_vis, alpha), (keep & ~seg_vis, alpha * HIDDEN_ALPHA))
-        for group, group_alpha in groups:
+        for group, group_alpha in ((keep & seg_vis, alpha), (keep & ~seg_vis, alpha * HIDDEN_ALPHA)):
             if not group.any():
                 continue
-            mask = np.zeros((out_h, out_w), dtype=np.uint8)
-            lines = np.ascontiguousarray(np.stack([pts[k, group], pts[k + 1, group]], axis=1))  # (m 2 2): one per point
+            mask = np.zeros(canvas.shape[:2], dtype=np.uint8)
+            lines = np.ascontiguousarray(np.stack([pts[k, group], pts[k + 1, group]], axis=1))  # (m 2 2)
             cv2.polylines(mask, lines, False, 255, thickness, cv2.LINE_8, _SHIFT)
             _blend(canvas, mask, TRACK_RGB, group_alpha)
 
-    # 4. Current points on top.
-    radius = max(1, scale - 1) << _SHIFT
-    for group, group_alpha in ((keep & vis[0], 1.0), (keep & ~vis[0], HIDDEN_ALPHA)):
+
+def _paint_points(canvas: np.ndarray, pts: np.ndarray, vis: np.ndarray, keep: np.ndarray, radius: int) -> None:
+    """The kept points' current positions (``pts`` (n 2)) as dots; occluded ones dim."""
+    for group, group_alpha in ((keep & vis, 1.0), (keep & ~vis, HIDDEN_ALPHA)):
         if not group.any():
             continue
-        mask = np.zeros((out_h, out_w), dtype=np.uint8)
+        mask = np.zeros(canvas.shape[:2], dtype=np.uint8)
         for i in np.flatnonzero(group):
-            cv2.circle(mask, tuple(int(v) for v in pts[0, i]), radius, 255, -1, cv2.LINE_8, _SHIFT)
+            cv2.circle(mask, tuple(int(v) for v in pts[i]), radius, 255, -1, cv2.LINE_8, _SHIFT)
         _blend(canvas, mask, POINT_RGB, group_alpha)
-    return np.clip(np.round(canvas), 0, 255).astype(np.uint8)
 
 
 def _label(panel: np.ndarray, text: str, scale: int) -> None:
@@ -198,8 +207,7 @@ def render_track_frames(
             raise ValueError(f"panel {name or 'tracks'}: {err}") from err
         if panel_tracks.shape[0] != images.shape[0]:
             raise ValueError(
-                f"panel {name or 'tracks'}: tracks cover {panel_tracks.shape[0]} frames, "
-                f"images have {images.shape[0]}"
+                f"panel {name or 'tracks'}: tracks cover {panel_tracks.shape[0]} frames, images have {images.shape[0]}"
             )
 
     # 2. Draw every frame of every panel and place the panels side by side.
@@ -252,9 +260,7 @@ def write_video(frames: np.ndarray, path: str | os.PathLike, fps: float = 10.0) 
     path = Path(path)
     suffix = path.suffix.lower()
     if suffix not in VIDEO_SUFFIXES:
-        raise ValueError(
-            f"unsupported video suffix {path.suffix!r} for {path}; use one of {VIDEO_SUFFIXES}"
-        )
+        raise ValueError(f"unsupported video suffix {path.suffix!r} for {path}; use one of {VIDEO_SUFFIXES}")
     path.parent.mkdir(parents=True, exist_ok=True)
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.stem}.", suffix=suffix)
     os.close(fd)
@@ -313,3 +319,39 @@ def render_track_video(
         static_threshold_px=static_threshold_px,
     )
     return write_video(frames, path, fps)
+
+
+def episodes_per_task(windows: WindowDataset, max_tasks: int) -> list[int]:
+    """The first episode of each of the first ``max_tasks`` tasks of the split (dataset episode indices)."""
+    seen, out = set(), []
+    for e, ref in enumerate(windows.refs):
+        if ref.task not in seen and len(out) < max_tasks:
+            seen.add(ref.task)
+            out.append(e)
+    return out
+
+
+def tracks_gif(
+    windows: WindowDataset, predict: Callable[[list[int]], dict[str, np.ndarray]], path: str | Path, max_tasks: int = 4
+) -> Path:
+    """True tracks next to each prediction, over every frame of one held-out episode per task.
+
+    ``predict(sample_indices)`` returns ``{label: (t h n 2)}`` predicted tracks of the first view
+    of those samples (one per frame); the episodes of up to ``max_tasks`` tasks play one after another.
+    """
+    frames, true, panels = [], [], {}
+    for episode in episodes_per_task(windows, max_tasks):
+        idx = windows.episode_windows(episode).tolist()
+        view = windows.sample_views(idx[0])[0]
+        frames.append(windows.frames(episode, view, np.arange(len(idx))))  # (t H W 3)
+        true.append(np.stack([windows[i][keys.TRACKS][0].numpy() for i in idx]))  # (t h n 2)
+        for label, tracks in predict(idx).items():
+            panels.setdefault(label, []).append(tracks)
+    return render_track_video(
+        np.concatenate(frames),
+        np.concatenate(true),
+        path,
+        label="true",
+        side_by_side={k: np.concatenate(v) for k, v in panels.items()},
+        image_size=tuple(windows.cfg.image_size),
+    )

@@ -58,9 +58,9 @@ from accelerate.utils import set_seed
 from safetensors.torch import load_file, save_file
 from tqdm import tqdm
 
-from amplify_wm.config import ConfigError, atomic_write_text
+from amplify_wm.config import ConfigError, atomic_write_text, require_positive
 from amplify_wm.errors import NonFiniteLoss
-from amplify_wm.training.checkpoint import CheckpointError, PretrainedModel, commit_dir, config_diff
+from amplify_wm.pretrained import CheckpointError, PretrainedModel, commit_dir, config_diff
 
 log = logging.getLogger(__name__)
 
@@ -72,6 +72,11 @@ class TrainConfig:
     """Optimisation and bookkeeping shared by every stage (paper Table "Hyperparameters")."""
 
     steps: int = 50_000  # optimizer steps (paper: ~50k for the LIBERO tokenizer)
+    # Training seconds after which the run stops early (None = no limit): the step during which
+    # ``time_s`` (optimizer steps only, evaluation and checkpoints excluded, carried through resumes)
+    # reaches it is the last, logged, evaluated and saved as step ``steps`` would be. The learning-rate
+    # schedule still spans ``steps``; a later resume without the limit goes on to ``steps``.
+    time_limit_s: float | None = None
     batch_size: int = 256  # samples per micro-batch per process (paper: 256)
     grad_accum: int = 4  # micro-batches per optimizer step (paper: 4)
     lr: float = 1e-4  # paper: 1e-4
@@ -97,14 +102,14 @@ class TrainConfig:
     resume: bool = False  # continue from the newest checkpoint in out_dir
 
     def __post_init__(self):
-        for name in ("steps", "batch_size", "grad_accum", "log_every", "keep_checkpoints"):
-            if getattr(self, name) < 1:
-                raise ValueError(f"{name} must be >= 1, got {getattr(self, name)}")
+        require_positive(self, "steps", "batch_size", "grad_accum", "log_every", "keep_checkpoints")
         for name in ("warmup_steps", "eval_every", "save_every", "num_workers"):
             if getattr(self, name) < 0:
                 raise ValueError(f"{name} must be >= 0, got {getattr(self, name)}")
         if not self.lr > 0:
             raise ValueError(f"lr must be > 0, got {self.lr}")
+        if self.time_limit_s is not None and not self.time_limit_s > 0:
+            raise ValueError(f"time_limit_s must be > 0 or null, got {self.time_limit_s}")
         if not 0.0 <= self.min_lr_ratio <= 1.0:
             raise ValueError(f"min_lr_ratio must be in [0, 1], got {self.min_lr_ratio}")
         if not 0.0 < self.ema_decay < 1.0:
@@ -167,8 +172,10 @@ def param_groups(model: torch.nn.Module, cfg: TrainConfig) -> list[dict]:
             continue
         scale = next((f for prefix, f in scales.items() if name.startswith(prefix)), 1.0)
         groups.setdefault((p.ndim >= 2, scale), []).append(p)
-    return [{"params": ps, "weight_decay": cfg.weight_decay if decay else 0.0, "lr": cfg.lr * scale}
-            for (decay, scale), ps in sorted(groups.items(), key=lambda kv: (not kv[0][0], kv[0][1]))]  # fmt: skip
+    return [
+        {"params": ps, "weight_decay": cfg.weight_decay if decay else 0.0, "lr": cfg.lr * scale}
+        for (decay, scale), ps in sorted(groups.items(), key=lambda kv: (not kv[0][0], kv[0][1]))
+    ]
 
 
 def _batch_len(batch: dict) -> int:
@@ -206,7 +213,8 @@ def _rng_untouched(device: torch.device) -> Iterator[None]:
     random.setstate(py_state)
 
 
-def _to_device(batch: dict, device: torch.device) -> dict:
+def to_device(batch: dict, device: torch.device | str) -> dict:
+    """A batch's tensors on ``device``; other values (instructions, names) as they are."""
     return {k: v.to(device, non_blocking=True) if isinstance(v, torch.Tensor) else v for k, v in batch.items()}
 
 
@@ -224,7 +232,8 @@ def resolve_mixed_precision(choice: str) -> str:
 
     bf16 on a CPU is autocast (convolutions and matmuls in bf16, weights and optimiser in fp32): 1.76x
     faster per step for the 64 px video preset on a CPU with AVX-512 BF16, but emulated without it,
-    and then far slower than fp32 (the 64 px preset's step 24x slower on an AVX2-only CPU; RESULTS, issue 18).
+    and then far slower than fp32 (the 64 px preset's step 24x slower on an AVX2-only CPU;
+    ``benchmarks/bench_video_precision.py``).
     So presets that want it on the CPU ask for ``bf16_native``, and an explicit ``bf16`` on such a
     CPU is kept (numerics tests want it) but warned about. ``auto``, every stage's default, keeps the
     CPU in fp32 whatever its instructions, so CPU-scale results do not depend on the CPU's model.
@@ -237,8 +246,10 @@ def resolve_mixed_precision(choice: str) -> str:
     if choice == "fp16" and not on_gpu:
         raise ValueError("mixed_precision=fp16 needs a GPU; use 'no' (or 'bf16') on CPU")
     if choice == "bf16" and not on_gpu and not cpu_has_native_bf16():
-        log.warning("mixed_precision bf16 on a CPU without native bf16 (no AVX-512 BF16 or AMX): autocast is "
-                    "emulated and far slower than fp32 here; use mixed_precision bf16_native or no")  # fmt: skip
+        log.warning(
+            "mixed_precision bf16 on a CPU without native bf16 (no AVX-512 BF16 or AMX): autocast is "
+            "emulated and far slower than fp32 here; use mixed_precision bf16_native or no"
+        )
     return choice
 
 
@@ -310,21 +321,42 @@ class Trainer:
             project_dir=str(self.out_dir / "logs"),
         )
         acc = self.accelerator
+        self._check_split_sizes(train_set, val_set)
+        self.train_set, self.val_set = train_set, val_set
+        self.sampler = EpochSampler(len(train_set), cfg.seed, acc.process_index, acc.num_processes)
+        self.loader = self._loader(train_set, self.sampler)
+        self.batches_per_epoch = len(self.sampler) // cfg.batch_size
+        log.info(
+            "training: %d samples per optimizer step = batch_size %d x grad_accum %d x %d process(es)",
+            self.total_batch,
+            cfg.batch_size,
+            cfg.grad_accum,
+            acc.num_processes,
+        )
+        self._build_optimizer(model)
+        self.step = 0
+        self.samples_read = 0  # training samples this process consumed in this run (not carried through resumes)
+        # Training time so far, evaluation excluded (wall and this process's CPU, all threads), carried
+        # through resumes: runs of different models compare at equal time (`time_s`, `cpu_s` in the log).
+        self.time_s = self.cpu_s = 0.0
+
+    def _check_split_sizes(self, train_set, val_set) -> None:
+        """At least one batch to train on, and a share of the validation split for every process."""
+        cfg, acc = self.cfg, self.accelerator
         if len(train_set) < cfg.batch_size * acc.num_processes:
             raise ConfigError(
                 f"the training split has {len(train_set)} samples, fewer than one batch "
                 f"({cfg.batch_size} x {acc.num_processes} processes); lower train.batch_size"
             )
-        self.train_set, self.val_set = train_set, val_set
-        self.sampler = EpochSampler(len(train_set), cfg.seed, acc.process_index, acc.num_processes)
-        self.loader = self._loader(train_set, self.sampler)
-        self.batches_per_epoch = len(self.sampler) // cfg.batch_size
         if val_set is not None and len(val_set) < acc.num_processes:
-            raise ConfigError(f"the validation split has {len(val_set)} samples, fewer than the {acc.num_processes} "
-                              "processes; every process scores a share of it")  # fmt: skip
-        log.info("training: %d samples per optimizer step = batch_size %d x grad_accum %d x %d process(es)",
-                 self.total_batch, cfg.batch_size, cfg.grad_accum, acc.num_processes)  # fmt: skip
+            raise ConfigError(
+                f"the validation split has {len(val_set)} samples, fewer than the {acc.num_processes} "
+                "processes; every process scores a share of it"
+            )
 
+    def _build_optimizer(self, model: PretrainedModel) -> None:
+        """The optimizer, its schedule and (with ``ema``) the weights' moving average; the model prepared."""
+        cfg, acc = self.cfg, self.accelerator
         # 1. Optimizer: no weight decay on biases, norms and embeddings (1-D parameters); a model
         # may scale the learning rate of some parameters (``lr_scales()``: name prefix -> factor).
         optimizer = torch.optim.AdamW(param_groups(model, cfg), lr=cfg.lr, betas=tuple(cfg.betas))
@@ -339,11 +371,6 @@ class Trainer:
 
             self.ema = EMAModel(self.raw_model.parameters(), decay=cfg.ema_decay)
             self.ema.to(acc.device)
-        self.step = 0
-        self.samples_read = 0  # training samples this process consumed in this run (not carried through resumes)
-        # Training time so far, evaluation excluded (wall and this process's CPU, all threads), carried
-        # through resumes: runs of different models compare at equal time (`time_s`, `cpu_s` in the log).
-        self.time_s = self.cpu_s = 0.0
 
     @property
     def total_batch(self) -> int:
@@ -375,9 +402,10 @@ class Trainer:
             # (seed, rank, epoch), so ranks differ and runs repeat. (Mid-epoch, a resumed worker
             # starts from its epoch seed, not from where the killed one stopped.)
             self.loader.generator.manual_seed(
-                (self.cfg.seed * 1_000_003 + epoch) * 1_009 + self.accelerator.process_index)
+                (self.cfg.seed * 1_000_003 + epoch) * 1_009 + self.accelerator.process_index
+            )
             for batch in self.loader:
-                yield _to_device(batch, self.accelerator.device)
+                yield to_device(batch, self.accelerator.device)
             epoch, offset = epoch + 1, 0
 
     # ------------------------------------------------------------------ training
@@ -399,8 +427,13 @@ class Trainer:
             acc.init_trackers("train", config=_flat(self.run_config))
         self.model.train()
         batches = self._batches()
-        bar = tqdm(total=cfg.steps, initial=self.step, disable=not (cfg.progress and acc.is_main_process),
-                   desc="train", dynamic_ncols=True)  # fmt: skip
+        bar = tqdm(
+            total=cfg.steps,
+            initial=self.step,
+            disable=not (cfg.progress and acc.is_main_process),
+            desc="train",
+            dynamic_ncols=True,
+        )
         try:  # the bar is closed before any error is printed, so the error is the last line
             last_eval = self._train_loop(batches, bar)
         finally:
@@ -420,9 +453,12 @@ class Trainer:
         return {"step": self.step, **{f"val/{k}": v for k, v in last_eval.items()}}
 
     def _train_loop(self, batches: Iterator[dict], bar: tqdm) -> dict[str, float]:
-        """Optimizer steps up to ``cfg.steps`` with logging, evaluation and checkpoints; the last evaluation."""
+        """Optimizer steps up to ``cfg.steps`` (or ``cfg.time_limit_s``) with logging, evaluation and checkpoints;
+        the last evaluation."""
         cfg, acc = self.cfg, self.accelerator
         last_eval: dict[str, float] = {}
+        if self._out_of_time():  # a resumed run that had already used its time trains nothing more
+            return last_eval
         # 2. Optimizer steps, each over `grad_accum` micro-batches.
         while self.step < cfg.steps:
             t0, c0 = time.perf_counter(), time.process_time()
@@ -442,7 +478,9 @@ class Trainer:
                 for k, v in {"loss": loss, **metrics}.items():
                     if k.startswith("_"):  # bookkeeping (e.g. "_weights"), not a logged value
                         continue
-                    sums[k] = sums.get(k, 0.0) + float(v.detach() if isinstance(v, torch.Tensor) else v) / cfg.grad_accum
+                    sums[k] = (
+                        sums.get(k, 0.0) + float(v.detach() if isinstance(v, torch.Tensor) else v) / cfg.grad_accum
+                    )
             self.scheduler.step()
             if self.ema is not None:
                 self.ema.step(self.raw_model.parameters())
@@ -450,21 +488,55 @@ class Trainer:
             self.time_s += time.perf_counter() - t0
             self.cpu_s += time.process_time() - c0
             bar.update(1)
+            last = self.step == cfg.steps or self._out_of_time()
             # 3. Logging, evaluation, checkpoints.
-            if self.step % cfg.log_every == 0 or self.step == cfg.steps:
-                record = {"step": self.step, "lr": self.scheduler.get_last_lr()[0], **self._mean_over_ranks(sums),
-                          "time_s": round(self.time_s, 3), "cpu_s": round(self.cpu_s, 3)}  # fmt: skip
+            if self.step % cfg.log_every == 0 or last:
+                record = {
+                    "step": self.step,
+                    "lr": self.scheduler.get_last_lr()[0],
+                    **self._mean_over_ranks(sums),
+                    "time_s": round(self.time_s, 3),
+                    "cpu_s": round(self.cpu_s, 3),
+                }
                 self._log(record, "train")
                 bar.set_postfix(loss=f"{sums['loss']:.4f}", refresh=False)
-            if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0)
-                                             or self.step == cfg.steps):  # fmt: skip
+            if self.val_set is not None and ((cfg.eval_every and self.step % cfg.eval_every == 0) or last):
                 last_eval = self.evaluate()
-                self._log({"step": self.step, **last_eval, "time_s": round(self.time_s, 3),
-                           "cpu_s": round(self.cpu_s, 3)}, "val")  # fmt: skip
+                self._log(
+                    {"step": self.step, **last_eval, "time_s": round(self.time_s, 3), "cpu_s": round(self.cpu_s, 3)},
+                    "val",
+                )
                 self._plot()
-            if (cfg.save_every and self.step % cfg.save_every == 0) or self.step == cfg.steps:
+            if (cfg.save_every and self.step % cfg.save_every == 0) or last:
                 self.save_checkpoint()
+            if last:
+                break
         return last_eval
+
+    def _out_of_time(self) -> bool:
+        """Whether ``train.time_limit_s`` is reached (logged once when it is); every rank must call this at
+        the same steps, and all of them then agree (the main process's clock decides)."""
+        limit = self.cfg.time_limit_s
+        if limit is None:
+            return False
+        acc = self.accelerator
+        out = self.time_s >= limit
+        if acc.num_processes > 1:  # every rank must stop at the same step, or DDP hangs
+            from accelerate.utils import broadcast
+
+            out = bool(broadcast(torch.tensor(float(out), device=acc.device), from_process=0))
+        if not out:
+            return False
+        if self.step < self.cfg.steps:
+            log.info(
+                "train.time_limit_s %.1f reached after %.1f s of training: stopping at step %d of %d "
+                "(saved; train.resume goes on from here)",
+                limit,
+                self.time_s,
+                self.step,
+                self.cfg.steps,
+            )
+        return True
 
     def _record_world(self) -> dict[str, Any]:
         """``world.json`` (written by the main process; every rank must call this): the process count,
@@ -475,13 +547,21 @@ class Trainer:
             checksum = sum(float(p.detach().double().sum()) for p in self.raw_model.parameters())
         mine = torch.tensor([[float(self.samples_read), checksum]], dtype=torch.float64, device=acc.device)
         rows = acc.gather(mine).cpu().tolist() if acc.num_processes > 1 else mine.cpu().tolist()  # (world, 2)
-        record = {"world_size": acc.num_processes, "distributed_type": str(acc.distributed_type.value),
-                  "backend": acc.state.backend, "mixed_precision": acc.mixed_precision, "step": self.step,
-                  "total_batch": self.total_batch, "samples_per_rank": [int(r[0]) for r in rows],
-                  "weights_checksum_per_rank": [r[1] for r in rows]}  # fmt: skip
+        record = {
+            "world_size": acc.num_processes,
+            "distributed_type": str(acc.distributed_type.value),
+            "backend": acc.state.backend,
+            "mixed_precision": acc.mixed_precision,
+            "step": self.step,
+            "total_batch": self.total_batch,
+            "samples_per_rank": [int(r[0]) for r in rows],
+            "weights_checksum_per_rank": [r[1] for r in rows],
+        }
         if len(set(record["weights_checksum_per_rank"])) > 1:
-            log.warning("the ranks end with different weights (checksums %s): were the gradients synchronised?",
-                        record["weights_checksum_per_rank"])  # fmt: skip
+            log.warning(
+                "the ranks end with different weights (checksums %s): were the gradients synchronised?",
+                record["weights_checksum_per_rank"],
+            )
         if acc.is_main_process:
             atomic_write_text(self.out_dir / "world.json", json.dumps(record, indent=2))
         return record
@@ -503,8 +583,11 @@ class Trainer:
         from amplify_wm.training.curves import plot_learning_curves
 
         try:
-            plot_learning_curves(log_file, self.out_dir / "learning_curves.png",
-                                 title=f"{self.raw_model.model_type} - {self.out_dir.name}")  # fmt: skip
+            plot_learning_curves(
+                log_file,
+                self.out_dir / "learning_curves.png",
+                title=f"{self.raw_model.model_type} - {self.out_dir.name}",
+            )
         except (ImportError, OSError, ValueError) as err:  # e.g. matplotlib missing: the run matters more
             log.warning("learning curves not drawn: %s", err)
 
@@ -549,46 +632,79 @@ class Trainer:
         was_training = model.training
         model.eval()
         total = len(self.val_set)
-        chosen = np.arange(total)
-        if cfg.eval_batches is not None and cfg.eval_batches * cfg.batch_size * acc.num_processes < total:
-            chosen = np.unique(np.round(np.linspace(0, total - 1, cfg.eval_batches * cfg.batch_size * acc.num_processes)))
-        mine = chosen[acc.process_index :: acc.num_processes].astype(int).tolist()
-        loader = torch.utils.data.DataLoader(self.val_set, batch_size=cfg.batch_size, sampler=mine, drop_last=False,
-                                             num_workers=0, collate_fn=self.collate_fn)  # fmt: skip
-        # A metric is weighted by the batch size, or by the weight the model gives it in
-        # metrics["_weights"] (e.g. the number of moving point-steps it averages over; 0 = absent).
-        sums: dict[str, torch.Tensor] = {}
-        weights: dict[str, torch.Tensor] = {}
-        n = 0
+        loader = torch.utils.data.DataLoader(
+            self.val_set,
+            batch_size=cfg.batch_size,
+            sampler=self._validation_samples(),
+            drop_last=False,
+            num_workers=0,
+            collate_fn=self.collate_fn,
+        )
         with _rng_untouched(acc.device):
             torch.manual_seed(VALIDATION_SEED + acc.process_index)  # the same draws for every model, every time
-            for i, batch in enumerate(loader):
-                if cfg.eval_batches is not None and i >= cfg.eval_batches:
-                    break
-                b = _batch_len(batch)
-                with acc.autocast():
-                    loss, metrics = model(_to_device(batch, acc.device))
-                own = metrics.pop("_weights", {})
-                for k, v in {"loss": loss, **metrics}.items():
-                    w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)
-                    v = torch.as_tensor(v, dtype=torch.float64, device=acc.device)
-                    sums[k] = sums.get(k, 0.0) + (v * w if w > 0 else 0.0 * w)  # a NaN of weight 0 counts nothing
-                    weights[k] = weights.get(k, 0.0) + w
-                n += b
+            sums, weights, n = self._metric_sums(model, loader)
         model.train(was_training)
         if self.ema is not None:
             self.ema.restore(model.parameters())
         names = sorted(sums)
         # One collective for all metrics, their weights and the count: the sums over every rank's samples.
-        totals = acc.reduce(torch.stack([sums[k] for k in names] + [weights[k] for k in names]
-                                        + [torch.tensor(float(n), dtype=torch.float64, device=acc.device)]), "sum")  # fmt: skip
+        totals = acc.reduce(
+            torch.stack(
+                [sums[k] for k in names]
+                + [weights[k] for k in names]
+                + [torch.tensor(float(n), dtype=torch.float64, device=acc.device)]
+            ),
+            "sum",
+        )
         scored = int(totals[-1])
-        log.info("validation at step %d: scored %d of %d samples%s", self.step, scored, total,
-                 "" if scored == total else f" (eval_batches={cfg.eval_batches} per process)")  # fmt: skip
+        log.info(
+            "validation at step %d: scored %d of %d samples%s",
+            self.step,
+            scored,
+            total,
+            "" if scored == total else f" (eval_batches={cfg.eval_batches} per process)",
+        )
         k = len(names)
-        means = {name: (float(totals[i]) / float(totals[k + i]) if float(totals[k + i]) > 0 else float("nan"))
-                 for i, name in enumerate(names)}  # fmt: skip
+        means = {
+            name: (float(totals[i]) / float(totals[k + i]) if float(totals[k + i]) > 0 else float("nan"))
+            for i, name in enumerate(names)
+        }
         return {**means, "samples": scored}
+
+    def _validation_samples(self) -> list[int]:
+        """This rank's validation samples: all of them, or ``eval_batches`` batches per process spread
+        evenly over the split; rank r takes every world-th one."""
+        acc, cfg = self.accelerator, self.cfg
+        total = len(self.val_set)
+        chosen = np.arange(total)
+        if cfg.eval_batches is not None and cfg.eval_batches * cfg.batch_size * acc.num_processes < total:
+            chosen = np.unique(
+                np.round(np.linspace(0, total - 1, cfg.eval_batches * cfg.batch_size * acc.num_processes))
+            )
+        return chosen[acc.process_index :: acc.num_processes].astype(int).tolist()
+
+    def _metric_sums(self, model, loader) -> tuple[dict, dict, int]:
+        """Per metric, the weighted sum and the weight over this rank's batches, and the sample count.
+        A metric is weighted by the batch size, or by the weight the model gives it in
+        ``metrics["_weights"]`` (e.g. the number of moving point-steps it averages over; 0 = absent)."""
+        acc, cfg = self.accelerator, self.cfg
+        sums: dict[str, torch.Tensor] = {}
+        weights: dict[str, torch.Tensor] = {}
+        n = 0
+        for i, batch in enumerate(loader):
+            if cfg.eval_batches is not None and i >= cfg.eval_batches:
+                break
+            b = _batch_len(batch)
+            with acc.autocast():
+                loss, metrics = model(to_device(batch, acc.device))
+            own = metrics.pop("_weights", {})
+            for k, v in {"loss": loss, **metrics}.items():
+                w = torch.as_tensor(float(own.get(k, b)), dtype=torch.float64, device=acc.device)
+                v = torch.as_tensor(v, dtype=torch.float64, device=acc.device)
+                sums[k] = sums.get(k, 0.0) + (v * w if w > 0 else 0.0 * w)  # a NaN of weight 0 counts nothing
+                weights[k] = weights.get(k, 0.0) + w
+            n += b
+        return sums, weights, n
 
     # ------------------------------------------------------------------ checkpoints
     def _remove_partials(self) -> None:
@@ -607,9 +723,11 @@ class Trainer:
 
     def _save_model(self, directory: Path) -> None:
         if self.accelerator.is_main_process:
-            self.raw_model.save_pretrained(directory, state_dict=self._ema_weights(),
-                                           extra={**self.model_extra, "ema": self.ema is not None,
-                                                  "step": self.step})  # fmt: skip
+            self.raw_model.save_pretrained(
+                directory,
+                state_dict=self._ema_weights(),
+                extra={**self.model_extra, "ema": self.ema is not None, "step": self.step},
+            )
 
     def save_checkpoint(self) -> Path:
         """``checkpoints/step_N`` written atomically; the oldest beyond ``keep_checkpoints`` removed."""
@@ -625,11 +743,19 @@ class Trainer:
         acc.wait_for_everyone()  # every rank has written its RNG state before the folder is renamed
         if acc.is_main_process:
             self._save_model(tmp / "model")
-            state = {"step": self.step, "scheduler": self.scheduler.state_dict(), "run_config": self.run_config,
-                     "model_type": self.raw_model.model_type, "time_s": self.time_s, "cpu_s": self.cpu_s}  # fmt: skip
+            state = {
+                "step": self.step,
+                "scheduler": self.scheduler.state_dict(),
+                "run_config": self.run_config,
+                "model_type": self.raw_model.model_type,
+                "time_s": self.time_s,
+                "cpu_s": self.cpu_s,
+            }
             if self.ema is not None:
-                save_file({f"{i}": p.detach().contiguous().cpu() for i, p in enumerate(self.ema.shadow_params)},
-                          tmp / "ema.safetensors")  # fmt: skip
+                save_file(
+                    {f"{i}": p.detach().contiguous().cpu() for i, p in enumerate(self.ema.shadow_params)},
+                    tmp / "ema.safetensors",
+                )
                 state["ema"] = {"optimization_step": self.ema.optimization_step, "decay": self.ema.decay}
             (tmp / "trainer_state.json").write_text(json.dumps(state, indent=2, default=str))
             commit_dir(tmp, final)
@@ -650,8 +776,10 @@ class Trainer:
             raise CheckpointError(f"{ckpt}: no trainer_state.json; not a training checkpoint")
         state = json.loads(state_file.read_text())
         if state.get("model_type") != self.raw_model.model_type:
-            raise CheckpointError(f"{ckpt} is a checkpoint of a {state.get('model_type')!r} model, "
-                                  f"this run trains a {self.raw_model.model_type!r} model")  # fmt: skip
+            raise CheckpointError(
+                f"{ckpt} is a checkpoint of a {state.get('model_type')!r} model, "
+                f"this run trains a {self.raw_model.model_type!r} model"
+            )
         saved_model_cfg = state.get("run_config", {}).get("model")
         if saved_model_cfg is not None and "model" in self.run_config:
             diff = config_diff(saved_model_cfg, self.run_config["model"])

@@ -1,5 +1,2 @@
-# Ground-truth tracks from the simulator state recorded with the demos.
-source: metaworld
-data: data/metaworld
+# Ground-truth tracks from the simulator state recorded with the demos (the defaults).
 out_dir: data/tracks/sim
-tracker: sim

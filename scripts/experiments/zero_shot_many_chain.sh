@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# Issue 20's many-task zero-shot curve (configs/experiments/zero_shot_many_cpu.yaml) from the
+# The many-task zero-shot curve (configs/experiments/zero_shot_many_cpu.yaml) from the
 # repository alone, on two cores: the experiments tokenizer if it is missing, the many-task data and
 # its sim tracks, then the experiment split over two one-thread processes into one out_dir (AMPLIFY
 # with its forward model on all 49 tasks' videos; BC and the expert), the whole table, and the offline
@@ -8,13 +8,7 @@
 # so run it again after a stop. Logs in runs/logs/.
 #   bash scripts/experiments/zero_shot_many_chain.sh
 set -euo pipefail
-cd "$(dirname "$0")/../.."
-export MUJOCO_GL=egl OMP_NUM_THREADS=1
-amp=.venv/bin/amplify-wm
-exp=configs/experiments/zero_shot_many_cpu.yaml
-logs=runs/logs
-mkdir -p "$logs"
-step() { echo "$(date +%H:%M:%S) $1"; }
+source "$(dirname "$0")/zero_shot_many_env.sh"  # cd to the repository; amp, exp, logs, step
 
 if [ ! -f runs/tokenizer/experiments/model/config.json ]; then
   step "the experiments dataset, its tracks and tokenizer"

@@ -16,19 +16,27 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 import torch
 
-from amplify_wm.data import keys
-from amplify_wm.data.dataset import WindowDataset
-from amplify_wm.training.checkpoint import read_model_config
+from amplify_wm.pretrained import fingerprint
 
 log = logging.getLogger(__name__)
 
 STAGE_JSON = "stage.json"  # a stage folder's marker: {"key", "kind", "complete", "fingerprint", "config"}
 # Fields that change where or how visibly a stage runs, not what it learns: left out of its key.
-BOOKKEEPING = ("out_dir", "cache_dir", "tokenizer", "forward", "train.resume", "train.progress", "train.tracker",
-               "train.num_workers")  # fmt: skip
+BOOKKEEPING = (
+    "out_dir",
+    "cache_dir",
+    "tokenizer",
+    "forward",
+    "train.resume",
+    "train.progress",
+    "train.tracker",
+    "train.num_workers",
+)
+# Fields that change nothing at these values (a stage trains as it did without them): left out of its
+# key at that value, so the stages trained before such a field existed keep their keys.
+NEUTRAL_VALUES = {"train.time_limit_s": None}
 
 
 def train_stage(model, train_set, val_set, cfg, model_extra: dict) -> dict:
@@ -75,22 +83,16 @@ def stable_hash(what: Any) -> str:
 
 
 def stable_config(cfg: Any, leave_out: tuple[str, ...] = BOOKKEEPING) -> dict[str, Any]:
-    """A config's dotted values without the bookkeeping fields (and everything under them)."""
+    """A config's dotted values without the bookkeeping fields (and everything under them) and without
+    the fields at their neutral value (``NEUTRAL_VALUES``)."""
     from amplify_wm.config import to_dict
 
-    return {k: v for k, v in dotted(to_dict(cfg)).items()
-            if not any(k == f or k.startswith(f + ".") for f in leave_out)}  # fmt: skip
-
-
-def fingerprint(model_dir: str | Path) -> str:
-    """sha256 of a model directory's weights and config (first 16 hex digits)."""
-    model_dir = Path(model_dir)
-    h = hashlib.sha256()
-    h.update(json.dumps(read_model_config(model_dir)["config"], sort_keys=True).encode())
-    with open(model_dir / "model.safetensors", "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()[:16]
+    return {
+        k: v
+        for k, v in dotted(to_dict(cfg)).items()
+        if not any(k == f or k.startswith(f + ".") for f in leave_out)
+        and not (k in NEUTRAL_VALUES and v == NEUTRAL_VALUES[k])
+    }
 
 
 def _read_marker(out: Path) -> dict | None:
@@ -104,8 +106,12 @@ def stage_complete(out: str | Path, key: str) -> bool:
     """Whether ``out`` holds a finished training of the stage keyed ``key``."""
     out = Path(out)
     marker = _read_marker(out)
-    return (marker is not None and marker.get("key") == key and marker.get("complete", True)
-            and (out / "model" / "config.json").is_file())  # fmt: skip
+    return (
+        marker is not None
+        and marker.get("key") == key
+        and marker.get("complete", True)
+        and (out / "model" / "config.json").is_file()
+    )
 
 
 def train_once(kind: str, train_cfg, key: str, train_fn: Callable) -> tuple[Path, bool]:
@@ -128,16 +134,18 @@ def train_once(kind: str, train_cfg, key: str, train_fn: Callable) -> tuple[Path
         previous = out.with_name(out.name + ".previous")
         shutil.rmtree(previous, ignore_errors=True)
         out.rename(previous)
-        log.warning("%s %s: its config or inputs changed; the old run is moved to %s, training anew", kind, out,
-                    previous)  # fmt: skip
+        log.warning(
+            "%s %s: its config or inputs changed; the old run is moved to %s, training anew", kind, out, previous
+        )
     resume = out.exists()  # an interrupted training continues from its newest checkpoint (the trainer finds it)
     log.info("%s %s: %s", kind, out, "resuming" if resume else "training")
     record = {"key": key, "kind": kind, "config": to_dict(train_cfg)}
     out.mkdir(parents=True, exist_ok=True)
     atomic_write_text(out / STAGE_JSON, json.dumps({**record, "complete": False}, indent=2))
     train_fn(dataclasses.replace(train_cfg, train=dataclasses.replace(train_cfg.train, resume=resume)))
-    atomic_write_text(out / STAGE_JSON, json.dumps({**record, "complete": True,
-                                                    "fingerprint": fingerprint(out / "model")}, indent=2))  # fmt: skip
+    atomic_write_text(
+        out / STAGE_JSON, json.dumps({**record, "complete": True, "fingerprint": fingerprint(out / "model")}, indent=2)
+    )
     return out / "model", True
 
 
@@ -146,35 +154,3 @@ def resolve_device(choice: str) -> torch.device:
     if choice == "auto":
         return torch.device("cuda" if torch.cuda.is_available() else "cpu")
     return torch.device(choice)
-
-
-def episodes_per_task(windows: WindowDataset, max_tasks: int) -> list[int]:
-    """The first episode of each of the first ``max_tasks`` tasks of the split (dataset episode indices)."""
-    seen, out = set(), []
-    for e, ref in enumerate(windows.refs):
-        if ref.task not in seen and len(out) < max_tasks:
-            seen.add(ref.task)
-            out.append(e)
-    return out
-
-
-def tracks_gif(windows: WindowDataset, predict: Callable[[list[int]], dict[str, np.ndarray]], path: str | Path,
-               max_tasks: int = 4) -> Path:  # fmt: skip
-    """True tracks next to each prediction, over every frame of one held-out episode per task.
-
-    ``predict(sample_indices)`` returns ``{label: (t h n 2)}`` predicted tracks of the first view
-    of those samples (one per frame); the episodes of up to ``max_tasks`` tasks play one after another.
-    """
-    from amplify_wm.tracks.viz import render_track_video
-
-    frames, true, panels = [], [], {}
-    for episode in episodes_per_task(windows, max_tasks):
-        idx = windows.episode_windows(episode).tolist()
-        view = windows.sample_views(idx[0])[0]
-        frames.append(windows.frames(episode, view, np.arange(len(idx))))  # (t H W 3)
-        true.append(np.stack([windows[i][keys.TRACKS][0].numpy() for i in idx]))  # (t h n 2)
-        for label, tracks in predict(idx).items():
-            panels.setdefault(label, []).append(tracks)
-    return render_track_video(np.concatenate(frames), np.concatenate(true), path, label="true",
-                              side_by_side={k: np.concatenate(v) for k, v in panels.items()},
-                              image_size=tuple(windows.cfg.image_size))  # fmt: skip
