@@ -213,3 +213,38 @@ def test_the_video_testbed_table_pairs_rows_by_clip_and_pools_seeds():
         mod.versus([s0], [_testbed_eval([20, 21], [22, 21], [0, 0], [0, 0], [0, 0])])
     with pytest.raises(SystemExit, match="one sampler per table"):
         mod.table([s0, {**s1, "sampler": "ddpm", "steps": 100}])
+
+
+def test_the_premise_table_pairs_each_forward_models_plans_by_clip():
+    mod = _script("video_premise_table")
+
+    def with_pred(ev: dict, pred: list[float], auc: list, accuracy: float) -> dict:
+        row = {
+            "psnr": sum(pred) / len(pred),
+            "ssim": 0.0,
+            "n": len(pred),
+            "psnr_per_sample": pred,
+            "ssim_per_sample": [p / 100 for p in pred],
+            "per_task": {"t": {"psnr": sum(pred) / len(pred)}},
+        }
+        adh = {**ev["adherence"], "predicted_tokens": {"vs_true": {"delta_auc": 0.5, "delta_auc_per_clip": auc}}}
+        return {**ev, "predicted_tokens": row, "adherence": adh, "predicted_token_accuracy": accuracy}
+
+    testbed = _testbed_eval([20, 21], [22, 22], [23, 25], [0.1, None], [0.3, 0.2])
+    own = with_pred(testbed, [22, 23], [0.2, 0.1], 0.1)
+    many = with_pred(testbed, [24, 24], [0.4, 0.3], 0.3)
+    out = mod.table(testbed, {"own": own, "many": many}, {"many": many, "own": own})
+    assert out["reproduces_testbed"]["paired_with_text_only"]
+    t = out["testbed_clips"]
+    # many - own per clip: +2, +1 -> 1.5 +- 0.5; many - text: +2, +2; ΔAUC skips the clip without text's
+    assert t["predicted_by_many"]["minus_own"]["psnr"]["mean"] == pytest.approx(1.5)
+    assert t["predicted_by_many"]["minus_own"]["psnr"]["sem"] == pytest.approx(0.5)
+    assert t["predicted_by_many"]["minus_text_only"]["psnr"]["mean"] == pytest.approx(2.0)
+    assert t["predicted_by_many"]["minus_text_only"]["delta_auc"]["n"] == 1
+    assert t["predicted_by_own"]["minus_true_tokens"]["psnr"]["mean"] == pytest.approx(-1.5)
+    assert out["unseen_tasks"]["predicted_by_own"]["minus_many"]["psnr"]["mean"] == pytest.approx(-1.5)
+    # Another model (its true tokens' clips differ): never paired with the committed text-only row.
+    moved = {**many, "true_tokens": {**many["true_tokens"], "psnr_per_sample": [23, 24]}}
+    out = mod.table(testbed, {"many": moved}, {})
+    assert not out["reproduces_testbed"]["paired_with_text_only"]
+    assert "minus_text_only" not in out["testbed_clips"]["predicted_by_many"]
