@@ -26,11 +26,13 @@ The simulator state is rendered with ``mujoco.Renderer`` on the env's own MuJoCo
 at the moment each frame is observed, from the camera the frame came from (geometry identical to
 robosuite's renderer; only its lighting differs), so tracks reprojected from it land on the frames.
 
-Episodes: demo k starts from the suite's init state ``first_init + k`` (wrapping over the 50 a task
-ships), and past one pass over them from the same states with the objects' xy moved by seeded
-Gaussian noise (``perturb_std``). Init states 0-9 are the paper's evaluation states, so demos start
-at 10 by default. The expert (``sim.libero_expert``) reads privileged object poses; failed episodes
-are dropped and retried from the next start, up to ``max_attempts`` per kept demo.
+Episodes: attempt k starts from the suite's init state ``first_init + k``, and past one pass over
+the training states (``first_init`` to the last of the 50 a task ships) from those same states again,
+with the objects' xy moved by seeded Gaussian noise (``perturb_std``): ``demo_start``. Init states
+0-9 are the paper's evaluation states, so demos start at 10 by default, and no attempt, however many
+``episodes`` ask for, starts from an evaluation state or a perturbation of one. The expert
+(``sim.libero_expert``) reads privileged object poses; failed episodes are dropped and retried from
+the next start, up to ``max_attempts`` per kept demo.
 
 Resumable: a task file is written atomically when all its demos are done; a rerun skips finished
 files made with the same settings and refuses ones made with others; a killed run leaves no file
@@ -269,6 +271,16 @@ def _task_file_matches(path: Path, cfg: LiberoDataConfig) -> bool:
         )
 
 
+def demo_start(k: int, first_init: int, num_states: int) -> tuple[int, bool]:
+    """Attempt ``k``'s init state and whether its objects are perturbed: the training states
+    ``first_init`` .. ``num_states - 1`` in turn, perturbed from the second pass over them on. The
+    states below ``first_init`` (the evaluation's) are never used."""
+    if not 0 <= first_init < num_states:
+        raise ConfigError(f"first_init {first_init} leaves no training init state of the task's {num_states}")
+    train = num_states - first_init
+    return first_init + k % train, k >= train
+
+
 def _task_attrs(task, cfg: LiberoDataConfig, kept: int, attempts: int) -> dict:
     """A task file's ``data`` attributes as LIBERO writes them (``problem_info``, ``env_args``), with
     how it was made and the expert's tally."""
@@ -312,8 +324,7 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
             data = f.create_group("data")
 
             def attempt(k: int) -> tuple[dict, dict]:
-                start = cfg.first_init + k
-                init, perturbed = start % len(states), start >= len(states)
+                init, perturbed = demo_start(k, cfg.first_init, len(states))
                 seed = cfg.seed * 100000 + task_index * 1000 + k
                 rng = np.random.default_rng(seed) if perturbed else None
                 meta = {"init_state": init, "perturbation_seed": seed if perturbed else -1}
