@@ -313,8 +313,9 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
     states = load_init_states(Path(get_libero_path("init_states")) / task.problem_folder / task.init_states_file)
     bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
     h, w = cfg.image_size
-    env = OffScreenRenderEnv(
-        bddl_file_name=bddl, camera_heights=h, camera_widths=w, camera_names=[MUJOCO_CAMERAS[c] for c in cfg.cameras]
+    cameras = [MUJOCO_CAMERAS[c] for c in cfg.cameras]
+    env = OffScreenRenderEnv(  # ignore_done: robosuite's horizon does not cut a demo short (as the evaluation)
+        bddl_file_name=bddl, camera_heights=h, camera_widths=w, camera_names=cameras, ignore_done=True
     )
     env.seed(0)
     path = Path(cfg.out_dir) / f"{task_name}_demo.hdf5"

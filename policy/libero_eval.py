@@ -288,7 +288,9 @@ class LiberoEpisode:
         self.instruction = task.language
         bddl = Path(libero.get_libero_path("bddl_files")) / task.problem_folder / task.bddl_file
         h, w = spec.image_size
-        self.env = OffScreenRenderEnv(bddl_file_name=str(bddl), camera_heights=h, camera_widths=w)
+        # ignore_done, as the authors: robosuite's own horizon (1000 steps) would otherwise end an episode
+        # whose control steps and settling pass it, with "executing action in terminated episode".
+        self.env = OffScreenRenderEnv(bddl_file_name=str(bddl), camera_heights=h, camera_widths=w, ignore_done=True)
         self.env.seed(0)
         self.expert = None
 

@@ -40,6 +40,7 @@ def test_a_real_libero_object_episode_from_its_first_init_state():
         for _ in range(2):
             obs, done, success = episode.step(np.zeros(7))
         assert not done and not success  # three still steps do not solve the task
+        assert episode.env.env.ignore_done  # robosuite's 1000-step horizon does not end an episode early
         # An init state of the wrong size (another task's file) is refused in one line, not deep in robosuite.
         episode.init_state = episode.init_state[:50]
         with pytest.raises(UserError, match="an init state has 50 values; this task's MuJoCo state has 110"):
