@@ -305,6 +305,11 @@ class LiberoEpisode:
         return obs
 
     def reset(self) -> dict:
+        # LIBERO draws some fixtures' poses (a cabinet's, a stove's) from the global np.random at reset,
+        # and the init state does not hold them: seeded from the init state right before the reset, an
+        # episode's scene is a function of its task and init state, not of the episodes reset before it
+        # in this worker (the authors seed each environment with its init state, one per process).
+        self.env.seed(int(self.spec.seed))
         raw = start_episode(self.env, self.init_state, self.settle, self.spec.task)
         if self.spec.expert:  # made after the init state: it reads the objects' geometry from the scene
             from amplify_wm.sim.libero_expert import LiberoPickPlaceExpert

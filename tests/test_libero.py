@@ -627,3 +627,24 @@ def test_the_expert_refuses_a_target_that_is_not_an_object():
         LiberoPickPlaceExpert(env)
     with pytest.raises(ValueError, match="needs an object and a container"):
         LiberoPickPlaceExpert(SimpleNamespace(sim=None, obj_of_interest=["a"], objects_dict={}))
+
+
+def test_an_episodes_scene_depends_on_its_start_alone_not_on_the_episodes_reset_before_it():
+    """LIBERO draws libero_spatial's cabinet and stove poses at reset from the global np.random; every
+    episode of one start, made and reset one after another in one process as a worker does, or after
+    another start, gets the same scene."""
+    from policy.libero_eval import LiberoEpisode, LiberoEvalConfig, episode_specs
+
+    cfg = LiberoEvalConfig(suite="libero_spatial", episodes=2, max_env_steps=3, image_size=(32, 32))
+    first, second = episode_specs(cfg, 0, [0, 1], ["agentview"])
+    episodes = [LiberoEpisode(spec) for spec in (first, second, first, first)]
+    try:
+        poses = []
+        for episode in episodes:
+            episode.reset()
+            poses.append(episode.env.env.sim.data.body_xpos.copy())
+        assert np.array_equal(poses[0], poses[2]) and np.array_equal(poses[0], poses[3])
+        assert not np.array_equal(poses[0], poses[1])  # another init state is another scene
+    finally:
+        for episode in episodes:
+            episode.close()
