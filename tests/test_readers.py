@@ -350,3 +350,31 @@ def test_video_folder_named_after_a_camera_tracks_and_loads_under_that_name(tmp_
     assert item[keys.TRACKS].shape[0] == 1 and tuple(item[keys.IMAGES].shape) == (1, 32, 48, 3)
     with pytest.raises(DataError, match=r"view.*video"):  # the default name does not find views made as agentview
         WindowDataset(DataConfig(**{**cfg.__dict__, "views": ["video"]}), fields=(keys.TRACKS,))[0]
+
+
+def test_viz_tracks_draws_videos_tracked_at_another_size_on_frames_resized_as_the_tracker_did(tmp_path):
+    """Own videos tracked with --image_size other than theirs: `viz tracks` resizes the frames as the
+    tracker did instead of refusing the track files."""
+    from amplify_wm.commands.viz_tracks import VizTracksConfig, visualize_tracks
+    from amplify_wm.tracks.preprocess import TracksConfig, run_tracks
+
+    root = tmp_path / "my_videos"
+    base = np.random.default_rng(0).integers(0, 255, (48, 80, 3), dtype=np.uint8)
+    _write_mp4(root / "open_drawer" / "clip_0.mp4", np.stack([np.roll(base, t, axis=1)[:, :64] for t in range(12)]))
+    tracks = tmp_path / "tracks"
+    run_tracks(
+        TracksConfig(
+            source="video",
+            data=str(root),
+            out_dir=str(tracks),
+            tracker="opencv",
+            image_size=(24, 32),
+            grid_size=4,
+            workers=0,
+        )
+    )
+    out = visualize_tracks(
+        VizTracksConfig(source="video", data=str(root), tracks=[str(tracks)], out=str(tmp_path / "t.gif"), scale=2)
+    )
+    frames = iio.imread(out)
+    assert frames.shape[0] == 12 and frames.shape[1:3] == (48, 64)  # 24 x 32 frames at scale 2

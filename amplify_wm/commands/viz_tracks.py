@@ -38,6 +38,18 @@ class VizTracksConfig:
             raise ValueError(f"out must end in one of {VIDEO_SUFFIXES}, got {self.out!r}")
 
 
+def _tracked_size(root: str, ref) -> tuple[int, int] | None:
+    """The frame size a demo's tracks were made at, as its track file records it (None if it does not)."""
+    from amplify_wm.data.hdf5 import open_h5
+
+    path = track_path(root, ref)
+    if not Path(path).is_file():
+        return None  # read_tracks names the missing file
+    with open_h5(path) as f:
+        size = f["root"].attrs.get("image_size") if "root" in f else None
+    return None if size is None else tuple(int(x) for x in size)
+
+
 def visualize_tracks(cfg: VizTracksConfig) -> Path:
     reader = open_reader(cfg.source, cfg.data)
     refs = reader.refs()
@@ -49,6 +61,9 @@ def visualize_tracks(cfg: VizTracksConfig) -> Path:
     view = cfg.view or reader.views[0]
     if view not in reader.views:
         raise DataError(f"unknown view {view!r}; available: {list(reader.views)}")
+    tracked = _tracked_size(cfg.tracks[0], ref)
+    if cfg.source == "video" and tracked is not None:  # the frames resized as the tracker resized them
+        reader = open_reader(cfg.source, cfg.data, image_size=tracked)
     episode = reader.load(ref)
     images = episode[keys.IMAGES][view]
     size = images.shape[1:3]
