@@ -333,8 +333,9 @@ def _fake_libero(monkeypatch, root: Path, n_tasks: int = 2, states: int = 3) -> 
             )
 
     class Env:
-        def __init__(self, bddl_file_name, camera_heights, camera_widths):
+        def __init__(self, bddl_file_name, camera_heights, camera_widths, ignore_done=False):
             self.size, self.t, self.start = (camera_heights, camera_widths), 0, None
+            self.ignore_done = ignore_done
             made["envs"] += 1
             # robosuite's inner env and its MjSim: a flattened state of 5 values, the init states' size
             state = types.SimpleNamespace(flatten=lambda: np.zeros(5))
