@@ -362,17 +362,8 @@ def test_viz_tracks_draws_videos_tracked_at_another_size_on_frames_resized_as_th
     base = np.random.default_rng(0).integers(0, 255, (48, 80, 3), dtype=np.uint8)
     _write_mp4(root / "open_drawer" / "clip_0.mp4", np.stack([np.roll(base, t, axis=1)[:, :64] for t in range(12)]))
     tracks = tmp_path / "tracks"
-    run_tracks(
-        TracksConfig(
-            source="video",
-            data=str(root),
-            out_dir=str(tracks),
-            tracker="opencv",
-            image_size=(24, 32),
-            grid_size=4,
-            workers=0,
-        )
-    )
+    tracked_at = {"image_size": (24, 32), "grid_size": 4, "workers": 0}  # half the videos' 48 x 64
+    run_tracks(TracksConfig(source="video", data=str(root), out_dir=str(tracks), tracker="opencv", **tracked_at))
     out = visualize_tracks(
         VizTracksConfig(source="video", data=str(root), tracks=[str(tracks)], out=str(tmp_path / "t.gif"), scale=2)
     )
