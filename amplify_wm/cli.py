@@ -3,6 +3,7 @@
     amplify-wm run            [--config configs/main.yaml] [--key value ...]   the main job (every stage, a report)
     amplify-wm data metaworld [--config configs/data/metaworld.yaml] [--key value ...]
     amplify-wm tracks         [--config configs/tracks/sim.yaml] [--key value ...]
+    amplify-wm export lerobot --source libero --data data/libero_object --out_dir data/lerobot/libero_object
     amplify-wm viz tracks     [--config ...] [--key value ...]
     amplify-wm train tokenizer --config configs/tokenizer/tiny.yaml [--resume] [--key value ...]
     amplify-wm eval tokenizer  --checkpoint runs/tokenizer/tiny [--key value ...]
@@ -26,6 +27,7 @@ import logging
 import os
 import sys
 
+from amplify_wm.commands.export_lerobot import ExportLeRobotConfig
 from amplify_wm.commands.forward import EvalForwardConfig, PredictTracksConfig, TrainForwardConfig, TrainRegressorConfig
 from amplify_wm.commands.main_job import MainConfig
 from amplify_wm.commands.tokenizer import EvalTokenizerConfig, TrainTokenizerConfig
@@ -64,6 +66,7 @@ COMMANDS = {  # command words -> its config class
     ("run",): MainConfig,
     ("data", "metaworld"): MetaWorldDataConfig,
     ("tracks",): TracksConfig,
+    ("export", "lerobot"): ExportLeRobotConfig,
     ("viz", "tracks"): VizTracksConfig,
     ("train", "tokenizer"): TrainTokenizerConfig,
     ("eval", "tokenizer"): EvalTokenizerConfig,
@@ -141,6 +144,10 @@ def _dispatch(cmd: tuple[str, ...], cfg, ext: dict | None = None):
         from amplify_wm.sim.record import generate_dataset
 
         return generate_dataset(cfg)
+    if cmd == ("export", "lerobot"):
+        from amplify_wm.commands.export_lerobot import export_lerobot
+
+        return export_lerobot(cfg)
     if cmd == ("tracks",):
         from amplify_wm.tracks.preprocess import run_tracks
 

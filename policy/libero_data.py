@@ -1,24 +1,35 @@
 """Record scripted-expert demonstrations in LIBERO (``amplify-wm data libero``; the policy branch
 owns LIBERO's simulator, ``policy.libero_eval``).
 
-Per task one file ``<out_dir>/<task name>_demo.hdf5`` in LIBERO's own layout, the one
-``amplify_wm.data.libero.LiberoReader`` reads (so one reader serves the files LIBERO's users
-download and the ones made here)::
+Per task one file ``<out_dir>/<task name>_demo.hdf5`` in LIBERO's own layout, as LIBERO's
+``scripts/create_dataset.py`` writes it, so LIBERO's and robomimic's tools read it and one reader
+(``amplify_wm.data.libero.LiberoReader``) serves the files LIBERO's users download and ours::
 
-    data/                           attrs: problem_info (JSON: language_instruction, ...), env_args, ...
-      demo_<i>/                     attrs: init_state, perturbation_seed, success, num_samples,
-                                    model_file (the episode's MJCF: fixtures' poses, re-sampled at every reset)
+    data/                           attrs: problem_info (JSON: domain_name, problem_name (the BDDL
+                                    problem class), language_instruction (the BDDL file's)), env_name,
+                                    env_args (JSON: type 1, env_name, problem_name, bddl_file, env_kwargs),
+                                    bddl_file_name, bddl_file_content, macros_image_convention,
+                                    num_demos, total; ours: settings, format_version, expert tallies
+      demo_<i>/                     attrs: init_state (the state vector of frame 0), num_samples,
+                                    model_file (the episode's MJCF: fixtures' poses, re-sampled at
+                                    every reset); ours: init_state_index, perturbation_seed, success
         obs/agentview_rgb           (t H W 3) uint8, as rendered (upside down, like LIBERO's)
         obs/eye_in_hand_rgb         (t H W 3) uint8
         obs/joint_states            (t 7)
         obs/gripper_states          (t 2)
-        obs/ee_pos                  (t 3)
+        obs/ee_pos, obs/ee_ori      (t 3) each: end-effector position, orientation (axis-angle)
+        obs/ee_states               (t 6) ee_pos ++ ee_ori
         actions                     (t 7)  OSC position deltas + gripper (-1 open, +1 close)
         states                      (t s)  the flattened MuJoCo state (LIBERO's ``states``)
+        robot_states                (t 9)  gripper qpos ++ ee position ++ ee quaternion (LIBERO's)
+        rewards, dones              (t) uint8, 1 at the last frame only (LIBERO's convention)
         sim/                        (record_sim) what the ``sim`` tracker needs, in the layout of
                                     ``amplify_wm.data.hdf5.write_sim_group``: body poses, and per
                                     camera depth and body ids (stored upside down like the frames),
                                     pose and fovy; LIBERO's own files have none
+
+Frame t's ``states`` row is the state it was rendered from; ``actions[t]`` steps it to ``states[t + 1]``,
+so ``states`` replay through a LIBERO environment rebuilt from ``model_file`` as LIBERO's replay does.
 
 Shape legend: t - frames (one per 20 Hz control step), H W - image size, s - state size.
 
@@ -52,7 +63,6 @@ from tqdm import tqdm
 
 from amplify_wm.config import ConfigError, atomic_write_text, require_positive, save_config
 from amplify_wm.data.hdf5 import (
-    DEMO_FORMAT_VERSION,
     GZIP,
     atomic_h5,
     open_h5,
@@ -63,6 +73,30 @@ from amplify_wm.data.hdf5 import (
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.record import record_demos
 from policy.libero_eval import LIBERO_CAMERAS, MUJOCO_CAMERAS, check_suite_and_cameras
+
+LIBERO_FORMAT_VERSION = 2  # 2: LIBERO's own metadata and keys (1 had problem_name "Libero", no rewards/dones)
+
+
+def stored_env_kwargs(env_kwargs: dict) -> dict:
+    """The keyword arguments of LIBERO's problem class (``TASK_MAPPING[problem_name]``) that
+    ``OffScreenRenderEnv(**env_kwargs)`` makes inside it, as a file's ``env_args`` records them (so
+    LIBERO's replay and robomimic's ``create_env_from_metadata`` rebuild the same environment)."""
+    from robosuite import load_controller_config
+
+    return {
+        "robots": ["Panda"],
+        "controller_configs": load_controller_config(default_controller="OSC_POSE"),
+        "gripper_types": "default",
+        "initialization_noise": None,
+        "use_camera_obs": True,
+        "has_renderer": False,
+        "has_offscreen_renderer": True,
+        "control_freq": 20,
+        "horizon": 1000,
+        "hard_reset": True,
+        "camera_depths": False,
+        "camera_segmentations": None,
+    } | env_kwargs
 
 
 @dataclasses.dataclass
@@ -215,7 +249,7 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
     expert = LiberoPickPlaceExpert(env)
     recorder = SimStateRecorder(env, cfg.cameras, cfg.image_size) if cfg.record_sim else None
     frames = {c: [] for c in cfg.cameras}
-    joints, gripper, ee, actions, states = [], [], [], [], []
+    joints, gripper, ee, ee_quat, actions, states = [], [], [], [], [], []
     success_at = None
     for t in range(cfg.max_env_steps):
         for c in cfg.cameras:
@@ -225,6 +259,7 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
         joints.append(obs["robot0_joint_pos"])
         gripper.append(obs["robot0_gripper_qpos"])
         ee.append(obs["robot0_eef_pos"])
+        ee_quat.append(obs["robot0_eef_quat"])
         states.append(inner.sim.get_state().flatten())
         action = expert.act(obs)
         actions.append(action)
@@ -239,6 +274,7 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
         "joint_states": np.stack(joints).astype(np.float64),
         "gripper_states": np.stack(gripper).astype(np.float64),
         "ee_pos": np.stack(ee).astype(np.float64),
+        "ee_quat": np.stack(ee_quat).astype(np.float64),
         "actions": np.stack(actions).astype(np.float64),
         "states": np.stack(states),
         "model_file": model_file,
@@ -250,13 +286,28 @@ def record_episode(env, state: np.ndarray, rng: np.random.Generator | None, cfg:
 
 
 def _write_demo(group, ep: dict, meta: dict) -> None:
-    group.attrs.update(num_samples=len(ep["actions"]), success=ep["success"], model_file=ep["model_file"], **meta)
+    """One demo group as LIBERO's create_dataset.py writes it, with our extras (module docstring)."""
+    from robosuite.utils.transform_utils import quat2axisangle
+
+    n = len(ep["actions"])
+    group.attrs.update(
+        num_samples=n, init_state=ep["states"][0], success=ep["success"], model_file=ep["model_file"], **meta
+    )
     obs = group.create_group("obs")
     write_frames(obs, ep["frames"])
+    ee_ori = np.stack([quat2axisangle(q) for q in ep["ee_quat"]]).astype(np.float64)
     for name in ("joint_states", "gripper_states", "ee_pos"):
         obs.create_dataset(name, data=ep[name])
+    obs.create_dataset("ee_ori", data=ee_ori)
+    obs.create_dataset("ee_states", data=np.concatenate([ep["ee_pos"], ee_ori], axis=1))
     group.create_dataset("actions", data=ep["actions"])
     group.create_dataset("states", data=ep["states"], **GZIP)
+    robot = np.concatenate([ep["gripper_states"], ep["ee_pos"], ep["ee_quat"]], axis=1)  # get_robot_state_vector
+    group.create_dataset("robot_states", data=robot)
+    last = np.zeros(n, np.uint8)
+    last[-1] = 1
+    group.create_dataset("rewards", data=last)
+    group.create_dataset("dones", data=last)
     if "sim" in ep:
         write_sim_group(group, ep["sim"])
 
@@ -266,8 +317,9 @@ def _task_file_matches(path: Path, cfg: LiberoDataConfig) -> bool:
         if "data" not in f:
             return False
         a = f["data"].attrs
-        return int(a.get("num_demos", -1)) >= cfg.episodes and json.loads(str(a.get("settings", "{}"))) == _settings(
-            cfg
+        settings = json.loads(str(a.get("settings", "{}")))
+        return int(a.get("format_version", 0)) == LIBERO_FORMAT_VERSION and (
+            int(a.get("num_demos", -1)) >= cfg.episodes and settings == _settings(cfg)
         )
 
 
@@ -281,18 +333,33 @@ def demo_start(k: int, first_init: int, num_states: int) -> tuple[int, bool]:
     return first_init + k % train, k >= train
 
 
-def _task_attrs(task, cfg: LiberoDataConfig, kept: int, attempts: int) -> dict:
-    """A task file's ``data`` attributes as LIBERO writes them (``problem_info``, ``env_args``), with
-    how it was made and the expert's tally."""
-    h, w = cfg.image_size
-    problem = {"problem_name": task.problem, "language_instruction": task.language, "bddl_file": task.bddl_file}
-    env_args = {"env_name": "OffScreenRenderEnv", "camera_heights": h, "camera_widths": w, "control_freq": 20}
+def _task_attrs(task, bddl: str, env_kwargs: dict, cfg: LiberoDataConfig, kept: int, total: int, attempts: int) -> dict:
+    """A task file's ``data`` attributes as LIBERO's create_dataset.py writes them, with how it was
+    made and the expert's tally."""
+    import robosuite.macros
+    from libero.libero.envs import TASK_MAPPING
+    from libero.libero.envs.bddl_utils import get_problem_info
+
+    problem = get_problem_info(bddl)  # domain_name, problem_name, language_instruction: the BDDL file's
+    env_name = TASK_MAPPING[problem["problem_name"]].__name__
+    env_args = {
+        "type": 1,  # robomimic's EnvType.ROBOSUITE_TYPE
+        "env_name": env_name,
+        "problem_name": problem["problem_name"],
+        "bddl_file": bddl,
+        "env_kwargs": env_kwargs,
+    }
     return dict(
+        env_name=env_name,
         problem_info=json.dumps(problem),
         env_args=json.dumps(env_args),
+        bddl_file_name=bddl,
+        bddl_file_content=Path(bddl).read_text(),
+        macros_image_convention=robosuite.macros.IMAGE_CONVENTION,
         num_demos=kept,
+        total=total,
         settings=json.dumps(_settings(cfg)),
-        format_version=DEMO_FORMAT_VERSION,
+        format_version=LIBERO_FORMAT_VERSION,
         expert_attempts=attempts,
         expert_successes=kept,
         simulator_versions=json.dumps(_versions()),
@@ -314,9 +381,14 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
     bddl = os.path.join(get_libero_path("bddl_files"), task.problem_folder, task.bddl_file)
     h, w = cfg.image_size
     cameras = [MUJOCO_CAMERAS[c] for c in cfg.cameras]
-    env = OffScreenRenderEnv(  # ignore_done: robosuite's horizon does not cut a demo short (as the evaluation)
-        bddl_file_name=bddl, camera_heights=h, camera_widths=w, camera_names=cameras, ignore_done=True
-    )
+    env_kwargs = {  # ignore_done: robosuite's horizon does not cut a demo short (as the evaluation)
+        "bddl_file_name": bddl,
+        "camera_heights": h,
+        "camera_widths": w,
+        "camera_names": cameras,
+        "ignore_done": True,
+    }
+    env = OffScreenRenderEnv(**env_kwargs)
     env.seed(0)
     path = Path(cfg.out_dir) / f"{task_name}_demo.hdf5"
     attempts, kept, t0 = 0, 0, time.perf_counter()
@@ -328,7 +400,7 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
                 init, perturbed = demo_start(k, cfg.first_init, len(states))
                 seed = cfg.seed * 100000 + task_index * 1000 + k
                 rng = np.random.default_rng(seed) if perturbed else None
-                meta = {"init_state": init, "perturbation_seed": seed if perturbed else -1}
+                meta = {"init_state_index": init, "perturbation_seed": seed if perturbed else -1}
                 return record_episode(env, states[init], rng, cfg), meta
 
             attempts, _, kept = record_demos(
@@ -339,7 +411,8 @@ def generate_task(task_index: int, task_name: str, cfg: LiberoDataConfig, progre
                     f"{task_name}: the scripted expert succeeded in only {kept} of {attempts} attempts; "
                     f"raise max_attempts (now {cfg.max_attempts})"
                 )
-            data.attrs.update(_task_attrs(task, cfg, kept, attempts))
+            total = sum(int(data[k].attrs["num_samples"]) for k in data)
+            data.attrs.update(_task_attrs(task, bddl, stored_env_kwargs(env_kwargs), cfg, kept, total, attempts))
     finally:
         env.close()
     return {

@@ -58,8 +58,8 @@ def test_the_readme_is_short_and_keeps_the_two_set_up_commands():
     assert len(text.splitlines()) <= 250
     # `.ci/run` runs the second one; a fresh user types both exactly as written.
     assert "```bash\nbash scripts/setup.sh && .venv/bin/amplify-wm run --config configs/main.yaml\n```" in text
-    assert "```bash\nbash scripts/setup.sh libero && .venv/bin/python -m pytest\n```" in text
-    assert "bash scripts/setup.sh libero && .venv/bin/python -m pytest" in (ROOT / ".ci" / "run").read_text()
+    assert "```bash\nbash scripts/setup.sh libero lerobot && .venv/bin/python -m pytest\n```" in text
+    assert "bash scripts/setup.sh libero lerobot && .venv/bin/python -m pytest" in (ROOT / ".ci" / "run").read_text()
 
 
 def test_the_readme_video_example_names_the_main_jobs_own_runs():

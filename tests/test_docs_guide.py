@@ -228,6 +228,18 @@ def test_policy_on_own_libero_format_data(workspace, mw_data, capsys, monkeypatc
     assert out["episodes"] == 1 and len(out["tasks"]) == 1 and next(iter(out["tasks"])).startswith("libero_object/")
 
 
+def test_policy_on_a_lerobot_dataset(workspace, capsys, lerobot_format, libero_installed):
+    """Section 4's LIBERO-format files exported to a LeRobot dataset, every stage trained on that,
+    the policy evaluated in LIBERO."""
+    ran = run_block("policy_lerobot", capsys)
+    assert ran[0][:2] == ["export", "lerobot"]
+    info = json.loads((workspace / "data" / "lerobot" / "my_libero" / "meta" / "info.json").read_text())
+    assert info["codebase_version"] == "v3.0" and info["total_episodes"] == 4
+    assert len(list((workspace / "data" / "tracks" / "my_lerobot").rglob("demo_*.hdf5"))) == 4
+    out = json.loads((workspace / "runs" / "eval_policy" / "my_lerobot" / "results.json").read_text())
+    assert out["episodes"] == 1 and next(iter(out["tasks"])).startswith("libero_object/")
+
+
 # ---------------------------------------------------------------------- 5. videos
 def test_generate_and_score_videos(world_model, workspace, mw_data, capsys):
     Image.fromarray(_frames(mw_data, "button-press")[0]).save(workspace / "first.png")

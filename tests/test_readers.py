@@ -42,7 +42,7 @@ def _write_libero(path, demos=(10, 2), problem_info=True, image_size=HW, img_dty
     with h5py.File(path, "w") as f:
         data = f.create_group("data")
         if problem_info:
-            info = {"problem_name": "libero_10", "language_instruction": INSTRUCTION}
+            info = {"problem_name": "libero_tabletop_manipulation", "language_instruction": INSTRUCTION}
             data.attrs["problem_info"] = json.dumps(info)
         for i in demos:
             demo = data.create_group(f"demo_{i}")

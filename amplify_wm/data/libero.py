@@ -34,6 +34,7 @@ orientation they were made on.
 
 from __future__ import annotations
 
+import functools
 import json
 import logging
 import os
@@ -314,7 +315,8 @@ class LiberoReader(EpisodeReader):
 
     @staticmethod
     def _instruction(path: Path, data: h5py.Group) -> str:
-        """``language_instruction`` of the ``problem_info`` JSON attribute, else the file name."""
+        """The task's instruction: ``problem_info``'s ``language_instruction`` (else the file name),
+        mapped from the BDDL file's wording to ``task.language`` (``benchmark_instruction``)."""
         if "problem_info" not in data.attrs:
             return task_from_filename(path).replace("_", " ")
         raw = attr_str(data.attrs["problem_info"])
@@ -328,4 +330,36 @@ class LiberoReader(EpisodeReader):
             ) from err
         if not isinstance(instruction, str) or not instruction.strip():
             raise DataError(f"{path}: problem_info language_instruction is empty or not a string")
-        return instruction.strip()
+        problem = info.get("problem_name")
+        legacy = problem == "Libero" and int(data.attrs.get("format_version", 0)) == 1  # ours, before LIBERO's names
+        if problem is not None and not legacy and problem not in libero_tasks()["problems"]:
+            raise DataError(
+                f"{path}: problem_info names the unknown LIBERO problem {problem!r}; "
+                f"LIBERO's are {sorted(libero_tasks()['problems'])}"
+            )
+        return benchmark_instruction(task_from_filename(path), instruction.strip(), path)
+
+
+@functools.lru_cache(maxsize=1)
+def libero_tasks() -> dict[str, Any]:
+    """LIBERO's 130 tasks (five suites): per task name its suite, BDDL problem, the instruction its BDDL
+    file states and ``task.language``; and the BDDL problem classes. Written from the installed LIBERO
+    by ``scripts/libero_instructions.py`` (a test checks it against the package)."""
+    return json.loads((Path(__file__).with_name("libero_tasks.json")).read_text())
+
+
+def benchmark_instruction(task: str, instruction: str, path: str | os.PathLike = "") -> str:
+    """The instruction LIBERO's benchmark prompts task ``task`` with (``task.language``), for the one a
+    demo file states. LIBERO's downloads carry the BDDL file's wording, which differs for 29 of the 130
+    tasks ("pick the akita black bowl ..." for "pick up the black bowl ..."); a policy trained on it would
+    be prompted with another sentence at evaluation. A task LIBERO does not have keeps its own; a LIBERO
+    task whose file states neither of its two sentences is a ``DataError``."""
+    entry = libero_tasks()["tasks"].get(task)
+    if entry is None:
+        return instruction
+    if instruction not in (entry["bddl_language"], entry["language"]):
+        raise DataError(
+            f"{path}: states the instruction {instruction!r} for LIBERO task {task}, whose BDDL file says "
+            f"{entry['bddl_language']!r} and benchmark {entry['language']!r}"
+        )
+    return entry["language"]

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 from amplify_wm.data.reader import EpisodeReader
 
-SOURCES = ("metaworld", "libero", "video")
+SOURCES = ("metaworld", "libero", "lerobot", "video")
 
 
 def open_reader(
@@ -18,7 +18,8 @@ def open_reader(
 ) -> EpisodeReader:
     """A reader for ``source`` (one of ``SOURCES``) at path ``data``; imports only what it needs.
 
-    ``orientation`` (LIBERO only; default ``flip_vertical``, the true view) turns its upside-down frames upright. For a
+    ``orientation`` (LIBERO: default ``flip_vertical``, the true view, turns its upside-down frames upright;
+    LeRobot: default ``none``) says how stored frames are turned upright. For a
     video folder, ``views`` is one name, what its single view is called (default ``video``): the
     camera the videos were filmed with, so a forward model trained on them bundles with an inverse
     model trained on that camera's robot data.
@@ -27,10 +28,12 @@ def open_reader(
         from amplify_wm.data.metaworld import MetaWorldReader
 
         return MetaWorldReader(data, views=views, image_size=image_size, tasks=tasks)
-    if orientation is not None and source != "libero":
-        raise ValueError(f"orientation applies to source=libero only, got source={source!r}")
-    if tasks is not None and source not in ("metaworld", "libero"):
-        raise ValueError(f"selecting tasks is supported for source metaworld and libero, got source={source!r}")
+    if orientation is not None and source not in ("libero", "lerobot"):
+        raise ValueError(f"orientation applies to source libero and lerobot only, got source={source!r}")
+    if tasks is not None and source not in ("metaworld", "libero", "lerobot"):
+        raise ValueError(
+            f"selecting tasks is supported for source metaworld, libero and lerobot, got source={source!r}"
+        )
     if source == "libero":
         from amplify_wm.data.libero import LiberoReader
 
@@ -38,6 +41,11 @@ def open_reader(
         if orientation is not None:
             kw["orientation"] = orientation
         return LiberoReader(data, suite=suite, image_size=image_size, tasks=tasks, **kw)
+    if source == "lerobot":
+        from amplify_wm.data.lerobot import LeRobotReader
+
+        kw = {"orientation": orientation} if orientation is not None else {}
+        return LeRobotReader(data, views=views, suite=suite, image_size=image_size, tasks=tasks, **kw)
     if source == "video":
         from amplify_wm.data.video import VideoFolderReader
 
