@@ -90,7 +90,7 @@ def test_libero_tasks_select_files_and_a_missing_one_is_named(libero_dir):
         r"\['open_the_top_drawer', 'pick_up_the_bowl'\]",
     ):
         LiberoReader(libero_dir, tasks=["pick_up_the_bowl", "open_the_fridge"])
-    with pytest.raises(ValueError, match="selecting tasks is supported for source metaworld and libero"):
+    with pytest.raises(ValueError, match="selecting tasks is supported for source metaworld, libero and lerobot"):
         open_reader("video", str(libero_dir), tasks=["pick_up_the_bowl"])
 
 

@@ -177,9 +177,8 @@ def test_paired_rollouts_count_the_starts_only_one_policy_solves_and_test_them_e
 
 def test_plan_batch_invariance_decodes_in_chunks_and_counts_margins_and_flips():
     import torch
-
-    from tests.test_forward import batch as forward_batch
-    from tests.test_forward import tiny_forward
+    from test_forward import batch as forward_batch
+    from test_forward import tiny_forward
 
     mod = _load("plan_batch_invariance")
     model = tiny_forward()
