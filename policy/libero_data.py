@@ -54,6 +54,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import time
 from importlib import metadata
 from pathlib import Path
@@ -73,6 +74,8 @@ from amplify_wm.data.hdf5 import (
 from amplify_wm.data.reader import DataError
 from amplify_wm.sim.record import record_demos
 from policy.libero_eval import LIBERO_CAMERAS, MUJOCO_CAMERAS, check_suite_and_cameras
+
+log = logging.getLogger(__name__)
 
 LIBERO_FORMAT_VERSION = 2  # 2: LIBERO's own metadata and keys (1 had problem_name "Libero", no rewards/dones)
 
@@ -313,14 +316,23 @@ def _write_demo(group, ep: dict, meta: dict) -> None:
 
 
 def _task_file_matches(path: Path, cfg: LiberoDataConfig) -> bool:
+    """Made with these settings. A file of format 1 (the same demos, without LIBERO's metadata for
+    LIBERO's and robomimic's tools) is reused, and said so."""
     with open_h5(path) as f:
         if "data" not in f:
             return False
         a = f["data"].attrs
         settings = json.loads(str(a.get("settings", "{}")))
-        return int(a.get("format_version", 0)) == LIBERO_FORMAT_VERSION and (
-            int(a.get("num_demos", -1)) >= cfg.episodes and settings == _settings(cfg)
+        version = int(a.get("format_version", 0))
+        same = version in (1, LIBERO_FORMAT_VERSION) and int(a.get("num_demos", -1)) >= cfg.episodes
+        same = same and settings == _settings(cfg)
+    if same and version < LIBERO_FORMAT_VERSION:
+        log.warning(
+            "%s: made by an older amplify-wm, reused (our readers read it; LIBERO's and robomimic's tools "
+            "need the metadata --overwrite true writes)",
+            path,
         )
+    return same
 
 
 def demo_start(k: int, first_init: int, num_states: int) -> tuple[int, bool]:

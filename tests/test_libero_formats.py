@@ -196,3 +196,21 @@ def test_the_instruction_table_is_the_installed_liberos(libero_installed):
     assert built["tasks"] == libero_tasks()["tasks"] and built["problems"] == libero_tasks()["problems"]
     differ = [n for n, t in built["tasks"].items() if t["bddl_language"] != t["language"]]
     assert len(built["tasks"]) == 130 and len(differ) == 29
+
+
+def test_a_file_of_the_older_format_is_reused_with_its_demos(demo_file, tmp_path, caplog):
+    import shutil
+
+    from policy.libero_data import LiberoDataConfig, generate_libero_dataset
+
+    out = tmp_path / "libero_object"
+    out.mkdir()
+    old = out / demo_file.name
+    shutil.copy(demo_file, old)
+    with h5py.File(old, "r+") as f:
+        f["data"].attrs["format_version"] = 1
+    mtime = old.stat().st_mtime_ns
+    cfg = LiberoDataConfig(out_dir=str(out), tasks=[1], episodes=1, image_size=(32, 32), workers=1)
+    report = generate_libero_dataset(cfg)
+    assert report["skipped"] == [TASK] and old.stat().st_mtime_ns == mtime
+    assert "made by an older amplify-wm, reused" in caplog.text

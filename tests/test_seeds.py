@@ -248,3 +248,53 @@ def test_the_premise_table_pairs_each_forward_models_plans_by_clip():
     out = mod.table(testbed, {"many": moved}, {})
     assert not out["reproduces_testbed"]["paired_with_text_only"]
     assert "minus_text_only" not in out["testbed_clips"]["predicted_by_many"]
+
+
+def test_the_batch_layout_table_names_the_starts_whose_outcome_differs(tmp_path):
+    import json
+
+    table = _script("libero_batch_layout_table").table
+
+    def run(name, episodes):
+        (tmp_path / name / "tasks").mkdir(parents=True)
+        task = {"task": "libero_spatial/t0", "episodes": episodes}
+        (tmp_path / name / "tasks" / "t0.json").write_text(json.dumps(task))
+        return tmp_path / name
+
+    a = run(
+        "batch1",
+        [{"seed": 0, "success": True, "success_step": 120}, {"seed": 1, "success": False, "success_step": None}],
+    )
+    b = run(
+        "batch4",
+        [{"seed": 0, "success": True, "success_step": 121}, {"seed": 1, "success": False, "success_step": None}],
+    )
+    out = table([a, b])
+    assert out["starts"] == 2 and out["success_rate"] == {"batch1": 0.5, "batch4": 0.5}
+    assert out["starts_whose_outcome_differs"] == ["libero_spatial/t0/init_0"]  # a step later is a different scene
+    assert table([a, a])["starts_whose_outcome_differs"] == []
+
+
+def test_wilson_pooled_and_stratified_errors_by_hand():
+    from amplify_wm.seeds import pooled_stderr, stratified_stderr, wilson_interval
+
+    lo, hi = wilson_interval(5, 10)
+    assert abs(lo - 0.2366) < 1e-4 and abs(hi - 0.7634) < 1e-4
+    assert wilson_interval(0, 10)[0] == 0.0 and abs(wilson_interval(10, 10)[1] - 1.0) < 1e-12
+    # 13 of 30 successes all in one of three tasks: the pooled error is the larger one.
+    assert abs(pooled_stderr(13, 30) - 0.0905) < 1e-3
+    per_task = [(10, 10), (3, 10), (0, 10)]
+    assert abs(stratified_stderr(per_task) - (0.3 * 0.7 / 10) ** 0.5 / 3) < 1e-12
+    assert stratified_stderr(per_task) < pooled_stderr(13, 30)
+
+
+def test_the_permutation_test_states_its_floor():
+    from amplify_wm.seeds import bootstrap_interval, permutation_test
+
+    three = permutation_test([4, 5, 6], [1, 2, 3])  # as far apart as 3 seeds against 3 can be
+    assert three["p"] == three["floor"] == 0.1 and three["splits"] == 20 and three["difference"] == 3
+    two = permutation_test([4, 5], [1, 2])
+    assert abs(two["floor"] - 1 / 3) < 1e-12
+    assert permutation_test([1, 3, 5], [2, 4, 6])["p"] > 0.5
+    lo, hi = bootstrap_interval([1.0, 2.0, 3.0, 4.0])
+    assert 1.0 <= lo < 2.5 < hi <= 4.0 and bootstrap_interval([1.0, 2.0, 3.0, 4.0]) == (lo, hi)
