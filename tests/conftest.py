@@ -20,6 +20,13 @@ def under_ci() -> bool:
     return os.environ.get("CI", "").strip().lower() in ("1", "true", "yes")
 
 
+def skip_or_fail_under_ci(message: str) -> None:
+    """Skip with ``message``; under ``CI=true``, where everything is installed, fail with it."""
+    if under_ci():
+        pytest.fail(f"{message}; CI installs it, so this is a broken install")
+    pytest.skip(message)
+
+
 def require(module: str, extra: str) -> None:
     """Skip the calling test where ``module`` (of the ``extra`` extra) is not installed; under
     ``CI=true``, where every extra is installed, fail instead: a missing package there is an
@@ -29,10 +36,7 @@ def require(module: str, extra: str) -> None:
             return
     except (ImportError, ValueError):
         pass
-    message = f"{module} is not installed (the {extra} extra: bash scripts/setup.sh {extra})"
-    if under_ci():
-        pytest.fail(f"{message}; CI installs every extra, so this is a broken install")
-    pytest.skip(message)
+    skip_or_fail_under_ci(f"{module} is not installed (the {extra} extra: bash scripts/setup.sh {extra})")
 
 
 @pytest.fixture

@@ -9,6 +9,7 @@ from pathlib import Path
 
 import imageio.v3 as iio
 import pytest
+from conftest import skip_or_fail_under_ci
 
 from amplify_wm.cli import main
 from amplify_wm.training.runs import STAGE_JSON, stage_complete, train_once
@@ -190,7 +191,7 @@ def test_main_job_end_to_end(tmp_path, capsys):
     try:
         check = check_report_in_browser(root / "report" / "report.html")
     except BrowserUnavailable as err:
-        pytest.skip(f"no headless browser here: {err}")
+        skip_or_fail_under_ci(f"no headless browser here: {err}")
     assert check["failures"] == [] and check["images"] == check["images_ok"] >= 8
 
 

@@ -13,6 +13,7 @@ from pathlib import Path
 import cv2
 import numpy as np
 import pytest
+from conftest import skip_or_fail_under_ci
 from PIL import Image
 
 from amplify_wm import report
@@ -205,7 +206,7 @@ def test_every_figure_loads_in_a_real_browser(media, tmp_path, capsys):
     try:
         find_browser()
     except BrowserUnavailable as err:
-        pytest.skip(f"no headless browser for the report check: {err}")
+        skip_or_fail_under_ci(f"no headless browser for the report check: {err}")
     out = write_report(tmp_path / "out", "Main job", _sections(media, videos=True))
     result = check_report_in_browser(out["html"])
     assert (result["images"], result["images_ok"], result["videos"], result["videos_ok"]) == (2, 2, 1, 1), result

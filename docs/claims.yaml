@@ -1,0 +1,127 @@
+# Every headline number of README.md and docs/RESULTS.md -> the committed JSON that holds it and how
+# it is computed. tests/test_claims.py evaluates each `expr` on its JSON (bound to `j`; the helpers
+# are listed in that test), checks that the text it gives appears in the claim's headline row, and
+# that every decimal number and percentage of that row's result cell is one of its claims' texts.
+# So a number changed by hand in a document, or a JSON that no longer says it, fails the test.
+#
+#   row:  how the row's first cell begins, in each `docs` file's headline table
+#   json: the evidence, written by the command in the row (never transcribed)
+#   numbers: [{expr: Python giving the text as the row prints it}, ...]
+claims:
+  - row: "Meta-World few-shot, k = 5"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/few_shot_k5_cpu_seeds.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(mean(success(j, \"AMPLIFY\")))} % (s.d. {pct(sd(success(j, \"AMPLIFY\")))})'"
+      - expr: "f'BC {pct(mean(success(j, \"BC\")))} % (s.d. {pct(sd(success(j, \"BC\")))})'"
+      - expr: "f'{mean(success(j, \"AMPLIFY\")) / mean(success(j, \"BC\")):.2f}×'"
+      - expr: "f'p = {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"p\"]:.2f}'"
+      - expr: "f'floor {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"floor\"]:.2f}'"
+
+  - row: "Meta-World zero-shot, 10 held-out tasks, 20 and 39 training tasks"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/zero_shot_many_cpu_points_20_39.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(run(j, \"amplify_20\"))} / {pct(run(j, \"amplify_39\"))} %'"
+      - expr: "f'BC at 39 {pct(run(j, \"bc_39\"))} %'"
+      - expr: "f'expert {pct(j[\"expert\"][\"mean_success\"])} %'"
+
+  - row: "Meta-World zero-shot with inverse models trained on play data"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/zero_shot_play_cpu.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(mean([run(j, \"amplify_play\"), run(j, \"amplify_play_s1\")]))} %'"
+      - expr: "f'(2 runs, s.d. {pct(sd([run(j, \"amplify_play\"), run(j, \"amplify_play_s1\")]))})'"
+      - expr: "f'BC {pct(max(run(j, \"bc_play\"), run(j, \"bc_play_s1\")), 0)} %'"
+      - expr: "f'{pct(run(j, \"amplify_39\"))} / {pct(run(j, \"bc_39\"))} %'"
+
+  - row: "Meta-World video scaling"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/video_scaling_cpu.json
+    numbers:
+      - expr: "' / '.join(f'{pct(r[\"success\"])}' for r in j['rows'][:1]) + ' % (BC, 0 videos) / ' + ' / '.join(pct(r['success']) for r in j['rows'][1:]) + ' %'"
+
+  - row: "LIBERO `libero_object` in-distribution, the paper's 10 init states"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/libero_object_in_distribution_10_paired.json
+    numbers:
+      - expr: "f'AMPLIFY {j[\"all\"][\"first\"]} %, BC {j[\"all\"][\"second\"]} %'"
+      - expr: "f'of {j[\"all\"][\"starts\"]} starts (paired sign test p = {j[\"all\"][\"sign_test_p\"]:.4f})'"
+
+  - row: "LIBERO `libero_object` zero-shot, 3 held-out objects"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/libero_object_zero_shot_10_cpu_seeds.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(run(j, \"amplify_s0\"))} and {pct(run(j, \"amplify_s1\"))} %'"
+      - expr: "f'(mean {pct(mean(success(j, \"AMPLIFY\")))} %)'"
+      - expr: "f'BC {pct(run(j, \"bc_s0\"), 0)} and {pct(run(j, \"bc_s1\"))} %'"
+      - expr: "f'expert {round(j[\"expert\"][\"mean_success\"] * j[\"expert\"][\"episodes\"])} of {j[\"expert\"][\"episodes\"]}'"
+
+  - row: "Video testbed: true motion tokens beat text only by ≥ 1 dB"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/video_testbed_ddpm100_24.json
+    numbers:
+      - expr: "f'{pm(j[\"minus_text_only\"][\"true_tokens\"][\"psnr\"])} dB (DDPM-100)'"
+  - row: "Video testbed: true motion tokens beat text only by ≥ 1 dB"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/video_testbed_ddim10.json
+    numbers:
+      - expr: "f'{pm(j[\"minus_text_only\"][\"true_tokens\"][\"psnr\"])} (DDIM-10)'"
+  - row: "Video testbed: true motion tokens beat text only by ≥ 1 dB"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/video_testbed_warp_ddim10.json
+    numbers:
+      - expr: "f'`geometry warp` adds {pm(j[\"minus_versus\"][\"true_tokens\"][\"psnr\"])} (DDIM-10)'"
+
+  - row: "Video testbed: tokens planned by a forward model trained on more action-free video"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/video_premise_ddim10.json
+    numbers:
+      - expr: "f'{pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_own\"][\"psnr\"])} dB against'"
+      - expr: "f'{pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])} against the main'"
+      - expr: "f'never saw, {pm(j[\"unseen_tasks\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])}'"
+
+  - row: "The main job shows video"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_eval_video_val.json
+    numbers:
+      - expr: "f'video + predicted tokens {j[\"predicted_tokens\"][\"psnr\"]:.2f} dB / {j[\"predicted_tokens\"][\"ssim\"]:.3f} SSIM'"
+      - expr: "f'copying the first frame {j[\"copy_first_frame\"][\"psnr\"]:.2f} / {j[\"copy_first_frame\"][\"ssim\"]:.3f}'"
+      - expr: "f'text only {j[\"text_only\"][\"psnr\"]:.2f} / {j[\"text_only\"][\"ssim\"]:.3f}'"
+  - row: "main job, video"
+    docs: [README.md]
+    json: docs/benchmarks/main_job_eval_video_val.json
+    numbers:
+      - expr: "f'video + predicted tokens {j[\"predicted_tokens\"][\"psnr\"]:.2f} dB vs copying the first frame {j[\"copy_first_frame\"][\"psnr\"]:.2f}'"
+
+  - row: "Meta-World few-shot, k = 5 demos, 3 seeds"
+    docs: [README.md]
+    json: docs/benchmarks/few_shot_k5_cpu_seeds.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(mean(success(j, \"AMPLIFY\")))} %, BC {pct(mean(success(j, \"BC\")))} %: {mean(success(j, \"AMPLIFY\")) / mean(success(j, \"BC\")):.2f}×'"
+      - expr: "f'p = {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"p\"]:.2f}'"
+  - row: "LIBERO `libero_object`, the paper's 10 init states"
+    docs: [README.md]
+    json: docs/benchmarks/libero_object_in_distribution_10_paired.json
+    numbers:
+      - expr: "f'in-distribution AMPLIFY {j[\"all\"][\"first\"]} %, BC {j[\"all\"][\"second\"]} %'"
+  - row: "LIBERO `libero_object`, the paper's 10 init states"
+    docs: [README.md]
+    json: docs/benchmarks/libero_object_zero_shot_10_cpu_seeds.json
+    numbers:
+      - expr: "f'zero-shot AMPLIFY {pct(mean(success(j, \"AMPLIFY\")))} % (2 seeds), BC {pct(mean(success(j, \"BC\")))} %'"
+  - row: "video testbed: true motion tokens over text only"
+    docs: [README.md]
+    json: docs/benchmarks/video_testbed_ddpm100_24.json
+    numbers:
+      - expr: "f'{pm(j[\"minus_text_only\"][\"true_tokens\"][\"psnr\"])} dB (DDPM-100)'"
+  - row: "video testbed: true motion tokens over text only"
+    docs: [README.md]
+    json: docs/benchmarks/video_testbed_ddim10.json
+    numbers:
+      - expr: "f'{pm(j[\"minus_text_only\"][\"true_tokens\"][\"psnr\"])} (DDIM-10)'"
+  - row: "LIBERO's instructions"
+    docs: [README.md, docs/RESULTS.md]
+    json: docs/benchmarks/libero_instructions.json
+    numbers:
+      - expr: "f'{j[\"instructions_differ\"]} of {j[\"tasks\"]} tasks'"
