@@ -86,6 +86,7 @@ def test_smoke_run_records_every_section_with_finite_numbers(tmp_path):
     assert s["policy_latency"]["step_ms"]["median"] > 0 and s["policy_latency"]["hz_median"] > 0
     assert s["policy_latency"]["actions_finite"]
     kv = s["kv_sampling"]
+    # KV-cached plans equal recomputed ones; the speed-up is a GPU figure, only measured here.
     assert kv["same_plans"] and kv["plan_ms_kv_cache"] > 0 and kv["speedup_kv_over_full"] > 0
     stages = s["train_presets"]["stages"]
     assert list(stages) == STAGES
@@ -94,6 +95,7 @@ def test_smoke_run_records_every_section_with_finite_numbers(tmp_path):
         assert TRAIN_KEYS <= set(st), (name, TRAIN_KEYS - set(st))
         assert st["steps"] == 3 and st["ran_with"]["mixed_precision"] == "no" and st["parameters"]["total"] > 0
         assert [step for step, _ in st["loss_curve"]] == [1, 2, 3]
+        assert st["loss_fell"], (name, st["loss_curve"])  # the seeded 3 steps learn, for every stage
     auc = s["tokenizer_auc"]
     for who in ("tokenizer", "zero_motion"):
         assert 0 <= auc["moving_points"][who]["delta_auc"] <= 1

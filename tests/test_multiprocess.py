@@ -151,16 +151,22 @@ def _train(stage: str, mw_data, mw_tracks, tmp_path, *args: str) -> list[str]:
 
 # Forward model and regression baseline: a frozen (random) ResNet-18 at 64 px, so the image-token
 # cache is built too - each rank encodes its half (amplify_wm.data.cache.build_sharded_cache).
-@pytest.mark.slow
 def test_forward_model_under_accelerate_launch(mw_data, mw_tracks, stages, tmp_path):
     tokenizer = ["--tokenizer", str(stages["tokenizer"])]
-    run(accelerate_launch(*_train("forward", mw_data, mw_tracks, tmp_path, *tokenizer, *TINY_FORWARD)))
+    frozen = [
+        "--model.cond.vision_arch",
+        "resnet18",
+        "--model.cond.vision_frozen",
+        "true",
+        "--model.cond.augment_shift",
+        "0",
+    ]
+    run(accelerate_launch(*_train("forward", mw_data, mw_tracks, tmp_path, *tokenizer, *TINY_FORWARD, *frozen)))
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=4)
     assert model.model_type == "forward"
     assert list((tmp_path / "cache").glob("vision_*.h5")) and not list((tmp_path / "cache").glob(".*shard*"))
 
 
-@pytest.mark.slow
 def test_regressor_under_torchrun(mw_data, mw_tracks, tmp_path):
     run(torchrun(*_train("regressor", mw_data, mw_tracks, tmp_path, *TINY_FORWARD)))
     model = check_both_ranks_trained(tmp_path / "run", steps=2, batch_size=4)
