@@ -197,3 +197,23 @@ def test_plan_batch_invariance_decodes_in_chunks_and_counts_margins_and_flips():
     assert out["plans_differing"] == {"8": 0, "32": 2} and out["codes_differing"] == {"8": 0, "32": 3}
     assert out["plans_with_a_margin_below"] == {"1e-05": 0, "0.0001": 1, "0.001": 1, "0.01": 2}
     assert out["steps_with_a_margin_below"]["0.01"] == 2 and out["median_smallest_margin"] == pytest.approx(5e-3)
+
+
+def test_plan_streaks_counts_edge_steps_and_straight_runs_on_known_tracks():
+    import torch
+
+    edge_stats = _load("plan_streaks").edge_stats
+    size, radius, t = (128, 128), 7, 17
+    px = 2 / (size[0] - 1)  # one pixel in normalised units
+    steps = torch.arange(t, dtype=torch.float32)
+    down_at_edge = torch.stack([steps * 7 * px - 0.5, torch.zeros(t)], -1)  # 7 px down every step
+    down_slow = torch.stack([steps * 3 * px - 0.5, torch.full((t,), 0.2)], -1)  # 3 px: straight, not at the edge
+    still = torch.full((t, 2), 0.3)
+    tracks = torch.stack([down_at_edge, down_slow, still], dim=1)[None, None]  # (1 1 t 3 2)
+    moving = torch.tensor([[[True, True, False]]])
+    out = edge_stats(tracks, size, radius, moving)
+    assert out["all_points"]["edge_step_share"] == pytest.approx(1 / 3)
+    assert out["all_points"]["vertical_edge_step_share"] == pytest.approx(1 / 3)
+    assert out["moving_points"]["edge_streak_point_share"] == 0.5
+    assert out["moving_points"]["straight_run_point_share"] == 1.0
+    assert out["all_points"]["straight_run_point_share"] == pytest.approx(2 / 3)
