@@ -5,7 +5,8 @@
 # So a number changed by hand in a document, or a JSON that no longer says it, fails the test.
 #
 #   row:  how the row's first cell begins, in each `docs` file's headline table
-#   json: the evidence, written by the command in the row (never transcribed)
+#   json: the evidence, written by the command in the row (never transcribed): a JSON, or a log
+#         (`j` is then its text, read with find(pattern, j))
 #   numbers: [{expr: Python giving the text as the row prints it}, ...]
 claims:
   - row: "Meta-World few-shot, k = 5"
@@ -125,3 +126,10 @@ claims:
     json: docs/benchmarks/libero_instructions.json
     numbers:
       - expr: "f'{j[\"instructions_differ\"]} of {j[\"tasks\"]} tasks'"
+
+  - row: "The test suite passes on a fresh clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/ci_run_fe72389.log
+    numbers:
+      - expr: "find('([0-9]+) passed', j) + ' passed, 0 deselected'"
+      - expr: "'in ' + str(round(float(find('passed, [0-9]+ warnings in ([0-9.]+)s', j)))) + ' s'"

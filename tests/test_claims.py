@@ -50,6 +50,8 @@ HELPERS = {
     "sd": lambda v: over_seeds(v)["sd"],
     "permutation_test": permutation_test,
     "round": round,
+    "float": float,
+    "str": str,
     "max": max,
 }
 
@@ -66,8 +68,19 @@ def headline_rows(doc: str) -> list[list[str]]:
     return rows
 
 
+def find(pattern: str, text: str) -> str:
+    """The first group of ``pattern`` in a log (evidence that is a command's text output)."""
+    match = re.search(pattern, text)
+    assert match, f"no {pattern!r} in the log"
+    return match.group(1)
+
+
+HELPERS["find"] = find
+
+
 def rendered(claim: dict) -> list[str]:
-    j = json.loads((ROOT / claim["json"]).read_text())
+    raw = (ROOT / claim["json"]).read_text()
+    j = raw if claim["json"].endswith(".log") else json.loads(raw)
     scope = {"__builtins__": {}, **HELPERS, "j": j}  # globals, so generator expressions see them too
     return [eval(n["expr"], scope) for n in claim["numbers"]]  # noqa: S307
 
@@ -109,7 +122,8 @@ def test_a_number_changed_by_hand_fails():
     assert any("states 52.0 that no claim computes" in p for p in problems)
 
 
-def test_every_claims_evidence_is_a_command_written_json():
+def test_every_claims_evidence_is_a_command_written_json_or_log():
     for claim in CLAIMS:
-        j = json.loads((ROOT / claim["json"]).read_text())
-        assert "transcribed" not in json.dumps(j)[:2000], claim["json"]
+        raw = (ROOT / claim["json"]).read_text()
+        assert "transcribed" not in raw[:2000], claim["json"]
+        assert claim["json"].endswith((".json", ".log")), claim["json"]
