@@ -19,5 +19,5 @@ for layout in "1 1" "4 1" "4 2"; do
   dir=$OUT/batch$1_workers$2
   [ -f "$dir/results.json" ] || $PY eval policy $E --batch_size "$1" --num_workers "$2" --out_dir "$dir" > "$dir.log" 2>&1
 done
-.venv/bin/python scripts/experiments/libero_batch_layout_table.py "$OUT"/batch*_workers* \
+.venv/bin/python scripts/experiments/libero_batch_layout_table.py "$OUT"/batch*_workers*/ \
   --out docs/benchmarks/libero_batch_layout.json
