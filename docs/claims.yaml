@@ -80,7 +80,12 @@ claims:
     numbers:
       - expr: "f'{pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_own\"][\"psnr\"])} dB against'"
       - expr: "f'{pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])} against the main'"
-      - expr: "f'never saw, {pm(j[\"unseen_tasks\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])}'"
+      - expr: "f'never saw (seed 0), {pm(j[\"unseen_tasks\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])}'"
+  - row: "Video testbed: tokens planned by a forward model trained on more action-free video"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/video_premise_ddim10_s1.json
+    numbers:
+      - expr: "f'seed 1 alike, {pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_own\"][\"psnr\"])} and {pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])}'"
 
   - row: "The main job shows video"
     docs: [docs/RESULTS.md]
