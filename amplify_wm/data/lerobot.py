@@ -307,22 +307,28 @@ class LeRobotReader(EpisodeReader):
             frames = np.stack([cv2.resize(f, dsize, interpolation=cv2.INTER_AREA) for f in frames])
         return frames
 
+    def _low_keys(self) -> list[str]:
+        return [k for k in (self.state_key, self.action_key) if k]
+
+    def _low_dim(self, rows: dict, path: Path) -> dict[str, np.ndarray]:
+        """``PROPRIO`` / ``ACTIONS`` of an episode's rows, whichever the dataset has."""
+        out = {}
+        for name, key in ((keys.PROPRIO, self.state_key), (keys.ACTIONS, self.action_key)):
+            if key:
+                out[name] = self._array(rows[key], path, key)
+        return out
+
     def load(self, ref: EpisodeRef) -> dict[str, Any]:
         ep = self._episode(ref)
         image_cols = [k for k in self._keys.values() if self.features[k]["dtype"] == "image"]
-        low = [k for k in (self.state_key, self.action_key) if k]
-        rows = self._rows(ep, ref.index, low + image_cols)
-        out = {
+        rows = self._rows(ep, ref.index, self._low_keys() + image_cols)
+        return {
             keys.IMAGES: {v: self._frames(ref, ep, v, rows) for v in self.views},
-            keys.INSTRUCTION: ep["task"] or ref.task.replace("_", " "),
+            keys.INSTRUCTION: self.instruction(ref),
             keys.EPISODE_ID: ref,
             keys.FPS: self.fps,
+            **self._low_dim(rows, ep["data"]),
         }
-        if self.state_key:
-            out[keys.PROPRIO] = self._array(rows[self.state_key], ep["data"], self.state_key)
-        if self.action_key:
-            out[keys.ACTIONS] = self._array(rows[self.action_key], ep["data"], self.action_key)
-        return out
 
     def frames(self, ref: EpisodeRef, view: str, index) -> np.ndarray:
         return self._frames(ref, self._episode(ref), view, None)[index]
@@ -332,14 +338,7 @@ class LeRobotReader(EpisodeReader):
 
     def low_dim(self, ref: EpisodeRef) -> dict[str, Any]:
         ep = self._episode(ref)
-        low = [k for k in (self.state_key, self.action_key) if k]
-        rows = self._rows(ep, ref.index, low)
-        out = {}
-        if self.state_key:
-            out[keys.PROPRIO] = self._array(rows[self.state_key], ep["data"], self.state_key)
-        if self.action_key:
-            out[keys.ACTIONS] = self._array(rows[self.action_key], ep["data"], self.action_key)
-        return out
+        return self._low_dim(self._rows(ep, ref.index, self._low_keys()), ep["data"])
 
 
 def _decode_image(value: Any, path: Path, key: str) -> np.ndarray:
