@@ -539,9 +539,12 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     assert d["a"] == "AMPLIFY" and d["b"] == "BC" and d["runs_a"] == d["runs_b"] == 2
     assert d["difference"] == pytest.approx(0.25) and d["ratio"] == pytest.approx(0.625 / 0.375)
     assert d["sd_a"] == pytest.approx(0.125 * 2**0.5) and d["sd_b"] == pytest.approx(0.125 * 2**0.5)
-    assert d["beyond_spread"]  # 0.25 > 0.177
-    assert "| 2 | AMPLIFY − BC | +25.0 | 1.67× | 17.7 / 17.7 | 2 / 2 | yes |" in results_table(results)
-    # The same means with a larger BC spread (0.0 and 0.75): 0.25 < 0.53, not beyond it.
-    results["runs"][-2:] = [run("bc_s0", "BC", "2", [0.0, 0.0]), run("bc_s1", "BC", "2", [0.75, 0.75])]
+    # Pooled 0.5, 0.75 | 0.25, 0.5: of the 6 splits into two pairs, 4 differ by 0.25 (the observed
+    # difference) and 2 by 0; the ties make 4/6 also the smallest p these values allow.
+    assert d["p"] == pytest.approx(4 / 6) and d["p_floor"] == pytest.approx(4 / 6)
+    assert "| 2 | AMPLIFY − BC | +25.0 | 1.67× | 17.7 / 17.7 | 2 / 2 | 0.67 (0.67) |" in results_table(results)
+    # Distinct values, AMPLIFY 0.5, 0.75 against BC 0.0, 0.25: every split but the observed one and
+    # its mirror differs less, so p = 2/6, the floor of 2 seeds against 2.
+    results["runs"][-2:] = [run("bc_s0", "BC", "2", [0.0, 0.0]), run("bc_s1", "BC", "2", [0.25, 0.25])]
     (d,) = method_differences(results["runs"])
-    assert d["difference"] == pytest.approx(0.25) and not d["beyond_spread"]
+    assert d["difference"] == pytest.approx(0.5) and d["p"] == pytest.approx(1 / 3) == d["p_floor"]

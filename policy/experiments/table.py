@@ -116,16 +116,18 @@ def _group_rows(runs: list[dict], tasks: list[str]) -> list[str]:
 
 
 def _difference_lines(results: dict) -> list[str]:
-    """The methods' differences over training seeds, and whether each exceeds the runs' spread."""
+    """The methods' differences over training seeds, with the exact permutation p of each."""
     diffs = method_differences(results["runs"])
     if not diffs:
         return []
     lines = [
         "",
-        "Differences over training seeds (mean success, points; 'beyond the spread' = the difference "
-        "exceeds the larger of the two methods' standard deviations over their runs):",
+        "Differences over training seeds (mean success, points). p: the exact two-sided permutation "
+        "test over the runs' mean success rates; its floor is the smallest p those runs can give "
+        "(0.10 for 3 seeds against 3, 0.33 for 2 against 2), so p at its floor is as strong as so few "
+        "seeds can say:",
         "",
-        f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | beyond the spread |",
+        f"| {results['x_label']} | methods | difference | ratio | s.d. over runs | runs | p (floor) |",
         "|---|---|---|---|---|---|---|",
     ]
     for d in diffs:
@@ -133,7 +135,7 @@ def _difference_lines(results: dict) -> list[str]:
         lines.append(
             f"| {d['x']} | {d['a']} − {d['b']} | {100 * d['difference']:+.1f} | {ratio} | "
             f"{_pct(d['sd_a'])} / {_pct(d['sd_b'])} | {d['runs_a']} / {d['runs_b']} | "
-            f"{'yes' if d['beyond_spread'] else 'no'} |"
+            f"{d['p']:.2f} ({d['p_floor']:.2f}) |"
         )
     return lines
 
@@ -149,7 +151,9 @@ def group_runs(rows: list[dict]) -> dict[tuple[str, str], list[dict]]:
 def method_differences(rows: list[dict]) -> list[dict]:
     """Per condition, the first-listed method against each other one, where both have >= 2 runs
     (training seeds): the difference and ratio of their mean success, each one's standard deviation
-    over its runs, and whether the difference exceeds the larger of the two."""
+    over its runs, and the exact permutation p of the difference with its floor (``amplify_wm.seeds``)."""
+    from amplify_wm.seeds import permutation_test
+
     groups = group_runs(rows)
     methods = list(dict.fromkeys(r["method"] for r in rows))
     out = []
@@ -160,6 +164,7 @@ def method_differences(rows: list[dict]) -> list[dict]:
                 continue
             ma, mb = (statistics.mean(r["mean_success"] for r in g) for g in (ra, rb))
             sa, sb = (statistics.stdev(r["mean_success"] for r in g) for g in (ra, rb))
+            test = permutation_test([r["mean_success"] for r in ra], [r["mean_success"] for r in rb])
             out.append(
                 {
                     "x": x,
@@ -171,7 +176,8 @@ def method_differences(rows: list[dict]) -> list[dict]:
                     "sd_b": sb,
                     "runs_a": len(ra),
                     "runs_b": len(rb),
-                    "beyond_spread": abs(ma - mb) > max(sa, sb),
+                    "p": test["p"],
+                    "p_floor": test["floor"],
                 }
             )
     return out
