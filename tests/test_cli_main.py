@@ -4,6 +4,7 @@ touches; the viz command draws a chosen demo; `train_once` skips, resumes and re
 
 from __future__ import annotations
 
+import importlib.util
 import json
 from pathlib import Path
 
@@ -83,6 +84,16 @@ def _main_args(root: Path, data: Path, tracks: Path) -> list[str]:
     ]
 
 
+def _fresh_clone_script():
+    """scripts/experiments/main_job_fresh_clone.py as a module (scripts/ is not a package)."""
+    spec = importlib.util.spec_from_file_location(
+        "main_job_fresh_clone", Path(__file__).parents[1] / "scripts" / "experiments" / "main_job_fresh_clone.py"
+    )
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
 def test_main_job_end_to_end(tmp_path, capsys):
     root = tmp_path / "run"
     data = root / "data"
@@ -147,6 +158,22 @@ def test_main_job_end_to_end(tmp_path, capsys):
     assert all((root / "report" / link).is_file() for link in _md_links(md)) and _md_links(md)
     assert str(root / "report" / "report.html") in capsys.readouterr().out  # where it is, printed
 
+    # The fresh-clone benchmark reads what this report measured, and tables it.
+    fresh = _fresh_clone_script()
+    numbers = fresh.report_numbers(root)
+    fwd = json.loads((root / "forward" / "eval_forward_val.json").read_text())["moving_points"]
+    assert numbers["forward_minus_regression_delta_auc"] == pytest.approx(
+        fwd["amplify"]["delta_auc"] - fwd["regression"]["delta_auc"]
+    )
+    assert set(numbers["policy_success"]) == {"amplify", "bc", "expert"} and "true_tokens" in numbers["video"]
+    record = {"commit": "0" * 40, "wall_with_setup_s": 1000.0, "setup_s": 100.0, "within_limit": True}
+    record.update(peak_rss_mb_largest_process=2048, stages={"stage_seconds_total": 900.0}, **numbers)
+    (tmp_path / "run1.json").write_text(json.dumps(record))
+    (tmp_path / "run2.json").write_text(json.dumps({**record, "within_limit": False}))
+    text = fresh.table([tmp_path / "run1.json", tmp_path / "run2.json"])
+    assert "| 1 | 0000000 | 16 min 40 s | 100 s | 900 s | 2.00 GB |" in text
+    assert "Within 18 min with set-up: 1 of 2;" in text
+
     # 3. A second run redoes nothing; changing the forward model's seed redoes what reads it.
     assert main(args) == 0
     stages = json.loads((root / "main_job.json").read_text())["stages"]
@@ -157,6 +184,7 @@ def test_main_job_end_to_end(tmp_path, capsys):
         else a.replace('"train.progress"', '"train.seed": 7, "train.progress"')
         for a in args
     ]
+    regressor_trained = (root / "regressor" / STAGE_JSON).stat().st_mtime_ns
     assert main(changed) == 0
     stages = json.loads((root / "main_job.json").read_text())["stages"]
     assert sorted(k for k, s in stages.items() if not s["skipped"]) == [
@@ -166,6 +194,8 @@ def test_main_job_end_to_end(tmp_path, capsys):
         "train_forward",
     ]
     assert (root / "forward.previous" / STAGE_JSON).is_file()  # the old run moved aside, not deleted
+    assert (root / "regressor" / STAGE_JSON).stat().st_mtime_ns == regressor_trained  # not retrained
+    assert not (root / "regressor.previous").exists()
 
     # 4. The viz command on the same data, static points hidden, as MP4.
     out = root / "one.mp4"

@@ -8,7 +8,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import logging
 from pathlib import Path
 from typing import Any
 
@@ -16,7 +15,7 @@ from amplify_wm.commands.main_job import reject_owned
 from amplify_wm.config import load_config, to_dict
 from amplify_wm.pretrained import fingerprint
 from amplify_wm.report import Figure, Section, Table
-from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once
+from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_side_by_side
 
 
 @dataclasses.dataclass
@@ -30,38 +29,13 @@ class MainVideoConfig:
     eval: dict[str, Any] = dataclasses.field(default_factory=dict)  # EvalVideoConfig keys (seeds, max_clips, ...)
 
 
-def _train_one(job) -> str:
-    """One video model in its own process, on one thread (``train_side_by_side``'s worker)."""
-    import torch
-
-    from video_diffusion.train import train_video
-
-    torch.set_num_threads(1)
-    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
-    train, key = job
-    return str(train_once("video", train, key, train_video)[0])
-
-
-def train_side_by_side(jobs: list, parallel: bool = True) -> list[str]:
-    """Train every (config, key) job, each in its own process at once (``parallel``), else one after another."""
-    if not parallel or len(jobs) < 2:
-        from video_diffusion.train import train_video
-
-        return [str(train_once("video", t, k, train_video)[0]) for t, k in jobs]
-    import multiprocessing
-    from concurrent.futures import ProcessPoolExecutor
-
-    with ProcessPoolExecutor(len(jobs), mp_context=multiprocessing.get_context("spawn")) as pool:
-        return list(pool.map(_train_one, jobs))
-
-
 _OWN_TRAIN = ("data.data", "data.tracks", "data.views", "tokenizer", "out_dir", "cache_dir", "model.use_motion")
 _OWN_EVAL = ("checkpoint", "baseline", "forward", "cache_dir", "out")
 
 
 def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
     from video_diffusion.evaluate import EvalVideoConfig, eval_video
-    from video_diffusion.train import TrainVideoConfig
+    from video_diffusion.train import TrainVideoConfig, train_video
 
     over = dotted(cfg.overrides)
     reject_owned(over, _OWN_TRAIN, "branches.video.overrides")
@@ -88,12 +62,12 @@ def main_job(cfg: MainVideoConfig, ctx) -> list[Section]:
             }
         )
         models[name] = str(out / name / "model")
-        jobs.append((train, key))
+        jobs.append(("video", train, key, train_video))
     # Both models train at once, one thread each: on 2 cores that beats one after the other on two
     # threads (a small model's step scales poorly over threads). Each resumes or skips on its own key.
     ctx.run_stage(
         "train_video",
-        stable_hash([k for _, k in jobs]),
+        stable_hash([job[2] for job in jobs]),
         lambda: train_side_by_side(jobs, cfg.parallel),
         tuple(models.values()),
     )

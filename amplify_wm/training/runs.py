@@ -149,6 +149,31 @@ def train_once(kind: str, train_cfg, key: str, train_fn: Callable) -> tuple[Path
     return out / "model", True
 
 
+def _train_job(job) -> str:
+    """One stage in its own process, on one thread (``train_side_by_side``'s worker)."""
+    kind, train_cfg, key, train_fn = job
+    torch.set_num_threads(1)
+    logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
+    return str(train_once(kind, train_cfg, key, train_fn)[0])
+
+
+def train_side_by_side(jobs: list[tuple[str, Any, str, Callable]], parallel: bool = True) -> list[str]:
+    """Train every ``(kind, config, key, train_fn)`` job with ``train_once``; their model dirs.
+
+    ``parallel``: each job in its own process at once, one thread each. Whether that beats one after
+    the other on every thread depends on how a model's step scales over threads: on 2 cores the main
+    job's two video models gain, its forward model and regressor lose (``benchmarks/
+    bench_side_by_side.py``; docs/RESULTS.md, "The main job"). ``train_fn`` must be a module-level
+    function (the processes are spawned). Each job skips or resumes on its own key."""
+    if not parallel or len(jobs) < 2:
+        return [str(train_once(*job)[0]) for job in jobs]
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(len(jobs), mp_context=multiprocessing.get_context("spawn")) as pool:
+        return list(pool.map(_train_job, jobs))
+
+
 def resolve_device(choice: str) -> torch.device:
     """``auto`` = the GPU when there is one; else the device named."""
     if choice == "auto":
