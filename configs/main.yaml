@@ -11,11 +11,14 @@ tracks:
   data: runs/main/data/metaworld
   out_dir: runs/main/tracks
 trackers: [sim, opencv]
-# Steps cut from the tiny presets (docs/RESULTS.md): the tokenizer's sampled points make its step
-# ~1/6 as costly; at 300 steps the video models beat copying the first frame, at 200 they do not.
+# Steps set by measurement (docs/RESULTS.md, "The main job"): the tokenizer's sampled points make its
+# step ~1/6 as costly; the forward model's greedy plans pass the regression baseline on the moving
+# points at 800 steps, not at 400 (its held-out loss rises after 400 while its plans improve), and
+# the regressor gets the same 800; at 300 steps the video models beat copying the first frame, at
+# 200 they do not.
 tokenizer: {config: configs/tokenizer/tiny.yaml, overrides: {train.steps: 1000, train.eval_every: 500, train.save_every: 500}}
-forward: {config: configs/forward/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}}
-regressor: {config: configs/regressor/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}}
+forward: {config: configs/forward/tiny.yaml, overrides: {train.steps: 800, train.eval_every: 400, train.save_every: 800}}
+regressor: {config: configs/regressor/tiny.yaml, overrides: {train.steps: 800, train.eval_every: 400, train.save_every: 800}}
 branches:
   policy: {experiment: configs/experiments/main.yaml}
   video:
