@@ -1,4 +1,4 @@
-# The main job (README): every stage of AMPLIFY at tiny size on a 2-core CPU, one report in ~20
+# The main job (README): every stage of AMPLIFY at tiny size on a 2-core CPU, one report in ~23
 # minutes (runs/main/report/report.html; its numbers are weak and it says so). 11 AVDC Meta-World
 # tasks x 3 expert demos -> `sim` and `opencv` tracks -> tokenizer -> forward model + regression
 # baseline -> inverse model (AMPLIFY, BC) in closed loop -> video diffusion (text + motion vs text).

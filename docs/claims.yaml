@@ -138,3 +138,11 @@ claims:
     numbers:
       - expr: "find('([0-9]+) passed', j) + ' passed, 0 deselected'"
       - expr: "'in ' + str(round(float(find('passed, [0-9]+ warnings in ([0-9.]+)s', j)))) + ' s'"
+
+  - row: "The main job on a fresh 2-core clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_fresh_clone/9458ec0_run1.json
+    numbers:
+      - expr: "f'forward {j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC'"
+      - expr: "f'(tokenizer {j[\"tokenizer_moving_delta_auc\"]:.3f}, zero motion {j[\"forward_moving\"][\"zero_motion\"][\"delta_auc\"]:.3f})'"
+      - expr: "f'{round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s with set-up'"
