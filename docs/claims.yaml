@@ -146,3 +146,12 @@ claims:
       - expr: "f'forward {j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC'"
       - expr: "f'(tokenizer {j[\"tokenizer_moving_delta_auc\"]:.3f}, zero motion {j[\"forward_moving\"][\"zero_motion\"][\"delta_auc\"]:.3f})'"
       - expr: "f'{round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s with set-up'"
+
+  - row: "The paper's model sizes"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/param_counts.json
+    numbers:
+      - expr: "f'tokenizer {j[\"tokenizer\"][\"total\"] / 1e6:.1f}M (paper {j[\"tokenizer\"][\"published\"] / 1e6:.0f}M)'"
+      - expr: "f'forward model {j[\"forward\"][\"total\"] / 1e6:.1f}M ({j[\"forward\"][\"published\"] / 1e6:.0f}M)'"
+      - expr: "f'inverse model {j[\"inverse\"][\"compared\"] / 1e6:.1f}M without its frozen image encoder ({j[\"inverse\"][\"published\"] / 1e6:.0f}M)'"
+      - expr: "f'video model {j[\"video_avdc\"][\"total\"] / 1e6:.2f}M (AVDC\\'s UnetMW {j[\"video_avdc\"][\"published\"] / 1e6:.2f}M)'"
