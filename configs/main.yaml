@@ -1,4 +1,4 @@
-# The main job (README): every stage of AMPLIFY at tiny size on a 2-core CPU, one report in ~23
+# The main job (README): every stage of AMPLIFY at tiny size on a 2-core CPU, one report in ~20
 # minutes (runs/main/report/report.html; its numbers are weak and it says so). 11 AVDC Meta-World
 # tasks x 3 expert demos -> `sim` and `opencv` tracks -> tokenizer -> forward model + regression
 # baseline -> inverse model (AMPLIFY, BC) in closed loop -> video diffusion (text + motion vs text).
@@ -12,13 +12,12 @@ tracks:
   out_dir: runs/main/tracks
 trackers: [sim, opencv]
 # Steps set by measurement (docs/RESULTS.md, "The main job"): the tokenizer's sampled points make its
-# step ~1/6 as costly; the forward model's greedy plans pass the regression baseline on the moving
-# points at 800 steps, not at 400 (its held-out loss rises after 400 while its plans improve), and
-# the regressor gets the same 800; at 300 steps the video models beat copying the first frame, at
-# 200 they do not.
+# step ~1/6 as costly; 800 forward and regressor steps instead of 400 cost ~5 min and put the
+# forward model ahead of the regression in 1 of 3 training seeds, so they stay at 400; at 300 steps
+# the video models beat copying the first frame, at 200 they do not.
 tokenizer: {config: configs/tokenizer/tiny.yaml, overrides: {train.steps: 1000, train.eval_every: 500, train.save_every: 500}}
-forward: {config: configs/forward/tiny.yaml, overrides: {train.steps: 800, train.eval_every: 400, train.save_every: 800}}
-regressor: {config: configs/regressor/tiny.yaml, overrides: {train.steps: 800, train.eval_every: 400, train.save_every: 800}}
+forward: {config: configs/forward/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}}
+regressor: {config: configs/regressor/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}}
 branches:
   policy: {experiment: configs/experiments/main.yaml}
   video:

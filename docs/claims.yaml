@@ -155,3 +155,13 @@ claims:
       - expr: "f'forward model {j[\"forward\"][\"total\"] / 1e6:.1f}M ({j[\"forward\"][\"published\"] / 1e6:.0f}M)'"
       - expr: "f'inverse model {j[\"inverse\"][\"compared\"] / 1e6:.1f}M without its frozen image encoder ({j[\"inverse\"][\"published\"] / 1e6:.0f}M)'"
       - expr: "f'video model {j[\"video_avdc\"][\"total\"] / 1e6:.2f}M (AVDC\\'s UnetMW {j[\"video_avdc\"][\"published\"] / 1e6:.2f}M)'"
+  - row: "The main job on a fresh 2-core clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_forward_steps/forward800_regressor800_seed1.json
+    numbers:
+      - expr: "f'{j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} and'"
+  - row: "The main job on a fresh 2-core clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_forward_steps/forward800_regressor800_seed2.json
+    numbers:
+      - expr: "f'and {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} at seeds 1 and 2'"
