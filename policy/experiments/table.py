@@ -5,6 +5,8 @@ from __future__ import annotations
 import math
 import statistics
 
+from amplify_wm.seeds import permutation_test
+
 
 def _pct(p: float) -> str:
     return "-" if p is None or math.isnan(p) else f"{100 * p:.1f}"
@@ -152,7 +154,6 @@ def method_differences(rows: list[dict]) -> list[dict]:
     """Per condition, the first-listed method against each other one, where both have >= 2 runs
     (training seeds): the difference and ratio of their mean success, each one's standard deviation
     over its runs, and the exact permutation p of the difference with its floor (``amplify_wm.seeds``)."""
-    from amplify_wm.seeds import permutation_test
 
     groups = group_runs(rows)
     methods = list(dict.fromkeys(r["method"] for r in rows))
