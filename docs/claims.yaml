@@ -171,3 +171,11 @@ claims:
     json: docs/benchmarks/main_job_forward_steps/forward800_regressor800_seed2.json
     numbers:
       - expr: "f'and {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} at seeds 1 and 2'"
+
+  - row: "KV-cached sampling, `paper` forward model, batch 32"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/bench_forward.json
+    numbers:
+      - expr: "f'{[s for s in j[\"sampling\"] if s[\"preset\"] == \"paper\" and s[\"batch\"] == 32][0][\"full_over_kv\"]:.1f}× faster than full recomputation'"
+      - expr: "'identical plans' if all([s[\"same_plans\"] for s in j[\"sampling\"]]) else 'plans differ'"
+      - expr: "f'{[s for s in j[\"sampling\"] if s[\"preset\"] == \"paper\" and s[\"batch\"] == 1][0][\"full_over_kv\"]:.1f}× at batch 1'"

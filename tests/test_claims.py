@@ -53,6 +53,7 @@ HELPERS = {
     "float": float,
     "str": str,
     "max": max,
+    "all": all,
 }
 
 
