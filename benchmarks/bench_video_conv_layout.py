@@ -4,16 +4,18 @@
         [--config configs/video/experiments64.yaml] [--steps 3] [--batch 8] [--threads 1]
 
 Every 3 x 3 convolution of AVDC's UNet (``video_diffusion/unet.py``) is a spatial Conv2d on each
-frame followed by a Conv1d over each pixel's frames. Written that way, each one folds frames (then
-pixels) into the batch: two copies of the activations per convolution. On a CPU the UNet instead
-calls the same weights as a 1 x 3 x 3 and a 3 x 1 x 1 Conv3d on the (b c f h w) tensor
-(``unet.as_3d``). This measures what that buys, on the preset's text-only UNet (no tokenizer or
-data needed) and random clips of its shapes (speed depends on the shapes, not the pixels):
+frame followed by a Conv1d over each pixel's frames. Written that way (``folded``, the GPU's form),
+each one folds frames (then pixels) into the batch: two copies of the activations per convolution.
+On a CPU the UNet instead runs the same weights on the (b c f h w) tensor (``unet.as_3d``): the
+spatial one as a 1 x 3 x 3 Conv3d and the temporal one as a 3 x 1 Conv2d on the (b c f (h w)) view
+(``view``). ``conv3d`` is the earlier CPU form, whose temporal one was a 3 x 1 x 1 Conv3d. This
+measures the three on the preset's text-only UNet (no tokenizer or data needed) and random clips of
+its shapes (speed depends on the shapes, not the pixels):
 
-1. training steps (forward + backward + AdamW), the two layouts interleaved A B A B on the same
-   batches from two copies of the same initial weights; the median seconds of each, and the ratio;
+1. training steps (forward + backward + AdamW), the layouts interleaved A B C A B C on the same
+   batches from copies of the same initial weights; the median seconds of each, and the ratios;
 2. forward passes without gradients (the sampler's work), interleaved the same way;
-3. that both compute the same thing: the loss and the gradient on one batch, the same noise;
+3. that all compute the same thing: the loss and the gradient on one batch, the same noise;
 4. peak resident memory.
 """
 
@@ -40,18 +42,34 @@ import video_diffusion.unet as unet  # noqa: E402
 from amplify_wm.config import load_config  # noqa: E402
 from video_diffusion.train import TrainVideoConfig, build_video_model  # noqa: E402
 
-LAYOUTS = {"folded": lambda x: False, "3d": lambda x: x.device.type == "cpu"}
+
+def _temporal_conv3d(self, x: torch.Tensor) -> torch.Tensor:
+    """The earlier CPU form of the temporal convolution: a 3 x 1 x 1 Conv3d over (f h w)."""
+    return torch.nn.functional.conv3d(x, self.conv.weight[..., None, None], self.conv.bias, padding=(1, 0, 0))
+
+
+_ON_VIEW = unet.Temporal.on_view
+_CPU = lambda x: x.device.type == "cpu"  # noqa: E731
+LAYOUTS = {  # layout -> (as_3d, the temporal convolution's unfolded form)
+    "folded": (lambda x: False, _ON_VIEW),
+    "conv3d": (_CPU, _temporal_conv3d),
+    "view": (_CPU, _ON_VIEW),
+}
+
+
+def use(layout: str) -> None:
+    unet.as_3d, unet.Temporal.on_view = LAYOUTS[layout]
 
 
 def timed(layout: str, fn) -> float:
-    unet.as_3d = LAYOUTS[layout]
+    use(layout)
     t0 = time.perf_counter()
     fn()
     return time.perf_counter() - t0
 
 
 def loss_and_gradient(model, batch, layout: str) -> tuple[float, torch.Tensor]:
-    unet.as_3d = LAYOUTS[layout]
+    use(layout)
     return gradient(model, batch, seed=1)
 
 
@@ -65,15 +83,16 @@ def parse_args() -> argparse.Namespace:
 
 
 def numerics(model, batch) -> dict:
-    """The loss and the gradient of both layouts on one batch, the same noise."""
+    """The loss and the gradient of every layout on one batch, the same noise, against the folded one."""
     loss_f, grad_f = loss_and_gradient(model, batch, "folded")
-    loss_3, grad_3 = loss_and_gradient(model, batch, "3d")
-    return {
-        "loss_folded": loss_f,
-        "loss_3d": loss_3,
-        "loss_abs_difference": abs(loss_3 - loss_f),
-        "gradient_relative_difference": float((grad_3 - grad_f).norm() / grad_f.norm()),
-    }
+    out = {"loss_folded": loss_f}
+    for k in LAYOUTS:
+        if k != "folded":
+            loss_k, grad_k = loss_and_gradient(model, batch, k)
+            out[f"loss_{k}"] = loss_k
+            out[f"loss_abs_difference_{k}"] = abs(loss_k - loss_f)
+            out[f"gradient_relative_difference_{k}"] = float((grad_k - grad_f).norm() / grad_f.norm())
+    return out
 
 
 def interleaved_steps(models: dict, batches: list[dict], lr: float) -> dict[str, list[float]]:
@@ -123,6 +142,7 @@ def main() -> None:
     train_s = interleaved_steps(models, batches, cfg.train.lr)
     # 2. Forward passes without gradients, interleaved.
     forward_s = interleaved_forwards(models, batches)
+    use("view")  # the CPU's form again
     # 4. The JSON.
     train = {k: median(v) for k, v in train_s.items()}
     fwd = {k: median(v) for k, v in forward_s.items()}
@@ -130,10 +150,13 @@ def main() -> None:
         **run_header(args, cfg.model, model, "synthetic (random clips, text-only model)"),
         "train_step_seconds": train,
         "train_step_all_seconds": train_s,
-        "train_speedup_3d": train["folded"] / train["3d"],
+        "train_speedup_conv3d_over_folded": train["folded"] / train["conv3d"],
+        "train_speedup_view_over_folded": train["folded"] / train["view"],
+        "train_speedup_view_over_conv3d": train["conv3d"] / train["view"],
         "forward_seconds": fwd,
         "forward_all_seconds": forward_s,
-        "forward_speedup_3d": fwd["folded"] / fwd["3d"],
+        "forward_speedup_view_over_folded": fwd["folded"] / fwd["view"],
+        "forward_speedup_view_over_conv3d": fwd["conv3d"] / fwd["view"],
         "numerics_one_batch": same,
         "peak_rss_mb": resource.getrusage(resource.RUSAGE_SELF).ru_maxrss / 1024,
     }

@@ -9,8 +9,9 @@ What makes it AVDC's and not diffusers' ``UNet3DConditionModel``:
    (kernel 3, zero-padded, initialised to the identity); 1 x 1 skip convolutions have no temporal
    part. diffusers' ``TemporalConvLayer`` is a four-layer residual stack placed after a whole
    ResNet block instead, so the ResNet block is written here (diffusers' ``ResnetBlock2D`` has no
-   place for a temporal convolution after each of its convolutions). On a CPU both run as Conv3d
-   calls (1 x 3 x 3, then 3 x 1 x 1) on the (b c f h w) tensor, with the same weights (``as_3d``).
+   place for a temporal convolution after each of its convolutions). On a CPU neither folds frames
+   into the batch (``as_3d``): the spatial one runs as a 1 x 3 x 3 Conv3d on the (b c f h w) tensor,
+   the temporal one as a 3 x 1 Conv2d on its (b c f (h w)) view, with the same weights.
 2. Self-attention is spatial only (per frame) and sits at the levels whose downsampling factor is
    in ``attention_factors`` (AVDC: 8 and 16) and in the middle block. There is no temporal
    attention: frames mix only through the temporal convolutions.
@@ -38,7 +39,7 @@ COND_MODES = ("pooled", "cross_attention")
 
 
 def as_3d(x: torch.Tensor) -> bool:
-    """Whether the (2+1)-D convolutions run as 3-D ones on the (b c f h w) tensor itself.
+    """Whether the (2+1)-D convolutions run on the (b c f h w) tensor itself, without folding.
 
     They are the same convolutions either way (the same weights; outputs equal to float rounding).
     Folding frames or pixels into the batch costs two copies of the activations per convolution.
@@ -60,7 +61,7 @@ class Temporal(nn.Module):
         nn.init.zeros_(self.conv.bias)
 
     def forward(self, x: torch.Tensor) -> torch.Tensor:  # (b c f h w) -> (b c f h w)
-        return self.as_conv3d(x) if as_3d(x) else self.folded(x)
+        return self.on_view(x) if as_3d(x) else self.folded(x)
 
     def folded(self, x: torch.Tensor) -> torch.Tensor:
         """The Conv1d on every pixel's frames, pixels folded into the batch."""
@@ -68,9 +69,12 @@ class Temporal(nn.Module):
         y = self.conv(rearrange(x, "b c f h w -> (b h w) c f"))
         return rearrange(y, "(b h w) c f -> b c f h w", b=b, h=h, w=w)
 
-    def as_conv3d(self, x: torch.Tensor) -> torch.Tensor:
-        """The same Conv1d as a 3 x 1 x 1 Conv3d over (f h w), with no copy of ``x``."""
-        return F.conv3d(x, self.conv.weight[..., None, None], self.conv.bias, padding=(1, 0, 0))
+    def on_view(self, x: torch.Tensor) -> torch.Tensor:
+        """The same Conv1d as a 3 x 1 Conv2d over the (b c f (h w)) view of ``x``: no copy, and on a
+        CPU 2-3x faster than the equal 3 x 1 x 1 Conv3d (``benchmarks/bench_video_conv_layout.py``)."""
+        b, c, f, h, w = x.shape
+        y = F.conv2d(x.reshape(b, c, f, h * w), self.conv.weight[..., None], self.conv.bias, padding=(1, 0))
+        return y.view(b, -1, f, h, w)
 
 
 class PerFrame(nn.Module):
