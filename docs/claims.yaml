@@ -147,11 +147,19 @@ claims:
 
   - row: "The main job on a fresh 2-core clone"
     docs: [docs/RESULTS.md]
-    json: docs/benchmarks/main_job_fresh_clone/9458ec0_run1.json
+    json: docs/benchmarks/main_job_fresh_clone/cfa0d6e_run1.json
     numbers:
-      - expr: "f'forward {j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC'"
+      - expr: "f'{round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s and'"
+      - expr: "f'(forward training {j[\"forward_train_cpu_s_per_step\"]:.3f} and'"
+      - expr: "f'forward {j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in both'"
       - expr: "f'(tokenizer {j[\"tokenizer_moving_delta_auc\"]:.3f}, zero motion {j[\"forward_moving\"][\"zero_motion\"][\"delta_auc\"]:.3f})'"
-      - expr: "f'{round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s with set-up'"
+  - row: "The main job on a fresh 2-core clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_fresh_clone/cfa0d6e_run2.json
+    numbers:
+      - expr: "f'and {round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s with set-up'"
+      - expr: "f'and {j[\"forward_train_cpu_s_per_step\"]:.3f} CPU s a step'"
+      - expr: "f'forward {j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in both'"
 
   - row: "The paper's model sizes"
     docs: [docs/RESULTS.md]
@@ -163,12 +171,12 @@ claims:
       - expr: "f'video model {j[\"video_avdc\"][\"total\"] / 1e6:.2f}M (AVDC\\'s UnetMW {j[\"video_avdc\"][\"published\"] / 1e6:.2f}M)'"
   - row: "The main job on a fresh 2-core clone"
     docs: [docs/RESULTS.md]
-    json: docs/benchmarks/main_job_forward_steps/forward800_regressor800_seed1.json
+    json: docs/benchmarks/main_job_forward_steps/forward400_regressor400_seed1.json
     numbers:
       - expr: "f'{j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} and'"
   - row: "The main job on a fresh 2-core clone"
     docs: [docs/RESULTS.md]
-    json: docs/benchmarks/main_job_forward_steps/forward800_regressor800_seed2.json
+    json: docs/benchmarks/main_job_forward_steps/forward400_regressor400_seed2.json
     numbers:
       - expr: "f'and {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} at seeds 1 and 2'"
 
