@@ -92,6 +92,11 @@ claims:
     numbers:
       - expr: "f'seed 1 {pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_own\"][\"psnr\"])} and {pm(j[\"testbed_clips\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])}'"
       - expr: "f'unseen tasks {pm(j[\"unseen_tasks\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])}'"
+  - row: "Video testbed: tokens planned by a forward model trained on more action-free video"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/video_premise_ddpm100_24.json
+    numbers:
+      - expr: "f'seed 0 {pm(j[\"unseen_tasks\"][\"predicted_by_many\"][\"minus_main\"][\"psnr\"])})'"
 
   - row: "The main job shows video"
     docs: [docs/RESULTS.md]
