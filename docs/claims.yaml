@@ -185,6 +185,28 @@ claims:
     numbers:
       - expr: "f'and {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} at seeds 1 and 2'"
 
+  - row: "The main job's forward model over 3 training seeds"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_plan_decoding/seed0_val_expected_moving.json
+    numbers:
+      - expr: "f'seed 0 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f}'"
+      - expr: "f') {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f} /'"
+      - expr: "j['decode']"
+  - row: "The main job's forward model over 3 training seeds"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_plan_decoding/seed1_val_expected_moving.json
+    numbers:
+      - expr: "f'seed 1 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f}'"
+      - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f} /'"
+      - expr: "j['decode']"
+  - row: "The main job's forward model over 3 training seeds"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_plan_decoding/seed2_val_expected_moving.json
+    numbers:
+      - expr: "f'seed 2 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC'"
+      - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f}'"
+      - expr: "j['decode']"
+
   - row: "KV-cached sampling, `paper` forward model, batch 32"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/bench_forward.json

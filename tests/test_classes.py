@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 import torch
 
-from amplify_wm.tracks import classes_to_displacement, classes_to_points, displacement_classes
+from amplify_wm.tracks import classes_to_displacement, classes_to_points, displacement_classes, logits_to_points
 
 CENTRE = 7 * 15 + 7  # zero motion in the default 15 x 15 window
 
@@ -141,3 +141,41 @@ def test_float_classes_and_mismatched_start_raise():
         classes_to_displacement(np.zeros((2, 3), dtype=np.float32))
     with pytest.raises(ValueError, match="start"):
         classes_to_points(np.zeros((2, 3), dtype=np.int64), np.zeros((4, 2), dtype=np.float32))
+
+
+# ---------------------------------------------------------------------- decoding from logits
+def _logits(classes: torch.Tensor, confident: float = 50.0) -> torch.Tensor:  # (b... t-1 n) -> (b... t-1 n c)
+    return torch.nn.functional.one_hot(classes, 225).float() * confident
+
+
+def test_every_decoding_of_certain_logits_is_the_classes_own():
+    classes = torch.from_numpy(displacement_classes(_integer_tracks()))
+    start = torch.from_numpy(_integer_tracks()[..., 0, :, :])
+    want = classes_to_points(classes, start)
+    for decode in ("argmax", "expected", "expected_moving"):
+        assert torch.allclose(logits_to_points(_logits(classes), start, decode=decode), want, atol=1e-6), decode
+
+
+def test_expected_displacement_is_the_mean_of_two_equal_classes_and_static_points_stay():
+    # One point-step split evenly between +2 and +4 rows (argmax: one of them); one point whose
+    # argmax is zero motion with a quarter of its mass 4 px to the right.
+    logits = torch.full((1, 2, 225), -30.0)  # (t-1=1 n=2 c)
+    logits[0, 0, (7 + 2) * 15 + 7] = logits[0, 0, (7 + 4) * 15 + 7] = 0.0
+    logits[0, 1, CENTRE], logits[0, 1, 7 * 15 + 11] = 0.0, float(np.log(1 / 3))
+    start = torch.zeros(2, 2)
+    px = 2 / 128  # one pixel, normalised
+    expected = logits_to_points(logits, start, decode="expected")
+    assert torch.allclose(expected[1, 0], torch.tensor([3 * px, 0.0]), atol=1e-6)
+    assert torch.allclose(expected[1, 1], torch.tensor([0.0, px]), atol=1e-6)  # static drifts 1/4 * 4 px
+    moving = logits_to_points(logits, start, decode="expected_moving")
+    assert torch.allclose(moving[1, 0], torch.tensor([3 * px, 0.0]), atol=1e-6)
+    assert torch.equal(moving[1, 1], start[1])  # argmax says it stays
+    argmax = logits_to_points(logits, start)
+    assert argmax[1, 0, 0] in (2 * px, 4 * px)
+
+
+def test_decoding_refuses_an_unknown_mode_and_a_wrong_class_count():
+    with pytest.raises(ValueError, match="decode must be one of"):
+        logits_to_points(torch.zeros(1, 2, 225), torch.zeros(2, 2), decode="mean")
+    with pytest.raises(ValueError, match=r"\(..., T-1, N, 225\)"):
+        logits_to_points(torch.zeros(1, 2, 224), torch.zeros(2, 2))

@@ -162,6 +162,10 @@ def test_main_job_end_to_end(tmp_path, capsys):
     fresh = _fresh_clone_script()
     numbers = fresh.report_numbers(root)
     fwd = json.loads((root / "forward" / "eval_forward_val.json").read_text())["moving_points"]
+    # The tiny tokenizer decodes by expected displacement; the paper's argmax stands beside it.
+    assert numbers["decode"] == "expected_moving" and "amplify_argmax" in numbers["forward_moving"]
+    tok = json.loads((root / "tokenizer" / "eval_tokenizer_val.json").read_text())
+    assert "reconstruction_argmax" in tok["moving_points"] and "argmax decoding: the paper" in html
     assert numbers["forward_minus_regression_delta_auc"] == pytest.approx(
         fwd["amplify"]["delta_auc"] - fwd["regression"]["delta_auc"]
     )

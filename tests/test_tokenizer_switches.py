@@ -7,6 +7,8 @@
 - ``point_embedding: position``: embeddings are a function of position alone (permuting the
   points permutes the logits), and save/load is exact;
 - ``velocity_scale`` / ``fsq_scale``: exact rescalings of the encoder's input and latent;
+- ``decode``: the same weights decode the same codes by argmax or by expected displacement, and
+  validation reports the paper's argmax beside another decoding;
 - out-of-range values: a one-line error before any training, from Python and from the CLI.
 
 Shape legend: b - batch, v - views, t - track frames, s - velocity steps, n - points, k - sampled
@@ -171,6 +173,25 @@ def test_velocity_and_fsq_scales_rescale_exactly():
         assert torch.allclose(scaled.encode_latent(tracks), 3.0 * base.encode_latent(tracks), atol=1e-6)
 
 
+def test_decoding_switches_change_only_the_tracks_and_argmax_is_reported_beside():
+    base, moving = same_weights(decode="expected_moving")
+    tracks = block_tracks(2, moving=30)
+    with torch.no_grad():
+        codes = base.encode(tracks)
+        start = tracks[:, :, 0]
+        assert torch.equal(moving.encode(tracks), codes)  # decoding does not touch the codes
+        assert torch.equal(moving.decode(codes, start, "argmax"), base.decode(codes, start))
+        logits = base.decode_logits(base.indices_to_codes(codes), start)
+        step = moving.decode(codes, start).diff(dim=2)  # (b v s n 2)
+        stays = logits.argmax(-1) == CENTRE
+        assert (step[stays] == 0).all() and not torch.equal(moving.decode(codes, start), base.decode(codes, start))
+        _, metrics = moving({keys.TRACKS: tracks})
+        _, paper = base({keys.TRACKS: tracks})
+    assert metrics["argmax_delta_auc"] == paper["delta_auc"]
+    assert metrics["argmax_moving_delta_auc"] == paper["moving_delta_auc"]
+    assert "argmax_delta_auc" not in paper
+
+
 # ---------------------------------------------------------------------- bad values
 
 
@@ -188,6 +209,8 @@ def test_velocity_and_fsq_scales_rescale_exactly():
         ({"fsq_scale": -2.0}, "fsq_scale"),
         ({"point_embedding": "positional"}, "point_embedding must be one of"),
         ({"position_frequencies": 0}, "position_frequencies"),
+        ({"decode": "mean"}, "decode must be one of"),
+        ({"decoder": "regression", "decode": "expected"}, "needs decoder: classification"),
     ],
 )
 def test_out_of_range_switches_are_refused(overrides, message):

@@ -28,6 +28,7 @@ from amplify_wm.models.forward import CODES, ForwardConfig, ForwardModel, Regres
 from amplify_wm.models.tokenizer import MotionTokenizer, load_tokenizer
 from amplify_wm.planning import load_rgb, plan_tracks
 from amplify_wm.pretrained import CheckpointError, bind_tokenizer, load_model
+from amplify_wm.tracks.classes import DECODINGS
 from amplify_wm.tracks.viz import tracks_gif
 from amplify_wm.training.runs import resolve_device, train_stage
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything, to_device
@@ -133,6 +134,10 @@ class EvalForwardConfig:
     # (null = skip them).
     sample_temperature: float | None = 1.0
     sample_top_k: int | None = None
+    # How the tokenizer's classes become tracks (argmax | expected | expected_moving); null = the
+    # tokenizer's own. When it is not argmax, the main plan decoded by argmax (the paper's) is
+    # scored beside it as "amplify_argmax".
+    decode: str | None = None
     seed: int = 0
     cache_dir: str = "runs/cache"
     out: str | None = None  # default: <run>/eval_forward_<split>.json
@@ -142,6 +147,8 @@ class EvalForwardConfig:
     def __post_init__(self):
         if self.split not in ("val", "train", "all"):
             raise ValueError(f"split must be val, train or all, got {self.split!r}")
+        if self.decode is not None and self.decode not in DECODINGS:
+            raise ValueError(f"decode must be one of {list(DECODINGS)} or null, got {self.decode!r}")
         if self.sample_temperature is not None and not self.sample_temperature > 0:
             raise ValueError(
                 f"sample_temperature must be > 0 (or null to skip sampled plans), got {self.sample_temperature}"
@@ -162,6 +169,7 @@ def _eval_models(cfg: EvalForwardConfig):
         check_data_fits(data, baseline.config.cond, cfg.baseline)
         if bmeta["text"] != meta["text"]:
             raise CheckpointError(f"{cfg.baseline} uses another text encoder than {model_dir}")
+    tokenizer.use_decoding(cfg.decode)
     device = resolve_device(cfg.device)
     for m in (model, tokenizer, baseline):
         if m is not None:
@@ -185,6 +193,8 @@ def _score_plans(cfg: EvalForwardConfig, model, tokenizer, baseline, inputs, bas
             codes = model.generate(batch, temperature=temperature, top_k=top_k, generator=gen)
             preds[name] = tokenizer.decode(codes, tracks[:, :, 0])
             token_hits[name] += float((codes == batch[CODES]).float().sum(1).div(codes.shape[1]).sum())
+            if name == "amplify" and tokenizer.config.decode != "argmax":  # the paper's decoding beside
+                preds["amplify_argmax"] = tokenizer.decode(codes, tracks[:, :, 0], "argmax")
         if baseline:
             bbatch = to_device(default_collate([base_inputs[j] for j in idx]), device)
             preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])
@@ -213,6 +223,7 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
         "split": cfg.split,
         "episodes": len(inputs.windows.refs),
         "plans": {name: {"temperature": t, "top_k": k} for name, (t, k) in plans.items()},
+        "decode": tokenizer.config.decode,
         "token_accuracy": token_hits["amplify"] / n,
         **({"token_accuracy_sampled": token_hits["amplify_sampled"] / n} if "amplify_sampled" in plans else {}),
         **scores.result(),

@@ -75,6 +75,7 @@ def _data_section(gen: dict, trackers: dict) -> Section:
 
 def _tokenizer_section(tok: dict) -> Section:
     mv = tok["moving_points"]
+    decoding, argmax = tok.get("decode", "argmax"), "reconstruction_argmax" in tok
     return Section(
         "Motion tokenizer (FSQ, held-out reconstruction)",
         text=[
@@ -82,16 +83,19 @@ def _tokenizer_section(tok: dict) -> Section:
             f"({tok['episodes']} held-out episodes). Moving points ({100 * mv['share']:.1f}% of point-steps) "
             "are where a model differs from zero motion. Codebook: "
             f"{tok['codebook']['codes_used']} of {tok['codebook']['codebook_size']} codes used, perplexity "
-            f"{tok['codebook']['perplexity']:.0f}. {tok['parameters'] / 1e6:.2f}M parameters."
+            f"{tok['codebook']['perplexity']:.0f}. {tok['parameters'] / 1e6:.2f}M parameters. Decoding: "
+            f"{decoding}" + (" (the paper's argmax beside it)." if argmax else ".")
         ],
         tables=[
             Table(
                 ["", *TRACK_COLUMNS],
                 metric_rows(
                     {
-                        "tokenizer, all points": tok["reconstruction"],
+                        f"tokenizer ({decoding}), all points": tok["reconstruction"],
+                        **({"tokenizer (argmax), all points": tok["reconstruction_argmax"]} if argmax else {}),
                         "zero motion, all points": tok["zero_motion"],
-                        "tokenizer, moving points": mv["reconstruction"],
+                        f"tokenizer ({decoding}), moving points": mv["reconstruction"],
+                        **({"tokenizer (argmax), moving points": mv["reconstruction_argmax"]} if argmax else {}),
                         "zero motion, moving points": mv["zero_motion"],
                     }
                 ),
@@ -104,9 +108,13 @@ def _tokenizer_section(tok: dict) -> Section:
 
 def _forward_section(fwd: dict, out: Path) -> Section:
     fmv = fwd["moving_points"]
+    decode = fwd.get("decode", "argmax")
     plans = {
-        "AMPLIFY (greedy plan)": "amplify",
-        "AMPLIFY (sampled plan)": "amplify_sampled",
+        f"AMPLIFY (greedy plan, {decode} decoding)": "amplify",
+        **(
+            {"AMPLIFY (greedy plan, argmax decoding: the paper's)": "amplify_argmax"} if "amplify_argmax" in fwd else {}
+        ),
+        f"AMPLIFY (sampled plan, {decode} decoding)": "amplify_sampled",
         "regression baseline": "regression",
         "zero motion": "zero_motion",
     }

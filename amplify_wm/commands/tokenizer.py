@@ -118,6 +118,10 @@ class EvalTokenizerConfig:
     batch_size: int = 64
     max_batches: int | None = None  # None = the whole split
     out: str | None = None  # metrics JSON (default: <run>/eval_tokenizer.json)
+    # How the classes become tracks (argmax | expected | expected_moving); null = the tokenizer's
+    # own. When it is not argmax, the argmax reconstruction (the paper's) is scored beside it as
+    # "reconstruction_argmax".
+    decode: str | None = None
     gif: bool = True  # write a GIF of true vs reconstructed tracks next to `out`
     device: str = "auto"  # auto | cpu | cuda
 
@@ -144,6 +148,7 @@ def codebook_stats(counts: np.ndarray) -> dict[str, float]:
 def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
     # 1. The model and the data it was trained with (or the data asked for, if it fits).
     model, _ = load_tokenizer(cfg.checkpoint)
+    model.use_decoding(cfg.decode)
     model_dir = resolve_model_dir(cfg.checkpoint)
     meta = read_model_config(model_dir)
     if cfg.data is not None:
@@ -169,11 +174,13 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         images = batch.get(keys.IMAGES)
         images = images.to(device) if images is not None else None
         recon, indices = model.reconstruct_with_indices(tracks, images)  # (b v t n 2), (b l)
-        zero = tracks[:, :, :1].expand_as(tracks)  # every point stays where it was seeded
+        preds = {"reconstruction": recon, "zero_motion": tracks[:, :, :1].expand_as(tracks)}  # zero: points stay
+        if model.config.decode != "argmax":  # the paper's decoding beside
+            preds["reconstruction_argmax"] = model.decode(indices, tracks[:, :, 0], "argmax")
         first = i * cfg.batch_size  # the loader keeps dataset order
         scores.add(
             tracks,
-            {"reconstruction": recon, "zero_motion": zero},
+            preds,
             [dataset.task(j) for j in range(first, first + len(tracks))],
         )
         counts += np.bincount(indices.flatten().cpu().numpy(), minlength=model.codebook_size)
@@ -183,6 +190,7 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         "checkpoint": str(model_dir),
         "split": cfg.split,
         "episodes": len(dataset.refs),
+        "decode": model.config.decode,
         # reconstruction / zero_motion over all points; the same on the points that move
         # (> 1 px at some step) under moving_points; and both per task.
         **scores.result(),

@@ -87,9 +87,9 @@ def encode_codes(tokenizer: MotionTokenizer, batch: dict) -> torch.Tensor:
 def true_codes(tokenizer: MotionTokenizer, data: DataConfig, split: str, cache_dir: str) -> torch.Tensor:
     """(windows l) int64: the frozen tokenizer's codes of every window's true tracks, kept in memory (8
     bytes a code). Cached once per (tokenizer weights, data, split), one file for every model that reads them."""
-    key = cache_key(
-        {"data": to_dict(data), "split": split, "tokenizer": to_dict(tokenizer.config)}, tokenizer.state_dict()
-    )
+    # How codes are decoded does not change them: the decoding is left out of the key.
+    encoding = {k: v for k, v in to_dict(tokenizer.config).items() if k != "decode"}
+    key = cache_key({"data": to_dict(data), "split": split, "tokenizer": encoding}, tokenizer.state_dict())
     fields = (keys.TRACKS, keys.IMAGES) if tokenizer.config.image_conditioned else (keys.TRACKS,)
     path = build_sharded_cache(
         Path(cache_dir) / f"codes_{key}.h5",

@@ -15,14 +15,16 @@ p - image tokens.
    logits over the local displacement window (or 2 velocity values for the MSE ablation).
 5. Loss: cross-entropy against ``displacement_classes``, views weighted by camera name (paper:
    agentview 0.9, eye_in_hand 0.1).
-6. Decoding: argmax -> displacement -> cumulative sum from the frame-0 points.
+6. Decoding: argmax -> displacement -> cumulative sum from the frame-0 points (``decode:
+   argmax``). ``decode: expected_moving`` keeps the argmax's moving-or-not and moves a moving
+   point-step by the expected displacement instead of its most likely class.
 
 Switches beside the paper's recipe (defaults off; see ``TokenizerConfig`` and docs/RESULTS.md,
 "Leaving the zero-motion plateau"): ``point_embedding: position`` (each point's embedding is a
 learned map of Fourier features of its frame-0 position, so neighbouring points start out alike),
 ``train_points`` / ``moving_point_fraction`` (decode a sample of each window's points in
 training, drawing the points that move at a stated rate), ``focal_gamma``, ``zero_class_weight``,
-``velocity_scale`` and ``fsq_scale``.
+``velocity_scale``, ``fsq_scale`` and ``decode``.
 """
 
 from __future__ import annotations
@@ -42,7 +44,7 @@ from amplify_wm.data import keys
 from amplify_wm.models.fsq import FSQ
 from amplify_wm.models.layers import Block, causal_mask
 from amplify_wm.pretrained import PretrainedModel, load_checked
-from amplify_wm.tracks.classes import classes_to_points, displacement_classes
+from amplify_wm.tracks.classes import DECODINGS, displacement_classes, logits_to_points
 
 RANGE_EPS = 1e-4  # normalised tracks live in [-1, 1]
 # Paper ("Implementation details") and reference: the third-person view dominates the loss.
@@ -81,6 +83,11 @@ class TokenizerConfig:
     encoder_mask: Literal["causal", "full", "per_step"] = "causal"
     decoder: Literal["classification", "regression"] = "classification"  # regression = MSE ablation
     window: int = 15  # W: W x W local displacement classes, +-7 px per step
+    # How the classes become tracks (decoding only; training and the codes are the same):
+    # "argmax" = the most likely class per point-step (the paper's and the reference's);
+    # "expected" = the expected displacement under the classes' softmax; "expected_moving" = the
+    # argmax decides whether a point-step moves, a moving one takes the expected displacement.
+    decode: Literal["argmax", "expected", "expected_moving"] = "argmax"
     head_hidden: int = 256  # width of the per-point MLP (reference: 256)
     views: list[str] | None = None  # camera names in data order (the train command sets them from data.views)
     # Loss weight per camera name. None = the paper's PAPER_VIEW_WEIGHTS when every view is named
@@ -141,9 +148,14 @@ class TokenizerConfig:
             ("decoder", ("classification", "regression")),
             ("vision_weights", ("imagenet", "timm", "none")),
             ("point_embedding", ("learned", "position")),
+            ("decode", DECODINGS),
         ):
             if getattr(self, name) not in allowed:
                 raise ValueError(f"{name} must be one of {list(allowed)}, got {getattr(self, name)!r}")
+        if self.decoder == "regression" and self.decode != "argmax":
+            raise ValueError(
+                f"decode {self.decode!r} needs decoder: classification (a regression decoder has no classes)"
+            )
 
     def _check_point_sampling(self) -> None:
         """The training points drawn per window, and the share of them that must move."""
@@ -404,15 +416,24 @@ class MotionTokenizer(PretrainedModel):
         return self.from_fsq(self.fsq.indices_to_codes(indices).to(self.from_fsq.weight.dtype))[0]
 
     @torch.no_grad()
-    def decode(self, indices: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
-        """(b l) code indices + (b v n 2) frame-0 points -> (b v t n 2) tracks."""
-        out = self.decode_logits(self.indices_to_codes(indices), start)
-        return self._to_points(out, start)
+    def decode(self, indices: torch.Tensor, start: torch.Tensor, decode: str | None = None) -> torch.Tensor:
+        """(b l) code indices + (b v n 2) frame-0 points -> (b v t n 2) tracks.
 
-    def _to_points(self, out: torch.Tensor, start: torch.Tensor) -> torch.Tensor:
+        ``decode``: how the classes become tracks (``DECODINGS``); None = the config's.
+        """
+        out = self.decode_logits(self.indices_to_codes(indices), start)
+        return self._to_points(out, start, decode)
+
+    def use_decoding(self, decode: str | None) -> None:
+        """Decode this tokenizer's classes by ``decode`` from now on (None: keep the config's); the
+        weights, the codes and the saved model are unchanged."""
+        if decode is not None and decode != self.config.decode:
+            self.config = dataclasses.replace(self.config, decode=decode)  # validated as a config
+
+    def _to_points(self, out: torch.Tensor, start: torch.Tensor, decode: str | None = None) -> torch.Tensor:
         c = self.config
         if c.decoder == "classification":
-            return classes_to_points(out.argmax(-1), start, c.image_size, c.window)
+            return logits_to_points(out, start, c.image_size, c.window, decode or c.decode)
         vel = out.float() / self.px_per_unit  # (b v s n 2) normalised per step
         return torch.cat([start[:, :, None], start[:, :, None] + vel.cumsum(dim=2)], dim=2)
 
@@ -464,19 +485,25 @@ class MotionTokenizer(PretrainedModel):
         if not self.training:  # evaluation: reconstruction in pixel space, as the paper reports it
             from amplify_wm.metrics import moving_points, track_metrics
 
-            recon = self._to_points(out, start)
-            metrics.update(track_metrics(recon, tracks, c.image_size))
-            # The same on the points that move (~8 % on Meta-World), where zero motion is wrong,
-            # weighted by their point-steps when the trainer averages over batches.
+            # The config's decoding; the paper's argmax beside it (prefix argmax_) when that differs.
             moving = moving_points(tracks, c.image_size)
             m = int(moving.sum())
-            scores = (
-                track_metrics(recon, tracks, c.image_size, valid=moving)
-                if m
-                else {"mse": float("nan"), "pixel_accuracy": float("nan"), "delta_auc": float("nan")}
+            metrics["_weights"] = {}
+            decodings = {"": None} | (
+                {"argmax_": "argmax"} if c.decoder == "classification" and c.decode != "argmax" else {}
             )
-            metrics.update({f"moving_{k}": v for k, v in scores.items()})
-            metrics["_weights"] = {f"moving_{k}": m for k in scores}
+            for prefix, decode in decodings.items():
+                recon = self._to_points(out, start, decode)
+                metrics.update({prefix + k: v for k, v in track_metrics(recon, tracks, c.image_size).items()})
+                # The same on the points that move (~8 % on Meta-World), where zero motion is wrong,
+                # weighted by their point-steps when the trainer averages over batches.
+                scores = (
+                    track_metrics(recon, tracks, c.image_size, valid=moving)
+                    if m
+                    else {"mse": float("nan"), "pixel_accuracy": float("nan"), "delta_auc": float("nan")}
+                )
+                metrics.update({f"{prefix}moving_{k}": v for k, v in scores.items()})
+                metrics["_weights"].update({f"{prefix}moving_{k}": m for k in scores})
             metrics["codes_used_in_batch"] = float(indices.unique().numel())
         return loss, metrics
 

@@ -1,5 +1,17 @@
 """Keypoint tracks: grid, trackers (sim, opencv, cotracker), preprocessing, visualisation."""
 
-from amplify_wm.tracks.classes import classes_to_displacement, classes_to_points, displacement_classes
+from amplify_wm.tracks.classes import (
+    DECODINGS,
+    classes_to_displacement,
+    classes_to_points,
+    displacement_classes,
+    logits_to_points,
+)
 
-__all__ = ["classes_to_displacement", "classes_to_points", "displacement_classes"]
+__all__ = [
+    "DECODINGS",
+    "classes_to_displacement",
+    "classes_to_points",
+    "displacement_classes",
+    "logits_to_points",
+]

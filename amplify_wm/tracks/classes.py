@@ -16,6 +16,10 @@ displacement of each point within a ``w x w`` window centred on its current posi
   class ``(w * w) // 2``.
 - ``classes_to_displacement``: the inverse per step, in normalised units (``pixels * 2 / S``).
 - ``classes_to_points``: frame-0 points plus the cumulative displacements (decoding).
+- ``logits_to_points``: decoding from the classifier's logits, by one of ``DECODINGS``: the
+  argmax class per step (the paper's), the expected displacement under the class distribution,
+  or the expected displacement where the argmax says the point moves and zero where it says it
+  stays (``expected_moving``).
 
 Every function takes a numpy array or a torch tensor and returns the same kind; torch results
 stay on the input's device. Only numpy is imported: a tensor can only exist if torch is loaded.
@@ -30,6 +34,7 @@ import numpy as np
 
 DEFAULT_IMAGE_SIZE = (128, 128)  # (H, W), AMPLIFY's track resolution
 DEFAULT_WINDOW = 15  # AMPLIFY §3.1: 15 x 15 local window -> 225 classes
+DECODINGS = ("argmax", "expected", "expected_moving")
 
 
 def _torch_module():
@@ -173,3 +178,42 @@ def classes_to_points(
     start = np.asarray(start, dtype=np.float32)
     offsets = np.cumsum(displacement, axis=-3)
     return np.concatenate([start[..., None, :, :], start[..., None, :, :] + offsets], axis=-3)
+
+
+def logits_to_points(
+    logits: Any,  # (b... t-1 n c) torch logits over the window's classes
+    start: Any,  # (b... n 2) normalised frame-0 (row, col)
+    image_size: tuple[int, int] = DEFAULT_IMAGE_SIZE,
+    window: int = DEFAULT_WINDOW,
+    decode: str = "argmax",
+) -> Any:  # (b... t n 2) float32 normalised (row, col), on the logits' device
+    """Decode tracks from displacement-class logits.
+
+    - ``argmax``: the most likely class of every point-step (the paper's and the reference's). A
+      point-step the decoder is unsure about takes one whole-pixel class; the same class step
+      after step draws a straight line.
+    - ``expected``: the expected displacement under the softmax, a sub-pixel step. Static points
+      drift by the small mass off the centre class.
+    - ``expected_moving``: the argmax decides whether a point-step moves; one whose argmax is the
+      zero-motion class stays, a moving one takes the expected displacement.
+    """
+    if decode not in DECODINGS:
+        raise ValueError(f"decode must be one of {DECODINGS}, got {decode!r}")
+    torch = _torch_module()
+    if torch is None or not isinstance(logits, torch.Tensor):
+        raise ValueError(f"logits must be a torch tensor, got {type(logits).__name__}")
+    window = _check_window(window)
+    if logits.ndim < 3 or logits.shape[-1] != window * window:
+        raise ValueError(
+            f"logits must have shape (..., T-1, N, {window * window}) for window={window}, got {tuple(logits.shape)}"
+        )
+    argmax = logits.argmax(-1)
+    points = classes_to_points(argmax, start, image_size, window)  # checks start; frame 0 is start
+    if decode == "argmax":
+        return points
+    table = classes_to_displacement(torch.arange(window * window, device=logits.device)[None], image_size, window)[0]
+    step = torch.softmax(logits.float(), dim=-1) @ table  # (b... t-1 n 2)
+    if decode == "expected_moving":
+        step = torch.where((argmax == window * window // 2)[..., None], 0.0, step)
+    first = points[..., :1, :, :]
+    return torch.cat([first, first + step.cumsum(dim=-3)], dim=-3)

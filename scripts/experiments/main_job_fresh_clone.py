@@ -35,9 +35,11 @@ def report_numbers(run: Path) -> dict:
     out = {
         "forward_moving": {
             name: {k: fwd[name][k] for k in ("delta_auc", "pixel_accuracy", "mse")}
-            for name in ("amplify", "amplify_sampled", "regression", "zero_motion")
+            for name in ("amplify", "amplify_argmax", "amplify_sampled", "regression", "zero_motion")
+            if name in fwd  # amplify_argmax: only when the tokenizer decodes another way
         },
         "tokenizer_moving_delta_auc": tok["moving_points"]["reconstruction"]["delta_auc"],
+        "decode": tok.get("decode", "argmax"),
     }
     # How fast this host ran: the forward model's training CPU seconds per step (the same work in
     # every run of one config), to set a run's wall time beside another's on a shared machine.

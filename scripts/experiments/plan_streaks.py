@@ -3,7 +3,8 @@ share of per-step displacements at the edge of the tokenizer's local window (|dy
 radius, e.g. 7 px of a 15 x 15 window), of points that run at the edge for many steps in a row, and
 of points that repeat one non-zero displacement for many steps in a row (a straight line), for the
 true tracks, the tokenizer's decoding of the true codes, and the forward model's greedy and sampled
-plans, on every point and on the moving points.
+plans, on every point and on the moving points. ``--decodes`` adds the true codes and the greedy
+plans decoded other ways (``amplify_wm.tracks.DECODINGS``) as ``<source>_<decode>``.
     .venv/bin/python scripts/experiments/plan_streaks.py --checkpoint runs/main/forward \
         --out docs/benchmarks/main_job_plan_streaks.json
 """
@@ -20,6 +21,7 @@ from torch.utils.data import default_collate
 from amplify_wm.commands.forward import EvalForwardConfig, _eval_models
 from amplify_wm.data import keys
 from amplify_wm.data.inputs import CODES, make_inputs
+from amplify_wm.tracks.classes import DECODINGS
 from amplify_wm.training.trainer import to_device
 
 RUN = 8  # steps in a row at the window's edge, in one direction, that draw as a straight streak
@@ -68,14 +70,20 @@ def main(argv=None) -> dict:
     p.add_argument("--split", default="val")
     p.add_argument("--cache_dir", default="runs/main/cache")
     p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--decodes", default="argmax", help="comma-separated decodings of the codes and greedy plans")
     p.add_argument("--out", type=Path, required=True)
     a = p.parse_args(argv)
+    decodes = a.decodes.split(",")
+    for d in decodes:
+        if d not in DECODINGS:
+            p.error(f"--decodes: {d!r} is not one of {', '.join(DECODINGS)}")
     cfg = EvalForwardConfig(checkpoint=a.checkpoint, baseline=None, split=a.split, cache_dir=a.cache_dir, gif=False)
     model, tokenizer, _, model_dir, data, text_cfg, device = _eval_models(cfg)
     inputs = make_inputs(model, data, cfg.split, text_cfg, cfg.cache_dir, tokenizer)
     radius, size = tokenizer.config.window // 2, tuple(data.image_size)
     gen = torch.Generator(device=device).manual_seed(a.seed)
-    sources = {"true_tracks": [], "tokenizer_true_codes": [], "plan_greedy": [], "plan_sampled": []}
+    suffix = {d: "" if d == "argmax" else "_" + d for d in decodes}
+    sources = {"true_tracks": [], "plan_sampled": []}
     moving_all = []
     for start in range(0, len(inputs), 32):
         batch = to_device(default_collate([inputs[j] for j in range(start, min(start + 32, len(inputs)))]), device)
@@ -84,12 +92,16 @@ def main(argv=None) -> dict:
         moved = (tracks - tracks[:, :, :1]).mul(torch.tensor([(size[0] - 1) / 2, (size[1] - 1) / 2])).norm(dim=-1)
         moving_all.append(moved.amax(2) > 1.0)  # (b v n): moves more than a pixel in the window
         sources["true_tracks"].append(tracks)
-        sources["tokenizer_true_codes"].append(tokenizer.decode(batch[CODES], first))
-        sources["plan_greedy"].append(tokenizer.decode(model.generate(batch), first))
-        sources["plan_sampled"].append(tokenizer.decode(model.generate(batch, temperature=1.0, generator=gen), first))
+        greedy = model.generate(batch)
+        for d in decodes:
+            sources.setdefault("tokenizer_true_codes" + suffix[d], []).append(tokenizer.decode(batch[CODES], first, d))
+            sources.setdefault("plan_greedy" + suffix[d], []).append(tokenizer.decode(greedy, first, d))
+        sources["plan_sampled"].append(
+            tokenizer.decode(model.generate(batch, temperature=1.0, generator=gen), first, "argmax")
+        )
     moving = torch.cat(moving_all)
     result = {
-        "command": "python scripts/experiments/plan_streaks.py --checkpoint " + a.checkpoint,
+        "command": f"python scripts/experiments/plan_streaks.py --checkpoint {a.checkpoint} --decodes {a.decodes}",
         "checkpoint": str(model_dir),
         "split": a.split,
         "windows": len(inputs),

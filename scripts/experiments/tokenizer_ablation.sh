@@ -1,6 +1,7 @@
 # Tokenizer ablation at equal CPU time: what holds the tiny tokenizer at zero
 # motion. Every run is the main job's tokenizer on the main job's 22 training demos with the
-# paper's recipe (`base`: configs/tokenizer/tiny.yaml with its own switches turned back off) and
+# paper's recipe (`base`: configs/tokenizer/tiny.yaml with its own switches, decoding included,
+# turned back off) and
 # one change, trained for about 300 CPU-seconds on one thread (the main job's old tokenizer
 # budget): each run's step count is set from its measured cost per step, so a cheaper step buys
 # more steps. Validation: every held-out window (257), all and moving points, four times per run;
@@ -14,7 +15,7 @@ set -e
 cd "$(dirname "$0")/../.."
 export OMP_NUM_THREADS=1
 out=runs/tokenizer/ablation
-PAPER="--model.point_embedding learned --model.train_points null --model.moving_point_fraction null"
+PAPER="--model.point_embedding learned --model.train_points null --model.moving_point_fraction null --model.decode argmax"
 mkdir -p $out
 run() { name=$1 steps=$2; shift 2
   [ -f $out/$name/eval_tokenizer_val.json ] && return 0
