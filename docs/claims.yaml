@@ -207,6 +207,23 @@ claims:
       - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f}'"
       - expr: "j['decode']"
 
+  - row: "LIBERO's scripted expert from each task's init states 0–9"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/libero_expert_success_spatial_inits0-9.json
+    numbers:
+      - expr: "f'`{j[\"suite\"]}` {sum(e[\"success\"] for r in j[\"tasks\"].values() for e in r[\"episodes\"])} of {sum(len(r[\"episodes\"]) for r in j[\"tasks\"].values())}'"
+      - expr: "f'(each task ≥ {round(10 * min(r[\"success_rate\"] for r in j[\"tasks\"].values()))} of 10)'"
+  - row: "LIBERO's scripted expert from each task's init states 0–9"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/libero_expert_success_goal_tasks6_8_inits0-9.json
+    numbers:
+      - expr: "f'`{j[\"suite\"]}`\\'s two object tasks {sum(e[\"success\"] for r in j[\"tasks\"].values() for e in r[\"episodes\"])} of {sum(len(r[\"episodes\"]) for r in j[\"tasks\"].values())}'"
+  - row: "LIBERO's scripted expert from each task's init states 0–9"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/libero_object_in_distribution_10_expert.json
+    numbers:
+      - expr: "f'`{j[\"suite\"]}` {round(j[\"mean_success\"] * j[\"episodes\"])} of {j[\"episodes\"]}'"
+
   - row: "KV-cached sampling, `paper` forward model, batch 32"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/bench_forward.json

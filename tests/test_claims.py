@@ -53,6 +53,9 @@ HELPERS = {
     "float": float,
     "str": str,
     "max": max,
+    "min": min,
+    "sum": sum,
+    "len": len,
     "all": all,
 }
 
