@@ -390,6 +390,21 @@ def test_learning_curves_are_drawn_next_to_the_run(tmp_path):
     assert len(log["train"]["loss"]) == 8 and "mae" in log["val"]
 
 
+def test_a_finished_fit_leaves_no_loader_worker_alive(tmp_path):
+    """Workers of a finished training are shut down when it returns, not when the garbage collector
+    finds its batch generator stages later (a main job paid ~5 s a worker for that)."""
+    import gc
+    import multiprocessing
+
+    before = set(multiprocessing.active_children())
+    gc.disable()  # only fit's own shutdown may end them
+    try:
+        _trainer(tmp_path / "run", train_config(num_workers=2, steps=3)).fit()
+        assert set(multiprocessing.active_children()) <= before
+    finally:
+        gc.enable()
+
+
 def test_cached_rows_read_on_demand_and_travel_to_workers(tmp_path):
     import copy
 

@@ -438,6 +438,9 @@ class Trainer:
             last_eval = self._train_loop(batches, bar)
         finally:
             bar.close()
+            # Shut the data-loader workers down now: a suspended generator keeps them alive until the
+            # garbage collector finds it, stages later, and pays their shutdown then.
+            batches.close()
         # 4. The final model, what every process did, and the learning curves. A resumed run that had
         # nothing left to train keeps the model it wrote when it finished (byte for byte: its fingerprint,
         # which later stages record, stays valid).
