@@ -152,19 +152,29 @@ claims:
 
   - row: "The main job on a fresh 2-core clone"
     docs: [docs/RESULTS.md]
-    json: docs/benchmarks/main_job_fresh_clone/cfa0d6e_run1.json
+    json: docs/benchmarks/main_job_fresh_clone/5bc3071_run1.json
     numbers:
       - expr: "f'{round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s and'"
-      - expr: "f'(forward training {j[\"forward_train_cpu_s_per_step\"]:.3f} and'"
-      - expr: "f'forward {j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in both'"
+      - expr: "f'ran at {j[\"forward_train_cpu_s_per_step\"]:.3f},'"
+      - expr: "f'{j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in each'"
       - expr: "f'(tokenizer {j[\"tokenizer_moving_delta_auc\"]:.3f}, zero motion {j[\"forward_moving\"][\"zero_motion\"][\"delta_auc\"]:.3f})'"
+      - expr: "j['decode']"
+      - expr: "f'{round(j[\"stages\"][\"stages\"][\"eval_video\"][\"seconds\"])} s →'"
   - row: "The main job on a fresh 2-core clone"
     docs: [docs/RESULTS.md]
-    json: docs/benchmarks/main_job_fresh_clone/cfa0d6e_run2.json
+    json: docs/benchmarks/main_job_fresh_clone/5bc3071_run2.json
     numbers:
-      - expr: "f'and {round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s with set-up'"
+      - expr: "f'and {round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s (5bc3071)'"
+      - expr: "f' {j[\"forward_train_cpu_s_per_step\"]:.3f} and'"
+      - expr: "f'{j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in each'"
+  - row: "The main job on a fresh 2-core clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_fresh_clone/3f5237e_run1.json
+    numbers:
+      - expr: "f'{round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s (3f5237e) with set-up'"
       - expr: "f'and {j[\"forward_train_cpu_s_per_step\"]:.3f} CPU s a step'"
-      - expr: "f'forward {j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in both'"
+      - expr: "f'{j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in each'"
+      - expr: "f'{round(j[\"stages\"][\"stages\"][\"eval_video\"][\"seconds\"])} s'"
 
   - row: "The paper's model sizes"
     docs: [docs/RESULTS.md]
@@ -174,17 +184,6 @@ claims:
       - expr: "f'forward model {j[\"forward\"][\"total\"] / 1e6:.1f}M ({j[\"forward\"][\"published\"] / 1e6:.0f}M)'"
       - expr: "f'inverse model {j[\"inverse\"][\"compared\"] / 1e6:.1f}M without its frozen image encoder ({j[\"inverse\"][\"published\"] / 1e6:.0f}M)'"
       - expr: "f'video model {j[\"video_avdc\"][\"total\"] / 1e6:.2f}M (AVDC\\'s UnetMW {j[\"video_avdc\"][\"published\"] / 1e6:.2f}M)'"
-  - row: "The main job on a fresh 2-core clone"
-    docs: [docs/RESULTS.md]
-    json: docs/benchmarks/main_job_forward_steps/forward400_regressor400_seed1.json
-    numbers:
-      - expr: "f'{j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} and'"
-  - row: "The main job on a fresh 2-core clone"
-    docs: [docs/RESULTS.md]
-    json: docs/benchmarks/main_job_forward_steps/forward400_regressor400_seed2.json
-    numbers:
-      - expr: "f'and {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} at seeds 1 and 2'"
-
   - row: "The main job's forward model over 3 training seeds"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/main_job_plan_decoding/seed0_val_expected_moving.json
