@@ -28,7 +28,7 @@ from amplify_wm.models.forward import CODES, ForwardConfig, ForwardModel, Regres
 from amplify_wm.models.tokenizer import MotionTokenizer, load_tokenizer
 from amplify_wm.planning import load_rgb, plan_tracks
 from amplify_wm.pretrained import CheckpointError, bind_tokenizer, load_model
-from amplify_wm.tracks.classes import DECODINGS
+from amplify_wm.tracks.classes import Decoding
 from amplify_wm.tracks.viz import tracks_gif
 from amplify_wm.training.runs import resolve_device, train_stage
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything, to_device
@@ -137,7 +137,7 @@ class EvalForwardConfig:
     # How the tokenizer's classes become tracks (argmax | expected | expected_moving); null = the
     # tokenizer's own. When it is not argmax, the main plan decoded by argmax (the paper's) is
     # scored beside it as "amplify_argmax".
-    decode: str | None = None
+    decode: Decoding | None = None
     seed: int = 0
     cache_dir: str = "runs/cache"
     out: str | None = None  # default: <run>/eval_forward_<split>.json
@@ -147,8 +147,6 @@ class EvalForwardConfig:
     def __post_init__(self):
         if self.split not in ("val", "train", "all"):
             raise ValueError(f"split must be val, train or all, got {self.split!r}")
-        if self.decode is not None and self.decode not in DECODINGS:
-            raise ValueError(f"decode must be one of {list(DECODINGS)} or null, got {self.decode!r}")
         if self.sample_temperature is not None and not self.sample_temperature > 0:
             raise ValueError(
                 f"sample_temperature must be > 0 (or null to skip sampled plans), got {self.sample_temperature}"
@@ -191,10 +189,13 @@ def _score_plans(cfg: EvalForwardConfig, model, tokenizer, baseline, inputs, bas
         preds = {"zero_motion": tracks[:, :, :1].expand_as(tracks)}
         for name, (temperature, top_k) in plans.items():
             codes = model.generate(batch, temperature=temperature, top_k=top_k, generator=gen)
-            preds[name] = tokenizer.decode(codes, tracks[:, :, 0])
+            # The main plan by the paper's argmax too, when the tokenizer decodes another way.
+            beside = name == "amplify" and tokenizer.config.decode != "argmax"
+            decoded = tokenizer.decode_each(codes, tracks[:, :, 0], (None, "argmax") if beside else (None,))
+            preds[name] = decoded[None]
+            if beside:
+                preds["amplify_argmax"] = decoded["argmax"]
             token_hits[name] += float((codes == batch[CODES]).float().sum(1).div(codes.shape[1]).sum())
-            if name == "amplify" and tokenizer.config.decode != "argmax":  # the paper's decoding beside
-                preds["amplify_argmax"] = tokenizer.decode(codes, tracks[:, :, 0], "argmax")
         if baseline:
             bbatch = to_device(default_collate([base_inputs[j] for j in idx]), device)
             preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])

@@ -21,6 +21,7 @@ from amplify_wm.errors import InputError
 from amplify_wm.metrics import TrackScores
 from amplify_wm.models.tokenizer import MotionTokenizer, TokenizerConfig, load_tokenizer
 from amplify_wm.pretrained import CheckpointError, read_model_config, resolve_model_dir
+from amplify_wm.tracks.classes import Decoding
 from amplify_wm.tracks.viz import tracks_gif
 from amplify_wm.training.runs import resolve_device, train_stage
 from amplify_wm.training.trainer import TrainConfig, default_collate, seed_everything
@@ -121,7 +122,7 @@ class EvalTokenizerConfig:
     # How the classes become tracks (argmax | expected | expected_moving); null = the tokenizer's
     # own. When it is not argmax, the argmax reconstruction (the paper's) is scored beside it as
     # "reconstruction_argmax".
-    decode: str | None = None
+    decode: Decoding | None = None
     gif: bool = True  # write a GIF of true vs reconstructed tracks next to `out`
     device: str = "auto"  # auto | cpu | cuda
 
@@ -173,16 +174,13 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         tracks = batch[keys.TRACKS].to(device)  # (b v t n 2)
         images = batch.get(keys.IMAGES)
         images = images.to(device) if images is not None else None
-        recon, indices = model.reconstruct_with_indices(tracks, images)  # (b v t n 2), (b l)
-        preds = {"reconstruction": recon, "zero_motion": tracks[:, :, :1].expand_as(tracks)}  # zero: points stay
-        if model.config.decode != "argmax":  # the paper's decoding beside
-            preds["reconstruction_argmax"] = model.decode(indices, tracks[:, :, 0], "argmax")
+        # The config's decoding, and the paper's argmax beside it when that differs; (b v t n 2), (b l).
+        recon, indices = model.reconstruct_each(tracks, images, ("argmax", None))
+        preds = {"reconstruction": recon[None], "zero_motion": tracks[:, :, :1].expand_as(tracks)}  # zero: points stay
+        if model.config.decode != "argmax":
+            preds["reconstruction_argmax"] = recon["argmax"]
         first = i * cfg.batch_size  # the loader keeps dataset order
-        scores.add(
-            tracks,
-            preds,
-            [dataset.task(j) for j in range(first, first + len(tracks))],
-        )
+        scores.add(tracks, preds, [dataset.task(j) for j in range(first, first + len(tracks))])
         counts += np.bincount(indices.flatten().cpu().numpy(), minlength=model.codebook_size)
     if not scores.windows:
         raise InputError(f"split {cfg.split!r} gave no windows to evaluate")

@@ -44,7 +44,7 @@ from amplify_wm.data import keys
 from amplify_wm.models.fsq import FSQ
 from amplify_wm.models.layers import Block, causal_mask
 from amplify_wm.pretrained import PretrainedModel, load_checked
-from amplify_wm.tracks.classes import DECODINGS, displacement_classes, logits_to_points
+from amplify_wm.tracks.classes import DECODINGS, Decoding, displacement_classes, logits_to_points
 
 RANGE_EPS = 1e-4  # normalised tracks live in [-1, 1]
 # Paper ("Implementation details") and reference: the third-person view dominates the loss.
@@ -87,7 +87,7 @@ class TokenizerConfig:
     # "argmax" = the most likely class per point-step (the paper's and the reference's);
     # "expected" = the expected displacement under the classes' softmax; "expected_moving" = the
     # argmax decides whether a point-step moves, a moving one takes the expected displacement.
-    decode: Literal["argmax", "expected", "expected_moving"] = "argmax"
+    decode: Decoding = "argmax"
     head_hidden: int = 256  # width of the per-point MLP (reference: 256)
     views: list[str] | None = None  # camera names in data order (the train command sets them from data.views)
     # Loss weight per camera name. None = the paper's PAPER_VIEW_WEIGHTS when every view is named
@@ -421,8 +421,13 @@ class MotionTokenizer(PretrainedModel):
 
         ``decode``: how the classes become tracks (``DECODINGS``); None = the config's.
         """
+        return self.decode_each(indices, start, (decode,))[decode]
+
+    @torch.no_grad()
+    def decode_each(self, indices: torch.Tensor, start: torch.Tensor, decodes) -> dict:
+        """``decode`` by each of ``decodes`` (None = the config's), the decoder run once: decoding -> tracks."""
         out = self.decode_logits(self.indices_to_codes(indices), start)
-        return self._to_points(out, start, decode)
+        return {d: self._to_points(out, start, d) for d in decodes}
 
     def use_decoding(self, decode: str | None) -> None:
         """Decode this tokenizer's classes by ``decode`` from now on (None: keep the config's); the
@@ -445,9 +450,17 @@ class MotionTokenizer(PretrainedModel):
     @torch.no_grad()
     def reconstruct_with_indices(self, tracks: torch.Tensor, images: torch.Tensor | None = None):
         """(b v t n 2) -> reconstructed (b v t n 2) and the (b l) code indices, encoding once."""
+        recon, indices = self.reconstruct_each(tracks, images, (None,))
+        return recon[None], indices
+
+    @torch.no_grad()
+    def reconstruct_each(self, tracks: torch.Tensor, images: torch.Tensor | None, decodes) -> tuple[dict, torch.Tensor]:
+        """{decoding: reconstructed (b v t n 2)} for each of ``decodes`` (None = the config's) and the (b l)
+        code indices, encoding and running the decoder once."""
         codes, indices = self.quantize(tracks, images)
         start = tracks[:, :, 0]  # (b v n 2)
-        return self._to_points(self.decode_logits(codes, start), start), indices
+        out = self.decode_logits(codes, start)
+        return {d: self._to_points(out, start, d) for d in decodes}, indices
 
     # ------------------------------------------------------------------ training
     def forward(self, batch: dict) -> tuple[torch.Tensor, dict]:

@@ -28,13 +28,14 @@ stay on the input's device. Only numpy is imported: a tensor can only exist if t
 from __future__ import annotations
 
 import sys
-from typing import Any
+from typing import Any, Literal, get_args
 
 import numpy as np
 
 DEFAULT_IMAGE_SIZE = (128, 128)  # (H, W), AMPLIFY's track resolution
 DEFAULT_WINDOW = 15  # AMPLIFY §3.1: 15 x 15 local window -> 225 classes
-DECODINGS = ("argmax", "expected", "expected_moving")
+Decoding = Literal["argmax", "expected", "expected_moving"]  # how logits_to_points decodes
+DECODINGS = get_args(Decoding)
 
 
 def _torch_module():

@@ -93,9 +93,9 @@ def main(argv=None) -> dict:
         moving_all.append(moved.amax(2) > 1.0)  # (b v n): moves more than a pixel in the window
         sources["true_tracks"].append(tracks)
         greedy = model.generate(batch)
-        for d in decodes:
-            sources.setdefault("tokenizer_true_codes" + suffix[d], []).append(tokenizer.decode(batch[CODES], first, d))
-            sources.setdefault("plan_greedy" + suffix[d], []).append(tokenizer.decode(greedy, first, d))
+        for source, codes in (("tokenizer_true_codes", batch[CODES]), ("plan_greedy", greedy)):
+            for d, points in tokenizer.decode_each(codes, first, decodes).items():
+                sources.setdefault(source + suffix[d], []).append(points)
         sources["plan_sampled"].append(
             tokenizer.decode(model.generate(batch, temperature=1.0, generator=gen), first, "argmax")
         )
