@@ -130,7 +130,9 @@ class TrackScores:
 
     Over all points and over the moving points (``moving_points``), for all windows and per
     task; each mean is weighted by what it averages over (windows, or moving point-steps), so the
-    result equals the metric over the whole split, whatever the batching.
+    result equals the metric over the whole split, whatever the batching. Given each window's
+    episode, the moving points are also scored per episode (``per_episode``), and ``paired``
+    compares two predictions episode by episode (``amplify_wm.seeds.paired_bootstrap``).
     """
 
     ALL = "all tasks"
@@ -142,11 +144,17 @@ class TrackScores:
         self.windows: dict[str, int] = {}
         self.point_steps: dict[str, int] = {}
         self.moving_steps: dict[str, int] = {}
+        self.episodes: dict[int, dict] = {}  # episode -> {task, moving_steps, sums: {name: metric sums}}
 
-    def add(self, true: Any, preds: dict[str, Any], tasks: list[str]) -> None:
-        """true (b v t n 2) and each prediction (b v t n 2) normalised (row, col); ``tasks`` one per window."""
+    def add(self, true: Any, preds: dict[str, Any], tasks: list[str], episodes: list[int] | None = None) -> None:
+        """true (b v t n 2) and each prediction (b v t n 2) normalised (row, col); ``tasks`` one per
+        window, and ``episodes`` (optional) the held-out episode each window comes from."""
         torch = sys.modules["torch"]
         moving = moving_points(true, self.image_size)
+        if episodes is not None:
+            if len(episodes) != len(tasks):
+                raise ValueError(f"{len(episodes)} episodes given for {len(tasks)} windows")
+            self._add_episodes(true, preds, moving, tasks, episodes)
         groups = {self.ALL: list(range(len(tasks)))}
         for i, task in enumerate(tasks):
             groups.setdefault(task, []).append(i)
@@ -162,6 +170,53 @@ class TrackScores:
                 self._add(("all", task, name), track_metrics(p, t, self.image_size), len(idx))
                 if m:
                     self._add(("moving", task, name), track_metrics(p, t, self.image_size, valid=mv), m)
+
+    def _add_episodes(self, true, preds: dict[str, Any], moving, tasks: list[str], episodes: list[int]) -> None:
+        torch = sys.modules["torch"]
+        rows: dict[int, list[int]] = {}
+        for i, ep in enumerate(episodes):
+            rows.setdefault(int(ep), []).append(i)
+        for ep, idx in rows.items():
+            sel = torch.as_tensor(idx, device=true.device)
+            mv = moving[sel]
+            m = int(mv.sum())
+            rec = self.episodes.setdefault(ep, {"task": tasks[idx[0]], "moving_steps": 0, "sums": {}})
+            if rec["task"] != tasks[idx[0]]:
+                raise ValueError(f"episode {ep} was given tasks {rec['task']!r} and {tasks[idx[0]]!r}")
+            rec["moving_steps"] += m
+            if not m:
+                continue
+            for name, pred in preds.items():
+                sums = rec["sums"].setdefault(name, {})
+                for k, v in track_metrics(pred[sel], true[sel], self.image_size, valid=mv).items():
+                    sums[k] = sums.get(k, 0.0) + v * m
+
+    def per_episode(self) -> list[dict]:
+        """Per episode with moving points: its task, moving point-steps and each prediction's
+        moving-point metrics (their weighted mean over the episodes is the split's)."""
+        return [
+            {
+                "episode": ep,
+                "task": rec["task"],
+                "moving_steps": rec["moving_steps"],
+                **{name: {k: v / rec["moving_steps"] for k, v in sums.items()} for name, sums in rec["sums"].items()},
+            }
+            for ep, rec in sorted(self.episodes.items())
+            if rec["moving_steps"]
+        ]
+
+    def paired(self, a: str, b: str, metric: str = "delta_auc", **kwargs) -> dict:
+        """Prediction ``a`` against ``b`` on the moving points, episode by episode: ``a - b`` of the
+        split's means of ``metric`` and a bootstrap interval over episodes (``paired_bootstrap``)."""
+        from amplify_wm.seeds import paired_bootstrap
+
+        eps = self.per_episode()
+        if not eps:
+            raise ValueError("paired needs per-episode scores: pass episodes to add()")
+        out = paired_bootstrap(
+            [e[a][metric] for e in eps], [e[b][metric] for e in eps], [e["moving_steps"] for e in eps], **kwargs
+        )
+        return {"metric": metric, "a": a, "b": b, **out}
 
     def _add(self, key: tuple[str, str, str], metrics: dict[str, float], weight: float) -> None:
         sums = self.sums.setdefault(key, {})

@@ -1,4 +1,4 @@
-"""How results state their uncertainty: over rollouts, and over training seeds.
+"""How results state their uncertainty: over rollouts, over held-out episodes, and over training seeds.
 
 - **Over rollouts** (one policy's successes): ``wilson_interval``, the binomial (Wilson score)
   interval of a success rate; ``pooled_stderr`` treats every rollout as one draw of one rate, and
@@ -11,6 +11,9 @@
   its floor: the smallest p the seed counts can reach (0.10 for 3 seeds against 3, 0.33 for 2 against
   2), so a claim that cannot reach significance says so. ``exceeds_spread`` (mean difference > its
   s.d.) is a rule of thumb, not a test.
+- **Over held-out episodes** (two models scored on the same episodes of one run): ``paired_bootstrap``,
+  the weighted mean difference and a bootstrap interval that resamples whole episodes. It is the
+  evaluation's noise for one trained model; the spread over training seeds comes on top of it.
 """
 
 from __future__ import annotations
@@ -105,3 +108,44 @@ def bootstrap_interval(values: Sequence[float], level: float = 0.95, draws: int 
     lo = means[int((1 - level) / 2 * draws)]
     hi = means[min(draws - 1, int((1 + level) / 2 * draws))]
     return lo, hi
+
+
+def paired_bootstrap(
+    a: Sequence[float],
+    b: Sequence[float],
+    weights: Sequence[float] | None = None,
+    level: float = 0.95,
+    draws: int = 10000,
+    seed: int = 0,
+) -> dict:
+    """Two conditions scored on the same units (held-out episodes): their weighted mean difference
+    ``a - b`` and a percentile bootstrap interval of it, resampling whole units (so the points or
+    windows of one episode stay together), seeded. ``weights``: what each unit's score averages
+    over (its moving point-steps), so the difference equals the one over the whole split; equal when
+    None. Also how many units ``a`` is ahead on, behind on, and the units counted."""
+    x, y = [float(v) for v in a], [float(v) for v in b]
+    w = [1.0] * len(x) if weights is None else [float(v) for v in weights]
+    if not len(x) == len(y) == len(w):
+        raise ValueError(f"paired scores need one value of each condition per unit, got {len(x)}, {len(y)}, {len(w)}")
+    if len(x) < 2:
+        raise ValueError("a paired bootstrap needs at least two units")
+    if any(math.isnan(v) for v in x + y + w) or any(v < 0 for v in w) or sum(w) <= 0:
+        raise ValueError("paired scores and weights must be finite, the weights non-negative and not all 0")
+    d = [p - q for p, q in zip(x, y)]
+
+    def mean_diff(idx) -> float:
+        total = sum(w[i] for i in idx)
+        return sum(w[i] * d[i] for i in idx) / total if total > 0 else 0.0
+
+    rng = random.Random(seed)
+    units = range(len(d))
+    means = sorted(mean_diff(rng.choices(units, k=len(d))) for _ in range(draws))
+    return {
+        "difference": mean_diff(units),
+        "interval": [means[int((1 - level) / 2 * draws)], means[min(draws - 1, int((1 + level) / 2 * draws))]],
+        "level": level,
+        "ahead": sum(v > 0 for v in d),
+        "behind": sum(v < 0 for v in d),
+        "units": len(d),
+        "draws": draws,
+    }

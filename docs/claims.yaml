@@ -191,6 +191,9 @@ claims:
       - expr: "f'seed 0 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f}'"
       - expr: "f') {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f} /'"
       - expr: "j['decode']"
+      - expr: "f'seed 0 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
+      - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
+      - expr: "f'{round(100 * j[\"paired_moving\"][\"amplify_minus_regression\"][\"level\"])} % bootstrap interval'"
   - row: "The main job's forward model over 3 training seeds"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/main_job_plan_decoding/seed1_val_expected_moving.json
@@ -198,6 +201,8 @@ claims:
       - expr: "f'seed 1 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f}'"
       - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f} /'"
       - expr: "j['decode']"
+      - expr: "f'seed 1 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
+      - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
   - row: "The main job's forward model over 3 training seeds"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/main_job_plan_decoding/seed2_val_expected_moving.json
@@ -205,6 +210,8 @@ claims:
       - expr: "f'seed 2 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC'"
       - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f}'"
       - expr: "j['decode']"
+      - expr: "f'seed 2 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
+      - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
 
   - row: "LIBERO's scripted expert from each task's init states 0–9"
     docs: [docs/RESULTS.md]

@@ -169,6 +169,10 @@ def test_main_job_end_to_end(tmp_path, capsys):
     assert numbers["forward_minus_regression_delta_auc"] == pytest.approx(
         fwd["amplify"]["delta_auc"] - fwd["regression"]["delta_auc"]
     )
+    fwd_all = json.loads((root / "forward" / "eval_forward_val.json").read_text())
+    # Per held-out episode; paired (and stated in the report) only over two or more of them.
+    assert sum(e["moving_steps"] for e in fwd_all["per_episode"]) > 0
+    assert ("paired_moving" in fwd_all) == (len(fwd_all["per_episode"]) >= 2) == ("AMPLIFY minus regression" in html)
     assert set(numbers["policy_success"]) == {"amplify", "bc", "expert"} and "true_tokens" in numbers["video"]
     record = {"commit": "0" * 40, "wall_with_setup_s": 1000.0, "setup_s": 100.0, "within_limit": True}
     record.update(peak_rss_mb_largest_process=2048, stages={"stage_seconds_total": 900.0}, **numbers)

@@ -170,6 +170,27 @@ def test_world_model_sequence(world_model, workspace):
     assert scores["episodes"] == 1  # the held-out demo of 2 (val_fraction 0.2, at least one)
     for name in ("amplify", "zero_motion", "regression"):  # the plans beside zero motion and the baseline
         assert 0 <= scores[name]["delta_auc"] <= 1, name
+    assert "paired_moving" not in scores  # one held-out episode: nothing to pair over
+
+
+def test_eval_forward_pairs_the_plans_with_each_baseline_by_episode(world_model, workspace):
+    from amplify_wm.cli import main
+
+    out = workspace / "eval_forward_all.json"
+    argv = ["eval", "forward", "--checkpoint", "runs/forward/mw", "--baseline", "runs/regressor/mw"]
+    assert main([*argv, "--split", "all", "--gif", "false", "--out", str(out)]) == 0
+    scores = json.loads(out.read_text())
+    eps = scores["per_episode"]
+    assert scores["episodes"] == 2 and len(eps) == 2 and {e["task"] for e in eps} == set(scores["per_task"])
+    total = sum(e["moving_steps"] for e in eps)
+    for name in ("amplify", "regression"):  # the episodes' weighted means are the split's
+        split = scores["moving_points"][name]["delta_auc"]
+        assert sum(e[name]["delta_auc"] * e["moving_steps"] for e in eps) / total == pytest.approx(split)
+    paired = scores["paired_moving"]["amplify_minus_regression"]
+    moving = scores["moving_points"]
+    assert paired["difference"] == pytest.approx(moving["amplify"]["delta_auc"] - moving["regression"]["delta_auc"])
+    assert paired["units"] == 2 and paired["interval"][0] <= paired["difference"] <= paired["interval"][1]
+    assert set(scores["paired_moving"]) == {"amplify_minus_zero_motion", "amplify_minus_regression"}
 
 
 # ---------------------------------------------------------------------- 3. policy on Meta-World

@@ -148,3 +148,38 @@ def test_moving_points_numpy_equals_torch():
     assert np.array_equal(mask, moving_points(torch.from_numpy(gt)).numpy())
     with pytest.raises(TypeError, match="numpy array or a torch tensor"):
         moving_points(gt.tolist())
+
+
+def test_track_scores_per_episode_recompose_the_split_and_pair_two_predictions():
+    import torch
+
+    from amplify_wm.metrics import TrackScores, moving_points
+
+    g = torch.Generator().manual_seed(1)
+    true = (torch.rand(12, 1, 1, 6, 2, generator=g) * 1.6 - 0.8).repeat(1, 1, 5, 1, 1)
+    true[:, :, 1:, :3] += torch.rand(12, 1, 4, 3, 2, generator=g) * 0.2  # half the points move
+    good = true + torch.randn(true.shape, generator=g) * 0.01
+    bad = true + torch.randn(true.shape, generator=g) * 0.05
+    tasks = ["a"] * 6 + ["b"] * 6
+    episodes = [0, 0, 1, 1, 2, 2, 3, 3, 3, 4, 4, 4]  # windows of one episode may share a batch or not
+    scores = TrackScores()
+    for start, n in ((0, 5), (5, 4), (9, 3)):
+        sl = slice(start, start + n)
+        scores.add(true[sl], {"good": good[sl], "bad": bad[sl]}, tasks[sl], episodes[sl])
+    eps = scores.per_episode()
+    assert [e["episode"] for e in eps] == [0, 1, 2, 3, 4] and [e["task"] for e in eps] == ["a"] * 3 + ["b"] * 2
+    mv = moving_points(true)
+    assert sum(e["moving_steps"] for e in eps) == int(mv.sum())
+    whole = scores.result()["moving_points"]
+    for name in ("good", "bad"):  # the episodes' weighted means are the split's
+        recomposed = sum(e[name]["delta_auc"] * e["moving_steps"] for e in eps) / int(mv.sum())
+        assert recomposed == pytest.approx(whole[name]["delta_auc"], rel=1e-9)
+    ep3 = [6, 7, 8]
+    assert eps[3]["good"]["mse"] == pytest.approx(track_metrics(good[ep3], true[ep3], valid=mv[ep3])["mse"])
+    paired = scores.paired("good", "bad")
+    assert paired["difference"] == pytest.approx(whole["good"]["delta_auc"] - whole["bad"]["delta_auc"])
+    assert paired["ahead"] == 5 and paired["interval"][0] > 0 and paired["units"] == 5
+    with pytest.raises(ValueError, match="episodes given for"):
+        scores.add(true[:2], {"good": good[:2]}, tasks[:2], [0])
+    with pytest.raises(ValueError, match="pass episodes"):
+        TrackScores().paired("good", "bad")

@@ -298,3 +298,25 @@ def test_the_permutation_test_states_its_floor():
     assert permutation_test([1, 3, 5], [2, 4, 6])["p"] > 0.5
     lo, hi = bootstrap_interval([1.0, 2.0, 3.0, 4.0])
     assert 1.0 <= lo < 2.5 < hi <= 4.0 and bootstrap_interval([1.0, 2.0, 3.0, 4.0]) == (lo, hi)
+
+
+def test_the_paired_bootstrap_weights_units_and_keeps_them_whole():
+    from amplify_wm.seeds import paired_bootstrap
+
+    a, b, w = [0.8, 0.6, 0.7], [0.7, 0.7, 0.6], [1.0, 3.0, 1.0]
+    r = paired_bootstrap(a, b, w)
+    assert abs(r["difference"] - (0.1 - 0.3 + 0.1) / 5) < 1e-12  # weighted, as over the whole split
+    assert (r["ahead"], r["behind"], r["units"]) == (2, 1, 3)
+    lo, hi = r["interval"]
+    assert lo < r["difference"] < hi and lo >= -0.1 - 1e-12 and hi <= 0.1 + 1e-12  # within the units' range
+    assert paired_bootstrap(a, b, w) == r  # seeded
+    same = paired_bootstrap([0.5, 0.9], [0.4, 0.8])  # every unit ahead by 0.1: no doubt at all
+    assert same["interval"] == [pytest.approx(0.1), pytest.approx(0.1)] and same["ahead"] == 2
+    for bad, match in (
+        (([1.0], [0.0]), "at least two units"),
+        (([1.0, 2.0], [0.0]), "one value of each condition per unit"),
+        (([1.0, float("nan")], [0.0, 0.0]), "finite"),
+        (([1.0, 2.0], [0.0, 0.0], [0.0, 0.0]), "not all 0"),
+    ):
+        with pytest.raises(ValueError, match=match):
+            paired_bootstrap(*bad)

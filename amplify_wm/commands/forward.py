@@ -199,7 +199,7 @@ def _score_plans(cfg: EvalForwardConfig, model, tokenizer, baseline, inputs, bas
         if baseline:
             bbatch = to_device(default_collate([base_inputs[j] for j in idx]), device)
             preds["regression"] = baseline.predict(bbatch, tracks[:, :, 0])
-        scores.add(tracks, preds, [inputs.windows.task(j) for j in idx])
+        scores.add(tracks, preds, [inputs.windows.task(j) for j in idx], [inputs.windows.episode(j) for j in idx])
     return token_hits
 
 
@@ -235,6 +235,11 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     }
     if baseline:
         result["regression_mse_over_amplify_mse"] = result["regression"]["mse"] / max(result["amplify"]["mse"], 1e-12)
+    # The greedy plans against each baseline, paired by held-out episode: the evaluation's own noise.
+    result["per_episode"] = scores.per_episode()
+    if len(result["per_episode"]) >= 2:
+        others = ["zero_motion", *(["regression"] if baseline else [])]
+        result["paired_moving"] = {f"amplify_minus_{b}": scores.paired("amplify", b) for b in others}
     # 4. The JSON (and a GIF of the plans).
     out = Path(cfg.out) if cfg.out else model_dir.parent / f"eval_forward_{cfg.split}.json"
     out.parent.mkdir(parents=True, exist_ok=True)

@@ -124,7 +124,8 @@ def _forward_section(fwd: dict, out: Path) -> Section:
             f"The forward model predicts the motion tokens autoregressively; the tokenizer decodes them into "
             f"tracks. Beside it, in the same run on the same {fwd['windows']} held-out windows: the "
             f"regression baseline (tracks regressed directly) and zero motion. Token accuracy (greedy) "
-            f"{100 * fwd['token_accuracy']:.1f}%."
+            f"{100 * fwd['token_accuracy']:.1f}%.",
+            *_paired_text(fwd),
         ],
         tables=[
             Table(["plan", *TRACK_COLUMNS], metric_rows({k: fwd.get(v) for k, v in plans.items()}), "all points"),
@@ -143,6 +144,20 @@ def _forward_section(fwd: dict, out: Path) -> Section:
         + _figure(out / "forward" / "learning_curves.png", "forward model: learning curves")
         + _figure(out / "tokenizer" / "learning_curves.png", "tokenizer: learning curves"),
     )
+
+
+def _paired_text(fwd: dict) -> list[str]:
+    """The greedy plans against the regression on the moving points, paired by held-out episode."""
+    p = fwd.get("paired_moving", {}).get("amplify_minus_regression")
+    if p is None:
+        return []
+    lo, hi = p["interval"]
+    return [
+        f"Moving-point ΔAUC, AMPLIFY minus regression: {p['difference']:+.3f} (bootstrap {100 * p['level']:.0f}% "
+        f"interval over the {p['units']} held-out episodes {lo:+.3f} to {hi:+.3f}; ahead on {p['ahead']}, "
+        f"behind on {p['behind']}). That is this evaluation's noise for these two trained models; another "
+        "training seed moves the difference too."
+    ]
 
 
 def write(cfg, out: Path, sections: list[Section], stages, seconds: float) -> dict:

@@ -224,6 +224,10 @@ class WindowDataset(torch.utils.data.Dataset):
         """The task of sample ``i``."""
         return self.refs[int(self.index[i, 0])].task
 
+    def episode(self, i: int) -> int:
+        """The episode (index into ``refs``) of sample ``i``: its cameras and frames share it."""
+        return int(self.index[i, 0])
+
     def episode_windows(self, episode: int) -> np.ndarray:
         """Sample indices of every frame of ``episode`` (its first camera with ``view_samples``), in order."""
         return np.flatnonzero((self.index[:, 0] == episode) & (self.index[:, 1] == 0))
