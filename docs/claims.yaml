@@ -184,7 +184,7 @@ claims:
       - expr: "f'forward model {j[\"forward\"][\"total\"] / 1e6:.1f}M ({j[\"forward\"][\"published\"] / 1e6:.0f}M)'"
       - expr: "f'inverse model {j[\"inverse\"][\"compared\"] / 1e6:.1f}M without its frozen image encoder ({j[\"inverse\"][\"published\"] / 1e6:.0f}M)'"
       - expr: "f'video model {j[\"video_avdc\"][\"total\"] / 1e6:.2f}M (AVDC\\'s UnetMW {j[\"video_avdc\"][\"published\"] / 1e6:.2f}M)'"
-  - row: "The main job's forward model over 3 training seeds"
+  - row: "The main job's forward model over 5 training seeds"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/main_job_plan_decoding/seed0_val_expected_moving.json
     numbers:
@@ -194,7 +194,7 @@ claims:
       - expr: "f'seed 0 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
       - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
       - expr: "f'{round(100 * j[\"paired_moving\"][\"amplify_minus_regression\"][\"level\"])} % bootstrap interval'"
-  - row: "The main job's forward model over 3 training seeds"
+  - row: "The main job's forward model over 5 training seeds"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/main_job_plan_decoding/seed1_val_expected_moving.json
     numbers:
@@ -203,14 +203,32 @@ claims:
       - expr: "j['decode']"
       - expr: "f'seed 1 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
       - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
-  - row: "The main job's forward model over 3 training seeds"
+  - row: "The main job's forward model over 5 training seeds"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/main_job_plan_decoding/seed2_val_expected_moving.json
     numbers:
-      - expr: "f'seed 2 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC'"
+      - expr: "f'seed 2 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f},'"
       - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f}'"
       - expr: "j['decode']"
       - expr: "f'seed 2 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
+      - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
+  - row: "The main job's forward model over 5 training seeds"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_plan_decoding/seed3_val_expected_moving.json
+    numbers:
+      - expr: "f'seed 3 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f}'"
+      - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f} /'"
+      - expr: "j['decode']"
+      - expr: "f'seed 3 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
+      - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
+  - row: "The main job's forward model over 5 training seeds"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_plan_decoding/seed4_val_expected_moving.json
+    numbers:
+      - expr: "f'seed 4 {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC'"
+      - expr: "f'/ {j[\"moving_points\"][\"amplify_argmax\"][\"delta_auc\"]:.3f};'"
+      - expr: "j['decode']"
+      - expr: "f'seed 4 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
       - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
 
   - row: "LIBERO's scripted expert from each task's init states 0–9"
