@@ -182,6 +182,7 @@ def test_eval_forward_pairs_the_plans_with_each_baseline_by_episode(world_model,
     scores = json.loads(out.read_text())
     eps = scores["per_episode"]
     assert scores["episodes"] == 2 and len(eps) == 2 and {e["task"] for e in eps} == set(scores["per_task"])
+    assert all("/demo_" in e["name"] for e in eps)  # which episode, by its name in the data
     total = sum(e["moving_steps"] for e in eps)
     for name in ("amplify", "regression"):  # the episodes' weighted means are the split's
         split = scores["moving_points"][name]["delta_auc"]

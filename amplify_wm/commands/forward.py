@@ -236,7 +236,8 @@ def eval_forward(cfg: EvalForwardConfig) -> dict:
     if baseline:
         result["regression_mse_over_amplify_mse"] = result["regression"]["mse"] / max(result["amplify"]["mse"], 1e-12)
     # The greedy plans against each baseline, paired by held-out episode: the evaluation's own noise.
-    result["per_episode"] = scores.per_episode()
+    refs = inputs.windows.refs
+    result["per_episode"] = [{**e, "name": refs[e["episode"]].name} for e in scores.per_episode()]
     if len(result["per_episode"]) >= 2:
         others = ["zero_motion", *(["regression"] if baseline else [])]
         result["paired_moving"] = {f"amplify_minus_{b}": scores.paired("amplify", b) for b in others}
