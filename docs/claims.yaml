@@ -231,6 +231,20 @@ claims:
       - expr: "f'seed 4 {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}, {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}'"
       - expr: "'interval spans zero' if j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0] < 0 < j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1] else 'interval excludes zero'"
 
+  - row: "The world model at the experiments scale, rebuilt from nothing"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/experiments_world_model/eval_forward_val.json
+    numbers:
+      - expr: "f'greedy plans {j[\"moving_points\"][\"amplify\"][\"delta_auc\"]:.3f} vs regression {j[\"moving_points\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC (zero motion {j[\"moving_points\"][\"zero_motion\"][\"delta_auc\"]:.3f})'"
+      - expr: "f'paired over the {j[\"paired_moving\"][\"amplify_minus_regression\"][\"units\"]} held-out episodes {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"difference\"], 3)}'"
+      - expr: "f'{round(100 * j[\"paired_moving\"][\"amplify_minus_regression\"][\"level\"])} % interval {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][0], 3)} to {signed(j[\"paired_moving\"][\"amplify_minus_regression\"][\"interval\"][1], 3)}, ahead on {j[\"paired_moving\"][\"amplify_minus_regression\"][\"ahead\"]} of {j[\"paired_moving\"][\"amplify_minus_regression\"][\"units\"]}'"
+      - expr: "f'{j[\"windows\"]:,} held-out windows'"
+  - row: "The world model at the experiments scale, rebuilt from nothing"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/experiments_world_model/eval_tokenizer_val.json
+    numbers:
+      - expr: "f'the tokenizer {j[\"moving_points\"][\"reconstruction\"][\"delta_auc\"]:.3f}'"
+
   - row: "LIBERO's scripted expert from each task's init states 0–9"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/libero_expert_success_spatial_inits0-9.json
