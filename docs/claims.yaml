@@ -9,6 +9,18 @@
 #         (`j` is then its text, read with find(pattern, j))
 #   numbers: [{expr: Python giving the text as the row prints it}, ...]
 claims:
+  - row: "Meta-World in-distribution, 3 training seeds, rerun from nothing"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/in_distribution_cpu_seeds.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(mean(success(j, \"AMPLIFY\")))} % (s.d. {pct(sd(success(j, \"AMPLIFY\")))})'"
+      - expr: "f'BC {pct(mean(success(j, \"BC\")))} % (s.d. {pct(sd(success(j, \"BC\")))})'"
+      - expr: "f'{mean(success(j, \"AMPLIFY\")) / mean(success(j, \"BC\")):.2f}×'"
+      - expr: "f'p = {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"p\"]:.2f}'"
+      - expr: "f'floor {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"floor\"]:.2f}'"
+      - expr: "f'expert {pct(j[\"expert\"][\"mean_success\"])} %'"
+      - expr: "f'{j[\"runs\"][0][\"episodes\"]} rollouts per run'"
+
   - row: "Meta-World few-shot, k = 5"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/few_shot_k5_cpu_seeds.json
