@@ -21,6 +21,8 @@ from typing import Any
 
 import numpy as np
 
+from amplify_wm.seeds import paired_bootstrap
+
 PIXEL_ACCURACY_THRESHOLD_PX = 0.5
 DELTA_AUC_TOLERANCES_PX = tuple(float(tol) for tol in range(1, 11))
 
@@ -208,8 +210,6 @@ class TrackScores:
     def paired(self, a: str, b: str, metric: str = "delta_auc", **kwargs) -> dict:
         """Prediction ``a`` against ``b`` on the moving points, episode by episode: ``a - b`` of the
         split's means of ``metric`` and a bootstrap interval over episodes (``paired_bootstrap``)."""
-        from amplify_wm.seeds import paired_bootstrap
-
         eps = self.per_episode()
         if not eps:
             raise ValueError("paired needs per-episode scores: pass episodes to add()")

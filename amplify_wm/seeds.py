@@ -104,10 +104,13 @@ def bootstrap_interval(values: Sequence[float], level: float = 0.95, draws: int 
     if len(vals) < 2:
         raise ValueError("a bootstrap interval needs at least two values")
     rng = random.Random(seed)
-    means = sorted(sum(rng.choices(vals, k=len(vals))) / len(vals) for _ in range(draws))
-    lo = means[int((1 - level) / 2 * draws)]
-    hi = means[min(draws - 1, int((1 + level) / 2 * draws))]
-    return lo, hi
+    return _percentiles(sorted(sum(rng.choices(vals, k=len(vals))) / len(vals) for _ in range(draws)), level)
+
+
+def _percentiles(means: list[float], level: float) -> tuple[float, float]:
+    """The percentile interval at ``level`` of sorted bootstrap draws."""
+    n = len(means)
+    return means[int((1 - level) / 2 * n)], means[min(n - 1, int((1 + level) / 2 * n))]
 
 
 def paired_bootstrap(
@@ -129,7 +132,7 @@ def paired_bootstrap(
         raise ValueError(f"paired scores need one value of each condition per unit, got {len(x)}, {len(y)}, {len(w)}")
     if len(x) < 2:
         raise ValueError("a paired bootstrap needs at least two units")
-    if any(math.isnan(v) for v in x + y + w) or any(v < 0 for v in w) or sum(w) <= 0:
+    if not all(math.isfinite(v) for v in x + y + w) or any(v < 0 for v in w) or sum(w) <= 0:
         raise ValueError("paired scores and weights must be finite, the weights non-negative and not all 0")
     d = [p - q for p, q in zip(x, y)]
 
@@ -142,7 +145,7 @@ def paired_bootstrap(
     means = sorted(mean_diff(rng.choices(units, k=len(d))) for _ in range(draws))
     return {
         "difference": mean_diff(units),
-        "interval": [means[int((1 - level) / 2 * draws)], means[min(draws - 1, int((1 + level) / 2 * draws))]],
+        "interval": list(_percentiles(means, level)),
         "level": level,
         "ahead": sum(v > 0 for v in d),
         "behind": sum(v < 0 for v in d),
