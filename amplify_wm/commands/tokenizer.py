@@ -175,9 +175,10 @@ def eval_tokenizer(cfg: EvalTokenizerConfig) -> dict:
         images = batch.get(keys.IMAGES)
         images = images.to(device) if images is not None else None
         # The config's decoding, and the paper's argmax beside it when that differs; (b v t n 2), (b l).
-        recon, indices = model.reconstruct_each(tracks, images, ("argmax", None))
+        beside = model.config.decode != "argmax"
+        recon, indices = model.reconstruct_each(tracks, images, (None, "argmax") if beside else (None,))
         preds = {"reconstruction": recon[None], "zero_motion": tracks[:, :, :1].expand_as(tracks)}  # zero: points stay
-        if model.config.decode != "argmax":
+        if beside:
             preds["reconstruction_argmax"] = recon["argmax"]
         first = i * cfg.batch_size  # the loader keeps dataset order
         scores.add(tracks, preds, [dataset.task(j) for j in range(first, first + len(tracks))])
