@@ -3,8 +3,9 @@ their own processes on one thread each (``amplify_wm.training.runs.train_side_by
 main job uses for the forward model and the regressor, and for its two video models). Trains the
 finished main job's own forward model and regressor (their saved configs) for ``--steps`` steps
 each, both ways, in the same run, and prints JSON: the wall time of each way and their ratio.
+``--num_workers`` sets both trainings' loader workers (default: their saved configs').
 
-    .venv/bin/python benchmarks/bench_side_by_side.py --from runs/main --steps 100 \\
+    .venv/bin/python benchmarks/bench_side_by_side.py --from runs/main --steps 100 --num_workers 0 \\
         --out docs/benchmarks/bench_side_by_side.json
 """
 
@@ -25,7 +26,7 @@ from amplify_wm.config import load_config
 from amplify_wm.training.runs import train_side_by_side
 
 
-def _jobs(run: Path, steps: int, out: Path) -> list:
+def _jobs(run: Path, steps: int, out: Path, num_workers: int | None = None) -> list:
     jobs = []
     for kind, cls, fn in (
         ("forward", TrainForwardConfig, train_forward),
@@ -37,6 +38,7 @@ def _jobs(run: Path, steps: int, out: Path) -> list:
             "train.eval_every": 0,
             "train.save_every": steps,
             "train.progress": False,
+            **({} if num_workers is None else {"train.num_workers": num_workers}),
         }
         jobs.append((kind, load_config(cls, run / kind / "config.yaml", over), f"bench-{kind}-{steps}", fn))
     return jobs
@@ -46,10 +48,12 @@ def main() -> None:
     p = argparse.ArgumentParser()
     p.add_argument("--from", dest="source", type=Path, default=Path("runs/main"), help="a finished main job")
     p.add_argument("--steps", type=int, default=100)
+    p.add_argument("--num_workers", type=int, help="both trainings' loader workers (default: as saved)")
     p.add_argument("--out", type=Path)
     a = p.parse_args()
     threads = os.cpu_count()
-    result = {"command": f"python benchmarks/bench_side_by_side.py --from {a.source} --steps {a.steps}"}
+    workers = "" if a.num_workers is None else f" --num_workers {a.num_workers}"
+    result = {"command": f"python benchmarks/bench_side_by_side.py --from {a.source} --steps {a.steps}{workers}"}
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
         torch.set_num_threads(threads)
@@ -57,14 +61,15 @@ def main() -> None:
         # would otherwise pay for alone.
         train_side_by_side(_jobs(a.source, 2, tmp / "warm_up"), parallel=False)
         t0 = time.perf_counter()
-        train_side_by_side(_jobs(a.source, a.steps, tmp / "in_turn"), parallel=False)
+        train_side_by_side(_jobs(a.source, a.steps, tmp / "in_turn", a.num_workers), parallel=False)
         result["in_turn_s"] = round(time.perf_counter() - t0, 1)
         t0 = time.perf_counter()
-        train_side_by_side(_jobs(a.source, a.steps, tmp / "side_by_side"), parallel=True)
+        train_side_by_side(_jobs(a.source, a.steps, tmp / "side_by_side", a.num_workers), parallel=True)
         result["side_by_side_s"] = round(time.perf_counter() - t0, 1)
     result.update(
         {
             "steps_each": a.steps,
+            "num_workers": "as saved" if a.num_workers is None else a.num_workers,
             "cpus": threads,
             "in_turn_threads": threads,
             "side_by_side_threads_each": 1,

@@ -16,8 +16,12 @@ trackers: [sim, opencv]
 # forward model ahead of the regression in 1 of 3 training seeds, so they stay at 400; at 300 steps
 # the video models beat copying the first frame, at 200 they do not.
 tokenizer: {config: configs/tokenizer/tiny.yaml, overrides: {train.steps: 1000, train.eval_every: 500, train.save_every: 500}}
-forward: {config: configs/forward/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}}
-regressor: {config: configs/regressor/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400}}
+# The forward model and the regressor train side by side, one process and one thread each, reading
+# their windows in their own process (num_workers 0): on 2 cores that is faster than in turn on two
+# threads with loader workers (benchmarks/bench_side_by_side.py).
+side_by_side: true
+forward: {config: configs/forward/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400, train.num_workers: 0}}
+regressor: {config: configs/regressor/tiny.yaml, overrides: {train.steps: 400, train.eval_every: 200, train.save_every: 400, train.num_workers: 0}}
 branches:
   policy: {experiment: configs/experiments/main.yaml}
   video:

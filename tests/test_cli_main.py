@@ -109,8 +109,7 @@ def test_main_job_end_to_end(tmp_path, capsys):
         "tracker_report",
         "train_tokenizer",
         "eval_tokenizer",
-        "train_forward",
-        "train_regressor",
+        "train_forward_regressor",
         "eval_forward",
         "policy",
         "train_video",
@@ -199,7 +198,7 @@ def test_main_job_end_to_end(tmp_path, capsys):
         "eval_forward",
         "eval_video",
         "policy",
-        "train_forward",
+        "train_forward_regressor",
     ]
     assert (root / "forward.previous" / STAGE_JSON).is_file()  # the old run moved aside, not deleted
     assert (root / "regressor" / STAGE_JSON).stat().st_mtime_ns == regressor_trained  # not retrained

@@ -405,6 +405,25 @@ def test_a_finished_fit_leaves_no_loader_worker_alive(tmp_path):
         gc.enable()
 
 
+def _loader_start_method(out: str) -> str:
+    """In a process of its own: how this trainer's loader starts its workers."""
+    import multiprocessing
+
+    loader = _trainer(Path(out), train_config(num_workers=2, steps=1)).loader
+    return (loader.multiprocessing_context or multiprocessing.get_context()).get_start_method()
+
+
+@pytest.mark.skipif(not sys.platform.startswith("linux"), reason="fork is the workers' start method on Linux only")
+def test_a_spawned_training_forks_its_loader_workers(tmp_path):
+    """A training in a spawned process (``train_side_by_side``) would spawn its loader workers too,
+    each importing torch and the package again at every epoch; on Linux they are forked."""
+    import multiprocessing
+    from concurrent.futures import ProcessPoolExecutor
+
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        assert pool.submit(_loader_start_method, str(tmp_path / "run")).result() == "fork"
+
+
 def test_cached_rows_read_on_demand_and_travel_to_workers(tmp_path):
     import copy
 

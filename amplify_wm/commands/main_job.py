@@ -34,7 +34,7 @@ from amplify_wm.extensions import branch_commands
 from amplify_wm.pretrained import fingerprint
 from amplify_wm.sim.record import MetaWorldDataConfig
 from amplify_wm.tracks.preprocess import TracksConfig
-from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once
+from amplify_wm.training.runs import dotted, stable_config, stable_hash, train_once, train_side_by_side
 
 log = logging.getLogger(__name__)
 
@@ -73,6 +73,7 @@ class MainConfig:
     tokenizer: StagePreset = dataclasses.field(default_factory=_preset("configs/tokenizer/tiny.yaml"))
     forward: StagePreset = dataclasses.field(default_factory=_preset("configs/forward/tiny.yaml"))
     regressor: StagePreset = dataclasses.field(default_factory=_preset("configs/regressor/tiny.yaml"))
+    side_by_side: bool = True  # train the forward model and the regressor at once, one process and thread each
     # Branch name -> its own main-job config (each branch documents and checks its keys); {} = its
     # defaults. A branch left out is not run; a name no installed branch answers to is an error.
     branches: dict[str, dict[str, Any]] = dataclasses.field(default_factory=lambda: {"policy": {}, "video": {}})
@@ -297,7 +298,9 @@ def _train_stage(stages: StageLog, name: str, kind: str, cfg, key: str, train_fn
     return model_dir
 
 
-def _world_model(stages: StageLog, sc: _StageConfigs, tracks_key: str, out: Path) -> tuple[dict, dict, dict]:
+def _world_model(
+    stages: StageLog, sc: _StageConfigs, tracks_key: str, out: Path, side_by_side: bool
+) -> tuple[dict, dict, dict]:
     """Stages 4-5: the tokenizer and its held-out reconstruction; the forward model and the regression
     baseline, plans scored against both and zero motion. Returns their evaluations and model dirs."""
     from amplify_wm.commands.forward import EvalForwardConfig, eval_forward, train_forward, train_regressor
@@ -317,9 +320,17 @@ def _world_model(stages: StageLog, sc: _StageConfigs, tracks_key: str, out: Path
     fwd_key = stable_hash(
         {"stage": "forward", "config": stable_config(sc.forward), "tokenizer": tok_fp, "tracks": tracks_key}
     )
-    fwd_dir = _train_stage(stages, "forward", "forward", sc.forward, fwd_key, train_forward)
     reg_key = stable_hash({"stage": "regressor", "config": stable_config(sc.regressor), "tracks": tracks_key})
-    reg_dir = _train_stage(stages, "regressor", "regressor", sc.regressor, reg_key, train_regressor)
+    fwd_dir, reg_dir = (str(Path(c.out_dir) / "model") for c in (sc.forward, sc.regressor))
+    # Both at once, one process and one thread each, when ``side_by_side``: on 2 cores that beats one
+    # after the other on two threads (benchmarks/bench_side_by_side.py). Each skips or resumes on its own key.
+    jobs = [("forward", sc.forward, fwd_key, train_forward), ("regressor", sc.regressor, reg_key, train_regressor)]
+    stages.run(
+        "train_forward_regressor",
+        stable_hash([fwd_key, reg_key]),
+        lambda: train_side_by_side(jobs, side_by_side),
+        (fwd_dir, reg_dir),
+    )
     fwd_json = out / "forward" / "eval_forward_val.json"
     fwd_eval = stages.run(
         "eval_forward",
@@ -344,7 +355,7 @@ def run_main(cfg: MainConfig) -> dict:
     stages = StageLog(out / "main_job.json")
     save_config(cfg, out / "main_config.yaml")
     gen, trackers, tracks_key = _data_and_tracks(cfg, stages, out)  # 1-3
-    tok_eval, fwd_eval, dirs = _world_model(stages, sc, tracks_key, out)  # 4-5
+    tok_eval, fwd_eval, dirs = _world_model(stages, sc, tracks_key, out, cfg.side_by_side)  # 4-5
 
     # 6. The branches, each on the same data and world model.
     ctx = MainContext(

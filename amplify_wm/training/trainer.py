@@ -197,6 +197,16 @@ def _seed_worker(worker_id: int) -> None:
     random.seed(seed)
 
 
+def _worker_context():
+    """Fork data-loader workers where the platform forks safely (Linux), even in a process that was
+    itself spawned (``train_side_by_side``), which would otherwise spawn its workers too: a spawned
+    worker imports torch and the package again, and the workers restart every epoch."""
+    import multiprocessing
+    import sys
+
+    return multiprocessing.get_context("fork") if sys.platform.startswith("linux") else None
+
+
 VALIDATION_SEED = 0  # validation's random draws (timesteps, noise) start here, whatever the model or run
 
 
@@ -390,6 +400,7 @@ class Trainer:
             pin_memory=torch.cuda.is_available(),
             generator=torch.Generator(),  # keeps the global RNG (dropout) untouched; seeded per epoch and rank
             worker_init_fn=_seed_worker,
+            multiprocessing_context=_worker_context() if self.cfg.num_workers else None,
         )
 
     def _batches(self) -> Iterator[dict]:
