@@ -548,3 +548,53 @@ def test_runs_of_one_condition_are_summarised_by_their_mean_and_spread(tmp_path)
     results["runs"][-2:] = [run("bc_s0", "BC", "2", [0.0, 0.0]), run("bc_s1", "BC", "2", [0.25, 0.25])]
     (d,) = method_differences(results["runs"])
     assert d["difference"] == pytest.approx(0.5) and d["p"] == pytest.approx(1 / 3) == d["p_floor"]
+
+
+def test_side_by_side_trains_the_missing_inverse_models_at_once_and_leaves_the_rest(
+    mw_data, mw_tracks, tmp_path, monkeypatch
+):
+    """``side_by_side`` hands every missing inverse model of the selected runs to one side-by-side
+    training, except a run that waits for a forward model trained in this experiment; a run already
+    recorded is not trained again."""
+    given = []
+
+    def side_by_side(jobs, parallel=True):
+        given.append(sorted((job[0], job[1].model.use_codes) for job in jobs))
+        return [str(experiment_run.train_once(*job)[0]) for job in jobs]  # in this process, for the test
+
+    monkeypatch.setattr(experiment_run, "train_side_by_side", side_by_side)
+    fwd = tmp_path / "fwd"
+    over = _overrides(mw_data, mw_tracks, tmp_path)
+    fwd_cfg = {
+        **over["forward_overrides"],
+        "out_dir": str(fwd),
+        "tokenizer": over["tokenizer"],
+        "data.data": str(mw_data),
+    }
+    fwd_cfg.update({"data.tracks": str(mw_tracks), "data.views": ["corner"], "data.val_fraction": 0.0})
+    runs = [
+        {"name": "amplify", "method": "AMPLIFY", "forward": "given", "inverse": "configs/inverse/tiny.yaml"},
+        {"name": "bc", "method": "BC", "inverse": "configs/inverse/experiments_bc.yaml"},
+        {
+            "name": "amplify_here",
+            "method": "AMPLIFY",
+            "forward": "trained_here",
+            "inverse": "configs/inverse/tiny.yaml",
+        },
+    ]
+    from amplify_wm.commands.forward import TrainForwardConfig, train_forward
+
+    train_forward(load_config(TrainForwardConfig, "configs/forward/tiny.yaml", fwd_cfg))
+    forwards = [
+        {"name": "given", "path": str(fwd / "model")},
+        {"name": "trained_here", "config": "configs/forward/tiny.yaml"},
+    ]
+    cfg = load_config(
+        ExperimentConfig, TINY, {**over, "runs": runs, "forwards": forwards, "side_by_side": True, "expert": False}
+    )
+    run_experiment(cfg)
+    assert given == [[("inverse", False), ("inverse", True)]]  # AMPLIFY on the given forward model, and BC
+    records = json.loads((tmp_path / "exp" / "results.json").read_text())["runs"]
+    assert [r["name"] for r in records] == ["amplify", "bc", "amplify_here"]
+    run_experiment(cfg)  # everything recorded: nothing trains, nothing is handed over
+    assert given == [[("inverse", False), ("inverse", True)]]
