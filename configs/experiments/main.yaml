@@ -18,4 +18,3 @@ runs:
 eval: configs/eval/fast.yaml
 eval_overrides: {tasks: [button-press, door-close, handle-press, door-open], seeds: 3, progress: true}
 x_label: training data
-side_by_side: true  # both inverse models at once, one thread each (the main job's 2 cores)

@@ -117,9 +117,6 @@ class ExperimentConfig:
     # whole table once the last finishes. null = every run.
     only: list[str] | None = None
     x_label: str = "condition"  # the plot's x axis (what RunSpec.x means)
-    # Train the missing inverse models at once, one process and one thread each, before any is
-    # evaluated (a run whose forward model is trained here waits for it and trains after).
-    side_by_side: bool = False
     stages_dir: str = "runs/experiments/stages"  # trained stages, keyed by content, shared between experiments
     cache_dir: str = "runs/cache"  # the stages' caches (codes, plans, frozen-encoder tokens)
     out_dir: str = "runs/experiments/experiment"

@@ -17,7 +17,7 @@ from pathlib import Path
 from amplify_wm.commands.forward import train_forward
 from amplify_wm.config import atomic_write_text, save_config, to_dict
 from amplify_wm.data.libero import LIBERO_FPS
-from amplify_wm.training.runs import stable_hash, train_once, train_side_by_side
+from amplify_wm.training.runs import stable_hash, train_once
 from policy.bundle import save_bundle
 from policy.evaluate import EvalPolicyConfig, evaluate_policy
 from policy.experiments.config import EXPERIMENT_VERSION, EXPERT, ExperimentConfig
@@ -115,21 +115,6 @@ def _expert_row(cfg: ExperimentConfig, ev, eval_key: str) -> dict | None:
     return None
 
 
-def _train_side_by_side(cfg: ExperimentConfig, runs: list[RunPlan]) -> None:
-    """Every missing inverse model of this process's runs at once (``side_by_side``), each skipping
-    or resuming on its own key; runs that wait for a forward model trained here are left to the loop."""
-    jobs = {
-        run.inverse_key: ("inverse", run.inverse, run.inverse_key, train_inverse)
-        for run in runs
-        if cfg.selected(run.spec.name, run.spec.method)
-        and _read_record(cfg, run.spec.name, run.key) is None
-        and (run.forward is None or run.forward.train is None)
-    }
-    if len(jobs) > 1:
-        log.info("training %d inverse models side by side", len(jobs))
-        train_side_by_side(list(jobs.values()))
-
-
 def run_experiment(cfg: ExperimentConfig) -> dict:
     t0 = time.perf_counter()
     # 1. Everything resolved and checked before anything trains.
@@ -138,8 +123,6 @@ def run_experiment(cfg: ExperimentConfig) -> dict:
     save_config(cfg, out / "experiment_config.yaml")
     # 2. Per run: train what is missing, bundle, evaluate (each step skipped when complete).
     trained: dict[str, Path] = {}
-    if cfg.side_by_side:
-        _train_side_by_side(cfg, runs)
     rows = []
     for run in runs:
         extra = {
