@@ -187,6 +187,21 @@ claims:
       - expr: "f'and {j[\"forward_train_cpu_s_per_step\"]:.3f} CPU s a step'"
       - expr: "f'{j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in each'"
       - expr: "f'{round(j[\"stages\"][\"stages\"][\"eval_video\"][\"seconds\"])} s'"
+      - expr: "f'against {round(j[\"stages\"][\"stages\"][\"train_forward\"][\"seconds\"])} + {round(j[\"stages\"][\"stages\"][\"train_regressor\"][\"seconds\"])} s in turn'"
+  - row: "The main job on a fresh 2-core clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_fresh_clone/c789781_run1.json
+    numbers:
+      - expr: "f'side by side {round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s (c789781)'"
+      - expr: "f'stage {round(j[\"stages\"][\"stages\"][\"train_forward_regressor\"][\"seconds\"])} s and'"
+      - expr: "f'{j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in each'"
+  - row: "The main job on a fresh 2-core clone"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/main_job_fresh_clone/541f61e_run1.json
+    numbers:
+      - expr: "f'and {round(j[\"wall_with_setup_s\"]) // 60} min {round(j[\"wall_with_setup_s\"]) % 60} s (541f61e)'"
+      - expr: "f'and {round(j[\"stages\"][\"stages\"][\"train_forward_regressor\"][\"seconds\"])} s against'"
+      - expr: "f'{j[\"forward_moving\"][\"amplify\"][\"delta_auc\"]:.3f} vs {j[\"forward_moving\"][\"regression\"][\"delta_auc\"]:.3f} ΔAUC in each'"
 
   - row: "The paper's model sizes"
     docs: [docs/RESULTS.md]
