@@ -21,6 +21,18 @@ claims:
       - expr: "f'expert {pct(j[\"expert\"][\"mean_success\"])} %'"
       - expr: "f'{j[\"runs\"][0][\"episodes\"]} rollouts per run'"
 
+  - row: "Meta-World few-shot, k = 2, 3 training seeds"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/few_shot_cpu_seeds.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(mean(success(j, \"AMPLIFY\")))} % (s.d. {pct(sd(success(j, \"AMPLIFY\")))})'"
+      - expr: "f'BC {pct(mean(success(j, \"BC\")))} % (s.d. {pct(sd(success(j, \"BC\")))})'"
+      - expr: "f'{mean(success(j, \"AMPLIFY\")) / mean(success(j, \"BC\")):.2f}×'"
+      - expr: "f'p = {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"p\"]:.2f}'"
+      - expr: "f'floor {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"floor\"]:.2f}'"
+      - expr: "f'expert {pct(j[\"expert\"][\"mean_success\"])} %'"
+      - expr: "f'{j[\"runs\"][0][\"episodes\"]} rollouts per run'"
+
   - row: "Meta-World few-shot, k = 5"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/few_shot_k5_cpu_seeds.json
@@ -157,7 +169,7 @@ claims:
 
   - row: "The test suite passes on a fresh clone"
     docs: [docs/RESULTS.md]
-    json: docs/benchmarks/ci_run_fe72389.log
+    json: docs/benchmarks/ci_run_c7ce1a9.log
     numbers:
       - expr: "find('([0-9]+) passed', j) + ' passed, 0 deselected'"
       - expr: "'in ' + str(round(float(find('passed, [0-9]+ warnings in ([0-9.]+)s', j)))) + ' s'"
