@@ -135,6 +135,17 @@ claims:
     numbers:
       - expr: "f'video + predicted tokens {j[\"predicted_tokens\"][\"psnr\"]:.2f} dB vs copying the first frame {j[\"copy_first_frame\"][\"psnr\"]:.2f}'"
 
+  - row: "Meta-World in-distribution and few-shot k = 2 demos, 3 seeds each"
+    docs: [README.md]
+    json: docs/benchmarks/in_distribution_cpu_seeds.json
+    numbers:
+      - expr: "f'in-distribution AMPLIFY {pct(mean(success(j, \"AMPLIFY\")))} %, BC {pct(mean(success(j, \"BC\")))} %: {mean(success(j, \"AMPLIFY\")) / mean(success(j, \"BC\")):.2f}×'"
+  - row: "Meta-World in-distribution and few-shot k = 2 demos, 3 seeds each"
+    docs: [README.md]
+    json: docs/benchmarks/few_shot_cpu_seeds.json
+    numbers:
+      - expr: "f'k = 2 AMPLIFY {pct(mean(success(j, \"AMPLIFY\")))} %, BC {pct(mean(success(j, \"BC\")))} %: {mean(success(j, \"AMPLIFY\")) / mean(success(j, \"BC\")):.2f}×'"
+      - expr: "f'p = {permutation_test(success(j, \"AMPLIFY\"), success(j, \"BC\"))[\"p\"]:.2f} each'"
   - row: "Meta-World few-shot, k = 5 demos, 3 seeds"
     docs: [README.md]
     json: docs/benchmarks/few_shot_k5_cpu_seeds.json
