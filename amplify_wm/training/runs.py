@@ -162,9 +162,10 @@ def train_side_by_side(jobs: list[tuple[str, Any, str, Callable]], parallel: boo
 
     ``parallel``: each job in its own process at once, one thread each. Whether that beats one after
     the other on every thread depends on how a model's step scales over threads: on 2 cores the main
-    job's two video models gain, its forward model and regressor lose (``benchmarks/
-    bench_side_by_side.py``; docs/RESULTS.md, "The main job"). ``train_fn`` must be a module-level
-    function (the processes are spawned). Each job skips or resumes on its own key."""
+    job's two video models and its forward model and regressor gain, its inverse models do not
+    (``benchmarks/bench_side_by_side.py``; docs/RESULTS.md, "The main job on a fresh clone").
+    ``train_fn`` must be a module-level function (the processes are spawned; their loader workers
+    are forked, ``trainer._worker_context``). Each job skips or resumes on its own key."""
     if not parallel or len(jobs) < 2:
         return [str(train_once(*job)[0]) for job in jobs]
     import multiprocessing
