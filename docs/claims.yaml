@@ -21,6 +21,16 @@ claims:
       - expr: "f'expert {pct(j[\"expert\"][\"mean_success\"])} %'"
       - expr: "f'{j[\"runs\"][0][\"episodes\"]} rollouts per run'"
 
+  - row: "Meta-World in-distribution under AVDC's 825 rollouts"
+    docs: [docs/RESULTS.md]
+    json: docs/benchmarks/in_distribution_cpu_825.json
+    numbers:
+      - expr: "f'AMPLIFY {pct(run(j, \"amplify\"))} % (± {pct([r for r in j[\"runs\"] if r[\"name\"] == \"amplify\"][0][\"mean_stderr\"])})'"
+      - expr: "f'BC {pct(run(j, \"bc\"))} % (± {pct([r for r in j[\"runs\"] if r[\"name\"] == \"bc\"][0][\"mean_stderr\"])})'"
+      - expr: "f'expert {pct(j[\"expert\"][\"mean_success\"])} %'"
+      - expr: "f'+{100 * (run(j, \"amplify\") - run(j, \"bc\")):.1f} points, {run(j, \"amplify\") / run(j, \"bc\"):.2f}×'"
+      - expr: "f'{j[\"eval\"][\"seeds\"]} seeds'"
+
   - row: "Meta-World few-shot, k = 2, 3 training seeds"
     docs: [docs/RESULTS.md]
     json: docs/benchmarks/few_shot_cpu_seeds.json
